@@ -1,0 +1,5 @@
+//! Benchmarks (divan): `cargo bench --no-default-features`.
+
+fn main() {
+    divan::main();
+}

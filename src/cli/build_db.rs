@@ -1,0 +1,12 @@
+//! `handover build-db` (to be written).
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Print machine-readable JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn run(_args: Args) -> anyhow::Result<()> {
+    anyhow::bail!("`handover build-db` is not implemented yet")
+}

@@ -1,0 +1,60 @@
+//! The command line: `handover <subcommand>` for every step, each with `--json`; with no
+//! subcommand the desktop app opens (on the built-in demo when no files are given).
+
+use std::path::PathBuf;
+
+use clap::{Parser, Subcommand};
+
+pub mod build_db;
+pub mod compare;
+pub mod fit;
+pub mod handover;
+pub mod inspect;
+pub mod progress;
+pub mod reconstruct;
+pub mod search;
+pub mod table;
+
+#[derive(Debug, Parser)]
+#[command(name = "handover", version, about = "Finger animation from a few hand markers")]
+#[command(args_conflicts_with_subcommands = true)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Option<Command>,
+    /// Files to open in the app (corpus takes, test take, character .glb/.gltf).
+    pub files: Vec<PathBuf>,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Summarise capture files: format, frames, rate, markers, hand layouts.
+    Inspect(inspect::Args),
+    /// Cluster a full-resolution corpus into a pose database of p poses.
+    BuildDb(build_db::Args),
+    /// Rank every m-marker subset by reconstruction error on a held-out take.
+    Search(search::Args),
+    /// Reconstruct the full hand from a low-resolution take.
+    Reconstruct(reconstruct::Args),
+    /// The paper's Table 1 (p × m grid) and Table 2.
+    Table(table::Args),
+    /// Fit synthesized markers to a character's fingers and export glTF.
+    Fit(fit::Args),
+    /// One shot: reconstruct + fit + export.
+    Handover(handover::Args),
+    /// Compare reconstruction methods (error, jitter, missing markers).
+    Compare(compare::Args),
+}
+
+/// Runs a subcommand; errors come back as one readable line.
+pub fn run(cmd: Command) -> anyhow::Result<()> {
+    match cmd {
+        Command::Inspect(a) => inspect::run(a),
+        Command::BuildDb(a) => build_db::run(a),
+        Command::Search(a) => search::run(a),
+        Command::Reconstruct(a) => reconstruct::run(a),
+        Command::Table(a) => table::run(a),
+        Command::Fit(a) => fit::run(a),
+        Command::Handover(a) => handover::run(a),
+        Command::Compare(a) => compare::run(a),
+    }
+}

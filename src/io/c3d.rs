@@ -1,0 +1,1 @@
+//! c3d importer (to be written).

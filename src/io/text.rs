@@ -1,0 +1,1 @@
+//! text importer (to be written).

@@ -1,0 +1,143 @@
+//! The one place that owns threads: a [`Job`] runs a domain function on a worker thread with a
+//! cancel flag and progress; dropping the job cancels it.
+
+use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+
+use crate::work::Work;
+
+struct Shared<T> {
+    cancel: AtomicBool,
+    progress_bits: AtomicU32,
+    result: Mutex<Option<T>>,
+}
+
+/// A background computation producing `T`. Poll it each frame with [`Job::poll`].
+pub struct Job<T: Send + 'static> {
+    name: String,
+    shared: Arc<Shared<T>>,
+    handle: Option<JoinHandle<()>>,
+}
+
+impl<T: Send + 'static> Job<T> {
+    /// Starts `f` on a new thread. `on_progress` is called from the worker after each progress
+    /// report (the app passes `ctx.request_repaint`).
+    pub fn spawn(
+        name: impl Into<String>,
+        on_progress: impl Fn() + Send + Sync + 'static,
+        f: impl FnOnce(Work<'_>) -> T + Send + 'static,
+    ) -> Job<T> {
+        let shared = Arc::new(Shared {
+            cancel: AtomicBool::new(false),
+            progress_bits: AtomicU32::new(0f32.to_bits()),
+            result: Mutex::new(None),
+        });
+        let s = shared.clone();
+        let name = name.into();
+        let handle = std::thread::Builder::new()
+            .name(format!("job: {name}"))
+            .spawn(move || {
+                let progress = |p: f32| {
+                    s.progress_bits.store(p.to_bits(), Ordering::Relaxed);
+                    on_progress();
+                };
+                let out = f(Work::new(&s.cancel, &progress));
+                s.progress_bits.store(1f32.to_bits(), Ordering::Relaxed);
+                *s.result.lock().unwrap_or_else(|e| e.into_inner()) = Some(out);
+                on_progress();
+            })
+            .expect("spawn a worker thread");
+        Job { name, shared, handle: Some(handle) }
+    }
+
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// Fraction done, `0.0..=1.0`.
+    pub fn progress(&self) -> f32 {
+        f32::from_bits(self.shared.progress_bits.load(Ordering::Relaxed))
+    }
+
+    /// Asks the worker to stop; it returns at its next check.
+    pub fn cancel(&self) {
+        self.shared.cancel.store(true, Ordering::Relaxed);
+    }
+
+    pub fn is_cancelled(&self) -> bool {
+        self.shared.cancel.load(Ordering::Relaxed)
+    }
+
+    /// The result once, when it is ready.
+    pub fn poll(&mut self) -> Option<T> {
+        let out = self.shared.result.lock().unwrap_or_else(|e| e.into_inner()).take();
+        if out.is_some() {
+            if let Some(h) = self.handle.take() {
+                let _ = h.join();
+            }
+        }
+        out
+    }
+
+    /// Blocks until the result is ready (command line and tests).
+    pub fn wait(mut self) -> T {
+        if let Some(h) = self.handle.take() {
+            let _ = h.join();
+        }
+        self.shared
+            .result
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .take()
+            .expect("a finished job has a result")
+    }
+}
+
+impl<T: Send + 'static> Drop for Job<T> {
+    fn drop(&mut self) {
+        self.cancel();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::time::{Duration, Instant};
+
+    #[test]
+    fn runs_reports_and_returns() {
+        let job = Job::spawn(
+            "sum",
+            || {},
+            |w| {
+                w.report(0.5);
+                (1..=10).sum::<i32>()
+            },
+        );
+        assert_eq!(job.wait(), 55);
+    }
+
+    #[test]
+    fn dropping_cancels() {
+        let seen = Arc::new(AtomicBool::new(false));
+        let s = seen.clone();
+        let job = Job::spawn(
+            "spin",
+            || {},
+            move |w| {
+                let t = Instant::now();
+                while !w.is_cancelled() && t.elapsed() < Duration::from_secs(10) {
+                    std::thread::sleep(Duration::from_millis(1));
+                }
+                s.store(w.is_cancelled(), Ordering::SeqCst);
+            },
+        );
+        drop(job);
+        let t = Instant::now();
+        while !seen.load(Ordering::SeqCst) && t.elapsed() < Duration::from_secs(5) {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        assert!(seen.load(Ordering::SeqCst), "the worker never saw the cancel");
+    }
+}

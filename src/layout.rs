@@ -1,0 +1,34 @@
+//! Hand layouts: which markers align the wrist (3) and which are the candidate hand markers,
+//! per hand, recognised from marker names (presets) or given explicitly.
+
+use serde::{Deserialize, Serialize};
+
+/// Which hand.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Side {
+    Left,
+    Right,
+}
+
+/// One hand's markers: 3 alignment markers and the candidate hand markers (the paper's M).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct HandLayout {
+    pub side: Side,
+    /// Preset that recognised it (`guitar`, `manipnet`, `mixamo`, `vicon`, `explicit`).
+    pub preset: String,
+    /// Alignment markers: `[origin, primary, plane]`, see `method::align` for the frame built.
+    pub align: [String; 3],
+    /// Candidate hand markers, in take order.
+    pub candidates: Vec<String>,
+}
+
+/// Errors of layout detection.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum LayoutError {
+    #[error("no known hand layout in these markers: {}", found.join(", "))]
+    Unknown { found: Vec<String> },
+    #[error("no {side:?} hand in these markers (found layouts for: {found})")]
+    NoSuchHand { side: Side, found: String },
+    #[error("unknown marker {name:?} in the layout; the take has: {}", valid.join(", "))]
+    UnknownMarker { name: String, valid: Vec<String> },
+}

@@ -1,0 +1,32 @@
+//! handover: finger animation for full-body motion capture from a few hand markers, after
+//! Kang, Wheatland, Neff and Zordan, "Automatic hand-over animation for free-hand motions from
+//! low resolution input".
+//!
+//! # Layer map (layers point down only; nothing below imports anything above it)
+//!
+//! | floor | modules | what they hold |
+//! |---|---|---|
+//! | faces | `main.rs`, [`cli`], `app` (feature `gui`) | the command line and the egui app: thin, they call the layers below |
+//! | drawing | `render` (feature `gui`) | wgpu pipelines and WGSL; CPU draw lists are testable without a GPU |
+//! | method | [`method`] (`align`, `posedb`, `search`, `reconstruct`, `eval`), [`demo`] | the paper's pipeline and the built-in demo data |
+//! | data | [`layout`], [`io`], [`rig`] | files in and out; hand layouts; the character and its fit |
+//! | ground | [`take`], [`work`], [`jobs`] | the take model; cancel/progress; the one place that owns threads |
+//!
+//! Data flows one way: files → [`io`] → [`take::Take`] → `align` → `posedb` → `search` /
+//! `reconstruct` → [`rig::fit`] → [`rig::export`] → file. Domain modules never import egui,
+//! eframe, wgpu or rfd; they build with `--no-default-features`.
+
+pub mod cli;
+pub mod demo;
+pub mod io;
+pub mod jobs;
+pub mod layout;
+pub mod method;
+pub mod rig;
+pub mod take;
+pub mod work;
+
+#[cfg(feature = "gui")]
+pub mod app;
+#[cfg(feature = "gui")]
+pub mod render;

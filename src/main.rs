@@ -1,0 +1,29 @@
+//! The `handover` binary: a subcommand runs on the command line; none opens the desktop app.
+
+use clap::Parser;
+use handover::cli::{self, Cli};
+
+fn main() -> std::process::ExitCode {
+    let args = Cli::parse();
+    let result = match args.command {
+        Some(cmd) => cli::run(cmd),
+        None => open_app(args.files),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+#[cfg(feature = "gui")]
+fn open_app(files: Vec<std::path::PathBuf>) -> anyhow::Result<()> {
+    handover::app::run(files)
+}
+
+#[cfg(not(feature = "gui"))]
+fn open_app(_files: Vec<std::path::PathBuf>) -> anyhow::Result<()> {
+    anyhow::bail!("this build has no desktop app (built without the `gui` feature); run `handover --help`")
+}

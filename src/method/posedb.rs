@@ -1,0 +1,1 @@
+//! posedb (to be written).

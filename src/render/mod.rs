@@ -1,0 +1,1 @@
+//! wgpu drawing for the app (to be written).

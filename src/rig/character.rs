@@ -1,0 +1,1 @@
+//! character (to be written).

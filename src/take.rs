@@ -1,0 +1,491 @@
+//! The take model every layer speaks: named markers, frames × markers of positions in the
+//! project's convention, an explicit missing mask, the rate and where the take came from.
+//!
+//! # Convention (the one place units and axes are converted)
+//!
+//! Every [`Take`] holds positions in **millimetres**, in a **right-handed, Y-up** world.
+//! Importers produce a [`RawTake`] in the file's own units and axes; [`Take::from_raw`] is the
+//! only conversion. The table of source up axes:
+//!
+//! | source up axis ([`UpAxis`]) | project `(x, y, z)` from source `(x, y, z)` | typical sources |
+//! |---|---|---|
+//! | `Y` | `( x,  y,  z)` | BVH, TRC (OpenSim), Motive CSV |
+//! | `Z` | `( x,  z, -y)` | C3D (default), Qualisys TSV, NOKOV CSV |
+//! | `X` | `( y,  x, -z)` | rare; some C3D `POINT:X_SCREEN` settings |
+//!
+//! Each mapping is a proper rotation (determinant +1), so handedness is kept. Units: `mm`, `cm`,
+//! `m`, `dm`, `in`, `ft` and a free scale factor ([`Units::Scale`]) for files such as BVH that
+//! carry no unit.
+//!
+//! Missing samples are never encoded as 0 or NaN inside a validated take: `pos_mm` holds 0 there
+//! and `present` is `false`. Algorithms must consult [`Take::is_present`] (or [`Take::frame`]).
+
+use std::ops::Range;
+use std::path::PathBuf;
+
+use glam::Vec3;
+use serde::{Deserialize, Serialize};
+
+/// The vertical axis of a source file, converted once into the project's Y-up.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum UpAxis {
+    X,
+    Y,
+    Z,
+}
+
+impl UpAxis {
+    /// Maps a source-space vector into the project's Y-up right-handed space (see module table).
+    pub fn to_project(self, v: [f32; 3]) -> [f32; 3] {
+        let [x, y, z] = v;
+        match self {
+            UpAxis::Y => [x, y, z],
+            UpAxis::Z => [x, z, -y],
+            UpAxis::X => [y, x, -z],
+        }
+    }
+}
+
+/// Length units as read from a file.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum Units {
+    Mm,
+    Cm,
+    Dm,
+    M,
+    In,
+    Ft,
+    /// No unit in the file: multiply by this to get millimetres.
+    Scale(f32),
+}
+
+impl Units {
+    /// Parses the unit strings files use (`mm`, `millimeters`, `m`, `meters`, `cm`, ...).
+    pub fn parse(s: &str) -> Option<Units> {
+        let t = s.trim().trim_matches('\0').trim().to_ascii_lowercase();
+        Some(match t.as_str() {
+            "mm" | "millimeter" | "millimeters" | "millimetre" | "millimetres" => Units::Mm,
+            "cm" | "centimeter" | "centimeters" | "centimetre" | "centimetres" => Units::Cm,
+            "dm" | "decimeter" | "decimeters" => Units::Dm,
+            "m" | "meter" | "meters" | "metre" | "metres" => Units::M,
+            "in" | "inch" | "inches" => Units::In,
+            "ft" | "foot" | "feet" => Units::Ft,
+            _ => return None,
+        })
+    }
+
+    /// Millimetres per source unit.
+    pub fn mm_per_unit(self) -> f32 {
+        match self {
+            Units::Mm => 1.0,
+            Units::Cm => 10.0,
+            Units::Dm => 100.0,
+            Units::M => 1000.0,
+            Units::In => 25.4,
+            Units::Ft => 304.8,
+            Units::Scale(s) => s,
+        }
+    }
+
+    /// A short label for reports (`mm`, `m`, `x10`...).
+    pub fn label(self) -> String {
+        match self {
+            Units::Mm => "mm".into(),
+            Units::Cm => "cm".into(),
+            Units::Dm => "dm".into(),
+            Units::M => "m".into(),
+            Units::In => "in".into(),
+            Units::Ft => "ft".into(),
+            Units::Scale(s) => format!("unitless (x{s} to mm)"),
+        }
+    }
+}
+
+/// A take as an importer read it: the file's units and axes, non-finite values allowed.
+///
+/// `pos` is frame-major: sample `(frame f, marker m)` is `pos[f * markers.len() + m]`.
+/// `present[i] == false` marks a sample the file flags missing (residual < 0, empty cell...);
+/// non-finite coordinates are treated as missing by [`Take::from_raw`] as well.
+#[derive(Debug, Clone)]
+pub struct RawTake {
+    pub format: &'static str,
+    pub markers: Vec<String>,
+    pub rate_hz: f64,
+    pub first_frame: i64,
+    pub units: Units,
+    pub up: UpAxis,
+    pub pos: Vec<[f32; 3]>,
+    pub present: Vec<bool>,
+    pub source: Option<PathBuf>,
+}
+
+/// One problem found while validating a [`RawTake`].
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TakeProblem {
+    #[error("marker name {name:?} appears {count} times")]
+    DuplicateMarker { name: String, count: usize },
+    #[error("a marker has an empty name (column {index})")]
+    EmptyMarkerName { index: usize },
+    #[error("frame rate {rate_hz} Hz is not a positive number")]
+    BadRate { rate_hz: f64 },
+    #[error("{got} samples for {frames} frames x {markers} markers")]
+    ShapeMismatch { got: usize, frames: usize, markers: usize },
+    #[error("the take has no markers")]
+    NoMarkers,
+    #[error("the take has no frames")]
+    NoFrames,
+}
+
+/// Errors of the take model.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TakeError {
+    /// Everything wrong with a raw take, collected (not just the first problem).
+    #[error("invalid take: {}{}", join_problems(problems), source_suffix(file))]
+    Invalid { problems: Vec<TakeProblem>, file: Option<PathBuf> },
+    #[error("unknown marker {name:?}; the take has: {}", valid.join(", "))]
+    UnknownMarker { name: String, valid: Vec<String> },
+    #[error("frame range {start}..{end} is outside the take's {frames} frames")]
+    BadRange { start: usize, end: usize, frames: usize },
+}
+
+fn join_problems(p: &[TakeProblem]) -> String {
+    p.iter().map(|p| p.to_string()).collect::<Vec<_>>().join("; ")
+}
+
+fn source_suffix(s: &Option<PathBuf>) -> String {
+    match s {
+        Some(p) => format!(" in {}", p.display()),
+        None => String::new(),
+    }
+}
+
+/// A validated take: millimetres, Y-up right-handed, explicit missing mask.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Take {
+    /// Format it was read from (`c3d`, `trc`, `bvh`, ...), or `generated`.
+    pub format: String,
+    /// Unique marker names in file order.
+    pub markers: Vec<String>,
+    pub rate_hz: f64,
+    /// Frame number of the first frame as the file counts it.
+    pub first_frame: i64,
+    /// Units as read from the source (positions are already converted to mm).
+    pub units_read: Units,
+    /// Up axis of the source (positions are already converted to Y-up).
+    pub up_read: UpAxis,
+    /// Frame-major positions in mm; 0 where `present` is false.
+    pos_mm: Vec<[f32; 3]>,
+    present: Vec<bool>,
+    pub source: Option<PathBuf>,
+}
+
+impl Take {
+    /// The one conversion from a file's raw form: validates (collecting every problem),
+    /// converts units to mm and axes to Y-up in place, and flags non-finite samples missing.
+    pub fn from_raw(raw: RawTake) -> Result<Take, TakeError> {
+        let RawTake { format, markers, rate_hz, first_frame, units, up, mut pos, mut present, source } = raw;
+        let mut problems = Vec::new();
+        if markers.is_empty() {
+            problems.push(TakeProblem::NoMarkers);
+        }
+        let mut seen: std::collections::HashMap<&str, usize> = Default::default();
+        for (i, m) in markers.iter().enumerate() {
+            if m.trim().is_empty() {
+                problems.push(TakeProblem::EmptyMarkerName { index: i });
+            }
+            *seen.entry(m.as_str()).or_default() += 1;
+        }
+        let mut dups: Vec<_> = seen.into_iter().filter(|(_, c)| *c > 1).collect();
+        dups.sort();
+        for (name, count) in dups {
+            problems.push(TakeProblem::DuplicateMarker { name: name.to_string(), count });
+        }
+        if !(rate_hz.is_finite() && rate_hz > 0.0) {
+            problems.push(TakeProblem::BadRate { rate_hz });
+        }
+        let n_m = markers.len().max(1);
+        let frames = pos.len() / n_m;
+        if !markers.is_empty() && (pos.len() % n_m != 0 || present.len() != pos.len()) {
+            problems.push(TakeProblem::ShapeMismatch { got: pos.len(), frames, markers: markers.len() });
+        }
+        if pos.is_empty() {
+            problems.push(TakeProblem::NoFrames);
+        }
+        if !problems.is_empty() {
+            return Err(TakeError::Invalid { problems, file: source });
+        }
+        let k = units.mm_per_unit();
+        for (p, ok) in pos.iter_mut().zip(present.iter_mut()) {
+            if *ok && p.iter().all(|c| c.is_finite()) {
+                let q = up.to_project(*p);
+                *p = [q[0] * k, q[1] * k, q[2] * k];
+                if !p.iter().all(|c| c.is_finite()) {
+                    *ok = false;
+                    *p = [0.0; 3];
+                }
+            } else {
+                *ok = false;
+                *p = [0.0; 3];
+            }
+        }
+        Ok(Take {
+            format: format.to_string(),
+            markers,
+            rate_hz,
+            first_frame,
+            units_read: units,
+            up_read: up,
+            pos_mm: pos,
+            present,
+            source,
+        })
+    }
+
+    /// Builds a take directly in the project's convention (mm, Y-up). `None` = missing.
+    pub fn from_mm(
+        markers: Vec<String>,
+        rate_hz: f64,
+        frames: Vec<Vec<Option<Vec3>>>,
+    ) -> Result<Take, TakeError> {
+        let n = markers.len();
+        let mut pos = Vec::with_capacity(frames.len() * n);
+        let mut present = Vec::with_capacity(frames.len() * n);
+        let mut bad_shape = None;
+        for f in &frames {
+            if f.len() != n {
+                bad_shape = Some(f.len());
+            }
+            for p in f {
+                match p {
+                    Some(v) => {
+                        pos.push(v.to_array());
+                        present.push(true);
+                    }
+                    None => {
+                        pos.push([0.0; 3]);
+                        present.push(false);
+                    }
+                }
+            }
+        }
+        if let Some(got) = bad_shape {
+            return Err(TakeError::Invalid {
+                problems: vec![TakeProblem::ShapeMismatch { got, frames: frames.len(), markers: n }],
+                file: None,
+            });
+        }
+        Take::from_raw(RawTake {
+            format: "generated",
+            markers,
+            rate_hz,
+            first_frame: 1,
+            units: Units::Mm,
+            up: UpAxis::Y,
+            pos,
+            present,
+            source: None,
+        })
+    }
+
+    pub fn n_frames(&self) -> usize {
+        self.pos_mm.len() / self.markers.len()
+    }
+
+    pub fn n_markers(&self) -> usize {
+        self.markers.len()
+    }
+
+    pub fn duration_s(&self) -> f64 {
+        self.n_frames() as f64 / self.rate_hz
+    }
+
+    /// Index of a marker by exact name.
+    pub fn marker_index(&self, name: &str) -> Option<usize> {
+        self.markers.iter().position(|m| m == name)
+    }
+
+    /// Indices of several markers; an unknown name is an error listing the valid ones.
+    pub fn marker_indices<S: AsRef<str>>(&self, names: &[S]) -> Result<Vec<usize>, TakeError> {
+        names
+            .iter()
+            .map(|n| {
+                self.marker_index(n.as_ref()).ok_or_else(|| TakeError::UnknownMarker {
+                    name: n.as_ref().to_string(),
+                    valid: self.markers.clone(),
+                })
+            })
+            .collect()
+    }
+
+    /// Position in mm of marker `m` at frame `f`, or `None` where missing.
+    #[inline]
+    pub fn get(&self, f: usize, m: usize) -> Option<Vec3> {
+        let i = f * self.markers.len() + m;
+        if self.present[i] { Some(Vec3::from_array(self.pos_mm[i])) } else { None }
+    }
+
+    #[inline]
+    pub fn is_present(&self, f: usize, m: usize) -> bool {
+        self.present[f * self.markers.len() + m]
+    }
+
+    /// Raw rows of one frame: positions (0 where missing) and the mask.
+    pub fn frame(&self, f: usize) -> (&[[f32; 3]], &[bool]) {
+        let n = self.markers.len();
+        (&self.pos_mm[f * n..(f + 1) * n], &self.present[f * n..(f + 1) * n])
+    }
+
+    /// All positions, frame-major (0 where missing).
+    pub fn positions_mm(&self) -> &[[f32; 3]] {
+        &self.pos_mm
+    }
+
+    /// The whole missing mask, frame-major (`true` = present).
+    pub fn present_mask(&self) -> &[bool] {
+        &self.present
+    }
+
+    /// Fraction of frames in which marker `m` is missing.
+    pub fn missing_fraction(&self, m: usize) -> f64 {
+        let n = self.n_frames();
+        let missing = (0..n).filter(|&f| !self.is_present(f, m)).count();
+        missing as f64 / n as f64
+    }
+
+    /// Marks one sample missing (used by occlusion simulations).
+    pub fn set_missing(&mut self, f: usize, m: usize) {
+        let i = f * self.markers.len() + m;
+        self.present[i] = false;
+        self.pos_mm[i] = [0.0; 3];
+    }
+
+    /// Sets one sample (mm, project axes).
+    pub fn set(&mut self, f: usize, m: usize, p: Vec3) {
+        let i = f * self.markers.len() + m;
+        self.present[i] = p.is_finite();
+        self.pos_mm[i] = if p.is_finite() { p.to_array() } else { [0.0; 3] };
+    }
+
+    /// A new take with only the named markers, in the order given.
+    pub fn select_markers<S: AsRef<str>>(&self, names: &[S]) -> Result<Take, TakeError> {
+        let idx = self.marker_indices(names)?;
+        let n = self.markers.len();
+        let frames = self.n_frames();
+        let mut pos = Vec::with_capacity(frames * idx.len());
+        let mut present = Vec::with_capacity(frames * idx.len());
+        for f in 0..frames {
+            for &m in &idx {
+                pos.push(self.pos_mm[f * n + m]);
+                present.push(self.present[f * n + m]);
+            }
+        }
+        Ok(Take {
+            markers: idx.iter().map(|&i| self.markers[i].clone()).collect(),
+            pos_mm: pos,
+            present,
+            ..self.clone_meta()
+        })
+    }
+
+    /// A new take with frames `range` (0-based indices into this take).
+    pub fn select_frames(&self, range: Range<usize>) -> Result<Take, TakeError> {
+        let frames = self.n_frames();
+        if range.start >= range.end || range.end > frames {
+            return Err(TakeError::BadRange { start: range.start, end: range.end, frames });
+        }
+        let n = self.markers.len();
+        Ok(Take {
+            first_frame: self.first_frame + range.start as i64,
+            pos_mm: self.pos_mm[range.start * n..range.end * n].to_vec(),
+            present: self.present[range.start * n..range.end * n].to_vec(),
+            markers: self.markers.clone(),
+            ..self.clone_meta()
+        })
+    }
+
+    fn clone_meta(&self) -> Take {
+        Take {
+            format: self.format.clone(),
+            markers: Vec::new(),
+            rate_hz: self.rate_hz,
+            first_frame: self.first_frame,
+            units_read: self.units_read,
+            up_read: self.up_read,
+            pos_mm: Vec::new(),
+            present: Vec::new(),
+            source: self.source.clone(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn raw(markers: &[&str], pos: Vec<[f32; 3]>) -> RawTake {
+        let present = vec![true; pos.len()];
+        RawTake {
+            format: "test",
+            markers: markers.iter().map(|s| s.to_string()).collect(),
+            rate_hz: 100.0,
+            first_frame: 1,
+            units: Units::M,
+            up: UpAxis::Z,
+            pos,
+            present,
+            source: None,
+        }
+    }
+
+    #[test]
+    fn converts_units_and_z_up_once() {
+        let t = Take::from_raw(raw(&["a"], vec![[1.0, 2.0, 3.0]])).unwrap();
+        assert_eq!(t.get(0, 0), Some(Vec3::new(1000.0, 3000.0, -2000.0)));
+    }
+
+    #[test]
+    fn up_axis_maps_are_rotations() {
+        for up in [UpAxis::X, UpAxis::Y, UpAxis::Z] {
+            let c = |v| Vec3::from_array(up.to_project(v));
+            let (x, y, z) = (c([1., 0., 0.]), c([0., 1., 0.]), c([0., 0., 1.]));
+            assert!((x.cross(y).dot(z) - 1.0).abs() < 1e-6, "{up:?} is not a rotation");
+        }
+        // the source's up axis becomes +Y
+        assert_eq!(UpAxis::Z.to_project([0., 0., 1.]), [0., 1., 0.]);
+        assert_eq!(UpAxis::X.to_project([1., 0., 0.]), [0., 1., 0.]);
+    }
+
+    #[test]
+    fn collects_every_problem() {
+        let mut r = raw(&["a", "a", ""], vec![[0.0; 3]; 4]);
+        r.rate_hz = f64::NAN;
+        let Err(TakeError::Invalid { problems, .. }) = Take::from_raw(r) else { panic!() };
+        assert!(problems.contains(&TakeProblem::DuplicateMarker { name: "a".into(), count: 2 }));
+        assert!(problems.contains(&TakeProblem::EmptyMarkerName { index: 2 }));
+        assert!(problems.iter().any(|p| matches!(p, TakeProblem::BadRate { .. })));
+        assert!(problems.iter().any(|p| matches!(p, TakeProblem::ShapeMismatch { .. })));
+    }
+
+    #[test]
+    fn nan_becomes_missing_not_a_value() {
+        let t = Take::from_raw(raw(&["a", "b"], vec![[f32::NAN, 0., 0.], [1., 1., 1.]])).unwrap();
+        assert_eq!(t.get(0, 0), None);
+        assert!(t.is_present(0, 1));
+        assert_eq!(t.missing_fraction(0), 1.0);
+    }
+
+    #[test]
+    fn selects_markers_and_frames() {
+        let pos = (0..6).map(|i| [i as f32, 0., 0.]).collect();
+        let t = Take::from_raw(raw(&["a", "b"], pos)).unwrap();
+        let s = t.select_markers(&["b"]).unwrap();
+        assert_eq!(s.n_frames(), 3);
+        assert_eq!(s.get(2, 0).unwrap().x, 5000.0);
+        let r = t.select_frames(1..3).unwrap();
+        assert_eq!(r.first_frame, 2);
+        assert_eq!(r.get(0, 0).unwrap().x, 2000.0);
+        let e = t.select_markers(&["zz"]).unwrap_err().to_string();
+        assert!(e.contains("zz") && e.contains("a, b"), "{e}");
+        assert!(t.select_frames(2..9).is_err());
+    }
+}
