@@ -10,6 +10,34 @@ pub enum Side {
     Right,
 }
 
+/// A finger, thumb first.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Finger {
+    Thumb,
+    Index,
+    Middle,
+    Ring,
+    Pinky,
+}
+
+/// Where on the hand a marker sits, so the rig can attach it to a bone.
+///
+/// `joint` counts along the finger chain from the palm: 0 = base joint (finger MCP knuckle,
+/// thumb CMC), 1 = second joint (PIP, thumb MCP), 2 = third joint (DIP, thumb IP), 3 = tip.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Place {
+    /// On the wrist or lower arm (alignment markers usually are).
+    Wrist,
+    /// On the back of the hand (rigid with the hand bone).
+    Dorsum,
+    Finger {
+        finger: Finger,
+        joint: u8,
+    },
+    /// Not known: the rig cannot attach it.
+    Other,
+}
+
 /// One hand's markers: 3 alignment markers and the candidate hand markers (the paper's M).
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct HandLayout {
@@ -20,6 +48,8 @@ pub struct HandLayout {
     pub align: [String; 3],
     /// Candidate hand markers, in take order.
     pub candidates: Vec<String>,
+    /// Where each alignment and candidate marker sits on the hand.
+    pub places: Vec<(String, Place)>,
 }
 
 /// Errors of layout detection.

@@ -1,1 +1,12 @@
-//! Integration tests: one binary; modules per area.
+//! Integration tests: one binary, one module per area.
+
+#[cfg(feature = "gui")]
+mod app;
+mod beyond;
+mod cli;
+mod common;
+mod io_bvh;
+mod io_c3d;
+mod io_text;
+mod method;
+mod rig;
