@@ -62,3 +62,10 @@ pub enum LayoutError {
     #[error("unknown marker {name:?} in the layout; the take has: {}", valid.join(", "))]
     UnknownMarker { name: String, valid: Vec<String> },
 }
+
+/// Every hand layout recognised in `markers` (both hands when both are there).
+/// (Presets are being written; until then nothing is recognised.)
+pub fn detect(markers: &[String]) -> Vec<HandLayout> {
+    let _ = markers;
+    Vec::new()
+}

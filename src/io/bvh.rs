@@ -1,1 +1,8 @@
-//! bvh importer (to be written).
+//! bvh importer (being written).
+
+/// Errors of the bvh reader and writer.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum BvhError {
+    #[error("{message} at {at}")]
+    Malformed { at: String, message: String },
+}

@@ -29,8 +29,12 @@ pub enum IoError {
     Write { path: PathBuf, source: std::io::Error },
     #[error("unknown capture format (not C3D, TRC, Motive CSV, Qualisys TSV, per-column CSV or BVH): {}", path.display())]
     UnknownFormat { path: PathBuf },
-    #[error("{format} parse error at {at}: {message} in {}", path.display())]
-    Parse { format: &'static str, at: String, message: String, path: PathBuf },
+    #[error("C3D: {source} in {}", path.display())]
+    C3d { source: c3d::C3dError, path: PathBuf },
+    #[error("BVH: {source} in {}", path.display())]
+    Bvh { source: bvh::BvhError, path: PathBuf },
+    #[error("{source} in {}", path.display())]
+    Text { source: text::TextError, path: PathBuf },
     #[error("{0}")]
     Take(#[from] TakeError),
 }
