@@ -1,8 +1,255 @@
-//! The desktop app (eframe/egui + wgpu): the animator's hand-over workbench.
+//! The desktop app (eframe/egui + wgpu): the animator's hand-over workbench. Panels push
+//! [`commands::Command`]s, applied after the frame by the [`session::Session`]; all work runs
+//! in background jobs, so the UI never blocks.
 
+pub mod commands;
+pub mod engine;
+pub mod panels;
+pub mod plots;
+pub mod session;
+pub mod state;
+pub mod viewport;
+
+use std::collections::VecDeque;
 use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use commands::{Command, Commands};
+use session::Session;
+use state::UiState;
+
+/// How the app starts.
+#[derive(Debug, Clone)]
+pub struct AppOptions {
+    /// Files to open; the built-in demo when empty and `open_demo` is set.
+    pub files: Vec<PathBuf>,
+    pub open_demo: bool,
+    /// Read and write settings through eframe storage.
+    pub persistence: bool,
+    /// Build, search and select automatically after the demo opens.
+    pub auto_chain: bool,
+}
+
+impl Default for AppOptions {
+    fn default() -> Self {
+        AppOptions { files: Vec::new(), open_demo: true, persistence: true, auto_chain: true }
+    }
+}
+
+impl AppOptions {
+    /// For tests: no persistence, nothing automatic; the test drives every step.
+    pub fn test() -> AppOptions {
+        AppOptions { files: Vec::new(), open_demo: false, persistence: false, auto_chain: false }
+    }
+}
+
+/// UI frame timing (CPU time spent in `ui`, and the interval between frames).
+#[derive(Debug, Default, Clone)]
+pub struct FrameStats {
+    /// Last frames: (time in `ui`, interval since the previous frame).
+    pub recent: VecDeque<(Duration, Duration)>,
+    last: Option<Instant>,
+}
+
+impl FrameStats {
+    const KEEP: usize = 600;
+
+    fn record(&mut self, start: Instant, spent: Duration) {
+        let interval = self.last.map_or(Duration::ZERO, |l| start.duration_since(l));
+        self.last = Some(start);
+        if self.recent.len() == Self::KEEP {
+            self.recent.pop_front();
+        }
+        self.recent.push_back((spent, interval));
+    }
+
+    /// Mean and max of the time spent in `ui`, ms.
+    pub fn ui_ms(&self) -> (f64, f64) {
+        let v: Vec<f64> = self.recent.iter().map(|(s, _)| s.as_secs_f64() * 1e3).collect();
+        if v.is_empty() {
+            return (0.0, 0.0);
+        }
+        (v.iter().sum::<f64>() / v.len() as f64, v.iter().cloned().fold(0.0, f64::max))
+    }
+}
+
+/// The app.
+pub struct App {
+    pub session: Session,
+    pub commands: Commands,
+    /// Whether the 3D renderer is installed (a wgpu backend with our pipelines).
+    pub renderer_ok: bool,
+    pub persistence: bool,
+    pub frame_stats: FrameStats,
+    stats_path: Option<PathBuf>,
+}
+
+impl App {
+    /// The app as `handover` opens it: persisted settings, the demo or the given files.
+    pub fn new(cc: &eframe::CreationContext<'_>) -> App {
+        App::with_options(cc, AppOptions::default())
+    }
+
+    pub fn with_options(cc: &eframe::CreationContext<'_>, opts: AppOptions) -> App {
+        let ui: UiState = if opts.persistence {
+            cc.storage
+                .and_then(|s| eframe::get_value::<UiState>(s, UiState::KEY))
+                .map(UiState::sanitized)
+                .unwrap_or_default()
+        } else {
+            UiState::default()
+        };
+        let renderer_ok = cc.wgpu_render_state.as_ref().is_some_and(crate::render::Renderer3d::install);
+        let ctx = cc.egui_ctx.clone();
+        let repaint: session::Repaint = Arc::new(move || ctx.request_repaint());
+        let mut session = Session::new(ui, repaint);
+        session.auto_chain = opts.auto_chain && session.ui.auto_build_demo;
+        let mut commands = Commands::default();
+        if !opts.files.is_empty() {
+            commands.push(Command::OpenFiles(opts.files));
+        } else if opts.open_demo {
+            commands.push(Command::OpenDemo);
+        }
+        let mut app = App {
+            session,
+            commands,
+            renderer_ok,
+            persistence: opts.persistence,
+            frame_stats: FrameStats::default(),
+            stats_path: std::env::var_os("HANDOVER_FRAME_STATS").map(PathBuf::from),
+        };
+        app.apply_commands();
+        app
+    }
+
+    /// Applies the queued commands.
+    pub fn apply_commands(&mut self) {
+        for c in self.commands.take() {
+            self.session.apply(c);
+        }
+    }
+
+    /// Queues and applies one command at once (tests and the command line).
+    pub fn command(&mut self, c: Command) {
+        self.session.apply(c);
+    }
+
+    /// Waits for every background job and applies the results (tests: deterministic steps).
+    pub fn wait_for_jobs(&mut self) {
+        self.apply_commands();
+        self.session.wait_for_jobs();
+    }
+
+    fn shortcuts(&mut self, ctx: &egui::Context) {
+        if ctx.egui_wants_keyboard_input() {
+            return;
+        }
+        let (space, left, right, home, end, f) = ctx.input(|i| {
+            (
+                i.key_pressed(egui::Key::Space),
+                i.key_pressed(egui::Key::ArrowLeft),
+                i.key_pressed(egui::Key::ArrowRight),
+                i.key_pressed(egui::Key::Home),
+                i.key_pressed(egui::Key::End),
+                i.key_pressed(egui::Key::F),
+            )
+        });
+        let big = ctx.input(|i| i.modifiers.shift);
+        let step = if big { 10 } else { 1 };
+        if space {
+            self.commands.push(Command::TogglePlay);
+        }
+        if left {
+            self.commands.push(Command::Step(-step));
+        }
+        if right {
+            self.commands.push(Command::Step(step));
+        }
+        if home {
+            self.commands.push(Command::Seek(0));
+        }
+        if end {
+            self.commands.push(Command::Seek(usize::MAX));
+        }
+        if f {
+            self.commands.push(Command::FrameCamera);
+        }
+        let dropped: Vec<PathBuf> = ctx.input(|i| i.raw.dropped_files.iter().map(|d| d.path().to_path_buf()).filter(|p| !p.as_os_str().is_empty()).collect());
+        if !dropped.is_empty() {
+            self.commands.push(Command::OpenFiles(dropped));
+        }
+    }
+
+    fn write_stats(&self) {
+        let Some(path) = &self.stats_path else { return };
+        let lines: Vec<String> = self
+            .frame_stats
+            .recent
+            .iter()
+            .map(|(s, i)| format!("{:.3} {:.3}", s.as_secs_f64() * 1e3, i.as_secs_f64() * 1e3))
+            .collect();
+        let _ = std::fs::write(path, lines.join("\n") + "\n");
+    }
+}
+
+impl eframe::App for App {
+    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+        let start = Instant::now();
+        let ctx = ui.ctx().clone();
+        self.session.poll_jobs();
+        let dt = ctx.input(|i| i.stable_dt).min(0.25) as f64;
+        self.session.advance(dt);
+        self.shortcuts(&ctx);
+
+        panels::top_bar_ui(ui, &self.session, &mut self.commands, &self.frame_stats);
+        egui::Panel::left("handover_side").resizable(true).default_size(330.0).show(ui, |ui| {
+            egui::ScrollArea::vertical().show(ui, |ui| {
+                panels::side_ui(ui, &mut self.session, &mut self.commands);
+            });
+        });
+        egui::Panel::bottom("handover_bottom").resizable(true).default_size(230.0).show(ui, |ui| {
+            panels::timeline_ui(ui, &mut self.session, &mut self.commands);
+            if self.session.ui.show_plots {
+                plots::plots_ui(ui, &self.session, &mut self.commands);
+            }
+        });
+        egui::CentralPanel::default().show(ui, |ui| {
+            viewport::compare_ui(ui, &mut self.session, &mut self.commands, self.renderer_ok);
+        });
+
+        self.apply_commands();
+        if self.session.timeline.playing || self.session.any_job_running() {
+            ctx.request_repaint();
+        }
+        self.frame_stats.record(start, start.elapsed());
+    }
+
+    fn save(&mut self, storage: &mut dyn eframe::Storage) {
+        if self.persistence {
+            eframe::set_value(storage, UiState::KEY, &self.session.ui);
+        }
+        self.write_stats();
+    }
+
+    fn on_exit(&mut self) {
+        self.write_stats();
+    }
+}
 
 /// Opens the app window on `files`, or on the built-in demo when empty.
-pub fn run(_files: Vec<PathBuf>) -> anyhow::Result<()> {
-    anyhow::bail!("the app is not written yet")
+pub fn run(files: Vec<PathBuf>) -> anyhow::Result<()> {
+    let options = eframe::NativeOptions {
+        viewport: egui::ViewportBuilder::default()
+            .with_title("handover")
+            .with_inner_size([1280.0, 800.0])
+            .with_drag_and_drop(true),
+        // the 3D views do their own MSAA offscreen; egui's pass stays single-sampled
+        multisampling: 0,
+        persist_window: true,
+        ..Default::default()
+    };
+    let opts = AppOptions { files, ..AppOptions::default() };
+    eframe::run_native("handover", options, Box::new(move |cc| Ok(Box::new(App::with_options(cc, opts)))))
+        .map_err(|e| anyhow::anyhow!("cannot open the app window: {e}"))
 }

@@ -1,0 +1,424 @@
+//! The panels: data, pose database, marker search, export, the timeline and the top bar.
+//! Each `*_ui` function draws into a `&mut egui::Ui` and pushes [`Command`]s; none does work.
+
+use std::path::PathBuf;
+
+use crate::app::FrameStats;
+use crate::app::commands::{Command, Commands, ExportKind, Role};
+use crate::app::session::{Level, Session};
+use crate::app::state::{M_RANGE, P_PRESETS, SortKey, Split};
+use crate::layout::Side;
+
+/// Tooltips: what the numbers mean.
+pub mod tips {
+    pub const P: &str = "p: the number of poses in the database. The corpus frames are clustered \
+        with k-means into p groups and one captured frame represents each (the paper tries 50, 100, 500, 1000).";
+    pub const M: &str = "m: the number of hand markers kept at capture time. Every subset of m \
+        candidate markers is ranked by how well it finds the right pose in the database.";
+    pub const MEAN: &str = "Mean error: over the test frames, the mean distance (mm) between each \
+        reconstructed marker and the captured one, all candidate markers counted.";
+    pub const SIGMA: &str = "σ: standard deviation (mm) of the per-frame mean error over the test take.";
+    pub const SPREAD: &str = "Spread: mean distance (mm) between the set's markers on the hand; larger \
+        sets are less prone to occlusion and marker swaps (the paper's second criterion).";
+    pub const INERTIA: &str = "k-means inertia: the sum over corpus frames of the squared distance to \
+        their cluster's centre (mm²); lower means the p poses cover the corpus more closely.";
+    pub const MISSING: &str = "Missing: the share of frames in which the marker was not captured.";
+    pub const ROLE: &str = "Alignment: one of the three wrist markers that remove arm motion. \
+        Candidate: a hand marker the search may choose. Ignored: not used.";
+}
+
+fn fmt_mm(v: f64) -> String {
+    if v.is_finite() { format!("{v:.2}") } else { "–".into() }
+}
+
+fn pick_files(session: &mut Session) {
+    session.dialog_job.start("open dialog", &session.repaint.clone(), |_| {
+        Ok(rfd::FileDialog::new()
+            .add_filter("capture or character", &["c3d", "trc", "csv", "tsv", "bvh", "glb", "gltf"])
+            .pick_files()
+            .map(Command::OpenFiles))
+    });
+}
+
+fn save_dialog(session: &mut Session, name: &str, ext: &'static str, make: fn(PathBuf) -> Command) {
+    let name = name.to_string();
+    session.dialog_job.start("save dialog", &session.repaint.clone(), move |_| {
+        Ok(rfd::FileDialog::new().set_file_name(name).add_filter(ext, &[ext]).save_file().map(make))
+    });
+}
+
+/// Menu, running jobs and frame time.
+pub fn top_bar_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands, stats: &FrameStats) {
+    egui::Panel::top("handover_top").show(ui, |ui| {
+        ui.horizontal(|ui| {
+            ui.strong("handover");
+            ui.separator();
+            if ui.button("Demo").on_hover_text("Open the built-in demo hand").clicked() {
+                cmds.push(Command::OpenDemo);
+            }
+            ui.separator();
+            let running: Vec<&str> = [
+                ("demo", s.demo_job.running()),
+                ("opening", s.open_job.running()),
+                ("database", s.db_job.running()),
+                ("search", s.search_job.running()),
+                ("reconstruct", s.recon_job.running() || s.custom_job.running()),
+                ("sweep", s.sweep_job.running()),
+                ("export", s.export_job.running()),
+            ]
+            .into_iter()
+            .filter_map(|(n, r)| r.then_some(n))
+            .collect();
+            if running.is_empty() {
+                ui.label("idle");
+            } else {
+                ui.spinner();
+                ui.label(format!("running: {}", running.join(", ")));
+            }
+            ui.with_layout(egui::Layout::right_to_left(egui::Align::Center), |ui| {
+                let (mean, max) = stats.ui_ms();
+                ui.weak(format!("ui {mean:.1} ms (max {max:.1})"))
+                    .on_hover_text("CPU time spent building the UI per frame, over the last frames");
+            });
+        });
+    });
+}
+
+/// The side panel: messages, then every tool section.
+pub fn side_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
+    messages_ui(ui, s, cmds);
+    if s.ui.show_data {
+        egui::CollapsingHeader::new("Data").default_open(true).show(ui, |ui| data_ui(ui, s, cmds));
+    }
+    if s.ui.show_posedb {
+        egui::CollapsingHeader::new("Pose database").default_open(true).show(ui, |ui| posedb_ui(ui, s, cmds));
+    }
+    if s.ui.show_search {
+        egui::CollapsingHeader::new("Marker search").default_open(true).show(ui, |ui| search_ui(ui, s, cmds));
+    }
+    if s.ui.show_export {
+        egui::CollapsingHeader::new("Export").default_open(true).show(ui, |ui| export_ui(ui, s, cmds));
+    }
+    ui.separator();
+    ui.horizontal_wrapped(|ui| {
+        ui.checkbox(&mut s.ui.show_data, "data");
+        ui.checkbox(&mut s.ui.show_posedb, "database");
+        ui.checkbox(&mut s.ui.show_search, "search");
+        ui.checkbox(&mut s.ui.show_export, "export");
+        ui.checkbox(&mut s.ui.show_plots, "plots");
+    });
+}
+
+/// Import errors, job failures and export verdicts, dismissable.
+pub fn messages_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands) {
+    let start = s.messages.len().saturating_sub(6);
+    for (i, m) in s.messages.iter().enumerate().skip(start) {
+        ui.horizontal(|ui| {
+            if ui.small_button("×").on_hover_text("dismiss").clicked() {
+                cmds.push(Command::DismissMessage(i));
+            }
+            match m.level {
+                Level::Error => ui.colored_label(ui.visuals().error_fg_color, &m.text),
+                Level::Info => ui.label(&m.text),
+            };
+        });
+    }
+    if start < s.messages.len() {
+        ui.separator();
+    }
+}
+
+/// Files, split, hand side and the marker table.
+pub fn data_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
+    ui.horizontal(|ui| {
+        if ui.button("Open files…").on_hover_text("Corpus takes, a test take, a character (or drop files here)").clicked() {
+            pick_files(s);
+        }
+        if s.open_job.running() {
+            ui.spinner();
+        }
+        if s.data.demo {
+            ui.label("(built-in demo)");
+        }
+    });
+    egui::Grid::new("takes").striped(true).show(ui, |ui| {
+        ui.strong("take");
+        ui.strong("frames");
+        ui.strong("markers");
+        ui.strong("test");
+        ui.end_row();
+        for (i, t) in s.data.corpus.iter().enumerate() {
+            ui.label(&t.name);
+            ui.label(format!("{} @ {:.0} Hz", t.take.n_frames(), t.take.rate_hz));
+            ui.label(t.take.n_markers().to_string());
+            if ui.small_button("use as test").clicked() {
+                cmds.push(Command::SetTestTake(Some(i)));
+            }
+            ui.end_row();
+        }
+        if let Some(t) = &s.data.test {
+            ui.label(&t.name);
+            ui.label(format!("{} @ {:.0} Hz", t.take.n_frames(), t.take.rate_hz));
+            ui.label(t.take.n_markers().to_string());
+            if ui.small_button("back to corpus").clicked() {
+                cmds.push(Command::SetTestTake(None));
+            }
+            ui.end_row();
+        }
+    });
+    match &s.data.character {
+        Some(c) => ui.label(format!("character: {} ({} KB)", c.name, c.bytes.len() / 1024)),
+        None => ui.weak("character: none (open a .glb)"),
+    };
+    ui.horizontal(|ui| {
+        ui.label("test sequence:");
+        let mut by_take = matches!(s.ui.split, Split::ByTake);
+        if ui.radio_value(&mut by_take, true, "separate take").changed()
+            | ui.radio_value(&mut by_take, false, "last part of the corpus").changed()
+        {
+            s.ui.split = if by_take { Split::ByTake } else { Split::FrameRange { test_fraction: 0.2 } };
+        }
+    });
+    if let Split::FrameRange { test_fraction } = &mut s.ui.split {
+        ui.add(egui::Slider::new(test_fraction, 0.05..=0.9).text("test share of frames"));
+    }
+    ui.horizontal(|ui| {
+        ui.label("hand:");
+        for side in [Side::Left, Side::Right] {
+            if ui.selectable_label(s.ui.side == side, format!("{side:?}")).clicked() && s.ui.side != side {
+                cmds.push(Command::SetSide(side));
+            }
+        }
+        if let Some(p) = &s.data.preset {
+            ui.weak(format!("layout: {p}"));
+        }
+    });
+    let Some(first) = s.data.corpus.first().or(s.data.test.as_ref()).map(|t| t.take.clone()) else {
+        ui.weak("no takes open");
+        return;
+    };
+    egui::ScrollArea::vertical().id_salt("markers").max_height(220.0).show(ui, |ui| {
+        egui::Grid::new("marker_table").striped(true).num_columns(3).show(ui, |ui| {
+            ui.strong("marker");
+            ui.strong("missing %").on_hover_text(tips::MISSING);
+            ui.strong("role").on_hover_text(tips::ROLE);
+            ui.end_row();
+            for (m, name) in first.markers.iter().enumerate() {
+                ui.label(name);
+                ui.label(format!("{:.1}", first.missing_fraction(m) * 100.0));
+                let current = s.role_of(name);
+                let mut role = current;
+                egui::ComboBox::from_id_salt(("role", m)).selected_text(format!("{role:?}")).show_ui(ui, |ui| {
+                    for r in [Role::Alignment, Role::Candidate, Role::Ignored] {
+                        ui.selectable_value(&mut role, r, format!("{r:?}"));
+                    }
+                });
+                if role != current {
+                    cmds.push(Command::SetRole { marker: name.clone(), role });
+                }
+                ui.end_row();
+            }
+        });
+    });
+    if s.data.layout(s.ui.side).is_none() {
+        ui.colored_label(ui.visuals().warn_fg_color, "roles need 3 alignment markers and at least 1 candidate");
+    }
+}
+
+/// p, build/cancel with progress, the database's numbers, save/load.
+pub fn posedb_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
+    ui.horizontal(|ui| {
+        ui.add(egui::Slider::new(&mut s.ui.p, 10..=2000).logarithmic(true).text("p")).on_hover_text(tips::P);
+    });
+    ui.horizontal(|ui| {
+        for p in P_PRESETS {
+            if ui.selectable_label(s.ui.p == p, p.to_string()).on_hover_text(tips::P).clicked() {
+                s.ui.p = p;
+            }
+        }
+    });
+    ui.horizontal(|ui| {
+        if s.db_job.running() {
+            if ui.button("Cancel").clicked() {
+                cmds.push(Command::CancelDb);
+            }
+            ui.add(egui::ProgressBar::new(s.db_job.progress()).show_percentage());
+        } else if ui.button("Build database").on_hover_text(tips::P).clicked() {
+            cmds.push(Command::BuildDb);
+        }
+    });
+    match &s.db {
+        Some(db) => {
+            ui.label(format!("p = {} poses, {} markers, from {} corpus frames", db.info.p, db.info.markers.len(), db.info.corpus_frames));
+            ui.label(format!("inertia {:.3e} mm²", db.info.inertia_mm2)).on_hover_text(tips::INERTIA);
+        }
+        None => {
+            ui.weak("no database yet");
+        }
+    }
+    ui.horizontal(|ui| {
+        if ui.add_enabled(s.db.is_some(), egui::Button::new("Save…")).clicked() {
+            save_dialog(s, "hand.posedb", "posedb", Command::SaveDb);
+        }
+        if ui.button("Load…").clicked() {
+            s.dialog_job.start("open dialog", &s.repaint.clone(), |_| {
+                Ok(rfd::FileDialog::new().add_filter("posedb", &["posedb"]).pick_file().map(Command::LoadDb))
+            });
+        }
+    });
+}
+
+/// m, run/cancel, the ranked table, the spread re-rank, the picked set.
+pub fn search_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
+    ui.add(egui::Slider::new(&mut s.ui.m, M_RANGE).text("m")).on_hover_text(tips::M);
+    ui.horizontal(|ui| {
+        if s.search_job.running() {
+            if ui.button("Cancel").clicked() {
+                cmds.push(Command::CancelSearch);
+            }
+            ui.add(egui::ProgressBar::new(s.search_job.progress()).show_percentage());
+        } else if ui.add_enabled(s.db.is_some(), egui::Button::new("Run search")).on_hover_text(tips::M).clicked() {
+            cmds.push(Command::RunSearch);
+        }
+        ui.checkbox(&mut s.ui.spread_rerank, "spread re-rank").on_hover_text(tips::SPREAD);
+    });
+    if let Some(res) = &s.search {
+        ui.label(format!("{} sets of m = {} ranked (p = {})", res.rows.len(), res.m, res.p));
+        let order = s.display_rows();
+        let rows = &res.rows;
+        let mut sort = |ui: &mut egui::Ui, key: SortKey, label: &str, tip: &str| {
+            let arrow = if s.ui.sort == key { if s.ui.sort_descending { " ⏷" } else { " ⏶" } } else { "" };
+            if ui.add(egui::Button::new(format!("{label}{arrow}")).frame(false)).on_hover_text(tip).clicked() {
+                if s.ui.sort == key {
+                    s.ui.sort_descending = !s.ui.sort_descending;
+                } else {
+                    s.ui.sort = key;
+                    s.ui.sort_descending = false;
+                }
+            }
+        };
+        egui::ScrollArea::vertical().id_salt("ranked").max_height(220.0).show(ui, |ui| {
+            egui::Grid::new("ranked_table").striped(true).num_columns(5).show(ui, |ui| {
+                sort(ui, SortKey::Rank, "#", "rank by mean error");
+                ui.strong("set");
+                sort(ui, SortKey::Mean, "mean mm", tips::MEAN);
+                sort(ui, SortKey::Sigma, "σ mm", tips::SIGMA);
+                sort(ui, SortKey::Spread, "spread mm", tips::SPREAD);
+                ui.end_row();
+                for &i in order.iter().take(200) {
+                    let r = &rows[i];
+                    let selected = s.selected_row == Some(i) && s.custom.picks.is_empty();
+                    if ui.selectable_label(selected, format!("{}", i + 1)).clicked() {
+                        cmds.push(Command::SelectRow(i));
+                    }
+                    if ui.selectable_label(selected, r.markers.join(", ")).clicked() {
+                        cmds.push(Command::SelectRow(i));
+                    }
+                    ui.label(fmt_mm(r.mean_mm));
+                    ui.label(fmt_mm(r.sigma_mm));
+                    ui.label(fmt_mm(r.spread_mm));
+                    ui.end_row();
+                }
+            });
+        });
+    } else if !s.search_job.running() {
+        ui.weak("no search yet");
+    }
+    ui.separator();
+    ui.label("Picked set (click markers on the ground-truth hand):");
+    if s.custom.picks.is_empty() {
+        ui.weak("none");
+    } else {
+        ui.horizontal_wrapped(|ui| {
+            for p in s.custom.picks.clone() {
+                if ui.small_button(format!("{p} ×")).clicked() {
+                    cmds.push(Command::TogglePick(p));
+                }
+            }
+            if ui.small_button("clear").clicked() {
+                cmds.push(Command::ClearPicks);
+            }
+        });
+        match &s.custom.result {
+            Some(r) => {
+                ui.label(format!("picked: mean {} mm (σ {})", fmt_mm(r.mean_mm), fmt_mm(r.sigma_mm)))
+                    .on_hover_text(tips::MEAN);
+            }
+            None if s.custom_job.running() => {
+                ui.horizontal(|ui| {
+                    ui.spinner();
+                    ui.label("evaluating…");
+                });
+            }
+            None => {
+                ui.weak("not evaluated (build a database first)");
+            }
+        }
+        if let Some(best) =
+            s.search.as_ref().filter(|r| r.m == s.custom.picks.len()).and_then(|r| r.rows.first())
+        {
+            ui.label(format!("best of m = {}: {} mm ({})", best.markers.len(), fmt_mm(best.mean_mm), best.markers.join(", ")));
+        }
+    }
+}
+
+/// Export of the fitted character and the synthesized markers.
+pub fn export_ui(ui: &mut egui::Ui, s: &mut Session, _cmds: &mut Commands) {
+    let ready = s.recon.is_some() || s.custom.result.is_some();
+    if !ready {
+        ui.weak("select a marker set to export its reconstruction");
+    }
+    ui.horizontal_wrapped(|ui| {
+        if ui.add_enabled(ready && s.data.character.is_some(), egui::Button::new("Character GLB…")).clicked() {
+            save_dialog(s, "hand.glb", "glb", |p| Command::Export { kind: ExportKind::CharacterGlb, path: p });
+        }
+        if ui.add_enabled(ready, egui::Button::new("Markers TRC…")).clicked() {
+            save_dialog(s, "synth.trc", "trc", |p| Command::Export { kind: ExportKind::MarkersTrc, path: p });
+        }
+        if ui.add_enabled(ready, egui::Button::new("Markers C3D…")).clicked() {
+            save_dialog(s, "synth.c3d", "c3d", |p| Command::Export { kind: ExportKind::MarkersC3d, path: p });
+        }
+    });
+    if s.export_job.running() {
+        ui.horizontal(|ui| {
+            ui.spinner();
+            ui.label("exporting…");
+        });
+    }
+    for (p, verdict) in s.exports.iter().rev().take(4) {
+        ui.label(format!("{}: {verdict}", p.display()));
+    }
+}
+
+/// Play/pause, stepping, speed, loop, scrubbing, view toggles.
+pub fn timeline_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
+    let n = s.n_frames();
+    ui.horizontal(|ui| {
+        let label = if s.timeline.playing { "⏸ Pause" } else { "▶ Play" };
+        if ui.button(label).on_hover_text("space").clicked() {
+            cmds.push(Command::TogglePlay);
+        }
+        if ui.button("⏴").on_hover_text("previous frame (←, shift: 10)").clicked() {
+            cmds.push(Command::Step(-1));
+        }
+        if ui.button("⏵").on_hover_text("next frame (→, shift: 10)").clicked() {
+            cmds.push(Command::Step(1));
+        }
+        let mut f = s.timeline.frame;
+        let slider = ui.add_enabled(n > 0, egui::Slider::new(&mut f, 0..=n.saturating_sub(1)).text("frame"));
+        if slider.changed() {
+            cmds.push(Command::Seek(f));
+        }
+        let rate = s.truth().map_or(120.0, |t| t.rate_hz);
+        ui.label(format!("{} / {}  ({:.2} s)", s.timeline.frame, n, s.timeline.frame as f64 / rate));
+        ui.add(egui::DragValue::new(&mut s.ui.speed).range(0.05..=8.0).speed(0.05).suffix("×")).on_hover_text("playback speed");
+        ui.checkbox(&mut s.ui.looping, "loop");
+        ui.separator();
+        ui.checkbox(&mut s.ui.overlay, "overlay").on_hover_text("draw the synthesized hand over the ground truth");
+        ui.checkbox(&mut s.ui.error_colors, "error colours")
+            .on_hover_text("colour synthesized markers from green (0 mm) to red (20 mm and more)");
+        if ui.button("frame hand").on_hover_text("F").clicked() {
+            cmds.push(Command::FrameCamera);
+        }
+    });
+}

@@ -1,0 +1,147 @@
+//! The UI state the app persists between runs (eframe storage): settings and view choices
+//! only. Loaded data and computed results live in [`crate::app::session`] and are never stored.
+
+use serde::{Deserialize, Serialize};
+
+use crate::layout::Side;
+use crate::render::OrbitCamera;
+
+/// Presets for the pose-database size p (the paper's Table 1).
+pub const P_PRESETS: [usize; 4] = [50, 100, 500, 1000];
+/// The range of marker-set sizes m offered.
+pub const M_RANGE: std::ops::RangeInclusive<usize> = 1..=8;
+
+/// How the test take is chosen when the data has no separate test file.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum Split {
+    /// Corpus takes are the database, the test take is a take of its own.
+    ByTake,
+    /// The last `test_fraction` of the (single) corpus take's frames is the test sequence.
+    FrameRange { test_fraction: f32 },
+}
+
+/// Which column the ranked table is sorted by.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum SortKey {
+    Rank,
+    Mean,
+    Sigma,
+    Spread,
+}
+
+/// The persisted settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct UiState {
+    /// Pose database size.
+    pub p: usize,
+    /// Marker-set size searched.
+    pub m: usize,
+    /// Hand to work on.
+    pub side: Side,
+    pub split: Split,
+    pub show_data: bool,
+    pub show_posedb: bool,
+    pub show_search: bool,
+    pub show_export: bool,
+    pub show_plots: bool,
+    pub show_character: bool,
+    /// One camera shared by the ground-truth and synthesized views.
+    pub camera: OrbitCamera,
+    /// Playback speed factor (1 = the take's rate).
+    pub speed: f32,
+    pub looping: bool,
+    /// Draw the synthesized hand over the ground truth in one view.
+    pub overlay: bool,
+    /// Colour synthesized markers by their error.
+    pub error_colors: bool,
+    /// Rank the top sets by spread (the paper's distance criterion) instead of error.
+    pub spread_rerank: bool,
+    pub sort: SortKey,
+    pub sort_descending: bool,
+    /// Build a small database at start when the demo opens.
+    pub auto_build_demo: bool,
+}
+
+impl Default for UiState {
+    fn default() -> Self {
+        UiState {
+            p: 100,
+            m: 3,
+            side: Side::Right,
+            split: Split::ByTake,
+            show_data: true,
+            show_posedb: true,
+            show_search: true,
+            show_export: true,
+            show_plots: true,
+            show_character: true,
+            camera: OrbitCamera::default(),
+            speed: 1.0,
+            looping: true,
+            overlay: false,
+            error_colors: true,
+            spread_rerank: false,
+            sort: SortKey::Rank,
+            sort_descending: false,
+            auto_build_demo: true,
+        }
+    }
+}
+
+impl UiState {
+    /// The eframe storage key.
+    pub const KEY: &'static str = "handover.ui";
+
+    /// Clamps values a hand-edited or older storage could hold out of range.
+    pub fn sanitized(mut self) -> UiState {
+        self.p = self.p.clamp(1, 100_000);
+        self.m = self.m.clamp(*M_RANGE.start(), *M_RANGE.end());
+        if !(self.speed.is_finite() && self.speed > 0.0) {
+            self.speed = 1.0;
+        }
+        self.speed = self.speed.clamp(0.05, 8.0);
+        let c = &mut self.camera;
+        if !(c.distance_mm.is_finite() && c.distance_mm > 0.0)
+            || !c.target_mm.iter().all(|v| v.is_finite())
+            || !(c.fov_y > 0.05 && c.fov_y < 3.0)
+        {
+            *c = OrbitCamera::default();
+        }
+        if let Split::FrameRange { test_fraction } = &mut self.split {
+            if !test_fraction.is_finite() {
+                *test_fraction = 0.2;
+            }
+            *test_fraction = test_fraction.clamp(0.05, 0.9);
+        }
+        self
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn round_trips_through_json_and_fills_missing_fields() {
+        let mut s = UiState { p: 500, m: 6, side: Side::Left, overlay: true, ..Default::default() };
+        s.camera.yaw = 1.25;
+        let json = serde_json::to_string(&s).unwrap();
+        let back: UiState = serde_json::from_str(&json).unwrap();
+        assert_eq!(back, s);
+        let partial: UiState = serde_json::from_str(r#"{"p": 50}"#).unwrap();
+        assert_eq!(partial.p, 50);
+        assert_eq!(partial.m, UiState::default().m);
+    }
+
+    #[test]
+    fn sanitizes_out_of_range_values() {
+        let mut s = UiState { p: 0, m: 40, speed: f32::NAN, ..Default::default() };
+        s.camera.distance_mm = -3.0;
+        s.split = Split::FrameRange { test_fraction: 7.0 };
+        let s = s.sanitized();
+        assert_eq!((s.p, s.m, s.speed), (1, 8, 1.0));
+        assert_eq!(s.camera, OrbitCamera::default());
+        assert_eq!(s.split, Split::FrameRange { test_fraction: 0.9 });
+    }
+}

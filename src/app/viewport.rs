@@ -1,0 +1,206 @@
+//! The 3D views: ground truth and synthesized hand side by side (or overlaid) under one shared
+//! orbit/pan/zoom camera, markers picked by clicking (a CPU ray pick against marker positions).
+
+use std::sync::Arc;
+
+use glam::{Vec2, Vec3};
+
+use crate::app::commands::{Command, Commands, Role};
+use crate::app::session::Session;
+use crate::render::scene::{self, DrawList, bones_from_places, error_color, palette};
+use crate::render::{ViewCallback, ViewFrame};
+use crate::take::Take;
+
+/// View ids (the renderer keeps one offscreen target per id).
+pub const TRUTH_VIEW: u64 = 1;
+pub const SYNTH_VIEW: u64 = 2;
+
+/// Marker radius in the views, mm.
+pub const MARKER_MM: f32 = 6.0;
+/// Error (mm) drawn fully red in error colours.
+pub const ERROR_RED_MM: f32 = 20.0;
+
+/// Draw list of the ground-truth hand at frame `f`.
+pub fn truth_draw(s: &Session, truth: &Take, f: usize, grid_y: f32) -> DrawList {
+    let mut dl = DrawList::default();
+    let center = Vec3::from_array(s.ui.camera.target_mm);
+    dl.grid(center, grid_y, 50.0, 16);
+    let bones = bones_from_places(&truth.markers, &s.data.places);
+    dl.bones(truth, f, &bones, palette::BONE);
+    let hl = s.highlighted();
+    dl.markers(truth, f, |m| {
+        let name = &truth.markers[m];
+        if hl.contains(name) {
+            return Some((palette::PICKED, MARKER_MM * 1.45));
+        }
+        match s.role_of(name) {
+            Role::Alignment => Some((palette::ALIGN, MARKER_MM * 0.9)),
+            Role::Candidate => Some((palette::TRUTH, MARKER_MM)),
+            Role::Ignored => Some((palette::IGNORED, MARKER_MM * 0.6)),
+        }
+    });
+    dl
+}
+
+/// Adds the synthesized hand at frame `f` (error-coloured against `truth` when asked).
+pub fn add_synth(dl: &mut DrawList, s: &Session, synth: &Take, truth: &Take, f: usize) {
+    let bones = bones_from_places(&synth.markers, &s.data.places);
+    dl.bones(synth, f, &bones, palette::SYNTH);
+    let hl = s.highlighted();
+    dl.markers(synth, f, |m| {
+        let name = &synth.markers[m];
+        let r = if hl.contains(name) { MARKER_MM * 1.45 } else { MARKER_MM };
+        let color = if s.ui.error_colors {
+            let err = truth
+                .marker_index(name)
+                .and_then(|t| truth.get(f, t))
+                .zip(synth.get(f, m))
+                .map(|(a, b)| (a - b).length());
+            err.map_or(palette::SYNTH, |e| error_color(e, ERROR_RED_MM))
+        } else if hl.contains(name) {
+            palette::PICKED
+        } else {
+            palette::SYNTH
+        };
+        Some((color, r))
+    });
+}
+
+/// A floor just below the take's lowest sample.
+fn grid_height(truth: &Take) -> f32 {
+    scene::bounds(truth).map_or(0.0, |(c, r)| c.y - r)
+}
+
+/// The compare area: two views (or one overlaid), sharing the camera.
+pub fn compare_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands, renderer_ok: bool) {
+    let Some(truth) = s.truth() else {
+        ui.centered_and_justified(|ui| {
+            ui.label("Open the demo or capture files (drop them here) to see the hand.");
+        });
+        return;
+    };
+    let f = s.timeline.frame.min(truth.n_frames().saturating_sub(1));
+    let gy = grid_height(&truth);
+    let synth = s.custom.result.as_ref().or(s.recon.as_ref()).map(|r| r.synth.clone());
+    let avail = ui.available_rect_before_wrap();
+    let (rects, overlay) = if s.ui.overlay {
+        (vec![avail], true)
+    } else {
+        let half = avail.width() / 2.0 - 2.0;
+        let l = egui::Rect::from_min_size(avail.min, egui::vec2(half, avail.height()));
+        let r = egui::Rect::from_min_size(egui::pos2(avail.max.x - half, avail.min.y), egui::vec2(half, avail.height()));
+        (vec![l, r], false)
+    };
+    ui.allocate_rect(avail, egui::Sense::hover());
+    let mut truth_dl = truth_draw(s, &truth, f, gy);
+    let mut synth_dl = DrawList::default();
+    if let Some(sy) = &synth {
+        if overlay {
+            add_synth(&mut truth_dl, s, sy, &truth, f);
+        } else {
+            synth_dl.grid(Vec3::from_array(s.ui.camera.target_mm), gy, 50.0, 16);
+            add_synth(&mut synth_dl, s, sy, &truth, f);
+        }
+    }
+    let views: Vec<(u64, egui::Rect, DrawList, String)> = if overlay {
+        vec![(TRUTH_VIEW, rects[0], truth_dl, "ground truth (blue) + synthesized (orange)".into())]
+    } else {
+        let label = match (&s.custom.result, &s.recon) {
+            (Some(c), _) => format!("synthesized from picked {}", c.set.join(", ")),
+            (None, Some(r)) => format!("synthesized from {}", r.set.join(", ")),
+            _ if s.recon_job.running() || s.custom_job.running() => "synthesized: reconstructing…".into(),
+            _ => "synthesized: select a marker set".into(),
+        };
+        vec![(TRUTH_VIEW, rects[0], truth_dl, "ground truth".into()), (SYNTH_VIEW, rects[1], synth_dl, label)]
+    };
+    for (id, rect, dl, label) in views {
+        let resp = ui.interact(rect, ui.scope_id().with(("view", id)), egui::Sense::click_and_drag());
+        camera_input(ui, &resp, s);
+        if id == TRUTH_VIEW && resp.clicked() {
+            if let Some(pos) = resp.interact_pointer_pos() {
+                if let Some(name) = pick_marker(s, &truth, f, rect, pos) {
+                    cmds.push(Command::TogglePick(name));
+                }
+            }
+        }
+        let painter = ui.painter_at(rect);
+        if renderer_ok {
+            let frame = ViewFrame { view_id: id, draw: Arc::new(dl), camera: s.ui.camera, clear: palette::BACKGROUND };
+            painter.add(ViewCallback::paint_callback(rect, frame));
+        } else {
+            painter.rect_filled(rect, 0.0, egui::Color32::from_gray(28));
+            painter.text(
+                rect.center(),
+                egui::Align2::CENTER_CENTER,
+                "3D view needs the wgpu renderer",
+                egui::FontId::proportional(14.0),
+                egui::Color32::GRAY,
+            );
+        }
+        painter.text(
+            rect.left_top() + egui::vec2(8.0, 6.0),
+            egui::Align2::LEFT_TOP,
+            label,
+            egui::FontId::proportional(14.0),
+            egui::Color32::from_gray(220),
+        );
+        if id == TRUTH_VIEW {
+            painter.text(
+                rect.left_bottom() + egui::vec2(8.0, -6.0),
+                egui::Align2::LEFT_BOTTOM,
+                "drag: orbit · right/shift-drag: pan · scroll: zoom · click a marker: pick",
+                egui::FontId::proportional(11.0),
+                egui::Color32::from_gray(150),
+            );
+        }
+    }
+}
+
+fn camera_input(ui: &egui::Ui, resp: &egui::Response, s: &mut Session) {
+    let cam = &mut s.ui.camera;
+    let shift = ui.input(|i| i.modifiers.shift);
+    if resp.dragged_by(egui::PointerButton::Primary) && !shift {
+        let d = resp.drag_delta();
+        cam.orbit(d.x * 0.01, d.y * 0.01);
+    } else if resp.dragged_by(egui::PointerButton::Secondary)
+        || resp.dragged_by(egui::PointerButton::Middle)
+        || (resp.dragged_by(egui::PointerButton::Primary) && shift)
+    {
+        let d = resp.drag_delta();
+        cam.pan(Vec2::new(d.x, d.y), resp.rect.height());
+    }
+    if resp.hovered() {
+        let scroll = ui.input(|i| i.smooth_scroll_delta.y);
+        if scroll != 0.0 {
+            cam.zoom((scroll * 0.003).exp());
+        }
+    }
+}
+
+/// The candidate marker under `pos` in the view `rect`, if any.
+pub fn pick_marker(s: &Session, truth: &Take, f: usize, rect: egui::Rect, pos: egui::Pos2) -> Option<String> {
+    let ndc = Vec2::new(
+        (pos.x - rect.min.x) / rect.width() * 2.0 - 1.0,
+        1.0 - (pos.y - rect.min.y) / rect.height() * 2.0,
+    );
+    let aspect = rect.width() / rect.height().max(1.0);
+    let (o, d) = s.ui.camera.ray(ndc, aspect);
+    let candidates = s.data.candidates();
+    let pts: Vec<(usize, Vec3)> = (0..truth.n_markers())
+        .filter(|&m| candidates.contains(&truth.markers[m]))
+        .filter_map(|m| truth.get(f, m).map(|p| (m, p)))
+        .collect();
+    scene::pick(&pts, o, d, MARKER_MM * 1.6).map(|m| truth.markers[m].clone())
+}
+
+/// Where a marker of the ground truth appears on screen (tests click there).
+pub fn marker_screen_pos(s: &Session, truth: &Take, f: usize, rect: egui::Rect, marker: &str) -> Option<egui::Pos2> {
+    let m = truth.marker_index(marker)?;
+    let p = truth.get(f, m)?;
+    let aspect = rect.width() / rect.height().max(1.0);
+    let ndc = s.ui.camera.project(p, aspect)?;
+    Some(egui::pos2(
+        rect.min.x + (ndc.x + 1.0) * 0.5 * rect.width(),
+        rect.min.y + (1.0 - ndc.y) * 0.5 * rect.height(),
+    ))
+}
