@@ -34,7 +34,10 @@ pub enum Command {
     OpenFiles(Vec<PathBuf>),
     /// Replace the data with the built-in demo.
     OpenDemo,
-    SetRole { marker: String, role: Role },
+    SetRole {
+        marker: String,
+        role: Role,
+    },
     SetSide(Side),
     /// Mark corpus take `index` as the test take (or back).
     SetTestTake(Option<usize>),
@@ -59,7 +62,10 @@ pub enum Command {
     Seek(usize),
     /// Frame the camera on the current hand.
     FrameCamera,
-    Export { kind: ExportKind, path: PathBuf },
+    Export {
+        kind: ExportKind,
+        path: PathBuf,
+    },
     DismissMessage(usize),
 }
 

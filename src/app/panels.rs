@@ -131,7 +131,11 @@ pub fn messages_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands) {
 /// Files, split, hand side and the marker table.
 pub fn data_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
     ui.horizontal(|ui| {
-        if ui.button("Open files…").on_hover_text("Corpus takes, a test take, a character (or drop files here)").clicked() {
+        if ui
+            .button("Open files…")
+            .on_hover_text("Corpus takes, a test take, a character (or drop files here)")
+            .clicked()
+        {
             pick_files(s);
         }
         if s.open_job.running() {
@@ -207,12 +211,16 @@ pub fn data_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
                 ui.label(name);
                 ui.label(format!("{:.1}", first.missing_fraction(m) * 100.0));
                 let current = s.role_of(name);
-                let mut role = current;
-                egui::ComboBox::from_id_salt(("role", m)).selected_text(format!("{role:?}")).show_ui(ui, |ui| {
-                    for r in [Role::Alignment, Role::Candidate, Role::Ignored] {
-                        ui.selectable_value(&mut role, r, format!("{r:?}"));
-                    }
-                });
+                let next = match current {
+                    Role::Alignment => Role::Candidate,
+                    Role::Candidate => Role::Ignored,
+                    Role::Ignored => Role::Alignment,
+                };
+                let role = if ui.button(format!("{current:?}")).on_hover_text(tips::ROLE).clicked() {
+                    next
+                } else {
+                    current
+                };
                 if role != current {
                     cmds.push(Command::SetRole { marker: name.clone(), role });
                 }
@@ -221,7 +229,10 @@ pub fn data_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
         });
     });
     if s.data.layout(s.ui.side).is_none() {
-        ui.colored_label(ui.visuals().warn_fg_color, "roles need 3 alignment markers and at least 1 candidate");
+        ui.colored_label(
+            ui.visuals().warn_fg_color,
+            "roles need 3 alignment markers and at least 1 candidate",
+        );
     }
 }
 
@@ -249,7 +260,12 @@ pub fn posedb_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
     });
     match &s.db {
         Some(db) => {
-            ui.label(format!("p = {} poses, {} markers, from {} corpus frames", db.info.p, db.info.markers.len(), db.info.corpus_frames));
+            ui.label(format!(
+                "p = {} poses, {} markers, from {} corpus frames",
+                db.info.p,
+                db.info.markers.len(),
+                db.info.corpus_frames
+            ));
             ui.label(format!("inertia {:.3e} mm²", db.info.inertia_mm2)).on_hover_text(tips::INERTIA);
         }
         None => {
@@ -277,7 +293,11 @@ pub fn search_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
                 cmds.push(Command::CancelSearch);
             }
             ui.add(egui::ProgressBar::new(s.search_job.progress()).show_percentage());
-        } else if ui.add_enabled(s.db.is_some(), egui::Button::new("Run search")).on_hover_text(tips::M).clicked() {
+        } else if ui
+            .add_enabled(s.db.is_some(), egui::Button::new("Run search"))
+            .on_hover_text(tips::M)
+            .clicked()
+        {
             cmds.push(Command::RunSearch);
         }
         ui.checkbox(&mut s.ui.spread_rerank, "spread re-rank").on_hover_text(tips::SPREAD);
@@ -287,8 +307,9 @@ pub fn search_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
         let order = s.display_rows();
         let rows = &res.rows;
         let mut sort = |ui: &mut egui::Ui, key: SortKey, label: &str, tip: &str| {
-            let arrow = if s.ui.sort == key { if s.ui.sort_descending { " ⏷" } else { " ⏶" } } else { "" };
-            if ui.add(egui::Button::new(format!("{label}{arrow}")).frame(false)).on_hover_text(tip).clicked() {
+            let arrow = if s.ui.sort == key { if s.ui.sort_descending { " v" } else { " ^" } } else { "" };
+            if ui.add(egui::Button::new(format!("{label}{arrow}")).frame(false)).on_hover_text(tip).clicked()
+            {
                 if s.ui.sort == key {
                     s.ui.sort_descending = !s.ui.sort_descending;
                 } else {
@@ -357,7 +378,12 @@ pub fn search_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
         if let Some(best) =
             s.search.as_ref().filter(|r| r.m == s.custom.picks.len()).and_then(|r| r.rows.first())
         {
-            ui.label(format!("best of m = {}: {} mm ({})", best.markers.len(), fmt_mm(best.mean_mm), best.markers.join(", ")));
+            ui.label(format!(
+                "best of m = {}: {} mm ({})",
+                best.markers.len(),
+                fmt_mm(best.mean_mm),
+                best.markers.join(", ")
+            ));
         }
     }
 }
@@ -369,8 +395,12 @@ pub fn export_ui(ui: &mut egui::Ui, s: &mut Session, _cmds: &mut Commands) {
         ui.weak("select a marker set to export its reconstruction");
     }
     ui.horizontal_wrapped(|ui| {
-        if ui.add_enabled(ready && s.data.character.is_some(), egui::Button::new("Character GLB…")).clicked() {
-            save_dialog(s, "hand.glb", "glb", |p| Command::Export { kind: ExportKind::CharacterGlb, path: p });
+        if ui.add_enabled(ready && s.data.character.is_some(), egui::Button::new("Character GLB…")).clicked()
+        {
+            save_dialog(s, "hand.glb", "glb", |p| Command::Export {
+                kind: ExportKind::CharacterGlb,
+                path: p,
+            });
         }
         if ui.add_enabled(ready, egui::Button::new("Markers TRC…")).clicked() {
             save_dialog(s, "synth.trc", "trc", |p| Command::Export { kind: ExportKind::MarkersTrc, path: p });
@@ -393,15 +423,15 @@ pub fn export_ui(ui: &mut egui::Ui, s: &mut Session, _cmds: &mut Commands) {
 /// Play/pause, stepping, speed, loop, scrubbing, view toggles.
 pub fn timeline_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
     let n = s.n_frames();
-    ui.horizontal(|ui| {
-        let label = if s.timeline.playing { "⏸ Pause" } else { "▶ Play" };
+    ui.horizontal_wrapped(|ui| {
+        let label = if s.timeline.playing { "Pause" } else { "Play" };
         if ui.button(label).on_hover_text("space").clicked() {
             cmds.push(Command::TogglePlay);
         }
-        if ui.button("⏴").on_hover_text("previous frame (←, shift: 10)").clicked() {
+        if ui.button("<").on_hover_text("previous frame (←, shift: 10)").clicked() {
             cmds.push(Command::Step(-1));
         }
-        if ui.button("⏵").on_hover_text("next frame (→, shift: 10)").clicked() {
+        if ui.button(">").on_hover_text("next frame (→, shift: 10)").clicked() {
             cmds.push(Command::Step(1));
         }
         let mut f = s.timeline.frame;
@@ -411,10 +441,12 @@ pub fn timeline_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
         }
         let rate = s.truth().map_or(120.0, |t| t.rate_hz);
         ui.label(format!("{} / {}  ({:.2} s)", s.timeline.frame, n, s.timeline.frame as f64 / rate));
-        ui.add(egui::DragValue::new(&mut s.ui.speed).range(0.05..=8.0).speed(0.05).suffix("×")).on_hover_text("playback speed");
+        ui.add(egui::DragValue::new(&mut s.ui.speed).range(0.05..=8.0).speed(0.05).suffix("×"))
+            .on_hover_text("playback speed");
         ui.checkbox(&mut s.ui.looping, "loop");
         ui.separator();
-        ui.checkbox(&mut s.ui.overlay, "overlay").on_hover_text("draw the synthesized hand over the ground truth");
+        ui.checkbox(&mut s.ui.overlay, "overlay")
+            .on_hover_text("draw the synthesized hand over the ground truth");
         ui.checkbox(&mut s.ui.error_colors, "error colours")
             .on_hover_text("colour synthesized markers from green (0 mm) to red (20 mm and more)");
         if ui.button("frame hand").on_hover_text("F").clicked() {

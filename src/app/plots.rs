@@ -49,11 +49,7 @@ pub fn per_frame_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands, height:
                 p.line(Line::new("picked", pts));
             }
             p.vline(VLine::new("frame", s.timeline.frame as f64));
-            if p.response().clicked() {
-                p.pointer_coordinate().map(|c| c.x)
-            } else {
-                None
-            }
+            if p.response().clicked() { p.pointer_coordinate().map(|c| c.x) } else { None }
         });
     if let Some(x) = resp.inner {
         if x.is_finite() && x >= 0.0 {
@@ -64,7 +60,8 @@ pub fn per_frame_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands, height:
 
 /// Mean error per candidate marker (mm); the selected set's markers stand out.
 pub fn per_marker_ui(ui: &mut egui::Ui, s: &Session, height: f32) {
-    ui.label("error per marker (mm)").on_hover_text("Mean over test frames of each reconstructed marker's error");
+    ui.label("error per marker (mm)")
+        .on_hover_text("Mean over test frames of each reconstructed marker's error");
     let r = s.custom.result.as_ref().or(s.recon.as_ref());
     let hl = s.highlighted();
     Plot::new("per_marker").height(height - 20.0).allow_scroll(false).show_x(false).show(ui, |p| {

@@ -123,6 +123,8 @@ pub struct Session {
     /// Last export verdicts (path, text).
     pub exports: Vec<(PathBuf, String)>,
     pub repaint: Repaint,
+    /// Where the 3D views were drawn last frame (view id, rect in points), for tests and picking.
+    pub view_rects: Vec<(u64, egui::Rect)>,
     /// Build, search and select automatically after the demo opens (first run).
     pub auto_chain: bool,
     pub open_job: Stage<Vec<(PathBuf, Result<Opened, EngineError>)>>,
@@ -153,6 +155,7 @@ impl Session {
             messages: Vec::new(),
             exports: Vec::new(),
             repaint,
+            view_rects: Vec::new(),
             open_job: Stage::default(),
             demo_job: Stage::default(),
             db_job: Stage::default(),
@@ -333,7 +336,8 @@ impl Session {
                 self.selected_row = Some(i);
                 self.custom = Custom::default();
                 self.custom_job = Stage::default();
-                if let Some(set) = self.search.as_ref().and_then(|s| s.rows.get(i)).map(|r| r.markers.clone()) {
+                if let Some(set) = self.search.as_ref().and_then(|s| s.rows.get(i)).map(|r| r.markers.clone())
+                {
                     self.start_recon(set, false);
                 }
             }
@@ -363,7 +367,8 @@ impl Session {
                 if n > 0 {
                     self.timeline.playing = false;
                     let f = self.timeline.frame as i64 + d;
-                    self.timeline.frame = if self.ui.looping { f.rem_euclid(n) } else { f.clamp(0, n - 1) } as usize;
+                    self.timeline.frame =
+                        if self.ui.looping { f.rem_euclid(n) } else { f.clamp(0, n - 1) } as usize;
                 }
             }
             Command::Seek(f) => {
@@ -416,8 +421,11 @@ impl Session {
         }
         let mut data = self.data.clone();
         // the job sees the corpus after the split
-        data.corpus =
-            corpus.into_iter().enumerate().map(|(i, t)| LoadedTake { name: format!("corpus {i}"), take: t }).collect();
+        data.corpus = corpus
+            .into_iter()
+            .enumerate()
+            .map(|(i, t)| LoadedTake { name: format!("corpus {i}"), take: t })
+            .collect();
         let (side, p) = (self.ui.side, self.ui.p);
         self.search = None;
         self.search_job = Stage::default();
@@ -451,8 +459,11 @@ impl Session {
         };
         let (corpus, _) = self.split();
         let mut data = self.data.clone();
-        data.corpus =
-            corpus.into_iter().enumerate().map(|(i, t)| LoadedTake { name: format!("corpus {i}"), take: t }).collect();
+        data.corpus = corpus
+            .into_iter()
+            .enumerate()
+            .map(|(i, t)| LoadedTake { name: format!("corpus {i}"), take: t })
+            .collect();
         let cells = self.sweep.clone();
         cells.lock().unwrap_or_else(|e| e.into_inner()).clear();
         let side = self.ui.side;
@@ -511,12 +522,15 @@ impl Session {
     pub fn frame_camera(&mut self) {
         let Some(t) = self.truth() else { return };
         let f = self.timeline.frame.min(t.n_frames().saturating_sub(1));
-        if let Some((c, r)) = crate::render::scene::frame_bounds(&t, f).or_else(|| crate::render::scene::bounds(&t)) {
+        if let Some((c, r)) =
+            crate::render::scene::frame_bounds(&t, f).or_else(|| crate::render::scene::bounds(&t))
+        {
             self.ui.camera.frame(c, r);
         }
     }
 
-    fn set_data(&mut self, data: Data) {
+    /// Replaces the data (opened files, the demo, or a test's fixture) and resets the results.
+    pub fn set_data(&mut self, data: Data) {
         self.invalidate_db();
         self.data = data;
         self.timeline = Timeline::default();
@@ -677,7 +691,10 @@ impl Session {
     fn on_db(&mut self, r: Result<PoseDatabase, EngineError>) {
         match r {
             Ok(db) => {
-                self.info(format!("pose database: p = {} poses from {} frames", db.info.p, db.info.corpus_frames));
+                self.info(format!(
+                    "pose database: p = {} poses from {} frames",
+                    db.info.p, db.info.corpus_frames
+                ));
                 self.db = Some(Arc::new(db));
                 if self.auto_chain {
                     self.run_search();

@@ -74,6 +74,7 @@ fn grid_height(truth: &Take) -> f32 {
 /// The compare area: two views (or one overlaid), sharing the camera.
 pub fn compare_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands, renderer_ok: bool) {
     let Some(truth) = s.truth() else {
+        s.view_rects.clear();
         ui.centered_and_justified(|ui| {
             ui.label("Open the demo or capture files (drop them here) to see the hand.");
         });
@@ -88,7 +89,10 @@ pub fn compare_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands, rende
     } else {
         let half = avail.width() / 2.0 - 2.0;
         let l = egui::Rect::from_min_size(avail.min, egui::vec2(half, avail.height()));
-        let r = egui::Rect::from_min_size(egui::pos2(avail.max.x - half, avail.min.y), egui::vec2(half, avail.height()));
+        let r = egui::Rect::from_min_size(
+            egui::pos2(avail.max.x - half, avail.min.y),
+            egui::vec2(half, avail.height()),
+        );
         (vec![l, r], false)
     };
     ui.allocate_rect(avail, egui::Sense::hover());
@@ -113,6 +117,7 @@ pub fn compare_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands, rende
         };
         vec![(TRUTH_VIEW, rects[0], truth_dl, "ground truth".into()), (SYNTH_VIEW, rects[1], synth_dl, label)]
     };
+    s.view_rects = views.iter().map(|(id, r, _, _)| (*id, *r)).collect();
     for (id, rect, dl, label) in views {
         let resp = ui.interact(rect, ui.scope_id().with(("view", id)), egui::Sense::click_and_drag());
         camera_input(ui, &resp, s);
@@ -125,7 +130,12 @@ pub fn compare_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands, rende
         }
         let painter = ui.painter_at(rect);
         if renderer_ok {
-            let frame = ViewFrame { view_id: id, draw: Arc::new(dl), camera: s.ui.camera, clear: palette::BACKGROUND };
+            let frame = ViewFrame {
+                view_id: id,
+                draw: Arc::new(dl),
+                camera: s.ui.camera,
+                clear: palette::BACKGROUND,
+            };
             painter.add(ViewCallback::paint_callback(rect, frame));
         } else {
             painter.rect_filled(rect, 0.0, egui::Color32::from_gray(28));
@@ -194,7 +204,13 @@ pub fn pick_marker(s: &Session, truth: &Take, f: usize, rect: egui::Rect, pos: e
 }
 
 /// Where a marker of the ground truth appears on screen (tests click there).
-pub fn marker_screen_pos(s: &Session, truth: &Take, f: usize, rect: egui::Rect, marker: &str) -> Option<egui::Pos2> {
+pub fn marker_screen_pos(
+    s: &Session,
+    truth: &Take,
+    f: usize,
+    rect: egui::Rect,
+    marker: &str,
+) -> Option<egui::Pos2> {
     let m = truth.marker_index(marker)?;
     let p = truth.get(f, m)?;
     let aspect = rect.width() / rect.height().max(1.0);

@@ -106,7 +106,11 @@ impl Renderer3d {
         Ok(r)
     }
 
-    fn build(adapter: &wgpu::Adapter, device: &wgpu::Device, target_format: wgpu::TextureFormat) -> Renderer3d {
+    fn build(
+        adapter: &wgpu::Adapter,
+        device: &wgpu::Device,
+        target_format: wgpu::TextureFormat,
+    ) -> Renderer3d {
         let color_flags = adapter.get_texture_format_features(COLOR_FORMAT).flags;
         let depth_flags = adapter.get_texture_format_features(DEPTH_FORMAT).flags;
         let sample_count = if color_flags.sample_count_supported(4) && depth_flags.sample_count_supported(4) {
@@ -332,8 +336,8 @@ impl Renderer3d {
                     .create_view(&wgpu::TextureViewDescriptor::default())
             };
             let att = wgpu::TextureUsages::RENDER_ATTACHMENT;
-            let msaa_view =
-                (self.sample_count > 1).then(|| tex("handover view msaa", COLOR_FORMAT, self.sample_count, att));
+            let msaa_view = (self.sample_count > 1)
+                .then(|| tex("handover view msaa", COLOR_FORMAT, self.sample_count, att));
             let resolve_view = tex(
                 "handover view colour",
                 COLOR_FORMAT,
@@ -356,13 +360,28 @@ impl Renderer3d {
                 label: Some("handover blit"),
                 layout: &self.blit_bgl,
                 entries: &[
-                    wgpu::BindGroupEntry { binding: 0, resource: wgpu::BindingResource::TextureView(&resolve_view) },
-                    wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::Sampler(&self.sampler) },
+                    wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: wgpu::BindingResource::TextureView(&resolve_view),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: wgpu::BindingResource::Sampler(&self.sampler),
+                    },
                 ],
             });
             self.views.insert(
                 id,
-                ViewTarget { size, msaa_view, resolve_view, depth_view, globals, globals_bg, blit_bg, ready: false },
+                ViewTarget {
+                    size,
+                    msaa_view,
+                    resolve_view,
+                    depth_view,
+                    globals,
+                    globals_bg,
+                    blit_bg,
+                    ready: false,
+                },
             );
         }
         self.views.get_mut(&id).expect("inserted above")
@@ -532,9 +551,12 @@ mod tests {
             let src = std::fs::read_to_string(&path).unwrap();
             let module = naga::front::wgsl::parse_str(&src)
                 .unwrap_or_else(|e| panic!("{}: {}", path.display(), e.emit_to_string(&src)));
-            naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all())
-                .validate(&module)
-                .unwrap_or_else(|e| panic!("{}: {e:?}", path.display()));
+            naga::valid::Validator::new(
+                naga::valid::ValidationFlags::all(),
+                naga::valid::Capabilities::all(),
+            )
+            .validate(&module)
+            .unwrap_or_else(|e| panic!("{}: {e:?}", path.display()));
             let name = path.file_name().unwrap().to_str().unwrap();
             assert!(SHADERS.iter().any(|(n, _)| *n == name), "{name} is not in SHADERS");
             seen += 1;

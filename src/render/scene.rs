@@ -146,11 +146,7 @@ pub fn bones_from_places(markers: &[String], places: &[(String, Place)]) -> Vec<
 /// Green (0) → yellow → red (`max_mm` and above) for error-coloured markers.
 pub fn error_color(err_mm: f32, max_mm: f32) -> [f32; 4] {
     let t = if max_mm > 0.0 && err_mm.is_finite() { (err_mm / max_mm).clamp(0.0, 1.0) } else { 0.0 };
-    if t < 0.5 {
-        [2.0 * t, 0.85, 0.2, 1.0]
-    } else {
-        [1.0, 0.85 * (2.0 - 2.0 * t), 0.2, 1.0]
-    }
+    if t < 0.5 { [2.0 * t, 0.85, 0.2, 1.0] } else { [1.0, 0.85 * (2.0 - 2.0 * t), 0.2, 1.0] }
 }
 
 /// Centre and radius (mm) of all present samples of a take; `None` for a take with none.
