@@ -1,5 +1,25 @@
 //! Hand layouts: which markers align the wrist (3) and which are the candidate hand markers,
 //! per hand, recognised from marker names (presets) or given explicitly.
+//!
+//! # Presets
+//!
+//! | preset | names | side | alignment `[origin, primary, plane]` | candidates |
+//! |---|---|---|---|---|
+//! | `guitar` | NOKOV guitar set: `L-A1`..`L-E3` (A thumb..E little; 1 tip, 2 middle joint, 3 proximal knuckle), `L-Wan-1/2` (back of hand), `L-Wan-nei` (radial wrist), `L-Wan-wai` (ulnar wrist) | prefix `L-` / `R-` | `Wan-nei`, `Wan-wai`, `Wan-1` | 15 finger markers + `Wan-2` |
+//! | `manipnet` | ManipNet BVH joints `WRIST`, `THUMB_CMC_FE`, ..., `PINKY_DIP_FE` and `*_end` sites | not in the names: [`Side::Left`], override with [`HandLayout::with_side`] | `WRIST`, `INDEX_MCP`, `PINKY_MCP` | the other 19 points |
+//! | `mixamo` | `LeftHand`, `LeftHandThumb1..4`, `LeftHandIndex1..4`, ... (any `prefix:` such as `mixamorig:`, also `mixamorig` glued, and `_end` sites) | `Left` / `Right` in the name | `Hand`, `HandIndex1`, `HandPinky1` | the other hand joints |
+//! | `vicon` | `LWRA`, `LWRB` (wrist bar), `LFIN` (back of hand), fingers `LTHM1..4`/`LTH1..4`, `LIDX`/`LIF`/`LIN`, `LMID`/`LMF`, `LRNG`/`LRF`, `LPNK`/`LLF`/`LPK` + 1..4 counted from the knuckle (1 base joint .. 4 tip) | prefix `L` / `R` | `WRA`, `WRB`, `FIN` | the finger markers |
+//! | `dfki_glove` | DFKI Qualisys glove: `hand_top`, `hand_left`, `hand_right` (back of hand), `thumb/index/middle/ring/little` + `_tip` / `_middle` | a marker named `right_*` / `left_*` elsewhere in the take, else [`Side::Right`] (the glove is a right-hand glove) | `hand_left`, `hand_right`, `hand_top` | the 10 finger markers |
+//!
+//! Whether the alignment markers that sit rigidly on the hand are also candidates is the
+//! constant [`ALIGN_MARKERS_ARE_CANDIDATES`] (default: no; the ManipNet "21 points in the wrist
+//! frame" of the method notes are all points but `WRIST`, i.e. 19 candidates + `INDEX_MCP` and
+//! `PINKY_MCP`, which are rigid with the wrist in a BVH hand and carry no information there).
+//!
+//! Names are matched exactly (case-insensitively for `vicon` and `dfki_glove`); the layout keeps
+//! the take's spelling. A preset is reported for a hand only when its three alignment markers and
+//! at least one candidate are there. When two presets match the same hand, the first in the
+//! table wins. [`detect`] lists the left hand before the right.
 
 use serde::{Deserialize, Serialize};
 
@@ -61,11 +81,537 @@ pub enum LayoutError {
     NoSuchHand { side: Side, found: String },
     #[error("unknown marker {name:?} in the layout; the take has: {}", valid.join(", "))]
     UnknownMarker { name: String, valid: Vec<String> },
+    #[error("marker {name:?} is used twice among the alignment markers")]
+    RepeatedAlignMarker { name: String },
+    #[error("the {side:?} hand layout has no candidate markers")]
+    NoCandidates { side: Side },
 }
 
-/// Every hand layout recognised in `markers` (both hands when both are there).
-/// (Presets are being written; until then nothing is recognised.)
+/// Whether alignment markers are also offered as candidates (see the module documentation).
+pub const ALIGN_MARKERS_ARE_CANDIDATES: bool = false;
+
+impl HandLayout {
+    /// The same layout for the hand the caller knows it is (ManipNet BVH names carry no side).
+    pub fn with_side(mut self, side: Side) -> HandLayout {
+        self.side = side;
+        self
+    }
+
+    /// Where a marker of this layout sits, if it is one.
+    pub fn place_of(&self, name: &str) -> Option<Place> {
+        self.places.iter().find(|(n, _)| n == name).map(|(_, p)| *p)
+    }
+
+    /// Alignment markers then candidates.
+    pub fn all_markers(&self) -> Vec<String> {
+        let mut v: Vec<String> = self.align.to_vec();
+        v.extend(self.candidates.iter().filter(|c| !self.align.contains(c)).cloned());
+        v
+    }
+}
+
+/// One marker of a preset: its canonical name (without side) and where it sits.
+struct Spec {
+    key: String,
+    place: Place,
+}
+
+fn finger(finger: Finger, joint: u8) -> Place {
+    Place::Finger { finger, joint }
+}
+
+const FINGERS: [Finger; 5] = [Finger::Thumb, Finger::Index, Finger::Middle, Finger::Ring, Finger::Pinky];
+
+/// Builds a layout from the markers whose canonical keys (given by `key_of`) match the specs.
+fn build(
+    markers: &[String],
+    side: Side,
+    preset: &str,
+    specs: &[Spec],
+    align_keys: [&str; 3],
+    key_of: &dyn Fn(&str) -> Option<String>,
+) -> Option<HandLayout> {
+    // (take index, name, spec index)
+    let mut hits: Vec<(usize, &String, usize)> = Vec::new();
+    for (i, m) in markers.iter().enumerate() {
+        let Some(k) = key_of(m) else { continue };
+        if let Some(s) = specs.iter().position(|s| s.key == k)
+            && !hits.iter().any(|h| h.2 == s)
+        {
+            hits.push((i, m, s));
+        }
+    }
+    let find = |key: &str| hits.iter().find(|h| specs[h.2].key == key).map(|h| h.1.clone());
+    let align = [find(align_keys[0])?, find(align_keys[1])?, find(align_keys[2])?];
+    let candidates: Vec<String> = hits
+        .iter()
+        .filter(|h| ALIGN_MARKERS_ARE_CANDIDATES || !align.contains(h.1))
+        .map(|h| h.1.clone())
+        .collect();
+    if candidates.iter().all(|c| align.contains(c)) {
+        return None;
+    }
+    let places = hits.iter().map(|h| (h.1.clone(), specs[h.2].place)).collect();
+    Some(HandLayout { side, preset: preset.to_string(), align, candidates, places })
+}
+
+fn guitar(markers: &[String]) -> Vec<HandLayout> {
+    let mut specs = vec![
+        Spec { key: "Wan-1".into(), place: Place::Dorsum },
+        Spec { key: "Wan-2".into(), place: Place::Dorsum },
+        Spec { key: "Wan-nei".into(), place: Place::Wrist },
+        Spec { key: "Wan-wai".into(), place: Place::Wrist },
+    ];
+    for (letter, f) in ['A', 'B', 'C', 'D', 'E'].into_iter().zip(FINGERS) {
+        for n in 1..=3u8 {
+            // 1 = tip, 2 = middle joint, 3 = proximal knuckle. The thumb's middle joint is its IP
+            // (joint 2) and its knuckle the MCP (joint 1); a finger's are PIP (1) and MCP (0).
+            let joint = match (f, n) {
+                (_, 1) => 3,
+                (Finger::Thumb, 2) => 2,
+                (Finger::Thumb, _) => 1,
+                (_, 2) => 1,
+                _ => 0,
+            };
+            specs.push(Spec { key: format!("{letter}{n}"), place: finger(f, joint) });
+        }
+    }
+    let mut out = Vec::new();
+    for (side, prefix) in [(Side::Left, "L-"), (Side::Right, "R-")] {
+        let key_of = |m: &str| m.strip_prefix(prefix).map(str::to_string);
+        out.extend(build(markers, side, "guitar", &specs, ["Wan-nei", "Wan-wai", "Wan-1"], &key_of));
+    }
+    out
+}
+
+fn manipnet(markers: &[String]) -> Vec<HandLayout> {
+    let mut specs = vec![
+        Spec { key: "WRIST".into(), place: Place::Wrist },
+        Spec { key: "THUMB_CMC_FE".into(), place: finger(Finger::Thumb, 0) },
+        Spec { key: "THUMB_CMC_AA".into(), place: finger(Finger::Thumb, 0) },
+        Spec { key: "THUMB_MCP_FE".into(), place: finger(Finger::Thumb, 1) },
+        Spec { key: "THUMB_IP_FE".into(), place: finger(Finger::Thumb, 2) },
+        Spec { key: "THUMB_IP_FE_end".into(), place: finger(Finger::Thumb, 3) },
+    ];
+    for (name, f) in ["INDEX", "MIDDLE", "RING", "PINKY"].into_iter().zip(&FINGERS[1..]) {
+        specs.push(Spec { key: format!("{name}_MCP"), place: finger(*f, 0) });
+        specs.push(Spec { key: format!("{name}_PIP_FE"), place: finger(*f, 1) });
+        specs.push(Spec { key: format!("{name}_DIP_FE"), place: finger(*f, 2) });
+        specs.push(Spec { key: format!("{name}_DIP_FE_end"), place: finger(*f, 3) });
+    }
+    let key_of = |m: &str| Some(m.to_string());
+    build(markers, Side::Left, "manipnet", &specs, ["WRIST", "INDEX_MCP", "PINKY_MCP"], &key_of)
+        .into_iter()
+        .collect()
+}
+
+/// Strips a namespace (`mixamorig:`, `mixamorig1:`, `rig|`...) or a glued `mixamorig`.
+fn strip_namespace(m: &str) -> &str {
+    let m = m.rsplit([':', '|']).next().unwrap_or(m);
+    let lower = m.to_ascii_lowercase();
+    if lower.starts_with("mixamorig") {
+        let rest = &m["mixamorig".len()..];
+        rest.trim_start_matches(|c: char| c.is_ascii_digit() || c == '_')
+    } else {
+        m
+    }
+}
+
+fn mixamo(markers: &[String]) -> Vec<HandLayout> {
+    let mut specs = vec![Spec { key: "Hand".into(), place: Place::Wrist }];
+    for (name, f) in ["Thumb", "Index", "Middle", "Ring", "Pinky"].into_iter().zip(FINGERS) {
+        for n in 1..=4u8 {
+            specs.push(Spec { key: format!("Hand{name}{n}"), place: finger(f, n - 1) });
+        }
+        specs.push(Spec { key: format!("Hand{name}4_end"), place: finger(f, 3) });
+    }
+    let mut out = Vec::new();
+    for (side, word) in [(Side::Left, "Left"), (Side::Right, "Right")] {
+        let key_of = |m: &str| strip_namespace(m).strip_prefix(word).map(str::to_string);
+        out.extend(build(markers, side, "mixamo", &specs, ["Hand", "HandIndex1", "HandPinky1"], &key_of));
+    }
+    out
+}
+
+fn vicon(markers: &[String]) -> Vec<HandLayout> {
+    let mut specs = vec![
+        Spec { key: "WRA".into(), place: Place::Wrist },
+        Spec { key: "WRB".into(), place: Place::Wrist },
+        Spec { key: "FIN".into(), place: Place::Dorsum },
+    ];
+    let spellings: [(&[&str], Finger); 5] = [
+        (&["THM", "TH"], Finger::Thumb),
+        (&["IDX", "IF", "IN"], Finger::Index),
+        (&["MID", "MF"], Finger::Middle),
+        (&["RNG", "RF"], Finger::Ring),
+        (&["PNK", "LF", "PK"], Finger::Pinky),
+    ];
+    for (names, f) in spellings {
+        for n in 1..=4u8 {
+            for name in names {
+                specs.push(Spec { key: format!("{name}{n}"), place: finger(f, n - 1) });
+            }
+        }
+    }
+    let mut out = Vec::new();
+    for (side, prefix) in [(Side::Left, 'L'), (Side::Right, 'R')] {
+        let key_of = |m: &str| {
+            let u = m.trim().to_ascii_uppercase();
+            u.strip_prefix(prefix).map(str::to_string)
+        };
+        out.extend(build(markers, side, "vicon", &specs, ["WRA", "WRB", "FIN"], &key_of));
+    }
+    out
+}
+
+fn dfki_glove(markers: &[String]) -> Vec<HandLayout> {
+    let mut specs = vec![
+        Spec { key: "hand_top".into(), place: Place::Dorsum },
+        Spec { key: "hand_left".into(), place: Place::Dorsum },
+        Spec { key: "hand_right".into(), place: Place::Dorsum },
+        Spec { key: "thumb_tip".into(), place: finger(Finger::Thumb, 3) },
+        // on the glove the thumb's middle marker sits on the proximal phalanx, by the MCP
+        Spec { key: "thumb_middle".into(), place: finger(Finger::Thumb, 1) },
+    ];
+    for (name, f) in ["index", "middle", "ring", "little"].into_iter().zip(&FINGERS[1..]) {
+        specs.push(Spec { key: format!("{name}_tip"), place: finger(*f, 3) });
+        specs.push(Spec { key: format!("{name}_middle"), place: finger(*f, 1) });
+    }
+    let lower: Vec<String> = markers.iter().map(|m| m.trim().to_ascii_lowercase()).collect();
+    let has = |p: &str| lower.iter().any(|m| m.starts_with(p));
+    let side = if has("left_") && !has("right_") { Side::Left } else { Side::Right };
+    let key_of = |m: &str| Some(m.trim().to_ascii_lowercase());
+    build(markers, side, "dfki_glove", &specs, ["hand_left", "hand_right", "hand_top"], &key_of)
+        .into_iter()
+        .collect()
+}
+
+type Preset = fn(&[String]) -> Vec<HandLayout>;
+
+/// Every hand layout recognised in `markers` (both hands when both are there), left first.
 pub fn detect(markers: &[String]) -> Vec<HandLayout> {
-    let _ = markers;
-    Vec::new()
+    let presets: [Preset; 5] = [guitar, manipnet, mixamo, vicon, dfki_glove];
+    let mut out: Vec<HandLayout> = Vec::new();
+    for p in presets {
+        for l in p(markers) {
+            if !out.iter().any(|o| o.side == l.side) {
+                out.push(l);
+            }
+        }
+    }
+    out.sort_by_key(|l| l.side == Side::Right);
+    out
+}
+
+fn describe(found: &[HandLayout]) -> String {
+    if found.is_empty() {
+        return "none".into();
+    }
+    found.iter().map(|l| format!("{:?} ({})", l.side, l.preset)).collect::<Vec<_>>().join(", ")
+}
+
+/// The layout of one hand. `side = None` takes the only hand there is, or the **left** hand
+/// when both are there. Nothing recognised is an error listing the marker names found.
+pub fn detect_side(markers: &[String], side: Option<Side>) -> Result<HandLayout, LayoutError> {
+    let found = detect(markers);
+    if found.is_empty() {
+        return Err(LayoutError::Unknown { found: markers.to_vec() });
+    }
+    match side {
+        None => Ok(found[0].clone()),
+        Some(s) => found
+            .iter()
+            .find(|l| l.side == s)
+            .cloned()
+            .ok_or_else(|| LayoutError::NoSuchHand { side: s, found: describe(&found) }),
+    }
+}
+
+/// A layout given by hand: three alignment markers `[origin, primary, plane]` and optional
+/// candidates. Unknown names are errors listing the take's markers. Default candidates: the
+/// other markers of that hand when a preset recognises the hand, else every other marker of the
+/// take. Places come from the preset where it knows the marker, else [`Place::Other`].
+pub fn explicit<S: AsRef<str>>(
+    markers: &[String],
+    side: Side,
+    align: [S; 3],
+    candidates: Option<&[S]>,
+) -> Result<HandLayout, LayoutError> {
+    let check = |n: &str| -> Result<String, LayoutError> {
+        if markers.iter().any(|m| m == n) {
+            Ok(n.to_string())
+        } else {
+            Err(LayoutError::UnknownMarker { name: n.to_string(), valid: markers.to_vec() })
+        }
+    };
+    let align = [check(align[0].as_ref())?, check(align[1].as_ref())?, check(align[2].as_ref())?];
+    for i in 0..3 {
+        if align[..i].contains(&align[i]) {
+            return Err(LayoutError::RepeatedAlignMarker { name: align[i].clone() });
+        }
+    }
+    let preset = detect(markers).into_iter().find(|l| l.side == side);
+    let candidates: Vec<String> = match candidates {
+        Some(c) => {
+            let mut v: Vec<String> = Vec::new();
+            for n in c {
+                let n = check(n.as_ref())?;
+                if !v.contains(&n) {
+                    v.push(n);
+                }
+            }
+            v
+        }
+        None => {
+            let hand: Vec<&String> = match &preset {
+                Some(p) => markers.iter().filter(|m| p.place_of(m).is_some()).collect(),
+                None => markers.iter().collect(),
+            };
+            hand.into_iter().filter(|m| ALIGN_MARKERS_ARE_CANDIDATES || !align.contains(m)).cloned().collect()
+        }
+    };
+    if candidates.is_empty() {
+        return Err(LayoutError::NoCandidates { side });
+    }
+    let places = markers
+        .iter()
+        .filter(|m| align.contains(m) || candidates.contains(m))
+        .map(|m| (m.clone(), preset.as_ref().and_then(|p| p.place_of(m)).unwrap_or(Place::Other)))
+        .collect();
+    Ok(HandLayout { side, preset: "explicit".into(), align, candidates, places })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn names(v: &[&str]) -> Vec<String> {
+        v.iter().map(|s| s.to_string()).collect()
+    }
+
+    fn guitar_names() -> Vec<String> {
+        let mut v = names(&["Marker1", "Marker2", "Marker3", "Marker4"]);
+        for side in ["L", "R"] {
+            for l in ["A", "B", "C", "D", "E"] {
+                for n in 1..=3 {
+                    v.push(format!("{side}-{l}{n}"));
+                }
+            }
+            for w in ["Wan-1", "Wan-2", "Wan-nei", "Wan-wai"] {
+                v.push(format!("{side}-{w}"));
+            }
+        }
+        v
+    }
+
+    fn manipnet_names() -> Vec<String> {
+        let mut v = names(&[
+            "WRIST",
+            "THUMB_CMC_FE",
+            "THUMB_CMC_AA",
+            "THUMB_MCP_FE",
+            "THUMB_IP_FE",
+            "THUMB_IP_FE_end",
+        ]);
+        for f in ["INDEX", "MIDDLE", "RING", "PINKY"] {
+            for j in ["MCP", "PIP_FE", "DIP_FE", "DIP_FE_end"] {
+                v.push(format!("{f}_{j}"));
+            }
+        }
+        v
+    }
+
+    fn mixamo_names(prefix: &str, sides: &[&str]) -> Vec<String> {
+        let mut v = vec![format!("{prefix}Hips")];
+        for s in sides {
+            v.push(format!("{prefix}{s}Hand"));
+            for f in ["Thumb", "Index", "Middle", "Ring", "Pinky"] {
+                for n in 1..=4 {
+                    v.push(format!("{prefix}{s}Hand{f}{n}"));
+                }
+            }
+        }
+        v
+    }
+
+    #[test]
+    fn guitar_both_hands() {
+        let m = guitar_names();
+        let found = detect(&m);
+        assert_eq!(found.len(), 2);
+        let l = &found[0];
+        assert_eq!((l.side, l.preset.as_str()), (Side::Left, "guitar"));
+        assert_eq!(l.align, ["L-Wan-nei", "L-Wan-wai", "L-Wan-1"]);
+        assert_eq!(l.candidates.len(), 16);
+        assert!(l.candidates.contains(&"L-Wan-2".to_string()));
+        assert!(l.candidates.iter().all(|c| c.starts_with("L-")));
+        assert_eq!(l.place_of("L-A1"), Some(Place::Finger { finger: Finger::Thumb, joint: 3 }));
+        assert_eq!(l.place_of("L-A3"), Some(Place::Finger { finger: Finger::Thumb, joint: 1 }));
+        assert_eq!(l.place_of("L-C2"), Some(Place::Finger { finger: Finger::Middle, joint: 1 }));
+        assert_eq!(l.place_of("L-E3"), Some(Place::Finger { finger: Finger::Pinky, joint: 0 }));
+        assert_eq!(l.place_of("L-Wan-2"), Some(Place::Dorsum));
+        assert_eq!(l.place_of("L-Wan-wai"), Some(Place::Wrist));
+        assert_eq!(l.places.len(), 19);
+        let r = detect_side(&m, Some(Side::Right)).unwrap();
+        assert_eq!(r.align, ["R-Wan-nei", "R-Wan-wai", "R-Wan-1"]);
+        assert!(r.candidates.iter().all(|c| c.starts_with("R-")));
+        // both hands, no side asked: the left one
+        assert_eq!(detect_side(&m, None).unwrap().side, Side::Left);
+    }
+
+    #[test]
+    fn guitar_one_hand_only() {
+        let m: Vec<String> = guitar_names().into_iter().filter(|n| !n.starts_with("L-")).collect();
+        let found = detect(&m);
+        assert_eq!(found.len(), 1);
+        assert_eq!(found[0].side, Side::Right);
+        let e = detect_side(&m, Some(Side::Left)).unwrap_err();
+        assert_eq!(e.to_string(), "no Left hand in these markers (found layouts for: Right (guitar))");
+        // without its alignment markers a hand is not reported
+        let m: Vec<String> = m.into_iter().filter(|n| n != "R-Wan-nei").collect();
+        assert!(detect(&m).is_empty());
+    }
+
+    #[test]
+    fn manipnet_19_candidates_default_left() {
+        let m = manipnet_names();
+        let l = detect_side(&m, None).unwrap();
+        assert_eq!((l.side, l.preset.as_str()), (Side::Left, "manipnet"));
+        assert_eq!(l.align, ["WRIST", "INDEX_MCP", "PINKY_MCP"]);
+        assert_eq!(l.candidates.len(), 19);
+        assert!(!l.candidates.contains(&"INDEX_MCP".to_string()));
+        assert_eq!(l.candidates[0], "THUMB_CMC_FE");
+        assert_eq!(l.places.len(), 22);
+        assert_eq!(l.place_of("RING_PIP_FE"), Some(Place::Finger { finger: Finger::Ring, joint: 1 }));
+        assert_eq!(l.place_of("PINKY_DIP_FE_end"), Some(Place::Finger { finger: Finger::Pinky, joint: 3 }));
+        assert_eq!(l.place_of("WRIST"), Some(Place::Wrist));
+        assert_eq!(l.with_side(Side::Right).side, Side::Right);
+    }
+
+    #[test]
+    fn mixamo_prefixes_and_sides() {
+        for prefix in ["", "mixamorig:", "mixamorig", "mixamorig1:"] {
+            let m = mixamo_names(prefix, &["Left", "Right"]);
+            let found = detect(&m);
+            assert_eq!(found.len(), 2, "{prefix}");
+            assert_eq!(found[0].preset, "mixamo");
+            assert_eq!(
+                found[0].align,
+                [
+                    format!("{prefix}LeftHand"),
+                    format!("{prefix}LeftHandIndex1"),
+                    format!("{prefix}LeftHandPinky1")
+                ]
+            );
+            assert_eq!(found[1].side, Side::Right);
+            assert_eq!(found[1].align[0], format!("{prefix}RightHand"));
+            assert_eq!(found[1].candidates.len(), 18);
+            let t4 = format!("{prefix}RightHandThumb4");
+            assert_eq!(found[1].place_of(&t4), Some(Place::Finger { finger: Finger::Thumb, joint: 3 }));
+            let i1 = format!("{prefix}LeftHandIndex2");
+            assert_eq!(found[0].place_of(&i1), Some(Place::Finger { finger: Finger::Index, joint: 1 }));
+        }
+        let mut m = mixamo_names("", &["Right"]);
+        m.push("RightHandIndex4_end".into());
+        let r = detect_side(&m, None).unwrap();
+        assert_eq!(r.side, Side::Right);
+        assert_eq!(r.candidates.len(), 19);
+    }
+
+    #[test]
+    fn vicon_both_sides() {
+        let mut m = Vec::new();
+        for s in ["L", "R"] {
+            for n in ["WRA", "WRB", "FIN", "THM1", "THM2", "IDX3", "MID4", "RNG2", "PNK4"] {
+                m.push(format!("{s}{n}"));
+            }
+        }
+        m.push("LFHD".into());
+        let found = detect(&m);
+        assert_eq!(found.len(), 2);
+        assert_eq!(found[0].preset, "vicon");
+        assert_eq!(found[0].align, ["LWRA", "LWRB", "LFIN"]);
+        assert_eq!(found[0].candidates, ["LTHM1", "LTHM2", "LIDX3", "LMID4", "LRNG2", "LPNK4"]);
+        assert_eq!(found[1].align, ["RWRA", "RWRB", "RFIN"]);
+        assert_eq!(found[1].place_of("RMID4"), Some(Place::Finger { finger: Finger::Middle, joint: 3 }));
+        // other common spellings
+        let m = names(&["LWRA", "LWRB", "LFIN", "LIF1", "LLF3", "LTH2"]);
+        let l = detect_side(&m, Some(Side::Left)).unwrap();
+        assert_eq!(l.place_of("LLF3"), Some(Place::Finger { finger: Finger::Pinky, joint: 2 }));
+        assert_eq!(l.place_of("LIF1"), Some(Place::Finger { finger: Finger::Index, joint: 0 }));
+    }
+
+    #[test]
+    fn dfki_glove_right_hand() {
+        let m = names(&[
+            "hand_top",
+            "hand_left",
+            "hand_right",
+            "thumb_tip",
+            "thumb_middle",
+            "little_tip",
+            "little_middle",
+            "ring_tip",
+            "ring_middle",
+            "middle_middle",
+            "middle_tip",
+            "index_tip",
+            "index_middle",
+            "right_elbow",
+            "back_top",
+            "pillow_top",
+        ]);
+        let l = detect_side(&m, None).unwrap();
+        assert_eq!((l.side, l.preset.as_str()), (Side::Right, "dfki_glove"));
+        assert_eq!(l.align, ["hand_left", "hand_right", "hand_top"]);
+        assert_eq!(l.candidates.len(), 10);
+        assert_eq!(l.candidates[0], "thumb_tip");
+        assert_eq!(l.place_of("little_middle"), Some(Place::Finger { finger: Finger::Pinky, joint: 1 }));
+        assert_eq!(l.place_of("back_top"), None);
+        let m: Vec<String> = m.iter().map(|n| n.replace("right_", "left_")).collect();
+        assert_eq!(detect_side(&m, None).unwrap().side, Side::Left);
+    }
+
+    #[test]
+    fn unknown_layout_lists_names() {
+        let m = names(&["foo", "bar", "LWRA"]);
+        assert!(detect(&m).is_empty());
+        let e = detect_side(&m, None).unwrap_err();
+        assert_eq!(e, LayoutError::Unknown { found: m.clone() });
+        assert_eq!(e.to_string(), "no known hand layout in these markers: foo, bar, LWRA");
+    }
+
+    #[test]
+    fn explicit_override() {
+        let m = guitar_names();
+        let l = explicit(&m, Side::Left, ["L-Wan-1", "L-Wan-2", "L-Wan-wai"], None).unwrap();
+        assert_eq!(l.preset, "explicit");
+        assert_eq!(l.align, ["L-Wan-1", "L-Wan-2", "L-Wan-wai"]);
+        // default candidates: the other markers of the left hand (15 fingers + Wan-nei)
+        assert_eq!(l.candidates.len(), 16);
+        assert!(l.candidates.contains(&"L-Wan-nei".to_string()));
+        assert!(!l.candidates.iter().any(|c| c.starts_with("R-") || c.starts_with("Marker")));
+        assert_eq!(l.place_of("L-B1"), Some(Place::Finger { finger: Finger::Index, joint: 3 }));
+        let c = ["L-A1", "L-B1"];
+        let l = explicit(&m, Side::Left, ["L-Wan-1", "L-Wan-2", "L-Wan-wai"], Some(&c[..])).unwrap();
+        assert_eq!(l.candidates, ["L-A1", "L-B1"]);
+        assert_eq!(l.places.len(), 5);
+        let e = explicit(&m, Side::Left, ["L-Wan-1", "L-Wan-9", "L-Wan-wai"], None).unwrap_err();
+        assert!(matches!(&e, LayoutError::UnknownMarker { name, .. } if name == "L-Wan-9"));
+        assert!(e.to_string().contains("L-Wan-nei, L-Wan-wai"), "{e}");
+        let e = explicit(&m, Side::Left, ["L-Wan-1", "L-Wan-1", "L-Wan-wai"], None).unwrap_err();
+        assert_eq!(e, LayoutError::RepeatedAlignMarker { name: "L-Wan-1".into() });
+        let bad = ["L-A1", "nope"];
+        assert!(explicit(&m, Side::Left, ["L-Wan-1", "L-Wan-2", "L-Wan-wai"], Some(&bad[..])).is_err());
+        // no preset: every other marker is a candidate, places unknown
+        let m = names(&["a", "b", "c", "d"]);
+        let l = explicit(&m, Side::Right, ["a", "b", "c"], None).unwrap();
+        assert_eq!(l.candidates, ["d"]);
+        assert_eq!(l.place_of("d"), Some(Place::Other));
+        let m = names(&["a", "b", "c"]);
+        assert_eq!(
+            explicit(&m, Side::Right, ["a", "b", "c"], None).unwrap_err(),
+            LayoutError::NoCandidates { side: Side::Right }
+        );
+    }
 }
