@@ -1,1 +1,279 @@
-//! Integration tests: io_c3d.
+//! Integration tests: io_c3d (the six c3d.org encodings, vendor quirks, round trips, fuzzing).
+
+use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
+
+use glam::Vec3;
+use handover::io::IoError;
+use handover::io::c3d::{self, C3dError};
+use handover::take::{RawTake, Take, Units, UpAxis};
+use handover::work::Work;
+use proptest::prelude::*;
+
+use crate::common::shared_data;
+
+const ENCODINGS: [&str; 6] = ["pc_int", "dec_int", "sgi_int", "pc_real", "dec_real", "sgi_real"];
+
+fn sample(name: &str) -> Option<PathBuf> {
+    shared_data(&format!("c3d/{name}"))
+}
+
+/// A take in mm / Y-up with a deterministic pattern and some missing samples.
+fn pattern_take(markers: usize, frames: usize, first_frame: i64) -> Take {
+    let names = (0..markers).map(|i| format!("mk_{i}")).collect();
+    let mut pos = Vec::with_capacity(markers * frames);
+    let mut present = Vec::with_capacity(markers * frames);
+    for f in 0..frames {
+        for m in 0..markers {
+            let t = f as f32 * 0.37 + m as f32;
+            pos.push([t.sin() * 512.25, 900.0 + m as f32 * 0.001, -(t * 1.3).cos() * 77.7]);
+            present.push((f * 7 + m * 3) % 11 != 0);
+        }
+    }
+    Take::from_raw(RawTake {
+        format: "generated",
+        markers: names,
+        rate_hz: 120.0,
+        first_frame,
+        units: Units::Mm,
+        up: UpAxis::Y,
+        pos,
+        present,
+        source: None,
+    })
+    .unwrap()
+}
+
+fn assert_bit_exact(a: &Take, b: &Take) {
+    assert_eq!(a.markers, b.markers);
+    assert_eq!(a.n_frames(), b.n_frames());
+    assert_eq!(a.present_mask(), b.present_mask());
+    for (i, (p, q)) in a.positions_mm().iter().zip(b.positions_mm()).enumerate() {
+        assert_eq!(p.map(f32::to_bits), q.map(f32::to_bits), "sample {i}: {p:?} vs {q:?}");
+    }
+}
+
+#[test]
+fn six_encodings_hold_the_same_capture() {
+    let Some(dir) = sample("sample_02") else { return };
+    let takes: Vec<Take> =
+        ENCODINGS.iter().map(|e| c3d::load(&dir.join(format!("{e}.c3d"))).unwrap()).collect();
+    let t0 = &takes[0];
+    assert_eq!(t0.n_markers(), 36);
+    assert_eq!(t0.n_frames(), 89);
+    assert_eq!(t0.rate_hz, 50.0);
+    assert_eq!(t0.first_frame, 1);
+    assert_eq!(t0.up_read, UpAxis::Z);
+    assert_eq!(t0.units_read, Units::Mm);
+    assert_eq!(&t0.markers[..3], ["RFT1", "RFT2", "RFT3"]);
+    // A capture of a walking subject: the markers are spread over metres, not near the origin.
+    let spread = t0.positions_mm().iter().map(|p| Vec3::from_array(*p).length()).fold(0.0f32, f32::max);
+    assert!(spread > 500.0, "{spread}");
+    // int16 times POINT:SCALE = 0.28118: one quantum. The files do not hold identical numbers:
+    // pc_int and sgi_int hold the same int16 words, the three float files the same floats, and
+    // dec_int equals the float files, but pc_int/sgi_int differ from dec_int by one quantum in
+    // 59 coordinates of 58 samples (in the files themselves, e.g. the z word of frame 3, marker 8 is 2043 in
+    // pc_int and 2044 in dec_int). So: exact where the files agree, within |scale| (plus 1e-4 mm
+    // of f32 rounding near 1 m) everywhere.
+    let quantum = f32::from_bits(0x3e8f_f712);
+    for (e, t) in ENCODINGS.iter().zip(&takes) {
+        assert_eq!(t.markers, t0.markers, "{e}");
+        assert_eq!(t.present_mask(), t0.present_mask(), "{e}: missing mask differs");
+        let exact_with = match *e {
+            "pc_int" | "sgi_int" => 0,
+            _ => 3,
+        };
+        assert_bit_exact(t, &takes[exact_with]);
+        let mut off_by_one = 0;
+        for (p, q) in t.positions_mm().iter().zip(takes[0].positions_mm()) {
+            for k in 0..3 {
+                let d = (p[k] - q[k]).abs();
+                assert!(d == 0.0 || (d - quantum).abs() < 1e-4, "{e}: {p:?} vs pc_int {q:?}");
+                off_by_one += (d > 0.0) as usize;
+            }
+        }
+        let expect = if exact_with == 0 { 0 } else { 59 };
+        assert_eq!(off_by_one, expect, "{e}: coordinates one quantum off pc_int");
+    }
+    let missing = t0.present_mask().iter().filter(|p| !**p).count();
+    eprintln!("sample_02: {missing} of {} samples missing", t0.present_mask().len());
+}
+
+#[test]
+fn phoenix_golfswing_reads_despite_format_errors() {
+    let Some(p) = sample("sample_13/golfswing.c3d") else { return };
+    let t = c3d::load(&p).unwrap();
+    // POINT:DATA_START is 0 (header block 7 is used) and POINT:FRAMES says 515: the header's
+    // 514 frames are what the file holds.
+    assert_eq!(t.n_markers(), 29);
+    assert_eq!(t.n_frames(), 514);
+    assert_eq!(t.markers[0], "Channel103");
+    assert_eq!(t.up_read, UpAxis::Z);
+    assert!((t.rate_hz - 107.527).abs() < 0.01, "{}", t.rate_hz);
+    assert!(t.present_mask().iter().any(|p| *p));
+}
+
+#[test]
+fn corrupt_parameter_section_reads_up_to_the_damage() {
+    let Some(p) = sample("sample_18/bad_parameter_section.c3d") else { return };
+    let t = c3d::load(&p).unwrap();
+    assert_eq!(t.n_markers(), 45);
+    assert_eq!(t.n_frames(), 332);
+    assert_eq!(t.markers[0], "P1");
+    assert_eq!(t.markers[44], "P45");
+    assert_eq!(t.rate_hz, 120.0);
+    // Damage before POINT:LABELS (at byte 3332) is an error naming the bad entry's offset.
+    let mut bytes = std::fs::read(&p).unwrap();
+    bytes[3332 + 1] = 0x11; // the LABELS entry's group id ...
+    bytes[3332 + 2] = 0x00; // ... and a non-printable name
+    let err = c3d::from_bytes(&bytes).unwrap_err();
+    let C3dError::BadParameters { problems } = &err else { panic!("{err}") };
+    assert_eq!(problems[0].offset, 3332, "{err}");
+    assert!(err.to_string().contains("byte 3332"), "{err}");
+}
+
+#[test]
+fn load_error_is_one_line_naming_file_and_offset() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("cut.c3d");
+    let bytes = c3d::to_bytes(&pattern_take(4, 300, 1)).unwrap();
+    std::fs::write(&path, &bytes[..bytes.len() - 4000]).unwrap();
+    let err = c3d::load(&path).unwrap_err();
+    assert!(matches!(err, IoError::C3d { source: C3dError::Truncated { .. }, .. }), "{err}");
+    let msg = err.to_string();
+    assert!(!msg.contains('\n') && msg.contains("cut.c3d") && msg.contains("ends at byte"), "{msg}");
+    assert!(msg.ends_with(&path.display().to_string()), "path last: {msg}");
+}
+
+#[test]
+fn round_trip_is_bit_exact_through_disk() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("rt.c3d");
+    // > 1 MiB of frames so the streaming reader crosses chunk boundaries mid-file.
+    let t = pattern_take(7, 12_000, 42);
+    c3d::write(&t, &path).unwrap();
+    let back = c3d::load(&path).unwrap();
+    assert_bit_exact(&t, &back);
+    assert_eq!(back.first_frame, 42);
+    assert_eq!(back.rate_hz, 120.0);
+    assert_eq!(back.up_read, UpAxis::Y);
+    assert_eq!(back.format, "c3d");
+    // the in-memory parse agrees with the streamed one
+    let raw = c3d::from_bytes(&std::fs::read(&path).unwrap()).unwrap();
+    assert_bit_exact(&Take::from_raw(raw).unwrap(), &back);
+    // nothing but the output in the folder (the temporary file was renamed)
+    let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+    assert_eq!(names, ["rt.c3d"]);
+}
+
+#[test]
+fn long_captures_and_many_markers_round_trip() {
+    // 70 000 frames: the header's u16 frame words saturate, TRIAL carries the count.
+    let t = pattern_take(1, 70_000, 70_001);
+    let back = Take::from_raw(c3d::from_bytes(&c3d::to_bytes(&t).unwrap()).unwrap()).unwrap();
+    assert_bit_exact(&t, &back);
+    assert_eq!(back.first_frame, 70_001);
+    // 600 markers: LABELS, LABELS2, LABELS3.
+    let t = pattern_take(600, 3, 1);
+    let back = Take::from_raw(c3d::from_bytes(&c3d::to_bytes(&t).unwrap()).unwrap()).unwrap();
+    assert_bit_exact(&t, &back);
+}
+
+#[test]
+fn writer_never_replaces_its_source_nor_leaves_half_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("in.c3d");
+    c3d::write(&pattern_take(2, 10, 1), &path).unwrap();
+    let before = std::fs::read(&path).unwrap();
+    let mut t = c3d::load(&path).unwrap();
+    t.set_missing(0, 0);
+    let err = c3d::write(&t, &path).unwrap_err();
+    assert!(matches!(err, IoError::Write { .. }), "{err}");
+    assert_eq!(std::fs::read(&path).unwrap(), before);
+    // a folder that does not exist: an error, and no file appears anywhere
+    let bad = dir.path().join("nope/out.c3d");
+    assert!(matches!(c3d::write(&t, &bad), Err(IoError::Write { .. })));
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    // names C3D cannot hold are refused, not mangled
+    let mut odd = pattern_take(1, 2, 1);
+    odd.markers[0] = "trailing ".into();
+    assert!(matches!(c3d::to_bytes(&odd), Err(C3dError::BadName { index: 0, .. })));
+}
+
+#[test]
+fn load_honours_cancel() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("c.c3d");
+    c3d::write(&pattern_take(3, 100, 1), &path).unwrap();
+    let cancel = AtomicBool::new(true);
+    let err = c3d::load_with(&path, Work::new(&cancel, &|_| {})).unwrap_err();
+    assert!(matches!(err, IoError::C3d { source: C3dError::Cancelled, .. }), "{err}");
+}
+
+fn arb_take() -> impl Strategy<Value = Take> {
+    (1usize..40, 1usize..30, 1i64..200_000, 1.0f64..2000.0).prop_flat_map(|(m, f, first, rate)| {
+        let samples = prop::collection::vec(
+            (any::<bool>(), prop::array::uniform3(any::<f32>().prop_filter("finite", |v| v.is_finite()))),
+            m * f,
+        );
+        let names = prop::collection::vec("[A-Za-z0-9_:. -]{0,20}[A-Za-z0-9_]", m);
+        (names, samples).prop_filter_map("unique names", move |(names, samples)| {
+            let (present, pos) = samples.into_iter().unzip();
+            Take::from_raw(RawTake {
+                format: "generated",
+                markers: names,
+                rate_hz: rate,
+                first_frame: first,
+                units: Units::Mm,
+                up: UpAxis::Y,
+                pos,
+                present,
+                source: None,
+            })
+            .ok()
+        })
+    })
+}
+
+fn sample_file() -> Vec<u8> {
+    c3d::to_bytes(&pattern_take(5, 20, 1)).unwrap()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+
+    #[test]
+    fn arbitrary_bytes_never_panic(bytes in prop::collection::vec(any::<u8>(), 0..4096), magic in any::<bool>()) {
+        let mut bytes = bytes;
+        if magic && bytes.len() > 520 {
+            bytes[0] = 2;
+            bytes[1] = 0x50;
+            bytes[512 + 3] = 84 + bytes[512 + 3] % 3;
+        }
+        let _ = c3d::from_bytes(&bytes);
+    }
+
+    #[test]
+    fn mutated_files_never_panic(edits in prop::collection::vec((any::<prop::sample::Index>(), any::<u8>()), 1..12),
+                                 cut in any::<prop::sample::Index>()) {
+        let mut bytes = sample_file();
+        for (i, v) in edits {
+            let i = i.index(bytes.len());
+            bytes[i] = v;
+        }
+        let _ = c3d::from_bytes(&bytes);
+        let _ = c3d::from_bytes(&bytes[..cut.index(bytes.len())]);
+    }
+
+    #[test]
+    fn round_trip_holds_for_arbitrary_takes(t in arb_take()) {
+        let back = Take::from_raw(c3d::from_bytes(&c3d::to_bytes(&t).unwrap()).unwrap()).unwrap();
+        prop_assert_eq!(&back.markers, &t.markers);
+        prop_assert_eq!(back.present_mask(), t.present_mask());
+        prop_assert_eq!(back.first_frame, t.first_frame);
+        prop_assert_eq!(back.rate_hz as f32, t.rate_hz as f32);
+        for (p, q) in t.positions_mm().iter().zip(back.positions_mm()) {
+            prop_assert_eq!(p.map(f32::to_bits), q.map(f32::to_bits));
+        }
+    }
+}

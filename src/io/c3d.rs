@@ -1,8 +1,602 @@
-//! c3d importer (being written).
+//! C3D motion-capture files: a purpose-written, streaming, never-panicking reader for all six
+//! encodings (Intel / DEC / SGI processor × integer / float storage) and a float writer.
+//!
+//! # Why not the `c3dio` crate
+//!
+//! `c3dio` 0.8 reads the c3d.org samples, but cargo-fuzz finds a panic in its `from_bytes`
+//! within seconds (a subtraction overflow), it rejects vendor files that lack optional
+//! parameters (`POINT:UNITS`), it reads the whole file into memory, and it keeps analog data and
+//! every parameter we do not need. The project needs the opposite on all four counts: corrupt
+//! input must give one error naming a byte offset, vendor quirks must be tolerated, a 1 GB file
+//! must stream straight into the take's vectors, and only points are needed. The format is
+//! small (a 512-byte header, a parameter section, fixed-size frames), so this module is a
+//! reader of a few hundred lines whose every index is checked; `proptest` feeds it arbitrary
+//! and mutated files.
+//!
+//! # What is read
+//!
+//! * **Processor** from byte 4 of the parameter section: 84 Intel (little-endian IEEE),
+//!   85 DEC (little-endian integers, VAX F-floats: swap the two 16-bit words, reinterpret as
+//!   IEEE and divide by 4), 86 SGI/MIPS (big-endian IEEE).
+//! * **Storage** from the sign of `POINT:SCALE` (header words 7-8 when the parameter is
+//!   absent): negative = float (coordinates stored already scaled), positive = int16 times the
+//!   scale.
+//! * **Frames**: the header's first/last frame. When the header's last frame is saturated
+//!   (65535, long captures) or inconsistent, `TRIAL:ACTUAL_START_FIELD`/`ACTUAL_END_FIELD`
+//!   (32-bit) are used, else as many whole frames as the file holds. `POINT:FRAMES` is not
+//!   trusted (Phoenix files store 515 for 514 frames). A file holding fewer frames than it
+//!   declares is an error ([`C3dError::Truncated`]), never a short take.
+//! * **Layout**: header word 2 (points) and word 3 (analog values per frame, skipped); the data
+//!   starts at header word 9 (block number), or `POINT:DATA_START` when the header's is unusable
+//!   (Phoenix files store `POINT:DATA_START = 0`).
+//! * **Names**: `POINT:LABELS`, `LABELS2`, `LABELS3`... concatenated (each holds at most 255);
+//!   trailing blanks are padding. A blank or absent label becomes `M001`, `M002`... (1-based
+//!   point index); duplicates are left for [`Take::from_raw`] to report.
+//! * **Rate** `POINT:RATE` (else header), **units** `POINT:UNITS` via [`Units::parse`] (absent
+//!   or blank = mm; an unknown unit is an error, not a guess).
+//! * **Up axis** from `POINT:Y_SCREEN` (the axis pointing up on screen): `+X`/`+Y`/`+Z` map to
+//!   [`UpAxis::X`]/`Y`/`Z`; absent = Z. [`UpAxis`] has no negative axes, so `-X`/`-Y`/`-Z` map
+//!   to the same axis (nearest expressible; such a take comes out upside down). `X_SCREEN` only
+//!   fixes the horizontal heading, which the project does not use.
+//! * **Missing**: a sample is missing exactly when its residual word is negative (for int16
+//!   storage the sign of the word; for float storage a negative or NaN value). The C3D
+//!   specification (c3d.org) defines only this; `(0, 0, 0)` with a non-negative residual is a
+//!   valid point at the origin and stays present (some old software wrote zeros for gaps, but
+//!   that is a convention the standard does not make).
+//! * **Corrupt parameter sections** are read up to the first bad entry (a non-printable name,
+//!   an entry pointing backwards or past the section) and the rest is ignored; the file then
+//!   loads if the point parameters were read before the damage (c3d.org sample 18), else the
+//!   error lists each problem with its byte offset.
+//!
+//! # What is written
+//!
+//! [`to_bytes`]/[`write`]: Intel float storage, `POINT:SCALE = -1`, millimetres, the
+//! project's Y-up positions unchanged with `POINT:X_SCREEN = +X`, `Y_SCREEN = +Y`, so reading it
+//! back is bit-exact (positions, mask, names). Missing samples are `(0, 0, 0)` with residual -1;
+//! present ones have residual 0. No analog data. Frame counts above 65535 go to
+//! `TRIAL:ACTUAL_*_FIELD`; the header's frame words saturate. The rate is stored as f32.
 
-/// Errors of the c3d reader and writer.
+mod params;
+mod write;
+
+use std::fs::File;
+use std::io::{BufReader, Read, Seek, SeekFrom};
+use std::path::Path;
+
+pub use write::{to_bytes, write};
+
+use crate::io::IoError;
+use crate::take::{RawTake, Take, Units, UpAxis};
+use crate::work::Work;
+use params::Params;
+
+/// One problem in a parameter section, at a byte offset from the start of the file.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ParamProblem {
+    pub offset: u64,
+    pub message: String,
+}
+
+impl std::fmt::Display for ParamProblem {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} (byte {})", self.message, self.offset)
+    }
+}
+
+/// Errors of the C3D reader and writer. Offsets are bytes from the start of the file.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum C3dError {
-    #[error("{message} at {at}")]
-    Malformed { at: String, message: String },
+    #[error("not a C3D file: byte 2 is 0x{byte:02x}, not 0x50")]
+    NotC3d { byte: u8 },
+    #[error("file is cut short: it ends at byte {offset} but {what} needs {needed} bytes")]
+    Truncated { what: &'static str, offset: u64, needed: u64 },
+    #[error("unsupported processor type {byte} at byte {offset} (84 Intel, 85 DEC, 86 SGI)")]
+    UnsupportedProcessor { byte: u8, offset: u64 },
+    #[error("bad header: {message} (byte {offset})")]
+    BadHeader { offset: u64, message: String },
+    #[error("bad parameter section: {}", join(problems))]
+    BadParameters { problems: Vec<ParamProblem> },
+    #[error("unknown POINT:UNITS {units:?} (byte {offset})")]
+    UnknownUnits { units: String, offset: u64 },
+    #[error("cannot write marker {index} name {name:?}: {reason}")]
+    BadName { index: usize, name: String, reason: &'static str },
+    #[error("cannot write: {what} is {value}, C3D allows at most {max}")]
+    TooLarge { what: &'static str, value: u64, max: u64 },
+    #[error("cancelled")]
+    Cancelled,
+}
+
+fn join(p: &[ParamProblem]) -> String {
+    p.iter().map(|p| p.to_string()).collect::<Vec<_>>().join("; ")
+}
+
+/// Byte order and float format of a file, from byte 4 of its parameter section.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Processor {
+    Intel,
+    Dec,
+    Sgi,
+}
+
+impl Processor {
+    pub fn from_byte(b: u8) -> Option<Processor> {
+        match b {
+            84 => Some(Processor::Intel),
+            85 => Some(Processor::Dec),
+            86 => Some(Processor::Sgi),
+            _ => None,
+        }
+    }
+
+    #[inline]
+    fn i16(self, b: [u8; 2]) -> i16 {
+        match self {
+            Processor::Sgi => i16::from_be_bytes(b),
+            _ => i16::from_le_bytes(b),
+        }
+    }
+
+    #[inline]
+    fn u16(self, b: [u8; 2]) -> u16 {
+        self.i16(b) as u16
+    }
+
+    #[inline]
+    fn f32(self, b: [u8; 4]) -> f32 {
+        match self {
+            Processor::Intel => f32::from_le_bytes(b),
+            Processor::Sgi => f32::from_be_bytes(b),
+            Processor::Dec => dec_f32(b),
+        }
+    }
+}
+
+/// A DEC VAX F-float in file byte order as an IEEE f32: swap the 16-bit words, reinterpret,
+/// divide by 4 (exactly, by lowering the exponent). VAX exponent 0 is zero.
+#[inline]
+pub fn dec_f32(b: [u8; 4]) -> f32 {
+    let bits = u32::from_le_bytes([b[2], b[3], b[0], b[1]]);
+    let exp = (bits >> 23) & 0xff;
+    match exp {
+        0 => 0.0,
+        1 | 2 => f32::from_bits(bits) / 4.0,
+        _ => f32::from_bits(bits - (2 << 23)),
+    }
+}
+
+/// Content sniffing: the first byte points at the parameter section (block 2 or later) and the
+/// second is 0x50. When the prefix reaches the parameter section, its processor byte must be
+/// 84, 85 or 86 as well.
+pub fn looks_like(prefix: &[u8]) -> bool {
+    if prefix.len() < 2 || prefix[1] != 0x50 || prefix[0] < 2 {
+        return false;
+    }
+    let proc_at = (prefix[0] as usize - 1) * 512 + 3;
+    prefix.len() <= proc_at || Processor::from_byte(prefix[proc_at]).is_some()
+}
+
+/// Everything about a file needed to decode its frames.
+#[derive(Debug, Clone)]
+struct Meta {
+    proc: Processor,
+    float: bool,
+    /// Multiplier for int16 coordinates (|POINT:SCALE|).
+    scale: f32,
+    points: usize,
+    frames: usize,
+    frame_bytes: usize,
+    data_offset: u64,
+    first_frame: i64,
+    rate_hz: f64,
+    units: Units,
+    up: UpAxis,
+    labels: Vec<String>,
+}
+
+fn truncated(what: &'static str, len: u64, needed: u64) -> C3dError {
+    C3dError::Truncated { what, offset: len, needed }
+}
+
+/// Start of the parameter section (from header byte 1), checking the magic byte.
+fn param_start(head: &[u8], file_len: u64) -> Result<usize, C3dError> {
+    if head.len() < 2 {
+        return Err(truncated("the header", file_len, 512));
+    }
+    if head[1] != 0x50 {
+        return Err(C3dError::NotC3d { byte: head[1] });
+    }
+    if head[0] < 2 {
+        return Err(C3dError::BadHeader {
+            offset: 0,
+            message: format!("parameter section pointer is block {}", head[0]),
+        });
+    }
+    Ok((head[0] as usize - 1) * 512)
+}
+
+/// The bytes `[0, end)` the header and parameter section occupy; `head` must reach at least
+/// 4 bytes into the parameter section.
+fn meta_extent(head: &[u8], file_len: u64) -> Result<(usize, usize, Processor), C3dError> {
+    if head.len() < 512 {
+        return Err(truncated("the header", file_len, 512));
+    }
+    let ps = param_start(head, file_len)?;
+    if head.len() < ps + 4 {
+        return Err(truncated("the parameter section", file_len, ps as u64 + 4));
+    }
+    let byte = head[ps + 3];
+    let proc =
+        Processor::from_byte(byte).ok_or(C3dError::UnsupportedProcessor { byte, offset: ps as u64 + 3 })?;
+    let blocks = head[ps + 2] as usize;
+    let data_start = proc.u16([head[16], head[17]]) as usize;
+    let declared = ps + blocks * 512;
+    // Some writers understate the block count: read up to the data when it starts later.
+    let data = if data_start >= 2 { (data_start - 1) * 512 } else { 0 };
+    let end = declared.max(data.min(ps + 255 * 512)).min(file_len as usize);
+    Ok((ps, end.max(ps + 4), proc))
+}
+
+/// Parses the header and the parameter section; `prefix` must hold `[0, meta_extent)`.
+fn parse_meta(prefix: &[u8], file_len: u64) -> Result<Meta, C3dError> {
+    let (ps, end, proc) = meta_extent(prefix, file_len)?;
+    if prefix.len() < end {
+        return Err(truncated("the parameter section", file_len, end as u64));
+    }
+    let w = |i: usize| proc.u16([prefix[2 * i], prefix[2 * i + 1]]);
+    let f = |i: usize| proc.f32([prefix[2 * i], prefix[2 * i + 1], prefix[2 * i + 2], prefix[2 * i + 3]]);
+    let points = w(1) as usize;
+    let analog_words = w(2) as usize;
+    let (hdr_first, hdr_last) = (w(3), w(4));
+    let hdr_scale = f(6);
+    let hdr_data_start = w(8) as usize;
+    let hdr_rate = f(10);
+
+    let params = Params::parse(prefix, ps, end, proc);
+    let num = |g: &str, n: &str| params.numbers(prefix, proc, g, n);
+    let first_num = |g: &str, n: &str| num(g, n).and_then(|v| v.first().copied());
+
+    // Storage and scale.
+    let scale = match first_num("POINT", "SCALE") {
+        Some(s) if s.is_finite() && s != 0.0 => s as f32,
+        _ => hdr_scale,
+    };
+    if !scale.is_finite() || scale == 0.0 {
+        return Err(C3dError::BadHeader { offset: 12, message: format!("point scale factor is {scale}") });
+    }
+    let float = scale < 0.0;
+    let word = if float { 4 } else { 2 };
+
+    // Where the frames start.
+    let block = if hdr_data_start > head_block(prefix) {
+        hdr_data_start
+    } else {
+        match params.words(prefix, proc, "POINT", "DATA_START").and_then(|v| v.first().copied()) {
+            Some(b) if b as usize > head_block(prefix) => b as usize,
+            _ => {
+                return Err(C3dError::BadHeader {
+                    offset: 16,
+                    message: format!("data start block {hdr_data_start} is not after the parameters"),
+                });
+            }
+        }
+    };
+    let data_offset = (block as u64 - 1) * 512;
+    let frame_bytes = (points * 4 + analog_words) * word;
+
+    // How many frames.
+    let trial = |n: &str| {
+        params
+            .words(prefix, proc, "TRIAL", n)
+            .filter(|v| v.len() >= 2)
+            .map(|v| v[0] as u64 | (v[1] as u64) << 16)
+    };
+    let (t_start, t_end) = (trial("ACTUAL_START_FIELD"), trial("ACTUAL_END_FIELD"));
+    let available =
+        if frame_bytes == 0 { u64::MAX } else { file_len.saturating_sub(data_offset) / frame_bytes as u64 };
+    let header_ok = hdr_last >= hdr_first && hdr_last < u16::MAX;
+    let (first_frame, frames) = if header_ok {
+        (hdr_first as i64, (hdr_last - hdr_first) as u64 + 1)
+    } else if let (Some(s), Some(e)) = (t_start, t_end)
+        && e >= s
+    {
+        (s as i64, e - s + 1)
+    } else if frame_bytes > 0 {
+        (hdr_first as i64, available)
+    } else {
+        (hdr_first as i64, 0)
+    };
+    if frames > available {
+        let needed = data_offset.saturating_add(frames.saturating_mul(frame_bytes as u64));
+        return Err(truncated("the declared frames", file_len, needed));
+    }
+    let frames = frames as usize;
+
+    let rate_hz = match first_num("POINT", "RATE") {
+        Some(r) if r.is_finite() && r > 0.0 => r,
+        _ => hdr_rate as f64,
+    };
+
+    let units = match params.strings(prefix, "POINT", "UNITS").and_then(|v| v.into_iter().next()) {
+        None => Units::Mm,
+        Some(u) if u.trim().is_empty() => Units::Mm,
+        Some(u) => Units::parse(&u).ok_or_else(|| C3dError::UnknownUnits {
+            units: u.trim().to_string(),
+            offset: params.get("POINT", "UNITS").map_or(0, |p| p.offset as u64),
+        })?,
+    };
+
+    let up = match params.strings(prefix, "POINT", "Y_SCREEN").and_then(|v| v.into_iter().next()) {
+        Some(s) => match s.trim().trim_start_matches(['+', '-']).to_ascii_uppercase().as_str() {
+            "X" => UpAxis::X,
+            "Y" => UpAxis::Y,
+            _ => UpAxis::Z,
+        },
+        None => UpAxis::Z,
+    };
+
+    let mut labels: Vec<String> = Vec::with_capacity(points);
+    let mut found_labels = false;
+    for k in 1.. {
+        let name = if k == 1 { "LABELS".to_string() } else { format!("LABELS{k}") };
+        match params.strings(prefix, "POINT", &name) {
+            Some(v) => {
+                found_labels = true;
+                labels.extend(v);
+            }
+            None => break,
+        }
+        if labels.len() >= points {
+            break;
+        }
+    }
+    if points > 0 && !found_labels && !params.problems.is_empty() {
+        let mut problems = params.problems.clone();
+        problems.push(ParamProblem { offset: ps as u64, message: "POINT:LABELS not found".into() });
+        return Err(C3dError::BadParameters { problems });
+    }
+    labels.truncate(points);
+    labels.resize(points, String::new());
+    for (i, l) in labels.iter_mut().enumerate() {
+        if l.trim().is_empty() {
+            *l = format!("M{:03}", i + 1);
+        }
+    }
+
+    Ok(Meta {
+        proc,
+        float,
+        scale: scale.abs(),
+        points,
+        frames,
+        frame_bytes,
+        data_offset,
+        first_frame,
+        rate_hz,
+        units,
+        up,
+        labels,
+    })
+}
+
+/// Block number of the parameter section (header byte 1).
+fn head_block(prefix: &[u8]) -> usize {
+    prefix[0] as usize
+}
+
+/// Decoding of one point (four words) for one encoding; monomorphised in the frame loop.
+trait PointCodec {
+    const POINT_BYTES: usize;
+    fn point(b: &[u8], scale: f32) -> ([f32; 3], bool);
+}
+
+macro_rules! int_codec {
+    ($name:ident, $from:ident) => {
+        struct $name;
+        impl PointCodec for $name {
+            const POINT_BYTES: usize = 8;
+            #[inline(always)]
+            fn point(b: &[u8], scale: f32) -> ([f32; 3], bool) {
+                let v = |i: usize| i16::$from([b[2 * i], b[2 * i + 1]]);
+                ([v(0) as f32 * scale, v(1) as f32 * scale, v(2) as f32 * scale], v(3) >= 0)
+            }
+        }
+    };
+}
+int_codec!(IntLe, from_le_bytes);
+int_codec!(IntBe, from_be_bytes);
+
+macro_rules! float_codec {
+    ($name:ident, $f:expr) => {
+        struct $name;
+        impl PointCodec for $name {
+            const POINT_BYTES: usize = 16;
+            #[inline(always)]
+            fn point(b: &[u8], _scale: f32) -> ([f32; 3], bool) {
+                let v = |i: usize| $f([b[4 * i], b[4 * i + 1], b[4 * i + 2], b[4 * i + 3]]);
+                let r = v(3);
+                ([v(0), v(1), v(2)], r >= 0.0)
+            }
+        }
+    };
+}
+float_codec!(FloatLe, f32::from_le_bytes);
+float_codec!(FloatBe, f32::from_be_bytes);
+float_codec!(FloatDec, dec_f32);
+
+fn decode_with<C: PointCodec>(chunk: &[u8], m: &Meta, pos: &mut Vec<[f32; 3]>, present: &mut Vec<bool>) {
+    let point_bytes = m.points * C::POINT_BYTES;
+    for frame in chunk.chunks_exact(m.frame_bytes) {
+        for p in frame[..point_bytes].chunks_exact(C::POINT_BYTES) {
+            let (xyz, ok) = C::point(p, m.scale);
+            pos.push(xyz);
+            present.push(ok);
+        }
+    }
+}
+
+/// Decodes whole frames (`chunk.len()` a multiple of `frame_bytes`), skipping analog words.
+fn decode_frames(chunk: &[u8], m: &Meta, pos: &mut Vec<[f32; 3]>, present: &mut Vec<bool>) {
+    if m.frame_bytes == 0 || m.points == 0 {
+        return;
+    }
+    match (m.proc, m.float) {
+        (Processor::Intel | Processor::Dec, false) => decode_with::<IntLe>(chunk, m, pos, present),
+        (Processor::Sgi, false) => decode_with::<IntBe>(chunk, m, pos, present),
+        (Processor::Intel, true) => decode_with::<FloatLe>(chunk, m, pos, present),
+        (Processor::Sgi, true) => decode_with::<FloatBe>(chunk, m, pos, present),
+        (Processor::Dec, true) => decode_with::<FloatDec>(chunk, m, pos, present),
+    }
+}
+
+fn raw_take(m: Meta, pos: Vec<[f32; 3]>, present: Vec<bool>) -> RawTake {
+    RawTake {
+        format: "c3d",
+        markers: m.labels,
+        rate_hz: m.rate_hz,
+        first_frame: m.first_frame,
+        units: m.units,
+        up: m.up,
+        pos,
+        present,
+        source: None,
+    }
+}
+
+/// Parses a whole C3D file held in memory into its raw form (file units and axes).
+pub fn from_bytes(bytes: &[u8]) -> Result<RawTake, C3dError> {
+    let m = parse_meta(bytes, bytes.len() as u64)?;
+    let n = m.frames * m.points;
+    let (mut pos, mut present) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    let start = m.data_offset as usize;
+    let data = &bytes[start..start + m.frames * m.frame_bytes];
+    decode_frames(data, &m, &mut pos, &mut present);
+    Ok(raw_take(m, pos, present))
+}
+
+/// Loads a C3D file into a validated [`Take`] (mm, Y-up), streaming frames from disk.
+pub fn load(path: &Path) -> Result<Take, IoError> {
+    load_with(path, Work::none())
+}
+
+/// [`load`] with cancellation (checked between chunks) and progress.
+pub fn load_with(path: &Path, work: Work<'_>) -> Result<Take, IoError> {
+    let mut raw = read_raw(path, work).map_err(|e| match e {
+        LoadError::Io(source) => IoError::Read { path: path.to_path_buf(), source },
+        LoadError::C3d(source) => IoError::C3d { source, path: path.to_path_buf() },
+    })?;
+    raw.source = Some(path.to_path_buf());
+    Ok(Take::from_raw(raw)?)
+}
+
+enum LoadError {
+    Io(std::io::Error),
+    C3d(C3dError),
+}
+
+impl From<std::io::Error> for LoadError {
+    fn from(e: std::io::Error) -> Self {
+        LoadError::Io(e)
+    }
+}
+
+impl From<C3dError> for LoadError {
+    fn from(e: C3dError) -> Self {
+        LoadError::C3d(e)
+    }
+}
+
+/// Bytes read per chunk of frames.
+const CHUNK_BYTES: usize = 1 << 20;
+
+/// Reads `[buf.len(), upto)` of the file onto `buf`.
+fn read_to(r: &mut impl Read, buf: &mut Vec<u8>, upto: usize) -> std::io::Result<()> {
+    if upto > buf.len() {
+        let have = buf.len();
+        buf.resize(upto, 0);
+        r.read_exact(&mut buf[have..])?;
+    }
+    Ok(())
+}
+
+/// Streams a file into a [`RawTake`]: header and parameters first, then fixed-size chunks of
+/// frames decoded straight into vectors preallocated from the frame count.
+fn read_raw(path: &Path, work: Work<'_>) -> Result<RawTake, LoadError> {
+    let file = File::open(path)?;
+    let len = file.metadata()?.len();
+    let mut r = BufReader::with_capacity(64 << 10, file);
+    let mut head = Vec::new();
+    read_to(&mut r, &mut head, len.min(512) as usize)?;
+    let ps = param_start(&head, len)?;
+    read_to(&mut r, &mut head, len.min(ps as u64 + 4) as usize)?;
+    let (_, end, _) = meta_extent(&head, len)?;
+    read_to(&mut r, &mut head, end)?;
+    let m = parse_meta(&head, len)?;
+    drop(head);
+
+    let n = m.frames * m.points;
+    let (mut pos, mut present) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    if m.frame_bytes > 0 && m.points > 0 && m.frames > 0 {
+        r.seek(SeekFrom::Start(m.data_offset))?;
+        let per_chunk = (CHUNK_BYTES / m.frame_bytes).max(1);
+        let mut buf = vec![0u8; per_chunk * m.frame_bytes];
+        let mut done = 0;
+        while done < m.frames {
+            work.check().map_err(|_| C3dError::Cancelled)?;
+            let k = per_chunk.min(m.frames - done);
+            let chunk = &mut buf[..k * m.frame_bytes];
+            r.read_exact(chunk).map_err(|e| match e.kind() {
+                std::io::ErrorKind::UnexpectedEof => LoadError::C3d(truncated(
+                    "the declared frames",
+                    len,
+                    m.data_offset + (m.frames * m.frame_bytes) as u64,
+                )),
+                _ => LoadError::Io(e),
+            })?;
+            decode_frames(chunk, &m, &mut pos, &mut present);
+            done += k;
+            work.report(done as f32 / m.frames as f32);
+        }
+    }
+    Ok(raw_take(m, pos, present))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dec_floats_convert() {
+        // VAX 1.0: word0 = 0x4080 (exponent 129), word1 = 0, each word little-endian.
+        assert_eq!(dec_f32([0x80, 0x40, 0, 0]), 1.0);
+        assert_eq!(dec_f32([0x80, 0xc0, 0, 0]), -1.0);
+        assert_eq!(dec_f32([0, 0, 0, 0]), 0.0);
+        // 0.28 round trips through the VAX layout (IEEE bits * 4 = exponent + 2).
+        let bits = 0.28f32.to_bits() + (2 << 23);
+        let w0 = ((bits >> 16) as u16).to_le_bytes();
+        let w1 = (bits as u16).to_le_bytes();
+        assert_eq!(dec_f32([w0[0], w0[1], w1[0], w1[1]]), 0.28);
+        // The largest VAX exponent is finite in IEEE after the division.
+        assert!(dec_f32([0xff, 0x7f, 0xff, 0xff]).is_finite());
+    }
+
+    #[test]
+    fn sniffs_magic_and_processor() {
+        let mut b = vec![0u8; 1024];
+        b[0] = 2;
+        b[1] = 0x50;
+        b[512 + 3] = 84;
+        assert!(looks_like(&b));
+        assert!(looks_like(&b[..2]));
+        b[512 + 3] = 7;
+        assert!(!looks_like(&b));
+        assert!(!looks_like(b"PathFileType\t4"));
+        assert!(!looks_like(b"\x01P"));
+        assert!(!looks_like(b""));
+    }
+
+    #[test]
+    fn rejects_short_and_foreign_input() {
+        assert!(matches!(from_bytes(&[2, 0x50]), Err(C3dError::Truncated { .. })));
+        assert!(matches!(from_bytes(b"HIERARCHY\nROOT"), Err(C3dError::NotC3d { byte: b'I' })));
+    }
 }

@@ -1,0 +1,226 @@
+//! The C3D writer: Intel float storage, mm, the take's Y-up positions as they are.
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use super::C3dError;
+use crate::io::IoError;
+use crate::take::Take;
+
+/// Writes the take as a C3D file (Intel, float, mm, Y-up; see the module doc), atomically:
+/// into a temporary file in the target folder, then renamed over `path`. Refuses to replace
+/// the file the take was read from.
+pub fn write(take: &Take, path: &Path) -> Result<(), IoError> {
+    let werr = |source| IoError::Write { path: path.to_path_buf(), source };
+    if let Some(src) = &take.source
+        && same_file(src, path)
+    {
+        return Err(werr(std::io::Error::new(
+            std::io::ErrorKind::AlreadyExists,
+            "refusing to overwrite the file the take was read from",
+        )));
+    }
+    let head = header_and_params(take).map_err(|source| IoError::C3d { source, path: path.to_path_buf() })?;
+    let tmp = temp_path(path);
+    let result = (|| {
+        let file = File::create_new(&tmp)?;
+        let mut w = BufWriter::with_capacity(1 << 20, file);
+        w.write_all(&head)?;
+        write_frames(take, &mut w)?;
+        let file = w.into_inner().map_err(|e| e.into_error())?;
+        file.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if let Err(e) = result {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(werr(e));
+    }
+    Ok(())
+}
+
+/// The bytes of [`write`]'s file.
+pub fn to_bytes(take: &Take) -> Result<Vec<u8>, C3dError> {
+    let mut out = header_and_params(take)?;
+    out.reserve(take.positions_mm().len() * 16 + 512);
+    write_frames(take, &mut out).expect("writing to a Vec cannot fail");
+    Ok(out)
+}
+
+fn same_file(a: &Path, b: &Path) -> bool {
+    match (a.canonicalize(), b.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    }
+}
+
+fn temp_path(path: &Path) -> PathBuf {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static N: AtomicU64 = AtomicU64::new(0);
+    let name =
+        path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "take.c3d".into());
+    let tmp = format!(".{name}.{}.{}.tmp", std::process::id(), N.fetch_add(1, Ordering::Relaxed));
+    path.with_file_name(tmp)
+}
+
+/// Frames: x, y, z, residual as little-endian f32; missing = (0, 0, 0) with residual -1.
+/// Padded with zeros to a whole 512-byte block.
+fn write_frames<W: Write>(take: &Take, w: &mut W) -> std::io::Result<()> {
+    let mut buf = Vec::with_capacity(1 << 16);
+    let mut written = 0usize;
+    for (p, &ok) in take.positions_mm().iter().zip(take.present_mask()) {
+        let (xyz, r) = if ok { (*p, 0.0f32) } else { ([0.0; 3], -1.0) };
+        for v in [xyz[0], xyz[1], xyz[2], r] {
+            buf.extend_from_slice(&v.to_le_bytes());
+        }
+        if buf.len() >= (1 << 16) - 16 {
+            w.write_all(&buf)?;
+            written += buf.len();
+            buf.clear();
+        }
+    }
+    written += buf.len();
+    let pad = (512 - written % 512) % 512;
+    buf.resize(buf.len() + pad, 0);
+    w.write_all(&buf)
+}
+
+/// Parameter section builder (Intel byte order).
+struct Section {
+    bytes: Vec<u8>,
+    /// Index of the last entry's offset field, patched to 0 at the end.
+    last_offset_at: Option<usize>,
+}
+
+enum Value<'a> {
+    I16(&'a [i16]),
+    F32(f32),
+    Chars { len: u8, items: &'a [&'a [u8]] },
+}
+
+impl Section {
+    fn group(&mut self, id: u8, name: &str) {
+        self.entry(-(id as i8), name, &[0]);
+    }
+
+    fn param(&mut self, group: u8, name: &str, dims: &[u8], value: Value<'_>) {
+        let mut body = Vec::new();
+        match value {
+            Value::I16(v) => {
+                body.extend_from_slice(&[2, dims.len() as u8]);
+                body.extend_from_slice(dims);
+                v.iter().for_each(|x| body.extend_from_slice(&x.to_le_bytes()));
+            }
+            Value::F32(v) => {
+                body.extend_from_slice(&[4, 0]);
+                body.extend_from_slice(&v.to_le_bytes());
+            }
+            Value::Chars { len, items } => {
+                body.extend_from_slice(&[0xff, dims.len() as u8]);
+                body.extend_from_slice(dims);
+                for it in items {
+                    body.extend_from_slice(it);
+                    body.resize(body.len() + len as usize - it.len(), b' ');
+                }
+            }
+        }
+        body.push(0); // no description
+        self.entry(group as i8, name, &body);
+    }
+
+    fn entry(&mut self, id: i8, name: &str, body: &[u8]) {
+        self.bytes.push(name.len() as u8);
+        self.bytes.push(id as u8);
+        self.bytes.extend_from_slice(name.as_bytes());
+        self.last_offset_at = Some(self.bytes.len());
+        self.bytes.extend_from_slice(&((body.len() + 2) as i16).to_le_bytes());
+        self.bytes.extend_from_slice(body);
+    }
+}
+
+/// The 512-byte header and the parameter section, padded to whole blocks.
+fn header_and_params(take: &Take) -> Result<Vec<u8>, C3dError> {
+    let n = take.n_markers();
+    let frames = take.n_frames() as u64;
+    if n > u16::MAX as usize {
+        return Err(C3dError::TooLarge {
+            what: "the number of markers",
+            value: n as u64,
+            max: u16::MAX as u64,
+        });
+    }
+    let mut names: Vec<&[u8]> = Vec::with_capacity(n);
+    for (index, name) in take.markers.iter().enumerate() {
+        let bad = |reason| Err(C3dError::BadName { index, name: name.clone(), reason });
+        if name.trim().is_empty() {
+            return bad("blank");
+        }
+        if name.ends_with([' ', '\0']) || name.contains('\0') {
+            return bad("NUL or trailing space (C3D pads labels with spaces)");
+        }
+        if name.len() > 255 {
+            return bad("longer than 255 bytes");
+        }
+        names.push(name.as_bytes());
+    }
+    let label_len = names.iter().map(|s| s.len()).max().unwrap_or(1).max(1) as u8;
+    let first = take.first_frame.clamp(1, u32::MAX as i64) as u64;
+    let last = (first + frames.max(1) - 1).min(u32::MAX as u64);
+    let field = |v: u64| [(v & 0xffff) as u16 as i16, (v >> 16) as u16 as i16];
+
+    let mut s = Section { bytes: vec![1, 0x50, 0, 84], last_offset_at: None };
+    s.group(1, "POINT");
+    s.group(2, "ANALOG");
+    s.group(3, "TRIAL");
+    s.param(1, "USED", &[], Value::I16(&[n as u16 as i16]));
+    s.param(1, "SCALE", &[], Value::F32(-1.0));
+    s.param(1, "RATE", &[], Value::F32(take.rate_hz as f32));
+    // DATA_START is patched below once the section's size is known.
+    s.param(1, "DATA_START", &[], Value::I16(&[0]));
+    let data_start_at = s.bytes.len() - 3;
+    if frames <= i16::MAX as u64 {
+        s.param(1, "FRAMES", &[], Value::I16(&[frames as i16]));
+    } else {
+        s.param(1, "FRAMES", &[], Value::F32(frames as f32));
+    }
+    s.param(1, "UNITS", &[2], Value::Chars { len: 2, items: &[b"mm"] });
+    s.param(1, "X_SCREEN", &[2], Value::Chars { len: 2, items: &[b"+X"] });
+    s.param(1, "Y_SCREEN", &[2], Value::Chars { len: 2, items: &[b"+Y"] });
+    for (k, chunk) in names.chunks(255).enumerate() {
+        let pname = if k == 0 { "LABELS".to_string() } else { format!("LABELS{}", k + 1) };
+        let dims = [label_len, chunk.len() as u8];
+        s.param(1, &pname, &dims, Value::Chars { len: label_len, items: chunk });
+    }
+    s.param(2, "USED", &[], Value::I16(&[0]));
+    s.param(2, "RATE", &[], Value::F32(take.rate_hz as f32));
+    s.param(3, "ACTUAL_START_FIELD", &[2], Value::I16(&field(first)));
+    s.param(3, "ACTUAL_END_FIELD", &[2], Value::I16(&field(last)));
+    if let Some(at) = s.last_offset_at {
+        s.bytes[at..at + 2].copy_from_slice(&0i16.to_le_bytes());
+    }
+    let blocks = s.bytes.len().div_ceil(512);
+    if blocks > 255 {
+        return Err(C3dError::TooLarge {
+            what: "the parameter section (blocks)",
+            value: blocks as u64,
+            max: 255,
+        });
+    }
+    s.bytes.resize(blocks * 512, 0);
+    s.bytes[2] = blocks as u8;
+    let data_start = 2 + blocks as u16;
+    s.bytes[data_start_at..data_start_at + 2].copy_from_slice(&(data_start as i16).to_le_bytes());
+
+    let mut h = vec![0u8; 512];
+    let put = |h: &mut Vec<u8>, word: usize, b: &[u8]| h[2 * word..2 * word + b.len()].copy_from_slice(b);
+    h[0] = 2;
+    h[1] = 0x50;
+    put(&mut h, 1, &(n as u16).to_le_bytes());
+    put(&mut h, 3, &(first.min(u16::MAX as u64) as u16).to_le_bytes());
+    put(&mut h, 4, &(last.min(u16::MAX as u64) as u16).to_le_bytes());
+    put(&mut h, 6, &(-1.0f32).to_le_bytes());
+    put(&mut h, 8, &data_start.to_le_bytes());
+    put(&mut h, 10, &(take.rate_hz as f32).to_le_bytes());
+    h.extend_from_slice(&s.bytes);
+    Ok(h)
+}
