@@ -217,10 +217,10 @@ fn param_start(head: &[u8], file_len: u64) -> Result<usize, C3dError> {
 /// The bytes `[0, end)` the header and parameter section occupy; `head` must reach at least
 /// 4 bytes into the parameter section.
 fn meta_extent(head: &[u8], file_len: u64) -> Result<(usize, usize, Processor), C3dError> {
+    let ps = param_start(head, file_len)?;
     if head.len() < 512 {
         return Err(truncated("the header", file_len, 512));
     }
-    let ps = param_start(head, file_len)?;
     if head.len() < ps + 4 {
         return Err(truncated("the parameter section", file_len, ps as u64 + 4));
     }
