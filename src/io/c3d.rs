@@ -467,9 +467,12 @@ pub fn from_bytes(bytes: &[u8]) -> Result<RawTake, C3dError> {
     let m = parse_meta(bytes, bytes.len() as u64)?;
     let n = m.frames * m.points;
     let (mut pos, mut present) = (Vec::with_capacity(n), Vec::with_capacity(n));
-    let start = m.data_offset as usize;
-    let data = &bytes[start..start + m.frames * m.frame_bytes];
-    decode_frames(data, &m, &mut pos, &mut present);
+    if m.frames > 0 && m.frame_bytes > 0 {
+        // `parse_meta` checked that the declared frames lie inside the file.
+        let start = m.data_offset as usize;
+        let data = &bytes[start..start + m.frames * m.frame_bytes];
+        decode_frames(data, &m, &mut pos, &mut present);
+    }
     Ok(raw_take(m, pos, present))
 }
 
@@ -598,5 +601,64 @@ mod tests {
     fn rejects_short_and_foreign_input() {
         assert!(matches!(from_bytes(&[2, 0x50]), Err(C3dError::Truncated { .. })));
         assert!(matches!(from_bytes(b"HIERARCHY\nROOT"), Err(C3dError::NotC3d { byte: b'I' })));
+    }
+
+    fn small_file() -> Vec<u8> {
+        let frames = vec![vec![Some(glam::Vec3::new(1.0, 2.0, 3.0)), None]; 3];
+        let t = Take::from_mm(vec!["a".into(), "b".into()], 100.0, frames).unwrap();
+        to_bytes(&t).unwrap()
+    }
+
+    fn find(hay: &[u8], needle: &[u8]) -> usize {
+        hay.windows(needle.len()).position(|w| w == needle).unwrap()
+    }
+
+    #[test]
+    fn data_start_past_the_end_is_an_error_or_empty_never_a_panic() {
+        let mut b = small_file();
+        b[16..18].copy_from_slice(&60000u16.to_le_bytes());
+        assert!(matches!(from_bytes(&b), Err(C3dError::Truncated { .. })));
+        // header last frame < first frame and no TRIAL fields: as many frames as the file holds
+        b[8..10].copy_from_slice(&0u16.to_le_bytes());
+        let at = find(&b, b"ACTUAL_START_FIELD");
+        b[at] = b'X';
+        let raw = from_bytes(&b).unwrap();
+        assert!(raw.pos.is_empty());
+    }
+
+    #[test]
+    fn reads_its_own_file_raw() {
+        let raw = from_bytes(&small_file()).unwrap();
+        assert_eq!(raw.markers, ["a", "b"]);
+        assert_eq!(raw.up, UpAxis::Y);
+        assert_eq!(raw.units, Units::Mm);
+        assert_eq!(raw.rate_hz, 100.0);
+        assert_eq!(raw.pos[0], [1.0, 2.0, 3.0]);
+        assert_eq!(raw.present, [true, false, true, false, true, false]);
+    }
+
+    #[test]
+    fn unknown_units_are_an_error_blank_labels_get_numbers() {
+        let mut b = small_file();
+        let at = find(&b, b"UNITS") + 5 + 2 + 3;
+        assert_eq!(&b[at..at + 2], b"mm");
+        b[at..at + 2].copy_from_slice(b"zz");
+        let err = from_bytes(&b).unwrap_err();
+        assert!(matches!(&err, C3dError::UnknownUnits { units, .. } if units == "zz"), "{err}");
+        let mut b = small_file();
+        let at = find(&b, b"LABELS") + 6 + 2 + 4;
+        assert_eq!(b[at], b'a');
+        b[at] = b' ';
+        assert_eq!(from_bytes(&b).unwrap().markers, ["M001", "b"]);
+    }
+
+    #[test]
+    fn y_screen_sets_the_up_axis() {
+        for (s, up) in [(b"+Z", UpAxis::Z), (b"+X", UpAxis::X), (b"-Y", UpAxis::Y)] {
+            let mut b = small_file();
+            let at = find(&b, b"Y_SCREEN") + 8 + 2 + 3;
+            b[at..at + 2].copy_from_slice(s);
+            assert_eq!(from_bytes(&b).unwrap().up, up);
+        }
     }
 }
