@@ -1,12 +1,21 @@
 //! Files in and out: format sniffing by content, one importer module per format, writers.
+//!
+//! [`load_with`] reads a short prefix, [`sniff`]s the format from the content (the extension
+//! only breaks ties) and dispatches to the format's `load`. Every reader parses into a
+//! [`crate::take::RawTake`] first; [`Take::from_raw`] then validates and converts.
 
+use std::io::Read;
 use std::path::{Path, PathBuf};
 
 pub mod bvh;
 pub mod c3d;
+pub mod motive;
+pub mod plain_csv;
+pub mod qualisys;
 pub mod text;
+pub mod trc;
 
-use crate::take::{Take, TakeError};
+use crate::take::{RawTake, Take, TakeError};
 
 /// A capture file format the project reads.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -18,6 +27,54 @@ pub enum Format {
     QualisysTsv,
     PlainCsv,
     Bvh,
+}
+
+impl Format {
+    /// Every format, in the order content signatures are trusted (most specific first).
+    pub const ALL: [Format; 6] =
+        [Format::Bvh, Format::Trc, Format::QualisysTsv, Format::MotiveCsv, Format::PlainCsv, Format::C3d];
+
+    /// The stable identifier used in JSON output (`c3d`, `trc`, `motive_csv`, `qualisys_tsv`,
+    /// `plain_csv`, `bvh`).
+    pub fn id(self) -> &'static str {
+        match self {
+            Format::C3d => "c3d",
+            Format::Trc => "trc",
+            Format::MotiveCsv => "motive_csv",
+            Format::QualisysTsv => "qualisys_tsv",
+            Format::PlainCsv => "plain_csv",
+            Format::Bvh => "bvh",
+        }
+    }
+
+    /// A human name for messages.
+    pub fn label(self) -> &'static str {
+        match self {
+            Format::C3d => "C3D",
+            Format::Trc => "TRC",
+            Format::MotiveCsv => "Motive CSV",
+            Format::QualisysTsv => "Qualisys TSV",
+            Format::PlainCsv => "per-column CSV",
+            Format::Bvh => "BVH",
+        }
+    }
+
+    /// File name extensions that usually hold this format (lower case, no dot).
+    pub fn extensions(self) -> &'static [&'static str] {
+        match self {
+            Format::C3d => &["c3d"],
+            Format::Trc => &["trc"],
+            Format::MotiveCsv | Format::PlainCsv => &["csv"],
+            Format::QualisysTsv => &["tsv"],
+            Format::Bvh => &["bvh"],
+        }
+    }
+}
+
+impl std::fmt::Display for Format {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.label())
+    }
 }
 
 /// Errors of reading and writing capture files. Paths come last in messages.
@@ -33,29 +90,187 @@ pub enum IoError {
     C3d { source: c3d::C3dError, path: PathBuf },
     #[error("BVH: {source} in {}", path.display())]
     Bvh { source: bvh::BvhError, path: PathBuf },
-    #[error("{source} in {}", path.display())]
-    Text { source: text::TextError, path: PathBuf },
+    #[error("{format}: {source} in {}", path.display())]
+    Text { format: Format, source: text::TextError, path: PathBuf },
     #[error("{0}")]
     Take(#[from] TakeError),
 }
 
 /// Options a format cannot carry itself.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct LoadOptions {
-    /// Rate for formats without one (the plain per-column CSV); default 120 Hz.
+    /// Rate for formats without one (the plain per-column CSV); default 120 Hz
+    /// ([`plain_csv::DEFAULT_RATE_HZ`]). Ignored for formats that store their rate.
     pub rate_hz: Option<f64>,
+    /// Motive CSV: also read rigid-body (and bone) marker columns, not only `Marker` ones.
+    pub motive_rigid_body_markers: bool,
 }
 
-impl Default for LoadOptions {
-    fn default() -> Self {
-        LoadOptions { rate_hz: None }
+/// How many leading bytes [`load_with`] reads to sniff the format.
+pub const SNIFF_BYTES: usize = 64 * 1024;
+
+/// Every format whose content signature matches `prefix`, most specific first.
+///
+/// C3D: byte 1 is 0x50 ([`c3d::looks_like`]); BVH: `HIERARCHY` after whitespace; TRC:
+/// `PathFileType`; Qualisys TSV: `NO_OF_FRAMES`; Motive CSV: `Format Version`; plain CSV: a
+/// first line of `<name>-X,<name>-Y,<name>-Z` triplets.
+pub fn sniff_all(prefix: &[u8]) -> Vec<Format> {
+    let head = &prefix[..prefix.len().min(SNIFF_BYTES)];
+    let t = text::decode(head);
+    let t = t.trim_start_matches(['\u{feff}']);
+    let first_line_end = t.find('\n');
+    let first = &t[..first_line_end.unwrap_or(t.len())];
+    let first = first.strip_suffix('\r').unwrap_or(first);
+    let first_cell = |sep: char| text::cells(first, sep).next().unwrap_or("");
+    let mut out = Vec::new();
+    for f in Format::ALL {
+        let hit = match f {
+            Format::Bvh => bvh::looks_like(prefix),
+            Format::Trc => first_cell('\t') == "PathFileType",
+            Format::QualisysTsv => first_cell('\t') == "NO_OF_FRAMES",
+            Format::MotiveCsv => first_cell(',') == "Format Version",
+            Format::PlainCsv => plain_csv::looks_like_header(first, first_line_end.is_some()),
+            Format::C3d => c3d::looks_like(prefix),
+        };
+        if hit {
+            out.push(f);
+        }
     }
+    out
 }
 
+/// The format of a file from its first bytes, by content only (see [`sniff_all`]); when
+/// several signatures match, the most specific one.
+pub fn sniff(prefix: &[u8]) -> Option<Format> {
+    sniff_all(prefix).first().copied()
+}
+
+/// Like [`sniff`], but when several content signatures match, the one the extension names
+/// wins (a CSV whose second byte happens to be `P` is not a C3D).
+pub fn sniff_path(path: &Path, prefix: &[u8]) -> Option<Format> {
+    let all = sniff_all(prefix);
+    let ext = path.extension().map(|e| e.to_string_lossy().to_ascii_lowercase());
+    if let Some(ext) = ext
+        && let Some(f) = all.iter().find(|f| f.extensions().contains(&ext.as_str()))
+    {
+        return Some(*f);
+    }
+    all.first().copied()
+}
+
+/// Loads any supported capture file with default options.
 pub fn load(path: &Path) -> Result<(Format, Take), IoError> {
     load_with(path, &LoadOptions::default())
 }
 
-pub fn load_with(_path: &Path, _opts: &LoadOptions) -> Result<(Format, Take), IoError> {
-    todo!("sniff and dispatch")
+/// Sniffs the format from the first [`SNIFF_BYTES`] and loads the file with it.
+pub fn load_with(path: &Path, opts: &LoadOptions) -> Result<(Format, Take), IoError> {
+    let read_err = |source| IoError::Read { path: path.to_path_buf(), source };
+    let mut prefix = Vec::with_capacity(4096);
+    std::fs::File::open(path)
+        .and_then(|f| f.take(SNIFF_BYTES as u64).read_to_end(&mut prefix))
+        .map_err(read_err)?;
+    let format = sniff_path(path, &prefix).ok_or_else(|| IoError::UnknownFormat { path: path.to_path_buf() })?;
+    let take = load_as(path, format, opts)?;
+    Ok((format, take))
+}
+
+/// Loads a file as the given format (no sniffing).
+pub fn load_as(path: &Path, format: Format, opts: &LoadOptions) -> Result<Take, IoError> {
+    match format {
+        Format::C3d => c3d::load(path),
+        Format::Bvh => bvh::load(path),
+        Format::Trc => trc::load(path),
+        Format::QualisysTsv => qualisys::load(path),
+        Format::MotiveCsv => {
+            motive::load(path, motive::MotiveOptions { rigid_body_markers: opts.motive_rigid_body_markers })
+        }
+        Format::PlainCsv => plain_csv::load(path, opts.rate_hz),
+    }
+}
+
+/// Reads a whole text file, parses it with `parse`, and validates it into a [`Take`].
+pub(crate) fn load_text(
+    path: &Path,
+    format: Format,
+    parse: impl FnOnce(&[u8]) -> Result<RawTake, text::TextError>,
+) -> Result<Take, IoError> {
+    let bytes = std::fs::read(path).map_err(|source| IoError::Read { path: path.to_path_buf(), source })?;
+    let mut raw = parse(&bytes).map_err(|source| IoError::Text { format, source, path: path.to_path_buf() })?;
+    raw.source = Some(path.to_path_buf());
+    Ok(Take::from_raw(raw)?)
+}
+
+/// Writes `bytes` to `path` atomically: a temporary file in the same folder, then a rename,
+/// so a failed write never leaves a half-written file behind.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
+    use std::io::Write;
+    let write_err = |source| IoError::Write { path: path.to_path_buf(), source };
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "out".into());
+    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
+    let result = std::fs::File::create(&tmp)
+        .and_then(|mut f| {
+            f.write_all(bytes)?;
+            f.sync_all()
+        })
+        .and_then(|_| std::fs::rename(&tmp, path));
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result.map_err(write_err)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sniffs_each_signature() {
+        assert_eq!(sniff(b"PathFileType\t4\t(X/Y/Z)\tx.trc\n"), Some(Format::Trc));
+        assert_eq!(sniff(b"NO_OF_FRAMES\t6000\r\n"), Some(Format::QualisysTsv));
+        assert_eq!(sniff(b"Format Version,1.23,Take Name,x\n"), Some(Format::MotiveCsv));
+        assert_eq!(sniff(b"a-X,a-Y,a-Z\n1,2,3\n"), Some(Format::PlainCsv));
+        assert_eq!(sniff(b"  \n HIERARCHY\nROOT Hips\n"), Some(Format::Bvh));
+        assert_eq!(sniff(&[0x02, 0x50, 0, 0]), Some(Format::C3d));
+        assert_eq!(sniff(b"hello,world\n"), None);
+        assert_eq!(sniff(b""), None);
+    }
+
+    #[test]
+    fn extension_breaks_ties_only() {
+        // second byte 'P': the C3D signature also matches
+        let csv = b"AP-X,AP-Y,AP-Z\n1,2,3\n";
+        assert_eq!(sniff_all(csv), vec![Format::PlainCsv, Format::C3d]);
+        assert_eq!(sniff_path(Path::new("x.c3d"), csv), Some(Format::C3d));
+        assert_eq!(sniff_path(Path::new("x.csv"), csv), Some(Format::PlainCsv));
+        // the extension never overrides content that matches one format only
+        assert_eq!(sniff_path(Path::new("x.c3d"), b"PathFileType\t4\n"), Some(Format::Trc));
+        assert_eq!(sniff_path(Path::new("x.trc"), b"nothing"), None);
+    }
+
+    #[test]
+    fn unknown_format_names_the_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("notes.txt");
+        std::fs::write(&p, "just some notes\n").unwrap();
+        let e = load(&p).unwrap_err();
+        assert!(matches!(e, IoError::UnknownFormat { .. }));
+        assert!(e.to_string().ends_with("notes.txt"), "{e}");
+    }
+
+    #[test]
+    fn atomic_write_replaces_and_leaves_no_temp() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("a.trc");
+        write_atomic(&p, b"one").unwrap();
+        write_atomic(&p, b"two").unwrap();
+        assert_eq!(std::fs::read(&p).unwrap(), b"two");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+        let bad = dir.path().join("missing-dir").join("a.trc");
+        assert!(matches!(write_atomic(&bad, b"x"), Err(IoError::Write { .. })));
+    }
 }

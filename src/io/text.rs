@@ -1,8 +1,256 @@
-//! text importer (being written).
+//! What the text capture readers share: the [`TextError`] they report (with line and column
+//! numbers), decoding, line and cell splitting without per-cell allocation, number parsing,
+//! and the problem collector that lets a reader report every bad cell instead of the first.
+//!
+//! The formats themselves live beside this file: [`super::trc`], [`super::motive`],
+//! [`super::qualisys`] and [`super::plain_csv`].
+//!
+//! Line and column numbers in errors are 1-based; a column is a cell (a field between
+//! separators), as a spreadsheet counts it.
 
-/// Errors of the text reader and writer.
+use std::borrow::Cow;
+
+/// At most this many problems are kept; the rest are counted.
+pub const MAX_PROBLEMS: usize = 20;
+
+/// Errors of the text capture readers and writers (TRC, Motive CSV, Qualisys TSV, plain CSV).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum TextError {
-    #[error("{message} at {at}")]
-    Malformed { at: String, message: String },
+    #[error("missing header {key:?}")]
+    MissingHeader { key: String },
+    #[error("bad value {text:?} for header {key:?} at line {line}")]
+    BadHeader { line: usize, key: String, text: String },
+    #[error("bad number {text:?} at line {line}, column {column}")]
+    BadNumber { line: usize, column: usize, text: String },
+    #[error("row at line {line} has {got} cells, expected {expected}")]
+    RaggedRow { line: usize, expected: usize, got: usize },
+    #[error("bad column header {text:?} at line {line}, column {column}: expected {expected}")]
+    BadColumn { line: usize, column: usize, text: String, expected: String },
+    #[error("the header says {header} frames but the file has {got}")]
+    FrameCountMismatch { header: usize, got: usize },
+    #[error("the header says {header} markers but names {got}")]
+    MarkerCountMismatch { header: usize, got: usize },
+    #[error("unsupported content at line {line}: {what}")]
+    Unsupported { line: usize, what: String },
+    #[error("no marker position columns (line {line})")]
+    NoMarkers { line: usize },
+    #[error("no data rows")]
+    NoData,
+    #[error("the file ends before line {line} ({what})")]
+    Truncated { line: usize, what: String },
+    #[error("cannot write marker name {name:?}: {why}")]
+    Unwritable { name: String, why: String },
+    #[error("{}{}", join(problems), more_suffix(*more))]
+    Several { problems: Vec<TextError>, more: usize },
+}
+
+fn join(p: &[TextError]) -> String {
+    p.iter().map(|e| e.to_string()).collect::<Vec<_>>().join("; ")
+}
+
+fn more_suffix(more: usize) -> String {
+    if more == 0 { String::new() } else { format!("; and {more} more problems") }
+}
+
+/// Collects problems (up to [`MAX_PROBLEMS`], counting the rest).
+#[derive(Debug, Default)]
+pub struct Problems {
+    list: Vec<TextError>,
+    more: usize,
+}
+
+impl Problems {
+    pub fn push(&mut self, e: TextError) {
+        if self.list.len() < MAX_PROBLEMS {
+            self.list.push(e);
+        } else {
+            self.more += 1;
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.list.is_empty()
+    }
+
+    /// `Ok` when nothing was collected, the one problem, or [`TextError::Several`].
+    pub fn finish(self) -> Result<(), TextError> {
+        self.into_error().map_or(Ok(()), Err)
+    }
+
+    /// `None` when nothing was collected, the one problem, or [`TextError::Several`].
+    pub fn into_error(mut self) -> Option<TextError> {
+        match (self.list.len(), self.more) {
+            (0, _) => None,
+            (1, 0) => self.list.pop(),
+            _ => Some(TextError::Several { problems: self.list, more: self.more }),
+        }
+    }
+}
+
+/// Text from bytes: UTF-8 (a leading BOM dropped) or, failing that, Latin-1, which some
+/// capture software writes for marker names and descriptions. Never fails.
+pub fn decode(bytes: &[u8]) -> Cow<'_, str> {
+    let bytes = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes);
+    match std::str::from_utf8(bytes) {
+        Ok(s) => Cow::Borrowed(s),
+        Err(_) => Cow::Owned(bytes.iter().map(|&b| b as char).collect()),
+    }
+}
+
+/// Lines with their 1-based numbers, `\r` stripped. A final empty line (after the last
+/// newline) is not yielded.
+pub fn lines(s: &str) -> impl Iterator<Item = (usize, &str)> {
+    let s = s.strip_suffix('\n').unwrap_or(s);
+    let empty = s.is_empty();
+    s.split('\n')
+        .filter(move |_| !empty)
+        .enumerate()
+        .map(|(i, l)| (i + 1, l.strip_suffix('\r').unwrap_or(l)))
+}
+
+/// The cells of a line, trimmed, with a pair of surrounding double quotes removed.
+pub fn cells(line: &str, sep: char) -> impl Iterator<Item = &str> {
+    line.split(sep).map(clean_cell)
+}
+
+/// Trims a cell and removes one pair of surrounding double quotes.
+pub fn clean_cell(c: &str) -> &str {
+    let c = c.trim();
+    c.strip_prefix('"').and_then(|c| c.strip_suffix('"')).map(str::trim).unwrap_or(c)
+}
+
+/// Cells of a line collected into `buf` (reused between rows to avoid allocation).
+pub fn split_into<'a>(line: &'a str, sep: char, buf: &mut Vec<&'a str>) {
+    buf.clear();
+    buf.extend(cells(line, sep));
+}
+
+/// Whether a line holds nothing but separators and whitespace.
+pub fn is_blank(line: &str, sep: char) -> bool {
+    line.chars().all(|c| c == sep || c.is_whitespace())
+}
+
+/// Checks a row's length: exactly `expected` cells, or more when the extra cells are empty
+/// (trailing separators). Returns the problem otherwise.
+pub fn check_row_len(row: &[&str], expected: usize, line: usize) -> Result<(), TextError> {
+    if row.len() == expected || (row.len() > expected && row[expected..].iter().all(|c| c.is_empty())) {
+        Ok(())
+    } else {
+        let got = if row.len() < expected {
+            row.len()
+        } else {
+            row.iter().rposition(|c| !c.is_empty()).map_or(0, |i| i + 1)
+        };
+        Err(TextError::RaggedRow { line, expected, got })
+    }
+}
+
+/// A coordinate cell: `Ok(None)` for missing (empty, `nan` in any case, `-nan`), `Ok(Some)`
+/// for a finite number; infinities and overflowing numbers are errors.
+pub fn coord(cell: &str) -> Result<Option<f32>, ()> {
+    if cell.is_empty() || is_nan_word(cell) {
+        return Ok(None);
+    }
+    match cell.parse::<f32>() {
+        Ok(v) if v.is_finite() => Ok(Some(v)),
+        _ => Err(()),
+    }
+}
+
+fn is_nan_word(c: &str) -> bool {
+    let c = c.strip_prefix(['-', '+']).unwrap_or(c);
+    c.eq_ignore_ascii_case("nan") || c.eq_ignore_ascii_case("1.#qnan") || c.eq_ignore_ascii_case("nan(ind)")
+}
+
+/// A positive, finite rate in Hz.
+pub fn rate(text: &str) -> Option<f64> {
+    text.trim().parse::<f64>().ok().filter(|r| r.is_finite() && *r > 0.0)
+}
+
+/// Parses one marker's three coordinate cells into `pos`/`present`, reporting bad cells.
+/// `first_column` is the 1-based column of the X cell.
+pub fn push_triplet(
+    xyz: [&str; 3],
+    line: usize,
+    first_column: usize,
+    pos: &mut Vec<[f32; 3]>,
+    present: &mut Vec<bool>,
+    problems: &mut Problems,
+) {
+    let mut p = [0.0f32; 3];
+    let mut ok = true;
+    for (a, cell) in xyz.iter().enumerate() {
+        match coord(cell) {
+            Ok(Some(v)) => p[a] = v,
+            Ok(None) => ok = false,
+            Err(()) => {
+                ok = false;
+                problems.push(TextError::BadNumber { line, column: first_column + a, text: cell.to_string() });
+            }
+        }
+    }
+    pos.push(if ok { p } else { [0.0; 3] });
+    present.push(ok);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lines_number_from_one_and_strip_cr() {
+        let v: Vec<_> = lines("a\r\nb\n\nc\n").collect();
+        assert_eq!(v, vec![(1, "a"), (2, "b"), (3, ""), (4, "c")]);
+        assert_eq!(lines("").count(), 0);
+        assert_eq!(lines("x").collect::<Vec<_>>(), vec![(1, "x")]);
+    }
+
+    #[test]
+    fn coords_missing_and_bad() {
+        assert_eq!(coord(""), Ok(None));
+        assert_eq!(coord("NaN"), Ok(None));
+        assert_eq!(coord("-nan"), Ok(None));
+        assert_eq!(coord("1.5"), Ok(Some(1.5)));
+        assert_eq!(coord("-0"), Ok(Some(-0.0)));
+        assert_eq!(coord("inf"), Err(()));
+        assert_eq!(coord("1e60"), Err(()));
+        assert_eq!(coord("1,5"), Err(()));
+    }
+
+    #[test]
+    fn cells_trim_and_unquote() {
+        let v: Vec<_> = cells(" a ,\"b c\", ", ',').collect();
+        assert_eq!(v, vec!["a", "b c", ""]);
+    }
+
+    #[test]
+    fn row_length_allows_trailing_empty_cells_only() {
+        assert!(check_row_len(&["1", "2", ""], 2, 1).is_ok());
+        assert!(check_row_len(&["1", "2"], 2, 1).is_ok());
+        assert_eq!(check_row_len(&["1"], 2, 7), Err(TextError::RaggedRow { line: 7, expected: 2, got: 1 }));
+        assert_eq!(
+            check_row_len(&["1", "2", "3"], 2, 3),
+            Err(TextError::RaggedRow { line: 3, expected: 2, got: 3 })
+        );
+    }
+
+    #[test]
+    fn problems_collect_and_count() {
+        let mut p = Problems::default();
+        for i in 0..MAX_PROBLEMS + 3 {
+            p.push(TextError::NoMarkers { line: i });
+        }
+        let Err(TextError::Several { problems, more }) = p.finish() else { panic!("expected several") };
+        assert_eq!(problems.len(), MAX_PROBLEMS);
+        assert_eq!(more, 3);
+        let mut one = Problems::default();
+        one.push(TextError::NoData);
+        assert_eq!(one.finish(), Err(TextError::NoData));
+    }
+
+    #[test]
+    fn latin1_fallback() {
+        assert_eq!(decode(b"caf\xe9"), "café");
+        assert_eq!(decode(b"\xEF\xBB\xBFabc"), "abc");
+    }
 }
