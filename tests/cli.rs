@@ -18,9 +18,10 @@ fn s(p: &Path) -> &str {
 
 #[test]
 fn inspect_json_on_real_files() {
-    let (Some(csv), Some(tsv)) =
-        (shared_data("markers/guitar_nokov/Arpeggio.csv"), shared_data("markers/dfki_qualisys/recording.tsv"))
-    else {
+    let (Some(csv), Some(tsv)) = (
+        shared_data("markers/guitar_nokov/Arpeggio.csv"),
+        shared_data("markers/dfki_qualisys/recording.tsv"),
+    ) else {
         return;
     };
     let out = handover(&["inspect", "--json", s(&csv), s(&tsv)]);
@@ -76,7 +77,8 @@ fn inspect_bad_file_gets_an_entry_and_a_nonzero_exit() {
     )
     .unwrap();
     let bad = dir.path().join("broken.tsv");
-    std::fs::write(&bad, "NO_OF_FRAMES\t2\nNO_OF_MARKERS\t1\nFREQUENCY\tfast\nMARKER_NAMES\ta\n1\t2\t3\n").unwrap();
+    std::fs::write(&bad, "NO_OF_FRAMES\t2\nNO_OF_MARKERS\t1\nFREQUENCY\tfast\nMARKER_NAMES\ta\n1\t2\t3\n")
+        .unwrap();
 
     let out = handover(&["inspect", "--json", s(&good), s(&bad)]);
     assert!(!out.status.success());

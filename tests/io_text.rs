@@ -28,7 +28,8 @@ fn guitar_arpeggio_plain_csv() {
     assert_eq!(t.markers[41], "R-Wan-wai");
     // first row: Marker1 = 205.278137,103.990356,753.238281 (Z-up) -> (x, z, -y)
     let m1 = t.get(0, 0).unwrap();
-    assert_eq!(m1.to_array(), [205.278137, 753.238281, -103.990356]);
+    let want = ["205.278137", "753.238281", "-103.990356"].map(|c| c.parse::<f32>().unwrap());
+    assert_eq!(m1.to_array(), want);
     // the first row's 33rd marker (columns 97-99) is `nan`
     assert_eq!(t.markers[32], "R-D1");
     assert_eq!(t.get(0, 32), None);
@@ -219,7 +220,9 @@ fn bad_files_name_line_column_and_path_last() {
 fn qualisys_old_style_zero_gaps_and_no_column_header() {
     let mut s = String::from("NO_OF_FRAMES\t3\nNO_OF_CAMERAS\t4\nNO_OF_MARKERS\t1\nFREQUENCY\t200\n");
     s.push_str("NO_OF_ANALOG\t0\nANALOG_FREQUENCY\t0\nDESCRIPTION\t--\nTIME_STAMP\t2010-01-01, 00:00:00\n");
-    s.push_str("DATA_INCLUDED\t3D\nMARKER_NAMES\tfinger\n1.000\t2.000\t3.000\n0.000\t0.000\t0.000\n4\t5\t6\n");
+    s.push_str(
+        "DATA_INCLUDED\t3D\nMARKER_NAMES\tfinger\n1.000\t2.000\t3.000\n0.000\t0.000\t0.000\n4\t5\t6\n",
+    );
     let r = qualisys::from_str(&s).unwrap();
     assert_eq!(r.present, vec![true, false, true]);
     let t = Take::from_raw(r).unwrap();
@@ -254,7 +257,10 @@ fn arb_take() -> impl Strategy<Value = Take> {
             proptest::collection::vec("[A-Za-z0-9_:.#-]([A-Za-z0-9_:. -]{0,5}[A-Za-z0-9_:.-])?", m),
             prop_oneof![Just(120.0), Just(119.88), 0.5f64..5000.0],
             -1000i64..1000,
-            proptest::collection::vec(proptest::option::weighted(0.8, [finite_f32(), finite_f32(), finite_f32()]), m * f),
+            proptest::collection::vec(
+                proptest::option::weighted(0.8, [finite_f32(), finite_f32(), finite_f32()]),
+                m * f,
+            ),
         )
             .prop_map(|(names, rate, first, samples)| {
                 let names = names.into_iter().enumerate().map(|(i, n)| format!("{n}{i}")).collect();

@@ -170,7 +170,8 @@ pub fn load_with(path: &Path, opts: &LoadOptions) -> Result<(Format, Take), IoEr
     std::fs::File::open(path)
         .and_then(|f| f.take(SNIFF_BYTES as u64).read_to_end(&mut prefix))
         .map_err(read_err)?;
-    let format = sniff_path(path, &prefix).ok_or_else(|| IoError::UnknownFormat { path: path.to_path_buf() })?;
+    let format =
+        sniff_path(path, &prefix).ok_or_else(|| IoError::UnknownFormat { path: path.to_path_buf() })?;
     let take = load_as(path, format, opts)?;
     Ok((format, take))
 }
@@ -196,7 +197,8 @@ pub(crate) fn load_text(
     parse: impl FnOnce(&[u8]) -> Result<RawTake, text::TextError>,
 ) -> Result<Take, IoError> {
     let bytes = std::fs::read(path).map_err(|source| IoError::Read { path: path.to_path_buf(), source })?;
-    let mut raw = parse(&bytes).map_err(|source| IoError::Text { format, source, path: path.to_path_buf() })?;
+    let mut raw =
+        parse(&bytes).map_err(|source| IoError::Text { format, source, path: path.to_path_buf() })?;
     raw.source = Some(path.to_path_buf());
     Ok(Take::from_raw(raw)?)
 }

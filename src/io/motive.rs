@@ -49,7 +49,8 @@ pub fn from_str(s: &str, opts: MotiveOptions) -> Result<RawTake, TextError> {
     }
     let header = |key: &str| head.iter().position(|k| *k == key).and_then(|i| head.get(i + 1).copied());
     let mut problems = Problems::default();
-    let rate_key = if header("Export Frame Rate").is_some() { "Export Frame Rate" } else { "Capture Frame Rate" };
+    let rate_key =
+        if header("Export Frame Rate").is_some() { "Export Frame Rate" } else { "Capture Frame Rate" };
     let rate_hz = match header(rate_key) {
         None => {
             problems.push(TextError::MissingHeader { key: "Export Frame Rate".into() });
@@ -63,7 +64,11 @@ pub fn from_str(s: &str, opts: MotiveOptions) -> Result<RawTake, TextError> {
     let units = match header("Length Units") {
         None => Units::M,
         Some(v) => Units::parse(v).unwrap_or_else(|| {
-            problems.push(TextError::BadHeader { line: first_line, key: "Length Units".into(), text: v.into() });
+            problems.push(TextError::BadHeader {
+                line: first_line,
+                key: "Length Units".into(),
+                text: v.into(),
+            });
             Units::M
         }),
     };
@@ -96,7 +101,9 @@ pub fn from_str(s: &str, opts: MotiveOptions) -> Result<RawTake, TextError> {
         }
     };
     let width = axes.len();
-    let wanted = |t: &str| t == "Marker" || (opts.rigid_body_markers && (t == "Rigid Body Marker" || t == "Bone Marker"));
+    let wanted = |t: &str| {
+        t == "Marker" || (opts.rigid_body_markers && (t == "Rigid Body Marker" || t == "Bone Marker"))
+    };
     let mut markers: Vec<String> = Vec::new();
     let mut columns: Vec<usize> = Vec::new();
     let mut is_plain: Vec<bool> = Vec::new();
@@ -160,7 +167,14 @@ pub fn from_str(s: &str, opts: MotiveOptions) -> Result<RawTake, TextError> {
             }
         }
         for &c in &columns {
-            text::push_triplet([row[c], row[c + 1], row[c + 2]], line, c + 1, &mut pos, &mut present, &mut problems);
+            text::push_triplet(
+                [row[c], row[c + 1], row[c + 2]],
+                line,
+                c + 1,
+                &mut pos,
+                &mut present,
+                &mut problems,
+            );
         }
         frames += 1;
     }

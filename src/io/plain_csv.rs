@@ -29,7 +29,7 @@ fn column_name(cell: &str, axis: char) -> Option<&str> {
 pub fn looks_like_header(line: &str, complete: bool) -> bool {
     let c: Vec<&str> = text::cells(line, ',').collect();
     let whole = if complete { c.len() } else { c.len().saturating_sub(1) / 3 * 3 };
-    if whole < 3 || (complete && c.len() % 3 != 0) {
+    if whole < 3 || (complete && !c.len().is_multiple_of(3)) {
         return false;
     }
     c[..whole].chunks(3).all(|t| {
@@ -101,7 +101,14 @@ pub fn from_str(s: &str, rate_hz: f64) -> Result<RawTake, TextError> {
         }
         for m in 0..n {
             let c = 3 * m;
-            text::push_triplet([row[c], row[c + 1], row[c + 2]], line, c + 1, &mut pos, &mut present, &mut problems);
+            text::push_triplet(
+                [row[c], row[c + 1], row[c + 2]],
+                line,
+                c + 1,
+                &mut pos,
+                &mut present,
+                &mut problems,
+            );
         }
         frames += 1;
     }

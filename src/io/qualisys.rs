@@ -111,7 +111,12 @@ pub fn from_str(s: &str) -> Result<RawTake, TextError> {
         match c.iter().position(|h| *h == want) {
             Some(i) => offset = Some(i),
             None => {
-                return Err(TextError::BadColumn { line, column: 3, text: c.get(2).unwrap_or(&"").to_string(), expected: want });
+                return Err(TextError::BadColumn {
+                    line,
+                    column: 3,
+                    text: c.get(2).unwrap_or(&"").to_string(),
+                    expected: want,
+                });
             }
         }
         has_frame = true;
@@ -142,7 +147,9 @@ pub fn from_str(s: &str) -> Result<RawTake, TextError> {
             if has_frame {
                 match row[0].parse::<i64>() {
                     Ok(f) => first_frame = Some(f),
-                    Err(_) => problems.push(TextError::BadNumber { line, column: 1, text: row[0].to_string() }),
+                    Err(_) => {
+                        problems.push(TextError::BadNumber { line, column: 1, text: row[0].to_string() })
+                    }
                 }
             } else {
                 first_frame = Some(1);
@@ -150,7 +157,14 @@ pub fn from_str(s: &str) -> Result<RawTake, TextError> {
         }
         for m in 0..n {
             let c = off + 3 * m;
-            text::push_triplet([row[c], row[c + 1], row[c + 2]], line, c + 1, &mut pos, &mut present, &mut problems);
+            text::push_triplet(
+                [row[c], row[c + 1], row[c + 2]],
+                line,
+                c + 1,
+                &mut pos,
+                &mut present,
+                &mut problems,
+            );
             let k = pos.len() - 1;
             if present[k] && pos[k] == [0.0; 3] {
                 present[k] = false;
@@ -223,7 +237,9 @@ mod tests {
 
     #[test]
     fn header_mismatches_are_collected() {
-        let s = sample(true, true).replace("NO_OF_FRAMES\t2", "NO_OF_FRAMES\t3").replace("NO_OF_MARKERS\t2", "NO_OF_MARKERS\t5");
+        let s = sample(true, true)
+            .replace("NO_OF_FRAMES\t2", "NO_OF_FRAMES\t3")
+            .replace("NO_OF_MARKERS\t2", "NO_OF_MARKERS\t5");
         let Err(TextError::Several { problems, .. }) = from_str(&s) else { panic!() };
         assert!(problems.contains(&TextError::FrameCountMismatch { header: 3, got: 2 }));
         assert!(problems.contains(&TextError::MarkerCountMismatch { header: 5, got: 2 }));

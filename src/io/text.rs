@@ -102,10 +102,7 @@ pub fn decode(bytes: &[u8]) -> Cow<'_, str> {
 pub fn lines(s: &str) -> impl Iterator<Item = (usize, &str)> {
     let s = s.strip_suffix('\n').unwrap_or(s);
     let empty = s.is_empty();
-    s.split('\n')
-        .filter(move |_| !empty)
-        .enumerate()
-        .map(|(i, l)| (i + 1, l.strip_suffix('\r').unwrap_or(l)))
+    s.split('\n').filter(move |_| !empty).enumerate().map(|(i, l)| (i + 1, l.strip_suffix('\r').unwrap_or(l)))
 }
 
 /// The cells of a line, trimmed, with a pair of surrounding double quotes removed.
@@ -145,15 +142,25 @@ pub fn check_row_len(row: &[&str], expected: usize, line: usize) -> Result<(), T
     }
 }
 
-/// A coordinate cell: `Ok(None)` for missing (empty, `nan` in any case, `-nan`), `Ok(Some)`
-/// for a finite number; infinities and overflowing numbers are errors.
-pub fn coord(cell: &str) -> Result<Option<f32>, ()> {
+/// What a coordinate cell holds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Coord {
+    /// A finite number.
+    Value(f32),
+    /// Empty, or `nan` in any case (also `-nan`, `1.#QNAN`, `nan(ind)`).
+    Missing,
+    /// Not a number, an infinity, or out of `f32` range.
+    Bad,
+}
+
+/// Reads a coordinate cell (already trimmed).
+pub fn coord(cell: &str) -> Coord {
     if cell.is_empty() || is_nan_word(cell) {
-        return Ok(None);
+        return Coord::Missing;
     }
     match cell.parse::<f32>() {
-        Ok(v) if v.is_finite() => Ok(Some(v)),
-        _ => Err(()),
+        Ok(v) if v.is_finite() => Coord::Value(v),
+        _ => Coord::Bad,
     }
 }
 
@@ -181,11 +188,15 @@ pub fn push_triplet(
     let mut ok = true;
     for (a, cell) in xyz.iter().enumerate() {
         match coord(cell) {
-            Ok(Some(v)) => p[a] = v,
-            Ok(None) => ok = false,
-            Err(()) => {
+            Coord::Value(v) => p[a] = v,
+            Coord::Missing => ok = false,
+            Coord::Bad => {
                 ok = false;
-                problems.push(TextError::BadNumber { line, column: first_column + a, text: cell.to_string() });
+                problems.push(TextError::BadNumber {
+                    line,
+                    column: first_column + a,
+                    text: cell.to_string(),
+                });
             }
         }
     }
@@ -207,14 +218,14 @@ mod tests {
 
     #[test]
     fn coords_missing_and_bad() {
-        assert_eq!(coord(""), Ok(None));
-        assert_eq!(coord("NaN"), Ok(None));
-        assert_eq!(coord("-nan"), Ok(None));
-        assert_eq!(coord("1.5"), Ok(Some(1.5)));
-        assert_eq!(coord("-0"), Ok(Some(-0.0)));
-        assert_eq!(coord("inf"), Err(()));
-        assert_eq!(coord("1e60"), Err(()));
-        assert_eq!(coord("1,5"), Err(()));
+        assert_eq!(coord(""), Coord::Missing);
+        assert_eq!(coord("NaN"), Coord::Missing);
+        assert_eq!(coord("-nan"), Coord::Missing);
+        assert_eq!(coord("1.5"), Coord::Value(1.5));
+        assert!(matches!(coord("-0"), Coord::Value(v) if v == 0.0 && v.is_sign_negative()));
+        assert_eq!(coord("inf"), Coord::Bad);
+        assert_eq!(coord("1e60"), Coord::Bad);
+        assert_eq!(coord("1,5"), Coord::Bad);
     }
 
     #[test]

@@ -122,14 +122,19 @@ pub fn from_str(s: &str) -> Result<RawTake, TextError> {
         if first_frame.is_none() {
             match row[0].parse::<i64>() {
                 Ok(f) => first_frame = Some(f),
-                Err(_) => {
-                    problems.push(TextError::BadNumber { line, column: 1, text: row[0].to_string() })
-                }
+                Err(_) => problems.push(TextError::BadNumber { line, column: 1, text: row[0].to_string() }),
             }
         }
         for m in 0..n {
             let c = 2 + 3 * m;
-            text::push_triplet([row[c], row[c + 1], row[c + 2]], line, c + 1, &mut pos, &mut present, &mut problems);
+            text::push_triplet(
+                [row[c], row[c + 1], row[c + 2]],
+                line,
+                c + 1,
+                &mut pos,
+                &mut present,
+                &mut problems,
+            );
         }
         frames += 1;
     }
@@ -168,7 +173,10 @@ pub fn to_string(take: &Take) -> Result<String, TextError> {
 fn render(take: &Take, file_name: &str) -> Result<String, TextError> {
     for name in &take.markers {
         if name.contains(['\t', '\n', '\r']) {
-            return Err(TextError::Unwritable { name: name.clone(), why: "it holds a tab or line break".into() });
+            return Err(TextError::Unwritable {
+                name: name.clone(),
+                why: "it holds a tab or line break".into(),
+            });
         }
         if name.trim() != name || name.starts_with('"') {
             return Err(TextError::Unwritable {
@@ -210,9 +218,13 @@ fn render(take: &Take, file_name: &str) -> Result<String, TextError> {
 
 /// Writes the take as a TRC file, atomically (a temporary file in the same folder, renamed).
 pub fn write(take: &Take, path: &Path) -> Result<(), IoError> {
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "take.trc".into());
-    let s = render(take, &name)
-        .map_err(|source| IoError::Text { format: Format::Trc, source, path: path.to_path_buf() })?;
+    let name =
+        path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "take.trc".into());
+    let s = render(take, &name).map_err(|source| IoError::Text {
+        format: Format::Trc,
+        source,
+        path: path.to_path_buf(),
+    })?;
     super::write_atomic(path, s.as_bytes())
 }
 
@@ -244,7 +256,7 @@ mod tests {
 
     #[test]
     fn collects_bad_cells_with_positions() {
-        let bad = SAMPLE.replace("4\t5\t6", "4\tx\t6").replace("0.016\t", "0.016\t") + "7\t0.03\t1\t2\n";
+        let bad = SAMPLE.replace("4\t5\t6", "4\tx\t6") + "7\t0.03\t1\t2\n";
         let e = from_str(&bad).unwrap_err();
         let TextError::Several { problems, .. } = &e else { panic!("{e}") };
         assert!(problems.contains(&TextError::BadNumber { line: 8, column: 4, text: "x".into() }), "{e}");
