@@ -115,7 +115,13 @@ pub const SNIFF_BYTES: usize = 64 * 1024;
 /// `PathFileType`; Qualisys TSV: `NO_OF_FRAMES`; Motive CSV: `Format Version`; plain CSV: a
 /// first line of `<name>-X,<name>-Y,<name>-Z` triplets.
 pub fn sniff_all(prefix: &[u8]) -> Vec<Format> {
-    let head = &prefix[..prefix.len().min(SNIFF_BYTES)];
+    let mut head = &prefix[..prefix.len().min(SNIFF_BYTES)];
+    // a prefix may cut a UTF-8 character in two: keep the valid part
+    if let Err(e) = std::str::from_utf8(head)
+        && e.error_len().is_none()
+    {
+        head = &head[..e.valid_up_to()];
+    }
     let t = text::decode(head);
     let t = t.trim_start_matches(['\u{feff}']);
     let first_line_end = t.find('\n');
@@ -240,6 +246,10 @@ mod tests {
         assert_eq!(sniff(&[0x02, 0x50, 0, 0]), Some(Format::C3d));
         assert_eq!(sniff(b"hello,world\n"), None);
         assert_eq!(sniff(b""), None);
+        // a prefix that ends inside a UTF-8 character still sniffs
+        let mut cut = "é-X,é-Y,é-Z\nè".as_bytes().to_vec();
+        cut.pop();
+        assert_eq!(sniff(&cut), Some(Format::PlainCsv));
     }
 
     #[test]

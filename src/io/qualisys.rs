@@ -3,7 +3,8 @@
 //! Layout (tab-separated): header lines `KEY<TAB>value...` (`NO_OF_FRAMES`, `NO_OF_CAMERAS`,
 //! `NO_OF_MARKERS`, `FREQUENCY`, `NO_OF_ANALOG`, `ANALOG_FREQUENCY`, `DESCRIPTION`,
 //! `TIME_STAMP`, `DATA_INCLUDED`, `MARKER_NAMES`, `TRAJECTORY_TYPES`, ...), then optionally a
-//! column header (`Frame  Time  <name> X  <name> Y  <name> Z ...`), then one row a frame.
+//! column header (`Frame  Time  <name> X  <name> Y  <name> Z ...`, or the same without `Frame
+//! Time`), then one row a frame.
 //! Without the column header a row is either `X Y Z` per marker or `Frame Time` and then the
 //! triplets, told apart by the number of cells.
 //!
@@ -103,11 +104,11 @@ pub fn from_str(s: &str) -> Result<RawTake, TextError> {
     // Optional column header: `Frame  Time  <first> X ...`.
     let mut offset: Option<usize> = None;
     let mut has_frame = false;
+    let want = format!("{} X", markers[0]);
     if let Some(&(line, l)) = lines.peek()
-        && text::cells(l, '\t').next() == Some("Frame")
+        && text::cells(l, '\t').next().is_some_and(|c| c == "Frame" || c == want)
     {
         let c: Vec<&str> = text::cells(l, '\t').collect();
-        let want = format!("{} X", markers[0]);
         match c.iter().position(|h| *h == want) {
             Some(i) => offset = Some(i),
             None => {
@@ -119,7 +120,7 @@ pub fn from_str(s: &str) -> Result<RawTake, TextError> {
                 });
             }
         }
-        has_frame = true;
+        has_frame = c[0] == "Frame";
         lines.next();
     }
 
@@ -209,7 +210,8 @@ mod tests {
              DATA_INCLUDED\t3D\nMARKER_NAMES\ta\tb\nTRAJECTORY_TYPES\tMeasured\tMixed\n",
         );
         if with_columns {
-            s.push_str("Frame\tTime\ta X\ta Y\ta Z\tb X\tb Y\tb Z\n");
+            s.push_str(if with_frame { "Frame\tTime\t" } else { "" });
+            s.push_str("a X\ta Y\ta Z\tb X\tb Y\tb Z\n");
         }
         let rows = [("7\t0.00\t", "1.5\t2\t3\tnan\tnan\tnan"), ("8\t0.01\t", "0.000\t0.000\t0.000\t4\t5\t6")];
         for (fr, data) in rows {
@@ -224,7 +226,7 @@ mod tests {
 
     #[test]
     fn reads_all_layouts() {
-        for (cols, frame) in [(true, true), (false, true), (false, false)] {
+        for (cols, frame) in [(true, true), (false, true), (false, false), (true, false)] {
             let r = from_str(&sample(cols, frame)).unwrap();
             assert_eq!(r.markers, vec!["a", "b"]);
             assert_eq!(r.rate_hz, 100.0);
