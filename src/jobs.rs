@@ -72,10 +72,10 @@ impl<T: Send + 'static> Job<T> {
     /// The result once, when it is ready.
     pub fn poll(&mut self) -> Option<T> {
         let out = self.shared.result.lock().unwrap_or_else(|e| e.into_inner()).take();
-        if out.is_some() {
-            if let Some(h) = self.handle.take() {
-                let _ = h.join();
-            }
+        if out.is_some()
+            && let Some(h) = self.handle.take()
+        {
+            let _ = h.join();
         }
         out
     }
