@@ -40,14 +40,17 @@ pub const ALIGN_LOCAL: [Vec3; 3] = [Vec3::ZERO, Vec3::new(70.0, 0.0, 0.0), Vec3:
 
 /// A take of `frames` frames, deterministic in `seed`.
 pub fn hand_take(frames: usize, seed: u64, o: &SynthOptions) -> Take {
+    // the hand (loadings of each joint on the grip signals) is the same for every seed
+    let mut h = SplitMix64(0x4A4D);
+    let mut uh = move |a: f32, b: f32| a + (b - a) * h.next_f64() as f32;
+    let load: Vec<[f32; 4]> = (0..o.fingers * o.joints)
+        .map(|_| [uh(0.2, 0.7), uh(-0.4, 0.4), uh(-0.3, 0.3), uh(0.3, 0.8)])
+        .collect();
+    let spread: Vec<f32> = (0..o.fingers).map(|_| uh(-0.2, 0.2)).collect();
+    // the motion depends on the seed: three latent grip signals, sums of two sines each
     let mut r = SplitMix64(seed.wrapping_mul(0x2545_F491_4F6C_DD1D) ^ 0x5EED);
     let mut u = move |a: f32, b: f32| a + (b - a) * r.next_f64() as f32;
-    // three latent grip signals: sums of two sines each
     let sig: Vec<[f32; 4]> = (0..3).map(|_| [u(0.2, 1.3), u(0.0, 6.3), u(0.05, 0.5), u(0.0, 6.3)]).collect();
-    // per finger joint: loadings on the signals
-    let load: Vec<[f32; 4]> =
-        (0..o.fingers * o.joints).map(|_| [u(0.2, 0.7), u(-0.4, 0.4), u(-0.3, 0.3), u(0.3, 0.8)]).collect();
-    let spread: Vec<f32> = (0..o.fingers).map(|_| u(-0.2, 0.2)).collect();
     let wrist: [f32; 6] = [u(0.1, 0.4), u(0.1, 0.4), u(0.1, 0.4), u(0.0, 6.0), u(0.0, 6.0), u(0.0, 6.0)];
     let seg = [45.0f32, 28.0, 22.0, 18.0, 15.0];
     let mut noise = SplitMix64(seed ^ 0xA5A5);
