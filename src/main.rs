@@ -4,6 +4,11 @@ use clap::Parser;
 use handover::cli::{self, Cli};
 
 fn main() -> std::process::ExitCode {
+    #[cfg(unix)]
+    // SAFETY: called first thing in main, before any thread starts; resets one signal action.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let args = Cli::parse();
     let result = match args.command {
         Some(cmd) => cli::run(cmd),
