@@ -294,3 +294,137 @@ fn snapshot_of_the_compare_views() {
     h.run_steps(2);
     h.snapshot("app_fixture");
 }
+
+/// The demo, driven step by step: database, search, selection, picking, scrubbing, export.
+#[test]
+fn demo_build_search_select_pick_scrub_export() {
+    let mut h = harness(1100.0, 700.0);
+    h.state_mut().command(Command::OpenDemo);
+    h.state_mut().wait_for_jobs();
+    h.run_steps(2);
+    {
+        let s = &h.state().session;
+        assert!(s.data.demo);
+        assert_eq!(s.data.preset.as_deref(), Some("mixamo"));
+        assert_eq!(s.ui.side, handover::layout::Side::Left, "the demo hand is a left hand");
+        assert!(s.truth().is_some());
+        assert!(s.data.character.is_some());
+    }
+    assert!(h.get_by_label("(built-in demo)").rect().width() > 0.0);
+
+    h.state_mut().session.ui.p = 50;
+    h.state_mut().command(Command::BuildDb);
+    assert!(h.state().session.db_job.running(), "the build runs in a job");
+    h.run_steps(1);
+    h.state_mut().wait_for_jobs();
+    h.run_steps(2);
+    let db = h.state().session.db.clone().expect("a database was built");
+    assert_eq!(db.info.p, 50);
+    assert!(db.info.inertia_mm2 > 0.0);
+    assert!(h.get_by_label_contains("corpus frames").rect().width() > 0.0);
+
+    h.state_mut().session.ui.m = 2;
+    h.state_mut().command(Command::RunSearch);
+    h.state_mut().wait_for_jobs();
+    h.run_steps(2);
+    let (best, n_rows, second) = {
+        let s = &h.state().session;
+        let r = s.search.as_ref().expect("search result");
+        assert_eq!(r.m, 2);
+        let c = s.data.candidates().len();
+        assert_eq!(r.rows.len(), c * (c - 1) / 2, "every pair of candidates is ranked");
+        assert!(r.rows.windows(2).all(|w| w[0].mean_mm <= w[1].mean_mm), "ranked by mean error");
+        (r.rows[0].clone(), r.rows.len(), r.rows[1].clone())
+    };
+    assert!(n_rows > 10);
+    // the best row is selected and reconstructed at once
+    {
+        let s = &h.state().session;
+        assert_eq!(s.selected_row, Some(0));
+        let rec = s.recon.as_ref().expect("the best set was reconstructed");
+        assert_eq!(rec.set, best.markers);
+        assert!(rec.mean_mm.is_finite() && rec.mean_mm > 0.0);
+        assert_eq!(rec.synth.n_frames(), s.truth().unwrap().n_frames());
+        assert_eq!(s.highlighted(), best.markers);
+    }
+    let best_label = best.markers.join(", ");
+    assert!(h.get_by_label(&best_label).rect().width() > 0.0, "the ranked table lists the best set");
+
+    // selecting another row through the table
+    h.get_by_label(&second.markers.join(", ")).click_accesskit();
+    h.run_steps(2);
+    h.state_mut().wait_for_jobs();
+    h.run_steps(2);
+    assert_eq!(h.state().session.selected_row, Some(1));
+    assert_eq!(h.state().session.recon.as_ref().unwrap().set, second.markers);
+
+    // sorting by spread (descending) reorders the table
+    h.state_mut().session.ui.sort = handover::app::state::SortKey::Spread;
+    h.state_mut().session.ui.sort_descending = true;
+    let order = h.state().session.display_rows();
+    let rows = &h.state().session.search.as_ref().unwrap().rows;
+    assert!(order.windows(2).all(|w| rows[w[0]].spread_mm >= rows[w[1]].spread_mm));
+    h.state_mut().session.ui.sort = handover::app::state::SortKey::Rank;
+    h.state_mut().session.ui.sort_descending = false;
+
+    // pick a custom set of two markers: evaluated in a job, compared with the best pair
+    let picks: Vec<String> = h.state().session.data.candidates().into_iter().rev().take(2).collect();
+    for p in &picks {
+        h.state_mut().command(Command::TogglePick(p.clone()));
+    }
+    h.state_mut().wait_for_jobs();
+    h.run_steps(2);
+    {
+        let s = &h.state().session;
+        let c = s.custom.result.as_ref().expect("the picked set was evaluated");
+        assert_eq!(c.set, picks);
+        assert!(c.mean_mm + 1e-9 >= best.mean_mm, "no pair beats the search's best pair");
+    }
+    assert!(h.get_by_label_contains("picked: mean").rect().width() > 0.0);
+    assert!(h.get_by_label_contains("best of m = 2").rect().width() > 0.0);
+
+    // scrub the timeline
+    h.state_mut().command(Command::Seek(300));
+    h.run_steps(2);
+    assert_eq!(h.state().session.timeline.frame, 300);
+    let img = render(&mut h);
+    let truth_rect = view_rect(&h, TRUTH_VIEW);
+    assert!(blue_pixels(&img, truth_rect) > 100, "the demo hand is drawn");
+
+    // export the picked set's markers as TRC; the verdict is shown
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("synth.trc");
+    h.state_mut().command(Command::Export {
+        kind: handover::app::commands::ExportKind::MarkersTrc,
+        path: out.clone(),
+    });
+    h.state_mut().wait_for_jobs();
+    h.run_steps(2);
+    assert!(out.exists());
+    let (_, back) = handover::io::load(&out).unwrap();
+    assert_eq!(back.n_frames(), h.state().session.truth().unwrap().n_frames());
+    assert!(h.query_all_by_label_contains("read back OK").count() >= 1, "the export verdict is shown");
+
+    // save and load the database
+    let dbf = dir.path().join("demo.posedb");
+    h.state_mut().command(Command::SaveDb(dbf.clone()));
+    h.state_mut().wait_for_jobs();
+    assert!(dbf.exists());
+    h.state_mut().command(Command::LoadDb(dbf));
+    h.state_mut().wait_for_jobs();
+    assert_eq!(h.state().session.db.as_ref().unwrap().info.p, 50);
+}
+
+#[test]
+fn a_running_build_can_be_cancelled_and_replaced() {
+    let mut h = harness(900.0, 560.0);
+    h.state_mut().command(Command::OpenDemo);
+    h.state_mut().wait_for_jobs();
+    h.state_mut().session.ui.p = 1000;
+    h.state_mut().command(Command::BuildDb);
+    h.state_mut().command(Command::CancelDb);
+    h.state_mut().wait_for_jobs();
+    let s = &h.state().session;
+    assert!(s.db.is_none());
+    assert!(s.messages.iter().any(|m| m.text.contains("cancelled")), "{:?}", s.messages);
+}

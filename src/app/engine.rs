@@ -9,6 +9,7 @@ use std::sync::Arc;
 
 use crate::app::commands::Role;
 use crate::layout::{HandLayout, Place, Side};
+use crate::method::posedb::{BuildOptions, PoseDb, SourceFile};
 use crate::take::Take;
 use crate::work::Work;
 
@@ -98,11 +99,13 @@ impl Data {
         self.roles.iter().filter(|(_, r)| *r == Role::Candidate).map(|(n, _)| n.clone()).collect()
     }
 
-    /// Assigns roles from the recognised layout for `side` (all candidates otherwise ignored).
-    pub fn assign_roles(&mut self, side: Side) {
+    /// Assigns roles from the recognised layout for `side`, or the hand the markers have when
+    /// they hold only the other one; returns the side used. Without a recognised layout every
+    /// marker is a candidate (pick three alignment markers in the table).
+    pub fn assign_roles(&mut self, side: Side) -> Side {
         let Some(first) = self.corpus.first().or(self.test.as_ref()) else {
             self.roles.clear();
-            return;
+            return side;
         };
         let markers = first.take.markers.clone();
         let layouts = crate::layout::detect(&markers);
@@ -122,9 +125,11 @@ impl Data {
         if let Some(l) = layout {
             self.places = l.places.clone();
             self.preset = Some(l.preset.clone());
+            l.side
         } else {
             self.places.clear();
             self.preset = None;
+            side
         }
     }
 }
@@ -166,9 +171,21 @@ pub fn open_file(path: &Path) -> Result<Opened, EngineError> {
     })
 }
 
-/// The built-in demo as app data.
-pub fn demo(_seed: u64) -> Result<Data, EngineError> {
-    Err(EngineError::Unavailable { stage: "the built-in demo (demo::generate)" })
+/// The built-in demo as app data: corpus and test takes of the procedural hand, and the
+/// skinned mannequin as the character.
+pub fn demo(seed: u64) -> Result<Data, EngineError> {
+    let d = crate::demo::generate(seed);
+    Ok(Data {
+        corpus: vec![LoadedTake { name: format!("demo corpus (seed {seed})"), take: Arc::new(d.corpus) }],
+        test: Some(LoadedTake { name: "demo test".into(), take: Arc::new(d.test) }),
+        character: Some(CharacterFile {
+            name: crate::demo::CHARACTER_FILE.into(),
+            path: None,
+            bytes: Arc::new(d.character_glb),
+        }),
+        demo: true,
+        ..Default::default()
+    })
 }
 
 /// A pose database as the panels see it.
@@ -179,31 +196,74 @@ pub struct PoseDbInfo {
     pub inertia_mm2: f64,
     pub corpus_frames: usize,
     pub markers: Vec<String>,
+    pub converged: bool,
 }
 
 /// A built or loaded pose database.
 #[derive(Debug, Clone)]
 pub struct PoseDatabase {
     pub info: PoseDbInfo,
+    pub db: Arc<PoseDb>,
 }
 
-/// Builds a pose database of `p` poses from the corpus takes.
+impl PoseDatabase {
+    fn new(db: PoseDb) -> PoseDatabase {
+        let h = &db.header;
+        let info = PoseDbInfo {
+            p: db.p(),
+            inertia_mm2: h.inertia_mm2,
+            corpus_frames: h.corpus_frames,
+            markers: db.markers().to_vec(),
+            converged: h.converged,
+        };
+        PoseDatabase { info, db: Arc::new(db) }
+    }
+}
+
+fn failed(e: impl std::fmt::Display) -> EngineError {
+    let s = e.to_string();
+    if s == "cancelled" { EngineError::Cancelled } else { EngineError::Failed(s) }
+}
+
+/// Identifies an in-memory take for the database header: its name and a hash of its samples.
+fn source_of(t: &LoadedTake) -> SourceFile {
+    use sha2::Digest;
+    let mut h = sha2::Sha256::new();
+    for (p, ok) in t.take.positions_mm().iter().zip(t.take.present_mask()) {
+        for c in p {
+            h.update(c.to_le_bytes());
+        }
+        h.update([*ok as u8]);
+    }
+    let path = t.take.source.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| t.name.clone());
+    SourceFile { path, sha256: h.finalize().iter().map(|b| format!("{b:02x}")).collect(), frames_used: 0 }
+}
+
+/// Builds a pose database of `p` poses from the corpus takes (aligned with the roles' layout).
 pub fn build_db(data: &Data, side: Side, p: usize, work: Work<'_>) -> Result<PoseDatabase, EngineError> {
-    let _layout = data.layout(side).ok_or_else(|| {
+    let layout = data.layout(side).ok_or_else(|| {
         EngineError::Failed("the marker roles need 3 alignment markers and at least one candidate".into())
     })?;
-    let _ = (p, work);
-    Err(EngineError::Unavailable { stage: "method::posedb" })
+    let mut aligned = Vec::new();
+    for t in &data.corpus {
+        work.check()?;
+        let al = crate::method::align::align_take(&t.take, &layout.align, &layout.candidates)
+            .map_err(|e| EngineError::Failed(format!("aligning {}: {e}", t.name)))?;
+        aligned.push(al);
+    }
+    let sources = data.corpus.iter().map(source_of).collect();
+    let db = PoseDb::build(&layout, &aligned, sources, &BuildOptions::new(p), work).map_err(failed)?;
+    Ok(PoseDatabase::new(db))
 }
 
 /// Saves a database file.
-pub fn save_db(_db: &PoseDatabase, _path: &Path) -> Result<(), EngineError> {
-    Err(EngineError::Unavailable { stage: "method::posedb (save)" })
+pub fn save_db(db: &PoseDatabase, path: &Path) -> Result<(), EngineError> {
+    db.db.save(path).map_err(failed)
 }
 
 /// Loads a database file.
-pub fn load_db(_path: &Path) -> Result<PoseDatabase, EngineError> {
-    Err(EngineError::Unavailable { stage: "method::posedb (load)" })
+pub fn load_db(path: &Path) -> Result<PoseDatabase, EngineError> {
+    PoseDb::load(path).map(PoseDatabase::new).map_err(failed)
 }
 
 /// One ranked marker set.
@@ -223,25 +283,48 @@ pub struct RankedSet {
 pub struct SearchResult {
     pub m: usize,
     pub p: usize,
+    /// Every set, lowest mean error first.
     pub rows: Vec<RankedSet>,
+    /// Indices into `rows` of the best sets by error re-ranked by spread, largest first.
+    pub by_spread: Vec<usize>,
+    pub frames_used: usize,
+    pub frames_skipped: usize,
 }
 
 /// Ranks every marker subset of size `m` against the test take.
 pub fn search(db: &PoseDatabase, test: &Take, m: usize, work: Work<'_>) -> Result<SearchResult, EngineError> {
-    let _ = (db, test, m, work);
-    Err(EngineError::Unavailable { stage: "method::search" })
+    use crate::method::search as s;
+    let al = s::align_like_db(&db.db, test).map_err(failed)?;
+    let r = s::search(&db.db, &al, &s::SearchOptions::new(m), work).map_err(failed)?;
+    let row = |x: &s::SubsetScore| RankedSet {
+        markers: x.names.clone(),
+        mean_mm: x.mean_mm,
+        sigma_mm: x.std_mm,
+        spread_mm: x.spread_mm,
+    };
+    let rows: Vec<RankedSet> = r.ranking.iter().map(row).collect();
+    let by_spread =
+        r.by_spread.iter().filter_map(|b| rows.iter().position(|x| x.markers == b.names)).collect();
+    Ok(SearchResult {
+        m,
+        p: db.info.p,
+        rows,
+        by_spread,
+        frames_used: r.frames_used,
+        frames_skipped: r.frames_skipped,
+    })
 }
 
 /// A reconstruction of the test take from one marker set, with its errors.
 #[derive(Debug, Clone)]
 pub struct Reconstruction {
     pub set: Vec<String>,
-    /// Synthesized full-resolution markers (the candidates), world mm, test-take frames.
+    /// Synthesized full-resolution markers (alignment copied, candidates), world mm.
     pub synth: Arc<Take>,
-    /// Mean error over markers per frame, mm (NaN where the frame could not be evaluated).
+    /// Mean error over markers per frame, mm (NaN where the frame could not be compared).
     pub per_frame_mm: Vec<f64>,
-    /// Mean error over frames per candidate marker, mm, in `synth.markers` order.
-    pub per_marker_mm: Vec<f64>,
+    /// Mean error over frames per candidate marker, mm.
+    pub per_marker_mm: Vec<(String, f64)>,
     pub mean_mm: f64,
     pub sigma_mm: f64,
 }
@@ -250,13 +333,28 @@ pub struct Reconstruction {
 pub fn reconstruct(
     db: &PoseDatabase,
     test: &Take,
-    side: Side,
-    data: &Data,
     set: &[String],
     work: Work<'_>,
 ) -> Result<Reconstruction, EngineError> {
-    let _ = (db, test, side, data, set, work);
-    Err(EngineError::Unavailable { stage: "method::reconstruct" })
+    use crate::method::reconstruct as r;
+    let out = r::reconstruct(&db.db, test, set, &r::ReconstructOptions::default(), work).map_err(failed)?;
+    let (per_frame_mm, per_marker_mm, mean_mm, sigma_mm) = match out.error {
+        Some(e) => (
+            e.per_frame_mm.iter().map(|v| v.map_or(f64::NAN, f64::from)).collect(),
+            e.per_marker_mm,
+            e.mean_mm,
+            e.std_mm,
+        ),
+        None => (vec![f64::NAN; test.n_frames()], Vec::new(), f64::NAN, f64::NAN),
+    };
+    Ok(Reconstruction {
+        set: set.to_vec(),
+        synth: Arc::new(out.take),
+        per_frame_mm,
+        per_marker_mm,
+        mean_mm,
+        sigma_mm,
+    })
 }
 
 /// One cell of the p × m heat map: best mean error, mm.
@@ -267,10 +365,24 @@ pub struct SweepCell {
     pub best_mean_mm: f64,
 }
 
-/// Writes the synthesized markers (TRC or C3D by `kind`).
+/// Writes the synthesized markers (TRC or C3D by `c3d`), reads the file back and reports.
 pub fn export_markers(r: &Reconstruction, path: &Path, c3d: bool) -> Result<String, EngineError> {
-    let _ = (r, path, c3d);
-    Err(EngineError::Unavailable { stage: if c3d { "io::c3d (write)" } else { "io::text (TRC write)" } })
+    let take = &r.synth;
+    let written = if c3d { crate::io::c3d::write(take, path) } else { crate::io::trc::write(take, path) };
+    written.map_err(failed)?;
+    let (_, back) =
+        crate::io::load(path).map_err(|e| EngineError::Failed(format!("written but not readable: {e}")))?;
+    if back.n_frames() != take.n_frames() || back.markers != take.markers {
+        return Err(EngineError::Failed(format!(
+            "written but read back as {} frames x {} markers (expected {} x {}): {}",
+            back.n_frames(),
+            back.n_markers(),
+            take.n_frames(),
+            take.n_markers(),
+            path.display()
+        )));
+    }
+    Ok(format!("{} frames x {} markers, read back OK", back.n_frames(), back.n_markers()))
 }
 
 /// Fits the character's fingers to the synthesized markers and writes a GLB.

@@ -70,8 +70,8 @@ pub fn per_marker_ui(ui: &mut egui::Ui, s: &Session, height: f32) {
                 .per_marker_mm
                 .iter()
                 .enumerate()
-                .map(|(i, e)| {
-                    let name = r.synth.markers.get(i).cloned().unwrap_or_default();
+                .map(|(i, (name, e))| {
+                    let name = name.clone();
                     let color = if hl.contains(&name) {
                         egui::Color32::from_rgb(50, 255, 100)
                     } else {

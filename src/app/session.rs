@@ -231,9 +231,8 @@ impl Session {
         let Some(s) = &self.search else { return Vec::new() };
         let mut idx: Vec<usize> = (0..s.rows.len()).collect();
         if self.ui.spread_rerank {
-            // the paper: the top 50 sets by error, re-ranked by spread (largest first)
-            idx.truncate(50);
-            idx.sort_by(|&a, &b| s.rows[b].spread_mm.total_cmp(&s.rows[a].spread_mm));
+            // the paper: the top sets by error, re-ranked by spread (largest first)
+            idx = s.by_spread.clone();
         }
         let key = |i: usize| match self.ui.sort {
             SortKey::Rank => i as f64,
@@ -304,8 +303,7 @@ impl Session {
                 }
             }
             Command::SetSide(side) => {
-                self.ui.side = side;
-                self.data.assign_roles(side);
+                self.ui.side = self.data.assign_roles(side);
                 self.invalidate_db();
             }
             Command::SetTestTake(index) => {
@@ -443,8 +441,7 @@ impl Session {
 
     fn start_recon(&mut self, set: Vec<String>, custom: bool) {
         let (Some(db), Some(test)) = (self.db.clone(), self.truth()) else { return };
-        let (data, side) = (self.data.clone(), self.ui.side);
-        let f = move |w: Work<'_>| engine::reconstruct(&db, &test, side, &data, &set, w);
+        let f = move |w: Work<'_>| engine::reconstruct(&db, &test, &set, w);
         if custom {
             self.custom_job.start("evaluate picked set", &self.repaint, f);
         } else {
@@ -639,7 +636,7 @@ impl Session {
     fn on_demo(&mut self, r: Result<Data, EngineError>) {
         match r {
             Ok(mut d) => {
-                d.assign_roles(self.ui.side);
+                self.ui.side = d.assign_roles(self.ui.side);
                 self.set_data(d);
                 self.info("opened the built-in demo");
                 if self.auto_chain {
@@ -682,7 +679,7 @@ impl Session {
         }
         if added {
             data.demo = false;
-            data.assign_roles(self.ui.side);
+            self.ui.side = data.assign_roles(self.ui.side);
             self.auto_chain = false;
             self.set_data(data);
         }
