@@ -190,7 +190,7 @@ fn timeline_keys_play_step_and_scrub() {
 
 #[test]
 fn clicking_a_marker_on_the_hand_picks_it() {
-    let mut h = harness(900.0, 560.0);
+    let mut h = harness(1100.0, 700.0);
     open_fixture(&mut h);
     h.run_steps(10);
     // a candidate whose sphere is clear of every other marker on screen
@@ -203,7 +203,7 @@ fn clicking_a_marker_on_the_hand_picks_it() {
             .candidates()
             .into_iter()
             .filter(|c| rect.shrink(10.0).contains(at(c)))
-            .find(|c| truth.markers.iter().filter(|m| *m != c).all(|m| at(m).distance(at(c)) > 30.0))
+            .find(|c| truth.markers.iter().filter(|m| *m != c).all(|m| at(m).distance(at(c)) > 20.0))
             .expect("some candidate is clear of the others")
     };
     click_marker(&mut h, &name);

@@ -49,6 +49,8 @@ impl AppOptions {
 pub struct FrameStats {
     /// Last frames: (time in `ui`, interval since the previous frame).
     pub recent: VecDeque<(Duration, Duration)>,
+    /// Frames recorded since start.
+    pub frames: u64,
     last: Option<Instant>,
 }
 
@@ -58,6 +60,7 @@ impl FrameStats {
     fn record(&mut self, start: Instant, spent: Duration) {
         let interval = self.last.map_or(Duration::ZERO, |l| start.duration_since(l));
         self.last = Some(start);
+        self.frames += 1;
         if self.recent.len() == Self::KEEP {
             self.recent.pop_front();
         }
@@ -210,17 +213,24 @@ impl eframe::App for App {
         self.shortcuts(&ctx);
 
         panels::top_bar_ui(ui, &self.session, &mut self.commands, &self.frame_stats);
-        egui::Panel::left("handover_side").resizable(true).default_size(330.0).show(ui, |ui| {
-            egui::ScrollArea::vertical().show(ui, |ui| {
-                panels::side_ui(ui, &mut self.session, &mut self.commands);
+        egui::Panel::left("handover_side")
+            .resizable(true)
+            .default_size(360.0)
+            .size_range(240.0..=560.0)
+            .show(ui, |ui| {
+                egui::ScrollArea::vertical().show(ui, |ui| {
+                    panels::side_ui(ui, &mut self.session, &mut self.commands);
+                });
             });
-        });
-        egui::Panel::bottom("handover_bottom").resizable(true).default_size(230.0).show(ui, |ui| {
-            panels::timeline_ui(ui, &mut self.session, &mut self.commands);
-            if self.session.ui.show_plots {
-                plots::plots_ui(ui, &self.session, &mut self.commands);
-            }
-        });
+        egui::Panel::bottom("handover_bottom").resizable(true).default_size(250.0).min_size(160.0).show(
+            ui,
+            |ui| {
+                panels::timeline_ui(ui, &mut self.session, &mut self.commands);
+                if self.session.ui.show_plots {
+                    plots::plots_ui(ui, &self.session, &mut self.commands);
+                }
+            },
+        );
         egui::CentralPanel::default().show(ui, |ui| {
             viewport::compare_ui(ui, &mut self.session, &mut self.commands, self.renderer_ok);
         });
@@ -230,6 +240,9 @@ impl eframe::App for App {
             ctx.request_repaint();
         }
         self.frame_stats.record(start, start.elapsed());
+        if self.stats_path.is_some() && self.frame_stats.frames.is_multiple_of(120) {
+            self.write_stats();
+        }
     }
 
     fn save(&mut self, storage: &mut dyn eframe::Storage) {

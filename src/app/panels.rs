@@ -318,7 +318,7 @@ pub fn search_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
                 }
             }
         };
-        egui::ScrollArea::vertical().id_salt("ranked").max_height(220.0).show(ui, |ui| {
+        egui::ScrollArea::both().id_salt("ranked").max_height(220.0).show(ui, |ui| {
             egui::Grid::new("ranked_table").striped(true).num_columns(5).show(ui, |ui| {
                 sort(ui, SortKey::Rank, "#", "rank by mean error");
                 ui.strong("set");

@@ -51,10 +51,11 @@ pub fn per_frame_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands, height:
             p.vline(VLine::new("frame", s.timeline.frame as f64));
             if p.response().clicked() { p.pointer_coordinate().map(|c| c.x) } else { None }
         });
-    if let Some(x) = resp.inner {
-        if x.is_finite() && x >= 0.0 {
-            cmds.push(Command::Seek(x.round() as usize));
-        }
+    if let Some(x) = resp.inner
+        && x.is_finite()
+        && x >= 0.0
+    {
+        cmds.push(Command::Seek(x.round() as usize));
     }
 }
 
@@ -104,10 +105,10 @@ pub fn heat_map_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands, height: 
     let cols = 8usize;
     let mut values = vec![f64::NAN; P_PRESETS.len() * cols];
     for c in &cells {
-        if let Some(row) = P_PRESETS.iter().position(|&p| p == c.p) {
-            if (1..=cols).contains(&c.m) {
-                values[row * cols + c.m - 1] = c.best_mean_mm;
-            }
+        if let Some(row) = P_PRESETS.iter().position(|&p| p == c.p)
+            && (1..=cols).contains(&c.m)
+        {
+            values[row * cols + c.m - 1] = c.best_mean_mm;
         }
     }
     let finite: Vec<f64> = values.iter().copied().filter(|v| v.is_finite()).collect();
@@ -117,7 +118,7 @@ pub fn heat_map_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands, height: 
         .allow_scroll(false)
         .allow_drag(false)
         .x_axis_label("m")
-        .y_axis_label("p row (50, 100, 500, 1000)")
+        .y_axis_label("p")
         .show(ui, |p| {
             if finite.is_empty() {
                 return;

@@ -15,6 +15,9 @@ use crate::jobs::Job;
 use crate::take::Take;
 use crate::work::Work;
 
+/// What an open-files job gives back: each path with what it turned out to be, or why not.
+pub type OpenedFiles = Vec<(PathBuf, Result<Opened, EngineError>)>;
+
 /// Wakes the UI (the app passes `ctx.request_repaint`).
 pub type Repaint = Arc<dyn Fn() + Send + Sync>;
 
@@ -127,7 +130,7 @@ pub struct Session {
     pub view_rects: Vec<(u64, egui::Rect)>,
     /// Build, search and select automatically after the demo opens (first run).
     pub auto_chain: bool,
-    pub open_job: Stage<Vec<(PathBuf, Result<Opened, EngineError>)>>,
+    pub open_job: Stage<OpenedFiles>,
     pub demo_job: Stage<Data>,
     pub db_job: Stage<PoseDatabase>,
     pub save_job: Stage<PathBuf>,
@@ -537,10 +540,8 @@ impl Session {
 
     /// Takes finished results from the jobs and chains the next stage where it follows.
     pub fn poll_jobs(&mut self) {
-        if let Some(r) = self.dialog_job.poll() {
-            if let Ok(Some(c)) = r {
-                self.apply(c);
-            }
+        if let Some(Ok(Some(c))) = self.dialog_job.poll() {
+            self.apply(c);
         }
         if let Some(r) = self.demo_job.poll() {
             self.on_demo(r);
@@ -573,10 +574,8 @@ impl Session {
                 Err(e) => self.fail("evaluate picked set", e),
             }
         }
-        if let Some(r) = self.sweep_job.poll() {
-            if let Err(e) = r {
-                self.fail("p × m sweep", e);
-            }
+        if let Some(Err(e)) = self.sweep_job.poll() {
+            self.fail("p × m sweep", e);
         }
         if let Some(r) = self.export_job.poll() {
             match r {
@@ -651,7 +650,7 @@ impl Session {
         }
     }
 
-    fn on_open(&mut self, r: Result<Vec<(PathBuf, Result<Opened, EngineError>)>, EngineError>) {
+    fn on_open(&mut self, r: Result<OpenedFiles, EngineError>) {
         let files = match r {
             Ok(f) => f,
             Err(e) => return self.fail("open", e),

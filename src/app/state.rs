@@ -102,10 +102,12 @@ impl UiState {
         }
         self.speed = self.speed.clamp(0.05, 8.0);
         let c = &mut self.camera;
-        if !(c.distance_mm.is_finite() && c.distance_mm > 0.0)
-            || !c.target_mm.iter().all(|v| v.is_finite())
-            || !(c.fov_y > 0.05 && c.fov_y < 3.0)
-        {
+        let camera_ok = c.distance_mm.is_finite()
+            && c.distance_mm > 0.0
+            && c.target_mm.iter().all(|v| v.is_finite())
+            && c.fov_y > 0.05
+            && c.fov_y < 3.0;
+        if !camera_ok {
             *c = OrbitCamera::default();
         }
         if let Split::FrameRange { test_fraction } = &mut self.split {

@@ -121,12 +121,12 @@ pub fn compare_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands, rende
     for (id, rect, dl, label) in views {
         let resp = ui.interact(rect, ui.scope_id().with(("view", id)), egui::Sense::click_and_drag());
         camera_input(ui, &resp, s);
-        if id == TRUTH_VIEW && resp.clicked() {
-            if let Some(pos) = resp.interact_pointer_pos() {
-                if let Some(name) = pick_marker(s, &truth, f, rect, pos) {
-                    cmds.push(Command::TogglePick(name));
-                }
-            }
+        if id == TRUTH_VIEW
+            && resp.clicked()
+            && let Some(pos) = resp.interact_pointer_pos()
+            && let Some(name) = pick_marker(s, &truth, f, rect, pos)
+        {
+            cmds.push(Command::TogglePick(name));
         }
         let painter = ui.painter_at(rect);
         if renderer_ok {

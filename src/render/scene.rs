@@ -253,7 +253,7 @@ impl OrbitCamera {
     /// Look at a sphere of `radius_mm` around `center` so that it fills the view.
     pub fn frame(&mut self, center: Vec3, radius_mm: f32) {
         self.target_mm = center.to_array();
-        self.distance_mm = (radius_mm / (self.fov_y * 0.5).sin() * 1.1).clamp(10.0, 100_000.0);
+        self.distance_mm = (radius_mm / (self.fov_y * 0.5).sin() * 1.4).clamp(10.0, 100_000.0);
     }
 
     /// The ray through a point of the view given in normalised coordinates
