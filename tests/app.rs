@@ -428,3 +428,33 @@ fn a_running_build_can_be_cancelled_and_replaced() {
     assert!(s.db.is_none());
     assert!(s.messages.iter().any(|m| m.text.contains("cancelled")), "{:?}", s.messages);
 }
+
+#[test]
+fn snapshot_of_the_demo_after_a_search() {
+    let mut h = harness(760.0, 480.0);
+    h.state_mut().command(Command::OpenDemo);
+    h.state_mut().wait_for_jobs();
+    h.state_mut().session.ui.p = 50;
+    h.state_mut().command(Command::BuildDb);
+    h.state_mut().wait_for_jobs();
+    h.state_mut().session.ui.m = 2;
+    h.state_mut().command(Command::RunSearch);
+    h.state_mut().wait_for_jobs();
+    h.state_mut().command(Command::Seek(240));
+    h.run_steps(3);
+    let img = render(&mut h);
+    // both views show the hand: blue ground-truth markers left, error-coloured markers right
+    assert!(blue_pixels(&img, view_rect(&h, TRUTH_VIEW)) > 100);
+    let synth = view_rect(&h, SYNTH_VIEW);
+    let mut coloured = 0;
+    for y in synth.min.y as u32..(synth.max.y as u32).min(img.height) {
+        for x in synth.min.x as u32..(synth.max.x as u32).min(img.width) {
+            let p = img.px(x, y);
+            if p[1] > 120 && p[2] < 90 {
+                coloured += 1;
+            }
+        }
+    }
+    assert!(coloured > 100, "only {coloured} green/yellow/red marker pixels in the synthesized view");
+    h.snapshot("app_demo_search");
+}

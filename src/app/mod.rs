@@ -29,18 +29,32 @@ pub struct AppOptions {
     pub persistence: bool,
     /// Build, search and select automatically after the demo opens.
     pub auto_chain: bool,
+    /// Show the UI frame time in the top bar (off in tests: it changes every frame).
+    pub show_frame_time: bool,
 }
 
 impl Default for AppOptions {
     fn default() -> Self {
-        AppOptions { files: Vec::new(), open_demo: true, persistence: true, auto_chain: true }
+        AppOptions {
+            files: Vec::new(),
+            open_demo: true,
+            persistence: true,
+            auto_chain: true,
+            show_frame_time: true,
+        }
     }
 }
 
 impl AppOptions {
     /// For tests: no persistence, nothing automatic; the test drives every step.
     pub fn test() -> AppOptions {
-        AppOptions { files: Vec::new(), open_demo: false, persistence: false, auto_chain: false }
+        AppOptions {
+            files: Vec::new(),
+            open_demo: false,
+            persistence: false,
+            auto_chain: false,
+            show_frame_time: false,
+        }
     }
 }
 
@@ -84,6 +98,7 @@ pub struct App {
     /// Whether the 3D renderer is installed (a wgpu backend with our pipelines).
     pub renderer_ok: bool,
     pub persistence: bool,
+    pub show_frame_time: bool,
     pub frame_stats: FrameStats,
     stats_path: Option<PathBuf>,
 }
@@ -119,6 +134,7 @@ impl App {
             commands,
             renderer_ok,
             persistence: opts.persistence,
+            show_frame_time: opts.show_frame_time,
             frame_stats: FrameStats::default(),
             stats_path: std::env::var_os("HANDOVER_FRAME_STATS").map(PathBuf::from),
         };
@@ -212,7 +228,8 @@ impl eframe::App for App {
         self.session.advance(dt);
         self.shortcuts(&ctx);
 
-        panels::top_bar_ui(ui, &self.session, &mut self.commands, &self.frame_stats);
+        let stats = self.show_frame_time.then_some(&self.frame_stats);
+        panels::top_bar_ui(ui, &self.session, &mut self.commands, stats);
         egui::Panel::left("handover_side")
             .resizable(true)
             .default_size(360.0)

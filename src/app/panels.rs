@@ -48,7 +48,7 @@ fn save_dialog(session: &mut Session, name: &str, ext: &'static str, make: fn(Pa
 }
 
 /// Menu, running jobs and frame time.
-pub fn top_bar_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands, stats: &FrameStats) {
+pub fn top_bar_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands, stats: Option<&FrameStats>) {
     egui::Panel::top("handover_top").show(ui, |ui| {
         ui.horizontal(|ui| {
             ui.strong("handover");
@@ -75,6 +75,7 @@ pub fn top_bar_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands, stats: &F
                 ui.spinner();
                 ui.label(format!("running: {}", running.join(", ")));
             }
+            let Some(stats) = stats else { return };
             ui.with_layout(egui::Layout::right_to_left(egui::Align::Center), |ui| {
                 let (mean, max) = stats.ui_ms();
                 ui.weak(format!("ui {mean:.1} ms (max {max:.1})"))
@@ -449,6 +450,8 @@ pub fn timeline_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
             .on_hover_text("draw the synthesized hand over the ground truth");
         ui.checkbox(&mut s.ui.error_colors, "error colours")
             .on_hover_text("colour synthesized markers from green (0 mm) to red (20 mm and more)");
+        ui.checkbox(&mut s.ui.follow_hand, "follow")
+            .on_hover_text("keep the hand in the middle of the views");
         if ui.button("frame hand").on_hover_text("F").clicked() {
             cmds.push(Command::FrameCamera);
         }

@@ -53,6 +53,8 @@ pub struct UiState {
     pub looping: bool,
     /// Draw the synthesized hand over the ground truth in one view.
     pub overlay: bool,
+    /// Keep the camera's target on the hand as it moves (panning turns this off).
+    pub follow_hand: bool,
     /// Colour synthesized markers by their error.
     pub error_colors: bool,
     /// Rank the top sets by spread (the paper's distance criterion) instead of error.
@@ -80,6 +82,7 @@ impl Default for UiState {
             speed: 1.0,
             looping: true,
             overlay: false,
+            follow_hand: true,
             error_colors: true,
             spread_rerank: false,
             sort: SortKey::Rank,

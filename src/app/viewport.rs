@@ -81,6 +81,11 @@ pub fn compare_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands, rende
         return;
     };
     let f = s.timeline.frame.min(truth.n_frames().saturating_sub(1));
+    if s.ui.follow_hand
+        && let Some((c, _)) = scene::frame_bounds(&truth, f)
+    {
+        s.ui.camera.target_mm = c.to_array();
+    }
     let gy = grid_height(&truth);
     let synth = s.custom.result.as_ref().or(s.recon.as_ref()).map(|r| r.synth.clone());
     let avail = ui.available_rect_before_wrap();
@@ -168,6 +173,7 @@ pub fn compare_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands, rende
 
 fn camera_input(ui: &egui::Ui, resp: &egui::Response, s: &mut Session) {
     let cam = &mut s.ui.camera;
+    let mut panned = false;
     let shift = ui.input(|i| i.modifiers.shift);
     if resp.dragged_by(egui::PointerButton::Primary) && !shift {
         let d = resp.drag_delta();
@@ -178,12 +184,16 @@ fn camera_input(ui: &egui::Ui, resp: &egui::Response, s: &mut Session) {
     {
         let d = resp.drag_delta();
         cam.pan(Vec2::new(d.x, d.y), resp.rect.height());
+        panned = true;
     }
     if resp.hovered() {
         let scroll = ui.input(|i| i.smooth_scroll_delta.y);
         if scroll != 0.0 {
             cam.zoom((scroll * 0.003).exp());
         }
+    }
+    if panned {
+        s.ui.follow_hand = false;
     }
 }
 
