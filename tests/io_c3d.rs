@@ -277,3 +277,41 @@ proptest! {
         }
     }
 }
+
+/// Path and size of the large-file measurement (see docs/c3d.md), from the environment.
+fn big_file() -> Option<(PathBuf, usize)> {
+    let path = PathBuf::from(std::env::var_os("HANDOVER_C3D_BIG")?);
+    let mb: usize = std::env::var("HANDOVER_C3D_BIG_MB").ok().and_then(|s| s.parse().ok()).unwrap_or(1000);
+    Some((path, mb))
+}
+
+const BIG_MARKERS: usize = 40;
+
+/// Writes the large measurement file: `HANDOVER_C3D_BIG=/tmp/big.c3d cargo test --release
+/// --no-default-features --test tests -- --ignored --exact io_c3d::big_c3d_generate`.
+#[test]
+#[ignore = "tool for the large-file measurement in docs/c3d.md"]
+fn big_c3d_generate() {
+    let Some((path, mb)) = big_file() else { panic!("set HANDOVER_C3D_BIG") };
+    let frames = mb * 1_000_000 / (BIG_MARKERS * 16);
+    let t = pattern_take(BIG_MARKERS, frames, 1);
+    c3d::write(&t, &path).unwrap();
+    assert!(std::fs::metadata(&path).unwrap().len() >= (frames * BIG_MARKERS * 16) as u64);
+}
+
+/// Loads it (run under `/usr/bin/time -v` for the peak RSS): `... --exact io_c3d::big_c3d_load`.
+#[test]
+#[ignore = "tool for the large-file measurement in docs/c3d.md"]
+fn big_c3d_load() {
+    let Some((path, mb)) = big_file() else { panic!("set HANDOVER_C3D_BIG") };
+    let frames = mb * 1_000_000 / (BIG_MARKERS * 16);
+    let t = c3d::load(&path).unwrap();
+    assert_eq!((t.n_frames(), t.n_markers()), (frames, BIG_MARKERS));
+    let probe = pattern_take(BIG_MARKERS, 3, 1);
+    assert_eq!(t.frame(2), probe.frame(2));
+    eprintln!(
+        "loaded {} samples = {} bytes of positions+mask",
+        t.present_mask().len(),
+        t.present_mask().len() * 13
+    );
+}
