@@ -44,6 +44,22 @@ fn pattern_take(markers: usize, frames: usize, first_frame: i64) -> Take {
     .unwrap()
 }
 
+/// Median of the frame-to-frame steps (mm) of markers present in both frames: small
+/// for real motion, huge when frames are misaligned (a wrong analog skip reads analog words as
+/// points and shifts every later frame).
+fn median_step_mm(t: &Take) -> f32 {
+    let mut steps = Vec::new();
+    for f in 1..t.n_frames() {
+        for m in 0..t.n_markers() {
+            if let (Some(a), Some(b)) = (t.get(f - 1, m), t.get(f, m)) {
+                steps.push(a.distance(b));
+            }
+        }
+    }
+    steps.sort_by(f32::total_cmp);
+    steps[steps.len() / 2]
+}
+
 fn assert_bit_exact(a: &Take, b: &Take) {
     assert_eq!(a.markers, b.markers);
     assert_eq!(a.n_frames(), b.n_frames());
@@ -69,6 +85,10 @@ fn six_encodings_hold_the_same_capture() {
     // A capture of a walking subject: the markers are spread over metres, not near the origin.
     let spread = t0.positions_mm().iter().map(|p| Vec3::from_array(*p).length()).fold(0.0f32, f32::max);
     assert!(spread > 500.0, "{spread}");
+    // 64 analog words follow the 36 points of every frame: skipped, so markers move smoothly.
+    // (walking at 50 Hz: a median step of about 28 mm, 1.4 m/s)
+    let step = median_step_mm(t0);
+    assert!((10.0..50.0).contains(&step), "median step {step} mm");
     // int16 times POINT:SCALE = 0.28118: one quantum. The files do not hold identical numbers:
     // pc_int and sgi_int hold the same int16 words, the three float files the same floats, and
     // dec_int equals the float files, but pc_int/sgi_int differ from dec_int by one quantum in
@@ -111,6 +131,8 @@ fn phoenix_golfswing_reads_despite_format_errors() {
     assert_eq!(t.up_read, UpAxis::Z);
     assert!((t.rate_hz - 107.527).abs() < 0.01, "{}", t.rate_hz);
     assert!(t.present_mask().iter().any(|p| *p));
+    let step = median_step_mm(&t);
+    assert!(step < 10.0, "median step {step} mm");
 }
 
 #[test]
@@ -122,6 +144,8 @@ fn corrupt_parameter_section_reads_up_to_the_damage() {
     assert_eq!(t.markers[0], "P1");
     assert_eq!(t.markers[44], "P45");
     assert_eq!(t.rate_hz, 120.0);
+    let step = median_step_mm(&t);
+    assert!(step < 20.0, "median step {step} mm (320 analog words a frame skipped)");
     // Damage before POINT:LABELS (at byte 3332) is an error naming the bad entry's offset.
     let mut bytes = std::fs::read(&p).unwrap();
     bytes[3332 + 1] = 0x11; // the LABELS entry's group id ...

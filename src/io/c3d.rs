@@ -22,8 +22,9 @@
 //!   absent): negative = float (coordinates stored already scaled), positive = int16 times the
 //!   scale.
 //! * **Frames**: the header's first/last frame. When the header's last frame is saturated
-//!   (65535, long captures) or inconsistent, `TRIAL:ACTUAL_START_FIELD`/`ACTUAL_END_FIELD`
-//!   (32-bit) are used, else as many whole frames as the file holds. `POINT:FRAMES` is not
+//!   (65535, long captures) or inconsistent, or `TRIAL:ACTUAL_END_FIELD` (32-bit) is beyond
+//!   65535 (a header that wrapped), `TRIAL:ACTUAL_START_FIELD`/`ACTUAL_END_FIELD` are used,
+//!   else as many whole frames as the file holds. `POINT:FRAMES` is not
 //!   trusted (Phoenix files store 515 for 514 frames). A file holding fewer frames than it
 //!   declares is an error ([`C3dError::Truncated`]), never a short take.
 //! * **Layout**: header word 2 (points) and word 3 (analog values per frame, skipped); the data
@@ -294,7 +295,8 @@ fn parse_meta(prefix: &[u8], file_len: u64) -> Result<Meta, C3dError> {
     let available =
         if frame_bytes == 0 { u64::MAX } else { file_len.saturating_sub(data_offset) / frame_bytes as u64 };
     let header_ok = hdr_last >= hdr_first && hdr_last < u16::MAX;
-    let (first_frame, frames) = if header_ok {
+    let trial_long = matches!((t_start, t_end), (Some(s), Some(e)) if e >= s && e > u16::MAX as u64);
+    let (first_frame, frames) = if header_ok && !trial_long {
         (hdr_first as i64, (hdr_last - hdr_first) as u64 + 1)
     } else if let (Some(s), Some(e)) = (t_start, t_end)
         && e >= s
