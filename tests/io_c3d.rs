@@ -264,8 +264,7 @@ fn sample_file() -> Vec<u8> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
-
+    // 256 cases each by default; PROPTEST_CASES=30000 for a longer hunt.
     #[test]
     fn arbitrary_bytes_never_panic(bytes in prop::collection::vec(any::<u8>(), 0..4096), magic in any::<bool>()) {
         let mut bytes = bytes;

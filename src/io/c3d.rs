@@ -629,6 +629,16 @@ mod tests {
     }
 
     #[test]
+    fn a_wrapped_header_frame_count_defers_to_trial() {
+        let frames = vec![vec![Some(glam::Vec3::ONE)]; 70_000];
+        let t = Take::from_mm(vec!["a".into()], 100.0, frames).unwrap();
+        let mut b = to_bytes(&t).unwrap();
+        // a writer that stored the last frame modulo 65536
+        b[8..10].copy_from_slice(&((70_000u32 % 65_536) as u16).to_le_bytes());
+        assert_eq!(from_bytes(&b).unwrap().pos.len(), 70_000);
+    }
+
+    #[test]
     fn reads_its_own_file_raw() {
         let raw = from_bytes(&small_file()).unwrap();
         assert_eq!(raw.markers, ["a", "b"]);
@@ -664,4 +674,3 @@ mod tests {
         }
     }
 }
-
