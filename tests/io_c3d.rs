@@ -165,7 +165,7 @@ fn load_error_is_one_line_naming_file_and_offset() {
     let err = c3d::load(&path).unwrap_err();
     assert!(matches!(err, IoError::C3d { source: C3dError::Truncated { .. }, .. }), "{err}");
     let msg = err.to_string();
-    assert!(!msg.contains('\n') && msg.contains("cut.c3d") && msg.contains("ends at byte"), "{msg}");
+    assert!(!msg.contains('\n') && msg.contains("cut.c3d") && msg.contains("cut short at byte"), "{msg}");
     assert!(msg.ends_with(&path.display().to_string()), "path last: {msg}");
 }
 

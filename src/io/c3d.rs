@@ -89,7 +89,7 @@ impl std::fmt::Display for ParamProblem {
 pub enum C3dError {
     #[error("not a C3D file: byte 2 is 0x{byte:02x}, not 0x50")]
     NotC3d { byte: u8 },
-    #[error("file is cut short: it ends at byte {offset} but {what} needs {needed} bytes")]
+    #[error("file is cut short at byte {offset}: the {what} reaches to byte {needed}")]
     Truncated { what: &'static str, offset: u64, needed: u64 },
     #[error("unsupported processor type {byte} at byte {offset} (84 Intel, 85 DEC, 86 SGI)")]
     UnsupportedProcessor { byte: u8, offset: u64 },
@@ -201,7 +201,7 @@ fn truncated(what: &'static str, len: u64, needed: u64) -> C3dError {
 /// Start of the parameter section (from header byte 1), checking the magic byte.
 fn param_start(head: &[u8], file_len: u64) -> Result<usize, C3dError> {
     if head.len() < 2 {
-        return Err(truncated("the header", file_len, 512));
+        return Err(truncated("header", file_len, 512));
     }
     if head[1] != 0x50 {
         return Err(C3dError::NotC3d { byte: head[1] });
@@ -220,10 +220,10 @@ fn param_start(head: &[u8], file_len: u64) -> Result<usize, C3dError> {
 fn meta_extent(head: &[u8], file_len: u64) -> Result<(usize, usize, Processor), C3dError> {
     let ps = param_start(head, file_len)?;
     if head.len() < 512 {
-        return Err(truncated("the header", file_len, 512));
+        return Err(truncated("header", file_len, 512));
     }
     if head.len() < ps + 4 {
-        return Err(truncated("the parameter section", file_len, ps as u64 + 4));
+        return Err(truncated("parameter section", file_len, ps as u64 + 4));
     }
     let byte = head[ps + 3];
     let proc =
@@ -241,7 +241,7 @@ fn meta_extent(head: &[u8], file_len: u64) -> Result<(usize, usize, Processor), 
 fn parse_meta(prefix: &[u8], file_len: u64) -> Result<Meta, C3dError> {
     let (ps, end, proc) = meta_extent(prefix, file_len)?;
     if prefix.len() < end {
-        return Err(truncated("the parameter section", file_len, end as u64));
+        return Err(truncated("parameter section", file_len, end as u64));
     }
     let w = |i: usize| proc.u16([prefix[2 * i], prefix[2 * i + 1]]);
     let f = |i: usize| proc.f32([prefix[2 * i], prefix[2 * i + 1], prefix[2 * i + 2], prefix[2 * i + 3]]);
@@ -309,7 +309,7 @@ fn parse_meta(prefix: &[u8], file_len: u64) -> Result<Meta, C3dError> {
     };
     if frames > available {
         let needed = data_offset.saturating_add(frames.saturating_mul(frame_bytes as u64));
-        return Err(truncated("the declared frames", file_len, needed));
+        return Err(truncated("frame data", file_len, needed));
     }
     let frames = frames as usize;
 
@@ -551,7 +551,7 @@ fn read_raw(path: &Path, work: Work<'_>) -> Result<RawTake, LoadError> {
             let chunk = &mut buf[..k * m.frame_bytes];
             r.read_exact(chunk).map_err(|e| match e.kind() {
                 std::io::ErrorKind::UnexpectedEof => LoadError::C3d(truncated(
-                    "the declared frames",
+                    "frame data",
                     len,
                     m.data_offset + (m.frames * m.frame_bytes) as u64,
                 )),
