@@ -638,6 +638,48 @@ mod tests {
         assert_eq!(from_bytes(&b).unwrap().pos.len(), 70_000);
     }
 
+    /// Every encoding the reader supports, made by the test-only side of the writer: the same
+    /// take must come back from all six (floats bit-exact, int16 within half a quantum).
+    #[test]
+    fn all_six_encodings_decode_alike() {
+        use write::{Enc, to_bytes_as};
+        let names: Vec<String> = (0..5).map(|i| format!("m{i}")).collect();
+        let frames: Vec<Vec<Option<glam::Vec3>>> = (0..40)
+            .map(|f| {
+                (0..5)
+                    .map(|m| {
+                        let t = (f * 5 + m) as f32;
+                        ((f + m) % 7 != 0)
+                            .then(|| glam::Vec3::new(t * 3.1 - 90.0, 1200.5 - t, t.sin() * 400.0))
+                    })
+                    .collect()
+            })
+            .collect();
+        let t = Take::from_mm(names, 240.0, frames).unwrap();
+        let scale = 0.1f32;
+        let mut ints: Vec<Take> = Vec::new();
+        for proc in [Processor::Intel, Processor::Dec, Processor::Sgi] {
+            for int_scale in [None, Some(scale)] {
+                let b = to_bytes_as(&t, Enc { proc, int_scale }).unwrap();
+                let raw = from_bytes(&b).unwrap_or_else(|e| panic!("{proc:?} {int_scale:?}: {e}"));
+                assert_eq!(raw.rate_hz, 240.0, "{proc:?}");
+                let back = Take::from_raw(raw).unwrap();
+                assert_eq!(back.markers, t.markers);
+                assert_eq!(back.present_mask(), t.present_mask(), "{proc:?} {int_scale:?}");
+                for (p, q) in t.positions_mm().iter().zip(back.positions_mm()) {
+                    match int_scale {
+                        None => assert_eq!(p, q, "{proc:?} float"),
+                        Some(s) => (0..3).for_each(|k| assert!((p[k] - q[k]).abs() <= s / 2.0 + 1e-3)),
+                    }
+                }
+                if int_scale.is_some() {
+                    ints.push(back);
+                }
+            }
+        }
+        assert!(ints.windows(2).all(|w| w[0].positions_mm() == w[1].positions_mm()));
+    }
+
     #[test]
     fn reads_its_own_file_raw() {
         let raw = from_bytes(&small_file()).unwrap();

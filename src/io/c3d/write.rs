@@ -4,7 +4,7 @@ use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
-use super::C3dError;
+use super::{C3dError, Processor};
 use crate::io::IoError;
 use crate::take::Take;
 
@@ -21,13 +21,14 @@ pub fn write(take: &Take, path: &Path) -> Result<(), IoError> {
             "refusing to overwrite the file the take was read from",
         )));
     }
-    let head = header_and_params(take).map_err(|source| IoError::C3d { source, path: path.to_path_buf() })?;
+    let head = header_and_params(take, Enc::INTEL_FLOAT)
+        .map_err(|source| IoError::C3d { source, path: path.to_path_buf() })?;
     let tmp = temp_path(path);
     let result = (|| {
         let file = File::create_new(&tmp)?;
         let mut w = BufWriter::with_capacity(1 << 20, file);
         w.write_all(&head)?;
-        write_frames(take, &mut w)?;
+        write_frames(take, &mut w, Enc::INTEL_FLOAT)?;
         let file = w.into_inner().map_err(|e| e.into_error())?;
         file.sync_all()?;
         std::fs::rename(&tmp, path)
@@ -41,9 +42,54 @@ pub fn write(take: &Take, path: &Path) -> Result<(), IoError> {
 
 /// The bytes of [`write`]'s file.
 pub fn to_bytes(take: &Take) -> Result<Vec<u8>, C3dError> {
-    let mut out = header_and_params(take)?;
+    to_bytes_as(take, Enc::INTEL_FLOAT)
+}
+
+/// An encoding to write: processor and, for int16 storage, the scale (mm per count).
+/// Only Intel float is public; the other five exist so tests can make every encoding.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Enc {
+    pub proc: Processor,
+    pub int_scale: Option<f32>,
+}
+
+impl Enc {
+    const INTEL_FLOAT: Enc = Enc { proc: Processor::Intel, int_scale: None };
+
+    fn i16(self, v: i16) -> [u8; 2] {
+        match self.proc {
+            Processor::Sgi => v.to_be_bytes(),
+            _ => v.to_le_bytes(),
+        }
+    }
+
+    fn f32(self, v: f32) -> [u8; 4] {
+        match self.proc {
+            Processor::Intel => v.to_le_bytes(),
+            Processor::Sgi => v.to_be_bytes(),
+            Processor::Dec => ieee_to_dec(v),
+        }
+    }
+}
+
+/// IEEE f32 to DEC VAX F-float bytes (inverse of [`super::dec_f32`] for normal values whose
+/// exponent leaves room for the +2; smaller ones become 0).
+fn ieee_to_dec(v: f32) -> [u8; 4] {
+    let bits = v.to_bits();
+    let exp = (bits >> 23) & 0xff;
+    if exp == 0 || exp >= 254 {
+        return [0; 4];
+    }
+    let b = bits + (2 << 23);
+    let (w0, w1) = ((b >> 16) as u16, b as u16);
+    let (a, c) = (w0.to_le_bytes(), w1.to_le_bytes());
+    [a[0], a[1], c[0], c[1]]
+}
+
+pub(crate) fn to_bytes_as(take: &Take, enc: Enc) -> Result<Vec<u8>, C3dError> {
+    let mut out = header_and_params(take, enc)?;
     out.reserve(take.positions_mm().len() * 16 + 512);
-    write_frames(take, &mut out).expect("writing to a Vec cannot fail");
+    write_frames(take, &mut out, enc).expect("writing to a Vec cannot fail");
     Ok(out)
 }
 
@@ -63,15 +109,20 @@ fn temp_path(path: &Path) -> PathBuf {
     path.with_file_name(tmp)
 }
 
-/// Frames: x, y, z, residual as little-endian f32; missing = (0, 0, 0) with residual -1.
-/// Padded with zeros to a whole 512-byte block.
-fn write_frames<W: Write>(take: &Take, w: &mut W) -> std::io::Result<()> {
+/// Frames: x, y, z, residual (f32, or int16 counts of the scale); missing = (0, 0, 0) with
+/// residual -1. Padded with zeros to a whole 512-byte block.
+fn write_frames<W: Write>(take: &Take, w: &mut W, enc: Enc) -> std::io::Result<()> {
     let mut buf = Vec::with_capacity(1 << 16);
     let mut written = 0usize;
     for (p, &ok) in take.positions_mm().iter().zip(take.present_mask()) {
         let (xyz, r) = if ok { (*p, 0.0f32) } else { ([0.0; 3], -1.0) };
-        for v in [xyz[0], xyz[1], xyz[2], r] {
-            buf.extend_from_slice(&v.to_le_bytes());
+        match enc.int_scale {
+            None => [xyz[0], xyz[1], xyz[2], r].iter().for_each(|v| buf.extend_from_slice(&enc.f32(*v))),
+            Some(s) => {
+                // `as` saturates: coordinates beyond +-32767 counts are clipped.
+                xyz.iter().for_each(|v| buf.extend_from_slice(&enc.i16((v / s).round() as i16)));
+                buf.extend_from_slice(&enc.i16(r as i16));
+            }
         }
         if buf.len() >= (1 << 16) - 16 {
             w.write_all(&buf)?;
@@ -87,6 +138,7 @@ fn write_frames<W: Write>(take: &Take, w: &mut W) -> std::io::Result<()> {
 
 /// Parameter section builder (Intel byte order).
 struct Section {
+    enc: Enc,
     bytes: Vec<u8>,
     /// Index of the last entry's offset field, patched to 0 at the end.
     last_offset_at: Option<usize>,
@@ -109,11 +161,11 @@ impl Section {
             Value::I16(v) => {
                 body.extend_from_slice(&[2, dims.len() as u8]);
                 body.extend_from_slice(dims);
-                v.iter().for_each(|x| body.extend_from_slice(&x.to_le_bytes()));
+                v.iter().for_each(|x| body.extend_from_slice(&self.enc.i16(*x)));
             }
             Value::F32(v) => {
                 body.extend_from_slice(&[4, 0]);
-                body.extend_from_slice(&v.to_le_bytes());
+                body.extend_from_slice(&self.enc.f32(v));
             }
             Value::Chars { len, items } => {
                 body.extend_from_slice(&[0xff, dims.len() as u8]);
@@ -133,13 +185,14 @@ impl Section {
         self.bytes.push(id as u8);
         self.bytes.extend_from_slice(name.as_bytes());
         self.last_offset_at = Some(self.bytes.len());
-        self.bytes.extend_from_slice(&((body.len() + 2) as i16).to_le_bytes());
+        let off = self.enc.i16((body.len() + 2) as i16);
+        self.bytes.extend_from_slice(&off);
         self.bytes.extend_from_slice(body);
     }
 }
 
 /// The 512-byte header and the parameter section, padded to whole blocks.
-fn header_and_params(take: &Take) -> Result<Vec<u8>, C3dError> {
+fn header_and_params(take: &Take, enc: Enc) -> Result<Vec<u8>, C3dError> {
     let n = take.n_markers();
     let frames = take.n_frames() as u64;
     if n > u16::MAX as usize {
@@ -168,12 +221,18 @@ fn header_and_params(take: &Take) -> Result<Vec<u8>, C3dError> {
     let last = (first + frames.max(1) - 1).min(u32::MAX as u64);
     let field = |v: u64| [(v & 0xffff) as u16 as i16, (v >> 16) as u16 as i16];
 
-    let mut s = Section { bytes: vec![1, 0x50, 0, 84], last_offset_at: None };
+    let proc_byte = match enc.proc {
+        Processor::Intel => 84,
+        Processor::Dec => 85,
+        Processor::Sgi => 86,
+    };
+    let scale = enc.int_scale.unwrap_or(-1.0);
+    let mut s = Section { enc, bytes: vec![1, 0x50, 0, proc_byte], last_offset_at: None };
     s.group(1, "POINT");
     s.group(2, "ANALOG");
     s.group(3, "TRIAL");
     s.param(1, "USED", &[], Value::I16(&[n as u16 as i16]));
-    s.param(1, "SCALE", &[], Value::F32(-1.0));
+    s.param(1, "SCALE", &[], Value::F32(scale));
     s.param(1, "RATE", &[], Value::F32(take.rate_hz as f32));
     // DATA_START is patched below once the section's size is known.
     s.param(1, "DATA_START", &[], Value::I16(&[0]));
@@ -196,7 +255,7 @@ fn header_and_params(take: &Take) -> Result<Vec<u8>, C3dError> {
     s.param(3, "ACTUAL_START_FIELD", &[2], Value::I16(&field(first)));
     s.param(3, "ACTUAL_END_FIELD", &[2], Value::I16(&field(last)));
     if let Some(at) = s.last_offset_at {
-        s.bytes[at..at + 2].copy_from_slice(&0i16.to_le_bytes());
+        s.bytes[at..at + 2].copy_from_slice(&[0, 0]);
     }
     let blocks = s.bytes.len().div_ceil(512);
     if blocks > 255 {
@@ -209,18 +268,18 @@ fn header_and_params(take: &Take) -> Result<Vec<u8>, C3dError> {
     s.bytes.resize(blocks * 512, 0);
     s.bytes[2] = blocks as u8;
     let data_start = 2 + blocks as u16;
-    s.bytes[data_start_at..data_start_at + 2].copy_from_slice(&(data_start as i16).to_le_bytes());
+    s.bytes[data_start_at..data_start_at + 2].copy_from_slice(&enc.i16(data_start as i16));
 
     let mut h = vec![0u8; 512];
     let put = |h: &mut Vec<u8>, word: usize, b: &[u8]| h[2 * word..2 * word + b.len()].copy_from_slice(b);
     h[0] = 2;
     h[1] = 0x50;
-    put(&mut h, 1, &(n as u16).to_le_bytes());
-    put(&mut h, 3, &(first.min(u16::MAX as u64) as u16).to_le_bytes());
-    put(&mut h, 4, &(last.min(u16::MAX as u64) as u16).to_le_bytes());
-    put(&mut h, 6, &(-1.0f32).to_le_bytes());
-    put(&mut h, 8, &data_start.to_le_bytes());
-    put(&mut h, 10, &(take.rate_hz as f32).to_le_bytes());
+    put(&mut h, 1, &enc.i16(n as u16 as i16));
+    put(&mut h, 3, &enc.i16(first.min(u16::MAX as u64) as u16 as i16));
+    put(&mut h, 4, &enc.i16(last.min(u16::MAX as u64) as u16 as i16));
+    put(&mut h, 6, &enc.f32(scale));
+    put(&mut h, 8, &enc.i16(data_start as i16));
+    put(&mut h, 10, &enc.f32(take.rate_hz as f32));
     h.extend_from_slice(&s.bytes);
     Ok(h)
 }
