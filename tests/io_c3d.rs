@@ -133,6 +133,17 @@ fn phoenix_golfswing_reads_despite_format_errors() {
     assert!(t.present_mask().iter().any(|p| *p));
     let step = median_step_mm(&t);
     assert!(step < 10.0, "median step {step} mm");
+    // "Non-Z-up": the file says POINT:Y_SCREEN = +Z, but its data is X-up (x runs from 22 mm,
+    // the club head at the ball, to 2.2 m, the club over the head; y and z span both signs).
+    // The reader follows the parameters; a caller who knows better overrides the raw up axis.
+    let mut raw = c3d::load_raw(&p, Work::none()).unwrap();
+    assert_eq!(raw.up, UpAxis::Z);
+    let xs = raw.pos.iter().zip(&raw.present).filter(|(_, ok)| **ok).map(|(p, _)| p[0]);
+    let (lo, hi) = xs.fold((f32::MAX, f32::MIN), |(lo, hi), x| (lo.min(x), hi.max(x)));
+    assert!(lo > 0.0 && hi > 2000.0, "x from {lo} to {hi}");
+    raw.up = UpAxis::X;
+    let t = Take::from_raw(raw).unwrap();
+    assert!(t.positions_mm().iter().zip(t.present_mask()).all(|(p, ok)| !ok || p[1] > 0.0));
 }
 
 #[test]

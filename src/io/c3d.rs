@@ -38,7 +38,9 @@
 //! * **Up axis** from `POINT:Y_SCREEN` (the axis pointing up on screen): `+X`/`+Y`/`+Z` map to
 //!   [`UpAxis::X`]/`Y`/`Z`; absent = Z. [`UpAxis`] has no negative axes, so `-X`/`-Y`/`-Z` map
 //!   to the same axis (nearest expressible; such a take comes out upside down). `X_SCREEN` only
-//!   fixes the horizontal heading, which the project does not use.
+//!   fixes the horizontal heading, which the project does not use. Files can lie: c3d.org's
+//!   Phoenix `golfswing.c3d` says `+Z` but its data is X-up; the reader follows the file (no
+//!   guessing from data) and [`load_raw`] lets a caller override `up` before [`Take::from_raw`].
 //! * **Missing**: a sample is missing exactly when its residual word is negative (for int16
 //!   storage the sign of the word; for float storage a negative or NaN value). The C3D
 //!   specification (c3d.org) defines only this; `(0, 0, 0)` with a non-negative residual is a
@@ -485,12 +487,19 @@ pub fn load(path: &Path) -> Result<Take, IoError> {
 
 /// [`load`] with cancellation (checked between chunks) and progress.
 pub fn load_with(path: &Path, work: Work<'_>) -> Result<Take, IoError> {
+    Ok(Take::from_raw(load_raw(path, work)?)?)
+}
+
+/// Streams a file into its raw form (file units and axes, `source` set), for callers that
+/// must override what the file claims (e.g. `golfswing.c3d` says Z-up but is X-up) before
+/// [`Take::from_raw`].
+pub fn load_raw(path: &Path, work: Work<'_>) -> Result<RawTake, IoError> {
     let mut raw = read_raw(path, work).map_err(|e| match e {
         LoadError::Io(source) => IoError::Read { path: path.to_path_buf(), source },
         LoadError::C3d(source) => IoError::C3d { source, path: path.to_path_buf() },
     })?;
     raw.source = Some(path.to_path_buf());
-    Ok(Take::from_raw(raw)?)
+    Ok(raw)
 }
 
 enum LoadError {
