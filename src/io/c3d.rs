@@ -430,11 +430,11 @@ float_codec!(FloatDec, dec_f32);
 fn decode_with<C: PointCodec>(chunk: &[u8], m: &Meta, pos: &mut Vec<[f32; 3]>, present: &mut Vec<bool>) {
     let point_bytes = m.points * C::POINT_BYTES;
     for frame in chunk.chunks_exact(m.frame_bytes) {
-        for p in frame[..point_bytes].chunks_exact(C::POINT_BYTES) {
-            let (xyz, ok) = C::point(p, m.scale);
-            pos.push(xyz);
-            present.push(ok);
-        }
+        // Two passes over the frame (in cache): `extend` over exact-size iterators writes
+        // without per-sample capacity checks.
+        let points = frame[..point_bytes].chunks_exact(C::POINT_BYTES);
+        pos.extend(points.clone().map(|p| C::point(p, m.scale).0));
+        present.extend(points.map(|p| C::point(p, m.scale).1));
     }
 }
 
