@@ -105,6 +105,8 @@ pub enum C3dError {
     BadName { index: usize, name: String, reason: &'static str },
     #[error("cannot write: {what} is {value}, C3D allows at most {max}")]
     TooLarge { what: &'static str, value: u64, max: u64 },
+    #[error("cannot write: the frame rate {rate_hz} Hz does not fit the file's f32")]
+    RateTooLarge { rate_hz: f64 },
     #[error("cancelled")]
     Cancelled,
 }
@@ -687,6 +689,30 @@ mod tests {
             }
         }
         assert!(ints.windows(2).all(|w| w[0].positions_mm() == w[1].positions_mm()));
+    }
+
+    proptest::proptest! {
+        /// Mutated and truncated files of every encoding never panic the reader.
+        #[test]
+        fn mutated_encodings_never_panic(
+            which in 0usize..6,
+            edits in proptest::collection::vec((proptest::prelude::any::<proptest::sample::Index>(), proptest::prelude::any::<u8>()), 1..10),
+            cut in proptest::prelude::any::<proptest::sample::Index>(),
+        ) {
+            use write::{Enc, to_bytes_as};
+            let proc = [Processor::Intel, Processor::Dec, Processor::Sgi][which % 3];
+            let int_scale = (which >= 3).then_some(0.5);
+            let frames = vec![vec![Some(glam::Vec3::new(1.0, -2.0, 300.0)), None, Some(glam::Vec3::ONE)]; 12];
+            let names = vec!["a".into(), "b".into(), "c".into()];
+            let t = Take::from_mm(names, 60.0, frames).unwrap();
+            let mut b = to_bytes_as(&t, Enc { proc, int_scale }).unwrap();
+            for (i, v) in edits {
+                let i = i.index(b.len());
+                b[i] = v;
+            }
+            let _ = from_bytes(&b);
+            let _ = from_bytes(&b[..cut.index(b.len())]);
+        }
     }
 
     #[test]
