@@ -233,6 +233,9 @@ fn writer_never_replaces_its_source_nor_leaves_half_files() {
     let mut odd = pattern_take(1, 2, 1);
     odd.markers[0] = "trailing ".into();
     assert!(matches!(c3d::to_bytes(&odd), Err(C3dError::BadName { index: 0, .. })));
+    let mut fast = pattern_take(1, 2, 1);
+    fast.rate_hz = 1e300;
+    assert!(matches!(c3d::to_bytes(&fast), Err(C3dError::RateTooLarge { .. })));
 }
 
 #[test]

@@ -217,11 +217,7 @@ fn header_and_params(take: &Take, enc: Enc) -> Result<Vec<u8>, C3dError> {
         names.push(name.as_bytes());
     }
     if !(take.rate_hz as f32).is_finite() {
-        return Err(C3dError::TooLarge {
-            what: "the frame rate (Hz)",
-            value: u64::MAX,
-            max: f32::MAX as u64,
-        });
+        return Err(C3dError::RateTooLarge { rate_hz: take.rate_hz });
     }
     let label_len = names.iter().map(|s| s.len()).max().unwrap_or(1).max(1) as u8;
     let first = take.first_frame.clamp(1, u32::MAX as i64) as u64;
