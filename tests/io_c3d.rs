@@ -165,6 +165,13 @@ fn corrupt_parameter_section_reads_up_to_the_damage() {
     let C3dError::BadParameters { problems } = &err else { panic!("{err}") };
     assert_eq!(problems[0].offset, 3332, "{err}");
     assert!(err.to_string().contains("byte 3332"), "{err}");
+    // Damage after the labels but before POINT:UNITS (byte 3869): the unit is unknown, so the
+    // damage is still an error rather than a guess of millimetres.
+    let mut bytes = std::fs::read(&p).unwrap();
+    bytes[3869 + 2] = 0x01;
+    let err = c3d::from_bytes(&bytes).unwrap_err().to_string();
+    assert!(err.contains("byte 3869") && err.contains("POINT:UNITS not found"), "{err}");
+    assert!(!err.contains("LABELS"), "{err}");
 }
 
 #[test]

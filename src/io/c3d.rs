@@ -48,8 +48,9 @@
 //!   that is a convention the standard does not make).
 //! * **Corrupt parameter sections** are read up to the first bad entry (a non-printable name,
 //!   an entry pointing backwards or past the section) and the rest is ignored; the file then
-//!   loads if the point parameters were read before the damage (c3d.org sample 18), else the
-//!   error lists each problem with its byte offset.
+//!   loads if `POINT:LABELS` and `POINT:UNITS` (which have no fallback) were read before the
+//!   damage (c3d.org sample 18), else the error lists each problem with its byte offset.
+//!   `POINT:Y_SCREEN` lost in the damage reads as the default, Z-up.
 //!
 //! # What is written
 //!
@@ -355,10 +356,18 @@ fn parse_meta(prefix: &[u8], file_len: u64) -> Result<Meta, C3dError> {
             break;
         }
     }
-    if points > 0 && !found_labels && !params.problems.is_empty() {
+    // A damaged section may have lost parameters that have no fallback: names and units
+    // (scale and rate fall back on the header). Then the damage is the error.
+    if points > 0 && !params.problems.is_empty() {
         let mut problems = params.problems.clone();
-        problems.push(ParamProblem { offset: ps as u64, message: "POINT:LABELS not found".into() });
-        return Err(C3dError::BadParameters { problems });
+        for (found, name) in [(found_labels, "LABELS"), (params.get("POINT", "UNITS").is_some(), "UNITS")] {
+            if !found {
+                problems.push(ParamProblem { offset: ps as u64, message: format!("POINT:{name} not found") });
+            }
+        }
+        if problems.len() > params.problems.len() {
+            return Err(C3dError::BadParameters { problems });
+        }
     }
     labels.truncate(points);
     labels.resize(points, String::new());
