@@ -54,7 +54,7 @@
 //!
 //! # What is written
 //!
-//! [`to_bytes`]/[`write`]: Intel float storage, `POINT:SCALE = -1`, millimetres, the
+//! [`to_bytes`]/[`write()`]: Intel float storage, `POINT:SCALE = -1`, millimetres, the
 //! project's Y-up positions unchanged with `POINT:X_SCREEN = +X`, `Y_SCREEN = +Y`, so reading it
 //! back is bit-exact (positions, mask, names). Missing samples are `(0, 0, 0)` with residual -1;
 //! present ones have residual 0. No analog data. Frame counts above 65535 go to

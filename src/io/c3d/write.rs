@@ -40,7 +40,7 @@ pub fn write(take: &Take, path: &Path) -> Result<(), IoError> {
     Ok(())
 }
 
-/// The bytes of [`write`]'s file.
+/// The bytes of [`write()`]'s file.
 pub fn to_bytes(take: &Take) -> Result<Vec<u8>, C3dError> {
     to_bytes_as(take, Enc::INTEL_FLOAT)
 }
