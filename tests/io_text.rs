@@ -322,3 +322,22 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn sniffs_every_real_file_by_content() {
+    let cases = [
+        ("markers/guitar_nokov/BendDual.csv", Format::PlainCsv),
+        ("markers/dfki_qualisys/recording.tsv", Format::QualisysTsv),
+        ("c3d/sample_02/pc_real.c3d", Format::C3d),
+        ("c3d/sample_02/sgi_int.c3d", Format::C3d),
+        ("bvh/manipnet_hands/cup1_leftHand.bvh", Format::Bvh),
+    ];
+    for (rel, want) in cases {
+        let Some(p) = shared_data(rel) else { return };
+        assert_eq!(io::sniff(&prefix(&p)), Some(want), "{rel}");
+        // the extension does not matter when the content is unambiguous
+        assert_eq!(io::sniff_path(Path::new("renamed.txt"), &prefix(&p)), Some(want), "{rel}");
+    }
+    let Some(readme) = shared_data("c3d/sample_02/readme.txt") else { return };
+    assert_eq!(io::sniff(&prefix(&readme)), None);
+}
