@@ -44,7 +44,18 @@ fn inspect_json_on_real_files() {
     let rd1 = markers.iter().find(|m| m["name"] == "R-D1").unwrap();
     let f = rd1["missing_fraction"].as_f64().unwrap();
     assert!(f > 0.9 && f < 1.0, "R-D1 is missing most of Arpeggio: {f}");
-    assert!(g["layouts"].is_array());
+    // both guitar hands are recognised, each with three alignment markers of its own side
+    let layouts = g["layouts"].as_array().unwrap();
+    let sides: Vec<&str> = layouts.iter().map(|l| l["side"].as_str().unwrap()).collect();
+    assert_eq!(sides, vec!["left", "right"]);
+    for (l, prefix) in layouts.iter().zip(["L-", "R-"]) {
+        assert_eq!(l["preset"], "guitar");
+        let align = l["align"].as_array().unwrap();
+        assert_eq!(align.len(), 3);
+        assert!(align.iter().all(|a| a.as_str().unwrap().starts_with(prefix)), "{align:?}");
+        let cands = l["candidates"].as_array().unwrap();
+        assert!(cands.len() >= 15 && cands.iter().all(|c| c.as_str().unwrap().starts_with(prefix)));
+    }
 
     let q = &files[1];
     assert_eq!(q["format"], "qualisys_tsv");
@@ -52,6 +63,25 @@ fn inspect_json_on_real_files() {
     assert_eq!(q["rate_hz"], 100.0);
     assert_eq!(q["markers"].as_array().unwrap().len(), 21);
     assert_eq!(q["duration_s"], 60.0);
+    assert_eq!(q["layouts"][0]["side"], "right");
+}
+
+#[test]
+fn inspect_json_on_binary_formats() {
+    let (Some(c3d), Some(bvh)) =
+        (shared_data("c3d/sample_02/pc_real.c3d"), shared_data("bvh/manipnet_hands/cup1_leftHand.bvh"))
+    else {
+        return;
+    };
+    let out = handover(&["inspect", "--json", s(&c3d), s(&bvh)]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let (c, b) = (&v["files"][0], &v["files"][1]);
+    assert_eq!((c["format"].as_str(), c["rate_hz"].as_f64()), (Some("c3d"), Some(50.0)));
+    assert_eq!(c["markers"].as_array().unwrap().len(), 36);
+    assert_eq!(b["format"], "bvh");
+    assert_eq!(b["up_axis"], "Y");
+    assert_eq!(b["layouts"][0]["side"], "left");
 }
 
 #[test]
