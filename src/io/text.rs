@@ -169,6 +169,15 @@ fn is_nan_word(c: &str) -> bool {
     c.eq_ignore_ascii_case("nan") || c.eq_ignore_ascii_case("1.#qnan") || c.eq_ignore_ascii_case("nan(ind)")
 }
 
+/// A frame number: an integer, or a float with no fractional part (`12.0`, as some writers
+/// print it).
+pub fn frame_number(cell: &str) -> Option<i64> {
+    cell.parse::<i64>().ok().or_else(|| {
+        let v = cell.parse::<f64>().ok()?;
+        (v.fract() == 0.0 && v.abs() < 1e15).then_some(v as i64)
+    })
+}
+
 /// A positive, finite rate in Hz.
 pub fn rate(text: &str) -> Option<f64> {
     text.trim().parse::<f64>().ok().filter(|r| r.is_finite() && *r > 0.0)
@@ -226,6 +235,16 @@ mod tests {
         assert_eq!(coord("inf"), Coord::Bad);
         assert_eq!(coord("1e60"), Coord::Bad);
         assert_eq!(coord("1,5"), Coord::Bad);
+    }
+
+    #[test]
+    fn frame_numbers() {
+        assert_eq!(frame_number("12"), Some(12));
+        assert_eq!(frame_number("-3"), Some(-3));
+        assert_eq!(frame_number("12.0"), Some(12));
+        assert_eq!(frame_number("12.5"), None);
+        assert_eq!(frame_number("NaN"), None);
+        assert_eq!(frame_number("1e300"), None);
     }
 
     #[test]

@@ -120,9 +120,9 @@ pub fn from_str(s: &str) -> Result<RawTake, TextError> {
             row.resize(width.max(row.len()), "");
         }
         if first_frame.is_none() {
-            match row[0].parse::<i64>() {
-                Ok(f) => first_frame = Some(f),
-                Err(_) => problems.push(TextError::BadNumber { line, column: 1, text: row[0].to_string() }),
+            match text::frame_number(row[0]) {
+                Some(f) => first_frame = Some(f),
+                None => problems.push(TextError::BadNumber { line, column: 1, text: row[0].to_string() }),
             }
         }
         for m in 0..n {
