@@ -6,7 +6,7 @@
 //! | preset | names | side | alignment `[origin, primary, plane]` | candidates |
 //! |---|---|---|---|---|
 //! | `guitar` | NOKOV guitar set: `L-A1`..`L-E3` (A thumb..E little; 1 tip, 2 middle joint, 3 proximal knuckle), `L-Wan-1/2` (back of hand), `L-Wan-nei` (radial wrist), `L-Wan-wai` (ulnar wrist) | prefix `L-` / `R-` | `Wan-nei`, `Wan-wai`, `Wan-1` | 15 finger markers + `Wan-2` |
-//! | `manipnet` | ManipNet BVH joints `WRIST`, `THUMB_CMC_FE`, ..., `PINKY_DIP_FE` and `*_end` sites | not in the names: [`Side::Left`], override with [`HandLayout::with_side`] | `WRIST`, `INDEX_MCP`, `PINKY_MCP` | the other 19 points |
+//! | `manipnet` | ManipNet BVH joints `WRIST`, `THUMB_CMC_FE`, ..., `PINKY_DIP_FE` and `*_end` sites | not in the names: [`Side::Left`], override with [`HandLayout::with_side`] (e.g. with [`side_from_name`] of the file name) | `WRIST`, `INDEX_MCP`, `PINKY_MCP` | the other 19 points |
 //! | `mixamo` | `LeftHand`, `LeftHandThumb1..4`, `LeftHandIndex1..4`, ... (any `prefix:` such as `mixamorig:`, also `mixamorig` glued, and `_end` sites) | `Left` / `Right` in the name | `Hand`, `HandIndex1`, `HandPinky1` | the other hand joints |
 //! | `vicon` | `LWRA`, `LWRB` (wrist bar), `LFIN` (back of hand), fingers `LTHM1..4`/`LTH1..4`, `LIDX`/`LIF`/`LIN`, `LMID`/`LMF`, `LRNG`/`LRF`, `LPNK`/`LLF`/`LPK` + 1..4 counted from the knuckle (1 base joint .. 4 tip) | prefix `L` / `R` | `WRA`, `WRB`, `FIN` | the finger markers |
 //! | `dfki_glove` | DFKI Qualisys glove: `hand_top`, `hand_left`, `hand_right` (back of hand), `thumb/index/middle/ring/little` + `_tip` / `_middle` | a marker named `right_*` / `left_*` elsewhere in the take, else [`Side::Right`] (the glove is a right-hand glove) | `hand_left`, `hand_right`, `hand_top` | the 10 finger markers |
@@ -287,6 +287,17 @@ fn dfki_glove(markers: &[String]) -> Vec<HandLayout> {
 }
 
 type Preset = fn(&[String]) -> Vec<HandLayout>;
+
+/// The side a file or take name spells out (`cup1_leftHand.bvh` is [`Side::Left`]), for
+/// presets whose marker names carry none (`manipnet`): `None` when it names neither or both.
+pub fn side_from_name(name: &str) -> Option<Side> {
+    let n = name.to_ascii_lowercase();
+    match (n.contains("left"), n.contains("right")) {
+        (true, false) => Some(Side::Left),
+        (false, true) => Some(Side::Right),
+        _ => None,
+    }
+}
 
 /// Every hand layout recognised in `markers` (both hands when both are there), left first.
 pub fn detect(markers: &[String]) -> Vec<HandLayout> {
@@ -570,6 +581,14 @@ mod tests {
         assert_eq!(l.place_of("back_top"), None);
         let m: Vec<String> = m.iter().map(|n| n.replace("right_", "left_")).collect();
         assert_eq!(detect_side(&m, None).unwrap().side, Side::Left);
+    }
+
+    #[test]
+    fn side_from_file_names() {
+        assert_eq!(side_from_name("cup1_leftHand.bvh"), Some(Side::Left));
+        assert_eq!(side_from_name("/data/MUG1_RIGHTHAND.bvh"), Some(Side::Right));
+        assert_eq!(side_from_name("take.bvh"), None);
+        assert_eq!(side_from_name("left_right.bvh"), None);
     }
 
     #[test]

@@ -68,6 +68,7 @@ fn all_manipnet_files_load() {
         assert!(t.n_frames() > 1000, "{name}");
         assert!(t.present_mask().iter().all(|&p| p), "{name}: FK gives every sample");
         let side = if name.contains("left") { Side::Left } else { Side::Right };
+        assert_eq!(layout::side_from_name(name), Some(side));
         let l = layout::detect_side(&t.markers, None).unwrap().with_side(side);
         assert_eq!(l.side, side);
     }
