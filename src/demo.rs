@@ -21,7 +21,8 @@
 //!
 //! Per frame a gesture target (open, relaxed, fist, point, pinch, grasp; held 0.8–2.5 s, blended
 //! with a smoothstep over 0.25–0.6 s) plus three synergy signals (sums of three sinusoids,
-//! 0.08–0.6 Hz) mapped to the 20 degrees of freedom through a seeded loading matrix, squashed
+//! 0.08–0.6 Hz) mapped to the 20 degrees of freedom through a seeded loading matrix and an
+//! independent sum of sinusoids per degree of freedom (0.15–1 Hz, smaller), squashed
 //! by `tanh` into each joint's anatomical range (so ranges hold by construction, never by
 //! clipping). Distal joints follow their middle joint (DIP ≈ 0.75 PIP). The wrist wanders
 //! ±10–15 cm and turns up to ±60° (sums of sinusoids). Markers are exact forward kinematics
@@ -334,7 +335,7 @@ pub fn hand_motion(skeleton: &HandSkeleton, seed: u64, seconds: f64) -> HandMoti
         row[1] = if kind == 1 { rng.range(0.3, 0.6) } else { 0.25 * radial * rng.range(0.5, 1.0) };
         row[2] = if finger == 0 { rng.range(0.6, 1.0) } else { rng.range(-0.2, 0.2) };
     }
-    let jitter: Vec<Wave> = (0..N_DOF).map(|_| Wave::new(&mut rng, 2, 0.3, 1.2)).collect();
+    let jitter: Vec<Wave> = (0..N_DOF).map(|_| Wave::new(&mut rng, 3, 0.15, 1.0)).collect();
     let wrist_pos: Vec<Wave> = (0..3).map(|_| Wave::new(&mut rng, 3, 0.05, 0.35)).collect();
     let wrist_rot: Vec<Wave> = (0..3).map(|_| Wave::new(&mut rng, 3, 0.04, 0.3)).collect();
     let centre = Vec3::new(250.0, 1100.0, 250.0);
@@ -357,7 +358,7 @@ pub fn hand_motion(skeleton: &HandSkeleton, seed: u64, seconds: f64) -> HandMoti
         for d in 0..N_DOF {
             let gesture = (1.0 - w) * targets[prev][d] + w * targets[cur][d];
             let syn: f64 = (0..3).map(|i| loading[d][i] * z[i]).sum();
-            n[d] = gesture + 0.12 * syn + 0.04 * jitter[d].at(t);
+            n[d] = gesture + 0.18 * syn + 0.10 * jitter[d].at(t);
         }
         // distal joints follow the middle joint
         for finger in 0..5 {
