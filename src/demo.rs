@@ -462,7 +462,16 @@ pub struct Bone {
     pub rotation: Quat,
 }
 
-/// The mannequin's bones in T-pose, facing +Z, Y up, metres. Hands reuse the demo hand.
+/// A rotation mirrored across the X = 0 plane: turns a left-hand joint rotation of the demo
+/// hand into the matching right-hand one (`mirror_x(q) * (-x, y, z) = mirror of q * (x, y, z)`).
+pub fn mirror_x(q: Quat) -> Quat {
+    Quat::from_xyzw(q.x, -q.y, -q.z, q.w)
+}
+
+/// The mannequin's bones in T-pose, facing +Z, Y up, metres. The hands are the demo hand
+/// (`LeftHand*` bones have the demo joints' offsets and rest rotations, mm → m; the right hand
+/// is its mirror image, see [`mirror_x`]), so demo joint rotations drive the mannequin's
+/// fingers directly.
 pub fn mannequin_bones(hand: &HandSkeleton) -> Vec<Bone> {
     let mut bones: Vec<Bone> = Vec::new();
     let add = |bones: &mut Vec<Bone>, name: &str, parent: Option<usize>, t: [f32; 3]| {
@@ -495,11 +504,7 @@ pub fn mannequin_bones(hand: &HandSkeleton) -> Vec<Bone> {
             };
             let o = joint.offset_mm / 1000.0;
             let r = joint.rest;
-            let (t, q) = if s > 0.0 {
-                (o, r)
-            } else {
-                (Vec3::new(-o.x, o.y, o.z), Quat::from_xyzw(r.x, -r.y, -r.z, r.w))
-            };
+            let (t, q) = if s > 0.0 { (o, r) } else { (Vec3::new(-o.x, o.y, o.z), mirror_x(r)) };
             let name = hand.joints[j].name.replacen("Left", side, 1);
             bones.push(Bone { name, parent: Some(parent), translation: t, rotation: q });
         }
@@ -1099,6 +1104,35 @@ mod tests {
         let back = Mat4::from_cols_array_2d(&ibm[li]) * w;
         assert!(back.abs_diff_eq(Mat4::IDENTITY, 1e-5));
         assert!((w.w_axis.x - 0.71).abs() < 1e-5, "left wrist at x = {}", w.w_axis.x);
+    }
+
+    #[test]
+    fn mannequin_hands_are_the_demo_hand() {
+        let hand = HandSkeleton::left();
+        let bones = mannequin_bones(&hand);
+        let world = world_matrices(&bones);
+        let mut angles = [[30.0f32, 10.0]; 21];
+        angles[0] = [0.0, 0.0]; // the wrist joint is the hand bone itself, not posed here
+        let local = hand.positions((Quat::IDENTITY, Vec3::ZERO), &angles);
+        for (side, sx) in [("Left", 1.0f32), ("Right", -1.0)] {
+            let wrist = bones.iter().position(|b| b.name == format!("{side}Hand")).unwrap();
+            // pose the mannequin's fingers with the demo angles (mirrored for the right hand)
+            let mut posed = bones.clone();
+            for (j, joint) in hand.joints.iter().enumerate().skip(1) {
+                let name = joint.name.replacen("Left", side, 1);
+                let b = posed.iter_mut().find(|b| b.name == name).unwrap();
+                let q = hand.local_rotation(j, angles[j]);
+                b.rotation = if sx > 0.0 { q } else { mirror_x(q) };
+            }
+            let pw = world_matrices(&posed);
+            for (j, joint) in hand.joints.iter().enumerate().skip(1) {
+                let name = joint.name.replacen("Left", side, 1);
+                let b = bones.iter().position(|b| b.name == name).unwrap();
+                let rel = (pw[b].w_axis - world[wrist].w_axis).truncate() * 1000.0;
+                let want = Vec3::new(sx * local[j].x, local[j].y, local[j].z);
+                assert!((rel - want).length() < 1e-3, "{name}: {rel} vs {want}");
+            }
+        }
     }
 
     #[test]
