@@ -1,12 +1,101 @@
-//! `handover reconstruct` (to be written).
+//! `handover reconstruct`: synthesize every candidate marker from a few (a low-resolution take)
+//! with the pose database, and write them to C3D or TRC; prints the error when the input holds
+//! every marker (ground truth).
+
+use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
+
+use anyhow::bail;
+use serde_json::json;
+
+use super::build_db::load_take;
+use crate::method::posedb::PoseDb;
+use crate::method::reconstruct::{Method, ReconstructOptions, reconstruct};
+use crate::work::Work;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
+    /// Pose database (from `handover build-db`).
+    #[arg(long)]
+    pub db: PathBuf,
+    /// Low-resolution take: the set's markers and the alignment markers (more are ignored).
+    #[arg(long)]
+    pub input: PathBuf,
+    /// The captured marker set, comma-separated database marker names.
+    #[arg(long, value_delimiter = ',', required = true)]
+    pub set: Vec<String>,
+    /// Cone filter width in samples (odd; default: 15 at 120 Hz scaled to the take's rate).
+    #[arg(long)]
+    pub filter_width: Option<usize>,
+    /// Output file, `.c3d` or `.trc`.
+    #[arg(long)]
+    pub out: PathBuf,
     /// Print machine-readable JSON instead of text.
     #[arg(long)]
     pub json: bool,
 }
 
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("`handover reconstruct` is not implemented yet")
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let ext = args.out.extension().map(|e| e.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();
+    if ext != "c3d" && ext != "trc" {
+        bail!("--out must end in .c3d or .trc: {}", args.out.display());
+    }
+    let db = PoseDb::load(&args.db)?;
+    let input = load_take(&args.input)?;
+    let opts = ReconstructOptions { method: Method::NearestCone { width: args.filter_width } };
+    let pb = super::progress::bar("reconstruct", args.json);
+    let cancel = AtomicBool::new(false);
+    let rep = super::progress::reporter(&pb);
+    let t0 = std::time::Instant::now();
+    let r = reconstruct(&db, &input, &args.set, &opts, Work::new(&cancel, &rep))?;
+    let secs = t0.elapsed().as_secs_f64();
+    pb.finish_and_clear();
+    if ext == "c3d" {
+        crate::io::c3d::write(&r.take, &args.out)?;
+    } else {
+        crate::io::trc::write(&r.take, &args.out)?;
+    }
+    if args.json {
+        let v = json!({
+            "out": args.out.display().to_string(),
+            "frames": r.take.n_frames(),
+            "markers": r.take.markers,
+            "set": args.set,
+            "filter_width": r.filter_width,
+            "frames_partial_set": r.frames_partial_set,
+            "frames_pose_carried": r.frames_pose_carried,
+            "frames_wrist_carried": r.frames_wrist_carried.len(),
+            "seconds": secs,
+            "error": r.error.as_ref().map(|e| json!({
+                "frames": e.frames,
+                "mean_mm": e.mean_mm,
+                "std_mm": e.std_mm,
+                "per_marker_mm": e.per_marker_mm.iter().map(|(n, v)| json!({"marker": n, "mean_mm": v})).collect::<Vec<_>>(),
+            })),
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+        return Ok(());
+    }
+    println!(
+        "{} frames, {} markers from {} ({}), cone filter {} samples, {:.3} s",
+        r.take.n_frames(),
+        r.take.n_markers(),
+        args.set.len(),
+        args.set.join(","),
+        r.filter_width,
+        secs
+    );
+    if r.frames_partial_set + r.frames_pose_carried + r.frames_wrist_carried.len() > 0 {
+        println!(
+            "frames with part of the set: {}; pose carried from a neighbour: {}; wrist frame carried: {}",
+            r.frames_partial_set,
+            r.frames_pose_carried,
+            r.frames_wrist_carried.len()
+        );
+    }
+    if let Some(e) = &r.error {
+        println!("error against the input's markers: {:.3} cm (σ {:.3}) over {} frames", e.mean_mm / 10.0, e.std_mm / 10.0, e.frames);
+    }
+    println!("wrote {}", args.out.display());
+    Ok(())
 }

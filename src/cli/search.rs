@@ -1,12 +1,122 @@
-//! `handover search` (to be written).
+//! `handover search`: rank every m-marker subset of the database's candidates by the
+//! reconstruction error on a held-out test take, then re-rank the best by marker spread.
+
+use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
+
+use serde_json::json;
+
+use super::build_db::{load_take, parse_range};
+use crate::method::posedb::PoseDb;
+use crate::method::search::{Criterion, SearchOptions, SubsetScore, align_like_db, n_subsets, search};
+use crate::work::Work;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum CriterionArg {
+    /// Error over all candidate markers (the paper's Table 1).
+    All,
+    /// Error over the subset's markers only (the paper's Fig. 1 pseudo-code).
+    Subset,
+}
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
+    /// Pose database (from `handover build-db`).
+    #[arg(long)]
+    pub db: PathBuf,
+    /// Held-out test take holding every candidate marker.
+    #[arg(long)]
+    pub test: PathBuf,
+    /// Frames of the test take to use, `A..B` (0-based, end exclusive).
+    #[arg(long)]
+    pub test_frames: Option<String>,
+    /// Markers per subset.
+    #[arg(long)]
+    pub m: usize,
+    /// How many of the ranking to print (0 = all).
+    #[arg(long, default_value_t = 10)]
+    pub top: usize,
+    /// How many of the best by error to re-rank by spread.
+    #[arg(long, default_value_t = 50)]
+    pub spread_top: usize,
+    #[arg(long, value_enum, default_value_t = CriterionArg::All)]
+    pub criterion: CriterionArg,
     /// Print machine-readable JSON instead of text.
     #[arg(long)]
     pub json: bool,
 }
 
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("`handover search` is not implemented yet")
+fn entry(rank: usize, s: &SubsetScore) -> serde_json::Value {
+    json!({"rank": rank, "markers": s.names, "mean_mm": s.mean_mm, "std_mm": s.std_mm, "spread_mm": s.spread_mm})
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let db = PoseDb::load(&args.db)?;
+    let mut take = load_take(&args.test)?;
+    if let Some(r) = &args.test_frames {
+        take = take.select_frames(parse_range(r)?)?;
+    }
+    let test = align_like_db(&db, &take)?;
+    let criterion = match args.criterion {
+        CriterionArg::All => Criterion::AllMarkers,
+        CriterionArg::Subset => Criterion::SubsetOnly,
+    };
+    let opts = SearchOptions { m: args.m, criterion, spread_top: args.spread_top };
+    let pb = super::progress::bar("search", args.json);
+    let cancel = AtomicBool::new(false);
+    let rep = super::progress::reporter(&pb);
+    let t0 = std::time::Instant::now();
+    let r = search(&db, &test, &opts, Work::new(&cancel, &rep))?;
+    let secs = t0.elapsed().as_secs_f64();
+    pb.finish_and_clear();
+    let top = if args.top == 0 { r.ranking.len() } else { args.top.min(r.ranking.len()) };
+    if args.json {
+        let v = json!({
+            "m": r.m,
+            "criterion": r.criterion,
+            "p": db.p(),
+            "candidates": db.markers(),
+            "subsets": n_subsets(db.n_markers(), r.m),
+            "frames_used": r.frames_used,
+            "frames_skipped": r.frames_skipped,
+            "seconds": secs,
+            "ranking": r.ranking[..top].iter().enumerate().map(|(i, s)| entry(i + 1, s)).collect::<Vec<_>>(),
+            "by_spread": r.by_spread.iter().enumerate().map(|(i, s)| entry(i + 1, s)).collect::<Vec<_>>(),
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+        return Ok(());
+    }
+    println!(
+        "{} subsets of {} markers from {} candidates, p = {}, {} test frames ({} skipped), {:.2} s",
+        r.ranking.len(),
+        r.m,
+        db.n_markers(),
+        db.p(),
+        r.frames_used,
+        r.frames_skipped,
+        secs
+    );
+    println!("by error ({}):", if criterion == Criterion::AllMarkers { "all markers" } else { "subset only" });
+    for (i, s) in r.ranking[..top].iter().enumerate() {
+        println!(
+            "{:>4}. {:.3} cm (σ {:.3})  spread {:.2} cm  {}",
+            i + 1,
+            s.mean_mm / 10.0,
+            s.std_mm / 10.0,
+            s.spread_mm / 10.0,
+            s.names.join(",")
+        );
+    }
+    println!("top {} re-ranked by spread:", r.by_spread.len());
+    for (i, s) in r.by_spread.iter().take(top).enumerate() {
+        println!(
+            "{:>4}. spread {:.2} cm  {:.3} cm (σ {:.3})  {}",
+            i + 1,
+            s.spread_mm / 10.0,
+            s.mean_mm / 10.0,
+            s.std_mm / 10.0,
+            s.names.join(",")
+        );
+    }
+    Ok(())
 }

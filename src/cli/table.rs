@@ -1,12 +1,126 @@
-//! `handover table` (to be written).
+//! `handover table`: the paper's Table 1 (p × m grid of the best set's error, with the Full
+//! column) and Table 2 (best-error vs best-spread vs a fixed set) for a corpus and a test take.
+
+use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
+
+use anyhow::Context;
+use serde_json::json;
+
+use super::build_db::{load_corpus, load_take, parse_range};
+use crate::method::align::align_take;
+use crate::method::eval::{table1, table2};
+use crate::method::posedb::{BuildOptions, PoseDb};
+use crate::method::search::SearchError;
+use crate::work::Work;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
+    /// Full-resolution corpus takes.
+    #[arg(long, num_args = 1.., required = true)]
+    pub corpus: Vec<PathBuf>,
+    /// Held-out test take with every candidate marker.
+    #[arg(long)]
+    pub test: PathBuf,
+    /// Frames of the test take to use, `A..B` (0-based, end exclusive).
+    #[arg(long)]
+    pub test_frames: Option<String>,
+    /// Database sizes (rows).
+    #[arg(long, value_delimiter = ',', default_value = "50,100,500,1000")]
+    pub p: Vec<usize>,
+    /// Marker counts (columns).
+    #[arg(long, value_delimiter = ',', default_value = "2,4,6")]
+    pub m: Vec<usize>,
+    /// Which hand (L or R) when the takes hold both.
+    #[arg(long)]
+    pub hand: Option<String>,
+    /// Alignment markers origin,primary,plane (default: the detected layout's).
+    #[arg(long, value_delimiter = ',')]
+    pub align: Option<Vec<String>>,
+    /// Candidate markers (default: the detected layout's).
+    #[arg(long, value_delimiter = ',')]
+    pub markers: Option<Vec<String>>,
+    /// A fixed marker set for Table 2 (for instance a hand-picked 6-marker set).
+    #[arg(long, value_delimiter = ',')]
+    pub fixed: Option<Vec<String>>,
+    /// Table 2: how many of the best by error are re-ranked by spread.
+    #[arg(long, default_value_t = 50)]
+    pub spread_top: usize,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
     /// Print machine-readable JSON instead of text.
     #[arg(long)]
     pub json: bool,
 }
 
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("`handover table` is not implemented yet")
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let (layout, corpus, sources) =
+        load_corpus(&args.corpus, args.hand.as_deref(), args.align.as_deref(), args.markers.as_deref())?;
+    let mut take = load_take(&args.test)?;
+    if let Some(r) = &args.test_frames {
+        take = take.select_frames(parse_range(r)?)?;
+    }
+    let missing: Vec<String> =
+        layout.align.iter().chain(&layout.candidates).filter(|n| take.marker_index(n).is_none()).cloned().collect();
+    if !missing.is_empty() {
+        return Err(SearchError::LayoutMismatch { missing }).context(format!("test take {}", args.test.display()));
+    }
+    let test = align_take(&take, &layout.align, &layout.candidates)?;
+    let pb = super::progress::bar("table", args.json);
+    let cancel = AtomicBool::new(false);
+    let rep = super::progress::reporter(&pb);
+    let t0 = std::time::Instant::now();
+    let t1 = table1(&layout, &corpus, &sources, &test, &args.p, &args.m, args.seed, Work::new(&cancel, &rep))?;
+    // Table 2 on the largest database, m = the largest m
+    let p2 = *args.p.iter().max().unwrap_or(&1);
+    let m2 = *args.m.iter().max().unwrap_or(&1);
+    let db = PoseDb::build(&layout, &corpus, sources, &BuildOptions { seed: args.seed, ..BuildOptions::new(p2) }, Work::none())?;
+    let t2 = table2(&db, &test, m2, args.spread_top, args.fixed.as_deref(), Work::none())?;
+    let secs = t0.elapsed().as_secs_f64();
+    pb.finish_and_clear();
+    if args.json {
+        let v = json!({"table1": t1, "table2": {"p": p2, "m": m2, "rows": t2}, "seconds": secs});
+        println!("{}", serde_json::to_string_pretty(&v)?);
+        return Ok(());
+    }
+    println!(
+        "Table 1: average error per marker over all {} candidates, cm (σ); corpus {} frames, test {} frames ({} skipped)",
+        t1.markers.len(),
+        t1.corpus_frames,
+        t1.test_frames_used,
+        t1.test_frames_skipped
+    );
+    let mut head = format!("{:>6}", "p / m");
+    for m in &t1.ms {
+        head += &format!(" {:>15}", m);
+    }
+    head += &format!(" {:>15}", "Full");
+    println!("{head}");
+    for r in &t1.rows {
+        let mut line = format!("{:>6}", r.p);
+        for c in &r.cells {
+            line += &format!(" {:>15}", format!("{:.3} ({:.3})", c.mean_mm / 10.0, c.std_mm / 10.0));
+        }
+        line += &format!(" {:>15}", format!("{:.3} ({:.3})", r.full_mean_mm / 10.0, r.full_std_mm / 10.0));
+        println!("{line}");
+    }
+    println!("best sets:");
+    for r in &t1.rows {
+        for c in &r.cells {
+            println!("  p={:<5} m={}: {}", c.p, c.m, c.best.join(","));
+        }
+    }
+    println!("Table 2 (p = {p2}, m = {m2}): error cm (σ), spread cm");
+    for r in &t2 {
+        println!(
+            "  {:<12} {:.3} ({:.3})  spread {:.2}  {}",
+            r.label,
+            r.mean_mm / 10.0,
+            r.std_mm / 10.0,
+            r.spread_mm / 10.0,
+            r.names.join(",")
+        );
+    }
+    println!("{:.1} s", secs);
+    Ok(())
 }

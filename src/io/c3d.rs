@@ -662,12 +662,3 @@ mod tests {
         }
     }
 }
-
-// Stubs until the C3D reader is merged (the c3d branch replaces them).
-pub fn looks_like(prefix: &[u8]) -> bool {
-    prefix.get(1) == Some(&0x50)
-}
-pub fn load(path: &std::path::Path) -> Result<crate::take::Take, super::IoError> {
-    let source = C3dError::Malformed { at: "start".into(), message: "C3D reader not merged yet".into() };
-    Err(super::IoError::C3d { source, path: path.to_path_buf() })
-}

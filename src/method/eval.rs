@@ -64,6 +64,7 @@ pub struct Table1 {
 
 /// Builds one database per p from the aligned corpus and searches each m on the aligned test
 /// take (which must have the corpus's candidates in order).
+#[allow(clippy::too_many_arguments)]
 pub fn table1(
     layout: &HandLayout,
     corpus: &[Aligned],
