@@ -9,7 +9,7 @@ use std::sync::LazyLock;
 
 use divan::counter::BytesCount;
 use handover::io::c3d;
-use handover::take::{RawTake, Take, UpAxis, Units};
+use handover::take::{RawTake, Take, Units, UpAxis};
 
 const MARKERS: usize = 40;
 

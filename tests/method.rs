@@ -1,1 +1,263 @@
-//! Integration tests: method.
+//! Integration tests: the method (align, pose database, search, reconstruction, tables) on the
+//! real ManipNet hands, and the method's command-line subcommands on generated takes.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use handover::method::align::align_take;
+use handover::method::eval::table1;
+use handover::method::posedb::{BuildOptions, PoseDb, SourceFile};
+use handover::method::search::{SearchOptions, align_like_db, search};
+use handover::method::synth;
+use handover::work::Work;
+
+use crate::common::shared_data;
+
+const TAKES: [&str; 4] = ["cube_med2", "cup1", "cyl_med3", "mug1"];
+
+fn manipnet(name: &str) -> Option<PathBuf> {
+    shared_data(&format!("bvh/manipnet_hands/{name}_leftHand.bvh"))
+}
+
+/// The paper's Table 1 shape on real hands: three takes as corpus, 300 frames of the fourth as
+/// the test; error falls with p and with m, and m = 6 comes within 10% of the Full column.
+#[test]
+fn table1_shape_on_manipnet_left_hands() {
+    let Some(paths) = TAKES.iter().map(|t| manipnet(t)).collect::<Option<Vec<_>>>() else { return };
+    let takes: Vec<_> = paths.iter().map(|p| handover::io::load(p).unwrap().1).collect();
+    let layout = handover::layout::detect_side(&takes[0].markers, None).unwrap();
+    assert_eq!(layout.preset, "manipnet");
+    assert_eq!(layout.candidates.len(), 19);
+    let corpus: Vec<_> =
+        takes[..3].iter().map(|t| align_take(t, &layout.align, &layout.candidates).unwrap()).collect();
+    assert!(corpus.iter().all(|a| a.skipped.is_empty()));
+    let test = takes[3].select_frames(0..300).unwrap();
+    let test = align_take(&test, &layout.align, &layout.candidates).unwrap();
+    let srcs: Vec<SourceFile> = paths[..3].iter().map(|p| SourceFile::hash(p, 0).unwrap()).collect();
+    let t = table1(&layout, &corpus, &srcs, &test, &[50, 200], &[2, 6], 1, Work::none()).unwrap();
+    assert_eq!(t.test_frames_used, 300);
+    let (small, big) = (&t.rows[0], &t.rows[1]);
+    eprintln!("{:#?}", t.rows);
+    assert!(big.full_mean_mm < small.full_mean_mm, "Full should fall with p");
+    for k in 0..2 {
+        assert!(big.cells[k].mean_mm < small.cells[k].mean_mm, "m = {} should fall with p", t.ms[k]);
+    }
+    for r in &t.rows {
+        assert!(r.cells[1].mean_mm < r.cells[0].mean_mm, "p = {}: m = 6 should beat m = 2", r.p);
+        assert!(r.cells[1].mean_mm <= 1.10 * r.full_mean_mm, "p = {}: m = 6 not within 10% of Full", r.p);
+        assert!(r.cells.iter().all(|c| c.mean_mm >= r.full_mean_mm - 1e-9), "Full is the floor");
+        // errors of a few millimetres per marker, as the method notes report
+        assert!(r.full_mean_mm > 1.0 && r.full_mean_mm < 10.0, "{}", r.full_mean_mm);
+    }
+}
+
+/// The database file keeps the sources' hashes; searching the corpus itself with the full
+/// resolution database finds errors near zero.
+#[test]
+fn database_round_trip_and_corpus_is_its_own_best_match() {
+    let Some(path) = manipnet("cup1") else { return };
+    let take = handover::io::load(&path).unwrap().1.select_frames(0..400).unwrap();
+    let layout = handover::layout::detect_side(&take.markers, None).unwrap();
+    let al = align_take(&take, &layout.align, &layout.candidates).unwrap();
+    let src = SourceFile::hash(&path, 0).unwrap();
+    assert_eq!(src.sha256.len(), 64);
+    let db = PoseDb::build(&layout, &[al], vec![src], &BuildOptions::new(400), Work::none()).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let f = dir.path().join("cup.hodb");
+    db.save(&f).unwrap();
+    let back = PoseDb::load(&f).unwrap();
+    assert_eq!(back, db);
+    assert_eq!(back.header.sources[0].frames_used, 400);
+    // p = frames: every frame is a pose, so the test take's own frames are found exactly
+    let test = align_like_db(&back, &take).unwrap();
+    let r = search(&back, &test, &SearchOptions::new(3), Work::none()).unwrap();
+    assert!(r.ranking[0].mean_mm < 1e-3, "{}", r.ranking[0].mean_mm);
+}
+
+// ---- command line on generated takes
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_handover"))
+}
+
+fn write_trc(take: &handover::take::Take, path: &Path) {
+    handover::io::trc::write(take, path).unwrap();
+}
+
+fn run_ok(cmd: &mut Command) -> serde_json::Value {
+    let out = cmd.output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&out.stdout)))
+}
+
+fn run_err(cmd: &mut Command) -> String {
+    let out = cmd.output().unwrap();
+    assert!(!out.status.success());
+    let e = String::from_utf8_lossy(&out.stderr).to_string();
+    assert_eq!(e.trim().lines().count(), 1, "one line: {e}");
+    e
+}
+
+#[test]
+fn cli_build_search_reconstruct_on_generated_takes() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let corpus = synth::hand_take(1500, 1, &synth::SynthOptions::default());
+    let test = synth::hand_take(300, 2, &synth::SynthOptions::default());
+    write_trc(&corpus, &d.join("corpus.trc"));
+    write_trc(&test, &d.join("test.trc"));
+    let db = d.join("db.hodb");
+    let ps = |p: &Path| p.display().to_string();
+    let v = run_ok(
+        bin()
+            .args(["build-db", "--corpus", &ps(&d.join("corpus.trc")), "--align", "A0,A1,A2", "--p", "60"])
+            .args(["--out", &ps(&db), "--json"]),
+    );
+    assert_eq!(v["p"], 60);
+    assert_eq!(v["markers"].as_array().unwrap().len(), 20);
+    assert_eq!(v["sources"][0]["sha256"].as_str().unwrap().len(), 64);
+
+    let v = run_ok(bin().args([
+        "search",
+        "--db",
+        &ps(&db),
+        "--test",
+        &ps(&d.join("test.trc")),
+        "--m",
+        "2",
+        "--top",
+        "3",
+        "--json",
+    ]));
+    assert_eq!(v["subsets"], 190);
+    assert_eq!(v["ranking"].as_array().unwrap().len(), 3);
+    assert_eq!(v["frames_used"], 300);
+    let r0 = v["ranking"][0]["mean_mm"].as_f64().unwrap();
+    let r2 = v["ranking"][2]["mean_mm"].as_f64().unwrap();
+    assert!(r0 <= r2);
+    let best: Vec<String> = v["ranking"][0]["markers"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s.as_str().unwrap().to_string())
+        .collect();
+
+    // low-resolution input: only the set and the alignment markers
+    let mut names = vec!["A0".to_string(), "A1".into(), "A2".into()];
+    names.extend(best.iter().cloned());
+    let low = test.select_markers(&names).unwrap();
+    write_trc(&low, &d.join("low.trc"));
+    let out = d.join("out.trc");
+    let v = run_ok(
+        bin()
+            .args([
+                "reconstruct",
+                "--db",
+                &ps(&db),
+                "--input",
+                &ps(&d.join("low.trc")),
+                "--set",
+                &best.join(","),
+            ])
+            .args(["--out", &ps(&out), "--json"]),
+    );
+    assert_eq!(v["frames"], 300);
+    assert!(v["error"].is_null(), "no ground truth in a low-resolution take");
+    let back = handover::io::load(&out).unwrap().1;
+    assert_eq!(back.n_markers(), 23);
+    assert_eq!(back.n_frames(), 300);
+    // with ground truth the error is reported
+    let v = run_ok(
+        bin()
+            .args([
+                "reconstruct",
+                "--db",
+                &ps(&db),
+                "--input",
+                &ps(&d.join("test.trc")),
+                "--set",
+                &best.join(","),
+            ])
+            .args(["--out", &ps(&d.join("out2.c3d")), "--json"]),
+    );
+    let e = v["error"]["mean_mm"].as_f64().unwrap();
+    assert!(e > 0.0 && e < 3.0 * r0, "{e} vs search {r0}");
+
+    // bad input: one clear line each
+    let e = run_err(
+        bin()
+            .args([
+                "reconstruct",
+                "--db",
+                &ps(&db),
+                "--input",
+                &ps(&d.join("low.trc")),
+                "--set",
+                "F0J3,bogus",
+            ])
+            .args(["--out", &ps(&d.join("x.trc"))]),
+    );
+    assert!(e.contains("bogus") && e.contains("F4J3"), "{e}");
+    assert!(!d.join("x.trc").exists());
+    let e =
+        run_err(bin().args(["search", "--db", &ps(&db), "--test", &ps(&d.join("test.trc")), "--m", "21"]));
+    assert!(e.contains("21") && e.contains("20 candidate"), "{e}");
+    let e = run_err(bin().args(["search", "--db", &ps(&db), "--test", &ps(&d.join("low.trc")), "--m", "2"]));
+    assert!(e.contains("lacks") && e.contains("F0J0"), "{e}");
+    std::fs::write(d.join("bad.hodb"), b"HOPOSEDB\x01\0\0\0garbage").unwrap();
+    let e = run_err(bin().args([
+        "search",
+        "--db",
+        &ps(&d.join("bad.hodb")),
+        "--test",
+        &ps(&d.join("test.trc")),
+        "--m",
+        "2",
+    ]));
+    assert!(e.contains("corrupt") && e.contains("bad.hodb"), "{e}");
+    let e = run_err(
+        bin()
+            .args(["build-db", "--corpus", &ps(&d.join("corpus.trc")), "--align", "A0,A1,nope", "--p", "5"])
+            .args(["--out", &ps(&d.join("y.hodb"))]),
+    );
+    assert!(e.contains("nope"), "{e}");
+    let e = run_err(
+        bin()
+            .args(["build-db", "--corpus", &ps(&d.join("test.trc")), "--align", "A0,A1,A2", "--p", "301"])
+            .args(["--out", &ps(&d.join("y.hodb"))]),
+    );
+    assert!(e.contains("301") && e.contains("300"), "{e}");
+}
+
+#[test]
+fn cli_table_prints_the_grid() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write_trc(&synth::hand_take(1200, 3, &synth::SynthOptions::default()), &d.join("c.trc"));
+    write_trc(&synth::hand_take(200, 4, &synth::SynthOptions::default()), &d.join("t.trc"));
+    let ps = |p: &Path| p.display().to_string();
+    let v = run_ok(
+        bin().args(["table", "--corpus", &ps(&d.join("c.trc")), "--test", &ps(&d.join("t.trc"))]).args([
+            "--align",
+            "A0,A1,A2",
+            "--p",
+            "10,40",
+            "--m",
+            "1,3",
+            "--test-frames",
+            "0..150",
+            "--fixed",
+            "F0J3,F1J3,F2J3",
+            "--json",
+        ]),
+    );
+    let rows = v["table1"]["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 2);
+    assert_eq!(rows[0]["cells"].as_array().unwrap().len(), 2);
+    assert_eq!(v["table1"]["test_frames_used"], 150);
+    let t2 = v["table2"]["rows"].as_array().unwrap();
+    assert_eq!(t2.len(), 3);
+    assert_eq!(t2[2]["label"], "fixed");
+    assert!(t2[0]["mean_mm"].as_f64().unwrap() <= t2[2]["mean_mm"].as_f64().unwrap());
+}

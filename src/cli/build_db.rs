@@ -84,7 +84,8 @@ pub(crate) fn resolve_layout(
             .or_else(|| layout::detect_side(&take.markers, None).ok().map(|l| l.side))
             .unwrap_or(Side::Left);
         let arr = [a[0].clone(), a[1].clone(), a[2].clone()];
-        return layout::explicit(&take.markers, side, arr, markers).with_context(|| format!("layout of {src}"));
+        return layout::explicit(&take.markers, side, arr, markers)
+            .with_context(|| format!("layout of {src}"));
     }
     let mut l = layout::detect_side(&take.markers, side).with_context(|| format!("layout of {src}"))?;
     if let Some(m) = markers {
@@ -112,7 +113,8 @@ pub(crate) fn load_corpus(
             Some(l) => l,
             None => layout.insert(resolve_layout(&take, hand, align, markers)?),
         };
-        let al = align_take(&take, &l.align, &l.candidates).with_context(|| format!("aligning {}", p.display()))?;
+        let al = align_take(&take, &l.align, &l.candidates)
+            .with_context(|| format!("aligning {}", p.display()))?;
         sources.push(SourceFile::hash(p, 0)?);
         aligned.push(al);
     }

@@ -94,7 +94,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
     }
     if let Some(e) = &r.error {
-        println!("error against the input's markers: {:.3} cm (σ {:.3}) over {} frames", e.mean_mm / 10.0, e.std_mm / 10.0, e.frames);
+        println!(
+            "error against the input's markers: {:.3} cm (σ {:.3}) over {} frames",
+            e.mean_mm / 10.0,
+            e.std_mm / 10.0,
+            e.frames
+        );
     }
     println!("wrote {}", args.out.display());
     Ok(())

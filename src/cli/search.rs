@@ -96,7 +96,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         r.frames_skipped,
         secs
     );
-    println!("by error ({}):", if criterion == Criterion::AllMarkers { "all markers" } else { "subset only" });
+    println!(
+        "by error ({}):",
+        if criterion == Criterion::AllMarkers { "all markers" } else { "subset only" }
+    );
     for (i, s) in r.ranking[..top].iter().enumerate() {
         println!(
             "{:>4}. {:.3} cm (σ {:.3})  spread {:.2} cm  {}",

@@ -60,21 +60,34 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(r) = &args.test_frames {
         take = take.select_frames(parse_range(r)?)?;
     }
-    let missing: Vec<String> =
-        layout.align.iter().chain(&layout.candidates).filter(|n| take.marker_index(n).is_none()).cloned().collect();
+    let missing: Vec<String> = layout
+        .align
+        .iter()
+        .chain(&layout.candidates)
+        .filter(|n| take.marker_index(n).is_none())
+        .cloned()
+        .collect();
     if !missing.is_empty() {
-        return Err(SearchError::LayoutMismatch { missing }).context(format!("test take {}", args.test.display()));
+        return Err(SearchError::LayoutMismatch { missing })
+            .context(format!("test take {}", args.test.display()));
     }
     let test = align_take(&take, &layout.align, &layout.candidates)?;
     let pb = super::progress::bar("table", args.json);
     let cancel = AtomicBool::new(false);
     let rep = super::progress::reporter(&pb);
     let t0 = std::time::Instant::now();
-    let t1 = table1(&layout, &corpus, &sources, &test, &args.p, &args.m, args.seed, Work::new(&cancel, &rep))?;
+    let t1 =
+        table1(&layout, &corpus, &sources, &test, &args.p, &args.m, args.seed, Work::new(&cancel, &rep))?;
     // Table 2 on the largest database, m = the largest m
     let p2 = *args.p.iter().max().unwrap_or(&1);
     let m2 = *args.m.iter().max().unwrap_or(&1);
-    let db = PoseDb::build(&layout, &corpus, sources, &BuildOptions { seed: args.seed, ..BuildOptions::new(p2) }, Work::none())?;
+    let db = PoseDb::build(
+        &layout,
+        &corpus,
+        sources,
+        &BuildOptions { seed: args.seed, ..BuildOptions::new(p2) },
+        Work::none(),
+    )?;
     let t2 = table2(&db, &test, m2, args.spread_top, args.fixed.as_deref(), Work::none())?;
     let secs = t0.elapsed().as_secs_f64();
     pb.finish_and_clear();

@@ -128,12 +128,12 @@ pub struct SearchResult {
 }
 
 /// The database in structure-of-arrays form for fast distance loops:
-/// `xyz[(marker * 3 + axis) * pp + pose]`, poses padded to a multiple of 8 with far-away
+/// `xyz[(marker * 3 + axis) * pp + pose]`, poses padded to a multiple of 16 with far-away
 /// dummies that are never the nearest.
 #[derive(Debug, Clone)]
 pub struct PoseTable {
     pub p: usize,
-    /// Padded pose count (multiple of 8).
+    /// Padded pose count (multiple of 16).
     pub pp: usize,
     pub m: usize,
     xyz: Vec<f32>,
@@ -147,7 +147,7 @@ impl PoseTable {
     /// From pose-major `p × m` positions.
     pub fn from_poses(poses: &[[f32; 3]], m: usize) -> PoseTable {
         let p = poses.len() / m;
-        let pp = p.div_ceil(8).max(1) * 8;
+        let pp = p.div_ceil(16).max(1) * 16;
         let mut xyz = vec![PAD; m * 3 * pp];
         for i in 0..p {
             for j in 0..m {
@@ -330,7 +330,7 @@ struct Frame<'a> {
 }
 
 #[inline(always)]
-fn walk_frame(w: &mut Walk, f: &mut Frame<'_>, q: &[[f32; 3]]) {
+fn walk_frame<const AVX2: bool>(w: &mut Walk, f: &mut Frame<'_>, q: &[[f32; 3]]) {
     let (t, pp, big_m) = (f.t, f.t.pp, f.t.m);
     for j in 0..big_m {
         let row = &mut w.d[j * pp..(j + 1) * pp];
@@ -348,50 +348,118 @@ fn walk_frame(w: &mut Walk, f: &mut Frame<'_>, q: &[[f32; 3]]) {
         w.e.iter_mut().for_each(|x| *x *= inv);
     }
     w.levels[..pp].iter_mut().for_each(|x| *x = 0.0);
+    // iterative depth-first walk: prefixes (m − 1 markers) in lexicographic order, level sums
+    // rebuilt only from the first changed position, then the leaf loop over the last marker
+    let m = f.m;
+    let k_pre = m - 1;
+    let mut c: Vec<usize> = (0..k_pre).collect();
+    let mut valid_from = 0;
     let mut counter = 0usize;
-    recurse(w, f, 0, 0, &mut counter);
-}
-
-#[inline(always)]
-fn recurse(w: &mut Walk, f: &mut Frame<'_>, depth: usize, start: usize, counter: &mut usize) {
-    let (pp, big_m, m) = (f.t.pp, f.t.m, f.m);
-    if depth + 1 == m {
-        let prev = &w.levels[depth * pp..(depth + 1) * pp];
-        let inv_m = 1.0 / m as f64;
+    let inv_m = 1.0 / m as f64;
+    loop {
+        for k in valid_from..k_pre {
+            let (lo, hi) = w.levels.split_at_mut((k + 1) * pp);
+            add_into(&mut hi[..pp], &lo[k * pp..], &w.d[c[k] * pp..(c[k] + 1) * pp]);
+        }
+        let prev = &w.levels[k_pre * pp..(k_pre + 1) * pp];
+        let start = if k_pre == 0 { 0 } else { c[k_pre - 1] + 1 };
         for j in start..big_m {
-            let (i, v) = argmin_sum(prev, &w.d[j * pp..(j + 1) * pp]);
+            let (i, v) = leaf::<AVX2>(prev, &w.d[j * pp..(j + 1) * pp]);
             let err = match f.criterion {
                 Criterion::AllMarkers => w.e[i as usize] as f64,
                 Criterion::SubsetOnly => v as f64 * inv_m,
             };
-            f.sums[*counter] += err;
-            f.sumsq[*counter] += err * err;
-            *counter += 1;
+            f.sums[counter] += err;
+            f.sumsq[counter] += err * err;
+            counter += 1;
         }
-        return;
-    }
-    for j in start..=big_m - (m - depth) {
-        {
-            let (lo, hi) = w.levels.split_at_mut((depth + 1) * pp);
-            add_into(&mut hi[..pp], &lo[depth * pp..], &w.d[j * pp..(j + 1) * pp]);
+        // next prefix
+        let Some(i) = (0..k_pre).rev().find(|&i| c[i] < big_m - m + i) else { break };
+        c[i] += 1;
+        for k in i + 1..k_pre {
+            c[k] = c[k - 1] + 1;
         }
-        recurse(w, f, depth + 1, j + 1, counter);
+        valid_from = i;
     }
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-fn walk_frame_avx2(w: &mut Walk, f: &mut Frame<'_>, q: &[[f32; 3]]) {
-    walk_frame(w, f, q)
+mod avx2 {
+    use super::*;
+    use std::arch::x86_64::*;
+
+    /// [`argmin_sum`] with AVX2 intrinsics, two independent 8-lane accumulators.
+    /// Same result as the portable version (first index on ties).
+    #[target_feature(enable = "avx2")]
+    pub(super) fn argmin_sum(a: &[f32], b: &[f32]) -> (u32, f32) {
+        let n = a.len().min(b.len());
+        debug_assert!(n % 16 == 0);
+        let mut best0 = _mm256_set1_ps(f32::INFINITY);
+        let mut best1 = best0;
+        let mut bi0 = _mm256_setzero_si256();
+        let mut bi1 = bi0;
+        let mut idx0 = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+        let mut idx1 = _mm256_setr_epi32(8, 9, 10, 11, 12, 13, 14, 15);
+        let step = _mm256_set1_epi32(16);
+        let mut k = 0;
+        while k + 16 <= n {
+            // SAFETY: k + 16 <= n and both slices hold at least n values.
+            unsafe {
+                let v0 =
+                    _mm256_add_ps(_mm256_loadu_ps(a.as_ptr().add(k)), _mm256_loadu_ps(b.as_ptr().add(k)));
+                let v1 = _mm256_add_ps(
+                    _mm256_loadu_ps(a.as_ptr().add(k + 8)),
+                    _mm256_loadu_ps(b.as_ptr().add(k + 8)),
+                );
+                let lt0 = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LT_OQ>(v0, best0));
+                let lt1 = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LT_OQ>(v1, best1));
+                best0 = _mm256_min_ps(v0, best0);
+                best1 = _mm256_min_ps(v1, best1);
+                bi0 = _mm256_blendv_epi8(bi0, idx0, lt0);
+                bi1 = _mm256_blendv_epi8(bi1, idx1, lt1);
+            }
+            idx0 = _mm256_add_epi32(idx0, step);
+            idx1 = _mm256_add_epi32(idx1, step);
+            k += 16;
+        }
+        let (mut b0, mut b1) = ([0f32; 8], [0f32; 8]);
+        let (mut i0, mut i1) = ([0u32; 8], [0u32; 8]);
+        // SAFETY: the arrays hold 8 lanes each.
+        unsafe {
+            _mm256_storeu_ps(b0.as_mut_ptr(), best0);
+            _mm256_storeu_ps(b1.as_mut_ptr(), best1);
+            _mm256_storeu_si256(i0.as_mut_ptr().cast(), bi0);
+            _mm256_storeu_si256(i1.as_mut_ptr().cast(), bi1);
+        }
+        let r0 = reduce_lanes(b0, i0);
+        let r1 = reduce_lanes(b1, i1);
+        if r1.1 < r0.1 || (r1.1 == r0.1 && r1.0 < r0.0) { r1 } else { r0 }
+    }
+
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) fn walk_frame_avx2(w: &mut Walk, f: &mut Frame<'_>, q: &[[f32; 3]]) {
+        walk_frame::<true>(w, f, q)
+    }
+}
+
+/// The leaf: AVX2 intrinsics when compiled into the AVX2 walk, else the portable loop.
+#[inline(always)]
+fn leaf<const AVX2: bool>(a: &[f32], b: &[f32]) -> (u32, f32) {
+    #[cfg(target_arch = "x86_64")]
+    if AVX2 {
+        // SAFETY: AVX2 = true only inside `walk_frame_avx2`, reached after feature detection.
+        return unsafe { avx2::argmin_sum(a, b) };
+    }
+    argmin_sum(a, b)
 }
 
 fn walk_frame_dispatch(w: &mut Walk, f: &mut Frame<'_>, q: &[[f32; 3]]) {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
         // SAFETY: the CPU supports the features the function was compiled for.
-        return unsafe { walk_frame_avx2(w, f, q) };
+        return unsafe { avx2::walk_frame_avx2(w, f, q) };
     }
-    walk_frame(w, f, q)
+    walk_frame::<false>(w, f, q)
 }
 
 /// Sum and sum of squares of the per-frame error of every m-subset (lexicographic order) over
