@@ -261,7 +261,7 @@ fn arb_take() -> impl Strategy<Value = Take> {
             (any::<bool>(), prop::array::uniform3(any::<f32>().prop_filter("finite", |v| v.is_finite()))),
             m * f,
         );
-        let names = prop::collection::vec("[A-Za-z0-9_:. -]{0,20}[A-Za-z0-9_]", m);
+        let names = prop::collection::vec("[A-Za-z0-9_:. éß-]{0,20}[A-Za-z0-9_é]", m);
         (names, samples).prop_filter_map("unique names", move |(names, samples)| {
             let (present, pos) = samples.into_iter().unzip();
             Take::from_raw(RawTake {
