@@ -1,1 +1,605 @@
-//! Integration tests: rig.
+//! Integration tests: rig (character loading and naming conventions, finger fitting against
+//! known rotations, glTF export checked by re-import and by the Khronos validator).
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+use glam::{Mat4, Quat, Vec3};
+use handover::layout::{Finger, HandLayout, Place, Side};
+use handover::rig::character::{Character, ChannelPath, m_to_mm};
+use handover::rig::export::{ExportOptions, export};
+use handover::rig::fit::{FitOptions, HandFit, TIP_FACTOR, angle_deg, fit_hand};
+use handover::rig::naming::{Convention, FINGERS, MappingFile, finger_key};
+use handover::rig::synth::{SynthOptions, bone_name, left_finger_geometry, synth_glb};
+use handover::rig::RigError;
+use handover::take::Take;
+use handover::work::Work;
+
+use crate::common::shared_data;
+
+fn load_bytes(bytes: &[u8], name: &str) -> Result<Character, RigError> {
+    Character::from_slice(bytes, Path::new("."), Path::new(name))
+}
+
+fn write_tmp(dir: &Path, name: &str, bytes: &[u8]) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, bytes).unwrap();
+    p
+}
+
+// ---------------------------------------------------------------- naming conventions
+
+#[test]
+fn every_convention_maps_both_hands() {
+    let cases: Vec<(Convention, &str, bool)> = vec![
+        (Convention::Mixamo, "mixamorig:", true),
+        (Convention::Mixamo, "mixamorig9:", true),
+        (Convention::Mixamo, "", false), // Ready Player Me: no prefix
+        (Convention::Rigify, "", false),
+        (Convention::Vrm, "", true),
+        (Convention::Unreal, "", false),
+        (Convention::Substring, "", true),
+    ];
+    for (conv, prefix, tips) in cases {
+        let o = SynthOptions { convention: conv, prefix: prefix.into(), tips, ..Default::default() };
+        let ch = load_bytes(&synth_glb(&o), "synth.glb").unwrap_or_else(|e| panic!("{conv:?} {prefix}: {e}"));
+        assert_eq!(ch.hands.len(), 2, "{conv:?}");
+        for h in &ch.hands {
+            assert_eq!(h.convention, conv, "{conv:?} {prefix:?} detected as {:?}", h.convention);
+            for f in FINGERS {
+                let fb = h.finger(f);
+                for (seg, &b) in fb.bones.iter().enumerate() {
+                    assert_eq!(ch.node_name(b), bone_name(&o, h.side, f, seg), "{conv:?}");
+                }
+                // Rigify/Unreal synth rigs without tips have no leaf: tip extrapolated.
+                assert_eq!(fb.tip.map(|t| ch.node_name(t)), tips.then(|| bone_name(&o, h.side, f, 3)));
+            }
+        }
+    }
+}
+
+#[test]
+fn leaf_end_bones_become_tips() {
+    let o = SynthOptions { convention: Convention::Unreal, tips: true, ..Default::default() };
+    let ch = load_bytes(&synth_glb(&o), "u.glb").unwrap();
+    let h = ch.hand(Side::Right).unwrap();
+    assert_eq!(ch.node_name(h.finger(Finger::Ring).tip.unwrap()), "ring_03_r_end");
+    assert_eq!(ch.node_name(h.hand), "hand_r");
+}
+
+#[test]
+fn rigify_palm_bones_sit_between_hand_and_fingers() {
+    let o = SynthOptions { convention: Convention::Rigify, tips: false, ..Default::default() };
+    let ch = load_bytes(&synth_glb(&o), "r.glb").unwrap();
+    let h = ch.hand(Side::Left).unwrap();
+    assert_eq!(ch.node_name(h.hand), "DEF-hand.L");
+    let b0 = h.finger(Finger::Index).bones[0];
+    assert_eq!(ch.node_name(ch.nodes[b0].parent.unwrap()), "DEF-palm.01.L");
+}
+
+#[test]
+fn no_finger_bones_is_a_clear_error() {
+    let o = SynthOptions { no_fingers: true, ..Default::default() };
+    let e = load_bytes(&synth_glb(&o), "nofingers.glb").unwrap_err().to_string();
+    assert!(e.contains("no finger bones") && e.contains("nofingers.glb"), "{e}");
+}
+
+#[test]
+fn two_skeletons_name_the_skins() {
+    let o = SynthOptions { two_skeletons: true, ..Default::default() };
+    let e = load_bytes(&synth_glb(&o), "two.glb").unwrap_err();
+    assert!(matches!(e, RigError::AmbiguousSkins { .. }), "{e}");
+    let e = e.to_string();
+    assert!(e.contains("skin 0 \"skin0\"") && e.contains("skin 1 \"skin1\""), "{e}");
+}
+
+#[test]
+fn unsupported_required_extension_is_named() {
+    let o = SynthOptions { extensions_required: vec!["KHR_draco_mesh_compression".into()], ..Default::default() };
+    let e = load_bytes(&synth_glb(&o), "draco.glb").unwrap_err().to_string();
+    assert!(e.contains("KHR_draco_mesh_compression") && e.contains("extensionsRequired"), "{e}");
+    // A material-only extension is served.
+    let o = SynthOptions { extensions_required: vec!["KHR_materials_unlit".into()], ..Default::default() };
+    assert!(load_bytes(&synth_glb(&o), "unlit.glb").is_ok());
+}
+
+#[test]
+fn corrupt_files_are_errors_not_panics() {
+    let good = synth_glb(&SynthOptions::default());
+    for cut in [0, 11, 20, 100, good.len() / 2, good.len() - 3] {
+        assert!(load_bytes(&good[..cut], "cut.glb").is_err(), "cut at {cut}");
+    }
+    let e = load_bytes(b"{\"asset\": {\"version\": \"2.0\"}, \"nodes\": [{\"children\": [5]}]}", "bad.gltf").unwrap_err();
+    assert!(e.to_string().contains("bad.gltf"), "{e}");
+}
+
+#[test]
+fn mapping_file_overrides_detection_json_and_toml() {
+    let o = SynthOptions { convention: Convention::Unreal, tips: false, ..Default::default() };
+    let bytes = synth_glb(&o);
+    let mut ch = load_bytes(&bytes, "u.glb").unwrap();
+    let names = |f: &str| (1..=3).map(|i| format!("\"{f}_0{i}_l\"")).collect::<Vec<_>>().join(", ");
+    // Swap index and middle on purpose: the file wins over the names.
+    let json = format!(
+        "{{\"left\": {{\"hand\": \"hand_l\", \"thumb\": [{}], \"index\": [{}], \"middle\": [{}], \"ring\": [{}], \"pinky\": [{}]}}}}",
+        names("thumb"), names("middle"), names("index"), names("ring"), names("pinky")
+    );
+    let m = MappingFile::parse(&json, Path::new("map.json")).unwrap();
+    ch.apply_mapping(&m, Path::new("map.json")).unwrap();
+    assert_eq!(ch.hands.len(), 1);
+    let h = ch.hand(Side::Left).unwrap();
+    assert_eq!(h.convention, Convention::MappingFile);
+    assert_eq!(ch.node_name(h.finger(Finger::Index).bones[0]), "middle_01_l");
+    let toml = format!(
+        "[left]\nthumb = [{}]\nindex = [{}]\nmiddle = [{}]\nring = [{}]\npinky = [{}]\n",
+        names("thumb"), names("index"), names("middle"), names("ring"), names("pinky")
+    );
+    let m = MappingFile::parse(&toml, Path::new("map.toml")).unwrap();
+    ch.apply_mapping(&m, Path::new("map.toml")).unwrap();
+    let h = ch.hand(Side::Left).unwrap();
+    assert_eq!(ch.node_name(h.hand), "hand_l", "hand = common ancestor");
+    assert_eq!(ch.node_name(h.finger(Finger::Index).bones[2]), "index_03_l");
+    let bad = toml.replace("index_03_l", "nope");
+    let e = ch.apply_mapping(&MappingFile::parse(&bad, Path::new("m.toml")).unwrap(), Path::new("m.toml")).unwrap_err();
+    assert!(e.to_string().contains("\"nope\"") && e.to_string().contains("m.toml"), "{e}");
+    let reversed = toml.replace("\"ring_01_l\", \"ring_02_l\", \"ring_03_l\"", "\"ring_03_l\", \"ring_02_l\", \"ring_01_l\"");
+    assert!(ch.apply_mapping(&MappingFile::parse(&reversed, Path::new("m.toml")).unwrap(), Path::new("m.toml")).is_err());
+}
+
+#[test]
+fn xbot_maps_both_hands_fully() {
+    let Some(p) = shared_data("gltf/threejs_Xbot.glb") else { return };
+    let ch = Character::load(&p).unwrap();
+    assert_eq!(ch.hands.len(), 2);
+    for h in &ch.hands {
+        assert_eq!(h.convention, Convention::Mixamo);
+        let side = if h.side == Side::Left { "Left" } else { "Right" };
+        assert_eq!(ch.node_name(h.hand), format!("mixamorig:{side}Hand"));
+        for f in FINGERS {
+            let fb = h.finger(f);
+            let cap = {
+                let mut c = finger_key(f).to_string();
+                c[..1].make_ascii_uppercase();
+                c
+            };
+            for (i, &b) in fb.bones.iter().enumerate() {
+                assert_eq!(ch.node_name(b), format!("mixamorig:{side}Hand{cap}{}", i + 1));
+            }
+            assert_eq!(ch.node_name(fb.tip.unwrap()), format!("mixamorig:{side}Hand{cap}4"));
+        }
+    }
+    assert_eq!(ch.animations.len(), 7);
+    assert_eq!(ch.skins.len(), 1);
+    assert_eq!(ch.skins[0].joints.len(), 67);
+    assert!(ch.meshes.iter().flat_map(|m| &m.primitives).all(|p| !p.positions.is_empty() && p.joints.len() == p.positions.len()));
+    let r = ch.hand_reports();
+    assert_eq!(r[0].skins.len(), 1);
+}
+
+// ---------------------------------------------------------------- fitting against ground truth
+
+/// World transforms with some local rotations overridden.
+fn fk(ch: &Character, over: &HashMap<usize, Quat>, hand_rot: Option<(usize, Quat)>) -> Vec<Mat4> {
+    let mut w = vec![Mat4::IDENTITY; ch.nodes.len()];
+    let order = topo(ch);
+    for i in order {
+        let n = &ch.nodes[i];
+        let mut r = over.get(&i).copied().unwrap_or(n.rest.rotation);
+        if let Some((h, q)) = hand_rot
+            && h == i
+        {
+            r = q * r;
+        }
+        let local = Mat4::from_scale_rotation_translation(n.rest.scale, r, n.rest.translation);
+        w[i] = match n.parent {
+            Some(p) => w[p] * local,
+            None => local,
+        };
+    }
+    w
+}
+
+fn topo(ch: &Character) -> Vec<usize> {
+    let mut out = Vec::new();
+    let mut stack: Vec<usize> = (0..ch.nodes.len()).filter(|&i| ch.nodes[i].parent.is_none()).collect();
+    while let Some(i) = stack.pop() {
+        out.push(i);
+        stack.extend(&ch.nodes[i].children);
+    }
+    out
+}
+
+/// Which marker set a capture has.
+#[derive(Clone, Copy, PartialEq)]
+enum Markers {
+    /// Wrist + every joint + tip (ManipNet style).
+    Joints,
+    /// Wrist + knuckle, middle joint, tip (guitar style).
+    Guitar,
+}
+
+/// Virtual markers of `truth[frame]` on `side`, in capture mm after a similarity transform.
+fn virtual_take(
+    ch: &Character,
+    side: Side,
+    truth: &[HashMap<usize, Quat>],
+    set: Markers,
+    capture_scale: f32,
+) -> (Take, HandLayout) {
+    let h = ch.hand(side).unwrap().clone();
+    let mut names = vec!["WRIST".to_string()];
+    let mut places = vec![("WRIST".to_string(), Place::Wrist)];
+    let joints: &[u8] = if set == Markers::Joints { &[0, 1, 2, 3] } else { &[0, 1, 3] };
+    for f in FINGERS {
+        for &j in joints {
+            let n = format!("{}_{j}", finger_key(f).to_uppercase());
+            names.push(n.clone());
+            places.push((n, Place::Finger { finger: f, joint: j }));
+        }
+    }
+    let cap_r = Quat::from_euler(glam::EulerRot::YXZ, 0.7, -0.3, 0.2);
+    let cap_t = Vec3::new(120.0, -40.0, 900.0);
+    let frames: Vec<Vec<Option<Vec3>>> = truth
+        .iter()
+        .enumerate()
+        .map(|(fi, over)| {
+            let wobble = Quat::from_rotation_z(0.4 * (fi as f32 * 0.07).sin()) * Quat::from_rotation_x(0.3 * (fi as f32 * 0.05).cos());
+            let w = fk(ch, over, Some((h.hand, wobble)));
+            let to_cap = |p: Vec3| capture_scale * (cap_r * m_to_mm(p)) + cap_t;
+            let mut row = vec![Some(to_cap(w[h.hand].w_axis.truncate()))];
+            for f in FINGERS {
+                let fb = h.finger(f);
+                for &j in joints {
+                    let p = match j {
+                        0..=2 => w[fb.bones[j as usize]].w_axis.truncate(),
+                        _ => match fb.tip {
+                            Some(t) => w[t].w_axis.truncate(),
+                            None => {
+                                let b1 = &ch.nodes[fb.bones[2]].rest;
+                                let tip_local = b1.rotation.inverse() * b1.translation / b1.scale * TIP_FACTOR as f32;
+                                w[fb.bones[2]].transform_point3(tip_local)
+                            }
+                        },
+                    };
+                    row.push(Some(to_cap(p)));
+                }
+            }
+            row
+        })
+        .collect();
+    let take = Take::from_mm(names.clone(), 60.0, frames).unwrap();
+    let layout = HandLayout {
+        side,
+        preset: "explicit".into(),
+        align: ["WRIST".into(), "INDEX_0".into(), "PINKY_0".into()],
+        candidates: names[1..].to_vec(),
+        places,
+    };
+    (take, layout)
+}
+
+/// Synthetic finger motion on the synth rig, built from its known axes: flexion about ∓Z
+/// (left/right), abduction about Y, thumb MCP/IP about the documented tilted thumb axis.
+fn synth_truth(ch: &Character, side: Side, frames: usize) -> Vec<HashMap<usize, Quat>> {
+    let h = ch.hand(side).unwrap();
+    let s = if side == Side::Left { 1.0 } else { -1.0 };
+    let flex = Vec3::new(0.0, 0.0, -s);
+    let abd = Vec3::Y;
+    let d_thumb = Vec3::new(s, 0.0, 1.0).normalize();
+    // radial = pinky MCP -> index MCP, as the fit computes it (documented in rig::fit).
+    let mirror = |v: Vec3| Vec3::new(v.x * s, v.y, v.z);
+    let radial = (mirror(left_finger_geometry(Finger::Index).0) - mirror(left_finger_geometry(Finger::Pinky).0)).normalize();
+    let volar_thumb = (Vec3::NEG_Y - radial).normalize();
+    let thumb_flex = d_thumb.cross(volar_thumb).normalize();
+    let thumb_abd = d_thumb.cross(thumb_flex).normalize();
+    let bump = |x: f32| 0.5 - 0.5 * (std::f32::consts::TAU * x).cos();
+    (0..frames)
+        .map(|f| {
+            let u = f as f32 / frames as f32;
+            let mut m = HashMap::new();
+            for (i, fin) in FINGERS.iter().enumerate() {
+                let fb = h.finger(*fin);
+                let ph = u + 0.13 * i as f32;
+                let q = if *fin == Finger::Thumb {
+                    [
+                        Quat::from_axis_angle(thumb_flex, (5.0 + 25.0 * bump(ph)).to_radians())
+                            * Quat::from_axis_angle(thumb_abd, (10.0 * (ph * 6.3).sin()).to_radians()),
+                        Quat::from_axis_angle(thumb_flex, (10.0 + 40.0 * bump(ph + 0.2)).to_radians()),
+                        Quat::from_axis_angle(thumb_flex, (15.0 + 45.0 * bump(ph + 0.4)).to_radians()),
+                    ]
+                } else {
+                    let pip = 5.0 + 80.0 * bump(ph + 0.1);
+                    [
+                        Quat::from_axis_angle(flex, (10.0 + 60.0 * bump(ph)).to_radians())
+                            * Quat::from_axis_angle(abd, (12.0 * (ph * 6.3).sin()).to_radians()),
+                        Quat::from_axis_angle(flex, pip.to_radians()),
+                        Quat::from_axis_angle(flex, (0.6 * pip + 3.0).to_radians()),
+                    ]
+                };
+                for j in 0..3 {
+                    m.insert(fb.bones[j], ch.nodes[fb.bones[j]].rest.rotation * q[j]);
+                }
+            }
+            m
+        })
+        .collect()
+}
+
+fn rotation_errors(fit: &HandFit, truth: &[HashMap<usize, Quat>]) -> (f32, f32) {
+    let mut sum = 0.0;
+    let mut n = 0;
+    let mut max: f32 = 0.0;
+    let mut per_bone = Vec::new();
+    for (b, rots) in fit.bones.iter().zip(&fit.rotations) {
+        let mut bone_sum = 0.0;
+        for (f, q) in rots.iter().enumerate() {
+            let e = angle_deg(*q, truth[f][b]);
+            sum += e;
+            bone_sum += e;
+            n += 1;
+            max = max.max(e);
+        }
+        per_bone.push(format!("{:.2}", bone_sum / rots.len() as f32));
+    }
+    eprintln!("  mean rotation error per bone (thumb first, deg): {}", per_bone.join(" "));
+    (sum / n as f32, max)
+}
+
+#[test]
+fn fit_recovers_known_rotations_from_joint_markers() {
+    let ch = load_bytes(&synth_glb(&SynthOptions::default()), "s.glb").unwrap();
+    for side in [Side::Left, Side::Right] {
+        let truth = synth_truth(&ch, side, 120);
+        let (take, layout) = virtual_take(&ch, side, &truth, Markers::Joints, 1.15);
+        let fit = fit_hand(&ch, &take, &layout, &FitOptions::default(), Work::none()).unwrap();
+        let (mean_rot, max_rot) = rotation_errors(&fit, &truth);
+        let (mean_mm, max_mm) = fit.residual_stats();
+        eprintln!("synth {side:?} joints: rotation error mean {mean_rot:.3} max {max_rot:.3} deg; residual mean {mean_mm:.4} max {max_mm:.4} mm; scale {}", fit.scale_rig_per_mm);
+        assert!((fit.scale_rig_per_mm - 1.0 / 1150.0).abs() < 1e-6, "scale {}", fit.scale_rig_per_mm);
+        assert!(mean_rot < 0.5 && max_rot < 3.0, "{side:?}: rotation error mean {mean_rot} max {max_rot}");
+        assert!(mean_mm < 0.2 && max_mm < 1.0, "{side:?}: residual {mean_mm} {max_mm}");
+        assert_eq!(fit.rotations.len(), 15);
+        assert_eq!(fit.held_frames, 0);
+    }
+}
+
+#[test]
+fn fit_recovers_rotations_from_guitar_markers_with_gaps() {
+    let ch = load_bytes(&synth_glb(&SynthOptions { tips: false, ..Default::default() }), "s.glb").unwrap();
+    let truth = synth_truth(&ch, Side::Left, 120);
+    let (mut take, layout) = virtual_take(&ch, Side::Left, &truth, Markers::Guitar, 0.9);
+    // Knock out 10 % of the finger samples and every marker of frames 40..43.
+    let mut k = 7u64;
+    for f in 0..take.n_frames() {
+        for m in 1..take.n_markers() {
+            k = k.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            if (k >> 33) % 10 == 0 || (40..43).contains(&f) {
+                take.set_missing(f, m);
+            }
+        }
+    }
+    let fit = fit_hand(&ch, &take, &layout, &FitOptions::default(), Work::none()).unwrap();
+    let (mean_rot, max_rot) = rotation_errors(&fit, &truth);
+    let (mean_mm, _) = fit.residual_stats();
+    eprintln!("synth guitar+gaps: rotation error mean {mean_rot:.3} max {max_rot:.3} deg; residual mean {mean_mm:.4} mm; held {}", fit.held_frames);
+    assert_eq!(fit.held_frames, 3);
+    assert!(mean_rot < 2.0, "rotation error mean {mean_rot}");
+    assert!(mean_mm < 0.5, "residual {mean_mm}");
+}
+
+#[test]
+fn fit_never_bends_fingers_backwards() {
+    // Markers of a hyper-extended finger: the fit stays within the flexion limits.
+    let ch = load_bytes(&synth_glb(&SynthOptions::default()), "s.glb").unwrap();
+    let mut truth = synth_truth(&ch, Side::Left, 10);
+    let h = ch.hand(Side::Left).unwrap();
+    let pip = h.finger(Finger::Middle).bones[1];
+    for t in truth.iter_mut() {
+        t.insert(pip, Quat::from_axis_angle(Vec3::Z, 40f32.to_radians())); // flex axis is −Z
+    }
+    let (take, layout) = virtual_take(&ch, Side::Left, &truth, Markers::Joints, 1.0);
+    let fit = fit_hand(&ch, &take, &layout, &FitOptions::default(), Work::none()).unwrap();
+    let b = fit.bones.iter().position(|&x| x == pip).unwrap();
+    for q in &fit.rotations[b] {
+        let (axis, angle) = q.to_axis_angle();
+        let signed = if axis.z > 0.0 { -angle } else { angle };
+        assert!(signed.to_degrees() > -5.5, "PIP bent backwards by {} deg", signed.to_degrees());
+    }
+    assert!(fit.residual_stats().1 > 1.0, "an unreachable pose must show in the residual");
+}
+
+#[test]
+fn fit_errors_name_the_problem() {
+    let ch = load_bytes(&synth_glb(&SynthOptions::default()), "s.glb").unwrap();
+    let truth = synth_truth(&ch, Side::Left, 5);
+    let (take, mut layout) = virtual_take(&ch, Side::Left, &truth, Markers::Joints, 1.0);
+    layout.places.push(("GHOST".into(), Place::Dorsum));
+    let e = fit_hand(&ch, &take, &layout, &FitOptions::default(), Work::none()).unwrap_err().to_string();
+    assert!(e.contains("GHOST"), "{e}");
+    layout.places.retain(|(_, p)| !matches!(p, Place::Wrist | Place::Dorsum | Place::Finger { joint: 0, .. }) || matches!(p, Place::Finger { finger: Finger::Index, joint: 0 }));
+    let e = fit_hand(&ch, &take, &layout, &FitOptions::default(), Work::none()).unwrap_err().to_string();
+    assert!(e.contains("at least 3 rigid"), "{e}");
+}
+
+#[test]
+fn xbot_run_fingers_fit_from_virtual_markers() {
+    let Some(p) = shared_data("gltf/threejs_Xbot.glb") else { return };
+    let ch = Character::load(&p).unwrap();
+    // Truth: the "run" animation's own finger rotations (real animation, outside our joint model).
+    let run = &ch.animations[ch.animation_index("run").unwrap()];
+    let h = ch.hand(Side::Left).unwrap();
+    let bones = h.chain_bones();
+    let n = run.channels.iter().find(|c| c.path == ChannelPath::Rotation).unwrap().times.len();
+    let truth: Vec<HashMap<usize, Quat>> = (0..n)
+        .map(|f| {
+            run.channels
+                .iter()
+                .filter(|c| c.path == ChannelPath::Rotation && bones.contains(&c.node))
+                .map(|c| (c.node, c.rotations()[f.min(c.times.len() - 1)].normalize()))
+                .collect()
+        })
+        .collect();
+    assert_eq!(truth[0].len(), 15);
+    let (take, layout) = virtual_take(&ch, Side::Left, &truth, Markers::Joints, 1.0);
+    let fit = fit_hand(&ch, &take, &layout, &FitOptions::default(), Work::none()).unwrap();
+    let (mean_rot, max_rot) = rotation_errors(&fit, &truth);
+    let (mean_mm, max_mm) = fit.residual_stats();
+    eprintln!("xbot run: rotation error mean {mean_rot:.3} max {max_rot:.3} deg; residual mean {mean_mm:.3} max {max_mm:.3} mm");
+    assert!(mean_mm < 2.0 && max_mm < 6.0, "residual {mean_mm} {max_mm}");
+    assert!(mean_rot < 10.0, "rotation error {mean_rot}");
+}
+
+// ---------------------------------------------------------------- export
+
+fn validator() -> Option<PathBuf> {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let script = root.join(".ci/gltf-validate.mjs");
+    let have_node = std::process::Command::new("node").arg("--version").output().map(|o| o.status.success()).unwrap_or(false);
+    if have_node && root.join(".ci/node_modules/gltf-validator").exists() {
+        return Some(script);
+    }
+    if std::env::var("CI").map(|v| v == "true").unwrap_or(false) {
+        panic!("CI=true but node or .ci/node_modules/gltf-validator is missing (run: cd .ci && npm ci)");
+    }
+    eprintln!("skipping the Khronos validator: node or .ci/node_modules/gltf-validator missing");
+    None
+}
+
+/// `(errors, warnings)` from the Khronos validator.
+fn validate(file: &Path) -> Option<(u64, u64, String)> {
+    let script = validator()?;
+    let out = std::process::Command::new("node").arg(script).arg(file).output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout).to_string();
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap_or_else(|e| panic!("{e}: {text}"));
+    let f = &v["files"][0];
+    Some((f["errors"].as_u64().unwrap(), f["warnings"].as_u64().unwrap(), text))
+}
+
+fn synth_fit(tips: bool) -> (tempfile::TempDir, PathBuf, Character, HandFit) {
+    let dir = tempfile::tempdir().unwrap();
+    let input = write_tmp(dir.path(), "in.glb", &synth_glb(&SynthOptions { tips, ..Default::default() }));
+    let ch = Character::load(&input).unwrap();
+    let truth = synth_truth(&ch, Side::Left, 60);
+    let (take, layout) = virtual_take(&ch, Side::Left, &truth, Markers::Joints, 1.0);
+    let fit = fit_hand(&ch, &take, &layout, &FitOptions::default(), Work::none()).unwrap();
+    (dir, input, ch, fit)
+}
+
+fn assert_round_trip(out: &Path, anim: &str, fit: &HandFit, merged: bool) {
+    let back = Character::load(out).unwrap();
+    let a = &back.animations[back.animation_index(anim).unwrap()];
+    for (b, rots) in fit.bones.iter().zip(&fit.rotations) {
+        let chans: Vec<_> = a.channels.iter().filter(|c| c.node == *b).collect();
+        assert_eq!(chans.len(), 1, "one channel on bone {b}");
+        let c = chans[0];
+        assert_eq!(c.path, ChannelPath::Rotation);
+        assert!(c.times.windows(2).all(|w| w[1] > w[0]), "strictly increasing times");
+        let got = c.rotations();
+        assert!(got.iter().all(|q| (q.length() - 1.0).abs() < 1e-5));
+        assert!(got.windows(2).all(|w| w[0].dot(w[1]) >= 0.0), "sign continuity");
+        if !merged {
+            assert_eq!(got.len(), rots.len());
+            for (g, r) in got.iter().zip(rots) {
+                assert!((*g - *r).length() < 1e-5 || (*g + *r).length() < 1e-5, "round trip {g} vs {r}");
+            }
+        }
+    }
+}
+
+#[test]
+fn export_new_animation_round_trips_and_validates() {
+    let (dir, input, ch, fit) = synth_fit(true);
+    let out = dir.path().join("out.glb");
+    let rep = export(&input, &ch, std::slice::from_ref(&fit), &ExportOptions { name: "fingers_fit".into(), ..Default::default() }, &out).unwrap();
+    assert_eq!(rep.channels, 15);
+    assert_round_trip(&out, "fingers_fit", &fit, false);
+    let back = Character::load(&out).unwrap();
+    let wave = &back.animations[back.animation_index("wave").unwrap()];
+    assert_eq!(wave.channels.len(), 2, "the body animation keeps its channels");
+    assert_eq!(back.nodes.len(), ch.nodes.len());
+    assert_eq!(back.meshes[0].primitives[0].positions, ch.meshes[0].primitives[0].positions);
+    // The material's extras survive.
+    let glb = std::fs::read(&out).unwrap();
+    let g = gltf::binary::Glb::from_slice(&glb).unwrap();
+    assert!(String::from_utf8_lossy(&g.json).contains("\"kept\":true"));
+    if let Some((errors, _, text)) = validate(&out) {
+        assert_eq!(errors, 0, "{text}");
+    }
+    // Only out.glb and in.glb are in the folder: no temporary file left.
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 2);
+}
+
+#[test]
+fn export_merges_into_a_body_animation_and_simplifies() {
+    let (dir, input, ch, fit) = synth_fit(false);
+    let out = dir.path().join("merged.gltf");
+    let opts = ExportOptions { merge_into: Some("wave".into()), simplify_deg: Some(0.05), ..Default::default() };
+    let rep = export(&input, &ch, std::slice::from_ref(&fit), &opts, &out).unwrap();
+    assert!(rep.merged && rep.bin.as_ref().unwrap().exists());
+    assert_round_trip(&out, "wave", &fit, true);
+    let back = Character::load(&out).unwrap();
+    let wave = &back.animations[back.animation_index("wave").unwrap()];
+    assert_eq!(wave.channels.len(), 2 + 15);
+    let body_times = &ch.animations[ch.animation_index("wave").unwrap()].channels[0].times;
+    for c in wave.channels.iter().filter(|c| fit.bones.contains(&c.node)) {
+        assert!(c.times.len() <= body_times.len() && c.times.iter().all(|t| body_times.contains(t)));
+        assert_eq!(c.times.first(), body_times.first());
+        assert_eq!(c.times.last(), body_times.last());
+    }
+    assert!(rep.keys < 15 * body_times.len(), "simplify dropped keys: {}", rep.keys);
+    if let Some((errors, _, text)) = validate(&out) {
+        assert_eq!(errors, 0, "{text}");
+    }
+}
+
+#[test]
+fn export_refuses_input_and_leaves_nothing_on_failure() {
+    let (dir, input, ch, fit) = synth_fit(true);
+    let before = std::fs::read(&input).unwrap();
+    let e = export(&input, &ch, std::slice::from_ref(&fit), &ExportOptions::default(), &input).unwrap_err();
+    assert!(matches!(e, RigError::OutputIsInput { .. }), "{e}");
+    let same = dir.path().join(".").join("in.glb");
+    assert!(export(&input, &ch, std::slice::from_ref(&fit), &ExportOptions::default(), &same).is_err());
+    assert_eq!(std::fs::read(&input).unwrap(), before);
+    let out = dir.path().join("x.glb");
+    let e = export(&input, &ch, std::slice::from_ref(&fit), &ExportOptions { merge_into: Some("nope".into()), ..Default::default() }, &out)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("\"nope\"") && e.contains("wave"), "{e}");
+    assert!(!out.exists());
+    assert!(export(&input, &ch, std::slice::from_ref(&fit), &ExportOptions::default(), &dir.path().join("x.fbx")).is_err());
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1, "only the input is left");
+}
+
+#[test]
+fn xbot_export_keeps_body_animations_and_validates() {
+    let Some(p) = shared_data("gltf/threejs_Xbot.glb") else { return };
+    let ch = Character::load(&p).unwrap();
+    let truth = {
+        // Curl the left fingers over 30 frames about each bone's rest X axis.
+        let h = ch.hand(Side::Left).unwrap();
+        (0..30)
+            .map(|f| h.chain_bones().iter().map(|&b| (b, ch.nodes[b].rest.rotation * Quat::from_rotation_z(f as f32 * 0.02))).collect())
+            .collect::<Vec<HashMap<usize, Quat>>>()
+    };
+    let (take, layout) = virtual_take(&ch, Side::Left, &truth, Markers::Joints, 1.0);
+    let fit = fit_hand(&ch, &take, &layout, &FitOptions::default(), Work::none()).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("xbot_fingers.glb");
+    export(&p, &ch, std::slice::from_ref(&fit), &ExportOptions::default(), &out).unwrap();
+    assert_round_trip(&out, "fingers", &fit, false);
+    let back = Character::load(&out).unwrap();
+    assert_eq!(back.animations.len(), 8);
+    for a in &ch.animations {
+        let b = &back.animations[back.animation_index(a.name.as_deref().unwrap()).unwrap()];
+        assert_eq!(a.channels.len(), b.channels.len());
+    }
+    if let Some((errors, _, text)) = validate(&out) {
+        assert_eq!(errors, 0, "{text}");
+    }
+    let merged = dir.path().join("xbot_merged.glb");
+    export(&p, &ch, std::slice::from_ref(&fit), &ExportOptions { merge_into: Some("idle".into()), ..Default::default() }, &merged).unwrap();
+    if let Some((errors, _, text)) = validate(&merged) {
+        assert_eq!(errors, 0, "{text}");
+    }
+}

@@ -1,1 +1,438 @@
-//! character (to be written).
+//! The character: a glTF/GLB loaded into plain data (node hierarchy and rest pose, skins with
+//! inverse bind matrices, mesh primitives with skin weights, every animation's sampled channels)
+//! and each hand's bones found by naming convention (see [`super::naming`]).
+//!
+//! # Units (the one glTF ↔ project conversion)
+//!
+//! glTF is metres, Y-up, right-handed; the project is millimetres, Y-up, right-handed, so the
+//! axes agree and only the unit changes: [`MM_PER_M`], [`m_to_mm`], [`mm_to_m`]. Node-local
+//! data (rest TRS, animation values) stays in the file's own units; the fit never needs the
+//! conversion because it estimates the capture → hand-bone scale from the data.
+
+use std::path::{Path, PathBuf};
+
+use glam::{Mat4, Quat, Vec3};
+use serde::Serialize;
+
+use super::RigError;
+use super::naming::{self, Graph, HandBones, MappingFile, NamingError, finger_key};
+use crate::layout::Side;
+
+/// Millimetres per glTF metre.
+pub const MM_PER_M: f32 = 1000.0;
+
+/// glTF world (m) → project world (mm). Axes agree (both Y-up, right-handed).
+pub fn m_to_mm(v: Vec3) -> Vec3 {
+    v * MM_PER_M
+}
+
+/// Project world (mm) → glTF world (m).
+pub fn mm_to_m(v: Vec3) -> Vec3 {
+    v / MM_PER_M
+}
+
+/// Required extensions the loader can serve: they only change materials, textures or lights,
+/// which the fit and export pass through untouched. Everything else (Draco, meshopt, mesh
+/// quantization...) is refused with [`RigError::UnsupportedExtension`].
+pub fn extension_servable(name: &str) -> bool {
+    name.starts_with("KHR_materials_")
+        || matches!(
+            name,
+            "KHR_texture_transform" | "KHR_lights_punctual" | "KHR_texture_basisu" | "EXT_texture_webp" | "MSFT_texture_dds"
+        )
+}
+
+/// A node's local transform.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Trs {
+    pub translation: Vec3,
+    pub rotation: Quat,
+    pub scale: Vec3,
+}
+
+impl Trs {
+    pub fn matrix(&self) -> Mat4 {
+        Mat4::from_scale_rotation_translation(self.scale, self.rotation, self.translation)
+    }
+}
+
+/// One node of the hierarchy.
+#[derive(Debug, Clone, Serialize)]
+pub struct Node {
+    pub name: Option<String>,
+    pub parent: Option<usize>,
+    pub children: Vec<usize>,
+    /// Rest pose (the node's TRS in the file).
+    pub rest: Trs,
+    pub mesh: Option<usize>,
+    pub skin: Option<usize>,
+}
+
+/// A skin: joints and inverse bind matrices.
+#[derive(Debug, Clone, Serialize)]
+pub struct Skin {
+    pub name: Option<String>,
+    pub joints: Vec<usize>,
+    pub inverse_bind: Vec<Mat4>,
+    pub skeleton: Option<usize>,
+}
+
+/// One primitive's vertex data, for drawing.
+#[derive(Debug, Clone, Default)]
+pub struct Primitive {
+    pub positions: Vec<[f32; 3]>,
+    pub normals: Vec<[f32; 3]>,
+    pub indices: Vec<u32>,
+    pub joints: Vec<[u16; 4]>,
+    pub weights: Vec<[f32; 4]>,
+    pub material: Option<usize>,
+}
+
+#[derive(Debug, Clone)]
+pub struct Mesh {
+    pub name: Option<String>,
+    pub primitives: Vec<Primitive>,
+}
+
+/// What a channel animates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ChannelPath {
+    Translation,
+    Rotation,
+    Scale,
+    Weights,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum Interpolation {
+    Linear,
+    Step,
+    CubicSpline,
+}
+
+/// One animation channel with its sampled keys.
+#[derive(Debug, Clone)]
+pub struct Channel {
+    pub node: usize,
+    pub path: ChannelPath,
+    pub interpolation: Interpolation,
+    /// Key times in seconds.
+    pub times: Vec<f32>,
+    /// Key values, flattened (3 a key for translation/scale, 4 for rotation `[x, y, z, w]`;
+    /// ×3 for CUBICSPLINE tangents).
+    pub values: Vec<f32>,
+}
+
+impl Channel {
+    /// Rotation keys (LINEAR/STEP channels).
+    pub fn rotations(&self) -> Vec<Quat> {
+        self.values.chunks_exact(4).map(|c| Quat::from_xyzw(c[0], c[1], c[2], c[3])).collect()
+    }
+}
+
+#[derive(Debug, Clone)]
+pub struct Animation {
+    pub name: Option<String>,
+    pub channels: Vec<Channel>,
+}
+
+impl Animation {
+    /// Last key time over all channels (s).
+    pub fn duration_s(&self) -> f32 {
+        self.channels.iter().filter_map(|c| c.times.last().copied()).fold(0.0, f32::max)
+    }
+}
+
+/// A loaded character.
+#[derive(Debug, Clone)]
+pub struct Character {
+    pub source: PathBuf,
+    pub nodes: Vec<Node>,
+    /// Root nodes of the default scene (or all parentless nodes).
+    pub roots: Vec<usize>,
+    pub skins: Vec<Skin>,
+    pub meshes: Vec<Mesh>,
+    pub animations: Vec<Animation>,
+    /// Hands found (by naming convention or a mapping file), left first.
+    pub hands: Vec<HandBones>,
+}
+
+/// The detected mapping, by names, for reports (`--json`).
+#[derive(Debug, Clone, Serialize)]
+pub struct HandReport {
+    pub side: Side,
+    pub convention: &'static str,
+    pub hand: String,
+    /// Skins whose joints include the hand's finger bones.
+    pub skins: Vec<String>,
+    pub fingers: Vec<FingerReport>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct FingerReport {
+    pub finger: &'static str,
+    pub bones: Vec<String>,
+    /// Tip bone name, or `null` where the tip is extrapolated.
+    pub tip: Option<String>,
+}
+
+impl Character {
+    /// Loads a `.gltf` or `.glb` (sniffed by content) and detects the hands.
+    pub fn load(path: &Path) -> Result<Character, RigError> {
+        let bytes = std::fs::read(path).map_err(|source| RigError::Read { path: path.to_path_buf(), source })?;
+        let base = path.parent().unwrap_or(Path::new("."));
+        Character::from_slice(&bytes, base, path)
+    }
+
+    /// Loads from bytes; `base` resolves relative buffer URIs; `source` is named in errors.
+    pub fn from_slice(bytes: &[u8], base: &Path, source: &Path) -> Result<Character, RigError> {
+        let gerr = |message: String| RigError::Gltf { message, path: source.to_path_buf() };
+        let (json_bytes, blob) = if bytes.starts_with(b"glTF") {
+            let glb = gltf::binary::Glb::from_slice(bytes).map_err(|e| gerr(e.to_string()))?;
+            (glb.json.into_owned(), glb.bin.map(|b| b.into_owned()))
+        } else {
+            (bytes.to_vec(), None)
+        };
+        let mut root: gltf::json::Root = serde_json::from_slice(&json_bytes).map_err(|e| gerr(e.to_string()))?;
+        let unsupported: Vec<String> =
+            root.extensions_required.iter().filter(|e| !extension_servable(e)).cloned().collect();
+        if !unsupported.is_empty() {
+            return Err(RigError::UnsupportedExtension { names: unsupported, path: source.to_path_buf() });
+        }
+        // Servable required extensions are checked above; the crate would refuse them.
+        root.extensions_required.clear();
+        let doc = gltf::Document::from_json(root).map_err(|e| gerr(format!("invalid glTF: {e}")))?;
+        let buffers = gltf::import_buffers(&doc, Some(base), blob).map_err(|e| gerr(e.to_string()))?;
+        let get = |b: gltf::Buffer| buffers.get(b.index()).map(|d| &d.0[..]);
+
+        let n = doc.nodes().len();
+        let mut nodes: Vec<Node> = Vec::with_capacity(n);
+        for node in doc.nodes() {
+            let (t, r, s) = node.transform().decomposed();
+            let rot = Quat::from_array(r);
+            let rest = Trs {
+                translation: Vec3::from_array(t),
+                rotation: if rot.length_squared() > 0.0 { rot.normalize() } else { Quat::IDENTITY },
+                scale: Vec3::from_array(s),
+            };
+            if !(rest.translation.is_finite() && rest.rotation.is_finite() && rest.scale.is_finite()) {
+                return Err(gerr(format!("node {} has a non-finite transform", node.index())));
+            }
+            nodes.push(Node {
+                name: node.name().map(str::to_string),
+                parent: None,
+                children: node.children().map(|c| c.index()).collect(),
+                rest,
+                mesh: node.mesh().map(|m| m.index()),
+                skin: node.skin().map(|s| s.index()),
+            });
+        }
+        for i in 0..n {
+            for c in nodes[i].children.clone() {
+                if nodes[c].parent.is_some() || c == i {
+                    return Err(gerr(format!("node {c} has more than one parent (not a tree)")));
+                }
+                nodes[c].parent = Some(i);
+            }
+        }
+        let roots = match doc.default_scene().or_else(|| doc.scenes().next()) {
+            Some(s) => s.nodes().map(|n| n.index()).collect(),
+            None => (0..n).filter(|&i| nodes[i].parent.is_none()).collect(),
+        };
+
+        let mut skins = Vec::new();
+        for skin in doc.skins() {
+            let joints: Vec<usize> = skin.joints().map(|j| j.index()).collect();
+            let inverse_bind = match skin.reader(get).read_inverse_bind_matrices() {
+                Some(it) => it.map(|m| Mat4::from_cols_array_2d(&m)).collect(),
+                None => vec![Mat4::IDENTITY; joints.len()],
+            };
+            skins.push(Skin {
+                name: skin.name().map(str::to_string),
+                joints,
+                inverse_bind,
+                skeleton: skin.skeleton().map(|s| s.index()),
+            });
+        }
+
+        let mut meshes = Vec::new();
+        for mesh in doc.meshes() {
+            let mut prims = Vec::new();
+            for p in mesh.primitives() {
+                let r = p.reader(get);
+                prims.push(Primitive {
+                    positions: r.read_positions().map(|i| i.collect()).unwrap_or_default(),
+                    normals: r.read_normals().map(|i| i.collect()).unwrap_or_default(),
+                    indices: r.read_indices().map(|i| i.into_u32().collect()).unwrap_or_default(),
+                    joints: r.read_joints(0).map(|i| i.into_u16().collect()).unwrap_or_default(),
+                    weights: r.read_weights(0).map(|i| i.into_f32().collect()).unwrap_or_default(),
+                    material: p.material().index(),
+                });
+            }
+            meshes.push(Mesh { name: mesh.name().map(str::to_string), primitives: prims });
+        }
+
+        let mut animations = Vec::new();
+        for anim in doc.animations() {
+            let mut channels = Vec::new();
+            for ch in anim.channels() {
+                let r = ch.reader(get);
+                let times: Vec<f32> = r.read_inputs().map(|i| i.collect()).unwrap_or_default();
+                use gltf::animation::util::ReadOutputs;
+                let (path, values): (ChannelPath, Vec<f32>) = match r.read_outputs() {
+                    Some(ReadOutputs::Translations(t)) => (ChannelPath::Translation, t.flatten().collect()),
+                    Some(ReadOutputs::Rotations(q)) => (ChannelPath::Rotation, q.into_f32().flatten().collect()),
+                    Some(ReadOutputs::Scales(s)) => (ChannelPath::Scale, s.flatten().collect()),
+                    Some(ReadOutputs::MorphTargetWeights(w)) => (ChannelPath::Weights, w.into_f32().collect()),
+                    None => return Err(gerr(format!("animation {} has a channel without output data", anim.index()))),
+                };
+                let interpolation = match ch.sampler().interpolation() {
+                    gltf::animation::Interpolation::Linear => Interpolation::Linear,
+                    gltf::animation::Interpolation::Step => Interpolation::Step,
+                    gltf::animation::Interpolation::CubicSpline => Interpolation::CubicSpline,
+                };
+                channels.push(Channel { node: ch.target().node().index(), path, interpolation, times, values });
+            }
+            animations.push(Animation { name: anim.name().map(str::to_string), channels });
+        }
+
+        let mut c = Character { source: source.to_path_buf(), nodes, roots, skins, meshes, animations, hands: Vec::new() };
+        c.hands = c.detect_hands()?;
+        Ok(c)
+    }
+
+    fn graph_parts(&self) -> (Vec<Option<String>>, Vec<Option<usize>>, Vec<Vec<usize>>) {
+        (
+            self.nodes.iter().map(|n| n.name.clone()).collect(),
+            self.nodes.iter().map(|n| n.parent).collect(),
+            self.nodes.iter().map(|n| n.children.clone()).collect(),
+        )
+    }
+
+    fn detect_hands(&self) -> Result<Vec<HandBones>, RigError> {
+        let (names, parent, children) = self.graph_parts();
+        let g = Graph { names: &names, parent: &parent, children: &children };
+        match naming::detect_hands(&g) {
+            Ok(h) => Ok(h),
+            Err(NamingError::DuplicateName { name, count }) if self.skins.len() > 1 => {
+                let skins = self
+                    .skins
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, s)| s.joints.iter().any(|&j| self.nodes[j].name.as_deref() == Some(name.as_str())))
+                    .map(|(i, s)| self.skin_label(i, s))
+                    .collect();
+                let _ = count;
+                Err(RigError::AmbiguousSkins { bone: name, skins, path: self.source.clone() })
+            }
+            Err(source) => Err(RigError::Naming { source, path: self.source.clone() }),
+        }
+    }
+
+    fn skin_label(&self, i: usize, s: &Skin) -> String {
+        match &s.name {
+            Some(n) => format!("skin {i} {n:?}"),
+            None => format!("skin {i}"),
+        }
+    }
+
+    /// Replaces the detected hands with those of a mapping file.
+    pub fn apply_mapping(&mut self, m: &MappingFile, mapping_path: &Path) -> Result<(), RigError> {
+        let (names, parent, children) = self.graph_parts();
+        let g = Graph { names: &names, parent: &parent, children: &children };
+        self.hands = m.resolve(&g).map_err(|source| RigError::Naming { source, path: mapping_path.to_path_buf() })?;
+        Ok(())
+    }
+
+    pub fn hand(&self, side: Side) -> Option<&HandBones> {
+        self.hands.iter().find(|h| h.side == side)
+    }
+
+    /// A node's name, or `node N`.
+    pub fn node_name(&self, i: usize) -> String {
+        self.nodes[i].name.clone().unwrap_or_else(|| format!("node {i}"))
+    }
+
+    pub fn animation_index(&self, name: &str) -> Option<usize> {
+        self.animations.iter().position(|a| a.name.as_deref() == Some(name))
+    }
+
+    /// Global (world) rest transforms of every node, in the file's units.
+    pub fn world_rest(&self) -> Vec<Mat4> {
+        let mut w = vec![Mat4::IDENTITY; self.nodes.len()];
+        let mut stack: Vec<(usize, Mat4)> =
+            (0..self.nodes.len()).filter(|&i| self.nodes[i].parent.is_none()).map(|i| (i, Mat4::IDENTITY)).collect();
+        while let Some((i, parent)) = stack.pop() {
+            w[i] = parent * self.nodes[i].rest.matrix();
+            for &c in &self.nodes[i].children {
+                stack.push((c, w[i]));
+            }
+        }
+        w
+    }
+
+    /// Transform of `node` in the frame of its ancestor `anc` at rest (`anc` excluded).
+    pub fn rest_relative(&self, anc: usize, node: usize) -> Mat4 {
+        let mut m = Mat4::IDENTITY;
+        let mut b = node;
+        while b != anc {
+            m = self.nodes[b].rest.matrix() * m;
+            match self.nodes[b].parent {
+                Some(p) => b = p,
+                None => break,
+            }
+        }
+        m
+    }
+
+    /// The mapping as names, for reports.
+    pub fn hand_reports(&self) -> Vec<HandReport> {
+        self.hands
+            .iter()
+            .map(|h| {
+                let bones = h.chain_bones();
+                HandReport {
+                    side: h.side,
+                    convention: h.convention.label(),
+                    hand: self.node_name(h.hand),
+                    skins: self
+                        .skins
+                        .iter()
+                        .enumerate()
+                        .filter(|(_, s)| bones.iter().all(|b| s.joints.contains(b)))
+                        .map(|(i, s)| self.skin_label(i, s))
+                        .collect(),
+                    fingers: h
+                        .fingers
+                        .iter()
+                        .map(|f| FingerReport {
+                            finger: finger_key(f.finger),
+                            bones: f.bones.iter().map(|&b| self.node_name(b)).collect(),
+                            tip: f.tip.map(|t| self.node_name(t)),
+                        })
+                        .collect(),
+                }
+            })
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unit_conversion_is_one_factor() {
+        let v = Vec3::new(0.1, -0.2, 1.5);
+        assert!((m_to_mm(v) - Vec3::new(100.0, -200.0, 1500.0)).length() < 1e-4);
+        assert!((mm_to_m(m_to_mm(v)) - v).length() < 1e-6);
+    }
+
+    #[test]
+    fn geometry_extensions_are_refused() {
+        assert!(extension_servable("KHR_materials_unlit"));
+        assert!(!extension_servable("KHR_draco_mesh_compression"));
+        assert!(!extension_servable("KHR_mesh_quantization"));
+    }
+}

@@ -1,1 +1,549 @@
-//! export (to be written).
+//! Exporting the fitted fingers: a copy of the input glTF/GLB with the finger rotations added.
+//!
+//! The input JSON document is kept as it is (as a `serde_json::Value`, so every property,
+//! extension and extra survives); new objects are built with `gltf::json` types and appended:
+//! one buffer view for key times, one for rotations, accessors (with `min`/`max`), and either a
+//! new named animation or, with [`ExportOptions::merge_into`], new channels in an existing
+//! animation (its channels on the fitted finger bones are replaced; its other channels stay).
+//!
+//! * All buffers are packed into one binary buffer (the GLB `BIN` chunk, or `<out>.bin` next
+//!   to a `.gltf`); external image files are embedded as buffer views. Offsets stay 4-aligned.
+//! * Rotation channels only, LINEAR, quaternions normalised and sign-continuous, times strictly
+//!   increasing in seconds (frame `f` at `f / rate_hz`; merged: the body animation's own key
+//!   times, the fit sampled at `t - t_first` with slerp, held at its ends).
+//! * [`ExportOptions::simplify_deg`] drops keys that linear interpolation of the kept neighbours
+//!   reproduces within the tolerance (degrees).
+//! * Files are written to a temporary file in the target folder and renamed; the input is never
+//!   overwritten.
+
+use std::borrow::Cow;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use glam::Quat;
+use gltf::json;
+use json::validation::{Checked, USize64};
+use serde::Serialize;
+use serde_json::{Value, json};
+
+use super::RigError;
+use super::character::Character;
+use super::fit::{HandFit, angle_deg, make_continuous};
+
+/// How to add the fitted animation.
+#[derive(Debug, Clone)]
+pub struct ExportOptions {
+    /// Name of the new animation (ignored with `merge_into`).
+    pub name: String,
+    /// Merge into this existing animation, resampled onto its timeline.
+    pub merge_into: Option<String>,
+    /// Drop keys reproduced by interpolation within this many degrees.
+    pub simplify_deg: Option<f32>,
+}
+
+impl Default for ExportOptions {
+    fn default() -> Self {
+        ExportOptions { name: "fingers".into(), merge_into: None, simplify_deg: None }
+    }
+}
+
+/// What was written.
+#[derive(Debug, Clone, Serialize)]
+pub struct ExportReport {
+    pub out: PathBuf,
+    /// `.bin` written beside a `.gltf`.
+    pub bin: Option<PathBuf>,
+    pub animation: String,
+    pub merged: bool,
+    /// Rotation channels added.
+    pub channels: usize,
+    /// Keys written over all channels.
+    pub keys: usize,
+    /// Channels of the merged animation that were replaced (all paths on the finger bones).
+    pub replaced_channels: usize,
+}
+
+fn werr(path: &Path) -> impl Fn(std::io::Error) -> RigError + '_ {
+    move |source| RigError::Write { path: path.to_path_buf(), source }
+}
+
+/// Writes `bytes` to `path` through a temporary file in the same folder and a rename.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), RigError> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "out".into());
+    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
+    let result = (|| {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        drop(f);
+        std::fs::rename(&tmp, path)
+    })();
+    if let Err(e) = result {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(werr(path)(e));
+    }
+    Ok(())
+}
+
+fn same_file(a: &Path, b: &Path) -> bool {
+    let canon = |p: &Path| -> Option<PathBuf> {
+        if let Ok(c) = p.canonicalize() {
+            return Some(c);
+        }
+        let parent = match p.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d.canonicalize().ok()?,
+            _ => std::env::current_dir().ok()?,
+        };
+        Some(parent.join(p.file_name()?))
+    };
+    match (canon(a), canon(b)) {
+        (Some(x), Some(y)) => x == y,
+        _ => a == b,
+    }
+}
+
+/// Keys of one channel.
+struct Keys {
+    times: Vec<f32>,
+    rots: Vec<Quat>,
+}
+
+fn sample(rots: &[Quat], rate_hz: f64, t: f64) -> Quat {
+    let x = (t * rate_hz).clamp(0.0, (rots.len() - 1) as f64);
+    let i = x.floor() as usize;
+    let j = (i + 1).min(rots.len() - 1);
+    let a = (x - i as f64) as f32;
+    rots[i].slerp(rots[j], a).normalize()
+}
+
+/// Greedy key reduction: a key is dropped when slerp between the last kept key and the next
+/// key reproduces it and every key dropped since within `tol_deg` (segments capped at 256).
+fn simplify(k: Keys, tol_deg: f32) -> Keys {
+    let n = k.times.len();
+    if n <= 2 {
+        return k;
+    }
+    let mut keep = vec![0usize];
+    let mut i = 1;
+    while i < n - 1 {
+        let a = *keep.last().expect("starts with one");
+        let next = i + 1;
+        let ok = next - a <= 256
+            && (a + 1..next).all(|m| {
+                let u = (k.times[m] - k.times[a]) / (k.times[next] - k.times[a]);
+                angle_deg(k.rots[a].slerp(k.rots[next], u), k.rots[m]) <= tol_deg
+            });
+        if !ok {
+            keep.push(i);
+        }
+        i += 1;
+    }
+    keep.push(n - 1);
+    Keys { times: keep.iter().map(|&i| k.times[i]).collect(), rots: keep.iter().map(|&i| k.rots[i]).collect() }
+}
+
+fn mime_of(uri: &str) -> &'static str {
+    let l = uri.to_ascii_lowercase();
+    if l.ends_with(".png") {
+        "image/png"
+    } else if l.ends_with(".jpg") || l.ends_with(".jpeg") {
+        "image/jpeg"
+    } else if l.ends_with(".ktx2") {
+        "image/ktx2"
+    } else if l.ends_with(".webp") {
+        "image/webp"
+    } else {
+        "application/octet-stream"
+    }
+}
+
+fn percent_decode(s: &str) -> String {
+    let b = s.as_bytes();
+    let mut out = Vec::with_capacity(b.len());
+    let mut i = 0;
+    while i < b.len() {
+        if b[i] == b'%' && i + 2 < b.len() {
+            if let Ok(v) = u8::from_str_radix(&s[i + 1..i + 3], 16) {
+                out.push(v);
+                i += 3;
+                continue;
+            }
+        }
+        out.push(b[i]);
+        i += 1;
+    }
+    String::from_utf8_lossy(&out).into_owned()
+}
+
+fn pad4(v: &mut Vec<u8>) {
+    while v.len() % 4 != 0 {
+        v.push(0);
+    }
+}
+
+fn f32_json(v: f32) -> Value {
+    json!(v as f64)
+}
+
+/// Exports `ch` (read from `input`) with the fitted hands to `out` (`.glb` or `.gltf`).
+pub fn export(input: &Path, ch: &Character, fits: &[HandFit], opts: &ExportOptions, out: &Path) -> Result<ExportReport, RigError> {
+    let ext = out.extension().map(|e| e.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();
+    let glb_out = match ext.as_str() {
+        "glb" => true,
+        "gltf" => false,
+        _ => return Err(RigError::OutputKind { path: out.to_path_buf() }),
+    };
+    if same_file(input, out) {
+        return Err(RigError::OutputIsInput { path: out.to_path_buf() });
+    }
+    let bin_path = (!glb_out).then(|| out.with_extension("bin"));
+    if let Some(b) = &bin_path
+        && same_file(input, b)
+    {
+        return Err(RigError::OutputIsInput { path: b.clone() });
+    }
+    let gerr = |message: String| RigError::Gltf { message, path: input.to_path_buf() };
+    let bytes = std::fs::read(input).map_err(|source| RigError::Read { path: input.to_path_buf(), source })?;
+    let (json_bytes, blob) = if bytes.starts_with(b"glTF") {
+        let glb = gltf::binary::Glb::from_slice(&bytes).map_err(|e| gerr(e.to_string()))?;
+        (glb.json.into_owned(), glb.bin.map(|b| b.into_owned()))
+    } else {
+        (bytes.clone(), None)
+    };
+    let mut doc: Value = serde_json::from_slice(&json_bytes).map_err(|e| gerr(e.to_string()))?;
+    let base = input.parent().unwrap_or(Path::new("."));
+    let buffers = {
+        let mut root: json::Root = serde_json::from_slice(&json_bytes).map_err(|e| gerr(e.to_string()))?;
+        root.extensions_required.clear();
+        let d = gltf::Document::from_json_without_validation(root);
+        gltf::import_buffers(&d, Some(base), blob).map_err(|e| gerr(e.to_string()))?
+    };
+
+    // Pack every buffer into one.
+    let mut bin: Vec<u8> = Vec::new();
+    let mut offsets = Vec::new();
+    for b in &buffers {
+        pad4(&mut bin);
+        offsets.push(bin.len() as u64);
+        bin.extend_from_slice(&b.0);
+    }
+    let obj = doc.as_object_mut().ok_or_else(|| gerr("the JSON document is not an object".into()))?;
+    if let Some(views) = obj.get_mut("bufferViews").and_then(Value::as_array_mut) {
+        for v in views {
+            let b = v.get("buffer").and_then(Value::as_u64).unwrap_or(0) as usize;
+            let off = v.get("byteOffset").and_then(Value::as_u64).unwrap_or(0);
+            let base_off = *offsets.get(b).ok_or_else(|| gerr(format!("buffer view refers to missing buffer {b}")))?;
+            v["buffer"] = json!(0);
+            v["byteOffset"] = json!(off + base_off);
+        }
+    }
+    // Embed external images.
+    let mut new_views: Vec<Value> = Vec::new();
+    let n_views0 = obj.get("bufferViews").and_then(Value::as_array).map_or(0, Vec::len);
+    if let Some(images) = obj.get_mut("images").and_then(Value::as_array_mut) {
+        for img in images {
+            let Some(uri) = img.get("uri").and_then(Value::as_str).map(str::to_string) else { continue };
+            if uri.starts_with("data:") {
+                continue;
+            }
+            let p = base.join(percent_decode(&uri));
+            let data = std::fs::read(&p).map_err(|source| RigError::Read { path: p.clone(), source })?;
+            pad4(&mut bin);
+            new_views.push(json!({"buffer": 0, "byteOffset": bin.len(), "byteLength": data.len()}));
+            bin.extend_from_slice(&data);
+            let m = img.as_object_mut().expect("image is an object");
+            m.remove("uri");
+            m.insert("bufferView".into(), json!(n_views0 + new_views.len() - 1));
+            if !m.contains_key("mimeType") {
+                m.insert("mimeType".into(), json!(mime_of(&uri)));
+            }
+        }
+    }
+
+    // The channels to write.
+    let merge_idx = match &opts.merge_into {
+        Some(name) => Some(ch.animation_index(name).ok_or_else(|| RigError::NoAnimation {
+            name: name.clone(),
+            valid: ch.animations.iter().enumerate().map(|(i, a)| a.name.clone().unwrap_or_else(|| format!("#{i}"))).collect(),
+            path: input.to_path_buf(),
+        })?),
+        None => None,
+    };
+    let mut channels: Vec<(usize, Keys)> = Vec::new();
+    for fit in fits {
+        let n = fit.n_frames();
+        for (b, rots) in fit.bones.iter().zip(&fit.rotations) {
+            let mut keys = match merge_idx {
+                None => Keys { times: (0..n).map(|f| (f as f64 / fit.rate_hz) as f32).collect(), rots: rots.clone() },
+                Some(ai) => {
+                    let a = &ch.animations[ai];
+                    let mut times: Vec<f32> =
+                        a.channels.iter().max_by_key(|c| c.times.len()).map(|c| c.times.clone()).unwrap_or_default();
+                    times.dedup_by(|x, y| *x <= *y);
+                    if times.is_empty() {
+                        times.push(0.0);
+                    }
+                    let t0 = times[0] as f64;
+                    let rs = times.iter().map(|&t| sample(rots, fit.rate_hz, t as f64 - t0)).collect();
+                    Keys { times, rots: rs }
+                }
+            };
+            for q in keys.rots.iter_mut() {
+                *q = q.normalize();
+            }
+            make_continuous(&mut keys.rots);
+            if let Some(tol) = opts.simplify_deg {
+                keys = simplify(keys, tol);
+            }
+            channels.push((*b, keys));
+        }
+    }
+
+    // Binary data and accessors for the keys.
+    let accessors_len = obj.get("accessors").and_then(Value::as_array).map_or(0, Vec::len);
+    let mut new_accessors: Vec<json::Accessor> = Vec::new();
+    let mut times_data: Vec<u8> = Vec::new();
+    let mut rot_data: Vec<u8> = Vec::new();
+    let mut shared_times: Vec<(Vec<f32>, usize)> = Vec::new();
+    let mut sampler_io: Vec<(usize, usize)> = Vec::new();
+    let view_times = n_views0 + new_views.len();
+    let view_rots = view_times + 1;
+    let accessor = |view: usize, offset: usize, count: usize, ty: json::accessor::Type, min: Value, max: Value| json::Accessor {
+        buffer_view: Some(json::Index::new(view as u32)),
+        byte_offset: Some(USize64(offset as u64)),
+        count: USize64(count as u64),
+        component_type: Checked::Valid(json::accessor::GenericComponentType(json::accessor::ComponentType::F32)),
+        extensions: None,
+        extras: Default::default(),
+        type_: Checked::Valid(ty),
+        min: Some(min),
+        max: Some(max),
+        name: None,
+        normalized: false,
+        sparse: None,
+    };
+    let mut total_keys = 0;
+    for (_, k) in &channels {
+        let input_acc = match shared_times.iter().find(|(t, _)| *t == k.times) {
+            Some((_, a)) => *a,
+            None => {
+                let off = times_data.len();
+                for t in &k.times {
+                    times_data.extend_from_slice(&t.to_le_bytes());
+                }
+                let a = accessors_len + new_accessors.len();
+                new_accessors.push(accessor(
+                    view_times,
+                    off,
+                    k.times.len(),
+                    json::accessor::Type::Scalar,
+                    json!([f32_json(k.times[0])]),
+                    json!([f32_json(*k.times.last().expect("non-empty"))]),
+                ));
+                shared_times.push((k.times.clone(), a));
+                a
+            }
+        };
+        let off = rot_data.len();
+        let mut mn = [f32::INFINITY; 4];
+        let mut mx = [f32::NEG_INFINITY; 4];
+        for q in &k.rots {
+            let v = q.to_array();
+            for c in 0..4 {
+                rot_data.extend_from_slice(&v[c].to_le_bytes());
+                mn[c] = mn[c].min(v[c]);
+                mx[c] = mx[c].max(v[c]);
+            }
+        }
+        let out_acc = accessors_len + new_accessors.len();
+        new_accessors.push(accessor(
+            view_rots,
+            off,
+            k.rots.len(),
+            json::accessor::Type::Vec4,
+            Value::Array(mn.iter().map(|v| f32_json(*v)).collect()),
+            Value::Array(mx.iter().map(|v| f32_json(*v)).collect()),
+        ));
+        sampler_io.push((input_acc, out_acc));
+        total_keys += k.times.len();
+    }
+    for (data, _) in [(&times_data, 0), (&rot_data, 1)] {
+        pad4(&mut bin);
+        new_views.push(json!({"buffer": 0, "byteOffset": bin.len(), "byteLength": data.len()}));
+        bin.extend_from_slice(data);
+    }
+    pad4(&mut bin);
+
+    // Finger nodes that carry a matrix get TRS (a matrix node cannot be animated).
+    if let Some(nodes) = obj.get_mut("nodes").and_then(Value::as_array_mut) {
+        for (b, _) in &channels {
+            let node = nodes[*b].as_object_mut().expect("node is an object");
+            if node.remove("matrix").is_some() {
+                let r = ch.nodes[*b].rest;
+                node.insert("translation".into(), json!(r.translation.to_array()));
+                node.insert("rotation".into(), json!(r.rotation.to_array()));
+                node.insert("scale".into(), json!(r.scale.to_array()));
+            }
+        }
+    }
+
+    let new_channels: Vec<(usize, usize, usize)> =
+        channels.iter().zip(&sampler_io).map(|((b, _), (i, o))| (*b, *i, *o)).collect();
+    let finger_nodes: Vec<usize> = fits.iter().flat_map(|f| f.bones.iter().copied()).collect();
+    let mut replaced = 0;
+    let anim_name;
+    let anims = obj.entry("animations").or_insert_with(|| json!([]));
+    let anims = anims.as_array_mut().ok_or_else(|| gerr("animations is not an array".into()))?;
+    match merge_idx {
+        Some(ai) => {
+            let a: json::Animation =
+                serde_json::from_value(anims[ai].clone()).map_err(|e| gerr(format!("animation {ai}: {e}")))?;
+            let mut a = a;
+            // Drop the finger channels and their samplers, re-index the rest.
+            let keep: Vec<bool> = a.channels.iter().map(|c| !finger_nodes.contains(&c.target.node.value())).collect();
+            replaced = keep.iter().filter(|k| !**k).count();
+            let used: Vec<usize> = a.channels.iter().zip(&keep).filter(|(_, k)| **k).map(|(c, _)| c.sampler.value()).collect();
+            let mut remap = vec![None; a.samplers.len()];
+            let mut samplers = Vec::new();
+            for (i, s) in a.samplers.into_iter().enumerate() {
+                if used.contains(&i) {
+                    remap[i] = Some(samplers.len());
+                    samplers.push(s);
+                }
+            }
+            let mut chans = Vec::new();
+            for (c, k) in a.channels.into_iter().zip(keep) {
+                if k {
+                    let mut c = c;
+                    c.sampler = json::Index::new(remap[c.sampler.value()].expect("used sampler") as u32);
+                    chans.push(c);
+                }
+            }
+            a.samplers = samplers;
+            a.channels = chans;
+            push_channels(&mut a, &new_channels);
+            anim_name = a.name.clone().unwrap_or_default();
+            // Keep the original object's unknown members; replace channels and samplers.
+            let v = serde_json::to_value(&a).map_err(|e| gerr(e.to_string()))?;
+            anims[ai]["channels"] = v["channels"].clone();
+            anims[ai]["samplers"] = v["samplers"].clone();
+        }
+        None => {
+            let mut a = json::Animation {
+                extensions: None,
+                extras: Default::default(),
+                channels: Vec::new(),
+                name: Some(opts.name.clone()),
+                samplers: Vec::new(),
+            };
+            push_channels(&mut a, &new_channels);
+            anim_name = opts.name.clone();
+            anims.push(serde_json::to_value(&a).map_err(|e| gerr(e.to_string()))?);
+        }
+    }
+    let acc = obj.entry("accessors").or_insert_with(|| json!([]));
+    for a in &new_accessors {
+        acc.as_array_mut().expect("accessors is an array").push(serde_json::to_value(a).map_err(|e| gerr(e.to_string()))?);
+    }
+    let views = obj.entry("bufferViews").or_insert_with(|| json!([]));
+    views.as_array_mut().ok_or_else(|| gerr("bufferViews is not an array".into()))?.extend(new_views);
+    let mut buffer = json!({"byteLength": bin.len()});
+    if let Some(b) = &bin_path {
+        buffer["uri"] = json!(b.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default());
+    }
+    obj.insert("buffers".into(), json!([buffer]));
+
+    let text = serde_json::to_vec(&doc).map_err(|e| gerr(e.to_string()))?;
+    if glb_out {
+        let glb = gltf::binary::Glb {
+            header: gltf::binary::Header { magic: *b"glTF", version: 2, length: 0 },
+            json: Cow::Owned(text),
+            bin: Some(Cow::Owned(bin)),
+        };
+        let bytes = glb.to_vec().map_err(|e| gerr(e.to_string()))?;
+        write_atomic(out, &bytes)?;
+    } else {
+        let b = bin_path.as_ref().expect("set for .gltf");
+        write_atomic(b, &bin)?;
+        write_atomic(out, &text)?;
+    }
+    Ok(ExportReport {
+        out: out.to_path_buf(),
+        bin: bin_path,
+        animation: anim_name,
+        merged: merge_idx.is_some(),
+        channels: channels.len(),
+        keys: total_keys,
+        replaced_channels: replaced,
+    })
+}
+
+fn push_channels(a: &mut json::Animation, new: &[(usize, usize, usize)]) {
+    for &(node, input, output) in new {
+        let s = a.samplers.len();
+        a.samplers.push(json::animation::Sampler {
+            extensions: None,
+            extras: Default::default(),
+            input: json::Index::new(input as u32),
+            interpolation: Checked::Valid(json::animation::Interpolation::Linear),
+            output: json::Index::new(output as u32),
+        });
+        a.channels.push(json::animation::Channel {
+            sampler: json::Index::new(s as u32),
+            target: json::animation::Target {
+                extensions: None,
+                extras: Default::default(),
+                node: json::Index::new(node as u32),
+                path: Checked::Valid(json::animation::Property::Rotation),
+            },
+            extensions: None,
+            extras: Default::default(),
+        });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn simplify_drops_only_reproducible_keys() {
+        let times: Vec<f32> = (0..11).map(|i| i as f32 * 0.1).collect();
+        // Constant rotation, then a linear ramp, then a jump.
+        let mut rots: Vec<Quat> = (0..11).map(|i| Quat::from_rotation_x(if i < 5 { 0.0 } else { 0.1 * (i - 4) as f32 })).collect();
+        rots[10] = Quat::from_rotation_x(1.5);
+        let k = simplify(Keys { times: times.clone(), rots: rots.clone() }, 0.01);
+        assert!(k.times.len() < 11 && k.times.len() >= 4, "{:?}", k.times);
+        for (t, q) in times.iter().zip(&rots) {
+            let j = k.times.iter().position(|x| x >= t).unwrap();
+            let p = if k.times[j] == *t {
+                k.rots[j]
+            } else {
+                let u = (t - k.times[j - 1]) / (k.times[j] - k.times[j - 1]);
+                k.rots[j - 1].slerp(k.rots[j], u)
+            };
+            assert!(angle_deg(p, *q) <= 0.011, "t={t}");
+        }
+    }
+
+    #[test]
+    fn atomic_write_leaves_no_temp() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("a.bin");
+        write_atomic(&p, b"abc").unwrap();
+        assert_eq!(std::fs::read(&p).unwrap(), b"abc");
+        assert_eq!(std::fs::read_dir(d.path()).unwrap().count(), 1);
+        let bad = d.path().join("missing_dir").join("x.glb");
+        assert!(write_atomic(&bad, b"abc").is_err());
+    }
+
+    #[test]
+    fn percent_decoding() {
+        assert_eq!(percent_decode("a%20b.png"), "a b.png");
+        assert_eq!(percent_decode("100%"), "100%");
+    }
+}

@@ -1,1 +1,824 @@
-//! fit (to be written).
+//! Fitting a character's fingers to hand markers (inverse kinematics in the hand bone's frame).
+//!
+//! 1. **Attachments.** Each marker the layout places on the hand is attached to one bone at a
+//!    local offset: joint 0 (MCP knuckle / thumb CMC) at the head of the finger's first bone,
+//!    joint 1 and 2 at the heads of the second and third bones, joint 3 (tip) at the third bone's
+//!    tip, `Wrist` at the hand bone's origin, `Dorsum` at the centroid of the four finger MCP
+//!    heads. A rig without tip bones gets the tip by extending the last bone along the previous
+//!    segment's rest direction by [`TIP_FACTOR`] × the previous segment's length.
+//! 2. **Calibration.** The *rigid* markers (wrist, dorsum, joint 0) are fitted per frame with a
+//!    similarity transform (Umeyama) onto their attachment points in the hand bone's rest frame;
+//!    the scale is the median over frames, then each frame gets a rigid fit at that scale. With
+//!    [`FitOptions::calibrate_rigid`] the rigid markers' offsets are then replaced by their mean
+//!    hand-frame positions over the take (generalised Procrustes, re-anchored onto the default
+//!    attachments) and the frames re-aligned. Finger markers keep their default attachments.
+//! 3. **IK.** Per frame and per finger chain, Levenberg–Marquardt (numeric central-difference
+//!    Jacobian, box limits) solves the joint angles that bring the attached points onto the
+//!    markers, warm-started from the previous frame. Joints: MCP 2 DOF (flexion, limited
+//!    abduction), PIP/DIP 1 DOF hinges about the rest-pose flexion axis; thumb CMC 2 DOF
+//!    (a third, axial DOF is not observable from joint markers and made the fit ambiguous),
+//!    thumb MCP 2 DOF, thumb IP 1 DOF. Where a finger's DIP marker is missing, a soft
+//!    coupling `DIP = 2/3 PIP` ([`FitOptions::coupling_mm_per_rad`]) resolves the chain. Flexion is positive towards the palm and limited (see
+//!    [`limits`]), so fingers never bend backwards. Chains are solved in parallel.
+//!
+//! The palm side comes from the rest pose: `f` = wrist → middle MCP, `r` = pinky MCP → index
+//! MCP (towards the thumb); the dorsal normal is `f × r` for a right hand and `r × f` for a left
+//! hand. A bone's flexion axis is `d × volar` (`d` its rest direction); for the thumb the volar
+//! direction is tilted half-way towards the ulnar side (`volar - r`, normalised).
+
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use glam::{DMat3, DMat4, DQuat, DVec3, Quat};
+use rayon::prelude::*;
+use serde::Serialize;
+
+use super::character::Character;
+use super::naming::{FINGERS, HandBones, finger_key};
+use super::RigError;
+use crate::layout::{Finger, HandLayout, Place, Side};
+use crate::take::Take;
+use crate::work::Work;
+
+/// Tip of a rig without tip bones: last segment length = this × the previous segment's.
+pub const TIP_FACTOR: f64 = 0.8;
+
+/// Errors of the fit.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum FitError {
+    #[error("the {side:?} layout places no marker on the hand's bones")]
+    NoAttachableMarkers { side: Side },
+    #[error("need at least 3 rigid hand markers (wrist, dorsum, knuckles) to align the hand, the layout has: {}", found.join(", "))]
+    TooFewRigidMarkers { found: Vec<String> },
+    #[error("no frame has 3 rigid hand markers present (wrist, dorsum, knuckles)")]
+    NoAlignableFrame,
+    #[error("layout marker {name:?} is not in the take")]
+    MissingMarker { name: String },
+    #[error("the take has no frames")]
+    EmptyTake,
+}
+
+/// Options of [`fit_hand`].
+#[derive(Debug, Clone)]
+pub struct FitOptions {
+    /// Replace the rigid markers' default offsets by their mean positions (see module docs).
+    pub calibrate_rigid: bool,
+    /// Levenberg–Marquardt iterations per frame and chain.
+    pub max_iters: usize,
+    /// Weight (mm per radian) pulling the angles towards the previous frame; keeps
+    /// under-determined chains (few markers) steady.
+    pub smooth_mm_per_rad: f64,
+    /// Weight (mm per radian) of the `DIP = 2/3 PIP` coupling, used only in frames where the
+    /// finger's DIP marker (joint 2) is missing.
+    pub coupling_mm_per_rad: f64,
+}
+
+impl Default for FitOptions {
+    fn default() -> Self {
+        FitOptions { calibrate_rigid: true, max_iters: 40, smooth_mm_per_rad: 0.5, coupling_mm_per_rad: 5.0 }
+    }
+}
+
+/// One marker attached to a bone.
+#[derive(Debug, Clone, Serialize)]
+pub struct Attachment {
+    pub marker: String,
+    #[serde(skip)]
+    pub marker_index: usize,
+    pub place: Place,
+    /// Node the marker rides on.
+    pub bone: usize,
+    /// Offset in that node's local frame (file units).
+    pub offset: [f64; 3],
+    /// Rigid with the hand bone (used for alignment).
+    pub rigid: bool,
+}
+
+/// The fitted finger motion of one hand.
+#[derive(Debug, Clone)]
+pub struct HandFit {
+    pub side: Side,
+    pub rate_hz: f64,
+    /// The 15 chain bones (node indices, thumb first, proximal first).
+    pub bones: Vec<usize>,
+    /// `rotations[b][f]`: local rotation of `bones[b]` at frame `f` (normalised, sign-continuous).
+    pub rotations: Vec<Vec<Quat>>,
+    /// RMS distance (mm, capture scale) of the attached markers per frame; `None` where no
+    /// attached marker is present.
+    pub residual_mm: Vec<Option<f32>>,
+    /// Rig units (hand-bone frame) per capture millimetre.
+    pub scale_rig_per_mm: f64,
+    pub attachments: Vec<Attachment>,
+    /// Frames aligned with a held (previous) wrist frame because < 3 rigid markers were present.
+    pub held_frames: usize,
+}
+
+impl HandFit {
+    pub fn n_frames(&self) -> usize {
+        self.residual_mm.len()
+    }
+
+    /// Mean and maximum of the per-frame residuals (mm).
+    pub fn residual_stats(&self) -> (f32, f32) {
+        let v: Vec<f32> = self.residual_mm.iter().flatten().copied().collect();
+        if v.is_empty() {
+            return (f32::NAN, f32::NAN);
+        }
+        (v.iter().sum::<f32>() / v.len() as f32, v.iter().copied().fold(0.0, f32::max))
+    }
+}
+
+/// One degree of freedom of a joint: an axis in the joint's rest frame and limits (radians).
+#[derive(Debug, Clone, Copy)]
+struct Dof {
+    axis: DVec3,
+    lo: f64,
+    hi: f64,
+}
+
+/// A finger chain prepared for IK (all in the hand bone's frame).
+#[derive(Debug, Clone)]
+struct Chain {
+    /// Rest transform hand-frame ← parent of bone 0.
+    base: DMat4,
+    /// Per bone: rest translation, rotation, scale.
+    t: [DVec3; 3],
+    r: [DQuat; 3],
+    s: [DVec3; 3],
+    /// DOFs per joint (applied `rest * Π Q(axis_k, θ_k)`, first DOF leftmost).
+    dofs: [Vec<Dof>; 3],
+    /// Tip in bone 2's frame.
+    tip: DVec3,
+}
+
+impl Chain {
+    fn n_dof(&self) -> usize {
+        self.dofs.iter().map(|d| d.len()).sum()
+    }
+
+    fn deltas(&self, theta: &[f64]) -> [DQuat; 3] {
+        let mut out = [DQuat::IDENTITY; 3];
+        let mut k = 0;
+        for (j, d) in self.dofs.iter().enumerate() {
+            let mut q = DQuat::IDENTITY;
+            for dof in d {
+                q *= DQuat::from_axis_angle(dof.axis, theta[k]);
+                k += 1;
+            }
+            out[j] = q;
+        }
+        out
+    }
+
+    /// Bone frames (hand-frame) for the given angles.
+    fn frames(&self, theta: &[f64]) -> [DMat4; 3] {
+        let d = self.deltas(theta);
+        let mut m = self.base;
+        let mut out = [DMat4::IDENTITY; 3];
+        for j in 0..3 {
+            m *= DMat4::from_scale_rotation_translation(self.s[j], self.r[j] * d[j], self.t[j]);
+            out[j] = m;
+        }
+        out
+    }
+
+    /// Local rotations for the given angles.
+    fn rotations(&self, theta: &[f64]) -> [DQuat; 3] {
+        let d = self.deltas(theta);
+        [0, 1, 2].map(|j| (self.r[j] * d[j]).normalize())
+    }
+}
+
+/// Anatomical limits in degrees per `(finger is thumb, joint)`: one `(lo, hi)` per DOF in the
+/// order flexion, abduction, twist.
+pub fn limits(thumb: bool, joint: usize) -> &'static [(f64, f64)] {
+    match (thumb, joint) {
+        (false, 0) => &[(-20.0, 95.0), (-25.0, 25.0)],
+        (false, 1) => &[(-5.0, 115.0)],
+        (false, _) => &[(-10.0, 90.0)],
+        (true, 0) => &[(-45.0, 70.0), (-45.0, 60.0)],
+        (true, 1) => &[(-15.0, 90.0), (-20.0, 20.0)],
+        (true, _) => &[(-15.0, 90.0)],
+    }
+}
+
+/// The hand's rest geometry in the hand bone's frame.
+struct HandGeom {
+    /// Head of each finger's bones and tip, `[finger][0..4]`.
+    points: [[DVec3; 4]; 5],
+    volar: DVec3,
+    radial: DVec3,
+}
+
+fn dmat(m: glam::Mat4) -> DMat4 {
+    m.as_dmat4()
+}
+
+fn prepare(ch: &Character, hand: &HandBones) -> (Vec<Chain>, HandGeom) {
+    let mut points = [[DVec3::ZERO; 4]; 5];
+    let mut chains = Vec::new();
+    // Geometry first: heads and tips at rest.
+    let mut tips_local = [DVec3::ZERO; 5];
+    for (fi, f) in FINGERS.iter().enumerate() {
+        let fb = hand.finger(*f);
+        let m: Vec<DMat4> = fb.bones.iter().map(|&b| dmat(ch.rest_relative(hand.hand, b))).collect();
+        for j in 0..3 {
+            points[fi][j] = m[j].w_axis.truncate();
+        }
+        let tip_local = match fb.tip {
+            Some(t) if ch.nodes[t].parent == Some(fb.bones[2]) => ch.nodes[t].rest.translation.as_dvec3(),
+            Some(t) => (m[2].inverse() * dmat(ch.rest_relative(hand.hand, t))).w_axis.truncate(),
+            None => {
+                // Extend along the previous segment's direction, expressed in bone 2's frame.
+                let prev = points[fi][2] - points[fi][1];
+                m[2].inverse().transform_vector3(prev) * TIP_FACTOR
+            }
+        };
+        tips_local[fi] = tip_local;
+        points[fi][3] = m[2].transform_point3(tip_local);
+    }
+    let wrist = DVec3::ZERO;
+    let fwd = (points[2][0] - wrist).normalize_or_zero();
+    let radial = (points[1][0] - points[4][0]).normalize_or_zero();
+    let cross = fwd.cross(radial).normalize_or_zero();
+    let dorsal = if hand.side == Side::Right { cross } else { -cross };
+    let volar = -dorsal;
+
+    for (fi, f) in FINGERS.iter().enumerate() {
+        let fb = hand.finger(*f);
+        let thumb = *f == Finger::Thumb;
+        let parent0 = ch.nodes[fb.bones[0]].parent.unwrap_or(hand.hand);
+        let base = if parent0 == hand.hand { DMat4::IDENTITY } else { dmat(ch.rest_relative(hand.hand, parent0)) };
+        let mut t = [DVec3::ZERO; 3];
+        let mut r = [DQuat::IDENTITY; 3];
+        let mut s = [DVec3::ONE; 3];
+        for j in 0..3 {
+            let rest = ch.nodes[fb.bones[j]].rest;
+            t[j] = rest.translation.as_dvec3();
+            r[j] = rest.rotation.as_dquat().normalize();
+            s[j] = rest.scale.as_dvec3();
+        }
+        let v = if thumb { (volar - radial).normalize_or_zero() } else { volar };
+        let mut dofs: [Vec<Dof>; 3] = Default::default();
+        let mut frame = base;
+        for j in 0..3 {
+            // The frame the joint's delta rotation acts in: parent * T * R_rest (before scale).
+            let pre = frame * DMat4::from_rotation_translation(r[j], t[j]);
+            let d = (points[fi][j + 1] - points[fi][j]).normalize_or_zero();
+            let flex = d.cross(v).normalize_or_zero();
+            let abd = d.cross(flex).normalize_or_zero();
+            let inv = DMat3::from_mat4(pre).inverse();
+            let local = |a: DVec3| (inv * a).normalize_or_zero();
+            let axes = [local(flex), local(abd), local(d)];
+            for (k, (lo, hi)) in limits(thumb, j).iter().enumerate() {
+                dofs[j].push(Dof { axis: axes[k], lo: lo.to_radians(), hi: hi.to_radians() });
+            }
+            frame *= DMat4::from_scale_rotation_translation(s[j], r[j], t[j]);
+        }
+        chains.push(Chain { base, t, r, s, dofs, tip: tips_local[fi] });
+    }
+    (chains, HandGeom { points, volar, radial })
+}
+
+/// Default attachment of a place: `(bone node, offset in its frame, rigid)`.
+fn default_attachment(
+    hand: &HandBones,
+    chains: &[Chain],
+    geom: &HandGeom,
+    place: Place,
+) -> Option<(usize, DVec3, bool, Option<(usize, usize)>)> {
+    match place {
+        Place::Wrist => Some((hand.hand, DVec3::ZERO, true, None)),
+        Place::Dorsum => {
+            let c = (1..5).map(|f| geom.points[f][0]).sum::<DVec3>() / 4.0;
+            Some((hand.hand, c, true, None))
+        }
+        Place::Finger { finger, joint } => {
+            let fi = FINGERS.iter().position(|f| *f == finger)?;
+            let fb = hand.finger(finger);
+            let _ = (geom.volar, geom.radial);
+            match joint {
+                0 => Some((fb.bones[0], DVec3::ZERO, true, None)),
+                1 | 2 => Some((fb.bones[joint as usize], DVec3::ZERO, false, Some((fi, joint as usize)))),
+                3 => Some((fb.bones[2], chains[fi].tip, false, Some((fi, 3)))),
+                _ => None,
+            }
+        }
+        Place::Other => None,
+    }
+}
+
+/// Similarity `dst ≈ s R src + t` (Umeyama 1991) for ≥ 3 point pairs; `fixed_scale` forces `s`.
+pub fn umeyama(src: &[DVec3], dst: &[DVec3], fixed_scale: Option<f64>) -> Option<(f64, DQuat, DVec3)> {
+    let n = src.len();
+    if n < 3 || dst.len() != n {
+        return None;
+    }
+    let ms = src.iter().sum::<DVec3>() / n as f64;
+    let md = dst.iter().sum::<DVec3>() / n as f64;
+    let mut cov = DMat3::ZERO;
+    let mut var_s = 0.0;
+    for (a, b) in src.iter().zip(dst) {
+        let (a, b) = (*a - ms, *b - md);
+        cov += DMat3::from_cols(b * a.x, b * a.y, b * a.z);
+        var_s += a.length_squared();
+    }
+    if var_s < 1e-12 {
+        return None;
+    }
+    let r = nearest_rotation(cov)?;
+    let s = match fixed_scale {
+        Some(s) => s,
+        None => {
+            // trace(R^T cov) / var_s
+            let rm = DMat3::from_quat(r);
+            let tr = rm.x_axis.dot(cov.x_axis) + rm.y_axis.dot(cov.y_axis) + rm.z_axis.dot(cov.z_axis);
+            tr / var_s
+        }
+    };
+    let t = md - s * (r * ms);
+    Some((s, r, t))
+}
+
+/// The rotation maximising `trace(Rᵀ M)` (Horn's quaternion method: largest eigenvector of
+/// the 4×4 symmetric matrix, by power iteration on a shifted matrix).
+fn nearest_rotation(m: DMat3) -> Option<DQuat> {
+    // M = Σ b aᵀ (dst × srcᵀ); Horn uses S = Σ a bᵀ = Mᵀ.
+    let s = m.transpose();
+    let (sxx, sxy, sxz) = (s.x_axis.x, s.y_axis.x, s.z_axis.x);
+    let (syx, syy, syz) = (s.x_axis.y, s.y_axis.y, s.z_axis.y);
+    let (szx, szy, szz) = (s.x_axis.z, s.y_axis.z, s.z_axis.z);
+    let n = [
+        [sxx + syy + szz, syz - szy, szx - sxz, sxy - syx],
+        [syz - szy, sxx - syy - szz, sxy + syx, szx + sxz],
+        [szx - sxz, sxy + syx, -sxx + syy - szz, syz + szy],
+        [sxy - syx, szx + sxz, syz + szy, -sxx - syy + szz],
+    ];
+    let norm: f64 = n.iter().flatten().map(|v| v.abs()).sum::<f64>() + 1e-300;
+    if !norm.is_finite() {
+        return None;
+    }
+    // Jacobi eigen-decomposition of the 4×4 symmetric matrix (robust, tiny).
+    let (vals, vecs) = jacobi4(n);
+    let mut best = 0;
+    for i in 1..4 {
+        if vals[i] > vals[best] {
+            best = i;
+        }
+    }
+    let q = vecs[best];
+    // Eigenvector is (w, x, y, z).
+    let q = DQuat::from_xyzw(q[1], q[2], q[3], q[0]);
+    if !q.is_finite() || q.length_squared() < 1e-12 {
+        return None;
+    }
+    Some(q.normalize())
+}
+
+/// Eigenvalues and eigenvectors (rows) of a symmetric 4×4 matrix, cyclic Jacobi.
+fn jacobi4(mut a: [[f64; 4]; 4]) -> ([f64; 4], [[f64; 4]; 4]) {
+    let mut v = [[0.0; 4]; 4];
+    for (i, row) in v.iter_mut().enumerate() {
+        row[i] = 1.0;
+    }
+    for _sweep in 0..50 {
+        let off: f64 = (0..4).flat_map(|i| (0..4).filter(move |&j| j != i).map(move |j| (i, j))).map(|(i, j)| a[i][j] * a[i][j]).sum();
+        if off < 1e-24 {
+            break;
+        }
+        for p in 0..4 {
+            for q in p + 1..4 {
+                if a[p][q].abs() < 1e-300 {
+                    continue;
+                }
+                let theta = (a[q][q] - a[p][p]) / (2.0 * a[p][q]);
+                let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
+                let t = if theta == 0.0 { 1.0 } else { t };
+                let c = 1.0 / (t * t + 1.0).sqrt();
+                let s = t * c;
+                for k in 0..4 {
+                    let (akp, akq) = (a[k][p], a[k][q]);
+                    a[k][p] = c * akp - s * akq;
+                    a[k][q] = s * akp + c * akq;
+                }
+                for k in 0..4 {
+                    let (apk, aqk) = (a[p][k], a[q][k]);
+                    a[p][k] = c * apk - s * aqk;
+                    a[q][k] = s * apk + c * aqk;
+                }
+                for row in v.iter_mut() {
+                    let (vp, vq) = (row[p], row[q]);
+                    row[p] = c * vp - s * vq;
+                    row[q] = s * vp + c * vq;
+                }
+            }
+        }
+    }
+    let vals = [a[0][0], a[1][1], a[2][2], a[3][3]];
+    // Column k of v is the eigenvector of vals[k].
+    let vecs = [0, 1, 2, 3].map(|k| [v[0][k], v[1][k], v[2][k], v[3][k]]);
+    (vals, vecs)
+}
+
+/// Solves `A x = b` for a small symmetric positive definite `A` (Cholesky); `None` if singular.
+fn solve_spd(a: &[f64], b: &[f64], n: usize) -> Option<Vec<f64>> {
+    let mut l = vec![0.0; n * n];
+    for i in 0..n {
+        for j in 0..=i {
+            let mut s = a[i * n + j];
+            for k in 0..j {
+                s -= l[i * n + k] * l[j * n + k];
+            }
+            if i == j {
+                if s <= 0.0 {
+                    return None;
+                }
+                l[i * n + i] = s.sqrt();
+            } else {
+                l[i * n + j] = s / l[j * n + j];
+            }
+        }
+    }
+    let mut y = vec![0.0; n];
+    for i in 0..n {
+        let mut s = b[i];
+        for k in 0..i {
+            s -= l[i * n + k] * y[k];
+        }
+        y[i] = s / l[i * n + i];
+    }
+    let mut x = vec![0.0; n];
+    for i in (0..n).rev() {
+        let mut s = y[i];
+        for k in i + 1..n {
+            s -= l[k * n + i] * x[k];
+        }
+        x[i] = s / l[i * n + i];
+    }
+    Some(x)
+}
+
+/// A target on a chain: segment (1, 2 = bone head; 3 = tip) and hand-frame position.
+struct Target {
+    seg: usize,
+    pos: DVec3,
+}
+
+fn chain_points(c: &Chain, theta: &[f64], targets: &[Target], out: &mut Vec<DVec3>) {
+    let m = c.frames(theta);
+    out.clear();
+    for t in targets {
+        out.push(match t.seg {
+            1 => m[1].w_axis.truncate(),
+            2 => m[2].w_axis.truncate(),
+            _ => m[2].transform_point3(c.tip),
+        });
+    }
+}
+
+/// Residual vector: marker terms, then smoothing terms.
+fn residuals(c: &Chain, theta: &[f64], prev: &[f64], targets: &[Target], w: Weights, buf: &mut Vec<DVec3>) -> Vec<f64> {
+    chain_points(c, theta, targets, buf);
+    let mut r = Vec::with_capacity(targets.len() * 3 + theta.len());
+    for (p, t) in buf.iter().zip(targets) {
+        let d = *p - t.pos;
+        r.extend_from_slice(&[d.x, d.y, d.z]);
+    }
+    for (a, b) in theta.iter().zip(prev) {
+        r.push(w.smooth * (a - b));
+    }
+    if w.coupling > 0.0 {
+        // First DOF of joints 1 and 2 are the PIP and DIP flexions.
+        let pip = c.dofs[0].len();
+        let dip = pip + c.dofs[1].len();
+        r.push(w.coupling * (theta[dip] - theta[pip] * (2.0 / 3.0)));
+    }
+    r
+}
+
+/// Weights of the prior terms (rig units per radian).
+#[derive(Debug, Clone, Copy)]
+struct Weights {
+    smooth: f64,
+    coupling: f64,
+}
+
+/// Levenberg–Marquardt with box limits (projected steps).
+fn solve_chain(c: &Chain, theta: &mut [f64], targets: &[Target], w: Weights, iters: usize) {
+    let n = theta.len();
+    let lo: Vec<f64> = c.dofs.iter().flatten().map(|d| d.lo).collect();
+    let hi: Vec<f64> = c.dofs.iter().flatten().map(|d| d.hi).collect();
+    for k in 0..n {
+        theta[k] = theta[k].clamp(lo[k], hi[k]);
+    }
+    let prev = theta.to_vec();
+    let mut buf = Vec::new();
+    let mut r = residuals(c, theta, &prev, targets, w, &mut buf);
+    let mut cost: f64 = r.iter().map(|v| v * v).sum();
+    let mut lambda = 1e-3;
+    let h = 1e-6;
+    let m = r.len();
+    let mut jac = vec![0.0; m * n];
+    for _ in 0..iters {
+        let mut tp = theta.to_vec();
+        for k in 0..n {
+            let x = theta[k];
+            tp[k] = x + h;
+            let rp = residuals(c, &tp, &prev, targets, w, &mut buf);
+            tp[k] = x - h;
+            let rm = residuals(c, &tp, &prev, targets, w, &mut buf);
+            tp[k] = x;
+            for i in 0..m {
+                jac[i * n + k] = (rp[i] - rm[i]) / (2.0 * h);
+            }
+        }
+        let mut jtj = vec![0.0; n * n];
+        let mut g = vec![0.0; n];
+        for i in 0..m {
+            for a in 0..n {
+                let ja = jac[i * n + a];
+                g[a] += ja * r[i];
+                for b in 0..n {
+                    jtj[a * n + b] += ja * jac[i * n + b];
+                }
+            }
+        }
+        let mut improved = false;
+        for _ in 0..8 {
+            let mut a = jtj.clone();
+            for k in 0..n {
+                a[k * n + k] += lambda * (jtj[k * n + k] + 1e-9);
+            }
+            let neg: Vec<f64> = g.iter().map(|v| -v).collect();
+            let Some(step) = solve_spd(&a, &neg, n) else {
+                lambda *= 10.0;
+                continue;
+            };
+            let cand: Vec<f64> = (0..n).map(|k| (theta[k] + step[k]).clamp(lo[k], hi[k])).collect();
+            let rc = residuals(c, &cand, &prev, targets, w, &mut buf);
+            let cc: f64 = rc.iter().map(|v| v * v).sum();
+            if cc < cost {
+                let moved: f64 = cand.iter().zip(theta.iter()).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+                theta.copy_from_slice(&cand);
+                r = rc;
+                cost = cc;
+                lambda = (lambda * 0.3).max(1e-9);
+                improved = moved > 1e-9;
+                break;
+            }
+            lambda *= 4.0;
+        }
+        if !improved {
+            break;
+        }
+    }
+}
+
+/// Fits one hand of `ch` to the markers of `take` placed by `layout`.
+pub fn fit_hand(ch: &Character, take: &Take, layout: &HandLayout, opts: &FitOptions, work: Work) -> Result<HandFit, RigError> {
+    let side = layout.side;
+    let hand = ch.hand(side).ok_or_else(|| RigError::NoHand {
+        side,
+        found: ch.hands.iter().map(|h| format!("{:?}", h.side)).collect(),
+        path: ch.source.clone(),
+    })?;
+    let frames = take.n_frames();
+    if frames == 0 {
+        return Err(FitError::EmptyTake.into());
+    }
+    let (chains, geom) = prepare(ch, hand);
+
+    // Attachments.
+    let mut atts = Vec::new();
+    let mut chain_of = Vec::new(); // (finger index, segment) for finger markers
+    for (name, place) in &layout.places {
+        let Some((bone, offset, rigid, seg)) = default_attachment(hand, &chains, &geom, *place) else { continue };
+        let marker_index =
+            take.marker_index(name).ok_or_else(|| FitError::MissingMarker { name: name.clone() })?;
+        atts.push(Attachment { marker: name.clone(), marker_index, place: *place, bone, offset: offset.to_array(), rigid });
+        chain_of.push(seg);
+    }
+    if atts.is_empty() {
+        return Err(FitError::NoAttachableMarkers { side }.into());
+    }
+    let rigid: Vec<usize> = (0..atts.len()).filter(|&i| atts[i].rigid).collect();
+    if rigid.len() < 3 {
+        return Err(FitError::TooFewRigidMarkers { found: rigid.iter().map(|&i| atts[i].marker.clone()).collect() }.into());
+    }
+    // Hand-frame rest positions of the rigid attachment points.
+    let rigid_point = |a: &Attachment| -> DVec3 {
+        dmat(ch.rest_relative(hand.hand, a.bone)).transform_point3(DVec3::from_array(a.offset))
+    };
+    let mut model: Vec<DVec3> = rigid.iter().map(|&i| rigid_point(&atts[i])).collect();
+    let default_model = model.clone();
+
+    let rigid_markers: Vec<usize> = rigid.iter().map(|&i| atts[i].marker_index).collect();
+    let align_all = |model: &[DVec3], scale: Option<f64>| -> (Vec<Option<(f64, DQuat, DVec3)>>, usize) {
+        let mut out = Vec::with_capacity(frames);
+        let mut ok = 0;
+        for f in 0..frames {
+            let mut src = Vec::new();
+            let mut dst = Vec::new();
+            for (k, &mi) in rigid_markers.iter().enumerate() {
+                if let Some(p) = take.get(f, mi) {
+                    src.push(p.as_dvec3());
+                    dst.push(model[k]);
+                }
+            }
+            let a = umeyama(&src, &dst, scale);
+            ok += a.is_some() as usize;
+            out.push(a);
+        }
+        (out, ok)
+    };
+    let (first, ok) = align_all(&model, None);
+    if ok == 0 {
+        return Err(FitError::NoAlignableFrame.into());
+    }
+    let mut scales: Vec<f64> = first.iter().flatten().map(|a| a.0).filter(|s| s.is_finite() && *s > 0.0).collect();
+    scales.sort_by(f64::total_cmp);
+    let mut scale = scales[scales.len() / 2];
+    let (mut aligns, _) = align_all(&model, Some(scale));
+    work.check()?;
+
+    if opts.calibrate_rigid {
+        // Mean hand-frame position of each rigid marker, re-anchored on the defaults.
+        let mut sum = vec![DVec3::ZERO; rigid.len()];
+        let mut cnt = vec![0usize; rigid.len()];
+        for (f, a) in aligns.iter().enumerate() {
+            let Some((s, r, t)) = a else { continue };
+            for (k, &i) in rigid.iter().enumerate() {
+                if let Some(p) = take.get(f, atts[i].marker_index) {
+                    sum[k] += *s * (*r * p.as_dvec3()) + *t;
+                    cnt[k] += 1;
+                }
+            }
+        }
+        let mean: Vec<DVec3> = (0..rigid.len()).map(|k| if cnt[k] > 0 { sum[k] / cnt[k] as f64 } else { model[k] }).collect();
+        if let Some((s2, r2, t2)) = umeyama(&mean, &default_model, None) {
+            model = mean.iter().map(|p| s2 * (r2 * *p) + t2).collect();
+            scale *= s2;
+            for (k, &i) in rigid.iter().enumerate() {
+                let bone_from_hand = dmat(ch.rest_relative(hand.hand, atts[i].bone)).inverse();
+                atts[i].offset = bone_from_hand.transform_point3(model[k]).to_array();
+            }
+            aligns = align_all(&model, Some(scale)).0;
+        }
+    }
+    // Hold the nearest previous alignment where a frame could not be aligned.
+    let first_ok = aligns.iter().position(|a| a.is_some()).ok_or(FitError::NoAlignableFrame)?;
+    let mut held = 0;
+    let mut last = aligns[first_ok].expect("found above");
+    let aligns: Vec<(f64, DQuat, DVec3)> = aligns
+        .into_iter()
+        .map(|a| match a {
+            Some(a) => {
+                last = a;
+                a
+            }
+            None => {
+                held += 1;
+                last
+            }
+        })
+        .collect();
+
+    // Per-chain IK over all frames (chains in parallel, frames sequential for warm starts).
+    let done = AtomicUsize::new(0);
+    let total = (frames * chains.len()).max(1);
+    let w_smooth = opts.smooth_mm_per_rad * scale;
+    let w_coupling = opts.coupling_mm_per_rad * scale;
+    let results: Vec<Result<(Vec<[DQuat; 3]>, Vec<Vec<DVec3>>), crate::work::Cancelled>> = chains
+        .par_iter()
+        .enumerate()
+        .map(|(fi, c)| {
+            let mine: Vec<usize> = (0..atts.len()).filter(|&i| matches!(chain_of[i], Some((f, _)) if f == fi)).collect();
+            let mut theta = vec![0.0; c.n_dof()];
+            let mut rots = Vec::with_capacity(frames);
+            let mut pts = Vec::with_capacity(frames);
+            let mut buf = Vec::new();
+            for f in 0..frames {
+                if f % 256 == 0 {
+                    work.check()?;
+                    let d = done.fetch_add(256.min(frames - f), Ordering::Relaxed);
+                    work.report(d as f32 / total as f32);
+                }
+                let (s, r, t) = aligns[f];
+                let targets: Vec<Target> = mine
+                    .iter()
+                    .filter_map(|&i| {
+                        let p = take.get(f, atts[i].marker_index)?;
+                        Some(Target { seg: chain_of[i].expect("finger marker").1, pos: s * (r * p.as_dvec3()) + t })
+                    })
+                    .collect();
+                if !targets.is_empty() {
+                    let has_dip = targets.iter().any(|t| t.seg == 2);
+                    let w = Weights { smooth: w_smooth, coupling: if has_dip { 0.0 } else { w_coupling } };
+                    solve_chain(c, &mut theta, &targets, w, opts.max_iters);
+                }
+                rots.push(c.rotations(&theta));
+                let all: Vec<Target> = mine.iter().map(|&i| Target { seg: chain_of[i].expect("finger").1, pos: DVec3::ZERO }).collect();
+                chain_points(c, &theta, &all, &mut buf);
+                pts.push(buf.clone());
+            }
+            Ok((rots, pts))
+        })
+        .collect();
+    let mut per_chain = Vec::new();
+    for r in results {
+        per_chain.push(r?);
+    }
+
+    // Residuals over every attached marker (rigid ones through their fixed attachment).
+    let mut fitted_pos: Vec<Vec<Option<DVec3>>> = vec![vec![None; atts.len()]; frames];
+    for (fi, (_, pts)) in per_chain.iter().enumerate() {
+        let mine: Vec<usize> = (0..atts.len()).filter(|&i| matches!(chain_of[i], Some((f, _)) if f == fi)).collect();
+        for f in 0..frames {
+            for (k, &i) in mine.iter().enumerate() {
+                fitted_pos[f][i] = Some(pts[f][k]);
+            }
+        }
+    }
+    for &i in &rigid {
+        let p = dmat(ch.rest_relative(hand.hand, atts[i].bone)).transform_point3(DVec3::from_array(atts[i].offset));
+        for row in fitted_pos.iter_mut() {
+            row[i] = Some(p);
+        }
+    }
+    let residual_mm: Vec<Option<f32>> = (0..frames)
+        .map(|f| {
+            let (s, r, t) = aligns[f];
+            let mut sum = 0.0;
+            let mut n = 0;
+            for (i, a) in atts.iter().enumerate() {
+                if let (Some(p), Some(q)) = (take.get(f, a.marker_index), fitted_pos[f][i]) {
+                    sum += ((s * (r * p.as_dvec3()) + t) - q).length_squared();
+                    n += 1;
+                }
+            }
+            (n > 0).then(|| ((sum / n as f64).sqrt() / s) as f32)
+        })
+        .collect();
+
+    let mut bones = Vec::new();
+    let mut rotations = Vec::new();
+    for (fi, f) in FINGERS.iter().enumerate() {
+        let fb = hand.finger(*f);
+        for j in 0..3 {
+            bones.push(fb.bones[j]);
+            let mut v: Vec<Quat> = per_chain[fi].0.iter().map(|q| q[j].as_quat().normalize()).collect();
+            make_continuous(&mut v);
+            rotations.push(v);
+        }
+    }
+    let _ = finger_key;
+    work.report(1.0);
+    Ok(HandFit { side, rate_hz: take.rate_hz, bones, rotations, residual_mm, scale_rig_per_mm: scale, attachments: atts, held_frames: held })
+}
+
+/// Flips quaternion signs so consecutive keys are in the same hemisphere.
+pub fn make_continuous(v: &mut [Quat]) {
+    for i in 1..v.len() {
+        if v[i].dot(v[i - 1]) < 0.0 {
+            v[i] = -v[i];
+        }
+    }
+}
+
+/// Angle between two rotations in degrees.
+pub fn angle_deg(a: Quat, b: Quat) -> f32 {
+    let d = a.normalize().dot(b.normalize()).abs().min(1.0);
+    (2.0 * d.acos()).to_degrees()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn umeyama_recovers_a_similarity() {
+        let r = DQuat::from_euler(glam::EulerRot::XYZ, 0.3, -1.1, 2.0);
+        let src: Vec<DVec3> =
+            vec![DVec3::new(0., 0., 0.), DVec3::new(10., 0., 1.), DVec3::new(0., 7., 2.), DVec3::new(3., 4., -5.)];
+        let dst: Vec<DVec3> = src.iter().map(|p| 0.05 * (r * *p) + DVec3::new(1., 2., 3.)).collect();
+        let (s, q, t) = umeyama(&src, &dst, None).unwrap();
+        assert!((s - 0.05).abs() < 1e-9, "{s}");
+        assert!(q.angle_between(r) < 1e-7);
+        assert!((t - DVec3::new(1., 2., 3.)).length() < 1e-9);
+        assert!(umeyama(&src[..2], &dst[..2], None).is_none());
+    }
+
+    #[test]
+    fn cholesky_solves() {
+        let a = [4.0, 1.0, 1.0, 3.0];
+        let x = solve_spd(&a, &[1.0, 2.0], 2).unwrap();
+        assert!((4.0 * x[0] + x[1] - 1.0).abs() < 1e-12 && (x[0] + 3.0 * x[1] - 2.0).abs() < 1e-12);
+        assert!(solve_spd(&[0.0, 0.0, 0.0, 0.0], &[1.0, 1.0], 2).is_none());
+    }
+
+    #[test]
+    fn sign_continuity() {
+        let mut v = vec![Quat::IDENTITY, -Quat::IDENTITY, Quat::from_rotation_x(0.1)];
+        make_continuous(&mut v);
+        assert!(v.windows(2).all(|w| w[0].dot(w[1]) > 0.0));
+    }
+}

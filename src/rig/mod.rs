@@ -1,5 +1,47 @@
 //! The character: glTF loading and hand-bone naming, finger fitting (IK), glTF export.
+//!
+//! Flow: [`character::Character::load`] → [`fit::fit_hand`] (markers of a [`crate::take::Take`]
+//! placed by a [`crate::layout::HandLayout`]) → [`export::export`] (a copy of the input asset plus
+//! the fitted finger rotations). Errors of the whole module are one [`RigError`].
+
+use std::path::PathBuf;
+
+use crate::layout::Side;
 
 pub mod character;
 pub mod export;
 pub mod fit;
+pub mod naming;
+pub mod synth;
+
+pub use character::Character;
+pub use naming::{Convention, FingerBones, HandBones, MappingFile};
+
+/// Errors of loading, fitting and exporting a character. Paths come last.
+#[derive(Debug, thiserror::Error)]
+pub enum RigError {
+    #[error("cannot read {}: {source}", path.display())]
+    Read { path: PathBuf, source: std::io::Error },
+    #[error("cannot write {}: {source}", path.display())]
+    Write { path: PathBuf, source: std::io::Error },
+    #[error("glTF: {message} in {}", path.display())]
+    Gltf { message: String, path: PathBuf },
+    #[error("glTF requires extensions this loader cannot serve (extensionsRequired): {} in {}", names.join(", "), path.display())]
+    UnsupportedExtension { names: Vec<String>, path: PathBuf },
+    #[error("{source} in {}", path.display())]
+    Naming { source: naming::NamingError, path: PathBuf },
+    #[error("several skeletons name a bone {bone:?}, so it is ambiguous which skin holds the hands ({}): give a mapping file, in {}", skins.join(", "), path.display())]
+    AmbiguousSkins { bone: String, skins: Vec<String>, path: PathBuf },
+    #[error("the character has no {side:?} hand bones (it has: {}) in {}", found.join(", "), path.display())]
+    NoHand { side: Side, found: Vec<String>, path: PathBuf },
+    #[error("fit: {0}")]
+    Fit(#[from] fit::FitError),
+    #[error("no animation named {name:?} (the file has: {}) in {}", valid.join(", "), path.display())]
+    NoAnimation { name: String, valid: Vec<String>, path: PathBuf },
+    #[error("refusing to overwrite the input file {}", path.display())]
+    OutputIsInput { path: PathBuf },
+    #[error("output must end in .glb or .gltf: {}", path.display())]
+    OutputKind { path: PathBuf },
+    #[error("cancelled")]
+    Cancelled(#[from] crate::work::Cancelled),
+}
