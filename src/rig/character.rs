@@ -38,7 +38,11 @@ pub fn extension_servable(name: &str) -> bool {
     name.starts_with("KHR_materials_")
         || matches!(
             name,
-            "KHR_texture_transform" | "KHR_lights_punctual" | "KHR_texture_basisu" | "EXT_texture_webp" | "MSFT_texture_dds"
+            "KHR_texture_transform"
+                | "KHR_lights_punctual"
+                | "KHR_texture_basisu"
+                | "EXT_texture_webp"
+                | "MSFT_texture_dds"
         )
 }
 
@@ -180,7 +184,8 @@ pub struct FingerReport {
 impl Character {
     /// Loads a `.gltf` or `.glb` (sniffed by content) and detects the hands.
     pub fn load(path: &Path) -> Result<Character, RigError> {
-        let bytes = std::fs::read(path).map_err(|source| RigError::Read { path: path.to_path_buf(), source })?;
+        let bytes =
+            std::fs::read(path).map_err(|source| RigError::Read { path: path.to_path_buf(), source })?;
         let base = path.parent().unwrap_or(Path::new("."));
         Character::from_slice(&bytes, base, path)
     }
@@ -194,7 +199,8 @@ impl Character {
         } else {
             (bytes.to_vec(), None)
         };
-        let mut root: gltf::json::Root = serde_json::from_slice(&json_bytes).map_err(|e| gerr(e.to_string()))?;
+        let mut root: gltf::json::Root =
+            serde_json::from_slice(&json_bytes).map_err(|e| gerr(e.to_string()))?;
         let unsupported: Vec<String> =
             root.extensions_required.iter().filter(|e| !extension_servable(e)).cloned().collect();
         if !unsupported.is_empty() {
@@ -282,22 +288,45 @@ impl Character {
                 use gltf::animation::util::ReadOutputs;
                 let (path, values): (ChannelPath, Vec<f32>) = match r.read_outputs() {
                     Some(ReadOutputs::Translations(t)) => (ChannelPath::Translation, t.flatten().collect()),
-                    Some(ReadOutputs::Rotations(q)) => (ChannelPath::Rotation, q.into_f32().flatten().collect()),
+                    Some(ReadOutputs::Rotations(q)) => {
+                        (ChannelPath::Rotation, q.into_f32().flatten().collect())
+                    }
                     Some(ReadOutputs::Scales(s)) => (ChannelPath::Scale, s.flatten().collect()),
-                    Some(ReadOutputs::MorphTargetWeights(w)) => (ChannelPath::Weights, w.into_f32().collect()),
-                    None => return Err(gerr(format!("animation {} has a channel without output data", anim.index()))),
+                    Some(ReadOutputs::MorphTargetWeights(w)) => {
+                        (ChannelPath::Weights, w.into_f32().collect())
+                    }
+                    None => {
+                        return Err(gerr(format!(
+                            "animation {} has a channel without output data",
+                            anim.index()
+                        )));
+                    }
                 };
                 let interpolation = match ch.sampler().interpolation() {
                     gltf::animation::Interpolation::Linear => Interpolation::Linear,
                     gltf::animation::Interpolation::Step => Interpolation::Step,
                     gltf::animation::Interpolation::CubicSpline => Interpolation::CubicSpline,
                 };
-                channels.push(Channel { node: ch.target().node().index(), path, interpolation, times, values });
+                channels.push(Channel {
+                    node: ch.target().node().index(),
+                    path,
+                    interpolation,
+                    times,
+                    values,
+                });
             }
             animations.push(Animation { name: anim.name().map(str::to_string), channels });
         }
 
-        let mut c = Character { source: source.to_path_buf(), nodes, roots, skins, meshes, animations, hands: Vec::new() };
+        let mut c = Character {
+            source: source.to_path_buf(),
+            nodes,
+            roots,
+            skins,
+            meshes,
+            animations,
+            hands: Vec::new(),
+        };
         c.hands = c.detect_hands()?;
         Ok(c)
     }
@@ -320,7 +349,9 @@ impl Character {
                     .skins
                     .iter()
                     .enumerate()
-                    .filter(|(_, s)| s.joints.iter().any(|&j| self.nodes[j].name.as_deref() == Some(name.as_str())))
+                    .filter(|(_, s)| {
+                        s.joints.iter().any(|&j| self.nodes[j].name.as_deref() == Some(name.as_str()))
+                    })
                     .map(|(i, s)| self.skin_label(i, s))
                     .collect();
                 let _ = count;
@@ -341,7 +372,8 @@ impl Character {
     pub fn apply_mapping(&mut self, m: &MappingFile, mapping_path: &Path) -> Result<(), RigError> {
         let (names, parent, children) = self.graph_parts();
         let g = Graph { names: &names, parent: &parent, children: &children };
-        self.hands = m.resolve(&g).map_err(|source| RigError::Naming { source, path: mapping_path.to_path_buf() })?;
+        self.hands =
+            m.resolve(&g).map_err(|source| RigError::Naming { source, path: mapping_path.to_path_buf() })?;
         Ok(())
     }
 
@@ -361,8 +393,10 @@ impl Character {
     /// Global (world) rest transforms of every node, in the file's units.
     pub fn world_rest(&self) -> Vec<Mat4> {
         let mut w = vec![Mat4::IDENTITY; self.nodes.len()];
-        let mut stack: Vec<(usize, Mat4)> =
-            (0..self.nodes.len()).filter(|&i| self.nodes[i].parent.is_none()).map(|i| (i, Mat4::IDENTITY)).collect();
+        let mut stack: Vec<(usize, Mat4)> = (0..self.nodes.len())
+            .filter(|&i| self.nodes[i].parent.is_none())
+            .map(|i| (i, Mat4::IDENTITY))
+            .collect();
         while let Some((i, parent)) = stack.pop() {
             w[i] = parent * self.nodes[i].rest.matrix();
             for &c in &self.nodes[i].children {

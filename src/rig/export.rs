@@ -143,7 +143,10 @@ fn simplify(k: Keys, tol_deg: f32) -> Keys {
         i += 1;
     }
     keep.push(n - 1);
-    Keys { times: keep.iter().map(|&i| k.times[i]).collect(), rots: keep.iter().map(|&i| k.rots[i]).collect() }
+    Keys {
+        times: keep.iter().map(|&i| k.times[i]).collect(),
+        rots: keep.iter().map(|&i| k.rots[i]).collect(),
+    }
 }
 
 fn mime_of(uri: &str) -> &'static str {
@@ -190,7 +193,13 @@ fn f32_json(v: f32) -> Value {
 }
 
 /// Exports `ch` (read from `input`) with the fitted hands to `out` (`.glb` or `.gltf`).
-pub fn export(input: &Path, ch: &Character, fits: &[HandFit], opts: &ExportOptions, out: &Path) -> Result<ExportReport, RigError> {
+pub fn export(
+    input: &Path,
+    ch: &Character,
+    fits: &[HandFit],
+    opts: &ExportOptions,
+    out: &Path,
+) -> Result<ExportReport, RigError> {
     let ext = out.extension().map(|e| e.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();
     let glb_out = match ext.as_str() {
         "glb" => true,
@@ -207,7 +216,8 @@ pub fn export(input: &Path, ch: &Character, fits: &[HandFit], opts: &ExportOptio
         return Err(RigError::OutputIsInput { path: b.clone() });
     }
     let gerr = |message: String| RigError::Gltf { message, path: input.to_path_buf() };
-    let bytes = std::fs::read(input).map_err(|source| RigError::Read { path: input.to_path_buf(), source })?;
+    let bytes =
+        std::fs::read(input).map_err(|source| RigError::Read { path: input.to_path_buf(), source })?;
     let (json_bytes, blob) = if bytes.starts_with(b"glTF") {
         let glb = gltf::binary::Glb::from_slice(&bytes).map_err(|e| gerr(e.to_string()))?;
         (glb.json.into_owned(), glb.bin.map(|b| b.into_owned()))
@@ -236,7 +246,8 @@ pub fn export(input: &Path, ch: &Character, fits: &[HandFit], opts: &ExportOptio
         for v in views {
             let b = v.get("buffer").and_then(Value::as_u64).unwrap_or(0) as usize;
             let off = v.get("byteOffset").and_then(Value::as_u64).unwrap_or(0);
-            let base_off = *offsets.get(b).ok_or_else(|| gerr(format!("buffer view refers to missing buffer {b}")))?;
+            let base_off =
+                *offsets.get(b).ok_or_else(|| gerr(format!("buffer view refers to missing buffer {b}")))?;
             v["buffer"] = json!(0);
             v["byteOffset"] = json!(off + base_off);
         }
@@ -266,10 +277,17 @@ pub fn export(input: &Path, ch: &Character, fits: &[HandFit], opts: &ExportOptio
 
     // The channels to write.
     let merge_idx = match &opts.merge_into {
-        Some(name) => Some(ch.animation_index(name).ok_or_else(|| RigError::NoAnimation {
-            name: name.clone(),
-            valid: ch.animations.iter().enumerate().map(|(i, a)| a.name.clone().unwrap_or_else(|| format!("#{i}"))).collect(),
-            path: input.to_path_buf(),
+        Some(name) => Some(ch.animation_index(name).ok_or_else(|| {
+            RigError::NoAnimation {
+                name: name.clone(),
+                valid: ch
+                    .animations
+                    .iter()
+                    .enumerate()
+                    .map(|(i, a)| a.name.clone().unwrap_or_else(|| format!("#{i}")))
+                    .collect(),
+                path: input.to_path_buf(),
+            }
         })?),
         None => None,
     };
@@ -278,11 +296,18 @@ pub fn export(input: &Path, ch: &Character, fits: &[HandFit], opts: &ExportOptio
         let n = fit.n_frames();
         for (b, rots) in fit.bones.iter().zip(&fit.rotations) {
             let mut keys = match merge_idx {
-                None => Keys { times: (0..n).map(|f| (f as f64 / fit.rate_hz) as f32).collect(), rots: rots.clone() },
+                None => Keys {
+                    times: (0..n).map(|f| (f as f64 / fit.rate_hz) as f32).collect(),
+                    rots: rots.clone(),
+                },
                 Some(ai) => {
                     let a = &ch.animations[ai];
-                    let mut times: Vec<f32> =
-                        a.channels.iter().max_by_key(|c| c.times.len()).map(|c| c.times.clone()).unwrap_or_default();
+                    let mut times: Vec<f32> = a
+                        .channels
+                        .iter()
+                        .max_by_key(|c| c.times.len())
+                        .map(|c| c.times.clone())
+                        .unwrap_or_default();
                     times.dedup_by(|x, y| *x <= *y);
                     if times.is_empty() {
                         times.push(0.0);
@@ -312,20 +337,25 @@ pub fn export(input: &Path, ch: &Character, fits: &[HandFit], opts: &ExportOptio
     let mut sampler_io: Vec<(usize, usize)> = Vec::new();
     let view_times = n_views0 + new_views.len();
     let view_rots = view_times + 1;
-    let accessor = |view: usize, offset: usize, count: usize, ty: json::accessor::Type, min: Value, max: Value| json::Accessor {
-        buffer_view: Some(json::Index::new(view as u32)),
-        byte_offset: Some(USize64(offset as u64)),
-        count: USize64(count as u64),
-        component_type: Checked::Valid(json::accessor::GenericComponentType(json::accessor::ComponentType::F32)),
-        extensions: None,
-        extras: Default::default(),
-        type_: Checked::Valid(ty),
-        min: Some(min),
-        max: Some(max),
-        name: None,
-        normalized: false,
-        sparse: None,
-    };
+    let accessor =
+        |view: usize, offset: usize, count: usize, ty: json::accessor::Type, min: Value, max: Value| {
+            json::Accessor {
+                buffer_view: Some(json::Index::new(view as u32)),
+                byte_offset: Some(USize64(offset as u64)),
+                count: USize64(count as u64),
+                component_type: Checked::Valid(json::accessor::GenericComponentType(
+                    json::accessor::ComponentType::F32,
+                )),
+                extensions: None,
+                extras: Default::default(),
+                type_: Checked::Valid(ty),
+                min: Some(min),
+                max: Some(max),
+                name: None,
+                normalized: false,
+                sparse: None,
+            }
+        };
     let mut total_keys = 0;
     for (_, k) in &channels {
         let input_acc = match shared_times.iter().find(|(t, _)| *t == k.times) {
@@ -400,13 +430,15 @@ pub fn export(input: &Path, ch: &Character, fits: &[HandFit], opts: &ExportOptio
     let anims = anims.as_array_mut().ok_or_else(|| gerr("animations is not an array".into()))?;
     match merge_idx {
         Some(ai) => {
-            let a: json::Animation =
-                serde_json::from_value(anims[ai].clone()).map_err(|e| gerr(format!("animation {ai}: {e}")))?;
+            let a: json::Animation = serde_json::from_value(anims[ai].clone())
+                .map_err(|e| gerr(format!("animation {ai}: {e}")))?;
             let mut a = a;
             // Drop the finger channels and their samplers, re-index the rest.
-            let keep: Vec<bool> = a.channels.iter().map(|c| !finger_nodes.contains(&c.target.node.value())).collect();
+            let keep: Vec<bool> =
+                a.channels.iter().map(|c| !finger_nodes.contains(&c.target.node.value())).collect();
             replaced = keep.iter().filter(|k| !**k).count();
-            let used: Vec<usize> = a.channels.iter().zip(&keep).filter(|(_, k)| **k).map(|(c, _)| c.sampler.value()).collect();
+            let used: Vec<usize> =
+                a.channels.iter().zip(&keep).filter(|(_, k)| **k).map(|(c, _)| c.sampler.value()).collect();
             let mut remap = vec![None; a.samplers.len()];
             let mut samplers = Vec::new();
             for (i, s) in a.samplers.into_iter().enumerate() {
@@ -447,7 +479,9 @@ pub fn export(input: &Path, ch: &Character, fits: &[HandFit], opts: &ExportOptio
     }
     let acc = obj.entry("accessors").or_insert_with(|| json!([]));
     for a in &new_accessors {
-        acc.as_array_mut().expect("accessors is an array").push(serde_json::to_value(a).map_err(|e| gerr(e.to_string()))?);
+        acc.as_array_mut()
+            .expect("accessors is an array")
+            .push(serde_json::to_value(a).map_err(|e| gerr(e.to_string()))?);
     }
     let views = obj.entry("bufferViews").or_insert_with(|| json!([]));
     views.as_array_mut().ok_or_else(|| gerr("bufferViews is not an array".into()))?.extend(new_views);
@@ -514,7 +548,8 @@ mod tests {
     fn simplify_drops_only_reproducible_keys() {
         let times: Vec<f32> = (0..11).map(|i| i as f32 * 0.1).collect();
         // Constant rotation, then a linear ramp, then a jump.
-        let mut rots: Vec<Quat> = (0..11).map(|i| Quat::from_rotation_x(if i < 5 { 0.0 } else { 0.1 * (i - 4) as f32 })).collect();
+        let mut rots: Vec<Quat> =
+            (0..11).map(|i| Quat::from_rotation_x(if i < 5 { 0.0 } else { 0.1 * (i - 4) as f32 })).collect();
         rots[10] = Quat::from_rotation_x(1.5);
         let k = simplify(Keys { times: times.clone(), rots: rots.clone() }, 0.01);
         assert!(k.times.len() < 11 && k.times.len() >= 4, "{:?}", k.times);

@@ -14,11 +14,19 @@
 //!    attachments) and the frames re-aligned. Finger markers keep their default attachments.
 //! 3. **IK.** Per frame and per finger chain, Levenberg–Marquardt (numeric central-difference
 //!    Jacobian, box limits) solves the joint angles that bring the attached points onto the
-//!    markers, warm-started from the previous frame. Joints: MCP 2 DOF (flexion, limited
+//!    markers, warm-started from the previous frame. By default ([`Objective::Directions`]) it
+//!    matches the *directions* of the chords between consecutive markers of the finger (from
+//!    the knuckle), so a rig whose fingers are shorter or longer than the captured hand gets
+//!    the captured joint angles instead of fingers stretched to reach the markers (a chord
+//!    that spans a joint, e.g. middle joint → tip in a guitar layout, also matches its length);
+//!    [`Objective::Positions`] matches positions. Joints: MCP 2 DOF (flexion, limited
 //!    abduction), PIP/DIP 1 DOF hinges about the rest-pose flexion axis; thumb CMC 2 DOF
 //!    (a third, axial DOF is not observable from joint markers and made the fit ambiguous),
-//!    thumb MCP 2 DOF, thumb IP 1 DOF. Where a finger's DIP marker is missing, a soft
-//!    coupling `DIP = 2/3 PIP` ([`FitOptions::coupling_mm_per_rad`]) resolves the chain. Flexion is positive towards the palm and limited (see
+//!    thumb MCP 2 DOF, thumb IP 1 DOF. Where the DIP angle is unobserved (no tip marker)
+//!    or a finger has fewer than two of its PIP / DIP / tip markers, a soft coupling
+//!    `DIP = 2/3 PIP` ([`FitOptions::coupling_mm_per_rad`]) resolves the chain. Finger markers
+//!    that coincide with a lower joint's marker (median distance < [`COINCIDE_MM`], e.g.
+//!    ManipNet's zero-length End Sites) are not used ([`HandFit::dropped`]). Flexion is positive towards the palm and limited (see
 //!    [`limits`]), so fingers never bend backwards. Chains are solved in parallel.
 //!
 //! The palm side comes from the rest pose: `f` = wrist → middle MCP, `r` = pinky MCP → index
@@ -32,9 +40,9 @@ use glam::{DMat3, DMat4, DQuat, DVec3, Quat};
 use rayon::prelude::*;
 use serde::Serialize;
 
+use super::RigError;
 use super::character::Character;
 use super::naming::{FINGERS, HandBones, finger_key};
-use super::RigError;
 use crate::layout::{Finger, HandLayout, Place, Side};
 use crate::take::Take;
 use crate::work::Work;
@@ -57,6 +65,77 @@ pub enum FitError {
     EmptyTake,
 }
 
+/// A finger marker whose median distance to a lower joint's marker of the same finger is
+/// below this (mm) is not used: it carries no information about the joint between them.
+pub const COINCIDE_MM: f64 = 2.0;
+
+fn median_distance_mm(take: &Take, a: usize, b: usize) -> Option<f64> {
+    let mut d: Vec<f64> = (0..take.n_frames())
+        .filter_map(|f| Some((take.get(f, a)? - take.get(f, b)?).length() as f64))
+        .collect();
+    if d.is_empty() {
+        return None;
+    }
+    d.sort_by(f64::total_cmp);
+    Some(d[d.len() / 2])
+}
+
+/// Whether to mirror the capture before fitting.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Mirror {
+    /// Mirror when [`capture_chirality`] is below `-MIRROR_MARGIN_MM`.
+    #[default]
+    Auto,
+    Never,
+    Always,
+}
+
+/// How far (mm, mean) the fingers must curl to the back of the hand before `Mirror::Auto`
+/// mirrors the capture.
+pub const MIRROR_MARGIN_MM: f64 = 5.0;
+
+/// Which way the captured fingers curl, for the layout's side: the mean over frames and the
+/// four fingers of `(distal marker − MCP marker) · volar` in mm, where volar is built from the
+/// wrist, the index, middle and pinky MCP markers exactly as the rig's palm side (module docs).
+/// Real hands curl towards the palm (positive). A negative value means the capture has the
+/// other hand's chirality: a left-handed source (Unity exports, such as ManipNet's BVH) or a
+/// mislabelled side. `None` when the layout lacks the markers.
+pub fn capture_chirality(take: &Take, layout: &HandLayout) -> Option<f64> {
+    let find =
+        |pl: Place| layout.places.iter().find(|(_, p)| *p == pl).and_then(|(n, _)| take.marker_index(n));
+    let wrist = find(Place::Wrist)?;
+    let mcp = |f: Finger| find(Place::Finger { finger: f, joint: 0 });
+    let (idx, mid, pinky) = (mcp(Finger::Index)?, mcp(Finger::Middle)?, mcp(Finger::Pinky)?);
+    let fingers: Vec<(usize, usize)> = [Finger::Index, Finger::Middle, Finger::Ring, Finger::Pinky]
+        .iter()
+        .filter_map(|&f| {
+            let base = mcp(f)?;
+            let distal = (1..=3).rev().find_map(|j| find(Place::Finger { finger: f, joint: j }))?;
+            Some((base, distal))
+        })
+        .collect();
+    if fingers.is_empty() {
+        return None;
+    }
+    let (mut sum, mut n) = (0.0f64, 0usize);
+    for f in 0..take.n_frames() {
+        let (Some(w), Some(i), Some(m), Some(p)) =
+            (take.get(f, wrist), take.get(f, idx), take.get(f, mid), take.get(f, pinky))
+        else {
+            continue;
+        };
+        let cross = (m - w).cross(i - p).normalize_or_zero();
+        let volar = if layout.side == Side::Right { -cross } else { cross };
+        for &(b, d) in &fingers {
+            if let (Some(b), Some(d)) = (take.get(f, b), take.get(f, d)) {
+                sum += (d - b).dot(volar) as f64;
+                n += 1;
+            }
+        }
+    }
+    (n > 0).then(|| sum / n as f64)
+}
+
 /// Options of [`fit_hand`].
 #[derive(Debug, Clone)]
 pub struct FitOptions {
@@ -68,13 +147,35 @@ pub struct FitOptions {
     /// under-determined chains (few markers) steady.
     pub smooth_mm_per_rad: f64,
     /// Weight (mm per radian) of the `DIP = 2/3 PIP` coupling, used only in frames where the
-    /// finger's DIP marker (joint 2) is missing.
+    /// DIP angle is not observed (no tip marker) or the finger has fewer than two of its PIP,
+    /// DIP and tip markers.
     pub coupling_mm_per_rad: f64,
+    pub mirror: Mirror,
+    pub objective: Objective,
+}
+
+/// What the IK matches.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Objective {
+    /// The directions of the chords between consecutive markers of a finger (knuckle → PIP →
+    /// DIP → tip), weighted by the rig's chord lengths: joint angles carry over between hands
+    /// of different proportions (retargeting).
+    #[default]
+    Directions,
+    /// The marker positions themselves (exact when the rig has the capture's proportions).
+    Positions,
 }
 
 impl Default for FitOptions {
     fn default() -> Self {
-        FitOptions { calibrate_rigid: true, max_iters: 40, smooth_mm_per_rad: 0.5, coupling_mm_per_rad: 5.0 }
+        FitOptions {
+            calibrate_rigid: true,
+            max_iters: 40,
+            smooth_mm_per_rad: 0.5,
+            coupling_mm_per_rad: 5.0,
+            mirror: Mirror::Auto,
+            objective: Objective::Directions,
+        }
     }
 }
 
@@ -110,6 +211,16 @@ pub struct HandFit {
     pub attachments: Vec<Attachment>,
     /// Frames aligned with a held (previous) wrist frame because < 3 rigid markers were present.
     pub held_frames: usize,
+    /// Mean distance (mm, capture scale) of each attached marker to its attachment point, in
+    /// the order of `attachments`.
+    pub marker_residual_mm: Vec<f32>,
+    /// The capture was mirrored (x → −x) before fitting because its fingers curl towards the
+    /// back of the hand for the requested side (see [`capture_chirality`]).
+    pub mirrored: bool,
+    /// [`capture_chirality`] of the take as given (mm), when the layout allows it.
+    pub chirality_mm: Option<f64>,
+    /// Markers not used because they coincide with another: `(marker, coincides with)`.
+    pub dropped: Vec<(String, String)>,
 }
 
 impl HandFit {
@@ -247,7 +358,8 @@ fn prepare(ch: &Character, hand: &HandBones) -> (Vec<Chain>, HandGeom) {
         let fb = hand.finger(*f);
         let thumb = *f == Finger::Thumb;
         let parent0 = ch.nodes[fb.bones[0]].parent.unwrap_or(hand.hand);
-        let base = if parent0 == hand.hand { DMat4::IDENTITY } else { dmat(ch.rest_relative(hand.hand, parent0)) };
+        let base =
+            if parent0 == hand.hand { DMat4::IDENTITY } else { dmat(ch.rest_relative(hand.hand, parent0)) };
         let mut t = [DVec3::ZERO; 3];
         let mut r = [DQuat::IDENTITY; 3];
         let mut s = [DVec3::ONE; 3];
@@ -381,7 +493,10 @@ fn jacobi4(mut a: [[f64; 4]; 4]) -> ([f64; 4], [[f64; 4]; 4]) {
         row[i] = 1.0;
     }
     for _sweep in 0..50 {
-        let off: f64 = (0..4).flat_map(|i| (0..4).filter(move |&j| j != i).map(move |j| (i, j))).map(|(i, j)| a[i][j] * a[i][j]).sum();
+        let off: f64 = (0..4)
+            .flat_map(|i| (0..4).filter(move |&j| j != i).map(move |j| (i, j)))
+            .map(|(i, j)| a[i][j] * a[i][j])
+            .sum();
         if off < 1e-24 {
             break;
         }
@@ -468,6 +583,7 @@ fn chain_points(c: &Chain, theta: &[f64], targets: &[Target], out: &mut Vec<DVec
     out.clear();
     for t in targets {
         out.push(match t.seg {
+            0 => m[0].w_axis.truncate(),
             1 => m[1].w_axis.truncate(),
             2 => m[2].w_axis.truncate(),
             _ => m[2].transform_point3(c.tip),
@@ -476,12 +592,51 @@ fn chain_points(c: &Chain, theta: &[f64], targets: &[Target], out: &mut Vec<DVec
 }
 
 /// Residual vector: marker terms, then smoothing terms.
-fn residuals(c: &Chain, theta: &[f64], prev: &[f64], targets: &[Target], w: Weights, buf: &mut Vec<DVec3>) -> Vec<f64> {
+fn residuals(
+    c: &Chain,
+    theta: &[f64],
+    prev: &[f64],
+    targets: &[Target],
+    w: Weights,
+    buf: &mut Vec<DVec3>,
+) -> Vec<f64> {
     chain_points(c, theta, targets, buf);
-    let mut r = Vec::with_capacity(targets.len() * 3 + theta.len());
-    for (p, t) in buf.iter().zip(targets) {
-        let d = *p - t.pos;
-        r.extend_from_slice(&[d.x, d.y, d.z]);
+    let mut r = Vec::with_capacity(targets.len() * 3 + theta.len() + 1);
+    if w.directions {
+        // Chords between consecutive attached points (targets are sorted by segment; the
+        // first starts at the knuckle marker, else at the rig's knuckle).
+        let head0 = c.frames(theta)[0].w_axis.truncate();
+        let mut pm = head0;
+        let mut pt = if targets.first().is_some_and(|t| t.seg == 0) { targets[0].pos } else { head0 };
+        let mut prev_seg = 0;
+        for (p, t) in buf.iter().zip(targets) {
+            if t.seg == 0 {
+                continue;
+            }
+            let dm = *p - pm;
+            let chord = t.pos - pt;
+            let dt = chord.normalize_or_zero();
+            if dt == DVec3::ZERO {
+                continue;
+            }
+            let d = dm - dm.length() * dt;
+            r.extend_from_slice(&[d.x, d.y, d.z]);
+            if t.seg - prev_seg > 1 {
+                // A chord across a joint: its length depends on the joint, so match it too.
+                r.push(dm.length() - chord.length());
+            }
+            pm = *p;
+            pt = t.pos;
+            prev_seg = t.seg;
+        }
+    } else {
+        for (p, t) in buf.iter().zip(targets) {
+            if t.seg == 0 {
+                continue;
+            }
+            let d = *p - t.pos;
+            r.extend_from_slice(&[d.x, d.y, d.z]);
+        }
     }
     for (a, b) in theta.iter().zip(prev) {
         r.push(w.smooth * (a - b));
@@ -500,6 +655,7 @@ fn residuals(c: &Chain, theta: &[f64], prev: &[f64], targets: &[Target], w: Weig
 struct Weights {
     smooth: f64,
     coupling: f64,
+    directions: bool,
 }
 
 /// Levenberg–Marquardt with box limits (projected steps).
@@ -557,7 +713,8 @@ fn solve_chain(c: &Chain, theta: &mut [f64], targets: &[Target], w: Weights, ite
             let rc = residuals(c, &cand, &prev, targets, w, &mut buf);
             let cc: f64 = rc.iter().map(|v| v * v).sum();
             if cc < cost {
-                let moved: f64 = cand.iter().zip(theta.iter()).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+                let moved: f64 =
+                    cand.iter().zip(theta.iter()).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
                 theta.copy_from_slice(&cand);
                 r = rc;
                 cost = cc;
@@ -574,7 +731,13 @@ fn solve_chain(c: &Chain, theta: &mut [f64], targets: &[Target], w: Weights, ite
 }
 
 /// Fits one hand of `ch` to the markers of `take` placed by `layout`.
-pub fn fit_hand(ch: &Character, take: &Take, layout: &HandLayout, opts: &FitOptions, work: Work) -> Result<HandFit, RigError> {
+pub fn fit_hand(
+    ch: &Character,
+    take: &Take,
+    layout: &HandLayout,
+    opts: &FitOptions,
+    work: Work,
+) -> Result<HandFit, RigError> {
     let side = layout.side;
     let hand = ch.hand(side).ok_or_else(|| RigError::NoHand {
         side,
@@ -586,23 +749,77 @@ pub fn fit_hand(ch: &Character, take: &Take, layout: &HandLayout, opts: &FitOpti
         return Err(FitError::EmptyTake.into());
     }
     let (chains, geom) = prepare(ch, hand);
+    let chirality = capture_chirality(take, layout);
+    let mirrored = match opts.mirror {
+        Mirror::Never => false,
+        Mirror::Always => true,
+        Mirror::Auto => chirality.is_some_and(|c| c < -MIRROR_MARGIN_MM),
+    };
+    let mirrored_take;
+    let take = if mirrored {
+        let mut t = take.clone();
+        for f in 0..t.n_frames() {
+            for m in 0..t.n_markers() {
+                if let Some(p) = t.get(f, m) {
+                    t.set(f, m, glam::Vec3::new(-p.x, p.y, p.z));
+                }
+            }
+        }
+        mirrored_take = t;
+        &mirrored_take
+    } else {
+        take
+    };
 
     // Attachments.
     let mut atts = Vec::new();
     let mut chain_of = Vec::new(); // (finger index, segment) for finger markers
     for (name, place) in &layout.places {
-        let Some((bone, offset, rigid, seg)) = default_attachment(hand, &chains, &geom, *place) else { continue };
+        let Some((bone, offset, rigid, seg)) = default_attachment(hand, &chains, &geom, *place) else {
+            continue;
+        };
         let marker_index =
             take.marker_index(name).ok_or_else(|| FitError::MissingMarker { name: name.clone() })?;
-        atts.push(Attachment { marker: name.clone(), marker_index, place: *place, bone, offset: offset.to_array(), rigid });
+        atts.push(Attachment {
+            marker: name.clone(),
+            marker_index,
+            place: *place,
+            bone,
+            offset: offset.to_array(),
+            rigid,
+        });
         chain_of.push(seg);
+    }
+    // Drop finger markers that sit on a lower joint's marker (ManipNet's End Sites have zero
+    // offset: the "tip" is the DIP joint).
+    let mut dropped = Vec::new();
+    let mut k = 0;
+    while k < atts.len() {
+        let coincides = match atts[k].place {
+            Place::Finger { finger, joint } if joint >= 1 => atts.iter().find(|b| {
+                matches!(b.place, Place::Finger { finger: f2, joint: j2 } if f2 == finger && j2 < joint)
+                    && median_distance_mm(take, atts[k].marker_index, b.marker_index)
+                        .is_some_and(|d| d < COINCIDE_MM)
+            }),
+            _ => None,
+        };
+        if let Some(b) = coincides {
+            dropped.push((atts[k].marker.clone(), b.marker.clone()));
+            atts.remove(k);
+            chain_of.remove(k);
+        } else {
+            k += 1;
+        }
     }
     if atts.is_empty() {
         return Err(FitError::NoAttachableMarkers { side }.into());
     }
     let rigid: Vec<usize> = (0..atts.len()).filter(|&i| atts[i].rigid).collect();
     if rigid.len() < 3 {
-        return Err(FitError::TooFewRigidMarkers { found: rigid.iter().map(|&i| atts[i].marker.clone()).collect() }.into());
+        return Err(FitError::TooFewRigidMarkers {
+            found: rigid.iter().map(|&i| atts[i].marker.clone()).collect(),
+        }
+        .into());
     }
     // Hand-frame rest positions of the rigid attachment points.
     let rigid_point = |a: &Attachment| -> DVec3 {
@@ -634,7 +851,8 @@ pub fn fit_hand(ch: &Character, take: &Take, layout: &HandLayout, opts: &FitOpti
     if ok == 0 {
         return Err(FitError::NoAlignableFrame.into());
     }
-    let mut scales: Vec<f64> = first.iter().flatten().map(|a| a.0).filter(|s| s.is_finite() && *s > 0.0).collect();
+    let mut scales: Vec<f64> =
+        first.iter().flatten().map(|a| a.0).filter(|s| s.is_finite() && *s > 0.0).collect();
     scales.sort_by(f64::total_cmp);
     let mut scale = scales[scales.len() / 2];
     let (mut aligns, _) = align_all(&model, Some(scale));
@@ -653,7 +871,8 @@ pub fn fit_hand(ch: &Character, take: &Take, layout: &HandLayout, opts: &FitOpti
                 }
             }
         }
-        let mean: Vec<DVec3> = (0..rigid.len()).map(|k| if cnt[k] > 0 { sum[k] / cnt[k] as f64 } else { model[k] }).collect();
+        let mean: Vec<DVec3> =
+            (0..rigid.len()).map(|k| if cnt[k] > 0 { sum[k] / cnt[k] as f64 } else { model[k] }).collect();
         if let Some((s2, r2, t2)) = umeyama(&mean, &default_model, None) {
             model = mean.iter().map(|p| s2 * (r2 * *p) + t2).collect();
             scale *= s2;
@@ -691,7 +910,12 @@ pub fn fit_hand(ch: &Character, take: &Take, layout: &HandLayout, opts: &FitOpti
         .par_iter()
         .enumerate()
         .map(|(fi, c)| {
-            let mine: Vec<usize> = (0..atts.len()).filter(|&i| matches!(chain_of[i], Some((f, _)) if f == fi)).collect();
+            let mine: Vec<usize> =
+                (0..atts.len()).filter(|&i| matches!(chain_of[i], Some((f, _)) if f == fi)).collect();
+            let knuckle = atts
+                .iter()
+                .find(|a| matches!(a.place, Place::Finger { finger, joint: 0 } if finger == FINGERS[fi]))
+                .map(|a| a.marker_index);
             let mut theta = vec![0.0; c.n_dof()];
             let mut rots = Vec::with_capacity(frames);
             let mut pts = Vec::with_capacity(frames);
@@ -703,20 +927,37 @@ pub fn fit_hand(ch: &Character, take: &Take, layout: &HandLayout, opts: &FitOpti
                     work.report(d as f32 / total as f32);
                 }
                 let (s, r, t) = aligns[f];
-                let targets: Vec<Target> = mine
+                let mut targets: Vec<Target> = mine
                     .iter()
                     .filter_map(|&i| {
                         let p = take.get(f, atts[i].marker_index)?;
-                        Some(Target { seg: chain_of[i].expect("finger marker").1, pos: s * (r * p.as_dvec3()) + t })
+                        Some(Target {
+                            seg: chain_of[i].expect("finger marker").1,
+                            pos: s * (r * p.as_dvec3()) + t,
+                        })
                     })
                     .collect();
                 if !targets.is_empty() {
-                    let has_dip = targets.iter().any(|t| t.seg == 2);
-                    let w = Weights { smooth: w_smooth, coupling: if has_dip { 0.0 } else { w_coupling } };
+                    if let Some(p) = knuckle.and_then(|k| take.get(f, k)) {
+                        targets.push(Target { seg: 0, pos: s * (r * p.as_dvec3()) + t });
+                    }
+                    targets.sort_by_key(|t| t.seg);
+                    // The DIP angle is unobserved without a tip marker, and the chain is
+                    // under-determined with fewer than two of PIP / DIP / tip.
+                    let has_tip = targets.iter().any(|t| t.seg == 3);
+                    let distal = targets.iter().filter(|t| t.seg >= 1).count();
+                    let w = Weights {
+                        smooth: w_smooth,
+                        coupling: if has_tip && distal >= 2 { 0.0 } else { w_coupling },
+                        directions: opts.objective == Objective::Directions,
+                    };
                     solve_chain(c, &mut theta, &targets, w, opts.max_iters);
                 }
                 rots.push(c.rotations(&theta));
-                let all: Vec<Target> = mine.iter().map(|&i| Target { seg: chain_of[i].expect("finger").1, pos: DVec3::ZERO }).collect();
+                let all: Vec<Target> = mine
+                    .iter()
+                    .map(|&i| Target { seg: chain_of[i].expect("finger").1, pos: DVec3::ZERO })
+                    .collect();
                 chain_points(c, &theta, &all, &mut buf);
                 pts.push(buf.clone());
             }
@@ -731,7 +972,8 @@ pub fn fit_hand(ch: &Character, take: &Take, layout: &HandLayout, opts: &FitOpti
     // Residuals over every attached marker (rigid ones through their fixed attachment).
     let mut fitted_pos: Vec<Vec<Option<DVec3>>> = vec![vec![None; atts.len()]; frames];
     for (fi, (_, pts)) in per_chain.iter().enumerate() {
-        let mine: Vec<usize> = (0..atts.len()).filter(|&i| matches!(chain_of[i], Some((f, _)) if f == fi)).collect();
+        let mine: Vec<usize> =
+            (0..atts.len()).filter(|&i| matches!(chain_of[i], Some((f, _)) if f == fi)).collect();
         for f in 0..frames {
             for (k, &i) in mine.iter().enumerate() {
                 fitted_pos[f][i] = Some(pts[f][k]);
@@ -739,11 +981,13 @@ pub fn fit_hand(ch: &Character, take: &Take, layout: &HandLayout, opts: &FitOpti
         }
     }
     for &i in &rigid {
-        let p = dmat(ch.rest_relative(hand.hand, atts[i].bone)).transform_point3(DVec3::from_array(atts[i].offset));
+        let p = dmat(ch.rest_relative(hand.hand, atts[i].bone))
+            .transform_point3(DVec3::from_array(atts[i].offset));
         for row in fitted_pos.iter_mut() {
             row[i] = Some(p);
         }
     }
+    let mut per_marker = vec![(0.0f64, 0usize); atts.len()];
     let residual_mm: Vec<Option<f32>> = (0..frames)
         .map(|f| {
             let (s, r, t) = aligns[f];
@@ -751,13 +995,18 @@ pub fn fit_hand(ch: &Character, take: &Take, layout: &HandLayout, opts: &FitOpti
             let mut n = 0;
             for (i, a) in atts.iter().enumerate() {
                 if let (Some(p), Some(q)) = (take.get(f, a.marker_index), fitted_pos[f][i]) {
-                    sum += ((s * (r * p.as_dvec3()) + t) - q).length_squared();
+                    let d2 = ((s * (r * p.as_dvec3()) + t) - q).length_squared();
+                    sum += d2;
                     n += 1;
+                    per_marker[i].0 += d2.sqrt() / s;
+                    per_marker[i].1 += 1;
                 }
             }
             (n > 0).then(|| ((sum / n as f64).sqrt() / s) as f32)
         })
         .collect();
+    let marker_residual_mm =
+        per_marker.iter().map(|(s, n)| if *n > 0 { (*s / *n as f64) as f32 } else { f32::NAN }).collect();
 
     let mut bones = Vec::new();
     let mut rotations = Vec::new();
@@ -772,7 +1021,20 @@ pub fn fit_hand(ch: &Character, take: &Take, layout: &HandLayout, opts: &FitOpti
     }
     let _ = finger_key;
     work.report(1.0);
-    Ok(HandFit { side, rate_hz: take.rate_hz, bones, rotations, residual_mm, scale_rig_per_mm: scale, attachments: atts, held_frames: held })
+    Ok(HandFit {
+        side,
+        rate_hz: take.rate_hz,
+        bones,
+        rotations,
+        residual_mm,
+        scale_rig_per_mm: scale,
+        attachments: atts,
+        held_frames: held,
+        marker_residual_mm,
+        mirrored,
+        chirality_mm: chirality,
+        dropped,
+    })
 }
 
 /// Flips quaternion signs so consecutive keys are in the same hemisphere.
@@ -797,8 +1059,12 @@ mod tests {
     #[test]
     fn umeyama_recovers_a_similarity() {
         let r = DQuat::from_euler(glam::EulerRot::XYZ, 0.3, -1.1, 2.0);
-        let src: Vec<DVec3> =
-            vec![DVec3::new(0., 0., 0.), DVec3::new(10., 0., 1.), DVec3::new(0., 7., 2.), DVec3::new(3., 4., -5.)];
+        let src: Vec<DVec3> = vec![
+            DVec3::new(0., 0., 0.),
+            DVec3::new(10., 0., 1.),
+            DVec3::new(0., 7., 2.),
+            DVec3::new(3., 4., -5.),
+        ];
         let dst: Vec<DVec3> = src.iter().map(|p| 0.05 * (r * *p) + DVec3::new(1., 2., 3.)).collect();
         let (s, q, t) = umeyama(&src, &dst, None).unwrap();
         assert!((s - 0.05).abs() < 1e-9, "{s}");

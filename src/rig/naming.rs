@@ -382,9 +382,14 @@ fn detect_with(g: &Graph, conv: Convention) -> Result<BTreeMap<u8, HandBones>, N
             return Err(NamingError::Incomplete { side, missing });
         }
         let roots: Vec<usize> = fb.iter().map(|f| f.bones[0]).collect();
-        let named = hands.get(&key).and_then(|h| h.iter().copied().find(|&h| roots.iter().all(|&r| g.is_ancestor(h, r))));
+        let named = hands
+            .get(&key)
+            .and_then(|h| h.iter().copied().find(|&h| roots.iter().all(|&r| g.is_ancestor(h, r))));
         let Some(hand) = named.or_else(|| g.common_ancestor(&roots)) else {
-            return Err(NamingError::Incomplete { side, missing: vec!["a hand bone above the fingers".into()] });
+            return Err(NamingError::Incomplete {
+                side,
+                missing: vec!["a hand bone above the fingers".into()],
+            });
         };
         out.insert(key, HandBones { side, hand, fingers: fb, convention: conv });
     }
@@ -448,7 +453,8 @@ pub struct SideMapping {
 impl MappingFile {
     /// Reads JSON (`.json`) or TOML (anything else that parses as TOML).
     pub fn parse(text: &str, path: &Path) -> Result<MappingFile, NamingError> {
-        let is_json = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("json")) || text.trim_start().starts_with('{');
+        let is_json = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("json"))
+            || text.trim_start().starts_with('{');
         if is_json {
             serde_json::from_str(text).map_err(|e| NamingError::Mapping { message: e.to_string() })
         } else {
@@ -471,7 +477,11 @@ impl MappingFile {
             for (f, names) in FINGERS.iter().zip([&m.thumb, &m.index, &m.middle, &m.ring, &m.pinky]) {
                 if !(3..=4).contains(&names.len()) {
                     return Err(NamingError::Mapping {
-                        message: format!("{side:?} {} needs 3 bone names (or 4 with a tip), got {}", finger_key(*f), names.len()),
+                        message: format!(
+                            "{side:?} {} needs 3 bone names (or 4 with a tip), got {}",
+                            finger_key(*f),
+                            names.len()
+                        ),
                     });
                 }
                 let idx = names.iter().map(|n| find(n)).collect::<Result<Vec<_>, _>>()?;

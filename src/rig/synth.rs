@@ -77,7 +77,10 @@ pub fn bone_name(o: &SynthOptions, side: Side, finger: Finger, seg: usize) -> St
     };
     match o.convention {
         Convention::Mixamo => format!("{}{cap}Hand{cap_f}{}", o.prefix, seg + 1),
-        Convention::Rigify if seg == 3 => format!("DEF-{}.03.{one}_end", if finger == Finger::Thumb { "thumb".into() } else { format!("f_{key}") }),
+        Convention::Rigify if seg == 3 => format!(
+            "DEF-{}.03.{one}_end",
+            if finger == Finger::Thumb { "thumb".into() } else { format!("f_{key}") }
+        ),
         Convention::Rigify if finger == Finger::Thumb => format!("DEF-thumb.0{}.{one}", seg + 1),
         Convention::Rigify => format!("DEF-f_{key}.0{}.{one}", seg + 1),
         Convention::Vrm => {
@@ -100,7 +103,9 @@ pub fn bone_name(o: &SynthOptions, side: Side, finger: Finger, seg: usize) -> St
 /// unit direction and the three segment lengths (the tip is at the end of the third).
 pub fn left_finger_geometry(f: Finger) -> (Vec3, Vec3, [f32; 3]) {
     match f {
-        Finger::Thumb => (Vec3::new(0.025, -0.01, 0.025), Vec3::new(1.0, 0.0, 1.0).normalize(), [0.045, 0.035, 0.028]),
+        Finger::Thumb => {
+            (Vec3::new(0.025, -0.01, 0.025), Vec3::new(1.0, 0.0, 1.0).normalize(), [0.045, 0.035, 0.028])
+        }
         Finger::Index => (Vec3::new(0.095, 0.0, 0.03), Vec3::X, [0.045, 0.027, 0.022]),
         Finger::Middle => (Vec3::new(0.1, 0.0, 0.01), Vec3::X, [0.05, 0.031, 0.024]),
         Finger::Ring => (Vec3::new(0.095, 0.0, -0.01), Vec3::X, [0.046, 0.029, 0.023]),
@@ -127,7 +132,8 @@ impl Builder {
         });
         self.parent.push(parent);
         if let Some(p) = parent {
-            let c = self.nodes[p].as_object_mut().expect("object").entry("children").or_insert_with(|| json!([]));
+            let c =
+                self.nodes[p].as_object_mut().expect("object").entry("children").or_insert_with(|| json!([]));
             c.as_array_mut().expect("array").push(json!(i));
         }
         i
@@ -135,7 +141,11 @@ impl Builder {
 }
 
 fn skeleton(b: &mut Builder, o: &SynthOptions, root: usize, x_offset: f32) -> (Vec<usize>, Vec<usize>) {
-    let hips = b.add(Some(root), if o.convention == Convention::Mixamo { format!("{}Hips", o.prefix) } else { "Hips".into() }, Vec3::new(x_offset, 1.0, 0.0));
+    let hips = b.add(
+        Some(root),
+        if o.convention == Convention::Mixamo { format!("{}Hips", o.prefix) } else { "Hips".into() },
+        Vec3::new(x_offset, 1.0, 0.0),
+    );
     let mut joints = vec![hips];
     let mut hands = Vec::new();
     for side in [Side::Left, Side::Right] {
@@ -144,7 +154,11 @@ fn skeleton(b: &mut Builder, o: &SynthOptions, root: usize, x_offset: f32) -> (V
             (Convention::Unreal, Side::Left) => "upperarm_l".to_string(),
             (Convention::Unreal, Side::Right) => "upperarm_r".to_string(),
             (Convention::Vrm, _) => format!("{}UpperArm", side_words(side).1),
-            _ => format!("{}{}Arm", if o.convention == Convention::Mixamo { o.prefix.as_str() } else { "" }, side_words(side).0),
+            _ => format!(
+                "{}{}Arm",
+                if o.convention == Convention::Mixamo { o.prefix.as_str() } else { "" },
+                side_words(side).0
+            ),
         };
         let arm = b.add(Some(hips), arm_name, Vec3::new(0.2 * sx, 0.45, 0.0));
         let hand = b.add(Some(arm), hand_name(o, side), Vec3::new(0.5 * sx, 0.0, 0.0));
@@ -161,7 +175,11 @@ fn skeleton(b: &mut Builder, o: &SynthOptions, root: usize, x_offset: f32) -> (V
             let mut at = head;
             if o.convention == Convention::Rigify && f != Finger::Thumb {
                 // Rigify's palm bones sit between the hand and the fingers.
-                let palm = b.add(Some(hand), format!("DEF-palm.0{}.{}", f as usize, side_words(side).2), Vec3::new(0.01 * sx, 0.0, head.z));
+                let palm = b.add(
+                    Some(hand),
+                    format!("DEF-palm.0{}.{}", f as usize, side_words(side).2),
+                    Vec3::new(0.01 * sx, 0.0, head.z),
+                );
                 joints.push(palm);
                 parent = palm;
                 at = head - Vec3::new(0.01 * sx, 0.0, head.z);
@@ -212,7 +230,12 @@ pub fn synth_glb(o: &SynthOptions) -> Vec<u8> {
     let mut meshes = Vec::new();
     for (si, (joints, hands)) in skeletons.iter().enumerate() {
         let ibm: Vec<f32> = joints.iter().flat_map(|&j| b.rest[j].inverse().to_cols_array()).collect();
-        let ibm_acc = push(&mut bin, &f32s(&ibm), json!({"componentType": 5126, "count": joints.len(), "type": "MAT4"}), None);
+        let ibm_acc = push(
+            &mut bin,
+            &f32s(&ibm),
+            json!({"componentType": 5126, "count": joints.len(), "type": "MAT4"}),
+            None,
+        );
         skins.push(json!({"name": format!("skin{si}"), "joints": joints, "inverseBindMatrices": ibm_acc, "skeleton": joints[0]}));
         // One skinned triangle at each hand.
         let mut pos = Vec::new();
@@ -225,13 +248,27 @@ pub fn synth_glb(o: &SynthOptions) -> Vec<u8> {
                 jts.extend([ji, 0, 0, 0]);
             }
         }
-        let mn = pos.chunks(3).fold([f32::INFINITY; 3], |m, p| [m[0].min(p[0]), m[1].min(p[1]), m[2].min(p[2])]);
-        let mx = pos.chunks(3).fold([f32::NEG_INFINITY; 3], |m, p| [m[0].max(p[0]), m[1].max(p[1]), m[2].max(p[2])]);
+        let mn =
+            pos.chunks(3).fold([f32::INFINITY; 3], |m, p| [m[0].min(p[0]), m[1].min(p[1]), m[2].min(p[2])]);
+        let mx = pos
+            .chunks(3)
+            .fold([f32::NEG_INFINITY; 3], |m, p| [m[0].max(p[0]), m[1].max(p[1]), m[2].max(p[2])]);
         let n = pos.len() / 3;
-        let pa = push(&mut bin, &f32s(&pos), json!({"componentType": 5126, "count": n, "type": "VEC3", "min": mn, "max": mx}), Some(34962));
-        let ja = push(&mut bin, &jts, json!({"componentType": 5121, "count": n, "type": "VEC4"}), Some(34962));
+        let pa = push(
+            &mut bin,
+            &f32s(&pos),
+            json!({"componentType": 5126, "count": n, "type": "VEC3", "min": mn, "max": mx}),
+            Some(34962),
+        );
+        let ja =
+            push(&mut bin, &jts, json!({"componentType": 5121, "count": n, "type": "VEC4"}), Some(34962));
         let w: Vec<f32> = (0..n).flat_map(|_| [1.0, 0.0, 0.0, 0.0]).collect();
-        let wa = push(&mut bin, &f32s(&w), json!({"componentType": 5126, "count": n, "type": "VEC4"}), Some(34962));
+        let wa = push(
+            &mut bin,
+            &f32s(&w),
+            json!({"componentType": 5126, "count": n, "type": "VEC4"}),
+            Some(34962),
+        );
         meshes.push(json!({"name": format!("hands{si}"), "primitives": [{"attributes": {"POSITION": pa, "JOINTS_0": ja, "WEIGHTS_0": wa}, "material": 0}]}));
     }
     let mut nodes = b.nodes.clone();
@@ -245,25 +282,43 @@ pub fn synth_glb(o: &SynthOptions) -> Vec<u8> {
     let mut animations = Vec::new();
     let keys = 31;
     let times: Vec<f32> = (0..keys).map(|i| i as f32 / 30.0).collect();
-    let ta = push(&mut bin, &f32s(&times), json!({"componentType": 5126, "count": keys, "type": "SCALAR", "min": [0.0], "max": [1.0]}), None);
+    let ta = push(
+        &mut bin,
+        &f32s(&times),
+        json!({"componentType": 5126, "count": keys, "type": "SCALAR", "min": [0.0], "max": [1.0]}),
+        None,
+    );
     let (lhand, hips) = (skeletons[0].1[0], skeletons[0].0[0]);
-    let rots: Vec<f32> = times.iter().flat_map(|t| Quat::from_rotation_x((t * 6.0).sin() * 0.5).to_array()).collect();
-    let ra = push(&mut bin, &f32s(&rots), json!({"componentType": 5126, "count": keys, "type": "VEC4"}), None);
+    let rots: Vec<f32> =
+        times.iter().flat_map(|t| Quat::from_rotation_x((t * 6.0).sin() * 0.5).to_array()).collect();
+    let ra =
+        push(&mut bin, &f32s(&rots), json!({"componentType": 5126, "count": keys, "type": "VEC4"}), None);
     let trans: Vec<f32> = times.iter().flat_map(|t| [0.0, 1.0 + 0.05 * (t * 6.0).sin(), *t * 0.5]).collect();
-    let tra = push(&mut bin, &f32s(&trans), json!({"componentType": 5126, "count": keys, "type": "VEC3"}), None);
+    let tra =
+        push(&mut bin, &f32s(&trans), json!({"componentType": 5126, "count": keys, "type": "VEC3"}), None);
     animations.push(json!({"name": "wave", "samplers": [
         {"input": ta, "output": ra, "interpolation": "LINEAR"}, {"input": ta, "output": tra, "interpolation": "LINEAR"}],
         "channels": [{"sampler": 0, "target": {"node": lhand, "path": "rotation"}}, {"sampler": 1, "target": {"node": hips, "path": "translation"}}]}));
     for (name, rate, tracks) in &o.animations {
         let n = tracks.first().map_or(0, |t| t.1.len());
         let times: Vec<f32> = (0..n).map(|i| (i as f64 / rate) as f32).collect();
-        let ta = push(&mut bin, &f32s(&times), json!({"componentType": 5126, "count": n, "type": "SCALAR", "min": [times[0]], "max": [times[n - 1]]}), None);
+        let ta = push(
+            &mut bin,
+            &f32s(&times),
+            json!({"componentType": 5126, "count": n, "type": "SCALAR", "min": [times[0]], "max": [times[n - 1]]}),
+            None,
+        );
         let mut samplers = Vec::new();
         let mut channels = Vec::new();
         for (node, q) in tracks {
             let Some(ni) = b.names.iter().position(|x| x == node) else { continue };
             let v: Vec<f32> = q.iter().flat_map(|q| q.to_array()).collect();
-            let oa = push(&mut bin, &f32s(&v), json!({"componentType": 5126, "count": q.len(), "type": "VEC4"}), None);
+            let oa = push(
+                &mut bin,
+                &f32s(&v),
+                json!({"componentType": 5126, "count": q.len(), "type": "VEC4"}),
+                None,
+            );
             samplers.push(json!({"input": ta, "output": oa, "interpolation": "LINEAR"}));
             channels.push(json!({"sampler": samplers.len() - 1, "target": {"node": ni, "path": "rotation"}}));
         }
