@@ -705,3 +705,154 @@ fn manipnet_take_fits_xbot_and_exports() {
         assert_eq!(errors, 0, "{text}");
     }
 }
+
+// ---------------------------------------------------------------- command line
+
+fn manipnet_name(f: Finger, j: u8) -> String {
+    match (f, j) {
+        (Finger::Thumb, 0) => "THUMB_CMC_FE".into(),
+        (Finger::Thumb, 1) => "THUMB_MCP_FE".into(),
+        (Finger::Thumb, 2) => "THUMB_IP_FE".into(),
+        (Finger::Thumb, _) => "THUMB_IP_FE_end".into(),
+        (f, 0) => format!("{}_MCP", finger_key(f).to_uppercase()),
+        (f, 1) => format!("{}_PIP_FE", finger_key(f).to_uppercase()),
+        (f, 2) => format!("{}_DIP_FE", finger_key(f).to_uppercase()),
+        (f, _) => format!("{}_DIP_FE_end", finger_key(f).to_uppercase()),
+    }
+}
+
+/// The virtual joint markers renamed as a ManipNet BVH names them (plus `THUMB_CMC_AA`).
+fn manipnet_take(take: &Take) -> Take {
+    let mut names: Vec<String> = take
+        .markers
+        .iter()
+        .map(|n| {
+            if n == "WRIST" {
+                return n.clone();
+            }
+            let (f, j) = n.split_once('_').unwrap();
+            let f = FINGERS.iter().copied().find(|x| finger_key(*x).to_uppercase() == f).unwrap();
+            manipnet_name(f, j.parse().unwrap())
+        })
+        .collect();
+    names.push("THUMB_CMC_AA".into());
+    let cmc = take.marker_index("THUMB_0").unwrap();
+    let frames = (0..take.n_frames())
+        .map(|f| {
+            let mut row: Vec<Option<Vec3>> = (0..take.n_markers()).map(|m| take.get(f, m)).collect();
+            row.push(take.get(f, cmc));
+            row
+        })
+        .collect();
+    Take::from_mm(names, take.rate_hz, frames).unwrap()
+}
+
+fn run_cli(args: &[&str]) -> std::process::Output {
+    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(".ci/gltf-validate.mjs");
+    std::process::Command::new(env!("CARGO_BIN_EXE_handover"))
+        .args(args)
+        .env("HANDOVER_GLTF_VALIDATOR", script)
+        .output()
+        .expect("the handover binary runs")
+}
+
+#[test]
+fn cli_fit_json_reports_mapping_residuals_and_validator() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = write_tmp(dir.path(), "rig.glb", &synth_glb(&SynthOptions::default()));
+    let ch = Character::load(&input).unwrap();
+    let truth = synth_truth(&ch, Side::Left, 40);
+    let (take, _) = virtual_take(&ch, Side::Left, &truth, Markers::Joints, 1.0);
+    let trc = dir.path().join("take.trc");
+    handover::io::trc::write(&manipnet_take(&take), &trc).unwrap();
+    let out = dir.path().join("out.glb");
+    let s = |p: &Path| p.to_str().unwrap().to_string();
+    let o = run_cli(&[
+        "fit",
+        "--character",
+        &s(&input),
+        "--markers",
+        &s(&trc),
+        "--hand",
+        "L",
+        "--name",
+        "hands",
+        "--out",
+        &s(&out),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["mapping"][0]["convention"], "mixamo");
+    assert_eq!(v["mapping"][0]["fingers"][1]["bones"][0], "mixamorig:LeftHandIndex1");
+    let h = &v["hands"][0];
+    assert_eq!(h["layout"], "manipnet");
+    assert_eq!(h["mirrored"], false);
+    assert!(h["residual_mm_mean"].as_f64().unwrap() < 0.5, "{h}");
+    assert_eq!(v["export"]["channels"], 15);
+    assert_eq!(v["export"]["animation"], "hands");
+    if validator().is_some() {
+        assert_eq!(v["validator"]["errors"], 0, "{}", v["validator"]);
+    }
+    let back = Character::load(&out).unwrap();
+    assert_eq!(back.animations[back.animation_index("hands").unwrap()].channels.len(), 15);
+    // Refusing to overwrite the input: one line, non-zero exit.
+    let o = run_cli(&["fit", "--character", &s(&input), "--markers", &s(&trc), "--out", &s(&input)]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("refusing to overwrite") && err.trim().lines().count() == 1, "{err}");
+}
+
+#[test]
+fn cli_handover_one_shot_on_manipnet_and_xbot() {
+    let (Some(a), Some(b), Some(test), Some(xbot)) = (
+        shared_data("bvh/manipnet_hands/cube_med2_leftHand.bvh"),
+        shared_data("bvh/manipnet_hands/mug1_leftHand.bvh"),
+        shared_data("bvh/manipnet_hands/cup1_leftHand.bvh"),
+        shared_data("gltf/threejs_Xbot.glb"),
+    ) else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let s = |p: &Path| p.to_str().unwrap().to_string();
+    let db = dir.path().join("left.db");
+    let o = run_cli(&["build-db", "--corpus", &s(&a), &s(&b), "--p", "200", "--out", &s(&db), "--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = dir.path().join("out.glb");
+    let o = run_cli(&[
+        "handover",
+        "--db",
+        &s(&db),
+        "--input",
+        &s(&test),
+        "--set",
+        "THUMB_IP_FE,INDEX_DIP_FE,RING_DIP_FE",
+        "--character",
+        &s(&xbot),
+        "--out",
+        &s(&out),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    eprintln!(
+        "handover one-shot: reconstruct {} ; fit residual mean {} max {} mm",
+        v["reconstruct"], v["hands"][0]["residual_mm_mean"], v["hands"][0]["residual_mm_max"]
+    );
+    assert!(v["hands"][0]["residual_mm_mean"].as_f64().unwrap() < 12.0);
+    if validator().is_some() {
+        assert_eq!(v["validator"]["errors"], 0, "{}", v["validator"]);
+    }
+    let ch = Character::load(&xbot).unwrap();
+    let back = Character::load(&out).unwrap();
+    let fingers = back.animations.iter().find(|a| a.name.as_deref() == Some("fingers")).unwrap();
+    let left = back.hand(Side::Left).unwrap().chain_bones();
+    assert_eq!(fingers.channels.len(), 15);
+    assert!(
+        left.iter().all(|b| fingers.channels.iter().any(|c| c.node == *b && c.path == ChannelPath::Rotation))
+    );
+    for a in &ch.animations {
+        let b = back.animations.iter().find(|x| x.name == a.name).unwrap();
+        assert_eq!(a.channels.len(), b.channels.len(), "{:?} keeps its channels", a.name);
+    }
+}

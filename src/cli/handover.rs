@@ -105,14 +105,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             r.set.join(","),
             r.db.display(),
             r.filter_width,
-            r.error_mm_mean.map(|e| format!(", error {e:.2} mm against the input's own markers")).unwrap_or_default()
+            r.error_mm_mean
+                .map(|e| format!(", error {e:.2} mm against the input's own markers"))
+                .unwrap_or_default()
         );
         print_text(&report.fit);
     }
     if let Some(v) = &report.fit.validator
         && v["errors"].as_u64().unwrap_or(0) > 0
     {
-        anyhow::bail!("the glTF-Validator found {} errors in {}", v["errors"], report.fit.export.out.display());
+        anyhow::bail!(
+            "the glTF-Validator found {} errors in {}",
+            v["errors"],
+            report.fit.export.out.display()
+        );
     }
     Ok(())
 }
