@@ -21,7 +21,8 @@
 //!
 //! Per frame a gesture target (open, relaxed, fist, point, pinch, grasp; held 0.8–2.5 s, blended
 //! with a smoothstep over 0.25–0.6 s) plus three synergy signals (sums of three sinusoids,
-//! 0.08–0.6 Hz) mapped to the 20 degrees of freedom through a seeded loading matrix, squashed
+//! 0.08–0.6 Hz) mapped to the 20 degrees of freedom through a seeded loading matrix and an
+//! independent sum of sinusoids per degree of freedom (0.15–1 Hz, smaller), squashed
 //! by `tanh` into each joint's anatomical range (so ranges hold by construction, never by
 //! clipping). Distal joints follow their middle joint (DIP ≈ 0.75 PIP). The wrist wanders
 //! ±10–15 cm and turns up to ±60° (sums of sinusoids). Markers are exact forward kinematics
@@ -334,7 +335,7 @@ pub fn hand_motion(skeleton: &HandSkeleton, seed: u64, seconds: f64) -> HandMoti
         row[1] = if kind == 1 { rng.range(0.3, 0.6) } else { 0.25 * radial * rng.range(0.5, 1.0) };
         row[2] = if finger == 0 { rng.range(0.6, 1.0) } else { rng.range(-0.2, 0.2) };
     }
-    let jitter: Vec<Wave> = (0..N_DOF).map(|_| Wave::new(&mut rng, 2, 0.3, 1.2)).collect();
+    let jitter: Vec<Wave> = (0..N_DOF).map(|_| Wave::new(&mut rng, 3, 0.15, 1.0)).collect();
     let wrist_pos: Vec<Wave> = (0..3).map(|_| Wave::new(&mut rng, 3, 0.05, 0.35)).collect();
     let wrist_rot: Vec<Wave> = (0..3).map(|_| Wave::new(&mut rng, 3, 0.04, 0.3)).collect();
     let centre = Vec3::new(250.0, 1100.0, 250.0);
@@ -357,7 +358,7 @@ pub fn hand_motion(skeleton: &HandSkeleton, seed: u64, seconds: f64) -> HandMoti
         for d in 0..N_DOF {
             let gesture = (1.0 - w) * targets[prev][d] + w * targets[cur][d];
             let syn: f64 = (0..3).map(|i| loading[d][i] * z[i]).sum();
-            n[d] = gesture + 0.12 * syn + 0.04 * jitter[d].at(t);
+            n[d] = gesture + 0.18 * syn + 0.10 * jitter[d].at(t);
         }
         // distal joints follow the middle joint
         for finger in 0..5 {
@@ -461,7 +462,16 @@ pub struct Bone {
     pub rotation: Quat,
 }
 
-/// The mannequin's bones in T-pose, facing +Z, Y up, metres. Hands reuse the demo hand.
+/// A rotation mirrored across the X = 0 plane: turns a left-hand joint rotation of the demo
+/// hand into the matching right-hand one (`mirror_x(q) * (-x, y, z) = mirror of q * (x, y, z)`).
+pub fn mirror_x(q: Quat) -> Quat {
+    Quat::from_xyzw(q.x, -q.y, -q.z, q.w)
+}
+
+/// The mannequin's bones in T-pose, facing +Z, Y up, metres. The hands are the demo hand
+/// (`LeftHand*` bones have the demo joints' offsets and rest rotations, mm → m; the right hand
+/// is its mirror image, see [`mirror_x`]), so demo joint rotations drive the mannequin's
+/// fingers directly.
 pub fn mannequin_bones(hand: &HandSkeleton) -> Vec<Bone> {
     let mut bones: Vec<Bone> = Vec::new();
     let add = |bones: &mut Vec<Bone>, name: &str, parent: Option<usize>, t: [f32; 3]| {
@@ -494,11 +504,7 @@ pub fn mannequin_bones(hand: &HandSkeleton) -> Vec<Bone> {
             };
             let o = joint.offset_mm / 1000.0;
             let r = joint.rest;
-            let (t, q) = if s > 0.0 {
-                (o, r)
-            } else {
-                (Vec3::new(-o.x, o.y, o.z), Quat::from_xyzw(r.x, -r.y, -r.z, r.w))
-            };
+            let (t, q) = if s > 0.0 { (o, r) } else { (Vec3::new(-o.x, o.y, o.z), mirror_x(r)) };
             let name = hand.joints[j].name.replacen("Left", side, 1);
             bones.push(Bone { name, parent: Some(parent), translation: t, rotation: q });
         }
@@ -1098,6 +1104,35 @@ mod tests {
         let back = Mat4::from_cols_array_2d(&ibm[li]) * w;
         assert!(back.abs_diff_eq(Mat4::IDENTITY, 1e-5));
         assert!((w.w_axis.x - 0.71).abs() < 1e-5, "left wrist at x = {}", w.w_axis.x);
+    }
+
+    #[test]
+    fn mannequin_hands_are_the_demo_hand() {
+        let hand = HandSkeleton::left();
+        let bones = mannequin_bones(&hand);
+        let world = world_matrices(&bones);
+        let mut angles = [[30.0f32, 10.0]; 21];
+        angles[0] = [0.0, 0.0]; // the wrist joint is the hand bone itself, not posed here
+        let local = hand.positions((Quat::IDENTITY, Vec3::ZERO), &angles);
+        for (side, sx) in [("Left", 1.0f32), ("Right", -1.0)] {
+            let wrist = bones.iter().position(|b| b.name == format!("{side}Hand")).unwrap();
+            // pose the mannequin's fingers with the demo angles (mirrored for the right hand)
+            let mut posed = bones.clone();
+            for (j, joint) in hand.joints.iter().enumerate().skip(1) {
+                let name = joint.name.replacen("Left", side, 1);
+                let b = posed.iter_mut().find(|b| b.name == name).unwrap();
+                let q = hand.local_rotation(j, angles[j]);
+                b.rotation = if sx > 0.0 { q } else { mirror_x(q) };
+            }
+            let pw = world_matrices(&posed);
+            for (j, joint) in hand.joints.iter().enumerate().skip(1) {
+                let name = joint.name.replacen("Left", side, 1);
+                let b = bones.iter().position(|b| b.name == name).unwrap();
+                let rel = (pw[b].w_axis - world[wrist].w_axis).truncate() * 1000.0;
+                let want = Vec3::new(sx * local[j].x, local[j].y, local[j].z);
+                assert!((rel - want).length() < 1e-3, "{name}: {rel} vs {want}");
+            }
+        }
     }
 
     #[test]

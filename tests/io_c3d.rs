@@ -44,6 +44,22 @@ fn pattern_take(markers: usize, frames: usize, first_frame: i64) -> Take {
     .unwrap()
 }
 
+/// Median of the frame-to-frame steps (mm) of markers present in both frames: small
+/// for real motion, huge when frames are misaligned (a wrong analog skip reads analog words as
+/// points and shifts every later frame).
+fn median_step_mm(t: &Take) -> f32 {
+    let mut steps = Vec::new();
+    for f in 1..t.n_frames() {
+        for m in 0..t.n_markers() {
+            if let (Some(a), Some(b)) = (t.get(f - 1, m), t.get(f, m)) {
+                steps.push(a.distance(b));
+            }
+        }
+    }
+    steps.sort_by(f32::total_cmp);
+    steps[steps.len() / 2]
+}
+
 fn assert_bit_exact(a: &Take, b: &Take) {
     assert_eq!(a.markers, b.markers);
     assert_eq!(a.n_frames(), b.n_frames());
@@ -69,6 +85,10 @@ fn six_encodings_hold_the_same_capture() {
     // A capture of a walking subject: the markers are spread over metres, not near the origin.
     let spread = t0.positions_mm().iter().map(|p| Vec3::from_array(*p).length()).fold(0.0f32, f32::max);
     assert!(spread > 500.0, "{spread}");
+    // 64 analog words follow the 36 points of every frame: skipped, so markers move smoothly.
+    // (walking at 50 Hz: a median step of about 28 mm, 1.4 m/s)
+    let step = median_step_mm(t0);
+    assert!((10.0..50.0).contains(&step), "median step {step} mm");
     // int16 times POINT:SCALE = 0.28118: one quantum. The files do not hold identical numbers:
     // pc_int and sgi_int hold the same int16 words, the three float files the same floats, and
     // dec_int equals the float files, but pc_int/sgi_int differ from dec_int by one quantum in
@@ -111,6 +131,19 @@ fn phoenix_golfswing_reads_despite_format_errors() {
     assert_eq!(t.up_read, UpAxis::Z);
     assert!((t.rate_hz - 107.527).abs() < 0.01, "{}", t.rate_hz);
     assert!(t.present_mask().iter().any(|p| *p));
+    let step = median_step_mm(&t);
+    assert!(step < 10.0, "median step {step} mm");
+    // "Non-Z-up": the file says POINT:Y_SCREEN = +Z, but its data is X-up (x runs from 22 mm,
+    // the club head at the ball, to 2.2 m, the club over the head; y and z span both signs).
+    // The reader follows the parameters; a caller who knows better overrides the raw up axis.
+    let mut raw = c3d::load_raw(&p, Work::none()).unwrap();
+    assert_eq!(raw.up, UpAxis::Z);
+    let xs = raw.pos.iter().zip(&raw.present).filter(|(_, ok)| **ok).map(|(p, _)| p[0]);
+    let (lo, hi) = xs.fold((f32::MAX, f32::MIN), |(lo, hi), x| (lo.min(x), hi.max(x)));
+    assert!(lo > 0.0 && hi > 2000.0, "x from {lo} to {hi}");
+    raw.up = UpAxis::X;
+    let t = Take::from_raw(raw).unwrap();
+    assert!(t.positions_mm().iter().zip(t.present_mask()).all(|(p, ok)| !ok || p[1] > 0.0));
 }
 
 #[test]
@@ -122,6 +155,8 @@ fn corrupt_parameter_section_reads_up_to_the_damage() {
     assert_eq!(t.markers[0], "P1");
     assert_eq!(t.markers[44], "P45");
     assert_eq!(t.rate_hz, 120.0);
+    let step = median_step_mm(&t);
+    assert!(step < 20.0, "median step {step} mm (320 analog words a frame skipped)");
     // Damage before POINT:LABELS (at byte 3332) is an error naming the bad entry's offset.
     let mut bytes = std::fs::read(&p).unwrap();
     bytes[3332 + 1] = 0x11; // the LABELS entry's group id ...
@@ -130,6 +165,13 @@ fn corrupt_parameter_section_reads_up_to_the_damage() {
     let C3dError::BadParameters { problems } = &err else { panic!("{err}") };
     assert_eq!(problems[0].offset, 3332, "{err}");
     assert!(err.to_string().contains("byte 3332"), "{err}");
+    // Damage after the labels but before POINT:UNITS (byte 3869): the unit is unknown, so the
+    // damage is still an error rather than a guess of millimetres.
+    let mut bytes = std::fs::read(&p).unwrap();
+    bytes[3869 + 2] = 0x01;
+    let err = c3d::from_bytes(&bytes).unwrap_err().to_string();
+    assert!(err.contains("byte 3869") && err.contains("POINT:UNITS not found"), "{err}");
+    assert!(!err.contains("LABELS"), "{err}");
 }
 
 #[test]
@@ -141,7 +183,7 @@ fn load_error_is_one_line_naming_file_and_offset() {
     let err = c3d::load(&path).unwrap_err();
     assert!(matches!(err, IoError::C3d { source: C3dError::Truncated { .. }, .. }), "{err}");
     let msg = err.to_string();
-    assert!(!msg.contains('\n') && msg.contains("cut.c3d") && msg.contains("ends at byte"), "{msg}");
+    assert!(!msg.contains('\n') && msg.contains("cut.c3d") && msg.contains("cut short at byte"), "{msg}");
     assert!(msg.ends_with(&path.display().to_string()), "path last: {msg}");
 }
 
@@ -198,6 +240,9 @@ fn writer_never_replaces_its_source_nor_leaves_half_files() {
     let mut odd = pattern_take(1, 2, 1);
     odd.markers[0] = "trailing ".into();
     assert!(matches!(c3d::to_bytes(&odd), Err(C3dError::BadName { index: 0, .. })));
+    let mut fast = pattern_take(1, 2, 1);
+    fast.rate_hz = 1e300;
+    assert!(matches!(c3d::to_bytes(&fast), Err(C3dError::RateTooLarge { .. })));
 }
 
 #[test]
@@ -216,7 +261,7 @@ fn arb_take() -> impl Strategy<Value = Take> {
             (any::<bool>(), prop::array::uniform3(any::<f32>().prop_filter("finite", |v| v.is_finite()))),
             m * f,
         );
-        let names = prop::collection::vec("[A-Za-z0-9_:. -]{0,20}[A-Za-z0-9_]", m);
+        let names = prop::collection::vec("[A-Za-z0-9_:. éß-]{0,20}[A-Za-z0-9_é]", m);
         (names, samples).prop_filter_map("unique names", move |(names, samples)| {
             let (present, pos) = samples.into_iter().unzip();
             Take::from_raw(RawTake {
@@ -240,8 +285,7 @@ fn sample_file() -> Vec<u8> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
-
+    // 256 cases each by default; PROPTEST_CASES=30000 for a longer hunt.
     #[test]
     fn arbitrary_bytes_never_panic(bytes in prop::collection::vec(any::<u8>(), 0..4096), magic in any::<bool>()) {
         let mut bytes = bytes;
@@ -276,4 +320,42 @@ proptest! {
             prop_assert_eq!(p.map(f32::to_bits), q.map(f32::to_bits));
         }
     }
+}
+
+/// Path and size of the large-file measurement (see docs/c3d.md), from the environment.
+fn big_file() -> Option<(PathBuf, usize)> {
+    let path = PathBuf::from(std::env::var_os("HANDOVER_C3D_BIG")?);
+    let mb: usize = std::env::var("HANDOVER_C3D_BIG_MB").ok().and_then(|s| s.parse().ok()).unwrap_or(1000);
+    Some((path, mb))
+}
+
+const BIG_MARKERS: usize = 40;
+
+/// Writes the large measurement file: `HANDOVER_C3D_BIG=/tmp/big.c3d cargo test --release
+/// --no-default-features --test tests -- --ignored --exact io_c3d::big_c3d_generate`.
+#[test]
+#[ignore = "tool for the large-file measurement in docs/c3d.md"]
+fn big_c3d_generate() {
+    let Some((path, mb)) = big_file() else { panic!("set HANDOVER_C3D_BIG") };
+    let frames = mb * 1_000_000 / (BIG_MARKERS * 16);
+    let t = pattern_take(BIG_MARKERS, frames, 1);
+    c3d::write(&t, &path).unwrap();
+    assert!(std::fs::metadata(&path).unwrap().len() >= (frames * BIG_MARKERS * 16) as u64);
+}
+
+/// Loads it (run under `/usr/bin/time -v` for the peak RSS): `... --exact io_c3d::big_c3d_load`.
+#[test]
+#[ignore = "tool for the large-file measurement in docs/c3d.md"]
+fn big_c3d_load() {
+    let Some((path, mb)) = big_file() else { panic!("set HANDOVER_C3D_BIG") };
+    let frames = mb * 1_000_000 / (BIG_MARKERS * 16);
+    let t = c3d::load(&path).unwrap();
+    assert_eq!((t.n_frames(), t.n_markers()), (frames, BIG_MARKERS));
+    let probe = pattern_take(BIG_MARKERS, 3, 1);
+    assert_eq!(t.frame(2), probe.frame(2));
+    eprintln!(
+        "loaded {} samples = {} bytes of positions+mask",
+        t.present_mask().len(),
+        t.present_mask().len() * 13
+    );
 }
