@@ -405,6 +405,28 @@ fn demo_build_search_select_pick_scrub_export() {
     assert_eq!(back.n_frames(), h.state().session.truth().unwrap().n_frames());
     assert!(h.query_all_by_label_contains("read back OK").count() >= 1, "the export verdict is shown");
 
+    // fit the demo character's fingers to the picked set's markers and export a GLB
+    let glb = dir.path().join("hand.glb");
+    h.state_mut().command(Command::Export {
+        kind: handover::app::commands::ExportKind::CharacterGlb,
+        path: glb.clone(),
+    });
+    h.state_mut().wait_for_jobs();
+    h.run_steps(2);
+    let msgs: Vec<String> = h.state().session.messages.iter().map(|m| m.text.clone()).collect();
+    assert!(glb.exists(), "{msgs:?}");
+    assert!(msgs.iter().any(|m| m.contains("hand.glb") && m.contains("re-loads OK")), "{msgs:?}");
+    let back = handover::rig::Character::load(&glb).unwrap();
+    assert!(back.animations.iter().any(|a| a.name.as_deref() == Some("fingers")));
+    assert!(
+        std::fs::read_dir(dir.path()).unwrap().all(|e| !e
+            .unwrap()
+            .file_name()
+            .to_string_lossy()
+            .starts_with('.')),
+        "no temporary file left"
+    );
+
     // save and load the database
     let dbf = dir.path().join("demo.posedb");
     h.state_mut().command(Command::SaveDb(dbf.clone()));

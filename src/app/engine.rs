@@ -385,15 +385,53 @@ pub fn export_markers(r: &Reconstruction, path: &Path, c3d: bool) -> Result<Stri
     Ok(format!("{} frames x {} markers, read back OK", back.n_frames(), back.n_markers()))
 }
 
-/// Fits the character's fingers to the synthesized markers and writes a GLB.
+/// Fits the character's fingers to the synthesized markers (placed by `layout`) and writes a
+/// glTF/GLB with the finger animation; the written file is loaded back as the verdict.
 pub fn export_character(
     character: &CharacterFile,
     r: &Reconstruction,
+    layout: &HandLayout,
     path: &Path,
     work: Work<'_>,
 ) -> Result<String, EngineError> {
-    let _ = (character, r, path, work);
-    Err(EngineError::Unavailable { stage: "rig::fit / rig::export" })
+    use crate::rig::{Character, export, fit};
+    let rig = |e: crate::rig::RigError| failed(e);
+    // the exporter copies the input asset: an in-memory character (the demo) goes to a
+    // temporary file beside the output first
+    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let tmp = dir.join(format!(".handover-character-{}.glb", std::process::id()));
+    let input = match &character.path {
+        Some(p) => p.clone(),
+        None => {
+            std::fs::write(&tmp, character.bytes.as_slice())
+                .map_err(|e| EngineError::Failed(format!("cannot write {}: {e}", tmp.display())))?;
+            tmp.clone()
+        }
+    };
+    let result = (|| {
+        let ch = Character::load(&input).map_err(rig)?;
+        let f = fit::fit_hand(&ch, &r.synth, layout, &fit::FitOptions::default(), work).map_err(rig)?;
+        let (mean_res, _) = f.residual_stats();
+        let rep = export::export(&input, &ch, &[f], &export::ExportOptions::default(), path).map_err(rig)?;
+        let back = Character::load(path)
+            .map_err(|e| EngineError::Failed(format!("written but not loadable: {e}")))?;
+        let has_anim = back.animations.iter().any(|a| a.name.as_deref() == Some(rep.animation.as_str()));
+        if !has_anim {
+            return Err(EngineError::Failed(format!(
+                "written but the animation {:?} is missing when read back: {}",
+                rep.animation,
+                path.display()
+            )));
+        }
+        Ok(format!(
+            "animation {:?}: {} channels, {} keys, fit residual {:.1} mm, re-loads OK",
+            rep.animation, rep.channels, rep.keys, mean_res
+        ))
+    })();
+    if character.path.is_none() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
 }
 
 #[cfg(test)]

@@ -61,29 +61,29 @@ impl AppOptions {
 /// UI frame timing (CPU time spent in `ui`, and the interval between frames).
 #[derive(Debug, Default, Clone)]
 pub struct FrameStats {
-    /// Last frames: (time in `ui`, interval since the previous frame).
-    pub recent: VecDeque<(Duration, Duration)>,
+    /// Last frames: (time in `ui`, interval since the previous frame, a job was running).
+    pub recent: VecDeque<(Duration, Duration, bool)>,
     /// Frames recorded since start.
     pub frames: u64,
     last: Option<Instant>,
 }
 
 impl FrameStats {
-    const KEEP: usize = 600;
+    const KEEP: usize = 5000;
 
-    fn record(&mut self, start: Instant, spent: Duration) {
+    fn record(&mut self, start: Instant, spent: Duration, busy: bool) {
         let interval = self.last.map_or(Duration::ZERO, |l| start.duration_since(l));
         self.last = Some(start);
         self.frames += 1;
         if self.recent.len() == Self::KEEP {
             self.recent.pop_front();
         }
-        self.recent.push_back((spent, interval));
+        self.recent.push_back((spent, interval, busy));
     }
 
     /// Mean and max of the time spent in `ui`, ms.
     pub fn ui_ms(&self) -> (f64, f64) {
-        let v: Vec<f64> = self.recent.iter().map(|(s, _)| s.as_secs_f64() * 1e3).collect();
+        let v: Vec<f64> = self.recent.iter().map(|(s, _, _)| s.as_secs_f64() * 1e3).collect();
         if v.is_empty() {
             return (0.0, 0.0);
         }
@@ -120,7 +120,9 @@ impl App {
         };
         let renderer_ok = cc.wgpu_render_state.as_ref().is_some_and(crate::render::Renderer3d::install);
         let ctx = cc.egui_ctx.clone();
-        let repaint: session::Repaint = Arc::new(move || ctx.request_repaint());
+        // progress reports wake the UI at most about 20 times a second
+        let repaint: session::Repaint =
+            Arc::new(move || ctx.request_repaint_after(Duration::from_millis(50)));
         let mut session = Session::new(ui, repaint);
         session.auto_chain = opts.auto_chain && session.ui.auto_build_demo;
         let mut commands = Commands::default();
@@ -213,7 +215,9 @@ impl App {
             .frame_stats
             .recent
             .iter()
-            .map(|(s, i)| format!("{:.3} {:.3}", s.as_secs_f64() * 1e3, i.as_secs_f64() * 1e3))
+            .map(|(s, i, b)| {
+                format!("{:.3} {:.3} {}", s.as_secs_f64() * 1e3, i.as_secs_f64() * 1e3, *b as u8)
+            })
             .collect();
         let _ = std::fs::write(path, lines.join("\n") + "\n");
     }
@@ -253,10 +257,15 @@ impl eframe::App for App {
         });
 
         self.apply_commands();
-        if self.session.timeline.playing || self.session.any_job_running() {
+        if self.session.timeline.playing {
             ctx.request_repaint();
+        } else if self.session.any_job_running() {
+            // progress bars and spinners: a few frames a second is enough and leaves the cores
+            // to the job
+            ctx.request_repaint_after(Duration::from_millis(100));
         }
-        self.frame_stats.record(start, start.elapsed());
+        let busy = self.session.any_job_running();
+        self.frame_stats.record(start, start.elapsed(), busy);
         if self.stats_path.is_some() && self.frame_stats.frames.is_multiple_of(120) {
             self.write_stats();
         }

@@ -21,6 +21,18 @@ pub type OpenedFiles = Vec<(PathBuf, Result<Opened, EngineError>)>;
 /// Wakes the UI (the app passes `ctx.request_repaint`).
 pub type Repaint = Arc<dyn Fn() + Send + Sync>;
 
+/// Lowers the calling worker thread's scheduling priority (Linux: nice is per thread, and
+/// threads it starts, such as rayon's pool on first use, inherit it), so the UI thread keeps
+/// its share of the CPU while a job saturates every core.
+fn lower_priority() {
+    #[cfg(target_os = "linux")]
+    // SAFETY: setpriority with PRIO_PROCESS and who = 0 changes only the calling thread's
+    // nice value; it takes no pointers.
+    unsafe {
+        libc::setpriority(libc::PRIO_PROCESS, 0, 10);
+    }
+}
+
 /// One stage's background job: at most one at a time.
 pub struct Stage<T: Send + 'static> {
     job: Option<Job<Result<T, EngineError>>>,
@@ -42,7 +54,14 @@ impl<T: Send + 'static> Stage<T> {
         f: impl FnOnce(Work<'_>) -> Result<T, EngineError> + Send + 'static,
     ) {
         let r = repaint.clone();
-        self.job = Some(Job::spawn(name, move || r(), move |w| engine::guarded(name, || f(w))));
+        self.job = Some(Job::spawn(
+            name,
+            move || r(),
+            move |w| {
+                lower_priority();
+                engine::guarded(name, || f(w))
+            },
+        ));
         self.started = Some(Instant::now());
     }
 
@@ -511,8 +530,12 @@ impl Session {
                     self.error("export: open a character (glTF/GLB) first");
                     return;
                 };
+                let Some(layout) = self.data.layout(self.ui.side) else {
+                    self.error("export: the marker roles do not make a hand layout");
+                    return;
+                };
                 self.export_job.start("export character", &self.repaint, move |w| {
-                    engine::export_character(&ch, &r, &path, w).map(|v| (path, v))
+                    engine::export_character(&ch, &r, &layout, &path, w).map(|v| (path, v))
                 });
             }
         }
