@@ -480,3 +480,27 @@ fn snapshot_of_the_demo_after_a_search() {
     assert!(coloured > 100, "only {coloured} green/yellow/red marker pixels in the synthesized view");
     h.snapshot("app_demo_search");
 }
+
+#[test]
+fn the_sweep_fills_heat_map_cells_and_skips_rows_the_corpus_cannot_fill() {
+    let mut h = harness(900.0, 560.0);
+    open_fixture(&mut h);
+    h.state_mut().command(Command::RunSweep);
+    h.state_mut().wait_for_jobs();
+    h.run_steps(2);
+    let s = &h.state().session;
+    let cells = s.sweep.lock().unwrap().clone();
+    // the fixture corpus has 240 frames: p = 50 and 100 fill m = 1..8, p = 500 and 1000 cannot
+    assert_eq!(cells.len(), 16, "{cells:?}");
+    assert!(
+        cells
+            .iter()
+            .all(|c| (c.p == 50 || c.p == 100) && (1..=8).contains(&c.m) && c.best_mean_mm.is_finite())
+    );
+    assert!(
+        s.messages.iter().any(|m| m.text.contains("p = 500") && m.text.contains("p = 1000")),
+        "{:?}",
+        s.messages
+    );
+    assert!(h.get_by_label("run sweep").rect().width() > 0.0);
+}

@@ -9,7 +9,7 @@ use crate::app::state::P_PRESETS;
 
 /// The three plots side by side.
 pub fn plots_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands) {
-    let h = (ui.available_height() - 8.0).max(80.0);
+    let h = (ui.available_height() - 8.0).max(170.0);
     ui.columns(3, |cols| {
         per_frame_ui(&mut cols[0], s, cmds, h);
         per_marker_ui(&mut cols[1], s, h);

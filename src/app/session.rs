@@ -490,9 +490,20 @@ impl Session {
         self.sweep_job.start("p × m sweep", &self.repaint, move |w| {
             let total = (P_PRESETS.len() * (ms.len() + 1)) as f32;
             let mut done = 0.0;
+            let mut skipped = Vec::new();
             for p in P_PRESETS {
                 w.check()?;
-                let db = engine::build_db(&data, side, p, Work::none())?;
+                // a corpus too small for this p skips its row, the other rows still fill in
+                let db = match engine::build_db(&data, side, p, Work::new(w.cancel, &|_| {})) {
+                    Ok(db) => db,
+                    Err(EngineError::Cancelled) => return Err(EngineError::Cancelled),
+                    Err(e) => {
+                        skipped.push(format!("p = {p}: {e}"));
+                        done += (ms.len() + 1) as f32;
+                        w.report(done / total);
+                        continue;
+                    }
+                };
                 done += 1.0;
                 w.report(done / total);
                 for &m in &ms {
@@ -509,7 +520,11 @@ impl Session {
                     w.report(done / total);
                 }
             }
-            Ok(())
+            if skipped.is_empty() {
+                Ok(())
+            } else {
+                Err(EngineError::Failed(format!("rows skipped: {}", skipped.join("; "))))
+            }
         });
     }
 
