@@ -119,6 +119,15 @@ pub fn heat_map_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands, height: 
         .allow_drag(false)
         .x_axis_label("m")
         .y_axis_label("p")
+        // row r is centred on y = r (p = 50 at the bottom), column c on x = m = c + 1
+        .y_axis_formatter(|mark, _| {
+            let r = mark.value.round();
+            if (mark.value - r).abs() < 1e-6 && r >= 0.0 && (r as usize) < P_PRESETS.len() {
+                P_PRESETS[r as usize].to_string()
+            } else {
+                String::new()
+            }
+        })
         .show(ui, |p| {
             if finite.is_empty() {
                 return;
