@@ -453,7 +453,7 @@ fn a_running_build_can_be_cancelled_and_replaced() {
 
 #[test]
 fn snapshot_of_the_demo_after_a_search() {
-    let mut h = harness(760.0, 480.0);
+    let mut h = harness(880.0, 560.0);
     h.state_mut().command(Command::OpenDemo);
     h.state_mut().wait_for_jobs();
     h.state_mut().session.ui.p = 50;
@@ -466,7 +466,8 @@ fn snapshot_of_the_demo_after_a_search() {
     h.run_steps(3);
     let img = render(&mut h);
     // both views show the hand: blue ground-truth markers left, error-coloured markers right
-    assert!(blue_pixels(&img, view_rect(&h, TRUTH_VIEW)) > 100);
+    let tb = blue_pixels(&img, view_rect(&h, TRUTH_VIEW));
+    assert!(tb > 100, "{tb} {:?}", h.state().session.view_rects);
     let synth = view_rect(&h, SYNTH_VIEW);
     let mut coloured = 0;
     for y in synth.min.y as u32..(synth.max.y as u32).min(img.height) {
@@ -478,6 +479,22 @@ fn snapshot_of_the_demo_after_a_search() {
         }
     }
     assert!(coloured > 100, "only {coloured} green/yellow/red marker pixels in the synthesized view");
+    // the character view: the skinned mesh is drawn (warm grey, lit), fingers fitted in a job
+    let s = &h.state().session;
+    assert!(s.character.is_some(), "{:?}", s.messages);
+    let anim = s.fingers.as_ref().expect("the fingers were fitted");
+    assert_eq!(anim.bones.len(), 15);
+    let ch = view_rect(&h, handover::app::viewport::CHARACTER_VIEW);
+    let mut skin = 0;
+    for y in ch.min.y as u32..(ch.max.y as u32).min(img.height) {
+        for x in ch.min.x as u32..(ch.max.x as u32).min(img.width) {
+            let p = img.px(x, y);
+            if p[0] > 70 && p[0] >= p[1] && p[1] >= p[2] && p[0] as i32 - p[2] as i32 > 8 {
+                skin += 1;
+            }
+        }
+    }
+    assert!(skin > 200, "only {skin} mesh pixels in the character view {ch:?}");
     h.snapshot("app_demo_search");
 }
 

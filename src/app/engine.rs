@@ -475,3 +475,125 @@ mod tests {
         assert!(e.contains("/nonexistent/hand.glb"), "{e}");
     }
 }
+
+/// The character as the character view draws it: the first skin's meshes as one skinned mesh,
+/// the node hierarchy with its rest pose, and the hand bone to look at.
+#[derive(Debug, Clone)]
+pub struct CharacterModel {
+    pub mesh: Arc<crate::render::SkinnedMesh>,
+    pub parents: Vec<Option<usize>>,
+    pub rest: Vec<crate::rig::character::Trs>,
+    pub joints: Vec<usize>,
+    pub inverse_bind: Vec<glam::Mat4>,
+    /// The hand bone of each side found, for framing the view.
+    pub hands: Vec<(Side, usize)>,
+}
+
+/// Fitted finger rotations: per bone (node index), its local rotation per frame.
+#[derive(Debug, Clone)]
+pub struct FingerAnimation {
+    pub set: Vec<String>,
+    pub bones: Vec<(usize, Vec<glam::Quat>)>,
+    /// Mean fit residual, mm.
+    pub residual_mm: f32,
+}
+
+/// Loads a character for drawing.
+pub fn character_model(c: &CharacterFile) -> Result<CharacterModel, EngineError> {
+    use crate::render::{SkinVertex, SkinnedMesh};
+    let source = c.path.clone().unwrap_or_else(|| PathBuf::from(&c.name));
+    let base = source.parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."));
+    let ch = crate::rig::Character::from_slice(&c.bytes, &base, &source).map_err(failed)?;
+    let skin_index = ch
+        .nodes
+        .iter()
+        .find_map(|n| n.skin)
+        .ok_or_else(|| EngineError::Failed(format!("{} has no skinned mesh", c.name)))?;
+    let skin = &ch.skins[skin_index];
+    let mut mesh = SkinnedMesh { n_joints: skin.joints.len(), ..Default::default() };
+    for n in ch.nodes.iter().filter(|n| n.skin == Some(skin_index)) {
+        let Some(mi) = n.mesh else { continue };
+        for p in &ch.meshes[mi].primitives {
+            if p.joints.len() != p.positions.len() || p.weights.len() != p.positions.len() {
+                continue;
+            }
+            let base = mesh.vertices.len() as u32;
+            for (i, pos) in p.positions.iter().enumerate() {
+                let j = p.joints[i];
+                mesh.vertices.push(SkinVertex {
+                    pos: *pos,
+                    normal: p.normals.get(i).copied().unwrap_or([0.0, 1.0, 0.0]),
+                    joints: [j[0] as u32, j[1] as u32, j[2] as u32, j[3] as u32],
+                    weights: p.weights[i],
+                });
+            }
+            if p.indices.is_empty() {
+                mesh.indices.extend(base..base + p.positions.len() as u32);
+            } else {
+                mesh.indices.extend(p.indices.iter().map(|i| base + i));
+            }
+        }
+    }
+    if mesh.indices.is_empty() {
+        return Err(EngineError::Failed(format!("{} has no skinned triangles", c.name)));
+    }
+    Ok(CharacterModel {
+        mesh: Arc::new(mesh),
+        parents: ch.nodes.iter().map(|n| n.parent).collect(),
+        rest: ch.nodes.iter().map(|n| n.rest).collect(),
+        joints: skin.joints.clone(),
+        inverse_bind: skin.inverse_bind.clone(),
+        hands: ch.hands.iter().map(|h| (h.side, h.hand)).collect(),
+    })
+}
+
+impl CharacterModel {
+    /// World matrices of every node at frame `f` of `anim` (rest pose where it has no key).
+    pub fn world(&self, anim: Option<&FingerAnimation>, f: usize) -> Vec<glam::Mat4> {
+        let local: Vec<glam::Mat4> = self
+            .rest
+            .iter()
+            .enumerate()
+            .map(|(i, t)| {
+                let rot = anim
+                    .and_then(|a| a.bones.iter().find(|(b, _)| *b == i))
+                    .and_then(|(_, r)| r.get(f.min(r.len().saturating_sub(1))).copied())
+                    .unwrap_or(t.rotation);
+                glam::Mat4::from_scale_rotation_translation(t.scale, rot, t.translation)
+            })
+            .collect();
+        crate::render::scene::world_matrices(&self.parents, &local)
+    }
+
+    /// Joint matrices of the skin from world matrices.
+    pub fn joint_matrices(&self, world: &[glam::Mat4]) -> Vec<glam::Mat4> {
+        self.joints
+            .iter()
+            .enumerate()
+            .map(|(k, &j)| {
+                world.get(j).copied().unwrap_or_default()
+                    * self.inverse_bind.get(k).copied().unwrap_or_default()
+            })
+            .collect()
+    }
+}
+
+/// Fits the character's fingers to a reconstruction (the character view's animation).
+pub fn fit_fingers(
+    character: &CharacterFile,
+    r: &Reconstruction,
+    layout: &HandLayout,
+    work: Work<'_>,
+) -> Result<FingerAnimation, EngineError> {
+    let source = character.path.clone().unwrap_or_else(|| PathBuf::from(&character.name));
+    let base = source.parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."));
+    let ch = crate::rig::Character::from_slice(&character.bytes, &base, &source).map_err(failed)?;
+    let f = crate::rig::fit::fit_hand(&ch, &r.synth, layout, &crate::rig::fit::FitOptions::default(), work)
+        .map_err(failed)?;
+    let (mean, _) = f.residual_stats();
+    Ok(FingerAnimation {
+        set: r.set.clone(),
+        bones: f.bones.iter().copied().zip(f.rotations).collect(),
+        residual_mm: mean,
+    })
+}

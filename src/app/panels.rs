@@ -450,6 +450,8 @@ pub fn timeline_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
             .on_hover_text("draw the synthesized hand over the ground truth");
         ui.checkbox(&mut s.ui.error_colors, "error colours")
             .on_hover_text("colour synthesized markers from green (0 mm) to red (20 mm and more)");
+        ui.checkbox(&mut s.ui.show_character, "character")
+            .on_hover_text("show the character with the fitted fingers");
         ui.checkbox(&mut s.ui.follow_hand, "follow")
             .on_hover_text("keep the hand in the middle of the views");
         if ui.button("frame hand").on_hover_text("F").clicked() {

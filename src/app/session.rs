@@ -159,6 +159,13 @@ pub struct Session {
     pub sweep_job: Stage<()>,
     pub export_job: Stage<(PathBuf, String)>,
     pub dialog_job: Stage<Option<Command>>,
+    /// The character prepared for drawing, and its fitted fingers.
+    pub character: Option<Arc<engine::CharacterModel>>,
+    pub fingers: Option<Arc<engine::FingerAnimation>>,
+    pub character_job: Stage<engine::CharacterModel>,
+    pub fit_job: Stage<engine::FingerAnimation>,
+    /// The character view's own camera (the character is in its own space).
+    pub character_camera: crate::render::OrbitCamera,
 }
 
 impl Session {
@@ -188,6 +195,11 @@ impl Session {
             sweep_job: Stage::default(),
             export_job: Stage::default(),
             dialog_job: Stage::default(),
+            character: None,
+            fingers: None,
+            character_job: Stage::default(),
+            fit_job: Stage::default(),
+            character_camera: crate::render::OrbitCamera { yaw: 0.3, pitch: 0.25, ..Default::default() },
         }
     }
 
@@ -246,6 +258,8 @@ impl Session {
             || self.custom_job.running()
             || self.sweep_job.running()
             || self.export_job.running()
+            || self.character_job.running()
+            || self.fit_job.running()
     }
 
     /// Rows of the search result in display order (sorting and the spread re-rank).
@@ -571,13 +585,75 @@ impl Session {
     pub fn set_data(&mut self, data: Data) {
         self.invalidate_db();
         self.data = data;
+        self.character = None;
+        self.fingers = None;
+        self.fit_job = Stage::default();
+        match self.data.character.clone() {
+            Some(c) => {
+                self.character_job.start("character", &self.repaint, move |_| engine::character_model(&c))
+            }
+            None => self.character_job = Stage::default(),
+        }
         self.timeline = Timeline::default();
         self.sweep.lock().unwrap_or_else(|e| e.into_inner()).clear();
         self.frame_camera();
     }
 
+    /// Fits the character's fingers to the shown reconstruction (custom set first).
+    fn start_fit(&mut self) {
+        let (Some(ch), Some(layout)) = (self.data.character.clone(), self.data.layout(self.ui.side)) else {
+            return;
+        };
+        let Some(r) = self.custom.result.clone().or_else(|| self.recon.clone()) else { return };
+        self.fit_job.start("fit fingers", &self.repaint, move |w| engine::fit_fingers(&ch, &r, &layout, w));
+    }
+
+    fn on_character(&mut self, r: Result<engine::CharacterModel, EngineError>) {
+        match r {
+            Ok(m) => {
+                let world = m.world(None, 0);
+                if let Some(&(_, hand)) = m.hands.iter().find(|(s, _)| *s == self.ui.side).or(m.hands.first())
+                {
+                    let p = world[hand].w_axis.truncate() * 1000.0;
+                    self.character_camera.frame(p, 140.0);
+                }
+                self.character = Some(Arc::new(m));
+                self.start_fit();
+            }
+            Err(e) => self.fail("character", e),
+        }
+    }
+
+    fn on_fit(&mut self, r: Result<engine::FingerAnimation, EngineError>) {
+        match r {
+            Ok(a) => self.fingers = Some(Arc::new(a)),
+            Err(e) => self.fail("fit fingers", e),
+        }
+    }
+
+    fn on_recon(&mut self, r: Result<Reconstruction, EngineError>, custom: bool) {
+        match r {
+            Ok(rec) if custom && rec.set != self.custom.picks => {}
+            Ok(rec) => {
+                if custom {
+                    self.custom.result = Some(rec);
+                } else {
+                    self.recon = Some(rec);
+                }
+                self.start_fit();
+            }
+            Err(e) => self.fail(if custom { "evaluate picked set" } else { "reconstruct" }, e),
+        }
+    }
+
     /// Takes finished results from the jobs and chains the next stage where it follows.
     pub fn poll_jobs(&mut self) {
+        if let Some(r) = self.character_job.poll() {
+            self.on_character(r);
+        }
+        if let Some(r) = self.fit_job.poll() {
+            self.on_fit(r);
+        }
         if let Some(Ok(Some(c))) = self.dialog_job.poll() {
             self.apply(c);
         }
@@ -600,17 +676,10 @@ impl Session {
             self.on_search(r);
         }
         if let Some(r) = self.recon_job.poll() {
-            match r {
-                Ok(rec) => self.recon = Some(rec),
-                Err(e) => self.fail("reconstruct", e),
-            }
+            self.on_recon(r, false);
         }
         if let Some(r) = self.custom_job.poll() {
-            match r {
-                Ok(rec) if rec.set == self.custom.picks => self.custom.result = Some(rec),
-                Ok(_) => {}
-                Err(e) => self.fail("evaluate picked set", e),
-            }
+            self.on_recon(r, true);
         }
         if let Some(Err(e)) = self.sweep_job.poll() {
             self.fail("p × m sweep", e);
@@ -644,15 +713,10 @@ impl Session {
             settle!(open_job, |s: &mut Session, r| s.on_open(r));
             settle!(db_job, |s: &mut Session, r| s.on_db(r));
             settle!(search_job, |s: &mut Session, r| s.on_search(r));
-            settle!(recon_job, |s: &mut Session, r: Result<Reconstruction, EngineError>| match r {
-                Ok(rec) => s.recon = Some(rec),
-                Err(e) => s.fail("reconstruct", e),
-            });
-            settle!(custom_job, |s: &mut Session, r: Result<Reconstruction, EngineError>| match r {
-                Ok(rec) if rec.set == s.custom.picks => s.custom.result = Some(rec),
-                Ok(_) => {}
-                Err(e) => s.fail("evaluate picked set", e),
-            });
+            settle!(character_job, |s: &mut Session, r| s.on_character(r));
+            settle!(recon_job, |s: &mut Session, r| s.on_recon(r, false));
+            settle!(custom_job, |s: &mut Session, r| s.on_recon(r, true));
+            settle!(fit_job, |s: &mut Session, r| s.on_fit(r));
             settle!(sweep_job, |s: &mut Session, r: Result<(), EngineError>| if let Err(e) = r {
                 s.fail("p × m sweep", e)
             });

@@ -14,6 +14,7 @@ use crate::take::Take;
 /// View ids (the renderer keeps one offscreen target per id).
 pub const TRUTH_VIEW: u64 = 1;
 pub const SYNTH_VIEW: u64 = 2;
+pub const CHARACTER_VIEW: u64 = 3;
 
 /// Marker radius in the views, mm.
 pub const MARKER_MM: f32 = 6.0;
@@ -73,8 +74,8 @@ fn grid_height(truth: &Take) -> f32 {
 
 /// The compare area: two views (or one overlaid), sharing the camera.
 pub fn compare_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands, renderer_ok: bool) {
+    s.view_rects.clear();
     let Some(truth) = s.truth() else {
-        s.view_rects.clear();
         ui.centered_and_justified(|ui| {
             ui.label("Open the demo or capture files (drop them here) to see the hand.");
         });
@@ -88,7 +89,14 @@ pub fn compare_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands, rende
     }
     let gy = grid_height(&truth);
     let synth = s.custom.result.as_ref().or(s.recon.as_ref()).map(|r| r.synth.clone());
-    let avail = ui.available_rect_before_wrap();
+    let mut avail = ui.available_rect_before_wrap();
+    if s.ui.show_character && s.character.is_some() {
+        let full = avail;
+        avail.max.y = full.min.y + full.height() * 0.6;
+        let char_rect = egui::Rect::from_min_max(egui::pos2(full.min.x, avail.max.y + 4.0), full.max);
+        character_ui(ui, s, f, char_rect, renderer_ok);
+        ui.allocate_rect(full, egui::Sense::hover());
+    }
     let (rects, overlay) = if s.ui.overlay {
         (vec![avail], true)
     } else {
@@ -122,7 +130,8 @@ pub fn compare_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands, rende
         };
         vec![(TRUTH_VIEW, rects[0], truth_dl, "ground truth".into()), (SYNTH_VIEW, rects[1], synth_dl, label)]
     };
-    s.view_rects = views.iter().map(|(id, r, _, _)| (*id, *r)).collect();
+    s.view_rects.retain(|(id, _)| *id == CHARACTER_VIEW);
+    s.view_rects.extend(views.iter().map(|(id, r, _, _)| (*id, *r)));
     for (id, rect, dl, label) in views {
         let resp = ui.interact(rect, ui.scope_id().with(("view", id)), egui::Sense::click_and_drag());
         camera_input(ui, &resp, s);
@@ -138,6 +147,7 @@ pub fn compare_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands, rende
             let frame = ViewFrame {
                 view_id: id,
                 draw: Arc::new(dl),
+                mesh: None,
                 camera: s.ui.camera,
                 clear: palette::BACKGROUND,
             };
@@ -195,6 +205,66 @@ fn camera_input(ui: &egui::Ui, resp: &egui::Response, s: &mut Session) {
     if panned {
         s.ui.follow_hand = false;
     }
+}
+
+/// The character view: the skinned mesh posed with the fitted fingers at frame `f`.
+fn character_ui(ui: &mut egui::Ui, s: &mut Session, f: usize, rect: egui::Rect, renderer_ok: bool) {
+    let Some(model) = s.character.clone() else { return };
+    let anim = s.fingers.clone();
+    let world = model.world(anim.as_deref(), f);
+    let to_mm = glam::Mat4::from_scale(Vec3::splat(1000.0));
+    if s.ui.follow_hand
+        && let Some(&(_, hand)) =
+            model.hands.iter().find(|(side, _)| *side == s.ui.side).or(model.hands.first())
+    {
+        s.character_camera.target_mm = (world[hand].w_axis.truncate() * 1000.0).to_array();
+    }
+    let resp = ui.interact(rect, ui.scope_id().with("character_view"), egui::Sense::click_and_drag());
+    if resp.dragged_by(egui::PointerButton::Primary) {
+        let d = resp.drag_delta();
+        s.character_camera.orbit(d.x * 0.01, d.y * 0.01);
+    }
+    if resp.hovered() {
+        let scroll = ui.input(|i| i.smooth_scroll_delta.y);
+        if scroll != 0.0 {
+            s.character_camera.zoom((scroll * 0.003).exp());
+        }
+    }
+    s.view_rects.push((CHARACTER_VIEW, rect));
+    let painter = ui.painter_at(rect);
+    if renderer_ok {
+        let mut dl = DrawList::default();
+        dl.grid(Vec3::from_array(s.character_camera.target_mm), 0.0, 100.0, 20);
+        let mesh = crate::render::MeshFrame {
+            mesh_id: Arc::as_ptr(&model.mesh) as usize as u64,
+            mesh: model.mesh.clone(),
+            joints: model.joint_matrices(&world).into_iter().map(|m| to_mm * m).collect(),
+            model: glam::Mat4::IDENTITY,
+            color: [0.78, 0.74, 0.70, 1.0],
+        };
+        let frame = ViewFrame {
+            view_id: CHARACTER_VIEW,
+            draw: Arc::new(dl),
+            mesh: Some(mesh),
+            camera: s.character_camera,
+            clear: palette::BACKGROUND,
+        };
+        painter.add(ViewCallback::paint_callback(rect, frame));
+    }
+    let label = match (&anim, s.fit_job.running()) {
+        (Some(a), _) => {
+            format!("character: fingers fitted to {} (residual {:.1} mm)", a.set.join(", "), a.residual_mm)
+        }
+        (None, true) => "character: fitting fingers…".into(),
+        (None, false) => "character (rest pose)".into(),
+    };
+    painter.text(
+        rect.left_top() + egui::vec2(8.0, 6.0),
+        egui::Align2::LEFT_TOP,
+        label,
+        egui::FontId::proportional(14.0),
+        egui::Color32::from_gray(220),
+    );
 }
 
 /// The candidate marker under `pos` in the view `rect`, if any.

@@ -12,7 +12,7 @@ use std::sync::Arc;
 use egui_wgpu::wgpu;
 use wgpu::util::DeviceExt;
 
-pub use scene::{DrawList, LineVertex, OrbitCamera, SphereInstance, palette};
+pub use scene::{DrawList, LineVertex, OrbitCamera, SkinVertex, SkinnedMesh, SphereInstance, palette};
 
 /// Marker sphere impostors.
 pub const SPHERES_WGSL: &str = include_str!("../../shaders/spheres.wgsl");
@@ -20,9 +20,15 @@ pub const SPHERES_WGSL: &str = include_str!("../../shaders/spheres.wgsl");
 pub const LINES_WGSL: &str = include_str!("../../shaders/lines.wgsl");
 /// Offscreen target into egui's pass.
 pub const BLIT_WGSL: &str = include_str!("../../shaders/blit.wgsl");
+/// The GPU-skinned character.
+pub const SKINNED_WGSL: &str = include_str!("../../shaders/skinned.wgsl");
 /// Every shader with its file name (validated by a test with naga).
-pub const SHADERS: &[(&str, &str)] =
-    &[("spheres.wgsl", SPHERES_WGSL), ("lines.wgsl", LINES_WGSL), ("blit.wgsl", BLIT_WGSL)];
+pub const SHADERS: &[(&str, &str)] = &[
+    ("spheres.wgsl", SPHERES_WGSL),
+    ("lines.wgsl", LINES_WGSL),
+    ("blit.wgsl", BLIT_WGSL),
+    ("skinned.wgsl", SKINNED_WGSL),
+];
 
 /// Offscreen colour format: non-sRGB, so colours pass through unchanged into egui's target.
 const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
@@ -37,12 +43,35 @@ struct Globals {
     light: [f32; 4],
 }
 
+/// The uniform block of the skinned mesh.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct SkinUniform {
+    model: [[f32; 4]; 4],
+    color: [f32; 4],
+}
+
+/// A posed skinned mesh for one frame.
+#[derive(Clone)]
+pub struct MeshFrame {
+    /// Stable id of the mesh (its vertex and index buffers are uploaded once).
+    pub mesh_id: u64,
+    pub mesh: Arc<SkinnedMesh>,
+    /// Joint matrices (world from bind pose), one per skin joint.
+    pub joints: Vec<glam::Mat4>,
+    /// Character units to the view's mm.
+    pub model: glam::Mat4,
+    pub color: [f32; 4],
+}
+
 /// One view's frame: what to draw and from where.
 #[derive(Clone)]
 pub struct ViewFrame {
     /// Stable id of the view (its offscreen target is kept between frames).
     pub view_id: u64,
     pub draw: Arc<DrawList>,
+    /// A skinned mesh drawn with the markers and lines.
+    pub mesh: Option<MeshFrame>,
     pub camera: OrbitCamera,
     pub clear: [f32; 4],
 }
@@ -60,6 +89,9 @@ struct ViewTarget {
 
 /// Pipelines and per-view targets, stored in egui-wgpu's `callback_resources`.
 pub struct Renderer3d {
+    /// `None` where the adapter cannot read storage buffers in vertex shaders.
+    skinned: Option<(wgpu::RenderPipeline, wgpu::BindGroupLayout)>,
+    meshes: HashMap<u64, (wgpu::Buffer, wgpu::Buffer, u32)>,
     spheres: wgpu::RenderPipeline,
     lines: wgpu::RenderPipeline,
     blit: wgpu::RenderPipeline,
@@ -172,6 +204,13 @@ impl Renderer3d {
             bind_group_layouts: &[Some(&blit_bgl)],
             immediate_size: 0,
         });
+        let depth_for_mesh = wgpu::DepthStencilState {
+            format: DEPTH_FORMAT,
+            depth_write_enabled: Some(true),
+            depth_compare: Some(wgpu::CompareFunction::LessEqual),
+            stencil: wgpu::StencilState::default(),
+            bias: wgpu::DepthBiasState::default(),
+        };
         let depth = Some(wgpu::DepthStencilState {
             format: DEPTH_FORMAT,
             depth_write_enabled: Some(true),
@@ -277,7 +316,10 @@ impl Renderer3d {
             min_filter: wgpu::FilterMode::Linear,
             ..Default::default()
         });
+        let skinned = Self::build_skinned(adapter, device, &globals_bgl, &ms, &color_target, depth_for_mesh);
         Renderer3d {
+            skinned,
+            meshes: HashMap::new(),
             spheres,
             lines,
             blit,
@@ -289,6 +331,95 @@ impl Renderer3d {
             logged: HashSet::new(),
             frames_rendered: 0,
         }
+    }
+
+    fn build_skinned(
+        adapter: &wgpu::Adapter,
+        device: &wgpu::Device,
+        globals_bgl: &wgpu::BindGroupLayout,
+        ms: &wgpu::MultisampleState,
+        color_target: &[Option<wgpu::ColorTargetState>],
+        depth: wgpu::DepthStencilState,
+    ) -> Option<(wgpu::RenderPipeline, wgpu::BindGroupLayout)> {
+        let dl = adapter.get_downlevel_capabilities();
+        if !dl.flags.contains(wgpu::DownlevelFlags::VERTEX_STORAGE)
+            || device.limits().max_storage_buffers_per_shader_stage == 0
+        {
+            return None;
+        }
+        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let sm = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("handover skinned"),
+            source: wgpu::ShaderSource::Wgsl(SKINNED_WGSL.into()),
+        });
+        let bgl = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("handover skin"),
+            entries: &[
+                wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Uniform,
+                        has_dynamic_offset: false,
+                        min_binding_size: None,
+                    },
+                    count: None,
+                },
+                wgpu::BindGroupLayoutEntry {
+                    binding: 1,
+                    visibility: wgpu::ShaderStages::VERTEX,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Storage { read_only: true },
+                        has_dynamic_offset: false,
+                        min_binding_size: None,
+                    },
+                    count: None,
+                },
+            ],
+        });
+        let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("handover skinned"),
+            bind_group_layouts: &[Some(globals_bgl), Some(&bgl)],
+            immediate_size: 0,
+        });
+        let attrs = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Uint32x4, 3 => Float32x4];
+        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("handover skinned"),
+            layout: Some(&layout),
+            vertex: wgpu::VertexState {
+                module: &sm,
+                entry_point: Some("vs_main"),
+                buffers: &[Some(wgpu::VertexBufferLayout {
+                    array_stride: std::mem::size_of::<SkinVertex>() as u64,
+                    step_mode: wgpu::VertexStepMode::Vertex,
+                    attributes: &attrs,
+                })],
+                compilation_options: Default::default(),
+            },
+            primitive: wgpu::PrimitiveState { cull_mode: None, ..Default::default() },
+            depth_stencil: Some(depth),
+            multisample: *ms,
+            fragment: Some(wgpu::FragmentState {
+                module: &sm,
+                entry_point: Some("fs_main"),
+                targets: color_target,
+                compilation_options: Default::default(),
+            }),
+            multiview_mask: None,
+            cache: None,
+        });
+        match block_on_ready(scope.pop()) {
+            Some(Some(e)) => {
+                eprintln!("character view disabled: {e:?}");
+                None
+            }
+            _ => Some((pipeline, bgl)),
+        }
+    }
+
+    /// Whether the adapter draws the skinned character.
+    pub fn draws_meshes(&self) -> bool {
+        self.skinned.is_some()
     }
 
     /// Builds the renderer and stores it in egui-wgpu's callback resources; `false` (logged)
@@ -426,6 +557,50 @@ impl Renderer3d {
                 usage: wgpu::BufferUsages::VERTEX,
             })
         });
+        let mesh_draw = match (&frame.mesh, &self.skinned) {
+            (Some(mf), Some((_, bgl))) if !mf.mesh.indices.is_empty() && !mf.joints.is_empty() => {
+                let (vb, ib, count) = self
+                    .meshes
+                    .entry(mf.mesh_id)
+                    .or_insert_with(|| {
+                        let vb = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                            label: Some("handover mesh vertices"),
+                            contents: bytemuck::cast_slice(&mf.mesh.vertices),
+                            usage: wgpu::BufferUsages::VERTEX,
+                        });
+                        let ib = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                            label: Some("handover mesh indices"),
+                            contents: bytemuck::cast_slice(&mf.mesh.indices),
+                            usage: wgpu::BufferUsages::INDEX,
+                        });
+                        (vb, ib, mf.mesh.indices.len() as u32)
+                    })
+                    .clone();
+                let mats: Vec<[[f32; 4]; 4]> = mf.joints.iter().map(|m| m.to_cols_array_2d()).collect();
+                let jb = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("handover joints"),
+                    contents: bytemuck::cast_slice(&mats),
+                    usage: wgpu::BufferUsages::STORAGE,
+                });
+                let u = SkinUniform { model: mf.model.to_cols_array_2d(), color: mf.color };
+                let ub = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("handover skin"),
+                    contents: bytemuck::bytes_of(&u),
+                    usage: wgpu::BufferUsages::UNIFORM,
+                });
+                let bg = device.create_bind_group(&wgpu::BindGroupDescriptor {
+                    label: Some("handover skin"),
+                    layout: bgl,
+                    entries: &[
+                        wgpu::BindGroupEntry { binding: 0, resource: ub.as_entire_binding() },
+                        wgpu::BindGroupEntry { binding: 1, resource: jb.as_entire_binding() },
+                    ],
+                });
+                Some((vb, ib, count, bg))
+            }
+            _ => None,
+        };
+        let skinned_pipeline = self.skinned.as_ref().map(|(p, _)| p.clone());
         let (sp, lp) = (self.spheres.clone(), self.lines.clone());
         let t = self.target(device, frame.view_id, size_px);
         queue.write_buffer(&t.globals, 0, bytemuck::bytes_of(&globals));
@@ -461,6 +636,13 @@ impl Renderer3d {
                 pass.set_pipeline(&lp);
                 pass.set_vertex_buffer(0, buf.slice(..));
                 pass.draw(0..(frame.draw.lines.len() as u32 / 2 * 2), 0..1);
+            }
+            if let (Some((vb, ib, count, bg)), Some(pipe)) = (&mesh_draw, &skinned_pipeline) {
+                pass.set_pipeline(pipe);
+                pass.set_bind_group(1, bg, &[]);
+                pass.set_vertex_buffer(0, vb.slice(..));
+                pass.set_index_buffer(ib.slice(..), wgpu::IndexFormat::Uint32);
+                pass.draw_indexed(0..*count, 0, 0..1);
             }
             if let Some(buf) = &spheres {
                 pass.set_pipeline(&sp);
@@ -570,5 +752,8 @@ mod tests {
         assert_eq!(std::mem::size_of::<SphereInstance>(), 32);
         assert_eq!(std::mem::size_of::<LineVertex>(), 28);
         assert_eq!(std::mem::size_of::<Globals>(), 144);
+        // skinned: vec3 + vec3 + vec4<u32> + vec4
+        assert_eq!(std::mem::size_of::<SkinVertex>(), 56);
+        assert_eq!(std::mem::size_of::<SkinUniform>(), 80);
     }
 }

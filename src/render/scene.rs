@@ -410,3 +410,110 @@ mod tests {
         assert_eq!(c0, Vec3::new(5.0, 0.0, 0.0));
     }
 }
+
+/// One vertex of a skinned mesh (rest pose, character units).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct SkinVertex {
+    pub pos: [f32; 3],
+    pub normal: [f32; 3],
+    pub joints: [u32; 4],
+    pub weights: [f32; 4],
+}
+
+/// A skinned triangle mesh: vertices with up to four joints each, and triangles.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SkinnedMesh {
+    pub vertices: Vec<SkinVertex>,
+    pub indices: Vec<u32>,
+    /// Number of joint matrices the vertices index.
+    pub n_joints: usize,
+}
+
+/// Linear-blend skinning on the CPU: the reference the skinning shader follows
+/// (`Σ wᵢ · Mᵢ · p`, weights used as stored).
+pub fn skin_positions(mesh: &SkinnedMesh, joint_mats: &[Mat4]) -> Vec<Vec3> {
+    mesh.vertices
+        .iter()
+        .map(|v| {
+            let p = Vec3::from_array(v.pos).extend(1.0);
+            let mut acc = glam::Vec4::ZERO;
+            for k in 0..4 {
+                if let Some(m) = joint_mats.get(v.joints[k] as usize) {
+                    acc += *m * p * v.weights[k];
+                }
+            }
+            acc.truncate()
+        })
+        .collect()
+}
+
+/// Forward kinematics over a node hierarchy: world matrices from local ones, parents given per
+/// node (parents must come before children or be found by recursion; cycles are cut).
+pub fn world_matrices(parents: &[Option<usize>], local: &[Mat4]) -> Vec<Mat4> {
+    let n = local.len();
+    let mut out: Vec<Option<Mat4>> = vec![None; n];
+    fn resolve(
+        i: usize,
+        parents: &[Option<usize>],
+        local: &[Mat4],
+        out: &mut [Option<Mat4>],
+        depth: usize,
+    ) -> Mat4 {
+        if let Some(m) = out[i] {
+            return m;
+        }
+        let m = match parents.get(i).copied().flatten() {
+            Some(p) if p < local.len() && depth < local.len() => {
+                resolve(p, parents, local, out, depth + 1) * local[i]
+            }
+            _ => local[i],
+        };
+        out[i] = Some(m);
+        m
+    }
+    for i in 0..n {
+        resolve(i, parents, local, &mut out, 0);
+    }
+    out.into_iter().map(|m| m.unwrap_or(Mat4::IDENTITY)).collect()
+}
+
+#[cfg(test)]
+mod skin_tests {
+    use super::*;
+
+    #[test]
+    fn skinning_follows_the_weighted_joints() {
+        let v = |x: f32, j: [u32; 4], w: [f32; 4]| SkinVertex {
+            pos: [x, 0.0, 0.0],
+            normal: [0.0, 1.0, 0.0],
+            joints: j,
+            weights: w,
+        };
+        let mesh = SkinnedMesh {
+            vertices: vec![
+                v(1.0, [0, 0, 0, 0], [1.0, 0.0, 0.0, 0.0]),
+                v(1.0, [0, 1, 0, 0], [0.5, 0.5, 0.0, 0.0]),
+            ],
+            indices: vec![],
+            n_joints: 2,
+        };
+        let mats = [Mat4::IDENTITY, Mat4::from_translation(Vec3::new(0.0, 2.0, 0.0))];
+        let p = skin_positions(&mesh, &mats);
+        assert_eq!(p[0], Vec3::new(1.0, 0.0, 0.0));
+        assert_eq!(p[1], Vec3::new(1.0, 1.0, 0.0));
+    }
+
+    #[test]
+    fn world_matrices_compose_parent_first() {
+        let t = |x: f32| Mat4::from_translation(Vec3::new(x, 0.0, 0.0));
+        // node 0 is the child of node 2, which is the child of node 1
+        let w = world_matrices(&[Some(2), None, Some(1)], &[t(1.0), t(10.0), t(100.0)]);
+        assert_eq!(w[1].w_axis.x, 10.0);
+        assert_eq!(w[2].w_axis.x, 110.0);
+        assert_eq!(w[0].w_axis.x, 111.0);
+        // a cycle does not hang
+        let c = world_matrices(&[Some(1), Some(0)], &[t(1.0), t(2.0)]);
+        assert_eq!(c.len(), 2);
+    }
+}
