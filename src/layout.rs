@@ -314,6 +314,25 @@ pub fn detect(markers: &[String]) -> Vec<HandLayout> {
     out
 }
 
+/// Presets whose marker names carry no side; [`detect_named`] takes it from the file name.
+const SIDELESS_PRESETS: [&str; 1] = ["manipnet"];
+
+/// Like [`detect`], for markers read from a file called `file_name`: a layout of a preset whose
+/// names carry no side (`manipnet`) gets the side the file name spells out ([`side_from_name`]:
+/// `cup1_rightHand.bvh` is a right hand), and keeps the preset's default when it names none.
+pub fn detect_named(markers: &[String], file_name: &str) -> Vec<HandLayout> {
+    let side = side_from_name(file_name);
+    let mut out: Vec<HandLayout> = detect(markers)
+        .into_iter()
+        .map(|l| match side {
+            Some(s) if SIDELESS_PRESETS.contains(&l.preset.as_str()) => l.with_side(s),
+            _ => l,
+        })
+        .collect();
+    out.sort_by_key(|l| l.side == Side::Right);
+    out
+}
+
 fn describe(found: &[HandLayout]) -> String {
     if found.is_empty() {
         return "none".into();
@@ -581,6 +600,19 @@ mod tests {
         assert_eq!(l.place_of("back_top"), None);
         let m: Vec<String> = m.iter().map(|n| n.replace("right_", "left_")).collect();
         assert_eq!(detect_side(&m, None).unwrap().side, Side::Left);
+    }
+
+    #[test]
+    fn sideless_presets_take_the_side_from_the_file_name() {
+        let m = manipnet_names();
+        let sides = |name: &str| detect_named(&m, name).iter().map(|l| l.side).collect::<Vec<_>>();
+        assert_eq!(sides("cup1_rightHand.bvh"), vec![Side::Right]);
+        assert_eq!(sides("cup1_leftHand.bvh"), vec![Side::Left]);
+        assert_eq!(sides("hand.bvh"), vec![Side::Left]);
+        // names that carry a side are not overridden by the file name
+        let g = guitar_names();
+        let sides: Vec<Side> = detect_named(&g, "left_take.csv").iter().map(|l| l.side).collect();
+        assert_eq!(sides, vec![Side::Left, Side::Right]);
     }
 
     #[test]

@@ -82,6 +82,11 @@ fn inspect_json_on_binary_formats() {
     assert_eq!(b["format"], "bvh");
     assert_eq!(b["up_axis"], "Y");
     assert_eq!(b["layouts"][0]["side"], "left");
+    if let Some(right) = shared_data("bvh/manipnet_hands/cup1_rightHand.bvh") {
+        let out = handover(&["inspect", "--json", s(&right)]);
+        let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(v["files"][0]["layouts"][0]["side"], "right", "{v}");
+    }
 }
 
 #[test]
@@ -124,6 +129,7 @@ fn inspect_bad_file_gets_an_entry_and_a_nonzero_exit() {
     assert!(err.contains("FREQUENCY") && err.contains("fast"), "{err}");
     let stderr = String::from_utf8(out.stderr).unwrap();
     assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
+    assert!(stderr.starts_with("error: 1 of 2 files could not be read: "), "{stderr}");
     assert!(stderr.contains("broken.tsv"), "{stderr}");
     assert!(!stderr.contains("good.trc"), "{stderr}");
 
@@ -133,12 +139,49 @@ fn inspect_bad_file_gets_an_entry_and_a_nonzero_exit() {
     let text = String::from_utf8(out.stdout).unwrap();
     assert!(text.contains("format trc, 2 frames at 50 Hz"), "{text}");
     assert!(text.contains("error: Qualisys TSV: bad value \"fast\" for header \"FREQUENCY\""), "{text}");
+    // the cause is printed once (in the listing); stderr only sums up
+    let stderr = String::from_utf8(out.stderr).unwrap();
+    assert_eq!(stderr.trim(), format!("error: 1 of 2 files could not be read: {}", s(&bad)), "{stderr}");
 
     let unknown = dir.path().join("notes.txt");
     std::fs::write(&unknown, "hello\n").unwrap();
     let out = handover(&["inspect", s(&unknown)]);
     assert!(!out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.contains("error: unknown capture format") && text.contains("notes.txt"), "{text}");
     let stderr = String::from_utf8(out.stderr).unwrap();
     assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
-    assert!(stderr.contains("unknown capture format") && stderr.contains("notes.txt"), "{stderr}");
+    assert!(stderr.contains("1 of 1 file could not be read") && stderr.contains("notes.txt"), "{stderr}");
+
+    // a directory and a missing file are readable errors too, never a panic
+    let missing = dir.path().join("nope.trc");
+    let out = handover(&["inspect", s(dir.path()), s(&missing)]);
+    assert_eq!(out.status.code(), Some(1));
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.contains("error: cannot read") && text.contains("nope.trc"), "{text}");
+    let stderr = String::from_utf8(out.stderr).unwrap();
+    assert!(stderr.contains("2 of 2 files could not be read"), "{stderr}");
+}
+
+#[test]
+fn inspect_text_rate_is_rounded_and_manipnet_side_follows_the_file_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let bvh = dir.path().join("x_rightHand.bvh");
+    std::fs::write(
+        &bvh,
+        "HIERARCHY\nROOT WRIST\n{\nOFFSET 0 0 0\nCHANNELS 3 Xposition Yposition Zposition\n\
+         JOINT INDEX_MCP\n{\nOFFSET 1 0 0\nJOINT INDEX_PIP_FE\n{\nOFFSET 1 0 0\nEnd Site\n{\nOFFSET 1 0 0\n}\n}\n}\n\
+         JOINT PINKY_MCP\n{\nOFFSET 0 0 1\n}\n}\nMOTION\nFrames: 1\nFrame Time: 0.0093\n0 0 0\n",
+    )
+    .unwrap();
+    let out = handover(&["inspect", s(&bvh)]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.contains("1 frames at 107.527 Hz ("), "{text}");
+    assert!(text.contains("hand layout: right hand (manipnet)"), "{text}");
+    let out = handover(&["inspect", "--json", s(&bvh)]);
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    // JSON keeps full precision (not the text output's 3 decimals)
+    assert!((v["files"][0]["rate_hz"].as_f64().unwrap() - 1.0 / 0.0093).abs() < 1e-9, "{v}");
+    assert_eq!(v["files"][0]["layouts"][0]["side"], "right");
 }

@@ -83,6 +83,7 @@ pub fn summarise(path: &Path, format: io::Format, take: &Take) -> Summary {
     let markers = (0..take.n_markers())
         .map(|m| MarkerReport { name: take.markers[m].clone(), missing_fraction: take.missing_fraction(m) })
         .collect();
+    let file_name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     Summary {
         path: path.display().to_string(),
         format: format.id().to_string(),
@@ -93,7 +94,7 @@ pub fn summarise(path: &Path, format: io::Format, take: &Take) -> Summary {
         units: take.units_read.label(),
         up_axis: axis_label(take.up_read).to_string(),
         markers,
-        layouts: layout::detect(&take.markers).iter().map(layout_report).collect(),
+        layouts: layout::detect_named(&take.markers, &file_name).iter().map(layout_report).collect(),
     }
 }
 
@@ -129,6 +130,20 @@ pub fn report(files: &[PathBuf], opts: &LoadOptions) -> Report {
     Report { files }
 }
 
+/// A rate for the text output: at most 3 decimals, trailing zeros trimmed (`107.527`, `120`).
+/// The JSON output keeps full precision.
+pub fn fmt_rate(rate_hz: f64) -> String {
+    let s = format!("{rate_hz:.3}");
+    if s.contains('.') { s.trim_end_matches('0').trim_end_matches('.').to_string() } else { s }
+}
+
+/// The one stderr line when files failed: how many of how many, and which (the causes are in
+/// the per-file listing).
+pub fn failure_summary(failed: &[&str], total: usize) -> String {
+    let files = if total == 1 { "file" } else { "files" };
+    format!("{} of {total} {files} could not be read: {}", failed.len(), failed.join(", "))
+}
+
 /// The text form of one file's summary.
 pub fn render_text(s: &Summary) -> String {
     use std::fmt::Write as _;
@@ -137,7 +152,13 @@ pub fn render_text(s: &Summary) -> String {
     let _ = writeln!(
         o,
         "  format {}, {} frames at {} Hz ({:.3} s), first frame {}, units {}, up axis {}",
-        s.format, s.frames, s.rate_hz, s.duration_s, s.first_frame, s.units, s.up_axis
+        s.format,
+        s.frames,
+        fmt_rate(s.rate_hz),
+        s.duration_s,
+        s.first_frame,
+        s.units,
+        s.up_axis
     );
     let _ = writeln!(o, "  {} markers (missing):", s.markers.len());
     let width = s.markers.iter().map(|m| m.name.chars().count()).max().unwrap_or(0);
@@ -179,22 +200,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             }
         }
     }
-    let failed: Vec<(&str, &str)> = report
+    let failed: Vec<&str> = report
         .files
         .iter()
         .filter_map(|f| match f {
-            FileReport::Failed { path, error } => Some((path.as_str(), error.as_str())),
+            FileReport::Failed { path, .. } => Some(path.as_str()),
             FileReport::Ok(_) => None,
         })
         .collect();
-    match failed.as_slice() {
-        [] => {}
-        [(path, error)] if error.contains(path) => bail!("{error}"),
-        [(path, error)] => bail!("{error}: {path}"),
-        _ => {
-            let paths: Vec<&str> = failed.iter().map(|(p, _)| *p).collect();
-            bail!("{} of {} files could not be read: {}", failed.len(), report.files.len(), paths.join(", "))
-        }
+    if !failed.is_empty() {
+        bail!("{}", failure_summary(&failed, report.files.len()));
     }
     Ok(())
 }
@@ -203,6 +218,31 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 mod tests {
     use super::*;
     use glam::Vec3;
+
+    #[test]
+    fn manipnet_right_hand_file_is_a_right_hand() {
+        let names: Vec<String> =
+            ["WRIST", "INDEX_MCP", "PINKY_MCP", "THUMB_CMC_FE"].map(String::from).to_vec();
+        let t = Take::from_mm(names, 60.0, vec![vec![Some(Vec3::ONE); 4]]).unwrap();
+        let s = summarise(Path::new("data/cup1_rightHand.bvh"), io::Format::Bvh, &t);
+        assert_eq!(s.layouts.len(), 1);
+        assert_eq!((s.layouts[0].side.as_str(), s.layouts[0].preset.as_str()), ("right", "manipnet"));
+    }
+
+    #[test]
+    fn rates_print_at_most_three_decimals() {
+        assert_eq!(fmt_rate(107.5268783569336), "107.527");
+        assert_eq!(fmt_rate(120.0), "120");
+        assert_eq!(fmt_rate(59.94), "59.94");
+        assert_eq!(fmt_rate(100.0004), "100");
+        assert_eq!(fmt_rate(0.5), "0.5");
+    }
+
+    #[test]
+    fn failure_summary_counts_and_names() {
+        assert_eq!(failure_summary(&["b.tsv"], 3), "1 of 3 files could not be read: b.tsv");
+        assert_eq!(failure_summary(&["b.tsv"], 1), "1 of 1 file could not be read: b.tsv");
+    }
 
     #[test]
     fn summary_counts_missing_and_labels() {
@@ -218,6 +258,9 @@ mod tests {
         assert_eq!((s.units.as_str(), s.up_axis.as_str(), s.format.as_str()), ("mm", "Y", "trc"));
         let text = render_text(&s);
         assert!(text.contains("2 frames at 50 Hz") && text.contains(" 50.0%"), "{text}");
+        let mut odd = s.clone();
+        odd.rate_hz = 1.0 / 0.0093;
+        assert!(render_text(&odd).contains(" at 107.527 Hz "), "{}", render_text(&odd));
         let json = serde_json::to_string(&Report { files: vec![FileReport::Ok(s.clone())] }).unwrap();
         let back: Report = serde_json::from_str(&json).unwrap();
         assert_eq!(back.files[0], FileReport::Ok(s));
