@@ -134,6 +134,8 @@ pub enum TakeProblem {
     NoMarkers,
     #[error("the take has no frames")]
     NoFrames,
+    #[error("unit scale {scale} (to mm) is not a positive number")]
+    BadScale { scale: f32 },
 }
 
 /// Errors of the take model.
@@ -202,6 +204,11 @@ impl Take {
         }
         if !(rate_hz.is_finite() && rate_hz > 0.0) {
             problems.push(TakeProblem::BadRate { rate_hz });
+        }
+        if let Units::Scale(scale) = units
+            && !(scale.is_finite() && scale > 0.0)
+        {
+            problems.push(TakeProblem::BadScale { scale });
         }
         let n_m = markers.len().max(1);
         let frames = pos.len() / n_m;
@@ -464,6 +471,21 @@ mod tests {
         assert!(problems.contains(&TakeProblem::EmptyMarkerName { index: 2 }));
         assert!(problems.iter().any(|p| matches!(p, TakeProblem::BadRate { .. })));
         assert!(problems.iter().any(|p| matches!(p, TakeProblem::ShapeMismatch { .. })));
+    }
+
+    #[test]
+    fn rejects_a_scale_that_is_not_a_positive_number() {
+        // a negative scale would mirror the take (flip its handedness), zero would collapse it,
+        // NaN would make every sample missing: all are errors, not silently wrong takes
+        for s in [0.0, -10.0, f32::NAN, f32::INFINITY] {
+            let mut r = raw(&["a"], vec![[1.0, 2.0, 3.0]]);
+            r.units = Units::Scale(s);
+            let Err(TakeError::Invalid { problems, .. }) = Take::from_raw(r) else { panic!("scale {s}") };
+            assert!(problems.iter().any(|p| matches!(p, TakeProblem::BadScale { .. })), "{s}");
+        }
+        let mut r = raw(&["a"], vec![[1.0, 2.0, 3.0]]);
+        r.units = Units::Scale(100.0);
+        assert!(Take::from_raw(r).is_ok());
     }
 
     #[test]
