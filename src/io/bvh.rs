@@ -54,6 +54,8 @@ pub enum BvhError {
     FrameCount { expected: usize, got: usize },
     #[error("the hierarchy has no joints")]
     NoJoints,
+    #[error("frame {frame}: {joint:?} lies beyond the range of a position (values too large)")]
+    OutOfRange { frame: usize, joint: String },
 }
 
 /// A rotation or position channel.
@@ -485,7 +487,13 @@ fn parse_motion(text: &str, first_line: usize, n_channels: usize) -> Result<Moti
 /// Reads a BVH file into a raw take of virtual markers (file units, Y-up, format `bvh`).
 pub fn from_bytes(bytes: &[u8]) -> Result<RawTake, BvhError> {
     let (skeleton, motion) = parse(bytes)?;
-    Ok(to_raw(&skeleton, &motion))
+    let raw = to_raw(&skeleton, &motion);
+    // finite in the file but not as an f32 position: an error, not a silently missing sample
+    let n = skeleton.joints.len();
+    if let Some(i) = raw.pos.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
+        return Err(BvhError::OutOfRange { frame: i / n + 1, joint: skeleton.joints[i % n].name.clone() });
+    }
+    Ok(raw)
 }
 
 /// Forward kinematics of every frame into a raw take of virtual markers.
@@ -621,6 +629,15 @@ Frame Time: 0.008333334
         assert!(matches!(from_bytes(bad.as_bytes()).unwrap_err(), BvhError::BadNumber { line: 20, .. }));
         let e = from_bytes(&CHAIN.as_bytes()[..22]).unwrap_err();
         assert!(matches!(e, BvhError::UnexpectedEof { .. }), "{e:?}");
+    }
+
+    #[test]
+    fn positions_beyond_f32_are_an_error() {
+        let huge = CHAIN.replace("10 20 30 90 0 0 0 90 0", "10 1e300 30 90 0 0 0 90 0");
+        assert_eq!(
+            from_bytes(huge.as_bytes()).unwrap_err(),
+            BvhError::OutOfRange { frame: 2, joint: "root".into() }
+        );
     }
 
     #[test]
