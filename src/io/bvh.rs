@@ -305,7 +305,7 @@ fn parse_num(text: &str, line: usize) -> Result<f64, BvhError> {
 
 /// Parses the HIERARCHY and MOTION sections.
 pub fn parse(bytes: &[u8]) -> Result<(Skeleton, Motion), BvhError> {
-    let text = String::from_utf8_lossy(bytes);
+    let text = super::text::decode(bytes);
     let text = text.strip_prefix('\u{feff}').unwrap_or(&text);
     // Split at the MOTION keyword (a line of its own) so that the motion is read line by line.
     let mut motion_start = None;
@@ -529,6 +529,10 @@ pub fn load(path: &Path) -> Result<Take, IoError> {
 
 /// Whether a file's first bytes look like BVH (`HIERARCHY` after optional BOM and whitespace).
 pub fn looks_like(prefix: &[u8]) -> bool {
+    if prefix.starts_with(b"\xFF\xFE") || prefix.starts_with(b"\xFE\xFF") {
+        let text = super::text::decode(prefix);
+        return looks_like(text.as_bytes());
+    }
     let p = prefix.strip_prefix(b"\xef\xbb\xbf").unwrap_or(prefix);
     let start = p.iter().position(|b| !b.is_ascii_whitespace()).unwrap_or(p.len());
     let p = &p[start..];

@@ -253,6 +253,28 @@ mod tests {
     }
 
     #[test]
+    fn utf16_files_sniff_and_load() {
+        let utf16 = |s: &str| -> Vec<u8> {
+            [0xFF, 0xFE].into_iter().chain(s.encode_utf16().flat_map(u16::to_le_bytes)).collect()
+        };
+        let trc = "PathFileType\t4\t(X/Y/Z)\tx.trc\r\nDataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\r\n\
+                   50\t50\t1\t1\tm\r\nFrame#\tTime\tA\t\t\r\n\t\tX1\tY1\tZ1\r\n1\t0\t1\t2\t3\r\n";
+        assert_eq!(sniff(&utf16(trc)), Some(Format::Trc));
+        assert_eq!(sniff(&utf16("HIERARCHY\nROOT a\n")), Some(Format::Bvh));
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("x.trc");
+        std::fs::write(&p, utf16(trc)).unwrap();
+        let (f, t) = load(&p).unwrap();
+        assert_eq!((f, t.markers.as_slice()), (Format::Trc, ["A".to_string()].as_slice()));
+        assert_eq!(t.get(0, 0), Some(glam::Vec3::new(1000.0, 2000.0, 3000.0)));
+        let b = dir.path().join("x.bvh");
+        let bvh = "HIERARCHY\nROOT a\n{\nOFFSET 0 0 0\nCHANNELS 1 Xposition\n}\nMOTION\nFrames: 1\nFrame Time: 0.01\n2\n";
+        std::fs::write(&b, utf16(bvh)).unwrap();
+        let (f, t) = load(&b).unwrap();
+        assert_eq!((f, t.n_frames()), (Format::Bvh, 1));
+    }
+
+    #[test]
     fn extension_breaks_ties_only() {
         // second byte 'P': the C3D signature also matches
         let csv = b"AP-X,AP-Y,AP-Z\n1,2,3\n";

@@ -87,9 +87,23 @@ impl Problems {
     }
 }
 
-/// Text from bytes: UTF-8 (a leading BOM dropped) or, failing that, Latin-1, which some
-/// capture software writes for marker names and descriptions. Never fails.
+/// Text from bytes: UTF-16 when the bytes open with its byte-order mark (what a spreadsheet's
+/// "Unicode text" export writes), else UTF-8 (a leading BOM dropped) or, failing that, Latin-1,
+/// which some capture software writes for marker names and descriptions. Never fails (bad
+/// UTF-16 becomes U+FFFD, an odd last byte is dropped).
 pub fn decode(bytes: &[u8]) -> Cow<'_, str> {
+    let utf16 = |rest: &[u8], le: bool| -> Cow<'_, str> {
+        let units = rest
+            .chunks_exact(2)
+            .map(|c| if le { u16::from_le_bytes([c[0], c[1]]) } else { u16::from_be_bytes([c[0], c[1]]) });
+        Cow::Owned(char::decode_utf16(units).map(|c| c.unwrap_or(char::REPLACEMENT_CHARACTER)).collect())
+    };
+    if let Some(rest) = bytes.strip_prefix(b"\xFF\xFE") {
+        return utf16(rest, true);
+    }
+    if let Some(rest) = bytes.strip_prefix(b"\xFE\xFF") {
+        return utf16(rest, false);
+    }
     let bytes = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes);
     match std::str::from_utf8(bytes) {
         Ok(s) => Cow::Borrowed(s),
@@ -282,5 +296,19 @@ mod tests {
     fn latin1_fallback() {
         assert_eq!(decode(b"caf\xe9"), "café");
         assert_eq!(decode(b"\xEF\xBB\xBFabc"), "abc");
+    }
+
+    #[test]
+    fn utf16_with_a_byte_order_mark() {
+        let text = "a\tb\r\nä€\n";
+        let le: Vec<u8> =
+            [0xFF, 0xFE].into_iter().chain(text.encode_utf16().flat_map(u16::to_le_bytes)).collect();
+        let be: Vec<u8> =
+            [0xFE, 0xFF].into_iter().chain(text.encode_utf16().flat_map(u16::to_be_bytes)).collect();
+        assert_eq!(decode(&le), text);
+        assert_eq!(decode(&be), text);
+        // an odd trailing byte (a cut prefix) and a lone surrogate do not fail
+        assert_eq!(decode(&le[..le.len() - 1]), "a\tb\r\nä€");
+        assert_eq!(decode(&[0xFF, 0xFE, 0x00, 0xD8]), "\u{FFFD}");
     }
 }
