@@ -30,6 +30,16 @@ pub enum Side {
     Right,
 }
 
+impl std::fmt::Display for Side {
+    /// `left` / `right`, as in messages and the `--json` output.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Side::Left => "left",
+            Side::Right => "right",
+        })
+    }
+}
+
 /// A finger, thumb first.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum Finger {
@@ -77,13 +87,13 @@ pub struct HandLayout {
 pub enum LayoutError {
     #[error("no known hand layout in these markers: {}", found.join(", "))]
     Unknown { found: Vec<String> },
-    #[error("no {side:?} hand in these markers (found layouts for: {found})")]
+    #[error("no {side} hand in these markers (found layouts for: {found})")]
     NoSuchHand { side: Side, found: String },
     #[error("unknown marker {name:?} in the layout; the take has: {}", valid.join(", "))]
     UnknownMarker { name: String, valid: Vec<String> },
     #[error("marker {name:?} is used twice among the alignment markers")]
     RepeatedAlignMarker { name: String },
-    #[error("the {side:?} hand layout has no candidate markers")]
+    #[error("the {side} hand layout has no candidate markers")]
     NoCandidates { side: Side },
 }
 
@@ -337,7 +347,7 @@ fn describe(found: &[HandLayout]) -> String {
     if found.is_empty() {
         return "none".into();
     }
-    found.iter().map(|l| format!("{:?} ({})", l.side, l.preset)).collect::<Vec<_>>().join(", ")
+    found.iter().map(|l| format!("{} ({})", l.side, l.preset)).collect::<Vec<_>>().join(", ")
 }
 
 /// The layout of one hand. `side = None` takes the only hand there is, or the **left** hand
@@ -496,7 +506,7 @@ mod tests {
         assert_eq!(found.len(), 1);
         assert_eq!(found[0].side, Side::Right);
         let e = detect_side(&m, Some(Side::Left)).unwrap_err();
-        assert_eq!(e.to_string(), "no Left hand in these markers (found layouts for: Right (guitar))");
+        assert_eq!(e.to_string(), "no left hand in these markers (found layouts for: right (guitar))");
         // without its alignment markers a hand is not reported
         let m: Vec<String> = m.into_iter().filter(|n| n != "R-Wan-nei").collect();
         assert!(detect(&m).is_empty());
@@ -613,6 +623,17 @@ mod tests {
         let g = guitar_names();
         let sides: Vec<Side> = detect_named(&g, "left_take.csv").iter().map(|l| l.side).collect();
         assert_eq!(sides, vec![Side::Left, Side::Right]);
+    }
+
+    #[test]
+    fn errors_print_the_side_as_a_word() {
+        let m = manipnet_names();
+        let e = detect_side(&m, Some(Side::Right)).unwrap_err().to_string();
+        assert_eq!(e, "no right hand in these markers (found layouts for: left (manipnet))");
+        assert_eq!(
+            LayoutError::NoCandidates { side: Side::Left }.to_string(),
+            "the left hand layout has no candidate markers"
+        );
     }
 
     #[test]
