@@ -318,7 +318,8 @@ pub fn hand_motion(skeleton: &HandSkeleton, seed: u64, seconds: f64) -> HandMoti
     let mut schedule: Vec<(f64, usize, f64)> = Vec::new();
     let mut t = 0.0;
     let mut g = 1usize;
-    while t <= seconds + 3.0 {
+    // at least one gesture, also for a zero, negative or NaN duration (NaN.max(0) is 0)
+    while t <= seconds.max(0.0) + 3.0 {
         schedule.push((t, g, rng.range(0.25, 0.6)));
         let next = (rng.next_u64() % (targets.len() as u64 - 1)) as usize;
         g = if next >= g { next + 1 } else { next };
@@ -951,6 +952,16 @@ pub fn character_glb(hand: &HandSkeleton) -> Vec<u8> {
 mod tests {
     use super::*;
     use crate::layout;
+
+    #[test]
+    fn hand_motion_of_no_time_is_one_frame_not_a_panic() {
+        let hand = HandSkeleton::left();
+        for seconds in [-1.0, 0.0, f64::NAN] {
+            let m = hand_motion(&hand, 7, seconds);
+            assert_eq!(m.n_frames(), 1, "{seconds}");
+            assert!(m.positions(&hand, 0).iter().all(|p| p.is_finite()));
+        }
+    }
 
     #[test]
     fn same_seed_same_demo_other_seed_other_data() {
