@@ -81,9 +81,12 @@ impl<T: Send + 'static> Job<T> {
     }
 
     /// Blocks until the result is ready (command line and tests).
+    /// A panic on the worker is resumed here, with the worker's own message.
     pub fn wait(mut self) -> T {
-        if let Some(h) = self.handle.take() {
-            let _ = h.join();
+        if let Some(h) = self.handle.take()
+            && let Err(payload) = h.join()
+        {
+            std::panic::resume_unwind(payload);
         }
         self.shared
             .result
@@ -116,6 +119,14 @@ mod tests {
             },
         );
         assert_eq!(job.wait(), 55);
+    }
+
+    #[test]
+    fn a_worker_panic_reaches_wait_with_its_message() {
+        let job: Job<i32> = Job::spawn("boom", || {}, |_| panic!("worker says boom"));
+        let payload = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| job.wait())).unwrap_err();
+        let msg = payload.downcast_ref::<&str>().copied().unwrap_or("");
+        assert_eq!(msg, "worker says boom");
     }
 
     #[test]
