@@ -80,9 +80,9 @@ impl std::fmt::Display for Format {
 /// Errors of reading and writing capture files. Paths come last in messages.
 #[derive(Debug, thiserror::Error)]
 pub enum IoError {
-    #[error("cannot read {}: {source}", path.display())]
+    #[error("cannot read: {source}: {}", path.display())]
     Read { path: PathBuf, source: std::io::Error },
-    #[error("cannot write {}: {source}", path.display())]
+    #[error("cannot write: {source}: {}", path.display())]
     Write { path: PathBuf, source: std::io::Error },
     #[error("unknown capture format (not C3D, TRC, Motive CSV, Qualisys TSV, per-column CSV or BVH): {}", path.display())]
     UnknownFormat { path: PathBuf },
@@ -294,6 +294,19 @@ mod tests {
         let e = load(&p).unwrap_err();
         assert!(matches!(e, IoError::UnknownFormat { .. }));
         assert!(e.to_string().ends_with("notes.txt"), "{e}");
+    }
+
+    #[test]
+    fn unreadable_paths_are_named_last() {
+        let dir = tempfile::tempdir().unwrap();
+        let missing = dir.path().join("nope.trc");
+        for p in [missing.as_path(), dir.path()] {
+            let e = load(p).unwrap_err();
+            assert!(matches!(e, IoError::Read { .. }), "{e}");
+            assert!(e.to_string().ends_with(&p.display().to_string()), "{e}");
+        }
+        let e = write_atomic(&dir.path().join("no-dir").join("a.trc"), b"x").unwrap_err().to_string();
+        assert!(e.starts_with("cannot write: ") && e.ends_with("a.trc"), "{e}");
     }
 
     #[test]
