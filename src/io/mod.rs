@@ -219,7 +219,10 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
         _ => PathBuf::from("."),
     };
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "out".into());
-    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
+    // unique per process and per call: two threads writing the same file never share a temp
+    static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let tmp = dir.join(format!(".{name}.{}.{n}.tmp", std::process::id()));
     let result = std::fs::File::create(&tmp)
         .and_then(|mut f| {
             f.write_all(bytes)?;
@@ -319,5 +322,16 @@ mod tests {
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
         let bad = dir.path().join("missing-dir").join("a.trc");
         assert!(matches!(write_atomic(&bad, b"x"), Err(IoError::Write { .. })));
+        // concurrent writers of one file: each write is whole, no temp is left
+        let big: Vec<Vec<u8>> = (0..4u8).map(|i| vec![b'a' + i; 1 << 20]).collect();
+        std::thread::scope(|s| {
+            for b in &big {
+                let p = &p;
+                s.spawn(move || write_atomic(p, b).unwrap());
+            }
+        });
+        let got = std::fs::read(&p).unwrap();
+        assert!(big.contains(&got), "a torn write");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
     }
 }
