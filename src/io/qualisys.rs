@@ -6,7 +6,8 @@
 //! column header (`Frame  Time  <name> X  <name> Y  <name> Z ...`, or the same without `Frame
 //! Time`), then one row a frame.
 //! Without the column header a row is either `X Y Z` per marker or `Frame Time` and then the
-//! triplets, told apart by the number of cells.
+//! triplets, told apart by whether any row holds more non-empty cells than the triplets (a row's
+//! last cells are empty when its last marker is missing).
 //!
 //! The rate is `FREQUENCY`, units millimetres (QTM always exports mm), Z-up (QTM's default
 //! global frame). Missing samples: `nan` or empty cells (current QTM) and the exact triplet
@@ -124,21 +125,31 @@ pub fn from_str(s: &str) -> Result<RawTake, TextError> {
         lines.next();
     }
 
+    let data: Vec<(usize, &str)> = lines.filter(|(_, l)| !text::is_blank(l, '\t')).collect();
+    let off = match offset {
+        Some(o) => o,
+        None => {
+            // Without a column header: `Frame Time` are there when any row holds more than the
+            // triplets (a row's trailing cells may be empty, a missing last marker).
+            let used = |l: &str| {
+                text::cells(l, '\t')
+                    .enumerate()
+                    .filter(|(_, c)| !c.is_empty())
+                    .map(|(i, _)| i + 1)
+                    .last()
+                    .unwrap_or(0)
+            };
+            has_frame = data.iter().any(|(_, l)| used(l) > 3 * n);
+            if has_frame { 2 } else { 0 }
+        }
+    };
     let mut pos = Vec::new();
     let mut present = Vec::new();
     let mut first_frame = None;
     let mut row = Vec::new();
     let mut frames = 0usize;
-    for (line, l) in lines {
-        if text::is_blank(l, '\t') {
-            continue;
-        }
+    for &(line, l) in &data {
         text::split_into(l, '\t', &mut row);
-        let off = *offset.get_or_insert_with(|| {
-            let used = row.iter().rposition(|c| !c.is_empty()).map_or(0, |i| i + 1);
-            has_frame = used == 3 * n + 2;
-            if has_frame { 2 } else { 0 }
-        });
         let width = off + 3 * n;
         if let Err(e) = text::check_row_len(&row, width, line) {
             problems.push(e);
@@ -233,6 +244,18 @@ mod tests {
             assert_eq!(r.pos[0], [1.5, 2.0, 3.0]);
             assert_eq!(r.present, vec![true, false, false, true], "nan and 0 0 0 are missing");
         }
+    }
+
+    #[test]
+    fn frame_column_is_found_when_the_first_row_ends_in_empty_cells() {
+        // no column header, Frame/Time present, the last marker missing as empty cells in the
+        // first row: the frame number must not be read as a coordinate
+        let s = sample(false, true).replace("1.5\t2\t3\tnan\tnan\tnan", "1.5\t2\t3\t\t\t");
+        let r = from_str(&s).unwrap();
+        assert_eq!(r.first_frame, 7);
+        assert_eq!(r.pos[0], [1.5, 2.0, 3.0]);
+        assert_eq!(r.present, vec![true, false, false, true]);
+        assert_eq!(r.pos[3], [4.0, 5.0, 6.0]);
     }
 
     #[test]
