@@ -500,6 +500,21 @@ mod tests {
     }
 
     #[test]
+    fn guitar_hand_missing_a_finger_column() {
+        let m: Vec<String> = guitar_names().into_iter().filter(|n| n != "L-B2").collect();
+        let found = detect(&m);
+        assert_eq!(found.iter().map(|l| l.side).collect::<Vec<_>>(), vec![Side::Left, Side::Right]);
+        let l = &found[0];
+        assert_eq!(l.candidates.len(), 15);
+        assert!(!l.candidates.contains(&"L-B2".to_string()));
+        assert_eq!((l.places.len(), l.place_of("L-B2")), (18, None));
+        assert_eq!(found[1].candidates.len(), 16, "the other hand is untouched");
+        // an explicit layout on the partial hand defaults to that hand's markers
+        let e = explicit(&m, Side::Left, ["L-Wan-nei", "L-Wan-wai", "L-Wan-1"], None).unwrap();
+        assert_eq!(e.candidates, l.candidates);
+    }
+
+    #[test]
     fn guitar_one_hand_only() {
         let m: Vec<String> = guitar_names().into_iter().filter(|n| !n.starts_with("L-")).collect();
         let found = detect(&m);
