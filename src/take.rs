@@ -136,6 +136,8 @@ pub enum TakeProblem {
     NoFrames,
     #[error("unit scale {scale} (to mm) is not a positive number")]
     BadScale { scale: f32 },
+    #[error("marker {marker:?} at frame index {frame} is too large to hold in mm ({count} such samples)")]
+    OutOfRange { marker: String, frame: usize, count: usize },
 }
 
 /// Errors of the take model.
@@ -183,7 +185,8 @@ pub struct Take {
 
 impl Take {
     /// The one conversion from a file's raw form: validates (collecting every problem),
-    /// converts units to mm and axes to Y-up in place, and flags non-finite samples missing.
+    /// converts units to mm and axes to Y-up in place, and flags non-finite samples missing
+    /// (a finite value that overflows once in mm is an error, [`TakeProblem::OutOfRange`]).
     pub fn from_raw(raw: RawTake) -> Result<Take, TakeError> {
         let RawTake { format, markers, rate_hz, first_frame, units, up, mut pos, mut present, source } = raw;
         let mut problems = Vec::new();
@@ -222,11 +225,15 @@ impl Take {
             return Err(TakeError::Invalid { problems, file: source });
         }
         let k = units.mm_per_unit();
-        for (p, ok) in pos.iter_mut().zip(present.iter_mut()) {
+        // (first sample index, count) of finite values that overflow once in mm
+        let mut overflow: Option<(usize, usize)> = None;
+        for (i, (p, ok)) in pos.iter_mut().zip(present.iter_mut()).enumerate() {
             if *ok && p.iter().all(|c| c.is_finite()) {
                 let q = up.to_project(*p);
                 *p = [q[0] * k, q[1] * k, q[2] * k];
                 if !p.iter().all(|c| c.is_finite()) {
+                    let o = overflow.get_or_insert((i, 0));
+                    o.1 += 1;
                     *ok = false;
                     *p = [0.0; 3];
                 }
@@ -234,6 +241,10 @@ impl Take {
                 *ok = false;
                 *p = [0.0; 3];
             }
+        }
+        if let Some((i, count)) = overflow {
+            let problem = TakeProblem::OutOfRange { marker: markers[i % n_m].clone(), frame: i / n_m, count };
+            return Err(TakeError::Invalid { problems: vec![problem], file: source });
         }
         Ok(Take {
             format: format.to_string(),
@@ -486,6 +497,13 @@ mod tests {
         let mut r = raw(&["a"], vec![[1.0, 2.0, 3.0]]);
         r.units = Units::Scale(100.0);
         assert!(Take::from_raw(r).is_ok());
+    }
+
+    #[test]
+    fn values_too_large_in_mm_are_an_error_not_missing() {
+        let r = raw(&["a", "b"], vec![[0.0; 3], [1e37, 0.0, 0.0], [0.0; 3], [0.0, 0.0, -1e37]]);
+        let Err(TakeError::Invalid { problems, .. }) = Take::from_raw(r) else { panic!() };
+        assert_eq!(problems, vec![TakeProblem::OutOfRange { marker: "b".into(), frame: 0, count: 2 }]);
     }
 
     #[test]
