@@ -84,6 +84,8 @@ pub enum IoError {
     Read { path: PathBuf, source: std::io::Error },
     #[error("cannot write: {source}: {}", path.display())]
     Write { path: PathBuf, source: std::io::Error },
+    #[error("the file is empty: {}", path.display())]
+    Empty { path: PathBuf },
     #[error("unknown capture format (not C3D, TRC, Motive CSV, Qualisys TSV, per-column CSV or BVH): {}", path.display())]
     UnknownFormat { path: PathBuf },
     #[error("C3D: {source} in {}", path.display())]
@@ -176,6 +178,9 @@ pub fn load_with(path: &Path, opts: &LoadOptions) -> Result<(Format, Take), IoEr
     std::fs::File::open(path)
         .and_then(|f| f.take(SNIFF_BYTES as u64).read_to_end(&mut prefix))
         .map_err(read_err)?;
+    if prefix.iter().all(|b| b.is_ascii_whitespace()) {
+        return Err(IoError::Empty { path: path.to_path_buf() });
+    }
     let format =
         sniff_path(path, &prefix).ok_or_else(|| IoError::UnknownFormat { path: path.to_path_buf() })?;
     let take = load_as(path, format, opts)?;
@@ -297,6 +302,18 @@ mod tests {
         let e = load(&p).unwrap_err();
         assert!(matches!(e, IoError::UnknownFormat { .. }));
         assert!(e.to_string().ends_with("notes.txt"), "{e}");
+    }
+
+    #[test]
+    fn an_empty_file_is_called_empty() {
+        let dir = tempfile::tempdir().unwrap();
+        for (name, bytes) in [("a.trc", &b""[..]), ("b.csv", b" \r\n\n")] {
+            let p = dir.path().join(name);
+            std::fs::write(&p, bytes).unwrap();
+            let e = load(&p).unwrap_err();
+            assert!(matches!(e, IoError::Empty { .. }), "{e}");
+            assert!(e.to_string().starts_with("the file is empty: ") && e.to_string().ends_with(name), "{e}");
+        }
     }
 
     #[test]
