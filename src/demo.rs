@@ -437,12 +437,10 @@ pub enum DemoError {
 /// Writes the mannequin as `dir/demo_character.glb` (temp file, then rename) and returns its path.
 pub fn write_assets(demo: &Demo, dir: &Path) -> Result<std::path::PathBuf, DemoError> {
     let path = dir.join(CHARACTER_FILE);
-    let tmp = dir.join(format!(".{CHARACTER_FILE}.tmp"));
-    let err = |source| DemoError::Write { path: path.clone(), source };
-    std::fs::write(&tmp, &demo.character_glb).map_err(err)?;
-    std::fs::rename(&tmp, &path).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        err(e)
+    // a temp file unique per call, removed on failure, then a rename
+    crate::io::write_atomic(&path, &demo.character_glb).map_err(|e| match e {
+        crate::io::IoError::Write { source, .. } => DemoError::Write { path: path.clone(), source },
+        other => DemoError::Write { path: path.clone(), source: std::io::Error::other(other.to_string()) },
     })?;
     Ok(path)
 }
@@ -952,6 +950,21 @@ pub fn character_glb(hand: &HandSkeleton) -> Vec<u8> {
 mod tests {
     use super::*;
     use crate::layout;
+
+    #[test]
+    fn assets_written_concurrently_are_whole() {
+        let demo = generate(5);
+        let dir = tempfile::tempdir().unwrap();
+        std::thread::scope(|s| {
+            for _ in 0..4 {
+                s.spawn(|| write_assets(&demo, dir.path()).unwrap());
+            }
+        });
+        assert_eq!(std::fs::read(dir.path().join(CHARACTER_FILE)).unwrap(), demo.character_glb);
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1, "no temp left");
+        let e = write_assets(&demo, &dir.path().join("missing")).unwrap_err().to_string();
+        assert!(e.ends_with(CHARACTER_FILE), "{e}");
+    }
 
     #[test]
     fn hand_motion_of_no_time_is_one_frame_not_a_panic() {
