@@ -43,6 +43,28 @@ impl<'a> Work<'a> {
 
     #[inline]
     pub fn report(&self, fraction: f32) {
-        (self.progress)(fraction.clamp(0.0, 1.0))
+        // NaN (0/0 from an empty loop) would reach a progress bar as NaN: report 0
+        (self.progress)(if fraction.is_nan() { 0.0 } else { fraction.clamp(0.0, 1.0) })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::Mutex;
+
+    #[test]
+    fn progress_is_clamped_and_never_nan() {
+        let seen = Mutex::new(Vec::new());
+        let progress = |p: f32| seen.lock().unwrap().push(p);
+        let cancel = AtomicBool::new(false);
+        let w = Work::new(&cancel, &progress);
+        for p in [0.5, -1.0, 2.0, f32::NAN, -f32::NAN] {
+            w.report(p);
+        }
+        assert_eq!(*seen.lock().unwrap(), vec![0.5, 0.0, 1.0, 0.0, 0.0]);
+        assert!(w.check().is_ok());
+        cancel.store(true, Ordering::Relaxed);
+        assert_eq!(w.check(), Err(Cancelled));
     }
 }
