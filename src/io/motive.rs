@@ -230,6 +230,18 @@ mod tests {
     }
 
     #[test]
+    fn centimetres_become_mm_y_up_unchanged() {
+        let cm = SAMPLE.replace("Length Units,Millimeters", "Length Units,Centimeters");
+        let t = Take::from_raw(from_str(&cm, MotiveOptions::default()).unwrap()).unwrap();
+        assert_eq!(t.units_read, Units::Cm);
+        assert_eq!(t.get(0, 0), Some(glam::Vec3::new(70.0, 80.0, 90.0)));
+        // exports without Length Units (before Motive 2.0) are metres
+        let old = SAMPLE.replace(",Length Units,Millimeters", "");
+        let t = Take::from_raw(from_str(&old, MotiveOptions::default()).unwrap()).unwrap();
+        assert_eq!(t.get(0, 0), Some(glam::Vec3::new(7000.0, 8000.0, 9000.0)));
+    }
+
+    #[test]
     fn rigid_body_markers_on_request_renamed_on_collision() {
         let r = from_str(SAMPLE, MotiveOptions { rigid_body_markers: true }).unwrap();
         assert_eq!(r.markers, vec!["RB:M1 (rigid body)", "RB:M1"]);

@@ -259,6 +259,14 @@ mod tests {
     }
 
     #[test]
+    fn z_up_mm_becomes_y_up_keeping_handedness() {
+        let t = Take::from_raw(from_str(&sample(true, true)).unwrap()).unwrap();
+        // source (x, y, z) = (1.5, 2, 3), Z up -> project (x, z, -y)
+        assert_eq!(t.get(0, 0), Some(glam::Vec3::new(1.5, 3.0, -2.0)));
+        assert_eq!(t.get(1, 1), Some(glam::Vec3::new(4.0, 6.0, -5.0)));
+    }
+
+    #[test]
     fn header_mismatches_are_collected() {
         let s = sample(true, true)
             .replace("NO_OF_FRAMES\t2", "NO_OF_FRAMES\t3")
