@@ -75,6 +75,45 @@ fn qualisys_tsv_real_recording() {
 }
 
 #[test]
+fn real_files_re_encoded_load_the_same() {
+    // the same content as UTF-8 with a BOM, with LF instead of CRLF, and as UTF-16 (LE and BE,
+    // as a spreadsheet's "Unicode text" export writes) gives the same take
+    let (Some(tsv), Some(csv)) = (
+        shared_data("markers/dfki_qualisys/recording.tsv"),
+        shared_data("markers/guitar_nokov/Arpeggio.csv"),
+    ) else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    for p in [tsv, csv] {
+        let (f, t) = io::load(&p).unwrap();
+        let text = String::from_utf8(std::fs::read(&p).unwrap()).unwrap();
+        let name = p.file_name().unwrap().to_str().unwrap();
+        let variants: [(&str, Vec<u8>); 4] = [
+            ("bom", [&b"\xEF\xBB\xBF"[..], text.as_bytes()].concat()),
+            ("lf", text.replace("\r\n", "\n").into_bytes()),
+            (
+                "utf16le",
+                [0xFF, 0xFE].into_iter().chain(text.encode_utf16().flat_map(u16::to_le_bytes)).collect(),
+            ),
+            (
+                "utf16be",
+                [0xFE, 0xFF].into_iter().chain(text.encode_utf16().flat_map(u16::to_be_bytes)).collect(),
+            ),
+        ];
+        for (how, bytes) in variants {
+            let q = dir.path().join(format!("{how}_{name}"));
+            std::fs::write(&q, bytes).unwrap();
+            let (g, u) = io::load(&q).unwrap_or_else(|e| panic!("{how}: {e}"));
+            assert_eq!(g, f, "{how} {name}");
+            assert_eq!((u.markers.as_slice(), u.rate_hz), (t.markers.as_slice(), t.rate_hz), "{how} {name}");
+            assert_eq!(u.positions_mm(), t.positions_mm(), "{how} {name}");
+            assert_eq!(u.present_mask(), t.present_mask(), "{how} {name}");
+        }
+    }
+}
+
+#[test]
 fn real_takes_round_trip_through_trc_bit_for_bit() {
     let dir = tempfile::tempdir().unwrap();
     for rel in ["markers/guitar_nokov/BendDual.csv", "markers/dfki_qualisys/recording.tsv"] {
