@@ -16,6 +16,11 @@
 //! `reconstruct` → [`rig::fit`] → [`rig::export`] → file. Domain modules never import egui,
 //! eframe, wgpu or rfd; they build with `--no-default-features`.
 
+// Numeric kernels index several parallel arrays by one loop variable, use `!(a < b)` on purpose
+// so that NaN takes the safe branch, and pass small tuple types around: these style lints fight
+// that code rather than help it.
+#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord, clippy::type_complexity)]
+
 pub mod cli;
 pub mod demo;
 pub mod io;
