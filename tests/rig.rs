@@ -343,8 +343,8 @@ fn synth_truth(ch: &Character, side: Side, frames: usize) -> Vec<HashMap<usize, 
                         Quat::from_axis_angle(flex, (0.6 * pip + 3.0).to_radians()),
                     ]
                 };
-                for j in 0..3 {
-                    m.insert(fb.bones[j], ch.nodes[fb.bones[j]].rest.rotation * q[j]);
+                for (b, q) in fb.bones.iter().zip(q) {
+                    m.insert(*b, ch.nodes[*b].rest.rotation * q);
                 }
             }
             m
@@ -403,7 +403,7 @@ fn fit_recovers_rotations_from_guitar_markers_with_gaps() {
     for f in 0..take.n_frames() {
         for m in 1..take.n_markers() {
             k = k.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            if (k >> 33) % 10 == 0 || (40..43).contains(&f) {
+            if (k >> 33).is_multiple_of(10) || (40..43).contains(&f) {
                 take.set_missing(f, m);
             }
         }

@@ -148,6 +148,9 @@ impl Animation {
     }
 }
 
+/// Names, parents and children of every node (what naming needs).
+type GraphParts = (Vec<Option<String>>, Vec<Option<usize>>, Vec<Vec<usize>>);
+
 /// A loaded character.
 #[derive(Debug, Clone)]
 pub struct Character {
@@ -331,7 +334,7 @@ impl Character {
         Ok(c)
     }
 
-    fn graph_parts(&self) -> (Vec<Option<String>>, Vec<Option<usize>>, Vec<Vec<usize>>) {
+    fn graph_parts(&self) -> GraphParts {
         (
             self.nodes.iter().map(|n| n.name.clone()).collect(),
             self.nodes.iter().map(|n| n.parent).collect(),

@@ -391,13 +391,22 @@ fn prepare(ch: &Character, hand: &HandBones) -> (Vec<Chain>, HandGeom) {
     (chains, HandGeom { points, volar, radial })
 }
 
-/// Default attachment of a place: `(bone node, offset in its frame, rigid)`.
+/// `(bone node, offset in its frame, rigid, (finger index, segment) for finger markers)`.
+type DefaultAttachment = (usize, DVec3, bool, Option<(usize, usize)>);
+
+/// Similarity `s, R, t` with `dst ≈ s R src + t`.
+type Similarity = (f64, DQuat, DVec3);
+
+/// Per chain: local rotations per frame and the attached points per frame.
+type ChainResult = Result<(Vec<[DQuat; 3]>, Vec<Vec<DVec3>>), crate::work::Cancelled>;
+
+/// Default attachment of a place.
 fn default_attachment(
     hand: &HandBones,
     chains: &[Chain],
     geom: &HandGeom,
     place: Place,
-) -> Option<(usize, DVec3, bool, Option<(usize, usize)>)> {
+) -> Option<DefaultAttachment> {
     match place {
         Place::Wrist => Some((hand.hand, DVec3::ZERO, true, None)),
         Place::Dorsum => {
@@ -510,15 +519,15 @@ fn jacobi4(mut a: [[f64; 4]; 4]) -> ([f64; 4], [[f64; 4]; 4]) {
                 let t = if theta == 0.0 { 1.0 } else { t };
                 let c = 1.0 / (t * t + 1.0).sqrt();
                 let s = t * c;
-                for k in 0..4 {
-                    let (akp, akq) = (a[k][p], a[k][q]);
-                    a[k][p] = c * akp - s * akq;
-                    a[k][q] = s * akp + c * akq;
+                for row in a.iter_mut() {
+                    let (akp, akq) = (row[p], row[q]);
+                    row[p] = c * akp - s * akq;
+                    row[q] = s * akp + c * akq;
                 }
+                let (rp, rq) = (a[p], a[q]);
                 for k in 0..4 {
-                    let (apk, aqk) = (a[p][k], a[q][k]);
-                    a[p][k] = c * apk - s * aqk;
-                    a[q][k] = s * apk + c * aqk;
+                    a[p][k] = c * rp[k] - s * rq[k];
+                    a[q][k] = s * rp[k] + c * rq[k];
                 }
                 for row in v.iter_mut() {
                     let (vp, vq) = (row[p], row[q]);
@@ -829,7 +838,7 @@ pub fn fit_hand(
     let default_model = model.clone();
 
     let rigid_markers: Vec<usize> = rigid.iter().map(|&i| atts[i].marker_index).collect();
-    let align_all = |model: &[DVec3], scale: Option<f64>| -> (Vec<Option<(f64, DQuat, DVec3)>>, usize) {
+    let align_all = |model: &[DVec3], scale: Option<f64>| -> (Vec<Option<Similarity>>, usize) {
         let mut out = Vec::with_capacity(frames);
         let mut ok = 0;
         for f in 0..frames {
@@ -906,7 +915,7 @@ pub fn fit_hand(
     let total = (frames * chains.len()).max(1);
     let w_smooth = opts.smooth_mm_per_rad * scale;
     let w_coupling = opts.coupling_mm_per_rad * scale;
-    let results: Vec<Result<(Vec<[DQuat; 3]>, Vec<Vec<DVec3>>), crate::work::Cancelled>> = chains
+    let results: Vec<ChainResult> = chains
         .par_iter()
         .enumerate()
         .map(|(fi, c)| {
@@ -920,13 +929,12 @@ pub fn fit_hand(
             let mut rots = Vec::with_capacity(frames);
             let mut pts = Vec::with_capacity(frames);
             let mut buf = Vec::new();
-            for f in 0..frames {
-                if f % 256 == 0 {
+            for (f, &(s, r, t)) in aligns.iter().enumerate() {
+                if f.is_multiple_of(256) {
                     work.check()?;
                     let d = done.fetch_add(256.min(frames - f), Ordering::Relaxed);
                     work.report(d as f32 / total as f32);
                 }
-                let (s, r, t) = aligns[f];
                 let mut targets: Vec<Target> = mine
                     .iter()
                     .filter_map(|&i| {

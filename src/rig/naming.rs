@@ -529,7 +529,8 @@ mod tests {
         use Convention::*;
         let l = Side::Left;
         let r = Side::Right;
-        let cases: &[(Convention, &str, Option<(Side, Part)>)] = &[
+        type Case = (Convention, &'static str, Option<(Side, Part)>);
+        let cases: &[Case] = &[
             (Mixamo, "mixamorig:LeftHandIndex1", Some((l, Part::Finger(Finger::Index, 1)))),
             (Mixamo, "mixamorig9:RightHandPinky4", Some((r, Part::Finger(Finger::Pinky, 4)))),
             (Mixamo, "LeftHandThumb2", Some((l, Part::Finger(Finger::Thumb, 2)))),

@@ -16,6 +16,9 @@ use serde_json::{Value, json};
 use super::naming::{Convention, FINGERS, finger_key};
 use crate::layout::{Finger, Side};
 
+/// An extra animation: `(name, rate_hz, tracks of (node name, local rotation per frame))`.
+pub type SynthAnimation = (String, f64, Vec<(String, Vec<Quat>)>);
+
 /// What to build.
 #[derive(Debug, Clone)]
 pub struct SynthOptions {
@@ -30,7 +33,7 @@ pub struct SynthOptions {
     pub no_fingers: bool,
     pub extensions_required: Vec<String>,
     /// Extra animations: `(name, rate_hz, tracks of (node name, local rotations per frame))`.
-    pub animations: Vec<(String, f64, Vec<(String, Vec<Quat>)>)>,
+    pub animations: Vec<SynthAnimation>,
 }
 
 impl Default for SynthOptions {
@@ -210,7 +213,7 @@ pub fn synth_glb(o: &SynthOptions) -> Vec<u8> {
     let mut views: Vec<Value> = Vec::new();
     let mut accessors: Vec<Value> = Vec::new();
     let mut push = |bin: &mut Vec<u8>, bytes: &[u8], acc: Value, target: Option<u32>| -> usize {
-        while bin.len() % 4 != 0 {
+        while !bin.len().is_multiple_of(4) {
             bin.push(0);
         }
         let mut v = json!({"buffer": 0, "byteOffset": bin.len(), "byteLength": bytes.len()});
@@ -324,7 +327,7 @@ pub fn synth_glb(o: &SynthOptions) -> Vec<u8> {
         }
         animations.push(json!({"name": name, "samplers": samplers, "channels": channels}));
     }
-    while bin.len() % 4 != 0 {
+    while !bin.len().is_multiple_of(4) {
         bin.push(0);
     }
     let mut doc = json!({
