@@ -366,9 +366,14 @@ fn rotation_errors(fit: &HandFit, truth: &[HashMap<usize, Quat>]) -> (f32, f32) 
             n += 1;
             max = max.max(e);
         }
-        per_bone.push(format!("{:.2}", bone_sum / rots.len() as f32));
+        let bone_max = rots
+            .iter()
+            .enumerate()
+            .map(|(f, q)| (angle_deg(*q, truth[f][b]), f))
+            .fold((0.0f32, 0), |a, x| if x.0 > a.0 { x } else { a });
+        per_bone.push(format!("{:.2}/{:.1}@{}", bone_sum / rots.len() as f32, bone_max.0, bone_max.1));
     }
-    eprintln!("  mean rotation error per bone (thumb first, deg): {}", per_bone.join(" "));
+    eprintln!("  rotation error per bone, mean/max@frame (thumb first, deg): {}", per_bone.join(" "));
     (sum / n as f32, max)
 }
 
@@ -416,7 +421,7 @@ fn fit_recovers_rotations_from_guitar_markers_with_gaps() {
         fit.held_frames
     );
     assert_eq!(fit.held_frames, 3);
-    assert!(mean_rot < 2.0, "rotation error mean {mean_rot}");
+    assert!(mean_rot < 1.0, "rotation error mean {mean_rot}");
     assert!(mean_mm < 0.5, "residual {mean_mm}");
 }
 

@@ -668,7 +668,7 @@ struct Weights {
 }
 
 /// Levenberg–Marquardt with box limits (projected steps).
-fn solve_chain(c: &Chain, theta: &mut [f64], targets: &[Target], w: Weights, iters: usize) {
+fn solve_chain(c: &Chain, theta: &mut [f64], targets: &[Target], w: Weights, iters: usize) -> f64 {
     let n = theta.len();
     let lo: Vec<f64> = c.dofs.iter().flatten().map(|d| d.lo).collect();
     let hi: Vec<f64> = c.dofs.iter().flatten().map(|d| d.hi).collect();
@@ -737,6 +737,10 @@ fn solve_chain(c: &Chain, theta: &mut [f64], targets: &[Target], w: Weights, ite
             break;
         }
     }
+    // Marker part of the cost (without the pull towards the start).
+    let marker_terms = r.len() - theta.len() - usize::from(w.coupling > 0.0);
+    r[..marker_terms].iter().map(|v| v * v).sum::<f64>()
+        + if w.coupling > 0.0 { r[r.len() - 1].powi(2) } else { 0.0 }
 }
 
 /// Fits one hand of `ch` to the markers of `take` placed by `layout`.
@@ -926,6 +930,7 @@ pub fn fit_hand(
                 .find(|a| matches!(a.place, Place::Finger { finger, joint: 0 } if finger == FINGERS[fi]))
                 .map(|a| a.marker_index);
             let mut theta = vec![0.0; c.n_dof()];
+            let mut fresh = true;
             let mut rots = Vec::with_capacity(frames);
             let mut pts = Vec::with_capacity(frames);
             let mut buf = Vec::new();
@@ -959,7 +964,26 @@ pub fn fit_hand(
                         coupling: if has_tip && distal >= 2 { 0.0 } else { w_coupling },
                         directions: opts.objective == Objective::Directions,
                     };
-                    solve_chain(c, &mut theta, &targets, w, opts.max_iters);
+                    if fresh {
+                        // No warm start yet: also try from a half-curled pose, keep the better.
+                        let mut alt: Vec<f64> = c
+                            .dofs
+                            .iter()
+                            .flat_map(|d| {
+                                d.iter()
+                                    .enumerate()
+                                    .map(|(k, dof)| if k == 0 { 0.5f64.clamp(dof.lo, dof.hi) } else { 0.0 })
+                            })
+                            .collect();
+                        let a = solve_chain(c, &mut alt, &targets, w, opts.max_iters);
+                        let b = solve_chain(c, &mut theta, &targets, w, opts.max_iters);
+                        if a < b {
+                            theta = alt;
+                        }
+                        fresh = false;
+                    } else {
+                        solve_chain(c, &mut theta, &targets, w, opts.max_iters);
+                    }
                 }
                 rots.push(c.rotations(&theta));
                 let all: Vec<Target> = mine
