@@ -165,6 +165,13 @@ fn corrupt_parameter_section_reads_up_to_the_damage() {
     let C3dError::BadParameters { problems } = &err else { panic!("{err}") };
     assert_eq!(problems[0].offset, 3332, "{err}");
     assert!(err.to_string().contains("byte 3332"), "{err}");
+    // Damage after the labels but before POINT:UNITS (byte 3869): the unit is unknown, so the
+    // damage is still an error rather than a guess of millimetres.
+    let mut bytes = std::fs::read(&p).unwrap();
+    bytes[3869 + 2] = 0x01;
+    let err = c3d::from_bytes(&bytes).unwrap_err().to_string();
+    assert!(err.contains("byte 3869") && err.contains("POINT:UNITS not found"), "{err}");
+    assert!(!err.contains("LABELS"), "{err}");
 }
 
 #[test]
@@ -233,6 +240,9 @@ fn writer_never_replaces_its_source_nor_leaves_half_files() {
     let mut odd = pattern_take(1, 2, 1);
     odd.markers[0] = "trailing ".into();
     assert!(matches!(c3d::to_bytes(&odd), Err(C3dError::BadName { index: 0, .. })));
+    let mut fast = pattern_take(1, 2, 1);
+    fast.rate_hz = 1e300;
+    assert!(matches!(c3d::to_bytes(&fast), Err(C3dError::RateTooLarge { .. })));
 }
 
 #[test]
@@ -251,7 +261,7 @@ fn arb_take() -> impl Strategy<Value = Take> {
             (any::<bool>(), prop::array::uniform3(any::<f32>().prop_filter("finite", |v| v.is_finite()))),
             m * f,
         );
-        let names = prop::collection::vec("[A-Za-z0-9_:. -]{0,20}[A-Za-z0-9_]", m);
+        let names = prop::collection::vec("[A-Za-z0-9_:. éß-]{0,20}[A-Za-z0-9_é]", m);
         (names, samples).prop_filter_map("unique names", move |(names, samples)| {
             let (present, pos) = samples.into_iter().unzip();
             Take::from_raw(RawTake {

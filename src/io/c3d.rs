@@ -48,12 +48,13 @@
 //!   that is a convention the standard does not make).
 //! * **Corrupt parameter sections** are read up to the first bad entry (a non-printable name,
 //!   an entry pointing backwards or past the section) and the rest is ignored; the file then
-//!   loads if the point parameters were read before the damage (c3d.org sample 18), else the
-//!   error lists each problem with its byte offset.
+//!   loads if `POINT:LABELS` and `POINT:UNITS` (which have no fallback) were read before the
+//!   damage (c3d.org sample 18), else the error lists each problem with its byte offset.
+//!   `POINT:Y_SCREEN` lost in the damage reads as the default, Z-up.
 //!
 //! # What is written
 //!
-//! [`to_bytes`]/[`write`]: Intel float storage, `POINT:SCALE = -1`, millimetres, the
+//! [`to_bytes`]/[`write()`]: Intel float storage, `POINT:SCALE = -1`, millimetres, the
 //! project's Y-up positions unchanged with `POINT:X_SCREEN = +X`, `Y_SCREEN = +Y`, so reading it
 //! back is bit-exact (positions, mask, names). Missing samples are `(0, 0, 0)` with residual -1;
 //! present ones have residual 0. No analog data. Frame counts above 65535 go to
@@ -105,6 +106,8 @@ pub enum C3dError {
     BadName { index: usize, name: String, reason: &'static str },
     #[error("cannot write: {what} is {value}, C3D allows at most {max}")]
     TooLarge { what: &'static str, value: u64, max: u64 },
+    #[error("cannot write: the frame rate {rate_hz} Hz does not fit the file's f32")]
+    RateTooLarge { rate_hz: f64 },
     #[error("cancelled")]
     Cancelled,
 }
@@ -353,10 +356,18 @@ fn parse_meta(prefix: &[u8], file_len: u64) -> Result<Meta, C3dError> {
             break;
         }
     }
-    if points > 0 && !found_labels && !params.problems.is_empty() {
+    // A damaged section may have lost parameters that have no fallback: names and units
+    // (scale and rate fall back on the header). Then the damage is the error.
+    if points > 0 && !params.problems.is_empty() {
         let mut problems = params.problems.clone();
-        problems.push(ParamProblem { offset: ps as u64, message: "POINT:LABELS not found".into() });
-        return Err(C3dError::BadParameters { problems });
+        for (found, name) in [(found_labels, "LABELS"), (params.get("POINT", "UNITS").is_some(), "UNITS")] {
+            if !found {
+                problems.push(ParamProblem { offset: ps as u64, message: format!("POINT:{name} not found") });
+            }
+        }
+        if problems.len() > params.problems.len() {
+            return Err(C3dError::BadParameters { problems });
+        }
     }
     labels.truncate(points);
     labels.resize(points, String::new());
@@ -430,11 +441,11 @@ float_codec!(FloatDec, dec_f32);
 fn decode_with<C: PointCodec>(chunk: &[u8], m: &Meta, pos: &mut Vec<[f32; 3]>, present: &mut Vec<bool>) {
     let point_bytes = m.points * C::POINT_BYTES;
     for frame in chunk.chunks_exact(m.frame_bytes) {
-        for p in frame[..point_bytes].chunks_exact(C::POINT_BYTES) {
-            let (xyz, ok) = C::point(p, m.scale);
-            pos.push(xyz);
-            present.push(ok);
-        }
+        // Two passes over the frame (in cache): `extend` over exact-size iterators writes
+        // without per-sample capacity checks.
+        let points = frame[..point_bytes].chunks_exact(C::POINT_BYTES);
+        pos.extend(points.clone().map(|p| C::point(p, m.scale).0));
+        present.extend(points.map(|p| C::point(p, m.scale).1));
     }
 }
 
@@ -687,6 +698,30 @@ mod tests {
             }
         }
         assert!(ints.windows(2).all(|w| w[0].positions_mm() == w[1].positions_mm()));
+    }
+
+    proptest::proptest! {
+        /// Mutated and truncated files of every encoding never panic the reader.
+        #[test]
+        fn mutated_encodings_never_panic(
+            which in 0usize..6,
+            edits in proptest::collection::vec((proptest::prelude::any::<proptest::sample::Index>(), proptest::prelude::any::<u8>()), 1..10),
+            cut in proptest::prelude::any::<proptest::sample::Index>(),
+        ) {
+            use write::{Enc, to_bytes_as};
+            let proc = [Processor::Intel, Processor::Dec, Processor::Sgi][which % 3];
+            let int_scale = (which >= 3).then_some(0.5);
+            let frames = vec![vec![Some(glam::Vec3::new(1.0, -2.0, 300.0)), None, Some(glam::Vec3::ONE)]; 12];
+            let names = vec!["a".into(), "b".into(), "c".into()];
+            let t = Take::from_mm(names, 60.0, frames).unwrap();
+            let mut b = to_bytes_as(&t, Enc { proc, int_scale }).unwrap();
+            for (i, v) in edits {
+                let i = i.index(b.len());
+                b[i] = v;
+            }
+            let _ = from_bytes(&b);
+            let _ = from_bytes(&b[..cut.index(b.len())]);
+        }
     }
 
     #[test]

@@ -40,7 +40,7 @@ pub fn write(take: &Take, path: &Path) -> Result<(), IoError> {
     Ok(())
 }
 
-/// The bytes of [`write`]'s file.
+/// The bytes of [`write()`]'s file.
 pub fn to_bytes(take: &Take) -> Result<Vec<u8>, C3dError> {
     to_bytes_as(take, Enc::INTEL_FLOAT)
 }
@@ -215,6 +215,9 @@ fn header_and_params(take: &Take, enc: Enc) -> Result<Vec<u8>, C3dError> {
             return bad("longer than 255 bytes");
         }
         names.push(name.as_bytes());
+    }
+    if !(take.rate_hz as f32).is_finite() {
+        return Err(C3dError::RateTooLarge { rate_hz: take.rate_hz });
     }
     let label_len = names.iter().map(|s| s.len()).max().unwrap_or(1).max(1) as u8;
     let first = take.first_frame.clamp(1, u32::MAX as i64) as u64;

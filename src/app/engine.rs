@@ -1,0 +1,439 @@
+//! The app's one doorway to the domain layers (demo, io, layout, method, rig): plain functions
+//! that jobs run on worker threads. No algorithm lives here; each function calls the library
+//! and converts its result into the small types the panels show. A library stage that is not
+//! merged into this build yet answers [`EngineError::Unavailable`] (shown in the UI), never a
+//! made-up result.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use crate::app::commands::Role;
+use crate::layout::{HandLayout, Place, Side};
+use crate::method::posedb::{BuildOptions, PoseDb, SourceFile};
+use crate::take::Take;
+use crate::work::Work;
+
+/// Errors the app shows (one line each).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum EngineError {
+    #[error("{stage} is not available in this build yet")]
+    Unavailable { stage: &'static str },
+    #[error("cancelled")]
+    Cancelled,
+    #[error("{0}")]
+    Failed(String),
+    #[error("internal error in {stage}: {message}")]
+    Panicked { stage: &'static str, message: String },
+}
+
+impl From<crate::work::Cancelled> for EngineError {
+    fn from(_: crate::work::Cancelled) -> Self {
+        EngineError::Cancelled
+    }
+}
+
+/// A capture take the app holds, with where it came from.
+#[derive(Debug, Clone)]
+pub struct LoadedTake {
+    pub name: String,
+    pub take: Arc<Take>,
+}
+
+/// A character file (glTF/GLB).
+#[derive(Debug, Clone)]
+pub struct CharacterFile {
+    pub name: String,
+    pub path: Option<PathBuf>,
+    pub bytes: Arc<Vec<u8>>,
+}
+
+/// What one opened file turned out to be.
+#[derive(Debug, Clone)]
+pub enum Opened {
+    Take(LoadedTake),
+    Character(CharacterFile),
+}
+
+/// The loaded data: corpus takes, the test take, the character, the hand layout.
+#[derive(Debug, Clone, Default)]
+pub struct Data {
+    pub corpus: Vec<LoadedTake>,
+    pub test: Option<LoadedTake>,
+    pub character: Option<CharacterFile>,
+    /// Per marker of the first corpus take: its role (editable in the marker table).
+    pub roles: Vec<(String, Role)>,
+    /// Where markers sit on the hand (from the recognised layout), for bones and the rig.
+    pub places: Vec<(String, Place)>,
+    pub preset: Option<String>,
+    /// Set when this is the built-in demo.
+    pub demo: bool,
+}
+
+impl Data {
+    /// The hand layout the roles describe: the first three alignment markers and every
+    /// candidate; `None` until there are three alignment markers and one candidate.
+    pub fn layout(&self, side: Side) -> Option<HandLayout> {
+        let align: Vec<String> =
+            self.roles.iter().filter(|(_, r)| *r == Role::Alignment).map(|(n, _)| n.clone()).collect();
+        let candidates: Vec<String> =
+            self.roles.iter().filter(|(_, r)| *r == Role::Candidate).map(|(n, _)| n.clone()).collect();
+        if align.len() < 3 || candidates.is_empty() {
+            return None;
+        }
+        Some(HandLayout {
+            side,
+            preset: self.preset.clone().unwrap_or_else(|| "explicit".into()),
+            align: [align[0].clone(), align[1].clone(), align[2].clone()],
+            candidates,
+            places: self.places.clone(),
+        })
+    }
+
+    /// The take the 3D views and the search use as ground truth.
+    pub fn test_take(&self) -> Option<&LoadedTake> {
+        self.test.as_ref()
+    }
+
+    /// Names of the candidate markers.
+    pub fn candidates(&self) -> Vec<String> {
+        self.roles.iter().filter(|(_, r)| *r == Role::Candidate).map(|(n, _)| n.clone()).collect()
+    }
+
+    /// Assigns roles from the recognised layout for `side`, or the hand the markers have when
+    /// they hold only the other one; returns the side used. Without a recognised layout every
+    /// marker is a candidate (pick three alignment markers in the table).
+    pub fn assign_roles(&mut self, side: Side) -> Side {
+        let Some(first) = self.corpus.first().or(self.test.as_ref()) else {
+            self.roles.clear();
+            return side;
+        };
+        let markers = first.take.markers.clone();
+        let layouts = crate::layout::detect(&markers);
+        let layout = layouts.iter().find(|l| l.side == side).or(layouts.first());
+        self.roles = markers
+            .iter()
+            .map(|m| {
+                let role = match layout {
+                    Some(l) if l.align.contains(m) => Role::Alignment,
+                    Some(l) if l.candidates.contains(m) => Role::Candidate,
+                    Some(_) => Role::Ignored,
+                    None => Role::Candidate,
+                };
+                (m.clone(), role)
+            })
+            .collect();
+        if let Some(l) = layout {
+            self.places = l.places.clone();
+            self.preset = Some(l.preset.clone());
+            l.side
+        } else {
+            self.places.clear();
+            self.preset = None;
+            side
+        }
+    }
+}
+
+/// Runs `f`, turning a panic inside a library call into an error the UI can show.
+pub fn guarded<T>(stage: &'static str, f: impl FnOnce() -> Result<T, EngineError>) -> Result<T, EngineError> {
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)) {
+        Ok(r) => r,
+        Err(p) => {
+            let message = p
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| p.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "panic".into());
+            Err(EngineError::Panicked { stage, message })
+        }
+    }
+}
+
+fn file_name(path: &Path) -> String {
+    path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| path.display().to_string())
+}
+
+/// Opens one file: a glTF/GLB character by extension, anything else through the importers.
+pub fn open_file(path: &Path) -> Result<Opened, EngineError> {
+    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+    if ext == "glb" || ext == "gltf" {
+        let bytes = std::fs::read(path)
+            .map_err(|e| EngineError::Failed(format!("cannot read {}: {e}", path.display())))?;
+        return Ok(Opened::Character(CharacterFile {
+            name: file_name(path),
+            path: Some(path.to_path_buf()),
+            bytes: Arc::new(bytes),
+        }));
+    }
+    guarded("io::load", || {
+        let (_, take) = crate::io::load(path).map_err(|e| EngineError::Failed(e.to_string()))?;
+        Ok(Opened::Take(LoadedTake { name: file_name(path), take: Arc::new(take) }))
+    })
+}
+
+/// The built-in demo as app data: corpus and test takes of the procedural hand, and the
+/// skinned mannequin as the character.
+pub fn demo(seed: u64) -> Result<Data, EngineError> {
+    let d = crate::demo::generate(seed);
+    Ok(Data {
+        corpus: vec![LoadedTake { name: format!("demo corpus (seed {seed})"), take: Arc::new(d.corpus) }],
+        test: Some(LoadedTake { name: "demo test".into(), take: Arc::new(d.test) }),
+        character: Some(CharacterFile {
+            name: crate::demo::CHARACTER_FILE.into(),
+            path: None,
+            bytes: Arc::new(d.character_glb),
+        }),
+        demo: true,
+        ..Default::default()
+    })
+}
+
+/// A pose database as the panels see it.
+#[derive(Debug, Clone)]
+pub struct PoseDbInfo {
+    pub p: usize,
+    /// k-means inertia, mm².
+    pub inertia_mm2: f64,
+    pub corpus_frames: usize,
+    pub markers: Vec<String>,
+    pub converged: bool,
+}
+
+/// A built or loaded pose database.
+#[derive(Debug, Clone)]
+pub struct PoseDatabase {
+    pub info: PoseDbInfo,
+    pub db: Arc<PoseDb>,
+}
+
+impl PoseDatabase {
+    fn new(db: PoseDb) -> PoseDatabase {
+        let h = &db.header;
+        let info = PoseDbInfo {
+            p: db.p(),
+            inertia_mm2: h.inertia_mm2,
+            corpus_frames: h.corpus_frames,
+            markers: db.markers().to_vec(),
+            converged: h.converged,
+        };
+        PoseDatabase { info, db: Arc::new(db) }
+    }
+}
+
+fn failed(e: impl std::fmt::Display) -> EngineError {
+    let s = e.to_string();
+    if s == "cancelled" { EngineError::Cancelled } else { EngineError::Failed(s) }
+}
+
+/// Identifies an in-memory take for the database header: its name and a hash of its samples.
+fn source_of(t: &LoadedTake) -> SourceFile {
+    use sha2::Digest;
+    let mut h = sha2::Sha256::new();
+    for (p, ok) in t.take.positions_mm().iter().zip(t.take.present_mask()) {
+        for c in p {
+            h.update(c.to_le_bytes());
+        }
+        h.update([*ok as u8]);
+    }
+    let path = t.take.source.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| t.name.clone());
+    SourceFile { path, sha256: h.finalize().iter().map(|b| format!("{b:02x}")).collect(), frames_used: 0 }
+}
+
+/// Builds a pose database of `p` poses from the corpus takes (aligned with the roles' layout).
+pub fn build_db(data: &Data, side: Side, p: usize, work: Work<'_>) -> Result<PoseDatabase, EngineError> {
+    let layout = data.layout(side).ok_or_else(|| {
+        EngineError::Failed("the marker roles need 3 alignment markers and at least one candidate".into())
+    })?;
+    let mut aligned = Vec::new();
+    for t in &data.corpus {
+        work.check()?;
+        let al = crate::method::align::align_take(&t.take, &layout.align, &layout.candidates)
+            .map_err(|e| EngineError::Failed(format!("aligning {}: {e}", t.name)))?;
+        aligned.push(al);
+    }
+    let sources = data.corpus.iter().map(source_of).collect();
+    let db = PoseDb::build(&layout, &aligned, sources, &BuildOptions::new(p), work).map_err(failed)?;
+    Ok(PoseDatabase::new(db))
+}
+
+/// Saves a database file.
+pub fn save_db(db: &PoseDatabase, path: &Path) -> Result<(), EngineError> {
+    db.db.save(path).map_err(failed)
+}
+
+/// Loads a database file.
+pub fn load_db(path: &Path) -> Result<PoseDatabase, EngineError> {
+    PoseDb::load(path).map(PoseDatabase::new).map_err(failed)
+}
+
+/// One ranked marker set.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RankedSet {
+    pub markers: Vec<String>,
+    /// Mean over test frames of the per-marker reconstruction error, mm.
+    pub mean_mm: f64,
+    /// Standard deviation of that error over frames, mm.
+    pub sigma_mm: f64,
+    /// Mean pairwise distance between the set's markers on the hand, mm.
+    pub spread_mm: f64,
+}
+
+/// The ranked sets of one size.
+#[derive(Debug, Clone)]
+pub struct SearchResult {
+    pub m: usize,
+    pub p: usize,
+    /// Every set, lowest mean error first.
+    pub rows: Vec<RankedSet>,
+    /// Indices into `rows` of the best sets by error re-ranked by spread, largest first.
+    pub by_spread: Vec<usize>,
+    pub frames_used: usize,
+    pub frames_skipped: usize,
+}
+
+/// Ranks every marker subset of size `m` against the test take.
+pub fn search(db: &PoseDatabase, test: &Take, m: usize, work: Work<'_>) -> Result<SearchResult, EngineError> {
+    use crate::method::search as s;
+    let al = s::align_like_db(&db.db, test).map_err(failed)?;
+    let r = s::search(&db.db, &al, &s::SearchOptions::new(m), work).map_err(failed)?;
+    let row = |x: &s::SubsetScore| RankedSet {
+        markers: x.names.clone(),
+        mean_mm: x.mean_mm,
+        sigma_mm: x.std_mm,
+        spread_mm: x.spread_mm,
+    };
+    let rows: Vec<RankedSet> = r.ranking.iter().map(row).collect();
+    let by_spread =
+        r.by_spread.iter().filter_map(|b| rows.iter().position(|x| x.markers == b.names)).collect();
+    Ok(SearchResult {
+        m,
+        p: db.info.p,
+        rows,
+        by_spread,
+        frames_used: r.frames_used,
+        frames_skipped: r.frames_skipped,
+    })
+}
+
+/// A reconstruction of the test take from one marker set, with its errors.
+#[derive(Debug, Clone)]
+pub struct Reconstruction {
+    pub set: Vec<String>,
+    /// Synthesized full-resolution markers (alignment copied, candidates), world mm.
+    pub synth: Arc<Take>,
+    /// Mean error over markers per frame, mm (NaN where the frame could not be compared).
+    pub per_frame_mm: Vec<f64>,
+    /// Mean error over frames per candidate marker, mm.
+    pub per_marker_mm: Vec<(String, f64)>,
+    pub mean_mm: f64,
+    pub sigma_mm: f64,
+}
+
+/// Reconstructs the test take from `set` and evaluates it against the full markers.
+pub fn reconstruct(
+    db: &PoseDatabase,
+    test: &Take,
+    set: &[String],
+    work: Work<'_>,
+) -> Result<Reconstruction, EngineError> {
+    use crate::method::reconstruct as r;
+    let out = r::reconstruct(&db.db, test, set, &r::ReconstructOptions::default(), work).map_err(failed)?;
+    let (per_frame_mm, per_marker_mm, mean_mm, sigma_mm) = match out.error {
+        Some(e) => (
+            e.per_frame_mm.iter().map(|v| v.map_or(f64::NAN, f64::from)).collect(),
+            e.per_marker_mm,
+            e.mean_mm,
+            e.std_mm,
+        ),
+        None => (vec![f64::NAN; test.n_frames()], Vec::new(), f64::NAN, f64::NAN),
+    };
+    Ok(Reconstruction {
+        set: set.to_vec(),
+        synth: Arc::new(out.take),
+        per_frame_mm,
+        per_marker_mm,
+        mean_mm,
+        sigma_mm,
+    })
+}
+
+/// One cell of the p × m heat map: best mean error, mm.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SweepCell {
+    pub p: usize,
+    pub m: usize,
+    pub best_mean_mm: f64,
+}
+
+/// Writes the synthesized markers (TRC or C3D by `c3d`), reads the file back and reports.
+pub fn export_markers(r: &Reconstruction, path: &Path, c3d: bool) -> Result<String, EngineError> {
+    let take = &r.synth;
+    let written = if c3d { crate::io::c3d::write(take, path) } else { crate::io::trc::write(take, path) };
+    written.map_err(failed)?;
+    let (_, back) =
+        crate::io::load(path).map_err(|e| EngineError::Failed(format!("written but not readable: {e}")))?;
+    if back.n_frames() != take.n_frames() || back.markers != take.markers {
+        return Err(EngineError::Failed(format!(
+            "written but read back as {} frames x {} markers (expected {} x {}): {}",
+            back.n_frames(),
+            back.n_markers(),
+            take.n_frames(),
+            take.n_markers(),
+            path.display()
+        )));
+    }
+    Ok(format!("{} frames x {} markers, read back OK", back.n_frames(), back.n_markers()))
+}
+
+/// Fits the character's fingers to the synthesized markers and writes a GLB.
+pub fn export_character(
+    character: &CharacterFile,
+    r: &Reconstruction,
+    path: &Path,
+    work: Work<'_>,
+) -> Result<String, EngineError> {
+    let _ = (character, r, path, work);
+    Err(EngineError::Unavailable { stage: "rig::fit / rig::export" })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn take(names: &[&str]) -> LoadedTake {
+        let frames = vec![names.iter().map(|_| Some(glam::Vec3::ONE)).collect()];
+        let t = Take::from_mm(names.iter().map(|s| s.to_string()).collect(), 120.0, frames).unwrap();
+        LoadedTake { name: "t".into(), take: Arc::new(t) }
+    }
+
+    #[test]
+    fn layout_needs_three_alignment_markers_and_a_candidate() {
+        let mut d = Data { corpus: vec![take(&["a", "b", "c", "d", "e"])], ..Default::default() };
+        d.roles = vec![
+            ("a".into(), Role::Alignment),
+            ("b".into(), Role::Alignment),
+            ("c".into(), Role::Candidate),
+            ("d".into(), Role::Ignored),
+            ("e".into(), Role::Candidate),
+        ];
+        assert!(d.layout(Side::Right).is_none());
+        d.roles[3].1 = Role::Alignment;
+        let l = d.layout(Side::Left).unwrap();
+        assert_eq!(l.align, ["a".to_string(), "b".into(), "d".into()]);
+        assert_eq!(l.candidates, vec!["c".to_string(), "e".into()]);
+        assert_eq!(l.side, Side::Left);
+        assert_eq!(d.candidates(), l.candidates);
+    }
+
+    #[test]
+    fn a_panicking_library_call_becomes_an_error() {
+        let r: Result<(), _> = guarded("stage x", || panic!("boom"));
+        assert_eq!(r, Err(EngineError::Panicked { stage: "stage x", message: "boom".into() }));
+    }
+
+    #[test]
+    fn opening_a_missing_character_is_an_error_naming_the_file() {
+        let e = open_file(Path::new("/nonexistent/hand.glb")).unwrap_err().to_string();
+        assert!(e.contains("/nonexistent/hand.glb"), "{e}");
+    }
+}
