@@ -261,3 +261,31 @@ fn cli_table_prints_the_grid() {
     assert_eq!(t2[2]["label"], "fixed");
     assert!(t2[0]["mean_mm"].as_f64().unwrap() <= t2[2]["mean_mm"].as_f64().unwrap());
 }
+
+/// Writes the k-means inputs used for the scikit-learn comparison in docs/method.md as raw
+/// little-endian f32 files (`rows × d`) into `$HANDOVER_DUMP_DIR`: the aligned ManipNet corpus
+/// (three left-hand takes) and the synthetic 30k-frame hand of the benchmark.
+#[test]
+#[ignore = "tool: run with HANDOVER_DUMP_DIR=... cargo test -- --ignored dump_kmeans_inputs"]
+fn dump_kmeans_inputs() {
+    let dir = PathBuf::from(std::env::var("HANDOVER_DUMP_DIR").expect("set HANDOVER_DUMP_DIR"));
+    let write = |name: &str, rows: &[f32]| {
+        let bytes: Vec<u8> = rows.iter().flat_map(|v| v.to_le_bytes()).collect();
+        std::fs::write(dir.join(name), bytes).unwrap();
+    };
+    if let Some(paths) = TAKES[..3].iter().map(|t| manipnet(t)).collect::<Option<Vec<_>>>() {
+        let mut all = Vec::new();
+        for p in &paths {
+            let take = handover::io::load(p).unwrap().1;
+            let layout = handover::layout::detect_side(&take.markers, None).unwrap();
+            let al = align_take(&take, &layout.align, &layout.candidates).unwrap();
+            all.extend(al.complete_rows().1);
+        }
+        write("manipnet_corpus_57.f32", &all);
+    }
+    let take = synth::hand_take(30_000, 3, &synth::SynthOptions { noise_mm: 1.0, ..Default::default() });
+    let (a, c) = synth::names(&take);
+    let al = align_take(&take, &a, &c).unwrap();
+    write("synth_30k_60.f32", &al.complete_rows().1);
+    handover::io::trc::write(&take, &dir.join("synth_30k.trc")).unwrap();
+}

@@ -1,4 +1,4 @@
-//! k-means for the pose database: k-means++ seeding from a fixed seed, then Hamerly's exact
+//! k-means for the pose database: greedy k-means++ seeding from a fixed seed, then Hamerly's exact
 //! acceleration of Lloyd's algorithm, parallel with rayon and deterministic on any thread count.
 //!
 //! # Metric
@@ -41,11 +41,13 @@ pub struct KMeansOptions {
     /// Stop when the summed squared centre shift is at most `tol` × the mean per-dimension
     /// variance of the data (scikit-learn's definition); 0 runs to a fixed point.
     pub tol: f64,
+    /// Candidates per centre in greedy k-means++ seeding; `None` = `2 + ln k` (scikit-learn's).
+    pub local_trials: Option<usize>,
 }
 
 impl KMeansOptions {
     pub fn new(k: usize, seed: u64) -> KMeansOptions {
-        KMeansOptions { k, seed, max_iter: 300, tol: 1e-4 }
+        KMeansOptions { k, seed, max_iter: 300, tol: 1e-4, local_trials: None }
     }
 }
 
@@ -134,6 +136,31 @@ fn det_sum(n: usize, f: impl Fn(usize) -> f64 + Sync) -> f64 {
     parts.iter().sum()
 }
 
+/// The point whose cumulative weight first exceeds `u · total`, walking the same fixed chunks
+/// as [`det_sum`] (so the choice does not depend on the thread count); only points of positive
+/// weight are chosen.
+fn sample_by_weight(w: &[f32], total: f64, u: f64) -> usize {
+    let n = w.len();
+    let target = u * total;
+    let mut acc = 0.0f64;
+    for ch in 0..n.div_ceil(CHUNK) {
+        let r = ch * CHUNK..((ch + 1) * CHUNK).min(n);
+        let s: f64 = r.clone().map(|i| w[i] as f64).sum();
+        if acc + s <= target {
+            acc += s;
+            continue;
+        }
+        for i in r {
+            acc += w[i] as f64;
+            if acc > target && w[i] > 0.0 {
+                return i;
+            }
+        }
+    }
+    // rounding at the very end of the walk: the last point with weight
+    (0..n).rev().find(|&i| w[i] > 0.0).unwrap_or(0)
+}
+
 /// Clusters `data` (`n × d`, row-major) into `opts.k` clusters.
 pub fn kmeans(
     data: &[f32],
@@ -168,6 +195,10 @@ pub fn kmeans(
     let first = (rng.next_u64() % n as u64) as usize;
     c[..dp].copy_from_slice(row(first));
     let mut near2: Vec<f32> = (0..n).into_par_iter().map(|i| dist2(row(i), &c[..dp])).collect();
+    // greedy k-means++ (as scikit-learn): draw `trials` candidates by D² weight, keep the one
+    // that lowers the potential most
+    let trials = opts.local_trials.unwrap_or(2 + (k as f64).ln() as usize).max(1);
+    let mut cand_d2: Vec<Vec<f32>> = vec![vec![0.0; n]; trials];
     for j in 1..k {
         if j % 16 == 0 {
             work.check()?;
@@ -177,35 +208,19 @@ pub fn kmeans(
         if !(total > 0.0) {
             return Err(KMeansError::TooFewDistinct { k, distinct: j });
         }
-        let target = rng.next_f64() * total;
-        // walk the same chunks in the same order as det_sum
-        let mut acc = 0.0f64;
-        let mut pick = None;
-        'outer: for ch in 0..n.div_ceil(CHUNK) {
-            let r = ch * CHUNK..((ch + 1) * CHUNK).min(n);
-            let s: f64 = r.clone().map(|i| near2[i] as f64).sum();
-            if acc + s <= target {
-                acc += s;
-                continue;
-            }
-            for i in r {
-                acc += near2[i] as f64;
-                if acc > target && near2[i] > 0.0 {
-                    pick = Some(i);
-                    break 'outer;
-                }
+        let mut best: Option<(f64, usize, usize)> = None; // (potential, trial, point)
+        for (t, d2) in cand_d2.iter_mut().enumerate() {
+            let pick = sample_by_weight(&near2, total, rng.next_f64());
+            let xr = row(pick);
+            d2.par_iter_mut().enumerate().for_each(|(i, v)| *v = dist2(row(i), xr).min(near2[i]));
+            let pot = det_sum(n, |i| d2[i] as f64);
+            if best.is_none_or(|b| pot < b.0) {
+                best = Some((pot, t, pick));
             }
         }
-        // rounding at the very end of the walk: the last point with weight
-        let pick = pick.unwrap_or_else(|| (0..n).rev().find(|&i| near2[i] > 0.0).unwrap_or(0));
+        let (_, t, pick) = best.expect("at least one trial");
         c[j * dp..(j + 1) * dp].copy_from_slice(row(pick));
-        let cj = &c[j * dp..(j + 1) * dp];
-        near2.par_iter_mut().enumerate().for_each(|(i, v)| {
-            let t = dist2(row(i), cj);
-            if t < *v {
-                *v = t;
-            }
-        });
+        std::mem::swap(&mut near2, &mut cand_d2[t]);
     }
 
     // ---- tolerance as scikit-learn defines it
@@ -434,7 +449,7 @@ mod tests {
     #[test]
     fn same_seed_same_result_on_any_thread_count() {
         let data = blobs(700, 3);
-        let opts = KMeansOptions { k: 40, seed: 11, max_iter: 300, tol: 0.0 };
+        let opts = KMeansOptions { k: 40, seed: 11, max_iter: 300, tol: 0.0, local_trials: None };
         let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
         let three = rayon::ThreadPoolBuilder::new().num_threads(3).build().unwrap();
         let a = one.install(|| kmeans(&data, 5, &opts, Work::none()).unwrap());
@@ -451,8 +466,13 @@ mod tests {
         // at convergence (tol 0) every point is labelled with its nearest centre and every
         // centre is the mean of its points: the two conditions of a Lloyd fixed point
         let data = blobs(300, 5);
-        let res = kmeans(&data, 5, &KMeansOptions { k: 25, seed: 2, max_iter: 1000, tol: 0.0 }, Work::none())
-            .unwrap();
+        let res = kmeans(
+            &data,
+            5,
+            &KMeansOptions { k: 25, seed: 2, max_iter: 1000, tol: 0.0, local_trials: None },
+            Work::none(),
+        )
+        .unwrap();
         assert!(res.converged);
         let n = data.len() / 5;
         for i in 0..n {

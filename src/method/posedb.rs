@@ -174,7 +174,13 @@ impl PoseDb {
         if n < opts.p {
             return Err(PoseDbError::TooFewFrames { p: opts.p, frames: n });
         }
-        let kopts = KMeansOptions { k: opts.p, seed: opts.seed, max_iter: opts.max_iter, tol: opts.tol };
+        let kopts = KMeansOptions {
+            k: opts.p,
+            seed: opts.seed,
+            max_iter: opts.max_iter,
+            tol: opts.tol,
+            local_trials: None,
+        };
         let res = kmeans::kmeans(&rows, d, &kopts, work).map_err(|e| match e {
             KMeansError::Cancelled(_) => PoseDbError::Cancelled,
             KMeansError::TooFewDistinct { distinct, .. } => {
