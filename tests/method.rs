@@ -20,7 +20,8 @@ fn manipnet(name: &str) -> Option<PathBuf> {
 }
 
 /// The paper's Table 1 shape on real hands: three takes as corpus, 300 frames of the fourth as
-/// the test; error falls with p and with m, and m = 6 comes within 10% of the Full column.
+/// the test (frames 1500..1800, where the hand moves: its first 1000 frames hold nearly one
+/// pose); error falls with p and with m, and m = 6 comes within 10% of the Full column.
 #[test]
 fn table1_shape_on_manipnet_left_hands() {
     let Some(paths) = TAKES.iter().map(|t| manipnet(t)).collect::<Option<Vec<_>>>() else { return };
@@ -31,10 +32,10 @@ fn table1_shape_on_manipnet_left_hands() {
     let corpus: Vec<_> =
         takes[..3].iter().map(|t| align_take(t, &layout.align, &layout.candidates).unwrap()).collect();
     assert!(corpus.iter().all(|a| a.skipped.is_empty()));
-    let test = takes[3].select_frames(0..300).unwrap();
+    let test = takes[3].select_frames(1500..1800).unwrap();
     let test = align_take(&test, &layout.align, &layout.candidates).unwrap();
     let srcs: Vec<SourceFile> = paths[..3].iter().map(|p| SourceFile::hash(p, 0).unwrap()).collect();
-    let t = table1(&layout, &corpus, &srcs, &test, &[50, 200], &[2, 6], 1, Work::none()).unwrap();
+    let t = table1(&layout, &corpus, &srcs, &test, &[50, 500], &[2, 6], 1, Work::none()).unwrap();
     assert_eq!(t.test_frames_used, 300);
     let (small, big) = (&t.rows[0], &t.rows[1]);
     eprintln!("{:#?}", t.rows);
@@ -282,6 +283,12 @@ fn dump_kmeans_inputs() {
             all.extend(al.complete_rows().1);
         }
         write("manipnet_corpus_57.f32", &all);
+        if let Some(t) = manipnet(TAKES[3]) {
+            let take = handover::io::load(&t).unwrap().1;
+            let layout = handover::layout::detect_side(&take.markers, None).unwrap();
+            let al = align_take(&take, &layout.align, &layout.candidates).unwrap();
+            write("manipnet_mug1_57.f32", &al.complete_rows().1);
+        }
     }
     let take = synth::hand_take(30_000, 3, &synth::SynthOptions { noise_mm: 1.0, ..Default::default() });
     let (a, c) = synth::names(&take);
