@@ -32,7 +32,7 @@ use serde::Serialize;
 use super::align::{Aligned, align_take};
 use super::posedb::PoseDb;
 use super::search::PoseTable;
-use crate::take::{Take, TakeError};
+use crate::take::{RawTake, Take, TakeError, Units, UpAxis};
 use crate::work::{Cancelled, Work};
 
 /// The paper's kernel: 15 samples at 120 Hz.
@@ -279,20 +279,36 @@ pub fn reconstruct<S: AsRef<str>>(
     let cand_cols: Vec<usize> = (0..m).filter(|&j| !align.contains(&db.markers()[j])).collect();
     out_names.extend(cand_cols.iter().map(|&j| db.markers()[j].clone()));
     let align_in: Vec<usize> = align.iter().map(|a| input.marker_index(a).unwrap_or(0)).collect();
-    let frames: Vec<Vec<Option<Vec3>>> = (0..n)
-        .into_par_iter()
-        .map(|f| {
+    let width_out = out_names.len();
+    let mut pos = vec![[0.0f32; 3]; n * width_out];
+    let mut present = vec![false; n * width_out];
+    pos.par_chunks_mut(width_out).zip(present.par_chunks_mut(width_out)).enumerate().for_each(
+        |(f, (p, ok))| {
             let w: Affine3A = wrist[f];
-            let mut row: Vec<Option<Vec3>> = align_in.iter().map(|&i| input.get(f, i)).collect();
-            row.extend(cand_cols.iter().map(|&j| Some(w.transform_point3(Vec3::from_array(smooth[j][f])))));
-            row
-        })
-        .collect();
-    let mut take = Take::from_mm(out_names, input.rate_hz, frames)
-        .map_err(|e| ReconstructError::Other(e.to_string()))?;
-    take.first_frame = input.first_frame;
-    take.source = input.source.clone();
-    take.format = "reconstructed".into();
+            for (k, &i) in align_in.iter().enumerate() {
+                if let Some(v) = input.get(f, i) {
+                    p[k] = v.to_array();
+                    ok[k] = true;
+                }
+            }
+            for (k, &j) in cand_cols.iter().enumerate() {
+                p[3 + k] = w.transform_point3(Vec3::from_array(smooth[j][f])).to_array();
+                ok[3 + k] = true;
+            }
+        },
+    );
+    let take = Take::from_raw(RawTake {
+        format: "reconstructed",
+        markers: out_names,
+        rate_hz: input.rate_hz,
+        first_frame: input.first_frame,
+        units: Units::Mm,
+        up: UpAxis::Y,
+        pos,
+        present,
+        source: input.source.clone(),
+    })
+    .map_err(|e| ReconstructError::Other(e.to_string()))?;
 
     let error = error_report(db, input, &take);
     work.report(1.0);

@@ -177,6 +177,22 @@ impl PoseTable {
     /// The paper's ED from one frame to every pose: `out[pose] = Σ_k ||points[k] − pose[set[k]]||`
     /// (`out` has `pp` entries; padding entries are huge).
     pub fn distances(&self, set: &[usize], points: &[[f32; 3]], out: &mut Vec<f32>) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2.
+            return unsafe { self.distances_avx2(set, points, out) };
+        }
+        self.distances_impl(set, points, out)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn distances_avx2(&self, set: &[usize], points: &[[f32; 3]], out: &mut Vec<f32>) {
+        self.distances_impl(set, points, out)
+    }
+
+    #[inline(always)]
+    fn distances_impl(&self, set: &[usize], points: &[[f32; 3]], out: &mut Vec<f32>) {
         out.clear();
         out.resize(self.pp, 0.0);
         for (&j, &q) in set.iter().zip(points) {
@@ -422,18 +438,30 @@ mod avx2 {
             idx1 = _mm256_add_epi32(idx1, step);
             k += 16;
         }
-        let (mut b0, mut b1) = ([0f32; 8], [0f32; 8]);
-        let (mut i0, mut i1) = ([0u32; 8], [0u32; 8]);
-        // SAFETY: the arrays hold 8 lanes each.
-        unsafe {
-            _mm256_storeu_ps(b0.as_mut_ptr(), best0);
-            _mm256_storeu_ps(b1.as_mut_ptr(), best1);
-            _mm256_storeu_si256(i0.as_mut_ptr().cast(), bi0);
-            _mm256_storeu_si256(i1.as_mut_ptr().cast(), bi1);
-        }
-        let r0 = reduce_lanes(b0, i0);
-        let r1 = reduce_lanes(b1, i1);
-        if r1.1 < r0.1 || (r1.1 == r0.1 && r1.0 < r0.0) { r1 } else { r0 }
+        // tie-aware reduction in registers: smaller value wins, equal values take the
+        // smaller index (the first minimum, as the scalar loop)
+        let (mut best, mut bi) = pick(best0, bi0, best1, bi1);
+        let o = _mm256_permute2f128_ps::<1>(best, best);
+        let oi = _mm256_permute2f128_si256::<1>(bi, bi);
+        (best, bi) = pick(best, bi, o, oi);
+        let o = _mm256_permute_ps::<0b0100_1110>(best);
+        let oi = _mm256_castps_si256(_mm256_permute_ps::<0b0100_1110>(_mm256_castsi256_ps(bi)));
+        (best, bi) = pick(best, bi, o, oi);
+        let o = _mm256_permute_ps::<0b1011_0001>(best);
+        let oi = _mm256_castps_si256(_mm256_permute_ps::<0b1011_0001>(_mm256_castsi256_ps(bi)));
+        (best, bi) = pick(best, bi, o, oi);
+        (_mm256_cvtsi256_si32(bi) as u32, _mm256_cvtss_f32(best))
+    }
+
+    /// Lane-wise: `(b, i)` where `b < a` or (`b == a` and `ib < ia`), else `(a, ia)`.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn pick(a: __m256, ia: __m256i, b: __m256, ib: __m256i) -> (__m256, __m256i) {
+        let lt = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LT_OQ>(b, a));
+        let eq = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_EQ_OQ>(b, a));
+        let i = _mm256_blendv_epi8(ia, ib, lt);
+        let i = _mm256_blendv_epi8(i, _mm256_min_epu32(ia, ib), eq);
+        (_mm256_min_ps(a, b), i)
     }
 
     #[target_feature(enable = "avx2,fma")]
@@ -476,6 +504,9 @@ pub fn score_subsets(
     let ns = n_subsets(big_m, m);
     let mut sums = vec![0.0f64; ns];
     let mut sumsq = vec![0.0f64; ns];
+    if m == 0 || m > big_m {
+        return Ok((sums, sumsq));
+    }
     let n_tiles = n.div_ceil(TILE_FRAMES);
     let pp = table.pp;
     for wave in (0..n_tiles).step_by(WAVE_TILES) {
@@ -836,6 +867,26 @@ mod tests {
         let less = take.select_markers(&["A0", "A1", "A2", "F0J0"]).unwrap();
         let e = align_like_db(&db, &less).unwrap_err();
         assert!(e.to_string().contains("F4J3"), "{e}");
+    }
+
+    #[test]
+    fn leaf_argmin_takes_the_first_minimum_in_every_lane_layout() {
+        let mut r = crate::method::kmeans::SplitMix64(5);
+        for case in 0..200 {
+            let n = 16 * (1 + case % 7);
+            // few distinct values: many ties across lanes and accumulators
+            let a: Vec<f32> = (0..n).map(|_| (r.next_u64() % 4) as f32).collect();
+            let b: Vec<f32> = (0..n).map(|_| (r.next_u64() % 3) as f32).collect();
+            let want = (0..n)
+                .map(|i| (i as u32, a[i] + b[i]))
+                .fold((0u32, f32::INFINITY), |m, x| if x.1 < m.1 { x } else { m });
+            assert_eq!(argmin_sum(&a, &b), want, "portable, case {case}");
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: AVX2 is available.
+                assert_eq!(unsafe { avx2::argmin_sum(&a, &b) }, want, "avx2, case {case}");
+            }
+        }
     }
 
     #[test]
