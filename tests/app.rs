@@ -1,1 +1,430 @@
-//! Integration tests: app.
+//! Integration tests: app. egui_kittest drives the real app (eframe `App`) on the software
+//! wgpu adapter: opening data, the timeline, picking markers on the 3D hand, import errors,
+//! and image snapshots whose 3D views must show the hand.
+
+use std::sync::Arc;
+
+use egui_kittest::Harness;
+use egui_kittest::kittest::Queryable;
+use glam::Vec3;
+use handover::app::commands::{Command, Role};
+use handover::app::engine::{Data, LoadedTake};
+use handover::app::viewport::{SYNTH_VIEW, TRUTH_VIEW, marker_screen_pos};
+use handover::app::{App, AppOptions};
+use handover::take::Take;
+
+/// A small procedural hand: 3 wrist markers and 4 fingers × 3 markers curling over time.
+fn fixture_take(frames: usize) -> Take {
+    let mut names = vec!["WRA".to_string(), "WRB".to_string(), "FA".to_string()];
+    for f in ["I", "M", "R", "P"] {
+        for j in 1..=3 {
+            names.push(format!("{f}{j}"));
+        }
+    }
+    let rows = (0..frames)
+        .map(|k| {
+            let t = k as f32 / 30.0;
+            let mut row = vec![
+                Some(Vec3::new(-25.0, 0.0, 0.0)),
+                Some(Vec3::new(25.0, 0.0, 0.0)),
+                Some(Vec3::new(0.0, 0.0, -60.0)),
+            ];
+            for (i, _) in ["I", "M", "R", "P"].iter().enumerate() {
+                let x = -30.0 + 20.0 * i as f32;
+                let curl = 0.6 + 0.5 * (t * 2.0 + i as f32).sin();
+                for j in 1..=3 {
+                    let a = curl * j as f32 * 0.5;
+                    let l = 25.0 * j as f32;
+                    row.push(Some(Vec3::new(x, -l * a.sin() * 0.6, 60.0 + l * a.cos())));
+                }
+            }
+            row
+        })
+        .collect();
+    Take::from_mm(names, 120.0, rows).unwrap()
+}
+
+fn fixture_data() -> Data {
+    let corpus = fixture_take(240);
+    let test = fixture_take(60);
+    let mut d = Data {
+        corpus: vec![LoadedTake { name: "corpus.trc".into(), take: Arc::new(corpus) }],
+        test: Some(LoadedTake { name: "test.trc".into(), take: Arc::new(test) }),
+        ..Default::default()
+    };
+    d.assign_roles(handover::layout::Side::Right);
+    d
+}
+
+/// A rendered frame as raw RGBA rows.
+struct Rgba {
+    width: u32,
+    height: u32,
+    raw: Vec<u8>,
+}
+
+impl Rgba {
+    fn px(&self, x: u32, y: u32) -> [u8; 4] {
+        let i = ((y * self.width + x) * 4) as usize;
+        [self.raw[i], self.raw[i + 1], self.raw[i + 2], self.raw[i + 3]]
+    }
+}
+
+fn render(h: &mut Harness<'_, App>) -> Rgba {
+    let img = h.render().expect("render");
+    Rgba { width: img.width(), height: img.height(), raw: img.into_raw() }
+}
+
+fn harness(w: f32, h: f32) -> Harness<'static, App> {
+    Harness::builder()
+        .with_size(egui::vec2(w, h))
+        .wgpu()
+        .build_eframe(|cc| App::with_options(cc, AppOptions::test()))
+}
+
+fn open_fixture(h: &mut Harness<'_, App>) {
+    let app = h.state_mut();
+    app.session.set_data(fixture_data());
+    for m in ["WRA", "WRB", "FA"] {
+        app.command(Command::SetRole { marker: m.into(), role: Role::Alignment });
+    }
+    app.session.frame_camera();
+    h.run_steps(3);
+}
+
+fn click(h: &mut Harness<'_, App>, p: egui::Pos2) {
+    // move in from elsewhere and wait, so consecutive clicks are not one double click
+    h.hover_at(p + egui::vec2(40.0, 40.0));
+    h.run_steps(30);
+    h.hover_at(p);
+    h.run_steps(1);
+    h.drag_at(p);
+    h.run_steps(1);
+    h.drop_at(p);
+    h.run_steps(2);
+}
+
+fn view_rect(h: &Harness<'_, App>, id: u64) -> egui::Rect {
+    h.state().session.view_rects.iter().find(|(i, _)| *i == id).map(|(_, r)| *r).expect("the view was drawn")
+}
+
+/// Pixels in `rect` (points; the harness runs at 1 pixel per point) that are marker blue.
+fn blue_pixels(img: &Rgba, rect: egui::Rect) -> usize {
+    let mut n = 0;
+    for y in rect.min.y.max(0.0) as u32..(rect.max.y as u32).min(img.height) {
+        for x in rect.min.x.max(0.0) as u32..(rect.max.x as u32).min(img.width) {
+            let p = img.px(x, y);
+            if p[2] > 120 && p[2] as i32 > p[0] as i32 + 50 {
+                n += 1;
+            }
+        }
+    }
+    n
+}
+
+#[test]
+fn renderer_is_installed_on_the_software_adapter() {
+    let h = harness(800.0, 500.0);
+    assert!(h.state().renderer_ok, "the wgpu 3D pipelines were not built");
+}
+
+#[test]
+fn the_ground_truth_view_draws_the_hand() {
+    let mut h = harness(900.0, 560.0);
+    open_fixture(&mut h);
+    let img = render(&mut h);
+    let truth = view_rect(&h, TRUTH_VIEW);
+    let synth = view_rect(&h, SYNTH_VIEW);
+    let in_truth = blue_pixels(&img, truth);
+    assert!(in_truth > 200, "only {in_truth} marker pixels in the ground-truth view {truth:?}");
+    // nothing is reconstructed yet: the synthesized view shows no blue truth markers
+    assert!(blue_pixels(&img, synth) < 20);
+    // the view is not just background: the grid and markers differ from the clear colour
+    let bg = [28u8, 31, 36];
+    let c = truth.center();
+    let differing = (0..200)
+        .filter(|i| {
+            let x = (c.x - 100.0 + *i as f32) as u32;
+            let p = img.px(x, c.y as u32);
+            (0..3).any(|k| (p[k] as i32 - bg[k] as i32).abs() > 12)
+        })
+        .count();
+    assert!(differing > 0, "the centre row of the ground-truth view is all background");
+}
+
+#[test]
+fn timeline_keys_play_step_and_scrub() {
+    let mut h = harness(900.0, 560.0);
+    open_fixture(&mut h);
+    assert_eq!(h.state().session.n_frames(), 60);
+    h.key_press(egui::Key::ArrowRight);
+    h.run_steps(2);
+    assert_eq!(h.state().session.timeline.frame, 1);
+    h.key_press_modifiers(egui::Modifiers::SHIFT, egui::Key::ArrowRight);
+    h.run_steps(2);
+    assert_eq!(h.state().session.timeline.frame, 11);
+    h.key_press(egui::Key::ArrowLeft);
+    h.run_steps(2);
+    assert_eq!(h.state().session.timeline.frame, 10);
+    assert!(h.get_by_label("10 / 60  (0.08 s)").rect().width() > 0.0);
+    // looping: stepping back from 0 wraps to the last frame
+    h.state_mut().command(Command::Seek(0));
+    h.key_press(egui::Key::ArrowLeft);
+    h.run_steps(2);
+    assert_eq!(h.state().session.timeline.frame, 59);
+    // space plays; playback advances the frame, space again pauses
+    h.state_mut().command(Command::Seek(0));
+    h.key_press(egui::Key::Space);
+    h.run_steps(1);
+    assert!(h.state().session.timeline.playing);
+    h.run_steps(10);
+    let f = h.state().session.timeline.frame;
+    assert!(f > 0, "playback did not advance");
+    h.key_press(egui::Key::Space);
+    h.run_steps(2);
+    assert!(!h.state().session.timeline.playing);
+    let f = h.state().session.timeline.frame;
+    h.run_steps(5);
+    assert_eq!(h.state().session.timeline.frame, f, "paused playback moved");
+}
+
+#[test]
+fn clicking_a_marker_on_the_hand_picks_it() {
+    let mut h = harness(900.0, 560.0);
+    open_fixture(&mut h);
+    h.run_steps(10);
+    // a candidate whose sphere is clear of every other marker on screen
+    let name = {
+        let s = &h.state().session;
+        let truth = s.truth().unwrap();
+        let rect = view_rect(&h, TRUTH_VIEW);
+        let at = |m: &str| marker_screen_pos(s, &truth, 0, rect, m).unwrap();
+        s.data
+            .candidates()
+            .into_iter()
+            .filter(|c| rect.shrink(10.0).contains(at(c)))
+            .find(|c| truth.markers.iter().filter(|m| *m != c).all(|m| at(m).distance(at(c)) > 30.0))
+            .expect("some candidate is clear of the others")
+    };
+    click_marker(&mut h, &name);
+    assert_eq!(h.state().session.custom.picks, vec![name.clone()]);
+    click_marker(&mut h, &name);
+    assert!(h.state().session.custom.picks.is_empty(), "a second click removes the pick");
+    click_marker(&mut h, &name);
+    assert_eq!(h.state().session.custom.picks, vec![name.clone()]);
+    assert!(h.get_by_label(&format!("{name} ×")).rect().width() > 0.0, "the picked set lists it");
+    // an alignment marker is not a candidate: clicking it picks nothing
+    click_marker(&mut h, "WRA");
+    assert_eq!(h.state().session.custom.picks, vec![name.clone()]);
+}
+
+/// Clicks where `marker` appears in the ground-truth view now.
+fn click_marker(h: &mut Harness<'_, App>, marker: &str) {
+    let pos = {
+        let s = &h.state().session;
+        let truth = s.truth().unwrap();
+        marker_screen_pos(s, &truth, s.timeline.frame, view_rect(h, TRUTH_VIEW), marker).unwrap()
+    };
+    click(h, pos);
+}
+
+#[test]
+fn dragging_orbits_the_shared_camera() {
+    let mut h = harness(900.0, 560.0);
+    open_fixture(&mut h);
+    let rect = view_rect(&h, SYNTH_VIEW);
+    let yaw = h.state().session.ui.camera.yaw;
+    let a = rect.center();
+    h.hover_at(a);
+    h.run_steps(1);
+    h.drag_at(a);
+    h.run_steps(1);
+    for i in 1..=5 {
+        h.hover_at(a + egui::vec2(12.0 * i as f32, 0.0));
+        h.run_steps(1);
+    }
+    h.drop_at(a + egui::vec2(60.0, 0.0));
+    h.run_steps(1);
+    let after = h.state().session.ui.camera.yaw;
+    assert!(
+        (after - yaw).abs() > 0.2,
+        "yaw {yaw} -> {after}: dragging the synthesized view moves the one camera"
+    );
+}
+
+#[test]
+fn import_errors_are_shown_not_fatal() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("broken.glb");
+    // a character path that does not exist, and a capture file with no known format
+    let junk = dir.path().join("junk.xyz");
+    std::fs::write(&junk, b"\x00\x01 not a capture").unwrap();
+    let mut h = harness(900.0, 560.0);
+    h.state_mut().command(Command::OpenFiles(vec![bad.clone(), junk.clone()]));
+    h.state_mut().wait_for_jobs();
+    h.run_steps(2);
+    let msgs: Vec<String> = h.state().session.messages.iter().map(|m| m.text.clone()).collect();
+    assert_eq!(msgs.len(), 2, "{msgs:?}");
+    assert!(msgs[0].contains("broken.glb"), "{msgs:?}");
+    assert!(msgs[1].contains("junk.xyz"), "{msgs:?}");
+    let shown = h.query_all_by_label_contains("cannot open").count();
+    assert_eq!(shown, 2, "both errors are shown in the UI");
+    assert!(h.state().session.truth().is_none());
+}
+
+#[test]
+fn marker_roles_are_editable_and_define_the_layout() {
+    let mut h = harness(900.0, 560.0);
+    open_fixture(&mut h);
+    let s = &h.state().session;
+    let l = s.data.layout(s.ui.side).unwrap();
+    assert_eq!(l.align, ["WRA".to_string(), "WRB".into(), "FA".into()]);
+    assert_eq!(l.candidates.len(), 12);
+    h.state_mut().command(Command::SetRole { marker: "P3".into(), role: Role::Ignored });
+    h.run_steps(2);
+    let s = &h.state().session;
+    assert_eq!(s.data.layout(s.ui.side).unwrap().candidates.len(), 11);
+    assert!(h.get_by_label("marker").rect().width() > 0.0, "the marker table is shown");
+}
+
+#[test]
+fn snapshot_of_the_compare_views() {
+    let mut h = harness(720.0, 450.0);
+    open_fixture(&mut h);
+    h.run_steps(2);
+    h.snapshot("app_fixture");
+}
+
+/// The demo, driven step by step: database, search, selection, picking, scrubbing, export.
+#[test]
+fn demo_build_search_select_pick_scrub_export() {
+    let mut h = harness(1100.0, 700.0);
+    h.state_mut().command(Command::OpenDemo);
+    h.state_mut().wait_for_jobs();
+    h.run_steps(2);
+    {
+        let s = &h.state().session;
+        assert!(s.data.demo);
+        assert_eq!(s.data.preset.as_deref(), Some("mixamo"));
+        assert_eq!(s.ui.side, handover::layout::Side::Left, "the demo hand is a left hand");
+        assert!(s.truth().is_some());
+        assert!(s.data.character.is_some());
+    }
+    assert!(h.get_by_label("(built-in demo)").rect().width() > 0.0);
+
+    h.state_mut().session.ui.p = 50;
+    h.state_mut().command(Command::BuildDb);
+    assert!(h.state().session.db_job.running(), "the build runs in a job");
+    h.run_steps(1);
+    h.state_mut().wait_for_jobs();
+    h.run_steps(2);
+    let db = h.state().session.db.clone().expect("a database was built");
+    assert_eq!(db.info.p, 50);
+    assert!(db.info.inertia_mm2 > 0.0);
+    assert!(h.get_by_label_contains("corpus frames").rect().width() > 0.0);
+
+    h.state_mut().session.ui.m = 2;
+    h.state_mut().command(Command::RunSearch);
+    h.state_mut().wait_for_jobs();
+    h.run_steps(2);
+    let (best, n_rows, second) = {
+        let s = &h.state().session;
+        let r = s.search.as_ref().expect("search result");
+        assert_eq!(r.m, 2);
+        let c = s.data.candidates().len();
+        assert_eq!(r.rows.len(), c * (c - 1) / 2, "every pair of candidates is ranked");
+        assert!(r.rows.windows(2).all(|w| w[0].mean_mm <= w[1].mean_mm), "ranked by mean error");
+        (r.rows[0].clone(), r.rows.len(), r.rows[1].clone())
+    };
+    assert!(n_rows > 10);
+    // the best row is selected and reconstructed at once
+    {
+        let s = &h.state().session;
+        assert_eq!(s.selected_row, Some(0));
+        let rec = s.recon.as_ref().expect("the best set was reconstructed");
+        assert_eq!(rec.set, best.markers);
+        assert!(rec.mean_mm.is_finite() && rec.mean_mm > 0.0);
+        assert_eq!(rec.synth.n_frames(), s.truth().unwrap().n_frames());
+        assert_eq!(s.highlighted(), best.markers);
+    }
+    let best_label = best.markers.join(", ");
+    assert!(h.get_by_label(&best_label).rect().width() > 0.0, "the ranked table lists the best set");
+
+    // selecting another row through the table
+    h.get_by_label(&second.markers.join(", ")).click_accesskit();
+    h.run_steps(2);
+    h.state_mut().wait_for_jobs();
+    h.run_steps(2);
+    assert_eq!(h.state().session.selected_row, Some(1));
+    assert_eq!(h.state().session.recon.as_ref().unwrap().set, second.markers);
+
+    // sorting by spread (descending) reorders the table
+    h.state_mut().session.ui.sort = handover::app::state::SortKey::Spread;
+    h.state_mut().session.ui.sort_descending = true;
+    let order = h.state().session.display_rows();
+    let rows = &h.state().session.search.as_ref().unwrap().rows;
+    assert!(order.windows(2).all(|w| rows[w[0]].spread_mm >= rows[w[1]].spread_mm));
+    h.state_mut().session.ui.sort = handover::app::state::SortKey::Rank;
+    h.state_mut().session.ui.sort_descending = false;
+
+    // pick a custom set of two markers: evaluated in a job, compared with the best pair
+    let picks: Vec<String> = h.state().session.data.candidates().into_iter().rev().take(2).collect();
+    for p in &picks {
+        h.state_mut().command(Command::TogglePick(p.clone()));
+    }
+    h.state_mut().wait_for_jobs();
+    h.run_steps(2);
+    {
+        let s = &h.state().session;
+        let c = s.custom.result.as_ref().expect("the picked set was evaluated");
+        assert_eq!(c.set, picks);
+        assert!(c.mean_mm + 1e-9 >= best.mean_mm, "no pair beats the search's best pair");
+    }
+    assert!(h.get_by_label_contains("picked: mean").rect().width() > 0.0);
+    assert!(h.get_by_label_contains("best of m = 2").rect().width() > 0.0);
+
+    // scrub the timeline
+    h.state_mut().command(Command::Seek(300));
+    h.run_steps(2);
+    assert_eq!(h.state().session.timeline.frame, 300);
+    let img = render(&mut h);
+    let truth_rect = view_rect(&h, TRUTH_VIEW);
+    assert!(blue_pixels(&img, truth_rect) > 100, "the demo hand is drawn");
+
+    // export the picked set's markers as TRC; the verdict is shown
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("synth.trc");
+    h.state_mut().command(Command::Export {
+        kind: handover::app::commands::ExportKind::MarkersTrc,
+        path: out.clone(),
+    });
+    h.state_mut().wait_for_jobs();
+    h.run_steps(2);
+    assert!(out.exists());
+    let (_, back) = handover::io::load(&out).unwrap();
+    assert_eq!(back.n_frames(), h.state().session.truth().unwrap().n_frames());
+    assert!(h.query_all_by_label_contains("read back OK").count() >= 1, "the export verdict is shown");
+
+    // save and load the database
+    let dbf = dir.path().join("demo.posedb");
+    h.state_mut().command(Command::SaveDb(dbf.clone()));
+    h.state_mut().wait_for_jobs();
+    assert!(dbf.exists());
+    h.state_mut().command(Command::LoadDb(dbf));
+    h.state_mut().wait_for_jobs();
+    assert_eq!(h.state().session.db.as_ref().unwrap().info.p, 50);
+}
+
+#[test]
+fn a_running_build_can_be_cancelled_and_replaced() {
+    let mut h = harness(900.0, 560.0);
+    h.state_mut().command(Command::OpenDemo);
+    h.state_mut().wait_for_jobs();
+    h.state_mut().session.ui.p = 1000;
+    h.state_mut().command(Command::BuildDb);
+    h.state_mut().command(Command::CancelDb);
+    h.state_mut().wait_for_jobs();
+    let s = &h.state().session;
+    assert!(s.db.is_none());
+    assert!(s.messages.iter().any(|m| m.text.contains("cancelled")), "{:?}", s.messages);
+}

@@ -22,8 +22,9 @@
 //!   absent): negative = float (coordinates stored already scaled), positive = int16 times the
 //!   scale.
 //! * **Frames**: the header's first/last frame. When the header's last frame is saturated
-//!   (65535, long captures) or inconsistent, `TRIAL:ACTUAL_START_FIELD`/`ACTUAL_END_FIELD`
-//!   (32-bit) are used, else as many whole frames as the file holds. `POINT:FRAMES` is not
+//!   (65535, long captures) or inconsistent, or `TRIAL:ACTUAL_END_FIELD` (32-bit) is beyond
+//!   65535 (a header that wrapped), `TRIAL:ACTUAL_START_FIELD`/`ACTUAL_END_FIELD` are used,
+//!   else as many whole frames as the file holds. `POINT:FRAMES` is not
 //!   trusted (Phoenix files store 515 for 514 frames). A file holding fewer frames than it
 //!   declares is an error ([`C3dError::Truncated`]), never a short take.
 //! * **Layout**: header word 2 (points) and word 3 (analog values per frame, skipped); the data
@@ -37,7 +38,9 @@
 //! * **Up axis** from `POINT:Y_SCREEN` (the axis pointing up on screen): `+X`/`+Y`/`+Z` map to
 //!   [`UpAxis::X`]/`Y`/`Z`; absent = Z. [`UpAxis`] has no negative axes, so `-X`/`-Y`/`-Z` map
 //!   to the same axis (nearest expressible; such a take comes out upside down). `X_SCREEN` only
-//!   fixes the horizontal heading, which the project does not use.
+//!   fixes the horizontal heading, which the project does not use. Files can lie: c3d.org's
+//!   Phoenix `golfswing.c3d` says `+Z` but its data is X-up; the reader follows the file (no
+//!   guessing from data) and [`load_raw`] lets a caller override `up` before [`Take::from_raw`].
 //! * **Missing**: a sample is missing exactly when its residual word is negative (for int16
 //!   storage the sign of the word; for float storage a negative or NaN value). The C3D
 //!   specification (c3d.org) defines only this; `(0, 0, 0)` with a non-negative residual is a
@@ -45,12 +48,13 @@
 //!   that is a convention the standard does not make).
 //! * **Corrupt parameter sections** are read up to the first bad entry (a non-printable name,
 //!   an entry pointing backwards or past the section) and the rest is ignored; the file then
-//!   loads if the point parameters were read before the damage (c3d.org sample 18), else the
-//!   error lists each problem with its byte offset.
+//!   loads if `POINT:LABELS` and `POINT:UNITS` (which have no fallback) were read before the
+//!   damage (c3d.org sample 18), else the error lists each problem with its byte offset.
+//!   `POINT:Y_SCREEN` lost in the damage reads as the default, Z-up.
 //!
 //! # What is written
 //!
-//! [`to_bytes`]/[`write`]: Intel float storage, `POINT:SCALE = -1`, millimetres, the
+//! [`to_bytes`]/[`write()`]: Intel float storage, `POINT:SCALE = -1`, millimetres, the
 //! project's Y-up positions unchanged with `POINT:X_SCREEN = +X`, `Y_SCREEN = +Y`, so reading it
 //! back is bit-exact (positions, mask, names). Missing samples are `(0, 0, 0)` with residual -1;
 //! present ones have residual 0. No analog data. Frame counts above 65535 go to
@@ -88,7 +92,7 @@ impl std::fmt::Display for ParamProblem {
 pub enum C3dError {
     #[error("not a C3D file: byte 2 is 0x{byte:02x}, not 0x50")]
     NotC3d { byte: u8 },
-    #[error("file is cut short: it ends at byte {offset} but {what} needs {needed} bytes")]
+    #[error("file is cut short at byte {offset}: the {what} reaches to byte {needed}")]
     Truncated { what: &'static str, offset: u64, needed: u64 },
     #[error("unsupported processor type {byte} at byte {offset} (84 Intel, 85 DEC, 86 SGI)")]
     UnsupportedProcessor { byte: u8, offset: u64 },
@@ -102,6 +106,8 @@ pub enum C3dError {
     BadName { index: usize, name: String, reason: &'static str },
     #[error("cannot write: {what} is {value}, C3D allows at most {max}")]
     TooLarge { what: &'static str, value: u64, max: u64 },
+    #[error("cannot write: the frame rate {rate_hz} Hz does not fit the file's f32")]
+    RateTooLarge { rate_hz: f64 },
     #[error("cancelled")]
     Cancelled,
 }
@@ -200,7 +206,7 @@ fn truncated(what: &'static str, len: u64, needed: u64) -> C3dError {
 /// Start of the parameter section (from header byte 1), checking the magic byte.
 fn param_start(head: &[u8], file_len: u64) -> Result<usize, C3dError> {
     if head.len() < 2 {
-        return Err(truncated("the header", file_len, 512));
+        return Err(truncated("header", file_len, 512));
     }
     if head[1] != 0x50 {
         return Err(C3dError::NotC3d { byte: head[1] });
@@ -219,10 +225,10 @@ fn param_start(head: &[u8], file_len: u64) -> Result<usize, C3dError> {
 fn meta_extent(head: &[u8], file_len: u64) -> Result<(usize, usize, Processor), C3dError> {
     let ps = param_start(head, file_len)?;
     if head.len() < 512 {
-        return Err(truncated("the header", file_len, 512));
+        return Err(truncated("header", file_len, 512));
     }
     if head.len() < ps + 4 {
-        return Err(truncated("the parameter section", file_len, ps as u64 + 4));
+        return Err(truncated("parameter section", file_len, ps as u64 + 4));
     }
     let byte = head[ps + 3];
     let proc =
@@ -240,7 +246,7 @@ fn meta_extent(head: &[u8], file_len: u64) -> Result<(usize, usize, Processor), 
 fn parse_meta(prefix: &[u8], file_len: u64) -> Result<Meta, C3dError> {
     let (ps, end, proc) = meta_extent(prefix, file_len)?;
     if prefix.len() < end {
-        return Err(truncated("the parameter section", file_len, end as u64));
+        return Err(truncated("parameter section", file_len, end as u64));
     }
     let w = |i: usize| proc.u16([prefix[2 * i], prefix[2 * i + 1]]);
     let f = |i: usize| proc.f32([prefix[2 * i], prefix[2 * i + 1], prefix[2 * i + 2], prefix[2 * i + 3]]);
@@ -294,7 +300,8 @@ fn parse_meta(prefix: &[u8], file_len: u64) -> Result<Meta, C3dError> {
     let available =
         if frame_bytes == 0 { u64::MAX } else { file_len.saturating_sub(data_offset) / frame_bytes as u64 };
     let header_ok = hdr_last >= hdr_first && hdr_last < u16::MAX;
-    let (first_frame, frames) = if header_ok {
+    let trial_long = matches!((t_start, t_end), (Some(s), Some(e)) if e >= s && e > u16::MAX as u64);
+    let (first_frame, frames) = if header_ok && !trial_long {
         (hdr_first as i64, (hdr_last - hdr_first) as u64 + 1)
     } else if let (Some(s), Some(e)) = (t_start, t_end)
         && e >= s
@@ -307,7 +314,7 @@ fn parse_meta(prefix: &[u8], file_len: u64) -> Result<Meta, C3dError> {
     };
     if frames > available {
         let needed = data_offset.saturating_add(frames.saturating_mul(frame_bytes as u64));
-        return Err(truncated("the declared frames", file_len, needed));
+        return Err(truncated("frame data", file_len, needed));
     }
     let frames = frames as usize;
 
@@ -349,10 +356,18 @@ fn parse_meta(prefix: &[u8], file_len: u64) -> Result<Meta, C3dError> {
             break;
         }
     }
-    if points > 0 && !found_labels && !params.problems.is_empty() {
+    // A damaged section may have lost parameters that have no fallback: names and units
+    // (scale and rate fall back on the header). Then the damage is the error.
+    if points > 0 && !params.problems.is_empty() {
         let mut problems = params.problems.clone();
-        problems.push(ParamProblem { offset: ps as u64, message: "POINT:LABELS not found".into() });
-        return Err(C3dError::BadParameters { problems });
+        for (found, name) in [(found_labels, "LABELS"), (params.get("POINT", "UNITS").is_some(), "UNITS")] {
+            if !found {
+                problems.push(ParamProblem { offset: ps as u64, message: format!("POINT:{name} not found") });
+            }
+        }
+        if problems.len() > params.problems.len() {
+            return Err(C3dError::BadParameters { problems });
+        }
     }
     labels.truncate(points);
     labels.resize(points, String::new());
@@ -426,11 +441,11 @@ float_codec!(FloatDec, dec_f32);
 fn decode_with<C: PointCodec>(chunk: &[u8], m: &Meta, pos: &mut Vec<[f32; 3]>, present: &mut Vec<bool>) {
     let point_bytes = m.points * C::POINT_BYTES;
     for frame in chunk.chunks_exact(m.frame_bytes) {
-        for p in frame[..point_bytes].chunks_exact(C::POINT_BYTES) {
-            let (xyz, ok) = C::point(p, m.scale);
-            pos.push(xyz);
-            present.push(ok);
-        }
+        // Two passes over the frame (in cache): `extend` over exact-size iterators writes
+        // without per-sample capacity checks.
+        let points = frame[..point_bytes].chunks_exact(C::POINT_BYTES);
+        pos.extend(points.clone().map(|p| C::point(p, m.scale).0));
+        present.extend(points.map(|p| C::point(p, m.scale).1));
     }
 }
 
@@ -483,12 +498,19 @@ pub fn load(path: &Path) -> Result<Take, IoError> {
 
 /// [`load`] with cancellation (checked between chunks) and progress.
 pub fn load_with(path: &Path, work: Work<'_>) -> Result<Take, IoError> {
+    Ok(Take::from_raw(load_raw(path, work)?)?)
+}
+
+/// Streams a file into its raw form (file units and axes, `source` set), for callers that
+/// must override what the file claims (e.g. `golfswing.c3d` says Z-up but is X-up) before
+/// [`Take::from_raw`].
+pub fn load_raw(path: &Path, work: Work<'_>) -> Result<RawTake, IoError> {
     let mut raw = read_raw(path, work).map_err(|e| match e {
         LoadError::Io(source) => IoError::Read { path: path.to_path_buf(), source },
         LoadError::C3d(source) => IoError::C3d { source, path: path.to_path_buf() },
     })?;
     raw.source = Some(path.to_path_buf());
-    Ok(Take::from_raw(raw)?)
+    Ok(raw)
 }
 
 enum LoadError {
@@ -549,7 +571,7 @@ fn read_raw(path: &Path, work: Work<'_>) -> Result<RawTake, LoadError> {
             let chunk = &mut buf[..k * m.frame_bytes];
             r.read_exact(chunk).map_err(|e| match e.kind() {
                 std::io::ErrorKind::UnexpectedEof => LoadError::C3d(truncated(
-                    "the declared frames",
+                    "frame data",
                     len,
                     m.data_offset + (m.frames * m.frame_bytes) as u64,
                 )),
@@ -624,6 +646,82 @@ mod tests {
         b[at] = b'X';
         let raw = from_bytes(&b).unwrap();
         assert!(raw.pos.is_empty());
+    }
+
+    #[test]
+    fn a_wrapped_header_frame_count_defers_to_trial() {
+        let frames = vec![vec![Some(glam::Vec3::ONE)]; 70_000];
+        let t = Take::from_mm(vec!["a".into()], 100.0, frames).unwrap();
+        let mut b = to_bytes(&t).unwrap();
+        // a writer that stored the last frame modulo 65536
+        b[8..10].copy_from_slice(&((70_000u32 % 65_536) as u16).to_le_bytes());
+        assert_eq!(from_bytes(&b).unwrap().pos.len(), 70_000);
+    }
+
+    /// Every encoding the reader supports, made by the test-only side of the writer: the same
+    /// take must come back from all six (floats bit-exact, int16 within half a quantum).
+    #[test]
+    fn all_six_encodings_decode_alike() {
+        use write::{Enc, to_bytes_as};
+        let names: Vec<String> = (0..5).map(|i| format!("m{i}")).collect();
+        let frames: Vec<Vec<Option<glam::Vec3>>> = (0..40)
+            .map(|f| {
+                (0..5)
+                    .map(|m| {
+                        let t = (f * 5 + m) as f32;
+                        ((f + m) % 7 != 0)
+                            .then(|| glam::Vec3::new(t * 3.1 - 90.0, 1200.5 - t, t.sin() * 400.0))
+                    })
+                    .collect()
+            })
+            .collect();
+        let t = Take::from_mm(names, 240.0, frames).unwrap();
+        let scale = 0.1f32;
+        let mut ints: Vec<Take> = Vec::new();
+        for proc in [Processor::Intel, Processor::Dec, Processor::Sgi] {
+            for int_scale in [None, Some(scale)] {
+                let b = to_bytes_as(&t, Enc { proc, int_scale }).unwrap();
+                let raw = from_bytes(&b).unwrap_or_else(|e| panic!("{proc:?} {int_scale:?}: {e}"));
+                assert_eq!(raw.rate_hz, 240.0, "{proc:?}");
+                let back = Take::from_raw(raw).unwrap();
+                assert_eq!(back.markers, t.markers);
+                assert_eq!(back.present_mask(), t.present_mask(), "{proc:?} {int_scale:?}");
+                for (p, q) in t.positions_mm().iter().zip(back.positions_mm()) {
+                    match int_scale {
+                        None => assert_eq!(p, q, "{proc:?} float"),
+                        Some(s) => (0..3).for_each(|k| assert!((p[k] - q[k]).abs() <= s / 2.0 + 1e-3)),
+                    }
+                }
+                if int_scale.is_some() {
+                    ints.push(back);
+                }
+            }
+        }
+        assert!(ints.windows(2).all(|w| w[0].positions_mm() == w[1].positions_mm()));
+    }
+
+    proptest::proptest! {
+        /// Mutated and truncated files of every encoding never panic the reader.
+        #[test]
+        fn mutated_encodings_never_panic(
+            which in 0usize..6,
+            edits in proptest::collection::vec((proptest::prelude::any::<proptest::sample::Index>(), proptest::prelude::any::<u8>()), 1..10),
+            cut in proptest::prelude::any::<proptest::sample::Index>(),
+        ) {
+            use write::{Enc, to_bytes_as};
+            let proc = [Processor::Intel, Processor::Dec, Processor::Sgi][which % 3];
+            let int_scale = (which >= 3).then_some(0.5);
+            let frames = vec![vec![Some(glam::Vec3::new(1.0, -2.0, 300.0)), None, Some(glam::Vec3::ONE)]; 12];
+            let names = vec!["a".into(), "b".into(), "c".into()];
+            let t = Take::from_mm(names, 60.0, frames).unwrap();
+            let mut b = to_bytes_as(&t, Enc { proc, int_scale }).unwrap();
+            for (i, v) in edits {
+                let i = i.index(b.len());
+                b[i] = v;
+            }
+            let _ = from_bytes(&b);
+            let _ = from_bytes(&b[..cut.index(b.len())]);
+        }
     }
 
     #[test]
