@@ -91,13 +91,13 @@ pub fn wrist_frame(a0: Vec3, a1: Vec3, a2: Vec3) -> Option<Affine3A> {
     let e1 = a1 - a0;
     let e2 = a2 - a0;
     let (l1, l2) = (e1.length(), e2.length());
-    if !(l1 > MIN_AXIS_MM && l2 > MIN_AXIS_MM) {
+    if l1.is_nan() || l2.is_nan() || l1 <= MIN_AXIS_MM || l2 <= MIN_AXIS_MM {
         return None;
     }
     let x = e1 / l1;
     let n = x.cross(e2 / l2);
     let s = n.length();
-    if !(s > MIN_SINE) {
+    if s.is_nan() || s <= MIN_SINE {
         return None;
     }
     let z = n / s;

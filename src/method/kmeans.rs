@@ -172,7 +172,7 @@ pub fn kmeans(
     if k == 0 {
         return Err(KMeansError::ZeroK);
     }
-    if d == 0 || data.len() % d != 0 {
+    if d == 0 || !data.len().is_multiple_of(d) {
         return Err(KMeansError::Shape { len: data.len(), d });
     }
     let n = data.len() / d;
@@ -205,7 +205,7 @@ pub fn kmeans(
             work.report(0.3 * j as f32 / k as f32);
         }
         let total = det_sum(n, |i| near2[i] as f64);
-        if !(total > 0.0) {
+        if total.is_nan() || total <= 0.0 {
             return Err(KMeansError::TooFewDistinct { k, distinct: j });
         }
         let mut best: Option<(f64, usize, usize)> = None; // (potential, trial, point)

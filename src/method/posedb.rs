@@ -410,9 +410,14 @@ pub(crate) mod tests {
         let take = synth::hand_take(600, 3, &synth::SynthOptions::default());
         let (align, cands) = synth::names(&take);
         let al = align_take(&take, &align, &cands).unwrap();
-        let db =
-            PoseDb::build(&layout_of(&take), &[al.clone()], vec![], &BuildOptions::new(20), Work::none())
-                .unwrap();
+        let db = PoseDb::build(
+            &layout_of(&take),
+            std::slice::from_ref(&al),
+            vec![],
+            &BuildOptions::new(20),
+            Work::none(),
+        )
+        .unwrap();
         assert_eq!(db.p(), 20);
         assert_eq!(db.header.cluster_sizes.iter().sum::<u32>() as usize, 600);
         // every pose is a captured frame
@@ -420,14 +425,24 @@ pub(crate) mod tests {
             let (frame, _) = al.frame(o.frame as usize);
             assert_eq!(db.pose(i), frame);
         }
-        let again =
-            PoseDb::build(&layout_of(&take), &[al.clone()], vec![], &BuildOptions::new(20), Work::none())
-                .unwrap();
+        let again = PoseDb::build(
+            &layout_of(&take),
+            std::slice::from_ref(&al),
+            vec![],
+            &BuildOptions::new(20),
+            Work::none(),
+        )
+        .unwrap();
         assert_eq!(db, again);
         // more poses, lower inertia
-        let big =
-            PoseDb::build(&layout_of(&take), &[al.clone()], vec![], &BuildOptions::new(80), Work::none())
-                .unwrap();
+        let big = PoseDb::build(
+            &layout_of(&take),
+            std::slice::from_ref(&al),
+            vec![],
+            &BuildOptions::new(80),
+            Work::none(),
+        )
+        .unwrap();
         assert!(big.header.inertia_mm2 < db.header.inertia_mm2);
         let e = PoseDb::build(&layout_of(&take), &[al], vec![], &BuildOptions::new(601), Work::none());
         assert_eq!(e.unwrap_err(), PoseDbError::TooFewFrames { p: 601, frames: 600 });

@@ -121,7 +121,7 @@ pub struct Reconstruction {
 /// (at least 1).
 pub fn cone_width_for_rate(rate_hz: f64) -> usize {
     let w = (PAPER_WIDTH as f64 * rate_hz / PAPER_RATE_HZ).round().max(1.0) as usize;
-    if w % 2 == 0 { w + 1 } else { w }
+    if w.is_multiple_of(2) { w + 1 } else { w }
 }
 
 /// Cone (triangular) filter of odd `width` over one series: weights `h + 1 − |i|` for
@@ -155,7 +155,8 @@ pub fn nearest_poses(
 ) -> Result<(Vec<Option<usize>>, usize), Cancelled> {
     const CH: usize = 2048;
     let n = al.n_frames();
-    let parts: Vec<Result<(Vec<Option<usize>>, usize), Cancelled>> = (0..n.div_ceil(CH))
+    type Part = Result<(Vec<Option<usize>>, usize), Cancelled>;
+    let parts: Vec<Part> = (0..n.div_ceil(CH))
         .into_par_iter()
         .map(|c| {
             work.check()?;
@@ -240,7 +241,7 @@ pub fn reconstruct<S: AsRef<str>>(
     }
     let width = match opts.method {
         Method::NearestCone { width: Some(w) } => {
-            if w % 2 == 0 || w == 0 {
+            if w.is_multiple_of(2) {
                 return Err(ReconstructError::BadWidth { width: w });
             }
             w

@@ -348,10 +348,10 @@ struct Frame<'a> {
 #[inline(always)]
 fn walk_frame<const AVX2: bool>(w: &mut Walk, f: &mut Frame<'_>, q: &[[f32; 3]]) {
     let (t, pp, big_m) = (f.t, f.t.pp, f.t.m);
-    for j in 0..big_m {
+    for (j, &qj) in q.iter().enumerate().take(big_m) {
         let row = &mut w.d[j * pp..(j + 1) * pp];
         row.iter_mut().for_each(|x| *x = 0.0);
-        t.add_dist(j, q[j], row);
+        t.add_dist(j, qj, row);
     }
     if f.criterion == Criterion::AllMarkers {
         w.e.iter_mut().for_each(|x| *x = 0.0);
@@ -409,7 +409,7 @@ mod avx2 {
     #[target_feature(enable = "avx2")]
     pub(super) fn argmin_sum(a: &[f32], b: &[f32]) -> (u32, f32) {
         let n = a.len().min(b.len());
-        debug_assert!(n % 16 == 0);
+        debug_assert!(n.is_multiple_of(16));
         let mut best0 = _mm256_set1_ps(f32::INFINITY);
         let mut best1 = best0;
         let mut bi0 = _mm256_setzero_si256();
@@ -511,7 +511,8 @@ pub fn score_subsets(
     let pp = table.pp;
     for wave in (0..n_tiles).step_by(WAVE_TILES) {
         work.check()?;
-        let tiles: Vec<Result<(Vec<f64>, Vec<f64>), Cancelled>> = (wave..(wave + WAVE_TILES).min(n_tiles))
+        type Sums = Result<(Vec<f64>, Vec<f64>), Cancelled>;
+        let tiles: Vec<Sums> = (wave..(wave + WAVE_TILES).min(n_tiles))
             .into_par_iter()
             .map(|tile| {
                 let mut w =
