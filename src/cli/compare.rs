@@ -1,12 +1,169 @@
-//! `handover compare` (to be written).
+//! `handover compare --corpus A B ... --test T [--m 2,3,4,6] [--p 500,1000] [--drop 0,0.1,0.3]
+//! [--methods nn-cone,lwr,...] [--json]`: the paper's nearest pose + cone filter against the
+//! methods beyond it (blend, locally weighted regression, Viterbi coherence, hand-size
+//! normalisation), error and jitter per p, m and drop fraction, with the Full bound. The JSON is
+//! [`crate::method::beyond::compare::Comparison`], documented in `docs/beyond.md`.
+
+use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
+
+use anyhow::{Context, bail};
+
+use crate::layout::{self, Side};
+use crate::method::beyond::compare::{CompareOptions, Comparison, DEFAULT_METHODS, MethodSpec, compare};
+use crate::method::beyond::occlusion::DropPattern;
+use crate::work::Work;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
+    /// Full-resolution corpus takes.
+    #[arg(long, num_args = 1.., required = true)]
+    pub corpus: Vec<PathBuf>,
+    /// Held-out test take with every candidate marker (the ground truth).
+    #[arg(long)]
+    pub test: PathBuf,
+    /// Which hand (L or R) when the takes hold both.
+    #[arg(long)]
+    pub hand: Option<String>,
+    /// Marker counts.
+    #[arg(long, value_delimiter = ',', default_value = "2,3,4,6")]
+    pub m: Vec<usize>,
+    /// Database sizes.
+    #[arg(long, value_delimiter = ',', default_value = "500,1000")]
+    pub p: Vec<usize>,
+    /// Fractions of the set's samples dropped from the input.
+    #[arg(long, value_delimiter = ',', default_value = "0,0.1,0.3")]
+    pub drop: Vec<f64>,
+    /// `runs` (10..=60 frames, like occlusion) or `random` (single samples).
+    #[arg(long, default_value = "runs")]
+    pub pattern: String,
+    /// Methods: nn, nn-cone, blend, lwr, coherent, default; `@db`/`@corpus` picks the
+    /// neighbours' source, `+scale` normalises the hand size.
+    #[arg(long, value_delimiter = ',')]
+    pub methods: Option<Vec<String>>,
+    /// Fraction of each corpus take held out to choose the marker sets (0: choose on the test).
+    #[arg(long, default_value_t = 0.2)]
+    pub holdout: f64,
+    /// Use only these frames of the test take, `A..B` (0-based, end exclusive).
+    #[arg(long)]
+    pub test_frames: Option<String>,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
     /// Print machine-readable JSON instead of text.
     #[arg(long)]
     pub json: bool,
 }
 
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("`handover compare` is not implemented yet")
+fn parse_range(s: &str) -> anyhow::Result<std::ops::Range<usize>> {
+    let (a, b) = s.split_once("..").with_context(|| format!("frame range must look like A..B, got {s:?}"))?;
+    let a: usize = a.trim().parse().with_context(|| format!("bad range start in {s:?}"))?;
+    let b: usize = b.trim().parse().with_context(|| format!("bad range end in {s:?}"))?;
+    if a >= b {
+        bail!("empty frame range {s:?}");
+    }
+    Ok(a..b)
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let side = match args.hand.as_deref().map(|s| s.to_ascii_lowercase()) {
+        None => None,
+        Some(s) if s == "l" || s == "left" => Some(Side::Left),
+        Some(s) if s == "r" || s == "right" => Some(Side::Right),
+        Some(s) => bail!("--hand must be L or R, got {s:?}"),
+    };
+    let pattern = match args.pattern.as_str() {
+        "runs" => DropPattern::OCCLUSION,
+        "random" => DropPattern::Random,
+        other => bail!("--pattern must be runs or random, got {other:?}"),
+    };
+    let labels: Vec<String> =
+        args.methods.clone().unwrap_or_else(|| DEFAULT_METHODS.iter().map(|s| s.to_string()).collect());
+    let methods: Vec<MethodSpec> = labels.iter().map(|l| MethodSpec::parse(l)).collect::<Result<_, _>>()?;
+    let corpus: Vec<crate::take::Take> = args
+        .corpus
+        .iter()
+        .map(|p| crate::io::load(p).map(|x| x.1).with_context(|| format!("loading {}", p.display())))
+        .collect::<Result<_, _>>()?;
+    let mut test = crate::io::load(&args.test).map(|x| x.1).with_context(|| format!("loading {}", args.test.display()))?;
+    if let Some(r) = &args.test_frames {
+        let r = parse_range(r)?;
+        test = test.select_frames(r).with_context(|| format!("--test-frames of {}", args.test.display()))?;
+    }
+    let layout = layout::detect_side(&corpus[0].markers, side)
+        .with_context(|| format!("hand layout of {}", args.corpus[0].display()))?;
+    let opts = CompareOptions {
+        ps: args.p.clone(),
+        ms: args.m.clone(),
+        drops: args.drop.clone(),
+        pattern,
+        methods,
+        seed: args.seed,
+        holdout: args.holdout,
+    };
+    let pb = super::progress::bar("compare", args.json);
+    let cancel = AtomicBool::new(false);
+    let rep = super::progress::reporter(&pb);
+    let c = compare(&layout, &corpus, &test, &opts, Work::new(&cancel, &rep))?;
+    pb.finish_and_clear();
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&c)?);
+    } else {
+        print!("{}", text(&c));
+    }
+    Ok(())
+}
+
+/// The text table: one block per p, rows (m, drop), columns methods: error cm (jitter).
+pub fn text(c: &Comparison) -> String {
+    use std::fmt::Write;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{} candidate markers; corpus {} frames; test {} frames ({} scored); sets chosen on {}",
+        c.markers.len(),
+        c.corpus_frames,
+        c.test_frames,
+        c.test_frames_scored,
+        c.sets_chosen_on
+    );
+    let _ = writeln!(s, "ground-truth jitter {:.3} mm/frame²; cells: mean error cm (jitter mm/frame²)", c.truth_jitter);
+    let mut methods: Vec<&str> = Vec::new();
+    for r in &c.rows {
+        if !methods.contains(&r.method.as_str()) {
+            methods.push(&r.method);
+        }
+    }
+    for f in &c.full {
+        let _ = writeln!(s, "\np = {}   Full bound {:.3} cm (σ {:.3})", f.p, f.mean_mm / 10.0, f.std_mm / 10.0);
+        let _ = write!(s, "{:>3} {:>5}", "m", "drop");
+        for m in &methods {
+            let _ = write!(s, " {:>16}", m);
+        }
+        let _ = writeln!(s, "  set");
+        let mut keys: Vec<(usize, u64)> = Vec::new();
+        for r in c.rows.iter().filter(|r| r.p == f.p) {
+            let k = (r.m, r.drop.to_bits());
+            if !keys.contains(&k) {
+                keys.push(k);
+            }
+        }
+        for (m, d) in keys {
+            let d = f64::from_bits(d);
+            let _ = write!(s, "{:>3} {:>5.2}", m, d);
+            let mut set = Vec::new();
+            for name in &methods {
+                match c.rows.iter().find(|r| r.p == f.p && r.m == m && r.drop == d && r.method == *name) {
+                    Some(r) => {
+                        let _ = write!(s, " {:>7.3} ({:>6.3})", r.mean_mm / 10.0, r.jitter);
+                        set = r.set.clone();
+                    }
+                    None => {
+                        let _ = write!(s, " {:>16}", "-");
+                    }
+                }
+            }
+            let _ = writeln!(s, "  {}", set.join(","));
+        }
+    }
+    s
 }

@@ -13,3 +13,4 @@ pub mod posedb;
 pub mod reconstruct;
 pub mod search;
 pub mod synth;
+pub mod beyond;

@@ -1,0 +1,348 @@
+//! Blended poses: the full hand from the k nearest reference poses instead of the single
+//! nearest, so the result reaches poses between the database entries.
+//!
+//! - [`blend`]: the k neighbours averaged with inverse-distance weights `1 / (ED + ε)`.
+//! - [`lwr`]: locally weighted linear regression (Wheatland et al. 2013): over the k
+//!   neighbours, a linear map from the observed subset markers (`3m` numbers) to the whole pose
+//!   (`3M`) is fitted by weighted least squares with tricube weights and ridge regularisation,
+//!   centred on the weighted means, and evaluated at the observed markers.
+//!
+//! Neighbours are found by the paper's ED (sum of the observed markers' Euclidean distances) in
+//! a [`Reference`]: either the p-pose database or every complete frame of the aligned corpus.
+
+use super::super::align::Aligned;
+use super::super::posedb::PoseDb;
+use super::super::search::{PoseTable, nearest_k_of};
+
+/// Poses to draw neighbours from, in the wrist frame (mm).
+#[derive(Debug, Clone)]
+pub struct Reference {
+    pub markers: Vec<String>,
+    /// Pose-major `n × M`.
+    poses: Vec<[f32; 3]>,
+    table: PoseTable,
+}
+
+impl Reference {
+    /// The database's p poses.
+    pub fn from_db(db: &PoseDb) -> Reference {
+        Reference::from_poses(db.markers().to_vec(), db.poses_mm().to_vec())
+    }
+
+    /// Every complete frame of the aligned corpus takes (which must share their markers).
+    pub fn from_corpus(corpus: &[Aligned]) -> Reference {
+        let markers = corpus.first().map(|a| a.markers.clone()).unwrap_or_default();
+        let mut rows = Vec::new();
+        for al in corpus.iter().filter(|a| a.markers == markers) {
+            let (_, r) = al.complete_rows();
+            rows.extend(r.chunks_exact(3).map(|c| [c[0], c[1], c[2]]));
+        }
+        Reference::from_poses(markers, rows)
+    }
+
+    /// From pose-major positions of `markers`.
+    pub fn from_poses(markers: Vec<String>, poses: Vec<[f32; 3]>) -> Reference {
+        let m = markers.len().max(1);
+        let table = PoseTable::from_poses(&poses, m);
+        Reference { markers, poses, table }
+    }
+
+    /// The same poses scaled about the wrist origin by `s`.
+    pub fn scaled(&self, s: f32) -> Reference {
+        let poses = self.poses.iter().map(|p| [p[0] * s, p[1] * s, p[2] * s]).collect();
+        Reference::from_poses(self.markers.clone(), poses)
+    }
+
+    pub fn len(&self) -> usize {
+        self.poses.len() / self.n_markers().max(1)
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    pub fn n_markers(&self) -> usize {
+        self.markers.len()
+    }
+
+    pub fn pose(&self, i: usize) -> &[[f32; 3]] {
+        let m = self.n_markers();
+        &self.poses[i * m..(i + 1) * m]
+    }
+
+    /// The `k` nearest poses to the observed points (`points[k]` of candidate `set[k]`) by
+    /// ED, nearest first.
+    pub fn nearest_k(
+        &self,
+        set: &[usize],
+        points: &[[f32; 3]],
+        k: usize,
+        scratch: &mut Vec<f32>,
+    ) -> Vec<(usize, f32)> {
+        self.table.distances(set, points, scratch);
+        nearest_k_of(&scratch[..self.len()], k)
+    }
+}
+
+/// Inverse-distance blend of the neighbours `nb` (pose, ED) into `out` (M positions).
+pub fn blend(reference: &Reference, nb: &[(usize, f32)], out: &mut [[f32; 3]]) {
+    out.iter_mut().for_each(|p| *p = [0.0; 3]);
+    if nb.is_empty() {
+        return;
+    }
+    if nb[0].1 <= 1e-6 {
+        out.copy_from_slice(reference.pose(nb[0].0));
+        return;
+    }
+    let mut ws = 0.0f32;
+    for &(i, d) in nb {
+        let w = 1.0 / (d + 1e-3);
+        ws += w;
+        for (o, p) in out.iter_mut().zip(reference.pose(i)) {
+            for a in 0..3 {
+                o[a] += w * p[a];
+            }
+        }
+    }
+    out.iter_mut().for_each(|o| o.iter_mut().for_each(|v| *v /= ws));
+}
+
+/// Tricube weights of the neighbours, with the bandwidth just past the farthest so that every
+/// neighbour counts.
+pub fn tricube_weights(nb: &[(usize, f32)]) -> Vec<f32> {
+    let h = nb.last().map(|x| x.1).unwrap_or(0.0) * 1.25 + 1e-6;
+    nb.iter()
+        .map(|&(_, d)| {
+            let u = (d / h).min(1.0);
+            let t = 1.0 - u * u * u;
+            t * t * t
+        })
+        .collect()
+}
+
+/// Scratch buffers of [`lwr`] (reused across frames).
+#[derive(Debug, Default, Clone)]
+pub struct LwrScratch {
+    x: Vec<f32>,
+    g: Vec<f64>,
+    z: Vec<f64>,
+}
+
+/// Locally weighted ridge regression over the neighbours `nb`: predicts all M markers from the
+/// observed `points` of candidates `set`, into `out`. `ridge` is relative to the mean variance
+/// of the observed coordinates among the neighbours (0.01 to 0.1 works; 0 = plain least
+/// squares, still guarded by a tiny floor).
+pub fn lwr(
+    reference: &Reference,
+    set: &[usize],
+    points: &[[f32; 3]],
+    nb: &[(usize, f32)],
+    ridge: f32,
+    sc: &mut LwrScratch,
+    out: &mut [[f32; 3]],
+) {
+    let k = nb.len();
+    let q = set.len() * 3;
+    if k == 0 {
+        out.iter_mut().for_each(|p| *p = [0.0; 3]);
+        return;
+    }
+    let w = tricube_weights(nb);
+    let ws: f32 = w.iter().sum();
+    // inputs of the neighbours, weighted means
+    sc.x.clear();
+    for &(i, _) in nb {
+        let pose = reference.pose(i);
+        for &j in set {
+            sc.x.extend_from_slice(&pose[j]);
+        }
+    }
+    let mut xm = vec![0.0f32; q];
+    for (r, &wi) in w.iter().enumerate() {
+        for c in 0..q {
+            xm[c] += wi * sc.x[r * q + c];
+        }
+    }
+    xm.iter_mut().for_each(|v| *v /= ws);
+    out.iter_mut().for_each(|p| *p = [0.0; 3]);
+    for (&(i, _), &wi) in nb.iter().zip(&w) {
+        for (o, p) in out.iter_mut().zip(reference.pose(i)) {
+            for a in 0..3 {
+                o[a] += wi * p[a];
+            }
+        }
+    }
+    out.iter_mut().for_each(|o| o.iter_mut().for_each(|v| *v /= ws));
+    // centred inputs, weighted Gram matrix
+    for r in 0..k {
+        for c in 0..q {
+            sc.x[r * q + c] -= xm[c];
+        }
+    }
+    sc.g.clear();
+    sc.g.resize(q * q, 0.0);
+    for (r, &wi) in w.iter().enumerate() {
+        let row = &sc.x[r * q..(r + 1) * q];
+        for a in 0..q {
+            let wa = (wi * row[a]) as f64;
+            for b in a..q {
+                sc.g[a * q + b] += wa * row[b] as f64;
+            }
+        }
+    }
+    let mut tr = 0.0;
+    for a in 0..q {
+        for b in 0..a {
+            sc.g[a * q + b] = sc.g[b * q + a];
+        }
+        tr += sc.g[a * q + a];
+    }
+    let lambda = (ridge as f64 * tr / q as f64).max(1e-9 * tr / q as f64 + 1e-12);
+    for a in 0..q {
+        sc.g[a * q + a] += lambda;
+    }
+    sc.z.clear();
+    for (k3, p) in points.iter().enumerate() {
+        for a in 0..3 {
+            sc.z.push((p[a] - xm[k3 * 3 + a]) as f64);
+        }
+    }
+    if !solve_spd(&mut sc.g, &mut sc.z, q) {
+        return; // singular even with the ridge: the weighted mean stays
+    }
+    // prediction: mean + Σ_r w_r (x_r · z) (y_r − ȳ); Σ w_r (x_r · z) = 0 since x is centred,
+    // so the ȳ term drops and the poses can be used as they are
+    for (r, (&(i, _), &wi)) in nb.iter().zip(&w).enumerate() {
+        let row = &sc.x[r * q..(r + 1) * q];
+        let dot: f64 = row.iter().zip(&sc.z).map(|(a, b)| *a as f64 * b).sum();
+        let c = (wi as f64 * dot) as f32;
+        if c == 0.0 {
+            continue;
+        }
+        for (o, p) in out.iter_mut().zip(reference.pose(i)) {
+            for a in 0..3 {
+                o[a] += c * p[a];
+            }
+        }
+    }
+}
+
+/// Solves `A x = b` in place for a symmetric positive definite `n × n` row-major `A`
+/// (Cholesky; `A` is overwritten, `b` becomes `x`). `false` when not positive definite.
+pub fn solve_spd(a: &mut [f64], b: &mut [f64], n: usize) -> bool {
+    for j in 0..n {
+        let mut d = a[j * n + j];
+        for k in 0..j {
+            d -= a[j * n + k] * a[j * n + k];
+        }
+        if !(d > 0.0) {
+            return false;
+        }
+        let d = d.sqrt();
+        a[j * n + j] = d;
+        for i in j + 1..n {
+            let mut s = a[i * n + j];
+            for k in 0..j {
+                s -= a[i * n + k] * a[j * n + k];
+            }
+            a[i * n + j] = s / d;
+        }
+    }
+    for i in 0..n {
+        let mut s = b[i];
+        for k in 0..i {
+            s -= a[i * n + k] * b[k];
+        }
+        b[i] = s / a[i * n + i];
+    }
+    for i in (0..n).rev() {
+        let mut s = b[i];
+        for k in i + 1..n {
+            s -= a[k * n + i] * b[k];
+        }
+        b[i] = s / a[i * n + i];
+    }
+    true
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::method::kmeans::SplitMix64;
+
+    /// Poses of 4 markers where markers 2 and 3 are exact linear functions of markers 0 and 1.
+    fn linear_reference(n: usize, seed: u64) -> (Reference, impl Fn([f32; 3], [f32; 3]) -> Vec<[f32; 3]>) {
+        let f = |a: [f32; 3], b: [f32; 3]| {
+            vec![
+                a,
+                b,
+                [2.0 * a[0] - b[1] + 3.0, 0.5 * a[1] + b[2], -a[2] + 0.25 * b[0] - 7.0],
+                [a[0] + b[0] + b[1], 10.0 - a[1], 3.0 * b[2] + 1.0],
+            ]
+        };
+        let mut r = SplitMix64(seed);
+        let mut u = move || (r.next_f64() as f32 - 0.5) * 100.0;
+        let mut poses = Vec::new();
+        for _ in 0..n {
+            poses.extend(f([u(), u(), u()], [u(), u(), u()]));
+        }
+        let names = (0..4).map(|i| format!("m{i}")).collect();
+        (Reference::from_poses(names, poses), f)
+    }
+
+    #[test]
+    fn lwr_reproduces_an_exactly_linear_relation() {
+        let (reference, f) = linear_reference(500, 1);
+        let set = [0, 1];
+        let a = [12.0, -5.0, 30.0];
+        let b = [-20.0, 8.0, 3.0];
+        let truth = f(a, b);
+        let mut scratch = Vec::new();
+        let nb = reference.nearest_k(&set, &[a, b], 32, &mut scratch);
+        let mut out = vec![[0.0; 3]; 4];
+        lwr(&reference, &set, &[a, b], &nb, 0.0, &mut LwrScratch::default(), &mut out);
+        for (o, t) in out.iter().zip(&truth) {
+            for c in 0..3 {
+                assert!((o[c] - t[c]).abs() < 1e-2, "{out:?} vs {truth:?}");
+            }
+        }
+        // the plain blend cannot: the query is not a database pose
+        let mut bl = vec![[0.0; 3]; 4];
+        blend(&reference, &nb, &mut bl);
+        let err = |v: &[[f32; 3]]| {
+            v.iter().zip(&truth).map(|(o, t)| (0..3).map(|c| (o[c] - t[c]).abs()).sum::<f32>()).sum::<f32>()
+        };
+        assert!(err(&bl) > 100.0 * err(&out).max(1e-3), "blend {} lwr {}", err(&bl), err(&out));
+        // a strong ridge shrinks towards the weighted mean: worse than no ridge
+        let mut rid = vec![[0.0; 3]; 4];
+        lwr(&reference, &set, &[a, b], &nb, 100.0, &mut LwrScratch::default(), &mut rid);
+        assert!(err(&rid) > err(&out) + 1.0);
+    }
+
+    #[test]
+    fn blend_weights_by_distance_and_returns_exact_matches() {
+        let names = vec!["a".to_string()];
+        let r = Reference::from_poses(names, vec![[0.0; 3], [10.0, 0.0, 0.0], [100.0, 0.0, 0.0]]);
+        let mut out = vec![[0.0; 3]];
+        let mut s = Vec::new();
+        let nb = r.nearest_k(&[0], &[[2.0, 0.0, 0.0]], 2, &mut s);
+        assert_eq!(nb.iter().map(|x| x.0).collect::<Vec<_>>(), vec![0, 1]);
+        blend(&r, &nb, &mut out);
+        // weights 1/2 and 1/8: (0·4 + 10·1)/5 = 2
+        assert!((out[0][0] - 2.0).abs() < 1e-2, "{out:?}");
+        let nb = r.nearest_k(&[0], &[[10.0, 0.0, 0.0]], 3, &mut s);
+        blend(&r, &nb, &mut out);
+        assert_eq!(out[0], [10.0, 0.0, 0.0]);
+    }
+
+    #[test]
+    fn cholesky_solves_and_refuses_indefinite() {
+        let mut a = vec![4.0, 2.0, 2.0, 3.0];
+        let mut b = vec![2.0, 1.0];
+        assert!(solve_spd(&mut a, &mut b, 2));
+        // 4x + 2y = 2, 2x + 3y = 1 → x = 0.5, y = 0
+        assert!((b[0] - 0.5).abs() < 1e-12 && b[1].abs() < 1e-12, "{b:?}");
+        let mut a = vec![1.0, 2.0, 2.0, 1.0];
+        assert!(!solve_spd(&mut a, &mut [1.0, 1.0], 2));
+    }
+}

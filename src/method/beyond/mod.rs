@@ -1,0 +1,540 @@
+//! Beyond the paper: reconstruction that blends poses, stays coherent in time and survives
+//! missing markers, with the paper's nearest pose + cone filter kept as the named baseline.
+//!
+//! # Methods ([`Method`])
+//!
+//! | name | per frame | over time |
+//! |---|---|---|
+//! | `nn` | nearest pose by the observed markers' ED | none (the paper before filtering) |
+//! | `nn-cone` | nearest pose | the paper's cone filter, 15 samples at 120 Hz (exactly [`crate::method::reconstruct`]'s) |
+//! | `blend` | inverse-distance blend of the k nearest | Savitzky–Golay |
+//! | `lwr` | locally weighted ridge regression over the k nearest ([`blend::lwr`]) | Savitzky–Golay |
+//! | `coherent` | the k nearest whole poses | Viterbi path through them ([`coherent::viterbi`]), then Savitzky–Golay |
+//!
+//! The neighbours come from a [`Source`]: the p-pose database or every complete frame of the
+//! aligned corpus ([`blend::Reference`]). The default ([`Options::default`]) is `lwr` over the
+//! corpus with k = 64 (see `docs/beyond.md` for the measurements behind that choice).
+//!
+//! # Missing markers
+//!
+//! Each frame is matched on the set markers it has. Short gaps of a set marker (at most
+//! [`Options::gap_fill_max`] frames, with the marker seen on both sides) are first bridged by
+//! linear interpolation in the wrist frame (not for `nn`/`nn-cone`, which stay the paper's).
+//! A frame with no usable marker or no wrist frame gets its pose from its neighbours in time
+//! (the paper's methods carry the earlier pose; the others interpolate the wrist-frame pose
+//! linearly); such frames are flagged in [`Local::flags`] and counted.
+
+pub mod blend;
+pub mod coherent;
+pub mod compare;
+pub mod handsize;
+pub mod occlusion;
+
+use glam::{Affine3A, Vec3};
+use rayon::prelude::*;
+use serde::Serialize;
+
+use self::blend::{LwrScratch, Reference};
+use super::align::{Aligned, align_take};
+use super::reconstruct::{cone_filter, cone_width_for_rate};
+use crate::take::{Take, TakeError};
+use crate::work::{Cancelled, Work};
+
+/// The kind of reconstruction (see the module table).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Method {
+    Nn,
+    NnCone,
+    Blend,
+    Lwr,
+    Coherent,
+}
+
+impl Method {
+    pub const ALL: [Method; 5] = [Method::Nn, Method::NnCone, Method::Blend, Method::Lwr, Method::Coherent];
+
+    pub fn id(self) -> &'static str {
+        match self {
+            Method::Nn => "nn",
+            Method::NnCone => "nn-cone",
+            Method::Blend => "blend",
+            Method::Lwr => "lwr",
+            Method::Coherent => "coherent",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<Method> {
+        Method::ALL.into_iter().find(|m| m.id() == s)
+    }
+
+    /// The paper's methods (whole database poses, carried over empty frames).
+    pub fn is_paper(self) -> bool {
+        matches!(self, Method::Nn | Method::NnCone)
+    }
+}
+
+/// Where neighbours come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Source {
+    /// The p poses of the database.
+    Db,
+    /// Every complete frame of the aligned corpus.
+    Corpus,
+}
+
+/// Options of [`reconstruct_local`] and [`reconstruct`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Options {
+    pub method: Method,
+    pub source: Source,
+    /// Neighbours per frame (`blend`, `lwr`, `coherent`).
+    pub k: usize,
+    /// Ridge of `lwr`, relative to the neighbours' mean input variance.
+    pub ridge: f32,
+    /// `coherent`: cost per mm of mean marker motion between consecutive frames, in units of
+    /// the per-marker ED.
+    pub transition: f32,
+    /// Savitzky–Golay window at 120 Hz (odd, scaled to the take's rate; 1 = no smoothing).
+    pub smooth_width: usize,
+    pub smooth_degree: usize,
+    /// Longest gap (frames) of a set marker bridged by interpolation before matching (0 = off).
+    pub gap_fill_max: usize,
+    /// Scale the reference hand to the capture's ([`handsize`]).
+    pub scale_hand: bool,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options::preset(Method::Lwr)
+    }
+}
+
+impl Options {
+    /// The tuned options of each method (neighbours from the corpus for the new methods).
+    pub fn preset(method: Method) -> Options {
+        let base = Options {
+            method,
+            source: Source::Corpus,
+            k: 64,
+            ridge: 0.05,
+            transition: 1.0,
+            smooth_width: 13,
+            smooth_degree: 2,
+            gap_fill_max: 60,
+            scale_hand: false,
+        };
+        match method {
+            Method::Nn | Method::NnCone => {
+                Options { source: Source::Db, k: 1, smooth_width: 1, gap_fill_max: 0, ..base }
+            }
+            Method::Blend => base,
+            Method::Lwr => base,
+            Method::Coherent => Options { k: 16, ..base },
+        }
+    }
+}
+
+/// Errors of the methods beyond the paper.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum BeyondError {
+    #[error("the marker set is empty")]
+    EmptySet,
+    #[error("unknown marker {name:?} in the set; the reference's markers are: {}", valid.join(", "))]
+    UnknownMarker { name: String, valid: Vec<String> },
+    #[error("marker {name:?} appears twice in the set")]
+    RepeatedMarker { name: String },
+    #[error("the input take lacks markers the method needs: {}", missing.join(", "))]
+    MissingInInput { missing: Vec<String> },
+    #[error("no frame of the input can be matched (no wrist frame with a set marker present)")]
+    NoUsableFrame,
+    #[error("the reference holds no pose")]
+    EmptyReference,
+    #[error("k must be at least 1")]
+    ZeroK,
+    #[error("smoothing window must be odd, got {width}")]
+    BadWidth { width: usize },
+    #[error("cancelled")]
+    Cancelled,
+    #[error("{0}")]
+    Other(String),
+}
+
+impl From<Cancelled> for BeyondError {
+    fn from(_: Cancelled) -> Self {
+        BeyondError::Cancelled
+    }
+}
+
+/// What happened to a frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FrameFlag {
+    /// Every set marker observed.
+    Matched,
+    /// Matched on part of the set (some markers bridged or missing).
+    Partial,
+    /// No usable set marker: pose taken from neighbouring frames.
+    Filled,
+    /// No wrist frame: pose taken from neighbouring frames.
+    NoWrist,
+}
+
+/// A reconstruction in the wrist frame.
+#[derive(Debug, Clone)]
+pub struct Local {
+    /// Frame-major `n × M` wrist-frame positions of every reference marker (mm).
+    pub local_mm: Vec<[f32; 3]>,
+    pub n_markers: usize,
+    pub flags: Vec<FrameFlag>,
+    /// Frames matched on part of the set.
+    pub frames_partial: usize,
+    /// Frames with no usable set marker (or no wrist frame), filled from neighbours.
+    pub frames_filled: usize,
+    /// Set-marker samples bridged by interpolation.
+    pub samples_bridged: usize,
+    /// Smoothing window used (samples).
+    pub smooth_width: usize,
+    /// Scale applied to the reference hand.
+    pub scale: f32,
+}
+
+impl Local {
+    pub fn frame(&self, f: usize) -> &[[f32; 3]] {
+        &self.local_mm[f * self.n_markers..(f + 1) * self.n_markers]
+    }
+}
+
+/// Set-marker observations in the wrist frame, frame-major `n × m`, with gaps of at most `max`
+/// frames bridged linearly; returns the observations and the number of bridged samples.
+fn observations(al: &Aligned, max: usize) -> (Vec<Option<[f32; 3]>>, usize) {
+    let (n, m) = (al.n_frames(), al.n_markers());
+    let mut obs: Vec<Option<[f32; 3]>> =
+        (0..n).flat_map(|f| (0..m).map(move |j| (f, j))).map(|(f, j)| al.local(f, j).map(|v| v.to_array())).collect();
+    let mut bridged = 0;
+    if max == 0 {
+        return (obs, 0);
+    }
+    for j in 0..m {
+        let mut last: Option<usize> = None;
+        for f in 0..n {
+            if obs[f * m + j].is_none() {
+                continue;
+            }
+            if let Some(a) = last {
+                let gap = f - a - 1;
+                if gap > 0 && gap <= max && (a + 1..f).all(|g| al.has_frame(g)) {
+                    let (pa, pb) = (obs[a * m + j].unwrap(), obs[f * m + j].unwrap());
+                    for g in a + 1..f {
+                        let s = (g - a) as f32 / (f - a) as f32;
+                        obs[g * m + j] = Some([0, 1, 2].map(|c| pa[c] + s * (pb[c] - pa[c])));
+                        bridged += 1;
+                    }
+                }
+            }
+            last = Some(f);
+        }
+    }
+    (obs, bridged)
+}
+
+/// Reconstructs every reference marker in the wrist frame from `al`, which holds the set's
+/// markers in set order (`set[k]` is the reference index of `al`'s marker `k`).
+pub fn reconstruct_local(
+    reference: &Reference,
+    al: &Aligned,
+    set: &[usize],
+    opts: &Options,
+    work: Work<'_>,
+) -> Result<Local, BeyondError> {
+    if reference.is_empty() {
+        return Err(BeyondError::EmptyReference);
+    }
+    if opts.k == 0 {
+        return Err(BeyondError::ZeroK);
+    }
+    if opts.smooth_width % 2 == 0 {
+        return Err(BeyondError::BadWidth { width: opts.smooth_width });
+    }
+    let n = al.n_frames();
+    let big_m = reference.n_markers();
+    let m = set.len();
+    let paper = opts.method.is_paper();
+    let (obs, bridged) = observations(al, if paper { 0 } else { opts.gap_fill_max });
+    let k = match opts.method {
+        Method::Nn | Method::NnCone => 1,
+        _ => opts.k,
+    };
+    const CH: usize = 1024;
+    type FrameOut = (Option<Vec<[f32; 3]>>, Vec<(usize, f32)>, FrameFlag);
+    let parts: Vec<Result<Vec<FrameOut>, Cancelled>> = (0..n.div_ceil(CH))
+        .into_par_iter()
+        .map(|c| {
+            work.check()?;
+            let (mut scratch, mut lsc) = (Vec::new(), LwrScratch::default());
+            let (mut idx, mut pts) = (Vec::with_capacity(m), Vec::with_capacity(m));
+            let mut out = Vec::with_capacity(CH);
+            for f in c * CH..((c + 1) * CH).min(n) {
+                if !al.has_frame(f) {
+                    out.push((None, Vec::new(), FrameFlag::NoWrist));
+                    continue;
+                }
+                idx.clear();
+                pts.clear();
+                let mut seen = 0;
+                for (kk, &j) in set.iter().enumerate() {
+                    if let Some(p) = obs[f * m + kk] {
+                        idx.push(j);
+                        pts.push(p);
+                        if al.local(f, kk).is_some() {
+                            seen += 1;
+                        }
+                    }
+                }
+                if idx.is_empty() {
+                    out.push((None, Vec::new(), FrameFlag::Filled));
+                    continue;
+                }
+                let flag = if seen == m { FrameFlag::Matched } else { FrameFlag::Partial };
+                let nb = reference.nearest_k(&idx, &pts, k, &mut scratch);
+                let mut pose = vec![[0.0f32; 3]; big_m];
+                match opts.method {
+                    Method::Nn | Method::NnCone => pose.copy_from_slice(reference.pose(nb[0].0)),
+                    Method::Blend => blend::blend(reference, &nb, &mut pose),
+                    Method::Lwr => blend::lwr(reference, &idx, &pts, &nb, opts.ridge, &mut lsc, &mut pose),
+                    Method::Coherent => {
+                        // unary: per-marker ED, the path is chosen below
+                        let nbm: Vec<(usize, f32)> = nb.iter().map(|&(i, d)| (i, d / idx.len() as f32)).collect();
+                        out.push((None, nbm, flag));
+                        continue;
+                    }
+                }
+                out.push((Some(pose), Vec::new(), flag));
+            }
+            Ok(out)
+        })
+        .collect();
+    let mut frames: Vec<FrameOut> = Vec::with_capacity(n);
+    for p in parts {
+        frames.extend(p?);
+    }
+    work.report(0.6);
+    let flags: Vec<FrameFlag> = frames.iter().map(|f| f.2).collect();
+    if opts.method == Method::Coherent {
+        // Viterbi over the frames that have candidates
+        let have: Vec<usize> = (0..n).filter(|&f| !frames[f].1.is_empty()).collect();
+        let unary: Vec<Vec<f32>> = have.iter().map(|&f| frames[f].1.iter().map(|x| x.1).collect()).collect();
+        let tr = opts.transition / big_m as f32;
+        let pair = |t: usize, i: usize, j: usize| {
+            let (a, b) = (frames[have[t - 1]].1[i].0, frames[have[t]].1[j].0);
+            if a == b {
+                return 0.0;
+            }
+            let (pa, pb) = (reference.pose(a), reference.pose(b));
+            let d: f32 = pa.iter().zip(pb).map(|(x, y)| Vec3::from_array(*x).distance(Vec3::from_array(*y))).sum();
+            tr * d
+        };
+        let path = coherent::viterbi(&unary, pair).ok_or(BeyondError::NoUsableFrame)?;
+        for (t, &f) in have.iter().enumerate() {
+            frames[f].0 = Some(reference.pose(frames[f].1[path[t]].0).to_vec());
+        }
+    }
+    work.check()?;
+    let per_frame: Vec<Option<Vec<[f32; 3]>>> = frames.into_iter().map(|f| f.0).collect();
+    let frames_filled = per_frame.iter().filter(|p| p.is_none()).count();
+    let frames_partial = flags.iter().filter(|f| **f == FrameFlag::Partial).count();
+    let filled: Vec<Vec<[f32; 3]>> = if paper {
+        // the paper's carry: the nearest earlier matched pose, else the nearest later one
+        let first = per_frame.iter().flatten().next().cloned().ok_or(BeyondError::NoUsableFrame)?;
+        let mut last = first;
+        per_frame
+            .into_iter()
+            .map(|p| {
+                if let Some(p) = p {
+                    last = p;
+                }
+                last.clone()
+            })
+            .collect()
+    } else {
+        coherent::fill_gaps(&per_frame).ok_or(BeyondError::NoUsableFrame)?
+    };
+    // smoothing per marker and axis
+    let width = match opts.method {
+        Method::Nn => 1,
+        Method::NnCone => cone_width_for_rate(al.rate_hz),
+        _ => scaled_width(opts.smooth_width, al.rate_hz),
+    };
+    let mut local_mm = vec![[0.0f32; 3]; n * big_m];
+    let series: Vec<Vec<f32>> = (0..big_m * 3)
+        .into_par_iter()
+        .map(|ja| {
+            let (j, a) = (ja / 3, ja % 3);
+            let x: Vec<f32> = filled.iter().map(|p| p[j][a]).collect();
+            match opts.method {
+                Method::Nn => x,
+                Method::NnCone => cone_filter(&x, width),
+                _ => coherent::savitzky_golay(&x, width, opts.smooth_degree),
+            }
+        })
+        .collect();
+    for (ja, s) in series.iter().enumerate() {
+        for (f, v) in s.iter().enumerate() {
+            local_mm[f * big_m + ja / 3][ja % 3] = *v;
+        }
+    }
+    work.report(0.9);
+    Ok(Local {
+        local_mm,
+        n_markers: big_m,
+        flags,
+        frames_partial,
+        frames_filled,
+        samples_bridged: bridged,
+        smooth_width: width,
+        scale: 1.0,
+    })
+}
+
+/// A 120 Hz window scaled to `rate_hz`, odd, at least 1.
+pub fn scaled_width(width_120: usize, rate_hz: f64) -> usize {
+    if width_120 <= 1 {
+        return 1;
+    }
+    let w = (width_120 as f64 * rate_hz / 120.0).round().max(1.0) as usize;
+    if w % 2 == 0 { w + 1 } else { w }
+}
+
+/// The outcome of [`reconstruct`].
+#[derive(Debug, Clone)]
+pub struct Reconstruction {
+    /// Alignment markers (copied from the input) + every reference marker, world mm.
+    pub take: Take,
+    pub local: Local,
+    /// Frames without a wrist frame, whose transform was carried from a neighbour.
+    pub frames_wrist_carried: Vec<usize>,
+}
+
+/// Reconstructs every marker of `reference` from the markers `set` of `input`, with the wrist
+/// frame of the alignment markers `align` (the database's), and maps the result to the world.
+/// With `opts.scale_hand`, the reference is scaled by `capture size / corpus_size_mm`
+/// ([`handsize`]; no scaling when `corpus_size_mm` is `None`).
+pub fn reconstruct<S: AsRef<str>>(
+    reference: &Reference,
+    align: &[String; 3],
+    input: &Take,
+    set: &[S],
+    corpus_size_mm: Option<f32>,
+    opts: &Options,
+    work: Work<'_>,
+) -> Result<Reconstruction, BeyondError> {
+    let (al, set_idx) = prepare(reference, align, input, set)?;
+    let scale = if opts.scale_hand {
+        let cap = handsize::hand_size_mm(input, align, &[]).map_err(|e| BeyondError::Other(e.to_string()))?;
+        handsize::scale_factor(corpus_size_mm, cap)
+    } else {
+        1.0
+    };
+    let scaled;
+    let r = if scale != 1.0 {
+        scaled = reference.scaled(scale);
+        &scaled
+    } else {
+        reference
+    };
+    let mut local = reconstruct_local(r, &al, &set_idx, opts, work)?;
+    local.scale = scale;
+    let first = al.world_from_wrist.iter().flatten().next().copied().ok_or(BeyondError::NoUsableFrame)?;
+    let mut last: Affine3A = first;
+    let wrist: Vec<Affine3A> = al
+        .world_from_wrist
+        .iter()
+        .map(|w| {
+            if let Some(w) = w {
+                last = *w;
+            }
+            last
+        })
+        .collect();
+    let wrist_carried: Vec<usize> = (0..al.n_frames()).filter(|&f| !al.has_frame(f)).collect();
+    let mut out_names: Vec<String> = align.to_vec();
+    let cand: Vec<usize> = (0..reference.n_markers()).filter(|&j| !align.contains(&reference.markers[j])).collect();
+    out_names.extend(cand.iter().map(|&j| reference.markers[j].clone()));
+    let align_in: Vec<usize> = align.iter().map(|a| input.marker_index(a).unwrap_or(0)).collect();
+    let frames: Vec<Vec<Option<Vec3>>> = (0..input.n_frames())
+        .map(|f| {
+            let mut row: Vec<Option<Vec3>> = align_in.iter().map(|&i| input.get(f, i)).collect();
+            let lf = local.frame(f);
+            row.extend(cand.iter().map(|&j| Some(wrist[f].transform_point3(Vec3::from_array(lf[j])))));
+            row
+        })
+        .collect();
+    let mut take = Take::from_mm(out_names, input.rate_hz, frames).map_err(|e| BeyondError::Other(e.to_string()))?;
+    take.first_frame = input.first_frame;
+    take.source = input.source.clone();
+    take.format = "reconstructed".into();
+    work.report(1.0);
+    Ok(Reconstruction { take, local, frames_wrist_carried: wrist_carried })
+}
+
+/// Checks the set against the reference and the input, aligns the input's set markers.
+pub fn prepare<S: AsRef<str>>(
+    reference: &Reference,
+    align: &[String; 3],
+    input: &Take,
+    set: &[S],
+) -> Result<(Aligned, Vec<usize>), BeyondError> {
+    if set.is_empty() {
+        return Err(BeyondError::EmptySet);
+    }
+    let names: Vec<String> = set.iter().map(|s| s.as_ref().to_string()).collect();
+    for (i, n) in names.iter().enumerate() {
+        if names[..i].contains(n) {
+            return Err(BeyondError::RepeatedMarker { name: n.clone() });
+        }
+    }
+    let set_idx: Vec<usize> = names
+        .iter()
+        .map(|n| {
+            reference.markers.iter().position(|m| m == n).ok_or_else(|| BeyondError::UnknownMarker {
+                name: n.clone(),
+                valid: reference.markers.clone(),
+            })
+        })
+        .collect::<Result<_, _>>()?;
+    let missing: Vec<String> =
+        align.iter().chain(&names).filter(|n| input.marker_index(n).is_none()).cloned().collect();
+    if !missing.is_empty() {
+        return Err(BeyondError::MissingInInput { missing });
+    }
+    let al = align_take(input, align, &names).map_err(|e| BeyondError::Other(e.to_string()))?;
+    Ok((al, set_idx))
+}
+
+/// Mean over markers and frames of `|x[t+1] − 2x[t] + x[t−1]|` (mm/frame²) of frame-major
+/// `n × m` trajectories, over the frames `t` where `ok(t−1), ok(t), ok(t+1)`; `None` when there
+/// is no such frame.
+pub fn jitter(traj: &[[f32; 3]], m: usize, ok: impl Fn(usize) -> bool) -> Option<f64> {
+    let n = traj.len() / m.max(1);
+    let (mut s, mut c) = (0.0f64, 0usize);
+    for t in 1..n.saturating_sub(1) {
+        if !(ok(t - 1) && ok(t) && ok(t + 1)) {
+            continue;
+        }
+        for j in 0..m {
+            let (a, b, d) = (traj[(t - 1) * m + j], traj[t * m + j], traj[(t + 1) * m + j]);
+            let v = Vec3::new(d[0] - 2.0 * b[0] + a[0], d[1] - 2.0 * b[1] + a[1], d[2] - 2.0 * b[2] + a[2]);
+            s += v.length() as f64;
+        }
+        c += 1;
+    }
+    if c == 0 { None } else { Some(s / (c * m) as f64) }
+}
+
+/// Errors of taking a take's markers (for callers that map [`TakeError`]).
+impl From<TakeError> for BeyondError {
+    fn from(e: TakeError) -> Self {
+        BeyondError::Other(e.to_string())
+    }
+}
