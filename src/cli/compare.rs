@@ -47,6 +47,21 @@ pub struct Args {
     /// Use only these frames of the test take, `A..B` (0-based, end exclusive).
     #[arg(long)]
     pub test_frames: Option<String>,
+    /// Override the neighbour count of the new methods.
+    #[arg(long)]
+    pub k: Option<usize>,
+    /// Override the ridge of `lwr`.
+    #[arg(long)]
+    pub ridge: Option<f32>,
+    /// Override the Savitzky–Golay window (odd, at 120 Hz; 1 = none) of the new methods.
+    #[arg(long)]
+    pub smooth: Option<usize>,
+    /// Override the transition cost of `coherent`.
+    #[arg(long)]
+    pub transition: Option<f32>,
+    /// Override the longest bridged gap (frames; 0 = off) of the new methods.
+    #[arg(long)]
+    pub gap_fill: Option<usize>,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Print machine-readable JSON instead of text.
@@ -78,7 +93,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let labels: Vec<String> =
         args.methods.clone().unwrap_or_else(|| DEFAULT_METHODS.iter().map(|s| s.to_string()).collect());
-    let methods: Vec<MethodSpec> = labels.iter().map(|l| MethodSpec::parse(l)).collect::<Result<_, _>>()?;
+    let mut methods: Vec<MethodSpec> = labels.iter().map(|l| MethodSpec::parse(l)).collect::<Result<_, _>>()?;
+    for m in methods.iter_mut().filter(|m| !m.opts.method.is_paper()) {
+        let o = &mut m.opts;
+        o.k = args.k.unwrap_or(o.k);
+        o.ridge = args.ridge.unwrap_or(o.ridge);
+        o.smooth_width = args.smooth.unwrap_or(o.smooth_width);
+        o.transition = args.transition.unwrap_or(o.transition);
+        o.gap_fill_max = args.gap_fill.unwrap_or(o.gap_fill_max);
+    }
     let corpus: Vec<crate::take::Take> = args
         .corpus
         .iter()

@@ -73,7 +73,7 @@ impl MethodSpec {
 }
 
 /// The methods compared when none are named.
-pub const DEFAULT_METHODS: [&str; 7] = ["nn", "nn-cone", "coherent", "blend@db", "blend", "lwr@db", "lwr"];
+pub const DEFAULT_METHODS: [&str; 7] = ["nn", "nn-cone", "coherent", "blend@db", "blend", "lwr@corpus", "lwr"];
 
 /// Options of [`compare`].
 #[derive(Debug, Clone)]

@@ -13,7 +13,7 @@
 //!
 //! The neighbours come from a [`Source`]: the p-pose database or every complete frame of the
 //! aligned corpus ([`blend::Reference`]). The default ([`Options::default`]) is `lwr` over the
-//! corpus with k = 64 (see `docs/beyond.md` for the measurements behind that choice).
+//! p-pose database with k = 64, ridge 0.01 and a 9-sample (at 120 Hz) Savitzky–Golay (see `docs/beyond.md` for the measurements behind that choice).
 //!
 //! # Missing markers
 //!
@@ -118,9 +118,9 @@ impl Options {
             method,
             source: Source::Corpus,
             k: 64,
-            ridge: 0.05,
+            ridge: 0.01,
             transition: 1.0,
-            smooth_width: 13,
+            smooth_width: 9,
             smooth_degree: 2,
             gap_fill_max: 60,
             scale_hand: false,
@@ -130,7 +130,7 @@ impl Options {
                 Options { source: Source::Db, k: 1, smooth_width: 1, gap_fill_max: 0, ..base }
             }
             Method::Blend => base,
-            Method::Lwr => base,
+            Method::Lwr => Options { source: Source::Db, ..base },
             Method::Coherent => Options { k: 16, ..base },
         }
     }
