@@ -538,3 +538,189 @@ impl From<TakeError> for BeyondError {
         BeyondError::Other(e.to_string())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::method::posedb::tests::small_db;
+    use crate::method::reconstruct::{self as paper, ReconstructOptions};
+    use crate::method::synth;
+
+    fn mean_error(a: &Take, b: &Take, names: &[String]) -> f32 {
+        let (ia, ib) = (a.marker_indices(names).unwrap(), b.marker_indices(names).unwrap());
+        let mut s = 0.0;
+        for f in 0..a.n_frames() {
+            for (&x, &y) in ia.iter().zip(&ib) {
+                s += a.get(f, x).unwrap().distance(b.get(f, y).unwrap());
+            }
+        }
+        s / (a.n_frames() * names.len()) as f32
+    }
+
+    #[test]
+    fn nn_cone_is_exactly_the_papers_reconstruction() {
+        let (_, db) = small_db(60, 1500, 1);
+        let mut input = synth::hand_take(400, 9, &synth::SynthOptions::default());
+        input.set_missing(50, 3 + 3); // a set marker
+        input.set_missing(51, 1); // an alignment marker
+        let set = ["F0J3", "F2J3", "F4J2"];
+        let want = paper::reconstruct(&db, &input, &set, &ReconstructOptions::default(), Work::none()).unwrap();
+        let r = Reference::from_db(&db);
+        let got = reconstruct(&r, &db.header.layout.align, &input, &set, None, &Options::preset(Method::NnCone), Work::none())
+            .unwrap();
+        assert_eq!(got.take.markers, want.take.markers);
+        let (a, b) = (got.take.positions_mm(), want.take.positions_mm());
+        let worst = a.iter().zip(b).map(|(x, y)| (Vec3::from_array(*x) - Vec3::from_array(*y)).length()).fold(0.0, f32::max);
+        assert!(worst < 1e-3, "differs by {worst} mm");
+        assert_eq!(got.take.present_mask(), want.take.present_mask());
+        assert_eq!(got.local.frames_partial, want.frames_partial_set);
+        assert_eq!(got.local.frames_filled, want.frames_pose_carried);
+        assert_eq!(got.frames_wrist_carried, want.frames_wrist_carried);
+    }
+
+    #[test]
+    fn blending_reaches_between_database_poses() {
+        let (corpus, db) = small_db(80, 3000, 1);
+        let truth = synth::hand_take(600, 21, &synth::SynthOptions::default());
+        let set = ["F0J3", "F1J3", "F3J3"];
+        let r = Reference::from_db(&db);
+        let (align, cands) = synth::names(&corpus);
+        let rc = Reference::from_corpus(&[align_take(&corpus, &align, &cands).unwrap()]);
+        let run = |m: Method, source: Source| {
+            let o = Options { source, ..Options::preset(m) };
+            let reference = if source == Source::Db { &r } else { &rc };
+            let rec = reconstruct(reference, &align, &truth, &set, None, &o, Work::none()).unwrap();
+            mean_error(&rec.take, &truth, db.markers())
+        };
+        let (nn, cone, lw, co) = (
+            run(Method::Nn, Source::Db),
+            run(Method::NnCone, Source::Db),
+            run(Method::Lwr, Source::Db),
+            run(Method::Coherent, Source::Db),
+        );
+        // a blend of 64 of the corpus's frames (the database's 80 poses are too sparse to blend)
+        let bl = run(Method::Blend, Source::Corpus);
+        assert!(lw < 0.6 * cone, "lwr {lw} vs nn-cone {cone}");
+        assert!(bl < cone, "blend {bl} vs nn-cone {cone}");
+        assert!(co < nn * 1.05, "coherent {co} vs nn {nn}");
+    }
+
+    #[test]
+    fn coherent_path_jitters_less_than_nearest() {
+        let (_, db) = small_db(150, 3000, 1);
+        let truth = synth::hand_take(500, 5, &synth::SynthOptions { noise_mm: 2.0, ..Default::default() });
+        let r = Reference::from_db(&db);
+        let (al, set) = prepare(&r, &db.header.layout.align, &truth, &["F0J3", "F2J3"]).unwrap();
+        let j = |o: Options| {
+            let l = reconstruct_local(&r, &al, &set, &o, Work::none()).unwrap();
+            jitter(&l.local_mm, l.n_markers, |_| true).unwrap()
+        };
+        let nn = j(Options::preset(Method::Nn));
+        let co = j(Options { source: Source::Db, smooth_width: 1, ..Options::preset(Method::Coherent) });
+        assert!(co < 0.7 * nn, "coherent {co} vs nn {nn}");
+    }
+
+    #[test]
+    fn missing_markers_are_matched_bridged_filled_and_counted() {
+        let (_, db) = small_db(60, 1500, 1);
+        let full = synth::hand_take(300, 4, &synth::SynthOptions::default());
+        let mut low = full.select_markers(&["A0", "A1", "A2", "F0J3", "F3J3"]).unwrap();
+        for f in 100..110 {
+            low.set_missing(f, 3); // a 10-frame gap of one set marker: bridged
+        }
+        for f in 200..300 {
+            low.set_missing(f, 4); // a long gap to the end: matched on the other marker
+        }
+        for f in 150..155 {
+            low.set_missing(f, 3);
+            low.set_missing(f, 4); // nothing left for 5 frames
+        }
+        low.set_missing(160, 0); // no wrist frame
+        let r = Reference::from_db(&db);
+        let o = Options { source: Source::Db, gap_fill_max: 4, ..Options::default() };
+        let rec = reconstruct(&r, &db.header.layout.align, &low, &["F0J3", "F3J3"], None, &o, Work::none()).unwrap();
+        let l = &rec.local;
+        assert_eq!(l.flags[50], FrameFlag::Matched);
+        assert_eq!(l.flags[105], FrameFlag::Partial); // gap of 10 > 4: not bridged
+        assert_eq!(l.flags[250], FrameFlag::Partial);
+        assert_eq!(l.flags[152], FrameFlag::Filled);
+        assert_eq!(l.flags[160], FrameFlag::NoWrist);
+        assert_eq!(l.frames_filled, 6);
+        assert_eq!(l.frames_partial, 10 + 100);
+        assert_eq!(l.samples_bridged, 0);
+        assert_eq!(rec.frames_wrist_carried, vec![160]);
+        // bridging the 10-frame gap and the 5-frame hole
+        let o2 = Options { gap_fill_max: 10, ..o };
+        let rec2 = reconstruct(&r, &db.header.layout.align, &low, &["F0J3", "F3J3"], None, &o2, Work::none()).unwrap();
+        assert_eq!(rec2.local.samples_bridged, 10 + 2 * 5);
+        assert_eq!(rec2.local.frames_filled, 1);
+        // every output marker present everywhere, and the filled frames stay close to the truth
+        let j = rec.take.marker_index("F2J3").unwrap();
+        assert!((0..300).all(|f| rec.take.is_present(f, j)));
+        let t = full.marker_index("F2J3").unwrap();
+        assert!(rec.take.get(152, j).unwrap().distance(full.get(152, t).unwrap()) < 15.0);
+        // nothing usable at all
+        let mut dead = low.clone();
+        for f in 0..300 {
+            dead.set_missing(f, 3);
+            dead.set_missing(f, 4);
+        }
+        let e = reconstruct(&r, &db.header.layout.align, &dead, &["F0J3", "F3J3"], None, &o, Work::none()).unwrap_err();
+        assert_eq!(e, BeyondError::NoUsableFrame);
+    }
+
+    #[test]
+    fn hand_scaling_recovers_a_bigger_hand() {
+        let corpus = synth::hand_take(3000, 1, &synth::SynthOptions::default());
+        let (align, cands) = synth::names(&corpus);
+        let al = align_take(&corpus, &align, &cands).unwrap();
+        let r = Reference::from_corpus(std::slice::from_ref(&al));
+        let big = handsize::scale_hand(&synth::hand_take(500, 8, &synth::SynthOptions::default()), "A0", 1.2).unwrap();
+        let size = handsize::hand_size_mm(&corpus, &align, &[]).unwrap();
+        let set = ["F0J3", "F2J3", "F4J3"];
+        let err = |scale_hand: bool| {
+            let o = Options { scale_hand, source: Source::Corpus, ..Options::default() };
+            let rec = reconstruct(&r, &align, &big, &set, size, &o, Work::none()).unwrap();
+            (mean_error(&rec.take, &big, &cands), rec.local.scale)
+        };
+        let ((plain, s0), (scaled, s1)) = (err(false), err(true));
+        assert_eq!(s0, 1.0);
+        assert!((s1 - 1.2).abs() < 1e-3, "{s1}");
+        assert!(scaled < 0.5 * plain, "scaled {scaled} vs plain {plain}");
+    }
+
+    #[test]
+    fn bad_inputs_are_clear_errors() {
+        let (take, db) = small_db(10, 100, 1);
+        let r = Reference::from_db(&db);
+        let a = db.header.layout.align.clone();
+        let o = Options::default();
+        let e = reconstruct(&r, &a, &take, &["F0J3", "zz"], None, &o, Work::none()).unwrap_err();
+        assert!(e.to_string().contains("zz") && e.to_string().contains("F0J0"), "{e}");
+        let empty: [&str; 0] = [];
+        assert_eq!(reconstruct(&r, &a, &take, &empty, None, &o, Work::none()).unwrap_err(), BeyondError::EmptySet);
+        let low = take.select_markers(&["A0", "A1", "F0J3"]).unwrap();
+        assert_eq!(
+            reconstruct(&r, &a, &low, &["F0J3"], None, &o, Work::none()).unwrap_err(),
+            BeyondError::MissingInInput { missing: vec!["A2".into()] }
+        );
+        let bad = Options { smooth_width: 4, ..o };
+        assert_eq!(
+            reconstruct(&r, &a, &take, &["F0J3"], None, &bad, Work::none()).unwrap_err(),
+            BeyondError::BadWidth { width: 4 }
+        );
+        let zk = Options { k: 0, ..o };
+        assert_eq!(reconstruct(&r, &a, &take, &["F0J3"], None, &zk, Work::none()).unwrap_err(), BeyondError::ZeroK);
+    }
+
+    #[test]
+    fn jitter_is_the_mean_second_difference() {
+        // x = t² along one axis: second difference 2 everywhere; a constant marker adds 0
+        let traj: Vec<[f32; 3]> = (0..10).flat_map(|t| [[(t * t) as f32, 0.0, 0.0], [1.0, 2.0, 3.0]]).collect();
+        assert!((jitter(&traj, 2, |_| true).unwrap() - 1.0).abs() < 1e-9);
+        assert_eq!(jitter(&traj, 2, |_| false), None);
+        assert_eq!(scaled_width(15, 120.0), 15);
+        assert_eq!(scaled_width(9, 60.0), 5);
+        assert_eq!(scaled_width(1, 240.0), 1);
+    }
+}
