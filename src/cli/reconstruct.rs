@@ -24,7 +24,11 @@ pub struct Args {
     /// The captured marker set, comma-separated database marker names.
     #[arg(long, value_delimiter = ',', required = true)]
     pub set: Vec<String>,
-    /// Cone filter width in samples (odd; default: 15 at 120 Hz scaled to the take's rate).
+    /// Reconstruction method: `lwr` (default: locally weighted regression over the database's
+    /// nearest poses), `blend`, `coherent`, `nn`, or the paper's `nn-cone` (see docs/beyond.md).
+    #[arg(long, default_value = "lwr")]
+    pub method: String,
+    /// Cone filter width of `nn-cone` in samples (odd; default: 15 at 120 Hz scaled to the take's rate).
     #[arg(long)]
     pub filter_width: Option<usize>,
     /// Output file, `.c3d` or `.trc`.
@@ -42,12 +46,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let db = PoseDb::load(&args.db)?;
     let input = load_take(&args.input)?;
+    let Some(kind) = crate::method::beyond::Method::parse(&args.method) else {
+        bail!("unknown --method {:?}; methods are nn, nn-cone, blend, lwr, coherent", args.method);
+    };
     let opts = ReconstructOptions { method: Method::NearestCone { width: args.filter_width } };
     let pb = super::progress::bar("reconstruct", args.json);
     let cancel = AtomicBool::new(false);
     let rep = super::progress::reporter(&pb);
     let t0 = std::time::Instant::now();
-    let r = reconstruct(&db, &input, &args.set, &opts, Work::new(&cancel, &rep))?;
+    let r = if kind == crate::method::beyond::Method::NnCone {
+        reconstruct(&db, &input, &args.set, &opts, Work::new(&cancel, &rep))?
+    } else {
+        let o = crate::method::beyond::Options::preset(kind);
+        crate::method::beyond::reconstruct_with_db(&db, &input, &args.set, &o, Work::new(&cancel, &rep))?
+    };
     let secs = t0.elapsed().as_secs_f64();
     pb.finish_and_clear();
     if ext == "c3d" {
@@ -61,6 +73,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "frames": r.take.n_frames(),
             "markers": r.take.markers,
             "set": args.set,
+            "method": kind.id(),
             "filter_width": r.filter_width,
             "frames_partial_set": r.frames_partial_set,
             "frames_pose_carried": r.frames_pose_carried,
@@ -77,11 +90,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         return Ok(());
     }
     println!(
-        "{} frames, {} markers from {} ({}), cone filter {} samples, {:.3} s",
+        "{} frames, {} markers from {} ({}), method {}, filter {} samples, {:.3} s",
         r.take.n_frames(),
         r.take.n_markers(),
         args.set.len(),
         args.set.join(","),
+        kind.id(),
         r.filter_width,
         secs
     );

@@ -74,6 +74,12 @@ impl Method {
     }
 }
 
+impl std::fmt::Display for Method {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.id())
+    }
+}
+
 /// Where neighbours come from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -188,6 +194,9 @@ pub struct Local {
     pub local_mm: Vec<[f32; 3]>,
     pub n_markers: usize,
     pub flags: Vec<FrameFlag>,
+    /// Nearest reference pose per frame (the first neighbour; the Viterbi choice for
+    /// `coherent`), `None` where filled from neighbouring frames.
+    pub nearest: Vec<Option<usize>>,
     /// Frames matched on part of the set.
     pub frames_partial: usize,
     /// Frames with no usable set marker (or no wrist frame), filled from neighbours.
@@ -310,7 +319,7 @@ pub fn reconstruct_local(
                         continue;
                     }
                 }
-                out.push((Some(pose), Vec::new(), flag));
+                out.push((Some(pose), vec![nb[0]], flag));
             }
             Ok(out)
         })
@@ -321,9 +330,11 @@ pub fn reconstruct_local(
     }
     work.report(0.6);
     let flags: Vec<FrameFlag> = frames.iter().map(|f| f.2).collect();
+    let mut nearest: Vec<Option<usize>> = frames.iter().map(|f| f.1.first().map(|x| x.0)).collect();
     if opts.method == Method::Coherent {
         // Viterbi over the frames that have candidates
         let have: Vec<usize> = (0..n).filter(|&f| !frames[f].1.is_empty()).collect();
+        debug_assert!(have.iter().all(|&f| frames[f].0.is_none()));
         let unary: Vec<Vec<f32>> = have.iter().map(|&f| frames[f].1.iter().map(|x| x.1).collect()).collect();
         let tr = opts.transition / big_m as f32;
         let pair = |t: usize, i: usize, j: usize| {
@@ -337,7 +348,9 @@ pub fn reconstruct_local(
         };
         let path = coherent::viterbi(&unary, pair).ok_or(BeyondError::NoUsableFrame)?;
         for (t, &f) in have.iter().enumerate() {
-            frames[f].0 = Some(reference.pose(frames[f].1[path[t]].0).to_vec());
+            let i = frames[f].1[path[t]].0;
+            frames[f].0 = Some(reference.pose(i).to_vec());
+            nearest[f] = Some(i);
         }
     }
     work.check()?;
@@ -389,6 +402,7 @@ pub fn reconstruct_local(
         local_mm,
         n_markers: big_m,
         flags,
+        nearest,
         frames_partial,
         frames_filled,
         samples_bridged: bridged,
@@ -476,6 +490,46 @@ pub fn reconstruct<S: AsRef<str>>(
     take.format = "reconstructed".into();
     work.report(1.0);
     Ok(Reconstruction { take, local, frames_wrist_carried: wrist_carried })
+}
+
+/// The product's reconstruction from a pose database file's poses, in the paper's result type
+/// (what the command line and the app call): `nn-cone` is exactly
+/// [`crate::method::reconstruct::reconstruct`]; the other methods draw neighbours from the
+/// database (`opts.source` is ignored: a database file holds no corpus). `filter_width` is the
+/// smoothing window used, `frames_pose_carried` the frames filled from neighbours, and
+/// `pose_of_frame` the nearest database pose of each matched frame.
+pub fn reconstruct_with_db<S: AsRef<str>>(
+    db: &crate::method::posedb::PoseDb,
+    input: &Take,
+    set: &[S],
+    opts: &Options,
+    work: Work<'_>,
+) -> Result<crate::method::reconstruct::Reconstruction, BeyondError> {
+    use crate::method::reconstruct as paper;
+    if opts.method == Method::NnCone {
+        let o = paper::ReconstructOptions { method: paper::Method::NearestCone { width: None } };
+        return paper::reconstruct(db, input, set, &o, work).map_err(|e| match e {
+            paper::ReconstructError::EmptySet => BeyondError::EmptySet,
+            paper::ReconstructError::UnknownMarker { name, valid } => BeyondError::UnknownMarker { name, valid },
+            paper::ReconstructError::RepeatedMarker { name } => BeyondError::RepeatedMarker { name },
+            paper::ReconstructError::MissingInInput { missing } => BeyondError::MissingInInput { missing },
+            paper::ReconstructError::NoUsableFrame => BeyondError::NoUsableFrame,
+            paper::ReconstructError::Cancelled => BeyondError::Cancelled,
+            other => BeyondError::Other(other.to_string()),
+        });
+    }
+    let reference = Reference::from_db(db);
+    let r = reconstruct(&reference, &db.header.layout.align, input, set, None, opts, work)?;
+    let error = paper::error_report(db, input, &r.take);
+    Ok(paper::Reconstruction {
+        pose_of_frame: r.local.nearest.clone(),
+        filter_width: r.local.smooth_width,
+        frames_partial_set: r.local.frames_partial,
+        frames_pose_carried: r.local.frames_filled,
+        frames_wrist_carried: r.frames_wrist_carried,
+        error,
+        take: r.take,
+    })
 }
 
 /// Checks the set against the reference and the input, aligns the input's set markers.
