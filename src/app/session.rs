@@ -15,8 +15,23 @@ use crate::jobs::Job;
 use crate::take::Take;
 use crate::work::Work;
 
+/// What an open-files job gives back: each path with what it turned out to be, or why not.
+pub type OpenedFiles = Vec<(PathBuf, Result<Opened, EngineError>)>;
+
 /// Wakes the UI (the app passes `ctx.request_repaint`).
 pub type Repaint = Arc<dyn Fn() + Send + Sync>;
+
+/// Lowers the calling worker thread's scheduling priority (Linux: nice is per thread, and
+/// threads it starts, such as rayon's pool on first use, inherit it), so the UI thread keeps
+/// its share of the CPU while a job saturates every core.
+fn lower_priority() {
+    #[cfg(target_os = "linux")]
+    // SAFETY: setpriority with PRIO_PROCESS and who = 0 changes only the calling thread's
+    // nice value; it takes no pointers.
+    unsafe {
+        libc::setpriority(libc::PRIO_PROCESS, 0, 10);
+    }
+}
 
 /// One stage's background job: at most one at a time.
 pub struct Stage<T: Send + 'static> {
@@ -39,7 +54,14 @@ impl<T: Send + 'static> Stage<T> {
         f: impl FnOnce(Work<'_>) -> Result<T, EngineError> + Send + 'static,
     ) {
         let r = repaint.clone();
-        self.job = Some(Job::spawn(name, move || r(), move |w| engine::guarded(name, || f(w))));
+        self.job = Some(Job::spawn(
+            name,
+            move || r(),
+            move |w| {
+                lower_priority();
+                engine::guarded(name, || f(w))
+            },
+        ));
         self.started = Some(Instant::now());
     }
 
@@ -127,7 +149,7 @@ pub struct Session {
     pub view_rects: Vec<(u64, egui::Rect)>,
     /// Build, search and select automatically after the demo opens (first run).
     pub auto_chain: bool,
-    pub open_job: Stage<Vec<(PathBuf, Result<Opened, EngineError>)>>,
+    pub open_job: Stage<OpenedFiles>,
     pub demo_job: Stage<Data>,
     pub db_job: Stage<PoseDatabase>,
     pub save_job: Stage<PathBuf>,
@@ -468,9 +490,20 @@ impl Session {
         self.sweep_job.start("p × m sweep", &self.repaint, move |w| {
             let total = (P_PRESETS.len() * (ms.len() + 1)) as f32;
             let mut done = 0.0;
+            let mut skipped = Vec::new();
             for p in P_PRESETS {
                 w.check()?;
-                let db = engine::build_db(&data, side, p, Work::none())?;
+                // a corpus too small for this p skips its row, the other rows still fill in
+                let db = match engine::build_db(&data, side, p, Work::new(w.cancel, &|_| {})) {
+                    Ok(db) => db,
+                    Err(EngineError::Cancelled) => return Err(EngineError::Cancelled),
+                    Err(e) => {
+                        skipped.push(format!("p = {p}: {e}"));
+                        done += (ms.len() + 1) as f32;
+                        w.report(done / total);
+                        continue;
+                    }
+                };
                 done += 1.0;
                 w.report(done / total);
                 for &m in &ms {
@@ -487,7 +520,11 @@ impl Session {
                     w.report(done / total);
                 }
             }
-            Ok(())
+            if skipped.is_empty() {
+                Ok(())
+            } else {
+                Err(EngineError::Failed(format!("rows skipped: {}", skipped.join("; "))))
+            }
         });
     }
 
@@ -508,8 +545,12 @@ impl Session {
                     self.error("export: open a character (glTF/GLB) first");
                     return;
                 };
+                let Some(layout) = self.data.layout(self.ui.side) else {
+                    self.error("export: the marker roles do not make a hand layout");
+                    return;
+                };
                 self.export_job.start("export character", &self.repaint, move |w| {
-                    engine::export_character(&ch, &r, &path, w).map(|v| (path, v))
+                    engine::export_character(&ch, &r, &layout, &path, w).map(|v| (path, v))
                 });
             }
         }
@@ -537,10 +578,8 @@ impl Session {
 
     /// Takes finished results from the jobs and chains the next stage where it follows.
     pub fn poll_jobs(&mut self) {
-        if let Some(r) = self.dialog_job.poll() {
-            if let Ok(Some(c)) = r {
-                self.apply(c);
-            }
+        if let Some(Ok(Some(c))) = self.dialog_job.poll() {
+            self.apply(c);
         }
         if let Some(r) = self.demo_job.poll() {
             self.on_demo(r);
@@ -573,10 +612,8 @@ impl Session {
                 Err(e) => self.fail("evaluate picked set", e),
             }
         }
-        if let Some(r) = self.sweep_job.poll() {
-            if let Err(e) = r {
-                self.fail("p × m sweep", e);
-            }
+        if let Some(Err(e)) = self.sweep_job.poll() {
+            self.fail("p × m sweep", e);
         }
         if let Some(r) = self.export_job.poll() {
             match r {
@@ -651,7 +688,7 @@ impl Session {
         }
     }
 
-    fn on_open(&mut self, r: Result<Vec<(PathBuf, Result<Opened, EngineError>)>, EngineError>) {
+    fn on_open(&mut self, r: Result<OpenedFiles, EngineError>) {
         let files = match r {
             Ok(f) => f,
             Err(e) => return self.fail("open", e),
