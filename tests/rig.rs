@@ -343,8 +343,8 @@ fn synth_truth(ch: &Character, side: Side, frames: usize) -> Vec<HashMap<usize, 
                         Quat::from_axis_angle(flex, (0.6 * pip + 3.0).to_radians()),
                     ]
                 };
-                for j in 0..3 {
-                    m.insert(fb.bones[j], ch.nodes[fb.bones[j]].rest.rotation * q[j]);
+                for (b, q) in fb.bones.iter().zip(q) {
+                    m.insert(*b, ch.nodes[*b].rest.rotation * q);
                 }
             }
             m
@@ -366,9 +366,14 @@ fn rotation_errors(fit: &HandFit, truth: &[HashMap<usize, Quat>]) -> (f32, f32) 
             n += 1;
             max = max.max(e);
         }
-        per_bone.push(format!("{:.2}", bone_sum / rots.len() as f32));
+        let bone_max = rots
+            .iter()
+            .enumerate()
+            .map(|(f, q)| (angle_deg(*q, truth[f][b]), f))
+            .fold((0.0f32, 0), |a, x| if x.0 > a.0 { x } else { a });
+        per_bone.push(format!("{:.2}/{:.1}@{}", bone_sum / rots.len() as f32, bone_max.0, bone_max.1));
     }
-    eprintln!("  mean rotation error per bone (thumb first, deg): {}", per_bone.join(" "));
+    eprintln!("  rotation error per bone, mean/max@frame (thumb first, deg): {}", per_bone.join(" "));
     (sum / n as f32, max)
 }
 
@@ -403,7 +408,7 @@ fn fit_recovers_rotations_from_guitar_markers_with_gaps() {
     for f in 0..take.n_frames() {
         for m in 1..take.n_markers() {
             k = k.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            if (k >> 33) % 10 == 0 || (40..43).contains(&f) {
+            if (k >> 33).is_multiple_of(10) || (40..43).contains(&f) {
                 take.set_missing(f, m);
             }
         }
@@ -416,7 +421,7 @@ fn fit_recovers_rotations_from_guitar_markers_with_gaps() {
         fit.held_frames
     );
     assert_eq!(fit.held_frames, 3);
-    assert!(mean_rot < 2.0, "rotation error mean {mean_rot}");
+    assert!(mean_rot < 1.0, "rotation error mean {mean_rot}");
     assert!(mean_mm < 0.5, "residual {mean_mm}");
 }
 
