@@ -861,3 +861,46 @@ fn cli_handover_one_shot_on_manipnet_and_xbot() {
         assert_eq!(a.channels.len(), b.channels.len(), "{:?} keeps its channels", a.name);
     }
 }
+
+/// A 1×1 RGB PNG.
+const PNG_1X1: [u8; 69] = [
+    137, 80, 78, 71, 13, 10, 26, 10, 0, 0, 0, 13, 73, 72, 68, 82, 0, 0, 0, 1, 0, 0, 0, 1, 8, 2, 0, 0, 0, 144,
+    119, 83, 222, 0, 0, 0, 12, 73, 68, 65, 84, 120, 156, 99, 248, 207, 192, 0, 0, 3, 1, 1, 0, 201, 254, 146,
+    239, 0, 0, 0, 0, 73, 69, 78, 68, 174, 66, 96, 130,
+];
+
+#[test]
+fn export_from_gltf_with_external_buffer_and_image_embeds_them() {
+    let (dir, input, ch, fit) = synth_fit(true);
+    // A .gltf + .bin input (written by our own exporter), plus an external texture.
+    let gltf_in = dir.path().join("sub").join("in.gltf");
+    std::fs::create_dir_all(gltf_in.parent().unwrap()).unwrap();
+    export(&input, &ch, std::slice::from_ref(&fit), &ExportOptions::default(), &gltf_in).unwrap();
+    std::fs::write(dir.path().join("sub/tex 1.png"), PNG_1X1).unwrap();
+    let mut doc: serde_json::Value = serde_json::from_slice(&std::fs::read(&gltf_in).unwrap()).unwrap();
+    doc["images"] = serde_json::json!([{"uri": "tex%201.png"}]);
+    doc["textures"] = serde_json::json!([{"source": 0}]);
+    std::fs::write(&gltf_in, serde_json::to_vec(&doc).unwrap()).unwrap();
+    let ch2 = Character::load(&gltf_in).unwrap();
+    assert_eq!(ch2.animations.len(), 2);
+    // Export to another folder: the buffer and the image must travel inside the GLB.
+    let out = dir.path().join("out2.glb");
+    export(
+        &gltf_in,
+        &ch2,
+        std::slice::from_ref(&fit),
+        &ExportOptions { name: "again".into(), ..Default::default() },
+        &out,
+    )
+    .unwrap();
+    let g = gltf::Gltf::open(&out).unwrap();
+    let img = g.images().next().unwrap();
+    assert!(matches!(img.source(), gltf::image::Source::View { mime_type: "image/png", .. }));
+    assert_eq!(g.buffers().len(), 1);
+    let back = Character::load(&out).unwrap();
+    assert_eq!(back.animations.len(), 3);
+    assert_round_trip(&out, "again", &fit, false);
+    if let Some((errors, _, text)) = validate(&out) {
+        assert_eq!(errors, 0, "{text}");
+    }
+}
