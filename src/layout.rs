@@ -30,6 +30,16 @@ pub enum Side {
     Right,
 }
 
+impl std::fmt::Display for Side {
+    /// `left` / `right`, as in messages and the `--json` output.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Side::Left => "left",
+            Side::Right => "right",
+        })
+    }
+}
+
 /// A finger, thumb first.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum Finger {
@@ -77,13 +87,13 @@ pub struct HandLayout {
 pub enum LayoutError {
     #[error("no known hand layout in these markers: {}", found.join(", "))]
     Unknown { found: Vec<String> },
-    #[error("no {side:?} hand in these markers (found layouts for: {found})")]
+    #[error("no {side} hand in these markers (found layouts for: {found})")]
     NoSuchHand { side: Side, found: String },
     #[error("unknown marker {name:?} in the layout; the take has: {}", valid.join(", "))]
     UnknownMarker { name: String, valid: Vec<String> },
     #[error("marker {name:?} is used twice among the alignment markers")]
     RepeatedAlignMarker { name: String },
-    #[error("the {side:?} hand layout has no candidate markers")]
+    #[error("the {side} hand layout has no candidate markers")]
     NoCandidates { side: Side },
 }
 
@@ -314,11 +324,30 @@ pub fn detect(markers: &[String]) -> Vec<HandLayout> {
     out
 }
 
+/// Presets whose marker names carry no side; [`detect_named`] takes it from the file name.
+const SIDELESS_PRESETS: [&str; 1] = ["manipnet"];
+
+/// Like [`detect`], for markers read from a file called `file_name`: a layout of a preset whose
+/// names carry no side (`manipnet`) gets the side the file name spells out ([`side_from_name`]:
+/// `cup1_rightHand.bvh` is a right hand), and keeps the preset's default when it names none.
+pub fn detect_named(markers: &[String], file_name: &str) -> Vec<HandLayout> {
+    let side = side_from_name(file_name);
+    let mut out: Vec<HandLayout> = detect(markers)
+        .into_iter()
+        .map(|l| match side {
+            Some(s) if SIDELESS_PRESETS.contains(&l.preset.as_str()) => l.with_side(s),
+            _ => l,
+        })
+        .collect();
+    out.sort_by_key(|l| l.side == Side::Right);
+    out
+}
+
 fn describe(found: &[HandLayout]) -> String {
     if found.is_empty() {
         return "none".into();
     }
-    found.iter().map(|l| format!("{:?} ({})", l.side, l.preset)).collect::<Vec<_>>().join(", ")
+    found.iter().map(|l| format!("{} ({})", l.side, l.preset)).collect::<Vec<_>>().join(", ")
 }
 
 /// The layout of one hand. `side = None` takes the only hand there is, or the **left** hand
@@ -471,13 +500,28 @@ mod tests {
     }
 
     #[test]
+    fn guitar_hand_missing_a_finger_column() {
+        let m: Vec<String> = guitar_names().into_iter().filter(|n| n != "L-B2").collect();
+        let found = detect(&m);
+        assert_eq!(found.iter().map(|l| l.side).collect::<Vec<_>>(), vec![Side::Left, Side::Right]);
+        let l = &found[0];
+        assert_eq!(l.candidates.len(), 15);
+        assert!(!l.candidates.contains(&"L-B2".to_string()));
+        assert_eq!((l.places.len(), l.place_of("L-B2")), (18, None));
+        assert_eq!(found[1].candidates.len(), 16, "the other hand is untouched");
+        // an explicit layout on the partial hand defaults to that hand's markers
+        let e = explicit(&m, Side::Left, ["L-Wan-nei", "L-Wan-wai", "L-Wan-1"], None).unwrap();
+        assert_eq!(e.candidates, l.candidates);
+    }
+
+    #[test]
     fn guitar_one_hand_only() {
         let m: Vec<String> = guitar_names().into_iter().filter(|n| !n.starts_with("L-")).collect();
         let found = detect(&m);
         assert_eq!(found.len(), 1);
         assert_eq!(found[0].side, Side::Right);
         let e = detect_side(&m, Some(Side::Left)).unwrap_err();
-        assert_eq!(e.to_string(), "no Left hand in these markers (found layouts for: Right (guitar))");
+        assert_eq!(e.to_string(), "no left hand in these markers (found layouts for: right (guitar))");
         // without its alignment markers a hand is not reported
         let m: Vec<String> = m.into_iter().filter(|n| n != "R-Wan-nei").collect();
         assert!(detect(&m).is_empty());
@@ -581,6 +625,30 @@ mod tests {
         assert_eq!(l.place_of("back_top"), None);
         let m: Vec<String> = m.iter().map(|n| n.replace("right_", "left_")).collect();
         assert_eq!(detect_side(&m, None).unwrap().side, Side::Left);
+    }
+
+    #[test]
+    fn sideless_presets_take_the_side_from_the_file_name() {
+        let m = manipnet_names();
+        let sides = |name: &str| detect_named(&m, name).iter().map(|l| l.side).collect::<Vec<_>>();
+        assert_eq!(sides("cup1_rightHand.bvh"), vec![Side::Right]);
+        assert_eq!(sides("cup1_leftHand.bvh"), vec![Side::Left]);
+        assert_eq!(sides("hand.bvh"), vec![Side::Left]);
+        // names that carry a side are not overridden by the file name
+        let g = guitar_names();
+        let sides: Vec<Side> = detect_named(&g, "left_take.csv").iter().map(|l| l.side).collect();
+        assert_eq!(sides, vec![Side::Left, Side::Right]);
+    }
+
+    #[test]
+    fn errors_print_the_side_as_a_word() {
+        let m = manipnet_names();
+        let e = detect_side(&m, Some(Side::Right)).unwrap_err().to_string();
+        assert_eq!(e, "no right hand in these markers (found layouts for: left (manipnet))");
+        assert_eq!(
+            LayoutError::NoCandidates { side: Side::Left }.to_string(),
+            "the left hand layout has no candidate markers"
+        );
     }
 
     #[test]

@@ -134,6 +134,10 @@ pub enum TakeProblem {
     NoMarkers,
     #[error("the take has no frames")]
     NoFrames,
+    #[error("unit scale {scale} (to mm) is not a positive number")]
+    BadScale { scale: f32 },
+    #[error("marker {marker:?} at frame index {frame} is too large to hold in mm ({count} such samples)")]
+    OutOfRange { marker: String, frame: usize, count: usize },
 }
 
 /// Errors of the take model.
@@ -181,7 +185,8 @@ pub struct Take {
 
 impl Take {
     /// The one conversion from a file's raw form: validates (collecting every problem),
-    /// converts units to mm and axes to Y-up in place, and flags non-finite samples missing.
+    /// converts units to mm and axes to Y-up in place, and flags non-finite samples missing
+    /// (a finite value that overflows once in mm is an error, [`TakeProblem::OutOfRange`]).
     pub fn from_raw(raw: RawTake) -> Result<Take, TakeError> {
         let RawTake { format, markers, rate_hz, first_frame, units, up, mut pos, mut present, source } = raw;
         let mut problems = Vec::new();
@@ -203,6 +208,11 @@ impl Take {
         if !(rate_hz.is_finite() && rate_hz > 0.0) {
             problems.push(TakeProblem::BadRate { rate_hz });
         }
+        if let Units::Scale(scale) = units
+            && !(scale.is_finite() && scale > 0.0)
+        {
+            problems.push(TakeProblem::BadScale { scale });
+        }
         let n_m = markers.len().max(1);
         let frames = pos.len() / n_m;
         if !markers.is_empty() && (pos.len() % n_m != 0 || present.len() != pos.len()) {
@@ -215,11 +225,15 @@ impl Take {
             return Err(TakeError::Invalid { problems, file: source });
         }
         let k = units.mm_per_unit();
-        for (p, ok) in pos.iter_mut().zip(present.iter_mut()) {
+        // (first sample index, count) of finite values that overflow once in mm
+        let mut overflow: Option<(usize, usize)> = None;
+        for (i, (p, ok)) in pos.iter_mut().zip(present.iter_mut()).enumerate() {
             if *ok && p.iter().all(|c| c.is_finite()) {
                 let q = up.to_project(*p);
                 *p = [q[0] * k, q[1] * k, q[2] * k];
                 if !p.iter().all(|c| c.is_finite()) {
+                    let o = overflow.get_or_insert((i, 0));
+                    o.1 += 1;
                     *ok = false;
                     *p = [0.0; 3];
                 }
@@ -227,6 +241,10 @@ impl Take {
                 *ok = false;
                 *p = [0.0; 3];
             }
+        }
+        if let Some((i, count)) = overflow {
+            let problem = TakeProblem::OutOfRange { marker: markers[i % n_m].clone(), frame: i / n_m, count };
+            return Err(TakeError::Invalid { problems: vec![problem], file: source });
         }
         Ok(Take {
             format: format.to_string(),
@@ -464,6 +482,28 @@ mod tests {
         assert!(problems.contains(&TakeProblem::EmptyMarkerName { index: 2 }));
         assert!(problems.iter().any(|p| matches!(p, TakeProblem::BadRate { .. })));
         assert!(problems.iter().any(|p| matches!(p, TakeProblem::ShapeMismatch { .. })));
+    }
+
+    #[test]
+    fn rejects_a_scale_that_is_not_a_positive_number() {
+        // a negative scale would mirror the take (flip its handedness), zero would collapse it,
+        // NaN would make every sample missing: all are errors, not silently wrong takes
+        for s in [0.0, -10.0, f32::NAN, f32::INFINITY] {
+            let mut r = raw(&["a"], vec![[1.0, 2.0, 3.0]]);
+            r.units = Units::Scale(s);
+            let Err(TakeError::Invalid { problems, .. }) = Take::from_raw(r) else { panic!("scale {s}") };
+            assert!(problems.iter().any(|p| matches!(p, TakeProblem::BadScale { .. })), "{s}");
+        }
+        let mut r = raw(&["a"], vec![[1.0, 2.0, 3.0]]);
+        r.units = Units::Scale(100.0);
+        assert!(Take::from_raw(r).is_ok());
+    }
+
+    #[test]
+    fn values_too_large_in_mm_are_an_error_not_missing() {
+        let r = raw(&["a", "b"], vec![[0.0; 3], [1e37, 0.0, 0.0], [0.0; 3], [0.0, 0.0, -1e37]]);
+        let Err(TakeError::Invalid { problems, .. }) = Take::from_raw(r) else { panic!() };
+        assert_eq!(problems, vec![TakeProblem::OutOfRange { marker: "b".into(), frame: 0, count: 2 }]);
     }
 
     #[test]

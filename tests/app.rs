@@ -190,7 +190,7 @@ fn timeline_keys_play_step_and_scrub() {
 
 #[test]
 fn clicking_a_marker_on_the_hand_picks_it() {
-    let mut h = harness(900.0, 560.0);
+    let mut h = harness(1100.0, 700.0);
     open_fixture(&mut h);
     h.run_steps(10);
     // a candidate whose sphere is clear of every other marker on screen
@@ -203,7 +203,7 @@ fn clicking_a_marker_on_the_hand_picks_it() {
             .candidates()
             .into_iter()
             .filter(|c| rect.shrink(10.0).contains(at(c)))
-            .find(|c| truth.markers.iter().filter(|m| *m != c).all(|m| at(m).distance(at(c)) > 30.0))
+            .find(|c| truth.markers.iter().filter(|m| *m != c).all(|m| at(m).distance(at(c)) > 20.0))
             .expect("some candidate is clear of the others")
     };
     click_marker(&mut h, &name);
@@ -405,6 +405,28 @@ fn demo_build_search_select_pick_scrub_export() {
     assert_eq!(back.n_frames(), h.state().session.truth().unwrap().n_frames());
     assert!(h.query_all_by_label_contains("read back OK").count() >= 1, "the export verdict is shown");
 
+    // fit the demo character's fingers to the picked set's markers and export a GLB
+    let glb = dir.path().join("hand.glb");
+    h.state_mut().command(Command::Export {
+        kind: handover::app::commands::ExportKind::CharacterGlb,
+        path: glb.clone(),
+    });
+    h.state_mut().wait_for_jobs();
+    h.run_steps(2);
+    let msgs: Vec<String> = h.state().session.messages.iter().map(|m| m.text.clone()).collect();
+    assert!(glb.exists(), "{msgs:?}");
+    assert!(msgs.iter().any(|m| m.contains("hand.glb") && m.contains("re-loads OK")), "{msgs:?}");
+    let back = handover::rig::Character::load(&glb).unwrap();
+    assert!(back.animations.iter().any(|a| a.name.as_deref() == Some("fingers")));
+    assert!(
+        std::fs::read_dir(dir.path()).unwrap().all(|e| !e
+            .unwrap()
+            .file_name()
+            .to_string_lossy()
+            .starts_with('.')),
+        "no temporary file left"
+    );
+
     // save and load the database
     let dbf = dir.path().join("demo.posedb");
     h.state_mut().command(Command::SaveDb(dbf.clone()));
@@ -427,4 +449,58 @@ fn a_running_build_can_be_cancelled_and_replaced() {
     let s = &h.state().session;
     assert!(s.db.is_none());
     assert!(s.messages.iter().any(|m| m.text.contains("cancelled")), "{:?}", s.messages);
+}
+
+#[test]
+fn snapshot_of_the_demo_after_a_search() {
+    let mut h = harness(760.0, 480.0);
+    h.state_mut().command(Command::OpenDemo);
+    h.state_mut().wait_for_jobs();
+    h.state_mut().session.ui.p = 50;
+    h.state_mut().command(Command::BuildDb);
+    h.state_mut().wait_for_jobs();
+    h.state_mut().session.ui.m = 2;
+    h.state_mut().command(Command::RunSearch);
+    h.state_mut().wait_for_jobs();
+    h.state_mut().command(Command::Seek(240));
+    h.run_steps(3);
+    let img = render(&mut h);
+    // both views show the hand: blue ground-truth markers left, error-coloured markers right
+    assert!(blue_pixels(&img, view_rect(&h, TRUTH_VIEW)) > 100);
+    let synth = view_rect(&h, SYNTH_VIEW);
+    let mut coloured = 0;
+    for y in synth.min.y as u32..(synth.max.y as u32).min(img.height) {
+        for x in synth.min.x as u32..(synth.max.x as u32).min(img.width) {
+            let p = img.px(x, y);
+            if p[1] > 120 && p[2] < 90 {
+                coloured += 1;
+            }
+        }
+    }
+    assert!(coloured > 100, "only {coloured} green/yellow/red marker pixels in the synthesized view");
+    h.snapshot("app_demo_search");
+}
+
+#[test]
+fn the_sweep_fills_heat_map_cells_and_skips_rows_the_corpus_cannot_fill() {
+    let mut h = harness(900.0, 560.0);
+    open_fixture(&mut h);
+    h.state_mut().command(Command::RunSweep);
+    h.state_mut().wait_for_jobs();
+    h.run_steps(2);
+    let s = &h.state().session;
+    let cells = s.sweep.lock().unwrap().clone();
+    // the fixture corpus has 240 frames: p = 50 and 100 fill m = 1..8, p = 500 and 1000 cannot
+    assert_eq!(cells.len(), 16, "{cells:?}");
+    assert!(
+        cells
+            .iter()
+            .all(|c| (c.p == 50 || c.p == 100) && (1..=8).contains(&c.m) && c.best_mean_mm.is_finite())
+    );
+    assert!(
+        s.messages.iter().any(|m| m.text.contains("p = 500") && m.text.contains("p = 1000")),
+        "{:?}",
+        s.messages
+    );
+    assert!(h.get_by_label("run sweep").rect().width() > 0.0);
 }
