@@ -75,7 +75,26 @@ fn render(h: &mut Harness<'_, App>) -> Rgba {
     Rgba { width: img.width(), height: img.height(), raw: img.into_raw() }
 }
 
+/// Pins the software Vulkan adapter (lavapipe) when it is installed and the caller did not choose
+/// a backend, so a plain `cargo test` renders the snapshots the way CI does (GL and Vulkan differ
+/// in line rasterisation).
+fn pin_software_adapter() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let icd = "/usr/share/vulkan/icd.d/lvp_icd.x86_64.json";
+        if std::env::var_os("WGPU_BACKEND").is_none() && std::path::Path::new(icd).exists() {
+            // SAFETY: runs once, before the first harness creates any wgpu instance; nothing in
+            // this process reads these variables concurrently at that point.
+            unsafe {
+                std::env::set_var("WGPU_BACKEND", "vulkan");
+                std::env::set_var("VK_ICD_FILENAMES", icd);
+            }
+        }
+    });
+}
+
 fn harness(w: f32, h: f32) -> Harness<'static, App> {
+    pin_software_adapter();
     Harness::builder()
         .with_size(egui::vec2(w, h))
         .wgpu()

@@ -7,10 +7,10 @@
 //! tables). [`synth`] generates small hands for tests and benchmarks.
 
 pub mod align;
+pub mod beyond;
 pub mod eval;
 pub mod kmeans;
 pub mod posedb;
 pub mod reconstruct;
 pub mod search;
 pub mod synth;
-pub mod beyond;

@@ -122,12 +122,7 @@ pub fn fill_gaps(v: &[Option<Vec<[f32; 3]>>]) -> Option<Vec<Vec<[f32; 3]>>> {
             let (a, b) = (known[next_k - 1], known[next_k]);
             let s = (t - a) as f32 / (b - a) as f32;
             let (pa, pb) = (v[a].as_ref().unwrap(), v[b].as_ref().unwrap());
-            out.push(
-                pa.iter()
-                    .zip(pb)
-                    .map(|(x, y)| [0, 1, 2].map(|c| x[c] + s * (y[c] - x[c])))
-                    .collect(),
-            );
+            out.push(pa.iter().zip(pb).map(|(x, y)| [0, 1, 2].map(|c| x[c] + s * (y[c] - x[c]))).collect());
         }
     }
     Some(out)
@@ -155,7 +150,8 @@ mod tests {
         let unary2 = vec![vec![0.0, 9.0, 9.0], vec![9.0, 9.0, 0.0], vec![9.0, 9.0, 0.0]];
         assert_eq!(viterbi(&unary2, pair).unwrap(), vec![0, 2, 2]);
         // brute force agrees on a random small problem
-        let u: Vec<Vec<f32>> = (0..5).map(|t| (0..3).map(|i| ((t * 7 + i * 3) % 5) as f32).collect()).collect();
+        let u: Vec<Vec<f32>> =
+            (0..5).map(|t| (0..3).map(|i| ((t * 7 + i * 3) % 5) as f32).collect()).collect();
         let p = |_t: usize, i: usize, j: usize| ((i as f32) - (j as f32)).abs() * 1.5;
         let path = viterbi(&u, p).unwrap();
         let cost = |path: &[usize]| {
