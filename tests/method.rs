@@ -296,3 +296,38 @@ fn dump_kmeans_inputs() {
     write("synth_30k_60.f32", &al.complete_rows().1);
     handover::io::trc::write(&take, &dir.join("synth_30k.trc")).unwrap();
 }
+
+/// The demo's database and search give the same ranking on 1 and 2 threads (the issue asks for
+/// "same input, same database, on any thread count"; the app once saw a different best set
+/// under load).
+#[test]
+fn demo_database_and_search_do_not_depend_on_thread_count() {
+    use handover::method::{align, posedb, search};
+    let demo = handover::demo::generate(1);
+    let layout = handover::layout::detect_side(&demo.corpus.markers, Some(handover::layout::Side::Left))
+        .expect("the demo's layout");
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| {
+            let al = align::align_take(&demo.corpus, &layout.align, &layout.candidates).unwrap();
+            let db = posedb::PoseDb::build(
+                &layout,
+                &[al],
+                Vec::new(),
+                &posedb::BuildOptions::new(100),
+                handover::work::Work::none(),
+            )
+            .unwrap();
+            let test = search::align_like_db(&db, &demo.test).unwrap();
+            let r = search::search(&db, &test, &search::SearchOptions::new(3), handover::work::Work::none())
+                .unwrap();
+            let top: Vec<(Vec<String>, u64)> =
+                r.ranking.iter().take(20).map(|s| (s.names.clone(), s.mean_mm.to_bits())).collect();
+            (db.poses_mm().to_vec(), top)
+        })
+    };
+    let (db1, top1) = run(1);
+    let (db2, top2) = run(2);
+    assert!(db1 == db2, "the database differs between 1 and 2 threads");
+    assert_eq!(top1, top2, "the ranking differs between 1 and 2 threads");
+}
