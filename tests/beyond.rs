@@ -40,7 +40,8 @@ struct Bench {
 impl Bench {
     fn new(corpus: &[Take], test: Take, side: Side, p: usize) -> Bench {
         let l = layout::detect_side(&corpus[0].markers, Some(side)).unwrap();
-        let al: Vec<Aligned> = corpus.iter().map(|t| align_take(t, &l.align, &l.candidates).unwrap()).collect();
+        let al: Vec<Aligned> =
+            corpus.iter().map(|t| align_take(t, &l.align, &l.candidates).unwrap()).collect();
         let db = PoseDb::build(&l, &al, vec![], &BuildOptions::new(p), Work::none()).unwrap();
         let truth = align_take(&test, &l.align, &l.candidates).unwrap();
         Bench { db_ref: Reference::from_db(&db), corpus_ref: Reference::from_corpus(&al), db, truth, test }
@@ -77,7 +78,8 @@ impl Bench {
 
     fn truth_jitter(&self) -> f64 {
         let m = self.truth.n_markers();
-        let rows: Vec<[f32; 3]> = (0..self.truth.n_frames()).flat_map(|f| self.truth.frame(f).0.to_vec()).collect();
+        let rows: Vec<[f32; 3]> =
+            (0..self.truth.n_frames()).flat_map(|f| self.truth.frame(f).0.to_vec()).collect();
         jitter(&rows, m, |t| self.truth.is_complete(t)).unwrap()
     }
 }
@@ -123,7 +125,8 @@ fn manipnet_default_beats_the_paper_is_smooth_and_survives_occlusion() {
 #[test]
 fn guitar_lwr_beats_the_paper_and_its_full_bound_with_six_markers() {
     let g = "markers/guitar_nokov/";
-    let Some((corpus, test)) = load(&[&format!("{g}Arpeggio.csv")], &format!("{g}BendDual.csv"), 100_000, 100_000)
+    let Some((corpus, test)) =
+        load(&[&format!("{g}Arpeggio.csv")], &format!("{g}BendDual.csv"), 100_000, 100_000)
     else {
         return;
     };

@@ -93,7 +93,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let labels: Vec<String> =
         args.methods.clone().unwrap_or_else(|| DEFAULT_METHODS.iter().map(|s| s.to_string()).collect());
-    let mut methods: Vec<MethodSpec> = labels.iter().map(|l| MethodSpec::parse(l)).collect::<Result<_, _>>()?;
+    let mut methods: Vec<MethodSpec> =
+        labels.iter().map(|l| MethodSpec::parse(l)).collect::<Result<_, _>>()?;
     for m in methods.iter_mut().filter(|m| !m.opts.method.is_paper()) {
         let o = &mut m.opts;
         o.k = args.k.unwrap_or(o.k);
@@ -107,7 +108,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .iter()
         .map(|p| crate::io::load(p).map(|x| x.1).with_context(|| format!("loading {}", p.display())))
         .collect::<Result<_, _>>()?;
-    let mut test = crate::io::load(&args.test).map(|x| x.1).with_context(|| format!("loading {}", args.test.display()))?;
+    let mut test = crate::io::load(&args.test)
+        .map(|x| x.1)
+        .with_context(|| format!("loading {}", args.test.display()))?;
     if let Some(r) = &args.test_frames {
         let r = parse_range(r)?;
         test = test.select_frames(r).with_context(|| format!("--test-frames of {}", args.test.display()))?;
@@ -149,7 +152,11 @@ pub fn text(c: &Comparison) -> String {
         c.test_frames_scored,
         c.sets_chosen_on
     );
-    let _ = writeln!(s, "ground-truth jitter {:.3} mm/frame²; cells: mean error cm (jitter mm/frame²)", c.truth_jitter);
+    let _ = writeln!(
+        s,
+        "ground-truth jitter {:.3} mm/frame²; cells: mean error cm (jitter mm/frame²)",
+        c.truth_jitter
+    );
     let mut methods: Vec<&str> = Vec::new();
     for r in &c.rows {
         if !methods.contains(&r.method.as_str()) {
@@ -157,7 +164,8 @@ pub fn text(c: &Comparison) -> String {
         }
     }
     for f in &c.full {
-        let _ = writeln!(s, "\np = {}   Full bound {:.3} cm (σ {:.3})", f.p, f.mean_mm / 10.0, f.std_mm / 10.0);
+        let _ =
+            writeln!(s, "\np = {}   Full bound {:.3} cm (σ {:.3})", f.p, f.mean_mm / 10.0, f.std_mm / 10.0);
         let _ = write!(s, "{:>3} {:>5}", "m", "drop");
         for m in &methods {
             let _ = write!(s, " {:>16}", m);

@@ -80,11 +80,23 @@ impl Reference {
         scratch: &mut Vec<f32>,
     ) -> Vec<(usize, f32)> {
         self.table.distances(set, points, scratch);
-        nearest_k_of(&scratch[..self.len()], k)
+        let d = &scratch[..self.len()];
+        if k >= 16 && d.len() > 4 * k {
+            // selection in O(n) then a sort of k: same order as `nearest_k_of` (distance, then
+            // index), several times faster for k = 64
+            let mut all: Vec<(usize, f32)> = d.iter().copied().enumerate().collect();
+            let by = |a: &(usize, f32), b: &(usize, f32)| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0));
+            all.select_nth_unstable_by(k - 1, by);
+            all.truncate(k);
+            all.sort_unstable_by(by);
+            return all;
+        }
+        nearest_k_of(d, k)
     }
 }
 
 /// Inverse-distance blend of the neighbours `nb` (pose, ED) into `out` (M positions).
+#[allow(clippy::needless_range_loop)] // x, y, z index arithmetic
 pub fn blend(reference: &Reference, nb: &[(usize, f32)], out: &mut [[f32; 3]]) {
     out.iter_mut().for_each(|p| *p = [0.0; 3]);
     if nb.is_empty() {
@@ -132,6 +144,7 @@ pub struct LwrScratch {
 /// observed `points` of candidates `set`, into `out`. `ridge` is relative to the mean variance
 /// of the observed coordinates among the neighbours (0.01 to 0.1 works; 0 = plain least
 /// squares, still guarded by a tiny floor).
+#[allow(clippy::needless_range_loop)] // small dense linear algebra reads clearer with indices
 pub fn lwr(
     reference: &Reference,
     set: &[usize],
@@ -229,13 +242,14 @@ pub fn lwr(
 
 /// Solves `A x = b` in place for a symmetric positive definite `n × n` row-major `A`
 /// (Cholesky; `A` is overwritten, `b` becomes `x`). `false` when not positive definite.
+#[allow(clippy::needless_range_loop)] // triangular index arithmetic
 pub fn solve_spd(a: &mut [f64], b: &mut [f64], n: usize) -> bool {
     for j in 0..n {
         let mut d = a[j * n + j];
         for k in 0..j {
             d -= a[j * n + k] * a[j * n + k];
         }
-        if !(d > 0.0) {
+        if d.is_nan() || d <= 0.0 {
             return false;
         }
         let d = d.sqrt();
@@ -333,6 +347,16 @@ mod tests {
         let nb = r.nearest_k(&[0], &[[10.0, 0.0, 0.0]], 3, &mut s);
         blend(&r, &nb, &mut out);
         assert_eq!(out[0], [10.0, 0.0, 0.0]);
+    }
+
+    #[test]
+    fn fast_selection_agrees_with_the_insertion_selection() {
+        let (reference, _) = linear_reference(700, 3);
+        let mut s = Vec::new();
+        let q = [[1.0, 2.0, 3.0], [-4.0, 5.0, 6.0]];
+        let fast = reference.nearest_k(&[0, 1], &q, 64, &mut s);
+        reference.table.distances(&[0, 1], &q, &mut s);
+        assert_eq!(fast, nearest_k_of(&s[..700], 64));
     }
 
     #[test]

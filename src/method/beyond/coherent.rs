@@ -16,6 +16,7 @@ use super::blend::solve_spd;
 /// The minimum-cost path: `unary[t][i]` is the cost of candidate `i` at frame `t`, `pair(t, i,
 /// j)` the cost of going from candidate `i` at frame `t − 1` to candidate `j` at frame `t`.
 /// Frames may have different candidate counts; a frame with none is an error (`None`).
+#[allow(clippy::needless_range_loop)] // frame index used for the pair cost and back pointers
 pub fn viterbi(unary: &[Vec<f32>], pair: impl Fn(usize, usize, usize) -> f32) -> Option<Vec<usize>> {
     let n = unary.len();
     if n == 0 {
@@ -103,6 +104,7 @@ pub fn savitzky_golay(x: &[f32], width: usize, degree: usize) -> Vec<f32> {
 
 /// Fills `None` frames by linear interpolation between the nearest `Some` frames (held at the
 /// ends); `None` when every frame is `None`.
+#[allow(clippy::needless_range_loop)] // frame index used for the interpolation weights
 pub fn fill_gaps(v: &[Option<Vec<[f32; 3]>>]) -> Option<Vec<Vec<[f32; 3]>>> {
     let known: Vec<usize> = (0..v.len()).filter(|&t| v[t].is_some()).collect();
     let (&first, &last) = (known.first()?, known.last()?);
@@ -122,12 +124,7 @@ pub fn fill_gaps(v: &[Option<Vec<[f32; 3]>>]) -> Option<Vec<Vec<[f32; 3]>>> {
             let (a, b) = (known[next_k - 1], known[next_k]);
             let s = (t - a) as f32 / (b - a) as f32;
             let (pa, pb) = (v[a].as_ref().unwrap(), v[b].as_ref().unwrap());
-            out.push(
-                pa.iter()
-                    .zip(pb)
-                    .map(|(x, y)| [0, 1, 2].map(|c| x[c] + s * (y[c] - x[c])))
-                    .collect(),
-            );
+            out.push(pa.iter().zip(pb).map(|(x, y)| [0, 1, 2].map(|c| x[c] + s * (y[c] - x[c]))).collect());
         }
     }
     Some(out)
@@ -155,7 +152,8 @@ mod tests {
         let unary2 = vec![vec![0.0, 9.0, 9.0], vec![9.0, 9.0, 0.0], vec![9.0, 9.0, 0.0]];
         assert_eq!(viterbi(&unary2, pair).unwrap(), vec![0, 2, 2]);
         // brute force agrees on a random small problem
-        let u: Vec<Vec<f32>> = (0..5).map(|t| (0..3).map(|i| ((t * 7 + i * 3) % 5) as f32).collect()).collect();
+        let u: Vec<Vec<f32>> =
+            (0..5).map(|t| (0..3).map(|i| ((t * 7 + i * 3) % 5) as f32).collect()).collect();
         let p = |_t: usize, i: usize, j: usize| ((i as f32) - (j as f32)).abs() * 1.5;
         let path = viterbi(&u, p).unwrap();
         let cost = |path: &[usize]| {

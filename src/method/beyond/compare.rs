@@ -58,7 +58,11 @@ impl MethodSpec {
             Some(_) => return Err(bad()),
             None => (rest, None),
         };
-        let mut opts = if name == "default" { Options::default() } else { Options::preset(Method::parse(name).ok_or_else(bad)?) };
+        let mut opts = if name == "default" {
+            Options::default()
+        } else {
+            Options::preset(Method::parse(name).ok_or_else(bad)?)
+        };
         if let Some(s) = source {
             if opts.method.is_paper() && s == Source::Corpus {
                 return Err(bad());
@@ -73,7 +77,8 @@ impl MethodSpec {
 }
 
 /// The methods compared when none are named.
-pub const DEFAULT_METHODS: [&str; 7] = ["nn", "nn-cone", "coherent", "blend@db", "blend", "lwr@corpus", "lwr"];
+pub const DEFAULT_METHODS: [&str; 7] =
+    ["nn", "nn-cone", "coherent", "blend@db", "blend", "lwr@corpus", "lwr"];
 
 /// Options of [`compare`].
 #[derive(Debug, Clone)]
@@ -104,7 +109,9 @@ pub enum CompareError {
     Align(#[from] AlignError),
     #[error(transparent)]
     Take(#[from] TakeError),
-    #[error("unknown method {name:?}; methods are nn, nn-cone, blend, lwr, coherent, default, with @db/@corpus and +scale")]
+    #[error(
+        "unknown method {name:?}; methods are nn, nn-cone, blend, lwr, coherent, default, with @db/@corpus and +scale"
+    )]
     BadMethod { name: String },
     #[error("nothing to compare: give at least one p, one m, one drop fraction and one method")]
     EmptyGrid,
@@ -215,7 +222,8 @@ pub fn compare(
     }
     let align = &layout.align;
     let cands = &layout.candidates;
-    let corpus_al: Vec<Aligned> = corpus.iter().map(|t| align_take(t, align, cands)).collect::<Result<_, _>>()?;
+    let corpus_al: Vec<Aligned> =
+        corpus.iter().map(|t| align_take(t, align, cands)).collect::<Result<_, _>>()?;
     let truth = align_take(test, align, cands)?;
     let truth_ok: Vec<bool> = (0..truth.n_frames()).map(|f| truth.is_complete(f)).collect();
     let scored = truth_ok.iter().filter(|&&o| o).count();
@@ -259,15 +267,27 @@ pub fn compare(
     let mut test_hand_mm = None;
     for &p in &opts.ps {
         work.check()?;
-        let db = PoseDb::build(layout, &corpus_al, vec![], &BuildOptions { seed: opts.seed, ..BuildOptions::new(p) }, Work::new(work.cancel, &|_| {}))?;
+        let db = PoseDb::build(
+            layout,
+            &corpus_al,
+            vec![],
+            &BuildOptions { seed: opts.seed, ..BuildOptions::new(p) },
+            Work::new(work.cancel, &|_| {}),
+        )?;
         corpus_frames = db.header.corpus_frames;
         let (rows_t, _) = complete_frames(&truth);
         let all: Vec<usize> = (0..big_m).collect();
         let (fm, fs) = evaluate_set(&PoseTable::new(&db), &rows_t, &all, Criterion::AllMarkers);
         full.push(FullRow { p, mean_mm: fm, std_mm: fs });
         tick(&mut step);
-        let choose_db = if let Some(_v) = &val {
-            PoseDb::build(layout, &train_al, vec![], &BuildOptions { seed: opts.seed, ..BuildOptions::new(p) }, Work::new(work.cancel, &|_| {}))?
+        let choose_db = if val.is_some() {
+            PoseDb::build(
+                layout,
+                &train_al,
+                vec![],
+                &BuildOptions { seed: opts.seed, ..BuildOptions::new(p) },
+                Work::new(work.cancel, &|_| {}),
+            )?
         } else {
             db.clone()
         };
@@ -276,7 +296,12 @@ pub fn compare(
         for &m in &opts.ms {
             work.check()?;
             let on = val.as_ref().unwrap_or(&truth);
-            let r = search(&choose_db, on, &SearchOptions { spread_top: 1, ..SearchOptions::new(m) }, Work::new(work.cancel, &|_| {}))?;
+            let r = search(
+                &choose_db,
+                on,
+                &SearchOptions { spread_top: 1, ..SearchOptions::new(m) },
+                Work::new(work.cancel, &|_| {}),
+            )?;
             let best = &r.ranking[0];
             sets.push(SetChoice { p, m, set: best.names.clone(), chosen_on_mean_mm: best.mean_mm });
             tick(&mut step);
@@ -293,8 +318,11 @@ pub fn compare(
                         Source::Db => &db_ref,
                         Source::Corpus => &corpus_ref,
                     };
-                    let scale =
-                        if spec.opts.scale_hand { handsize::scale_factor(corpus_hand_mm, test_hand_mm) } else { 1.0 };
+                    let scale = if spec.opts.scale_hand {
+                        handsize::scale_factor(corpus_hand_mm, test_hand_mm)
+                    } else {
+                        1.0
+                    };
                     let scaled;
                     let reference = if scale != 1.0 {
                         scaled = base.scaled(scale);
@@ -303,7 +331,13 @@ pub fn compare(
                         base
                     };
                     let t0 = Instant::now();
-                    let loc = reconstruct_local(reference, &al, &best.markers, &spec.opts, Work::new(work.cancel, &|_| {}))?;
+                    let loc = reconstruct_local(
+                        reference,
+                        &al,
+                        &best.markers,
+                        &spec.opts,
+                        Work::new(work.cancel, &|_| {}),
+                    )?;
                     let secs = t0.elapsed().as_secs_f64();
                     let (mut s, mut s2, mut c) = (0.0f64, 0.0f64, 0usize);
                     for f in (0..truth.n_frames()).filter(|&f| truth_ok[f]) {
@@ -374,7 +408,8 @@ fn concat_aligned(parts: &[Aligned]) -> Option<Aligned> {
     let rows: Vec<Vec<Option<glam::Vec3>>> = frames
         .into_iter()
         .map(|r| {
-            let mut row = vec![Some(glam::Vec3::ZERO), Some(glam::Vec3::X * 100.0), Some(glam::Vec3::Y * 100.0)];
+            let mut row =
+                vec![Some(glam::Vec3::ZERO), Some(glam::Vec3::X * 100.0), Some(glam::Vec3::Y * 100.0)];
             row.extend(r);
             row
         })

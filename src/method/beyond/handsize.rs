@@ -12,7 +12,11 @@ use crate::take::{Take, TakeError};
 /// The hand size (mm) of `take`: median over frames of the mean distance from `align[0]` of
 /// `align[1]`, `align[2]` and `extra` (frames where any is missing are ignored). `None` when no
 /// frame has them all.
-pub fn hand_size_mm<S: AsRef<str>>(take: &Take, align: &[S; 3], extra: &[S]) -> Result<Option<f32>, TakeError> {
+pub fn hand_size_mm<S: AsRef<str>>(
+    take: &Take,
+    align: &[S; 3],
+    extra: &[S],
+) -> Result<Option<f32>, TakeError> {
     let o = take.marker_index(align[0].as_ref());
     let o = match o {
         Some(o) => o,

@@ -219,8 +219,10 @@ impl Local {
 /// frames bridged linearly; returns the observations and the number of bridged samples.
 fn observations(al: &Aligned, max: usize) -> (Vec<Option<[f32; 3]>>, usize) {
     let (n, m) = (al.n_frames(), al.n_markers());
-    let mut obs: Vec<Option<[f32; 3]>> =
-        (0..n).flat_map(|f| (0..m).map(move |j| (f, j))).map(|(f, j)| al.local(f, j).map(|v| v.to_array())).collect();
+    let mut obs: Vec<Option<[f32; 3]>> = (0..n)
+        .flat_map(|f| (0..m).map(move |j| (f, j)))
+        .map(|(f, j)| al.local(f, j).map(|v| v.to_array()))
+        .collect();
     let mut bridged = 0;
     if max == 0 {
         return (obs, 0);
@@ -263,7 +265,7 @@ pub fn reconstruct_local(
     if opts.k == 0 {
         return Err(BeyondError::ZeroK);
     }
-    if opts.smooth_width % 2 == 0 {
+    if opts.smooth_width.is_multiple_of(2) {
         return Err(BeyondError::BadWidth { width: opts.smooth_width });
     }
     let n = al.n_frames();
@@ -314,7 +316,8 @@ pub fn reconstruct_local(
                     Method::Lwr => blend::lwr(reference, &idx, &pts, &nb, opts.ridge, &mut lsc, &mut pose),
                     Method::Coherent => {
                         // unary: per-marker ED, the path is chosen below
-                        let nbm: Vec<(usize, f32)> = nb.iter().map(|&(i, d)| (i, d / idx.len() as f32)).collect();
+                        let nbm: Vec<(usize, f32)> =
+                            nb.iter().map(|&(i, d)| (i, d / idx.len() as f32)).collect();
                         out.push((None, nbm, flag));
                         continue;
                     }
@@ -343,7 +346,8 @@ pub fn reconstruct_local(
                 return 0.0;
             }
             let (pa, pb) = (reference.pose(a), reference.pose(b));
-            let d: f32 = pa.iter().zip(pb).map(|(x, y)| Vec3::from_array(*x).distance(Vec3::from_array(*y))).sum();
+            let d: f32 =
+                pa.iter().zip(pb).map(|(x, y)| Vec3::from_array(*x).distance(Vec3::from_array(*y))).sum();
             tr * d
         };
         let path = coherent::viterbi(&unary, pair).ok_or(BeyondError::NoUsableFrame)?;
@@ -417,7 +421,7 @@ pub fn scaled_width(width_120: usize, rate_hz: f64) -> usize {
         return 1;
     }
     let w = (width_120 as f64 * rate_hz / 120.0).round().max(1.0) as usize;
-    if w % 2 == 0 { w + 1 } else { w }
+    if w.is_multiple_of(2) { w + 1 } else { w }
 }
 
 /// The outcome of [`reconstruct`].
@@ -473,7 +477,8 @@ pub fn reconstruct<S: AsRef<str>>(
         .collect();
     let wrist_carried: Vec<usize> = (0..al.n_frames()).filter(|&f| !al.has_frame(f)).collect();
     let mut out_names: Vec<String> = align.to_vec();
-    let cand: Vec<usize> = (0..reference.n_markers()).filter(|&j| !align.contains(&reference.markers[j])).collect();
+    let cand: Vec<usize> =
+        (0..reference.n_markers()).filter(|&j| !align.contains(&reference.markers[j])).collect();
     out_names.extend(cand.iter().map(|&j| reference.markers[j].clone()));
     let align_in: Vec<usize> = align.iter().map(|a| input.marker_index(a).unwrap_or(0)).collect();
     let frames: Vec<Vec<Option<Vec3>>> = (0..input.n_frames())
@@ -484,7 +489,8 @@ pub fn reconstruct<S: AsRef<str>>(
             row
         })
         .collect();
-    let mut take = Take::from_mm(out_names, input.rate_hz, frames).map_err(|e| BeyondError::Other(e.to_string()))?;
+    let mut take =
+        Take::from_mm(out_names, input.rate_hz, frames).map_err(|e| BeyondError::Other(e.to_string()))?;
     take.first_frame = input.first_frame;
     take.source = input.source.clone();
     take.format = "reconstructed".into();
@@ -510,7 +516,9 @@ pub fn reconstruct_with_db<S: AsRef<str>>(
         let o = paper::ReconstructOptions { method: paper::Method::NearestCone { width: None } };
         return paper::reconstruct(db, input, set, &o, work).map_err(|e| match e {
             paper::ReconstructError::EmptySet => BeyondError::EmptySet,
-            paper::ReconstructError::UnknownMarker { name, valid } => BeyondError::UnknownMarker { name, valid },
+            paper::ReconstructError::UnknownMarker { name, valid } => {
+                BeyondError::UnknownMarker { name, valid }
+            }
             paper::ReconstructError::RepeatedMarker { name } => BeyondError::RepeatedMarker { name },
             paper::ReconstructError::MissingInInput { missing } => BeyondError::MissingInInput { missing },
             paper::ReconstructError::NoUsableFrame => BeyondError::NoUsableFrame,
@@ -618,13 +626,26 @@ mod tests {
         input.set_missing(50, 3 + 3); // a set marker
         input.set_missing(51, 1); // an alignment marker
         let set = ["F0J3", "F2J3", "F4J2"];
-        let want = paper::reconstruct(&db, &input, &set, &ReconstructOptions::default(), Work::none()).unwrap();
+        let want =
+            paper::reconstruct(&db, &input, &set, &ReconstructOptions::default(), Work::none()).unwrap();
         let r = Reference::from_db(&db);
-        let got = reconstruct(&r, &db.header.layout.align, &input, &set, None, &Options::preset(Method::NnCone), Work::none())
-            .unwrap();
+        let got = reconstruct(
+            &r,
+            &db.header.layout.align,
+            &input,
+            &set,
+            None,
+            &Options::preset(Method::NnCone),
+            Work::none(),
+        )
+        .unwrap();
         assert_eq!(got.take.markers, want.take.markers);
         let (a, b) = (got.take.positions_mm(), want.take.positions_mm());
-        let worst = a.iter().zip(b).map(|(x, y)| (Vec3::from_array(*x) - Vec3::from_array(*y)).length()).fold(0.0, f32::max);
+        let worst = a
+            .iter()
+            .zip(b)
+            .map(|(x, y)| (Vec3::from_array(*x) - Vec3::from_array(*y)).length())
+            .fold(0.0, f32::max);
         assert!(worst < 1e-3, "differs by {worst} mm");
         assert_eq!(got.take.present_mask(), want.take.present_mask());
         assert_eq!(got.local.frames_partial, want.frames_partial_set);
@@ -692,7 +713,8 @@ mod tests {
         low.set_missing(160, 0); // no wrist frame
         let r = Reference::from_db(&db);
         let o = Options { source: Source::Db, gap_fill_max: 4, ..Options::default() };
-        let rec = reconstruct(&r, &db.header.layout.align, &low, &["F0J3", "F3J3"], None, &o, Work::none()).unwrap();
+        let rec = reconstruct(&r, &db.header.layout.align, &low, &["F0J3", "F3J3"], None, &o, Work::none())
+            .unwrap();
         let l = &rec.local;
         assert_eq!(l.flags[50], FrameFlag::Matched);
         assert_eq!(l.flags[105], FrameFlag::Partial); // gap of 10 > 4: not bridged
@@ -705,7 +727,8 @@ mod tests {
         assert_eq!(rec.frames_wrist_carried, vec![160]);
         // bridging the 10-frame gap and the 5-frame hole
         let o2 = Options { gap_fill_max: 10, ..o };
-        let rec2 = reconstruct(&r, &db.header.layout.align, &low, &["F0J3", "F3J3"], None, &o2, Work::none()).unwrap();
+        let rec2 = reconstruct(&r, &db.header.layout.align, &low, &["F0J3", "F3J3"], None, &o2, Work::none())
+            .unwrap();
         assert_eq!(rec2.local.samples_bridged, 10 + 2 * 5);
         assert_eq!(rec2.local.frames_filled, 1);
         // every output marker present everywhere, and the filled frames stay close to the truth
@@ -719,7 +742,8 @@ mod tests {
             dead.set_missing(f, 3);
             dead.set_missing(f, 4);
         }
-        let e = reconstruct(&r, &db.header.layout.align, &dead, &["F0J3", "F3J3"], None, &o, Work::none()).unwrap_err();
+        let e = reconstruct(&r, &db.header.layout.align, &dead, &["F0J3", "F3J3"], None, &o, Work::none())
+            .unwrap_err();
         assert_eq!(e, BeyondError::NoUsableFrame);
     }
 
@@ -729,7 +753,8 @@ mod tests {
         let (align, cands) = synth::names(&corpus);
         let al = align_take(&corpus, &align, &cands).unwrap();
         let r = Reference::from_corpus(std::slice::from_ref(&al));
-        let big = handsize::scale_hand(&synth::hand_take(500, 8, &synth::SynthOptions::default()), "A0", 1.2).unwrap();
+        let big = handsize::scale_hand(&synth::hand_take(500, 8, &synth::SynthOptions::default()), "A0", 1.2)
+            .unwrap();
         let size = handsize::hand_size_mm(&corpus, &align, &[]).unwrap();
         let set = ["F0J3", "F2J3", "F4J3"];
         let err = |scale_hand: bool| {
@@ -752,7 +777,10 @@ mod tests {
         let e = reconstruct(&r, &a, &take, &["F0J3", "zz"], None, &o, Work::none()).unwrap_err();
         assert!(e.to_string().contains("zz") && e.to_string().contains("F0J0"), "{e}");
         let empty: [&str; 0] = [];
-        assert_eq!(reconstruct(&r, &a, &take, &empty, None, &o, Work::none()).unwrap_err(), BeyondError::EmptySet);
+        assert_eq!(
+            reconstruct(&r, &a, &take, &empty, None, &o, Work::none()).unwrap_err(),
+            BeyondError::EmptySet
+        );
         let low = take.select_markers(&["A0", "A1", "F0J3"]).unwrap();
         assert_eq!(
             reconstruct(&r, &a, &low, &["F0J3"], None, &o, Work::none()).unwrap_err(),
@@ -764,13 +792,17 @@ mod tests {
             BeyondError::BadWidth { width: 4 }
         );
         let zk = Options { k: 0, ..o };
-        assert_eq!(reconstruct(&r, &a, &take, &["F0J3"], None, &zk, Work::none()).unwrap_err(), BeyondError::ZeroK);
+        assert_eq!(
+            reconstruct(&r, &a, &take, &["F0J3"], None, &zk, Work::none()).unwrap_err(),
+            BeyondError::ZeroK
+        );
     }
 
     #[test]
     fn jitter_is_the_mean_second_difference() {
         // x = t² along one axis: second difference 2 everywhere; a constant marker adds 0
-        let traj: Vec<[f32; 3]> = (0..10).flat_map(|t| [[(t * t) as f32, 0.0, 0.0], [1.0, 2.0, 3.0]]).collect();
+        let traj: Vec<[f32; 3]> =
+            (0..10).flat_map(|t| [[(t * t) as f32, 0.0, 0.0], [1.0, 2.0, 3.0]]).collect();
         assert!((jitter(&traj, 2, |_| true).unwrap() - 1.0).abs() < 1e-9);
         assert_eq!(jitter(&traj, 2, |_| false), None);
         assert_eq!(scaled_width(15, 120.0), 15);

@@ -112,8 +112,8 @@ pub fn drop_markers<S: AsRef<str>>(
                         continue;
                     }
                     misses = 0;
+                    taken[k][start..start + len].iter_mut().for_each(|t| *t = true);
                     for f in start..start + len {
-                        taken[k][f] = true;
                         if take.is_present(f, cols[k]) {
                             take.set_missing(f, cols[k]);
                             dropped += 1;
