@@ -95,8 +95,8 @@ const MANIP_SET3: [&str; 3] = ["THUMB_IP_FE", "MIDDLE_DIP_FE", "PINKY_DIP_FE"];
 
 #[test]
 fn manipnet_default_beats_the_paper_is_smooth_and_survives_occlusion() {
-    let Some((corpus, test)) = load(&MANIP, MANIP_TEST, 3000, 1500) else { return };
-    let b = Bench::new(&corpus, test, Side::Left, 300);
+    let Some((corpus, test)) = load(&MANIP, MANIP_TEST, 5000, 2000) else { return };
+    let b = Bench::new(&corpus, test, Side::Left, 500);
     let (cone, cone_j) = b.run(&MANIP_SET3, &Options::preset(Method::NnCone), 0.0);
     let (nn, nn_j) = b.run(&MANIP_SET3, &Options::preset(Method::Nn), 0.0);
     let (def, def_j) = b.run(&MANIP_SET3, &Options::default(), 0.0);
@@ -110,7 +110,9 @@ fn manipnet_default_beats_the_paper_is_smooth_and_survives_occlusion() {
     assert!(def < 0.85 * cone, "default {def} vs nn-cone {cone}");
     // a corpus blend beats the paper's too
     assert!(blend < cone, "blend {blend} vs nn-cone {cone}");
-    // the nearest pose dithers; the default does not exceed 1.5x the truth's own jitter
+    // the nearest pose jumps more than the filtered result; the default stays within 1.5x
+    // the truth's own jitter
+    assert!(nn_j > 2.0 * def_j && nn_j > 2.0 * cone_j, "nn jitter {nn_j}, default {def_j}, cone {cone_j}");
     assert!(nn_j > 1.5 * truth_j, "nn jitter {nn_j} vs truth {truth_j}");
     assert!(def_j <= 1.5 * truth_j, "default jitter {def_j} vs truth {truth_j}");
     // 30% of the set dropped in occlusion-like runs: within 20% of its own error, while the
