@@ -29,44 +29,61 @@ pub struct AppOptions {
     pub persistence: bool,
     /// Build, search and select automatically after the demo opens.
     pub auto_chain: bool,
+    /// Show the UI frame time in the top bar (off in tests: it changes every frame).
+    pub show_frame_time: bool,
 }
 
 impl Default for AppOptions {
     fn default() -> Self {
-        AppOptions { files: Vec::new(), open_demo: true, persistence: true, auto_chain: true }
+        AppOptions {
+            files: Vec::new(),
+            open_demo: true,
+            persistence: true,
+            auto_chain: true,
+            show_frame_time: true,
+        }
     }
 }
 
 impl AppOptions {
     /// For tests: no persistence, nothing automatic; the test drives every step.
     pub fn test() -> AppOptions {
-        AppOptions { files: Vec::new(), open_demo: false, persistence: false, auto_chain: false }
+        AppOptions {
+            files: Vec::new(),
+            open_demo: false,
+            persistence: false,
+            auto_chain: false,
+            show_frame_time: false,
+        }
     }
 }
 
 /// UI frame timing (CPU time spent in `ui`, and the interval between frames).
 #[derive(Debug, Default, Clone)]
 pub struct FrameStats {
-    /// Last frames: (time in `ui`, interval since the previous frame).
-    pub recent: VecDeque<(Duration, Duration)>,
+    /// Last frames: (time in `ui`, interval since the previous frame, a job was running).
+    pub recent: VecDeque<(Duration, Duration, bool)>,
+    /// Frames recorded since start.
+    pub frames: u64,
     last: Option<Instant>,
 }
 
 impl FrameStats {
-    const KEEP: usize = 600;
+    const KEEP: usize = 5000;
 
-    fn record(&mut self, start: Instant, spent: Duration) {
+    fn record(&mut self, start: Instant, spent: Duration, busy: bool) {
         let interval = self.last.map_or(Duration::ZERO, |l| start.duration_since(l));
         self.last = Some(start);
+        self.frames += 1;
         if self.recent.len() == Self::KEEP {
             self.recent.pop_front();
         }
-        self.recent.push_back((spent, interval));
+        self.recent.push_back((spent, interval, busy));
     }
 
     /// Mean and max of the time spent in `ui`, ms.
     pub fn ui_ms(&self) -> (f64, f64) {
-        let v: Vec<f64> = self.recent.iter().map(|(s, _)| s.as_secs_f64() * 1e3).collect();
+        let v: Vec<f64> = self.recent.iter().map(|(s, _, _)| s.as_secs_f64() * 1e3).collect();
         if v.is_empty() {
             return (0.0, 0.0);
         }
@@ -81,6 +98,7 @@ pub struct App {
     /// Whether the 3D renderer is installed (a wgpu backend with our pipelines).
     pub renderer_ok: bool,
     pub persistence: bool,
+    pub show_frame_time: bool,
     pub frame_stats: FrameStats,
     stats_path: Option<PathBuf>,
 }
@@ -102,7 +120,9 @@ impl App {
         };
         let renderer_ok = cc.wgpu_render_state.as_ref().is_some_and(crate::render::Renderer3d::install);
         let ctx = cc.egui_ctx.clone();
-        let repaint: session::Repaint = Arc::new(move || ctx.request_repaint());
+        // progress reports wake the UI at most about 20 times a second
+        let repaint: session::Repaint =
+            Arc::new(move || ctx.request_repaint_after(Duration::from_millis(50)));
         let mut session = Session::new(ui, repaint);
         session.auto_chain = opts.auto_chain && session.ui.auto_build_demo;
         let mut commands = Commands::default();
@@ -116,6 +136,7 @@ impl App {
             commands,
             renderer_ok,
             persistence: opts.persistence,
+            show_frame_time: opts.show_frame_time,
             frame_stats: FrameStats::default(),
             stats_path: std::env::var_os("HANDOVER_FRAME_STATS").map(PathBuf::from),
         };
@@ -194,7 +215,9 @@ impl App {
             .frame_stats
             .recent
             .iter()
-            .map(|(s, i)| format!("{:.3} {:.3}", s.as_secs_f64() * 1e3, i.as_secs_f64() * 1e3))
+            .map(|(s, i, b)| {
+                format!("{:.3} {:.3} {}", s.as_secs_f64() * 1e3, i.as_secs_f64() * 1e3, *b as u8)
+            })
             .collect();
         let _ = std::fs::write(path, lines.join("\n") + "\n");
     }
@@ -209,27 +232,43 @@ impl eframe::App for App {
         self.session.advance(dt);
         self.shortcuts(&ctx);
 
-        panels::top_bar_ui(ui, &self.session, &mut self.commands, &self.frame_stats);
-        egui::Panel::left("handover_side").resizable(true).default_size(330.0).show(ui, |ui| {
-            egui::ScrollArea::vertical().show(ui, |ui| {
-                panels::side_ui(ui, &mut self.session, &mut self.commands);
+        let stats = self.show_frame_time.then_some(&self.frame_stats);
+        panels::top_bar_ui(ui, &self.session, &mut self.commands, stats);
+        egui::Panel::left("handover_side")
+            .resizable(true)
+            .default_size(360.0)
+            .size_range(240.0..=560.0)
+            .show(ui, |ui| {
+                egui::ScrollArea::vertical().show(ui, |ui| {
+                    panels::side_ui(ui, &mut self.session, &mut self.commands);
+                });
             });
-        });
-        egui::Panel::bottom("handover_bottom").resizable(true).default_size(230.0).show(ui, |ui| {
-            panels::timeline_ui(ui, &mut self.session, &mut self.commands);
-            if self.session.ui.show_plots {
-                plots::plots_ui(ui, &self.session, &mut self.commands);
-            }
-        });
+        egui::Panel::bottom("handover_bottom").resizable(true).default_size(250.0).min_size(160.0).show(
+            ui,
+            |ui| {
+                panels::timeline_ui(ui, &mut self.session, &mut self.commands);
+                if self.session.ui.show_plots {
+                    plots::plots_ui(ui, &self.session, &mut self.commands);
+                }
+            },
+        );
         egui::CentralPanel::default().show(ui, |ui| {
             viewport::compare_ui(ui, &mut self.session, &mut self.commands, self.renderer_ok);
         });
 
         self.apply_commands();
-        if self.session.timeline.playing || self.session.any_job_running() {
+        if self.session.timeline.playing {
             ctx.request_repaint();
+        } else if self.session.any_job_running() {
+            // progress bars and spinners: a few frames a second is enough and leaves the cores
+            // to the job
+            ctx.request_repaint_after(Duration::from_millis(100));
         }
-        self.frame_stats.record(start, start.elapsed());
+        let busy = self.session.any_job_running();
+        self.frame_stats.record(start, start.elapsed(), busy);
+        if self.stats_path.is_some() && self.frame_stats.frames.is_multiple_of(120) {
+            self.write_stats();
+        }
     }
 
     fn save(&mut self, storage: &mut dyn eframe::Storage) {

@@ -9,7 +9,7 @@ use crate::app::state::P_PRESETS;
 
 /// The three plots side by side.
 pub fn plots_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands) {
-    let h = (ui.available_height() - 8.0).max(80.0);
+    let h = (ui.available_height() - 8.0).max(170.0);
     ui.columns(3, |cols| {
         per_frame_ui(&mut cols[0], s, cmds, h);
         per_marker_ui(&mut cols[1], s, h);
@@ -51,10 +51,11 @@ pub fn per_frame_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands, height:
             p.vline(VLine::new("frame", s.timeline.frame as f64));
             if p.response().clicked() { p.pointer_coordinate().map(|c| c.x) } else { None }
         });
-    if let Some(x) = resp.inner {
-        if x.is_finite() && x >= 0.0 {
-            cmds.push(Command::Seek(x.round() as usize));
-        }
+    if let Some(x) = resp.inner
+        && x.is_finite()
+        && x >= 0.0
+    {
+        cmds.push(Command::Seek(x.round() as usize));
     }
 }
 
@@ -104,10 +105,10 @@ pub fn heat_map_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands, height: 
     let cols = 8usize;
     let mut values = vec![f64::NAN; P_PRESETS.len() * cols];
     for c in &cells {
-        if let Some(row) = P_PRESETS.iter().position(|&p| p == c.p) {
-            if (1..=cols).contains(&c.m) {
-                values[row * cols + c.m - 1] = c.best_mean_mm;
-            }
+        if let Some(row) = P_PRESETS.iter().position(|&p| p == c.p)
+            && (1..=cols).contains(&c.m)
+        {
+            values[row * cols + c.m - 1] = c.best_mean_mm;
         }
     }
     let finite: Vec<f64> = values.iter().copied().filter(|v| v.is_finite()).collect();
@@ -117,7 +118,16 @@ pub fn heat_map_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands, height: 
         .allow_scroll(false)
         .allow_drag(false)
         .x_axis_label("m")
-        .y_axis_label("p row (50, 100, 500, 1000)")
+        .y_axis_label("p")
+        // row r is centred on y = r (p = 50 at the bottom), column c on x = m = c + 1
+        .y_axis_formatter(|mark, _| {
+            let r = mark.value.round();
+            if (mark.value - r).abs() < 1e-6 && r >= 0.0 && (r as usize) < P_PRESETS.len() {
+                P_PRESETS[r as usize].to_string()
+            } else {
+                String::new()
+            }
+        })
         .show(ui, |p| {
             if finite.is_empty() {
                 return;

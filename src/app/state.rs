@@ -53,6 +53,8 @@ pub struct UiState {
     pub looping: bool,
     /// Draw the synthesized hand over the ground truth in one view.
     pub overlay: bool,
+    /// Keep the camera's target on the hand as it moves (panning turns this off).
+    pub follow_hand: bool,
     /// Colour synthesized markers by their error.
     pub error_colors: bool,
     /// Rank the top sets by spread (the paper's distance criterion) instead of error.
@@ -80,6 +82,7 @@ impl Default for UiState {
             speed: 1.0,
             looping: true,
             overlay: false,
+            follow_hand: true,
             error_colors: true,
             spread_rerank: false,
             sort: SortKey::Rank,
@@ -102,10 +105,12 @@ impl UiState {
         }
         self.speed = self.speed.clamp(0.05, 8.0);
         let c = &mut self.camera;
-        if !(c.distance_mm.is_finite() && c.distance_mm > 0.0)
-            || !c.target_mm.iter().all(|v| v.is_finite())
-            || !(c.fov_y > 0.05 && c.fov_y < 3.0)
-        {
+        let camera_ok = c.distance_mm.is_finite()
+            && c.distance_mm > 0.0
+            && c.target_mm.iter().all(|v| v.is_finite())
+            && c.fov_y > 0.05
+            && c.fov_y < 3.0;
+        if !camera_ok {
             *c = OrbitCamera::default();
         }
         if let Split::FrameRange { test_fraction } = &mut self.split {

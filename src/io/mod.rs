@@ -80,10 +80,12 @@ impl std::fmt::Display for Format {
 /// Errors of reading and writing capture files. Paths come last in messages.
 #[derive(Debug, thiserror::Error)]
 pub enum IoError {
-    #[error("cannot read {}: {source}", path.display())]
+    #[error("cannot read: {source}: {}", path.display())]
     Read { path: PathBuf, source: std::io::Error },
-    #[error("cannot write {}: {source}", path.display())]
+    #[error("cannot write: {source}: {}", path.display())]
     Write { path: PathBuf, source: std::io::Error },
+    #[error("the file is empty: {}", path.display())]
+    Empty { path: PathBuf },
     #[error("unknown capture format (not C3D, TRC, Motive CSV, Qualisys TSV, per-column CSV or BVH): {}", path.display())]
     UnknownFormat { path: PathBuf },
     #[error("C3D: {source} in {}", path.display())]
@@ -176,6 +178,9 @@ pub fn load_with(path: &Path, opts: &LoadOptions) -> Result<(Format, Take), IoEr
     std::fs::File::open(path)
         .and_then(|f| f.take(SNIFF_BYTES as u64).read_to_end(&mut prefix))
         .map_err(read_err)?;
+    if prefix.iter().all(|b| b.is_ascii_whitespace()) {
+        return Err(IoError::Empty { path: path.to_path_buf() });
+    }
     let format =
         sniff_path(path, &prefix).ok_or_else(|| IoError::UnknownFormat { path: path.to_path_buf() })?;
     let take = load_as(path, format, opts)?;
@@ -219,7 +224,10 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
         _ => PathBuf::from("."),
     };
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "out".into());
-    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
+    // unique per process and per call: two threads writing the same file never share a temp
+    static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let tmp = dir.join(format!(".{name}.{}.{n}.tmp", std::process::id()));
     let result = std::fs::File::create(&tmp)
         .and_then(|mut f| {
             f.write_all(bytes)?;
@@ -253,6 +261,28 @@ mod tests {
     }
 
     #[test]
+    fn utf16_files_sniff_and_load() {
+        let utf16 = |s: &str| -> Vec<u8> {
+            [0xFF, 0xFE].into_iter().chain(s.encode_utf16().flat_map(u16::to_le_bytes)).collect()
+        };
+        let trc = "PathFileType\t4\t(X/Y/Z)\tx.trc\r\nDataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\r\n\
+                   50\t50\t1\t1\tm\r\nFrame#\tTime\tA\t\t\r\n\t\tX1\tY1\tZ1\r\n1\t0\t1\t2\t3\r\n";
+        assert_eq!(sniff(&utf16(trc)), Some(Format::Trc));
+        assert_eq!(sniff(&utf16("HIERARCHY\nROOT a\n")), Some(Format::Bvh));
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("x.trc");
+        std::fs::write(&p, utf16(trc)).unwrap();
+        let (f, t) = load(&p).unwrap();
+        assert_eq!((f, t.markers.as_slice()), (Format::Trc, ["A".to_string()].as_slice()));
+        assert_eq!(t.get(0, 0), Some(glam::Vec3::new(1000.0, 2000.0, 3000.0)));
+        let b = dir.path().join("x.bvh");
+        let bvh = "HIERARCHY\nROOT a\n{\nOFFSET 0 0 0\nCHANNELS 1 Xposition\n}\nMOTION\nFrames: 1\nFrame Time: 0.01\n2\n";
+        std::fs::write(&b, utf16(bvh)).unwrap();
+        let (f, t) = load(&b).unwrap();
+        assert_eq!((f, t.n_frames()), (Format::Bvh, 1));
+    }
+
+    #[test]
     fn extension_breaks_ties_only() {
         // second byte 'P': the C3D signature also matches
         let csv = b"AP-X,AP-Y,AP-Z\n1,2,3\n";
@@ -275,6 +305,31 @@ mod tests {
     }
 
     #[test]
+    fn an_empty_file_is_called_empty() {
+        let dir = tempfile::tempdir().unwrap();
+        for (name, bytes) in [("a.trc", &b""[..]), ("b.csv", b" \r\n\n")] {
+            let p = dir.path().join(name);
+            std::fs::write(&p, bytes).unwrap();
+            let e = load(&p).unwrap_err();
+            assert!(matches!(e, IoError::Empty { .. }), "{e}");
+            assert!(e.to_string().starts_with("the file is empty: ") && e.to_string().ends_with(name), "{e}");
+        }
+    }
+
+    #[test]
+    fn unreadable_paths_are_named_last() {
+        let dir = tempfile::tempdir().unwrap();
+        let missing = dir.path().join("nope.trc");
+        for p in [missing.as_path(), dir.path()] {
+            let e = load(p).unwrap_err();
+            assert!(matches!(e, IoError::Read { .. }), "{e}");
+            assert!(e.to_string().ends_with(&p.display().to_string()), "{e}");
+        }
+        let e = write_atomic(&dir.path().join("no-dir").join("a.trc"), b"x").unwrap_err().to_string();
+        assert!(e.starts_with("cannot write: ") && e.ends_with("a.trc"), "{e}");
+    }
+
+    #[test]
     fn atomic_write_replaces_and_leaves_no_temp() {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("a.trc");
@@ -284,5 +339,16 @@ mod tests {
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
         let bad = dir.path().join("missing-dir").join("a.trc");
         assert!(matches!(write_atomic(&bad, b"x"), Err(IoError::Write { .. })));
+        // concurrent writers of one file: each write is whole, no temp is left
+        let big: Vec<Vec<u8>> = (0..4u8).map(|i| vec![b'a' + i; 1 << 20]).collect();
+        std::thread::scope(|s| {
+            for b in &big {
+                let p = &p;
+                s.spawn(move || write_atomic(p, b).unwrap());
+            }
+        });
+        let got = std::fs::read(&p).unwrap();
+        assert!(big.contains(&got), "a torn write");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
     }
 }

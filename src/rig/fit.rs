@@ -391,13 +391,22 @@ fn prepare(ch: &Character, hand: &HandBones) -> (Vec<Chain>, HandGeom) {
     (chains, HandGeom { points, volar, radial })
 }
 
-/// Default attachment of a place: `(bone node, offset in its frame, rigid)`.
+/// `(bone node, offset in its frame, rigid, (finger index, segment) for finger markers)`.
+type DefaultAttachment = (usize, DVec3, bool, Option<(usize, usize)>);
+
+/// Similarity `s, R, t` with `dst ≈ s R src + t`.
+type Similarity = (f64, DQuat, DVec3);
+
+/// Per chain: local rotations per frame and the attached points per frame.
+type ChainResult = Result<(Vec<[DQuat; 3]>, Vec<Vec<DVec3>>), crate::work::Cancelled>;
+
+/// Default attachment of a place.
 fn default_attachment(
     hand: &HandBones,
     chains: &[Chain],
     geom: &HandGeom,
     place: Place,
-) -> Option<(usize, DVec3, bool, Option<(usize, usize)>)> {
+) -> Option<DefaultAttachment> {
     match place {
         Place::Wrist => Some((hand.hand, DVec3::ZERO, true, None)),
         Place::Dorsum => {
@@ -510,15 +519,15 @@ fn jacobi4(mut a: [[f64; 4]; 4]) -> ([f64; 4], [[f64; 4]; 4]) {
                 let t = if theta == 0.0 { 1.0 } else { t };
                 let c = 1.0 / (t * t + 1.0).sqrt();
                 let s = t * c;
-                for k in 0..4 {
-                    let (akp, akq) = (a[k][p], a[k][q]);
-                    a[k][p] = c * akp - s * akq;
-                    a[k][q] = s * akp + c * akq;
+                for row in a.iter_mut() {
+                    let (akp, akq) = (row[p], row[q]);
+                    row[p] = c * akp - s * akq;
+                    row[q] = s * akp + c * akq;
                 }
+                let (rp, rq) = (a[p], a[q]);
                 for k in 0..4 {
-                    let (apk, aqk) = (a[p][k], a[q][k]);
-                    a[p][k] = c * apk - s * aqk;
-                    a[q][k] = s * apk + c * aqk;
+                    a[p][k] = c * rp[k] - s * rq[k];
+                    a[q][k] = s * rp[k] + c * rq[k];
                 }
                 for row in v.iter_mut() {
                     let (vp, vq) = (row[p], row[q]);
@@ -659,7 +668,7 @@ struct Weights {
 }
 
 /// Levenberg–Marquardt with box limits (projected steps).
-fn solve_chain(c: &Chain, theta: &mut [f64], targets: &[Target], w: Weights, iters: usize) {
+fn solve_chain(c: &Chain, theta: &mut [f64], targets: &[Target], w: Weights, iters: usize) -> f64 {
     let n = theta.len();
     let lo: Vec<f64> = c.dofs.iter().flatten().map(|d| d.lo).collect();
     let hi: Vec<f64> = c.dofs.iter().flatten().map(|d| d.hi).collect();
@@ -728,6 +737,10 @@ fn solve_chain(c: &Chain, theta: &mut [f64], targets: &[Target], w: Weights, ite
             break;
         }
     }
+    // Marker part of the cost (without the pull towards the start).
+    let marker_terms = r.len() - theta.len() - usize::from(w.coupling > 0.0);
+    r[..marker_terms].iter().map(|v| v * v).sum::<f64>()
+        + if w.coupling > 0.0 { r[r.len() - 1].powi(2) } else { 0.0 }
 }
 
 /// Fits one hand of `ch` to the markers of `take` placed by `layout`.
@@ -829,7 +842,7 @@ pub fn fit_hand(
     let default_model = model.clone();
 
     let rigid_markers: Vec<usize> = rigid.iter().map(|&i| atts[i].marker_index).collect();
-    let align_all = |model: &[DVec3], scale: Option<f64>| -> (Vec<Option<(f64, DQuat, DVec3)>>, usize) {
+    let align_all = |model: &[DVec3], scale: Option<f64>| -> (Vec<Option<Similarity>>, usize) {
         let mut out = Vec::with_capacity(frames);
         let mut ok = 0;
         for f in 0..frames {
@@ -906,7 +919,7 @@ pub fn fit_hand(
     let total = (frames * chains.len()).max(1);
     let w_smooth = opts.smooth_mm_per_rad * scale;
     let w_coupling = opts.coupling_mm_per_rad * scale;
-    let results: Vec<Result<(Vec<[DQuat; 3]>, Vec<Vec<DVec3>>), crate::work::Cancelled>> = chains
+    let results: Vec<ChainResult> = chains
         .par_iter()
         .enumerate()
         .map(|(fi, c)| {
@@ -917,16 +930,16 @@ pub fn fit_hand(
                 .find(|a| matches!(a.place, Place::Finger { finger, joint: 0 } if finger == FINGERS[fi]))
                 .map(|a| a.marker_index);
             let mut theta = vec![0.0; c.n_dof()];
+            let mut fresh = true;
             let mut rots = Vec::with_capacity(frames);
             let mut pts = Vec::with_capacity(frames);
             let mut buf = Vec::new();
-            for f in 0..frames {
-                if f % 256 == 0 {
+            for (f, &(s, r, t)) in aligns.iter().enumerate() {
+                if f.is_multiple_of(256) {
                     work.check()?;
                     let d = done.fetch_add(256.min(frames - f), Ordering::Relaxed);
                     work.report(d as f32 / total as f32);
                 }
-                let (s, r, t) = aligns[f];
                 let mut targets: Vec<Target> = mine
                     .iter()
                     .filter_map(|&i| {
@@ -951,7 +964,26 @@ pub fn fit_hand(
                         coupling: if has_tip && distal >= 2 { 0.0 } else { w_coupling },
                         directions: opts.objective == Objective::Directions,
                     };
-                    solve_chain(c, &mut theta, &targets, w, opts.max_iters);
+                    if fresh {
+                        // No warm start yet: also try from a half-curled pose, keep the better.
+                        let mut alt: Vec<f64> = c
+                            .dofs
+                            .iter()
+                            .flat_map(|d| {
+                                d.iter()
+                                    .enumerate()
+                                    .map(|(k, dof)| if k == 0 { 0.5f64.clamp(dof.lo, dof.hi) } else { 0.0 })
+                            })
+                            .collect();
+                        let a = solve_chain(c, &mut alt, &targets, w, opts.max_iters);
+                        let b = solve_chain(c, &mut theta, &targets, w, opts.max_iters);
+                        if a < b {
+                            theta = alt;
+                        }
+                        fresh = false;
+                    } else {
+                        solve_chain(c, &mut theta, &targets, w, opts.max_iters);
+                    }
                 }
                 rots.push(c.rotations(&theta));
                 let all: Vec<Target> = mine
