@@ -16,6 +16,7 @@ use super::blend::solve_spd;
 /// The minimum-cost path: `unary[t][i]` is the cost of candidate `i` at frame `t`, `pair(t, i,
 /// j)` the cost of going from candidate `i` at frame `t − 1` to candidate `j` at frame `t`.
 /// Frames may have different candidate counts; a frame with none is an error (`None`).
+#[allow(clippy::needless_range_loop)] // frame index used for the pair cost and back pointers
 pub fn viterbi(unary: &[Vec<f32>], pair: impl Fn(usize, usize, usize) -> f32) -> Option<Vec<usize>> {
     let n = unary.len();
     if n == 0 {
@@ -103,6 +104,7 @@ pub fn savitzky_golay(x: &[f32], width: usize, degree: usize) -> Vec<f32> {
 
 /// Fills `None` frames by linear interpolation between the nearest `Some` frames (held at the
 /// ends); `None` when every frame is `None`.
+#[allow(clippy::needless_range_loop)] // frame index used for the interpolation weights
 pub fn fill_gaps(v: &[Option<Vec<[f32; 3]>>]) -> Option<Vec<Vec<[f32; 3]>>> {
     let known: Vec<usize> = (0..v.len()).filter(|&t| v[t].is_some()).collect();
     let (&first, &last) = (known.first()?, known.last()?);

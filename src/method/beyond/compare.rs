@@ -280,7 +280,7 @@ pub fn compare(
         let (fm, fs) = evaluate_set(&PoseTable::new(&db), &rows_t, &all, Criterion::AllMarkers);
         full.push(FullRow { p, mean_mm: fm, std_mm: fs });
         tick(&mut step);
-        let choose_db = if let Some(_v) = &val {
+        let choose_db = if val.is_some() {
             PoseDb::build(
                 layout,
                 &train_al,

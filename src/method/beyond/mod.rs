@@ -265,7 +265,7 @@ pub fn reconstruct_local(
     if opts.k == 0 {
         return Err(BeyondError::ZeroK);
     }
-    if opts.smooth_width % 2 == 0 {
+    if opts.smooth_width.is_multiple_of(2) {
         return Err(BeyondError::BadWidth { width: opts.smooth_width });
     }
     let n = al.n_frames();
@@ -421,7 +421,7 @@ pub fn scaled_width(width_120: usize, rate_hz: f64) -> usize {
         return 1;
     }
     let w = (width_120 as f64 * rate_hz / 120.0).round().max(1.0) as usize;
-    if w % 2 == 0 { w + 1 } else { w }
+    if w.is_multiple_of(2) { w + 1 } else { w }
 }
 
 /// The outcome of [`reconstruct`].
