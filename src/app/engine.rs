@@ -334,10 +334,12 @@ pub fn reconstruct(
     db: &PoseDatabase,
     test: &Take,
     set: &[String],
+    method: crate::method::beyond::Method,
     work: Work<'_>,
 ) -> Result<Reconstruction, EngineError> {
-    use crate::method::reconstruct as r;
-    let out = r::reconstruct(&db.db, test, set, &r::ReconstructOptions::default(), work).map_err(failed)?;
+    use crate::method::beyond;
+    let opts = beyond::Options::preset(method);
+    let out = beyond::reconstruct_with_db(&db.db, test, set, &opts, work).map_err(failed)?;
     let (per_frame_mm, per_marker_mm, mean_mm, sigma_mm) = match out.error {
         Some(e) => (
             e.per_frame_mm.iter().map(|v| v.map_or(f64::NAN, f64::from)).collect(),

@@ -20,6 +20,10 @@ pub mod tips {
     pub const SIGMA: &str = "σ: standard deviation (mm) of the per-frame mean error over the test take.";
     pub const SPREAD: &str = "Spread: mean distance (mm) between the set's markers on the hand; larger \
         sets are less prone to occlusion and marker swaps (the paper's second criterion).";
+    pub const METHOD: &str = "Reconstruction method: nn-cone is the paper's (nearest database pose, then \
+        a cone filter); lwr (default) fits a local linear model on the 64 nearest poses and smooths with \
+        Savitzky–Golay; blend weights nearby corpus frames; coherent picks poses along a Viterbi path; \
+        nn is the nearest pose unfiltered.";
     pub const INERTIA: &str = "k-means inertia: the sum over corpus frames of the squared distance to \
         their cluster's centre (mm²); lower means the p poses cover the corpus more closely.";
     pub const MISSING: &str = "Missing: the share of frames in which the marker was not captured.";
@@ -285,6 +289,26 @@ pub fn posedb_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
     });
 }
 
+/// The reconstruction method; changing it reconstructs the selected set again.
+fn method_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
+    use crate::method::beyond::Method;
+    let before = s.ui.method;
+    egui::ComboBox::from_label("reconstruction method")
+        .selected_text(s.ui.method.id())
+        .show_ui(ui, |ui| {
+            for m in Method::ALL {
+                ui.selectable_value(&mut s.ui.method, m, m.id());
+            }
+        })
+        .response
+        .on_hover_text(tips::METHOD);
+    if s.ui.method != before
+        && let Some(i) = s.selected_row
+    {
+        cmds.push(Command::SelectRow(i));
+    }
+}
+
 /// m, run/cancel, the ranked table, the spread re-rank, the picked set.
 pub fn search_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
     ui.add(egui::Slider::new(&mut s.ui.m, M_RANGE).text("m")).on_hover_text(tips::M);
@@ -303,6 +327,7 @@ pub fn search_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
         }
         ui.checkbox(&mut s.ui.spread_rerank, "spread re-rank").on_hover_text(tips::SPREAD);
     });
+    method_ui(ui, s, cmds);
     if let Some(res) = &s.search {
         ui.label(format!("{} sets of m = {} ranked (p = {})", res.rows.len(), res.m, res.p));
         let order = s.display_rows();

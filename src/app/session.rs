@@ -477,7 +477,8 @@ impl Session {
 
     fn start_recon(&mut self, set: Vec<String>, custom: bool) {
         let (Some(db), Some(test)) = (self.db.clone(), self.truth()) else { return };
-        let f = move |w: Work<'_>| engine::reconstruct(&db, &test, &set, w);
+        let method = self.ui.method;
+        let f = move |w: Work<'_>| engine::reconstruct(&db, &test, &set, method, w);
         if custom {
             self.custom_job.start("evaluate picked set", &self.repaint, f);
         } else {

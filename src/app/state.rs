@@ -63,6 +63,8 @@ pub struct UiState {
     pub sort_descending: bool,
     /// Build a small database at start when the demo opens.
     pub auto_build_demo: bool,
+    /// Reconstruction method (`nn-cone` is the paper's; the default is the product's).
+    pub method: crate::method::beyond::Method,
 }
 
 impl Default for UiState {
@@ -88,6 +90,7 @@ impl Default for UiState {
             sort: SortKey::Rank,
             sort_descending: false,
             auto_build_demo: true,
+            method: crate::method::beyond::Options::default().method,
         }
     }
 }

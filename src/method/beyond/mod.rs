@@ -41,7 +41,7 @@ use crate::take::{Take, TakeError};
 use crate::work::{Cancelled, Work};
 
 /// The kind of reconstruction (see the module table).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Method {
     Nn,
