@@ -322,7 +322,7 @@ proptest! {
     }
 }
 
-/// Path and size of the large-file measurement (see docs/c3d.md), from the environment.
+/// Path and size of the large-file measurement (see the README, C3D section), from the environment.
 fn big_file() -> Option<(PathBuf, usize)> {
     let path = PathBuf::from(std::env::var_os("HANDOVER_C3D_BIG")?);
     let mb: usize = std::env::var("HANDOVER_C3D_BIG_MB").ok().and_then(|s| s.parse().ok()).unwrap_or(1000);
@@ -334,7 +334,7 @@ const BIG_MARKERS: usize = 40;
 /// Writes the large measurement file: `HANDOVER_C3D_BIG=/tmp/big.c3d cargo test --release
 /// --no-default-features --test tests -- --ignored --exact io_c3d::big_c3d_generate`.
 #[test]
-#[ignore = "tool for the large-file measurement in docs/c3d.md"]
+#[ignore = "tool for the large-file measurement in the README, C3D section"]
 fn big_c3d_generate() {
     let Some((path, mb)) = big_file() else { panic!("set HANDOVER_C3D_BIG") };
     let frames = mb * 1_000_000 / (BIG_MARKERS * 16);
@@ -345,7 +345,7 @@ fn big_c3d_generate() {
 
 /// Loads it (run under `/usr/bin/time -v` for the peak RSS): `... --exact io_c3d::big_c3d_load`.
 #[test]
-#[ignore = "tool for the large-file measurement in docs/c3d.md"]
+#[ignore = "tool for the large-file measurement in the README, C3D section"]
 fn big_c3d_load() {
     let Some((path, mb)) = big_file() else { panic!("set HANDOVER_C3D_BIG") };
     let frames = mb * 1_000_000 / (BIG_MARKERS * 16);

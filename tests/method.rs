@@ -263,7 +263,7 @@ fn cli_table_prints_the_grid() {
     assert!(t2[0]["mean_mm"].as_f64().unwrap() <= t2[2]["mean_mm"].as_f64().unwrap());
 }
 
-/// Writes the k-means inputs used for the scikit-learn comparison in docs/method.md as raw
+/// Writes the k-means inputs used for the scikit-learn comparison in the README, method section as raw
 /// little-endian f32 files (`rows × d`) into `$HANDOVER_DUMP_DIR`: the aligned ManipNet corpus
 /// (three left-hand takes) and the synthetic 30k-frame hand of the benchmark.
 #[test]

@@ -2,7 +2,7 @@
 //! [--methods nn-cone,lwr,...] [--json]`: the paper's nearest pose + cone filter against the
 //! methods beyond it (blend, locally weighted regression, Viterbi coherence, hand-size
 //! normalisation), error and jitter per p, m and drop fraction, with the Full bound. The JSON is
-//! [`crate::method::beyond::compare::Comparison`], documented in `docs/beyond.md`.
+//! [`crate::method::beyond::compare::Comparison`], documented in the README's "Beyond the paper" section.
 
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;

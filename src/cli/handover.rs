@@ -24,6 +24,9 @@ pub struct Args {
     /// The markers of the reduced set, comma separated (as in the database).
     #[arg(long, value_delimiter = ',', required = true)]
     pub set: Vec<String>,
+    /// Reconstruction method: `lwr` (default), `blend`, `coherent`, `nn`, or the paper's `nn-cone`.
+    #[arg(long, default_value = "lwr")]
+    pub method: String,
     #[command(flatten)]
     pub character: CharacterArgs,
     /// Print machine-readable JSON instead of text.
@@ -34,6 +37,7 @@ pub struct Args {
 /// The reconstruction part of the report.
 #[derive(Debug, Serialize)]
 pub struct ReconstructSummary {
+    pub method: String,
     pub db: PathBuf,
     pub input: PathBuf,
     pub set: Vec<String>,
@@ -58,8 +62,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let cancel = AtomicBool::new(false);
     let pb = super::progress::bar("reconstruct", args.json);
     let rep = super::progress::reporter(&pb);
-    let rec = reconstruct(&db, &input, &args.set, &ReconstructOptions::default(), Work::new(&cancel, &rep))
-        .with_context(|| format!("reconstructing {}", args.input.display()))?;
+    let Some(kind) = crate::method::beyond::Method::parse(&args.method) else {
+        anyhow::bail!("unknown --method {:?}; methods are nn, nn-cone, blend, lwr, coherent", args.method);
+    };
+    let work = Work::new(&cancel, &rep);
+    let rec = if kind == crate::method::beyond::Method::NnCone {
+        reconstruct(&db, &input, &args.set, &ReconstructOptions::default(), work).map_err(anyhow::Error::from)
+    } else {
+        let opts = crate::method::beyond::Options::preset(kind);
+        crate::method::beyond::reconstruct_with_db(&db, &input, &args.set, &opts, work)
+            .map_err(anyhow::Error::from)
+    }
+    .with_context(|| format!("reconstructing {}", args.input.display()))?;
     pb.finish_and_clear();
     let mut layout = db.header.layout.clone();
     let want = match args.character.hand {
@@ -83,6 +97,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let (fit, _) = fit_and_export(&rec.take, std::slice::from_ref(&layout), &args.character, args.json)?;
     let report = HandoverReport {
         reconstruct: ReconstructSummary {
+            method: kind.id().to_string(),
             db: args.db.clone(),
             input: args.input.clone(),
             set: args.set.clone(),

@@ -1,7 +1,7 @@
 //! `handover inspect FILE... [--json] [--rate HZ]`: what is in capture files (format, frames,
 //! rate, duration, units and up axis as read, markers with their missing fraction, hand
 //! layouts). A bad file gets its own error entry; the others still print; the exit is then
-//! non-zero. The JSON schema is documented in `docs/text.md` and is the [`Report`] type.
+//! non-zero. The JSON schema is documented in the README and is the [`Report`] type.
 
 use std::path::{Path, PathBuf};
 

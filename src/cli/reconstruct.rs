@@ -25,7 +25,7 @@ pub struct Args {
     #[arg(long, value_delimiter = ',', required = true)]
     pub set: Vec<String>,
     /// Reconstruction method: `lwr` (default: locally weighted regression over the database's
-    /// nearest poses), `blend`, `coherent`, `nn`, or the paper's `nn-cone` (see docs/beyond.md).
+    /// nearest poses), `blend`, `coherent`, `nn`, or the paper's `nn-cone` (see the README).
     #[arg(long, default_value = "lwr")]
     pub method: String,
     /// Cone filter width of `nn-cone` in samples (odd; default: 15 at 120 Hz scaled to the take's rate).

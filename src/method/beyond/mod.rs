@@ -13,7 +13,7 @@
 //!
 //! The neighbours come from a [`Source`]: the p-pose database or every complete frame of the
 //! aligned corpus ([`blend::Reference`]). The default ([`Options::default`]) is `lwr` over the
-//! p-pose database with k = 64, ridge 0.01 and a 9-sample (at 120 Hz) Savitzky–Golay (see `docs/beyond.md` for the measurements behind that choice).
+//! p-pose database with k = 64, ridge 0.01 and a 9-sample (at 120 Hz) Savitzky–Golay (see the README's "Beyond the paper" section for the measurements behind that choice).
 //!
 //! # Missing markers
 //!
