@@ -425,8 +425,17 @@ pub fn export_character(
                 path.display()
             )));
         }
+        // the Khronos validator's verdict when Node.js and the validator are installed
+        let verdict = match crate::cli::fit::validate_gltf(path) {
+            Some(v) => format!(
+                "; glTF validator: {} errors, {} warnings",
+                v.get("errors").and_then(|x| x.as_u64()).unwrap_or(0),
+                v.get("warnings").and_then(|x| x.as_u64()).unwrap_or(0)
+            ),
+            None => "; glTF validator not installed (cd .ci && npm ci)".to_string(),
+        };
         Ok(format!(
-            "animation {:?}: {} channels, {} keys, fit residual {:.1} mm, re-loads OK",
+            "animation {:?}: {} channels, {} keys, fit residual {:.1} mm, re-loads OK{verdict}",
             rep.animation, rep.channels, rep.keys, mean_res
         ))
     })();

@@ -132,9 +132,11 @@ pub fn choose_layouts(markers: &[String], hand: Option<HandArg>) -> anyhow::Resu
 /// Runs the Khronos validator through `node .ci/gltf-validate.mjs` when both are there
 /// (looked up in `$HANDOVER_GLTF_VALIDATOR`, then `./.ci/`).
 pub fn validate_gltf(file: &Path) -> Option<Value> {
-    let script = std::env::var_os("HANDOVER_GLTF_VALIDATOR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(".ci/gltf-validate.mjs"));
+    let script = std::env::var_os("HANDOVER_GLTF_VALIDATOR").map(PathBuf::from).unwrap_or_else(|| {
+        // the working directory's copy first (a checkout), else the one this binary was built from
+        let here = PathBuf::from(".ci/gltf-validate.mjs");
+        if here.exists() { here } else { Path::new(env!("CARGO_MANIFEST_DIR")).join(".ci/gltf-validate.mjs") }
+    });
     let modules = script.parent()?.join("node_modules/gltf-validator");
     if !script.exists() || !modules.exists() {
         return None;
