@@ -178,13 +178,7 @@ pub fn from_str(s: &str, opts: MotiveOptions) -> Result<RawTake, TextError> {
         }
         frames += 1;
     }
-    if frames == 0 {
-        problems.push(TextError::NoData);
-    } else if let Some(h) = total_frames
-        && h != frames
-    {
-        problems.push(TextError::FrameCountMismatch { header: h, got: frames });
-    }
+    problems.check_frames(frames, total_frames);
     problems.finish()?;
     Ok(RawTake {
         format: "motive_csv",

@@ -112,9 +112,7 @@ pub fn from_str(s: &str, rate_hz: f64) -> Result<RawTake, TextError> {
         }
         frames += 1;
     }
-    if frames == 0 {
-        problems.push(TextError::NoData);
-    }
+    problems.check_frames(frames, None);
     problems.finish()?;
     Ok(RawTake {
         format: "plain_csv",

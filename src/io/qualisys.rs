@@ -182,13 +182,7 @@ pub fn from_str(s: &str) -> Result<RawTake, TextError> {
         }
         frames += 1;
     }
-    if frames == 0 {
-        problems.push(TextError::NoData);
-    } else if let Some(h) = no_of_frames
-        && h != frames
-    {
-        problems.push(TextError::FrameCountMismatch { header: h, got: frames });
-    }
+    problems.check_frames(frames, no_of_frames);
     problems.finish()?;
     Ok(RawTake {
         format: "qualisys_tsv",

@@ -72,6 +72,18 @@ impl Problems {
         self.list.is_empty()
     }
 
+    /// The end-of-data checks every reader makes: at least one frame, and as many as the
+    /// header announced (when it announced any).
+    pub fn check_frames(&mut self, frames: usize, header: Option<usize>) {
+        if frames == 0 {
+            self.push(TextError::NoData);
+        } else if let Some(h) = header
+            && h != frames
+        {
+            self.push(TextError::FrameCountMismatch { header: h, got: frames });
+        }
+    }
+
     /// `Ok` when nothing was collected, the one problem, or [`TextError::Several`].
     pub fn finish(self) -> Result<(), TextError> {
         self.into_error().map_or(Ok(()), Err)

@@ -138,13 +138,7 @@ pub fn from_str(s: &str) -> Result<RawTake, TextError> {
         }
         frames += 1;
     }
-    if frames == 0 {
-        problems.push(TextError::NoData);
-    } else if let Some(h) = num_frames
-        && h != frames
-    {
-        problems.push(TextError::FrameCountMismatch { header: h, got: frames });
-    }
+    problems.check_frames(frames, num_frames);
     problems.finish()?;
     Ok(RawTake {
         format: "trc",
