@@ -146,49 +146,18 @@ pub fn from_str(s: &str, opts: MotiveOptions) -> Result<RawTake, TextError> {
         }
     }
 
-    let mut pos = Vec::new();
-    let mut present = Vec::new();
-    let mut first_frame = None;
-    let mut row = Vec::with_capacity(width + 1);
-    let mut frames = 0usize;
-    for (line, l) in lines {
-        if text::is_blank(l, ',') {
-            continue;
-        }
-        text::split_into(l, ',', &mut row);
-        if let Err(e) = text::check_row_len(&row, width, line) {
-            problems.push(e);
-            row.resize(width.max(row.len()), "");
-        }
-        if first_frame.is_none() {
-            match text::frame_number(row[0]) {
-                Some(f) => first_frame = Some(f),
-                None => problems.push(TextError::BadNumber { line, column: 1, text: row[0].to_string() }),
-            }
-        }
-        for &c in &columns {
-            text::push_triplet(
-                [row[c], row[c + 1], row[c + 2]],
-                line,
-                c + 1,
-                &mut pos,
-                &mut present,
-                &mut problems,
-            );
-        }
-        frames += 1;
-    }
-    problems.check_frames(frames, total_frames);
+    let rows = text::read_marker_rows(lines, ',', width, true, &columns, &mut problems);
+    problems.check_frames(rows.frames, total_frames);
     problems.finish()?;
     Ok(RawTake {
         format: "motive_csv",
         markers,
         rate_hz,
-        first_frame: first_frame.unwrap_or(0),
+        first_frame: rows.first_frame.unwrap_or(0),
         units,
         up: UpAxis::Y,
-        pos,
-        present,
+        pos: rows.pos,
+        present: rows.present,
         source: None,
     })
 }

@@ -86,33 +86,9 @@ pub fn from_str(s: &str, rate_hz: f64) -> Result<RawTake, TextError> {
     }
     let n = markers.len();
     let width = 3 * n;
-    let mut pos = Vec::new();
-    let mut present = Vec::new();
-    let mut row = Vec::with_capacity(width + 1);
-    let mut frames = 0usize;
-    for (line, l) in lines {
-        if text::is_blank(l, ',') {
-            continue;
-        }
-        text::split_into(l, ',', &mut row);
-        if let Err(e) = text::check_row_len(&row, width, line) {
-            problems.push(e);
-            row.resize(width.max(row.len()), "");
-        }
-        for m in 0..n {
-            let c = 3 * m;
-            text::push_triplet(
-                [row[c], row[c + 1], row[c + 2]],
-                line,
-                c + 1,
-                &mut pos,
-                &mut present,
-                &mut problems,
-            );
-        }
-        frames += 1;
-    }
-    problems.check_frames(frames, None);
+    let triplets: Vec<usize> = (0..n).map(|m| 3 * m).collect();
+    let rows = text::read_marker_rows(lines, ',', width, false, &triplets, &mut problems);
+    problems.check_frames(rows.frames, None);
     problems.finish()?;
     Ok(RawTake {
         format: "plain_csv",
@@ -121,8 +97,8 @@ pub fn from_str(s: &str, rate_hz: f64) -> Result<RawTake, TextError> {
         first_frame: 1,
         units: Units::Mm,
         up: UpAxis::Z,
-        pos,
-        present,
+        pos: rows.pos,
+        present: rows.present,
         source: None,
     })
 }

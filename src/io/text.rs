@@ -209,6 +209,60 @@ pub fn rate(text: &str) -> Option<f64> {
     text.trim().parse::<f64>().ok().filter(|r| r.is_finite() && *r > 0.0)
 }
 
+/// The frame rows of a marker table, read by [`read_marker_rows`].
+#[derive(Debug, Default)]
+pub struct MarkerRows {
+    pub pos: Vec<[f32; 3]>,
+    pub present: Vec<bool>,
+    /// The first row's frame number, when the table has a frame column and it parsed.
+    pub first_frame: Option<i64>,
+    pub frames: usize,
+}
+
+/// Reads the data rows shared by the TRC, Motive and per-column CSV readers: blank lines are
+/// skipped, each row is `width` cells (a ragged row is reported and padded as missing), column 0
+/// holds the frame number when `frame_column`, and each entry of `triplets` is the 0-based
+/// column of one marker's X cell. Bad cells go to `problems`.
+pub fn read_marker_rows<'a>(
+    lines: impl IntoIterator<Item = (usize, &'a str)>,
+    sep: char,
+    width: usize,
+    frame_column: bool,
+    triplets: &[usize],
+    problems: &mut Problems,
+) -> MarkerRows {
+    let mut out = MarkerRows::default();
+    let mut row = Vec::with_capacity(width + 1);
+    for (line, l) in lines {
+        if is_blank(l, sep) {
+            continue;
+        }
+        split_into(l, sep, &mut row);
+        if let Err(e) = check_row_len(&row, width, line) {
+            problems.push(e);
+            row.resize(width.max(row.len()), "");
+        }
+        if frame_column && out.first_frame.is_none() {
+            match frame_number(row[0]) {
+                Some(f) => out.first_frame = Some(f),
+                None => problems.push(TextError::BadNumber { line, column: 1, text: row[0].to_string() }),
+            }
+        }
+        for &c in triplets {
+            push_triplet(
+                [row[c], row[c + 1], row[c + 2]],
+                line,
+                c + 1,
+                &mut out.pos,
+                &mut out.present,
+                problems,
+            );
+        }
+        out.frames += 1;
+    }
+    out
+}
+
 /// Parses one marker's three coordinate cells into `pos`/`present`, reporting bad cells.
 /// `first_column` is the 1-based column of the X cell.
 pub fn push_triplet(

@@ -105,50 +105,19 @@ pub fn from_str(s: &str) -> Result<RawTake, TextError> {
 
     let n = markers.len();
     let width = 2 + 3 * n;
-    let mut pos = Vec::new();
-    let mut present = Vec::new();
-    let mut first_frame = None;
-    let mut row = Vec::with_capacity(width + 1);
-    let mut frames = 0usize;
-    for (line, l) in lines {
-        if text::is_blank(l, '\t') {
-            continue;
-        }
-        text::split_into(l, '\t', &mut row);
-        if let Err(e) = text::check_row_len(&row, width, line) {
-            problems.push(e);
-            row.resize(width.max(row.len()), "");
-        }
-        if first_frame.is_none() {
-            match text::frame_number(row[0]) {
-                Some(f) => first_frame = Some(f),
-                None => problems.push(TextError::BadNumber { line, column: 1, text: row[0].to_string() }),
-            }
-        }
-        for m in 0..n {
-            let c = 2 + 3 * m;
-            text::push_triplet(
-                [row[c], row[c + 1], row[c + 2]],
-                line,
-                c + 1,
-                &mut pos,
-                &mut present,
-                &mut problems,
-            );
-        }
-        frames += 1;
-    }
-    problems.check_frames(frames, num_frames);
+    let triplets: Vec<usize> = (0..n).map(|m| 2 + 3 * m).collect();
+    let rows = text::read_marker_rows(lines, '\t', width, true, &triplets, &mut problems);
+    problems.check_frames(rows.frames, num_frames);
     problems.finish()?;
     Ok(RawTake {
         format: "trc",
         markers,
         rate_hz,
-        first_frame: first_frame.unwrap_or(1),
+        first_frame: rows.first_frame.unwrap_or(1),
         units,
         up: UpAxis::Y,
-        pos,
-        present,
+        pos: rows.pos,
+        present: rows.present,
         source: None,
     })
 }
