@@ -867,24 +867,14 @@ pub fn character_glb(hand: &HandSkeleton) -> Vec<u8> {
             })
             .collect();
         let output = b.floats(&q, Type::Vec4, None);
-        samplers.push(json::animation::Sampler {
-            extensions: None,
-            extras: Default::default(),
+        push_linear_channel(
+            &mut samplers,
+            &mut channels,
             input,
-            interpolation: Valid(json::animation::Interpolation::Linear),
             output,
-        });
-        channels.push(json::animation::Channel {
-            sampler: json::Index::new(samplers.len() as u32 - 1),
-            target: json::animation::Target {
-                extensions: None,
-                extras: Default::default(),
-                node: json::Index::new(i as u32),
-                path: Valid(json::animation::Property::Rotation),
-            },
-            extensions: None,
-            extras: Default::default(),
-        });
+            i,
+            json::animation::Property::Rotation,
+        );
     }
     // a slight bob of the hips
     let hips_t: Vec<[f32; 3]> = times
@@ -895,24 +885,14 @@ pub fn character_glb(hand: &HandSkeleton) -> Vec<u8> {
         })
         .collect();
     let output = b.floats(&hips_t, Type::Vec3, None);
-    samplers.push(json::animation::Sampler {
-        extensions: None,
-        extras: Default::default(),
+    push_linear_channel(
+        &mut samplers,
+        &mut channels,
         input,
-        interpolation: Valid(json::animation::Interpolation::Linear),
         output,
-    });
-    channels.push(json::animation::Channel {
-        sampler: json::Index::new(samplers.len() as u32 - 1),
-        target: json::animation::Target {
-            extensions: None,
-            extras: Default::default(),
-            node: json::Index::new(0),
-            path: Valid(json::animation::Property::Translation),
-        },
-        extensions: None,
-        extras: Default::default(),
-    });
+        0,
+        json::animation::Property::Translation,
+    );
     b.root.push(json::Animation {
         extensions: None,
         extras: Default::default(),
@@ -944,6 +924,35 @@ pub fn character_glb(hand: &HandSkeleton) -> Vec<u8> {
         bin: Some(std::borrow::Cow::Owned(b.bin)),
     };
     glb.to_vec().expect("writing GLB to memory cannot fail")
+}
+
+/// Adds one LINEAR sampler and the channel that drives `node`'s `path` with it.
+fn push_linear_channel(
+    samplers: &mut Vec<json::animation::Sampler>,
+    channels: &mut Vec<json::animation::Channel>,
+    input: json::Index<json::Accessor>,
+    output: json::Index<json::Accessor>,
+    node: usize,
+    path: json::animation::Property,
+) {
+    samplers.push(json::animation::Sampler {
+        extensions: None,
+        extras: Default::default(),
+        input,
+        interpolation: Valid(json::animation::Interpolation::Linear),
+        output,
+    });
+    channels.push(json::animation::Channel {
+        sampler: json::Index::new(samplers.len() as u32 - 1),
+        target: json::animation::Target {
+            extensions: None,
+            extras: Default::default(),
+            node: json::Index::new(node as u32),
+            path: Valid(path),
+        },
+        extensions: None,
+        extras: Default::default(),
+    });
 }
 
 #[cfg(test)]
