@@ -204,20 +204,13 @@ impl Renderer3d {
             bind_group_layouts: &[Some(&blit_bgl)],
             immediate_size: 0,
         });
-        let depth_for_mesh = wgpu::DepthStencilState {
+        let depth_state = wgpu::DepthStencilState {
             format: DEPTH_FORMAT,
             depth_write_enabled: Some(true),
             depth_compare: Some(wgpu::CompareFunction::LessEqual),
             stencil: wgpu::StencilState::default(),
             bias: wgpu::DepthBiasState::default(),
         };
-        let depth = Some(wgpu::DepthStencilState {
-            format: DEPTH_FORMAT,
-            depth_write_enabled: Some(true),
-            depth_compare: Some(wgpu::CompareFunction::LessEqual),
-            stencil: wgpu::StencilState::default(),
-            bias: wgpu::DepthBiasState::default(),
-        });
         let ms = wgpu::MultisampleState { count: sample_count, mask: !0, alpha_to_coverage_enabled: false };
         let color_target = [Some(wgpu::ColorTargetState {
             format: COLOR_FORMAT,
@@ -233,58 +226,55 @@ impl Renderer3d {
             polygon_mode: wgpu::PolygonMode::Fill,
             conservative: false,
         };
+        // the two 3D pipelines differ only in shader, vertex layout and topology
+        let pipeline_3d = |label: &str,
+                           module: &wgpu::ShaderModule,
+                           buffer: wgpu::VertexBufferLayout<'_>,
+                           topology: wgpu::PrimitiveTopology| {
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some(label),
+                layout: Some(&layout_3d),
+                vertex: wgpu::VertexState {
+                    module,
+                    entry_point: Some("vs_main"),
+                    buffers: &[Some(buffer)],
+                    compilation_options: Default::default(),
+                },
+                primitive: primitive(topology),
+                depth_stencil: Some(depth_state.clone()),
+                multisample: ms,
+                fragment: Some(wgpu::FragmentState {
+                    module,
+                    entry_point: Some("fs_main"),
+                    targets: &color_target,
+                    compilation_options: Default::default(),
+                }),
+                multiview_mask: None,
+                cache: None,
+            })
+        };
         let sphere_attrs = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32, 2 => Float32x4];
-        let spheres = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("handover spheres"),
-            layout: Some(&layout_3d),
-            vertex: wgpu::VertexState {
-                module: &spheres_sm,
-                entry_point: Some("vs_main"),
-                buffers: &[Some(wgpu::VertexBufferLayout {
-                    array_stride: std::mem::size_of::<SphereInstance>() as u64,
-                    step_mode: wgpu::VertexStepMode::Instance,
-                    attributes: &sphere_attrs,
-                })],
-                compilation_options: Default::default(),
+        let spheres = pipeline_3d(
+            "handover spheres",
+            &spheres_sm,
+            wgpu::VertexBufferLayout {
+                array_stride: std::mem::size_of::<SphereInstance>() as u64,
+                step_mode: wgpu::VertexStepMode::Instance,
+                attributes: &sphere_attrs,
             },
-            primitive: primitive(wgpu::PrimitiveTopology::TriangleList),
-            depth_stencil: depth.clone(),
-            multisample: ms,
-            fragment: Some(wgpu::FragmentState {
-                module: &spheres_sm,
-                entry_point: Some("fs_main"),
-                targets: &color_target,
-                compilation_options: Default::default(),
-            }),
-            multiview_mask: None,
-            cache: None,
-        });
+            wgpu::PrimitiveTopology::TriangleList,
+        );
         let line_attrs = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x4];
-        let lines = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("handover lines"),
-            layout: Some(&layout_3d),
-            vertex: wgpu::VertexState {
-                module: &lines_sm,
-                entry_point: Some("vs_main"),
-                buffers: &[Some(wgpu::VertexBufferLayout {
-                    array_stride: std::mem::size_of::<LineVertex>() as u64,
-                    step_mode: wgpu::VertexStepMode::Vertex,
-                    attributes: &line_attrs,
-                })],
-                compilation_options: Default::default(),
+        let lines = pipeline_3d(
+            "handover lines",
+            &lines_sm,
+            wgpu::VertexBufferLayout {
+                array_stride: std::mem::size_of::<LineVertex>() as u64,
+                step_mode: wgpu::VertexStepMode::Vertex,
+                attributes: &line_attrs,
             },
-            primitive: primitive(wgpu::PrimitiveTopology::LineList),
-            depth_stencil: depth,
-            multisample: ms,
-            fragment: Some(wgpu::FragmentState {
-                module: &lines_sm,
-                entry_point: Some("fs_main"),
-                targets: &color_target,
-                compilation_options: Default::default(),
-            }),
-            multiview_mask: None,
-            cache: None,
-        });
+            wgpu::PrimitiveTopology::LineList,
+        );
         let blit = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
             label: Some("handover blit"),
             layout: Some(&layout_blit),
@@ -316,7 +306,8 @@ impl Renderer3d {
             min_filter: wgpu::FilterMode::Linear,
             ..Default::default()
         });
-        let skinned = Self::build_skinned(adapter, device, &globals_bgl, &ms, &color_target, depth_for_mesh);
+        let skinned =
+            Self::build_skinned(adapter, device, &globals_bgl, &ms, &color_target, depth_state.clone());
         Renderer3d {
             skinned,
             meshes: HashMap::new(),
