@@ -85,6 +85,21 @@ fn write_trc(take: &handover::take::Take, path: &Path) {
     handover::io::trc::write(take, path).unwrap();
 }
 
+/// `handover reconstruct --db DB --input INPUT --set SET --out OUT`.
+fn reconstruct_cmd(db: &Path, input: &Path, set: &str, out: &Path) -> Command {
+    let mut c = bin();
+    c.arg("reconstruct")
+        .arg("--db")
+        .arg(db)
+        .arg("--input")
+        .arg(input)
+        .arg("--set")
+        .arg(set)
+        .arg("--out")
+        .arg(out);
+    c
+}
+
 fn run_ok(cmd: &mut Command) -> serde_json::Value {
     let out = cmd.output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
@@ -150,55 +165,20 @@ fn cli_build_search_reconstruct_on_generated_takes() {
     let low = test.select_markers(&names).unwrap();
     write_trc(&low, &d.join("low.trc"));
     let out = d.join("out.trc");
-    let v = run_ok(
-        bin()
-            .args([
-                "reconstruct",
-                "--db",
-                &ps(&db),
-                "--input",
-                &ps(&d.join("low.trc")),
-                "--set",
-                &best.join(","),
-            ])
-            .args(["--out", &ps(&out), "--json"]),
-    );
+    let v = run_ok(reconstruct_cmd(&db, &d.join("low.trc"), &best.join(","), &out).arg("--json"));
     assert_eq!(v["frames"], 300);
     assert!(v["error"].is_null(), "no ground truth in a low-resolution take");
     let back = handover::io::load(&out).unwrap().1;
     assert_eq!(back.n_markers(), 23);
     assert_eq!(back.n_frames(), 300);
     // with ground truth the error is reported
-    let v = run_ok(
-        bin()
-            .args([
-                "reconstruct",
-                "--db",
-                &ps(&db),
-                "--input",
-                &ps(&d.join("test.trc")),
-                "--set",
-                &best.join(","),
-            ])
-            .args(["--out", &ps(&d.join("out2.c3d")), "--json"]),
-    );
+    let v =
+        run_ok(reconstruct_cmd(&db, &d.join("test.trc"), &best.join(","), &d.join("out2.c3d")).arg("--json"));
     let e = v["error"]["mean_mm"].as_f64().unwrap();
     assert!(e > 0.0 && e < 3.0 * r0, "{e} vs search {r0}");
 
     // bad input: one clear line each
-    let e = run_err(
-        bin()
-            .args([
-                "reconstruct",
-                "--db",
-                &ps(&db),
-                "--input",
-                &ps(&d.join("low.trc")),
-                "--set",
-                "F0J3,bogus",
-            ])
-            .args(["--out", &ps(&d.join("x.trc"))]),
-    );
+    let e = run_err(&mut reconstruct_cmd(&db, &d.join("low.trc"), "F0J3,bogus", &d.join("x.trc")));
     assert!(e.contains("bogus") && e.contains("F4J3"), "{e}");
     assert!(!d.join("x.trc").exists());
     let e =
