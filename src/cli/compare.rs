@@ -53,6 +53,9 @@ pub struct Args {
     /// Override the ridge of `lwr`.
     #[arg(long)]
     pub ridge: Option<f32>,
+    /// Override the ridge's growth with extrapolation of `lwr` (0 = fixed ridge).
+    #[arg(long)]
+    pub ridge_adapt: Option<f32>,
     /// Override the Savitzky–Golay window (odd, at 120 Hz; 1 = none) of the new methods.
     #[arg(long)]
     pub smooth: Option<usize>,
@@ -99,6 +102,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let o = &mut m.opts;
         o.k = args.k.unwrap_or(o.k);
         o.ridge = args.ridge.unwrap_or(o.ridge);
+        o.ridge_adapt = args.ridge_adapt.unwrap_or(o.ridge_adapt);
         o.smooth_width = args.smooth.unwrap_or(o.smooth_width);
         o.transition = args.transition.unwrap_or(o.transition);
         o.gap_fill_max = args.gap_fill.unwrap_or(o.gap_fill_max);

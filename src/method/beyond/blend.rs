@@ -151,6 +151,7 @@ pub fn lwr(
     points: &[[f32; 3]],
     nb: &[(usize, f32)],
     ridge: f32,
+    adapt: f32,
     sc: &mut LwrScratch,
     out: &mut [[f32; 3]],
 ) {
@@ -210,15 +211,21 @@ pub fn lwr(
         }
         tr += sc.g[a * q + a];
     }
-    let lambda = (ridge as f64 * tr / q as f64).max(1e-9 * tr / q as f64 + 1e-12);
-    for a in 0..q {
-        sc.g[a * q + a] += lambda;
-    }
     sc.z.clear();
     for (k3, p) in points.iter().enumerate() {
         for a in 0..3 {
             sc.z.push((p[a] - xm[k3 * 3 + a]) as f64);
         }
+    }
+    // extrapolation: the query's squared distance from the weighted mean over the neighbours'
+    // mean squared spread; the ridge grows with it so that a query outside the neighbourhood
+    // is pulled towards the neighbours' mean instead of following the local plane far out
+    let spread = tr / ws as f64;
+    let ext = if spread > 0.0 { sc.z.iter().map(|v| v * v).sum::<f64>() / spread } else { 0.0 };
+    let ridge = ridge as f64 * (1.0 + adapt as f64 * ext);
+    let lambda = (ridge * tr / q as f64).max(1e-9 * tr / q as f64 + 1e-12);
+    for a in 0..q {
+        sc.g[a * q + a] += lambda;
     }
     if !solve_spd(&mut sc.g, &mut sc.z, q) {
         return; // singular even with the ridge: the weighted mean stays
@@ -283,6 +290,7 @@ pub fn solve_spd(a: &mut [f64], b: &mut [f64], n: usize) -> bool {
 mod tests {
     use super::*;
     use crate::method::kmeans::SplitMix64;
+    use glam::Vec3;
 
     /// Poses of 4 markers where markers 2 and 3 are exact linear functions of markers 0 and 1.
     fn linear_reference(n: usize, seed: u64) -> (Reference, impl Fn([f32; 3], [f32; 3]) -> Vec<[f32; 3]>) {
@@ -314,7 +322,7 @@ mod tests {
         let mut scratch = Vec::new();
         let nb = reference.nearest_k(&set, &[a, b], 32, &mut scratch);
         let mut out = vec![[0.0; 3]; 4];
-        lwr(&reference, &set, &[a, b], &nb, 0.0, &mut LwrScratch::default(), &mut out);
+        lwr(&reference, &set, &[a, b], &nb, 0.0, 0.0, &mut LwrScratch::default(), &mut out);
         for (o, t) in out.iter().zip(&truth) {
             for c in 0..3 {
                 assert!((o[c] - t[c]).abs() < 1e-2, "{out:?} vs {truth:?}");
@@ -329,8 +337,41 @@ mod tests {
         assert!(err(&bl) > 100.0 * err(&out).max(1e-3), "blend {} lwr {}", err(&bl), err(&out));
         // a strong ridge shrinks towards the weighted mean: worse than no ridge
         let mut rid = vec![[0.0; 3]; 4];
-        lwr(&reference, &set, &[a, b], &nb, 100.0, &mut LwrScratch::default(), &mut rid);
+        lwr(&reference, &set, &[a, b], &nb, 100.0, 0.0, &mut LwrScratch::default(), &mut rid);
         assert!(err(&rid) > err(&out) + 1.0);
+    }
+
+    #[test]
+    fn adaptive_ridge_leaves_inside_queries_and_pulls_outside_ones_to_the_mean() {
+        let (reference, f) = linear_reference(500, 3);
+        let set = [0, 1];
+        let run = |a: [f32; 3], b: [f32; 3], adapt: f32| {
+            let mut scratch = Vec::new();
+            let nb = reference.nearest_k(&set, &[a, b], 32, &mut scratch);
+            let mut out = vec![[0.0; 3]; 4];
+            lwr(&reference, &set, &[a, b], &nb, 0.01, adapt, &mut LwrScratch::default(), &mut out);
+            let mut mean = vec![[0.0; 3]; 4];
+            let w = tricube_weights(&nb);
+            let ws: f32 = w.iter().sum();
+            for (&(i, _), wi) in nb.iter().zip(&w) {
+                for (m, p) in mean.iter_mut().zip(reference.pose(i)) {
+                    (0..3).for_each(|c| m[c] += wi / ws * p[c]);
+                }
+            }
+            let d = |x: &[[f32; 3]], y: &[[f32; 3]]| {
+                x.iter().zip(y).map(|(o, t)| Vec3::from_array(*o).distance(Vec3::from_array(*t))).sum::<f32>()
+            };
+            (d(&out, &f(a, b)), d(&out, &mean))
+        };
+        // inside the cloud of poses the adaptive ridge changes little
+        let (inside0, _) = run([12.0, -5.0, 30.0], [-20.0, 8.0, 3.0], 0.0);
+        let (inside3, _) = run([12.0, -5.0, 30.0], [-20.0, 8.0, 3.0], 3.0);
+        assert!(inside3 < inside0 + 0.5, "{inside3} vs {inside0}");
+        // far outside it (the poses span ±50) the prediction moves towards the neighbours' mean
+        let far = ([400.0, 0.0, 0.0], [0.0, -400.0, 0.0]);
+        let (_, to_mean0) = run(far.0, far.1, 0.0);
+        let (_, to_mean3) = run(far.0, far.1, 3.0);
+        assert!(to_mean3 < 0.5 * to_mean0, "{to_mean3} vs {to_mean0}");
     }
 
     #[test]

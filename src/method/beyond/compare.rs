@@ -38,8 +38,10 @@ use crate::work::Work;
 /// A method to compare, under a label.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct MethodSpec {
-    /// `nn`, `nn-cone`, `blend`, `lwr`, `coherent`, optionally `@db` / `@corpus` (source) and
-    /// `+scale` (hand-size normalisation), e.g. `lwr@db+scale`; `default` is the default.
+    /// `nn`, `nn-cone`, `blend`, `lwr`, `coherent`, optionally `@db` / `@corpus` (source),
+    /// `+scale` (hand-size normalisation) and `+keep` / `+nokeep` (captured set markers output
+    /// as captured or not; the new methods keep them, the paper's do not), e.g.
+    /// `lwr@db+scale+nokeep`; `default` is the default.
     pub label: String,
     pub opts: Options,
 }
@@ -48,10 +50,19 @@ impl MethodSpec {
     /// Parses a label (see [`MethodSpec::label`]).
     pub fn parse(label: &str) -> Result<MethodSpec, CompareError> {
         let bad = || CompareError::BadMethod { name: label.to_string() };
-        let (rest, scale) = match label.strip_suffix("+scale") {
-            Some(r) => (r, true),
-            None => (label, false),
-        };
+        let mut rest = label;
+        let (mut scale, mut keep) = (false, None);
+        loop {
+            if let Some(r) = rest.strip_suffix("+scale") {
+                (rest, scale) = (r, true);
+            } else if let Some(r) = rest.strip_suffix("+nokeep") {
+                (rest, keep) = (r, Some(false));
+            } else if let Some(r) = rest.strip_suffix("+keep") {
+                (rest, keep) = (r, Some(true));
+            } else {
+                break;
+            }
+        }
         let (name, source) = match rest.split_once('@') {
             Some((n, "db")) => (n, Some(Source::Db)),
             Some((n, "corpus")) => (n, Some(Source::Corpus)),
@@ -71,6 +82,9 @@ impl MethodSpec {
         }
         if scale {
             opts.scale_hand = true;
+        }
+        if let Some(k) = keep {
+            opts.keep_observed = k;
         }
         Ok(MethodSpec { label: label.to_string(), opts })
     }
@@ -110,7 +124,7 @@ pub enum CompareError {
     #[error(transparent)]
     Take(#[from] TakeError),
     #[error(
-        "unknown method {name:?}; methods are nn, nn-cone, blend, lwr, coherent, default, with @db/@corpus and +scale"
+        "unknown method {name:?}; methods are nn, nn-cone, blend, lwr, coherent, default, with @db/@corpus, +scale, +keep/+nokeep"
     )]
     BadMethod { name: String },
     #[error("nothing to compare: give at least one p, one m, one drop fraction and one method")]

@@ -99,6 +99,10 @@ pub struct Options {
     pub k: usize,
     /// Ridge of `lwr`, relative to the neighbours' mean input variance.
     pub ridge: f32,
+    /// Growth of the ridge with the query's distance outside its neighbours (`lwr`): the ridge
+    /// is `ridge × (1 + ridge_adapt × d²/s²)`, `d` the distance from the neighbours' weighted
+    /// mean, `s²` their weighted mean squared spread (0 = fixed ridge).
+    pub ridge_adapt: f32,
     /// `coherent`: cost per mm of mean marker motion between consecutive frames, in units of
     /// the per-marker ED.
     pub transition: f32,
@@ -109,6 +113,10 @@ pub struct Options {
     pub gap_fill_max: usize,
     /// Scale the reference hand to the capture's ([`handsize`]).
     pub scale_hand: bool,
+    /// Keep the captured set markers: where a set marker is observed, the output is the
+    /// observation; across its gaps the offset between observation and reconstruction is
+    /// carried over smoothly ([`keep_observed`]). Off for the paper's methods.
+    pub keep_observed: bool,
 }
 
 impl Default for Options {
@@ -125,16 +133,23 @@ impl Options {
             source: Source::Corpus,
             k: 64,
             ridge: 0.01,
+            ridge_adapt: 3.0,
             transition: 1.0,
             smooth_width: 9,
             smooth_degree: 2,
             gap_fill_max: 60,
             scale_hand: false,
+            keep_observed: true,
         };
         match method {
-            Method::Nn | Method::NnCone => {
-                Options { source: Source::Db, k: 1, smooth_width: 1, gap_fill_max: 0, ..base }
-            }
+            Method::Nn | Method::NnCone => Options {
+                source: Source::Db,
+                k: 1,
+                smooth_width: 1,
+                gap_fill_max: 0,
+                keep_observed: false,
+                ..base
+            },
             Method::Blend => base,
             Method::Lwr => Options { source: Source::Db, ..base },
             Method::Coherent => Options { k: 16, ..base },
@@ -207,6 +222,8 @@ pub struct Local {
     pub smooth_width: usize,
     /// Scale applied to the reference hand.
     pub scale: f32,
+    /// Set-marker samples output as captured ([`Options::keep_observed`]).
+    pub samples_kept: usize,
 }
 
 impl Local {
@@ -313,7 +330,16 @@ pub fn reconstruct_local(
                 match opts.method {
                     Method::Nn | Method::NnCone => pose.copy_from_slice(reference.pose(nb[0].0)),
                     Method::Blend => blend::blend(reference, &nb, &mut pose),
-                    Method::Lwr => blend::lwr(reference, &idx, &pts, &nb, opts.ridge, &mut lsc, &mut pose),
+                    Method::Lwr => blend::lwr(
+                        reference,
+                        &idx,
+                        &pts,
+                        &nb,
+                        opts.ridge,
+                        opts.ridge_adapt,
+                        &mut lsc,
+                        &mut pose,
+                    ),
                     Method::Coherent => {
                         // unary: per-marker ED, the path is chosen below
                         let nbm: Vec<(usize, f32)> =
@@ -401,9 +427,22 @@ pub fn reconstruct_local(
             local_mm[f * big_m + ja / 3][ja % 3] = *v;
         }
     }
+    let samples_kept = if opts.keep_observed {
+        keep_observed(
+            &mut local_mm,
+            big_m,
+            al,
+            set,
+            opts.gap_fill_max,
+            scaled_width(KEEP_FADE_120, al.rate_hz),
+        )
+    } else {
+        0
+    };
     work.report(0.9);
     Ok(Local {
         local_mm,
+        samples_kept,
         n_markers: big_m,
         flags,
         nearest,
@@ -413,6 +452,67 @@ pub fn reconstruct_local(
         smooth_width: width,
         scale: 1.0,
     })
+}
+
+/// Frames (at 120 Hz) over which the offset of a kept marker fades out into a long gap.
+pub const KEEP_FADE_120: usize = 12;
+
+/// Replaces the reconstruction of each set marker by its observation where it is observed
+/// (`set[k]` is the reference index of `al`'s marker `k`; `local_mm` is frame-major `n × big_m`).
+/// Across a gap the offset `observation − reconstruction` is interpolated linearly between the
+/// gap's edges when the gap is at most `max_gap` frames, and otherwise fades linearly to zero
+/// over `fade` frames from each edge, so the output never jumps where a marker drops out.
+/// Returns the number of samples output as observed.
+pub fn keep_observed(
+    local_mm: &mut [[f32; 3]],
+    big_m: usize,
+    al: &Aligned,
+    set: &[usize],
+    max_gap: usize,
+    fade: usize,
+) -> usize {
+    let n = al.n_frames();
+    let mut kept = 0;
+    for (k, &j) in set.iter().enumerate() {
+        let seen: Vec<(usize, Vec3)> = (0..n).filter_map(|f| al.local(f, k).map(|p| (f, p))).collect();
+        let offset = |f: usize, p: Vec3, out: &[[f32; 3]]| p - Vec3::from_array(out[f * big_m + j]);
+        let offs: Vec<Vec3> = seen.iter().map(|&(f, p)| offset(f, p, local_mm)).collect();
+        let mut add = vec![Vec3::ZERO; n];
+        for (i, &(f, _)) in seen.iter().enumerate() {
+            add[f] = offs[i];
+        }
+        // before the first and after the last observation: fade out
+        let fade_w = |d: usize| if fade == 0 { 0.0 } else { (1.0 - d as f32 / (fade + 1) as f32).max(0.0) };
+        if let (Some(&(f0, _)), Some(&(f1, _))) = (seen.first(), seen.last()) {
+            for (f, a) in add.iter_mut().enumerate().take(f0) {
+                *a = offs[0] * fade_w(f0 - f);
+            }
+            for (f, a) in add.iter_mut().enumerate().skip(f1 + 1) {
+                *a = offs[offs.len() - 1] * fade_w(f - f1);
+            }
+        }
+        for (i, w) in seen.windows(2).enumerate() {
+            let (a, b) = (w[0].0, w[1].0);
+            let gap = b - a - 1;
+            if gap == 0 {
+                continue;
+            }
+            let (oa, ob) = (offs[i], offs[i + 1]);
+            for (g, slot) in add.iter_mut().enumerate().take(b).skip(a + 1) {
+                *slot = if gap <= max_gap {
+                    oa.lerp(ob, (g - a) as f32 / (b - a) as f32)
+                } else {
+                    oa * fade_w(g - a) + ob * fade_w(b - g)
+                };
+            }
+        }
+        for (f, a) in add.iter().enumerate() {
+            let v = &mut local_mm[f * big_m + j];
+            *v = (Vec3::from_array(*v) + *a).to_array();
+        }
+        kept += seen.len();
+    }
+    kept
 }
 
 /// A 120 Hz window scaled to `rate_hz`, odd, at least 1.
@@ -745,6 +845,76 @@ mod tests {
         let e = reconstruct(&r, &db.header.layout.align, &dead, &["F0J3", "F3J3"], None, &o, Work::none())
             .unwrap_err();
         assert_eq!(e, BeyondError::NoUsableFrame);
+    }
+
+    #[test]
+    fn kept_markers_are_the_observations_and_their_offset_is_carried_across_gaps() {
+        // identity wrist frame; one set marker observed at 10 mm on x except in two gaps
+        let n = 100;
+        let names: Vec<String> = ["o", "x", "y", "s"].map(String::from).to_vec();
+        let gaps = |f: usize| (20..25).contains(&f) || (50..80).contains(&f);
+        let rows: Vec<Vec<Option<Vec3>>> = (0..n)
+            .map(|f| {
+                let s = (!gaps(f)).then_some(Vec3::new(10.0 + f as f32 * 0.1, 0.0, 0.0));
+                vec![Some(Vec3::ZERO), Some(Vec3::X * 100.0), Some(Vec3::Y * 100.0), s]
+            })
+            .collect();
+        let take = Take::from_mm(names, 120.0, rows).unwrap();
+        let al = align_take(&take, &["o", "x", "y"].map(String::from), &["s".to_string()]).unwrap();
+        // two reference markers: the set marker (index 1) reconstructed at 0, another at 5
+        let mut local = vec![[0.0f32; 3]; n * 2];
+        (0..n).for_each(|f| local[f * 2] = [5.0, 5.0, 5.0]);
+        let kept = keep_observed(&mut local, 2, &al, &[1], 10, 4);
+        assert_eq!(kept, n - 5 - 30);
+        for f in 0..n {
+            assert_eq!(local[f * 2], [5.0, 5.0, 5.0], "other markers untouched");
+            let x = local[f * 2 + 1][0];
+            if !gaps(f) {
+                assert_eq!(x, 10.0 + f as f32 * 0.1, "observed frame {f} kept");
+            }
+        }
+        // the short gap (5 ≤ 10 frames): the offset is interpolated, so the line continues
+        for f in 20..25 {
+            assert!((local[f * 2 + 1][0] - (10.0 + f as f32 * 0.1)).abs() < 1e-4, "{f}");
+        }
+        // the long gap (30 > 10): the offset fades out over 4 frames from each edge
+        let at = |f: usize| local[f * 2 + 1][0];
+        assert!((at(50) - 14.9 * 0.8).abs() < 1e-4, "{}", at(50));
+        assert!(at(51) < at(50) && at(52) < at(51));
+        assert_eq!(at(54), 0.0);
+        assert_eq!(at(65), 0.0);
+        assert!((at(79) - 18.0 * 0.8).abs() < 1e-4, "{}", at(79));
+    }
+
+    #[test]
+    fn new_methods_output_the_captured_set_markers_and_the_papers_do_not() {
+        let (_, db) = small_db(60, 1500, 1);
+        let truth = synth::hand_take(300, 4, &synth::SynthOptions { noise_mm: 1.0, ..Default::default() });
+        let mut low = truth.select_markers(&["A0", "A1", "A2", "F0J3", "F3J3"]).unwrap();
+        for f in 100..130 {
+            low.set_missing(f, 3);
+        }
+        let r = Reference::from_db(&db);
+        let set = ["F0J3", "F3J3"];
+        let gap = |o: &Options| {
+            let rec = reconstruct(&r, &db.header.layout.align, &low, &set, None, o, Work::none()).unwrap();
+            let (j, i) = (rec.take.marker_index("F0J3").unwrap(), low.marker_index("F0J3").unwrap());
+            let d: Vec<f32> = (0..300)
+                .map(|f| low.get(f, i).map_or(-1.0, |p| rec.take.get(f, j).unwrap().distance(p)))
+                .collect();
+            (d, rec.local.samples_kept)
+        };
+        let (kept, n) = gap(&Options::default());
+        assert_eq!(n, 2 * 300 - 30);
+        assert!(kept.iter().all(|&d| d < 1e-3), "observed samples are output as captured");
+        let (paper, n0) = gap(&Options::preset(Method::NnCone));
+        assert_eq!(n0, 0);
+        assert!(
+            paper.iter().filter(|&&d| d >= 0.0).any(|&d| d > 0.1),
+            "the paper substitutes a database pose"
+        );
+        let (free, _) = gap(&Options { keep_observed: false, ..Options::default() });
+        assert!(free.iter().filter(|&&d| d >= 0.0).any(|&d| d > 0.1));
     }
 
     #[test]
