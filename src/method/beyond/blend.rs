@@ -132,6 +132,22 @@ pub fn tricube_weights(nb: &[(usize, f32)]) -> Vec<f32> {
         .collect()
 }
 
+/// The ridge of [`lwr`]: `base` relative to the neighbours' mean input variance, growing as
+/// `base × (1 + adapt × d²/s²)` with the query's squared distance `d²` from the neighbours'
+/// weighted mean over their weighted mean squared spread `s²` (`adapt` = 0: fixed).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Ridge {
+    pub base: f32,
+    pub adapt: f32,
+}
+
+impl Ridge {
+    /// A ridge that does not grow.
+    pub fn fixed(base: f32) -> Ridge {
+        Ridge { base, adapt: 0.0 }
+    }
+}
+
 /// Scratch buffers of [`lwr`] (reused across frames).
 #[derive(Debug, Default, Clone)]
 pub struct LwrScratch {
@@ -141,17 +157,16 @@ pub struct LwrScratch {
 }
 
 /// Locally weighted ridge regression over the neighbours `nb`: predicts all M markers from the
-/// observed `points` of candidates `set`, into `out`. `ridge` is relative to the mean variance
-/// of the observed coordinates among the neighbours (0.01 to 0.1 works; 0 = plain least
-/// squares, still guarded by a tiny floor).
+/// observed `points` of candidates `set`, into `out`. `ridge` ([`Ridge`]) is relative to the
+/// mean variance of the observed coordinates among the neighbours (0.01 to 0.1 works; 0 =
+/// plain least squares, still guarded by a tiny floor).
 #[allow(clippy::needless_range_loop)] // small dense linear algebra reads clearer with indices
 pub fn lwr(
     reference: &Reference,
     set: &[usize],
     points: &[[f32; 3]],
     nb: &[(usize, f32)],
-    ridge: f32,
-    adapt: f32,
+    ridge: Ridge,
     sc: &mut LwrScratch,
     out: &mut [[f32; 3]],
 ) {
@@ -222,7 +237,7 @@ pub fn lwr(
     // is pulled towards the neighbours' mean instead of following the local plane far out
     let spread = tr / ws as f64;
     let ext = if spread > 0.0 { sc.z.iter().map(|v| v * v).sum::<f64>() / spread } else { 0.0 };
-    let ridge = ridge as f64 * (1.0 + adapt as f64 * ext);
+    let ridge = ridge.base as f64 * (1.0 + ridge.adapt as f64 * ext);
     let lambda = (ridge * tr / q as f64).max(1e-9 * tr / q as f64 + 1e-12);
     for a in 0..q {
         sc.g[a * q + a] += lambda;
@@ -322,7 +337,7 @@ mod tests {
         let mut scratch = Vec::new();
         let nb = reference.nearest_k(&set, &[a, b], 32, &mut scratch);
         let mut out = vec![[0.0; 3]; 4];
-        lwr(&reference, &set, &[a, b], &nb, 0.0, 0.0, &mut LwrScratch::default(), &mut out);
+        lwr(&reference, &set, &[a, b], &nb, Ridge::fixed(0.0), &mut LwrScratch::default(), &mut out);
         for (o, t) in out.iter().zip(&truth) {
             for c in 0..3 {
                 assert!((o[c] - t[c]).abs() < 1e-2, "{out:?} vs {truth:?}");
@@ -337,7 +352,7 @@ mod tests {
         assert!(err(&bl) > 100.0 * err(&out).max(1e-3), "blend {} lwr {}", err(&bl), err(&out));
         // a strong ridge shrinks towards the weighted mean: worse than no ridge
         let mut rid = vec![[0.0; 3]; 4];
-        lwr(&reference, &set, &[a, b], &nb, 100.0, 0.0, &mut LwrScratch::default(), &mut rid);
+        lwr(&reference, &set, &[a, b], &nb, Ridge::fixed(100.0), &mut LwrScratch::default(), &mut rid);
         assert!(err(&rid) > err(&out) + 1.0);
     }
 
@@ -349,7 +364,15 @@ mod tests {
             let mut scratch = Vec::new();
             let nb = reference.nearest_k(&set, &[a, b], 32, &mut scratch);
             let mut out = vec![[0.0; 3]; 4];
-            lwr(&reference, &set, &[a, b], &nb, 0.01, adapt, &mut LwrScratch::default(), &mut out);
+            lwr(
+                &reference,
+                &set,
+                &[a, b],
+                &nb,
+                Ridge { base: 0.01, adapt },
+                &mut LwrScratch::default(),
+                &mut out,
+            );
             let mut mean = vec![[0.0; 3]; 4];
             let w = tricube_weights(&nb);
             let ws: f32 = w.iter().sum();

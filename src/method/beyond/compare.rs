@@ -158,6 +158,9 @@ pub struct Row {
     pub frames: usize,
     pub mean_mm: f64,
     pub std_mm: f64,
+    /// Mean error over the candidates outside the set only (the markers the method must
+    /// invent; the set's own are output as captured by the methods that keep them).
+    pub mean_unobserved_mm: f64,
     /// mm/frame².
     pub jitter: f64,
     pub frames_partial: usize,
@@ -353,20 +356,27 @@ pub fn compare(
                         Work::new(work.cancel, &|_| {}),
                     )?;
                     let secs = t0.elapsed().as_secs_f64();
-                    let (mut s, mut s2, mut c) = (0.0f64, 0.0f64, 0usize);
+                    let (mut s, mut s2, mut c, mut su) = (0.0f64, 0.0f64, 0usize, 0.0f64);
                     for f in (0..truth.n_frames()).filter(|&f| truth_ok[f]) {
-                        let e: f32 = loc
+                        let d: Vec<f32> = loc
                             .frame(f)
                             .iter()
                             .zip(truth.frame(f).0)
                             .map(|(a, b)| glam::Vec3::from_array(*a).distance(glam::Vec3::from_array(*b)))
-                            .sum::<f32>()
-                            / big_m as f32;
+                            .collect();
+                        let e = d.iter().sum::<f32>() / big_m as f32;
                         s += e as f64;
                         s2 += (e as f64).powi(2);
+                        su += d
+                            .iter()
+                            .enumerate()
+                            .filter(|(j, _)| !best.markers.contains(j))
+                            .map(|(_, v)| *v as f64)
+                            .sum::<f64>();
                         c += 1;
                     }
                     let mean = s / c as f64;
+                    let unobserved = big_m - best.markers.len();
                     rows.push(Row {
                         p,
                         m,
@@ -377,6 +387,7 @@ pub fn compare(
                         frames: c,
                         mean_mm: mean,
                         std_mm: (s2 / c as f64 - mean * mean).max(0.0).sqrt(),
+                        mean_unobserved_mm: if unobserved == 0 { 0.0 } else { su / (c * unobserved) as f64 },
                         jitter: jitter(&loc.local_mm, big_m, |t| truth_ok[t]).unwrap_or(0.0),
                         frames_partial: loc.frames_partial,
                         frames_filled: loc.frames_filled,

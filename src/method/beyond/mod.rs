@@ -13,7 +13,17 @@
 //!
 //! The neighbours come from a [`Source`]: the p-pose database or every complete frame of the
 //! aligned corpus ([`blend::Reference`]). The default ([`Options::default`]) is `lwr` over the
-//! p-pose database with k = 64, ridge 0.01 and a 9-sample (at 120 Hz) Savitzky–Golay (see the README's "Beyond the paper" section for the measurements behind that choice).
+//! p-pose database with k = 64, a ridge of 0.01 that grows with the query's distance outside
+//! its neighbours ([`Options::ridge_adapt`] = 3), a 9-sample (at 120 Hz) Savitzky–Golay, and
+//! the captured set markers kept ([`keep_observed`]); see the README's "Beyond the paper"
+//! section for the measurements behind that choice.
+//!
+//! # Captured markers are kept
+//!
+//! The paper replaces the whole hand, the captured markers included, by a database pose. The
+//! new methods output each set marker as captured wherever it was seen, and carry the offset
+//! between capture and reconstruction smoothly across its gaps ([`keep_observed`]), so the
+//! result never contradicts the capture and never jumps where a marker drops out.
 //!
 //! # Missing markers
 //!
@@ -335,8 +345,7 @@ pub fn reconstruct_local(
                         &idx,
                         &pts,
                         &nb,
-                        opts.ridge,
-                        opts.ridge_adapt,
+                        blend::Ridge { base: opts.ridge, adapt: opts.ridge_adapt },
                         &mut lsc,
                         &mut pose,
                     ),
