@@ -142,6 +142,40 @@ fn guitar_lwr_beats_the_paper_and_its_full_bound_with_six_markers() {
     assert!(def_j <= 1.5 * truth_j, "default jitter {def_j} vs truth {truth_j}");
 }
 
+/// The 3-marker guitar set `handover compare` chooses on held-out Arpeggio frames (p = 500 and 1000).
+const GUITAR_SET3: [&str; 3] = ["L-B3", "L-C1", "L-E1"];
+
+#[test]
+fn guitar_default_beats_the_paper_with_three_markers_by_keeping_them() {
+    let g = "markers/guitar_nokov/";
+    let Some((corpus, test)) =
+        load(&[&format!("{g}Arpeggio.csv")], &format!("{g}BendDual.csv"), 100_000, 100_000)
+    else {
+        return;
+    };
+    let b = Bench::new(&corpus, test, Side::Left, 500);
+    let (cone, _) = b.run(&GUITAR_SET3, &Options::preset(Method::NnCone), 0.0);
+    let (def, def_j) = b.run(&GUITAR_SET3, &Options::default(), 0.0);
+    let (def30, _) = b.run(&GUITAR_SET3, &Options::default(), 0.3);
+    let fixed = Options { ridge_adapt: 0.0, ..Options::default() };
+    let (fixed_e, _) = b.run(&GUITAR_SET3, &fixed, 0.0);
+    let free = Options { keep_observed: false, ..Options::default() };
+    let (free_e, _) = b.run(&GUITAR_SET3, &free, 0.0);
+    let truth_j = b.truth_jitter();
+    eprintln!(
+        "guitar m=3: nn-cone {cone:.2} mm, default {def:.2} ({def_j:.3}), 30% dropped {def30:.2}, \
+         fixed ridge {fixed_e:.2}, not kept {free_e:.2}; truth jitter {truth_j:.3}"
+    );
+    assert!(def < 0.85 * cone, "default {def} vs nn-cone {cone}");
+    assert!(def_j <= 1.5 * truth_j, "default jitter {def_j} vs truth {truth_j}");
+    assert!(def30 <= 1.2 * def, "{def30} vs {def}");
+    // the growing ridge is what keeps the regression from extrapolating off this take: with a
+    // fixed ridge the default would lose to the paper even with the markers kept
+    assert!(fixed_e > 0.9 * cone, "fixed ridge {fixed_e} vs nn-cone {cone}");
+    // and the gain over the paper is the kept markers: without them it is on a par
+    assert!(free_e > 0.95 * cone, "not kept {free_e} vs nn-cone {cone}");
+}
+
 #[test]
 fn compare_command_prints_the_table_as_json() {
     let Some(test) = shared_data(MANIP_TEST) else { return };
