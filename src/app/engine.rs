@@ -481,13 +481,40 @@ mod tests {
     }
 
     #[test]
+    fn every_skin_of_a_character_is_drawn() {
+        use crate::rig::synth::{SynthOptions, synth_glb};
+        let model = |o: &SynthOptions| {
+            let c = CharacterFile { name: "x.glb".into(), path: None, bytes: Arc::new(synth_glb(o)) };
+            character_model(&c).unwrap()
+        };
+        let one = model(&SynthOptions::default());
+        let two = model(&SynthOptions { split_skin: true, ..Default::default() });
+        assert_eq!(two.mesh.indices.len(), 2 * one.mesh.indices.len());
+        assert_eq!(two.joints.len(), 2 * one.joints.len());
+        assert_eq!(two.mesh.n_joints, two.joints.len());
+        assert_eq!(two.inverse_bind.len(), two.joints.len());
+        // each vertex of the second skin's mesh is bound to the same node, with that node's
+        // inverse bind matrix, as its copy in the first skin's mesh
+        let rest_world = two.world(None, 0);
+        let n = one.mesh.vertices.len();
+        for i in 0..n {
+            let (a, b) =
+                (two.mesh.vertices[i].joints[0] as usize, two.mesh.vertices[n + i].joints[0] as usize);
+            assert_ne!(a, b);
+            assert_eq!(two.joints[a], two.joints[b]);
+            let m = rest_world[two.joints[b]] * two.inverse_bind[b];
+            assert!(m.abs_diff_eq(glam::Mat4::IDENTITY, 1e-4), "{m}");
+        }
+    }
+
+    #[test]
     fn opening_a_missing_character_is_an_error_naming_the_file() {
         let e = open_file(Path::new("/nonexistent/hand.glb")).unwrap_err().to_string();
         assert!(e.contains("/nonexistent/hand.glb"), "{e}");
     }
 }
 
-/// The character as the character view draws it: the first skin's meshes as one skinned mesh,
+/// The character as the character view draws it: every skin's meshes as one skinned mesh,
 /// the node hierarchy with its rest pose, and the hand bone to look at.
 #[derive(Debug, Clone)]
 pub struct CharacterModel {
@@ -515,36 +542,53 @@ pub fn character_model(c: &CharacterFile) -> Result<CharacterModel, EngineError>
     let source = c.path.clone().unwrap_or_else(|| PathBuf::from(&c.name));
     let base = source.parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."));
     let ch = crate::rig::Character::from_slice(&c.bytes, &base, &source).map_err(failed)?;
-    let skin_index = ch
-        .nodes
-        .iter()
-        .find_map(|n| n.skin)
-        .ok_or_else(|| EngineError::Failed(format!("{} has no skinned mesh", c.name)))?;
-    let skin = &ch.skins[skin_index];
-    let mut mesh = SkinnedMesh { n_joints: skin.joints.len(), ..Default::default() };
-    for n in ch.nodes.iter().filter(|n| n.skin == Some(skin_index)) {
-        let Some(mi) = n.mesh else { continue };
-        for p in &ch.meshes[mi].primitives {
-            if p.joints.len() != p.positions.len() || p.weights.len() != p.positions.len() {
-                continue;
-            }
-            let base = mesh.vertices.len() as u32;
-            for (i, pos) in p.positions.iter().enumerate() {
-                let j = p.joints[i];
-                mesh.vertices.push(SkinVertex {
-                    pos: *pos,
-                    normal: p.normals.get(i).copied().unwrap_or([0.0, 1.0, 0.0]),
-                    joints: [j[0] as u32, j[1] as u32, j[2] as u32, j[3] as u32],
-                    weights: p.weights[i],
-                });
-            }
-            if p.indices.is_empty() {
-                mesh.indices.extend(base..base + p.positions.len() as u32);
-            } else {
-                mesh.indices.extend(p.indices.iter().map(|i| base + i));
+    // every skin used by a node, in node order; their joint lists are concatenated so that all
+    // skinned meshes draw as one mesh with one joint-matrix buffer
+    let mut skins: Vec<usize> = Vec::new();
+    for n in &ch.nodes {
+        if let Some(s) = n.skin
+            && !skins.contains(&s)
+        {
+            skins.push(s);
+        }
+    }
+    if skins.is_empty() {
+        return Err(EngineError::Failed(format!("{} has no skinned mesh", c.name)));
+    }
+    let (mut joints, mut inverse_bind) = (Vec::new(), Vec::new());
+    let mut mesh = SkinnedMesh::default();
+    for &si in &skins {
+        let skin = &ch.skins[si];
+        let joint_base = joints.len() as u32;
+        joints.extend(skin.joints.iter().copied());
+        // a missing inverse bind matrix is the identity (glTF's default)
+        inverse_bind
+            .extend((0..skin.joints.len()).map(|k| skin.inverse_bind.get(k).copied().unwrap_or_default()));
+        for n in ch.nodes.iter().filter(|n| n.skin == Some(si)) {
+            let Some(mi) = n.mesh else { continue };
+            for p in &ch.meshes[mi].primitives {
+                if p.joints.len() != p.positions.len() || p.weights.len() != p.positions.len() {
+                    continue;
+                }
+                let base = mesh.vertices.len() as u32;
+                for (i, pos) in p.positions.iter().enumerate() {
+                    let j = p.joints[i].map(|x| joint_base + x as u32);
+                    mesh.vertices.push(SkinVertex {
+                        pos: *pos,
+                        normal: p.normals.get(i).copied().unwrap_or([0.0, 1.0, 0.0]),
+                        joints: j,
+                        weights: p.weights[i],
+                    });
+                }
+                if p.indices.is_empty() {
+                    mesh.indices.extend(base..base + p.positions.len() as u32);
+                } else {
+                    mesh.indices.extend(p.indices.iter().map(|i| base + i));
+                }
             }
         }
     }
+    mesh.n_joints = joints.len();
     if mesh.indices.is_empty() {
         return Err(EngineError::Failed(format!("{} has no skinned triangles", c.name)));
     }
@@ -552,8 +596,8 @@ pub fn character_model(c: &CharacterFile) -> Result<CharacterModel, EngineError>
         mesh: Arc::new(mesh),
         parents: ch.nodes.iter().map(|n| n.parent).collect(),
         rest: ch.nodes.iter().map(|n| n.rest).collect(),
-        joints: skin.joints.clone(),
-        inverse_bind: skin.inverse_bind.clone(),
+        joints,
+        inverse_bind,
         hands: ch.hands.iter().map(|h| (h.side, h.hand)).collect(),
     })
 }

@@ -29,6 +29,9 @@ pub struct SynthOptions {
     pub tips: bool,
     /// Two skeletons with the same bone names, each with its own skin.
     pub two_skeletons: bool,
+    /// A second skin over the same skeleton (its joints in reverse order) with its own mesh, as
+    /// characters whose body parts are separate skinned meshes have.
+    pub split_skin: bool,
     /// Leave the fingers out (hands only).
     pub no_fingers: bool,
     pub extensions_required: Vec<String>,
@@ -43,6 +46,7 @@ impl Default for SynthOptions {
             prefix: "mixamorig:".into(),
             tips: true,
             two_skeletons: false,
+            split_skin: false,
             no_fingers: false,
             extensions_required: Vec::new(),
             animations: Vec::new(),
@@ -229,9 +233,14 @@ pub fn synth_glb(o: &SynthOptions) -> Vec<u8> {
     };
     let f32s = |v: &[f32]| -> Vec<u8> { v.iter().flat_map(|x| x.to_le_bytes()).collect() };
 
+    let mut skin_list = skeletons.clone();
+    if o.split_skin {
+        let (joints, hands) = skeletons[0].clone();
+        skin_list.push((joints.into_iter().rev().collect(), hands));
+    }
     let mut skins = Vec::new();
     let mut meshes = Vec::new();
-    for (si, (joints, hands)) in skeletons.iter().enumerate() {
+    for (si, (joints, hands)) in skin_list.iter().enumerate() {
         let ibm: Vec<f32> = joints.iter().flat_map(|&j| b.rest[j].inverse().to_cols_array()).collect();
         let ibm_acc = push(
             &mut bin,
@@ -276,7 +285,7 @@ pub fn synth_glb(o: &SynthOptions) -> Vec<u8> {
     }
     let mut nodes = b.nodes.clone();
     let mut scene_nodes = vec![json!(root)];
-    for (si, _) in skeletons.iter().enumerate() {
+    for (si, _) in skin_list.iter().enumerate() {
         nodes.push(json!({"name": format!("body{si}"), "mesh": si, "skin": si}));
         scene_nodes.push(json!(nodes.len() - 1));
     }
