@@ -124,14 +124,15 @@ fn manipnet_default_beats_the_paper_is_smooth_and_survives_occlusion() {
     assert!(cone30 / cone > def30 / def, "nn-cone {cone30}/{cone} vs default {def30}/{def}");
 }
 
+/// The guitar takes whole: Arpeggio as the corpus, BendDual as the test.
+fn guitar() -> Option<(Vec<Take>, Take)> {
+    let g = "markers/guitar_nokov/";
+    load(&[&format!("{g}Arpeggio.csv")], &format!("{g}BendDual.csv"), 100_000, 100_000)
+}
+
 #[test]
 fn guitar_lwr_beats_the_paper_and_its_full_bound_with_six_markers() {
-    let g = "markers/guitar_nokov/";
-    let Some((corpus, test)) =
-        load(&[&format!("{g}Arpeggio.csv")], &format!("{g}BendDual.csv"), 100_000, 100_000)
-    else {
-        return;
-    };
+    let Some((corpus, test)) = guitar() else { return };
     let b = Bench::new(&corpus, test, Side::Left, 300);
     let set = ["L-A2", "L-B2", "L-C2", "L-D1", "L-E2", "L-Wan-2"];
     let (cone, _) = b.run(&set, &Options::preset(Method::NnCone), 0.0);
@@ -147,12 +148,7 @@ const GUITAR_SET3: [&str; 3] = ["L-B3", "L-C1", "L-E1"];
 
 #[test]
 fn guitar_default_beats_the_paper_with_three_markers_by_keeping_them() {
-    let g = "markers/guitar_nokov/";
-    let Some((corpus, test)) =
-        load(&[&format!("{g}Arpeggio.csv")], &format!("{g}BendDual.csv"), 100_000, 100_000)
-    else {
-        return;
-    };
+    let Some((corpus, test)) = guitar() else { return };
     let b = Bench::new(&corpus, test, Side::Left, 500);
     let (cone, _) = b.run(&GUITAR_SET3, &Options::preset(Method::NnCone), 0.0);
     let (def, def_j) = b.run(&GUITAR_SET3, &Options::default(), 0.0);
