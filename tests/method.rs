@@ -168,9 +168,18 @@ fn cli_build_search_reconstruct_on_generated_takes() {
     let v = run_ok(reconstruct_cmd(&db, &d.join("low.trc"), &best.join(","), &out).arg("--json"));
     assert_eq!(v["frames"], 300);
     assert!(v["error"].is_null(), "no ground truth in a low-resolution take");
+    // the default method outputs every captured sample of the set as captured
+    assert_eq!(v["method"], "lwr");
+    assert_eq!(v["samples_kept"].as_u64(), Some((300 * best.len()) as u64));
     let back = handover::io::load(&out).unwrap().1;
     assert_eq!(back.n_markers(), 23);
     assert_eq!(back.n_frames(), 300);
+    for name in &best {
+        let (i, j) = (low.marker_index(name).unwrap(), back.marker_index(name).unwrap());
+        let worst =
+            (0..300).map(|f| low.get(f, i).unwrap().distance(back.get(f, j).unwrap())).fold(0.0, f32::max);
+        assert!(worst < 0.01, "{name} differs from the capture by {worst} mm");
+    }
     // with ground truth the error is reported
     let v =
         run_ok(reconstruct_cmd(&db, &d.join("test.trc"), &best.join(","), &d.join("out2.c3d")).arg("--json"));

@@ -78,6 +78,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "frames_partial_set": r.frames_partial_set,
             "frames_pose_carried": r.frames_pose_carried,
             "frames_wrist_carried": r.frames_wrist_carried.len(),
+            "samples_kept": r.samples_kept,
             "seconds": secs,
             "error": r.error.as_ref().map(|e| json!({
                 "frames": e.frames,

@@ -113,6 +113,9 @@ pub struct Reconstruction {
     pub frames_partial_set: usize,
     pub frames_pose_carried: usize,
     pub frames_wrist_carried: Vec<usize>,
+    /// Set-marker samples output as captured (0 for the paper's method, which substitutes
+    /// whole database poses; see `beyond::keep_observed`).
+    pub samples_kept: usize,
     /// Present when the input holds every candidate marker.
     pub error: Option<ErrorReport>,
 }
@@ -320,6 +323,7 @@ pub fn reconstruct<S: AsRef<str>>(
         frames_partial_set: partial,
         frames_pose_carried: pose_carried,
         frames_wrist_carried: wrist_carried,
+        samples_kept: 0,
         error,
     })
 }

@@ -644,6 +644,7 @@ pub fn reconstruct_with_db<S: AsRef<str>>(
         frames_partial_set: r.local.frames_partial,
         frames_pose_carried: r.local.frames_filled,
         frames_wrist_carried: r.frames_wrist_carried,
+        samples_kept: r.local.samples_kept,
         error,
         take: r.take,
     })
