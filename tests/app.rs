@@ -377,6 +377,34 @@ fn demo_build_search_select_pick_scrub_export() {
     assert_eq!(h.state().session.selected_row, Some(1));
     assert_eq!(h.state().session.recon.as_ref().unwrap().set, second.markers);
 
+    // the default keeps the captured set markers; the switch turns that off and reconstructs
+    let set_gap = |s: &handover::app::session::Session| {
+        let (rec, truth) = (s.recon.as_ref().unwrap(), s.truth().unwrap());
+        let mut worst = 0.0f32;
+        for n in &rec.set {
+            let (i, j) = (truth.marker_index(n).unwrap(), rec.synth.marker_index(n).unwrap());
+            for f in 0..truth.n_frames() {
+                worst = worst.max(truth.get(f, i).unwrap().distance(rec.synth.get(f, j).unwrap()));
+            }
+        }
+        worst
+    };
+    assert!(h.state().session.ui.keep_captured);
+    let kept = set_gap(&h.state().session);
+    assert!(kept < 1e-3, "kept markers differ from the capture by {kept} mm");
+    h.get_by_label("keep captured markers").click_accesskit();
+    h.run_steps(2);
+    h.state_mut().wait_for_jobs();
+    h.run_steps(2);
+    assert!(!h.state().session.ui.keep_captured);
+    assert_eq!(h.state().session.recon.as_ref().unwrap().set, second.markers);
+    let free = set_gap(&h.state().session);
+    assert!(free > 0.1, "without keeping, the set markers are the regression's ({free} mm off)");
+    h.get_by_label("keep captured markers").click_accesskit();
+    h.run_steps(2);
+    h.state_mut().wait_for_jobs();
+    h.run_steps(2);
+
     // sorting by spread (descending) reorders the table
     h.state_mut().session.ui.sort = handover::app::state::SortKey::Spread;
     h.state_mut().session.ui.sort_descending = true;

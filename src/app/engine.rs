@@ -329,16 +329,20 @@ pub struct Reconstruction {
     pub sigma_mm: f64,
 }
 
-/// Reconstructs the test take from `set` and evaluates it against the full markers.
+/// Reconstructs the test take from `set` and evaluates it against the full markers; with
+/// `keep_captured` the new methods output the set markers as captured.
 pub fn reconstruct(
     db: &PoseDatabase,
     test: &Take,
     set: &[String],
     method: crate::method::beyond::Method,
+    keep_captured: bool,
     work: Work<'_>,
 ) -> Result<Reconstruction, EngineError> {
     use crate::method::beyond;
-    let opts = beyond::Options::preset(method);
+    let mut opts = beyond::Options::preset(method);
+    // the paper's method stays the paper's
+    opts.keep_observed = keep_captured && !method.is_paper();
     let out = beyond::reconstruct_with_db(&db.db, test, set, &opts, work).map_err(failed)?;
     let (per_frame_mm, per_marker_mm, mean_mm, sigma_mm) = match out.error {
         Some(e) => (

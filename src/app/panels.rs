@@ -24,6 +24,9 @@ pub mod tips {
         a cone filter); lwr (default) fits a local linear model on the 64 nearest poses and smooths with \
         Savitzky–Golay; blend weights nearby corpus frames; coherent picks poses along a Viterbi path; \
         nn is the nearest pose unfiltered.";
+    pub const KEEP: &str = "Output the set markers exactly as captured wherever they were seen (the \
+        offset to the reconstruction is carried smoothly across their gaps). The paper's nn and nn-cone \
+        always replace the whole hand by a database pose.";
     pub const INERTIA: &str = "k-means inertia: the sum over corpus frames of the squared distance to \
         their cluster's centre (mm²); lower means the p poses cover the corpus more closely.";
     pub const MISSING: &str = "Missing: the share of frames in which the marker was not captured.";
@@ -302,7 +305,11 @@ fn method_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
         })
         .response
         .on_hover_text(tips::METHOD);
-    if s.ui.method != before
+    let keep_before = s.ui.keep_captured;
+    ui.add_enabled_ui(!s.ui.method.is_paper(), |ui| {
+        ui.checkbox(&mut s.ui.keep_captured, "keep captured markers").on_hover_text(tips::KEEP);
+    });
+    if (s.ui.method != before || s.ui.keep_captured != keep_before)
         && let Some(i) = s.selected_row
     {
         cmds.push(Command::SelectRow(i));

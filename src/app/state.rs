@@ -65,6 +65,9 @@ pub struct UiState {
     pub auto_build_demo: bool,
     /// Reconstruction method (`nn-cone` is the paper's; the default is the product's).
     pub method: crate::method::beyond::Method,
+    /// Output the captured set markers as captured (the new methods only; the paper's method
+    /// always substitutes whole database poses).
+    pub keep_captured: bool,
 }
 
 impl Default for UiState {
@@ -91,6 +94,7 @@ impl Default for UiState {
             sort_descending: false,
             auto_build_demo: true,
             method: crate::method::beyond::Options::default().method,
+            keep_captured: crate::method::beyond::Options::default().keep_observed,
         }
     }
 }
