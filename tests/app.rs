@@ -145,6 +145,10 @@ fn blue_pixels(img: &Rgba, rect: egui::Rect) -> usize {
 fn renderer_is_installed_on_the_software_adapter() {
     let h = harness(800.0, 500.0);
     assert!(h.state().renderer_ok, "the wgpu 3D pipelines were not built");
+    assert!(
+        h.state().meshes_ok,
+        "the adapter cannot draw the skinned character: install mesa-vulkan-drivers (lavapipe)"
+    );
 }
 
 #[test]
@@ -531,6 +535,10 @@ fn snapshot_of_the_demo_after_a_search() {
     assert!(s.character.is_some(), "{:?}", s.messages);
     let anim = s.fingers.as_ref().expect("the fingers were fitted");
     assert_eq!(anim.bones.len(), 15);
+    assert!(
+        h.state().meshes_ok,
+        "the adapter cannot draw the skinned character: install mesa-vulkan-drivers"
+    );
     let ch = view_rect(&h, handover::app::viewport::CHARACTER_VIEW);
     let mut skin = 0;
     for y in ch.min.y as u32..(ch.max.y as u32).min(img.height) {

@@ -97,6 +97,8 @@ pub struct App {
     pub commands: Commands,
     /// Whether the 3D renderer is installed (a wgpu backend with our pipelines).
     pub renderer_ok: bool,
+    /// Whether it draws the skinned character (storage buffers in vertex shaders).
+    pub meshes_ok: bool,
     pub persistence: bool,
     pub show_frame_time: bool,
     pub frame_stats: FrameStats,
@@ -118,7 +120,9 @@ impl App {
         } else {
             UiState::default()
         };
-        let renderer_ok = cc.wgpu_render_state.as_ref().is_some_and(crate::render::Renderer3d::install);
+        let support =
+            cc.wgpu_render_state.as_ref().map(crate::render::Renderer3d::install).unwrap_or_default();
+        let (renderer_ok, meshes_ok) = (support.views, support.meshes);
         let ctx = cc.egui_ctx.clone();
         // progress reports wake the UI at most about 20 times a second
         let repaint: session::Repaint =
@@ -135,6 +139,7 @@ impl App {
             session,
             commands,
             renderer_ok,
+            meshes_ok,
             persistence: opts.persistence,
             show_frame_time: opts.show_frame_time,
             frame_stats: FrameStats::default(),
@@ -253,7 +258,7 @@ impl eframe::App for App {
             },
         );
         egui::CentralPanel::default().show(ui, |ui| {
-            viewport::compare_ui(ui, &mut self.session, &mut self.commands, self.renderer_ok);
+            viewport::compare_ui(ui, &mut self.session, &mut self.commands, self.renderer_ok, self.meshes_ok);
         });
 
         self.apply_commands();

@@ -73,7 +73,13 @@ fn grid_height(truth: &Take) -> f32 {
 }
 
 /// The compare area: two views (or one overlaid), sharing the camera.
-pub fn compare_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands, renderer_ok: bool) {
+pub fn compare_ui(
+    ui: &mut egui::Ui,
+    s: &mut Session,
+    cmds: &mut Commands,
+    renderer_ok: bool,
+    meshes_ok: bool,
+) {
     s.view_rects.clear();
     let Some(truth) = s.truth() else {
         ui.centered_and_justified(|ui| {
@@ -94,7 +100,7 @@ pub fn compare_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands, rende
         let full = avail;
         avail.max.y = full.min.y + full.height() * 0.6;
         let char_rect = egui::Rect::from_min_max(egui::pos2(full.min.x, avail.max.y + 4.0), full.max);
-        character_ui(ui, s, f, char_rect, renderer_ok);
+        character_ui(ui, s, f, char_rect, renderer_ok && meshes_ok);
         ui.allocate_rect(full, egui::Sense::hover());
     }
     let (rects, overlay) = if s.ui.overlay {
@@ -252,6 +258,11 @@ fn character_ui(ui: &mut egui::Ui, s: &mut Session, f: usize, rect: egui::Rect, 
         painter.add(ViewCallback::paint_callback(rect, frame));
     }
     let label = match (&anim, s.fit_job.running()) {
+        _ if !renderer_ok => {
+            "character: this graphics adapter cannot draw the skinned mesh (no storage buffers in \
+             vertex shaders); the finger fit and the export still work"
+                .into()
+        }
         (Some(a), _) => {
             format!("character: fingers fitted to {} (residual {:.1} mm)", a.set.join(", "), a.residual_mm)
         }

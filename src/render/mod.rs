@@ -106,6 +106,14 @@ pub struct Renderer3d {
 }
 
 /// Something went wrong building the renderer.
+/// What the installed renderer draws: the marker views, and the skinned character (which
+/// needs storage buffers in vertex shaders; GL-only adapters lack them).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct RenderSupport {
+    pub views: bool,
+    pub meshes: bool,
+}
+
 #[derive(Debug, thiserror::Error)]
 pub enum RenderError {
     #[error("wgpu rejected the 3D pipelines: {0}")]
@@ -413,17 +421,25 @@ impl Renderer3d {
         self.skinned.is_some()
     }
 
-    /// Builds the renderer and stores it in egui-wgpu's callback resources; `false` (logged)
-    /// when the adapter refuses it: the views then show a message instead of drawing.
-    pub fn install(rs: &egui_wgpu::RenderState) -> bool {
+    /// Builds the renderer and stores it in egui-wgpu's callback resources, and says what it
+    /// can draw; nothing (logged) when the adapter refuses it: the views then show a message
+    /// instead of drawing.
+    pub fn install(rs: &egui_wgpu::RenderState) -> RenderSupport {
         match Renderer3d::new(&rs.adapter, &rs.device, rs.target_format) {
             Ok(r) => {
+                let meshes = r.draws_meshes();
+                if !meshes {
+                    eprintln!(
+                        "character view disabled: the adapter ({}) has no storage buffers in vertex shaders",
+                        rs.adapter.get_info().name
+                    );
+                }
                 rs.renderer.write().callback_resources.insert(r);
-                true
+                RenderSupport { views: true, meshes }
             }
             Err(e) => {
                 eprintln!("3D views disabled: {e}");
-                false
+                RenderSupport::default()
             }
         }
     }
