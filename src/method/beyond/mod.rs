@@ -186,6 +186,8 @@ pub enum BeyondError {
     ZeroK,
     #[error("smoothing window must be odd, got {width}")]
     BadWidth { width: usize },
+    #[error("{name} must be a finite number ≥ 0, got {value}")]
+    BadParameter { name: &'static str, value: f32 },
     #[error("cancelled")]
     Cancelled,
     #[error("{0}")]
@@ -294,6 +296,13 @@ pub fn reconstruct_local(
     }
     if opts.smooth_width.is_multiple_of(2) {
         return Err(BeyondError::BadWidth { width: opts.smooth_width });
+    }
+    for (name, value) in
+        [("ridge", opts.ridge), ("ridge growth", opts.ridge_adapt), ("transition cost", opts.transition)]
+    {
+        if !(value.is_finite() && value >= 0.0) {
+            return Err(BeyondError::BadParameter { name, value });
+        }
     }
     let n = al.n_frames();
     let big_m = reference.n_markers();
@@ -971,6 +980,15 @@ mod tests {
             reconstruct(&r, &a, &take, &["F0J3"], None, &bad, Work::none()).unwrap_err(),
             BeyondError::BadWidth { width: 4 }
         );
+        for bad in [
+            Options { ridge: -1.0, ..o },
+            Options { ridge_adapt: f32::NAN, ..o },
+            Options { transition: f32::INFINITY, ..o },
+        ] {
+            let e = reconstruct(&r, &a, &take, &["F0J3"], None, &bad, Work::none()).unwrap_err();
+            assert!(matches!(e, BeyondError::BadParameter { .. }), "{e}");
+            assert!(e.to_string().contains("must be a finite number"), "{e}");
+        }
         let zk = Options { k: 0, ..o };
         assert_eq!(
             reconstruct(&r, &a, &take, &["F0J3"], None, &zk, Work::none()).unwrap_err(),
