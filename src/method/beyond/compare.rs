@@ -237,6 +237,10 @@ pub fn compare(
     if !(0.0..1.0).contains(&opts.holdout) {
         return Err(CompareError::BadHoldout { holdout: opts.holdout });
     }
+    // bad method options fail before any database is built
+    for spec in &opts.methods {
+        spec.opts.validate()?;
+    }
     let align = &layout.align;
     let cands = &layout.candidates;
     let corpus_al: Vec<Aligned> =

@@ -136,6 +136,25 @@ impl Default for Options {
 }
 
 impl Options {
+    /// Checks the numbers: k ≥ 1, an odd smoothing window, finite non-negative ridge, ridge
+    /// growth and transition cost.
+    pub fn validate(&self) -> Result<(), BeyondError> {
+        if self.k == 0 {
+            return Err(BeyondError::ZeroK);
+        }
+        if self.smooth_width.is_multiple_of(2) {
+            return Err(BeyondError::BadWidth { width: self.smooth_width });
+        }
+        for (name, value) in
+            [("ridge", self.ridge), ("ridge growth", self.ridge_adapt), ("transition cost", self.transition)]
+        {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(BeyondError::BadParameter { name, value });
+            }
+        }
+        Ok(())
+    }
+
     /// The tuned options of each method (neighbours from the corpus for the new methods).
     pub fn preset(method: Method) -> Options {
         let base = Options {
@@ -291,19 +310,7 @@ pub fn reconstruct_local(
     if reference.is_empty() {
         return Err(BeyondError::EmptyReference);
     }
-    if opts.k == 0 {
-        return Err(BeyondError::ZeroK);
-    }
-    if opts.smooth_width.is_multiple_of(2) {
-        return Err(BeyondError::BadWidth { width: opts.smooth_width });
-    }
-    for (name, value) in
-        [("ridge", opts.ridge), ("ridge growth", opts.ridge_adapt), ("transition cost", opts.transition)]
-    {
-        if !(value.is_finite() && value >= 0.0) {
-            return Err(BeyondError::BadParameter { name, value });
-        }
-    }
+    opts.validate()?;
     let n = al.n_frames();
     let big_m = reference.n_markers();
     let m = set.len();
