@@ -208,6 +208,14 @@ fn compare_command_prints_the_table_as_json() {
     assert!(lwr["mean_mm"].as_f64().unwrap() < cone["mean_mm"].as_f64().unwrap());
     assert!((cell("lwr", 0.3)["dropped"].as_f64().unwrap() - 0.3).abs() < 0.03);
     assert_eq!(lwr["set"].as_array().unwrap().len(), 3);
+    // kept set markers score 0 at drop 0, so the whole-hand mean is the unobserved mean scaled
+    // by (M − m)/M; the paper's method substitutes them too, so its unobserved mean differs
+    let big_m = v["markers"].as_array().unwrap().len() as f64;
+    let f = |r: &serde_json::Value, k: &str| r[k].as_f64().unwrap();
+    let scaled = f(&lwr, "mean_unobserved_mm") * (big_m - 3.0) / big_m;
+    assert!((f(&lwr, "mean_mm") - scaled).abs() < 1e-6 * scaled, "{lwr}");
+    let cone_scaled = f(&cone, "mean_unobserved_mm") * (big_m - 3.0) / big_m;
+    assert!(f(&cone, "mean_mm") > cone_scaled + 1e-3, "{cone}");
     // a bad method is one clear line
     let out = Command::new(env!("CARGO_BIN_EXE_handover"))
         .args(["compare", "--corpus"])

@@ -574,6 +574,15 @@ pub fn character_model(c: &CharacterFile) -> Result<CharacterModel, EngineError>
                 if p.joints.len() != p.positions.len() || p.weights.len() != p.positions.len() {
                     continue;
                 }
+                // a weighted joint index outside this skin would bind to another skin's joint
+                let n_skin = skin.joints.len();
+                if p.joints
+                    .iter()
+                    .zip(&p.weights)
+                    .any(|(j, w)| (0..4).any(|k| w[k] != 0.0 && j[k] as usize >= n_skin))
+                {
+                    continue;
+                }
                 let base = mesh.vertices.len() as u32;
                 for (i, pos) in p.positions.iter().enumerate() {
                     let j = p.joints[i].map(|x| joint_base + x as u32);

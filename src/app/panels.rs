@@ -306,9 +306,14 @@ fn method_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
         .response
         .on_hover_text(tips::METHOD);
     let keep_before = s.ui.keep_captured;
-    ui.add_enabled_ui(!s.ui.method.is_paper(), |ui| {
+    if s.ui.method.is_paper() {
+        // the paper's methods never keep: shown off, the setting itself is left as it is
+        ui.add_enabled_ui(false, |ui| {
+            ui.checkbox(&mut false, "keep captured markers").on_disabled_hover_text(tips::KEEP);
+        });
+    } else {
         ui.checkbox(&mut s.ui.keep_captured, "keep captured markers").on_hover_text(tips::KEEP);
-    });
+    }
     if (s.ui.method != before || s.ui.keep_captured != keep_before)
         && let Some(i) = s.selected_row
     {

@@ -100,7 +100,7 @@ pub fn compare_ui(
         let full = avail;
         avail.max.y = full.min.y + full.height() * 0.6;
         let char_rect = egui::Rect::from_min_max(egui::pos2(full.min.x, avail.max.y + 4.0), full.max);
-        character_ui(ui, s, f, char_rect, renderer_ok && meshes_ok);
+        character_ui(ui, s, f, char_rect, renderer_ok, meshes_ok);
         ui.allocate_rect(full, egui::Sense::hover());
     }
     let (rects, overlay) = if s.ui.overlay {
@@ -214,7 +214,14 @@ fn camera_input(ui: &egui::Ui, resp: &egui::Response, s: &mut Session) {
 }
 
 /// The character view: the skinned mesh posed with the fitted fingers at frame `f`.
-fn character_ui(ui: &mut egui::Ui, s: &mut Session, f: usize, rect: egui::Rect, renderer_ok: bool) {
+fn character_ui(
+    ui: &mut egui::Ui,
+    s: &mut Session,
+    f: usize,
+    rect: egui::Rect,
+    renderer_ok: bool,
+    meshes_ok: bool,
+) {
     let Some(model) = s.character.clone() else { return };
     let anim = s.fingers.clone();
     let world = model.world(anim.as_deref(), f);
@@ -238,7 +245,7 @@ fn character_ui(ui: &mut egui::Ui, s: &mut Session, f: usize, rect: egui::Rect, 
     }
     s.view_rects.push((CHARACTER_VIEW, rect));
     let painter = ui.painter_at(rect);
-    if renderer_ok {
+    if renderer_ok && meshes_ok {
         let mut dl = DrawList::default();
         dl.grid(Vec3::from_array(s.character_camera.target_mm), 0.0, 100.0, 20);
         let mesh = crate::render::MeshFrame {
@@ -258,7 +265,10 @@ fn character_ui(ui: &mut egui::Ui, s: &mut Session, f: usize, rect: egui::Rect, 
         painter.add(ViewCallback::paint_callback(rect, frame));
     }
     let label = match (&anim, s.fit_job.running()) {
-        _ if !renderer_ok => {
+        _ if !renderer_ok => "character: no 3D renderer on this graphics adapter (see the log); the finger \
+            fit and the export still work"
+            .into(),
+        _ if !meshes_ok => {
             "character: this graphics adapter cannot draw the skinned mesh (no storage buffers in \
              vertex shaders); the finger fit and the export still work"
                 .into()

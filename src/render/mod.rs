@@ -105,7 +105,6 @@ pub struct Renderer3d {
     pub frames_rendered: u64,
 }
 
-/// Something went wrong building the renderer.
 /// What the installed renderer draws: the marker views, and the skinned character (which
 /// needs storage buffers in vertex shaders; GL-only adapters lack them).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -114,6 +113,7 @@ pub struct RenderSupport {
     pub meshes: bool,
 }
 
+/// Something went wrong building the renderer.
 #[derive(Debug, thiserror::Error)]
 pub enum RenderError {
     #[error("wgpu rejected the 3D pipelines: {0}")]

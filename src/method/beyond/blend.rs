@@ -134,7 +134,8 @@ pub fn tricube_weights(nb: &[(usize, f32)]) -> Vec<f32> {
 
 /// The ridge of [`lwr`]: `base` relative to the neighbours' mean input variance, growing as
 /// `base × (1 + adapt × d²/s²)` with the query's squared distance `d²` from the neighbours'
-/// weighted mean over their weighted mean squared spread `s²` (`adapt` = 0: fixed).
+/// weighted mean over their weighted mean squared spread `s²` (`adapt` = 0: fixed; with
+/// `base` = 0 there is nothing to grow and `adapt` has no effect).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Ridge {
     pub base: f32,

@@ -52,12 +52,22 @@ impl MethodSpec {
         let bad = || CompareError::BadMethod { name: label.to_string() };
         let mut rest = label;
         let (mut scale, mut keep) = (false, None);
+        // each suffix at most once, and not both keep and nokeep
         loop {
             if let Some(r) = rest.strip_suffix("+scale") {
+                if scale {
+                    return Err(bad());
+                }
                 (rest, scale) = (r, true);
             } else if let Some(r) = rest.strip_suffix("+nokeep") {
+                if keep.is_some() {
+                    return Err(bad());
+                }
                 (rest, keep) = (r, Some(false));
             } else if let Some(r) = rest.strip_suffix("+keep") {
+                if keep.is_some() {
+                    return Err(bad());
+                }
                 (rest, keep) = (r, Some(true));
             } else {
                 break;
@@ -445,4 +455,38 @@ fn concat_aligned(parts: &[Aligned]) -> Option<Aligned> {
         .collect();
     let take = Take::from_mm(names, first.rate_hz, rows).ok()?;
     align_take(&take, &["__o", "__x", "__y"].map(String::from), &first.markers).ok()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn method_labels_parse_and_nonsense_is_refused() {
+        let p = |l: &str| MethodSpec::parse(l).map(|m| m.opts);
+        let d = p("default").unwrap();
+        assert_eq!(d, Options::default());
+        assert!(d.keep_observed && d.method == Method::Lwr && d.source == Source::Db);
+        let l = p("lwr@corpus+scale+nokeep").unwrap();
+        assert!(l.source == Source::Corpus && l.scale_hand && !l.keep_observed);
+        let l2 = p("lwr+nokeep+scale").unwrap();
+        assert!(l2.source == Source::Db && l2.scale_hand && !l2.keep_observed, "suffixes in any order");
+        let c = p("nn-cone").unwrap();
+        assert!(!c.keep_observed && c.method == Method::NnCone);
+        assert!(p("nn-cone+keep").unwrap().keep_observed, "an ablation of the paper's method");
+        for bad in [
+            "lwr+keep+keep",
+            "lwr+scale+scale",
+            "lwr+keep+nokeep",
+            "nn-cone@corpus",
+            "lwr@gpu",
+            "bogus",
+            "lwr+",
+        ] {
+            assert!(
+                matches!(MethodSpec::parse(bad), Err(CompareError::BadMethod { .. })),
+                "{bad} was accepted"
+            );
+        }
+    }
 }

@@ -485,8 +485,10 @@ pub const KEEP_FADE_120: usize = 12;
 /// Replaces the reconstruction of each set marker by its observation where it is observed
 /// (`set[k]` is the reference index of `al`'s marker `k`; `local_mm` is frame-major `n × big_m`).
 /// Across a gap the offset `observation − reconstruction` is interpolated linearly between the
-/// gap's edges when the gap is at most `max_gap` frames, and otherwise fades linearly to zero
-/// over `fade` frames from each edge, so the output never jumps where a marker drops out.
+/// gap's edges when the gap is at most `max_gap` frames or shorter than `2 × fade`, and
+/// otherwise fades linearly to zero over `fade` frames from each edge, so the output never
+/// jumps where a marker drops out. Frames without a wrist frame count as gaps here;
+/// [`reconstruct`] writes the captured world position there.
 /// Returns the number of samples output as observed.
 pub fn keep_observed(
     local_mm: &mut [[f32; 3]],
@@ -524,7 +526,9 @@ pub fn keep_observed(
             }
             let (oa, ob) = (offs[i], offs[i + 1]);
             for (g, slot) in add.iter_mut().enumerate().take(b).skip(a + 1) {
-                *slot = if gap <= max_gap {
+                // fades from both edges would overlap (and add up to more than the offset)
+                // in a gap shorter than twice the fade: interpolate those too
+                *slot = if gap <= max_gap || gap < 2 * fade {
                     oa.lerp(ob, (g - a) as f32 / (b - a) as f32)
                 } else {
                     oa * fade_w(g - a) + ob * fade_w(b - g)
@@ -606,14 +610,30 @@ pub fn reconstruct<S: AsRef<str>>(
         (0..reference.n_markers()).filter(|&j| !align.contains(&reference.markers[j])).collect();
     out_names.extend(cand.iter().map(|&j| reference.markers[j].clone()));
     let align_in: Vec<usize> = align.iter().map(|a| input.marker_index(a).unwrap_or(0)).collect();
+    // kept set markers: where the wrist frame is missing the local pose cannot hold the
+    // capture, so the captured world position is written directly
+    let kept_in: Vec<Option<usize>> = cand
+        .iter()
+        .map(|&j| {
+            (opts.keep_observed && set_idx.contains(&j))
+                .then(|| input.marker_index(&reference.markers[j]))
+                .flatten()
+        })
+        .collect();
+    let mut kept_no_wrist = 0;
     let frames: Vec<Vec<Option<Vec3>>> = (0..input.n_frames())
         .map(|f| {
             let mut row: Vec<Option<Vec3>> = align_in.iter().map(|&i| input.get(f, i)).collect();
             let lf = local.frame(f);
-            row.extend(cand.iter().map(|&j| Some(wrist[f].transform_point3(Vec3::from_array(lf[j])))));
+            for (&j, ki) in cand.iter().zip(&kept_in) {
+                let captured = ki.filter(|_| !al.has_frame(f)).and_then(|i| input.get(f, i));
+                kept_no_wrist += captured.is_some() as usize;
+                row.push(captured.or_else(|| Some(wrist[f].transform_point3(Vec3::from_array(lf[j])))));
+            }
             row
         })
         .collect();
+    local.samples_kept += kept_no_wrist;
     let mut take =
         Take::from_mm(out_names, input.rate_hz, frames).map_err(|e| BeyondError::Other(e.to_string()))?;
     take.first_frame = input.first_frame;
@@ -910,6 +930,14 @@ mod tests {
         assert_eq!(at(54), 0.0);
         assert_eq!(at(65), 0.0);
         assert!((at(79) - 18.0 * 0.8).abs() < 1e-4, "{}", at(79));
+        // gaps shorter than twice the fade are interpolated even with bridging off: two fades
+        // would overlap there and overshoot the offset
+        let mut local0 = vec![[0.0f32; 3]; n * 2];
+        keep_observed(&mut local0, 2, &al, &[1], 0, 4);
+        for f in 20..25 {
+            assert!((local0[f * 2 + 1][0] - (10.0 + f as f32 * 0.1)).abs() < 1e-4, "{f}");
+        }
+        assert_eq!(local0[65 * 2 + 1][0], 0.0, "the long gap still fades");
     }
 
     #[test]
@@ -920,6 +948,7 @@ mod tests {
         for f in 100..130 {
             low.set_missing(f, 3);
         }
+        low.set_missing(200, 0); // no wrist frame there: the captured world positions still hold
         let r = Reference::from_db(&db);
         let set = ["F0J3", "F3J3"];
         let gap = |o: &Options| {
