@@ -480,7 +480,7 @@ pub fn reconstruct_local(
 }
 
 /// Frames (at 120 Hz) over which the offset of a kept marker fades out into a long gap.
-pub const KEEP_FADE_120: usize = 12;
+pub const KEEP_FADE_120: usize = 13;
 
 /// Replaces the reconstruction of each set marker by its observation where it is observed
 /// (`set[k]` is the reference index of `al`'s marker `k`; `local_mm` is frame-major `n × big_m`).
