@@ -221,6 +221,52 @@ fn cli_build_search_reconstruct_on_generated_takes() {
 }
 
 #[test]
+fn cli_scale_hand_maps_the_database_hand_onto_a_bigger_capture() {
+    use handover::method::beyond::handsize::scale_hand;
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let ps = |p: &Path| p.display().to_string();
+    write_trc(&synth::hand_take(1500, 1, &synth::SynthOptions::default()), &d.join("corpus.trc"));
+    let big = scale_hand(&synth::hand_take(300, 8, &synth::SynthOptions::default()), "A0", 1.2).unwrap();
+    write_trc(&big, &d.join("big.trc"));
+    let db = d.join("db.hodb");
+    let v = run_ok(
+        bin()
+            .args(["build-db", "--corpus", &ps(&d.join("corpus.trc")), "--align", "A0,A1,A2", "--p", "100"])
+            .args(["--out", &ps(&db), "--json"]),
+    );
+    let corpus_mm = v["corpus_hand_mm"].as_f64().expect("the database records the hand size");
+    assert!(corpus_mm > 10.0, "{corpus_mm}");
+    let set = "F0J3,F2J3,F4J3";
+    let plain = run_ok(reconstruct_cmd(&db, &d.join("big.trc"), set, &d.join("a.trc")).arg("--json"));
+    let scaled = run_ok(
+        reconstruct_cmd(&db, &d.join("big.trc"), set, &d.join("b.trc")).args(["--scale-hand", "--json"]),
+    );
+    assert_eq!(plain["hand_scale"].as_f64(), Some(1.0));
+    let s = scaled["hand_scale"].as_f64().unwrap();
+    assert!((s - 1.2).abs() < 0.01, "scale {s}");
+    let (e0, e1) =
+        (plain["error"]["mean_mm"].as_f64().unwrap(), scaled["error"]["mean_mm"].as_f64().unwrap());
+    assert!(e1 < 0.7 * e0, "scaled {e1} mm vs plain {e0} mm");
+    // the paper's method never scales: refused, and no output written
+    let e = run_err(reconstruct_cmd(&db, &d.join("big.trc"), set, &d.join("c.trc")).args([
+        "--method",
+        "nn-cone",
+        "--scale-hand",
+    ]));
+    assert!(e.contains("--scale-hand") && e.contains("nn-cone"), "{e}");
+    assert!(!d.join("c.trc").exists());
+    // a database without the hand size (an older file) says so
+    let mut old = handover::method::posedb::PoseDb::load(&db).unwrap();
+    old.header.corpus_hand_mm = None;
+    let old_path = d.join("old.hodb");
+    old.save(&old_path).unwrap();
+    let e =
+        run_err(reconstruct_cmd(&old_path, &d.join("big.trc"), set, &d.join("c.trc")).arg("--scale-hand"));
+    assert!(e.contains("hand's size") && e.contains("build the database again"), "{e}");
+}
+
+#[test]
 fn cli_table_prints_the_grid() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();

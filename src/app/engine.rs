@@ -252,7 +252,10 @@ pub fn build_db(data: &Data, side: Side, p: usize, work: Work<'_>) -> Result<Pos
         aligned.push(al);
     }
     let sources = data.corpus.iter().map(source_of).collect();
-    let db = PoseDb::build(&layout, &aligned, sources, &BuildOptions::new(p), work).map_err(failed)?;
+    let mut db = PoseDb::build(&layout, &aligned, sources, &BuildOptions::new(p), work).map_err(failed)?;
+    db.header.corpus_hand_mm =
+        crate::method::beyond::handsize::corpus_hand_mm(data.corpus.iter().map(|t| &*t.take), &layout.align)
+            .map_err(failed)?;
     Ok(PoseDatabase::new(db))
 }
 
@@ -330,19 +333,22 @@ pub struct Reconstruction {
 }
 
 /// Reconstructs the test take from `set` and evaluates it against the full markers; with
-/// `keep_captured` the new methods output the set markers as captured.
+/// `keep_captured` the new methods output the set markers as captured, with `scale_hand` they
+/// scale the database hand to the capture's.
 pub fn reconstruct(
     db: &PoseDatabase,
     test: &Take,
     set: &[String],
     method: crate::method::beyond::Method,
     keep_captured: bool,
+    scale_hand: bool,
     work: Work<'_>,
 ) -> Result<Reconstruction, EngineError> {
     use crate::method::beyond;
     let mut opts = beyond::Options::preset(method);
     // the paper's method stays the paper's
     opts.keep_observed = keep_captured && !method.is_paper();
+    opts.scale_hand = scale_hand && !method.is_paper();
     let out = beyond::reconstruct_with_db(&db.db, test, set, &opts, work).map_err(failed)?;
     let (per_frame_mm, per_marker_mm, mean_mm, sigma_mm) = match out.error {
         Some(e) => (

@@ -27,6 +27,8 @@ pub mod tips {
     pub const KEEP: &str = "Output the set markers exactly as captured wherever they were seen (the \
         offset to the reconstruction is carried smoothly across their gaps). The paper's nn and nn-cone \
         always replace the whole hand by a database pose.";
+    pub const SCALE: &str = "Hand-size normalisation: scale the database hand about the wrist to the \
+        capture's size (measured on the alignment markers), so a database of one person serves another.";
     pub const INERTIA: &str = "k-means inertia: the sum over corpus frames of the squared distance to \
         their cluster's centre (mm²); lower means the p poses cover the corpus more closely.";
     pub const MISSING: &str = "Missing: the share of frames in which the marker was not captured.";
@@ -305,16 +307,18 @@ fn method_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
         })
         .response
         .on_hover_text(tips::METHOD);
-    let keep_before = s.ui.keep_captured;
+    let (keep_before, scale_before) = (s.ui.keep_captured, s.ui.scale_hand);
     if s.ui.method.is_paper() {
-        // the paper's methods never keep: shown off, the setting itself is left as it is
+        // the paper's methods never keep or scale: shown off, the settings are left as they are
         ui.add_enabled_ui(false, |ui| {
             ui.checkbox(&mut false, "keep captured markers").on_disabled_hover_text(tips::KEEP);
+            ui.checkbox(&mut false, "scale to the capture's hand").on_disabled_hover_text(tips::SCALE);
         });
     } else {
         ui.checkbox(&mut s.ui.keep_captured, "keep captured markers").on_hover_text(tips::KEEP);
+        ui.checkbox(&mut s.ui.scale_hand, "scale to the capture's hand").on_hover_text(tips::SCALE);
     }
-    if (s.ui.method != before || s.ui.keep_captured != keep_before)
+    if (s.ui.method != before || s.ui.keep_captured != keep_before || s.ui.scale_hand != scale_before)
         && let Some(i) = s.selected_row
     {
         cmds.push(Command::SelectRow(i));

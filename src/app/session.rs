@@ -477,8 +477,8 @@ impl Session {
 
     fn start_recon(&mut self, set: Vec<String>, custom: bool) {
         let (Some(db), Some(test)) = (self.db.clone(), self.truth()) else { return };
-        let (method, keep) = (self.ui.method, self.ui.keep_captured);
-        let f = move |w: Work<'_>| engine::reconstruct(&db, &test, &set, method, keep, w);
+        let (method, keep, scale) = (self.ui.method, self.ui.keep_captured, self.ui.scale_hand);
+        let f = move |w: Work<'_>| engine::reconstruct(&db, &test, &set, method, keep, scale, w);
         if custom {
             self.custom_job.start("evaluate picked set", &self.repaint, f);
         } else {

@@ -68,6 +68,8 @@ pub struct UiState {
     /// Output the captured set markers as captured (the new methods only; the paper's method
     /// always substitutes whole database poses).
     pub keep_captured: bool,
+    /// Scale the database hand to the capture's (the new methods only).
+    pub scale_hand: bool,
 }
 
 impl Default for UiState {
@@ -95,6 +97,7 @@ impl Default for UiState {
             auto_build_demo: true,
             method: crate::method::beyond::Options::default().method,
             keep_captured: crate::method::beyond::Options::default().keep_observed,
+            scale_hand: false,
         }
     }
 }

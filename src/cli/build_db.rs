@@ -97,16 +97,21 @@ pub(crate) fn resolve_layout(
     Ok(l)
 }
 
-/// Loads corpus takes, finds the layout on the first, aligns every take with it.
+/// A loaded corpus: its layout, the aligned takes, their source files and the mean hand size.
+pub(crate) type Corpus = (HandLayout, Vec<Aligned>, Vec<SourceFile>, Option<f32>);
+
+/// Loads corpus takes, finds the layout on the first, aligns every take with it, measures the
+/// hand ([`crate::method::beyond::handsize`]).
 pub(crate) fn load_corpus(
     paths: &[PathBuf],
     hand: Option<&str>,
     align: Option<&[String]>,
     markers: Option<&[String]>,
-) -> anyhow::Result<(HandLayout, Vec<Aligned>, Vec<SourceFile>)> {
+) -> anyhow::Result<Corpus> {
     let mut layout = None;
     let mut aligned = Vec::new();
     let mut sources = Vec::new();
+    let mut sizes = Vec::new();
     for p in paths {
         let take = load_take(p)?;
         let l = match &layout {
@@ -117,25 +122,28 @@ pub(crate) fn load_corpus(
             .with_context(|| format!("aligning {}", p.display()))?;
         sources.push(SourceFile::hash(p, 0)?);
         aligned.push(al);
+        sizes.extend(crate::method::beyond::handsize::hand_size_mm(&take, &l.align, &[])?);
     }
-    Ok((layout.context("no corpus file given")?, aligned, sources))
+    let hand_mm = crate::method::beyond::handsize::mean_size(&sizes);
+    Ok((layout.context("no corpus file given")?, aligned, sources, hand_mm))
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let (layout, corpus, sources) =
+    let (layout, corpus, sources, hand_mm) =
         load_corpus(&args.corpus, args.hand.as_deref(), args.align.as_deref(), args.markers.as_deref())?;
     let skipped: usize = corpus.iter().map(|a| a.skipped.len()).sum();
     let pb = super::progress::bar("k-means", args.json);
     let cancel = AtomicBool::new(false);
     let rep = super::progress::reporter(&pb);
     let t0 = std::time::Instant::now();
-    let db = PoseDb::build(
+    let mut db = PoseDb::build(
         &layout,
         &corpus,
         sources,
         &BuildOptions { seed: args.seed, ..BuildOptions::new(args.p) },
         Work::new(&cancel, &rep),
     )?;
+    db.header.corpus_hand_mm = hand_mm;
     let secs = t0.elapsed().as_secs_f64();
     pb.finish_and_clear();
     db.save(&args.out)?;
@@ -148,6 +156,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "align": h.layout.align,
             "side": h.layout.side,
             "preset": h.layout.preset,
+            "corpus_hand_mm": h.corpus_hand_mm,
             "corpus_frames": h.corpus_frames,
             "frames_without_wrist_frame": skipped,
             "sources": h.sources,

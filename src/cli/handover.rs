@@ -27,6 +27,10 @@ pub struct Args {
     /// Reconstruction method: `lwr` (default), `blend`, `coherent`, `nn`, or the paper's `nn-cone`.
     #[arg(long, default_value = "lwr")]
     pub method: String,
+    /// Scale the database hand to the capture's (hand-size normalisation, from the alignment
+    /// markers; the new methods only).
+    #[arg(long)]
+    pub scale_hand: bool,
     #[command(flatten)]
     pub character: CharacterArgs,
     /// Print machine-readable JSON instead of text.
@@ -65,11 +69,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let Some(kind) = crate::method::beyond::Method::parse(&args.method) else {
         anyhow::bail!("unknown --method {:?}; methods are nn, nn-cone, blend, lwr, coherent", args.method);
     };
+    if args.scale_hand && kind.is_paper() {
+        anyhow::bail!(
+            "--scale-hand applies to the new methods (lwr, blend, coherent), not the paper's {}",
+            kind.id()
+        );
+    }
     let work = Work::new(&cancel, &rep);
     let rec = if kind == crate::method::beyond::Method::NnCone {
         reconstruct(&db, &input, &args.set, &ReconstructOptions::default(), work).map_err(anyhow::Error::from)
     } else {
-        let opts = crate::method::beyond::Options::preset(kind);
+        let opts = crate::method::beyond::Options {
+            scale_hand: args.scale_hand,
+            ..crate::method::beyond::Options::preset(kind)
+        };
         crate::method::beyond::reconstruct_with_db(&db, &input, &args.set, &opts, work)
             .map_err(anyhow::Error::from)
     }

@@ -28,6 +28,10 @@ pub struct Args {
     /// nearest poses), `blend`, `coherent`, `nn`, or the paper's `nn-cone` (see the README).
     #[arg(long, default_value = "lwr")]
     pub method: String,
+    /// Scale the database hand to the capture's (hand-size normalisation, from the alignment
+    /// markers; the new methods only).
+    #[arg(long)]
+    pub scale_hand: bool,
     /// Cone filter width of `nn-cone` in samples (odd; default: 15 at 120 Hz scaled to the take's rate).
     #[arg(long)]
     pub filter_width: Option<usize>,
@@ -49,6 +53,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let Some(kind) = crate::method::beyond::Method::parse(&args.method) else {
         bail!("unknown --method {:?}; methods are nn, nn-cone, blend, lwr, coherent", args.method);
     };
+    if args.scale_hand && kind.is_paper() {
+        bail!(
+            "--scale-hand applies to the new methods (lwr, blend, coherent), not the paper's {}",
+            kind.id()
+        );
+    }
     let opts = ReconstructOptions { method: Method::NearestCone { width: args.filter_width } };
     let pb = super::progress::bar("reconstruct", args.json);
     let cancel = AtomicBool::new(false);
@@ -57,7 +67,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let r = if kind == crate::method::beyond::Method::NnCone {
         reconstruct(&db, &input, &args.set, &opts, Work::new(&cancel, &rep))?
     } else {
-        let o = crate::method::beyond::Options::preset(kind);
+        let o = crate::method::beyond::Options {
+            scale_hand: args.scale_hand,
+            ..crate::method::beyond::Options::preset(kind)
+        };
         crate::method::beyond::reconstruct_with_db(&db, &input, &args.set, &o, Work::new(&cancel, &rep))?
     };
     let secs = t0.elapsed().as_secs_f64();
@@ -79,6 +92,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "frames_pose_carried": r.frames_pose_carried,
             "frames_wrist_carried": r.frames_wrist_carried.len(),
             "samples_kept": r.samples_kept,
+            "hand_scale": r.hand_scale,
             "seconds": secs,
             "error": r.error.as_ref().map(|e| json!({
                 "frames": e.frames,

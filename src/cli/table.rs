@@ -54,7 +54,7 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let (layout, corpus, sources) =
+    let (layout, corpus, sources, _) =
         load_corpus(&args.corpus, args.hand.as_deref(), args.align.as_deref(), args.markers.as_deref())?;
     let mut take = load_take(&args.test)?;
     if let Some(r) = &args.test_frames {

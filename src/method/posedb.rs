@@ -85,6 +85,10 @@ pub struct PoseDbHeader {
     pub cluster_sizes: Vec<u32>,
     pub origins: Vec<PoseOrigin>,
     pub payload_sha256: String,
+    /// The corpus hand's size (mm, `beyond::handsize`): what hand-size normalisation scales
+    /// from. Set by whoever builds from the takes; absent in files written before it.
+    #[serde(default)]
+    pub corpus_hand_mm: Option<f32>,
 }
 
 /// The pose database: p captured poses of the M candidate markers in the wrist frame (mm).
@@ -216,6 +220,7 @@ impl PoseDb {
             cluster_sizes,
             origins: reps.iter().map(|&i| origin_of_row[i]).collect(),
             payload_sha256: String::new(),
+            corpus_hand_mm: None,
         };
         Ok(PoseDb::from_parts(header, poses_mm))
     }

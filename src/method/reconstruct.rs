@@ -116,6 +116,8 @@ pub struct Reconstruction {
     /// Set-marker samples output as captured (0 for the paper's method, which substitutes
     /// whole database poses; see `beyond::keep_observed`).
     pub samples_kept: usize,
+    /// Scale applied to the database hand (hand-size normalisation; 1 for the paper's method).
+    pub hand_scale: f32,
     /// Present when the input holds every candidate marker.
     pub error: Option<ErrorReport>,
 }
@@ -324,6 +326,7 @@ pub fn reconstruct<S: AsRef<str>>(
         frames_pose_carried: pose_carried,
         frames_wrist_carried: wrist_carried,
         samples_kept: 0,
+        hand_scale: 1.0,
         error,
     })
 }

@@ -222,17 +222,6 @@ pub struct Comparison {
     pub rows: Vec<Row>,
 }
 
-/// Mean hand size over the corpus takes (those that have one).
-fn corpus_hand(takes: &[Take], align: &[String; 3]) -> Result<Option<f32>, TakeError> {
-    let mut v = Vec::new();
-    for t in takes {
-        if let Some(s) = handsize::hand_size_mm(t, align, &[])? {
-            v.push(s);
-        }
-    }
-    Ok(if v.is_empty() { None } else { Some(v.iter().sum::<f32>() / v.len() as f32) })
-}
-
 /// Runs the comparison (see the module docs). `corpus` and `test` hold the layout's markers.
 pub fn compare(
     layout: &HandLayout,
@@ -284,7 +273,7 @@ pub fn compare(
     };
     let val = concat_aligned(&val_al);
     let corpus_ref = Reference::from_corpus(&corpus_al);
-    let corpus_hand_mm = corpus_hand(corpus, align)?;
+    let corpus_hand_mm = handsize::corpus_hand_mm(corpus, align)?;
     let steps = opts.ps.len() * (2 + opts.ms.len() * (1 + opts.drops.len() * opts.methods.len()));
     let mut step = 0usize;
     let tick = |step: &mut usize| {

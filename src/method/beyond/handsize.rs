@@ -42,6 +42,23 @@ pub fn hand_size_mm<S: AsRef<str>>(
     Ok(Some(sizes[sizes.len() / 2]))
 }
 
+/// The mean hand size (mm) over the corpus takes that have one (`None` when none has).
+pub fn corpus_hand_mm<'a, S: AsRef<str>>(
+    takes: impl IntoIterator<Item = &'a Take>,
+    align: &[S; 3],
+) -> Result<Option<f32>, TakeError> {
+    let mut v = Vec::new();
+    for t in takes {
+        v.extend(hand_size_mm(t, align, &[])?);
+    }
+    Ok(mean_size(&v))
+}
+
+/// The mean of hand sizes (mm), `None` for none.
+pub fn mean_size(sizes: &[f32]) -> Option<f32> {
+    (!sizes.is_empty()).then(|| sizes.iter().sum::<f32>() / sizes.len() as f32)
+}
+
 /// The scale that maps the corpus hand onto the capture's: `capture / corpus` (1 when either is
 /// unknown or not positive).
 pub fn scale_factor(corpus_mm: Option<f32>, capture_mm: Option<f32>) -> f32 {

@@ -201,6 +201,10 @@ pub enum BeyondError {
     NoUsableFrame,
     #[error("the reference holds no pose")]
     EmptyReference,
+    #[error(
+        "hand-size normalisation needs the corpus hand's size, which this database does not hold (built before it was recorded): build the database again"
+    )]
+    NoCorpusHandSize,
     #[error("k must be at least 1")]
     ZeroK,
     #[error("smoothing window must be odd, got {width}")]
@@ -577,6 +581,9 @@ pub fn reconstruct<S: AsRef<str>>(
     work: Work<'_>,
 ) -> Result<Reconstruction, BeyondError> {
     let (al, set_idx) = prepare(reference, align, input, set)?;
+    if opts.scale_hand && corpus_size_mm.is_none() {
+        return Err(BeyondError::NoCorpusHandSize);
+    }
     let scale = if opts.scale_hand {
         let cap = handsize::hand_size_mm(input, align, &[]).map_err(|e| BeyondError::Other(e.to_string()))?;
         handsize::scale_factor(corpus_size_mm, cap)
@@ -646,7 +653,8 @@ pub fn reconstruct<S: AsRef<str>>(
 /// The product's reconstruction from a pose database file's poses, in the paper's result type
 /// (what the command line and the app call): `nn-cone` is exactly
 /// [`crate::method::reconstruct::reconstruct`]; the other methods draw neighbours from the
-/// database (`opts.source` is ignored: a database file holds no corpus). `filter_width` is the
+/// database (`opts.source` is ignored: a database file holds no corpus; hand-size
+/// normalisation scales from the database's `corpus_hand_mm`). `filter_width` is the
 /// smoothing window used, `frames_pose_carried` the frames filled from neighbours, and
 /// `pose_of_frame` the nearest database pose of each matched frame.
 pub fn reconstruct_with_db<S: AsRef<str>>(
@@ -672,7 +680,8 @@ pub fn reconstruct_with_db<S: AsRef<str>>(
         });
     }
     let reference = Reference::from_db(db);
-    let r = reconstruct(&reference, &db.header.layout.align, input, set, None, opts, work)?;
+    let r =
+        reconstruct(&reference, &db.header.layout.align, input, set, db.header.corpus_hand_mm, opts, work)?;
     let error = paper::error_report(db, input, &r.take);
     Ok(paper::Reconstruction {
         pose_of_frame: r.local.nearest.clone(),
@@ -681,6 +690,7 @@ pub fn reconstruct_with_db<S: AsRef<str>>(
         frames_pose_carried: r.local.frames_filled,
         frames_wrist_carried: r.frames_wrist_carried,
         samples_kept: r.local.samples_kept,
+        hand_scale: r.local.scale,
         error,
         take: r.take,
     })
