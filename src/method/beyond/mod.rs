@@ -506,8 +506,8 @@ pub fn keep_observed(
     let mut kept = 0;
     for (k, &j) in set.iter().enumerate() {
         let seen: Vec<(usize, Vec3)> = (0..n).filter_map(|f| al.local(f, k).map(|p| (f, p))).collect();
-        let offset = |f: usize, p: Vec3, out: &[[f32; 3]]| p - Vec3::from_array(out[f * big_m + j]);
-        let offs: Vec<Vec3> = seen.iter().map(|&(f, p)| offset(f, p, local_mm)).collect();
+        let offs: Vec<Vec3> =
+            seen.iter().map(|&(f, p)| p - Vec3::from_array(local_mm[f * big_m + j])).collect();
         let mut add = vec![Vec3::ZERO; n];
         for (i, &(f, _)) in seen.iter().enumerate() {
             add[f] = offs[i];
