@@ -295,6 +295,10 @@ fn cli_table_prints_the_grid() {
     let t2 = v["table2"]["rows"].as_array().unwrap();
     assert_eq!(t2.len(), 3);
     assert_eq!(t2[2]["label"], "fixed");
+    // Table 2 runs on the largest database at the largest m; its best set is Table 1's cell
+    assert_eq!((v["table2"]["p"].as_u64(), v["table2"]["m"].as_u64()), (Some(40), Some(3)));
+    let cell = &rows[1]["cells"][1];
+    assert_eq!(t2[0]["mean_mm"].as_f64(), cell["mean_mm"].as_f64(), "{t2:?} vs {cell}");
     assert!(t2[0]["mean_mm"].as_f64().unwrap() <= t2[2]["mean_mm"].as_f64().unwrap());
 }
 

@@ -10,7 +10,6 @@ use serde_json::json;
 use super::build_db::{load_corpus, load_take, parse_range};
 use crate::method::align::align_take;
 use crate::method::eval::{table1, table2};
-use crate::method::posedb::{BuildOptions, PoseDb};
 use crate::method::search::SearchError;
 use crate::work::Work;
 
@@ -76,18 +75,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let cancel = AtomicBool::new(false);
     let rep = super::progress::reporter(&pb);
     let t0 = std::time::Instant::now();
-    let t1 =
+    let mut t1 =
         table1(&layout, &corpus, &sources, &test, &args.p, &args.m, args.seed, Work::new(&cancel, &rep))?;
-    // Table 2 on the largest database, m = the largest m
-    let p2 = *args.p.iter().max().unwrap_or(&1);
+    // Table 2 on the largest database (Table 1 built it), m = the largest m
     let m2 = *args.m.iter().max().unwrap_or(&1);
-    let db = PoseDb::build(
-        &layout,
-        &corpus,
-        sources,
-        &BuildOptions { seed: args.seed, ..BuildOptions::new(p2) },
-        Work::none(),
-    )?;
+    let db = t1.largest_db.take().context("Table 1 built no database")?;
+    let p2 = db.header.p;
     let t2 = table2(&db, &test, m2, args.spread_top, args.fixed.as_deref(), Work::none())?;
     let secs = t0.elapsed().as_secs_f64();
     pb.finish_and_clear();

@@ -60,6 +60,9 @@ pub struct Table1 {
     pub corpus_frames: usize,
     pub test_frames_used: usize,
     pub test_frames_skipped: usize,
+    /// The database of the largest p (for Table 2, so it is not built twice); not serialised.
+    #[serde(skip)]
+    pub largest_db: Option<PoseDb>,
 }
 
 /// Builds one database per p from the aligned corpus and searches each m on the aligned test
@@ -83,6 +86,7 @@ pub fn table1(
     let mut rows = Vec::new();
     let mut corpus_frames = 0;
     let (mut used, mut skipped) = (0, 0);
+    let mut largest: Option<PoseDb> = None;
     for &p in ps {
         let sub = |k: usize| move |f: f32| work.report((k as f32 + f) / steps as f32);
         let pr = sub(step);
@@ -123,6 +127,9 @@ pub fn table1(
             inertia_mm2: db.header.inertia_mm2,
             kmeans_iterations: db.header.iterations,
         });
+        if largest.as_ref().is_none_or(|l| db.header.p > l.header.p) {
+            largest = Some(db);
+        }
     }
     Ok(Table1 {
         ms: ms.to_vec(),
@@ -131,6 +138,7 @@ pub fn table1(
         corpus_frames,
         test_frames_used: used,
         test_frames_skipped: skipped,
+        largest_db: largest,
     })
 }
 
