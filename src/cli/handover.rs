@@ -8,9 +8,9 @@ use anyhow::Context;
 use serde::Serialize;
 
 use super::fit::{CharacterArgs, FitReport, HandArg, fit_and_export, print_text};
+use super::reconstruct::MethodChoice;
 use crate::layout::Side;
 use crate::method::posedb::PoseDb;
-use crate::method::reconstruct::{ReconstructOptions, reconstruct};
 use crate::work::Work;
 
 #[derive(Debug, clap::Args)]
@@ -61,32 +61,16 @@ pub struct HandoverReport {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
+    let choice = MethodChoice::parse(&args.method, args.scale_hand, None)?;
+    let kind = choice.kind;
     let db = PoseDb::load(&args.db)?;
     let (_, input) = crate::io::load(&args.input)?;
     let cancel = AtomicBool::new(false);
     let pb = super::progress::bar("reconstruct", args.json);
     let rep = super::progress::reporter(&pb);
-    let Some(kind) = crate::method::beyond::Method::parse(&args.method) else {
-        anyhow::bail!("unknown --method {:?}; methods are nn, nn-cone, blend, lwr, coherent", args.method);
-    };
-    if args.scale_hand && kind.is_paper() {
-        anyhow::bail!(
-            "--scale-hand applies to the new methods (lwr, blend, coherent), not the paper's {}",
-            kind.id()
-        );
-    }
-    let work = Work::new(&cancel, &rep);
-    let rec = if kind == crate::method::beyond::Method::NnCone {
-        reconstruct(&db, &input, &args.set, &ReconstructOptions::default(), work).map_err(anyhow::Error::from)
-    } else {
-        let opts = crate::method::beyond::Options {
-            scale_hand: args.scale_hand,
-            ..crate::method::beyond::Options::preset(kind)
-        };
-        crate::method::beyond::reconstruct_with_db(&db, &input, &args.set, &opts, work)
-            .map_err(anyhow::Error::from)
-    }
-    .with_context(|| format!("reconstructing {}", args.input.display()))?;
+    let rec = choice
+        .run(&db, &input, &args.set, Work::new(&cancel, &rep))
+        .with_context(|| format!("reconstructing {}", args.input.display()))?;
     pb.finish_and_clear();
     let mut layout = db.header.layout.clone();
     let want = match args.character.hand {

@@ -9,9 +9,53 @@ use anyhow::bail;
 use serde_json::json;
 
 use super::build_db::load_take;
+use crate::method::beyond;
 use crate::method::posedb::PoseDb;
-use crate::method::reconstruct::{Method, ReconstructOptions, reconstruct};
+use crate::method::reconstruct::{self as paper, ReconstructOptions};
+use crate::take::Take;
 use crate::work::Work;
+
+/// The reconstruction method named on the command line (`--method`, `--scale-hand`,
+/// `--filter-width`), checked before any file is read; shared by `reconstruct` and `handover`.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct MethodChoice {
+    pub kind: beyond::Method,
+    scale_hand: bool,
+    filter_width: Option<usize>,
+}
+
+impl MethodChoice {
+    pub(crate) fn parse(name: &str, scale_hand: bool, filter_width: Option<usize>) -> anyhow::Result<Self> {
+        let Some(kind) = beyond::Method::parse(name) else {
+            bail!("unknown --method {name:?}; methods are nn, nn-cone, blend, lwr, coherent");
+        };
+        if scale_hand && kind.is_paper() {
+            bail!(
+                "--scale-hand applies to the new methods (lwr, blend, coherent), not the paper's {}",
+                kind.id()
+            );
+        }
+        Ok(MethodChoice { kind, scale_hand, filter_width })
+    }
+
+    /// Reconstructs `set` of `input` with the database: the paper's `nn-cone` exactly (with the
+    /// filter width), the others through [`beyond::reconstruct_with_db`].
+    pub(crate) fn run(
+        &self,
+        db: &PoseDb,
+        input: &Take,
+        set: &[String],
+        work: Work<'_>,
+    ) -> anyhow::Result<paper::Reconstruction> {
+        Ok(if self.kind == beyond::Method::NnCone {
+            let o = ReconstructOptions { method: paper::Method::NearestCone { width: self.filter_width } };
+            paper::reconstruct(db, input, set, &o, work)?
+        } else {
+            let o = beyond::Options { scale_hand: self.scale_hand, ..beyond::Options::preset(self.kind) };
+            beyond::reconstruct_with_db(db, input, set, &o, work)?
+        })
+    }
+}
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -48,31 +92,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if ext != "c3d" && ext != "trc" {
         bail!("--out must end in .c3d or .trc: {}", args.out.display());
     }
+    let choice = MethodChoice::parse(&args.method, args.scale_hand, args.filter_width)?;
+    let kind = choice.kind;
     let db = PoseDb::load(&args.db)?;
     let input = load_take(&args.input)?;
-    let Some(kind) = crate::method::beyond::Method::parse(&args.method) else {
-        bail!("unknown --method {:?}; methods are nn, nn-cone, blend, lwr, coherent", args.method);
-    };
-    if args.scale_hand && kind.is_paper() {
-        bail!(
-            "--scale-hand applies to the new methods (lwr, blend, coherent), not the paper's {}",
-            kind.id()
-        );
-    }
-    let opts = ReconstructOptions { method: Method::NearestCone { width: args.filter_width } };
     let pb = super::progress::bar("reconstruct", args.json);
     let cancel = AtomicBool::new(false);
     let rep = super::progress::reporter(&pb);
     let t0 = std::time::Instant::now();
-    let r = if kind == crate::method::beyond::Method::NnCone {
-        reconstruct(&db, &input, &args.set, &opts, Work::new(&cancel, &rep))?
-    } else {
-        let o = crate::method::beyond::Options {
-            scale_hand: args.scale_hand,
-            ..crate::method::beyond::Options::preset(kind)
-        };
-        crate::method::beyond::reconstruct_with_db(&db, &input, &args.set, &o, Work::new(&cancel, &rep))?
-    };
+    let r = choice.run(&db, &input, &args.set, Work::new(&cancel, &rep))?;
     let secs = t0.elapsed().as_secs_f64();
     pb.finish_and_clear();
     if ext == "c3d" {

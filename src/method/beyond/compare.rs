@@ -54,23 +54,21 @@ impl MethodSpec {
         let (mut scale, mut keep) = (false, None);
         // each suffix at most once, and not both keep and nokeep
         loop {
-            if let Some(r) = rest.strip_suffix("+scale") {
-                if scale {
-                    return Err(bad());
-                }
-                (rest, scale) = (r, true);
-            } else if let Some(r) = rest.strip_suffix("+nokeep") {
-                if keep.is_some() {
-                    return Err(bad());
-                }
-                (rest, keep) = (r, Some(false));
-            } else if let Some(r) = rest.strip_suffix("+keep") {
-                if keep.is_some() {
-                    return Err(bad());
-                }
-                (rest, keep) = (r, Some(true));
+            let repeated = if let Some(r) = rest.strip_suffix("+scale") {
+                rest = r;
+                std::mem::replace(&mut scale, true)
+            } else if let Some((r, k)) = rest
+                .strip_suffix("+nokeep")
+                .map(|r| (r, false))
+                .or_else(|| rest.strip_suffix("+keep").map(|r| (r, true)))
+            {
+                rest = r;
+                keep.replace(k).is_some()
             } else {
                 break;
+            };
+            if repeated {
+                return Err(bad());
             }
         }
         let (name, source) = match rest.split_once('@') {
@@ -359,6 +357,7 @@ pub fn compare(
                         Work::new(work.cancel, &|_| {}),
                     )?;
                     let secs = t0.elapsed().as_secs_f64();
+                    let in_set: Vec<bool> = (0..big_m).map(|j| best.markers.contains(&j)).collect();
                     let (mut s, mut s2, mut c, mut su) = (0.0f64, 0.0f64, 0usize, 0.0f64);
                     for f in (0..truth.n_frames()).filter(|&f| truth_ok[f]) {
                         let d: Vec<f32> = loc
@@ -370,12 +369,8 @@ pub fn compare(
                         let e = d.iter().sum::<f32>() / big_m as f32;
                         s += e as f64;
                         s2 += (e as f64).powi(2);
-                        su += d
-                            .iter()
-                            .enumerate()
-                            .filter(|(j, _)| !best.markers.contains(j))
-                            .map(|(_, v)| *v as f64)
-                            .sum::<f64>();
+                        su +=
+                            d.iter().zip(&in_set).filter(|(_, s)| !**s).map(|(v, _)| *v as f64).sum::<f64>();
                         c += 1;
                     }
                     let mean = s / c as f64;
