@@ -27,6 +27,7 @@ pub mod io;
 pub mod jobs;
 pub mod layout;
 pub mod method;
+pub mod ops;
 pub mod rig;
 pub mod take;
 pub mod work;

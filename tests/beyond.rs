@@ -5,11 +5,13 @@
 use std::process::Command;
 
 use handover::layout::{self, Side};
+use handover::method::Method;
 use handover::method::align::{Aligned, align_take};
-use handover::method::beyond::blend::Reference;
+use handover::method::beyond::compare::jitter;
 use handover::method::beyond::occlusion::{DropPattern, drop_markers};
-use handover::method::beyond::{Method, Options, Source, jitter, prepare, reconstruct_local};
+use handover::method::nearest::Reference;
 use handover::method::posedb::{BuildOptions, PoseDb};
+use handover::method::reconstruct::{Options, Source, prepare, reconstruct_local};
 use handover::take::Take;
 use handover::work::Work;
 

@@ -1,23 +1,26 @@
-//! The app's one doorway to the domain layers (demo, io, layout, method, rig): plain functions
-//! that jobs run on worker threads. No algorithm lives here; each function calls the library
-//! and converts its result into the small types the panels show. A library stage that is not
-//! merged into this build yet answers [`EngineError::Unavailable`] (shown in the UI), never a
-//! made-up result.
+//! The app's one doorway to the library: plain functions that jobs run on worker threads. No
+//! algorithm and no pipeline step lives here: each function calls the orchestration layer
+//! ([`crate::ops`], the same functions the command line calls) and converts its result into
+//! the small types the panels show.
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use crate::app::commands::Role;
 use crate::layout::{HandLayout, Place, Side};
-use crate::method::posedb::{BuildOptions, PoseDb, SourceFile};
+use crate::method::Method;
+use crate::method::posedb::{PoseDb, SourceFile};
+use crate::ops::character::ExportJob;
+use crate::ops::corpus::Corpus;
+use crate::ops::database::DbOptions;
+use crate::ops::reconstruct::MethodChoice;
+use crate::ops::{self, OpsError};
 use crate::take::Take;
 use crate::work::Work;
 
 /// Errors the app shows (one line each).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum EngineError {
-    #[error("{stage} is not available in this build yet")]
-    Unavailable { stage: &'static str },
     #[error("cancelled")]
     Cancelled,
     #[error("{0}")]
@@ -29,6 +32,19 @@ pub enum EngineError {
 impl From<crate::work::Cancelled> for EngineError {
     fn from(_: crate::work::Cancelled) -> Self {
         EngineError::Cancelled
+    }
+}
+
+impl From<OpsError> for EngineError {
+    fn from(e: OpsError) -> Self {
+        if e.is_cancelled() { EngineError::Cancelled } else { EngineError::Failed(e.to_string()) }
+    }
+}
+
+impl EngineError {
+    /// A library error that is not a cancellation, as the one line the UI shows.
+    pub fn failed(e: impl std::fmt::Display) -> EngineError {
+        EngineError::Failed(e.to_string())
     }
 }
 
@@ -220,11 +236,6 @@ impl PoseDatabase {
     }
 }
 
-fn failed(e: impl std::fmt::Display) -> EngineError {
-    let s = e.to_string();
-    if s == "cancelled" { EngineError::Cancelled } else { EngineError::Failed(s) }
-}
-
 /// Identifies an in-memory take for the database header: its name and a hash of its samples.
 fn source_of(t: &LoadedTake) -> SourceFile {
     use sha2::Digest;
@@ -244,29 +255,19 @@ pub fn build_db(data: &Data, side: Side, p: usize, work: Work<'_>) -> Result<Pos
     let layout = data.layout(side).ok_or_else(|| {
         EngineError::Failed("the marker roles need 3 alignment markers and at least one candidate".into())
     })?;
-    let mut aligned = Vec::new();
-    for t in &data.corpus {
-        work.check()?;
-        let al = crate::method::align::align_take(&t.take, &layout.align, &layout.candidates)
-            .map_err(|e| EngineError::Failed(format!("aligning {}: {e}", t.name)))?;
-        aligned.push(al);
-    }
-    let sources = data.corpus.iter().map(source_of).collect();
-    let mut db = PoseDb::build(&layout, &aligned, sources, &BuildOptions::new(p), work).map_err(failed)?;
-    db.header.corpus_hand_mm =
-        crate::method::beyond::handsize::corpus_hand_mm(data.corpus.iter().map(|t| &*t.take), &layout.align)
-            .map_err(failed)?;
-    Ok(PoseDatabase::new(db))
+    let takes: Vec<(&Take, SourceFile)> = data.corpus.iter().map(|t| (&*t.take, source_of(t))).collect();
+    let corpus = Corpus::from_takes(layout, &takes)?;
+    Ok(PoseDatabase::new(ops::database::build_db(&corpus, &DbOptions::new(p), work)?))
 }
 
 /// Saves a database file.
 pub fn save_db(db: &PoseDatabase, path: &Path) -> Result<(), EngineError> {
-    db.db.save(path).map_err(failed)
+    db.db.save(path).map_err(EngineError::failed)
 }
 
 /// Loads a database file.
 pub fn load_db(path: &Path) -> Result<PoseDatabase, EngineError> {
-    PoseDb::load(path).map(PoseDatabase::new).map_err(failed)
+    PoseDb::load(path).map(PoseDatabase::new).map_err(EngineError::failed)
 }
 
 /// One ranked marker set.
@@ -297,8 +298,7 @@ pub struct SearchResult {
 /// Ranks every marker subset of size `m` against the test take.
 pub fn search(db: &PoseDatabase, test: &Take, m: usize, work: Work<'_>) -> Result<SearchResult, EngineError> {
     use crate::method::search as s;
-    let al = s::align_like_db(&db.db, test).map_err(failed)?;
-    let r = s::search(&db.db, &al, &s::SearchOptions::new(m), work).map_err(failed)?;
+    let r = ops::search::search(&db.db, test, &s::SearchOptions::new(m), work)?;
     let row = |x: &s::SubsetScore| RankedSet {
         markers: x.names.clone(),
         mean_mm: x.mean_mm,
@@ -339,17 +339,18 @@ pub fn reconstruct(
     db: &PoseDatabase,
     test: &Take,
     set: &[String],
-    method: crate::method::beyond::Method,
+    method: Method,
     keep_captured: bool,
     scale_hand: bool,
     work: Work<'_>,
 ) -> Result<Reconstruction, EngineError> {
-    use crate::method::beyond;
-    let mut opts = beyond::Options::preset(method);
-    // the paper's method stays the paper's
-    opts.keep_observed = keep_captured && !method.is_paper();
-    opts.scale_hand = scale_hand && !method.is_paper();
-    let out = beyond::reconstruct_with_db(&db.db, test, set, &opts, work).map_err(failed)?;
+    // the paper's methods stay the paper's: the switches are shown off for them
+    let choice = MethodChoice {
+        keep_captured: keep_captured && !method.is_paper(),
+        scale_hand: scale_hand && !method.is_paper(),
+        ..MethodChoice::new(method)
+    };
+    let out = ops::reconstruct::reconstruct(&db.db, test, set, &choice, work)?;
     let (per_frame_mm, per_marker_mm, mean_mm, sigma_mm) = match out.error {
         Some(e) => (
             e.per_frame_mm.iter().map(|v| v.map_or(f64::NAN, f64::from)).collect(),
@@ -381,7 +382,7 @@ pub struct SweepCell {
 pub fn export_markers(r: &Reconstruction, path: &Path, c3d: bool) -> Result<String, EngineError> {
     let take = &r.synth;
     let written = if c3d { crate::io::c3d::write(take, path) } else { crate::io::trc::write(take, path) };
-    written.map_err(failed)?;
+    written.map_err(EngineError::failed)?;
     let (_, back) =
         crate::io::load(path).map_err(|e| EngineError::Failed(format!("written but not readable: {e}")))?;
     if back.n_frames() != take.n_frames() || back.markers != take.markers {
@@ -398,7 +399,8 @@ pub fn export_markers(r: &Reconstruction, path: &Path, c3d: bool) -> Result<Stri
 }
 
 /// Fits the character's fingers to the synthesized markers (placed by `layout`) and writes a
-/// glTF/GLB with the finger animation; the written file is loaded back as the verdict.
+/// glTF/GLB with the finger animation ([`ops::character::fit_and_export`]: the written file is
+/// read back and validated).
 pub fn export_character(
     character: &CharacterFile,
     r: &Reconstruction,
@@ -406,8 +408,6 @@ pub fn export_character(
     path: &Path,
     work: Work<'_>,
 ) -> Result<String, EngineError> {
-    use crate::rig::{Character, export, fit};
-    let rig = |e: crate::rig::RigError| failed(e);
     // the exporter copies the input asset: an in-memory character (the demo) goes to a
     // temporary file beside the output first
     let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
@@ -420,39 +420,26 @@ pub fn export_character(
             tmp.clone()
         }
     };
-    let result = (|| {
-        let ch = Character::load(&input).map_err(rig)?;
-        let f = fit::fit_hand(&ch, &r.synth, layout, &fit::FitOptions::default(), work).map_err(rig)?;
-        let (mean_res, _) = f.residual_stats();
-        let rep = export::export(&input, &ch, &[f], &export::ExportOptions::default(), path).map_err(rig)?;
-        let back = Character::load(path)
-            .map_err(|e| EngineError::Failed(format!("written but not loadable: {e}")))?;
-        let has_anim = back.animations.iter().any(|a| a.name.as_deref() == Some(rep.animation.as_str()));
-        if !has_anim {
-            return Err(EngineError::Failed(format!(
-                "written but the animation {:?} is missing when read back: {}",
-                rep.animation,
-                path.display()
-            )));
-        }
-        // the Khronos validator's verdict when Node.js and the validator are installed
-        let verdict = match crate::cli::fit::validate_gltf(path) {
-            Some(v) => format!(
-                "; glTF validator: {} errors, {} warnings",
-                v.get("errors").and_then(|x| x.as_u64()).unwrap_or(0),
-                v.get("warnings").and_then(|x| x.as_u64()).unwrap_or(0)
-            ),
-            None => "; glTF validator not installed (cd .ci && npm ci)".to_string(),
-        };
-        Ok(format!(
-            "animation {:?}: {} channels, {} keys, fit residual {:.1} mm, re-loads OK{verdict}",
-            rep.animation, rep.channels, rep.keys, mean_res
-        ))
-    })();
+    let job = ExportJob::new(input, path.to_path_buf());
+    let result = ops::character::fit_and_export(&r.synth, std::slice::from_ref(layout), &job, work);
     if character.path.is_none() {
         let _ = std::fs::remove_file(&tmp);
     }
-    result
+    let (rep, _) = result?;
+    let verdict = match &rep.validator {
+        Some(v) => format!(
+            "; glTF validator: {} errors, {} warnings",
+            v.get("errors").and_then(|x| x.as_u64()).unwrap_or(0),
+            v.get("warnings").and_then(|x| x.as_u64()).unwrap_or(0)
+        ),
+        None => "; glTF validator not installed (cd .ci && npm ci)".to_string(),
+    };
+    let residual = rep.hands.first().map_or(f32::NAN, |h| h.residual_mm_mean);
+    let e = &rep.export;
+    Ok(format!(
+        "animation {:?}: {} channels, {} keys, fit residual {residual:.1} mm, re-loads OK{verdict}",
+        e.animation, e.channels, e.keys
+    ))
 }
 
 #[cfg(test)]
@@ -491,183 +478,8 @@ mod tests {
     }
 
     #[test]
-    fn every_skin_of_a_character_is_drawn() {
-        use crate::rig::synth::{SynthOptions, synth_glb};
-        let model = |o: &SynthOptions| {
-            let c = CharacterFile { name: "x.glb".into(), path: None, bytes: Arc::new(synth_glb(o)) };
-            character_model(&c).unwrap()
-        };
-        let one = model(&SynthOptions::default());
-        let two = model(&SynthOptions { split_skin: true, ..Default::default() });
-        assert_eq!(two.mesh.indices.len(), 2 * one.mesh.indices.len());
-        assert_eq!(two.joints.len(), 2 * one.joints.len());
-        assert_eq!(two.mesh.n_joints, two.joints.len());
-        assert_eq!(two.inverse_bind.len(), two.joints.len());
-        // each vertex of the second skin's mesh is bound to the same node, with that node's
-        // inverse bind matrix, as its copy in the first skin's mesh
-        let rest_world = two.world(None, 0);
-        let n = one.mesh.vertices.len();
-        for i in 0..n {
-            let (a, b) =
-                (two.mesh.vertices[i].joints[0] as usize, two.mesh.vertices[n + i].joints[0] as usize);
-            assert_ne!(a, b);
-            assert_eq!(two.joints[a], two.joints[b]);
-            let m = rest_world[two.joints[b]] * two.inverse_bind[b];
-            assert!(m.abs_diff_eq(glam::Mat4::IDENTITY, 1e-4), "{m}");
-        }
-    }
-
-    #[test]
     fn opening_a_missing_character_is_an_error_naming_the_file() {
         let e = open_file(Path::new("/nonexistent/hand.glb")).unwrap_err().to_string();
         assert!(e.contains("/nonexistent/hand.glb"), "{e}");
     }
-}
-
-/// The character as the character view draws it: every skin's meshes as one skinned mesh,
-/// the node hierarchy with its rest pose, and the hand bone to look at.
-#[derive(Debug, Clone)]
-pub struct CharacterModel {
-    pub mesh: Arc<crate::render::SkinnedMesh>,
-    pub parents: Vec<Option<usize>>,
-    pub rest: Vec<crate::rig::character::Trs>,
-    pub joints: Vec<usize>,
-    pub inverse_bind: Vec<glam::Mat4>,
-    /// The hand bone of each side found, for framing the view.
-    pub hands: Vec<(Side, usize)>,
-}
-
-/// Fitted finger rotations: per bone (node index), its local rotation per frame.
-#[derive(Debug, Clone)]
-pub struct FingerAnimation {
-    pub set: Vec<String>,
-    pub bones: Vec<(usize, Vec<glam::Quat>)>,
-    /// Mean fit residual, mm.
-    pub residual_mm: f32,
-}
-
-/// Loads a character for drawing.
-pub fn character_model(c: &CharacterFile) -> Result<CharacterModel, EngineError> {
-    use crate::render::{SkinVertex, SkinnedMesh};
-    let source = c.path.clone().unwrap_or_else(|| PathBuf::from(&c.name));
-    let base = source.parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."));
-    let ch = crate::rig::Character::from_slice(&c.bytes, &base, &source).map_err(failed)?;
-    // every skin used by a node, in node order; their joint lists are concatenated so that all
-    // skinned meshes draw as one mesh with one joint-matrix buffer
-    let mut skins: Vec<usize> = Vec::new();
-    for n in &ch.nodes {
-        if let Some(s) = n.skin
-            && !skins.contains(&s)
-        {
-            skins.push(s);
-        }
-    }
-    if skins.is_empty() {
-        return Err(EngineError::Failed(format!("{} has no skinned mesh", c.name)));
-    }
-    let (mut joints, mut inverse_bind) = (Vec::new(), Vec::new());
-    let mut mesh = SkinnedMesh::default();
-    for &si in &skins {
-        let skin = &ch.skins[si];
-        let joint_base = joints.len() as u32;
-        joints.extend(skin.joints.iter().copied());
-        // a missing inverse bind matrix is the identity (glTF's default)
-        inverse_bind
-            .extend((0..skin.joints.len()).map(|k| skin.inverse_bind.get(k).copied().unwrap_or_default()));
-        for n in ch.nodes.iter().filter(|n| n.skin == Some(si)) {
-            let Some(mi) = n.mesh else { continue };
-            for p in &ch.meshes[mi].primitives {
-                if p.joints.len() != p.positions.len() || p.weights.len() != p.positions.len() {
-                    continue;
-                }
-                // a weighted joint index outside this skin would bind to another skin's joint
-                let n_skin = skin.joints.len();
-                if p.joints
-                    .iter()
-                    .zip(&p.weights)
-                    .any(|(j, w)| (0..4).any(|k| w[k] != 0.0 && j[k] as usize >= n_skin))
-                {
-                    continue;
-                }
-                let base = mesh.vertices.len() as u32;
-                for (i, pos) in p.positions.iter().enumerate() {
-                    let j = p.joints[i].map(|x| joint_base + x as u32);
-                    mesh.vertices.push(SkinVertex {
-                        pos: *pos,
-                        normal: p.normals.get(i).copied().unwrap_or([0.0, 1.0, 0.0]),
-                        joints: j,
-                        weights: p.weights[i],
-                    });
-                }
-                if p.indices.is_empty() {
-                    mesh.indices.extend(base..base + p.positions.len() as u32);
-                } else {
-                    mesh.indices.extend(p.indices.iter().map(|i| base + i));
-                }
-            }
-        }
-    }
-    mesh.n_joints = joints.len();
-    if mesh.indices.is_empty() {
-        return Err(EngineError::Failed(format!("{} has no skinned triangles", c.name)));
-    }
-    Ok(CharacterModel {
-        mesh: Arc::new(mesh),
-        parents: ch.nodes.iter().map(|n| n.parent).collect(),
-        rest: ch.nodes.iter().map(|n| n.rest).collect(),
-        joints,
-        inverse_bind,
-        hands: ch.hands.iter().map(|h| (h.side, h.hand)).collect(),
-    })
-}
-
-impl CharacterModel {
-    /// World matrices of every node at frame `f` of `anim` (rest pose where it has no key).
-    pub fn world(&self, anim: Option<&FingerAnimation>, f: usize) -> Vec<glam::Mat4> {
-        let local: Vec<glam::Mat4> = self
-            .rest
-            .iter()
-            .enumerate()
-            .map(|(i, t)| {
-                let rot = anim
-                    .and_then(|a| a.bones.iter().find(|(b, _)| *b == i))
-                    .and_then(|(_, r)| r.get(f.min(r.len().saturating_sub(1))).copied())
-                    .unwrap_or(t.rotation);
-                glam::Mat4::from_scale_rotation_translation(t.scale, rot, t.translation)
-            })
-            .collect();
-        crate::render::scene::world_matrices(&self.parents, &local)
-    }
-
-    /// Joint matrices of the skin from world matrices.
-    pub fn joint_matrices(&self, world: &[glam::Mat4]) -> Vec<glam::Mat4> {
-        self.joints
-            .iter()
-            .enumerate()
-            .map(|(k, &j)| {
-                world.get(j).copied().unwrap_or_default()
-                    * self.inverse_bind.get(k).copied().unwrap_or_default()
-            })
-            .collect()
-    }
-}
-
-/// Fits the character's fingers to a reconstruction (the character view's animation).
-pub fn fit_fingers(
-    character: &CharacterFile,
-    r: &Reconstruction,
-    layout: &HandLayout,
-    work: Work<'_>,
-) -> Result<FingerAnimation, EngineError> {
-    let source = character.path.clone().unwrap_or_else(|| PathBuf::from(&character.name));
-    let base = source.parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."));
-    let ch = crate::rig::Character::from_slice(&character.bytes, &base, &source).map_err(failed)?;
-    let f = crate::rig::fit::fit_hand(&ch, &r.synth, layout, &crate::rig::fit::FitOptions::default(), work)
-        .map_err(failed)?;
-    let (mean, _) = f.residual_stats();
-    Ok(FingerAnimation {
-        set: r.set.clone(),
-        bones: f.bones.iter().copied().zip(f.rotations).collect(),
-        residual_mm: mean,
-    })
 }

@@ -2,6 +2,7 @@
 //! [`commands::Command`]s, applied after the frame by the [`session::Session`]; all work runs
 //! in background jobs, so the UI never blocks.
 
+pub mod character;
 pub mod commands;
 pub mod engine;
 pub mod panels;

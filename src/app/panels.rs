@@ -20,10 +20,6 @@ pub mod tips {
     pub const SIGMA: &str = "σ: standard deviation (mm) of the per-frame mean error over the test take.";
     pub const SPREAD: &str = "Spread: mean distance (mm) between the set's markers on the hand; larger \
         sets are less prone to occlusion and marker swaps (the paper's second criterion).";
-    pub const METHOD: &str = "Reconstruction method: nn-cone is the paper's (nearest database pose, then \
-        a cone filter); lwr (default) fits a local linear model on the 64 nearest poses and smooths with \
-        Savitzky–Golay; blend weights nearby corpus frames; coherent picks poses along a Viterbi path; \
-        nn is the nearest pose unfiltered.";
     pub const KEEP: &str = "Output the set markers exactly as captured wherever they were seen (the \
         offset to the reconstruction is carried smoothly across their gaps). The paper's nn and nn-cone \
         always replace the whole hand by a database pose.";
@@ -296,17 +292,18 @@ pub fn posedb_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
 
 /// The reconstruction method; changing it reconstructs the selected set again.
 fn method_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
-    use crate::method::beyond::Method;
+    use crate::method::Method;
     let before = s.ui.method;
+    // the names and descriptions come from the method registry (also the CLI's --method help)
     egui::ComboBox::from_label("reconstruction method")
         .selected_text(s.ui.method.id())
         .show_ui(ui, |ui| {
             for m in Method::ALL {
-                ui.selectable_value(&mut s.ui.method, m, m.id());
+                ui.selectable_value(&mut s.ui.method, m, m.id()).on_hover_text(m.info().summary);
             }
         })
         .response
-        .on_hover_text(tips::METHOD);
+        .on_hover_text(format!("Reconstruction method: {}", s.ui.method.info().summary));
     let (keep_before, scale_before) = (s.ui.keep_captured, s.ui.scale_hand);
     if s.ui.method.is_paper() {
         // the paper's methods never keep or scale: shown off, the settings are left as they are

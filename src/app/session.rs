@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
+use crate::app::character;
 use crate::app::commands::{Command, ExportKind, Role};
 use crate::app::engine::{
     self, Data, EngineError, LoadedTake, Opened, PoseDatabase, Reconstruction, SearchResult, SweepCell,
@@ -160,10 +161,10 @@ pub struct Session {
     pub export_job: Stage<(PathBuf, String)>,
     pub dialog_job: Stage<Option<Command>>,
     /// The character prepared for drawing, and its fitted fingers.
-    pub character: Option<Arc<engine::CharacterModel>>,
-    pub fingers: Option<Arc<engine::FingerAnimation>>,
-    pub character_job: Stage<engine::CharacterModel>,
-    pub fit_job: Stage<engine::FingerAnimation>,
+    pub character: Option<Arc<character::CharacterModel>>,
+    pub fingers: Option<Arc<character::FingerAnimation>>,
+    pub character_job: Stage<character::CharacterModel>,
+    pub fit_job: Stage<character::FingerAnimation>,
     /// The character view's own camera (the character is in its own space).
     pub character_camera: crate::render::OrbitCamera,
 }
@@ -591,7 +592,7 @@ impl Session {
         self.fit_job = Stage::default();
         match self.data.character.clone() {
             Some(c) => {
-                self.character_job.start("character", &self.repaint, move |_| engine::character_model(&c))
+                self.character_job.start("character", &self.repaint, move |_| character::character_model(&c))
             }
             None => self.character_job = Stage::default(),
         }
@@ -606,10 +607,11 @@ impl Session {
             return;
         };
         let Some(r) = self.custom.result.clone().or_else(|| self.recon.clone()) else { return };
-        self.fit_job.start("fit fingers", &self.repaint, move |w| engine::fit_fingers(&ch, &r, &layout, w));
+        self.fit_job
+            .start("fit fingers", &self.repaint, move |w| character::fit_fingers(&ch, &r, &layout, w));
     }
 
-    fn on_character(&mut self, r: Result<engine::CharacterModel, EngineError>) {
+    fn on_character(&mut self, r: Result<character::CharacterModel, EngineError>) {
         match r {
             Ok(m) => {
                 let world = m.world(None, 0);
@@ -625,7 +627,7 @@ impl Session {
         }
     }
 
-    fn on_fit(&mut self, r: Result<engine::FingerAnimation, EngineError>) {
+    fn on_fit(&mut self, r: Result<character::FingerAnimation, EngineError>) {
         match r {
             Ok(a) => self.fingers = Some(Arc::new(a)),
             Err(e) => self.fail("fit fingers", e),

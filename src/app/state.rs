@@ -64,7 +64,7 @@ pub struct UiState {
     /// Build a small database at start when the demo opens.
     pub auto_build_demo: bool,
     /// Reconstruction method (`nn-cone` is the paper's; the default is the product's).
-    pub method: crate::method::beyond::Method,
+    pub method: crate::method::Method,
     /// Output the captured set markers as captured (the new methods only; the paper's method
     /// always substitutes whole database poses).
     pub keep_captured: bool,
@@ -95,8 +95,8 @@ impl Default for UiState {
             sort: SortKey::Rank,
             sort_descending: false,
             auto_build_demo: true,
-            method: crate::method::beyond::Options::default().method,
-            keep_captured: crate::method::beyond::Options::default().keep_observed,
+            method: crate::method::reconstruct::Options::default().method,
+            keep_captured: crate::method::reconstruct::Options::default().keep_observed,
             scale_hand: false,
         }
     }

@@ -2,16 +2,17 @@
 //! [--methods nn-cone,lwr,...] [--json]`: the paper's nearest pose + cone filter against the
 //! methods beyond it (blend, locally weighted regression, Viterbi coherence, hand-size
 //! normalisation), error and jitter per p, m and drop fraction, with the Full bound. The JSON is
-//! [`crate::method::beyond::compare::Comparison`], documented in the README's "Beyond the paper" section.
+//! [`crate::method::beyond::compare::Comparison`], documented in docs/cli.md.
 
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 
 use anyhow::{Context, bail};
 
-use crate::layout::{self, Side};
+use super::args::{parse_range, parse_side};
 use crate::method::beyond::compare::{CompareOptions, Comparison, DEFAULT_METHODS, MethodSpec, compare};
 use crate::method::beyond::occlusion::DropPattern;
+use crate::ops::corpus::{LayoutChoice, load_take, load_test_take, resolve_layout};
 use crate::work::Work;
 
 #[derive(Debug, clap::Args)]
@@ -37,9 +38,7 @@ pub struct Args {
     /// `runs` (10..=60 frames, like occlusion) or `random` (single samples).
     #[arg(long, default_value = "runs")]
     pub pattern: String,
-    /// Methods: nn, nn-cone, blend, lwr, coherent, default; `@db`/`@corpus` picks the
-    /// neighbours' source, `+scale` normalises the hand size.
-    #[arg(long, value_delimiter = ',')]
+    #[arg(long, value_delimiter = ',', help = methods_help())]
     pub methods: Option<Vec<String>>,
     /// Fraction of each corpus take held out to choose the marker sets (0: choose on the test).
     #[arg(long, default_value_t = 0.2)]
@@ -72,23 +71,15 @@ pub struct Args {
     pub json: bool,
 }
 
-fn parse_range(s: &str) -> anyhow::Result<std::ops::Range<usize>> {
-    let (a, b) = s.split_once("..").with_context(|| format!("frame range must look like A..B, got {s:?}"))?;
-    let a: usize = a.trim().parse().with_context(|| format!("bad range start in {s:?}"))?;
-    let b: usize = b.trim().parse().with_context(|| format!("bad range end in {s:?}"))?;
-    if a >= b {
-        bail!("empty frame range {s:?}");
-    }
-    Ok(a..b)
+fn methods_help() -> String {
+    format!(
+        "Methods: {}, default; `@db`/`@corpus` picks the neighbours' source, `+scale` normalises the hand size, `+keep`/`+nokeep` keeps the captured markers or not",
+        crate::method::Method::list()
+    )
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let side = match args.hand.as_deref().map(|s| s.to_ascii_lowercase()) {
-        None => None,
-        Some(s) if s == "l" || s == "left" => Some(Side::Left),
-        Some(s) if s == "r" || s == "right" => Some(Side::Right),
-        Some(s) => bail!("--hand must be L or R, got {s:?}"),
-    };
+    let side = args.hand.as_deref().map(parse_side).transpose()?;
     let pattern = match args.pattern.as_str() {
         "runs" => DropPattern::OCCLUSION,
         "random" => DropPattern::Random,
@@ -107,20 +98,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         o.transition = args.transition.unwrap_or(o.transition);
         o.gap_fill_max = args.gap_fill.unwrap_or(o.gap_fill_max);
     }
-    let corpus: Vec<crate::take::Take> = args
-        .corpus
-        .iter()
-        .map(|p| crate::io::load(p).map(|x| x.1).with_context(|| format!("loading {}", p.display())))
-        .collect::<Result<_, _>>()?;
-    let mut test = crate::io::load(&args.test)
-        .map(|x| x.1)
-        .with_context(|| format!("loading {}", args.test.display()))?;
-    if let Some(r) = &args.test_frames {
-        let r = parse_range(r)?;
-        test = test.select_frames(r).with_context(|| format!("--test-frames of {}", args.test.display()))?;
-    }
-    let layout = layout::detect_side(&corpus[0].markers, side)
-        .with_context(|| format!("hand layout of {}", args.corpus[0].display()))?;
+    let frames = args.test_frames.as_deref().map(parse_range).transpose()?;
+    let corpus: Vec<crate::take::Take> =
+        args.corpus.iter().map(|p| load_take(p)).collect::<Result<_, _>>()?;
+    let test = load_test_take(&args.test, frames)?;
+    let first = corpus.first().context("no corpus take given")?;
+    let layout = resolve_layout(first, &LayoutChoice { side, ..Default::default() })?;
     let opts = CompareOptions {
         ps: args.p.clone(),
         ms: args.m.clone(),

@@ -7,10 +7,14 @@ use std::sync::atomic::AtomicBool;
 use anyhow::Context;
 use serde::Serialize;
 
-use super::fit::{CharacterArgs, FitReport, HandArg, fit_and_export, print_text};
-use super::reconstruct::MethodChoice;
+use super::args::{CharacterArgs, HandArg, MethodArgs};
+use super::fit::{check_validator, fit_with_progress, print_text};
 use crate::layout::Side;
 use crate::method::posedb::PoseDb;
+use crate::ops::OpsError;
+use crate::ops::character::FitReport;
+use crate::ops::corpus::load_take;
+use crate::ops::reconstruct::reconstruct;
 use crate::work::Work;
 
 #[derive(Debug, clap::Args)]
@@ -24,13 +28,8 @@ pub struct Args {
     /// The markers of the reduced set, comma separated (as in the database).
     #[arg(long, value_delimiter = ',', required = true)]
     pub set: Vec<String>,
-    /// Reconstruction method: `lwr` (default), `blend`, `coherent`, `nn`, or the paper's `nn-cone`.
-    #[arg(long, default_value = "lwr")]
-    pub method: String,
-    /// Scale the database hand to the capture's (hand-size normalisation, from the alignment
-    /// markers; the new methods only).
-    #[arg(long)]
-    pub scale_hand: bool,
+    #[command(flatten)]
+    pub method: MethodArgs,
     #[command(flatten)]
     pub character: CharacterArgs,
     /// Print machine-readable JSON instead of text.
@@ -61,15 +60,14 @@ pub struct HandoverReport {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let choice = MethodChoice::parse(&args.method, args.scale_hand, None)?;
-    let kind = choice.kind;
+    let choice = args.method.choice()?;
+    let kind = choice.method;
     let db = PoseDb::load(&args.db)?;
-    let (_, input) = crate::io::load(&args.input)?;
+    let input = load_take(&args.input)?;
     let cancel = AtomicBool::new(false);
     let pb = super::progress::bar("reconstruct", args.json);
     let rep = super::progress::reporter(&pb);
-    let rec = choice
-        .run(&db, &input, &args.set, Work::new(&cancel, &rep))
+    let rec = reconstruct(&db, &input, &args.set, &choice, Work::new(&cancel, &rep))
         .with_context(|| format!("reconstructing {}", args.input.display()))?;
     pb.finish_and_clear();
     let mut layout = db.header.layout.clone();
@@ -83,15 +81,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         && s != layout.side
     {
         // ManipNet names carry no side: the database's side is a default the caller may correct.
-        anyhow::ensure!(
-            layout.preset == "manipnet",
-            "the database holds the {:?} hand ({} layout), not the {s:?} hand",
-            layout.side,
-            layout.preset
-        );
+        if layout.preset != "manipnet" {
+            return Err(OpsError::WrongHand { held: layout.side, asked: s, preset: layout.preset }.into());
+        }
         layout = layout.with_side(s);
     }
-    let (fit, _) = fit_and_export(&rec.take, std::slice::from_ref(&layout), &args.character, args.json)?;
+    let fit = fit_with_progress(&rec.take, std::slice::from_ref(&layout), &args.character, args.json)?;
     let report = HandoverReport {
         reconstruct: ReconstructSummary {
             method: kind.id().to_string(),
@@ -99,9 +94,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             input: args.input.clone(),
             set: args.set.clone(),
             frames: rec.take.n_frames(),
-            filter_width: rec.filter_width,
-            frames_partial_set: rec.frames_partial_set,
-            frames_pose_carried: rec.frames_pose_carried,
+            filter_width: rec.local.smooth_width,
+            frames_partial_set: rec.local.frames_partial,
+            frames_pose_carried: rec.local.frames_filled,
             error_mm_mean: rec.error.as_ref().map(|e| e.mean_mm),
         },
         fit,
@@ -123,14 +118,5 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
         print_text(&report.fit);
     }
-    if let Some(v) = &report.fit.validator
-        && v["errors"].as_u64().unwrap_or(0) > 0
-    {
-        anyhow::bail!(
-            "the glTF-Validator found {} errors in {}",
-            v["errors"],
-            report.fit.export.out.display()
-        );
-    }
-    Ok(())
+    check_validator(&report.fit)
 }

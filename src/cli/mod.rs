@@ -5,6 +5,7 @@ use std::path::PathBuf;
 
 use clap::{Parser, Subcommand};
 
+pub mod args;
 pub mod build_db;
 pub mod compare;
 pub mod fit;

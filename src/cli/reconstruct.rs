@@ -8,54 +8,11 @@ use std::sync::atomic::AtomicBool;
 use anyhow::bail;
 use serde_json::json;
 
-use super::build_db::load_take;
-use crate::method::beyond;
+use super::args::MethodArgs;
 use crate::method::posedb::PoseDb;
-use crate::method::reconstruct::{self as paper, ReconstructOptions};
-use crate::take::Take;
+use crate::ops::corpus::load_take;
+use crate::ops::reconstruct::reconstruct;
 use crate::work::Work;
-
-/// The reconstruction method named on the command line (`--method`, `--scale-hand`,
-/// `--filter-width`), checked before any file is read; shared by `reconstruct` and `handover`.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct MethodChoice {
-    pub kind: beyond::Method,
-    scale_hand: bool,
-    filter_width: Option<usize>,
-}
-
-impl MethodChoice {
-    pub(crate) fn parse(name: &str, scale_hand: bool, filter_width: Option<usize>) -> anyhow::Result<Self> {
-        let Some(kind) = beyond::Method::parse(name) else {
-            bail!("unknown --method {name:?}; methods are nn, nn-cone, blend, lwr, coherent");
-        };
-        if scale_hand && kind.is_paper() {
-            bail!(
-                "--scale-hand applies to the new methods (lwr, blend, coherent), not the paper's {}",
-                kind.id()
-            );
-        }
-        Ok(MethodChoice { kind, scale_hand, filter_width })
-    }
-
-    /// Reconstructs `set` of `input` with the database: the paper's `nn-cone` exactly (with the
-    /// filter width), the others through [`beyond::reconstruct_with_db`].
-    pub(crate) fn run(
-        &self,
-        db: &PoseDb,
-        input: &Take,
-        set: &[String],
-        work: Work<'_>,
-    ) -> anyhow::Result<paper::Reconstruction> {
-        Ok(if self.kind == beyond::Method::NnCone {
-            let o = ReconstructOptions { method: paper::Method::NearestCone { width: self.filter_width } };
-            paper::reconstruct(db, input, set, &o, work)?
-        } else {
-            let o = beyond::Options { scale_hand: self.scale_hand, ..beyond::Options::preset(self.kind) };
-            beyond::reconstruct_with_db(db, input, set, &o, work)?
-        })
-    }
-}
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -68,17 +25,8 @@ pub struct Args {
     /// The captured marker set, comma-separated database marker names.
     #[arg(long, value_delimiter = ',', required = true)]
     pub set: Vec<String>,
-    /// Reconstruction method: `lwr` (default: locally weighted regression over the database's
-    /// nearest poses), `blend`, `coherent`, `nn`, or the paper's `nn-cone` (see the README).
-    #[arg(long, default_value = "lwr")]
-    pub method: String,
-    /// Scale the database hand to the capture's (hand-size normalisation, from the alignment
-    /// markers; the new methods only).
-    #[arg(long)]
-    pub scale_hand: bool,
-    /// Cone filter width of `nn-cone` in samples (odd; default: 15 at 120 Hz scaled to the take's rate).
-    #[arg(long)]
-    pub filter_width: Option<usize>,
+    #[command(flatten)]
+    pub method: MethodArgs,
     /// Output file, `.c3d` or `.trc`.
     #[arg(long)]
     pub out: PathBuf,
@@ -92,15 +40,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if ext != "c3d" && ext != "trc" {
         bail!("--out must end in .c3d or .trc: {}", args.out.display());
     }
-    let choice = MethodChoice::parse(&args.method, args.scale_hand, args.filter_width)?;
-    let kind = choice.kind;
+    let choice = args.method.choice()?;
+    let kind = choice.method;
     let db = PoseDb::load(&args.db)?;
     let input = load_take(&args.input)?;
     let pb = super::progress::bar("reconstruct", args.json);
     let cancel = AtomicBool::new(false);
     let rep = super::progress::reporter(&pb);
     let t0 = std::time::Instant::now();
-    let r = choice.run(&db, &input, &args.set, Work::new(&cancel, &rep))?;
+    let r = reconstruct(&db, &input, &args.set, &choice, Work::new(&cancel, &rep))?;
     let secs = t0.elapsed().as_secs_f64();
     pb.finish_and_clear();
     if ext == "c3d" {
@@ -115,12 +63,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "markers": r.take.markers,
             "set": args.set,
             "method": kind.id(),
-            "filter_width": r.filter_width,
-            "frames_partial_set": r.frames_partial_set,
-            "frames_pose_carried": r.frames_pose_carried,
+            "filter_width": r.local.smooth_width,
+            "frames_partial_set": r.local.frames_partial,
+            "frames_pose_carried": r.local.frames_filled,
             "frames_wrist_carried": r.frames_wrist_carried.len(),
-            "samples_kept": r.samples_kept,
-            "hand_scale": r.hand_scale,
+            "samples_kept": r.local.samples_kept,
+            "hand_scale": r.local.scale,
             "seconds": secs,
             "error": r.error.as_ref().map(|e| json!({
                 "frames": e.frames,
@@ -139,14 +87,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         args.set.len(),
         args.set.join(","),
         kind.id(),
-        r.filter_width,
+        r.local.smooth_width,
         secs
     );
-    if r.frames_partial_set + r.frames_pose_carried + r.frames_wrist_carried.len() > 0 {
+    if r.local.frames_partial + r.local.frames_filled + r.frames_wrist_carried.len() > 0 {
         println!(
             "frames with part of the set: {}; pose carried from a neighbour: {}; wrist frame carried: {}",
-            r.frames_partial_set,
-            r.frames_pose_carried,
+            r.local.frames_partial,
+            r.local.frames_filled,
             r.frames_wrist_carried.len()
         );
     }

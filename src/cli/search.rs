@@ -6,9 +6,11 @@ use std::sync::atomic::AtomicBool;
 
 use serde_json::json;
 
-use super::build_db::{load_take, parse_range};
+use super::args::parse_range;
 use crate::method::posedb::PoseDb;
-use crate::method::search::{Criterion, SearchOptions, SubsetScore, align_like_db, n_subsets, search};
+use crate::method::search::{Criterion, SearchOptions, SubsetScore, n_subsets};
+use crate::ops::corpus::load_test_take;
+use crate::ops::search::search;
 use crate::work::Work;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -52,11 +54,8 @@ fn entry(rank: usize, s: &SubsetScore) -> serde_json::Value {
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let db = PoseDb::load(&args.db)?;
-    let mut take = load_take(&args.test)?;
-    if let Some(r) = &args.test_frames {
-        take = take.select_frames(parse_range(r)?)?;
-    }
-    let test = align_like_db(&db, &take)?;
+    let frames = args.test_frames.as_deref().map(parse_range).transpose()?;
+    let test = load_test_take(&args.test, frames)?;
     let criterion = match args.criterion {
         CriterionArg::All => Criterion::AllMarkers,
         CriterionArg::Subset => Criterion::SubsetOnly,

@@ -7,10 +7,11 @@ use std::sync::atomic::AtomicBool;
 use anyhow::Context;
 use serde_json::json;
 
-use super::build_db::{load_corpus, load_take, parse_range};
+use super::args::{LayoutArgs, parse_range};
 use crate::method::align::align_take;
 use crate::method::eval::{table1, table2};
 use crate::method::search::SearchError;
+use crate::ops::corpus::{load_corpus, load_test_take};
 use crate::work::Work;
 
 #[derive(Debug, clap::Args)]
@@ -30,15 +31,8 @@ pub struct Args {
     /// Marker counts (columns).
     #[arg(long, value_delimiter = ',', default_value = "2,4,6")]
     pub m: Vec<usize>,
-    /// Which hand (L or R) when the takes hold both.
-    #[arg(long)]
-    pub hand: Option<String>,
-    /// Alignment markers origin,primary,plane (default: the detected layout's).
-    #[arg(long, value_delimiter = ',')]
-    pub align: Option<Vec<String>>,
-    /// Candidate markers (default: the detected layout's).
-    #[arg(long, value_delimiter = ',')]
-    pub markers: Option<Vec<String>>,
+    #[command(flatten)]
+    pub layout: LayoutArgs,
     /// A fixed marker set for Table 2 (for instance a hand-picked 6-marker set).
     #[arg(long, value_delimiter = ',')]
     pub fixed: Option<Vec<String>>,
@@ -53,12 +47,10 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let (layout, corpus, sources, _) =
-        load_corpus(&args.corpus, args.hand.as_deref(), args.align.as_deref(), args.markers.as_deref())?;
-    let mut take = load_take(&args.test)?;
-    if let Some(r) = &args.test_frames {
-        take = take.select_frames(parse_range(r)?)?;
-    }
+    let frames = args.test_frames.as_deref().map(parse_range).transpose()?;
+    let c = load_corpus(&args.corpus, &args.layout.choice()?)?;
+    let take = load_test_take(&args.test, frames)?;
+    let (layout, corpus, sources) = (&c.layout, &c.aligned, &c.sources);
     let missing: Vec<String> = layout
         .align
         .iter()
@@ -76,7 +68,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let rep = super::progress::reporter(&pb);
     let t0 = std::time::Instant::now();
     let mut t1 =
-        table1(&layout, &corpus, &sources, &test, &args.p, &args.m, args.seed, Work::new(&cancel, &rep))?;
+        table1(layout, corpus, sources, &test, &args.p, &args.m, args.seed, Work::new(&cancel, &rep))?;
     // Table 2 on the largest database (Table 1 built it), m = the largest m
     let m2 = *args.m.iter().max().unwrap_or(&1);
     let db = t1.largest_db.take().context("Table 1 built no database")?;

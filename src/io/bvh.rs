@@ -527,6 +527,16 @@ pub fn load(path: &Path) -> Result<Take, IoError> {
     Ok(Take::from_raw(raw)?)
 }
 
+/// BVH in the format registry.
+pub static FORMAT: super::FormatInfo = super::FormatInfo {
+    format: super::Format::Bvh,
+    id: "bvh",
+    label: "BVH",
+    extensions: &["bvh"],
+    sniff: |p| looks_like(p.bytes),
+    load: |path, _| load(path),
+};
+
 /// Whether a file's first bytes look like BVH (`HIERARCHY` after optional BOM and whitespace).
 pub fn looks_like(prefix: &[u8]) -> bool {
     if prefix.starts_with(b"\xFF\xFE") || prefix.starts_with(b"\xFE\xFF") {

@@ -170,6 +170,16 @@ pub fn dec_f32(b: [u8; 4]) -> f32 {
     }
 }
 
+/// C3D in the format registry.
+pub static FORMAT: super::FormatInfo = super::FormatInfo {
+    format: super::Format::C3d,
+    id: "c3d",
+    label: "C3D",
+    extensions: &["c3d"],
+    sniff: |p| looks_like(p.bytes),
+    load: |path, _| load(path),
+};
+
 /// Content sniffing: the first byte points at the parameter section (block 2 or later) and the
 /// second is 0x50. When the prefix reaches the parameter section, its processor byte must be
 /// 84, 85 or 86 as well.

@@ -34,40 +34,62 @@ impl Format {
     pub const ALL: [Format; 6] =
         [Format::Bvh, Format::Trc, Format::QualisysTsv, Format::MotiveCsv, Format::PlainCsv, Format::C3d];
 
+    /// The registry: each format's reader module declares its [`FormatInfo`].
+    pub fn info(self) -> &'static FormatInfo {
+        match self {
+            Format::C3d => &c3d::FORMAT,
+            Format::Trc => &trc::FORMAT,
+            Format::MotiveCsv => &motive::FORMAT,
+            Format::QualisysTsv => &qualisys::FORMAT,
+            Format::PlainCsv => &plain_csv::FORMAT,
+            Format::Bvh => &bvh::FORMAT,
+        }
+    }
+
     /// The stable identifier used in JSON output (`c3d`, `trc`, `motive_csv`, `qualisys_tsv`,
     /// `plain_csv`, `bvh`).
     pub fn id(self) -> &'static str {
-        match self {
-            Format::C3d => "c3d",
-            Format::Trc => "trc",
-            Format::MotiveCsv => "motive_csv",
-            Format::QualisysTsv => "qualisys_tsv",
-            Format::PlainCsv => "plain_csv",
-            Format::Bvh => "bvh",
-        }
+        self.info().id
     }
 
     /// A human name for messages.
     pub fn label(self) -> &'static str {
-        match self {
-            Format::C3d => "C3D",
-            Format::Trc => "TRC",
-            Format::MotiveCsv => "Motive CSV",
-            Format::QualisysTsv => "Qualisys TSV",
-            Format::PlainCsv => "per-column CSV",
-            Format::Bvh => "BVH",
-        }
+        self.info().label
     }
 
     /// File name extensions that usually hold this format (lower case, no dot).
     pub fn extensions(self) -> &'static [&'static str] {
-        match self {
-            Format::C3d => &["c3d"],
-            Format::Trc => &["trc"],
-            Format::MotiveCsv | Format::PlainCsv => &["csv"],
-            Format::QualisysTsv => &["tsv"],
-            Format::Bvh => &["bvh"],
-        }
+        self.info().extensions
+    }
+}
+
+/// What a reader declares about its format: names, extensions, its content signature and
+/// its loader (see ARCHITECTURE.md, "Adding a capture format").
+pub struct FormatInfo {
+    pub format: Format,
+    pub id: &'static str,
+    pub label: &'static str,
+    pub extensions: &'static [&'static str],
+    /// Whether the file's first bytes carry this format's signature.
+    pub sniff: fn(&Prefix<'_>) -> bool,
+    /// Reads and validates the whole file.
+    pub load: fn(&Path, &LoadOptions) -> Result<Take, IoError>,
+}
+
+/// A file's first bytes as the signatures look at them.
+pub struct Prefix<'a> {
+    /// The raw bytes (at most [`SNIFF_BYTES`]).
+    pub bytes: &'a [u8],
+    /// The first line, decoded (UTF-16/UTF-8/Latin-1), without its line break.
+    pub first_line: &'a str,
+    /// Whether the prefix holds the whole first line.
+    pub first_line_complete: bool,
+}
+
+impl Prefix<'_> {
+    /// The first cell of the first line, cells separated by `sep`.
+    pub fn first_cell(&self, sep: char) -> &str {
+        text::cells(self.first_line, sep).next().unwrap_or("")
     }
 }
 
@@ -129,22 +151,8 @@ pub fn sniff_all(prefix: &[u8]) -> Vec<Format> {
     let first_line_end = t.find('\n');
     let first = &t[..first_line_end.unwrap_or(t.len())];
     let first = first.strip_suffix('\r').unwrap_or(first);
-    let first_cell = |sep: char| text::cells(first, sep).next().unwrap_or("");
-    let mut out = Vec::new();
-    for f in Format::ALL {
-        let hit = match f {
-            Format::Bvh => bvh::looks_like(prefix),
-            Format::Trc => first_cell('\t') == "PathFileType",
-            Format::QualisysTsv => first_cell('\t') == "NO_OF_FRAMES",
-            Format::MotiveCsv => first_cell(',') == "Format Version",
-            Format::PlainCsv => plain_csv::looks_like_header(first, first_line_end.is_some()),
-            Format::C3d => c3d::looks_like(prefix),
-        };
-        if hit {
-            out.push(f);
-        }
-    }
-    out
+    let p = Prefix { bytes: prefix, first_line: first, first_line_complete: first_line_end.is_some() };
+    Format::ALL.into_iter().filter(|f| (f.info().sniff)(&p)).collect()
 }
 
 /// The format of a file from its first bytes, by content only (see [`sniff_all`]); when
@@ -189,16 +197,7 @@ pub fn load_with(path: &Path, opts: &LoadOptions) -> Result<(Format, Take), IoEr
 
 /// Loads a file as the given format (no sniffing).
 pub fn load_as(path: &Path, format: Format, opts: &LoadOptions) -> Result<Take, IoError> {
-    match format {
-        Format::C3d => c3d::load(path),
-        Format::Bvh => bvh::load(path),
-        Format::Trc => trc::load(path),
-        Format::QualisysTsv => qualisys::load(path),
-        Format::MotiveCsv => {
-            motive::load(path, motive::MotiveOptions { rigid_body_markers: opts.motive_rigid_body_markers })
-        }
-        Format::PlainCsv => plain_csv::load(path, opts.rate_hz),
-    }
+    (format.info().load)(path, opts)
 }
 
 /// Reads a whole text file, parses it with `parse`, and validates it into a [`Take`].
@@ -243,6 +242,15 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn every_format_is_registered_under_its_own_variant() {
+        for f in Format::ALL {
+            assert_eq!(f.info().format, f, "{} registered under another variant", f.id());
+            assert_eq!(serde_json::to_value(f).unwrap(), serde_json::Value::String(f.id().into()));
+            assert!(!f.extensions().is_empty() && !f.label().is_empty());
+        }
+    }
 
     #[test]
     fn sniffs_each_signature() {

@@ -162,6 +162,16 @@ pub fn from_str(s: &str, opts: MotiveOptions) -> Result<RawTake, TextError> {
     })
 }
 
+/// Motive CSV in the format registry: the first cell is `Format Version`.
+pub static FORMAT: super::FormatInfo = super::FormatInfo {
+    format: Format::MotiveCsv,
+    id: "motive_csv",
+    label: "Motive CSV",
+    extensions: &["csv"],
+    sniff: |p| p.first_cell(',') == "Format Version",
+    load: |path, o| load(path, MotiveOptions { rigid_body_markers: o.motive_rigid_body_markers }),
+};
+
 /// Reads a Motive CSV file.
 pub fn load(path: &Path, opts: MotiveOptions) -> Result<Take, IoError> {
     super::load_text(path, Format::MotiveCsv, |b| from_bytes(b, opts))

@@ -103,6 +103,16 @@ pub fn from_str(s: &str, rate_hz: f64) -> Result<RawTake, TextError> {
     })
 }
 
+/// The per-column CSV in the format registry: a first line of `<name>-X,<name>-Y,<name>-Z`.
+pub static FORMAT: super::FormatInfo = super::FormatInfo {
+    format: Format::PlainCsv,
+    id: "plain_csv",
+    label: "per-column CSV",
+    extensions: &["csv"],
+    sniff: |p| looks_like_header(p.first_line, p.first_line_complete),
+    load: |path, o| load(path, o.rate_hz),
+};
+
 /// Reads a plain per-column CSV at `rate_hz` (default [`DEFAULT_RATE_HZ`]).
 pub fn load(path: &Path, rate_hz: Option<f64>) -> Result<Take, IoError> {
     let rate = rate_hz.unwrap_or(DEFAULT_RATE_HZ);

@@ -197,6 +197,16 @@ pub fn from_str(s: &str) -> Result<RawTake, TextError> {
     })
 }
 
+/// Qualisys TSV in the format registry: the first cell is `NO_OF_FRAMES`.
+pub static FORMAT: super::FormatInfo = super::FormatInfo {
+    format: Format::QualisysTsv,
+    id: "qualisys_tsv",
+    label: "Qualisys TSV",
+    extensions: &["tsv"],
+    sniff: |p| p.first_cell('\t') == "NO_OF_FRAMES",
+    load: |path, _| load(path),
+};
+
 /// Reads a Qualisys TSV file.
 pub fn load(path: &Path) -> Result<Take, IoError> {
     super::load_text(path, Format::QualisysTsv, from_bytes)

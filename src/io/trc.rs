@@ -122,6 +122,16 @@ pub fn from_str(s: &str) -> Result<RawTake, TextError> {
     })
 }
 
+/// TRC in the format registry: the first cell is `PathFileType`.
+pub static FORMAT: super::FormatInfo = super::FormatInfo {
+    format: Format::Trc,
+    id: "trc",
+    label: "TRC",
+    extensions: &["trc"],
+    sniff: |p| p.first_cell('\t') == "PathFileType",
+    load: |path, _| load(path),
+};
+
 /// Reads a TRC file.
 pub fn load(path: &Path) -> Result<Take, IoError> {
     super::load_text(path, Format::Trc, from_bytes)

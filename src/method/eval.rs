@@ -7,10 +7,11 @@
 use serde::Serialize;
 
 use super::align::Aligned;
+use super::nearest::PoseTable;
 use super::posedb::{BuildOptions, PoseDb, PoseDbError, SourceFile};
 use super::search::{
-    Criterion, PoseTable, SearchError, SearchOptions, complete_frames, evaluate_set, pairwise_mean_distances,
-    search, spread_of,
+    Criterion, SearchError, SearchOptions, complete_frames, evaluate_set, pairwise_mean_distances, search,
+    spread_of,
 };
 use crate::layout::HandLayout;
 use crate::work::Work;

@@ -112,8 +112,8 @@ pub enum PoseDbError {
     MarkerMismatch { take: usize, got: Vec<String>, want: Vec<String> },
     #[error("the corpus is empty")]
     EmptyCorpus,
-    #[error("cancelled")]
-    Cancelled,
+    #[error(transparent)]
+    Cancelled(#[from] Cancelled),
     #[error("{message}: {}", path.display())]
     Io { path: PathBuf, message: String },
     #[error("not a handover pose database (bad magic): {}", path.display())]
@@ -122,12 +122,6 @@ pub enum PoseDbError {
     NewerVersion { found: u32, supported: u32, path: PathBuf },
     #[error("corrupt pose database ({reason}): {}", path.display())]
     Corrupt { reason: String, path: PathBuf },
-}
-
-impl From<Cancelled> for PoseDbError {
-    fn from(_: Cancelled) -> Self {
-        PoseDbError::Cancelled
-    }
 }
 
 /// Options of [`PoseDb::build`].
@@ -186,7 +180,7 @@ impl PoseDb {
             local_trials: None,
         };
         let res = kmeans::kmeans(&rows, d, &kopts, work).map_err(|e| match e {
-            KMeansError::Cancelled(_) => PoseDbError::Cancelled,
+            KMeansError::Cancelled(c) => PoseDbError::Cancelled(c),
             KMeansError::TooFewDistinct { distinct, .. } => {
                 PoseDbError::TooFewDistinct { p: opts.p, distinct }
             }

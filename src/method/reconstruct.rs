@@ -1,63 +1,148 @@
-//! Reconstruction (paper §3): the full hand from a low-resolution take. Each frame's chosen
-//! markers (a subset of the database's candidates) are expressed in the wrist frame, the
-//! nearest database pose by the subset's ED replaces the frame entirely, every synthesized
-//! marker trajectory is smoothed with a cone (triangular) filter in the wrist frame, and the
-//! result is mapped back into the capture's world with each frame's `world_from_wrist`.
+//! Reconstruction: the full hand from a few markers, one pipeline for every method (the
+//! paper's `nn-cone` is one [`Method`] of it, not a separate path):
 //!
-//! Output: a [`Take`] with the three alignment markers (copied from the input) and all M
-//! candidate markers, named as in the database, in world mm: ready for C3D/TRC or a rig fit.
+//! 1. [`prepare`]: validate the set against the reference and the input, align the input's set
+//!    markers to its wrist frame;
+//! 2. bridge short gaps of a set marker ([`keep::observations`]; not for the paper's methods);
+//! 3. per frame, the k nearest reference poses by the observed markers' ED and the method's
+//!    estimate ([`Estimate`]): the nearest pose whole, a per-frame blend or regression, or a
+//!    path chosen over the whole take;
+//! 4. frames with nothing to match get their pose from their neighbours in time (the paper
+//!    carries the earlier pose, the others interpolate);
+//! 5. the method's temporal filter over every marker trajectory ([`Filter`], [`filter`]);
+//! 6. the captured set markers kept as captured ([`keep::keep_observed`]; the new methods);
+//! 7. the wrist frame back to the world ([`reconstruct`]), with the error against the input
+//!    where it holds every marker ([`error_report`]).
+//!
+//! Output: a [`Take`] with the three alignment markers (copied from the input) and every
+//! reference marker, named as in the reference, in world mm: ready for C3D/TRC or a rig fit.
 //!
 //! # Frames that cannot be matched
 //!
-//! - Some set markers missing: the nearest pose is found with the markers that are present
-//!   (counted in `frames_partial_set`).
-//! - No set marker present, or no wrist frame: the pose is carried from the nearest earlier
-//!   matched frame (else the nearest later one), counted in `frames_pose_carried`.
-//! - No wrist frame (an alignment marker missing or degenerate): the wrist transform is carried
-//!   from the nearest earlier frame that has one (else the nearest later one); these frames are
-//!   listed in `frames_wrist_carried`. The alignment markers stay missing in the output there.
+//! - Some set markers missing: the nearest poses are found with the markers that are present
+//!   ([`FrameFlag::Partial`], counted in [`Local::frames_partial`]).
+//! - No set marker present, or no wrist frame: the pose comes from neighbouring frames
+//!   ([`FrameFlag::Filled`] / [`FrameFlag::NoWrist`], counted in [`Local::frames_filled`]).
+//! - No wrist frame: the wrist transform is carried from the nearest earlier frame that has one
+//!   (else the nearest later one); listed in [`Reconstruction::frames_wrist_carried`]. The
+//!   alignment markers stay missing in the output there.
 //!
 //! A take with no matchable frame at all is an error, never an empty or zero result.
-//!
-//! # Methods
-//!
-//! [`Method::NearestCone`] is the paper's. The enum is open for methods that blend the k
-//! nearest poses ([`crate::method::search::PoseTable::nearest_k`]) or choose poses coherently in
-//! time; [`nearest_poses`] and [`cone_filter`] are the reusable steps.
 
 use glam::{Affine3A, Vec3};
 use rayon::prelude::*;
 use serde::Serialize;
 
-use super::align::{Aligned, align_take};
+use super::align::{AlignError, Aligned, align_take};
+use super::beyond::{coherent, handsize};
+use super::filter::{cone_filter, savitzky_golay, scaled_width};
+use super::keep::{KEEP_FADE_120, keep_observed, observations};
+use super::methods::{Estimate, Filter, FrameQuery, Method, Scratch};
+use super::nearest::Reference;
 use super::posedb::PoseDb;
-use super::search::PoseTable;
-use crate::take::{RawTake, Take, TakeError, Units, UpAxis};
+use crate::take::{Take, TakeError};
 use crate::work::{Cancelled, Work};
 
-/// The paper's kernel: 15 samples at 120 Hz.
-pub const PAPER_WIDTH: usize = 15;
-pub const PAPER_RATE_HZ: f64 = 120.0;
-
-/// How frames become poses.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-#[serde(tag = "kind", rename_all = "snake_case")]
-pub enum Method {
-    /// Nearest pose by the subset's ED, then a cone filter of `width` samples (odd); `None`
-    /// scales the paper's 15 samples at 120 Hz to the take's rate ([`cone_width_for_rate`]).
-    NearestCone { width: Option<usize> },
+/// Where neighbours come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Source {
+    /// The p poses of the database.
+    Db,
+    /// Every complete frame of the aligned corpus.
+    Corpus,
 }
 
-impl Default for Method {
+/// Options of the pipeline; [`Options::preset`] gives each method's tuned values.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Options {
+    pub method: Method,
+    pub source: Source,
+    /// Neighbours per frame (`blend`, `lwr`, `coherent`; the paper's methods use one).
+    pub k: usize,
+    /// Ridge of `lwr`, relative to the neighbours' mean input variance.
+    pub ridge: f32,
+    /// Growth of the ridge with the query's distance outside its neighbours (`lwr`): the ridge
+    /// is `ridge × (1 + ridge_adapt × d²/s²)`, `d` the distance from the neighbours' weighted
+    /// mean, `s²` their weighted mean squared spread (0 = fixed ridge).
+    pub ridge_adapt: f32,
+    /// `coherent`: cost per mm of mean marker motion between consecutive frames, in units of
+    /// the per-marker ED.
+    pub transition: f32,
+    /// The filter window at 120 Hz (odd, scaled to the take's rate; 1 = no smoothing): the
+    /// cone's width for `nn-cone`, Savitzky–Golay's for the new methods.
+    pub smooth_width: usize,
+    /// The filter window in samples of the take, used as is (odd); overrides `smooth_width`.
+    pub window_samples: Option<usize>,
+    pub smooth_degree: usize,
+    /// Longest gap (frames) of a set marker bridged by interpolation before matching (0 = off).
+    pub gap_fill_max: usize,
+    /// Scale the reference hand to the capture's ([`handsize`]).
+    pub scale_hand: bool,
+    /// Keep the captured set markers: where a set marker is observed, the output is the
+    /// observation; across its gaps the offset between observation and reconstruction is
+    /// carried over smoothly ([`keep_observed`]). Off for the paper's methods.
+    pub keep_observed: bool,
+}
+
+/// The values every preset starts from (the new methods' tuning; see docs/method.md).
+pub(crate) const BASE_OPTIONS: Options = Options {
+    method: Method::Lwr,
+    source: Source::Corpus,
+    k: 64,
+    ridge: 0.01,
+    ridge_adapt: 3.0,
+    transition: 1.0,
+    smooth_width: 9,
+    window_samples: None,
+    smooth_degree: 2,
+    gap_fill_max: 60,
+    scale_hand: false,
+    keep_observed: true,
+};
+
+impl Default for Options {
+    /// The product's default: `lwr`.
     fn default() -> Self {
-        Method::NearestCone { width: None }
+        Options::preset(Method::Lwr)
     }
 }
 
-/// Options of [`reconstruct`].
-#[derive(Debug, Clone, Copy, Default)]
-pub struct ReconstructOptions {
-    pub method: Method,
+impl Options {
+    /// The tuned options of `method` (its registry entry).
+    pub fn preset(method: Method) -> Options {
+        method.info().preset
+    }
+
+    /// Checks the numbers: k ≥ 1, odd windows, finite non-negative ridge, ridge growth and
+    /// transition cost.
+    pub fn validate(&self) -> Result<(), ReconstructError> {
+        if self.k == 0 {
+            return Err(ReconstructError::ZeroK);
+        }
+        for width in [Some(self.smooth_width), self.window_samples].into_iter().flatten() {
+            if width.is_multiple_of(2) {
+                return Err(ReconstructError::BadWidth { width });
+            }
+        }
+        for (name, value) in
+            [("ridge", self.ridge), ("ridge growth", self.ridge_adapt), ("transition cost", self.transition)]
+        {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(ReconstructError::BadParameter { name, value });
+            }
+        }
+        Ok(())
+    }
+
+    /// The filter window in samples at `rate_hz`.
+    pub fn window(&self, rate_hz: f64) -> usize {
+        match (self.method.info().filter, self.window_samples) {
+            (Filter::None, _) => 1,
+            (_, Some(w)) => w,
+            (_, None) => scaled_width(self.smooth_width, rate_hz),
+        }
+    }
 }
 
 /// Errors of reconstruction.
@@ -73,158 +158,104 @@ pub enum ReconstructError {
     MissingInInput { missing: Vec<String> },
     #[error("no frame of the input can be matched (no wrist frame with a set marker present)")]
     NoUsableFrame,
-    #[error("filter width must be odd and at least 1, got {width}")]
+    #[error("the reference holds no pose")]
+    EmptyReference,
+    #[error(
+        "hand-size normalisation needs the corpus hand's size, which this database does not hold (built before it was recorded): build the database again"
+    )]
+    NoCorpusHandSize,
+    #[error("k must be at least 1")]
+    ZeroK,
+    #[error("filter window must be odd, got {width}")]
     BadWidth { width: usize },
-    #[error("cancelled")]
-    Cancelled,
-    #[error("{0}")]
-    Other(String),
+    #[error("{name} must be a finite number ≥ 0, got {value}")]
+    BadParameter { name: &'static str, value: f32 },
+    #[error(transparent)]
+    Cancelled(#[from] Cancelled),
+    #[error(transparent)]
+    Align(#[from] AlignError),
+    #[error(transparent)]
+    Take(#[from] TakeError),
 }
 
-impl From<Cancelled> for ReconstructError {
-    fn from(_: Cancelled) -> Self {
-        ReconstructError::Cancelled
+/// What happened to a frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FrameFlag {
+    /// Every set marker observed.
+    Matched,
+    /// Matched on part of the set (some markers bridged or missing).
+    Partial,
+    /// No usable set marker: pose taken from neighbouring frames.
+    Filled,
+    /// No wrist frame: pose taken from neighbouring frames.
+    NoWrist,
+}
+
+/// A reconstruction in the wrist frame.
+#[derive(Debug, Clone)]
+pub struct Local {
+    /// Frame-major `n × M` wrist-frame positions of every reference marker (mm).
+    pub local_mm: Vec<[f32; 3]>,
+    pub n_markers: usize,
+    pub flags: Vec<FrameFlag>,
+    /// Nearest reference pose per frame (the first neighbour; the path's choice for
+    /// `coherent`), `None` where filled from neighbouring frames.
+    pub nearest: Vec<Option<usize>>,
+    /// Frames matched on part of the set.
+    pub frames_partial: usize,
+    /// Frames with no usable set marker (or no wrist frame), filled from neighbours.
+    pub frames_filled: usize,
+    /// Set-marker samples bridged by interpolation.
+    pub samples_bridged: usize,
+    /// Filter window used (samples).
+    pub smooth_width: usize,
+    /// Scale applied to the reference hand (1 without hand-size normalisation).
+    pub scale: f32,
+    /// Set-marker samples output as captured ([`Options::keep_observed`]; 0 for the paper's).
+    pub samples_kept: usize,
+}
+
+impl Local {
+    pub fn frame(&self, f: usize) -> &[[f32; 3]] {
+        &self.local_mm[f * self.n_markers..(f + 1) * self.n_markers]
     }
 }
 
-/// Error against ground truth (input frames holding every candidate marker).
+/// Error against ground truth (input frames holding every reference marker).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ErrorReport {
-    /// Frames compared (every candidate present and a wrist frame).
+    /// Frames compared (every marker present and a wrist frame).
     pub frames: usize,
     /// Mean over compared frames of the mean per-marker Euclidean distance (mm).
     pub mean_mm: f64,
     pub std_mm: f64,
     /// Per frame (`None` where not compared).
     pub per_frame_mm: Vec<Option<f32>>,
-    /// Per candidate marker: mean distance over compared frames (mm), database order.
+    /// Per reference marker: mean distance over compared frames (mm), reference order.
     pub per_marker_mm: Vec<(String, f64)>,
 }
 
 /// The outcome of [`reconstruct`].
 #[derive(Debug, Clone)]
 pub struct Reconstruction {
-    /// Alignment markers (copied) + every candidate marker, world mm.
+    /// Alignment markers (copied from the input) + every reference marker, world mm.
     pub take: Take,
-    /// Chosen pose per frame before carrying (`None` where carried).
-    pub pose_of_frame: Vec<Option<usize>>,
-    /// The filter width used (samples).
-    pub filter_width: usize,
-    pub frames_partial_set: usize,
-    pub frames_pose_carried: usize,
+    pub local: Local,
+    /// Frames without a wrist frame, whose transform was carried from a neighbour.
     pub frames_wrist_carried: Vec<usize>,
-    /// Set-marker samples output as captured (0 for the paper's method, which substitutes
-    /// whole database poses; see `beyond::keep_observed`).
-    pub samples_kept: usize,
-    /// Scale applied to the database hand (hand-size normalisation; 1 for the paper's method).
-    pub hand_scale: f32,
-    /// Present when the input holds every candidate marker.
+    /// Present when the input holds every reference marker.
     pub error: Option<ErrorReport>,
 }
 
-/// The paper's 15 samples at 120 Hz scaled to `rate_hz`, rounded to the nearest odd number
-/// (at least 1).
-pub fn cone_width_for_rate(rate_hz: f64) -> usize {
-    let w = (PAPER_WIDTH as f64 * rate_hz / PAPER_RATE_HZ).round().max(1.0) as usize;
-    if w.is_multiple_of(2) { w + 1 } else { w }
-}
-
-/// Cone (triangular) filter of odd `width` over one series: weights `h + 1 − |i|` for
-/// `|i| ≤ h = (width − 1)/2`, renormalised where the window passes the ends.
-pub fn cone_filter(x: &[f32], width: usize) -> Vec<f32> {
-    let h = (width.max(1) - 1) / 2;
-    let n = x.len();
-    let mut out = vec![0.0f32; n];
-    for (t, o) in out.iter_mut().enumerate() {
-        let lo = t.saturating_sub(h);
-        let hi = (t + h).min(n.saturating_sub(1));
-        let (mut s, mut ws) = (0.0f32, 0.0f32);
-        for (u, &v) in x.iter().enumerate().take(hi + 1).skip(lo) {
-            let w = (h + 1 - t.abs_diff(u)) as f32;
-            s += w * v;
-            ws += w;
-        }
-        *o = s / ws;
-    }
-    out
-}
-
-/// Nearest pose per frame by the ED of `set` (database candidate indices); `al` holds the set's
-/// markers in `set` order. Uses the present markers where some are missing; `None` where no
-/// wrist frame or no set marker. Returns the poses and the count of partial frames.
-pub fn nearest_poses(
-    table: &PoseTable,
-    al: &Aligned,
-    set: &[usize],
-    work: Work<'_>,
-) -> Result<(Vec<Option<usize>>, usize), Cancelled> {
-    const CH: usize = 2048;
-    let n = al.n_frames();
-    type Part = Result<(Vec<Option<usize>>, usize), Cancelled>;
-    let parts: Vec<Part> = (0..n.div_ceil(CH))
-        .into_par_iter()
-        .map(|c| {
-            work.check()?;
-            let mut scratch = Vec::new();
-            let (mut idx, mut pts) = (Vec::new(), Vec::new());
-            let mut out = Vec::with_capacity(CH);
-            let mut partial = 0;
-            for f in c * CH..((c + 1) * CH).min(n) {
-                let (rows, present) = al.frame(f);
-                idx.clear();
-                pts.clear();
-                for (k, &j) in set.iter().enumerate() {
-                    if present[k] {
-                        idx.push(j);
-                        pts.push(rows[k]);
-                    }
-                }
-                if idx.is_empty() {
-                    out.push(None);
-                    continue;
-                }
-                if idx.len() < set.len() {
-                    partial += 1;
-                }
-                out.push(Some(table.nearest(&idx, &pts, &mut scratch).0));
-            }
-            Ok((out, partial))
-        })
-        .collect();
-    let mut all = Vec::with_capacity(n);
-    let mut partial = 0;
-    for p in parts {
-        let (o, k) = p?;
-        all.extend(o);
-        partial += k;
-    }
-    Ok((all, partial))
-}
-
-/// Fills `None` with the nearest earlier value, else the nearest later one.
-fn carry<T: Copy>(v: &[Option<T>]) -> Option<Vec<T>> {
-    let first = v.iter().flatten().next().copied()?;
-    let mut last = first;
-    Some(
-        v.iter()
-            .map(|x| {
-                if let Some(x) = x {
-                    last = *x;
-                }
-                last
-            })
-            .collect(),
-    )
-}
-
-/// Reconstructs every candidate marker of `db` from the markers `set` of `input`.
-pub fn reconstruct<S: AsRef<str>>(
-    db: &PoseDb,
+/// Checks the set against the reference and the input, aligns the input's set markers;
+/// returns them and the set's reference indices.
+pub fn prepare<S: AsRef<str>>(
+    reference: &Reference,
+    align: &[String; 3],
     input: &Take,
     set: &[S],
-    opts: &ReconstructOptions,
-    work: Work<'_>,
-) -> Result<Reconstruction, ReconstructError> {
+) -> Result<(Aligned, Vec<usize>), ReconstructError> {
     if set.is_empty() {
         return Err(ReconstructError::EmptySet);
     }
@@ -234,110 +265,308 @@ pub fn reconstruct<S: AsRef<str>>(
             return Err(ReconstructError::RepeatedMarker { name: n.clone() });
         }
     }
-    let set_idx = db.marker_indices(&names).map_err(|e| match e {
-        TakeError::UnknownMarker { name, valid } => ReconstructError::UnknownMarker { name, valid },
-        other => ReconstructError::Other(other.to_string()),
-    })?;
-    let align = &db.header.layout.align;
+    let set_idx: Vec<usize> = names
+        .iter()
+        .map(|n| {
+            reference.markers.iter().position(|m| m == n).ok_or_else(|| ReconstructError::UnknownMarker {
+                name: n.clone(),
+                valid: reference.markers.clone(),
+            })
+        })
+        .collect::<Result<_, _>>()?;
     let missing: Vec<String> =
         align.iter().chain(&names).filter(|n| input.marker_index(n).is_none()).cloned().collect();
     if !missing.is_empty() {
         return Err(ReconstructError::MissingInInput { missing });
     }
-    let width = match opts.method {
-        Method::NearestCone { width: Some(w) } => {
-            if w.is_multiple_of(2) {
-                return Err(ReconstructError::BadWidth { width: w });
-            }
-            w
-        }
-        Method::NearestCone { width: None } => cone_width_for_rate(input.rate_hz),
-    };
-    let al = align_take(input, align, &names).map_err(|e| ReconstructError::Other(e.to_string()))?;
-    let table = PoseTable::new(db);
-    work.report(0.05);
-    let (chosen, partial) = nearest_poses(&table, &al, &set_idx, work)?;
-    let usable: Vec<Option<usize>> =
-        chosen.iter().enumerate().map(|(f, c)| if al.has_frame(f) { *c } else { None }).collect();
-    let poses = carry(&usable).ok_or(ReconstructError::NoUsableFrame)?;
-    let pose_carried = usable.iter().filter(|c| c.is_none()).count();
-    let wrist = carry(&al.world_from_wrist).ok_or(ReconstructError::NoUsableFrame)?;
-    let wrist_carried: Vec<usize> = (0..al.n_frames()).filter(|&f| !al.has_frame(f)).collect();
-    work.check()?;
-    work.report(0.5);
+    Ok((align_take(input, align, &names)?, set_idx))
+}
 
-    // smooth each candidate's trajectory in the wrist frame
-    let n = input.n_frames();
-    let m = db.n_markers();
-    let smooth: Vec<Vec<[f32; 3]>> = (0..m)
+/// One frame after matching: its pose (`None` until a path or the fill gives one), its
+/// neighbours (`(pose, ED)`; per-marker ED for a path method) and its flag.
+type Matched = (Option<Vec<[f32; 3]>>, Vec<(usize, f32)>, FrameFlag);
+
+/// Step 3: the neighbours and the method's per-frame estimate of every frame.
+fn match_frames(
+    reference: &Reference,
+    al: &Aligned,
+    set: &[usize],
+    obs: &[Option<[f32; 3]>],
+    opts: &Options,
+    work: Work<'_>,
+) -> Result<Vec<Matched>, Cancelled> {
+    let info = opts.method.info();
+    let (n, big_m, m) = (al.n_frames(), reference.n_markers(), set.len());
+    let k = if matches!(info.estimate, Estimate::Nearest) { 1 } else { opts.k };
+    const CH: usize = 1024;
+    let parts: Vec<Result<Vec<Matched>, Cancelled>> = (0..n.div_ceil(CH))
         .into_par_iter()
-        .map(|j| {
-            let axes: Vec<Vec<f32>> = (0..3)
-                .map(|a| cone_filter(&poses.iter().map(|&i| db.pose(i)[j][a]).collect::<Vec<_>>(), width))
-                .collect();
-            (0..n).map(|f| [axes[0][f], axes[1][f], axes[2][f]]).collect()
+        .map(|c| {
+            work.check()?;
+            let (mut dist, mut scratch) = (Vec::new(), Scratch::default());
+            let (mut idx, mut pts) = (Vec::with_capacity(m), Vec::with_capacity(m));
+            let mut out = Vec::with_capacity(CH);
+            for f in c * CH..((c + 1) * CH).min(n) {
+                if !al.has_frame(f) {
+                    out.push((None, Vec::new(), FrameFlag::NoWrist));
+                    continue;
+                }
+                idx.clear();
+                pts.clear();
+                let mut seen = 0;
+                for (kk, &j) in set.iter().enumerate() {
+                    if let Some(p) = obs[f * m + kk] {
+                        idx.push(j);
+                        pts.push(p);
+                        if al.local(f, kk).is_some() {
+                            seen += 1;
+                        }
+                    }
+                }
+                if idx.is_empty() {
+                    out.push((None, Vec::new(), FrameFlag::Filled));
+                    continue;
+                }
+                let flag = if seen == m { FrameFlag::Matched } else { FrameFlag::Partial };
+                let nb = reference.nearest_k(&idx, &pts, k, &mut dist);
+                let mut pose = vec![[0.0f32; 3]; big_m];
+                match info.estimate {
+                    Estimate::Nearest => pose.copy_from_slice(reference.pose(nb[0].0)),
+                    Estimate::PerFrame(estimate) => {
+                        let q = FrameQuery { reference, set: &idx, points: &pts, neighbours: &nb, opts };
+                        estimate(&q, &mut scratch, &mut pose)
+                    }
+                    Estimate::Path(_) => {
+                        // per-marker ED; the path is chosen once every frame is matched
+                        let per_marker = nb.iter().map(|&(i, d)| (i, d / idx.len() as f32)).collect();
+                        out.push((None, per_marker, flag));
+                        continue;
+                    }
+                }
+                out.push((Some(pose), vec![nb[0]], flag));
+            }
+            Ok(out)
         })
         .collect();
-    work.check()?;
+    let mut frames = Vec::with_capacity(n);
+    for p in parts {
+        frames.extend(p?);
+    }
+    Ok(frames)
+}
 
-    // output markers: alignment (copied) then candidates not already named
-    let mut out_names: Vec<String> = align.to_vec();
-    let cand_cols: Vec<usize> = (0..m).filter(|&j| !align.contains(&db.markers()[j])).collect();
-    out_names.extend(cand_cols.iter().map(|&j| db.markers()[j].clone()));
-    let align_in: Vec<usize> = align.iter().map(|a| input.marker_index(a).unwrap_or(0)).collect();
-    let width_out = out_names.len();
-    let mut pos = vec![[0.0f32; 3]; n * width_out];
-    let mut present = vec![false; n * width_out];
-    pos.par_chunks_mut(width_out).zip(present.par_chunks_mut(width_out)).enumerate().for_each(
-        |(f, (p, ok))| {
-            let w: Affine3A = wrist[f];
-            for (k, &i) in align_in.iter().enumerate() {
-                if let Some(v) = input.get(f, i) {
-                    p[k] = v.to_array();
-                    ok[k] = true;
+/// Step 4: every frame's pose, from its neighbours in time where it has none.
+fn fill_frames(per_frame: Vec<Option<Vec<[f32; 3]>>>, paper: bool) -> Option<Vec<Vec<[f32; 3]>>> {
+    if !paper {
+        return coherent::fill_gaps(&per_frame);
+    }
+    // the paper's carry: the nearest earlier matched pose, else the nearest later one
+    let mut last = per_frame.iter().flatten().next().cloned()?;
+    Some(
+        per_frame
+            .into_iter()
+            .map(|p| {
+                if let Some(p) = p {
+                    last = p;
                 }
-            }
-            for (k, &j) in cand_cols.iter().enumerate() {
-                p[3 + k] = w.transform_point3(Vec3::from_array(smooth[j][f])).to_array();
-                ok[3 + k] = true;
-            }
-        },
-    );
-    let take = Take::from_raw(RawTake {
-        format: "reconstructed",
-        markers: out_names,
-        rate_hz: input.rate_hz,
-        first_frame: input.first_frame,
-        units: Units::Mm,
-        up: UpAxis::Y,
-        pos,
-        present,
-        source: input.source.clone(),
-    })
-    .map_err(|e| ReconstructError::Other(e.to_string()))?;
+                last.clone()
+            })
+            .collect(),
+    )
+}
 
-    let error = error_report(db, input, &take);
-    work.report(1.0);
-    Ok(Reconstruction {
-        take,
-        pose_of_frame: usable,
-        filter_width: width,
-        frames_partial_set: partial,
-        frames_pose_carried: pose_carried,
-        frames_wrist_carried: wrist_carried,
-        samples_kept: 0,
-        hand_scale: 1.0,
-        error,
+/// Step 5: the method's filter over each marker and axis; frame-major `n × big_m` out.
+fn filter_frames(
+    filled: &[Vec<[f32; 3]>],
+    big_m: usize,
+    filter: Filter,
+    width: usize,
+    degree: usize,
+) -> Vec<[f32; 3]> {
+    let n = filled.len();
+    let series: Vec<Vec<f32>> = (0..big_m * 3)
+        .into_par_iter()
+        .map(|ja| {
+            let (j, a) = (ja / 3, ja % 3);
+            let x: Vec<f32> = filled.iter().map(|p| p[j][a]).collect();
+            match filter {
+                Filter::None => x,
+                Filter::Cone => cone_filter(&x, width),
+                Filter::SavitzkyGolay => savitzky_golay(&x, width, degree),
+            }
+        })
+        .collect();
+    let mut local_mm = vec![[0.0f32; 3]; n * big_m];
+    for (ja, s) in series.iter().enumerate() {
+        for (f, v) in s.iter().enumerate() {
+            local_mm[f * big_m + ja / 3][ja % 3] = *v;
+        }
+    }
+    local_mm
+}
+
+/// Steps 2–6: every reference marker in the wrist frame from `al`, which holds the set's
+/// markers in set order (`set[k]` is the reference index of `al`'s marker `k`).
+pub fn reconstruct_local(
+    reference: &Reference,
+    al: &Aligned,
+    set: &[usize],
+    opts: &Options,
+    work: Work<'_>,
+) -> Result<Local, ReconstructError> {
+    if reference.is_empty() {
+        return Err(ReconstructError::EmptyReference);
+    }
+    opts.validate()?;
+    let info = opts.method.info();
+    let big_m = reference.n_markers();
+    let (obs, bridged) = observations(al, if info.paper { 0 } else { opts.gap_fill_max });
+    let mut frames = match_frames(reference, al, set, &obs, opts, work)?;
+    work.report(0.6);
+    let flags: Vec<FrameFlag> = frames.iter().map(|f| f.2).collect();
+    let mut nearest: Vec<Option<usize>> = frames.iter().map(|f| f.1.first().map(|x| x.0)).collect();
+    if let Estimate::Path(choose) = info.estimate {
+        let have: Vec<usize> = (0..frames.len()).filter(|&f| !frames[f].1.is_empty()).collect();
+        let candidates: Vec<Vec<(usize, f32)>> = have.iter().map(|&f| frames[f].1.clone()).collect();
+        let path = choose(reference, &candidates, opts).ok_or(ReconstructError::NoUsableFrame)?;
+        for (t, &f) in have.iter().enumerate() {
+            let i = frames[f].1[path[t]].0;
+            frames[f].0 = Some(reference.pose(i).to_vec());
+            nearest[f] = Some(i);
+        }
+    }
+    work.check()?;
+    let per_frame: Vec<Option<Vec<[f32; 3]>>> = frames.into_iter().map(|f| f.0).collect();
+    let frames_filled = per_frame.iter().filter(|p| p.is_none()).count();
+    let frames_partial = flags.iter().filter(|f| **f == FrameFlag::Partial).count();
+    let filled = fill_frames(per_frame, info.paper).ok_or(ReconstructError::NoUsableFrame)?;
+    let width = opts.window(al.rate_hz);
+    let mut local_mm = filter_frames(&filled, big_m, info.filter, width, opts.smooth_degree);
+    let samples_kept = if opts.keep_observed {
+        let fade = scaled_width(KEEP_FADE_120, al.rate_hz);
+        keep_observed(&mut local_mm, big_m, al, set, opts.gap_fill_max, fade)
+    } else {
+        0
+    };
+    work.report(0.9);
+    Ok(Local {
+        local_mm,
+        samples_kept,
+        n_markers: big_m,
+        flags,
+        nearest,
+        frames_partial,
+        frames_filled,
+        samples_bridged: bridged,
+        smooth_width: width,
+        scale: 1.0,
     })
 }
 
-/// Per-frame and per-marker error of `out` against `truth` where `truth` holds every candidate
-/// (and its alignment markers give a wrist frame); `None` when it lacks a candidate.
-pub fn error_report(db: &PoseDb, truth: &Take, out: &Take) -> Option<ErrorReport> {
-    let names = db.markers();
+/// The whole pipeline: every marker of `reference` from the markers `set` of `input`, with the
+/// wrist frame of the alignment markers `align` (the database's), mapped to the world. With
+/// `opts.scale_hand`, the reference is scaled by `capture size / corpus_size_mm`
+/// ([`handsize`]).
+pub fn reconstruct<S: AsRef<str>>(
+    reference: &Reference,
+    align: &[String; 3],
+    input: &Take,
+    set: &[S],
+    corpus_size_mm: Option<f32>,
+    opts: &Options,
+    work: Work<'_>,
+) -> Result<Reconstruction, ReconstructError> {
+    let (al, set_idx) = prepare(reference, align, input, set)?;
+    if opts.scale_hand && corpus_size_mm.is_none() {
+        return Err(ReconstructError::NoCorpusHandSize);
+    }
+    let scale = if opts.scale_hand {
+        handsize::scale_factor(corpus_size_mm, handsize::hand_size_mm(input, align, &[])?)
+    } else {
+        1.0
+    };
+    let scaled;
+    let r = if scale != 1.0 {
+        scaled = reference.scaled(scale);
+        &scaled
+    } else {
+        reference
+    };
+    let mut local = reconstruct_local(r, &al, &set_idx, opts, work)?;
+    local.scale = scale;
+    let first =
+        al.world_from_wrist.iter().flatten().next().copied().ok_or(ReconstructError::NoUsableFrame)?;
+    let mut last: Affine3A = first;
+    let wrist: Vec<Affine3A> = al
+        .world_from_wrist
+        .iter()
+        .map(|w| {
+            if let Some(w) = w {
+                last = *w;
+            }
+            last
+        })
+        .collect();
+    let wrist_carried: Vec<usize> = (0..al.n_frames()).filter(|&f| !al.has_frame(f)).collect();
+    let mut out_names: Vec<String> = align.to_vec();
+    let cand: Vec<usize> =
+        (0..reference.n_markers()).filter(|&j| !align.contains(&reference.markers[j])).collect();
+    out_names.extend(cand.iter().map(|&j| reference.markers[j].clone()));
+    let align_in: Vec<usize> = align.iter().map(|a| input.marker_index(a).unwrap_or(0)).collect();
+    // kept set markers: where the wrist frame is missing the local pose cannot hold the
+    // capture, so the captured world position is written directly
+    let kept_in: Vec<Option<usize>> = cand
+        .iter()
+        .map(|&j| {
+            (opts.keep_observed && set_idx.contains(&j))
+                .then(|| input.marker_index(&reference.markers[j]))
+                .flatten()
+        })
+        .collect();
+    let mut kept_no_wrist = 0;
+    let frames: Vec<Vec<Option<Vec3>>> = (0..input.n_frames())
+        .map(|f| {
+            let mut row: Vec<Option<Vec3>> = align_in.iter().map(|&i| input.get(f, i)).collect();
+            let lf = local.frame(f);
+            for (&j, ki) in cand.iter().zip(&kept_in) {
+                let captured = ki.filter(|_| !al.has_frame(f)).and_then(|i| input.get(f, i));
+                kept_no_wrist += captured.is_some() as usize;
+                row.push(captured.or_else(|| Some(wrist[f].transform_point3(Vec3::from_array(lf[j])))));
+            }
+            row
+        })
+        .collect();
+    local.samples_kept += kept_no_wrist;
+    let mut take = Take::from_mm(out_names, input.rate_hz, frames)?;
+    take.first_frame = input.first_frame;
+    take.source = input.source.clone();
+    take.format = "reconstructed".into();
+    let error = error_report(&reference.markers, align, input, &take);
+    work.report(1.0);
+    Ok(Reconstruction { take, local, frames_wrist_carried: wrist_carried, error })
+}
+
+/// [`reconstruct`] from a pose database's poses (what the command line and the app run). A
+/// database file holds no corpus, so the neighbours always come from its p poses
+/// (`opts.source` is not read); hand-size normalisation scales from its `corpus_hand_mm`.
+pub fn reconstruct_with_db<S: AsRef<str>>(
+    db: &PoseDb,
+    input: &Take,
+    set: &[S],
+    opts: &Options,
+    work: Work<'_>,
+) -> Result<Reconstruction, ReconstructError> {
+    let reference = Reference::from_db(db);
+    reconstruct(&reference, &db.header.layout.align, input, set, db.header.corpus_hand_mm, opts, work)
+}
+
+/// Per-frame and per-marker error of `out` against `truth` over the markers `names` where
+/// `truth` holds them all (and its alignment markers `align` give a wrist frame); `None` when
+/// it lacks one.
+pub fn error_report(names: &[String], align: &[String; 3], truth: &Take, out: &Take) -> Option<ErrorReport> {
     let ti = truth.marker_indices(names).ok()?;
     let oi = out.marker_indices(names).ok()?;
-    let al = align_take(truth, &db.header.layout.align, names).ok()?;
+    let al = align_take(truth, align, names).ok()?;
     let m = names.len();
     let mut per_frame = vec![None; truth.n_frames()];
     let mut per_marker = vec![0.0f64; m];
@@ -372,36 +601,209 @@ pub fn error_report(db: &PoseDb, truth: &Take, out: &Take) -> Option<ErrorReport
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::method::beyond::compare::jitter;
     use crate::method::posedb::tests::small_db;
     use crate::method::synth;
 
-    #[test]
-    fn cone_filter_weights_and_edges() {
-        // width 5: weights 1 2 3 2 1
-        let x = [0.0, 0.0, 0.0, 0.0, 9.0, 0.0, 0.0, 0.0, 0.0];
-        let y = cone_filter(&x, 5);
-        let want = [2.0 * 0.0, 0.0, 1.0, 2.0, 3.0, 2.0, 1.0, 0.0, 0.0];
-        assert!(y.iter().zip(&want).skip(2).take(5).all(|(a, b)| (a - b).abs() < 1e-6), "{y:?}");
-        // near the edge the window is cut and renormalised: t = 1 sees weights 2 3 2 1
-        let e = cone_filter(&[0.0, 0.0, 0.0, 8.0, 0.0], 5);
-        assert!((e[1] - 1.0).abs() < 1e-6, "{e:?}");
-        // at the left edge only weights 3 2 1 remain: x[0]=6 gives 6*3/6
-        let z = cone_filter(&[6.0, 0.0, 0.0, 0.0], 5);
-        assert!((z[0] - 3.0).abs() < 1e-6, "{z:?}");
-        // constants and lines are kept (symmetric kernel)
-        let line: Vec<f32> = (0..20).map(|i| i as f32).collect();
-        let l = cone_filter(&line, 7);
-        assert!(l[3..17].iter().zip(&line[3..17]).all(|(a, b)| (a - b).abs() < 1e-4));
-        assert_eq!(cone_filter(&x, 1), x.to_vec());
+    fn mean_error(a: &Take, b: &Take, names: &[String]) -> f32 {
+        let (ia, ib) = (a.marker_indices(names).unwrap(), b.marker_indices(names).unwrap());
+        let mut s = 0.0;
+        for f in 0..a.n_frames() {
+            for (&x, &y) in ia.iter().zip(&ib) {
+                s += a.get(f, x).unwrap().distance(b.get(f, y).unwrap());
+            }
+        }
+        s / (a.n_frames() * names.len()) as f32
     }
 
     #[test]
-    fn width_scales_with_rate_to_odd() {
-        assert_eq!(cone_width_for_rate(120.0), 15);
-        assert_eq!(cone_width_for_rate(60.0), 9); // 7.5 rounds to 8 → 9
-        assert_eq!(cone_width_for_rate(100.0), 13);
-        assert_eq!(cone_width_for_rate(240.0), 31);
-        assert_eq!(cone_width_for_rate(5.0), 1);
+    fn blending_reaches_between_database_poses() {
+        let (corpus, db) = small_db(80, 3000, 1);
+        let truth = synth::hand_take(600, 21, &synth::SynthOptions::default());
+        let set = ["F0J3", "F1J3", "F3J3"];
+        let r = Reference::from_db(&db);
+        let (align, cands) = synth::names(&corpus);
+        let rc = Reference::from_corpus(&[align_take(&corpus, &align, &cands).unwrap()]);
+        let run = |m: Method, source: Source| {
+            let o = Options { source, ..Options::preset(m) };
+            let reference = if source == Source::Db { &r } else { &rc };
+            let rec = reconstruct(reference, &align, &truth, &set, None, &o, Work::none()).unwrap();
+            mean_error(&rec.take, &truth, db.markers())
+        };
+        let (nn, cone, lw, co) = (
+            run(Method::Nn, Source::Db),
+            run(Method::NnCone, Source::Db),
+            run(Method::Lwr, Source::Db),
+            run(Method::Coherent, Source::Db),
+        );
+        // a blend of 64 of the corpus's frames (the database's 80 poses are too sparse to blend)
+        let bl = run(Method::Blend, Source::Corpus);
+        assert!(lw < 0.6 * cone, "lwr {lw} vs nn-cone {cone}");
+        assert!(bl < cone, "blend {bl} vs nn-cone {cone}");
+        assert!(co < nn * 1.05, "coherent {co} vs nn {nn}");
+    }
+
+    #[test]
+    fn coherent_path_jitters_less_than_nearest() {
+        let (_, db) = small_db(150, 3000, 1);
+        let truth = synth::hand_take(500, 5, &synth::SynthOptions { noise_mm: 2.0, ..Default::default() });
+        let r = Reference::from_db(&db);
+        let (al, set) = prepare(&r, &db.header.layout.align, &truth, &["F0J3", "F2J3"]).unwrap();
+        let j = |o: Options| {
+            let l = reconstruct_local(&r, &al, &set, &o, Work::none()).unwrap();
+            jitter(&l.local_mm, l.n_markers, |_| true).unwrap()
+        };
+        let nn = j(Options::preset(Method::Nn));
+        let co = j(Options { source: Source::Db, smooth_width: 1, ..Options::preset(Method::Coherent) });
+        assert!(co < 0.7 * nn, "coherent {co} vs nn {nn}");
+    }
+
+    #[test]
+    fn missing_markers_are_matched_bridged_filled_and_counted() {
+        let (_, db) = small_db(60, 1500, 1);
+        let full = synth::hand_take(300, 4, &synth::SynthOptions::default());
+        let mut low = full.select_markers(&["A0", "A1", "A2", "F0J3", "F3J3"]).unwrap();
+        for f in 100..110 {
+            low.set_missing(f, 3); // a 10-frame gap of one set marker: bridged
+        }
+        for f in 200..300 {
+            low.set_missing(f, 4); // a long gap to the end: matched on the other marker
+        }
+        for f in 150..155 {
+            low.set_missing(f, 3);
+            low.set_missing(f, 4); // nothing left for 5 frames
+        }
+        low.set_missing(160, 0); // no wrist frame
+        let r = Reference::from_db(&db);
+        let o = Options { source: Source::Db, gap_fill_max: 4, ..Options::default() };
+        let rec = reconstruct(&r, &db.header.layout.align, &low, &["F0J3", "F3J3"], None, &o, Work::none())
+            .unwrap();
+        let l = &rec.local;
+        assert_eq!(l.flags[50], FrameFlag::Matched);
+        assert_eq!(l.flags[105], FrameFlag::Partial); // gap of 10 > 4: not bridged
+        assert_eq!(l.flags[250], FrameFlag::Partial);
+        assert_eq!(l.flags[152], FrameFlag::Filled);
+        assert_eq!(l.flags[160], FrameFlag::NoWrist);
+        assert_eq!(l.frames_filled, 6);
+        assert_eq!(l.frames_partial, 10 + 100);
+        assert_eq!(l.samples_bridged, 0);
+        assert_eq!(rec.frames_wrist_carried, vec![160]);
+        // bridging the 10-frame gap and the 5-frame hole
+        let o2 = Options { gap_fill_max: 10, ..o };
+        let rec2 = reconstruct(&r, &db.header.layout.align, &low, &["F0J3", "F3J3"], None, &o2, Work::none())
+            .unwrap();
+        assert_eq!(rec2.local.samples_bridged, 10 + 2 * 5);
+        assert_eq!(rec2.local.frames_filled, 1);
+        // every output marker present everywhere, and the filled frames stay close to the truth
+        let j = rec.take.marker_index("F2J3").unwrap();
+        assert!((0..300).all(|f| rec.take.is_present(f, j)));
+        let t = full.marker_index("F2J3").unwrap();
+        assert!(rec.take.get(152, j).unwrap().distance(full.get(152, t).unwrap()) < 15.0);
+        // nothing usable at all
+        let mut dead = low.clone();
+        for f in 0..300 {
+            dead.set_missing(f, 3);
+            dead.set_missing(f, 4);
+        }
+        let e = reconstruct(&r, &db.header.layout.align, &dead, &["F0J3", "F3J3"], None, &o, Work::none())
+            .unwrap_err();
+        assert_eq!(e, ReconstructError::NoUsableFrame);
+    }
+
+    #[test]
+    fn new_methods_output_the_captured_set_markers_and_the_papers_do_not() {
+        let (_, db) = small_db(60, 1500, 1);
+        let truth = synth::hand_take(300, 4, &synth::SynthOptions { noise_mm: 1.0, ..Default::default() });
+        let mut low = truth.select_markers(&["A0", "A1", "A2", "F0J3", "F3J3"]).unwrap();
+        for f in 100..130 {
+            low.set_missing(f, 3);
+        }
+        low.set_missing(200, 0); // no wrist frame there: the captured world positions still hold
+        let r = Reference::from_db(&db);
+        let set = ["F0J3", "F3J3"];
+        let gap = |o: &Options| {
+            let rec = reconstruct(&r, &db.header.layout.align, &low, &set, None, o, Work::none()).unwrap();
+            let (j, i) = (rec.take.marker_index("F0J3").unwrap(), low.marker_index("F0J3").unwrap());
+            let d: Vec<f32> = (0..300)
+                .map(|f| low.get(f, i).map_or(-1.0, |p| rec.take.get(f, j).unwrap().distance(p)))
+                .collect();
+            (d, rec.local.samples_kept)
+        };
+        let (kept, n) = gap(&Options::default());
+        assert_eq!(n, 2 * 300 - 30);
+        assert!(kept.iter().all(|&d| d < 1e-3), "observed samples are output as captured");
+        let (paper, n0) = gap(&Options::preset(Method::NnCone));
+        assert_eq!(n0, 0);
+        assert!(
+            paper.iter().filter(|&&d| d >= 0.0).any(|&d| d > 0.1),
+            "the paper substitutes a database pose"
+        );
+        let (free, _) = gap(&Options { keep_observed: false, ..Options::default() });
+        assert!(free.iter().filter(|&&d| d >= 0.0).any(|&d| d > 0.1));
+    }
+
+    #[test]
+    fn hand_scaling_recovers_a_bigger_hand() {
+        let corpus = synth::hand_take(3000, 1, &synth::SynthOptions::default());
+        let (align, cands) = synth::names(&corpus);
+        let al = align_take(&corpus, &align, &cands).unwrap();
+        let r = Reference::from_corpus(std::slice::from_ref(&al));
+        let big = crate::method::beyond::handsize::scale_hand(
+            &synth::hand_take(500, 8, &synth::SynthOptions::default()),
+            "A0",
+            1.2,
+        )
+        .unwrap();
+        let size = crate::method::beyond::handsize::hand_size_mm(&corpus, &align, &[]).unwrap();
+        let set = ["F0J3", "F2J3", "F4J3"];
+        let err = |scale_hand: bool| {
+            let o = Options { scale_hand, source: Source::Corpus, ..Options::default() };
+            let rec = reconstruct(&r, &align, &big, &set, size, &o, Work::none()).unwrap();
+            (mean_error(&rec.take, &big, &cands), rec.local.scale)
+        };
+        let ((plain, s0), (scaled, s1)) = (err(false), err(true));
+        assert_eq!(s0, 1.0);
+        assert!((s1 - 1.2).abs() < 1e-3, "{s1}");
+        assert!(scaled < 0.5 * plain, "scaled {scaled} vs plain {plain}");
+    }
+
+    #[test]
+    fn bad_inputs_are_clear_errors() {
+        let (take, db) = small_db(10, 100, 1);
+        let r = Reference::from_db(&db);
+        let a = db.header.layout.align.clone();
+        let o = Options::default();
+        let e = reconstruct(&r, &a, &take, &["F0J3", "zz"], None, &o, Work::none()).unwrap_err();
+        assert!(e.to_string().contains("zz") && e.to_string().contains("F0J0"), "{e}");
+        let empty: [&str; 0] = [];
+        assert_eq!(
+            reconstruct(&r, &a, &take, &empty, None, &o, Work::none()).unwrap_err(),
+            ReconstructError::EmptySet
+        );
+        let low = take.select_markers(&["A0", "A1", "F0J3"]).unwrap();
+        assert_eq!(
+            reconstruct(&r, &a, &low, &["F0J3"], None, &o, Work::none()).unwrap_err(),
+            ReconstructError::MissingInInput { missing: vec!["A2".into()] }
+        );
+        let bad = Options { smooth_width: 4, ..o };
+        assert_eq!(
+            reconstruct(&r, &a, &take, &["F0J3"], None, &bad, Work::none()).unwrap_err(),
+            ReconstructError::BadWidth { width: 4 }
+        );
+        for bad in [
+            Options { ridge: -1.0, ..o },
+            Options { ridge_adapt: f32::NAN, ..o },
+            Options { transition: f32::INFINITY, ..o },
+        ] {
+            let e = reconstruct(&r, &a, &take, &["F0J3"], None, &bad, Work::none()).unwrap_err();
+            assert!(matches!(e, ReconstructError::BadParameter { .. }), "{e}");
+            assert!(e.to_string().contains("must be a finite number"), "{e}");
+        }
+        let zk = Options { k: 0, ..o };
+        assert_eq!(
+            reconstruct(&r, &a, &take, &["F0J3"], None, &zk, Work::none()).unwrap_err(),
+            ReconstructError::ZeroK
+        );
     }
 
     #[test]
@@ -410,8 +812,8 @@ mod tests {
         // the nearest pose is the frame itself, so the output equals the input
         let (take, db) = small_db(120, 120, 2);
         let set = ["F0J3", "F2J3", "F4J2"];
-        let opts = ReconstructOptions { method: Method::NearestCone { width: Some(1) } };
-        let r = reconstruct(&db, &take, &set, &opts, Work::none()).unwrap();
+        let opts = Options { window_samples: Some(1), ..Options::preset(Method::NnCone) };
+        let r = reconstruct_with_db(&db, &take, &set, &opts, Work::none()).unwrap();
         assert_eq!(r.take.n_markers(), 23);
         assert_eq!(r.take.markers[..3], ["A0", "A1", "A2"]);
         let e = r.error.unwrap();
@@ -428,20 +830,21 @@ mod tests {
         let (_, db) = small_db(200, 3000, 1);
         let input = synth::hand_take(600, 77, &synth::SynthOptions::default());
         let set = ["F0J3", "F1J3", "F2J3", "F3J3", "F4J3", "F1J1"];
-        let raw = reconstruct(
+        let cone = Options::preset(Method::NnCone);
+        let raw = reconstruct_with_db(
             &db,
             &input,
             &set,
-            &ReconstructOptions { method: Method::NearestCone { width: Some(1) } },
+            &Options { window_samples: Some(1), ..cone },
             Work::none(),
         )
         .unwrap();
-        let smooth = reconstruct(&db, &input, &set, &ReconstructOptions::default(), Work::none()).unwrap();
-        assert_eq!(smooth.filter_width, 15);
+        let smooth = reconstruct_with_db(&db, &input, &set, &cone, Work::none()).unwrap();
+        assert_eq!(smooth.local.smooth_width, 15);
         let (er, es) = (raw.error.unwrap(), smooth.error.unwrap());
         // far better than a one-pose database (the mean hand)
         let (_, db1) = small_db(1, 3000, 1);
-        let one = reconstruct(&db1, &input, &set, &ReconstructOptions::default(), Work::none()).unwrap();
+        let one = reconstruct_with_db(&db1, &input, &set, &cone, Work::none()).unwrap();
         let e1 = one.error.unwrap().mean_mm;
         assert!(er.mean_mm < 0.5 * e1, "{} vs one pose {e1}", er.mean_mm);
         assert!(es.mean_mm < er.mean_mm * 1.2);
@@ -467,36 +870,36 @@ mod tests {
         low.set_missing(20, 3); // one set marker
         low.set_missing(30, 3);
         low.set_missing(30, 4); // both set markers
-        let r =
-            reconstruct(&db, &low, &["F0J3", "F3J3"], &ReconstructOptions::default(), Work::none()).unwrap();
+        let cone = Options::preset(Method::NnCone);
+        let r = reconstruct_with_db(&db, &low, &["F0J3", "F3J3"], &cone, Work::none()).unwrap();
         assert_eq!(r.frames_wrist_carried, vec![10]);
-        assert_eq!(r.frames_partial_set, 1);
-        assert_eq!(r.frames_pose_carried, 2);
-        assert!(r.pose_of_frame[10].is_none() && r.pose_of_frame[30].is_none());
+        assert_eq!(r.local.frames_partial, 1);
+        assert_eq!(r.local.frames_filled, 2);
+        assert!(r.local.nearest[10].is_none() && r.local.nearest[30].is_none());
         assert!(r.error.is_none(), "no ground truth in a low-resolution take");
         // every candidate is present in every frame of the output, alignment copied as is
         let j = r.take.marker_index("F4J3").unwrap();
         assert!((0..100).all(|f| r.take.is_present(f, j)));
         assert!(!r.take.is_present(10, 1));
         // ground truth from the full take
-        let e = error_report(&db, &full, &r.take).unwrap();
+        let e = error_report(db.markers(), &db.header.layout.align, &full, &r.take).unwrap();
         assert_eq!(e.frames, 100);
     }
 
     #[test]
-    fn bad_sets_are_clear_errors() {
+    fn bad_sets_are_clear_errors_for_the_papers_method() {
         let (take, db) = small_db(10, 100, 1);
-        let o = ReconstructOptions::default();
-        let e = reconstruct(&db, &take, &["F0J3", "nope"], &o, Work::none()).unwrap_err();
+        let o = Options::preset(Method::NnCone);
+        let e = reconstruct_with_db(&db, &take, &["F0J3", "nope"], &o, Work::none()).unwrap_err();
         assert!(e.to_string().contains("nope") && e.to_string().contains("F0J0"), "{e}");
         let low = take.select_markers(&["A0", "A1", "F0J3"]).unwrap();
-        let e = reconstruct(&db, &low, &["F0J3"], &o, Work::none()).unwrap_err();
+        let e = reconstruct_with_db(&db, &low, &["F0J3"], &o, Work::none()).unwrap_err();
         assert_eq!(e, ReconstructError::MissingInInput { missing: vec!["A2".into()] });
-        let e = reconstruct(&db, &take, &["F0J3", "F0J3"], &o, Work::none()).unwrap_err();
+        let e = reconstruct_with_db(&db, &take, &["F0J3", "F0J3"], &o, Work::none()).unwrap_err();
         assert!(matches!(e, ReconstructError::RepeatedMarker { .. }));
-        let w = ReconstructOptions { method: Method::NearestCone { width: Some(4) } };
+        let w = Options { window_samples: Some(4), ..o };
         assert_eq!(
-            reconstruct(&db, &take, &["F0J3"], &w, Work::none()).unwrap_err(),
+            reconstruct_with_db(&db, &take, &["F0J3"], &w, Work::none()).unwrap_err(),
             ReconstructError::BadWidth { width: 4 }
         );
         let mut dead = take.clone();
@@ -504,7 +907,7 @@ mod tests {
             dead.set_missing(f, 0);
         }
         assert_eq!(
-            reconstruct(&db, &dead, &["F0J3"], &o, Work::none()).unwrap_err(),
+            reconstruct_with_db(&db, &dead, &["F0J3"], &o, Work::none()).unwrap_err(),
             ReconstructError::NoUsableFrame
         );
     }

@@ -38,6 +38,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use super::align::{Aligned, align_take};
+use super::nearest::{PoseTable, reduce_lanes};
 use super::posedb::PoseDb;
 use crate::take::Take;
 use crate::work::{Cancelled, Work};
@@ -47,8 +48,6 @@ pub const TILE_FRAMES: usize = 32;
 /// Tiles whose partial sums are held at once (fixed: the combination order never depends on
 /// the thread count).
 const WAVE_TILES: usize = 16;
-/// Coordinate of the padding poses (never the nearest).
-const PAD: f32 = 1e17;
 
 /// How a subset's error on a frame is measured (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Default)]
@@ -72,16 +71,10 @@ pub enum SearchError {
     NoCompleteFrames { skipped: usize },
     #[error("the pose database is empty")]
     EmptyDb,
-    #[error("cancelled")]
-    Cancelled,
+    #[error(transparent)]
+    Cancelled(#[from] Cancelled),
     #[error("alignment: {0}")]
     Align(String),
-}
-
-impl From<Cancelled> for SearchError {
-    fn from(_: Cancelled) -> Self {
-        SearchError::Cancelled
-    }
 }
 
 /// Options of [`search`].
@@ -125,143 +118,6 @@ pub struct SearchResult {
     pub frames_used: usize,
     /// Test frames without a wrist frame or lacking a candidate marker.
     pub frames_skipped: usize,
-}
-
-/// The database in structure-of-arrays form for fast distance loops:
-/// `xyz[(marker * 3 + axis) * pp + pose]`, poses padded to a multiple of 16 with far-away
-/// dummies that are never the nearest.
-#[derive(Debug, Clone)]
-pub struct PoseTable {
-    pub p: usize,
-    /// Padded pose count (multiple of 16).
-    pub pp: usize,
-    pub m: usize,
-    xyz: Vec<f32>,
-}
-
-impl PoseTable {
-    pub fn new(db: &PoseDb) -> PoseTable {
-        PoseTable::from_poses(db.poses_mm(), db.n_markers())
-    }
-
-    /// From pose-major `p × m` positions.
-    pub fn from_poses(poses: &[[f32; 3]], m: usize) -> PoseTable {
-        let p = poses.len() / m;
-        let pp = p.div_ceil(16).max(1) * 16;
-        let mut xyz = vec![PAD; m * 3 * pp];
-        for i in 0..p {
-            for j in 0..m {
-                for a in 0..3 {
-                    xyz[(j * 3 + a) * pp + i] = poses[i * m + j][a];
-                }
-            }
-        }
-        PoseTable { p, pp, m, xyz }
-    }
-
-    #[inline]
-    fn axis(&self, marker: usize, a: usize) -> &[f32] {
-        &self.xyz[(marker * 3 + a) * self.pp..(marker * 3 + a + 1) * self.pp]
-    }
-
-    /// Adds the Euclidean distance from `q` to marker `j` of every pose into `acc` (len `pp`).
-    #[inline(always)]
-    fn add_dist(&self, j: usize, q: [f32; 3], acc: &mut [f32]) {
-        let (xs, ys, zs) = (self.axis(j, 0), self.axis(j, 1), self.axis(j, 2));
-        for (((a, x), y), z) in acc.iter_mut().zip(xs).zip(ys).zip(zs) {
-            let (dx, dy, dz) = (x - q[0], y - q[1], z - q[2]);
-            *a += (dx * dx + dy * dy + dz * dz).sqrt();
-        }
-    }
-
-    /// The paper's ED from one frame to every pose: `out[pose] = Σ_k ||points[k] − pose[set[k]]||`
-    /// (`out` has `pp` entries; padding entries are huge).
-    pub fn distances(&self, set: &[usize], points: &[[f32; 3]], out: &mut Vec<f32>) {
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU supports AVX2.
-            return unsafe { self.distances_avx2(set, points, out) };
-        }
-        self.distances_impl(set, points, out)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    fn distances_avx2(&self, set: &[usize], points: &[[f32; 3]], out: &mut Vec<f32>) {
-        self.distances_impl(set, points, out)
-    }
-
-    #[inline(always)]
-    fn distances_impl(&self, set: &[usize], points: &[[f32; 3]], out: &mut Vec<f32>) {
-        out.clear();
-        out.resize(self.pp, 0.0);
-        for (&j, &q) in set.iter().zip(points) {
-            self.add_dist(j, q, out);
-        }
-    }
-
-    /// The nearest pose to a frame under the ED of `set`: `(pose, ED in mm)`. `points[k]` is the
-    /// frame's position of candidate `set[k]` in the wrist frame. Ties go to the lower pose.
-    pub fn nearest(&self, set: &[usize], points: &[[f32; 3]], scratch: &mut Vec<f32>) -> (usize, f32) {
-        self.distances(set, points, scratch);
-        let (i, v) = argmin(scratch);
-        (i as usize, v)
-    }
-
-    /// The `k` nearest poses, nearest first: `(pose, ED in mm)` (fewer when p < k).
-    pub fn nearest_k(
-        &self,
-        set: &[usize],
-        points: &[[f32; 3]],
-        k: usize,
-        scratch: &mut Vec<f32>,
-    ) -> Vec<(usize, f32)> {
-        self.distances(set, points, scratch);
-        nearest_k_of(&scratch[..self.p], k)
-    }
-}
-
-/// The `k` smallest entries of `d` as `(index, value)`, smallest first, ties by index.
-pub fn nearest_k_of(d: &[f32], k: usize) -> Vec<(usize, f32)> {
-    let k = k.min(d.len());
-    let mut best: Vec<(usize, f32)> = Vec::with_capacity(k + 1);
-    for (i, &v) in d.iter().enumerate() {
-        if best.len() == k && v >= best[k - 1].1 {
-            continue;
-        }
-        let at = best.partition_point(|&(_, b)| b <= v);
-        best.insert(at, (i, v));
-        best.truncate(k);
-    }
-    best
-}
-
-/// Index and value of the minimum (first one on ties).
-#[inline(always)]
-fn argmin(v: &[f32]) -> (u32, f32) {
-    let mut best = [f32::INFINITY; 8];
-    let mut bi = [0u32; 8];
-    let mut idx: [u32; 8] = [0, 1, 2, 3, 4, 5, 6, 7];
-    for c in v.chunks_exact(8) {
-        for l in 0..8 {
-            let lt = c[l] < best[l];
-            best[l] = if lt { c[l] } else { best[l] };
-            bi[l] = if lt { idx[l] } else { bi[l] };
-            idx[l] += 8;
-        }
-    }
-    reduce_lanes(best, bi)
-}
-
-#[inline(always)]
-fn reduce_lanes(best: [f32; 8], bi: [u32; 8]) -> (u32, f32) {
-    let mut r = (bi[0], best[0]);
-    for l in 1..8 {
-        if best[l] < r.1 || (best[l] == r.1 && bi[l] < r.0) {
-            r = (bi[l], best[l]);
-        }
-    }
-    r
 }
 
 /// Argmin of `a + b` without storing the sum (the leaf of the subset walk).
@@ -888,20 +744,5 @@ mod tests {
                 assert_eq!(unsafe { avx2::argmin_sum(&a, &b) }, want, "avx2, case {case}");
             }
         }
-    }
-
-    #[test]
-    fn nearest_k_is_sorted_and_starts_with_nearest() {
-        let (_, db) = small_db(30, 300, 1);
-        let t = PoseTable::new(&db);
-        let set = [1usize, 7, 13];
-        let pts: Vec<[f32; 3]> = set.iter().map(|&j| db.pose(4)[j]).collect();
-        let mut s = Vec::new();
-        assert_eq!(t.nearest(&set, &pts, &mut s), (4, 0.0));
-        let k = t.nearest_k(&set, &pts, 5, &mut s);
-        assert_eq!(k.len(), 5);
-        assert_eq!(k[0], (4, 0.0));
-        assert!(k.windows(2).all(|w| w[0].1 <= w[1].1));
-        assert_eq!(nearest_k_of(&[3.0, 1.0, 2.0, 1.0], 3), vec![(1, 1.0), (3, 1.0), (2, 2.0)]);
     }
 }

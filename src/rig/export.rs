@@ -16,8 +16,6 @@
 //! * Files are written to a temporary file in the target folder and renamed; the input is never
 //!   overwritten.
 
-use std::borrow::Cow;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use glam::Quat;
@@ -63,30 +61,15 @@ pub struct ExportReport {
     pub replaced_channels: usize,
 }
 
-fn werr(path: &Path) -> impl Fn(std::io::Error) -> RigError + '_ {
-    move |source| RigError::Write { path: path.to_path_buf(), source }
-}
-
-/// Writes `bytes` to `path` through a temporary file in the same folder and a rename.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), RigError> {
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "out".into());
-    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        drop(f);
-        std::fs::rename(&tmp, path)
-    })();
-    if let Err(e) = result {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(werr(path)(e));
-    }
-    Ok(())
+/// Writes `bytes` to `path` with [`crate::io::write_atomic`] (a temporary file unique per call
+/// in the same folder, then a rename), its error as a [`RigError::Write`] on `path`.
+fn write_file(path: &Path, bytes: &[u8]) -> Result<(), RigError> {
+    crate::io::write_atomic(path, bytes).map_err(|e| match e {
+        crate::io::IoError::Write { path, source } => RigError::Write { path, source },
+        other => {
+            RigError::Write { path: path.to_path_buf(), source: std::io::Error::other(other.to_string()) }
+        }
+    })
 }
 
 fn same_file(a: &Path, b: &Path) -> bool {
@@ -494,17 +477,11 @@ pub fn export(
 
     let text = serde_json::to_vec(&doc).map_err(|e| gerr(e.to_string()))?;
     if glb_out {
-        let glb = gltf::binary::Glb {
-            header: gltf::binary::Header { magic: *b"glTF", version: 2, length: 0 },
-            json: Cow::Owned(text),
-            bin: Some(Cow::Owned(bin)),
-        };
-        let bytes = glb.to_vec().map_err(|e| gerr(e.to_string()))?;
-        write_atomic(out, &bytes)?;
+        write_file(out, &super::glb::container(text, bin))?;
     } else {
         let b = bin_path.as_ref().expect("set for .gltf");
-        write_atomic(b, &bin)?;
-        write_atomic(out, &text)?;
+        write_file(b, &bin)?;
+        write_file(out, &text)?;
     }
     Ok(ExportReport {
         out: out.to_path_buf(),
@@ -567,14 +544,16 @@ mod tests {
     }
 
     #[test]
-    fn atomic_write_leaves_no_temp() {
+    fn atomic_write_leaves_no_temp_and_names_the_path() {
         let d = tempfile::tempdir().unwrap();
         let p = d.path().join("a.bin");
-        write_atomic(&p, b"abc").unwrap();
+        write_file(&p, b"abc").unwrap();
         assert_eq!(std::fs::read(&p).unwrap(), b"abc");
         assert_eq!(std::fs::read_dir(d.path()).unwrap().count(), 1);
         let bad = d.path().join("missing_dir").join("x.glb");
-        assert!(write_atomic(&bad, b"abc").is_err());
+        let e = write_file(&bad, b"abc").unwrap_err();
+        assert!(matches!(&e, RigError::Write { path, .. } if *path == bad), "{e:?}");
+        assert!(e.to_string().contains("missing_dir"), "{e}");
     }
 
     #[test]

@@ -3,6 +3,9 @@
 //! Flow: [`character::Character::load`] → [`fit::fit_hand`] (markers of a [`crate::take::Take`]
 //! placed by a [`crate::layout::HandLayout`]) → [`export::export`] (a copy of the input asset plus
 //! the fitted finger rotations). Errors of the whole module are one [`RigError`].
+//!
+//! Besides: [`synth`] builds procedural test characters, `glb` is the crate's one GLB writer
+//! (those characters and the demo mannequin), `linalg` the fit's small linear algebra.
 
 use std::path::PathBuf;
 
@@ -11,6 +14,8 @@ use crate::layout::Side;
 pub mod character;
 pub mod export;
 pub mod fit;
+pub(crate) mod glb;
+mod linalg;
 pub mod naming;
 pub mod synth;
 

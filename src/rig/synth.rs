@@ -8,11 +8,13 @@
 //! rotation and points along the finger, so a finger's flexion axis is −Z on the left hand and
 //! +Z on the right (positive flexion = towards the palm).
 
-use std::borrow::Cow;
-
 use glam::{Mat4, Quat, Vec3};
-use serde_json::{Value, json};
+use gltf::json::accessor::Type;
+use gltf::json::animation::Property;
+use gltf::json::buffer::Target;
+use serde_json::json;
 
+use super::glb::{self, Attribute, Bounds, Channel, Document, GlbBuilder, Plain};
 use super::naming::{Convention, FINGERS, finger_key};
 use crate::layout::{Finger, Side};
 
@@ -120,30 +122,39 @@ pub fn left_finger_geometry(f: Finger) -> (Vec3, Vec3, [f32; 3]) {
     }
 }
 
+/// The skeleton as it is built: per node its name, rest translation (parent frame), rest
+/// transform in the world and parent.
 struct Builder {
-    nodes: Vec<Value>,
     names: Vec<String>,
+    translation: Vec<Vec3>,
     rest: Vec<Mat4>,
     parent: Vec<Option<usize>>,
 }
 
 impl Builder {
     fn add(&mut self, parent: Option<usize>, name: String, t: Vec3) -> usize {
-        let i = self.nodes.len();
-        self.nodes.push(json!({"name": name, "translation": t.to_array()}));
+        let i = self.names.len();
         self.names.push(name);
+        self.translation.push(t);
         let local = Mat4::from_translation(t);
         self.rest.push(match parent {
             Some(p) => self.rest[p] * local,
             None => local,
         });
         self.parent.push(parent);
-        if let Some(p) = parent {
-            let c =
-                self.nodes[p].as_object_mut().expect("object").entry("children").or_insert_with(|| json!([]));
-            c.as_array_mut().expect("array").push(json!(i));
-        }
         i
+    }
+
+    /// The nodes, children in the order they were added.
+    fn nodes(&self) -> Vec<glb::Node> {
+        (0..self.names.len())
+            .map(|i| glb::Node {
+                name: self.names[i].clone(),
+                translation: Some(self.translation[i].to_array()),
+                children: (0..self.names.len()).filter(|&c| self.parent[c] == Some(i)).collect(),
+                ..Default::default()
+            })
+            .collect()
     }
 }
 
@@ -207,159 +218,102 @@ fn skeleton(b: &mut Builder, o: &SynthOptions, root: usize, x_offset: f32) -> (V
 
 /// Builds the GLB bytes.
 pub fn synth_glb(o: &SynthOptions) -> Vec<u8> {
-    let mut b = Builder { nodes: Vec::new(), names: Vec::new(), rest: Vec::new(), parent: Vec::new() };
+    let mut b = Builder { names: Vec::new(), translation: Vec::new(), rest: Vec::new(), parent: Vec::new() };
     let root = b.add(None, "Armature".into(), Vec3::ZERO);
     let mut skeletons = vec![skeleton(&mut b, o, root, 0.0)];
     if o.two_skeletons {
         skeletons.push(skeleton(&mut b, o, root, 2.0));
     }
-    let mut bin: Vec<u8> = Vec::new();
-    let mut views: Vec<Value> = Vec::new();
-    let mut accessors: Vec<Value> = Vec::new();
-    let mut push = |bin: &mut Vec<u8>, bytes: &[u8], acc: Value, target: Option<u32>| -> usize {
-        while !bin.len().is_multiple_of(4) {
-            bin.push(0);
-        }
-        let mut v = json!({"buffer": 0, "byteOffset": bin.len(), "byteLength": bytes.len()});
-        if let Some(t) = target {
-            v["target"] = json!(t);
-        }
-        views.push(v);
-        bin.extend_from_slice(bytes);
-        let mut a = acc;
-        a["bufferView"] = json!(views.len() - 1);
-        accessors.push(a);
-        accessors.len() - 1
-    };
-    let f32s = |v: &[f32]| -> Vec<u8> { v.iter().flat_map(|x| x.to_le_bytes()).collect() };
+    let mut g = GlbBuilder::<Plain>::new("handover rig::synth");
+    for node in b.nodes() {
+        g.doc.node(node);
+    }
 
     let mut skin_list = skeletons.clone();
     if o.split_skin {
         let (joints, hands) = skeletons[0].clone();
         skin_list.push((joints.into_iter().rev().collect(), hands));
     }
-    let mut skins = Vec::new();
-    let mut meshes = Vec::new();
+    let mut scene_nodes = vec![root];
     for (si, (joints, hands)) in skin_list.iter().enumerate() {
-        let ibm: Vec<f32> = joints.iter().flat_map(|&j| b.rest[j].inverse().to_cols_array()).collect();
-        let ibm_acc = push(
-            &mut bin,
-            &f32s(&ibm),
-            json!({"componentType": 5126, "count": joints.len(), "type": "MAT4"}),
-            None,
-        );
-        skins.push(json!({"name": format!("skin{si}"), "joints": joints, "inverseBindMatrices": ibm_acc, "skeleton": joints[0]}));
+        let ibm: Vec<[f32; 16]> = joints.iter().map(|&j| b.rest[j].inverse().to_cols_array()).collect();
+        let ibm_acc = g.accessor(&ibm, Type::Mat4, None, Bounds::None);
+        let skin = g.doc.skin(glb::Skin {
+            name: format!("skin{si}"),
+            joints: joints.clone(),
+            inverse_bind_matrices: ibm_acc,
+            skeleton: joints[0],
+        });
         // One skinned triangle at each hand.
-        let mut pos = Vec::new();
-        let mut jts: Vec<u8> = Vec::new();
+        let mut pos: Vec<[f32; 3]> = Vec::new();
+        let mut jts: Vec<[u8; 4]> = Vec::new();
         for &h in hands.iter() {
             let c = b.rest[h].w_axis.truncate();
             for d in [Vec3::ZERO, Vec3::new(0.05, 0.0, 0.0), Vec3::new(0.0, 0.0, 0.05)] {
-                pos.extend((c + d).to_array());
+                pos.push((c + d).to_array());
                 let ji = joints.iter().position(|&j| j == h).expect("hand is a joint") as u8;
-                jts.extend([ji, 0, 0, 0]);
+                jts.push([ji, 0, 0, 0]);
             }
         }
-        let mn =
-            pos.chunks(3).fold([f32::INFINITY; 3], |m, p| [m[0].min(p[0]), m[1].min(p[1]), m[2].min(p[2])]);
-        let mx = pos
-            .chunks(3)
-            .fold([f32::NEG_INFINITY; 3], |m, p| [m[0].max(p[0]), m[1].max(p[1]), m[2].max(p[2])]);
-        let n = pos.len() / 3;
-        let pa = push(
-            &mut bin,
-            &f32s(&pos),
-            json!({"componentType": 5126, "count": n, "type": "VEC3", "min": mn, "max": mx}),
-            Some(34962),
-        );
-        let ja =
-            push(&mut bin, &jts, json!({"componentType": 5121, "count": n, "type": "VEC4"}), Some(34962));
-        let w: Vec<f32> = (0..n).flat_map(|_| [1.0, 0.0, 0.0, 0.0]).collect();
-        let wa = push(
-            &mut bin,
-            &f32s(&w),
-            json!({"componentType": 5126, "count": n, "type": "VEC4"}),
-            Some(34962),
-        );
-        meshes.push(json!({"name": format!("hands{si}"), "primitives": [{"attributes": {"POSITION": pa, "JOINTS_0": ja, "WEIGHTS_0": wa}, "material": 0}]}));
+        let array = Some(Target::ArrayBuffer);
+        let pa = g.accessor(&pos, Type::Vec3, array, Bounds::OfData);
+        let ja = g.accessor(&jts, Type::Vec4, array, Bounds::None);
+        let w = vec![[1.0f32, 0.0, 0.0, 0.0]; pos.len()];
+        let wa = g.accessor(&w, Type::Vec4, array, Bounds::None);
+        let mesh = g.doc.mesh(glb::Mesh {
+            name: format!("hands{si}"),
+            attributes: vec![(Attribute::Position, pa), (Attribute::Joints0, ja), (Attribute::Weights0, wa)],
+            indices: None,
+            material: Some(0),
+        });
+        scene_nodes.push(g.doc.node(glb::Node {
+            name: format!("body{si}"),
+            mesh: Some(mesh),
+            skin: Some(skin),
+            ..Default::default()
+        }));
     }
-    let mut nodes = b.nodes.clone();
-    let mut scene_nodes = vec![json!(root)];
-    for (si, _) in skin_list.iter().enumerate() {
-        nodes.push(json!({"name": format!("body{si}"), "mesh": si, "skin": si}));
-        scene_nodes.push(json!(nodes.len() - 1));
-    }
+    g.doc.materials.push(json!({
+        "name": "skin",
+        "pbrMetallicRoughness": {"baseColorFactor": [0.8, 0.6, 0.5, 1.0]},
+        "extras": {"kept": true},
+    }));
 
     // Body animation: the left hand waves, the hips move.
-    let mut animations = Vec::new();
     let keys = 31;
-    let times: Vec<f32> = (0..keys).map(|i| i as f32 / 30.0).collect();
-    let ta = push(
-        &mut bin,
-        &f32s(&times),
-        json!({"componentType": 5126, "count": keys, "type": "SCALAR", "min": [0.0], "max": [1.0]}),
-        None,
-    );
+    let times: Vec<[f32; 1]> = (0..keys).map(|i| [i as f32 / 30.0]).collect();
+    let ta = g.accessor(&times, Type::Scalar, None, Bounds::OfData);
     let (lhand, hips) = (skeletons[0].1[0], skeletons[0].0[0]);
-    let rots: Vec<f32> =
-        times.iter().flat_map(|t| Quat::from_rotation_x((t * 6.0).sin() * 0.5).to_array()).collect();
-    let ra =
-        push(&mut bin, &f32s(&rots), json!({"componentType": 5126, "count": keys, "type": "VEC4"}), None);
-    let trans: Vec<f32> = times.iter().flat_map(|t| [0.0, 1.0 + 0.05 * (t * 6.0).sin(), *t * 0.5]).collect();
-    let tra =
-        push(&mut bin, &f32s(&trans), json!({"componentType": 5126, "count": keys, "type": "VEC3"}), None);
-    animations.push(json!({"name": "wave", "samplers": [
-        {"input": ta, "output": ra, "interpolation": "LINEAR"}, {"input": ta, "output": tra, "interpolation": "LINEAR"}],
-        "channels": [{"sampler": 0, "target": {"node": lhand, "path": "rotation"}}, {"sampler": 1, "target": {"node": hips, "path": "translation"}}]}));
+    let rots: Vec<[f32; 4]> =
+        times.iter().map(|t| Quat::from_rotation_x((t[0] * 6.0).sin() * 0.5).to_array()).collect();
+    let ra = g.accessor(&rots, Type::Vec4, None, Bounds::None);
+    let trans: Vec<[f32; 3]> =
+        times.iter().map(|t| [0.0, 1.0 + 0.05 * (t[0] * 6.0).sin(), t[0] * 0.5]).collect();
+    let tra = g.accessor(&trans, Type::Vec3, None, Bounds::None);
+    g.doc.animation(glb::Animation {
+        name: "wave".into(),
+        channels: vec![
+            Channel { node: lhand, path: Property::Rotation, input: ta, output: ra },
+            Channel { node: hips, path: Property::Translation, input: ta, output: tra },
+        ],
+    });
     for (name, rate, tracks) in &o.animations {
         let n = tracks.first().map_or(0, |t| t.1.len());
-        let times: Vec<f32> = (0..n).map(|i| (i as f64 / rate) as f32).collect();
-        let ta = push(
-            &mut bin,
-            &f32s(&times),
-            json!({"componentType": 5126, "count": n, "type": "SCALAR", "min": [times[0]], "max": [times[n - 1]]}),
-            None,
-        );
-        let mut samplers = Vec::new();
+        let times: Vec<[f32; 1]> = (0..n).map(|i| [(i as f64 / rate) as f32]).collect();
+        let span = Bounds::Given(vec![times[0][0] as f64], vec![times[n - 1][0] as f64]);
+        let ta = g.accessor(&times, Type::Scalar, None, span);
         let mut channels = Vec::new();
         for (node, q) in tracks {
             let Some(ni) = b.names.iter().position(|x| x == node) else { continue };
-            let v: Vec<f32> = q.iter().flat_map(|q| q.to_array()).collect();
-            let oa = push(
-                &mut bin,
-                &f32s(&v),
-                json!({"componentType": 5126, "count": q.len(), "type": "VEC4"}),
-                None,
-            );
-            samplers.push(json!({"input": ta, "output": oa, "interpolation": "LINEAR"}));
-            channels.push(json!({"sampler": samplers.len() - 1, "target": {"node": ni, "path": "rotation"}}));
+            let v: Vec<[f32; 4]> = q.iter().map(|q| q.to_array()).collect();
+            let oa = g.accessor(&v, Type::Vec4, None, Bounds::None);
+            channels.push(Channel { node: ni, path: Property::Rotation, input: ta, output: oa });
         }
-        animations.push(json!({"name": name, "samplers": samplers, "channels": channels}));
+        g.doc.animation(glb::Animation { name: name.clone(), channels });
     }
-    while !bin.len().is_multiple_of(4) {
-        bin.push(0);
-    }
-    let mut doc = json!({
-        "asset": {"version": "2.0", "generator": "handover rig::synth"},
-        "scene": 0,
-        "scenes": [{"name": "Scene", "nodes": scene_nodes}],
-        "nodes": nodes,
-        "skins": skins,
-        "meshes": meshes,
-        "materials": [{"name": "skin", "pbrMetallicRoughness": {"baseColorFactor": [0.8, 0.6, 0.5, 1.0]}, "extras": {"kept": true}}],
-        "animations": animations,
-        "accessors": accessors,
-        "bufferViews": views,
-        "buffers": [{"byteLength": bin.len()}],
-    });
+    g.doc.scene("Scene", scene_nodes);
     if !o.extensions_required.is_empty() {
-        doc["extensionsUsed"] = json!(o.extensions_required);
-        doc["extensionsRequired"] = json!(o.extensions_required);
+        g.doc.require_extensions(&o.extensions_required);
     }
-    let glb = gltf::binary::Glb {
-        header: gltf::binary::Header { magic: *b"glTF", version: 2, length: 0 },
-        json: Cow::Owned(serde_json::to_vec(&doc).expect("JSON serialises")),
-        bin: Some(Cow::Owned(bin)),
-    };
-    glb.to_vec().expect("GLB writes to memory")
+    g.finish()
 }

@@ -1,9 +1,10 @@
 //! Speed of the reconstruction methods beyond the paper: 2000 frames of a generated hand from 3
 //! markers against a 1000-pose reference (divan). Frames per second = 2000 / the time shown.
 
+use handover::method::Method;
 use handover::method::align::align_take;
-use handover::method::beyond::blend::Reference;
-use handover::method::beyond::{Method, Options, Source, prepare, reconstruct_local};
+use handover::method::nearest::Reference;
+use handover::method::reconstruct::{Options, Source, prepare, reconstruct_local};
 use handover::method::synth;
 use handover::work::Work;
 

@@ -4,7 +4,8 @@
 //! for the pose database, and reconstruction frames per second.
 
 use handover::method::kmeans::{KMeansOptions, kmeans};
-use handover::method::search::{Criterion, PoseTable, score_subsets, score_subsets_naive};
+use handover::method::nearest::PoseTable;
+use handover::method::search::{Criterion, score_subsets, score_subsets_naive};
 use handover::method::synth::{SynthOptions, hand_take, names};
 use handover::method::{align, posedb, reconstruct};
 use handover::work::Work;
@@ -88,7 +89,8 @@ fn reconstruct_20k_frames_p1000(b: divan::Bencher) {
         .unwrap();
     let input = hand_take(20_000, 9, &SynthOptions::default());
     let set: Vec<String> = ["F0J3", "F1J3", "F2J2", "F3J3", "F4J3", "F1J1"].map(String::from).to_vec();
-    let opts = reconstruct::ReconstructOptions::default();
+    // the paper's method, as measured before the pipelines were merged
+    let opts = reconstruct::Options::preset(handover::method::Method::NnCone);
     b.counter(divan::counter::ItemsCount::new(20_000usize))
-        .bench(|| reconstruct::reconstruct(&db, &input, &set, &opts, Work::none()).unwrap());
+        .bench(|| reconstruct::reconstruct_with_db(&db, &input, &set, &opts, Work::none()).unwrap());
 }

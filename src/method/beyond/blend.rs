@@ -10,89 +10,35 @@
 //! Neighbours are found by the paper's ED (sum of the observed markers' Euclidean distances) in
 //! a [`Reference`]: either the p-pose database or every complete frame of the aligned corpus.
 
-use super::super::align::Aligned;
-use super::super::posedb::PoseDb;
-use super::super::search::{PoseTable, nearest_k_of};
+use crate::method::methods::{Estimate, Filter, FrameQuery, Method, MethodInfo, Scratch};
+use crate::method::nearest::Reference;
+use crate::method::reconstruct::{BASE_OPTIONS, Options, Source};
 
-/// Poses to draw neighbours from, in the wrist frame (mm).
-#[derive(Debug, Clone)]
-pub struct Reference {
-    pub markers: Vec<String>,
-    /// Pose-major `n × M`.
-    poses: Vec<[f32; 3]>,
-    table: PoseTable,
-}
+/// `blend`: the k nearest poses averaged with inverse-distance weights.
+pub static BLEND: MethodInfo = MethodInfo {
+    method: Method::Blend,
+    id: "blend",
+    summary: "an inverse-distance blend of the k nearest poses per frame, then Savitzky–Golay; keeps the captured markers",
+    paper: false,
+    estimate: Estimate::PerFrame(|q, _, out| blend(q.reference, q.neighbours, out)),
+    filter: Filter::SavitzkyGolay,
+    preset: Options { method: Method::Blend, ..BASE_OPTIONS },
+};
 
-impl Reference {
-    /// The database's p poses.
-    pub fn from_db(db: &PoseDb) -> Reference {
-        Reference::from_poses(db.markers().to_vec(), db.poses_mm().to_vec())
-    }
+/// `lwr`, the product's default: locally weighted ridge regression over the k nearest poses.
+pub static LWR: MethodInfo = MethodInfo {
+    method: Method::Lwr,
+    id: "lwr",
+    summary: "the default: locally weighted ridge regression over the k nearest database poses per frame, then Savitzky–Golay; keeps the captured markers",
+    paper: false,
+    estimate: Estimate::PerFrame(lwr_frame),
+    filter: Filter::SavitzkyGolay,
+    preset: Options { method: Method::Lwr, source: Source::Db, ..BASE_OPTIONS },
+};
 
-    /// Every complete frame of the aligned corpus takes (which must share their markers).
-    pub fn from_corpus(corpus: &[Aligned]) -> Reference {
-        let markers = corpus.first().map(|a| a.markers.clone()).unwrap_or_default();
-        let mut rows = Vec::new();
-        for al in corpus.iter().filter(|a| a.markers == markers) {
-            let (_, r) = al.complete_rows();
-            rows.extend(r.chunks_exact(3).map(|c| [c[0], c[1], c[2]]));
-        }
-        Reference::from_poses(markers, rows)
-    }
-
-    /// From pose-major positions of `markers`.
-    pub fn from_poses(markers: Vec<String>, poses: Vec<[f32; 3]>) -> Reference {
-        let m = markers.len().max(1);
-        let table = PoseTable::from_poses(&poses, m);
-        Reference { markers, poses, table }
-    }
-
-    /// The same poses scaled about the wrist origin by `s`.
-    pub fn scaled(&self, s: f32) -> Reference {
-        let poses = self.poses.iter().map(|p| [p[0] * s, p[1] * s, p[2] * s]).collect();
-        Reference::from_poses(self.markers.clone(), poses)
-    }
-
-    pub fn len(&self) -> usize {
-        self.poses.len() / self.n_markers().max(1)
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
-    }
-
-    pub fn n_markers(&self) -> usize {
-        self.markers.len()
-    }
-
-    pub fn pose(&self, i: usize) -> &[[f32; 3]] {
-        let m = self.n_markers();
-        &self.poses[i * m..(i + 1) * m]
-    }
-
-    /// The `k` nearest poses to the observed points (`points[k]` of candidate `set[k]`) by
-    /// ED, nearest first.
-    pub fn nearest_k(
-        &self,
-        set: &[usize],
-        points: &[[f32; 3]],
-        k: usize,
-        scratch: &mut Vec<f32>,
-    ) -> Vec<(usize, f32)> {
-        self.table.distances(set, points, scratch);
-        let d = &scratch[..self.len()];
-        if k >= 16 && d.len() > 4 * k {
-            // selection in O(n) then a sort of k: same order as `nearest_k_of` (distance, then
-            // index), several times faster for k = 64
-            let mut all: Vec<(usize, f32)> = d.iter().copied().enumerate().collect();
-            let by = |a: &(usize, f32), b: &(usize, f32)| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0));
-            all.select_nth_unstable_by(k - 1, by);
-            all.truncate(k);
-            all.sort_unstable_by(by);
-            return all;
-        }
-        nearest_k_of(d, k)
-    }
+fn lwr_frame(q: &FrameQuery<'_>, scratch: &mut Scratch, out: &mut [[f32; 3]]) {
+    let ridge = Ridge { base: q.opts.ridge, adapt: q.opts.ridge_adapt };
+    lwr(q.reference, q.set, q.points, q.neighbours, ridge, scratch, out)
 }
 
 /// Inverse-distance blend of the neighbours `nb` (pose, ED) into `out` (M positions).
@@ -149,14 +95,6 @@ impl Ridge {
     }
 }
 
-/// Scratch buffers of [`lwr`] (reused across frames).
-#[derive(Debug, Default, Clone)]
-pub struct LwrScratch {
-    x: Vec<f32>,
-    g: Vec<f64>,
-    z: Vec<f64>,
-}
-
 /// Locally weighted ridge regression over the neighbours `nb`: predicts all M markers from the
 /// observed `points` of candidates `set`, into `out`. `ridge` ([`Ridge`]) is relative to the
 /// mean variance of the observed coordinates among the neighbours (0.01 to 0.1 works; 0 =
@@ -168,7 +106,7 @@ pub fn lwr(
     points: &[[f32; 3]],
     nb: &[(usize, f32)],
     ridge: Ridge,
-    sc: &mut LwrScratch,
+    sc: &mut Scratch,
     out: &mut [[f32; 3]],
 ) {
     let k = nb.len();
@@ -180,17 +118,17 @@ pub fn lwr(
     let w = tricube_weights(nb);
     let ws: f32 = w.iter().sum();
     // inputs of the neighbours, weighted means
-    sc.x.clear();
+    sc.f32s.clear();
     for &(i, _) in nb {
         let pose = reference.pose(i);
         for &j in set {
-            sc.x.extend_from_slice(&pose[j]);
+            sc.f32s.extend_from_slice(&pose[j]);
         }
     }
     let mut xm = vec![0.0f32; q];
     for (r, &wi) in w.iter().enumerate() {
         for c in 0..q {
-            xm[c] += wi * sc.x[r * q + c];
+            xm[c] += wi * sc.f32s[r * q + c];
         }
     }
     xm.iter_mut().for_each(|v| *v /= ws);
@@ -206,51 +144,51 @@ pub fn lwr(
     // centred inputs, weighted Gram matrix
     for r in 0..k {
         for c in 0..q {
-            sc.x[r * q + c] -= xm[c];
+            sc.f32s[r * q + c] -= xm[c];
         }
     }
-    sc.g.clear();
-    sc.g.resize(q * q, 0.0);
+    sc.f64a.clear();
+    sc.f64a.resize(q * q, 0.0);
     for (r, &wi) in w.iter().enumerate() {
-        let row = &sc.x[r * q..(r + 1) * q];
+        let row = &sc.f32s[r * q..(r + 1) * q];
         for a in 0..q {
             let wa = (wi * row[a]) as f64;
             for b in a..q {
-                sc.g[a * q + b] += wa * row[b] as f64;
+                sc.f64a[a * q + b] += wa * row[b] as f64;
             }
         }
     }
     let mut tr = 0.0;
     for a in 0..q {
         for b in 0..a {
-            sc.g[a * q + b] = sc.g[b * q + a];
+            sc.f64a[a * q + b] = sc.f64a[b * q + a];
         }
-        tr += sc.g[a * q + a];
+        tr += sc.f64a[a * q + a];
     }
-    sc.z.clear();
+    sc.f64b.clear();
     for (k3, p) in points.iter().enumerate() {
         for a in 0..3 {
-            sc.z.push((p[a] - xm[k3 * 3 + a]) as f64);
+            sc.f64b.push((p[a] - xm[k3 * 3 + a]) as f64);
         }
     }
     // extrapolation: the query's squared distance from the weighted mean over the neighbours'
     // mean squared spread; the ridge grows with it so that a query outside the neighbourhood
     // is pulled towards the neighbours' mean instead of following the local plane far out
     let spread = tr / ws as f64;
-    let ext = if spread > 0.0 { sc.z.iter().map(|v| v * v).sum::<f64>() / spread } else { 0.0 };
+    let ext = if spread > 0.0 { sc.f64b.iter().map(|v| v * v).sum::<f64>() / spread } else { 0.0 };
     let ridge = ridge.base as f64 * (1.0 + ridge.adapt as f64 * ext);
     let lambda = (ridge * tr / q as f64).max(1e-9 * tr / q as f64 + 1e-12);
     for a in 0..q {
-        sc.g[a * q + a] += lambda;
+        sc.f64a[a * q + a] += lambda;
     }
-    if !solve_spd(&mut sc.g, &mut sc.z, q) {
+    if !solve_spd(&mut sc.f64a, &mut sc.f64b, q) {
         return; // singular even with the ridge: the weighted mean stays
     }
     // prediction: mean + Σ_r w_r (x_r · z) (y_r − ȳ); Σ w_r (x_r · z) = 0 since x is centred,
     // so the ȳ term drops and the poses can be used as they are
     for (r, (&(i, _), &wi)) in nb.iter().zip(&w).enumerate() {
-        let row = &sc.x[r * q..(r + 1) * q];
-        let dot: f64 = row.iter().zip(&sc.z).map(|(a, b)| *a as f64 * b).sum();
+        let row = &sc.f32s[r * q..(r + 1) * q];
+        let dot: f64 = row.iter().zip(&sc.f64b).map(|(a, b)| *a as f64 * b).sum();
         let c = (wi as f64 * dot) as f32;
         if c == 0.0 {
             continue;
@@ -306,6 +244,7 @@ pub fn solve_spd(a: &mut [f64], b: &mut [f64], n: usize) -> bool {
 mod tests {
     use super::*;
     use crate::method::kmeans::SplitMix64;
+    use crate::method::nearest::nearest_k_of;
     use glam::Vec3;
 
     /// Poses of 4 markers where markers 2 and 3 are exact linear functions of markers 0 and 1.
@@ -338,7 +277,7 @@ mod tests {
         let mut scratch = Vec::new();
         let nb = reference.nearest_k(&set, &[a, b], 32, &mut scratch);
         let mut out = vec![[0.0; 3]; 4];
-        lwr(&reference, &set, &[a, b], &nb, Ridge::fixed(0.0), &mut LwrScratch::default(), &mut out);
+        lwr(&reference, &set, &[a, b], &nb, Ridge::fixed(0.0), &mut Scratch::default(), &mut out);
         for (o, t) in out.iter().zip(&truth) {
             for c in 0..3 {
                 assert!((o[c] - t[c]).abs() < 1e-2, "{out:?} vs {truth:?}");
@@ -353,7 +292,7 @@ mod tests {
         assert!(err(&bl) > 100.0 * err(&out).max(1e-3), "blend {} lwr {}", err(&bl), err(&out));
         // a strong ridge shrinks towards the weighted mean: worse than no ridge
         let mut rid = vec![[0.0; 3]; 4];
-        lwr(&reference, &set, &[a, b], &nb, Ridge::fixed(100.0), &mut LwrScratch::default(), &mut rid);
+        lwr(&reference, &set, &[a, b], &nb, Ridge::fixed(100.0), &mut Scratch::default(), &mut rid);
         assert!(err(&rid) > err(&out) + 1.0);
     }
 
@@ -371,7 +310,7 @@ mod tests {
                 &[a, b],
                 &nb,
                 Ridge { base: 0.01, adapt },
-                &mut LwrScratch::default(),
+                &mut Scratch::default(),
                 &mut out,
             );
             let mut mean = vec![[0.0; 3]; 4];

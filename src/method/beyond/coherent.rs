@@ -4,14 +4,45 @@
 //! - [`viterbi`]: the path through each frame's candidates that minimises the sum of the
 //!   candidates' own costs plus `transition ×` the distance between consecutive choices: a
 //!   dynamic programme over the whole take, `O(n k²)`.
-//! - [`savitzky_golay`]: a local polynomial (least squares over a centred window) evaluated at
-//!   its centre; unlike the cone filter it keeps peaks and turns of the trajectory whose width
-//!   is near the window's (a quadratic is exact for parabolas). At the ends the window is cut
-//!   and the polynomial fitted on what remains.
+//! - [`COHERENT`]: the `coherent` method, a Viterbi path through each frame's k nearest poses.
 //! - [`fill_gaps`]: frames with no estimate are filled by linear interpolation between the
 //!   nearest estimated frames (held at the ends).
 
-use super::blend::solve_spd;
+use glam::Vec3;
+
+use crate::method::methods::{Estimate, Filter, Method, MethodInfo};
+use crate::method::nearest::Reference;
+use crate::method::reconstruct::{BASE_OPTIONS, Options};
+
+/// `coherent`: the path through each frame's k nearest whole poses that balances their ED
+/// against the motion between consecutive choices.
+pub static COHERENT: MethodInfo = MethodInfo {
+    method: Method::Coherent,
+    id: "coherent",
+    summary: "the k nearest whole poses per frame, the Viterbi path through them over the take, then Savitzky–Golay; keeps the captured markers",
+    paper: false,
+    estimate: Estimate::Path(path),
+    filter: Filter::SavitzkyGolay,
+    preset: Options { method: Method::Coherent, k: 16, ..BASE_OPTIONS },
+};
+
+/// The path: unary cost the per-marker ED, transition `transition / M ×` the summed marker
+/// distance between the two poses.
+fn path(reference: &Reference, candidates: &[Vec<(usize, f32)>], opts: &Options) -> Option<Vec<usize>> {
+    let unary: Vec<Vec<f32>> = candidates.iter().map(|c| c.iter().map(|x| x.1).collect()).collect();
+    let tr = opts.transition / reference.n_markers() as f32;
+    let pair = |t: usize, i: usize, j: usize| {
+        let (a, b) = (candidates[t - 1][i].0, candidates[t][j].0);
+        if a == b {
+            return 0.0;
+        }
+        let (pa, pb) = (reference.pose(a), reference.pose(b));
+        let d: f32 =
+            pa.iter().zip(pb).map(|(x, y)| Vec3::from_array(*x).distance(Vec3::from_array(*y))).sum();
+        tr * d
+    };
+    viterbi(&unary, pair)
+}
 
 /// The minimum-cost path: `unary[t][i]` is the cost of candidate `i` at frame `t`, `pair(t, i,
 /// j)` the cost of going from candidate `i` at frame `t − 1` to candidate `j` at frame `t`.
@@ -59,47 +90,6 @@ pub fn viterbi(unary: &[Vec<f32>], pair: impl Fn(usize, usize, usize) -> f32) ->
         path[t - 1] = back[t][path[t]] as usize;
     }
     Some(path)
-}
-
-/// Weights over offsets `lo..=hi` (relative to the estimated sample, `lo <= 0 <= hi`) of the
-/// least-squares polynomial of `degree` evaluated at offset 0.
-pub fn poly_weights(lo: isize, hi: isize, degree: usize) -> Vec<f32> {
-    let len = (hi - lo + 1) as usize;
-    let d = degree.min(len - 1) + 1;
-    let mut ata = vec![0.0f64; d * d];
-    for o in lo..=hi {
-        let x = o as f64;
-        for a in 0..d {
-            for b in 0..d {
-                ata[a * d + b] += x.powi((a + b) as i32);
-            }
-        }
-    }
-    let mut e0 = vec![0.0f64; d];
-    e0[0] = 1.0;
-    if !solve_spd(&mut ata, &mut e0, d) {
-        // cannot happen for distinct offsets and d <= len; fall back to the sample itself
-        return (lo..=hi).map(|o| if o == 0 { 1.0 } else { 0.0 }).collect();
-    }
-    (lo..=hi).map(|o| (0..d).map(|a| e0[a] * (o as f64).powi(a as i32)).sum::<f64>() as f32).collect()
-}
-
-/// Savitzky–Golay smoothing of one trajectory with an odd `width` and polynomial `degree`.
-pub fn savitzky_golay(x: &[f32], width: usize, degree: usize) -> Vec<f32> {
-    let n = x.len();
-    let h = (width.max(1) / 2) as isize;
-    if h == 0 || n < 2 {
-        return x.to_vec();
-    }
-    let centre = poly_weights(-h, h, degree);
-    (0..n as isize)
-        .map(|t| {
-            let lo = (-h).max(-t);
-            let hi = h.min(n as isize - 1 - t);
-            let w = if lo == -h && hi == h { centre.clone() } else { poly_weights(lo, hi, degree) };
-            (lo..=hi).zip(&w).map(|(o, w)| w * x[(t + o) as usize]).sum()
-        })
-        .collect()
 }
 
 /// Fills `None` frames by linear interpolation between the nearest `Some` frames (held at the
@@ -167,25 +157,6 @@ mod tests {
         }
         assert!((cost(&path) - best).abs() < 1e-5);
         assert!(viterbi(&[vec![1.0], vec![]], p).is_none());
-    }
-
-    #[test]
-    fn savitzky_golay_keeps_parabolas_and_removes_noise() {
-        let par: Vec<f32> = (0..40).map(|t| 0.05 * (t as f32 - 20.0).powi(2) + 3.0).collect();
-        let s = savitzky_golay(&par, 9, 2);
-        assert!(s.iter().zip(&par).all(|(a, b)| (a - b).abs() < 1e-3), "{s:?}");
-        // the cone filter of the same width flattens the bottom of the parabola
-        let c = crate::method::reconstruct::cone_filter(&par, 9);
-        assert!((c[20] - par[20]).abs() > 0.1);
-        // alternating noise is damped
-        let noisy: Vec<f32> = (0..40).map(|t| if t % 2 == 0 { 1.0 } else { -1.0 }).collect();
-        let s = savitzky_golay(&noisy, 9, 2);
-        assert!(s[5..35].iter().all(|v| v.abs() < 0.3), "{s:?}");
-        assert_eq!(savitzky_golay(&noisy, 1, 2), noisy);
-        // weights of a centred window sum to 1 and are symmetric
-        let w = poly_weights(-3, 3, 2);
-        assert!((w.iter().sum::<f32>() - 1.0).abs() < 1e-5);
-        assert!((w[0] - w[6]).abs() < 1e-6);
     }
 
     #[test]

@@ -20,20 +20,20 @@
 
 use std::time::Instant;
 
+use glam::Vec3;
 use serde::Serialize;
 
-use super::blend::Reference;
 use super::handsize;
 use super::occlusion::{self, DropPattern, OcclusionError};
-use super::{BeyondError, Method, Options, Source, jitter, reconstruct_local};
 use crate::layout::HandLayout;
+use crate::method::Method;
 use crate::method::align::{AlignError, Aligned, align_take};
+use crate::method::nearest::{PoseTable, Reference};
 use crate::method::posedb::{BuildOptions, PoseDb, PoseDbError};
-use crate::method::search::{
-    Criterion, PoseTable, SearchError, SearchOptions, complete_frames, evaluate_set, search,
-};
+use crate::method::reconstruct::{Options, ReconstructError, Source, reconstruct_local};
+use crate::method::search::{Criterion, SearchError, SearchOptions, complete_frames, evaluate_set, search};
 use crate::take::{Take, TakeError};
-use crate::work::Work;
+use crate::work::{Cancelled, Work};
 
 /// A method to compare, under a label.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -124,7 +124,7 @@ pub enum CompareError {
     #[error(transparent)]
     Search(#[from] SearchError),
     #[error(transparent)]
-    Beyond(#[from] BeyondError),
+    Reconstruct(#[from] ReconstructError),
     #[error(transparent)]
     Occlusion(#[from] OcclusionError),
     #[error(transparent)]
@@ -132,7 +132,8 @@ pub enum CompareError {
     #[error(transparent)]
     Take(#[from] TakeError),
     #[error(
-        "unknown method {name:?}; methods are nn, nn-cone, blend, lwr, coherent, default, with @db/@corpus, +scale, +keep/+nokeep"
+        "unknown method {name:?}; methods are {}, default, with @db/@corpus, +scale, +keep/+nokeep",
+        Method::list()
     )]
     BadMethod { name: String },
     #[error("nothing to compare: give at least one p, one m, one drop fraction and one method")]
@@ -141,14 +142,8 @@ pub enum CompareError {
     BadHoldout { holdout: f64 },
     #[error("the test take has no frame with every candidate marker and a wrist frame")]
     NoTruthFrames,
-    #[error("cancelled")]
-    Cancelled,
-}
-
-impl From<crate::work::Cancelled> for CompareError {
-    fn from(_: crate::work::Cancelled) -> Self {
-        CompareError::Cancelled
-    }
+    #[error(transparent)]
+    Cancelled(#[from] Cancelled),
 }
 
 /// One reconstruction: a method at (p, m, drop).
@@ -441,9 +436,38 @@ fn concat_aligned(parts: &[Aligned]) -> Option<Aligned> {
     align_take(&take, &["__o", "__x", "__y"].map(String::from), &first.markers).ok()
 }
 
+/// Mean over markers and frames of `|x[t+1] − 2x[t] + x[t−1]|` (mm/frame²) of frame-major
+/// `n × m` trajectories, over the frames `t` where `ok(t−1), ok(t), ok(t+1)`; `None` when there
+/// is no such frame.
+pub fn jitter(traj: &[[f32; 3]], m: usize, ok: impl Fn(usize) -> bool) -> Option<f64> {
+    let n = traj.len() / m.max(1);
+    let (mut s, mut c) = (0.0f64, 0usize);
+    for t in 1..n.saturating_sub(1) {
+        if !(ok(t - 1) && ok(t) && ok(t + 1)) {
+            continue;
+        }
+        for j in 0..m {
+            let (a, b, d) = (traj[(t - 1) * m + j], traj[t * m + j], traj[(t + 1) * m + j]);
+            let v = Vec3::new(d[0] - 2.0 * b[0] + a[0], d[1] - 2.0 * b[1] + a[1], d[2] - 2.0 * b[2] + a[2]);
+            s += v.length() as f64;
+        }
+        c += 1;
+    }
+    if c == 0 { None } else { Some(s / (c * m) as f64) }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn jitter_is_the_mean_second_difference() {
+        // x = t² along one axis: second difference 2 everywhere; a constant marker adds 0
+        let traj: Vec<[f32; 3]> =
+            (0..10).flat_map(|t| [[(t * t) as f32, 0.0, 0.0], [1.0, 2.0, 3.0]]).collect();
+        assert!((jitter(&traj, 2, |_| true).unwrap() - 1.0).abs() < 1e-9);
+        assert_eq!(jitter(&traj, 2, |_| false), None);
+    }
 
     #[test]
     fn method_labels_parse_and_nonsense_is_refused() {

@@ -1,0 +1,191 @@
+//! The character as the app draws it: every skin's meshes as one skinned mesh with its node
+//! hierarchy, and the finger rotations fitted to the shown reconstruction (the character view;
+//! the export goes through [`crate::ops::character`]).
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use crate::app::engine::{CharacterFile, EngineError, Reconstruction};
+use crate::layout::{HandLayout, Side};
+use crate::work::Work;
+
+/// The character as the character view draws it: every skin's meshes as one skinned mesh,
+/// the node hierarchy with its rest pose, and the hand bone to look at.
+#[derive(Debug, Clone)]
+pub struct CharacterModel {
+    pub mesh: Arc<crate::render::SkinnedMesh>,
+    pub parents: Vec<Option<usize>>,
+    pub rest: Vec<crate::rig::character::Trs>,
+    pub joints: Vec<usize>,
+    pub inverse_bind: Vec<glam::Mat4>,
+    /// The hand bone of each side found, for framing the view.
+    pub hands: Vec<(Side, usize)>,
+}
+
+/// Fitted finger rotations: per bone (node index), its local rotation per frame.
+#[derive(Debug, Clone)]
+pub struct FingerAnimation {
+    pub set: Vec<String>,
+    pub bones: Vec<(usize, Vec<glam::Quat>)>,
+    /// Mean fit residual, mm.
+    pub residual_mm: f32,
+}
+
+/// Loads a character for drawing.
+pub fn character_model(c: &CharacterFile) -> Result<CharacterModel, EngineError> {
+    use crate::render::{SkinVertex, SkinnedMesh};
+    let source = c.path.clone().unwrap_or_else(|| PathBuf::from(&c.name));
+    let base = source.parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."));
+    let ch = crate::rig::Character::from_slice(&c.bytes, &base, &source).map_err(EngineError::failed)?;
+    // every skin used by a node, in node order; their joint lists are concatenated so that all
+    // skinned meshes draw as one mesh with one joint-matrix buffer
+    let mut skins: Vec<usize> = Vec::new();
+    for n in &ch.nodes {
+        if let Some(s) = n.skin
+            && !skins.contains(&s)
+        {
+            skins.push(s);
+        }
+    }
+    if skins.is_empty() {
+        return Err(EngineError::Failed(format!("{} has no skinned mesh", c.name)));
+    }
+    let (mut joints, mut inverse_bind) = (Vec::new(), Vec::new());
+    let mut mesh = SkinnedMesh::default();
+    for &si in &skins {
+        let skin = &ch.skins[si];
+        let joint_base = joints.len() as u32;
+        joints.extend(skin.joints.iter().copied());
+        // a missing inverse bind matrix is the identity (glTF's default)
+        inverse_bind
+            .extend((0..skin.joints.len()).map(|k| skin.inverse_bind.get(k).copied().unwrap_or_default()));
+        for n in ch.nodes.iter().filter(|n| n.skin == Some(si)) {
+            let Some(mi) = n.mesh else { continue };
+            for p in &ch.meshes[mi].primitives {
+                if p.joints.len() != p.positions.len() || p.weights.len() != p.positions.len() {
+                    continue;
+                }
+                // a weighted joint index outside this skin would bind to another skin's joint
+                let n_skin = skin.joints.len();
+                if p.joints
+                    .iter()
+                    .zip(&p.weights)
+                    .any(|(j, w)| (0..4).any(|k| w[k] != 0.0 && j[k] as usize >= n_skin))
+                {
+                    continue;
+                }
+                let base = mesh.vertices.len() as u32;
+                for (i, pos) in p.positions.iter().enumerate() {
+                    let j = p.joints[i].map(|x| joint_base + x as u32);
+                    mesh.vertices.push(SkinVertex {
+                        pos: *pos,
+                        normal: p.normals.get(i).copied().unwrap_or([0.0, 1.0, 0.0]),
+                        joints: j,
+                        weights: p.weights[i],
+                    });
+                }
+                if p.indices.is_empty() {
+                    mesh.indices.extend(base..base + p.positions.len() as u32);
+                } else {
+                    mesh.indices.extend(p.indices.iter().map(|i| base + i));
+                }
+            }
+        }
+    }
+    mesh.n_joints = joints.len();
+    if mesh.indices.is_empty() {
+        return Err(EngineError::Failed(format!("{} has no skinned triangles", c.name)));
+    }
+    Ok(CharacterModel {
+        mesh: Arc::new(mesh),
+        parents: ch.nodes.iter().map(|n| n.parent).collect(),
+        rest: ch.nodes.iter().map(|n| n.rest).collect(),
+        joints,
+        inverse_bind,
+        hands: ch.hands.iter().map(|h| (h.side, h.hand)).collect(),
+    })
+}
+
+impl CharacterModel {
+    /// World matrices of every node at frame `f` of `anim` (rest pose where it has no key).
+    pub fn world(&self, anim: Option<&FingerAnimation>, f: usize) -> Vec<glam::Mat4> {
+        let local: Vec<glam::Mat4> = self
+            .rest
+            .iter()
+            .enumerate()
+            .map(|(i, t)| {
+                let rot = anim
+                    .and_then(|a| a.bones.iter().find(|(b, _)| *b == i))
+                    .and_then(|(_, r)| r.get(f.min(r.len().saturating_sub(1))).copied())
+                    .unwrap_or(t.rotation);
+                glam::Mat4::from_scale_rotation_translation(t.scale, rot, t.translation)
+            })
+            .collect();
+        crate::render::scene::world_matrices(&self.parents, &local)
+    }
+
+    /// Joint matrices of the skin from world matrices.
+    pub fn joint_matrices(&self, world: &[glam::Mat4]) -> Vec<glam::Mat4> {
+        self.joints
+            .iter()
+            .enumerate()
+            .map(|(k, &j)| {
+                world.get(j).copied().unwrap_or_default()
+                    * self.inverse_bind.get(k).copied().unwrap_or_default()
+            })
+            .collect()
+    }
+}
+
+/// Fits the character's fingers to a reconstruction (the character view's animation).
+pub fn fit_fingers(
+    character: &CharacterFile,
+    r: &Reconstruction,
+    layout: &HandLayout,
+    work: Work<'_>,
+) -> Result<FingerAnimation, EngineError> {
+    let source = character.path.clone().unwrap_or_else(|| PathBuf::from(&character.name));
+    let base = source.parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."));
+    let ch =
+        crate::rig::Character::from_slice(&character.bytes, &base, &source).map_err(EngineError::failed)?;
+    let f = crate::rig::fit::fit_hand(&ch, &r.synth, layout, &crate::rig::fit::FitOptions::default(), work)
+        .map_err(EngineError::failed)?;
+    let (mean, _) = f.residual_stats();
+    Ok(FingerAnimation {
+        set: r.set.clone(),
+        bones: f.bones.iter().copied().zip(f.rotations).collect(),
+        residual_mm: mean,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_skin_of_a_character_is_drawn() {
+        use crate::rig::synth::{SynthOptions, synth_glb};
+        let model = |o: &SynthOptions| {
+            let c = CharacterFile { name: "x.glb".into(), path: None, bytes: Arc::new(synth_glb(o)) };
+            character_model(&c).unwrap()
+        };
+        let one = model(&SynthOptions::default());
+        let two = model(&SynthOptions { split_skin: true, ..Default::default() });
+        assert_eq!(two.mesh.indices.len(), 2 * one.mesh.indices.len());
+        assert_eq!(two.joints.len(), 2 * one.joints.len());
+        assert_eq!(two.mesh.n_joints, two.joints.len());
+        assert_eq!(two.inverse_bind.len(), two.joints.len());
+        // each vertex of the second skin's mesh is bound to the same node, with that node's
+        // inverse bind matrix, as its copy in the first skin's mesh
+        let rest_world = two.world(None, 0);
+        let n = one.mesh.vertices.len();
+        for i in 0..n {
+            let (a, b) =
+                (two.mesh.vertices[i].joints[0] as usize, two.mesh.vertices[n + i].joints[0] as usize);
+            assert_ne!(a, b);
+            assert_eq!(two.joints[a], two.joints[b]);
+            let m = rest_world[two.joints[b]] * two.inverse_bind[b];
+            assert!(m.abs_diff_eq(glam::Mat4::IDENTITY, 1e-4), "{m}");
+        }
+    }
+}

@@ -1,0 +1,162 @@
+//! Argument groups several subcommands share (`#[command(flatten)]`), and the parsers of
+//! argument values; each turns into the orchestration layer's plain option structs.
+
+use std::ops::Range;
+use std::path::PathBuf;
+
+use anyhow::{Context, anyhow, bail};
+use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
+
+use crate::layout::Side;
+use crate::method::Method;
+use crate::ops::OpsError;
+use crate::ops::character::ExportJob;
+use crate::ops::corpus::LayoutChoice;
+use crate::ops::reconstruct::MethodChoice;
+
+/// `L`/`R` (also `left`/`right`).
+pub fn parse_side(s: &str) -> anyhow::Result<Side> {
+    match s.to_ascii_lowercase().as_str() {
+        "l" | "left" => Ok(Side::Left),
+        "r" | "right" => Ok(Side::Right),
+        _ => bail!("--hand must be L or R, got {s:?}"),
+    }
+}
+
+/// `A..B` (0-based, end exclusive).
+pub fn parse_range(s: &str) -> anyhow::Result<Range<usize>> {
+    let (a, b) = s.split_once("..").with_context(|| format!("frame range must look like A..B, got {s:?}"))?;
+    let a: usize = a.trim().parse().with_context(|| format!("bad range start in {s:?}"))?;
+    let b: usize = b.trim().parse().with_context(|| format!("bad range end in {s:?}"))?;
+    if a >= b {
+        bail!("empty frame range {s:?}");
+    }
+    Ok(a..b)
+}
+
+/// The hand layout of a corpus: detected, for one hand, or named.
+#[derive(Debug, Clone, clap::Args)]
+pub struct LayoutArgs {
+    /// Which hand (L or R) when the takes hold both.
+    #[arg(long)]
+    pub hand: Option<String>,
+    /// Alignment markers origin,primary,plane (default: the detected layout's).
+    #[arg(long, value_delimiter = ',')]
+    pub align: Option<Vec<String>>,
+    /// Candidate markers (default: the detected layout's).
+    #[arg(long, value_delimiter = ',')]
+    pub markers: Option<Vec<String>>,
+}
+
+impl LayoutArgs {
+    pub fn choice(&self) -> anyhow::Result<LayoutChoice> {
+        Ok(LayoutChoice {
+            side: self.hand.as_deref().map(parse_side).transpose()?,
+            align: self.align.clone(),
+            markers: self.markers.clone(),
+        })
+    }
+}
+
+/// `--method` values with each method's summary from the registry as their help.
+fn method_parser() -> impl TypedValueParser<Value = Method> {
+    PossibleValuesParser::new(Method::ALL.map(|m| PossibleValue::new(m.id()).help(m.info().summary)))
+        .try_map(|s| Method::parse(&s).ok_or("unknown method"))
+}
+
+/// The reconstruction method and its switches.
+#[derive(Debug, Clone, clap::Args)]
+pub struct MethodArgs {
+    /// Reconstruction method.
+    #[arg(long, default_value = "lwr", value_parser = method_parser())]
+    pub method: Method,
+    /// Scale the database hand to the capture's (hand-size normalisation, from the alignment
+    /// markers; the new methods only).
+    #[arg(long)]
+    pub scale_hand: bool,
+    /// The temporal filter's window in samples (odd), used as is; default: the method's window
+    /// at 120 Hz (15 for nn-cone, 9 for the new methods) scaled to the take's rate.
+    #[arg(long)]
+    pub filter_width: Option<usize>,
+}
+
+impl MethodArgs {
+    /// The choice, checked before any file is read.
+    pub fn choice(&self) -> anyhow::Result<MethodChoice> {
+        let c = MethodChoice {
+            scale_hand: self.scale_hand,
+            filter_width: self.filter_width,
+            ..MethodChoice::new(self.method)
+        };
+        c.validate().map_err(|e| match e {
+            OpsError::ScaleHandPaper { .. } => anyhow!("--scale-hand: {e}"),
+            OpsError::NoFilter { .. } | OpsError::Reconstruct(_) => anyhow!("--filter-width: {e}"),
+            e => e.into(),
+        })?;
+        Ok(c)
+    }
+}
+
+/// Which hand(s) to fit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum HandArg {
+    #[value(name = "L", alias = "l", alias = "left")]
+    L,
+    #[value(name = "R", alias = "r", alias = "right")]
+    R,
+    #[value(name = "both")]
+    Both,
+}
+
+impl HandArg {
+    pub fn sides(self) -> &'static [Side] {
+        match self {
+            HandArg::L => &[Side::Left],
+            HandArg::R => &[Side::Right],
+            HandArg::Both => &[Side::Left, Side::Right],
+        }
+    }
+}
+
+/// The character side of the pipeline (`fit`, `handover`).
+#[derive(Debug, Clone, clap::Args)]
+pub struct CharacterArgs {
+    /// Character to animate (.glb or .gltf).
+    #[arg(long)]
+    pub character: PathBuf,
+    /// Output file (.glb, or .gltf with a .bin beside it). Never the input.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Hand(s) to fit; default: every hand the marker layout recognises.
+    #[arg(long, value_enum)]
+    pub hand: Option<HandArg>,
+    /// Merge the fingers into this existing animation (resampled onto its timeline).
+    #[arg(long, value_name = "NAME")]
+    pub merge_into: Option<String>,
+    /// Bone mapping file (JSON or TOML) overriding the naming-convention detection.
+    #[arg(long, value_name = "FILE")]
+    pub mapping: Option<PathBuf>,
+    /// Name of the new animation (without --merge-into).
+    #[arg(long, value_name = "ANIM", default_value = "fingers")]
+    pub name: String,
+    /// Drop finger keys that interpolation reproduces within TOL degrees.
+    #[arg(long, value_name = "TOL")]
+    pub simplify: Option<f32>,
+    /// Keep the default attachments of the wrist/dorsum/knuckle markers (no calibration).
+    #[arg(long)]
+    pub no_calibrate: bool,
+}
+
+impl CharacterArgs {
+    pub fn job(&self) -> ExportJob {
+        ExportJob {
+            character: self.character.clone(),
+            out: self.out.clone(),
+            mapping: self.mapping.clone(),
+            animation: self.name.clone(),
+            merge_into: self.merge_into.clone(),
+            simplify_deg: self.simplify,
+            calibrate: !self.no_calibrate,
+        }
+    }
+}

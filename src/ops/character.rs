@@ -1,0 +1,184 @@
+//! The character side: fit a take's hand markers to a character's finger bones, export the
+//! glTF with the finger animation, read it back, and run the Khronos validator (the CLI's `fit`
+//! and `handover`, the app's character export).
+
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+use serde_json::Value;
+
+use super::OpsError;
+use crate::layout::{HandLayout, Place, Side};
+use crate::rig::RigError;
+use crate::rig::character::{Character, HandReport};
+use crate::rig::export::{ExportOptions, ExportReport, export};
+use crate::rig::fit::{FitOptions, HandFit, fit_hand};
+use crate::rig::naming::read_mapping;
+use crate::take::Take;
+use crate::work::Work;
+
+/// What to fit and where to write it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExportJob {
+    /// The character (.glb or .gltf); never overwritten.
+    pub character: PathBuf,
+    /// The output (.glb, or .gltf with a .bin beside it).
+    pub out: PathBuf,
+    /// Bone mapping file (JSON or TOML) overriding the naming-convention detection.
+    pub mapping: Option<PathBuf>,
+    /// Name of the new animation (without `merge_into`).
+    pub animation: String,
+    /// Merge the fingers into this existing animation (resampled onto its timeline).
+    pub merge_into: Option<String>,
+    /// Drop finger keys that interpolation reproduces within this many degrees.
+    pub simplify_deg: Option<f32>,
+    /// Calibrate the wrist/dorsum/knuckle markers' attachments (else their defaults).
+    pub calibrate: bool,
+}
+
+impl ExportJob {
+    pub fn new(character: PathBuf, out: PathBuf) -> ExportJob {
+        ExportJob {
+            character,
+            out,
+            mapping: None,
+            animation: "fingers".into(),
+            merge_into: None,
+            simplify_deg: None,
+            calibrate: true,
+        }
+    }
+}
+
+/// One fitted hand in the report.
+#[derive(Debug, Serialize)]
+pub struct HandSummary {
+    pub side: Side,
+    /// Marker layout preset that placed the markers.
+    pub layout: String,
+    pub frames: usize,
+    pub rate_hz: f64,
+    pub residual_mm_mean: f32,
+    pub residual_mm_max: f32,
+    pub scale_rig_per_mm: f64,
+    /// Frames aligned with the previous wrist frame (fewer than 3 rigid markers present).
+    pub held_frames: usize,
+    /// Markers attached to bones, and the layout's markers the rig cannot attach.
+    pub attached: Vec<String>,
+    pub unattached: Vec<String>,
+    /// Mean residual per attached marker (mm), same order as `attached`.
+    pub marker_residual_mm: Vec<f32>,
+    /// Markers not used because they coincide with a lower joint's marker: `[marker, other]`.
+    pub dropped: Vec<(String, String)>,
+    /// The capture was mirrored (x → −x) to match the hand's chirality.
+    pub mirrored: bool,
+    /// Mean finger curl towards the palm for this side (mm; negative = mirrored capture).
+    pub chirality_mm: Option<f64>,
+}
+
+/// The report of a fit and export.
+#[derive(Debug, Serialize)]
+pub struct FitReport {
+    pub character: PathBuf,
+    pub mapping: Vec<HandReport>,
+    pub hands: Vec<HandSummary>,
+    pub export: ExportReport,
+    /// Khronos glTF-Validator summary of the written file, `null` where node or the validator
+    /// package is not available.
+    pub validator: Option<Value>,
+}
+
+impl FitReport {
+    /// Errors the validator found (0 when it did not run).
+    pub fn validator_errors(&self) -> u64 {
+        self.validator.as_ref().and_then(|v| v["errors"].as_u64()).unwrap_or(0)
+    }
+}
+
+/// Runs the Khronos validator through `node .ci/gltf-validate.mjs` when both are there
+/// (looked up in `$HANDOVER_GLTF_VALIDATOR`, then `./.ci/`, then the source checkout's).
+pub fn validate_gltf(file: &Path) -> Option<Value> {
+    let script = std::env::var_os("HANDOVER_GLTF_VALIDATOR").map(PathBuf::from).unwrap_or_else(|| {
+        let here = PathBuf::from(".ci/gltf-validate.mjs");
+        if here.exists() { here } else { Path::new(env!("CARGO_MANIFEST_DIR")).join(".ci/gltf-validate.mjs") }
+    });
+    let modules = script.parent()?.join("node_modules/gltf-validator");
+    if !script.exists() || !modules.exists() {
+        return None;
+    }
+    let out = std::process::Command::new("node").arg(&script).arg(file).output().ok()?;
+    let v: Value = serde_json::from_slice(&out.stdout).ok()?;
+    v.get("files")?.get(0).cloned()
+}
+
+fn summary(l: &HandLayout, fit: &HandFit) -> HandSummary {
+    let (mean, max) = fit.residual_stats();
+    let attached: Vec<String> = fit.attachments.iter().map(|a| a.marker.clone()).collect();
+    let unattached = l
+        .places
+        .iter()
+        .filter(|(n, p)| matches!(p, Place::Other) && !attached.contains(n))
+        .map(|(n, _)| n.clone())
+        .collect();
+    HandSummary {
+        side: l.side,
+        layout: l.preset.clone(),
+        frames: fit.n_frames(),
+        rate_hz: fit.rate_hz,
+        residual_mm_mean: mean,
+        residual_mm_max: max,
+        scale_rig_per_mm: fit.scale_rig_per_mm,
+        held_frames: fit.held_frames,
+        attached,
+        unattached,
+        marker_residual_mm: fit.marker_residual_mm.clone(),
+        mirrored: fit.mirrored,
+        dropped: fit.dropped.clone(),
+        chirality_mm: fit.chirality_mm,
+    }
+}
+
+/// Loads the character, fits every layout's hand in `take`, exports, reads the written file
+/// back (its animation must be there) and runs the validator.
+pub fn fit_and_export(
+    take: &Take,
+    layouts: &[HandLayout],
+    job: &ExportJob,
+    work: Work<'_>,
+) -> Result<(FitReport, Vec<HandFit>), OpsError> {
+    let mut ch = Character::load(&job.character)?;
+    if let Some(m) = &job.mapping {
+        let mf = read_mapping(m).map_err(|(source, path)| RigError::Naming { source, path })?;
+        ch.apply_mapping(&mf, m)?;
+    }
+    let opts = FitOptions { calibrate_rigid: job.calibrate, ..Default::default() };
+    let n = layouts.len().max(1) as f32;
+    let mut fits = Vec::new();
+    let mut hands = Vec::new();
+    for (i, l) in layouts.iter().enumerate() {
+        let progress = |f: f32| work.report((i as f32 + f) / n);
+        let fit = fit_hand(&ch, take, l, &opts, Work::new(work.cancel, &progress))?;
+        hands.push(summary(l, &fit));
+        fits.push(fit);
+    }
+    let eo = ExportOptions {
+        name: job.animation.clone(),
+        merge_into: job.merge_into.clone(),
+        simplify_deg: job.simplify_deg,
+    };
+    let export = export(&job.character, &ch, &fits, &eo, &job.out)?;
+    let back = Character::load(&job.out)?;
+    if !back.animations.iter().any(|a| a.name.as_deref() == Some(export.animation.as_str())) {
+        return Err(RigError::NoAnimation {
+            name: export.animation.clone(),
+            valid: back.animations.iter().filter_map(|a| a.name.clone()).collect(),
+            path: job.out.clone(),
+        }
+        .into());
+    }
+    let validator = validate_gltf(&job.out);
+    Ok((
+        FitReport { character: job.character.clone(), mapping: ch.hand_reports(), hands, export, validator },
+        fits,
+    ))
+}

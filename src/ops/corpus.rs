@@ -1,0 +1,184 @@
+//! Takes and corpora: loading capture files, finding the hand layout, and a corpus aligned to
+//! its wrist frame with the hand size it records.
+
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+
+use super::OpsError;
+use crate::layout::{self, HandLayout, Side};
+use crate::method::align::{Aligned, align_take};
+use crate::method::beyond::handsize;
+use crate::method::posedb::SourceFile;
+use crate::take::Take;
+
+/// Loads any supported capture file.
+pub fn load_take(path: &Path) -> Result<Take, OpsError> {
+    Ok(crate::io::load(path)?.1)
+}
+
+/// Loads a take and keeps `frames` of it (0-based, end exclusive) when given.
+pub fn load_test_take(path: &Path, frames: Option<Range<usize>>) -> Result<Take, OpsError> {
+    let take = load_take(path)?;
+    match frames {
+        None => Ok(take),
+        Some(r) if r.end > take.n_frames() || r.start >= r.end => Err(OpsError::FrameRange {
+            start: r.start,
+            end: r.end,
+            frames: take.n_frames(),
+            path: path.to_path_buf(),
+        }),
+        Some(r) => {
+            take.select_frames(r).map_err(|source| OpsError::Take { source, path: path.to_path_buf() })
+        }
+    }
+}
+
+/// How the hand layout is chosen: detected (for one side, when given), or named.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct LayoutChoice {
+    pub side: Option<Side>,
+    /// Alignment markers origin, primary, plane (exactly three); default: the detected layout's.
+    pub align: Option<Vec<String>>,
+    /// Candidate markers; default: the detected layout's.
+    pub markers: Option<Vec<String>>,
+}
+
+fn source_path(take: &Take) -> PathBuf {
+    take.source.clone().unwrap_or_default()
+}
+
+/// The hand layout of a take under `choice`.
+pub fn resolve_layout(take: &Take, choice: &LayoutChoice) -> Result<HandLayout, OpsError> {
+    let path = source_path(take);
+    let wrap = |source| OpsError::Layout { source, path: path.clone() };
+    if let Some(a) = &choice.align {
+        if a.len() != 3 {
+            return Err(OpsError::AlignCount { got: a.len() });
+        }
+        let side = choice
+            .side
+            .or_else(|| layout::detect_side(&take.markers, None).ok().map(|l| l.side))
+            .unwrap_or(Side::Left);
+        let arr = [a[0].clone(), a[1].clone(), a[2].clone()];
+        return layout::explicit(&take.markers, side, arr, choice.markers.as_deref()).map_err(wrap);
+    }
+    let mut l = layout::detect_side(&take.markers, choice.side).map_err(wrap)?;
+    if let Some(m) = &choice.markers {
+        if let Some(bad) = m.iter().find(|n| take.marker_index(n).is_none()) {
+            return Err(OpsError::UnknownCandidate { name: bad.clone(), valid: take.markers.clone() });
+        }
+        l.candidates = m.to_vec();
+    }
+    Ok(l)
+}
+
+/// The layouts to fit for `sides` (`None`: every hand recognised) among those recognised in
+/// `markers`. A layout whose marker names carry no side (ManipNet BVH) is taken as the
+/// requested hand.
+pub fn choose_layouts(
+    markers: &[String],
+    sides: Option<&[Side]>,
+    path: &Path,
+) -> Result<Vec<HandLayout>, OpsError> {
+    let wrap = |source| OpsError::Layout { source, path: path.to_path_buf() };
+    let found = layout::detect(markers);
+    if found.is_empty() {
+        return Err(wrap(layout::LayoutError::Unknown { found: markers.to_vec() }));
+    }
+    let Some(sides) = sides else { return Ok(found) };
+    sides
+        .iter()
+        .map(|&s| {
+            if let Some(l) = found.iter().find(|l| l.side == s) {
+                return Ok(l.clone());
+            }
+            if found.len() == 1 && found[0].preset == "manipnet" {
+                return Ok(found[0].clone().with_side(s));
+            }
+            layout::detect_side(markers, Some(s)).map_err(wrap)
+        })
+        .collect()
+}
+
+/// A corpus ready for a pose database: its layout, every take aligned to the wrist frame, where
+/// each take came from, and the hand size the database records.
+#[derive(Debug, Clone)]
+pub struct Corpus {
+    pub layout: HandLayout,
+    pub aligned: Vec<Aligned>,
+    pub sources: Vec<SourceFile>,
+    /// The mean over takes of each take's median hand size (mm; [`handsize`]).
+    pub hand_mm: Option<f32>,
+}
+
+impl Corpus {
+    /// Aligns `takes` with `layout` and measures the hand; each take comes with what the
+    /// database header records of its source.
+    pub fn from_takes(layout: HandLayout, takes: &[(&Take, SourceFile)]) -> Result<Corpus, OpsError> {
+        if takes.is_empty() {
+            return Err(OpsError::NoCorpus);
+        }
+        let mut aligned = Vec::with_capacity(takes.len());
+        for (t, s) in takes {
+            let path = PathBuf::from(&s.path);
+            let al = align_take(t, &layout.align, &layout.candidates)
+                .map_err(|source| OpsError::Align { source, path: path.clone() })?;
+            aligned.push(al);
+        }
+        let hand_mm = handsize::corpus_hand_mm(takes.iter().map(|(t, _)| *t), &layout.align)
+            .map_err(|source| OpsError::Take { source, path: PathBuf::from(&takes[0].1.path) })?;
+        let sources = takes.iter().map(|(_, s)| s.clone()).collect();
+        Ok(Corpus { layout, aligned, sources, hand_mm })
+    }
+
+    /// Frames of the corpus without a wrist frame (skipped by the database).
+    pub fn frames_without_wrist(&self) -> usize {
+        self.aligned.iter().map(|a| a.skipped.len()).sum()
+    }
+}
+
+/// Loads corpus files, finds the layout on the first under `choice`, aligns every take.
+pub fn load_corpus(paths: &[PathBuf], choice: &LayoutChoice) -> Result<Corpus, OpsError> {
+    let first = paths.first().ok_or(OpsError::NoCorpus)?;
+    let mut takes = Vec::with_capacity(paths.len());
+    for p in paths {
+        takes.push((load_take(p)?, SourceFile::hash(p, 0)?));
+    }
+    let layout = resolve_layout(&takes[0].0, choice).map_err(|e| match e {
+        OpsError::Layout { source, .. } => OpsError::Layout { source, path: first.clone() },
+        e => e,
+    })?;
+    let refs: Vec<(&Take, SourceFile)> = takes.iter().map(|(t, s)| (t, s.clone())).collect();
+    Corpus::from_takes(layout, &refs)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::method::synth;
+
+    #[test]
+    fn a_corpus_records_the_mean_hand_size_and_names_the_take_it_cannot_align() {
+        let a = synth::hand_take(50, 1, &synth::SynthOptions::default());
+        let (align, cands) = synth::names(&a);
+        let l = layout::explicit(&a.markers, Side::Left, align.clone(), Some(&cands)).unwrap();
+        let src = |p: &str| SourceFile { path: p.into(), sha256: String::new(), frames_used: 0 };
+        let c = Corpus::from_takes(l.clone(), &[(&a, src("a.trc")), (&a, src("b.trc"))]).unwrap();
+        assert_eq!(c.aligned.len(), 2);
+        let one = handsize::hand_size_mm(&a, &align, &[]).unwrap().unwrap();
+        assert!((c.hand_mm.unwrap() - one).abs() < 1e-4);
+        let short = a.select_markers(&["A0", "A1", "A2", "F0J3"]).unwrap();
+        let e = Corpus::from_takes(l, &[(&a, src("a.trc")), (&short, src("short.trc"))]).unwrap_err();
+        assert!(e.to_string().starts_with("aligning short.trc:"), "{e}");
+    }
+
+    #[test]
+    fn frame_ranges_outside_the_take_are_refused_with_the_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("t.trc");
+        crate::io::trc::write(&synth::hand_take(20, 1, &synth::SynthOptions::default()), &p).unwrap();
+        assert_eq!(load_test_take(&p, Some(5..10)).unwrap().n_frames(), 5);
+        let e = load_test_take(&p, Some(10..30)).unwrap_err().to_string();
+        assert!(e.contains("10..30") && e.contains("20 frames") && e.contains("t.trc"), "{e}");
+    }
+}

@@ -1,0 +1,144 @@
+//! The orchestration layer: every job the command line and the app both do, as plain
+//! functions over plain option structs that return report types. The faces (`cli`, `app`)
+//! parse arguments or read widgets, call these, and print or draw what comes back; they never
+//! call each other, and neither repeats a step written here.
+//!
+//! | job | function |
+//! |---|---|
+//! | load a take, a test take's frames | [`corpus::load_take`], [`corpus::load_test_take`] |
+//! | find the hand layout | [`corpus::resolve_layout`], [`corpus::choose_layouts`] |
+//! | load and check a corpus (layout, alignment, hand size) | [`corpus::load_corpus`], [`corpus::Corpus::from_takes`] |
+//! | build a pose database | [`database::build_db`] |
+//! | rank marker sets | [`search::search`] |
+//! | reconstruct with a method | [`reconstruct::reconstruct`] ([`reconstruct::MethodChoice`]) |
+//! | fit a character, export glTF, validate | [`character::fit_and_export`], [`character::validate_gltf`] |
+
+pub mod character;
+pub mod corpus;
+pub mod database;
+pub mod reconstruct;
+pub mod search;
+
+use std::path::PathBuf;
+
+use crate::io::IoError;
+use crate::layout::LayoutError;
+use crate::method::align::AlignError;
+use crate::method::posedb::PoseDbError;
+use crate::method::reconstruct::ReconstructError;
+use crate::method::search::SearchError;
+use crate::rig::RigError;
+use crate::take::TakeError;
+use crate::work::Cancelled;
+
+/// Errors of the orchestration layer: a domain error, with the file it concerns where the
+/// domain error does not name it.
+#[derive(Debug, thiserror::Error)]
+pub enum OpsError {
+    #[error(transparent)]
+    Io(#[from] IoError),
+    #[error("hand layout of {}: {source}", path.display())]
+    Layout { source: LayoutError, path: PathBuf },
+    #[error("aligning {}: {source}", path.display())]
+    Align { source: AlignError, path: PathBuf },
+    #[error("{source} in {}", path.display())]
+    Take { source: TakeError, path: PathBuf },
+    #[error(transparent)]
+    PoseDb(PoseDbError),
+    #[error(transparent)]
+    Search(SearchError),
+    #[error(transparent)]
+    Reconstruct(ReconstructError),
+    #[error(transparent)]
+    Rig(RigError),
+    #[error("alignment markers: exactly three are needed (origin, primary, plane), got {got}")]
+    AlignCount { got: usize },
+    #[error("unknown marker {name:?} among the candidates; the take has: {}", valid.join(", "))]
+    UnknownCandidate { name: String, valid: Vec<String> },
+    #[error("no corpus take given")]
+    NoCorpus,
+    #[error("frames {start}..{end} asked for, but {} has {frames} frames", path.display())]
+    FrameRange { start: usize, end: usize, frames: usize, path: PathBuf },
+    #[error(
+        "hand-size normalisation applies to the new methods ({}), not the paper's {method}",
+        new_methods()
+    )]
+    ScaleHandPaper { method: &'static str },
+    #[error("{method} has no temporal filter, so a filter width does not apply")]
+    NoFilter { method: &'static str },
+    #[error("the database holds the {held:?} hand ({preset} layout), not the {asked:?} hand")]
+    WrongHand { held: crate::layout::Side, asked: crate::layout::Side, preset: String },
+    #[error("cancelled")]
+    Cancelled(#[from] Cancelled),
+}
+
+fn new_methods() -> String {
+    let new: Vec<&str> =
+        crate::method::Method::ALL.iter().filter(|m| !m.is_paper()).map(|m| m.id()).collect();
+    new.join(", ")
+}
+
+impl OpsError {
+    /// The job was cancelled through its flag (not a failure to report).
+    pub fn is_cancelled(&self) -> bool {
+        matches!(self, OpsError::Cancelled(_))
+    }
+}
+
+// Cancellation is one kind whatever the stage that noticed it: the domain errors' `Cancelled`
+// variants become `OpsError::Cancelled`.
+impl From<PoseDbError> for OpsError {
+    fn from(e: PoseDbError) -> Self {
+        match e {
+            PoseDbError::Cancelled(c) => OpsError::Cancelled(c),
+            e => OpsError::PoseDb(e),
+        }
+    }
+}
+
+impl From<SearchError> for OpsError {
+    fn from(e: SearchError) -> Self {
+        match e {
+            SearchError::Cancelled(c) => OpsError::Cancelled(c),
+            e => OpsError::Search(e),
+        }
+    }
+}
+
+impl From<ReconstructError> for OpsError {
+    fn from(e: ReconstructError) -> Self {
+        match e {
+            ReconstructError::Cancelled(c) => OpsError::Cancelled(c),
+            e => OpsError::Reconstruct(e),
+        }
+    }
+}
+
+impl From<RigError> for OpsError {
+    fn from(e: RigError) -> Self {
+        match e {
+            RigError::Cancelled(c) => OpsError::Cancelled(c),
+            e => OpsError::Rig(e),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cancellation_from_any_stage_is_recognised_without_reading_the_message() {
+        let all: Vec<OpsError> = vec![
+            PoseDbError::Cancelled(Cancelled).into(),
+            SearchError::Cancelled(Cancelled).into(),
+            ReconstructError::Cancelled(Cancelled).into(),
+            RigError::Cancelled(Cancelled).into(),
+            Cancelled.into(),
+        ];
+        assert!(all.iter().all(OpsError::is_cancelled));
+        let e: OpsError = ReconstructError::EmptySet.into();
+        assert!(!e.is_cancelled());
+        assert_eq!(e.to_string(), "the marker set is empty");
+    }
+}

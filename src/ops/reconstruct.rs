@@ -1,0 +1,63 @@
+//! Reconstruction with a pose database under a method chosen by the user (the CLI's
+//! `reconstruct` and `handover`, the app's set selection and picked sets).
+
+use super::OpsError;
+use crate::method::Method;
+use crate::method::methods::Filter;
+use crate::method::posedb::PoseDb;
+use crate::method::reconstruct::{Options, Reconstruction, reconstruct_with_db};
+use crate::take::Take;
+use crate::work::Work;
+
+/// What the user picks: a method and its switches.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MethodChoice {
+    pub method: Method,
+    /// Output the captured set markers as captured (the new methods).
+    pub keep_captured: bool,
+    /// Scale the database hand to the capture's (the new methods).
+    pub scale_hand: bool,
+    /// The filter window in samples (odd), instead of the method's window scaled to the rate.
+    pub filter_width: Option<usize>,
+}
+
+impl MethodChoice {
+    /// The method with its own defaults (the new methods keep the captured markers).
+    pub fn new(method: Method) -> MethodChoice {
+        let o = Options::preset(method);
+        MethodChoice { method, keep_captured: o.keep_observed, scale_hand: o.scale_hand, filter_width: None }
+    }
+
+    /// Refuses switches that do not apply to the method; checks the numbers.
+    pub fn validate(&self) -> Result<(), OpsError> {
+        if self.scale_hand && self.method.is_paper() {
+            return Err(OpsError::ScaleHandPaper { method: self.method.id() });
+        }
+        if self.filter_width.is_some() && self.method.info().filter == Filter::None {
+            return Err(OpsError::NoFilter { method: self.method.id() });
+        }
+        Ok(self.options().validate()?)
+    }
+
+    /// The pipeline's options: the method's preset with the switches applied.
+    pub fn options(&self) -> Options {
+        Options {
+            keep_observed: self.keep_captured,
+            scale_hand: self.scale_hand,
+            window_samples: self.filter_width,
+            ..Options::preset(self.method)
+        }
+    }
+}
+
+/// Reconstructs every database marker of `input` from its markers `set`.
+pub fn reconstruct(
+    db: &PoseDb,
+    input: &Take,
+    set: &[String],
+    choice: &MethodChoice,
+    work: Work<'_>,
+) -> Result<Reconstruction, OpsError> {
+    choice.validate()?;
+    Ok(reconstruct_with_db(db, input, set, &choice.options(), work)?)
+}
