@@ -6,15 +6,17 @@
 //!
 //! | floor | modules | what they hold |
 //! |---|---|---|
-//! | faces | `main.rs`, [`cli`], `app` (feature `gui`) | the command line and the egui app: thin, they call the layers below |
+//! | faces | `main.rs`, [`cli`], `app` (feature `gui`) | the command line and the egui app: thin, they call [`ops`] and never each other |
 //! | drawing | `render` (feature `gui`) | wgpu pipelines and WGSL; CPU draw lists are testable without a GPU |
-//! | method | [`method`] (`align`, `posedb`, `search`, `reconstruct`, `eval`), [`demo`] | the paper's pipeline and the built-in demo data |
-//! | data | [`layout`], [`io`], [`rig`] | files in and out; hand layouts; the character and its fit |
+//! | orchestration | [`ops`] | every job both faces do: load a corpus, build a database, search, reconstruct, fit + export + validate |
+//! | method | [`method`], [`demo`] | alignment, pose database, search, the one reconstruction pipeline and its method registry; the built-in demo |
+//! | data | [`layout`], [`io`], [`rig`] | files in and out (one reader per format, registered in [`io::Format::info`]); hand layouts; the character and its fit |
 //! | ground | [`take`], [`work`], [`jobs`] | the take model; cancel/progress; the one place that owns threads |
 //!
 //! Data flows one way: files → [`io`] → [`take::Take`] → `align` → `posedb` → `search` /
 //! `reconstruct` → [`rig::fit`] → [`rig::export`] → file. Domain modules never import egui,
-//! eframe, wgpu or rfd; they build with `--no-default-features`.
+//! eframe, wgpu or rfd; they build with `--no-default-features`. ARCHITECTURE.md has the
+//! steps to add a format, a method or a panel.
 
 // Numeric kernels index several parallel arrays by one loop variable, use `!(a < b)` on purpose
 // so that NaN takes the safe branch, and pass small tuple types around: these style lints fight

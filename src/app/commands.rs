@@ -27,9 +27,61 @@ pub enum ExportKind {
     MarkersC3d,
 }
 
+impl ExportKind {
+    /// The file name the save dialog suggests, and its extension.
+    pub fn suggested_file(self) -> (&'static str, &'static str) {
+        match self {
+            ExportKind::CharacterGlb => ("hand.glb", "glb"),
+            ExportKind::MarkersTrc => ("synth.trc", "trc"),
+            ExportKind::MarkersC3d => ("synth.c3d", "c3d"),
+        }
+    }
+}
+
+/// A file dialog to show; the path the user chooses becomes the command of the same name.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DialogRequest {
+    /// Capture or character files to open ([`Command::OpenFiles`]).
+    OpenFiles,
+    /// A pose database to load ([`Command::LoadDb`]).
+    LoadDb,
+    /// Where to save the pose database ([`Command::SaveDb`]).
+    SaveDb,
+    /// Where to export ([`Command::Export`]).
+    Export(ExportKind),
+}
+
+impl DialogRequest {
+    /// What the messages call the dialog's action.
+    pub fn what(self) -> &'static str {
+        match self {
+            DialogRequest::OpenFiles => "open files",
+            DialogRequest::LoadDb => "load database",
+            DialogRequest::SaveDb => "save database",
+            DialogRequest::Export(_) => "export",
+        }
+    }
+
+    /// The command the chosen paths become; `None` when no path was chosen.
+    pub fn command(self, mut paths: Vec<PathBuf>) -> Option<Command> {
+        if paths.is_empty() {
+            return None;
+        }
+        Some(match self {
+            DialogRequest::OpenFiles => Command::OpenFiles(paths),
+            DialogRequest::LoadDb => Command::LoadDb(paths.swap_remove(0)),
+            DialogRequest::SaveDb => Command::SaveDb(paths.swap_remove(0)),
+            DialogRequest::Export(kind) => Command::Export { kind, path: paths.swap_remove(0) },
+        })
+    }
+}
+
 /// One thing the user asked for.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Command {
+    /// Show a file dialog (on a worker: the UI keeps drawing); the chosen path is then
+    /// applied as the request's command.
+    Dialog(DialogRequest),
     /// Open capture/character files (dialog, drop or command line).
     OpenFiles(Vec<PathBuf>),
     /// Replace the data with the built-in demo.

@@ -1,13 +1,15 @@
 //! The app's working state that is not persisted: loaded data, computed results, background
-//! jobs (one per stage; re-running a stage replaces its job, dropping it cancels), the timeline,
-//! and the messages shown to the user. Commands from the panels are applied here.
+//! jobs (a table of at most one job per stage; re-running a stage replaces its job, dropping it
+//! cancels), the timeline, and the messages shown to the user. Commands from the panels are
+//! applied here, and every job's result goes through one handler ([`Session::poll_jobs`] in
+//! the app, [`Session::wait_for_jobs`] in tests).
 
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use crate::app::character;
-use crate::app::commands::{Command, ExportKind, Role};
+use crate::app::commands::{Command, DialogRequest, ExportKind, Role};
 use crate::app::engine::{
     self, Data, EngineError, LoadedTake, Opened, PoseDatabase, Reconstruction, SearchResult, SweepCell,
 };
@@ -34,68 +36,200 @@ fn lower_priority() {
     }
 }
 
-/// One stage's background job: at most one at a time.
-pub struct Stage<T: Send + 'static> {
-    job: Option<Job<Result<T, EngineError>>>,
-    started: Option<Instant>,
-}
+/// Shows a file dialog and returns the chosen paths, `None` when none was chosen. The app uses
+/// the system dialog ([`system_file_dialog`]); tests answer for the user.
+pub type FileDialog = Arc<dyn Fn(DialogRequest) -> Option<Vec<PathBuf>> + Send + Sync>;
 
-impl<T: Send + 'static> Default for Stage<T> {
-    fn default() -> Self {
-        Stage { job: None, started: None }
+/// The system file dialog (rfd), with the filter and suggested name of each request.
+pub fn system_file_dialog(req: DialogRequest) -> Option<Vec<PathBuf>> {
+    let save = |name: &str, ext: &str| {
+        rfd::FileDialog::new().set_file_name(name).add_filter(ext, &[ext]).save_file().map(|p| vec![p])
+    };
+    match req {
+        DialogRequest::OpenFiles => rfd::FileDialog::new()
+            .add_filter("capture or character", &["c3d", "trc", "csv", "tsv", "bvh", "glb", "gltf"])
+            .pick_files(),
+        DialogRequest::LoadDb => {
+            rfd::FileDialog::new().add_filter("posedb", &["posedb"]).pick_file().map(|p| vec![p])
+        }
+        DialogRequest::SaveDb => save("hand.posedb", "posedb"),
+        DialogRequest::Export(kind) => {
+            let (name, ext) = kind.suggested_file();
+            save(name, ext)
+        }
     }
 }
 
-impl<T: Send + 'static> Stage<T> {
-    /// Starts `f` on a worker, replacing (and so cancelling) a running job of this stage.
+/// The stage a background job belongs to; the table runs at most one job per kind.
+///
+/// The order is the order in which one poll applies results: upstream stages first, so a
+/// result that resets later stages (new data, a new database) drops their stale jobs before
+/// their results could be applied.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum JobKind {
+    /// A file dialog waiting on the user.
+    Dialog,
+    Demo,
+    Open,
+    /// Preparing the character for drawing.
+    Character,
+    /// Building or loading the pose database.
+    Db,
+    Save,
+    Search,
+    /// Reconstructing the selected row's set.
+    Recon,
+    /// Evaluating the custom (picked) set.
+    Custom,
+    /// Fitting the character's fingers to the shown reconstruction.
+    Fit,
+    Sweep,
+    Export,
+}
+
+impl JobKind {
+    /// Every kind, in the order results are applied (`ALL[k as usize] == k`).
+    pub const ALL: [JobKind; 12] = [
+        JobKind::Dialog,
+        JobKind::Demo,
+        JobKind::Open,
+        JobKind::Character,
+        JobKind::Db,
+        JobKind::Save,
+        JobKind::Search,
+        JobKind::Recon,
+        JobKind::Custom,
+        JobKind::Fit,
+        JobKind::Sweep,
+        JobKind::Export,
+    ];
+
+    /// What the messages call the stage.
+    pub fn what(self) -> &'static str {
+        match self {
+            JobKind::Dialog => "file dialog",
+            JobKind::Demo => "demo",
+            JobKind::Open => "open",
+            JobKind::Character => "character",
+            JobKind::Db => "pose database",
+            JobKind::Save => "save database",
+            JobKind::Search => "marker search",
+            JobKind::Recon => "reconstruct",
+            JobKind::Custom => "evaluate picked set",
+            JobKind::Fit => "fit fingers",
+            JobKind::Sweep => "p × m sweep",
+            JobKind::Export => "export",
+        }
+    }
+}
+
+/// What a finished job gives back, one variant per kind of result.
+pub enum Outcome {
+    /// A file dialog's answer to its request.
+    Chosen(DialogRequest, Option<Vec<PathBuf>>),
+    Demo(Data),
+    Opened(OpenedFiles),
+    Character(character::CharacterModel),
+    Db(PoseDatabase),
+    /// The database was saved to this path.
+    Saved(PathBuf),
+    Search(SearchResult),
+    /// A reconstruction, of the selected row's set ([`JobKind::Recon`]) or of the picked set
+    /// ([`JobKind::Custom`]).
+    Recon(Reconstruction),
+    Fingers(character::FingerAnimation),
+    /// The sweep filled [`Session::sweep`] as it went.
+    Swept,
+    /// The exported path and the verdict from reading it back.
+    Exported(PathBuf, String),
+}
+
+struct Running {
+    job: Job<Result<Outcome, EngineError>>,
+    started: Instant,
+}
+
+/// The background jobs, at most one per [`JobKind`]. Starting a kind replaces its running job;
+/// a replaced or discarded job is dropped, which cancels it, and its result is never applied.
+pub struct Jobs {
+    slots: [Option<Running>; JobKind::ALL.len()],
+    repaint: Repaint,
+}
+
+impl Jobs {
+    /// No jobs; each job's progress reports call `repaint`.
+    pub fn new(repaint: Repaint) -> Jobs {
+        Jobs { slots: std::array::from_fn(|_| None), repaint }
+    }
+
+    /// Starts `f` on a worker as the job of `kind`, replacing (and so cancelling) a running one.
     pub fn start(
         &mut self,
+        kind: JobKind,
         name: &'static str,
-        repaint: &Repaint,
-        f: impl FnOnce(Work<'_>) -> Result<T, EngineError> + Send + 'static,
+        f: impl FnOnce(Work<'_>) -> Result<Outcome, EngineError> + Send + 'static,
     ) {
-        let r = repaint.clone();
-        self.job = Some(Job::spawn(
+        let r = self.repaint.clone();
+        let job = Job::spawn(
             name,
             move || r(),
             move |w| {
                 lower_priority();
                 engine::guarded(name, || f(w))
             },
-        ));
-        self.started = Some(Instant::now());
+        );
+        self.slots[kind as usize] = Some(Running { job, started: Instant::now() });
     }
 
-    pub fn running(&self) -> bool {
-        self.job.is_some()
+    pub fn running(&self, kind: JobKind) -> bool {
+        self.slots[kind as usize].is_some()
     }
 
-    pub fn progress(&self) -> f32 {
-        self.job.as_ref().map_or(0.0, |j| j.progress())
+    /// Fraction done of the job of `kind`, 0 when none runs.
+    pub fn progress(&self, kind: JobKind) -> f32 {
+        self.slots[kind as usize].as_ref().map_or(0.0, |r| r.job.progress())
     }
 
-    pub fn elapsed(&self) -> Option<Duration> {
-        self.started.filter(|_| self.job.is_some()).map(|s| s.elapsed())
+    /// How long the job of `kind` has been running.
+    pub fn elapsed(&self, kind: JobKind) -> Option<Duration> {
+        self.slots[kind as usize].as_ref().map(|r| r.started.elapsed())
     }
 
-    pub fn cancel(&mut self) {
-        if let Some(j) = &self.job {
-            j.cancel();
+    /// Asks the job of `kind` to stop; its result (usually "cancelled") is still applied.
+    pub fn cancel(&self, kind: JobKind) {
+        if let Some(r) = &self.slots[kind as usize] {
+            r.job.cancel();
         }
     }
 
-    /// The result once, when ready.
-    pub fn poll(&mut self) -> Option<Result<T, EngineError>> {
-        let out = self.job.as_mut()?.poll();
+    /// Drops the job of `kind`, cancelling it; its result is never applied.
+    pub fn discard(&mut self, kind: JobKind) {
+        self.slots[kind as usize] = None;
+    }
+
+    /// Whether a job is computing. A file dialog is left out: it waits on the user, with no
+    /// progress to redraw for.
+    pub fn any_running(&self) -> bool {
+        JobKind::ALL.iter().any(|&k| k != JobKind::Dialog && self.running(k))
+    }
+
+    fn is_empty(&self) -> bool {
+        self.slots.iter().all(Option::is_none)
+    }
+
+    /// The result of the job of `kind` once, when it is ready.
+    fn poll(&mut self, kind: JobKind) -> Option<Result<Outcome, EngineError>> {
+        let slot = &mut self.slots[kind as usize];
+        let out = slot.as_mut()?.job.poll();
         if out.is_some() {
-            self.job = None;
+            *slot = None;
         }
         out
     }
 
-    /// Blocks until the running job (if any) is done (tests).
-    pub fn wait(&mut self) -> Option<Result<T, EngineError>> {
-        self.job.take().map(|j| j.wait())
+    /// Blocks until the job of `kind` (if any) is done.
+    fn wait(&mut self, kind: JobKind) -> Option<Result<Outcome, EngineError>> {
+        self.slots[kind as usize].take().map(|r| r.job.wait())
     }
 }
 
@@ -145,26 +279,16 @@ pub struct Session {
     pub messages: Vec<Message>,
     /// Last export verdicts (path, text).
     pub exports: Vec<(PathBuf, String)>,
-    pub repaint: Repaint,
     /// Where the 3D views were drawn last frame (view id, rect in points), for tests and picking.
     pub view_rects: Vec<(u64, egui::Rect)>,
     /// Build, search and select automatically after the demo opens (first run).
     pub auto_chain: bool,
-    pub open_job: Stage<OpenedFiles>,
-    pub demo_job: Stage<Data>,
-    pub db_job: Stage<PoseDatabase>,
-    pub save_job: Stage<PathBuf>,
-    pub search_job: Stage<SearchResult>,
-    pub recon_job: Stage<Reconstruction>,
-    pub custom_job: Stage<Reconstruction>,
-    pub sweep_job: Stage<()>,
-    pub export_job: Stage<(PathBuf, String)>,
-    pub dialog_job: Stage<Option<Command>>,
+    pub jobs: Jobs,
+    /// Answers [`Command::Dialog`]: the system dialog in the app.
+    pub file_dialog: FileDialog,
     /// The character prepared for drawing, and its fitted fingers.
     pub character: Option<Arc<character::CharacterModel>>,
     pub fingers: Option<Arc<character::FingerAnimation>>,
-    pub character_job: Stage<character::CharacterModel>,
-    pub fit_job: Stage<character::FingerAnimation>,
     /// The character view's own camera (the character is in its own space).
     pub character_camera: crate::render::OrbitCamera,
 }
@@ -184,22 +308,11 @@ impl Session {
             timeline: Timeline::default(),
             messages: Vec::new(),
             exports: Vec::new(),
-            repaint,
             view_rects: Vec::new(),
-            open_job: Stage::default(),
-            demo_job: Stage::default(),
-            db_job: Stage::default(),
-            save_job: Stage::default(),
-            search_job: Stage::default(),
-            recon_job: Stage::default(),
-            custom_job: Stage::default(),
-            sweep_job: Stage::default(),
-            export_job: Stage::default(),
-            dialog_job: Stage::default(),
+            jobs: Jobs::new(repaint),
+            file_dialog: Arc::new(system_file_dialog),
             character: None,
             fingers: None,
-            character_job: Stage::default(),
-            fit_job: Stage::default(),
             character_camera: crate::render::OrbitCamera { yaw: 0.3, pitch: 0.25, ..Default::default() },
         }
     }
@@ -247,20 +360,6 @@ impl Session {
             }
             _ => (corpus, None),
         }
-    }
-
-    pub fn any_job_running(&self) -> bool {
-        self.open_job.running()
-            || self.demo_job.running()
-            || self.db_job.running()
-            || self.save_job.running()
-            || self.search_job.running()
-            || self.recon_job.running()
-            || self.custom_job.running()
-            || self.sweep_job.running()
-            || self.export_job.running()
-            || self.character_job.running()
-            || self.fit_job.running()
     }
 
     /// Rows of the search result in display order (sorting and the spread re-rank).
@@ -328,9 +427,13 @@ impl Session {
     /// Applies one command.
     pub fn apply(&mut self, cmd: Command) {
         match cmd {
+            Command::Dialog(req) => {
+                let pick = self.file_dialog.clone();
+                self.jobs.start(JobKind::Dialog, "file dialog", move |_| Ok(Outcome::Chosen(req, pick(req))));
+            }
             Command::OpenFiles(paths) => self.open_files(paths),
             Command::OpenDemo => {
-                self.demo_job.start("demo", &self.repaint, |_| engine::demo(1));
+                self.jobs.start(JobKind::Demo, "demo", |_| engine::demo(1).map(Outcome::Demo));
             }
             Command::SetRole { marker, role } => {
                 if let Some(r) = self.data.roles.iter_mut().find(|(n, _)| *n == marker) {
@@ -353,24 +456,25 @@ impl Session {
                 self.invalidate_db();
             }
             Command::BuildDb => self.build_db(),
-            Command::CancelDb => self.db_job.cancel(),
+            Command::CancelDb => self.jobs.cancel(JobKind::Db),
             Command::SaveDb(path) => match self.db.clone() {
-                Some(db) => self.save_job.start("save database", &self.repaint, move |_| {
-                    engine::save_db(&db, &path).map(|_| path)
+                Some(db) => self.jobs.start(JobKind::Save, "save database", move |_| {
+                    engine::save_db(&db, &path).map(|_| Outcome::Saved(path))
                 }),
                 None => self.error("save database: no database built yet"),
             },
             Command::LoadDb(path) => {
-                self.db_job.start("load database", &self.repaint, move |_| engine::load_db(&path));
+                self.jobs
+                    .start(JobKind::Db, "load database", move |_| engine::load_db(&path).map(Outcome::Db));
             }
             Command::RunSearch => self.run_search(),
-            Command::CancelSearch => self.search_job.cancel(),
+            Command::CancelSearch => self.jobs.cancel(JobKind::Search),
             Command::RunSweep => self.run_sweep(),
-            Command::CancelSweep => self.sweep_job.cancel(),
+            Command::CancelSweep => self.jobs.cancel(JobKind::Sweep),
             Command::SelectRow(i) => {
                 self.selected_row = Some(i);
                 self.custom = Custom::default();
-                self.custom_job = Stage::default();
+                self.jobs.discard(JobKind::Custom);
                 if let Some(set) = self.search.as_ref().and_then(|s| s.rows.get(i)).map(|r| r.markers.clone())
                 {
                     self.start_recon(set, false);
@@ -384,7 +488,7 @@ impl Session {
                 }
                 self.custom.result = None;
                 if self.custom.picks.is_empty() {
-                    self.custom_job = Stage::default();
+                    self.jobs.discard(JobKind::Custom);
                 } else {
                     let picks = self.custom.picks.clone();
                     self.start_recon(picks, true);
@@ -392,7 +496,7 @@ impl Session {
             }
             Command::ClearPicks => {
                 self.custom = Custom::default();
-                self.custom_job = Stage::default();
+                self.jobs.discard(JobKind::Custom);
             }
             Command::TogglePlay => {
                 self.timeline.playing = !self.timeline.playing && self.n_frames() > 0;
@@ -421,21 +525,21 @@ impl Session {
 
     fn invalidate_db(&mut self) {
         self.db = None;
-        self.db_job = Stage::default();
+        self.jobs.discard(JobKind::Db);
         self.search = None;
-        self.search_job = Stage::default();
+        self.jobs.discard(JobKind::Search);
         self.selected_row = None;
         self.recon = None;
-        self.recon_job = Stage::default();
+        self.jobs.discard(JobKind::Recon);
         self.custom = Custom::default();
-        self.custom_job = Stage::default();
+        self.jobs.discard(JobKind::Custom);
     }
 
     fn open_files(&mut self, paths: Vec<PathBuf>) {
         if paths.is_empty() {
             return;
         }
-        self.open_job.start("open files", &self.repaint, move |w| {
+        self.jobs.start(JobKind::Open, "open files", move |w| {
             let n = paths.len();
             let mut out = Vec::new();
             for (i, p) in paths.into_iter().enumerate() {
@@ -444,7 +548,7 @@ impl Session {
                 out.push((p, r));
                 w.report((i + 1) as f32 / n as f32);
             }
-            Ok(out)
+            Ok(Outcome::Opened(out))
         });
     }
 
@@ -463,8 +567,10 @@ impl Session {
             .collect();
         let (side, p) = (self.ui.side, self.ui.p);
         self.search = None;
-        self.search_job = Stage::default();
-        self.db_job.start("build database", &self.repaint, move |w| engine::build_db(&data, side, p, w));
+        self.jobs.discard(JobKind::Search);
+        self.jobs.start(JobKind::Db, "build database", move |w| {
+            engine::build_db(&data, side, p, w).map(Outcome::Db)
+        });
     }
 
     fn run_search(&mut self) {
@@ -473,17 +579,21 @@ impl Session {
             return;
         };
         let m = self.ui.m;
-        self.search_job.start("marker search", &self.repaint, move |w| engine::search(&db, &test, m, w));
+        self.jobs.start(JobKind::Search, "marker search", move |w| {
+            engine::search(&db, &test, m, w).map(Outcome::Search)
+        });
     }
 
     fn start_recon(&mut self, set: Vec<String>, custom: bool) {
         let (Some(db), Some(test)) = (self.db.clone(), self.truth()) else { return };
         let (method, keep, scale) = (self.ui.method, self.ui.keep_captured, self.ui.scale_hand);
-        let f = move |w: Work<'_>| engine::reconstruct(&db, &test, &set, method, keep, scale, w);
+        let f = move |w: Work<'_>| {
+            engine::reconstruct(&db, &test, &set, method, keep, scale, w).map(Outcome::Recon)
+        };
         if custom {
-            self.custom_job.start("evaluate picked set", &self.repaint, f);
+            self.jobs.start(JobKind::Custom, "evaluate picked set", f);
         } else {
-            self.recon_job.start("reconstruct", &self.repaint, f);
+            self.jobs.start(JobKind::Recon, "reconstruct", f);
         }
     }
 
@@ -503,7 +613,7 @@ impl Session {
         cells.lock().unwrap_or_else(|e| e.into_inner()).clear();
         let side = self.ui.side;
         let ms: Vec<usize> = (1..=data.candidates().len().min(8)).collect();
-        self.sweep_job.start("p × m sweep", &self.repaint, move |w| {
+        self.jobs.start(JobKind::Sweep, "p × m sweep", move |w| {
             let total = (P_PRESETS.len() * (ms.len() + 1)) as f32;
             let mut done = 0.0;
             let mut skipped = Vec::new();
@@ -537,7 +647,7 @@ impl Session {
                 }
             }
             if skipped.is_empty() {
-                Ok(())
+                Ok(Outcome::Swept)
             } else {
                 Err(EngineError::Failed(format!("rows skipped: {}", skipped.join("; "))))
             }
@@ -552,8 +662,8 @@ impl Session {
         match kind {
             ExportKind::MarkersTrc | ExportKind::MarkersC3d => {
                 let c3d = kind == ExportKind::MarkersC3d;
-                self.export_job.start("export markers", &self.repaint, move |_| {
-                    engine::export_markers(&r, &path, c3d).map(|v| (path, v))
+                self.jobs.start(JobKind::Export, "export markers", move |_| {
+                    engine::export_markers(&r, &path, c3d).map(|v| Outcome::Exported(path, v))
                 });
             }
             ExportKind::CharacterGlb => {
@@ -565,8 +675,8 @@ impl Session {
                     self.error("export: the marker roles do not make a hand layout");
                     return;
                 };
-                self.export_job.start("export character", &self.repaint, move |w| {
-                    engine::export_character(&ch, &r, &layout, &path, w).map(|v| (path, v))
+                self.jobs.start(JobKind::Export, "export character", move |w| {
+                    engine::export_character(&ch, &r, &layout, &path, w).map(|v| Outcome::Exported(path, v))
                 });
             }
         }
@@ -589,12 +699,12 @@ impl Session {
         self.data = data;
         self.character = None;
         self.fingers = None;
-        self.fit_job = Stage::default();
+        self.jobs.discard(JobKind::Fit);
         match self.data.character.clone() {
-            Some(c) => {
-                self.character_job.start("character", &self.repaint, move |_| character::character_model(&c))
-            }
-            None => self.character_job = Stage::default(),
+            Some(c) => self.jobs.start(JobKind::Character, "character", move |_| {
+                character::character_model(&c).map(Outcome::Character)
+            }),
+            None => self.jobs.discard(JobKind::Character),
         }
         self.timeline = Timeline::default();
         self.sweep.lock().unwrap_or_else(|e| e.into_inner()).clear();
@@ -607,159 +717,108 @@ impl Session {
             return;
         };
         let Some(r) = self.custom.result.clone().or_else(|| self.recon.clone()) else { return };
-        self.fit_job
-            .start("fit fingers", &self.repaint, move |w| character::fit_fingers(&ch, &r, &layout, w));
+        self.jobs.start(JobKind::Fit, "fit fingers", move |w| {
+            character::fit_fingers(&ch, &r, &layout, w).map(Outcome::Fingers)
+        });
     }
 
-    fn on_character(&mut self, r: Result<character::CharacterModel, EngineError>) {
-        match r {
-            Ok(m) => {
-                let world = m.world(None, 0);
-                if let Some(&(_, hand)) = m.hands.iter().find(|(s, _)| *s == self.ui.side).or(m.hands.first())
-                {
-                    let p = world[hand].w_axis.truncate() * 1000.0;
-                    self.character_camera.frame(p, 140.0);
-                }
-                self.character = Some(Arc::new(m));
-                self.start_fit();
-            }
-            Err(e) => self.fail("character", e),
-        }
-    }
-
-    fn on_fit(&mut self, r: Result<character::FingerAnimation, EngineError>) {
-        match r {
-            Ok(a) => self.fingers = Some(Arc::new(a)),
-            Err(e) => self.fail("fit fingers", e),
-        }
-    }
-
-    fn on_recon(&mut self, r: Result<Reconstruction, EngineError>, custom: bool) {
-        match r {
-            Ok(rec) if custom && rec.set != self.custom.picks => {}
-            Ok(rec) => {
-                if custom {
-                    self.custom.result = Some(rec);
-                } else {
-                    self.recon = Some(rec);
-                }
-                self.start_fit();
-            }
-            Err(e) => self.fail(if custom { "evaluate picked set" } else { "reconstruct" }, e),
-        }
-    }
-
-    /// Takes finished results from the jobs and chains the next stage where it follows.
+    /// Takes the finished jobs' results and applies them (chaining the next stage where it
+    /// follows).
     pub fn poll_jobs(&mut self) {
-        if let Some(r) = self.character_job.poll() {
-            self.on_character(r);
-        }
-        if let Some(r) = self.fit_job.poll() {
-            self.on_fit(r);
-        }
-        if let Some(Ok(Some(c))) = self.dialog_job.poll() {
-            self.apply(c);
-        }
-        if let Some(r) = self.demo_job.poll() {
-            self.on_demo(r);
-        }
-        if let Some(r) = self.open_job.poll() {
-            self.on_open(r);
-        }
-        if let Some(r) = self.db_job.poll() {
-            self.on_db(r);
-        }
-        if let Some(r) = self.save_job.poll() {
-            match r {
-                Ok(p) => self.info(format!("database saved to {}", p.display())),
-                Err(e) => self.fail("save database", e),
-            }
-        }
-        if let Some(r) = self.search_job.poll() {
-            self.on_search(r);
-        }
-        if let Some(r) = self.recon_job.poll() {
-            self.on_recon(r, false);
-        }
-        if let Some(r) = self.custom_job.poll() {
-            self.on_recon(r, true);
-        }
-        if let Some(Err(e)) = self.sweep_job.poll() {
-            self.fail("p × m sweep", e);
-        }
-        if let Some(r) = self.export_job.poll() {
-            match r {
-                Ok((p, verdict)) => {
-                    self.info(format!("exported {}: {verdict}", p.display()));
-                    self.exports.push((p, verdict));
-                }
-                Err(e) => self.fail("export", e),
+        for kind in JobKind::ALL {
+            if let Some(r) = self.jobs.poll(kind) {
+                self.on_result(kind, r);
             }
         }
     }
 
-    /// Waits for every running job and applies its result, until none is left (tests).
+    /// Waits for every job, file dialogs included (tests answer them through
+    /// [`Session::file_dialog`]), and applies its result, until none is left (tests).
     pub fn wait_for_jobs(&mut self) {
         for _ in 0..64 {
-            if !self.any_job_running() {
+            if self.jobs.is_empty() {
                 return;
             }
-            macro_rules! settle {
-                ($stage:ident, $on:expr) => {
-                    if let Some(r) = self.$stage.wait() {
-                        #[allow(clippy::redundant_closure_call)]
-                        ($on)(self, r);
-                    }
-                };
-            }
-            settle!(demo_job, |s: &mut Session, r| s.on_demo(r));
-            settle!(open_job, |s: &mut Session, r| s.on_open(r));
-            settle!(db_job, |s: &mut Session, r| s.on_db(r));
-            settle!(search_job, |s: &mut Session, r| s.on_search(r));
-            settle!(character_job, |s: &mut Session, r| s.on_character(r));
-            settle!(recon_job, |s: &mut Session, r| s.on_recon(r, false));
-            settle!(custom_job, |s: &mut Session, r| s.on_recon(r, true));
-            settle!(fit_job, |s: &mut Session, r| s.on_fit(r));
-            settle!(sweep_job, |s: &mut Session, r: Result<(), EngineError>| if let Err(e) = r {
-                s.fail("p × m sweep", e)
-            });
-            settle!(save_job, |s: &mut Session, r: Result<PathBuf, EngineError>| match r {
-                Ok(p) => s.info(format!("database saved to {}", p.display())),
-                Err(e) => s.fail("save database", e),
-            });
-            settle!(export_job, |s: &mut Session, r: Result<(PathBuf, String), EngineError>| match r {
-                Ok((p, verdict)) => {
-                    s.info(format!("exported {}: {verdict}", p.display()));
-                    s.exports.push((p, verdict));
+            for kind in JobKind::ALL {
+                if let Some(r) = self.jobs.wait(kind) {
+                    self.on_result(kind, r);
                 }
-                Err(e) => s.fail("export", e),
-            });
+            }
         }
     }
 
-    fn on_demo(&mut self, r: Result<Data, EngineError>) {
-        match r {
-            Ok(mut d) => {
-                self.ui.side = d.assign_roles(self.ui.side);
-                self.set_data(d);
-                self.info("opened the built-in demo");
-                if self.auto_chain {
-                    self.ui.p = self.ui.p.min(100);
-                    self.build_db();
-                }
-            }
+    /// Applies the result of a finished job of `kind`: the one handler of each stage's result.
+    fn on_result(&mut self, kind: JobKind, r: Result<Outcome, EngineError>) {
+        let out = match r {
+            Ok(out) => out,
             Err(e) => {
-                self.auto_chain = false;
-                self.fail("demo", e)
+                // a failed step ends the first run's demo → build → search → select chain
+                if matches!(kind, JobKind::Demo | JobKind::Db | JobKind::Search) {
+                    self.auto_chain = false;
+                }
+                return self.fail(kind.what(), e);
+            }
+        };
+        match out {
+            Outcome::Chosen(req, paths) => match paths.and_then(|p| req.command(p)) {
+                Some(c) => self.apply(c),
+                // rfd answers None both when the user cancels and when no dialog could open
+                None => self.info(format!(
+                    "{}: no file chosen (cancelled, or the system file dialog could not open)",
+                    req.what()
+                )),
+            },
+            Outcome::Demo(d) => self.on_demo(d),
+            Outcome::Opened(files) => self.on_open(files),
+            Outcome::Character(m) => self.on_character(m),
+            Outcome::Db(db) => self.on_db(db),
+            Outcome::Saved(p) => self.info(format!("database saved to {}", p.display())),
+            Outcome::Search(s) => self.on_search(s),
+            Outcome::Recon(rec) => self.on_recon(rec, kind == JobKind::Custom),
+            Outcome::Fingers(a) => self.fingers = Some(Arc::new(a)),
+            // the cells are already in `self.sweep`
+            Outcome::Swept => {}
+            Outcome::Exported(p, verdict) => {
+                self.info(format!("exported {}: {verdict}", p.display()));
+                self.exports.push((p, verdict));
             }
         }
     }
 
-    fn on_open(&mut self, r: Result<OpenedFiles, EngineError>) {
-        let files = match r {
-            Ok(f) => f,
-            Err(e) => return self.fail("open", e),
-        };
+    fn on_character(&mut self, m: character::CharacterModel) {
+        let world = m.world(None, 0);
+        if let Some(&(_, hand)) = m.hands.iter().find(|(s, _)| *s == self.ui.side).or(m.hands.first()) {
+            let p = world[hand].w_axis.truncate() * 1000.0;
+            self.character_camera.frame(p, 140.0);
+        }
+        self.character = Some(Arc::new(m));
+        self.start_fit();
+    }
+
+    fn on_recon(&mut self, rec: Reconstruction, custom: bool) {
+        if custom {
+            // a result for picks that have changed since is stale
+            if rec.set != self.custom.picks {
+                return;
+            }
+            self.custom.result = Some(rec);
+        } else {
+            self.recon = Some(rec);
+        }
+        self.start_fit();
+    }
+
+    fn on_demo(&mut self, mut d: Data) {
+        self.ui.side = d.assign_roles(self.ui.side);
+        self.set_data(d);
+        self.info("opened the built-in demo");
+        if self.auto_chain {
+            self.ui.p = self.ui.p.min(100);
+            self.build_db();
+        }
+    }
+
+    fn on_open(&mut self, files: OpenedFiles) {
         let mut data = if self.data.demo { Data::default() } else { self.data.clone() };
         let mut added = false;
         for (path, r) in files {
@@ -789,40 +848,21 @@ impl Session {
         }
     }
 
-    fn on_db(&mut self, r: Result<PoseDatabase, EngineError>) {
-        match r {
-            Ok(db) => {
-                self.info(format!(
-                    "pose database: p = {} poses from {} frames",
-                    db.info.p, db.info.corpus_frames
-                ));
-                self.db = Some(Arc::new(db));
-                if self.auto_chain {
-                    self.run_search();
-                }
-            }
-            Err(e) => {
-                self.auto_chain = false;
-                self.fail("pose database", e)
-            }
+    fn on_db(&mut self, db: PoseDatabase) {
+        self.info(format!("pose database: p = {} poses from {} frames", db.info.p, db.info.corpus_frames));
+        self.db = Some(Arc::new(db));
+        if self.auto_chain {
+            self.run_search();
         }
     }
 
-    fn on_search(&mut self, r: Result<SearchResult, EngineError>) {
-        match r {
-            Ok(s) => {
-                let first = (!s.rows.is_empty()).then_some(0);
-                self.search = Some(s);
-                self.selected_row = None;
-                self.auto_chain = false;
-                if let Some(i) = first {
-                    self.apply(Command::SelectRow(i));
-                }
-            }
-            Err(e) => {
-                self.auto_chain = false;
-                self.fail("marker search", e)
-            }
+    fn on_search(&mut self, s: SearchResult) {
+        let first = (!s.rows.is_empty()).then_some(0);
+        self.search = Some(s);
+        self.selected_row = None;
+        self.auto_chain = false;
+        if let Some(i) = first {
+            self.apply(Command::SelectRow(i));
         }
     }
 

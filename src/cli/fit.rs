@@ -1,13 +1,10 @@
 //! `handover fit`: fit a take's hand markers to a character's fingers and export glTF.
 
 use std::path::PathBuf;
-use std::sync::atomic::AtomicBool;
 
 use super::args::CharacterArgs;
-use super::progress;
-use crate::ops::character::{FitReport, fit_and_export};
+use super::character::{check_validator, fit_with_progress, print_text};
 use crate::ops::corpus::{choose_layouts, load_take};
-use crate::work::Work;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -19,94 +16,6 @@ pub struct Args {
     /// Print machine-readable JSON instead of text.
     #[arg(long)]
     pub json: bool,
-}
-
-/// Fits and exports with a progress bar; the error names the hand layout's file.
-pub fn fit_with_progress(
-    take: &crate::take::Take,
-    layouts: &[crate::layout::HandLayout],
-    character: &CharacterArgs,
-    quiet: bool,
-) -> anyhow::Result<FitReport> {
-    let pb = progress::bar("fit", quiet);
-    let rep = progress::reporter(&pb);
-    let cancel = AtomicBool::new(false);
-    let (report, _) = fit_and_export(take, layouts, &character.job(), Work::new(&cancel, &rep))?;
-    pb.finish_and_clear();
-    Ok(report)
-}
-
-/// Fails when the validator found errors in the written file.
-pub fn check_validator(report: &FitReport) -> anyhow::Result<()> {
-    if report.validator_errors() > 0 {
-        anyhow::bail!(
-            "the glTF-Validator found {} errors in {}",
-            report.validator_errors(),
-            report.export.out.display()
-        );
-    }
-    Ok(())
-}
-
-/// Prints the report as text.
-pub fn print_text(r: &FitReport) {
-    for h in &r.mapping {
-        println!(
-            "{:?} hand ({}): hand bone {}; skins: {}",
-            h.side,
-            h.convention,
-            h.hand,
-            if h.skins.is_empty() { "none".into() } else { h.skins.join(", ") }
-        );
-        for f in &h.fingers {
-            let tip = f.tip.clone().unwrap_or_else(|| "extrapolated".into());
-            println!("  {:<6} {}  (tip {tip})", f.finger, f.bones.join(" "));
-        }
-    }
-    for h in &r.hands {
-        println!(
-            "fit {:?} ({} layout): {} frames at {} Hz, residual mean {:.2} mm, max {:.2} mm; {} markers attached{}",
-            h.side,
-            h.layout,
-            h.frames,
-            h.rate_hz,
-            h.residual_mm_mean,
-            h.residual_mm_max,
-            h.attached.len(),
-            if h.held_frames > 0 {
-                format!(", {} frames with a held wrist frame", h.held_frames)
-            } else {
-                String::new()
-            }
-        );
-        for (m, o) in &h.dropped {
-            println!("  {m} not used: it coincides with {o}");
-        }
-        if h.mirrored {
-            println!(
-                "  the capture was mirrored (x -> -x): its fingers curl to the back of a {:?} hand (left-handed source?)",
-                h.side
-            );
-        }
-    }
-    let e = &r.export;
-    println!(
-        "wrote {}{}: animation {:?} ({}), {} rotation channels, {} keys",
-        e.out.display(),
-        e.bin.as_ref().map(|b| format!(" + {}", b.display())).unwrap_or_default(),
-        e.animation,
-        if e.merged {
-            format!("merged, {} finger channels replaced", e.replaced_channels)
-        } else {
-            "new".into()
-        },
-        e.channels,
-        e.keys
-    );
-    match &r.validator {
-        Some(v) => println!("glTF-Validator: {} errors, {} warnings", v["errors"], v["warnings"]),
-        None => println!("glTF-Validator: not available (node + .ci/node_modules/gltf-validator)"),
-    }
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {

@@ -8,7 +8,7 @@ use anyhow::Context;
 use serde::Serialize;
 
 use super::args::{CharacterArgs, HandArg, MethodArgs};
-use super::fit::{check_validator, fit_with_progress, print_text};
+use super::character::{check_validator, fit_with_progress, print_text};
 use crate::layout::Side;
 use crate::method::posedb::PoseDb;
 use crate::ops::OpsError;

@@ -7,6 +7,7 @@ use clap::{Parser, Subcommand};
 
 pub mod args;
 pub mod build_db;
+pub mod character;
 pub mod compare;
 pub mod fit;
 pub mod handover;

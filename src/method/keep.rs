@@ -13,7 +13,7 @@ use super::align::Aligned;
 
 /// Set-marker observations in the wrist frame, frame-major `n × m`, with gaps of at most `max`
 /// frames bridged linearly; returns the observations and the number of bridged samples.
-pub(crate) fn observations(al: &Aligned, max: usize) -> (Vec<Option<[f32; 3]>>, usize) {
+pub fn observations(al: &Aligned, max: usize) -> (Vec<Option<[f32; 3]>>, usize) {
     let (n, m) = (al.n_frames(), al.n_markers());
     let mut obs: Vec<Option<[f32; 3]>> = (0..n)
         .flat_map(|f| (0..m).map(move |j| (f, j)))
@@ -55,7 +55,7 @@ pub const KEEP_FADE_120: usize = 13;
 /// gap's edges when the gap is at most `max_gap` frames or shorter than `2 × fade`, and
 /// otherwise fades linearly to zero over `fade` frames from each edge, so the output never
 /// jumps where a marker drops out. Frames without a wrist frame count as gaps here;
-/// [`reconstruct`] writes the captured world position there.
+/// [`reconstruct`](crate::method::reconstruct::reconstruct) writes the captured world position there.
 /// Returns the number of samples output as observed.
 pub fn keep_observed(
     local_mm: &mut [[f32; 3]],

@@ -7,7 +7,7 @@
 //! [`eval`] (the paper's tables). [`nearest`] is the nearest-pose kernel they share,
 //! [`methods`] the registry of methods, [`filter`] the temporal filters, [`keep`] the captured
 //! markers' handling. [`beyond`] holds the new methods' estimates, hand-size normalisation,
-//! the occlusion model and the comparison. [`synth`] generates small hands for tests and
+//! the occlusion model and the comparison. `synth` (feature `testkit`) generates small hands for tests and
 //! benchmarks.
 
 pub mod align;
@@ -21,6 +21,7 @@ pub mod nearest;
 pub mod posedb;
 pub mod reconstruct;
 pub mod search;
+#[cfg(any(test, feature = "testkit"))]
 pub mod synth;
 
 pub use methods::Method;

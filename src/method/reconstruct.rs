@@ -3,14 +3,14 @@
 //!
 //! 1. [`prepare`]: validate the set against the reference and the input, align the input's set
 //!    markers to its wrist frame;
-//! 2. bridge short gaps of a set marker ([`keep::observations`]; not for the paper's methods);
+//! 2. bridge short gaps of a set marker ([`observations`]; not for the paper's methods);
 //! 3. per frame, the k nearest reference poses by the observed markers' ED and the method's
 //!    estimate ([`Estimate`]): the nearest pose whole, a per-frame blend or regression, or a
 //!    path chosen over the whole take;
 //! 4. frames with nothing to match get their pose from their neighbours in time (the paper
 //!    carries the earlier pose, the others interpolate);
-//! 5. the method's temporal filter over every marker trajectory ([`Filter`], [`filter`]);
-//! 6. the captured set markers kept as captured ([`keep::keep_observed`]; the new methods);
+//! 5. the method's temporal filter over every marker trajectory ([`Filter`], [`crate::method::filter`]);
+//! 6. the captured set markers kept as captured ([`keep_observed`]; the new methods);
 //! 7. the wrist frame back to the world ([`reconstruct`]), with the error against the input
 //!    where it holds every marker ([`error_report`]).
 //!

@@ -24,7 +24,9 @@ use json::accessor::{ComponentType, Type};
 use json::animation::Property;
 use json::buffer::Target;
 use json::validation::{Checked::Valid, USize64};
-use serde_json::{Map, Value, json};
+use serde_json::Value;
+#[cfg(any(test, feature = "testkit"))]
+use serde_json::{Map, json};
 
 /// Wraps a JSON chunk and a `BIN` chunk in the GLB container (12-byte header, chunk headers,
 /// each chunk padded to 4 bytes).
@@ -76,6 +78,7 @@ impl Component for u8 {
 }
 
 /// The `min` and `max` of an accessor.
+#[cfg_attr(not(any(test, feature = "testkit")), allow(dead_code))] // used by the test characters
 #[derive(Debug, Clone, PartialEq)]
 pub enum Bounds {
     /// Left out (glTF requires them only on `POSITION` and animation inputs).
@@ -131,6 +134,7 @@ impl Attribute {
         }
     }
 
+    #[cfg_attr(not(any(test, feature = "testkit")), allow(dead_code))] // used by the test characters
     fn key(self) -> &'static str {
         match self {
             Attribute::Position => "POSITION",
@@ -189,6 +193,7 @@ pub trait Document {
     /// Appends a scene and makes it the default one.
     fn scene(&mut self, name: &str, nodes: Vec<usize>) -> usize;
     /// Lists `names` as used and required.
+    #[cfg_attr(not(any(test, feature = "testkit")), allow(dead_code))] // used by the test characters
     fn require_extensions(&mut self, names: &[String]);
     /// The JSON text, with the one buffer of `byte_length` bytes (the `BIN` chunk).
     fn to_json(self, byte_length: usize) -> Vec<u8>;
@@ -424,7 +429,9 @@ impl Document for json::Root {
     }
 }
 
-/// A document as `serde_json` values (see the module documentation for how it formats).
+/// A document as `serde_json` values (see the module documentation for how it formats); the
+/// test characters of [`crate::rig::synth`] use it.
+#[cfg(any(test, feature = "testkit"))]
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Plain {
     asset: Value,
@@ -441,11 +448,13 @@ pub struct Plain {
     pub materials: Vec<Value>,
 }
 
+#[cfg(any(test, feature = "testkit"))]
 fn push(v: &mut Vec<Value>, x: Value) -> usize {
     v.push(x);
     v.len() - 1
 }
 
+#[cfg(any(test, feature = "testkit"))]
 impl Document for Plain {
     fn new(generator: &str) -> Self {
         Plain { asset: json!({"version": "2.0", "generator": generator}), ..Default::default() }

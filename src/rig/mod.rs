@@ -4,7 +4,7 @@
 //! placed by a [`crate::layout::HandLayout`]) → [`export::export`] (a copy of the input asset plus
 //! the fitted finger rotations). Errors of the whole module are one [`RigError`].
 //!
-//! Besides: [`synth`] builds procedural test characters, `glb` is the crate's one GLB writer
+//! Besides: `synth` (feature `testkit`) builds procedural test characters, `glb` is the crate's one GLB writer
 //! (those characters and the demo mannequin), `linalg` the fit's small linear algebra.
 
 use std::path::PathBuf;
@@ -17,6 +17,7 @@ pub mod fit;
 pub(crate) mod glb;
 mod linalg;
 pub mod naming;
+#[cfg(any(test, feature = "testkit"))]
 pub mod synth;
 
 pub use character::Character;

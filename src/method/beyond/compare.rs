@@ -7,7 +7,7 @@
 //!
 //! - The marker set for each (p, m) is chosen without the test take: every corpus take is cut
 //!   into a training part and its last `holdout` fraction; a p-pose database of the training
-//!   parts ranks every m-subset ([`search::search`]) on the held-out parts; the best set is used.
+//!   parts ranks every m-subset ([`search`]) on the held-out parts; the best set is used.
 //!   (`holdout = 0` chooses on the test take itself, as the paper does.)
 //! - Each p-pose database is then built on the whole corpus; the Full bound is the nearest pose
 //!   by all M markers on the complete test frames.
