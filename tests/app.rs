@@ -7,8 +7,9 @@ use std::sync::Arc;
 use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
 use glam::Vec3;
-use handover::app::commands::{Command, Role};
+use handover::app::commands::{Command, DialogRequest, ExportKind, Role};
 use handover::app::engine::{Data, LoadedTake};
+use handover::app::session::{JobKind, Level};
 use handover::app::viewport::{SYNTH_VIEW, TRUTH_VIEW, marker_screen_pos};
 use handover::app::{App, AppOptions};
 use handover::take::Take;
@@ -337,7 +338,7 @@ fn demo_build_search_select_pick_scrub_export() {
 
     h.state_mut().session.ui.p = 50;
     h.state_mut().command(Command::BuildDb);
-    assert!(h.state().session.db_job.running(), "the build runs in a job");
+    assert!(h.state().session.jobs.running(JobKind::Db), "the build runs in a job");
     h.run_steps(1);
     h.state_mut().wait_for_jobs();
     h.run_steps(2);
@@ -576,4 +577,88 @@ fn the_sweep_fills_heat_map_cells_and_skips_rows_the_corpus_cannot_fill() {
         s.messages
     );
     assert!(h.get_by_label("run sweep").rect().width() > 0.0);
+}
+
+/// File dialogs are commands like any other: the panels push one, the session shows it and
+/// applies the chosen path as the request's command; no path chosen is said so.
+#[test]
+fn file_dialogs_are_commands_and_an_unanswered_one_is_reported() {
+    let dir = tempfile::tempdir().unwrap();
+    let dbf = dir.path().join("fixture.posedb");
+    let mut h = harness(900.0, 560.0);
+    open_fixture(&mut h);
+    let asked = Arc::new(std::sync::Mutex::new(Vec::new()));
+    {
+        let (asked, dbf) = (asked.clone(), dbf.clone());
+        h.state_mut().session.file_dialog = Arc::new(move |req| {
+            asked.lock().unwrap().push(req);
+            match req {
+                DialogRequest::SaveDb | DialogRequest::LoadDb => Some(vec![dbf.clone()]),
+                _ => None,
+            }
+        });
+    }
+    h.state_mut().session.ui.p = 50;
+    h.state_mut().command(Command::BuildDb);
+    h.state_mut().wait_for_jobs();
+    h.run_steps(2);
+
+    // the buttons push the dialog commands; the answers save and load the database
+    h.get_by_label("Save…").click_accesskit();
+    h.run_steps(2);
+    h.state_mut().wait_for_jobs();
+    assert!(dbf.exists(), "{:?}", h.state().session.messages);
+    h.state_mut().session.db = None;
+    // a frame without the database, so the button is found where it is drawn now
+    h.run_steps(1);
+    h.get_by_label("Load…").click_accesskit();
+    h.run_steps(2);
+    h.state_mut().wait_for_jobs();
+    assert_eq!(*asked.lock().unwrap(), vec![DialogRequest::SaveDb, DialogRequest::LoadDb]);
+    assert_eq!(h.state().session.db.as_ref().expect("loaded through the dialog").info.p, 50);
+
+    let before = h.state().session.messages.len();
+    h.state_mut().command(Command::Dialog(DialogRequest::Export(ExportKind::MarkersTrc)));
+    h.state_mut().wait_for_jobs();
+    h.run_steps(2);
+    let s = &h.state().session;
+    assert_eq!(s.messages.len(), before + 1, "{:?}", s.messages);
+    let m = s.messages.last().unwrap();
+    assert_eq!(m.level, Level::Info);
+    assert_eq!(m.text, "export: no file chosen (cancelled, or the system file dialog could not open)");
+    assert!(s.exports.is_empty(), "nothing is exported without a path");
+    assert!(h.get_by_label(&m.text).rect().width() > 0.0, "the message is shown");
+}
+
+/// The app polls its jobs each frame, tests wait for them: a result is applied by the same
+/// handler either way (a cancelled build keeps the previous database and says so).
+#[test]
+fn a_cancelled_build_is_handled_alike_when_polled_and_when_waited_for() {
+    let mut h = harness(900.0, 560.0);
+    open_fixture(&mut h);
+    h.state_mut().session.ui.p = 50;
+    h.state_mut().command(Command::BuildDb);
+    h.state_mut().wait_for_jobs();
+    let first = h.state().session.db.clone().expect("a database was built");
+    for polled in [true, false] {
+        h.state_mut().session.messages.clear();
+        h.state_mut().session.ui.p = 200;
+        h.state_mut().command(Command::BuildDb);
+        h.state_mut().command(Command::CancelDb);
+        if polled {
+            let t = std::time::Instant::now();
+            while h.state().session.jobs.running(JobKind::Db) {
+                assert!(t.elapsed().as_secs() < 60, "the cancelled build never finished");
+                std::thread::sleep(std::time::Duration::from_millis(5));
+                h.run_steps(1);
+            }
+        } else {
+            h.state_mut().wait_for_jobs();
+        }
+        let s = &h.state().session;
+        assert!(Arc::ptr_eq(s.db.as_ref().expect("the database is kept"), &first), "polled: {polled}");
+        let msgs: Vec<&str> = s.messages.iter().map(|m| m.text.as_str()).collect();
+        assert_eq!(msgs, ["pose database: cancelled"], "polled: {polled}");
+        assert_eq!(s.messages[0].level, Level::Info);
+    }
 }

@@ -252,12 +252,17 @@ fn source_of(t: &LoadedTake) -> SourceFile {
 
 /// Builds a pose database of `p` poses from the corpus takes (aligned with the roles' layout).
 pub fn build_db(data: &Data, side: Side, p: usize, work: Work<'_>) -> Result<PoseDatabase, EngineError> {
+    let corpus = corpus(data, side)?;
+    Ok(PoseDatabase::new(ops::database::build_db(&corpus, &DbOptions::new(p), work)?))
+}
+
+/// The corpus takes aligned with the roles' layout.
+fn corpus(data: &Data, side: Side) -> Result<Corpus, EngineError> {
     let layout = data.layout(side).ok_or_else(|| {
         EngineError::Failed("the marker roles need 3 alignment markers and at least one candidate".into())
     })?;
     let takes: Vec<(&Take, SourceFile)> = data.corpus.iter().map(|t| (&*t.take, source_of(t))).collect();
-    let corpus = Corpus::from_takes(layout, &takes)?;
-    Ok(PoseDatabase::new(ops::database::build_db(&corpus, &DbOptions::new(p), work)?))
+    Ok(Corpus::from_takes(layout, &takes)?)
 }
 
 /// Saves a database file.
@@ -370,12 +375,28 @@ pub fn reconstruct(
     })
 }
 
-/// One cell of the p × m heat map: best mean error, mm.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SweepCell {
-    pub p: usize,
-    pub m: usize,
-    pub best_mean_mm: f64,
+pub use crate::ops::search::SweepCell;
+
+/// The p × m heat map: a database per p from the corpus takes, every m searched on `test`;
+/// each cell is pushed to `cells` as soon as it is known. Rows the corpus is too small for are
+/// skipped and named in the error (the other rows still fill in).
+pub fn sweep(
+    data: &Data,
+    side: Side,
+    test: &Take,
+    ps: &[usize],
+    ms: &[usize],
+    cells: &std::sync::Mutex<Vec<SweepCell>>,
+    work: Work<'_>,
+) -> Result<(), EngineError> {
+    let corpus = corpus(data, side)?;
+    let push = |c: SweepCell| cells.lock().unwrap_or_else(|e| e.into_inner()).push(c);
+    let r = ops::search::sweep(&corpus, test, ps, ms, &push, work)?;
+    if r.skipped.is_empty() {
+        return Ok(());
+    }
+    let rows: Vec<String> = r.skipped.iter().map(|(p, e)| format!("p = {p}: {e}")).collect();
+    Err(EngineError::Failed(format!("rows skipped: {}", rows.join("; "))))
 }
 
 /// Writes the synthesized markers (TRC or C3D by `c3d`), reads the file back and reports.

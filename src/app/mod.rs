@@ -265,12 +265,12 @@ impl eframe::App for App {
         self.apply_commands();
         if self.session.timeline.playing {
             ctx.request_repaint();
-        } else if self.session.any_job_running() {
+        } else if self.session.jobs.any_running() {
             // progress bars and spinners: a few frames a second is enough and leaves the cores
             // to the job
             ctx.request_repaint_after(Duration::from_millis(100));
         }
-        let busy = self.session.any_job_running();
+        let busy = self.session.jobs.any_running();
         self.frame_stats.record(start, start.elapsed(), busy);
         if self.stats_path.is_some() && self.frame_stats.frames.is_multiple_of(120) {
             self.write_stats();

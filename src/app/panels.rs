@@ -1,11 +1,9 @@
 //! The panels: data, pose database, marker search, export, the timeline and the top bar.
 //! Each `*_ui` function draws into a `&mut egui::Ui` and pushes [`Command`]s; none does work.
 
-use std::path::PathBuf;
-
 use crate::app::FrameStats;
-use crate::app::commands::{Command, Commands, ExportKind, Role};
-use crate::app::session::{Level, Session};
+use crate::app::commands::{Command, Commands, DialogRequest, ExportKind, Role};
+use crate::app::session::{JobKind, Level, Session};
 use crate::app::state::{M_RANGE, P_PRESETS, SortKey, Split};
 use crate::layout::Side;
 
@@ -36,22 +34,6 @@ fn fmt_mm(v: f64) -> String {
     if v.is_finite() { format!("{v:.2}") } else { "–".into() }
 }
 
-fn pick_files(session: &mut Session) {
-    session.dialog_job.start("open dialog", &session.repaint.clone(), |_| {
-        Ok(rfd::FileDialog::new()
-            .add_filter("capture or character", &["c3d", "trc", "csv", "tsv", "bvh", "glb", "gltf"])
-            .pick_files()
-            .map(Command::OpenFiles))
-    });
-}
-
-fn save_dialog(session: &mut Session, name: &str, ext: &'static str, make: fn(PathBuf) -> Command) {
-    let name = name.to_string();
-    session.dialog_job.start("save dialog", &session.repaint.clone(), move |_| {
-        Ok(rfd::FileDialog::new().set_file_name(name).add_filter(ext, &[ext]).save_file().map(make))
-    });
-}
-
 /// Menu, running jobs and frame time.
 pub fn top_bar_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands, stats: Option<&FrameStats>) {
     egui::Panel::top("handover_top").show(ui, |ui| {
@@ -63,13 +45,13 @@ pub fn top_bar_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands, stats: Op
             }
             ui.separator();
             let running: Vec<&str> = [
-                ("demo", s.demo_job.running()),
-                ("opening", s.open_job.running()),
-                ("database", s.db_job.running()),
-                ("search", s.search_job.running()),
-                ("reconstruct", s.recon_job.running() || s.custom_job.running()),
-                ("sweep", s.sweep_job.running()),
-                ("export", s.export_job.running()),
+                ("demo", s.jobs.running(JobKind::Demo)),
+                ("opening", s.jobs.running(JobKind::Open)),
+                ("database", s.jobs.running(JobKind::Db)),
+                ("search", s.jobs.running(JobKind::Search)),
+                ("reconstruct", s.jobs.running(JobKind::Recon) || s.jobs.running(JobKind::Custom)),
+                ("sweep", s.jobs.running(JobKind::Sweep)),
+                ("export", s.jobs.running(JobKind::Export)),
             ]
             .into_iter()
             .filter_map(|(n, r)| r.then_some(n))
@@ -142,9 +124,9 @@ pub fn data_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
             .on_hover_text("Corpus takes, a test take, a character (or drop files here)")
             .clicked()
         {
-            pick_files(s);
+            cmds.push(Command::Dialog(DialogRequest::OpenFiles));
         }
-        if s.open_job.running() {
+        if s.jobs.running(JobKind::Open) {
             ui.spinner();
         }
         if s.data.demo {
@@ -255,11 +237,11 @@ pub fn posedb_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
         }
     });
     ui.horizontal(|ui| {
-        if s.db_job.running() {
+        if s.jobs.running(JobKind::Db) {
             if ui.button("Cancel").clicked() {
                 cmds.push(Command::CancelDb);
             }
-            ui.add(egui::ProgressBar::new(s.db_job.progress()).show_percentage());
+            ui.add(egui::ProgressBar::new(s.jobs.progress(JobKind::Db)).show_percentage());
         } else if ui.button("Build database").on_hover_text(tips::P).clicked() {
             cmds.push(Command::BuildDb);
         }
@@ -280,12 +262,10 @@ pub fn posedb_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
     }
     ui.horizontal(|ui| {
         if ui.add_enabled(s.db.is_some(), egui::Button::new("Save…")).clicked() {
-            save_dialog(s, "hand.posedb", "posedb", Command::SaveDb);
+            cmds.push(Command::Dialog(DialogRequest::SaveDb));
         }
         if ui.button("Load…").clicked() {
-            s.dialog_job.start("open dialog", &s.repaint.clone(), |_| {
-                Ok(rfd::FileDialog::new().add_filter("posedb", &["posedb"]).pick_file().map(Command::LoadDb))
-            });
+            cmds.push(Command::Dialog(DialogRequest::LoadDb));
         }
     });
 }
@@ -326,11 +306,11 @@ fn method_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
 pub fn search_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
     ui.add(egui::Slider::new(&mut s.ui.m, M_RANGE).text("m")).on_hover_text(tips::M);
     ui.horizontal(|ui| {
-        if s.search_job.running() {
+        if s.jobs.running(JobKind::Search) {
             if ui.button("Cancel").clicked() {
                 cmds.push(Command::CancelSearch);
             }
-            ui.add(egui::ProgressBar::new(s.search_job.progress()).show_percentage());
+            ui.add(egui::ProgressBar::new(s.jobs.progress(JobKind::Search)).show_percentage());
         } else if ui
             .add_enabled(s.db.is_some(), egui::Button::new("Run search"))
             .on_hover_text(tips::M)
@@ -381,7 +361,7 @@ pub fn search_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
                 }
             });
         });
-    } else if !s.search_job.running() {
+    } else if !s.jobs.running(JobKind::Search) {
         ui.weak("no search yet");
     }
     ui.separator();
@@ -404,7 +384,7 @@ pub fn search_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
                 ui.label(format!("picked: mean {} mm (σ {})", fmt_mm(r.mean_mm), fmt_mm(r.sigma_mm)))
                     .on_hover_text(tips::MEAN);
             }
-            None if s.custom_job.running() => {
+            None if s.jobs.running(JobKind::Custom) => {
                 ui.horizontal(|ui| {
                     ui.spinner();
                     ui.label("evaluating…");
@@ -428,7 +408,7 @@ pub fn search_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
 }
 
 /// Export of the fitted character and the synthesized markers.
-pub fn export_ui(ui: &mut egui::Ui, s: &mut Session, _cmds: &mut Commands) {
+pub fn export_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
     let ready = s.recon.is_some() || s.custom.result.is_some();
     if !ready {
         ui.weak("select a marker set to export its reconstruction");
@@ -436,19 +416,16 @@ pub fn export_ui(ui: &mut egui::Ui, s: &mut Session, _cmds: &mut Commands) {
     ui.horizontal_wrapped(|ui| {
         if ui.add_enabled(ready && s.data.character.is_some(), egui::Button::new("Character GLB…")).clicked()
         {
-            save_dialog(s, "hand.glb", "glb", |p| Command::Export {
-                kind: ExportKind::CharacterGlb,
-                path: p,
-            });
+            cmds.push(Command::Dialog(DialogRequest::Export(ExportKind::CharacterGlb)));
         }
         if ui.add_enabled(ready, egui::Button::new("Markers TRC…")).clicked() {
-            save_dialog(s, "synth.trc", "trc", |p| Command::Export { kind: ExportKind::MarkersTrc, path: p });
+            cmds.push(Command::Dialog(DialogRequest::Export(ExportKind::MarkersTrc)));
         }
         if ui.add_enabled(ready, egui::Button::new("Markers C3D…")).clicked() {
-            save_dialog(s, "synth.c3d", "c3d", |p| Command::Export { kind: ExportKind::MarkersC3d, path: p });
+            cmds.push(Command::Dialog(DialogRequest::Export(ExportKind::MarkersC3d)));
         }
     });
-    if s.export_job.running() {
+    if s.jobs.running(JobKind::Export) {
         ui.horizontal(|ui| {
             ui.spinner();
             ui.label("exporting…");

@@ -4,7 +4,7 @@
 use egui_plot::{Bar, BarChart, Heatmap, Legend, Line, Plot, PlotPoints, VLine};
 
 use crate::app::commands::{Command, Commands};
-use crate::app::session::Session;
+use crate::app::session::{JobKind, Session};
 use crate::app::state::P_PRESETS;
 
 /// The three plots side by side.
@@ -92,11 +92,11 @@ pub fn heat_map_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands, height: 
         ui.label("best error, p × m (mm)").on_hover_text(
             "Each cell: the mean error of the best set of m markers with a database of p poses",
         );
-        if s.sweep_job.running() {
+        if s.jobs.running(JobKind::Sweep) {
             if ui.small_button("cancel").clicked() {
                 cmds.push(Command::CancelSweep);
             }
-            ui.add(egui::ProgressBar::new(s.sweep_job.progress()).desired_width(80.0));
+            ui.add(egui::ProgressBar::new(s.jobs.progress(JobKind::Sweep)).desired_width(80.0));
         } else if ui.small_button("run sweep").clicked() {
             cmds.push(Command::RunSweep);
         }

@@ -283,6 +283,7 @@ pub struct Session {
     pub view_rects: Vec<(u64, egui::Rect)>,
     /// Build, search and select automatically after the demo opens (first run).
     pub auto_chain: bool,
+    /// The running background jobs, one per stage at most.
     pub jobs: Jobs,
     /// Answers [`Command::Dialog`]: the system dialog in the app.
     pub file_dialog: FileDialog,
@@ -614,43 +615,7 @@ impl Session {
         let side = self.ui.side;
         let ms: Vec<usize> = (1..=data.candidates().len().min(8)).collect();
         self.jobs.start(JobKind::Sweep, "p × m sweep", move |w| {
-            let total = (P_PRESETS.len() * (ms.len() + 1)) as f32;
-            let mut done = 0.0;
-            let mut skipped = Vec::new();
-            for p in P_PRESETS {
-                w.check()?;
-                // a corpus too small for this p skips its row, the other rows still fill in
-                let db = match engine::build_db(&data, side, p, Work::new(w.cancel, &|_| {})) {
-                    Ok(db) => db,
-                    Err(EngineError::Cancelled) => return Err(EngineError::Cancelled),
-                    Err(e) => {
-                        skipped.push(format!("p = {p}: {e}"));
-                        done += (ms.len() + 1) as f32;
-                        w.report(done / total);
-                        continue;
-                    }
-                };
-                done += 1.0;
-                w.report(done / total);
-                for &m in &ms {
-                    w.check()?;
-                    let r = engine::search(&db, &test, m, Work::new(w.cancel, &|_| {}))?;
-                    if let Some(best) = r.rows.first() {
-                        cells.lock().unwrap_or_else(|e| e.into_inner()).push(SweepCell {
-                            p,
-                            m,
-                            best_mean_mm: best.mean_mm,
-                        });
-                    }
-                    done += 1.0;
-                    w.report(done / total);
-                }
-            }
-            if skipped.is_empty() {
-                Ok(Outcome::Swept)
-            } else {
-                Err(EngineError::Failed(format!("rows skipped: {}", skipped.join("; "))))
-            }
+            engine::sweep(&data, side, &test, &P_PRESETS, &ms, &cells, w).map(|_| Outcome::Swept)
         });
     }
 
@@ -869,5 +834,18 @@ impl Session {
     /// Roles of the data's markers (for the table).
     pub fn role_of(&self, marker: &str) -> Role {
         self.data.roles.iter().find(|(n, _)| n == marker).map_or(Role::Ignored, |r| r.1)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_job_kind_has_its_own_slot() {
+        // the table indexes its slots by `kind as usize`
+        for (i, &k) in JobKind::ALL.iter().enumerate() {
+            assert_eq!(k as usize, i, "{k:?}");
+        }
     }
 }

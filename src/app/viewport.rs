@@ -6,7 +6,7 @@ use std::sync::Arc;
 use glam::{Vec2, Vec3};
 
 use crate::app::commands::{Command, Commands, Role};
-use crate::app::session::Session;
+use crate::app::session::{JobKind, Session};
 use crate::render::scene::{self, DrawList, bones_from_places, error_color, palette};
 use crate::render::{ViewCallback, ViewFrame};
 use crate::take::Take;
@@ -131,7 +131,9 @@ pub fn compare_ui(
         let label = match (&s.custom.result, &s.recon) {
             (Some(c), _) => format!("synthesized from picked {}", c.set.join(", ")),
             (None, Some(r)) => format!("synthesized from {}", r.set.join(", ")),
-            _ if s.recon_job.running() || s.custom_job.running() => "synthesized: reconstructing…".into(),
+            _ if s.jobs.running(JobKind::Recon) || s.jobs.running(JobKind::Custom) => {
+                "synthesized: reconstructing…".into()
+            }
             _ => "synthesized: select a marker set".into(),
         };
         vec![(TRUTH_VIEW, rects[0], truth_dl, "ground truth".into()), (SYNTH_VIEW, rects[1], synth_dl, label)]
@@ -264,7 +266,7 @@ fn character_ui(
         };
         painter.add(ViewCallback::paint_callback(rect, frame));
     }
-    let label = match (&anim, s.fit_job.running()) {
+    let label = match (&anim, s.jobs.running(JobKind::Fit)) {
         _ if !renderer_ok => "character: no 3D renderer on this graphics adapter (see the log); the finger \
             fit and the export still work"
             .into(),

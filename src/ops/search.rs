@@ -1,7 +1,9 @@
 //! Ranking marker sets on a test take with a pose database (the CLI's `search`, the app's
-//! search panel and sweep).
+//! search panel), and the p × m sweep of the app's heat map.
 
 use super::OpsError;
+use super::corpus::Corpus;
+use super::database::{DbOptions, build_db};
 use crate::method::posedb::PoseDb;
 use crate::method::search::{self, SearchOptions, SearchResult};
 use crate::take::Take;
@@ -16,4 +18,94 @@ pub fn search(
 ) -> Result<SearchResult, OpsError> {
     let al = search::align_like_db(db, test)?;
     Ok(search::search(db, &al, opts, work)?)
+}
+
+/// One cell of the p × m heat map: the best mean error of any m-marker set with p poses.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SweepCell {
+    pub p: usize,
+    pub m: usize,
+    pub best_mean_mm: f64,
+}
+
+/// Rows of a sweep that could not be built, with why (a corpus too small for that p).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SweepReport {
+    pub skipped: Vec<(usize, String)>,
+}
+
+/// The p × m grid: a database per p, every m ranked on `test`; each cell goes to `on_cell` as
+/// soon as it is known. A p the corpus cannot serve skips its row (listed in the report); the
+/// other rows still fill in. Cancelling stops at the next database or search.
+pub fn sweep(
+    corpus: &Corpus,
+    test: &Take,
+    ps: &[usize],
+    ms: &[usize],
+    on_cell: &(dyn Fn(SweepCell) + Sync),
+    work: Work<'_>,
+) -> Result<SweepReport, OpsError> {
+    let total = (ps.len() * (ms.len() + 1)).max(1) as f32;
+    let mut done = 0.0;
+    let mut report = SweepReport::default();
+    let quiet = |_: f32| {};
+    for &p in ps {
+        work.check()?;
+        let db = match build_db(corpus, &DbOptions::new(p), Work::new(work.cancel, &quiet)) {
+            Ok(db) => db,
+            Err(e) if e.is_cancelled() => return Err(e),
+            Err(e) => {
+                report.skipped.push((p, e.to_string()));
+                done += (ms.len() + 1) as f32;
+                work.report(done / total);
+                continue;
+            }
+        };
+        done += 1.0;
+        work.report(done / total);
+        for &m in ms {
+            work.check()?;
+            let r = search(&db, test, &SearchOptions::new(m), Work::new(work.cancel, &quiet))?;
+            if let Some(best) = r.ranking.first() {
+                on_cell(SweepCell { p, m, best_mean_mm: best.mean_mm });
+            }
+            done += 1.0;
+            work.report(done / total);
+        }
+    }
+    Ok(report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::layout::{self, Side};
+    use crate::method::posedb::SourceFile;
+    use crate::method::synth;
+    use std::sync::Mutex;
+
+    #[test]
+    fn a_sweep_fills_every_cell_it_can_and_names_the_rows_it_skips() {
+        let corpus = synth::hand_take(400, 1, &synth::SynthOptions::default());
+        let test = synth::hand_take(60, 2, &synth::SynthOptions::default());
+        let (align, cands) = synth::names(&corpus);
+        let l = layout::explicit(&corpus.markers, Side::Left, align, Some(&cands)).unwrap();
+        let src = SourceFile { path: "c.trc".into(), sha256: String::new(), frames_used: 0 };
+        let c = Corpus::from_takes(l, &[(&corpus, src)]).unwrap();
+        let cells = Mutex::new(Vec::new());
+        let r =
+            sweep(&c, &test, &[10, 100_000, 20], &[1, 2], &|x| cells.lock().unwrap().push(x), Work::none())
+                .unwrap();
+        let cells = cells.into_inner().unwrap();
+        let at: Vec<(usize, usize)> = cells.iter().map(|x| (x.p, x.m)).collect();
+        assert_eq!(at, [(10, 1), (10, 2), (20, 1), (20, 2)]);
+        assert_eq!(r.skipped.len(), 1);
+        assert_eq!(r.skipped[0].0, 100_000);
+        // more markers and more poses never fit the test worse on the same corpus
+        assert!(cells[1].best_mean_mm <= cells[0].best_mean_mm);
+        // each cell is the search's best set
+        let db = build_db(&c, &DbOptions::new(20), Work::none()).unwrap();
+        let best = search(&db, &test, &SearchOptions::new(2), Work::none()).unwrap().ranking[0].mean_mm;
+        assert_eq!(cells[3].best_mean_mm, best);
+    }
 }
