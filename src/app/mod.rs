@@ -4,7 +4,9 @@
 
 pub mod character;
 pub mod commands;
+pub mod dialog;
 pub mod engine;
+pub mod job_table;
 pub mod panels;
 pub mod plots;
 pub mod session;

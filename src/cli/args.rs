@@ -68,7 +68,7 @@ fn method_parser() -> impl TypedValueParser<Value = Method> {
 #[derive(Debug, Clone, clap::Args)]
 pub struct MethodArgs {
     /// Reconstruction method.
-    #[arg(long, default_value = "lwr", value_parser = method_parser())]
+    #[arg(long, default_value_t = Method::DEFAULT, value_parser = method_parser())]
     pub method: Method,
     /// Scale the database hand to the capture's (hand-size normalisation, from the alignment
     /// markers; the new methods only).

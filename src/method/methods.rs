@@ -26,6 +26,9 @@ pub enum Method {
 }
 
 impl Method {
+    /// The product's default.
+    pub const DEFAULT: Method = Method::Lwr;
+
     /// Every method, in the order menus and help list them.
     pub const ALL: [Method; 5] = [Method::Nn, Method::NnCone, Method::Blend, Method::Lwr, Method::Coherent];
 

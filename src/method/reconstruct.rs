@@ -102,9 +102,9 @@ pub(crate) const BASE_OPTIONS: Options = Options {
 };
 
 impl Default for Options {
-    /// The product's default: `lwr`.
+    /// The product's default method's options.
     fn default() -> Self {
-        Options::preset(Method::Lwr)
+        Options::preset(Method::DEFAULT)
     }
 }
 
