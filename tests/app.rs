@@ -94,12 +94,49 @@ fn pin_software_adapter() {
     });
 }
 
-fn harness(w: f32, h: f32) -> Harness<'static, App> {
-    pin_software_adapter();
-    Harness::builder()
-        .with_size(egui::vec2(w, h))
-        .wgpu()
-        .build_eframe(|cc| App::with_options(cc, AppOptions::test()))
+/// Polls a future to completion on this thread (wgpu's native adapter request is ready at once).
+fn block_on<F: std::future::Future>(f: F) -> F::Output {
+    let mut f = std::pin::pin!(f);
+    let mut cx = std::task::Context::from_waker(std::task::Waker::noop());
+    loop {
+        if let std::task::Poll::Ready(v) = f.as_mut().poll(&mut cx) {
+            return v;
+        }
+        std::thread::yield_now();
+    }
+}
+
+/// Whether wgpu finds an adapter to render on. Without one (a machine with no GPU and no
+/// mesa-vulkan-drivers) the app tests skip with a message, except under `CI=true`, where they
+/// fail: CI must never pass by skipping the app.
+fn adapter_available() -> bool {
+    static AVAILABLE: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *AVAILABLE.get_or_init(|| {
+        pin_software_adapter();
+        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        let found = block_on(instance.request_adapter(&wgpu::RequestAdapterOptions::default())).is_ok();
+        if !found {
+            let why = "no wgpu adapter to render the app tests on: install mesa-vulkan-drivers (lavapipe)";
+            if std::env::var("CI").is_ok_and(|v| v == "true") {
+                panic!("CI=true and {why}");
+            }
+            eprintln!("skipping the app tests: {why}");
+        }
+        found
+    })
+}
+
+/// The app in a test harness, or `None` (the test skips) where no adapter renders it.
+fn harness(w: f32, h: f32) -> Option<Harness<'static, App>> {
+    if !adapter_available() {
+        return None;
+    }
+    Some(
+        Harness::builder()
+            .with_size(egui::vec2(w, h))
+            .wgpu()
+            .build_eframe(|cc| App::with_options(cc, AppOptions::test())),
+    )
 }
 
 fn open_fixture(h: &mut Harness<'_, App>) {
@@ -144,7 +181,7 @@ fn blue_pixels(img: &Rgba, rect: egui::Rect) -> usize {
 
 #[test]
 fn renderer_is_installed_on_the_software_adapter() {
-    let h = harness(800.0, 500.0);
+    let Some(h) = harness(800.0, 500.0) else { return };
     assert!(h.state().renderer_ok, "the wgpu 3D pipelines were not built");
     assert!(
         h.state().meshes_ok,
@@ -154,7 +191,7 @@ fn renderer_is_installed_on_the_software_adapter() {
 
 #[test]
 fn the_ground_truth_view_draws_the_hand() {
-    let mut h = harness(900.0, 560.0);
+    let Some(mut h) = harness(900.0, 560.0) else { return };
     open_fixture(&mut h);
     let img = render(&mut h);
     let truth = view_rect(&h, TRUTH_VIEW);
@@ -178,7 +215,7 @@ fn the_ground_truth_view_draws_the_hand() {
 
 #[test]
 fn timeline_keys_play_step_and_scrub() {
-    let mut h = harness(900.0, 560.0);
+    let Some(mut h) = harness(900.0, 560.0) else { return };
     open_fixture(&mut h);
     assert_eq!(h.state().session.n_frames(), 60);
     h.key_press(egui::Key::ArrowRight);
@@ -214,7 +251,7 @@ fn timeline_keys_play_step_and_scrub() {
 
 #[test]
 fn clicking_a_marker_on_the_hand_picks_it() {
-    let mut h = harness(1100.0, 700.0);
+    let Some(mut h) = harness(1100.0, 700.0) else { return };
     open_fixture(&mut h);
     h.run_steps(10);
     // a candidate whose sphere is clear of every other marker on screen
@@ -254,7 +291,7 @@ fn click_marker(h: &mut Harness<'_, App>, marker: &str) {
 
 #[test]
 fn dragging_orbits_the_shared_camera() {
-    let mut h = harness(900.0, 560.0);
+    let Some(mut h) = harness(900.0, 560.0) else { return };
     open_fixture(&mut h);
     let rect = view_rect(&h, SYNTH_VIEW);
     let yaw = h.state().session.ui.camera.yaw;
@@ -283,7 +320,7 @@ fn import_errors_are_shown_not_fatal() {
     // a character path that does not exist, and a capture file with no known format
     let junk = dir.path().join("junk.xyz");
     std::fs::write(&junk, b"\x00\x01 not a capture").unwrap();
-    let mut h = harness(900.0, 560.0);
+    let Some(mut h) = harness(900.0, 560.0) else { return };
     h.state_mut().command(Command::OpenFiles(vec![bad.clone(), junk.clone()]));
     h.state_mut().wait_for_jobs();
     h.run_steps(2);
@@ -298,7 +335,7 @@ fn import_errors_are_shown_not_fatal() {
 
 #[test]
 fn marker_roles_are_editable_and_define_the_layout() {
-    let mut h = harness(900.0, 560.0);
+    let Some(mut h) = harness(900.0, 560.0) else { return };
     open_fixture(&mut h);
     let s = &h.state().session;
     let l = s.data.layout(s.ui.side).unwrap();
@@ -313,7 +350,7 @@ fn marker_roles_are_editable_and_define_the_layout() {
 
 #[test]
 fn snapshot_of_the_compare_views() {
-    let mut h = harness(720.0, 450.0);
+    let Some(mut h) = harness(720.0, 450.0) else { return };
     open_fixture(&mut h);
     h.run_steps(2);
     h.snapshot("app_fixture");
@@ -322,7 +359,7 @@ fn snapshot_of_the_compare_views() {
 /// The demo, driven step by step: database, search, selection, picking, scrubbing, export.
 #[test]
 fn demo_build_search_select_pick_scrub_export() {
-    let mut h = harness(1100.0, 700.0);
+    let Some(mut h) = harness(1100.0, 700.0) else { return };
     h.state_mut().command(Command::OpenDemo);
     h.state_mut().wait_for_jobs();
     h.run_steps(2);
@@ -491,7 +528,7 @@ fn demo_build_search_select_pick_scrub_export() {
 
 #[test]
 fn a_running_build_can_be_cancelled_and_replaced() {
-    let mut h = harness(900.0, 560.0);
+    let Some(mut h) = harness(900.0, 560.0) else { return };
     h.state_mut().command(Command::OpenDemo);
     h.state_mut().wait_for_jobs();
     h.state_mut().session.ui.p = 1000;
@@ -505,7 +542,7 @@ fn a_running_build_can_be_cancelled_and_replaced() {
 
 #[test]
 fn snapshot_of_the_demo_after_a_search() {
-    let mut h = harness(880.0, 560.0);
+    let Some(mut h) = harness(880.0, 560.0) else { return };
     h.state_mut().command(Command::OpenDemo);
     h.state_mut().wait_for_jobs();
     h.state_mut().session.ui.p = 50;
@@ -557,7 +594,7 @@ fn snapshot_of_the_demo_after_a_search() {
 
 #[test]
 fn the_sweep_fills_heat_map_cells_and_skips_rows_the_corpus_cannot_fill() {
-    let mut h = harness(900.0, 560.0);
+    let Some(mut h) = harness(900.0, 560.0) else { return };
     open_fixture(&mut h);
     h.state_mut().command(Command::RunSweep);
     h.state_mut().wait_for_jobs();
@@ -585,7 +622,7 @@ fn the_sweep_fills_heat_map_cells_and_skips_rows_the_corpus_cannot_fill() {
 fn file_dialogs_are_commands_and_an_unanswered_one_is_reported() {
     let dir = tempfile::tempdir().unwrap();
     let dbf = dir.path().join("fixture.posedb");
-    let mut h = harness(900.0, 560.0);
+    let Some(mut h) = harness(900.0, 560.0) else { return };
     open_fixture(&mut h);
     let asked = Arc::new(std::sync::Mutex::new(Vec::new()));
     {
@@ -634,7 +671,7 @@ fn file_dialogs_are_commands_and_an_unanswered_one_is_reported() {
 /// handler either way (a cancelled build keeps the previous database and says so).
 #[test]
 fn a_cancelled_build_is_handled_alike_when_polled_and_when_waited_for() {
-    let mut h = harness(900.0, 560.0);
+    let Some(mut h) = harness(900.0, 560.0) else { return };
     open_fixture(&mut h);
     h.state_mut().session.ui.p = 50;
     h.state_mut().command(Command::BuildDb);
