@@ -57,7 +57,8 @@
 //! [`to_bytes`]/[`write()`]: Intel float storage, `POINT:SCALE = -1`, millimetres, the
 //! project's Y-up positions unchanged with `POINT:X_SCREEN = +X`, `Y_SCREEN = +Y`, so reading it
 //! back is bit-exact (positions, mask, names). Missing samples are `(0, 0, 0)` with residual -1;
-//! present ones have residual 0. No analog data. Frame counts above 65535 go to
+//! present ones have residual 0. No analog data (the test-only `testkit` module writes some, laid
+//! out either way, for the frame-stride tests). Frame counts above 65535 go to
 //! `TRIAL:ACTUAL_*_FIELD`; the header's frame words saturate. The rate is stored as f32.
 
 mod params;
@@ -68,6 +69,13 @@ use std::io::{BufReader, Read, Seek, SeekFrom};
 use std::path::Path;
 
 pub use write::{to_bytes, write};
+
+/// Test-only writers (feature `testkit`): every encoding, and analog samples in each frame laid
+/// out as the standard says or as vendors do, so the reader's frame stride can be tested.
+#[cfg(any(test, feature = "testkit"))]
+pub mod testkit {
+    pub use super::write::{Enc, TestAnalog, to_bytes_as};
+}
 
 use crate::io::IoError;
 use crate::take::{RawTake, Take, Units, UpAxis};
@@ -690,7 +698,7 @@ mod tests {
         let mut ints: Vec<Take> = Vec::new();
         for proc in [Processor::Intel, Processor::Dec, Processor::Sgi] {
             for int_scale in [None, Some(scale)] {
-                let b = to_bytes_as(&t, Enc { proc, int_scale }).unwrap();
+                let b = to_bytes_as(&t, Enc { proc, int_scale, test_analog: None }).unwrap();
                 let raw = from_bytes(&b).unwrap_or_else(|e| panic!("{proc:?} {int_scale:?}: {e}"));
                 assert_eq!(raw.rate_hz, 240.0, "{proc:?}");
                 let back = Take::from_raw(raw).unwrap();
@@ -724,7 +732,7 @@ mod tests {
             let frames = vec![vec![Some(glam::Vec3::new(1.0, -2.0, 300.0)), None, Some(glam::Vec3::ONE)]; 12];
             let names = vec!["a".into(), "b".into(), "c".into()];
             let t = Take::from_mm(names, 60.0, frames).unwrap();
-            let mut b = to_bytes_as(&t, Enc { proc, int_scale }).unwrap();
+            let mut b = to_bytes_as(&t, Enc { proc, int_scale, test_analog: None }).unwrap();
             for (i, v) in edits {
                 let i = i.index(b.len());
                 b[i] = v;

@@ -45,16 +45,46 @@ pub fn to_bytes(take: &Take) -> Result<Vec<u8>, C3dError> {
     to_bytes_as(take, Enc::INTEL_FLOAT)
 }
 
-/// An encoding to write: processor and, for int16 storage, the scale (mm per count).
-/// Only Intel float is public; the other five exist so tests can make every encoding.
+/// An encoding to write: processor, for int16 storage the scale (mm per count), and analog
+/// samples to store in every frame. Only Intel float without analog is public ([`write()`],
+/// [`to_bytes`]); the rest exists so tests can make every encoding and frame layout (feature
+/// `testkit`, `c3d::testkit`).
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct Enc {
+pub struct Enc {
     pub proc: Processor,
     pub int_scale: Option<f32>,
+    /// Test-only: analog samples after each frame's points (`None`: no analog, as [`write()`]).
+    pub test_analog: Option<TestAnalog>,
+}
+
+/// Analog data a test file stores after each frame's points, so tests can check the reader's
+/// frame stride against files whose header and parameters disagree about it. The samples are
+/// large (about ±20 000, in the storage's own type) so that a reader that skips the wrong number
+/// of them reads marker jumps of metres, not a plausible take.
+#[derive(Debug, Clone, Copy)]
+#[cfg_attr(not(any(test, feature = "testkit")), allow(dead_code))] // built only by tests
+pub struct TestAnalog {
+    /// `ANALOG:USED`.
+    pub channels: u16,
+    /// `ANALOG:RATE` in Hz; `ANALOG:RATE / POINT:RATE` need not be an integer.
+    pub rate_hz: f32,
+    /// Samples of every channel actually stored in each frame.
+    pub samples_per_frame: u16,
+    /// Header word 3 as written: the standard's `channels * samples_per_frame`, or what a
+    /// vendor stores instead (e.g. the channel count alone).
+    pub header_word3: u16,
+}
+
+impl TestAnalog {
+    /// The `s`-th sample of channel `c` in frame `f`.
+    fn value(f: usize, s: usize, c: usize) -> i16 {
+        let k = ((f * 131 + s * 17 + c * 7) % 4000) as i16;
+        if (f + s + c).is_multiple_of(2) { 20_000 + k } else { -20_000 - k }
+    }
 }
 
 impl Enc {
-    const INTEL_FLOAT: Enc = Enc { proc: Processor::Intel, int_scale: None };
+    const INTEL_FLOAT: Enc = Enc { proc: Processor::Intel, int_scale: None, test_analog: None };
 
     fn i16(self, v: i16) -> [u8; 2] {
         match self.proc {
@@ -86,7 +116,8 @@ fn ieee_to_dec(v: f32) -> [u8; 4] {
     [a[0], a[1], c[0], c[1]]
 }
 
-pub(crate) fn to_bytes_as(take: &Take, enc: Enc) -> Result<Vec<u8>, C3dError> {
+/// The bytes of a file in any encoding (test-only beyond [`to_bytes`]'s Intel float).
+pub fn to_bytes_as(take: &Take, enc: Enc) -> Result<Vec<u8>, C3dError> {
     let mut out = header_and_params(take, enc)?;
     out.reserve(take.positions_mm().len() * 16 + 512);
     write_frames(take, &mut out, enc).expect("writing to a Vec cannot fail");
@@ -110,18 +141,34 @@ fn temp_path(path: &Path) -> PathBuf {
 }
 
 /// Frames: x, y, z, residual (f32, or int16 counts of the scale); missing = (0, 0, 0) with
-/// residual -1. Padded with zeros to a whole 512-byte block.
+/// residual -1; then the test analog samples, if any (sample-major, every channel per sample).
+/// Padded with zeros to a whole 512-byte block.
 fn write_frames<W: Write>(take: &Take, w: &mut W, enc: Enc) -> std::io::Result<()> {
     let mut buf = Vec::with_capacity(1 << 16);
     let mut written = 0usize;
-    for (p, &ok) in take.positions_mm().iter().zip(take.present_mask()) {
-        let (xyz, r) = if ok { (*p, 0.0f32) } else { ([0.0; 3], -1.0) };
-        match enc.int_scale {
-            None => [xyz[0], xyz[1], xyz[2], r].iter().for_each(|v| buf.extend_from_slice(&enc.f32(*v))),
-            Some(s) => {
-                // `as` saturates: coordinates beyond +-32767 counts are clipped.
-                xyz.iter().for_each(|v| buf.extend_from_slice(&enc.i16((v / s).round() as i16)));
-                buf.extend_from_slice(&enc.i16(r as i16));
+    let n = take.n_markers().max(1);
+    let frames = take.positions_mm().chunks_exact(n).zip(take.present_mask().chunks_exact(n));
+    for (f, (pos, mask)) in frames.enumerate() {
+        for (p, &ok) in pos.iter().zip(mask) {
+            let (xyz, r) = if ok { (*p, 0.0f32) } else { ([0.0; 3], -1.0) };
+            match enc.int_scale {
+                None => [xyz[0], xyz[1], xyz[2], r].iter().for_each(|v| buf.extend_from_slice(&enc.f32(*v))),
+                Some(s) => {
+                    // `as` saturates: coordinates beyond +-32767 counts are clipped.
+                    xyz.iter().for_each(|v| buf.extend_from_slice(&enc.i16((v / s).round() as i16)));
+                    buf.extend_from_slice(&enc.i16(r as i16));
+                }
+            }
+        }
+        if let Some(a) = enc.test_analog {
+            for s in 0..a.samples_per_frame as usize {
+                for c in 0..a.channels as usize {
+                    let v = TestAnalog::value(f, s, c);
+                    match enc.int_scale {
+                        None => buf.extend_from_slice(&enc.f32(v as f32)),
+                        Some(_) => buf.extend_from_slice(&enc.i16(v)),
+                    }
+                }
             }
         }
         if buf.len() >= (1 << 16) - 16 {
@@ -253,8 +300,9 @@ fn header_and_params(take: &Take, enc: Enc) -> Result<Vec<u8>, C3dError> {
         let dims = [label_len, chunk.len() as u8];
         s.param(1, &pname, &dims, Value::Chars { len: label_len, items: chunk });
     }
-    s.param(2, "USED", &[], Value::I16(&[0]));
-    s.param(2, "RATE", &[], Value::F32(take.rate_hz as f32));
+    let analog = enc.test_analog;
+    s.param(2, "USED", &[], Value::I16(&[analog.map_or(0, |a| a.channels as i16)]));
+    s.param(2, "RATE", &[], Value::F32(analog.map_or(take.rate_hz as f32, |a| a.rate_hz)));
     s.param(3, "ACTUAL_START_FIELD", &[2], Value::I16(&field(first)));
     s.param(3, "ACTUAL_END_FIELD", &[2], Value::I16(&field(last)));
     if let Some(at) = s.last_offset_at {
@@ -278,6 +326,7 @@ fn header_and_params(take: &Take, enc: Enc) -> Result<Vec<u8>, C3dError> {
     h[0] = 2;
     h[1] = 0x50;
     put(&mut h, 1, &enc.i16(n as u16 as i16));
+    put(&mut h, 2, &enc.i16(analog.map_or(0, |a| a.header_word3 as i16)));
     put(&mut h, 3, &enc.i16(first.min(u16::MAX as u64) as u16 as i16));
     put(&mut h, 4, &enc.i16(last.min(u16::MAX as u64) as u16 as i16));
     put(&mut h, 6, &enc.f32(scale));
