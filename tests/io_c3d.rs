@@ -5,7 +5,8 @@ use std::sync::atomic::AtomicBool;
 
 use glam::Vec3;
 use handover::io::IoError;
-use handover::io::c3d::{self, C3dError};
+use handover::io::c3d::testkit::{Enc, TestAnalog, to_bytes_as};
+use handover::io::c3d::{self, C3dError, Processor};
 use handover::take::{RawTake, Take, Units, UpAxis};
 use handover::work::Work;
 use proptest::prelude::*;
@@ -253,6 +254,154 @@ fn load_honours_cancel() {
     let cancel = AtomicBool::new(true);
     let err = c3d::load_with(&path, Work::new(&cancel, &|_| {})).unwrap_err();
     assert!(matches!(err, IoError::C3d { source: C3dError::Cancelled, .. }), "{err}");
+}
+
+/// A slowly moving take (steps of about 10 mm a frame) with gaps, at `rate_hz`.
+fn slow_take(markers: usize, frames: usize, rate_hz: f64) -> Take {
+    let names = (0..markers).map(|i| format!("s_{i}")).collect();
+    let frames = (0..frames)
+        .map(|f| {
+            (0..markers)
+                .map(|m| {
+                    let t = f as f32;
+                    ((f * 5 + m * 3) % 13 != 0).then(|| {
+                        Vec3::new(
+                            400.0 * (0.02 * t + m as f32).sin(),
+                            900.0 + 100.0 * (0.03 * t + 0.5 * m as f32).cos(),
+                            -50.0 + 3.0 * t + 10.0 * m as f32,
+                        )
+                    })
+                })
+                .collect()
+        })
+        .collect();
+    Take::from_mm(names, rate_hz, frames).unwrap()
+}
+
+/// A file layout for the frame-stride tests: the point rate and the analog data each frame holds.
+struct Layout {
+    name: &'static str,
+    point_rate: f64,
+    analog: TestAnalog,
+}
+
+/// What header word 3 holds, how many analog samples each frame really stores, and whether
+/// `ANALOG:RATE / POINT:RATE` is an integer: the layouts writers produce.
+fn layouts() -> Vec<Layout> {
+    let a = |rate_hz, samples_per_frame, header_word3| TestAnalog {
+        channels: 16,
+        rate_hz,
+        samples_per_frame,
+        header_word3,
+    };
+    vec![
+        // The standard: header word 3 = all analog samples of a frame (16 channels x 8).
+        Layout { name: "standard, 960/120 Hz", point_rate: 120.0, analog: a(960.0, 8, 128) },
+        // Issue 11's vendor file: header word 3 = the channel count, 16 x 7 samples stored.
+        Layout { name: "channel count in header, 840/120 Hz", point_rate: 120.0, analog: a(840.0, 7, 16) },
+        // 1000/60 is not an integer: the parameters give no whole count, the header's 17
+        // samples a frame are right (ezc3d truncates to 16 and misreads such files).
+        Layout { name: "standard, 1000/60 Hz", point_rate: 60.0, analog: a(1000.0, 17, 272) },
+        // ... and the vendor quirk at that ratio: 16 x 17 samples stored, 16 in the header.
+        Layout { name: "channel count in header, 1000/60 Hz", point_rate: 60.0, analog: a(1000.0, 17, 16) },
+        // ANALOG:USED and RATE describe 16 x 8 samples, but none are stored (header word 3 = 0).
+        Layout { name: "stale ANALOG:USED, nothing stored", point_rate: 120.0, analog: a(960.0, 0, 0) },
+    ]
+}
+
+const PROCESSORS: [Processor; 3] = [Processor::Intel, Processor::Dec, Processor::Sgi];
+const INT_SCALE: f32 = 0.1;
+
+/// Every frame's markers, not just the first frame's or the counts, must come back as written,
+/// whichever way the file states its analog layout, in all six encodings.
+#[test]
+fn frame_stride_follows_the_analog_layout_the_file_holds() {
+    for layout in layouts() {
+        let t = slow_take(6, 60, layout.point_rate);
+        for proc in PROCESSORS {
+            for int_scale in [None, Some(INT_SCALE)] {
+                let storage = if int_scale.is_some() { "int" } else { "float" };
+                let case = format!("{}, {proc:?}, {storage}", layout.name);
+                let enc = Enc { proc, int_scale, test_analog: Some(layout.analog) };
+                let bytes = to_bytes_as(&t, enc).unwrap();
+                let raw = c3d::from_bytes(&bytes).unwrap_or_else(|e| panic!("{case}: {e}"));
+                let back = Take::from_raw(raw).unwrap_or_else(|e| panic!("{case}: {e}"));
+                assert_eq!(back.n_frames(), t.n_frames(), "{case}");
+                assert_eq!(back.markers, t.markers, "{case}");
+                assert_eq!(back.present_mask(), t.present_mask(), "{case}: missing mask");
+                for (i, (p, q)) in t.positions_mm().iter().zip(back.positions_mm()).enumerate() {
+                    let (f, m) = (i / t.n_markers(), i % t.n_markers());
+                    let ok = match int_scale {
+                        None => p.map(f32::to_bits) == q.map(f32::to_bits),
+                        Some(s) => (0..3).all(|k| (p[k] - q[k]).abs() <= s / 2.0 + 1e-3),
+                    };
+                    assert!(ok, "{case}: frame {f}, marker {m}: wrote {p:?}, read {q:?}");
+                }
+                let step = median_step_mm(&back);
+                assert!(step < 20.0, "{case}: median step {step} mm");
+            }
+        }
+    }
+}
+
+/// Data offset (from header word 9) and frame stride of a generated file, for the expected error.
+fn stride_of(bytes: &[u8], markers: usize, analog_values: usize, int: bool) -> (u64, u64) {
+    let data_offset = (u16::from_le_bytes([bytes[16], bytes[17]]) as u64 - 1) * 512;
+    (data_offset, ((markers * 4 + analog_values) * if int { 2 } else { 4 }) as u64)
+}
+
+/// When the header's and the parameters' layouts disagree and the file's size fits neither, the
+/// reader refuses, naming both strides and the bytes each needs, rather than guess.
+#[test]
+fn a_size_fitting_neither_analog_layout_is_refused() {
+    let layout = &layouts()[1];
+    let (markers, frames) = (6, 60);
+    let t = slow_take(markers, frames, layout.point_rate);
+    for int_scale in [None, Some(INT_SCALE)] {
+        let enc = Enc { proc: Processor::Intel, int_scale, test_analog: Some(layout.analog) };
+        let whole = to_bytes_as(&t, enc).unwrap();
+        let (data_offset, header_stride) = stride_of(&whole, markers, 16, int_scale.is_some());
+        let (_, param_stride) = stride_of(&whole, markers, 16 * 7, int_scale.is_some());
+        let ends = (data_offset + frames as u64 * header_stride, data_offset + frames as u64 * param_stride);
+        assert!(ends.0 + 512 < ends.1 && ends.1 <= whole.len() as u64);
+        // A block of something else appended, and the last frame cut short.
+        let mut longer = whole.clone();
+        longer.extend_from_slice(&[0x55; 1024]);
+        let cut = &whole[..ends.1 as usize - 10];
+        for bytes in [&longer[..], cut] {
+            let err = match c3d::from_bytes(bytes) {
+                Ok(raw) => panic!("{} bytes: loaded {} samples, not refused", bytes.len(), raw.pos.len()),
+                Err(e) => e,
+            };
+            let expect = C3dError::FrameStride {
+                data_offset,
+                frames: frames as u64,
+                header_values: 16,
+                header_stride,
+                header_end: ends.0,
+                param_values: 16 * 7,
+                param_stride,
+                param_end: ends.1,
+                file_len: bytes.len() as u64,
+            };
+            assert_eq!(err, expect, "{err}");
+            let msg = err.to_string();
+            for n in [header_stride, param_stride, ends.0, ends.1, bytes.len() as u64] {
+                assert!(msg.contains(&n.to_string()), "{n} not in: {msg}");
+            }
+        }
+    }
+    // Through `load`: one line, the path last.
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("vendor.c3d");
+    let enc = Enc { proc: Processor::Sgi, int_scale: Some(INT_SCALE), test_analog: Some(layout.analog) };
+    let mut bytes = to_bytes_as(&t, enc).unwrap();
+    bytes.extend_from_slice(&[0; 2048]);
+    std::fs::write(&path, &bytes).unwrap();
+    let err = c3d::load(&path).unwrap_err();
+    assert!(matches!(err, IoError::C3d { source: C3dError::FrameStride { .. }, .. }), "{err}");
+    let msg = err.to_string();
+    assert!(!msg.contains('\n') && msg.ends_with(&path.display().to_string()), "{msg}");
 }
 
 fn arb_take() -> impl Strategy<Value = Take> {

@@ -30,6 +30,15 @@
 //! * **Layout**: header word 2 (points) and word 3 (analog values per frame, skipped); the data
 //!   starts at header word 9 (block number), or `POINT:DATA_START` when the header's is unusable
 //!   (Phoenix files store `POINT:DATA_START = 0`).
+//! * **Frame stride** (points × 4 words + analog values): the standard's count of analog values
+//!   is header word 3, but some vendors store the channel count there while every frame holds
+//!   `ANALOG:USED × ANALOG:RATE / POINT:RATE` samples (16 × 7); read with the header's stride,
+//!   every frame after the first is analog samples. So the parameters' count is the
+//!   alternative (`USED × ceil(ratio)` when the ratio is not an integer, 1000 / 60 Hz: 17 samples
+//!   cover a frame; ezc3d's truncation to 16 misreads such files), and when the two differ the
+//!   file's size decides: the layout whose declared frames end in the file's last 512-byte block
+//!   is used, the header's when both do; neither is [`C3dError::FrameStride`], naming both
+//!   strides and the bytes each needs. Without a declared frame count the header's is used.
 //! * **Names**: `POINT:LABELS`, `LABELS2`, `LABELS3`... concatenated (each holds at most 255);
 //!   trailing blanks are padding. A blank or absent label becomes `M001`, `M002`... (1-based
 //!   point index); duplicates are left for [`Take::from_raw`] to report.
@@ -108,6 +117,24 @@ pub enum C3dError {
     BadHeader { offset: u64, message: String },
     #[error("bad parameter section: {}", join(problems))]
     BadParameters { problems: Vec<ParamProblem> },
+    #[error(
+        "frame size unclear: header word 3 ({header_values} analog values a frame) makes \
+         {header_stride}-byte frames ending at byte {header_end}, ANALOG:USED x ANALOG:RATE / \
+         POINT:RATE ({param_values} values) makes {param_stride}-byte frames ending at byte \
+         {param_end}; the file has {file_len} bytes ({frames} frames from byte {data_offset}) and \
+         fits neither"
+    )]
+    FrameStride {
+        data_offset: u64,
+        frames: u64,
+        header_values: u64,
+        header_stride: u64,
+        header_end: u64,
+        param_values: u64,
+        param_stride: u64,
+        param_end: u64,
+        file_len: u64,
+    },
     #[error("unknown POINT:UNITS {units:?} (byte {offset})")]
     UnknownUnits { units: String, offset: u64 },
     #[error("cannot write marker {index} name {name:?}: {reason}")]
@@ -305,9 +332,13 @@ fn parse_meta(prefix: &[u8], file_len: u64) -> Result<Meta, C3dError> {
         }
     };
     let data_offset = (block as u64 - 1) * 512;
-    let frame_bytes = (points * 4 + analog_words) * word;
 
-    // How many frames.
+    let rate_hz = match first_num("POINT", "RATE") {
+        Some(r) if r.is_finite() && r > 0.0 => r,
+        _ => hdr_rate as f64,
+    };
+
+    // How many frames the header or TRIAL declare (`None`: as many as the file holds).
     let trial = |n: &str| {
         params
             .words(prefix, proc, "TRIAL", n)
@@ -315,31 +346,40 @@ fn parse_meta(prefix: &[u8], file_len: u64) -> Result<Meta, C3dError> {
             .map(|v| v[0] as u64 | (v[1] as u64) << 16)
     };
     let (t_start, t_end) = (trial("ACTUAL_START_FIELD"), trial("ACTUAL_END_FIELD"));
-    let available =
-        if frame_bytes == 0 { u64::MAX } else { file_len.saturating_sub(data_offset) / frame_bytes as u64 };
     let header_ok = hdr_last >= hdr_first && hdr_last < u16::MAX;
     let trial_long = matches!((t_start, t_end), (Some(s), Some(e)) if e >= s && e > u16::MAX as u64);
-    let (first_frame, frames) = if header_ok && !trial_long {
-        (hdr_first as i64, (hdr_last - hdr_first) as u64 + 1)
+    let (first_frame, declared) = if header_ok && !trial_long {
+        (hdr_first as i64, Some((hdr_last - hdr_first) as u64 + 1))
     } else if let (Some(s), Some(e)) = (t_start, t_end)
         && e >= s
     {
-        (s as i64, e - s + 1)
-    } else if frame_bytes > 0 {
-        (hdr_first as i64, available)
+        (s as i64, Some(e - s + 1))
     } else {
-        (hdr_first as i64, 0)
+        (hdr_first as i64, None)
+    };
+
+    let analog = AnalogCounts {
+        header: analog_words as u64,
+        params: param_analog_values(
+            params.words(prefix, proc, "ANALOG", "USED").and_then(|v| v.first().copied()),
+            first_num("ANALOG", "RATE"),
+            rate_hz,
+        ),
+    };
+    let frame_bytes = frame_stride(points as u64, word as u64, analog, data_offset, declared, file_len)?;
+
+    let available =
+        if frame_bytes == 0 { u64::MAX } else { file_len.saturating_sub(data_offset) / frame_bytes as u64 };
+    let frames = match declared {
+        Some(n) => n,
+        None if frame_bytes > 0 => available,
+        None => 0,
     };
     if frames > available {
         let needed = data_offset.saturating_add(frames.saturating_mul(frame_bytes as u64));
         return Err(truncated("frame data", file_len, needed));
     }
     let frames = frames as usize;
-
-    let rate_hz = match first_num("POINT", "RATE") {
-        Some(r) if r.is_finite() && r > 0.0 => r,
-        _ => hdr_rate as f64,
-    };
 
     let units = match params.strings(prefix, "POINT", "UNITS").and_then(|v| v.into_iter().next()) {
         None => Units::Mm,
@@ -409,6 +449,82 @@ fn parse_meta(prefix: &[u8], file_len: u64) -> Result<Meta, C3dError> {
         up,
         labels,
     })
+}
+
+/// Analog values stored after each frame's points, as the two sources of a file state them.
+#[derive(Debug, Clone, Copy)]
+struct AnalogCounts {
+    /// Header word 3: all analog samples of a frame, says the standard (channels × samples).
+    header: u64,
+    /// `ANALOG:USED` × samples a frame from `ANALOG:RATE / POINT:RATE`, when both are present.
+    params: Option<u64>,
+}
+
+/// `ANALOG:USED` × samples a frame. An integer rate ratio gives the count; a ratio that is not
+/// one (1000 / 60 Hz) gives no whole count, so the samples that cover a frame, `ceil`, are the
+/// only alternative to the header's count (never `floor`: ezc3d truncates 16.7 to 16 and
+/// misreads files that store 17).
+fn param_analog_values(used: Option<u16>, analog_rate: Option<f64>, point_rate: f64) -> Option<u64> {
+    let (used, analog_rate) = (used?, analog_rate?);
+    let ratio = analog_rate / point_rate;
+    // f32 rates: 59.94 × 10 stored as f32 is an integer ratio to within 1e-5.
+    let near = ratio.round();
+    if !ratio.is_finite() || near < 1.0 || ratio > u16::MAX as f64 {
+        return None;
+    }
+    let per_frame = if (ratio - near).abs() < 1e-3 { near } else { ratio.ceil() };
+    Some(used as u64 * per_frame as u64)
+}
+
+/// Bytes from the end of a file's frames to the end of the file that still count as the file
+/// holding exactly those frames: writers pad the data to a whole 512-byte block.
+const BLOCK_SLACK: u64 = 512;
+
+/// The frame stride in bytes: the points (4 words each) and the analog values of one frame.
+///
+/// When the header and the parameters agree on the analog count (or the parameters are silent)
+/// that is the count, as before. When they disagree, the file's size decides: a layout fits
+/// when the declared frames end inside the file's last block (`0..BLOCK_SLACK` bytes after them).
+/// The header's is taken when it fits (the standard's word; for a ratio that is not an integer
+/// the parameters give no exact count), else the parameters' (vendors that store the channel
+/// count in word 3);
+/// when neither fits the file is refused ([`C3dError::FrameStride`]) rather than read with a
+/// stride that turns every frame after the first into analog samples. Without a declared frame
+/// count the size cannot decide, and the header's count is used.
+fn frame_stride(
+    points: u64,
+    word: u64,
+    analog: AnalogCounts,
+    data_offset: u64,
+    declared: Option<u64>,
+    file_len: u64,
+) -> Result<usize, C3dError> {
+    let stride = |values: u64| (points * 4 + values) * word;
+    let header_stride = stride(analog.header);
+    let (Some(param_values), Some(frames)) = (analog.params.filter(|&v| v != analog.header), declared) else {
+        return Ok(header_stride as usize);
+    };
+    let param_stride = stride(param_values);
+    let end = |stride: u64| data_offset.saturating_add(frames.saturating_mul(stride));
+    let fits = |end: u64| end <= file_len && file_len - end < BLOCK_SLACK;
+    let (header_end, param_end) = (end(header_stride), end(param_stride));
+    if fits(header_end) {
+        Ok(header_stride as usize)
+    } else if fits(param_end) {
+        Ok(param_stride as usize)
+    } else {
+        Err(C3dError::FrameStride {
+            data_offset,
+            frames,
+            header_values: analog.header,
+            header_stride,
+            header_end,
+            param_values,
+            param_stride,
+            param_end,
+            file_len,
+        })
+    }
 }
 
 /// Block number of the parameter section (header byte 1).
@@ -722,17 +838,25 @@ mod tests {
         /// Mutated and truncated files of every encoding never panic the reader.
         #[test]
         fn mutated_encodings_never_panic(
-            which in 0usize..6,
+            which in 0usize..12,
             edits in proptest::collection::vec((proptest::prelude::any::<proptest::sample::Index>(), proptest::prelude::any::<u8>()), 1..10),
             cut in proptest::prelude::any::<proptest::sample::Index>(),
         ) {
             use write::{Enc, to_bytes_as};
             let proc = [Processor::Intel, Processor::Dec, Processor::Sgi][which % 3];
-            let int_scale = (which >= 3).then_some(0.5);
+            let int_scale = (which % 6 >= 3).then_some(0.5);
+            // Half the files carry analog samples with the channel count in header word 3, so
+            // mutations reach the frame-stride choice between header and parameters.
+            let test_analog = (which >= 6).then_some(write::TestAnalog {
+                channels: 3,
+                rate_hz: 240.0,
+                samples_per_frame: 4,
+                header_word3: 3,
+            });
             let frames = vec![vec![Some(glam::Vec3::new(1.0, -2.0, 300.0)), None, Some(glam::Vec3::ONE)]; 12];
             let names = vec!["a".into(), "b".into(), "c".into()];
             let t = Take::from_mm(names, 60.0, frames).unwrap();
-            let mut b = to_bytes_as(&t, Enc { proc, int_scale, test_analog: None }).unwrap();
+            let mut b = to_bytes_as(&t, Enc { proc, int_scale, test_analog }).unwrap();
             for (i, v) in edits {
                 let i = i.index(b.len());
                 b[i] = v;
@@ -740,6 +864,23 @@ mod tests {
             let _ = from_bytes(&b);
             let _ = from_bytes(&b[..cut.index(b.len())]);
         }
+    }
+
+    #[test]
+    fn analog_values_a_frame_from_the_parameters() {
+        // integer ratios: channels × ratio
+        assert_eq!(param_analog_values(Some(16), Some(840.0), 120.0), Some(112));
+        assert_eq!(param_analog_values(Some(8), Some(107.52688), 107.52688), Some(8));
+        assert_eq!(param_analog_values(Some(16), Some(599.4f32 as f64), 59.94f32 as f64), Some(160));
+        // 1000 / 60 = 16.7: the 17 samples that cover a frame, never ezc3d's truncated 16
+        assert_eq!(param_analog_values(Some(16), Some(1000.0), 60.0), Some(16 * 17));
+        // silent, slower than the points, or nonsense: no count from the parameters
+        assert_eq!(param_analog_values(None, Some(1000.0), 100.0), None);
+        assert_eq!(param_analog_values(Some(16), None, 100.0), None);
+        assert_eq!(param_analog_values(Some(16), Some(30.0), 100.0), None);
+        assert_eq!(param_analog_values(Some(16), Some(f64::NAN), 100.0), None);
+        assert_eq!(param_analog_values(Some(16), Some(1e30), 100.0), None);
+        assert_eq!(param_analog_values(Some(16), Some(1000.0), 0.0), None);
     }
 
     #[test]
