@@ -17,6 +17,10 @@
 //! `m`, `dm`, `in`, `ft` and a free scale factor ([`Units::Scale`]) for files such as BVH that
 //! carry no unit.
 //!
+//! A take's rate is a positive number of at most [`MAX_RATE_HZ`]: every filter window and fade
+//! is given at 120 Hz and scaled to the rate, so a broken header (a BVH `Frame Time:
+//! 0.000000001`) must not reach them.
+//!
 //! Missing samples are never encoded as 0 or NaN inside a validated take: `pos_mm` holds 0 there
 //! and `present` is `false`. Algorithms must consult [`Take::is_present`] (or [`Take::frame`]).
 
@@ -25,6 +29,12 @@ use std::path::PathBuf;
 
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
+
+/// The highest frame rate a take may have (Hz). Motion capture runs at most a few kHz
+/// (high-speed optical systems at reduced resolution, inertial sensors at about 1 kHz), so a
+/// higher rate is a broken header; the bound keeps the windows scaled to the rate (filters,
+/// fades) to a few thousand samples instead of millions.
+pub const MAX_RATE_HZ: f64 = 10_000.0;
 
 /// The vertical axis of a source file, converted once into the project's Y-up.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -128,6 +138,10 @@ pub enum TakeProblem {
     EmptyMarkerName { index: usize },
     #[error("frame rate {rate_hz} Hz is not a positive number")]
     BadRate { rate_hz: f64 },
+    #[error(
+        "frame rate {rate_hz} Hz is above the {max_hz} Hz a take may have (motion capture runs at most a few kHz)"
+    )]
+    RateTooHigh { rate_hz: f64, max_hz: f64 },
     #[error("{got} samples for {frames} frames x {markers} markers")]
     ShapeMismatch { got: usize, frames: usize, markers: usize },
     #[error("the take has no markers")]
@@ -184,7 +198,8 @@ pub struct Take {
 }
 
 impl Take {
-    /// The one conversion from a file's raw form: validates (collecting every problem),
+    /// The one conversion from a file's raw form: validates (collecting every problem; the rate
+    /// must be positive and at most [`MAX_RATE_HZ`]),
     /// converts units to mm and axes to Y-up in place, and flags non-finite samples missing
     /// (a finite value that overflows once in mm is an error, [`TakeProblem::OutOfRange`]).
     pub fn from_raw(raw: RawTake) -> Result<Take, TakeError> {
@@ -207,6 +222,8 @@ impl Take {
         }
         if !(rate_hz.is_finite() && rate_hz > 0.0) {
             problems.push(TakeProblem::BadRate { rate_hz });
+        } else if rate_hz > MAX_RATE_HZ {
+            problems.push(TakeProblem::RateTooHigh { rate_hz, max_hz: MAX_RATE_HZ });
         }
         if let Units::Scale(scale) = units
             && !(scale.is_finite() && scale > 0.0)
@@ -497,6 +514,28 @@ mod tests {
         let mut r = raw(&["a"], vec![[1.0, 2.0, 3.0]]);
         r.units = Units::Scale(100.0);
         assert!(Take::from_raw(r).is_ok());
+    }
+
+    #[test]
+    fn rates_above_the_bound_are_refused_naming_the_file() {
+        for rate in [MAX_RATE_HZ * 1.0001, 1e9, f64::MAX] {
+            let mut r = raw(&["a"], vec![[1.0, 2.0, 3.0]]);
+            r.rate_hz = rate;
+            r.source = Some(PathBuf::from("fast.trc"));
+            let e = Take::from_raw(r).unwrap_err();
+            let TakeError::Invalid { problems, .. } = &e else { panic!("{e:?}") };
+            assert_eq!(problems, &vec![TakeProblem::RateTooHigh { rate_hz: rate, max_hz: MAX_RATE_HZ }]);
+            let msg = e.to_string();
+            assert!(msg.contains("10000 Hz") && msg.ends_with("in fast.trc"), "{msg}");
+        }
+        // the bound itself is a valid rate, and so is the generated take's path through from_mm
+        let mut r = raw(&["a"], vec![[1.0, 2.0, 3.0]]);
+        r.rate_hz = MAX_RATE_HZ;
+        assert!(Take::from_raw(r).is_ok());
+        let e = Take::from_mm(vec!["a".into()], 2e4, vec![vec![Some(Vec3::ZERO)]]).unwrap_err();
+        assert!(
+            matches!(&e, TakeError::Invalid { problems, .. } if matches!(problems[0], TakeProblem::RateTooHigh { .. }))
+        );
     }
 
     #[test]

@@ -16,14 +16,15 @@
 //!   18.6 cm hand). Callers with other BVH sources can rescale the [`RawTake`] before
 //!   [`Take::from_raw`].
 //! * `Frame Time` gives `rate_hz = 1 / frame_time`, snapped to the nearest integer when within a
-//!   relative 1e-4 (0.008333334 s gives exactly 120 Hz).
+//!   relative 1e-4 (0.008333334 s gives exactly 120 Hz). A frame time that is not positive, or
+//!   gives a rate above [`MAX_RATE_HZ`], is an error on its line.
 
 use std::path::Path;
 
 use glam::{DMat3, DVec3};
 
 use super::IoError;
-use crate::take::{RawTake, Take, Units, UpAxis};
+use crate::take::{MAX_RATE_HZ, RawTake, Take, Units, UpAxis};
 
 /// The unit this reader declares for BVH files (see the module documentation).
 pub const BVH_UNITS: Units = Units::Dm;
@@ -50,6 +51,10 @@ pub enum BvhError {
     BadNumber { line: usize, text: String },
     #[error("line {line}: frame time {frame_time_s} s is not a positive number")]
     BadFrameTime { line: usize, frame_time_s: f64 },
+    #[error(
+        "line {line}: frame time {frame_time_s} s gives {rate_hz} Hz, above the {max_hz} Hz a take may have"
+    )]
+    RateTooHigh { line: usize, frame_time_s: f64, rate_hz: f64, max_hz: f64 },
     #[error("the header announces {expected} frames, the file has {got}")]
     FrameCount { expected: usize, got: usize },
     #[error("the hierarchy has no joints")]
@@ -462,6 +467,11 @@ fn parse_motion(text: &str, first_line: usize, n_channels: usize) -> Result<Moti
     if frame_time_s <= 0.0 {
         return Err(BvhError::BadFrameTime { line: ln, frame_time_s });
     }
+    // refused here, with its line, rather than later by the take without one
+    let rate_hz = rate_from_frame_time(frame_time_s);
+    if rate_hz > MAX_RATE_HZ {
+        return Err(BvhError::RateTooHigh { line: ln, frame_time_s, rate_hz, max_hz: MAX_RATE_HZ });
+    }
     let mut values = Vec::new();
     let mut got_frames = 0usize;
     for (ln, l) in lines {
@@ -634,6 +644,15 @@ Frame Time: 0.008333334
         assert!(e.to_string().contains("JIONT"), "{e}");
         let bad = CHAIN.replace("Frame Time: 0.008333334", "Frame Time: 0");
         assert!(matches!(from_bytes(bad.as_bytes()).unwrap_err(), BvhError::BadFrameTime { line: 18, .. }));
+        let bad = CHAIN.replace("Frame Time: 0.008333334", "Frame Time: -0.01");
+        assert!(matches!(from_bytes(bad.as_bytes()).unwrap_err(), BvhError::BadFrameTime { line: 18, .. }));
+        // a nanosecond frame time would ask every window scaled to the rate for a billion samples
+        let bad = CHAIN.replace("Frame Time: 0.008333334", "Frame Time: 0.000000001");
+        let e = from_bytes(bad.as_bytes()).unwrap_err();
+        assert!(matches!(e, BvhError::RateTooHigh { line: 18, rate_hz, .. } if rate_hz == 1e9), "{e:?}");
+        assert!(e.to_string().starts_with("line 18: frame time 0.000000001 s gives 1000000000 Hz"), "{e}");
+        let ok = CHAIN.replace("Frame Time: 0.008333334", "Frame Time: 0.0001");
+        assert_eq!(from_bytes(ok.as_bytes()).unwrap().rate_hz, MAX_RATE_HZ);
         let bad = CHAIN.replace("Xrotation Yrotation\n    End", "Xrotation Wrotation\n    End");
         assert_eq!(
             from_bytes(bad.as_bytes()).unwrap_err(),
