@@ -11,3 +11,4 @@ mod io_c3d;
 mod io_text;
 mod method;
 mod rig;
+mod trust_hangs;

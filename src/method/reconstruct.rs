@@ -28,6 +28,14 @@
 //!   alignment markers stay missing in the output there.
 //!
 //! A take with no matchable frame at all is an error, never an empty or zero result.
+//!
+//! # Bounds on the work
+//!
+//! The numbers that size the work are bounded, and [`Options::validate`] /
+//! [`Options::window`] refuse larger ones with an error naming the value: at most [`MAX_K`]
+//! neighbours per frame, filter windows of at most [`MAX_WINDOW`] samples (at 120 Hz and at
+//! the take's rate, itself at most [`crate::take::MAX_RATE_HZ`]), Savitzky–Golay degrees of at
+//! most [`MAX_DEGREE`].
 
 use glam::{Affine3A, Vec3};
 use rayon::prelude::*;
@@ -52,6 +60,23 @@ pub enum Source {
     /// Every complete frame of the aligned corpus.
     Corpus,
 }
+
+/// Most neighbours per frame ([`Options::k`]). The presets use 16 (`coherent`) and 64 (`blend`,
+/// `lwr`); far beyond them the neighbours stop being a neighbourhood, while the work keeps
+/// growing (`coherent`'s path costs `k²` per frame and holds `k` candidates per frame).
+pub const MAX_K: usize = 256;
+
+/// Longest filter window in samples, at 120 Hz ([`Options::smooth_width`]) and at the take's
+/// rate ([`Options::window_samples`], [`Options::window`]): 16 s at 120 Hz, and above the
+/// defaults at the highest rate a take may have (751 for Savitzky–Golay and 1251 for the cone
+/// at 10 kHz). Savitzky–Golay refits its polynomial at every sample within a window of the
+/// take's ends, so its cost grows with the square of the window.
+pub const MAX_WINDOW: usize = 2001;
+
+/// Highest Savitzky–Golay degree ([`Options::smooth_degree`]; the presets use 2): the normal
+/// equations hold powers of the window's offsets up to twice the degree, and their cost grows
+/// with its square.
+pub const MAX_DEGREE: usize = 6;
 
 /// Options of the pipeline; [`Options::preset`] gives each method's tuned values.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -114,16 +139,29 @@ impl Options {
         method.info().preset
     }
 
-    /// Checks the numbers: k ≥ 1, odd windows, finite non-negative ridge, ridge growth and
-    /// transition cost.
+    /// Checks the numbers: 1 ≤ k ≤ [`MAX_K`], odd windows of at most [`MAX_WINDOW`] samples, a
+    /// degree of at most [`MAX_DEGREE`], finite non-negative ridge, ridge growth and transition
+    /// cost.
     pub fn validate(&self) -> Result<(), ReconstructError> {
         if self.k == 0 {
             return Err(ReconstructError::ZeroK);
+        }
+        if self.k > MAX_K {
+            return Err(ReconstructError::TooManyNeighbours { k: self.k, max: MAX_K });
         }
         for width in [Some(self.smooth_width), self.window_samples].into_iter().flatten() {
             if width.is_multiple_of(2) {
                 return Err(ReconstructError::BadWidth { width });
             }
+        }
+        if self.smooth_width > MAX_WINDOW {
+            return Err(ReconstructError::WidthTooLong { width_120: self.smooth_width, max: MAX_WINDOW });
+        }
+        if let Some(width) = self.window_samples.filter(|&w| w > MAX_WINDOW) {
+            return Err(ReconstructError::WindowTooLong { width, max: MAX_WINDOW });
+        }
+        if self.smooth_degree > MAX_DEGREE {
+            return Err(ReconstructError::DegreeTooHigh { degree: self.smooth_degree, max: MAX_DEGREE });
         }
         for (name, value) in
             [("ridge", self.ridge), ("ridge growth", self.ridge_adapt), ("transition cost", self.transition)]
@@ -135,13 +173,23 @@ impl Options {
         Ok(())
     }
 
-    /// The filter window in samples at `rate_hz`.
-    pub fn window(&self, rate_hz: f64) -> usize {
-        match (self.method.info().filter, self.window_samples) {
+    /// The filter window in samples at `rate_hz`; a window at 120 Hz that grows beyond
+    /// [`MAX_WINDOW`] samples at the take's rate is an error.
+    pub fn window(&self, rate_hz: f64) -> Result<usize, ReconstructError> {
+        let w = match (self.method.info().filter, self.window_samples) {
             (Filter::None, _) => 1,
             (_, Some(w)) => w,
             (_, None) => scaled_width(self.smooth_width, rate_hz),
+        };
+        if w > MAX_WINDOW {
+            return Err(ReconstructError::ScaledWindowTooLong {
+                width_120: self.smooth_width,
+                rate_hz,
+                width: w,
+                max: MAX_WINDOW,
+            });
         }
+        Ok(w)
     }
 }
 
@@ -168,6 +216,18 @@ pub enum ReconstructError {
     ZeroK,
     #[error("filter window must be odd, got {width}")]
     BadWidth { width: usize },
+    #[error("k = {k} neighbours per frame is more than the {max} allowed")]
+    TooManyNeighbours { k: usize, max: usize },
+    #[error("filter window of {width_120} samples at 120 Hz is longer than the {max} the filters allow")]
+    WidthTooLong { width_120: usize, max: usize },
+    #[error("filter window of {width} samples is longer than the {max} the filters allow")]
+    WindowTooLong { width: usize, max: usize },
+    #[error(
+        "filter window of {width_120} samples at 120 Hz is {width} samples at {rate_hz} Hz, longer than the {max} the filters allow"
+    )]
+    ScaledWindowTooLong { width_120: usize, rate_hz: f64, width: usize, max: usize },
+    #[error("Savitzky–Golay degree {degree} is higher than the {max} allowed")]
+    DegreeTooHigh { degree: usize, max: usize },
     #[error("{name} must be a finite number ≥ 0, got {value}")]
     BadParameter { name: &'static str, value: f32 },
     #[error(transparent)]
@@ -418,6 +478,8 @@ pub fn reconstruct_local(
         return Err(ReconstructError::EmptyReference);
     }
     opts.validate()?;
+    // before any matching: a window too long at this rate fails at once
+    let width = opts.window(al.rate_hz)?;
     let info = opts.method.info();
     let big_m = reference.n_markers();
     let (obs, bridged) = observations(al, if info.paper { 0 } else { opts.gap_fill_max });
@@ -440,7 +502,6 @@ pub fn reconstruct_local(
     let frames_filled = per_frame.iter().filter(|p| p.is_none()).count();
     let frames_partial = flags.iter().filter(|f| **f == FrameFlag::Partial).count();
     let filled = fill_frames(per_frame, info.paper).ok_or(ReconstructError::NoUsableFrame)?;
-    let width = opts.window(al.rate_hz);
     let mut local_mm = filter_frames(&filled, big_m, info.filter, width, opts.smooth_degree);
     let samples_kept = if opts.keep_observed {
         let fade = scaled_width(KEEP_FADE_120, al.rate_hz);
@@ -804,6 +865,46 @@ mod tests {
             reconstruct(&r, &a, &take, &["F0J3"], None, &zk, Work::none()).unwrap_err(),
             ReconstructError::ZeroK
         );
+    }
+
+    #[test]
+    fn numbers_that_size_the_work_are_bounded() {
+        let o = Options::default();
+        assert!(
+            Options { k: MAX_K, smooth_width: MAX_WINDOW, window_samples: Some(MAX_WINDOW), ..o }
+                .validate()
+                .is_ok()
+        );
+        let e = Options { k: MAX_K + 1, ..o }.validate().unwrap_err();
+        assert_eq!(e, ReconstructError::TooManyNeighbours { k: MAX_K + 1, max: MAX_K });
+        let e = Options { smooth_width: 999_999_999_999, ..o }.validate().unwrap_err();
+        assert_eq!(e, ReconstructError::WidthTooLong { width_120: 999_999_999_999, max: MAX_WINDOW });
+        assert!(e.to_string().contains("999999999999 samples at 120 Hz"), "{e}");
+        let e = Options { window_samples: Some(MAX_WINDOW + 2), ..o }.validate().unwrap_err();
+        assert_eq!(e, ReconstructError::WindowTooLong { width: MAX_WINDOW + 2, max: MAX_WINDOW });
+        let e = Options { smooth_degree: MAX_DEGREE + 1, ..o }.validate().unwrap_err();
+        assert!(matches!(e, ReconstructError::DegreeTooHigh { .. }), "{e}");
+        // the window at the take's rate: every preset fits at the highest rate a take may have
+        for m in Method::ALL {
+            let w = Options::preset(m).window(crate::take::MAX_RATE_HZ).unwrap();
+            assert!(w <= MAX_WINDOW, "{m:?}: {w}");
+        }
+        // a window that is fine at 120 Hz but too long at 10 kHz is refused with both numbers
+        let wide = Options { smooth_width: 301, ..o };
+        assert_eq!(wide.window(120.0), Ok(301));
+        let e = wide.window(1e4).unwrap_err();
+        assert!(
+            matches!(e, ReconstructError::ScaledWindowTooLong { width_120: 301, width: 25083, .. }),
+            "{e:?}"
+        );
+        assert!(e.to_string().contains("25083 samples at 10000 Hz"), "{e}");
+        // refused before any matching: the reconstruction fails at once
+        let (take, db) = small_db(10, 100, 1);
+        let mut fast = take.clone();
+        fast.rate_hz = 1e4;
+        let r = Reference::from_db(&db);
+        let e = reconstruct(&r, &db.header.layout.align, &fast, &["F0J3"], None, &wide, Work::none());
+        assert!(matches!(e, Err(ReconstructError::ScaledWindowTooLong { .. })), "{e:?}");
     }
 
     #[test]

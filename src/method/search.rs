@@ -33,6 +33,12 @@
 //! parallel with rayon; each tile sums its error and error² per subset in f64 in frame order
 //! and the tiles are combined in tile order, so the result does not depend on the thread count.
 //! Memory is bounded by the tile size, never frames × poses × markers.
+//!
+//! # Bound
+//!
+//! A search ranks at most [`MAX_SUBSETS`] subsets ([`check_m`]): the count grows as the
+//! binomial `C(M, m)` (184 756 for 10 of 20 candidates, 10¹⁷ for 30 of 60), and each subset
+//! holds a score and two sums per tile of a wave.
 
 use rayon::prelude::*;
 use serde::Serialize;
@@ -48,6 +54,10 @@ pub const TILE_FRAMES: usize = 32;
 /// Tiles whose partial sums are held at once (fixed: the combination order never depends on
 /// the thread count).
 const WAVE_TILES: usize = 16;
+
+/// Most m-subsets one search ranks: every m of up to 22 candidates. Each holds two f64 sums in
+/// each of the wave's tiles and a score with its names, about half a gigabyte at the bound.
+pub const MAX_SUBSETS: usize = 1_000_000;
 
 /// How a subset's error on a frame is measured (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Default)]
@@ -65,6 +75,10 @@ pub enum SearchError {
     TooManyMarkers { m: usize, candidates: usize },
     #[error("m must be at least 1")]
     ZeroM,
+    #[error(
+        "m = {m} of {candidates} candidate markers gives {subsets} subsets, more than the {max} a search ranks: give fewer candidates or another m"
+    )]
+    TooManySubsets { m: usize, candidates: usize, subsets: usize, max: usize },
     #[error("the test take lacks the database's markers: {}", missing.join(", "))]
     LayoutMismatch { missing: Vec<String> },
     #[error("the test take has no frame with every candidate marker present ({skipped} skipped)")]
@@ -147,16 +161,36 @@ fn add_into(out: &mut [f32], a: &[f32], b: &[f32]) {
     }
 }
 
-/// Number of m-subsets of M.
+/// Number of m-subsets of M, saturating at `usize::MAX`.
 pub fn n_subsets(big_m: usize, m: usize) -> usize {
     if m > big_m {
         return 0;
     }
     let mut c: u128 = 1;
     for i in 0..m {
-        c = c * (big_m - i) as u128 / (i + 1) as u128;
+        // C(M, i + 1) = C(M, i) (M − i) / (i + 1), exact at every step
+        match c.checked_mul((big_m - i) as u128) {
+            Some(x) => c = x / (i + 1) as u128,
+            None => return usize::MAX,
+        }
     }
-    c as usize
+    usize::try_from(c).unwrap_or(usize::MAX)
+}
+
+/// Checks a subset size against `big_m` candidates: 1 ≤ m ≤ M and at most [`MAX_SUBSETS`]
+/// subsets; returns their number.
+pub fn check_m(big_m: usize, m: usize) -> Result<usize, SearchError> {
+    if m == 0 {
+        return Err(SearchError::ZeroM);
+    }
+    if m > big_m {
+        return Err(SearchError::TooManyMarkers { m, candidates: big_m });
+    }
+    let subsets = n_subsets(big_m, m);
+    if subsets > MAX_SUBSETS {
+        return Err(SearchError::TooManySubsets { m, candidates: big_m, subsets, max: MAX_SUBSETS });
+    }
+    Ok(subsets)
 }
 
 /// Every m-subset of `0..big_m` in lexicographic order (the walk's order).
@@ -473,12 +507,7 @@ pub fn search(
     if db.p() == 0 {
         return Err(SearchError::EmptyDb);
     }
-    if opts.m == 0 {
-        return Err(SearchError::ZeroM);
-    }
-    if opts.m > big_m {
-        return Err(SearchError::TooManyMarkers { m: opts.m, candidates: big_m });
-    }
+    check_m(big_m, opts.m)?;
     if test.markers != db.markers() {
         let missing = db.markers().iter().filter(|n| !test.markers.contains(n)).cloned().collect();
         return Err(SearchError::LayoutMismatch { missing });
@@ -631,6 +660,13 @@ mod tests {
         assert_eq!(s.len(), 10);
         assert_eq!(n_subsets(5, 3), 10);
         assert_eq!(n_subsets(20, 6), 38760);
+        assert_eq!(n_subsets(60, 30), 118_264_581_564_861_424);
+        assert_eq!(n_subsets(200, 100), usize::MAX, "saturates instead of overflowing");
+        assert_eq!(check_m(20, 10), Ok(184_756));
+        assert_eq!(check_m(20, 0), Err(SearchError::ZeroM));
+        assert_eq!(check_m(20, 21), Err(SearchError::TooManyMarkers { m: 21, candidates: 20 }));
+        let e = check_m(60, 30).unwrap_err();
+        assert!(matches!(e, SearchError::TooManySubsets { subsets: 118_264_581_564_861_424, .. }), "{e:?}");
         assert_eq!(s[0], vec![0, 1, 2]);
         assert_eq!(s[1], vec![0, 1, 3]);
         assert_eq!(s[9], vec![2, 3, 4]);

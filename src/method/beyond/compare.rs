@@ -31,7 +31,9 @@ use crate::method::align::{AlignError, Aligned, align_take};
 use crate::method::nearest::{PoseTable, Reference};
 use crate::method::posedb::{BuildOptions, PoseDb, PoseDbError};
 use crate::method::reconstruct::{Options, ReconstructError, Source, reconstruct_local};
-use crate::method::search::{Criterion, SearchError, SearchOptions, complete_frames, evaluate_set, search};
+use crate::method::search::{
+    Criterion, SearchError, SearchOptions, check_m, complete_frames, evaluate_set, search,
+};
 use crate::take::{Take, TakeError};
 use crate::work::{Cancelled, Work};
 
@@ -229,12 +231,15 @@ pub fn compare(
     if !(0.0..1.0).contains(&opts.holdout) {
         return Err(CompareError::BadHoldout { holdout: opts.holdout });
     }
-    // bad method options fail before any database is built
+    // bad method options and marker counts fail before any database is built
     for spec in &opts.methods {
         spec.opts.validate()?;
     }
     let align = &layout.align;
     let cands = &layout.candidates;
+    for &m in &opts.ms {
+        check_m(cands.len(), m)?;
+    }
     let corpus_al: Vec<Aligned> =
         corpus.iter().map(|t| align_take(t, align, cands)).collect::<Result<_, _>>()?;
     let truth = align_take(test, align, cands)?;
@@ -264,6 +269,19 @@ pub fn compare(
     } else {
         (Vec::new(), Vec::new())
     };
+    // and so do database sizes beyond the frames they cluster (the whole corpus, and the
+    // training parts the sets are chosen with)
+    let complete = |al: &[Aligned]| al.iter().map(|a| a.complete_frames().len()).sum::<usize>();
+    let frames =
+        if opts.holdout > 0.0 { complete(&corpus_al).min(complete(&train_al)) } else { complete(&corpus_al) };
+    for &p in &opts.ps {
+        if p == 0 {
+            return Err(PoseDbError::ZeroP.into());
+        }
+        if p > frames {
+            return Err(PoseDbError::TooFewFrames { p, frames }.into());
+        }
+    }
     let val = concat_aligned(&val_al);
     let corpus_ref = Reference::from_corpus(&corpus_al);
     let corpus_hand_mm = handsize::corpus_hand_mm(corpus, align)?;
