@@ -216,3 +216,86 @@ fn an_enormous_filter_width_is_refused_before_any_file_is_read() {
     }
 }
 
+// ---------------------------------------------------------------- node graphs
+
+/// The synth character's GLB with its JSON changed by `edit`.
+fn patched_character(edit: impl FnOnce(&mut serde_json::Value)) -> Vec<u8> {
+    use handover::rig::synth::{SynthOptions, synth_glb};
+    let glb = synth_glb(&SynthOptions::default());
+    let g = gltf::binary::Glb::from_slice(&glb).unwrap();
+    let mut doc: serde_json::Value = serde_json::from_slice(&g.json).unwrap();
+    edit(&mut doc);
+    let json = serde_json::to_vec(&doc).unwrap();
+    gltf::binary::Glb { header: g.header, json: json.into(), bin: g.bin.clone() }.to_vec().unwrap()
+}
+
+fn node_index(doc: &serde_json::Value, name: &str) -> usize {
+    doc["nodes"].as_array().unwrap().iter().position(|n| n["name"] == name).unwrap()
+}
+
+/// Moves `child` from its parent's children to `new_parent`'s.
+fn reparent(doc: &mut serde_json::Value, child: &str, new_parent: &str) {
+    let (c, p) = (node_index(doc, child), node_index(doc, new_parent));
+    for n in doc["nodes"].as_array_mut().unwrap() {
+        if let Some(ch) = n.get_mut("children").and_then(|v| v.as_array_mut()) {
+            ch.retain(|x| x.as_u64() != Some(c as u64));
+        }
+    }
+    let node = doc["nodes"][p].as_object_mut().unwrap();
+    let children = node.entry("children").or_insert_with(|| serde_json::json!([]));
+    children.as_array_mut().unwrap().push(serde_json::json!(c));
+}
+
+/// `Character::from_slice` on a thread, joined within [`LIMIT`].
+fn load_limited(bytes: Vec<u8>, name: &'static str) -> Result<handover::rig::Character, String> {
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let r = handover::rig::Character::from_slice(&bytes, Path::new("."), Path::new(name));
+        let _ = tx.send(r.map_err(|e| e.to_string()));
+    });
+    rx.recv_timeout(LIMIT).unwrap_or_else(|_| panic!("loading {name} ran past {LIMIT:?} (hangs)"))
+}
+
+#[test]
+fn a_finger_cycle_detached_from_the_scene_is_refused_at_load() {
+    // index 1 → 2 → 3 → 4 → 1: every node keeps exactly one parent, none reaches the scene
+    let bytes =
+        patched_character(|doc| reparent(doc, "mixamorig:LeftHandIndex1", "mixamorig:LeftHandIndex4"));
+    let e = load_limited(bytes.clone(), "cycle.glb").unwrap_err();
+    for want in ["cycle", "mixamorig:LeftHandIndex1", "mixamorig:LeftHandIndex4", "cycle.glb"] {
+        assert!(e.contains(want), "{want:?} missing from: {e}");
+    }
+    // `fit` on it: one line, at once
+    let dir = tempfile::tempdir().unwrap();
+    let glb = dir.path().join("cycle.glb");
+    std::fs::write(&glb, &bytes).unwrap();
+    let demo = handover::demo::generate(2);
+    let take = dir.path().join("take.trc");
+    handover::io::trc::write(&demo.test.select_frames(0..60).unwrap(), &take).unwrap();
+    let out = dir.path().join("out.glb");
+    let (code, err) =
+        run_limited(dir.path(), &["fit", "--character", s(&glb), "--markers", s(&take), "--out", s(&out)]);
+    assert_one_line_error(code, &err, &["cycle", "cycle.glb"]);
+    assert!(!out.exists());
+}
+
+#[test]
+fn a_node_with_two_parents_and_a_self_parent_are_named() {
+    let two = patched_character(|doc| {
+        let (c, p) =
+            (node_index(doc, "mixamorig:LeftHandIndex2"), node_index(doc, "mixamorig:LeftHandPinky1"));
+        doc["nodes"][p]["children"].as_array_mut().unwrap().push(serde_json::json!(c));
+    });
+    let e = load_limited(two, "two.glb").unwrap_err();
+    for want in
+        ["mixamorig:LeftHandIndex2", "mixamorig:LeftHandIndex1", "mixamorig:LeftHandPinky1", "two.glb"]
+    {
+        assert!(e.contains(want), "{want:?} missing from: {e}");
+    }
+    let own = patched_character(|doc| {
+        let c = node_index(doc, "mixamorig:RightHandRing3");
+        doc["nodes"][c]["children"].as_array_mut().unwrap().push(serde_json::json!(c));
+    });
+    let e = load_limited(own, "own.glb").unwrap_err();
+    assert!(e.contains("mixamorig:RightHandRing3") && e.contains("own.glb"), "{e}");
+}

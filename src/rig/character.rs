@@ -8,6 +8,13 @@
 //! axes agree and only the unit changes: [`MM_PER_M`], [`m_to_mm`], [`mm_to_m`]. Node-local
 //! data (rest TRS, animation values) stays in the file's own units; the fit never needs the
 //! conversion because it estimates the capture → hand-bone scale from the data.
+//!
+//! # What the loader refuses
+//!
+//! - The nodes must form a forest: a node with several parents, or a cycle of nodes (each
+//!   with one parent, detached from the scene), is refused with every such node named
+//!   ([`GraphProblem`]), so every walk over parents and children (world matrices, chains,
+//!   naming) ends.
 
 use std::path::{Path, PathBuf};
 
@@ -148,6 +155,15 @@ impl Animation {
     }
 }
 
+/// One problem with the node hierarchy (see the module docs).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum GraphProblem {
+    #[error("{node} is a child of {}", parents.join(" and "))]
+    SeveralParents { node: String, parents: Vec<String> },
+    #[error("the nodes {} form a cycle (each the parent of the next) that no scene reaches", nodes.join(" → "))]
+    Cycle { nodes: Vec<String> },
+}
+
 /// Names, parents and children of every node (what naming needs).
 type GraphParts = (Vec<Option<String>>, Vec<Option<usize>>, Vec<Vec<usize>>);
 
@@ -237,13 +253,9 @@ impl Character {
                 skin: node.skin().map(|s| s.index()),
             });
         }
-        for i in 0..n {
-            for c in nodes[i].children.clone() {
-                if nodes[c].parent.is_some() || c == i {
-                    return Err(gerr(format!("node {c} has more than one parent (not a tree)")));
-                }
-                nodes[c].parent = Some(i);
-            }
+        let problems = link_parents(&mut nodes);
+        if !problems.is_empty() {
+            return Err(RigError::NodeGraph { problems, path: source.to_path_buf() });
         }
         let roots = match doc.default_scene().or_else(|| doc.scenes().next()) {
             Some(s) => s.nodes().map(|n| n.index()).collect(),
@@ -455,6 +467,71 @@ impl Character {
     }
 }
 
+/// A node's name and index for messages: `"name" (node 3)` or `node 3`.
+fn node_label(nodes: &[Node], i: usize) -> String {
+    match &nodes[i].name {
+        Some(n) => format!("{n:?} (node {i})"),
+        None => format!("node {i}"),
+    }
+}
+
+/// Sets every node's parent from the children lists and checks that the nodes form a forest:
+/// each node has at most one parent (the first is kept, the others reported) and following
+/// parents always ends at a root (a cycle, a node its own child included, is reported once,
+/// starting at its lowest index).
+fn link_parents(nodes: &mut [Node]) -> Vec<GraphProblem> {
+    let n = nodes.len();
+    let mut parents: Vec<Vec<usize>> = vec![Vec::new(); n];
+    for (i, node) in nodes.iter().enumerate() {
+        for &c in &node.children {
+            parents[c].push(i);
+        }
+    }
+    let mut problems = Vec::new();
+    for (c, ps) in parents.iter().enumerate() {
+        nodes[c].parent = ps.first().copied();
+        if ps.len() > 1 {
+            problems.push(GraphProblem::SeveralParents {
+                node: node_label(nodes, c),
+                parents: ps.iter().map(|&p| node_label(nodes, p)).collect(),
+            });
+        }
+    }
+    // 0 = not seen, 1 = on the walk from the current start, 2 = known to end at a root
+    let mut state = vec![0u8; n];
+    for start in 0..n {
+        let mut walk = Vec::new();
+        let mut b = Some(start);
+        while let Some(i) = b {
+            match state[i] {
+                2 => break,
+                1 => {
+                    // the walk came back to `i`: the cycle is the walk from `i` on (child to
+                    // parent); reported parent to child from its lowest index
+                    let at = walk.iter().position(|&w| w == i).expect("on the walk");
+                    let mut cycle: Vec<usize> = walk[at..].iter().rev().copied().collect();
+                    let low = (0..cycle.len()).min_by_key(|&k| cycle[k]).expect("not empty");
+                    cycle.rotate_left(low);
+                    cycle.push(cycle[0]);
+                    problems.push(GraphProblem::Cycle {
+                        nodes: cycle.iter().map(|&k| node_label(nodes, k)).collect(),
+                    });
+                    break;
+                }
+                _ => {
+                    state[i] = 1;
+                    walk.push(i);
+                    b = nodes[i].parent;
+                }
+            }
+        }
+        for w in walk {
+            state[w] = 2;
+        }
+    }
+    problems
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -464,6 +541,50 @@ mod tests {
         let v = Vec3::new(0.1, -0.2, 1.5);
         assert!((m_to_mm(v) - Vec3::new(100.0, -200.0, 1500.0)).length() < 1e-4);
         assert!((mm_to_m(m_to_mm(v)) - v).length() < 1e-6);
+    }
+
+    fn bare(children: &[&[usize]]) -> Vec<Node> {
+        let rest = Trs { translation: Vec3::ZERO, rotation: Quat::IDENTITY, scale: Vec3::ONE };
+        (0..children.len())
+            .map(|i| Node {
+                name: (i != 2).then(|| format!("n{i}")),
+                parent: None,
+                children: children[i].to_vec(),
+                rest,
+                mesh: None,
+                skin: None,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn node_graphs_must_be_forests() {
+        // 0 → 1 → 2; 3 → 4 → 5 → 3 detached; 6 its own child
+        let mut nodes = bare(&[&[1], &[2], &[], &[4], &[5], &[3], &[6]]);
+        let p = link_parents(&mut nodes);
+        assert_eq!(
+            p,
+            vec![
+                GraphProblem::Cycle {
+                    nodes: ["\"n3\" (node 3)", "\"n4\" (node 4)", "\"n5\" (node 5)", "\"n3\" (node 3)"]
+                        .map(String::from)
+                        .to_vec()
+                },
+                GraphProblem::Cycle { nodes: vec!["\"n6\" (node 6)".into(), "\"n6\" (node 6)".into()] },
+            ]
+        );
+        assert_eq!(nodes[2].parent, Some(1));
+        // several parents are named, the unnamed node by its index
+        let mut nodes = bare(&[&[2], &[2], &[]]);
+        let p = link_parents(&mut nodes);
+        assert_eq!(
+            p,
+            vec![GraphProblem::SeveralParents {
+                node: "node 2".into(),
+                parents: vec!["\"n0\" (node 0)".into(), "\"n1\" (node 1)".into()]
+            }]
+        );
+        assert!(link_parents(&mut bare(&[&[1, 2], &[], &[3], &[]])).is_empty());
     }
 
     #[test]

@@ -32,6 +32,8 @@ pub enum RigError {
     Write { path: PathBuf, source: std::io::Error },
     #[error("glTF: {message} in {}", path.display())]
     Gltf { message: String, path: PathBuf },
+    #[error("glTF: the nodes are not a tree: {} in {}", join(problems), path.display())]
+    NodeGraph { problems: Vec<character::GraphProblem>, path: PathBuf },
     #[error("glTF requires extensions this loader cannot serve (extensionsRequired): {} in {}", names.join(", "), path.display())]
     UnsupportedExtension { names: Vec<String>, path: PathBuf },
     #[error("{source} in {}", path.display())]
@@ -50,4 +52,8 @@ pub enum RigError {
     OutputKind { path: PathBuf },
     #[error("cancelled")]
     Cancelled(#[from] crate::work::Cancelled),
+}
+
+fn join<T: std::fmt::Display>(problems: &[T]) -> String {
+    problems.iter().map(|p| p.to_string()).collect::<Vec<_>>().join("; ")
 }
