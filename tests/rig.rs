@@ -904,3 +904,111 @@ fn export_from_gltf_with_external_buffer_and_image_embeds_them() {
         assert_eq!(errors, 0, "{text}");
     }
 }
+
+// ---------------------------------------------------------------- channels the crate cannot read
+
+/// The synth GLB with its JSON changed by `edit`.
+fn patched_glb(o: &SynthOptions, edit: impl FnOnce(&mut serde_json::Value)) -> Vec<u8> {
+    let glb = synth_glb(o);
+    let g = gltf::binary::Glb::from_slice(&glb).unwrap();
+    let mut doc: serde_json::Value = serde_json::from_slice(&g.json).unwrap();
+    edit(&mut doc);
+    let json = serde_json::to_vec(&doc).unwrap();
+    let out = gltf::binary::Glb { header: g.header, json: json.into(), bin: g.bin.clone() };
+    out.to_vec().unwrap()
+}
+
+/// The JSON chunk of a GLB file.
+fn glb_json(path: &Path) -> serde_json::Value {
+    let bytes = std::fs::read(path).unwrap();
+    let g = gltf::binary::Glb::from_slice(&bytes).unwrap();
+    serde_json::from_slice(&g.json).unwrap()
+}
+
+/// Adds to "wave" (animation 0) a channel on `target` driven by the hips' translation sampler
+/// (sampler 1), declaring KHR_animation_pointer.
+fn with_channel(target: serde_json::Value) -> impl FnOnce(&mut serde_json::Value) {
+    move |doc| {
+        doc["extensionsUsed"] = serde_json::json!(["KHR_animation_pointer"]);
+        let chans = doc["animations"][0]["channels"].as_array_mut().unwrap();
+        chans.push(serde_json::json!({"sampler": 1, "target": target}));
+    }
+}
+
+#[test]
+fn pointer_channels_are_skipped_for_the_fit_and_kept_by_the_export() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = SynthOptions::default();
+    // KHR_animation_pointer as written (no node), and with a node (which some writers add)
+    let pointer = serde_json::json!({"path": "pointer",
+        "extensions": {"KHR_animation_pointer": {"pointer": "/nodes/1/translation"}}});
+    let mut with_node = pointer.clone();
+    with_node["node"] = serde_json::json!(1);
+    for (name, target) in [("pointer.glb", pointer), ("pointer_node.glb", with_node)] {
+        let input = write_tmp(dir.path(), name, &patched_glb(&o, with_channel(target)));
+        let hips_translation = glb_json(&input)["animations"][0]["samplers"][1]["output"].clone();
+        let ch = Character::load(&input).unwrap();
+        let wave = &ch.animations[ch.animation_index("wave").unwrap()];
+        assert_eq!(wave.channels.len(), 2, "{name}: the pointer channel is not read");
+        assert_eq!(ch.skipped_channels.len(), 1, "{name}");
+        let sk = &ch.skipped_channels[0];
+        assert_eq!(
+            (sk.animation, sk.name.as_deref(), sk.channel, sk.path.as_str()),
+            (0, Some("wave"), 2, "pointer")
+        );
+        let truth = synth_truth(&ch, Side::Left, 20);
+        let (take, layout) = virtual_take(&ch, Side::Left, &truth, Markers::Joints, 1.0);
+        let fit = fit_hand(&ch, &take, &layout, &FitOptions::default(), Work::none()).unwrap();
+        for merge in [None, Some("wave".to_string())] {
+            let out = dir.path().join(format!("out_{}_{name}", merge.is_some()));
+            let opts = ExportOptions { merge_into: merge.clone(), ..Default::default() };
+            export(&input, &ch, std::slice::from_ref(&fit), &opts, &out).unwrap();
+            let back = Character::load(&out).unwrap();
+            assert_eq!(back.skipped_channels.len(), 1, "{name}: the export keeps the pointer channel");
+            let doc = glb_json(&out);
+            let ch0 = &doc["animations"][0]["channels"];
+            let kept: Vec<_> =
+                ch0.as_array().unwrap().iter().filter(|c| c["target"]["path"] == "pointer").collect();
+            assert_eq!(kept.len(), 1, "{name} merge {merge:?}");
+            // its sampler still drives the hips' translation
+            let s = kept[0]["sampler"].as_u64().unwrap() as usize;
+            let sampler = &doc["animations"][0]["samplers"][s];
+            assert_eq!(sampler["output"], hips_translation, "{name}: {sampler}");
+            if merge.is_some() {
+                assert_eq!(ch0.as_array().unwrap().len(), 3 + 15, "{name}");
+            }
+            if let Some((errors, _, text)) = validate(&out) {
+                assert_eq!(errors, 0, "{text}");
+            }
+        }
+    }
+}
+
+#[test]
+fn unknown_channel_paths_are_one_line_errors_not_panics() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = SynthOptions::default();
+    let garbage = patched_glb(&o, with_channel(serde_json::json!({"node": 1, "path": "wobble"})));
+    let e = load_bytes(&garbage, "garbage.glb").unwrap_err().to_string();
+    for want in ["\"wave\"", "channel 2", "\"wobble\"", "garbage.glb"] {
+        assert!(e.contains(want), "{want} missing from: {e}");
+    }
+    let far = patched_glb(&o, with_channel(serde_json::json!({"node": 9999, "path": "rotation"})));
+    let e = load_bytes(&far, "far.glb").unwrap_err().to_string();
+    assert!(e.contains("channel 2") && e.contains("9999") && e.contains("far.glb"), "{e}");
+    // the command line: one line, exit status 1
+    let input = write_tmp(dir.path(), "garbage.glb", &garbage);
+    let ch = Character::load(&write_tmp(dir.path(), "rig.glb", &synth_glb(&o))).unwrap();
+    let truth = synth_truth(&ch, Side::Left, 10);
+    let (take, _) = virtual_take(&ch, Side::Left, &truth, Markers::Joints, 1.0);
+    let trc = dir.path().join("take.trc");
+    handover::io::trc::write(&manipnet_take(&take), &trc).unwrap();
+    let s = |p: &Path| p.to_str().unwrap().to_string();
+    let out = dir.path().join("out.glb");
+    let o =
+        run_cli(&["fit", "--character", &s(&input), "--markers", &s(&trc), "--hand", "L", "--out", &s(&out)]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("wobble") && err.trim().lines().count() == 1, "{err}");
+    assert!(!out.exists());
+}

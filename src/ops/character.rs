@@ -10,7 +10,7 @@ use serde_json::Value;
 use super::OpsError;
 use crate::layout::{HandLayout, Place, Side};
 use crate::rig::RigError;
-use crate::rig::character::{Character, HandReport};
+use crate::rig::character::{Character, HandReport, SkippedChannel};
 use crate::rig::export::{ExportOptions, ExportReport, export};
 use crate::rig::fit::{FitOptions, HandFit, fit_hand};
 use crate::rig::naming::read_mapping;
@@ -83,6 +83,9 @@ pub struct FitReport {
     pub mapping: Vec<HandReport>,
     pub hands: Vec<HandSummary>,
     pub export: ExportReport,
+    /// The character's animation channels the fit did not read (KHR_animation_pointer's); the
+    /// export keeps them as they are.
+    pub skipped_channels: Vec<SkippedChannel>,
     /// Khronos glTF-Validator summary of the written file, `null` where node or the validator
     /// package is not available.
     pub validator: Option<Value>,
@@ -178,7 +181,14 @@ pub fn fit_and_export(
     }
     let validator = validate_gltf(&job.out);
     Ok((
-        FitReport { character: job.character.clone(), mapping: ch.hand_reports(), hands, export, validator },
+        FitReport {
+            character: job.character.clone(),
+            mapping: ch.hand_reports(),
+            hands,
+            export,
+            skipped_channels: ch.skipped_channels.clone(),
+            validator,
+        },
         fits,
     ))
 }

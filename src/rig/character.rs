@@ -9,12 +9,17 @@
 //! data (rest TRS, animation values) stays in the file's own units; the fit never needs the
 //! conversion because it estimates the capture → hand-bone scale from the data.
 //!
-//! # What the loader refuses
+//! # What the loader refuses and skips
 //!
 //! - The nodes must form a forest: a node with several parents, or a cycle of nodes (each
 //!   with one parent, detached from the scene), is refused with every such node named
 //!   ([`GraphProblem`]), so every walk over parents and children (world matrices, chains,
 //!   naming) ends.
+//! - Animation channels are read from the raw JSON before the gltf crate sees them (it panics
+//!   on a target path it does not know): a `KHR_animation_pointer` channel (path `pointer`)
+//!   is skipped for the fit and listed in [`Character::skipped_channels`] (the export keeps
+//!   it as it is); any other unknown path, or a target node that does not exist, is refused
+//!   ([`ChannelProblem`]).
 
 use std::path::{Path, PathBuf};
 
@@ -164,6 +169,38 @@ pub enum GraphProblem {
     Cycle { nodes: Vec<String> },
 }
 
+/// One animation channel the loader cannot read (see the module docs).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ChannelProblem {
+    #[error(
+        "animation {} channel {channel} targets path {path:?}, which glTF does not define (translation, rotation, scale, weights; pointer with KHR_animation_pointer)",
+        animation_label(*animation, name)
+    )]
+    UnknownPath { animation: usize, name: Option<String>, channel: usize, path: String },
+    #[error("animation {} channel {channel} targets node {node}, but the file has {nodes} nodes", animation_label(*animation, name))]
+    NoSuchNode { animation: usize, name: Option<String>, channel: usize, node: u64, nodes: usize },
+}
+
+fn animation_label(i: usize, name: &Option<String>) -> String {
+    match name {
+        Some(n) => format!("{n:?} ({i})"),
+        None => format!("{i}"),
+    }
+}
+
+/// A channel the fit does not read: a `KHR_animation_pointer` channel (`path: "pointer"`),
+/// which animates a property through a JSON pointer rather than a node's TRS.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SkippedChannel {
+    /// Index of the animation in the file, and its name.
+    pub animation: usize,
+    pub name: Option<String>,
+    /// Index of the channel in the animation's `channels`.
+    pub channel: usize,
+    /// The target's `path`.
+    pub path: String,
+}
+
 /// Names, parents and children of every node (what naming needs).
 type GraphParts = (Vec<Option<String>>, Vec<Option<usize>>, Vec<Vec<usize>>);
 
@@ -179,6 +216,8 @@ pub struct Character {
     pub animations: Vec<Animation>,
     /// Hands found (by naming convention or a mapping file), left first.
     pub hands: Vec<HandBones>,
+    /// Animation channels not read (not in [`Character::animations`]); the export keeps them.
+    pub skipped_channels: Vec<SkippedChannel>,
 }
 
 /// The detected mapping, by names, for reports (`--json`).
@@ -218,8 +257,7 @@ impl Character {
         } else {
             (bytes.to_vec(), None)
         };
-        let mut root: gltf::json::Root =
-            serde_json::from_slice(&json_bytes).map_err(|e| gerr(e.to_string()))?;
+        let (mut root, skipped_channels) = parse_root(&json_bytes, source)?;
         let unsupported: Vec<String> =
             root.extensions_required.iter().filter(|e| !extension_servable(e)).cloned().collect();
         if !unsupported.is_empty() {
@@ -341,6 +379,7 @@ impl Character {
             meshes,
             animations,
             hands: Vec::new(),
+            skipped_channels,
         };
         c.hands = c.detect_hands()?;
         Ok(c)
@@ -532,6 +571,80 @@ fn link_parents(nodes: &mut [Node]) -> Vec<GraphProblem> {
     problems
 }
 
+/// The gltf crate's document of a glTF's JSON, the channels it cannot hold taken out first
+/// ([`strip_unreadable_channels`]) and returned; `source` is named in errors.
+pub(crate) fn parse_root(
+    json_bytes: &[u8],
+    source: &Path,
+) -> Result<(gltf::json::Root, Vec<SkippedChannel>), RigError> {
+    let gerr = |e: serde_json::Error| RigError::Gltf { message: e.to_string(), path: source.to_path_buf() };
+    let mut doc: serde_json::Value = serde_json::from_slice(json_bytes).map_err(gerr)?;
+    let skipped = strip_unreadable_channels(&mut doc)
+        .map_err(|problems| RigError::Channels { problems, path: source.to_path_buf() })?;
+    // the crate reads the bytes as written unless channels were taken out
+    let root = if skipped.is_empty() {
+        serde_json::from_slice(json_bytes).map_err(gerr)?
+    } else {
+        serde_json::from_slice(&serde_json::to_vec(&doc).map_err(gerr)?).map_err(gerr)?
+    };
+    Ok((root, skipped))
+}
+
+/// Takes the channels the fit does not read out of the raw JSON `doc` (a
+/// `KHR_animation_pointer` channel, path `pointer`) and returns them; a channel the gltf crate
+/// would panic on (an unknown path, a target node out of range) is an error, every one found.
+fn strip_unreadable_channels(
+    doc: &mut serde_json::Value,
+) -> Result<Vec<SkippedChannel>, Vec<ChannelProblem>> {
+    const PATHS: [&str; 4] = ["translation", "rotation", "scale", "weights"];
+    let n_nodes = doc.get("nodes").and_then(|v| v.as_array()).map_or(0, Vec::len);
+    let Some(anims) = doc.get_mut("animations").and_then(|v| v.as_array_mut()) else { return Ok(Vec::new()) };
+    let (mut skipped, mut problems) = (Vec::new(), Vec::new());
+    for (a, anim) in anims.iter_mut().enumerate() {
+        let name = anim.get("name").and_then(|v| v.as_str()).map(str::to_string);
+        let Some(channels) = anim.get_mut("channels").and_then(|v| v.as_array_mut()) else { continue };
+        let mut keep = Vec::with_capacity(channels.len());
+        for (c, ch) in channels.iter().enumerate() {
+            let target = ch.get("target");
+            // a path that is not a string, or a missing node, the crate reports as an error
+            let path = target.and_then(|t| t.get("path")).and_then(|p| p.as_str());
+            let node = target.and_then(|t| t.get("node")).and_then(|v| v.as_u64());
+            match path {
+                Some("pointer") => {
+                    skipped.push(SkippedChannel {
+                        animation: a,
+                        name: name.clone(),
+                        channel: c,
+                        path: "pointer".into(),
+                    });
+                    keep.push(false);
+                    continue;
+                }
+                Some(p) if !PATHS.contains(&p) => problems.push(ChannelProblem::UnknownPath {
+                    animation: a,
+                    name: name.clone(),
+                    channel: c,
+                    path: p.to_string(),
+                }),
+                _ => {}
+            }
+            if let Some(node) = node.filter(|&i| i >= n_nodes as u64) {
+                problems.push(ChannelProblem::NoSuchNode {
+                    animation: a,
+                    name: name.clone(),
+                    channel: c,
+                    node,
+                    nodes: n_nodes,
+                });
+            }
+            keep.push(true);
+        }
+        let mut k = keep.into_iter();
+        channels.retain(|_| k.next().unwrap_or(true));
+    }
+    if problems.is_empty() { Ok(skipped) } else { Err(problems) }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -585,6 +698,33 @@ mod tests {
             }]
         );
         assert!(link_parents(&mut bare(&[&[1, 2], &[], &[3], &[]])).is_empty());
+    }
+
+    #[test]
+    fn unreadable_channels_are_skipped_or_named() {
+        let mut doc = serde_json::json!({"nodes": [{}, {}], "animations": [
+            {"name": "a", "channels": [
+                {"sampler": 0, "target": {"node": 0, "path": "rotation"}},
+                {"sampler": 0, "target": {"path": "pointer"}},
+                {"sampler": 0, "target": {"node": 1, "path": "scale"}}]},
+            {"channels": [{"sampler": 0, "target": {"node": 1, "path": "weights"}}]}]});
+        let skipped = strip_unreadable_channels(&mut doc).unwrap();
+        assert_eq!(
+            skipped,
+            vec![SkippedChannel { animation: 0, name: Some("a".into()), channel: 1, path: "pointer".into() }]
+        );
+        assert_eq!(doc["animations"][0]["channels"].as_array().unwrap().len(), 2);
+        assert_eq!(doc["animations"][0]["channels"][1]["target"]["path"], "scale");
+        let mut bad = serde_json::json!({"nodes": [{}], "animations": [{"channels": [
+            {"sampler": 0, "target": {"node": 0, "path": "Rotation"}},
+            {"sampler": 0, "target": {"node": 7, "path": "rotation"}}]}]});
+        let p = strip_unreadable_channels(&mut bad).unwrap_err();
+        assert_eq!(p.len(), 2);
+        assert_eq!(
+            p[0].to_string().split(',').next().unwrap(),
+            "animation 0 channel 0 targets path \"Rotation\""
+        );
+        assert_eq!(p[1].to_string(), "animation 0 channel 1 targets node 7, but the file has 1 nodes");
     }
 
     #[test]

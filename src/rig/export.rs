@@ -211,7 +211,8 @@ pub fn export(
     let mut doc: Value = serde_json::from_slice(&json_bytes).map_err(|e| gerr(e.to_string()))?;
     let base = input.parent().unwrap_or(Path::new("."));
     let buffers = {
-        let mut root: json::Root = serde_json::from_slice(&json_bytes).map_err(|e| gerr(e.to_string()))?;
+        // the loader's reading, which takes out the channels the crate cannot hold
+        let (mut root, _) = super::character::parse_root(&json_bytes, input)?;
         root.extensions_required.clear();
         let d = gltf::Document::from_json_without_validation(root);
         gltf::import_buffers(&d, Some(base), blob).map_err(|e| gerr(e.to_string()))?
@@ -414,39 +415,71 @@ pub fn export(
     let anims = anims.as_array_mut().ok_or_else(|| gerr("animations is not an array".into()))?;
     match merge_idx {
         Some(ai) => {
-            let a: json::Animation = serde_json::from_value(anims[ai].clone())
-                .map_err(|e| gerr(format!("animation {ai}: {e}")))?;
-            let mut a = a;
-            // Drop the finger channels and their samplers, re-index the rest.
-            let keep: Vec<bool> =
-                a.channels.iter().map(|c| !finger_nodes.contains(&c.target.node.value())).collect();
+            // Drop the finger channels and their samplers, re-index the rest. The channels are
+            // edited as JSON, so the ones the loader skipped (a KHR_animation_pointer channel,
+            // which the gltf crate cannot hold) and every unknown member stay as they were.
+            let a = anims
+                .get_mut(ai)
+                .and_then(Value::as_object_mut)
+                .ok_or_else(|| gerr(format!("animation {ai} is not an object")))?;
+            let list = |a: &serde_json::Map<String, Value>, key: &str| {
+                a.get(key).and_then(Value::as_array).cloned().unwrap_or_default()
+            };
+            let (old_channels, old_samplers) = (list(a, "channels"), list(a, "samplers"));
+            let n_samplers = old_samplers.len();
+            let sampler_of = |c: &Value| -> Result<usize, RigError> {
+                c.get("sampler")
+                    .and_then(Value::as_u64)
+                    .map(|s| s as usize)
+                    .filter(|&s| s < n_samplers)
+                    .ok_or_else(|| gerr(format!("animation {ai}: a channel has no valid sampler")))
+            };
+            let on_finger = |c: &Value| {
+                c["target"]["node"].as_u64().is_some_and(|n| finger_nodes.contains(&(n as usize)))
+            };
+            let keep: Vec<bool> = old_channels.iter().map(|c| !on_finger(c)).collect();
             replaced = keep.iter().filter(|k| !**k).count();
-            let used: Vec<usize> =
-                a.channels.iter().zip(&keep).filter(|(_, k)| **k).map(|(c, _)| c.sampler.value()).collect();
-            let mut remap = vec![None; a.samplers.len()];
+            let used: Vec<usize> = old_channels
+                .iter()
+                .zip(&keep)
+                .filter(|(_, k)| **k)
+                .map(|(c, _)| sampler_of(c))
+                .collect::<Result<_, _>>()?;
+            let mut remap = vec![None; n_samplers];
             let mut samplers = Vec::new();
-            for (i, s) in a.samplers.into_iter().enumerate() {
+            for (i, s) in old_samplers.into_iter().enumerate() {
                 if used.contains(&i) {
                     remap[i] = Some(samplers.len());
                     samplers.push(s);
                 }
             }
             let mut chans = Vec::new();
-            for (c, k) in a.channels.into_iter().zip(keep) {
+            for (mut c, k) in old_channels.into_iter().zip(keep) {
                 if k {
-                    let mut c = c;
-                    c.sampler = json::Index::new(remap[c.sampler.value()].expect("used sampler") as u32);
+                    let s = remap[sampler_of(&c)?].expect("used sampler");
+                    c["sampler"] = json!(s);
                     chans.push(c);
                 }
             }
-            a.samplers = samplers;
-            a.channels = chans;
-            push_channels(&mut a, &new_channels);
-            anim_name = a.name.clone().unwrap_or_default();
-            // Keep the original object's unknown members; replace channels and samplers.
-            let v = serde_json::to_value(&a).map_err(|e| gerr(e.to_string()))?;
-            anims[ai]["channels"] = v["channels"].clone();
-            anims[ai]["samplers"] = v["samplers"].clone();
+            let mut fresh = json::Animation {
+                extensions: None,
+                extras: Default::default(),
+                channels: Vec::new(),
+                name: None,
+                samplers: Vec::new(),
+            };
+            push_channels(&mut fresh, &new_channels);
+            let v = serde_json::to_value(&fresh).map_err(|e| gerr(e.to_string()))?;
+            let first = samplers.len();
+            for mut c in v["channels"].as_array().cloned().unwrap_or_default() {
+                let s = c["sampler"].as_u64().expect("written above") as usize;
+                c["sampler"] = json!(first + s);
+                chans.push(c);
+            }
+            samplers.extend(v["samplers"].as_array().cloned().unwrap_or_default());
+            anim_name = a.get("name").and_then(Value::as_str).unwrap_or_default().to_string();
+            a.insert("channels".into(), Value::Array(chans));
+            a.insert("samplers".into(), Value::Array(samplers));
         }
         None => {
             let mut a = json::Animation {

@@ -34,6 +34,8 @@ pub enum RigError {
     Gltf { message: String, path: PathBuf },
     #[error("glTF: the nodes are not a tree: {} in {}", join(problems), path.display())]
     NodeGraph { problems: Vec<character::GraphProblem>, path: PathBuf },
+    #[error("glTF: {} in {}", join(problems), path.display())]
+    Channels { problems: Vec<character::ChannelProblem>, path: PathBuf },
     #[error("glTF requires extensions this loader cannot serve (extensionsRequired): {} in {}", names.join(", "), path.display())]
     UnsupportedExtension { names: Vec<String>, path: PathBuf },
     #[error("{source} in {}", path.display())]
