@@ -55,9 +55,11 @@ pub const TILE_FRAMES: usize = 32;
 /// the thread count).
 const WAVE_TILES: usize = 16;
 
-/// Most m-subsets one search ranks: every m of up to 22 candidates. Each holds two f64 sums in
-/// each of the wave's tiles and a score with its names, about half a gigabyte at the bound.
-pub const MAX_SUBSETS: usize = 1_000_000;
+/// Most m-subsets one search ranks: every m of up to 24 candidates, and 6 of 39 (a guitar
+/// take's markers, 3.26 million subsets, measured at 1.73 GB). Each holds two f64 sums in each
+/// of the wave's tiles and a score with its names, about 2.7 GB at the bound, until the search
+/// keeps only what it reports (issue 14).
+pub const MAX_SUBSETS: usize = 5_000_000;
 
 /// How a subset's error on a frame is measured (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Default)]
