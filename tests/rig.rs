@@ -801,11 +801,11 @@ fn cli_fit_json_reports_mapping_residuals_and_validator() {
     }
     let back = Character::load(&out).unwrap();
     assert_eq!(back.animations[back.animation_index("hands").unwrap()].channels.len(), 15);
-    // Refusing to overwrite the input: one line, non-zero exit.
+    // Refusing to write over the input: one line, non-zero exit.
     let o = run_cli(&["fit", "--character", &s(&input), "--markers", &s(&trc), "--out", &s(&input)]);
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("refusing to overwrite") && err.trim().lines().count() == 1, "{err}");
+    assert!(err.contains("refusing to write") && err.trim().lines().count() == 1, "{err}");
 }
 
 #[test]

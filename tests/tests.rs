@@ -11,3 +11,5 @@ mod io_c3d;
 mod io_text;
 mod method;
 mod rig;
+#[cfg(unix)] // hard links, symlinks, /dev/full
+mod trust_outputs;

@@ -86,6 +86,13 @@ pub struct Data {
 }
 
 impl Data {
+    /// The files the data was read from (corpus and test takes, the character): what no
+    /// export may write over.
+    pub fn files(&self) -> Vec<PathBuf> {
+        let takes = self.corpus.iter().chain(&self.test).filter_map(|t| t.take.source.clone());
+        takes.chain(self.character.as_ref().and_then(|c| c.path.clone())).collect()
+    }
+
     /// The hand layout the roles describe: the first three alignment markers and every
     /// candidate; `None` until there are three alignment markers and one candidate.
     pub fn layout(&self, side: Side) -> Option<HandLayout> {
@@ -220,6 +227,8 @@ pub struct PoseDbInfo {
 pub struct PoseDatabase {
     pub info: PoseDbInfo,
     pub db: Arc<PoseDb>,
+    /// The file it was loaded from (`None`: built in the app).
+    pub source: Option<PathBuf>,
 }
 
 impl PoseDatabase {
@@ -232,7 +241,7 @@ impl PoseDatabase {
             markers: db.markers().to_vec(),
             converged: h.converged,
         };
-        PoseDatabase { info, db: Arc::new(db) }
+        PoseDatabase { info, db: Arc::new(db), source: None }
     }
 }
 
@@ -265,14 +274,16 @@ fn corpus(data: &Data, side: Side) -> Result<Corpus, EngineError> {
     Ok(Corpus::from_takes(layout, &takes)?)
 }
 
-/// Saves a database file.
-pub fn save_db(db: &PoseDatabase, path: &Path) -> Result<(), EngineError> {
+/// Saves a database file, never over one of the files the app read (`read`).
+pub fn save_db(db: &PoseDatabase, path: &Path, read: &[PathBuf]) -> Result<(), EngineError> {
+    crate::io::refuse_inputs(&[path], read).map_err(EngineError::failed)?;
     db.db.save(path).map_err(EngineError::failed)
 }
 
 /// Loads a database file.
 pub fn load_db(path: &Path) -> Result<PoseDatabase, EngineError> {
-    PoseDb::load(path).map(PoseDatabase::new).map_err(EngineError::failed)
+    let db = PoseDb::load(path).map_err(EngineError::failed)?;
+    Ok(PoseDatabase { source: Some(path.to_path_buf()), ..PoseDatabase::new(db) })
 }
 
 /// One ranked marker set.
@@ -399,8 +410,15 @@ pub fn sweep(
     Err(EngineError::Failed(format!("rows skipped: {}", rows.join("; "))))
 }
 
-/// Writes the synthesized markers (TRC or C3D by `c3d`), reads the file back and reports.
-pub fn export_markers(r: &Reconstruction, path: &Path, c3d: bool) -> Result<String, EngineError> {
+/// Writes the synthesized markers (TRC or C3D by `c3d`), never over one of the files the app
+/// read (`read`), reads the file back and reports.
+pub fn export_markers(
+    r: &Reconstruction,
+    path: &Path,
+    c3d: bool,
+    read: &[PathBuf],
+) -> Result<String, EngineError> {
+    crate::io::refuse_inputs(&[path], read).map_err(EngineError::failed)?;
     let take = &r.synth;
     let written = if c3d { crate::io::c3d::write(take, path) } else { crate::io::trc::write(take, path) };
     written.map_err(EngineError::failed)?;
@@ -421,27 +439,27 @@ pub fn export_markers(r: &Reconstruction, path: &Path, c3d: bool) -> Result<Stri
 
 /// Fits the character's fingers to the synthesized markers (placed by `layout`) and writes a
 /// glTF/GLB with the finger animation ([`ops::character::fit_and_export`]: the written file is
-/// read back and validated).
+/// read back and validated), never over one of the files the app read (`read`).
 pub fn export_character(
     character: &CharacterFile,
     r: &Reconstruction,
     layout: &HandLayout,
     path: &Path,
+    read: &[PathBuf],
     work: Work<'_>,
 ) -> Result<String, EngineError> {
     // the exporter copies the input asset: an in-memory character (the demo) goes to a
     // temporary file beside the output first
     let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
     let tmp = dir.join(format!(".handover-character-{}.glb", std::process::id()));
-    let input = match &character.path {
-        Some(p) => p.clone(),
-        None => {
-            std::fs::write(&tmp, character.bytes.as_slice())
-                .map_err(|e| EngineError::Failed(format!("cannot write {}: {e}", tmp.display())))?;
-            tmp.clone()
-        }
-    };
-    let job = ExportJob::new(input, path.to_path_buf());
+    let input = character.path.clone().unwrap_or_else(|| tmp.clone());
+    let job = ExportJob { read: read.to_vec(), ..ExportJob::new(input, path.to_path_buf()) };
+    // before the in-memory character is written out: a refused export leaves nothing behind
+    job.check_outputs()?;
+    if character.path.is_none() {
+        std::fs::write(&tmp, character.bytes.as_slice())
+            .map_err(|e| EngineError::Failed(format!("cannot write {}: {e}", tmp.display())))?;
+    }
     let result = ops::character::fit_and_export(&r.synth, std::slice::from_ref(layout), &job, work);
     if character.path.is_none() {
         let _ = std::fs::remove_file(&tmp);
@@ -496,6 +514,80 @@ mod tests {
     fn a_panicking_library_call_becomes_an_error() {
         let r: Result<(), _> = guarded("stage x", || panic!("boom"));
         assert_eq!(r, Err(EngineError::Panicked { stage: "stage x", message: "boom".into() }));
+    }
+
+    #[test]
+    #[cfg(unix)] // hard links and symlinks
+    fn saves_and_exports_never_write_over_a_file_the_app_read() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = crate::demo::generate(1);
+        let test_path = dir.path().join("test.trc");
+        crate::io::trc::write(&d.test.select_frames(0..30).unwrap(), &test_path).unwrap();
+        let char_path = crate::demo::write_assets(&d, dir.path()).unwrap();
+        let hard = dir.path().join("hard.trc");
+        std::fs::hard_link(&test_path, &hard).unwrap();
+        let soft = dir.path().join("soft.glb");
+        std::os::unix::fs::symlink(&char_path, &soft).unwrap();
+        let opened = |p: &Path| match open_file(p).unwrap() {
+            Opened::Take(t) => t,
+            Opened::Character(_) => panic!("a take"),
+        };
+        let Opened::Character(ch) = open_file(&char_path).unwrap() else { panic!("a character") };
+        let mut data = Data {
+            corpus: vec![LoadedTake {
+                take: Arc::new(d.corpus.select_frames(0..300).unwrap()),
+                name: "corpus".into(),
+            }],
+            test: Some(opened(&test_path)),
+            character: Some(ch.clone()),
+            ..Default::default()
+        };
+        let side = data.assign_roles(Side::Left);
+        let layout = data.layout(side).unwrap();
+        assert_eq!(data.files(), vec![test_path.clone(), char_path.clone()]);
+        let db = build_db(&data, side, 8, Work::none()).unwrap();
+        let db_path = dir.path().join("hand.hodb");
+        save_db(&db, &db_path, &data.files()).unwrap();
+        let loaded = load_db(&db_path).unwrap();
+        assert_eq!(loaded.source.as_deref(), Some(db_path.as_path()));
+        let mut read = data.files();
+        read.push(db_path.clone());
+        let test = data.test.as_ref().unwrap().take.clone();
+        let r = Reconstruction {
+            set: Vec::new(),
+            synth: test,
+            per_frame_mm: Vec::new(),
+            per_marker_mm: Vec::new(),
+            mean_mm: 0.0,
+            sigma_mm: 0.0,
+        };
+        let before: Vec<Vec<u8>> =
+            [&test_path, &char_path, &db_path].iter().map(|p| std::fs::read(p).unwrap()).collect();
+        let names = |d: &Path| {
+            let mut v: Vec<_> = std::fs::read_dir(d).unwrap().map(|e| e.unwrap().file_name()).collect();
+            v.sort();
+            v
+        };
+        let listing = names(dir.path());
+        let refused = |e: EngineError, input: &Path| {
+            let e = e.to_string();
+            assert!(e.starts_with("refusing to write ") && e.ends_with(&input.display().to_string()), "{e}");
+        };
+        refused(save_db(&loaded, &db_path, &read).unwrap_err(), &db_path);
+        refused(save_db(&db, &hard, &read).unwrap_err(), &test_path);
+        refused(export_markers(&r, &test_path, false, &read).unwrap_err(), &test_path);
+        refused(export_markers(&r, &hard, false, &read).unwrap_err(), &test_path);
+        refused(export_character(&ch, &r, &layout, &soft, &read, Work::none()).unwrap_err(), &char_path);
+        // the in-memory demo character too, before its temporary copy is written
+        let demo_ch = CharacterFile { path: None, ..ch };
+        refused(
+            export_character(&demo_ch, &r, &layout, &char_path, &read, Work::none()).unwrap_err(),
+            &char_path,
+        );
+        let after: Vec<Vec<u8>> =
+            [&test_path, &char_path, &db_path].iter().map(|p| std::fs::read(p).unwrap()).collect();
+        assert!(before == after, "an input changed");
+        assert_eq!(names(dir.path()), listing, "a file was added");
     }
 
     #[test]

@@ -244,9 +244,12 @@ impl Session {
             Command::BuildDb => self.build_db(),
             Command::CancelDb => self.jobs.cancel(JobKind::Db),
             Command::SaveDb(path) => match self.db.clone() {
-                Some(db) => self.jobs.start(JobKind::Save, "save database", move |_| {
-                    engine::save_db(&db, &path).map(|_| Outcome::Saved(path))
-                }),
+                Some(db) => {
+                    let read = self.read_files();
+                    self.jobs.start(JobKind::Save, "save database", move |_| {
+                        engine::save_db(&db, &path, &read).map(|_| Outcome::Saved(path))
+                    })
+                }
                 None => self.error("save database: no database built yet"),
             },
             Command::LoadDb(path) => {
@@ -404,16 +407,25 @@ impl Session {
         });
     }
 
+    /// Every file the session read (takes, character, loaded database): no save or export may
+    /// write over one of them.
+    fn read_files(&self) -> Vec<PathBuf> {
+        let mut v = self.data.files();
+        v.extend(self.db.as_ref().and_then(|d| d.source.clone()));
+        v
+    }
+
     fn export(&mut self, kind: ExportKind, path: PathBuf) {
         let Some(r) = self.custom.result.clone().or_else(|| self.recon.clone()) else {
             self.error("export: select a marker set first (nothing is reconstructed yet)");
             return;
         };
+        let read = self.read_files();
         match kind {
             ExportKind::MarkersTrc | ExportKind::MarkersC3d => {
                 let c3d = kind == ExportKind::MarkersC3d;
                 self.jobs.start(JobKind::Export, "export markers", move |_| {
-                    engine::export_markers(&r, &path, c3d).map(|v| Outcome::Exported(path, v))
+                    engine::export_markers(&r, &path, c3d, &read).map(|v| Outcome::Exported(path, v))
                 });
             }
             ExportKind::CharacterGlb => {
@@ -426,7 +438,8 @@ impl Session {
                     return;
                 };
                 self.jobs.start(JobKind::Export, "export character", move |w| {
-                    engine::export_character(&ch, &r, &layout, &path, w).map(|v| Outcome::Exported(path, v))
+                    engine::export_character(&ch, &r, &layout, &path, &read, w)
+                        .map(|v| Outcome::Exported(path, v))
                 });
             }
         }

@@ -148,7 +148,8 @@ pub struct CharacterArgs {
 }
 
 impl CharacterArgs {
-    pub fn job(&self) -> ExportJob {
+    /// The export job; `read` names the command's other inputs (the take, the database).
+    pub fn job(&self, read: Vec<PathBuf>) -> ExportJob {
         ExportJob {
             character: self.character.clone(),
             out: self.out.clone(),
@@ -157,6 +158,7 @@ impl CharacterArgs {
             merge_into: self.merge_into.clone(),
             simplify_deg: self.simplify,
             calibrate: !self.no_calibrate,
+            read,
         }
     }
 }

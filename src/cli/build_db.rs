@@ -6,6 +6,7 @@ use std::sync::atomic::AtomicBool;
 use serde_json::json;
 
 use super::args::LayoutArgs;
+use crate::io::refuse_inputs;
 use crate::ops::corpus::load_corpus;
 use crate::ops::database::{DbOptions, build_db};
 use crate::work::Work;
@@ -32,7 +33,9 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let corpus = load_corpus(&args.corpus, &args.layout.choice()?)?;
+    let choice = args.layout.choice()?;
+    refuse_inputs(&[&args.out], &args.corpus)?;
+    let corpus = load_corpus(&args.corpus, &choice)?;
     let skipped = corpus.frames_without_wrist();
     let pb = super::progress::bar("k-means", args.json);
     let cancel = AtomicBool::new(false);

@@ -3,22 +3,21 @@
 
 use std::sync::atomic::AtomicBool;
 
-use super::args::CharacterArgs;
 use super::progress;
-use crate::ops::character::{FitReport, fit_and_export};
+use crate::ops::character::{ExportJob, FitReport, fit_and_export};
 use crate::work::Work;
 
 /// Fits and exports with a progress bar; the error names the hand layout's file.
 pub fn fit_with_progress(
     take: &crate::take::Take,
     layouts: &[crate::layout::HandLayout],
-    character: &CharacterArgs,
+    job: &ExportJob,
     quiet: bool,
 ) -> anyhow::Result<FitReport> {
     let pb = progress::bar("fit", quiet);
     let rep = progress::reporter(&pb);
     let cancel = AtomicBool::new(false);
-    let (report, _) = fit_and_export(take, layouts, &character.job(), Work::new(&cancel, &rep))?;
+    let (report, _) = fit_and_export(take, layouts, job, Work::new(&cancel, &rep))?;
     pb.finish_and_clear();
     Ok(report)
 }

@@ -19,10 +19,12 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
+    let job = args.character.job(vec![args.markers.clone()]);
+    job.check_outputs()?;
     let take = load_take(&args.markers)?;
     let sides = args.character.hand.map(|h| h.sides());
     let layouts = choose_layouts(&take.markers, sides, &args.markers)?;
-    let report = fit_with_progress(&take, &layouts, &args.character, args.json)?;
+    let report = fit_with_progress(&take, &layouts, &job, args.json)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {

@@ -62,6 +62,9 @@ pub struct HandoverReport {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let choice = args.method.choice()?;
     let kind = choice.method;
+    let job = args.character.job(vec![args.db.clone(), args.input.clone()]);
+    // before the reconstruction: a refused output costs nothing
+    job.check_outputs()?;
     let db = PoseDb::load(&args.db)?;
     let input = load_take(&args.input)?;
     let cancel = AtomicBool::new(false);
@@ -86,7 +89,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
         layout = layout.with_side(s);
     }
-    let fit = fit_with_progress(&rec.take, std::slice::from_ref(&layout), &args.character, args.json)?;
+    let fit = fit_with_progress(&rec.take, std::slice::from_ref(&layout), &job, args.json)?;
     let report = HandoverReport {
         reconstruct: ReconstructSummary {
             method: kind.id().to_string(),

@@ -9,6 +9,7 @@ use anyhow::bail;
 use serde_json::json;
 
 use super::args::MethodArgs;
+use crate::io::refuse_inputs;
 use crate::method::posedb::PoseDb;
 use crate::ops::corpus::load_take;
 use crate::ops::reconstruct::reconstruct;
@@ -42,6 +43,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let choice = args.method.choice()?;
     let kind = choice.method;
+    refuse_inputs(&[&args.out], &[&args.db, &args.input])?;
     let db = PoseDb::load(&args.db)?;
     let input = load_take(&args.input)?;
     let pb = super::progress::bar("reconstruct", args.json);

@@ -10,12 +10,14 @@ use std::path::{Path, PathBuf};
 pub mod bvh;
 pub mod c3d;
 pub mod motive;
+pub mod outputs;
 pub mod plain_csv;
 pub mod qualisys;
 pub mod text;
 pub mod trc;
 
 use crate::take::{RawTake, Take, TakeError};
+pub use outputs::{OutputIsInput, refuse_inputs};
 
 /// A capture file format the project reads.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -118,6 +120,8 @@ pub enum IoError {
     Text { format: Format, source: text::TextError, path: PathBuf },
     #[error("{0}")]
     Take(#[from] TakeError),
+    #[error(transparent)]
+    OutputIsInput(#[from] OutputIsInput),
 }
 
 /// Options a format cannot carry itself.
@@ -214,7 +218,8 @@ pub(crate) fn load_text(
 }
 
 /// Writes `bytes` to `path` atomically: a temporary file in the same folder, then a rename,
-/// so a failed write never leaves a half-written file behind.
+/// so a failed write never leaves a half-written file behind. Whether `path` is one of the
+/// command's inputs is the caller's check ([`refuse_inputs`]), made before any work starts.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
     use std::io::Write;
     let write_err = |source| IoError::Write { path: path.to_path_buf(), source };

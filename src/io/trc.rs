@@ -190,7 +190,11 @@ fn render(take: &Take, file_name: &str) -> Result<String, TextError> {
 }
 
 /// Writes the take as a TRC file, atomically (a temporary file in the same folder, renamed).
+/// Refuses to replace the file the take was read from ([`super::refuse_inputs`]).
 pub fn write(take: &Take, path: &Path) -> Result<(), IoError> {
+    if let Some(src) = &take.source {
+        super::refuse_inputs(&[path], &[src])?;
+    }
     let name =
         path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "take.trc".into());
     let s = render(take, &name).map_err(|source| IoError::Text {
@@ -244,6 +248,24 @@ mod tests {
         assert_eq!(from_str(&s).unwrap_err(), TextError::MissingHeader { key: "Units".into() });
         assert_eq!(from_str("hello\n").unwrap_err(), TextError::MissingHeader { key: "PathFileType".into() });
         assert!(matches!(from_str("PathFileType\t4\n").unwrap_err(), TextError::Truncated { line: 2, .. }));
+    }
+
+    #[test]
+    fn a_take_is_never_written_over_its_own_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("x.trc");
+        std::fs::write(&p, SAMPLE).unwrap();
+        let (_, take) = crate::io::load(&p).unwrap();
+        let hard = dir.path().join("same.trc");
+        std::fs::hard_link(&p, &hard).unwrap();
+        for out in [p.clone(), dir.path().join(".").join("x.trc"), hard] {
+            let e = write(&take, &out).unwrap_err();
+            assert!(matches!(e, IoError::OutputIsInput(_)), "{e}");
+            assert!(crate::io::c3d::write(&take, &out).is_err());
+        }
+        assert_eq!(std::fs::read_to_string(&p).unwrap(), SAMPLE);
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 2, "no temporary file left");
+        write(&take, &dir.path().join("y.trc")).unwrap();
     }
 
     #[test]

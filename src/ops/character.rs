@@ -11,7 +11,7 @@ use super::OpsError;
 use crate::layout::{HandLayout, Place, Side};
 use crate::rig::RigError;
 use crate::rig::character::{Character, HandReport};
-use crate::rig::export::{ExportOptions, ExportReport, export};
+use crate::rig::export::{ExportOptions, ExportReport, export, written_files};
 use crate::rig::fit::{FitOptions, HandFit, fit_hand};
 use crate::rig::naming::read_mapping;
 use crate::take::Take;
@@ -34,6 +34,9 @@ pub struct ExportJob {
     pub simplify_deg: Option<f32>,
     /// Calibrate the wrist/dorsum/knuckle markers' attachments (else their defaults).
     pub calibrate: bool,
+    /// The other files the command read (the marker take, the pose database): no output may
+    /// replace them either.
+    pub read: Vec<PathBuf>,
 }
 
 impl ExportJob {
@@ -46,7 +49,28 @@ impl ExportJob {
             merge_into: None,
             simplify_deg: None,
             calibrate: true,
+            read: Vec::new(),
         }
+    }
+
+    /// Every file the job reads: the character, the mapping and [`ExportJob::read`].
+    pub fn inputs(&self) -> Vec<PathBuf> {
+        let mut v = vec![self.character.clone()];
+        v.extend(self.mapping.iter().cloned());
+        v.extend(self.read.iter().cloned());
+        v
+    }
+
+    /// Every file the job writes: the output, and beside a `.gltf` its `.bin`.
+    pub fn outputs(&self) -> Vec<PathBuf> {
+        written_files(&self.out)
+    }
+
+    /// Refuses a job that would write over one of its inputs. [`fit_and_export`] calls it
+    /// first; a command with work before the export (`handover` reconstructs first) calls it
+    /// before that work.
+    pub fn check_outputs(&self) -> Result<(), OpsError> {
+        Ok(crate::io::refuse_inputs(&self.outputs(), &self.inputs())?)
     }
 }
 
@@ -138,14 +162,16 @@ fn summary(l: &HandLayout, fit: &HandFit) -> HandSummary {
     }
 }
 
-/// Loads the character, fits every layout's hand in `take`, exports, reads the written file
-/// back (its animation must be there) and runs the validator.
+/// Refuses an output that is an input ([`ExportJob::check_outputs`]), loads the character,
+/// fits every layout's hand in `take`, exports, reads the written file back (its animation
+/// must be there) and runs the validator.
 pub fn fit_and_export(
     take: &Take,
     layouts: &[HandLayout],
     job: &ExportJob,
     work: Work<'_>,
 ) -> Result<(FitReport, Vec<HandFit>), OpsError> {
+    job.check_outputs()?;
     let mut ch = Character::load(&job.character)?;
     if let Some(m) = &job.mapping {
         let mf = read_mapping(m).map_err(|(source, path)| RigError::Naming { source, path })?;

@@ -12,6 +12,7 @@
 //! | rank marker sets | [`search::search`] |
 //! | reconstruct with a method | [`reconstruct::reconstruct`] ([`reconstruct::MethodChoice`]) |
 //! | fit a character, export glTF, validate | [`character::fit_and_export`], [`character::validate_gltf`] |
+//! | refuse an output that is an input (every command that writes, first) | [`crate::io::refuse_inputs`], [`character::ExportJob::check_outputs`] |
 
 pub mod character;
 pub mod corpus;
@@ -21,7 +22,7 @@ pub mod search;
 
 use std::path::PathBuf;
 
-use crate::io::IoError;
+use crate::io::{IoError, OutputIsInput};
 use crate::layout::LayoutError;
 use crate::method::align::AlignError;
 use crate::method::posedb::PoseDbError;
@@ -37,6 +38,8 @@ use crate::work::Cancelled;
 pub enum OpsError {
     #[error(transparent)]
     Io(#[from] IoError),
+    #[error(transparent)]
+    OutputIsInput(#[from] OutputIsInput),
     #[error("hand layout of {}: {source}", path.display())]
     Layout { source: LayoutError, path: PathBuf },
     #[error("aligning {}: {source}", path.display())]
@@ -118,6 +121,8 @@ impl From<RigError> for OpsError {
     fn from(e: RigError) -> Self {
         match e {
             RigError::Cancelled(c) => OpsError::Cancelled(c),
+            // one kind whichever layer refused the output
+            RigError::OutputIsInput(e) => OpsError::OutputIsInput(e),
             e => OpsError::Rig(e),
         }
     }

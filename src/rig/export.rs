@@ -13,8 +13,8 @@
 //!   times, the fit sampled at `t - t_first` with slerp, held at its ends).
 //! * [`ExportOptions::simplify_deg`] drops keys that linear interpolation of the kept neighbours
 //!   reproduces within the tolerance (degrees).
-//! * Files are written to a temporary file in the target folder and renamed; the input is never
-//!   overwritten.
+//! * Files are written to a temporary file in the target folder and renamed. No output may be
+//!   the input or a file it refers to (by path or file identity, [`crate::io::refuse_inputs`]).
 
 use std::path::{Path, PathBuf};
 
@@ -72,21 +72,27 @@ fn write_file(path: &Path, bytes: &[u8]) -> Result<(), RigError> {
     })
 }
 
-fn same_file(a: &Path, b: &Path) -> bool {
-    let canon = |p: &Path| -> Option<PathBuf> {
-        if let Ok(c) = p.canonicalize() {
-            return Some(c);
-        }
-        let parent = match p.parent() {
-            Some(d) if !d.as_os_str().is_empty() => d.canonicalize().ok()?,
-            _ => std::env::current_dir().ok()?,
-        };
-        Some(parent.join(p.file_name()?))
-    };
-    match (canon(a), canon(b)) {
-        (Some(x), Some(y)) => x == y,
-        _ => a == b,
+/// The files [`export`] writes for `out`: the file itself, and beside a `.gltf` its `.bin`.
+pub fn written_files(out: &Path) -> Vec<PathBuf> {
+    let gltf = out.extension().is_some_and(|e| e.eq_ignore_ascii_case("gltf"));
+    let mut v = vec![out.to_path_buf()];
+    if gltf {
+        v.push(out.with_extension("bin"));
     }
+    v
+}
+
+/// The files a glTF document refers to (buffers and images not embedded as `data:` URIs),
+/// resolved against the document's folder `base`.
+fn referenced_files(doc: &Value, base: &Path) -> Vec<PathBuf> {
+    ["buffers", "images"]
+        .iter()
+        .filter_map(|k| doc.get(*k).and_then(Value::as_array))
+        .flatten()
+        .filter_map(|o| o.get("uri").and_then(Value::as_str))
+        .filter(|u| !u.starts_with("data:"))
+        .map(|u| base.join(percent_decode(u)))
+        .collect()
 }
 
 /// Keys of one channel.
@@ -190,15 +196,7 @@ pub fn export(
         "gltf" => false,
         _ => return Err(RigError::OutputKind { path: out.to_path_buf() }),
     };
-    if same_file(input, out) {
-        return Err(RigError::OutputIsInput { path: out.to_path_buf() });
-    }
     let bin_path = (!glb_out).then(|| out.with_extension("bin"));
-    if let Some(b) = &bin_path
-        && same_file(input, b)
-    {
-        return Err(RigError::OutputIsInput { path: b.clone() });
-    }
     let gerr = |message: String| RigError::Gltf { message, path: input.to_path_buf() };
     let bytes =
         std::fs::read(input).map_err(|source| RigError::Read { path: input.to_path_buf(), source })?;
@@ -210,6 +208,10 @@ pub fn export(
     };
     let mut doc: Value = serde_json::from_slice(&json_bytes).map_err(|e| gerr(e.to_string()))?;
     let base = input.parent().unwrap_or(Path::new("."));
+    // the character and every file it refers to are read: no output may replace one of them
+    let mut read = vec![input.to_path_buf()];
+    read.extend(referenced_files(&doc, base));
+    crate::io::refuse_inputs(&written_files(out), &read)?;
     let buffers = {
         let mut root: json::Root = serde_json::from_slice(&json_bytes).map_err(|e| gerr(e.to_string()))?;
         root.extensions_required.clear();

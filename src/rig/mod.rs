@@ -44,8 +44,8 @@ pub enum RigError {
     Fit(#[from] fit::FitError),
     #[error("no animation named {name:?} (the file has: {}) in {}", valid.join(", "), path.display())]
     NoAnimation { name: String, valid: Vec<String>, path: PathBuf },
-    #[error("refusing to overwrite the input file {}", path.display())]
-    OutputIsInput { path: PathBuf },
+    #[error(transparent)]
+    OutputIsInput(#[from] crate::io::OutputIsInput),
     #[error("output must end in .glb or .gltf: {}", path.display())]
     OutputKind { path: PathBuf },
     #[error("cancelled")]

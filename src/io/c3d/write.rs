@@ -10,16 +10,11 @@ use crate::take::Take;
 
 /// Writes the take as a C3D file (Intel, float, mm, Y-up; see the module doc), atomically:
 /// into a temporary file in the target folder, then renamed over `path`. Refuses to replace
-/// the file the take was read from.
+/// the file the take was read from ([`crate::io::refuse_inputs`]).
 pub fn write(take: &Take, path: &Path) -> Result<(), IoError> {
     let werr = |source| IoError::Write { path: path.to_path_buf(), source };
-    if let Some(src) = &take.source
-        && same_file(src, path)
-    {
-        return Err(werr(std::io::Error::new(
-            std::io::ErrorKind::AlreadyExists,
-            "refusing to overwrite the file the take was read from",
-        )));
+    if let Some(src) = &take.source {
+        crate::io::refuse_inputs(&[path], &[src])?;
     }
     let head = header_and_params(take, Enc::INTEL_FLOAT)
         .map_err(|source| IoError::C3d { source, path: path.to_path_buf() })?;
@@ -91,13 +86,6 @@ pub(crate) fn to_bytes_as(take: &Take, enc: Enc) -> Result<Vec<u8>, C3dError> {
     out.reserve(take.positions_mm().len() * 16 + 512);
     write_frames(take, &mut out, enc).expect("writing to a Vec cannot fail");
     Ok(out)
-}
-
-fn same_file(a: &Path, b: &Path) -> bool {
-    match (a.canonicalize(), b.canonicalize()) {
-        (Ok(a), Ok(b)) => a == b,
-        _ => false,
-    }
 }
 
 fn temp_path(path: &Path) -> PathBuf {
