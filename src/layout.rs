@@ -93,6 +93,8 @@ pub enum LayoutError {
     UnknownMarker { name: String, valid: Vec<String> },
     #[error("marker {name:?} is used twice among the alignment markers")]
     RepeatedAlignMarker { name: String },
+    #[error("marker {name:?} is used twice among the candidate markers")]
+    RepeatedCandidate { name: String },
     #[error("the {side} hand layout has no candidate markers")]
     NoCandidates { side: Side },
 }
@@ -367,10 +369,31 @@ pub fn detect_side(markers: &[String], side: Option<Side>) -> Result<HandLayout,
     }
 }
 
+/// Candidate markers the user names, checked against the take's `markers`: each must be one
+/// of them and named once (a repeated name would put one marker twice in the pose database,
+/// which reconstruction later refuses, far from the mistake).
+pub fn chosen_candidates<S: AsRef<str>>(
+    markers: &[String],
+    chosen: &[S],
+) -> Result<Vec<String>, LayoutError> {
+    let mut v: Vec<String> = Vec::with_capacity(chosen.len());
+    for n in chosen.iter().map(AsRef::as_ref) {
+        if !markers.iter().any(|m| m == n) {
+            return Err(LayoutError::UnknownMarker { name: n.to_string(), valid: markers.to_vec() });
+        }
+        if v.iter().any(|c| c == n) {
+            return Err(LayoutError::RepeatedCandidate { name: n.to_string() });
+        }
+        v.push(n.to_string());
+    }
+    Ok(v)
+}
+
 /// A layout given by hand: three alignment markers `[origin, primary, plane]` and optional
-/// candidates. Unknown names are errors listing the take's markers. Default candidates: the
-/// other markers of that hand when a preset recognises the hand, else every other marker of the
-/// take. Places come from the preset where it knows the marker, else [`Place::Other`].
+/// candidates ([`chosen_candidates`]). Unknown names are errors listing the take's markers, a
+/// repeated name an error naming it. Default candidates: the other markers of that hand when a
+/// preset recognises the hand, else every other marker of the take. Places come from the preset
+/// where it knows the marker, else [`Place::Other`].
 pub fn explicit<S: AsRef<str>>(
     markers: &[String],
     side: Side,
@@ -392,16 +415,7 @@ pub fn explicit<S: AsRef<str>>(
     }
     let preset = detect(markers).into_iter().find(|l| l.side == side);
     let candidates: Vec<String> = match candidates {
-        Some(c) => {
-            let mut v: Vec<String> = Vec::new();
-            for n in c {
-                let n = check(n.as_ref())?;
-                if !v.contains(&n) {
-                    v.push(n);
-                }
-            }
-            v
-        }
+        Some(c) => chosen_candidates(markers, c)?,
         None => {
             let hand: Vec<&String> = match &preset {
                 Some(p) => markers.iter().filter(|m| p.place_of(m).is_some()).collect(),
@@ -690,6 +704,12 @@ mod tests {
         assert_eq!(e, LayoutError::RepeatedAlignMarker { name: "L-Wan-1".into() });
         let bad = ["L-A1", "nope"];
         assert!(explicit(&m, Side::Left, ["L-Wan-1", "L-Wan-2", "L-Wan-wai"], Some(&bad[..])).is_err());
+        // a repeated candidate is refused, not silently dropped
+        let dup = ["L-A1", "L-B1", "L-A1"];
+        let e = explicit(&m, Side::Left, ["L-Wan-1", "L-Wan-2", "L-Wan-wai"], Some(&dup[..])).unwrap_err();
+        assert_eq!(e, LayoutError::RepeatedCandidate { name: "L-A1".into() });
+        assert_eq!(e.to_string(), "marker \"L-A1\" is used twice among the candidate markers");
+        assert_eq!(chosen_candidates(&m, &["L-B1", "L-A1"]).unwrap(), ["L-B1", "L-A1"]);
         // no preset: every other marker is a candidate, places unknown
         let m = names(&["a", "b", "c", "d"]);
         let l = explicit(&m, Side::Right, ["a", "b", "c"], None).unwrap();

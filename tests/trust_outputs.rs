@@ -1,5 +1,6 @@
 //! Integration tests: trust_outputs — no command ever overwrites a file it read (whatever the
-//! spelling of `--out`: the same path, relative against absolute, a hard link, a symlink).
+//! spelling of `--out`: the same path, relative against absolute, a hard link, a symlink), and
+//! the layout refuses repeated markers.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
@@ -208,4 +209,39 @@ fn a_fresh_output_beside_the_inputs_is_written() {
     );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(out.exists());
+}
+
+#[test]
+fn repeated_markers_are_refused_when_the_layout_is_resolved() {
+    let f = fixture();
+    let names = handover::io::load(&f.corpus).unwrap().1.markers;
+    let (a, b) = (&names[3], &names[5]);
+    let out = f.dir.path().join("dup.hodb");
+    let cases: [(&str, Vec<String>); 3] = [
+        ("candidates", vec!["--markers".into(), format!("{a},{b},{a}")]),
+        (
+            "candidates with explicit alignment",
+            vec![
+                "--align".into(),
+                format!("{},{},{}", names[0], names[1], names[2]),
+                "--markers".into(),
+                format!("{a},{b},{a}"),
+            ],
+        ),
+        ("alignment", vec!["--align".into(), format!("{},{},{}", names[0], names[1], names[0])]),
+    ];
+    for (what, extra) in cases {
+        let mut args: Vec<String> =
+            ["build-db", "--corpus", s(&f.corpus), "--p", "5", "--out", s(&out)].map(String::from).to_vec();
+        args.extend(extra);
+        let argv: Vec<&str> = args.iter().map(String::as_str).collect();
+        let o = handover_in(f.dir.path(), &argv);
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{what}: {stderr}");
+        assert_eq!(stderr.trim().lines().count(), 1, "{what}: {stderr}");
+        let dup = if what == "alignment" { &names[0] } else { a };
+        assert!(stderr.contains(&format!("{dup:?}")) && stderr.contains("twice"), "{what}: {stderr}");
+        assert!(stderr.contains("corpus.trc"), "{what}: {stderr}");
+        assert!(!out.exists(), "{what}");
+    }
 }

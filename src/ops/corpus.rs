@@ -47,7 +47,8 @@ fn source_path(take: &Take) -> PathBuf {
     take.source.clone().unwrap_or_default()
 }
 
-/// The hand layout of a take under `choice`.
+/// The hand layout of a take under `choice`. A marker named twice (among the alignment
+/// markers or the candidates) or not in the take is an error naming it and the take's file.
 pub fn resolve_layout(take: &Take, choice: &LayoutChoice) -> Result<HandLayout, OpsError> {
     let path = source_path(take);
     let wrap = |source| OpsError::Layout { source, path: path.clone() };
@@ -64,10 +65,8 @@ pub fn resolve_layout(take: &Take, choice: &LayoutChoice) -> Result<HandLayout, 
     }
     let mut l = layout::detect_side(&take.markers, choice.side).map_err(wrap)?;
     if let Some(m) = &choice.markers {
-        if let Some(bad) = m.iter().find(|n| take.marker_index(n).is_none()) {
-            return Err(OpsError::UnknownCandidate { name: bad.clone(), valid: take.markers.clone() });
-        }
-        l.candidates = m.to_vec();
+        // the same check as an explicit layout's: known names, each once
+        l.candidates = layout::chosen_candidates(&take.markers, m).map_err(wrap)?;
     }
     Ok(l)
 }

@@ -56,8 +56,6 @@ pub enum OpsError {
     Rig(RigError),
     #[error("alignment markers: exactly three are needed (origin, primary, plane), got {got}")]
     AlignCount { got: usize },
-    #[error("unknown marker {name:?} among the candidates; the take has: {}", valid.join(", "))]
-    UnknownCandidate { name: String, valid: Vec<String> },
     #[error("no corpus take given")]
     NoCorpus,
     #[error("frames {start}..{end} asked for, but {} has {frames} frames", path.display())]
