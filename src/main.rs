@@ -16,6 +16,10 @@ fn main() -> std::process::ExitCode {
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
+        // the reader of our output went away: nothing to say (unix ends at SIGPIPE before this)
+        Err(e) if e.downcast_ref::<cli::out::StdoutError>().is_some_and(|s| s.is_broken_pipe()) => {
+            std::process::ExitCode::FAILURE
+        }
         Err(e) => {
             eprintln!("error: {e:#}");
             std::process::ExitCode::FAILURE

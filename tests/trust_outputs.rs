@@ -1,6 +1,6 @@
 //! Integration tests: trust_outputs — no command ever overwrites a file it read (whatever the
-//! spelling of `--out`: the same path, relative against absolute, a hard link, a symlink), and
-//! the layout refuses repeated markers.
+//! spelling of `--out`: the same path, relative against absolute, a hard link, a symlink), the
+//! layout refuses repeated markers, and a failing standard output is a one-line error.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
@@ -243,5 +243,27 @@ fn repeated_markers_are_refused_when_the_layout_is_resolved() {
         assert!(stderr.contains(&format!("{dup:?}")) && stderr.contains("twice"), "{what}: {stderr}");
         assert!(stderr.contains("corpus.trc"), "{what}: {stderr}");
         assert!(!out.exists(), "{what}");
+    }
+}
+
+#[test]
+fn a_full_standard_output_is_a_one_line_error() {
+    let f = fixture();
+    let full = || Stdio::from(std::fs::OpenOptions::new().write(true).open("/dev/full").unwrap());
+    let out = f.dir.path().join("full.hodb");
+    let cases: [Vec<&str>; 5] = [
+        vec!["inspect", s(&f.test)],
+        vec!["inspect", "--json", s(&f.test)],
+        vec!["search", "--db", s(&f.db), "--test", s(&f.test), "--m", "2"],
+        vec!["search", "--db", s(&f.db), "--test", s(&f.test), "--m", "2", "--json"],
+        vec!["build-db", "--corpus", s(&f.corpus), "--p", "5", "--out", s(&out)],
+    ];
+    for args in cases {
+        let o = handover_with(f.dir.path(), &args, full());
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {stderr}");
+        assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
+        assert_eq!(stderr.trim().lines().count(), 1, "{args:?}: {stderr}");
+        assert!(stderr.starts_with("error: ") && stderr.contains("standard output"), "{args:?}: {stderr}");
     }
 }

@@ -6,6 +6,7 @@ use std::sync::atomic::AtomicBool;
 use serde_json::json;
 
 use super::args::LayoutArgs;
+use super::out::outln;
 use crate::io::refuse_inputs;
 use crate::ops::corpus::load_corpus;
 use crate::ops::database::{DbOptions, build_db};
@@ -64,24 +65,24 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "converged": h.converged,
             "kmeans_s": secs,
         });
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        outln!("{}", serde_json::to_string_pretty(&v)?)?;
     } else {
-        println!(
+        outln!(
             "{} poses of {} markers from {} frames ({} takes; {} frames without a wrist frame skipped)",
             h.p,
             h.markers.len(),
             h.corpus_frames,
             h.sources.len(),
             skipped
-        );
-        println!(
+        )?;
+        outln!(
             "k-means: inertia {:.4e} mm², {} iterations{}, {:.2} s",
             h.inertia_mm2,
             h.iterations,
             if h.converged { "" } else { " (not converged)" },
             secs
-        );
-        println!("wrote {}", args.out.display());
+        )?;
+        outln!("wrote {}", args.out.display())?;
     }
     Ok(())
 }

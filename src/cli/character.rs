@@ -3,6 +3,7 @@
 
 use std::sync::atomic::AtomicBool;
 
+use super::out::outln;
 use super::progress;
 use crate::ops::character::{ExportJob, FitReport, fit_and_export};
 use crate::work::Work;
@@ -35,22 +36,22 @@ pub fn check_validator(report: &FitReport) -> anyhow::Result<()> {
 }
 
 /// Prints the report as text.
-pub fn print_text(r: &FitReport) {
+pub fn print_text(r: &FitReport) -> anyhow::Result<()> {
     for h in &r.mapping {
-        println!(
+        outln!(
             "{:?} hand ({}): hand bone {}; skins: {}",
             h.side,
             h.convention,
             h.hand,
             if h.skins.is_empty() { "none".into() } else { h.skins.join(", ") }
-        );
+        )?;
         for f in &h.fingers {
             let tip = f.tip.clone().unwrap_or_else(|| "extrapolated".into());
-            println!("  {:<6} {}  (tip {tip})", f.finger, f.bones.join(" "));
+            outln!("  {:<6} {}  (tip {tip})", f.finger, f.bones.join(" "))?;
         }
     }
     for h in &r.hands {
-        println!(
+        outln!(
             "fit {:?} ({} layout): {} frames at {} Hz, residual mean {:.2} mm, max {:.2} mm; {} markers attached{}",
             h.side,
             h.layout,
@@ -64,19 +65,19 @@ pub fn print_text(r: &FitReport) {
             } else {
                 String::new()
             }
-        );
+        )?;
         for (m, o) in &h.dropped {
-            println!("  {m} not used: it coincides with {o}");
+            outln!("  {m} not used: it coincides with {o}")?;
         }
         if h.mirrored {
-            println!(
+            outln!(
                 "  the capture was mirrored (x -> -x): its fingers curl to the back of a {:?} hand (left-handed source?)",
                 h.side
-            );
+            )?;
         }
     }
     let e = &r.export;
-    println!(
+    outln!(
         "wrote {}{}: animation {:?} ({}), {} rotation channels, {} keys",
         e.out.display(),
         e.bin.as_ref().map(|b| format!(" + {}", b.display())).unwrap_or_default(),
@@ -88,9 +89,10 @@ pub fn print_text(r: &FitReport) {
         },
         e.channels,
         e.keys
-    );
+    )?;
     match &r.validator {
-        Some(v) => println!("glTF-Validator: {} errors, {} warnings", v["errors"], v["warnings"]),
-        None => println!("glTF-Validator: not available (node + .ci/node_modules/gltf-validator)"),
+        Some(v) => outln!("glTF-Validator: {} errors, {} warnings", v["errors"], v["warnings"])?,
+        None => outln!("glTF-Validator: not available (node + .ci/node_modules/gltf-validator)")?,
     }
+    Ok(())
 }

@@ -10,6 +10,7 @@ use std::sync::atomic::AtomicBool;
 use anyhow::{Context, bail};
 
 use super::args::{parse_range, parse_side};
+use super::out::{out, outln};
 use crate::method::beyond::compare::{CompareOptions, Comparison, DEFAULT_METHODS, MethodSpec, compare};
 use crate::method::beyond::occlusion::DropPattern;
 use crate::ops::corpus::{LayoutChoice, load_take, load_test_take, resolve_layout};
@@ -119,9 +120,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let c = compare(&layout, &corpus, &test, &opts, Work::new(&cancel, &rep))?;
     pb.finish_and_clear();
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&c)?);
+        outln!("{}", serde_json::to_string_pretty(&c)?)?;
     } else {
-        print!("{}", text(&c));
+        out!("{}", text(&c))?;
     }
     Ok(())
 }

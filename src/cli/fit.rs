@@ -4,6 +4,7 @@ use std::path::PathBuf;
 
 use super::args::CharacterArgs;
 use super::character::{check_validator, fit_with_progress, print_text};
+use super::out::outln;
 use crate::ops::corpus::{choose_layouts, load_take};
 
 #[derive(Debug, clap::Args)]
@@ -26,9 +27,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let layouts = choose_layouts(&take.markers, sides, &args.markers)?;
     let report = fit_with_progress(&take, &layouts, &job, args.json)?;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        outln!("{}", serde_json::to_string_pretty(&report)?)?;
     } else {
-        print_text(&report);
+        print_text(&report)?;
     }
     check_validator(&report)
 }

@@ -9,6 +9,7 @@ use serde::Serialize;
 
 use super::args::{CharacterArgs, HandArg, MethodArgs};
 use super::character::{check_validator, fit_with_progress, print_text};
+use super::out::outln;
 use crate::layout::Side;
 use crate::method::posedb::PoseDb;
 use crate::ops::OpsError;
@@ -105,10 +106,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         fit,
     };
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        outln!("{}", serde_json::to_string_pretty(&report)?)?;
     } else {
         let r = &report.reconstruct;
-        println!(
+        outln!(
             "reconstructed {} frames of {} from {} ({} filter width {}){}",
             r.frames,
             r.input.display(),
@@ -118,8 +119,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             r.error_mm_mean
                 .map(|e| format!(", error {e:.2} mm against the input's own markers"))
                 .unwrap_or_default()
-        );
-        print_text(&report.fit);
+        )?;
+        print_text(&report.fit)?;
     }
     check_validator(&report.fit)
 }

@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 use anyhow::bail;
 use serde::{Deserialize, Serialize};
 
+use super::out::{out, outln};
 use crate::io::{self, LoadOptions};
 use crate::layout::{self, HandLayout, Side};
 use crate::take::{Take, UpAxis};
@@ -191,12 +192,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let opts = LoadOptions { rate_hz: args.rate, motive_rigid_body_markers: args.rigid_body_markers };
     let report = report(&args.files, &opts);
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        outln!("{}", serde_json::to_string_pretty(&report)?)?;
     } else {
         for f in &report.files {
             match f {
-                FileReport::Ok(s) => print!("{}", render_text(s)),
-                FileReport::Failed { path, error } => println!("{path}\n  error: {error}"),
+                FileReport::Ok(s) => out!("{}", render_text(s))?,
+                FileReport::Failed { path, error } => outln!("{path}\n  error: {error}")?,
             }
         }
     }

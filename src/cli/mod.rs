@@ -12,6 +12,7 @@ pub mod compare;
 pub mod fit;
 pub mod handover;
 pub mod inspect;
+pub mod out;
 pub mod progress;
 pub mod reconstruct;
 pub mod search;

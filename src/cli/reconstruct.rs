@@ -9,6 +9,7 @@ use anyhow::bail;
 use serde_json::json;
 
 use super::args::MethodArgs;
+use super::out::outln;
 use crate::io::refuse_inputs;
 use crate::method::posedb::PoseDb;
 use crate::ops::corpus::load_take;
@@ -79,10 +80,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 "per_marker_mm": e.per_marker_mm.iter().map(|(n, v)| json!({"marker": n, "mean_mm": v})).collect::<Vec<_>>(),
             })),
         });
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        outln!("{}", serde_json::to_string_pretty(&v)?)?;
         return Ok(());
     }
-    println!(
+    outln!(
         "{} frames, {} markers from {} ({}), method {}, filter {} samples, {:.3} s",
         r.take.n_frames(),
         r.take.n_markers(),
@@ -91,23 +92,23 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         kind.id(),
         r.local.smooth_width,
         secs
-    );
+    )?;
     if r.local.frames_partial + r.local.frames_filled + r.frames_wrist_carried.len() > 0 {
-        println!(
+        outln!(
             "frames with part of the set: {}; pose carried from a neighbour: {}; wrist frame carried: {}",
             r.local.frames_partial,
             r.local.frames_filled,
             r.frames_wrist_carried.len()
-        );
+        )?;
     }
     if let Some(e) = &r.error {
-        println!(
+        outln!(
             "error against the input's markers: {:.3} cm (σ {:.3}) over {} frames",
             e.mean_mm / 10.0,
             e.std_mm / 10.0,
             e.frames
-        );
+        )?;
     }
-    println!("wrote {}", args.out.display());
+    outln!("wrote {}", args.out.display())?;
     Ok(())
 }

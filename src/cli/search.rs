@@ -7,6 +7,7 @@ use std::sync::atomic::AtomicBool;
 use serde_json::json;
 
 use super::args::parse_range;
+use super::out::outln;
 use crate::method::posedb::PoseDb;
 use crate::method::search::{Criterion, SearchOptions, SubsetScore, n_subsets};
 use crate::ops::corpus::load_test_take;
@@ -82,10 +83,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "ranking": r.ranking[..top].iter().enumerate().map(|(i, s)| entry(i + 1, s)).collect::<Vec<_>>(),
             "by_spread": r.by_spread.iter().enumerate().map(|(i, s)| entry(i + 1, s)).collect::<Vec<_>>(),
         });
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        outln!("{}", serde_json::to_string_pretty(&v)?)?;
         return Ok(());
     }
-    println!(
+    outln!(
         "{} subsets of {} markers from {} candidates, p = {}, {} test frames ({} skipped), {:.2} s",
         r.ranking.len(),
         r.m,
@@ -94,31 +95,28 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         r.frames_used,
         r.frames_skipped,
         secs
-    );
-    println!(
-        "by error ({}):",
-        if criterion == Criterion::AllMarkers { "all markers" } else { "subset only" }
-    );
+    )?;
+    outln!("by error ({}):", if criterion == Criterion::AllMarkers { "all markers" } else { "subset only" })?;
     for (i, s) in r.ranking[..top].iter().enumerate() {
-        println!(
+        outln!(
             "{:>4}. {:.3} cm (σ {:.3})  spread {:.2} cm  {}",
             i + 1,
             s.mean_mm / 10.0,
             s.std_mm / 10.0,
             s.spread_mm / 10.0,
             s.names.join(",")
-        );
+        )?;
     }
-    println!("top {} re-ranked by spread:", r.by_spread.len());
+    outln!("top {} re-ranked by spread:", r.by_spread.len())?;
     for (i, s) in r.by_spread.iter().take(top).enumerate() {
-        println!(
+        outln!(
             "{:>4}. spread {:.2} cm  {:.3} cm (σ {:.3})  {}",
             i + 1,
             s.spread_mm / 10.0,
             s.mean_mm / 10.0,
             s.std_mm / 10.0,
             s.names.join(",")
-        );
+        )?;
     }
     Ok(())
 }

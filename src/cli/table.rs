@@ -8,6 +8,7 @@ use anyhow::Context;
 use serde_json::json;
 
 use super::args::{LayoutArgs, parse_range};
+use super::out::outln;
 use crate::method::align::align_take;
 use crate::method::eval::{table1, table2};
 use crate::method::search::SearchError;
@@ -78,47 +79,47 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     pb.finish_and_clear();
     if args.json {
         let v = json!({"table1": t1, "table2": {"p": p2, "m": m2, "rows": t2}, "seconds": secs});
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        outln!("{}", serde_json::to_string_pretty(&v)?)?;
         return Ok(());
     }
-    println!(
+    outln!(
         "Table 1: average error per marker over all {} candidates, cm (σ); corpus {} frames, test {} frames ({} skipped)",
         t1.markers.len(),
         t1.corpus_frames,
         t1.test_frames_used,
         t1.test_frames_skipped
-    );
+    )?;
     let mut head = format!("{:>6}", "p / m");
     for m in &t1.ms {
         head += &format!(" {:>15}", m);
     }
     head += &format!(" {:>15}", "Full");
-    println!("{head}");
+    outln!("{head}")?;
     for r in &t1.rows {
         let mut line = format!("{:>6}", r.p);
         for c in &r.cells {
             line += &format!(" {:>15}", format!("{:.3} ({:.3})", c.mean_mm / 10.0, c.std_mm / 10.0));
         }
         line += &format!(" {:>15}", format!("{:.3} ({:.3})", r.full_mean_mm / 10.0, r.full_std_mm / 10.0));
-        println!("{line}");
+        outln!("{line}")?;
     }
-    println!("best sets:");
+    outln!("best sets:")?;
     for r in &t1.rows {
         for c in &r.cells {
-            println!("  p={:<5} m={}: {}", c.p, c.m, c.best.join(","));
+            outln!("  p={:<5} m={}: {}", c.p, c.m, c.best.join(","))?;
         }
     }
-    println!("Table 2 (p = {p2}, m = {m2}): error cm (σ), spread cm");
+    outln!("Table 2 (p = {p2}, m = {m2}): error cm (σ), spread cm")?;
     for r in &t2 {
-        println!(
+        outln!(
             "  {:<12} {:.3} ({:.3})  spread {:.2}  {}",
             r.label,
             r.mean_mm / 10.0,
             r.std_mm / 10.0,
             r.spread_mm / 10.0,
             r.names.join(",")
-        );
+        )?;
     }
-    println!("{:.1} s", secs);
+    outln!("{:.1} s", secs)?;
     Ok(())
 }
