@@ -636,6 +636,28 @@ fn export_refuses_input_and_leaves_nothing_on_failure() {
 }
 
 #[test]
+fn export_never_writes_over_a_file_the_character_refers_to() {
+    // a .gltf character whose buffer is a.bin: exporting to a.gltf would write a.bin over it
+    let (dir, input, ch, fit) = synth_fit(true);
+    let first = dir.path().join("a.gltf");
+    export(&input, &ch, std::slice::from_ref(&fit), &ExportOptions::default(), &first).unwrap();
+    let character = dir.path().join("c.gltf");
+    std::fs::rename(&first, &character).unwrap();
+    let bin = dir.path().join("a.bin");
+    let before = std::fs::read(&bin).unwrap();
+    let ch = Character::load(&character).unwrap();
+    let e =
+        export(&character, &ch, std::slice::from_ref(&fit), &ExportOptions::default(), &first).unwrap_err();
+    assert!(matches!(e, RigError::OutputIsInput(_)), "{e}");
+    assert_eq!(
+        e.to_string(),
+        format!("refusing to write {}: it is the input {}", bin.display(), bin.display())
+    );
+    assert_eq!(std::fs::read(&bin).unwrap(), before);
+    assert!(!first.exists());
+}
+
+#[test]
 fn xbot_export_keeps_body_animations_and_validates() {
     let Some(p) = shared_data("gltf/threejs_Xbot.glb") else { return };
     let ch = Character::load(&p).unwrap();
