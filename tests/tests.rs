@@ -12,3 +12,5 @@ mod io_text;
 mod method;
 mod rig;
 mod trust_hangs;
+#[cfg(unix)] // hard links, symlinks, /dev/full
+mod trust_outputs;

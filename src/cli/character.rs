@@ -3,22 +3,22 @@
 
 use std::sync::atomic::AtomicBool;
 
-use super::args::CharacterArgs;
+use super::out::outln;
 use super::progress;
-use crate::ops::character::{FitReport, fit_and_export};
+use crate::ops::character::{ExportJob, FitReport, fit_and_export};
 use crate::work::Work;
 
 /// Fits and exports with a progress bar; the error names the hand layout's file.
 pub fn fit_with_progress(
     take: &crate::take::Take,
     layouts: &[crate::layout::HandLayout],
-    character: &CharacterArgs,
+    job: &ExportJob,
     quiet: bool,
 ) -> anyhow::Result<FitReport> {
     let pb = progress::bar("fit", quiet);
     let rep = progress::reporter(&pb);
     let cancel = AtomicBool::new(false);
-    let (report, _) = fit_and_export(take, layouts, &character.job(), Work::new(&cancel, &rep))?;
+    let (report, _) = fit_and_export(take, layouts, job, Work::new(&cancel, &rep))?;
     pb.finish_and_clear();
     Ok(report)
 }
@@ -36,22 +36,22 @@ pub fn check_validator(report: &FitReport) -> anyhow::Result<()> {
 }
 
 /// Prints the report as text.
-pub fn print_text(r: &FitReport) {
+pub fn print_text(r: &FitReport) -> anyhow::Result<()> {
     for h in &r.mapping {
-        println!(
+        outln!(
             "{:?} hand ({}): hand bone {}; skins: {}",
             h.side,
             h.convention,
             h.hand,
             if h.skins.is_empty() { "none".into() } else { h.skins.join(", ") }
-        );
+        )?;
         for f in &h.fingers {
             let tip = f.tip.clone().unwrap_or_else(|| "extrapolated".into());
-            println!("  {:<6} {}  (tip {tip})", f.finger, f.bones.join(" "));
+            outln!("  {:<6} {}  (tip {tip})", f.finger, f.bones.join(" "))?;
         }
     }
     for h in &r.hands {
-        println!(
+        outln!(
             "fit {:?} ({} layout): {} frames at {} Hz, residual mean {:.2} mm, max {:.2} mm; {} markers attached{}",
             h.side,
             h.layout,
@@ -65,19 +65,19 @@ pub fn print_text(r: &FitReport) {
             } else {
                 String::new()
             }
-        );
+        )?;
         for (m, o) in &h.dropped {
-            println!("  {m} not used: it coincides with {o}");
+            outln!("  {m} not used: it coincides with {o}")?;
         }
         if h.mirrored {
-            println!(
+            outln!(
                 "  the capture was mirrored (x -> -x): its fingers curl to the back of a {:?} hand (left-handed source?)",
                 h.side
-            );
+            )?;
         }
     }
     let e = &r.export;
-    println!(
+    outln!(
         "wrote {}{}: animation {:?} ({}), {} rotation channels, {} keys",
         e.out.display(),
         e.bin.as_ref().map(|b| format!(" + {}", b.display())).unwrap_or_default(),
@@ -89,9 +89,10 @@ pub fn print_text(r: &FitReport) {
         },
         e.channels,
         e.keys
-    );
+    )?;
     match &r.validator {
-        Some(v) => println!("glTF-Validator: {} errors, {} warnings", v["errors"], v["warnings"]),
-        None => println!("glTF-Validator: not available (node + .ci/node_modules/gltf-validator)"),
+        Some(v) => outln!("glTF-Validator: {} errors, {} warnings", v["errors"], v["warnings"])?,
+        None => outln!("glTF-Validator: not available (node + .ci/node_modules/gltf-validator)")?,
     }
+    Ok(())
 }

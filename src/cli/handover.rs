@@ -9,6 +9,7 @@ use serde::Serialize;
 
 use super::args::{CharacterArgs, HandArg, MethodArgs};
 use super::character::{check_validator, fit_with_progress, print_text};
+use super::out::outln;
 use crate::layout::Side;
 use crate::method::posedb::PoseDb;
 use crate::ops::OpsError;
@@ -62,6 +63,9 @@ pub struct HandoverReport {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let choice = args.method.choice()?;
     let kind = choice.method;
+    let job = args.character.job(vec![args.db.clone(), args.input.clone()]);
+    // before the reconstruction: a refused output costs nothing
+    job.check_outputs()?;
     let db = PoseDb::load(&args.db)?;
     let input = load_take(&args.input)?;
     let cancel = AtomicBool::new(false);
@@ -86,7 +90,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
         layout = layout.with_side(s);
     }
-    let fit = fit_with_progress(&rec.take, std::slice::from_ref(&layout), &args.character, args.json)?;
+    let fit = fit_with_progress(&rec.take, std::slice::from_ref(&layout), &job, args.json)?;
     let report = HandoverReport {
         reconstruct: ReconstructSummary {
             method: kind.id().to_string(),
@@ -102,10 +106,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         fit,
     };
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        outln!("{}", serde_json::to_string_pretty(&report)?)?;
     } else {
         let r = &report.reconstruct;
-        println!(
+        outln!(
             "reconstructed {} frames of {} from {} ({} filter width {}){}",
             r.frames,
             r.input.display(),
@@ -115,8 +119,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             r.error_mm_mean
                 .map(|e| format!(", error {e:.2} mm against the input's own markers"))
                 .unwrap_or_default()
-        );
-        print_text(&report.fit);
+        )?;
+        print_text(&report.fit)?;
     }
     check_validator(&report.fit)
 }
