@@ -999,8 +999,11 @@ fn pointer_channels_are_skipped_for_the_fit_and_kept_by_the_export() {
             if merge.is_some() {
                 assert_eq!(ch0.as_array().unwrap().len(), 3 + 15, "{name}");
             }
-            if let Some((errors, _, text)) = validate(&out) {
-                assert_eq!(errors, 0, "{text}");
+            // the export adds no error of its own: the pointer channel with a node is already
+            // one in the input (the extension wants the node left out), copied as it is
+            if let (Some((errors, _, text)), Some((before, _, _))) = (validate(&out), validate(&input)) {
+                assert_eq!(before, if name == "pointer_node.glb" { 1 } else { 0 }, "{name}");
+                assert_eq!(errors, before, "{text}");
             }
         }
     }
