@@ -1034,3 +1034,103 @@ fn unknown_channel_paths_are_one_line_errors_not_panics() {
     assert!(err.contains("wobble") && err.trim().lines().count() == 1, "{err}");
     assert!(!out.exists());
 }
+
+// ---------------------------------------------------------------- a finger with a missing bone
+
+/// `glb` with the node named `from` renamed to `to`.
+fn renamed(glb: &[u8], from: &str, to: &str) -> Vec<u8> {
+    let g = gltf::binary::Glb::from_slice(glb).unwrap();
+    let mut doc: serde_json::Value = serde_json::from_slice(&g.json).unwrap();
+    let node = doc["nodes"].as_array_mut().unwrap().iter_mut().find(|n| n["name"] == from);
+    node.unwrap_or_else(|| panic!("no node {from}"))["name"] = to.into();
+    let json = serde_json::to_vec(&doc).unwrap();
+    gltf::binary::Glb { header: g.header, json: json.into(), bin: g.bin.clone() }.to_vec().unwrap()
+}
+
+#[test]
+fn a_finger_with_a_missing_bone_is_an_error_naming_it_in_every_convention() {
+    let cases: Vec<(Convention, &str, bool)> = vec![
+        (Convention::Mixamo, "mixamorig:", true),
+        (Convention::Mixamo, "", false),
+        (Convention::Rigify, "", false),
+        (Convention::Vrm, "", true),
+        (Convention::Unreal, "", true),
+        (Convention::Substring, "", true),
+    ];
+    for (conv, prefix, tips) in cases {
+        let o = SynthOptions { convention: conv, prefix: prefix.into(), tips, ..Default::default() };
+        // The middle bone, and the first one: both would shift the rest of the chain up a segment.
+        for (finger, seg) in [(Finger::Ring, 1), (Finger::Ring, 0), (Finger::Thumb, 1), (Finger::Index, 2)] {
+            if seg == 2 && !(tips && conv == Convention::Mixamo) {
+                // Only Mixamo numbers its tip bone: elsewhere the third bone is the last one
+                // named, and its loss is an incomplete finger, not a gap.
+                continue;
+            }
+            let gone = bone_name(&o, Side::Left, finger, seg);
+            let Err(e) = load_bytes(&renamed(&synth_glb(&o), &gone, "Foo"), "gap.glb") else {
+                panic!("{conv:?} {prefix:?} without {gone} loaded");
+            };
+            let msg = e.to_string();
+            assert!(msg.contains(&format!("{gone:?}")) && msg.ends_with("gap.glb"), "{conv:?}: {msg}");
+            assert_eq!(msg.lines().count(), 1, "{msg}");
+        }
+        // A missing tip bone is allowed: the tip is then extrapolated (or the renamed leaf).
+        if tips && conv == Convention::Mixamo {
+            let gone = bone_name(&o, Side::Left, Finger::Ring, 3);
+            assert!(load_bytes(&renamed(&synth_glb(&o), &gone, "Foo"), "tip.glb").is_ok());
+        }
+    }
+}
+
+#[test]
+fn xbot_without_a_middle_ring_bone_names_it() {
+    let Some(p) = shared_data("gltf/threejs_Xbot.glb") else { return };
+    let bytes = renamed(&std::fs::read(&p).unwrap(), "mixamorig:LeftHandRing2", "Foo");
+    let Err(e) = load_bytes(&bytes, "xbot-gap.glb") else { panic!("loaded with the ring remapped") };
+    let e = e.to_string();
+    assert!(e.contains("\"mixamorig:LeftHandRing2\"") && e.ends_with("xbot-gap.glb"), "{e}");
+}
+
+#[test]
+fn cli_fit_refuses_a_gap_and_honours_a_mapping_over_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = SynthOptions::default();
+    let ch = load_bytes(&synth_glb(&o), "rig.glb").unwrap();
+    let truth = synth_truth(&ch, Side::Left, 20);
+    let (take, _) = virtual_take(&ch, Side::Left, &truth, Markers::Joints, 1.0);
+    let trc = dir.path().join("take.trc");
+    handover::io::trc::write(&manipnet_take(&take), &trc).unwrap();
+    let ring2 = bone_name(&o, Side::Left, Finger::Ring, 1);
+    let input = write_tmp(dir.path(), "gap.glb", &renamed(&synth_glb(&o), &ring2, "Foo"));
+    let out = dir.path().join("out.glb");
+    let s = |p: &Path| p.to_str().unwrap().to_string();
+    let (input_s, trc_s, out_s) = (s(&input), s(&trc), s(&out));
+    let fit = |extra: &[&str]| {
+        let mut a = vec!["fit", "--character", &input_s, "--markers", &trc_s, "--hand", "L", "--out", &out_s];
+        a.extend_from_slice(extra);
+        run_cli(&a)
+    };
+    let r = fit(&[]);
+    assert!(!r.status.success());
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(err.contains(&format!("{ring2:?}")) && err.contains("gap.glb"), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(!out.exists());
+
+    // A mapping file that lists the remaining bones is the author's word: honoured.
+    let names = |f: Finger, segs: &[usize]| {
+        segs.iter().map(|&i| format!("{:?}", bone_name(&o, Side::Left, f, i))).collect::<Vec<_>>().join(", ")
+    };
+    let mut sides = vec![format!("\"hand\": {:?}", handover::rig::synth::hand_name(&o, Side::Left))];
+    for f in FINGERS {
+        let segs: &[usize] = if f == Finger::Ring { &[0, 2, 3] } else { &[0, 1, 2, 3] };
+        sides.push(format!("{:?}: [{}]", finger_key(f), names(f, segs)));
+    }
+    let map = write_tmp(dir.path(), "map.json", format!("{{\"left\": {{{}}}}}", sides.join(", ")).as_bytes());
+    let r = fit(&["--mapping", &s(&map), "--json"]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    assert_eq!(v["mapping"][0]["convention"], "mapping-file");
+    assert_eq!(v["mapping"][0]["fingers"][3]["bones"][1], bone_name(&o, Side::Left, Finger::Ring, 2));
+    assert!(out.exists());
+}

@@ -13,7 +13,6 @@ use crate::rig::RigError;
 use crate::rig::character::{Character, HandReport, SkippedChannel};
 use crate::rig::export::{ExportOptions, ExportReport, export, written_files};
 use crate::rig::fit::{FitOptions, HandFit, fit_hand};
-use crate::rig::naming::read_mapping;
 use crate::take::Take;
 use crate::work::Work;
 
@@ -175,11 +174,7 @@ pub fn fit_and_export(
     work: Work<'_>,
 ) -> Result<(FitReport, Vec<HandFit>), OpsError> {
     job.check_outputs()?;
-    let mut ch = Character::load(&job.character)?;
-    if let Some(m) = &job.mapping {
-        let mf = read_mapping(m).map_err(|(source, path)| RigError::Naming { source, path })?;
-        ch.apply_mapping(&mf, m)?;
-    }
+    let ch = Character::load_mapped(&job.character, job.mapping.as_deref())?;
     let opts = FitOptions { calibrate_rigid: job.calibrate, ..Default::default() };
     let n = layouts.len().max(1) as f32;
     let mut fits = Vec::new();
@@ -196,7 +191,8 @@ pub fn fit_and_export(
         simplify_deg: job.simplify_deg,
     };
     let export = export(&job.character, &ch, &fits, &eo, &job.out)?;
-    let back = Character::load(&job.out)?;
+    // The written file has the input's bone names, so it needs the same mapping to load.
+    let back = Character::load_mapped(&job.out, job.mapping.as_deref())?;
     if !back.animations.iter().any(|a| a.name.as_deref() == Some(export.animation.as_str())) {
         return Err(RigError::NoAnimation {
             name: export.animation.clone(),

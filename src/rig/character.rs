@@ -248,8 +248,29 @@ impl Character {
         Character::from_slice(&bytes, base, path)
     }
 
+    /// Loads a character whose hands a mapping file gives, when one is given: the file replaces
+    /// the detection entirely, so the detection's verdict (a finger with a gap, no bones found)
+    /// must not stop a rig that the file maps. Without a mapping, [`Character::load`].
+    pub fn load_mapped(path: &Path, mapping: Option<&Path>) -> Result<Character, RigError> {
+        let Some(mp) = mapping else { return Character::load(path) };
+        let m = naming::read_mapping(mp).map_err(|(source, path)| RigError::Naming { source, path })?;
+        let bytes =
+            std::fs::read(path).map_err(|source| RigError::Read { path: path.to_path_buf(), source })?;
+        let base = path.parent().unwrap_or(Path::new("."));
+        let mut c = Character::without_hands(&bytes, base, path)?;
+        c.apply_mapping(&m, mp)?;
+        Ok(c)
+    }
+
     /// Loads from bytes; `base` resolves relative buffer URIs; `source` is named in errors.
     pub fn from_slice(bytes: &[u8], base: &Path, source: &Path) -> Result<Character, RigError> {
+        let mut c = Character::without_hands(bytes, base, source)?;
+        c.hands = c.detect_hands()?;
+        Ok(c)
+    }
+
+    /// Everything but the hands.
+    fn without_hands(bytes: &[u8], base: &Path, source: &Path) -> Result<Character, RigError> {
         let gerr = |message: String| RigError::Gltf { message, path: source.to_path_buf() };
         let (json_bytes, blob) = if bytes.starts_with(b"glTF") {
             let glb = gltf::binary::Glb::from_slice(bytes).map_err(|e| gerr(e.to_string()))?;
@@ -371,7 +392,7 @@ impl Character {
             animations.push(Animation { name: anim.name().map(str::to_string), channels });
         }
 
-        let mut c = Character {
+        Ok(Character {
             source: source.to_path_buf(),
             nodes,
             roots,
@@ -380,9 +401,7 @@ impl Character {
             animations,
             hands: Vec::new(),
             skipped_channels,
-        };
-        c.hands = c.detect_hands()?;
-        Ok(c)
+        })
     }
 
     fn graph_parts(&self) -> GraphParts {

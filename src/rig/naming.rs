@@ -4,7 +4,9 @@
 //!
 //! Every convention parses a node name into `(side, part, ordinal)`; the bones of one finger are
 //! then sorted by ordinal: the first three form the chain (proximal → distal), a fourth (Mixamo's
-//! `…4`) is the tip bone. Conventions are tried in the order of [`Convention::ALL`]; the first
+//! `…4`) is the tip bone. The ordinals must run without a hole from the first (1, or 0 for a
+//! metacarpal): a finger lacking a middle bone is an error naming it, never a chain shifted up
+//! (a missing last bone is allowed: the tip is then a leaf or extrapolated). Conventions are tried in the order of [`Convention::ALL`]; the first
 //! one that finds a complete hand (5 fingers × 3 bones) wins.
 
 use std::collections::BTreeMap;
@@ -275,6 +277,8 @@ pub enum NamingError {
     Mapping { message: String },
     #[error("mapping file: no node named {name:?}")]
     UnknownNode { name: String },
+    #[error("the {side:?} {finger} finger has no bone {missing:?} (it has {}): its bones must run without a gap from the first; a mapping file can name the chain", present.join(", "))]
+    Gap { side: Side, finger: &'static str, missing: String, present: Vec<String> },
     #[error("{child:?} is not a descendant of {parent:?}: the chain must run from the palm to the tip")]
     NotAChain { parent: String, child: String },
 }
@@ -353,10 +357,27 @@ fn detect_with(g: &Graph, conv: Convention) -> Result<BTreeMap<u8, HandBones>, N
             continue;
         }
         let mut missing = Vec::new();
+        let mut gap = None;
         let mut fb = Vec::new();
         for (fi, finger) in FINGERS.iter().enumerate() {
             let mut list = fingers.get(&(key, fi)).cloned().unwrap_or_default();
             list.sort();
+            // Before counting: a finger with a hole (`Ring1, Ring3, Ring4`) would otherwise map its
+            // next bones one segment up and fit a wrong chain without a word.
+            if let Some(missing) = segment_gap(conv, *finger, &list) {
+                let name_of = |o: u8| {
+                    list.iter()
+                        .find_map(|&(lo, i)| g.names[i].as_deref().and_then(|n| segment_name(conv, n, lo, o)))
+                        .unwrap_or_else(|| format!("segment {o}"))
+                };
+                gap.get_or_insert(NamingError::Gap {
+                    side,
+                    finger: finger_key(*finger),
+                    missing: name_of(missing),
+                    present: list.iter().map(|&(_, i)| g.name(i)).collect(),
+                });
+                continue;
+            }
             if list.len() < 3 {
                 missing.push(format!("{} ({} of 3 bones)", finger_key(*finger), list.len()));
                 continue;
@@ -375,11 +396,11 @@ fn detect_with(g: &Graph, conv: Convention) -> Result<BTreeMap<u8, HandBones>, N
             let tip = list.get(3).map(|x| x.1).or_else(|| g.leaf_child(bones[2]));
             fb.push(FingerBones { finger: *finger, bones, tip });
         }
-        if !missing.is_empty() {
+        if !missing.is_empty() || gap.is_some() {
             if present.len() < 5 && fb.is_empty() {
                 continue;
             }
-            return Err(NamingError::Incomplete { side, missing });
+            return Err(gap.unwrap_or(NamingError::Incomplete { side, missing }));
         }
         let roots: Vec<usize> = fb.iter().map(|f| f.bones[0]).collect();
         let named = hands
@@ -394,6 +415,53 @@ fn detect_with(g: &Graph, conv: Convention) -> Result<BTreeMap<u8, HandBones>, N
         out.insert(key, HandBones { side, hand, fingers: fb, convention: conv });
     }
     Ok(out)
+}
+
+/// The segment ordinals of a finger under `conv`, from the first: VRM 1.0 names the thumb
+/// Metacarpal (0), Proximal (1), Distal (3), with no Intermediate; VRM 0.x names it Proximal,
+/// Intermediate, Distal like the other fingers.
+fn segment_sequence(conv: Convention, finger: Finger, first: u8) -> Vec<u8> {
+    match conv {
+        Convention::Vrm if finger == Finger::Thumb && first == 0 => vec![0, 1, 3],
+        Convention::Vrm => vec![first, 1, 2, 3].into_iter().filter(|&o| o >= first).collect(),
+        _ => (first..=first.saturating_add(4)).collect(),
+    }
+}
+
+/// The first segment missing from a finger's sorted `(ordinal, node)` list, if the bones that are
+/// there do not run without a hole from the convention's first segment (0, a metacarpal, or 1).
+/// A missing last bone is no hole: the tip is then a leaf child or extrapolated.
+fn segment_gap(conv: Convention, finger: Finger, list: &[(u8, usize)]) -> Option<u8> {
+    let (&(first, _), &(last, _)) = (list.first()?, list.last()?);
+    if first > 1 {
+        // Conventions number from 1 (0 only for a metacarpal): a list starting at 2 lacks the
+        // proximal bone, and mapping `…2` as proximal is the silent remap this refuses.
+        return Some(1);
+    }
+    let seq = segment_sequence(conv, finger, first);
+    seq.into_iter().take_while(|&o| o <= last).find(|o| !list.iter().any(|(lo, _)| lo == o))
+}
+
+/// The name of segment `want` of the finger that has a bone named `name` at segment `have`:
+/// what the missing bone would be called, so the error names it as the rig's author would look
+/// for it (`mixamorig:LeftHandRing2`).
+fn segment_name(conv: Convention, name: &str, have: u8, want: u8) -> Option<String> {
+    let out = if conv == Convention::Vrm {
+        const SEGS: [&str; 4] = ["Metacarpal", "Proximal", "Intermediate", "Distal"];
+        let stem = name.strip_suffix(SEGS[usize::from(have)])?;
+        format!("{stem}{}", SEGS.get(usize::from(want))?)
+    } else {
+        // Every other convention numbers the segment with the last run of digits in the name.
+        let end = name.rfind(|c: char| c.is_ascii_digit())? + 1;
+        let start = name[..end].rfind(|c: char| !c.is_ascii_digit()).map_or(0, |i| i + 1);
+        if name[start..end].parse::<u8>().ok()? != have {
+            return None;
+        }
+        let width = end - start;
+        format!("{}{want:0width$}{}", &name[..start], &name[end..])
+    };
+    // Only a name the convention reads back as the wanted segment is worth naming.
+    matches!(conv.parse(&out), Some((_, Part::Finger(_, o))) if o == want).then_some(out)
 }
 
 fn finger_index(f: Finger) -> usize {
@@ -554,6 +622,31 @@ mod tests {
         for (c, n, want) in cases {
             assert_eq!(c.parse(n), *want, "{c:?} {n}");
         }
+    }
+
+    #[test]
+    fn segments_must_run_without_a_gap_from_the_first() {
+        use Convention::*;
+        let l = |o: &[u8]| o.iter().map(|&o| (o, 0)).collect::<Vec<_>>();
+        let (ring, thumb) = (Finger::Ring, Finger::Thumb);
+        assert_eq!(segment_gap(Mixamo, ring, &l(&[1, 2, 3, 4])), None);
+        assert_eq!(segment_gap(Mixamo, ring, &l(&[1, 2, 3])), None, "a missing tip bone is no gap");
+        assert_eq!(segment_gap(Mixamo, ring, &l(&[1, 3, 4])), Some(2));
+        assert_eq!(segment_gap(Mixamo, ring, &l(&[1, 2, 4])), Some(3));
+        assert_eq!(segment_gap(Mixamo, ring, &l(&[2, 3, 4])), Some(1));
+        assert_eq!(segment_gap(Rigify, ring, &l(&[0, 1, 2, 3])), None, "a metacarpal first");
+        assert_eq!(segment_gap(Vrm, thumb, &l(&[0, 1, 3])), None, "VRM 1.0 has no thumb Intermediate");
+        assert_eq!(segment_gap(Vrm, thumb, &l(&[1, 2, 3])), None, "VRM 0.x");
+        assert_eq!(segment_gap(Vrm, thumb, &l(&[0, 3])), Some(1));
+        assert_eq!(segment_gap(Vrm, ring, &l(&[1, 3])), Some(2));
+        assert_eq!(
+            segment_name(Mixamo, "mixamorig9:LeftHandRing1", 1, 2).as_deref(),
+            Some("mixamorig9:LeftHandRing2")
+        );
+        assert_eq!(segment_name(Rigify, "DEF-f_ring.03.L", 3, 2).as_deref(), Some("DEF-f_ring.02.L"));
+        assert_eq!(segment_name(Vrm, "leftThumbMetacarpal", 0, 1).as_deref(), Some("leftThumbProximal"));
+        assert_eq!(segment_name(Unreal, "ring_01_l", 1, 2).as_deref(), Some("ring_02_l"));
+        assert_eq!(segment_name(Substring, "L_RingFinger_03", 3, 1).as_deref(), Some("L_RingFinger_01"));
     }
 
     #[test]
