@@ -182,7 +182,7 @@ fn load_error_is_one_line_naming_file_and_offset() {
     let bytes = c3d::to_bytes(&pattern_take(4, 300, 1)).unwrap();
     std::fs::write(&path, &bytes[..bytes.len() - 4000]).unwrap();
     let err = c3d::load(&path).unwrap_err();
-    assert!(matches!(err, IoError::C3d { source: C3dError::Truncated { .. }, .. }), "{err}");
+    assert!(matches!(err, IoError::C3d { cause: C3dError::Truncated { .. }, .. }), "{err}");
     let msg = err.to_string();
     assert!(!msg.contains('\n') && msg.contains("cut.c3d") && msg.contains("cut short at byte"), "{msg}");
     assert!(msg.ends_with(&path.display().to_string()), "path last: {msg}");
@@ -253,7 +253,7 @@ fn load_honours_cancel() {
     c3d::write(&pattern_take(3, 100, 1), &path).unwrap();
     let cancel = AtomicBool::new(true);
     let err = c3d::load_with(&path, Work::new(&cancel, &|_| {})).unwrap_err();
-    assert!(matches!(err, IoError::C3d { source: C3dError::Cancelled, .. }), "{err}");
+    assert!(matches!(err, IoError::C3d { cause: C3dError::Cancelled, .. }), "{err}");
 }
 
 /// A slowly moving take (steps of about 10 mm a frame) with gaps, at `rate_hz`.
@@ -399,7 +399,7 @@ fn a_size_fitting_neither_analog_layout_is_refused() {
     bytes.extend_from_slice(&[0; 2048]);
     std::fs::write(&path, &bytes).unwrap();
     let err = c3d::load(&path).unwrap_err();
-    assert!(matches!(err, IoError::C3d { source: C3dError::FrameStride { .. }, .. }), "{err}");
+    assert!(matches!(err, IoError::C3d { cause: C3dError::FrameStride { .. }, .. }), "{err}");
     let msg = err.to_string();
     assert!(!msg.contains('\n') && msg.ends_with(&path.display().to_string()), "{msg}");
 }

@@ -234,8 +234,8 @@ fn bad_files_name_line_column_and_path_last() {
     let p = dir.path().join("bad.csv");
     std::fs::write(&p, bad).unwrap();
     let e = io::load(&p).unwrap_err();
-    let IoError::Text { format: Format::MotiveCsv, source, .. } = &e else { panic!("{e}") };
-    assert_eq!(*source, TextError::BadNumber { line: 8, column: 17, text: "-0.2x5".into() });
+    let IoError::Text { format: Format::MotiveCsv, cause, .. } = &e else { panic!("{e}") };
+    assert_eq!(*cause, TextError::BadNumber { line: 8, column: 17, text: "-0.2x5".into() });
     let msg = e.to_string();
     assert!(msg.starts_with("Motive CSV: bad number \"-0.2x5\" at line 8, column 17 in "), "{msg}");
     assert!(msg.ends_with("bad.csv"), "{msg}");

@@ -12,5 +12,6 @@ mod io_text;
 mod method;
 mod rig;
 mod trust_hangs;
+mod trust_messages;
 #[cfg(unix)] // hard links, symlinks, /dev/full
 mod trust_outputs;

@@ -61,8 +61,8 @@ pub fn generate(seed: u64) -> Demo {
 /// Errors of writing the demo assets.
 #[derive(Debug, thiserror::Error)]
 pub enum DemoError {
-    #[error("cannot write the demo character: {source}: {}", path.display())]
-    Write { path: std::path::PathBuf, source: std::io::Error },
+    #[error("cannot write the demo character: {cause}: {}", path.display())]
+    Write { path: std::path::PathBuf, cause: std::io::Error },
 }
 
 /// Writes the mannequin as `dir/demo_character.glb` (temp file, then rename) and returns its path.
@@ -70,8 +70,8 @@ pub fn write_assets(demo: &Demo, dir: &Path) -> Result<std::path::PathBuf, DemoE
     let path = dir.join(CHARACTER_FILE);
     // a temp file unique per call, removed on failure, then a rename
     crate::io::write_atomic(&path, &demo.character_glb).map_err(|e| match e {
-        crate::io::IoError::Write { source, .. } => DemoError::Write { path: path.clone(), source },
-        other => DemoError::Write { path: path.clone(), source: std::io::Error::other(other.to_string()) },
+        crate::io::IoError::Write { cause, .. } => DemoError::Write { path: path.clone(), cause },
+        other => DemoError::Write { path: path.clone(), cause: std::io::Error::other(other.to_string()) },
     })?;
     Ok(path)
 }

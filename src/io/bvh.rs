@@ -49,6 +49,8 @@ pub enum BvhError {
     TooManyChannels { line: usize, count: usize },
     #[error("line {line}: {text:?} is not a finite number")]
     BadNumber { line: usize, text: String },
+    #[error("line {line}: {text:?} is not a frame count (a non-negative integer)")]
+    BadFrameCount { line: usize, text: String },
     #[error("line {line}: frame time {frame_time_s} s is not a positive number")]
     BadFrameTime { line: usize, frame_time_s: f64 },
     #[error(
@@ -461,7 +463,7 @@ fn parse_motion(text: &str, first_line: usize, n_channels: usize) -> Result<Moti
     };
     let (ln, frames_text) = header("Frames:")?;
     let n_frames: usize =
-        frames_text.parse().map_err(|_| BvhError::BadNumber { line: ln, text: frames_text.clone() })?;
+        frames_text.parse().map_err(|_| BvhError::BadFrameCount { line: ln, text: frames_text.clone() })?;
     let (ln, ft_text) = header("Frame Time:")?;
     let frame_time_s = parse_num(&ft_text, ln)?;
     if frame_time_s <= 0.0 {
@@ -531,8 +533,8 @@ pub fn to_raw(skeleton: &Skeleton, motion: &Motion) -> RawTake {
 
 /// Loads a BVH file as a take of virtual markers (mm, Y-up).
 pub fn load(path: &Path) -> Result<Take, IoError> {
-    let bytes = std::fs::read(path).map_err(|source| IoError::Read { path: path.to_path_buf(), source })?;
-    let mut raw = from_bytes(&bytes).map_err(|source| IoError::Bvh { source, path: path.to_path_buf() })?;
+    let bytes = std::fs::read(path).map_err(|cause| IoError::Read { path: path.to_path_buf(), cause })?;
+    let mut raw = from_bytes(&bytes).map_err(|cause| IoError::Bvh { cause, path: path.to_path_buf() })?;
     raw.source = Some(path.to_path_buf());
     Ok(Take::from_raw(raw)?)
 }

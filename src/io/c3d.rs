@@ -640,8 +640,8 @@ pub fn load_with(path: &Path, work: Work<'_>) -> Result<Take, IoError> {
 /// [`Take::from_raw`].
 pub fn load_raw(path: &Path, work: Work<'_>) -> Result<RawTake, IoError> {
     let mut raw = read_raw(path, work).map_err(|e| match e {
-        LoadError::Io(source) => IoError::Read { path: path.to_path_buf(), source },
-        LoadError::C3d(source) => IoError::C3d { source, path: path.to_path_buf() },
+        LoadError::Io(cause) => IoError::Read { path: path.to_path_buf(), cause },
+        LoadError::C3d(cause) => IoError::C3d { cause, path: path.to_path_buf() },
     })?;
     raw.source = Some(path.to_path_buf());
     Ok(raw)

@@ -102,23 +102,28 @@ impl std::fmt::Display for Format {
 }
 
 /// Errors of reading and writing capture files. Paths come last in messages.
+///
+/// The crate's rule for a wrapped error: its message is part of the variant's message, and the
+/// field is a `cause`, not a `source`. The faces print one line (`{e:#}` walks the sources,
+/// the app shows `to_string()`), so a cause that were both would be printed twice, and one that
+/// were only a source would be lost in the app and come after the path.
 #[derive(Debug, thiserror::Error)]
 pub enum IoError {
-    #[error("cannot read: {source}: {}", path.display())]
-    Read { path: PathBuf, source: std::io::Error },
-    #[error("cannot write: {source}: {}", path.display())]
-    Write { path: PathBuf, source: std::io::Error },
+    #[error("cannot read: {cause}: {}", path.display())]
+    Read { path: PathBuf, cause: std::io::Error },
+    #[error("cannot write: {cause}: {}", path.display())]
+    Write { path: PathBuf, cause: std::io::Error },
     #[error("the file is empty: {}", path.display())]
     Empty { path: PathBuf },
     #[error("unknown capture format (not C3D, TRC, Motive CSV, Qualisys TSV, per-column CSV or BVH): {}", path.display())]
     UnknownFormat { path: PathBuf },
-    #[error("C3D: {source} in {}", path.display())]
-    C3d { source: c3d::C3dError, path: PathBuf },
-    #[error("BVH: {source} in {}", path.display())]
-    Bvh { source: bvh::BvhError, path: PathBuf },
-    #[error("{format}: {source} in {}", path.display())]
-    Text { format: Format, source: text::TextError, path: PathBuf },
-    #[error("{0}")]
+    #[error("C3D: {cause} in {}", path.display())]
+    C3d { cause: c3d::C3dError, path: PathBuf },
+    #[error("BVH: {cause} in {}", path.display())]
+    Bvh { cause: bvh::BvhError, path: PathBuf },
+    #[error("{format}: {cause} in {}", path.display())]
+    Text { format: Format, cause: text::TextError, path: PathBuf },
+    #[error(transparent)]
     Take(#[from] TakeError),
     #[error(transparent)]
     OutputIsInput(#[from] OutputIsInput),
@@ -185,7 +190,7 @@ pub fn load(path: &Path) -> Result<(Format, Take), IoError> {
 
 /// Sniffs the format from the first [`SNIFF_BYTES`] and loads the file with it.
 pub fn load_with(path: &Path, opts: &LoadOptions) -> Result<(Format, Take), IoError> {
-    let read_err = |source| IoError::Read { path: path.to_path_buf(), source };
+    let read_err = |cause| IoError::Read { path: path.to_path_buf(), cause };
     let mut prefix = Vec::with_capacity(4096);
     std::fs::File::open(path)
         .and_then(|f| f.take(SNIFF_BYTES as u64).read_to_end(&mut prefix))
@@ -210,9 +215,8 @@ pub(crate) fn load_text(
     format: Format,
     parse: impl FnOnce(&[u8]) -> Result<RawTake, text::TextError>,
 ) -> Result<Take, IoError> {
-    let bytes = std::fs::read(path).map_err(|source| IoError::Read { path: path.to_path_buf(), source })?;
-    let mut raw =
-        parse(&bytes).map_err(|source| IoError::Text { format, source, path: path.to_path_buf() })?;
+    let bytes = std::fs::read(path).map_err(|cause| IoError::Read { path: path.to_path_buf(), cause })?;
+    let mut raw = parse(&bytes).map_err(|cause| IoError::Text { format, cause, path: path.to_path_buf() })?;
     raw.source = Some(path.to_path_buf());
     Ok(Take::from_raw(raw)?)
 }
@@ -222,7 +226,7 @@ pub(crate) fn load_text(
 /// command's inputs is the caller's check ([`refuse_inputs`]), made before any work starts.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
     use std::io::Write;
-    let write_err = |source| IoError::Write { path: path.to_path_buf(), source };
+    let write_err = |cause| IoError::Write { path: path.to_path_buf(), cause };
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
         _ => PathBuf::from("."),

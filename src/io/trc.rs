@@ -197,9 +197,9 @@ pub fn write(take: &Take, path: &Path) -> Result<(), IoError> {
     }
     let name =
         path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "take.trc".into());
-    let s = render(take, &name).map_err(|source| IoError::Text {
+    let s = render(take, &name).map_err(|cause| IoError::Text {
         format: Format::Trc,
-        source,
+        cause,
         path: path.to_path_buf(),
     })?;
     super::write_atomic(path, s.as_bytes())

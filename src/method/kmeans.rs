@@ -64,7 +64,7 @@ pub enum KMeansError {
     Shape { len: usize, d: usize },
     #[error("non-finite value in row {row}")]
     NonFinite { row: usize },
-    #[error("cancelled")]
+    #[error(transparent)]
     Cancelled(#[from] Cancelled),
 }
 

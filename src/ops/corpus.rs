@@ -27,9 +27,7 @@ pub fn load_test_take(path: &Path, frames: Option<Range<usize>>) -> Result<Take,
             frames: take.n_frames(),
             path: path.to_path_buf(),
         }),
-        Some(r) => {
-            take.select_frames(r).map_err(|source| OpsError::Take { source, path: path.to_path_buf() })
-        }
+        Some(r) => take.select_frames(r).map_err(|cause| OpsError::Take { cause, path: path.to_path_buf() }),
     }
 }
 
@@ -51,7 +49,7 @@ fn source_path(take: &Take) -> PathBuf {
 /// markers or the candidates) or not in the take is an error naming it and the take's file.
 pub fn resolve_layout(take: &Take, choice: &LayoutChoice) -> Result<HandLayout, OpsError> {
     let path = source_path(take);
-    let wrap = |source| OpsError::Layout { source, path: path.clone() };
+    let wrap = |cause| OpsError::Layout { cause, path: path.clone() };
     if let Some(a) = &choice.align {
         if a.len() != 3 {
             return Err(OpsError::AlignCount { got: a.len() });
@@ -79,7 +77,7 @@ pub fn choose_layouts(
     sides: Option<&[Side]>,
     path: &Path,
 ) -> Result<Vec<HandLayout>, OpsError> {
-    let wrap = |source| OpsError::Layout { source, path: path.to_path_buf() };
+    let wrap = |cause| OpsError::Layout { cause, path: path.to_path_buf() };
     let found = layout::detect(markers);
     if found.is_empty() {
         return Err(wrap(layout::LayoutError::Unknown { found: markers.to_vec() }));
@@ -121,11 +119,11 @@ impl Corpus {
         for (t, s) in takes {
             let path = PathBuf::from(&s.path);
             let al = align_take(t, &layout.align, &layout.candidates)
-                .map_err(|source| OpsError::Align { source, path: path.clone() })?;
+                .map_err(|cause| OpsError::Align { cause, path: path.clone() })?;
             aligned.push(al);
         }
         let hand_mm = handsize::corpus_hand_mm(takes.iter().map(|(t, _)| *t), &layout.align)
-            .map_err(|source| OpsError::Take { source, path: PathBuf::from(&takes[0].1.path) })?;
+            .map_err(|cause| OpsError::Take { cause, path: PathBuf::from(&takes[0].1.path) })?;
         let sources = takes.iter().map(|(_, s)| s.clone()).collect();
         Ok(Corpus { layout, aligned, sources, hand_mm })
     }
@@ -144,7 +142,7 @@ pub fn load_corpus(paths: &[PathBuf], choice: &LayoutChoice) -> Result<Corpus, O
         takes.push((load_take(p)?, SourceFile::hash(p, 0)?));
     }
     let layout = resolve_layout(&takes[0].0, choice).map_err(|e| match e {
-        OpsError::Layout { source, .. } => OpsError::Layout { source, path: first.clone() },
+        OpsError::Layout { cause, .. } => OpsError::Layout { cause, path: first.clone() },
         e => e,
     })?;
     let refs: Vec<(&Take, SourceFile)> = takes.iter().map(|(t, s)| (t, s.clone())).collect();

@@ -40,19 +40,21 @@ pub enum OpsError {
     Io(#[from] IoError),
     #[error(transparent)]
     OutputIsInput(#[from] OutputIsInput),
-    #[error("hand layout of {}: {source}", path.display())]
-    Layout { source: LayoutError, path: PathBuf },
-    #[error("aligning {}: {source}", path.display())]
-    Align { source: AlignError, path: PathBuf },
-    #[error("{source} in {}", path.display())]
-    Take { source: TakeError, path: PathBuf },
+    #[error("hand layout of {}: {cause}", path.display())]
+    Layout { cause: LayoutError, path: PathBuf },
+    #[error("aligning {}: {cause}", path.display())]
+    Align { cause: AlignError, path: PathBuf },
+    #[error("{cause} in {}", path.display())]
+    Take { cause: TakeError, path: PathBuf },
     #[error(transparent)]
     PoseDb(PoseDbError),
     #[error(transparent)]
     Search(SearchError),
     #[error(transparent)]
     Reconstruct(ReconstructError),
-    #[error(transparent)]
+    // not transparent: that would pass on the `source` of `RigError::Read`/`Naming`, which
+    // their message already holds
+    #[error("{0}")]
     Rig(RigError),
     #[error("alignment markers: exactly three are needed (origin, primary, plane), got {got}")]
     AlignCount { got: usize },
@@ -69,7 +71,8 @@ pub enum OpsError {
     NoFilter { method: &'static str },
     #[error("the database holds the {held:?} hand ({preset} layout), not the {asked:?} hand")]
     WrongHand { held: crate::layout::Side, asked: crate::layout::Side, preset: String },
-    #[error("cancelled")]
+    // transparent: `Cancelled` says "cancelled" itself, and as a source it would say it twice
+    #[error(transparent)]
     Cancelled(#[from] Cancelled),
 }
 

@@ -65,9 +65,9 @@ pub struct ExportReport {
 /// in the same folder, then a rename), its error as a [`RigError::Write`] on `path`.
 fn write_file(path: &Path, bytes: &[u8]) -> Result<(), RigError> {
     crate::io::write_atomic(path, bytes).map_err(|e| match e {
-        crate::io::IoError::Write { path, source } => RigError::Write { path, source },
+        crate::io::IoError::Write { path, cause } => RigError::Write { path, cause },
         other => {
-            RigError::Write { path: path.to_path_buf(), source: std::io::Error::other(other.to_string()) }
+            RigError::Write { path: path.to_path_buf(), cause: std::io::Error::other(other.to_string()) }
         }
     })
 }

@@ -24,12 +24,17 @@ pub use character::Character;
 pub use naming::{Convention, FingerBones, HandBones, MappingFile};
 
 /// Errors of loading, fitting and exporting a character. Paths come last.
+///
+/// A wrapped error is part of the message and its field a `cause` ([`crate::io::IoError`]
+/// says why). `Read` and `Naming` still call it `source` (src/rig/character.rs builds them by
+/// that name), so [`crate::ops::OpsError::Rig`] does not pass the chain on: the faces see the
+/// cause once, in the message.
 #[derive(Debug, thiserror::Error)]
 pub enum RigError {
     #[error("cannot read {}: {source}", path.display())]
     Read { path: PathBuf, source: std::io::Error },
-    #[error("cannot write {}: {source}", path.display())]
-    Write { path: PathBuf, source: std::io::Error },
+    #[error("cannot write {}: {cause}", path.display())]
+    Write { path: PathBuf, cause: std::io::Error },
     #[error("glTF: {message} in {}", path.display())]
     Gltf { message: String, path: PathBuf },
     #[error("glTF: the nodes are not a tree: {} in {}", join(problems), path.display())]
@@ -44,16 +49,23 @@ pub enum RigError {
     AmbiguousSkins { bone: String, skins: Vec<String>, path: PathBuf },
     #[error("the character has no {side:?} hand bones (it has: {}) in {}", found.join(", "), path.display())]
     NoHand { side: Side, found: Vec<String>, path: PathBuf },
+    // not `#[from]`, which would make the fit error a source too, printed after this message
     #[error("fit: {0}")]
-    Fit(#[from] fit::FitError),
+    Fit(fit::FitError),
     #[error("no animation named {name:?} (the file has: {}) in {}", valid.join(", "), path.display())]
     NoAnimation { name: String, valid: Vec<String>, path: PathBuf },
     #[error(transparent)]
     OutputIsInput(#[from] crate::io::OutputIsInput),
     #[error("output must end in .glb or .gltf: {}", path.display())]
     OutputKind { path: PathBuf },
-    #[error("cancelled")]
+    #[error(transparent)]
     Cancelled(#[from] crate::work::Cancelled),
+}
+
+impl From<fit::FitError> for RigError {
+    fn from(e: fit::FitError) -> Self {
+        RigError::Fit(e)
+    }
 }
 
 fn join<T: std::fmt::Display>(problems: &[T]) -> String {

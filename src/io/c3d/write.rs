@@ -12,12 +12,12 @@ use crate::take::Take;
 /// into a temporary file in the target folder, then renamed over `path`. Refuses to replace
 /// the file the take was read from ([`crate::io::refuse_inputs`]).
 pub fn write(take: &Take, path: &Path) -> Result<(), IoError> {
-    let werr = |source| IoError::Write { path: path.to_path_buf(), source };
+    let werr = |cause| IoError::Write { path: path.to_path_buf(), cause };
     if let Some(src) = &take.source {
         crate::io::refuse_inputs(&[path], &[src])?;
     }
     let head = header_and_params(take, Enc::INTEL_FLOAT)
-        .map_err(|source| IoError::C3d { source, path: path.to_path_buf() })?;
+        .map_err(|cause| IoError::C3d { cause, path: path.to_path_buf() })?;
     let tmp = temp_path(path);
     let result = (|| {
         let file = File::create_new(&tmp)?;
