@@ -345,6 +345,17 @@ pub fn detect_named(markers: &[String], file_name: &str) -> Vec<HandLayout> {
     out
 }
 
+/// The one hand a take holds, by its markers (and, for a preset whose names carry no side, its
+/// file name `file_name`): `None` when it holds both, none, or a sideless preset's hand under a
+/// name that spells out no side (such a take could be of either hand).
+pub fn take_side(markers: &[String], file_name: &str) -> Option<Side> {
+    match detect(markers).as_slice() {
+        [one] if SIDELESS_PRESETS.contains(&one.preset.as_str()) => side_from_name(file_name),
+        [one] => Some(one.side),
+        _ => None,
+    }
+}
+
 fn describe(found: &[HandLayout]) -> String {
     if found.is_empty() {
         return "none".into();

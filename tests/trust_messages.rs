@@ -1,8 +1,15 @@
-//! Integration tests: error messages say each thing once, on one line (issue 11 item 13): a
-//! cause is not printed twice and a BVH's frame count is called one.
+//! Integration tests: error messages say each thing once, on one line (issue 11 items 11 and
+//! 13): a cause is not printed twice, a BVH's frame count is called one, and a corpus whose
+//! takes are of different hands is refused, naming each file and its hand.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::Command;
+
+use handover::method::synth;
+use handover::ops::corpus::{LayoutChoice, load_corpus};
+use handover::take::Take;
+
+use crate::common::shared_data;
 
 /// Exit code and stderr of `handover args`.
 fn run(args: &[&str]) -> (Option<i32>, String) {
@@ -99,4 +106,59 @@ fn a_take_without_an_alignable_frame_is_refused_once() {
         "--no-calibrate",
     ]);
     assert_said_once(code, &err, &["no frame has 3 rigid hand markers"]);
+}
+
+/// A generated take with ManipNet's marker names (which carry no side: the file name does).
+fn manipnet_take() -> Take {
+    let mut names = vec!["WRIST", "INDEX_MCP", "PINKY_MCP", "THUMB_CMC_FE", "THUMB_CMC_AA", "THUMB_MCP_FE"]
+        .into_iter()
+        .map(String::from)
+        .collect::<Vec<_>>();
+    names.extend(["THUMB_IP_FE", "THUMB_IP_FE_end"].map(String::from));
+    for f in ["INDEX", "MIDDLE", "RING", "PINKY"] {
+        for j in ["MCP", "PIP_FE", "DIP_FE", "DIP_FE_end"] {
+            let n = format!("{f}_{j}");
+            if !names.contains(&n) {
+                names.push(n);
+            }
+        }
+    }
+    let t = synth::hand_take(40, 1, &synth::SynthOptions::default());
+    let mut t = t.select_markers(&t.markers[..names.len()]).unwrap();
+    t.markers = names;
+    t
+}
+
+/// `load_corpus` of `paths` refuses the mix, naming each file with its hand.
+fn assert_mixed_hands_refused(paths: &[PathBuf]) {
+    let e = load_corpus(paths, &LayoutChoice::default()).unwrap_err().to_string();
+    assert_eq!(e.lines().count(), 1, "{e}");
+    for (p, side) in paths.iter().zip(["left", "right"]) {
+        let name = p.file_name().unwrap().to_str().unwrap();
+        assert!(e.contains(&format!("{side} hand: {}", p.display())), "{side} {name} missing from: {e}");
+    }
+}
+
+#[test]
+fn a_generated_corpus_of_a_left_and_a_right_hand_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let left = dir.path().join("cup_leftHand.trc");
+    let right = dir.path().join("cup_rightHand.trc");
+    let t = manipnet_take();
+    handover::io::trc::write(&t, &left).unwrap();
+    handover::io::trc::write(&t, &right).unwrap();
+    // one hand twice is a corpus
+    assert!(load_corpus(&[left.clone(), left.clone()], &LayoutChoice::default()).is_ok());
+    assert_mixed_hands_refused(&[left.clone(), right.clone()]);
+    // the command line says the same, on one line
+    let out = dir.path().join("db.hdb");
+    let (code, err) = run(&["build-db", "--corpus", s(&left), s(&right), "--p", "10", "--out", s(&out)]);
+    assert_said_once(code, &err, &["cup_leftHand.trc", "cup_rightHand.trc"]);
+    assert!(!out.exists());
+}
+
+#[test]
+fn the_manipnet_cup1_left_and_right_hands_are_not_one_corpus() {
+    let Some(dir) = shared_data("bvh/manipnet_hands") else { return };
+    assert_mixed_hands_refused(&[dir.join("cup1_leftHand.bvh"), dir.join("cup1_rightHand.bvh")]);
 }

@@ -115,6 +115,20 @@ impl Corpus {
         if takes.is_empty() {
             return Err(OpsError::NoCorpus);
         }
+        // one layout aligns every take, so takes of the other hand would be merged in as this
+        // one's without a word (ManipNet's `cup1_leftHand.bvh` and `cup1_rightHand.bvh` have the
+        // same marker names); the command line and the app both build through here
+        let hands: Vec<(Side, PathBuf)> = takes
+            .iter()
+            .filter_map(|(t, s)| {
+                let path = PathBuf::from(&s.path);
+                let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+                layout::take_side(&t.markers, &name).map(|side| (side, path))
+            })
+            .collect();
+        if hands.iter().any(|(s, _)| *s != hands[0].0) {
+            return Err(OpsError::MixedHands { hands });
+        }
         let mut aligned = Vec::with_capacity(takes.len());
         for (t, s) in takes {
             let path = PathBuf::from(&s.path);

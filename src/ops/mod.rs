@@ -71,6 +71,11 @@ pub enum OpsError {
     NoFilter { method: &'static str },
     #[error("the database holds the {held:?} hand ({preset} layout), not the {asked:?} hand")]
     WrongHand { held: crate::layout::Side, asked: crate::layout::Side, preset: String },
+    #[error(
+        "the corpus takes are of different hands, and a pose database holds one: {}",
+        hands.iter().map(|(s, p)| format!("{s} hand: {}", p.display())).collect::<Vec<_>>().join("; ")
+    )]
+    MixedHands { hands: Vec<(crate::layout::Side, PathBuf)> },
     // transparent: `Cancelled` says "cancelled" itself, and as a source it would say it twice
     #[error(transparent)]
     Cancelled(#[from] Cancelled),
