@@ -107,7 +107,7 @@ pub enum Outcome {
     /// ([`JobKind::Custom`]).
     Recon(Reconstruction),
     Fingers(character::FingerAnimation),
-    /// The sweep filled [`Session::sweep`] as it went.
+    /// The sweep filled [`Session::sweep`](crate::app::session::Session::sweep) as it went.
     Swept,
     /// The exported path and the verdict from reading it back.
     Exported(PathBuf, String),
