@@ -93,6 +93,13 @@ impl Fixture {
     fn path(&self, name: &str) -> String {
         self.dir.path().join(name).to_str().unwrap().to_string()
     }
+
+    /// `handover <cmd> --db DB --input INPUT --set SET <extra...>` under the time limit.
+    fn run_with_db(&self, cmd: &str, input: &Path, extra: &[&str]) -> (Option<i32>, String) {
+        let mut args = vec![cmd, "--db", s(&self.db), "--input", s(input), "--set", SET];
+        args.extend(extra);
+        run_limited(self.dir.path(), &args)
+    }
 }
 
 fn s(p: &Path) -> &str {
@@ -117,57 +124,15 @@ fn reconstruct_and_handover_refuse_a_nanosecond_frame_time() {
     let line = format!("line {}", 5 * 21 + 4);
     for method in ["lwr", "nn-cone", "coherent"] {
         let out = fx.path("out.trc");
-        let (code, err) = run_limited(
-            fx.dir.path(),
-            &[
-                "reconstruct",
-                "--db",
-                s(&fx.db),
-                "--input",
-                s(&fx.fast_bvh),
-                "--set",
-                SET,
-                "--method",
-                method,
-                "--out",
-                &out,
-            ],
-        );
+        let (code, err) = fx.run_with_db("reconstruct", &fx.fast_bvh, &["--method", method, "--out", &out]);
         assert_one_line_error(code, &err, &[&line, "fast.bvh", "Hz"]);
     }
     let out = fx.path("out.glb");
-    let (code, err) = run_limited(
-        fx.dir.path(),
-        &[
-            "handover",
-            "--db",
-            s(&fx.db),
-            "--input",
-            s(&fx.fast_bvh),
-            "--set",
-            SET,
-            "--character",
-            s(&fx.character),
-            "--out",
-            &out,
-        ],
-    );
+    let (code, err) =
+        fx.run_with_db("handover", &fx.fast_bvh, &["--character", s(&fx.character), "--out", &out]);
     assert_one_line_error(code, &err, &[&line, "fast.bvh"]);
     // the same take at 120 Hz reconstructs (the bound refuses only what it must)
-    let (code, err) = run_limited(
-        fx.dir.path(),
-        &[
-            "reconstruct",
-            "--db",
-            s(&fx.db),
-            "--input",
-            s(&fx.test_bvh),
-            "--set",
-            SET,
-            "--out",
-            &fx.path("ok.trc"),
-        ],
-    );
+    let (code, err) = fx.run_with_db("reconstruct", &fx.test_bvh, &["--out", &fx.path("ok.trc")]);
     assert_eq!(code, Some(0), "{err}");
 }
 
@@ -194,24 +159,8 @@ fn compare_refuses_a_nanosecond_test_take_and_an_enormous_window() {
 fn an_enormous_filter_width_is_refused_before_any_file_is_read() {
     let fx = Fixture::new();
     for method in ["lwr", "nn-cone"] {
-        let (code, err) = run_limited(
-            fx.dir.path(),
-            &[
-                "reconstruct",
-                "--db",
-                s(&fx.db),
-                "--input",
-                s(&fx.test_bvh),
-                "--set",
-                SET,
-                "--method",
-                method,
-                "--filter-width",
-                "999999999",
-                "--out",
-                &fx.path("wide.trc"),
-            ],
-        );
+        let extra = ["--method", method, "--filter-width", "999999999", "--out", &fx.path("wide.trc")];
+        let (code, err) = fx.run_with_db("reconstruct", &fx.test_bvh, &extra);
         assert_one_line_error(code, &err, &["--filter-width", "999999999"]);
     }
 }

@@ -61,3 +61,31 @@ pub fn reconstruct(
     choice.validate()?;
     Ok(reconstruct_with_db(db, input, set, &choice.options(), work)?)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::method::reconstruct::ReconstructError;
+
+    #[test]
+    fn switches_that_do_not_apply_to_the_method_are_refused() {
+        let scale = MethodChoice { scale_hand: true, ..MethodChoice::new(Method::NnCone) };
+        let e = scale.validate().unwrap_err();
+        assert!(matches!(e, OpsError::ScaleHandPaper { method: "nn-cone" }), "{e}");
+        assert!(e.to_string().contains("blend, lwr, coherent"), "{e}");
+        let nn = MethodChoice { filter_width: Some(5), ..MethodChoice::new(Method::Nn) };
+        assert!(matches!(nn.validate().unwrap_err(), OpsError::NoFilter { method: "nn" }));
+        let even = MethodChoice { filter_width: Some(4), ..MethodChoice::new(Method::Lwr) };
+        assert!(matches!(
+            even.validate().unwrap_err(),
+            OpsError::Reconstruct(ReconstructError::BadWidth { width: 4 })
+        ));
+        // the new methods keep the captured markers by default, the paper's do not
+        assert!(
+            MethodChoice::new(Method::Lwr).keep_captured && !MethodChoice::new(Method::NnCone).keep_captured
+        );
+        let ok = MethodChoice { filter_width: Some(31), scale_hand: true, ..MethodChoice::new(Method::Lwr) };
+        ok.validate().unwrap();
+        assert_eq!(ok.options().window(120.0).unwrap(), 31);
+    }
+}

@@ -108,4 +108,27 @@ mod tests {
         let best = search(&db, &test, &SearchOptions::new(2), Work::none()).unwrap().ranking[0].mean_mm;
         assert_eq!(cells[3].best_mean_mm, best);
     }
+
+    #[test]
+    fn a_cancelled_sweep_stops_without_cells() {
+        let corpus = synth::hand_take(200, 1, &synth::SynthOptions::default());
+        let test = synth::hand_take(30, 2, &synth::SynthOptions::default());
+        let (align, cands) = synth::names(&corpus);
+        let l = layout::explicit(&corpus.markers, Side::Left, align, Some(&cands)).unwrap();
+        let src = SourceFile { path: "c.trc".into(), sha256: String::new(), frames_used: 0 };
+        let c = Corpus::from_takes(l, &[(&corpus, src)]).unwrap();
+        let cancel = std::sync::atomic::AtomicBool::new(true);
+        let cells = Mutex::new(Vec::new());
+        let e = sweep(
+            &c,
+            &test,
+            &[10, 20],
+            &[1, 2],
+            &|x| cells.lock().unwrap().push(x),
+            Work::new(&cancel, &|_| {}),
+        )
+        .unwrap_err();
+        assert!(e.is_cancelled(), "{e}");
+        assert!(cells.into_inner().unwrap().is_empty());
+    }
 }
