@@ -178,6 +178,12 @@ impl Reference {
         Reference { markers, poses, table }
     }
 
+    /// The poses scaled about the wrist origin by `s` (hand-size normalisation), borrowed as
+    /// they are when `s` is 1.
+    pub fn scaled_by(&self, s: f32) -> std::borrow::Cow<'_, Reference> {
+        if s == 1.0 { std::borrow::Cow::Borrowed(self) } else { std::borrow::Cow::Owned(self.scaled(s)) }
+    }
+
     /// The same poses scaled about the wrist origin by `s`.
     pub fn scaled(&self, s: f32) -> Reference {
         let poses = self.poses.iter().map(|p| [p[0] * s, p[1] * s, p[2] * s]).collect();

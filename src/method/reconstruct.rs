@@ -546,14 +546,8 @@ pub fn reconstruct<S: AsRef<str>>(
     } else {
         1.0
     };
-    let scaled;
-    let r = if scale != 1.0 {
-        scaled = reference.scaled(scale);
-        &scaled
-    } else {
-        reference
-    };
-    let mut local = reconstruct_local(r, &al, &set_idx, opts, work)?;
+    let r = reference.scaled_by(scale);
+    let mut local = reconstruct_local(&r, &al, &set_idx, opts, work)?;
     local.scale = scale;
     let first =
         al.world_from_wrist.iter().flatten().next().copied().ok_or(ReconstructError::NoUsableFrame)?;

@@ -354,16 +354,10 @@ pub fn compare(
                     } else {
                         1.0
                     };
-                    let scaled;
-                    let reference = if scale != 1.0 {
-                        scaled = base.scaled(scale);
-                        &scaled
-                    } else {
-                        base
-                    };
+                    let reference = base.scaled_by(scale);
                     let t0 = Instant::now();
                     let loc = reconstruct_local(
-                        reference,
+                        &reference,
                         &al,
                         &best.markers,
                         &spec.opts,
