@@ -11,7 +11,10 @@ fn main() -> std::process::ExitCode {
     }
     let args = Cli::parse();
     let result = match args.command {
-        Some(cmd) => cli::run(cmd),
+        Some(cmd) => {
+            cli::remove_temps_on_interrupt();
+            cli::run(cmd)
+        }
         None => open_app(args.files),
     };
     match result {

@@ -36,6 +36,14 @@ use serde::{Deserialize, Serialize};
 /// fades) to a few thousand samples instead of millions.
 pub const MAX_RATE_HZ: f64 = 10_000.0;
 
+/// The largest coordinate a take may hold, in mm from the origin (1 km). Capture volumes span
+/// tens of metres, and past 1 km an f32 no longer resolves a tenth of a millimetre, so a larger
+/// value is a broken sample (a `1e30` placeholder) and refused. The bound is what keeps every
+/// sum of squares finite: a wrist-frame coordinate is then at most `2·sqrt(3)·10⁶` mm, a squared
+/// pose distance over M markers at most `M · 5·10¹³` mm², far inside f32 for any M, and the
+/// clustering's inertia far inside f64.
+pub const MAX_POS_MM: f32 = 1_000_000.0;
+
 /// The vertical axis of a source file, converted once into the project's Y-up.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum UpAxis {
@@ -150,8 +158,11 @@ pub enum TakeProblem {
     NoFrames,
     #[error("unit scale {scale} (to mm) is not a positive number")]
     BadScale { scale: f32 },
-    #[error("marker {marker:?} at frame index {frame} is too large to hold in mm ({count} such samples)")]
-    OutOfRange { marker: String, frame: usize, count: usize },
+    #[error(
+        "marker {marker:?} at frame index {frame} is at {} mm, beyond the ±{max_mm} mm a take may hold ({count} such samples)",
+        short(*value_mm)
+    )]
+    OutOfRange { marker: String, frame: usize, value_mm: f64, max_mm: f32, count: usize },
 }
 
 /// Errors of the take model.
@@ -164,6 +175,18 @@ pub enum TakeError {
     UnknownMarker { name: String, valid: Vec<String> },
     #[error("frame range {start}..{end} is outside the take's {frames} frames")]
     BadRange { start: usize, end: usize, frames: usize },
+}
+
+/// A coordinate in few digits: `1e30`, `-3.4e38`, `2000000`.
+fn short(v: f64) -> String {
+    let f = v as f32;
+    if f.is_finite() && f.abs() < 1e9 {
+        format!("{f}")
+    } else if f.is_finite() {
+        format!("{f:e}")
+    } else {
+        format!("{v:e}")
+    }
 }
 
 fn join_problems(p: &[TakeProblem]) -> String {
@@ -201,7 +224,9 @@ impl Take {
     /// The one conversion from a file's raw form: validates (collecting every problem; the rate
     /// must be positive and at most [`MAX_RATE_HZ`]),
     /// converts units to mm and axes to Y-up in place, and flags non-finite samples missing
-    /// (a finite value that overflows once in mm is an error, [`TakeProblem::OutOfRange`]).
+    /// (a finite value beyond [`MAX_POS_MM`] once in mm is an error naming the first such
+    /// sample's marker and frame, [`TakeProblem::OutOfRange`]). Every reader's take passes
+    /// here, so no format can hand the clustering a sample whose square overflows.
     pub fn from_raw(raw: RawTake) -> Result<Take, TakeError> {
         let RawTake { format, markers, rate_hz, first_frame, units, up, mut pos, mut present, source } = raw;
         let mut problems = Vec::new();
@@ -242,25 +267,39 @@ impl Take {
             return Err(TakeError::Invalid { problems, file: source });
         }
         let k = units.mm_per_unit();
-        // (first sample index, count) of finite values that overflow once in mm
-        let mut overflow: Option<(usize, usize)> = None;
+        // (first sample index, its largest coordinate in mm, count) of finite values beyond
+        // the bound once in mm
+        let mut overflow: Option<(usize, f64, usize)> = None;
         for (i, (p, ok)) in pos.iter_mut().zip(present.iter_mut()).enumerate() {
             if *ok && p.iter().all(|c| c.is_finite()) {
                 let q = up.to_project(*p);
-                *p = [q[0] * k, q[1] * k, q[2] * k];
-                if !p.iter().all(|c| c.is_finite()) {
-                    let o = overflow.get_or_insert((i, 0));
-                    o.1 += 1;
+                let mm = [q[0] * k, q[1] * k, q[2] * k];
+                if !mm.iter().all(|c| c.abs() <= MAX_POS_MM) {
+                    // in f64, where a file's finite f32 times the unit cannot overflow
+                    let far = q
+                        .iter()
+                        .map(|&c| c as f64 * k as f64)
+                        .fold(0.0, |a: f64, c| if c.abs() > a.abs() { c } else { a });
+                    let o = overflow.get_or_insert((i, far, 0));
+                    o.2 += 1;
                     *ok = false;
                     *p = [0.0; 3];
+                } else {
+                    *p = mm;
                 }
             } else {
                 *ok = false;
                 *p = [0.0; 3];
             }
         }
-        if let Some((i, count)) = overflow {
-            let problem = TakeProblem::OutOfRange { marker: markers[i % n_m].clone(), frame: i / n_m, count };
+        if let Some((i, value_mm, count)) = overflow {
+            let problem = TakeProblem::OutOfRange {
+                marker: markers[i % n_m].clone(),
+                frame: i / n_m,
+                value_mm,
+                max_mm: MAX_POS_MM,
+                count,
+            };
             return Err(TakeError::Invalid { problems: vec![problem], file: source });
         }
         Ok(Take {
@@ -542,7 +581,35 @@ mod tests {
     fn values_too_large_in_mm_are_an_error_not_missing() {
         let r = raw(&["a", "b"], vec![[0.0; 3], [1e37, 0.0, 0.0], [0.0; 3], [0.0, 0.0, -1e37]]);
         let Err(TakeError::Invalid { problems, .. }) = Take::from_raw(r) else { panic!() };
-        assert_eq!(problems, vec![TakeProblem::OutOfRange { marker: "b".into(), frame: 0, count: 2 }]);
+        let TakeProblem::OutOfRange { marker, frame, value_mm, max_mm, count } = &problems[0] else {
+            panic!("{problems:?}")
+        };
+        assert_eq!((marker.as_str(), *frame, *max_mm, *count, problems.len()), ("b", 0, MAX_POS_MM, 2, 1));
+        // 1e37 m is 1e40 mm: past f32, reported from f64
+        assert!((value_mm / 1e40 - 1.0).abs() < 1e-6, "{value_mm}");
+        assert!(problems[0].to_string().contains("at 1e40 mm, beyond the ±1000000 mm"), "{}", problems[0]);
+    }
+
+    #[test]
+    fn finite_values_whose_squares_overflow_are_refused_at_the_bound() {
+        // mm: 1e30 is finite, but its square is not (in f32), nor a sum of them
+        let mm = |pos: Vec<[f32; 3]>| {
+            let mut r = raw(&["a", "b"], pos);
+            r.units = Units::Mm;
+            r.source = Some(PathBuf::from("dir/t.trc"));
+            Take::from_raw(r)
+        };
+        let ok = mm(vec![[0.0; 3], [MAX_POS_MM, -MAX_POS_MM, 0.0]]).unwrap();
+        assert_eq!(ok.get(0, 1), Some(Vec3::new(MAX_POS_MM, -MAX_POS_MM, 0.0)));
+        for (v, shown) in [(1e30f32, "1e30"), (-3.4e38, "-3.4e38"), (1_000_001.0, "1000001")] {
+            let e = mm(vec![[0.0; 3], [1.0; 3], [0.0; 3], [v, 0.0, 0.0]]).unwrap_err();
+            assert_eq!(
+                e.to_string(),
+                format!(
+                    "invalid take: marker \"b\" at frame index 1 is at {shown} mm, beyond the ±1000000 mm a take may hold (1 such samples) in dir/t.trc"
+                )
+            );
+        }
     }
 
     #[test]

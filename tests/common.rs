@@ -16,3 +16,16 @@ pub fn shared_data(rel: &str) -> Option<PathBuf> {
     eprintln!("skipping: {} is missing", p.display());
     None
 }
+
+/// Saves `db` to `path` and reads it back: every database a test writes must load again, equal
+/// to what was saved (issue 11: a database was written that could not be read back).
+pub fn save_db(db: &handover::method::posedb::PoseDb, path: &std::path::Path) {
+    db.save(path).unwrap_or_else(|e| panic!("saving {}: {e}", path.display()));
+    assert_eq!(&read_back_db(path), db, "{} reads back as saved", path.display());
+}
+
+/// Loads the database a test (or a command it ran) wrote; panics with the error when it cannot.
+pub fn read_back_db(path: &std::path::Path) -> handover::method::posedb::PoseDb {
+    handover::method::posedb::PoseDb::load(path)
+        .unwrap_or_else(|e| panic!("a written database does not read back: {e}"))
+}

@@ -65,9 +65,8 @@ fn database_round_trip_and_corpus_is_its_own_best_match() {
     let db = PoseDb::build(&layout, &[al], vec![src], &BuildOptions::new(400), Work::none()).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let f = dir.path().join("cup.hodb");
-    db.save(&f).unwrap();
+    crate::common::save_db(&db, &f);
     let back = PoseDb::load(&f).unwrap();
-    assert_eq!(back, db);
     assert_eq!(back.header.sources[0].frames_used, 400);
     // p = frames: every frame is a pose, so the test take's own frames are found exactly
     let test = align_like_db(&back, &take).unwrap();
@@ -131,6 +130,7 @@ fn cli_build_search_reconstruct_on_generated_takes() {
             .args(["--out", &ps(&db), "--json"]),
     );
     assert_eq!(v["p"], 60);
+    assert_eq!(crate::common::read_back_db(&db).p(), 60);
     assert_eq!(v["markers"].as_array().unwrap().len(), 20);
     assert_eq!(v["sources"][0]["sha256"].as_str().unwrap().len(), 64);
 
@@ -236,6 +236,7 @@ fn cli_scale_hand_maps_the_database_hand_onto_a_bigger_capture() {
             .args(["--out", &ps(&db), "--json"]),
     );
     let corpus_mm = v["corpus_hand_mm"].as_f64().expect("the database records the hand size");
+    assert_eq!(crate::common::read_back_db(&db).header.corpus_hand_mm, Some(corpus_mm as f32));
     assert!(corpus_mm > 10.0, "{corpus_mm}");
     let set = "F0J3,F2J3,F4J3";
     let plain = run_ok(reconstruct_cmd(&db, &d.join("big.trc"), set, &d.join("a.trc")).arg("--json"));
@@ -260,7 +261,7 @@ fn cli_scale_hand_maps_the_database_hand_onto_a_bigger_capture() {
     let mut old = handover::method::posedb::PoseDb::load(&db).unwrap();
     old.header.corpus_hand_mm = None;
     let old_path = d.join("old.hodb");
-    old.save(&old_path).unwrap();
+    crate::common::save_db(&old, &old_path);
     let e =
         run_err(reconstruct_cmd(&old_path, &d.join("big.trc"), set, &d.join("c.trc")).arg("--scale-hand"));
     assert!(e.contains("hand's size") && e.contains("build the database again"), "{e}");

@@ -845,6 +845,7 @@ fn cli_handover_one_shot_on_manipnet_and_xbot() {
     let db = dir.path().join("left.db");
     let o = run_cli(&["build-db", "--corpus", &s(&a), &s(&b), "--p", "200", "--out", &s(&db), "--json"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(crate::common::read_back_db(&db).p(), 200);
     let out = dir.path().join("out.glb");
     let o = run_cli(&[
         "handover",

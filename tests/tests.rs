@@ -11,7 +11,10 @@ mod io_c3d;
 mod io_text;
 mod method;
 mod rig;
+mod trust_db;
 mod trust_hangs;
 mod trust_messages;
 #[cfg(unix)] // hard links, symlinks, /dev/full
 mod trust_outputs;
+#[cfg(unix)] // signals, /proc
+mod trust_temps;

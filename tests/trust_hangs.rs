@@ -80,7 +80,7 @@ impl Fixture {
         let al = align_take(&demo.corpus, &layout.align, &layout.candidates).unwrap();
         let db = PoseDb::build(&layout, &[al], vec![], &BuildOptions::new(40), Work::none()).unwrap();
         let db_path = dir.path().join("demo.hdb");
-        db.save(&db_path).unwrap();
+        crate::common::save_db(&db, &db_path);
         let short = demo.test.select_frames(0..240).unwrap();
         let fast_bvh = dir.path().join("fast.bvh");
         std::fs::write(&fast_bvh, bvh_of(&short, "0.000000001")).unwrap();

@@ -64,7 +64,7 @@ fn fixture() -> Fixture {
     let c = load_corpus(std::slice::from_ref(&corpus), &LayoutChoice::default()).unwrap();
     let db_built = build_db(&c, &DbOptions::new(12), Work::none()).unwrap();
     let db = dir.path().join("hand.hodb");
-    db_built.save(&db).unwrap();
+    crate::common::save_db(&db_built, &db);
     let set = db_built.markers()[..3].join(",");
     Fixture { dir, corpus, test, character, db, set }
 }
@@ -201,7 +201,7 @@ fn a_fresh_output_beside_the_inputs_is_written() {
         &["build-db", "--corpus", "corpus.trc", "--p", "5", "--out", "db2.hodb", "--json"],
     );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert!(out.exists());
+    crate::common::read_back_db(&out);
     let out = f.dir.path().join("rec.trc");
     let o = handover_in(
         f.dir.path(),

@@ -48,6 +48,22 @@ pub enum Command {
     Compare(compare::Args),
 }
 
+/// The exit status of a command ended by SIGINT or SIGTERM (the shell's 128 + SIGINT).
+pub const INTERRUPTED_EXIT: i32 = 130;
+
+/// Makes SIGINT and SIGTERM (Ctrl-C, `kill`) end a command without leaving a temporary file:
+/// the temps of the writes in flight are removed ([`crate::io::remove_live_temps`]), every
+/// output keeps what it held before, and the process exits with [`INTERRUPTED_EXIT`]. The
+/// handler runs on a thread of its own, not in signal context. Call once, before any work.
+pub fn remove_temps_on_interrupt() {
+    // without a handler (one already set) the default action still ends the process; the
+    // next write to the folder then removes the temps left (io::write_atomic)
+    let _ = ctrlc::set_handler(|| {
+        crate::io::remove_live_temps();
+        std::process::exit(INTERRUPTED_EXIT);
+    });
+}
+
 /// Runs a subcommand; errors come back as one readable line.
 pub fn run(cmd: Command) -> anyhow::Result<()> {
     match cmd {

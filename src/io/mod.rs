@@ -7,6 +7,7 @@
 use std::io::Read;
 use std::path::{Path, PathBuf};
 
+pub mod atomic;
 pub mod bvh;
 pub mod c3d;
 pub mod motive;
@@ -17,6 +18,7 @@ pub mod text;
 pub mod trc;
 
 use crate::take::{RawTake, Take, TakeError};
+pub use atomic::{remove_live_temps, write_atomic, write_atomic_with};
 pub use outputs::{OutputIsInput, refuse_inputs};
 
 /// A capture file format the project reads.
@@ -221,33 +223,6 @@ pub(crate) fn load_text(
     Ok(Take::from_raw(raw)?)
 }
 
-/// Writes `bytes` to `path` atomically: a temporary file in the same folder, then a rename,
-/// so a failed write never leaves a half-written file behind. Whether `path` is one of the
-/// command's inputs is the caller's check ([`refuse_inputs`]), made before any work starts.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
-    use std::io::Write;
-    let write_err = |cause| IoError::Write { path: path.to_path_buf(), cause };
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "out".into());
-    // unique per process and per call: two threads writing the same file never share a temp
-    static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
-    let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-    let tmp = dir.join(format!(".{name}.{}.{n}.tmp", std::process::id()));
-    let result = std::fs::File::create(&tmp)
-        .and_then(|mut f| {
-            f.write_all(bytes)?;
-            f.sync_all()
-        })
-        .and_then(|_| std::fs::rename(&tmp, path));
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result.map_err(write_err)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -344,28 +319,5 @@ mod tests {
         }
         let e = write_atomic(&dir.path().join("no-dir").join("a.trc"), b"x").unwrap_err().to_string();
         assert!(e.starts_with("cannot write: ") && e.ends_with("a.trc"), "{e}");
-    }
-
-    #[test]
-    fn atomic_write_replaces_and_leaves_no_temp() {
-        let dir = tempfile::tempdir().unwrap();
-        let p = dir.path().join("a.trc");
-        write_atomic(&p, b"one").unwrap();
-        write_atomic(&p, b"two").unwrap();
-        assert_eq!(std::fs::read(&p).unwrap(), b"two");
-        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
-        let bad = dir.path().join("missing-dir").join("a.trc");
-        assert!(matches!(write_atomic(&bad, b"x"), Err(IoError::Write { .. })));
-        // concurrent writers of one file: each write is whole, no temp is left
-        let big: Vec<Vec<u8>> = (0..4u8).map(|i| vec![b'a' + i; 1 << 20]).collect();
-        std::thread::scope(|s| {
-            for b in &big {
-                let p = &p;
-                s.spawn(move || write_atomic(p, b).unwrap());
-            }
-        });
-        let got = std::fs::read(&p).unwrap();
-        assert!(big.contains(&got), "a torn write");
-        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
     }
 }

@@ -6,7 +6,7 @@
 //! standard k-means (see [`super::kmeans`] for how that relates to the paper's sum of Euclidean
 //! distances). The representatives are real poses, never averages.
 //!
-//! # File format (version 1)
+//! # File format (version 2)
 //!
 //! | bytes | content |
 //! |---|---|
@@ -15,12 +15,14 @@
 //! | 8 | header length `h`, u64 little-endian |
 //! | `h` | header: UTF-8 JSON ([`PoseDbHeader`]: layout, marker names, units `mm`, source files with SHA-256, p, seed, inertia, iterations, payload SHA-256) |
 //! | `p·M·12` | poses: `p × M × (x, y, z)` f32 little-endian, wrist frame, mm |
+//! | 32 | SHA-256 of every byte before it (magic, version, header and poses) |
 //!
-//! Loading checks the magic, refuses newer versions, checks the header, the payload length,
-//! the payload hash and that every value is finite. Saving writes a temporary file beside the
-//! target and renames it.
+//! Loading checks the magic, refuses other versions (version 1 had no checksum over its
+//! header: rebuild it), checks the checksum, then the header ([`PoseDb::problems`], every
+//! problem collected), the payload length, the payload hash and that every value is finite and
+//! within [`MAX_POSE_MM`]. Saving makes the same checks first, so every file written reads
+//! back, and writes through [`crate::io::write_atomic`].
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use glam::Vec3;
@@ -30,10 +32,16 @@ use sha2::{Digest, Sha256};
 use super::align::Aligned;
 use super::kmeans::{self, KMeansError, KMeansOptions};
 use crate::layout::HandLayout;
+use crate::take::MAX_POS_MM;
 use crate::work::{Cancelled, Work};
 
 pub const MAGIC: &[u8; 8] = b"HOPOSEDB";
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
+/// Bytes of the trailing SHA-256.
+const CHECKSUM_BYTES: usize = 32;
+/// The largest wrist-frame coordinate a pose may hold (mm). A take's positions are within
+/// [`MAX_POS_MM`] of the origin, so a marker is within `2·sqrt(3)·MAX_POS_MM` of the wrist.
+pub const MAX_POSE_MM: f32 = 4.0 * MAX_POS_MM;
 
 /// A corpus file the database was built from.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -99,6 +107,39 @@ pub struct PoseDb {
     poses_mm: Vec<[f32; 3]>,
 }
 
+/// One thing wrong with a database's header or poses (the checks of [`PoseDb::problems`]).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DbProblem {
+    #[error("no markers")]
+    NoMarkers,
+    #[error("a marker has an empty name (column {index})")]
+    EmptyMarkerName { index: usize },
+    #[error("marker {name:?} appears {count} times")]
+    DuplicateMarker { name: String, count: usize },
+    #[error("units {units:?}, expected mm")]
+    Units { units: String },
+    #[error("frame rate {rate_hz} Hz is not a positive number")]
+    BadRate { rate_hz: f64 },
+    #[error("corpus hand size {hand_mm} mm is not a positive number")]
+    BadHandSize { hand_mm: f32 },
+    #[error("the database is empty (p = 0)")]
+    Empty,
+    #[error("{what} has {got} entries for p = {p} poses")]
+    Count { what: &'static str, got: usize, p: usize },
+    #[error("the clusters hold {got} frames, the corpus {corpus_frames}")]
+    ClusterFrames { got: u64, corpus_frames: usize },
+    #[error("k-means inertia {inertia_mm2} mm² is not a finite number of at least 0")]
+    BadInertia { inertia_mm2: f64 },
+    #[error("{got} positions for p = {p} poses of {m} markers")]
+    Shape { got: usize, p: usize, m: usize },
+    #[error("pose {pose} marker {marker:?} holds {value} mm, not a finite number within ±{max_mm} mm")]
+    BadPosition { pose: usize, marker: String, value: f32, max_mm: f32 },
+}
+
+fn join_problems(p: &[DbProblem]) -> String {
+    p.iter().map(|p| p.to_string()).collect::<Vec<_>>().join("; ")
+}
+
 /// Errors of building, saving and loading a pose database.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PoseDbError {
@@ -120,6 +161,15 @@ pub enum PoseDbError {
     BadMagic { path: PathBuf },
     #[error("pose database format version {found} is newer than this program reads ({supported}): {}", path.display())]
     NewerVersion { found: u32, supported: u32, path: PathBuf },
+    #[error(
+        "pose database format version {found} is older than this program reads ({supported}); rebuild it with `handover build-db`: {}",
+        path.display()
+    )]
+    OlderVersion { found: u32, supported: u32, path: PathBuf },
+    #[error("invalid pose database: {}: {}", join_problems(problems), path.display())]
+    Invalid { problems: Vec<DbProblem>, path: PathBuf },
+    #[error("k-means: {cause}")]
+    Clustering { cause: KMeansError },
     #[error("corrupt pose database ({reason}): {}", path.display())]
     Corrupt { reason: String, path: PathBuf },
 }
@@ -185,7 +235,9 @@ impl PoseDb {
                 PoseDbError::TooFewDistinct { p: opts.p, distinct }
             }
             KMeansError::TooFewPoints { n, .. } => PoseDbError::TooFewFrames { p: opts.p, frames: n },
-            other => PoseDbError::Corrupt { reason: other.to_string(), path: PathBuf::new() },
+            // unreachable for validated takes (their coordinates are bounded), but never a
+            // "corrupt database" with no file
+            cause => PoseDbError::Clustering { cause },
         })?;
         let reps = kmeans::nearest_to_centres(&rows, &res);
         let mut poses_mm = Vec::with_capacity(opts.p * markers.len());
@@ -270,30 +322,55 @@ impl PoseDb {
             .collect()
     }
 
-    /// Writes the database (temporary file beside `path`, then rename).
-    pub fn save(&self, path: &Path) -> Result<(), PoseDbError> {
-        let io = |e: std::io::Error| PoseDbError::Io { path: path.to_path_buf(), message: e.to_string() };
-        let header = serde_json::to_vec(&self.header)
-            .map_err(|e| PoseDbError::Io { path: path.to_path_buf(), message: e.to_string() })?;
-        let mut buf = Vec::with_capacity(20 + header.len() + self.poses_mm.len() * 12);
+    /// Everything wrong with the header and the poses: empty, repeated or no marker names, units
+    /// other than mm, a rate or hand size that is not a positive number, counts that disagree
+    /// with p, a non-finite inertia, positions that are not finite or beyond [`MAX_POSE_MM`].
+    /// Saving and loading both refuse a database with any.
+    pub fn problems(&self) -> Vec<DbProblem> {
+        let mut v = header_problems(&self.header);
+        let (p, m) = (self.header.p, self.header.markers.len());
+        if self.poses_mm.len() != p * m {
+            v.push(DbProblem::Shape { got: self.poses_mm.len(), p, m });
+        } else if let Some(i) = self.poses_mm.iter().position(|x| !x.iter().all(|c| c.abs() <= MAX_POSE_MM)) {
+            let c = self.poses_mm[i];
+            let value = c.into_iter().find(|c| !c.is_finite() || c.abs() > MAX_POSE_MM).unwrap_or(c[0]);
+            v.push(DbProblem::BadPosition {
+                pose: i / m,
+                marker: self.header.markers[i % m].clone(),
+                value,
+                max_mm: MAX_POSE_MM,
+            });
+        }
+        v
+    }
+
+    /// The file's bytes (see the module doc), whatever [`PoseDb::problems`] says.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let header = serde_json::to_vec(&self.header).expect("a header serialises");
+        let mut buf = Vec::with_capacity(20 + header.len() + self.poses_mm.len() * 12 + CHECKSUM_BYTES);
         buf.extend_from_slice(MAGIC);
         buf.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
         buf.extend_from_slice(&(header.len() as u64).to_le_bytes());
         buf.extend_from_slice(&header);
         buf.extend_from_slice(&payload_bytes(&self.poses_mm));
-        let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-        let name = path.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_else(|| "db".into());
-        let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
-        let res = (|| {
-            let mut f = std::fs::File::create(&tmp)?;
-            f.write_all(&buf)?;
-            f.sync_all()?;
-            std::fs::rename(&tmp, path)
-        })();
-        if res.is_err() {
-            let _ = std::fs::remove_file(&tmp);
+        let sum = Sha256::digest(&buf);
+        buf.extend_from_slice(&sum);
+        buf
+    }
+
+    /// Writes the database ([`crate::io::write_atomic`]); refuses one that would not load back
+    /// ([`PoseDb::problems`]), writing nothing.
+    pub fn save(&self, path: &Path) -> Result<(), PoseDbError> {
+        let problems = self.problems();
+        if !problems.is_empty() {
+            return Err(PoseDbError::Invalid { problems, path: path.to_path_buf() });
         }
-        res.map_err(io)
+        crate::io::write_atomic(path, &self.to_bytes()).map_err(|e| match e {
+            crate::io::IoError::Write { cause, .. } => {
+                PoseDbError::Io { path: path.to_path_buf(), message: format!("cannot write: {cause}") }
+            }
+            e => PoseDbError::Io { path: path.to_path_buf(), message: e.to_string() },
+        })
     }
 
     /// Reads and checks a database file.
@@ -309,7 +386,7 @@ impl PoseDb {
         if bytes.len() < 8 || &bytes[..8] != MAGIC {
             return Err(PoseDbError::BadMagic { path: path.to_path_buf() });
         }
-        if bytes.len() < 20 {
+        if bytes.len() < 12 {
             return Err(corrupt("truncated header".into()));
         }
         let version = u32::from_le_bytes(bytes[8..12].try_into().unwrap());
@@ -323,25 +400,35 @@ impl PoseDb {
         if version == 0 {
             return Err(corrupt("version 0".into()));
         }
-        let hlen = u64::from_le_bytes(bytes[12..20].try_into().unwrap());
+        if version < FORMAT_VERSION {
+            return Err(PoseDbError::OlderVersion {
+                found: version,
+                supported: FORMAT_VERSION,
+                path: path.into(),
+            });
+        }
+        if bytes.len() < 20 + CHECKSUM_BYTES {
+            return Err(corrupt(format!("truncated: {} bytes", bytes.len())));
+        }
+        let (body, sum) = bytes.split_at(bytes.len() - CHECKSUM_BYTES);
+        if Sha256::digest(body).as_slice() != sum {
+            return Err(corrupt("checksum mismatch: the file was changed or cut short".into()));
+        }
+        let hlen = u64::from_le_bytes(body[12..20].try_into().unwrap());
         let hend =
-            20u64.checked_add(hlen).filter(|&e| e <= bytes.len() as u64).ok_or_else(|| {
-                corrupt(format!("header of {hlen} bytes does not fit in {} bytes", bytes.len()))
+            20u64.checked_add(hlen).filter(|&e| e <= body.len() as u64).ok_or_else(|| {
+                corrupt(format!("header of {hlen} bytes does not fit in {} bytes", body.len()))
             })? as usize;
         let header: PoseDbHeader =
-            serde_json::from_slice(&bytes[20..hend]).map_err(|e| corrupt(format!("header: {e}")))?;
+            serde_json::from_slice(&body[20..hend]).map_err(|e| corrupt(format!("header: {e}")))?;
+        let invalid = |problems| PoseDbError::Invalid { problems, path: path.to_path_buf() };
+        let problems = header_problems(&header);
+        if !problems.is_empty() {
+            return Err(invalid(problems));
+        }
         let m = header.markers.len();
-        if m == 0 {
-            return Err(corrupt("no markers".into()));
-        }
-        if header.p == 0 {
-            return Err(corrupt("the database is empty (p = 0)".into()));
-        }
-        if header.units != "mm" {
-            return Err(corrupt(format!("units {:?}, expected mm", header.units)));
-        }
         let want = header.p.checked_mul(m * 12).ok_or_else(|| corrupt("p too large".into()))?;
-        let payload = &bytes[hend..];
+        let payload = &body[hend..];
         if payload.len() != want {
             return Err(corrupt(format!(
                 "payload is {} bytes, {} poses × {m} markers need {want}",
@@ -352,19 +439,62 @@ impl PoseDb {
         if hex(&Sha256::digest(payload)) != header.payload_sha256 {
             return Err(corrupt("payload hash mismatch".into()));
         }
-        if header.origins.len() != header.p || header.cluster_sizes.len() != header.p {
-            return Err(corrupt("origins or cluster sizes do not match p".into()));
+        let poses_mm = payload
+            .chunks_exact(12)
+            .map(|c| [0, 4, 8].map(|o| f32::from_le_bytes(c[o..o + 4].try_into().unwrap())))
+            .collect();
+        let db = PoseDb { header, poses_mm };
+        let problems = db.problems();
+        if !problems.is_empty() {
+            return Err(invalid(problems));
         }
-        let mut poses_mm = Vec::with_capacity(header.p * m);
-        for c in payload.chunks_exact(12) {
-            let v = [0, 4, 8].map(|o| f32::from_le_bytes(c[o..o + 4].try_into().unwrap()));
-            if !v.iter().all(|x| x.is_finite()) {
-                return Err(corrupt(format!("non-finite value in pose {}", poses_mm.len() / m)));
-            }
-            poses_mm.push(v);
-        }
-        Ok(PoseDb { header, poses_mm })
+        Ok(db)
     }
+}
+
+/// The header's checks of [`PoseDb::problems`].
+fn header_problems(h: &PoseDbHeader) -> Vec<DbProblem> {
+    let mut v = Vec::new();
+    if h.markers.is_empty() {
+        v.push(DbProblem::NoMarkers);
+    }
+    let mut seen: std::collections::BTreeMap<&str, usize> = Default::default();
+    for (i, m) in h.markers.iter().enumerate() {
+        if m.trim().is_empty() {
+            v.push(DbProblem::EmptyMarkerName { index: i });
+        }
+        *seen.entry(m.as_str()).or_default() += 1;
+    }
+    for (name, count) in seen.into_iter().filter(|(_, c)| *c > 1) {
+        v.push(DbProblem::DuplicateMarker { name: name.to_string(), count });
+    }
+    if h.units != "mm" {
+        v.push(DbProblem::Units { units: h.units.clone() });
+    }
+    if !(h.rate_hz.is_finite() && h.rate_hz > 0.0) {
+        v.push(DbProblem::BadRate { rate_hz: h.rate_hz });
+    }
+    if let Some(hand_mm) = h.corpus_hand_mm
+        && !(hand_mm.is_finite() && hand_mm > 0.0)
+    {
+        v.push(DbProblem::BadHandSize { hand_mm });
+    }
+    if h.p == 0 {
+        v.push(DbProblem::Empty);
+    }
+    for (what, got) in [("origins", h.origins.len()), ("cluster sizes", h.cluster_sizes.len())] {
+        if got != h.p {
+            v.push(DbProblem::Count { what, got, p: h.p });
+        }
+    }
+    let clustered: u64 = h.cluster_sizes.iter().map(|&c| c as u64).sum();
+    if clustered != h.corpus_frames as u64 {
+        v.push(DbProblem::ClusterFrames { got: clustered, corpus_frames: h.corpus_frames });
+    }
+    if !(h.inertia_mm2.is_finite() && h.inertia_mm2 >= 0.0) {
+        v.push(DbProblem::BadInertia { inertia_mm2: h.inertia_mm2 });
+    }
+    v
 }
 
 fn payload_bytes(poses: &[[f32; 3]]) -> Vec<u8> {
@@ -477,22 +607,69 @@ pub(crate) mod tests {
         let mut b = bytes.clone();
         b[0] = b'X';
         assert!(matches!(PoseDb::from_bytes(&b, p), Err(PoseDbError::BadMagic { .. })));
-        // newer version
+        // newer and older versions
         let mut b = bytes.clone();
-        b[8..12].copy_from_slice(&2u32.to_le_bytes());
+        b[8..12].copy_from_slice(&3u32.to_le_bytes());
         let e = PoseDb::from_bytes(&b, p).unwrap_err();
-        assert!(matches!(e, PoseDbError::NewerVersion { found: 2, .. }), "{e}");
+        assert!(matches!(e, PoseDbError::NewerVersion { found: 3, .. }), "{e}");
         assert!(e.to_string().contains("newer"));
-        // flipped payload byte
-        let mut b = bytes.clone();
-        let last = b.len() - 3;
-        b[last] ^= 0x40;
-        assert!(PoseDb::from_bytes(&b, p).unwrap_err().to_string().contains("hash"));
+        b[8..12].copy_from_slice(&1u32.to_le_bytes());
+        let e = PoseDb::from_bytes(&b, p).unwrap_err();
+        assert!(matches!(e, PoseDbError::OlderVersion { found: 1, supported: 2, .. }), "{e}");
+        // a flipped byte anywhere: in the poses, in the header, in the checksum itself
+        for at in [bytes.len() - 40, 30, bytes.len() - 3] {
+            let mut b = bytes.clone();
+            b[at] ^= 0x40;
+            let e = PoseDb::from_bytes(&b, p).unwrap_err().to_string();
+            assert_eq!(
+                e,
+                "corrupt pose database (checksum mismatch: the file was changed or cut short): x.hodb"
+            );
+        }
         // truncated
         let e = PoseDb::from_bytes(&bytes[..bytes.len() - 12], p).unwrap_err();
         assert!(matches!(e, PoseDbError::Corrupt { .. }), "{e}");
         assert!(PoseDb::from_bytes(&bytes[..30], p).is_err());
         // no temp file left behind
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+
+    #[test]
+    fn a_checksummed_but_wrong_header_is_refused_with_every_problem() {
+        let (_, db) = small_db(6, 100, 2);
+        let p = Path::new("dir/x.hodb");
+        let mut h = db.header.clone();
+        h.markers[2] = h.markers[0].clone();
+        h.rate_hz = f64::NAN;
+        h.corpus_hand_mm = Some(-1.0);
+        h.units = "m".into();
+        h.cluster_sizes.pop();
+        h.inertia_mm2 = f64::INFINITY;
+        let bad = PoseDb::from_parts(h, db.poses_mm().to_vec());
+        let problems = bad.problems();
+        let want = format!(
+            "invalid pose database: marker {:?} appears 2 times; units \"m\", expected mm; frame rate NaN Hz is not a positive number; \
+             corpus hand size -1 mm is not a positive number; cluster sizes has 5 entries for p = 6 poses; \
+             the clusters hold {} frames, the corpus 100; k-means inertia inf mm² is not a finite number of at least 0: dir/x.hodb",
+            db.markers()[0],
+            100 - db.header.cluster_sizes[5]
+        );
+        assert_eq!(PoseDbError::Invalid { problems, path: p.into() }.to_string(), want);
+        // the same on load, behind a valid checksum
+        assert_eq!(PoseDb::from_bytes(&bad.to_bytes(), p).unwrap_err().to_string(), want);
+        // positions: what a validated take cannot hold
+        let mut poses = db.poses_mm().to_vec();
+        poses[db.n_markers() + 1][2] = 1e30;
+        let bad = PoseDb::from_parts(db.header.clone(), poses);
+        let e = PoseDb::from_bytes(&bad.to_bytes(), p).unwrap_err().to_string();
+        assert_eq!(
+            e,
+            format!(
+                "invalid pose database: pose 1 marker {:?} holds 1000000000000000000000000000000 mm, not a finite number within ±4000000 mm: dir/x.hodb",
+                db.markers()[1]
+            )
+        );
+        let e = bad.save(&std::env::temp_dir().join("never-written.hodb")).unwrap_err();
+        assert!(matches!(e, PoseDbError::Invalid { .. }), "{e}");
     }
 }

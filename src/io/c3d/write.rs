@@ -1,38 +1,26 @@
 //! The C3D writer: Intel float storage, mm, the take's Y-up positions as they are.
 
-use std::fs::File;
-use std::io::{BufWriter, Write};
-use std::path::{Path, PathBuf};
+use std::io::Write;
+use std::path::Path;
 
 use super::{C3dError, Processor};
 use crate::io::IoError;
 use crate::take::Take;
 
-/// Writes the take as a C3D file (Intel, float, mm, Y-up; see the module doc), atomically:
-/// into a temporary file in the target folder, then renamed over `path`. Refuses to replace
-/// the file the take was read from ([`crate::io::refuse_inputs`]).
+/// Writes the take as a C3D file (Intel, float, mm, Y-up; see the module doc), atomically
+/// ([`crate::io::write_atomic_with`]: a temporary file in the target folder, streamed, then
+/// renamed over `path`). Refuses to replace the file the take was read from
+/// ([`crate::io::refuse_inputs`]).
 pub fn write(take: &Take, path: &Path) -> Result<(), IoError> {
-    let werr = |cause| IoError::Write { path: path.to_path_buf(), cause };
     if let Some(src) = &take.source {
         crate::io::refuse_inputs(&[path], &[src])?;
     }
     let head = header_and_params(take, Enc::INTEL_FLOAT)
         .map_err(|cause| IoError::C3d { cause, path: path.to_path_buf() })?;
-    let tmp = temp_path(path);
-    let result = (|| {
-        let file = File::create_new(&tmp)?;
-        let mut w = BufWriter::with_capacity(1 << 20, file);
+    crate::io::write_atomic_with(path, |w| {
         w.write_all(&head)?;
-        write_frames(take, &mut w, Enc::INTEL_FLOAT)?;
-        let file = w.into_inner().map_err(|e| e.into_error())?;
-        file.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if let Err(e) = result {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(werr(e));
-    }
-    Ok(())
+        write_frames(take, w, Enc::INTEL_FLOAT)
+    })
 }
 
 /// The bytes of [`write()`]'s file.
@@ -119,19 +107,10 @@ pub fn to_bytes_as(take: &Take, enc: Enc) -> Result<Vec<u8>, C3dError> {
     Ok(out)
 }
 
-fn temp_path(path: &Path) -> PathBuf {
-    use std::sync::atomic::{AtomicU64, Ordering};
-    static N: AtomicU64 = AtomicU64::new(0);
-    let name =
-        path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "take.c3d".into());
-    let tmp = format!(".{name}.{}.{}.tmp", std::process::id(), N.fetch_add(1, Ordering::Relaxed));
-    path.with_file_name(tmp)
-}
-
 /// Frames: x, y, z, residual (f32, or int16 counts of the scale); missing = (0, 0, 0) with
 /// residual -1; then the test analog samples, if any (sample-major, every channel per sample).
 /// Padded with zeros to a whole 512-byte block.
-fn write_frames<W: Write>(take: &Take, w: &mut W, enc: Enc) -> std::io::Result<()> {
+fn write_frames<W: Write + ?Sized>(take: &Take, w: &mut W, enc: Enc) -> std::io::Result<()> {
     let mut buf = Vec::with_capacity(1 << 16);
     let mut written = 0usize;
     let n = take.n_markers().max(1);

@@ -1,0 +1,135 @@
+//! Integration tests: no temporary file outlives its write (issue 11 item 9). An interrupted
+//! command removes the temp it was writing and leaves the old output as it was; the next write
+//! to a folder removes the temps of processes that no longer run, and only those.
+//!
+//! The interrupted write is made to wait with `HANDOVER_TEST_HOLD_TEMP_S` (the seconds
+//! `io::write_atomic` holds a finished temp before renaming it), so the signal lands mid-write
+//! on any machine without racing the write.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use crate::common::read_back_db;
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn listing(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
+}
+
+/// A corpus (TRC) in `dir` and the `build-db` arguments that cluster it into `out`.
+fn build_args(dir: &Path, out: &Path, p: usize) -> Vec<String> {
+    let corpus = dir.join("corpus.trc");
+    if !corpus.exists() {
+        let take = handover::demo::generate(2).corpus.select_frames(0..600).unwrap();
+        handover::io::trc::write(&take, &corpus).unwrap();
+    }
+    ["build-db", "--corpus", s(&corpus), "--p", &p.to_string(), "--out", s(out)].map(String::from).to_vec()
+}
+
+/// The pid of a process that has ended (and been reaped): no process runs under it.
+fn ended_pid() -> u32 {
+    let mut c = Command::new("true").spawn().unwrap();
+    let pid = c.id();
+    c.wait().unwrap();
+    pid
+}
+
+#[test]
+fn an_interrupted_write_removes_its_temp_and_keeps_the_old_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("db.hodb");
+    let st =
+        Command::new(env!("CARGO_BIN_EXE_handover")).args(build_args(dir.path(), &out, 8)).output().unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let before = std::fs::read(&out).unwrap();
+    let files_before = listing(dir.path());
+
+    for signal in [libc::SIGINT, libc::SIGTERM] {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_handover"))
+            .args(build_args(dir.path(), &out, 9))
+            .env("HANDOVER_TEST_HOLD_TEMP_S", "60")
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        // wait for the temp of db.hodb to be written (a bound only against a hang)
+        let t0 = Instant::now();
+        let temp = loop {
+            if let Some(t) =
+                listing(dir.path()).into_iter().find(|n| n.starts_with(".db.hodb.") && n.ends_with(".tmp"))
+            {
+                break t;
+            }
+            if let Some(st) = child.try_wait().unwrap() {
+                panic!("build-db ended ({st}) before its temp file was seen");
+            }
+            if t0.elapsed() > Duration::from_secs(120) {
+                let _ = child.kill();
+                panic!("no temp file appeared");
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        };
+        assert_eq!(temp, format!(".db.hodb.{}.0.tmp", child.id()));
+        // SAFETY: sends a signal to our own child, which has not been reaped yet
+        assert_eq!(unsafe { libc::kill(child.id() as libc::pid_t, signal) }, 0);
+        let st = child.wait().unwrap();
+        assert_eq!(st.code(), Some(130), "signal {signal}: exit status {st}");
+        assert_eq!(listing(dir.path()), files_before, "signal {signal}: no temp left");
+        assert_eq!(std::fs::read(&out).unwrap(), before, "signal {signal}: the old output is unchanged");
+        read_back_db(&out);
+    }
+}
+
+#[test]
+fn a_write_removes_stale_temps_of_ended_processes_only() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let dead = ended_pid();
+    let mut alive = Command::new("sleep").arg("60").spawn().unwrap();
+    let stale = [format!(".x.{dead}.0.tmp"), format!(".db.hodb.{dead}.17.tmp")];
+    let kept = [
+        // temps of running processes: this test's own, another's
+        format!(".x.{}.0.tmp", std::process::id()),
+        format!(".y.{}.3.tmp", alive.id()),
+        // not our pattern
+        format!(".x.{dead}.tmp"),
+        format!("x.{dead}.0.tmp"),
+        format!("..{dead}.0.tmp"),
+        format!(".x.{dead}.0.tmp.bak"),
+        format!(".x.{dead}x.0.tmp"),
+        "notes.txt".to_string(),
+    ];
+    for n in stale.iter().chain(&kept) {
+        std::fs::write(d.join(n), b"temp").unwrap();
+    }
+    // a folder in the pattern is not a temp file
+    let folder = format!(".f.{dead}.0.tmp");
+    std::fs::create_dir(d.join(&folder)).unwrap();
+
+    handover::io::write_atomic(&d.join("out.trc"), b"written").unwrap();
+    let _ = alive.kill();
+    let _ = alive.wait();
+
+    let mut want: Vec<String> = kept.iter().cloned().chain([folder, "out.trc".to_string()]).collect();
+    want.sort();
+    assert_eq!(listing(d), want);
+    assert_eq!(std::fs::read(d.join("out.trc")).unwrap(), b"written");
+    // a folder's stale temps go at the next write of a command too (the .hodb writer)
+    std::fs::write(d.join(&stale[0]), b"temp").unwrap();
+    let out: PathBuf = d.join("db.hodb");
+    let st = Command::new(env!("CARGO_BIN_EXE_handover")).args(build_args(d, &out, 5)).output().unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    read_back_db(&out);
+    assert!(!d.join(&stale[0]).exists());
+    assert!(d.join(&kept[0]).exists());
+}
