@@ -185,7 +185,12 @@ fn short(v: f64) -> String {
     } else if f.is_finite() {
         format!("{f:e}")
     } else {
-        format!("{v:e}")
+        // beyond f32 (a finite value in metres, say): the seven digits an f32 would show
+        let s = format!("{v:.6e}");
+        match s.split_once('e') {
+            Some((m, e)) => format!("{}e{e}", m.trim_end_matches('0').trim_end_matches('.')),
+            None => s,
+        }
     }
 }
 
@@ -600,7 +605,8 @@ mod tests {
             Take::from_raw(r)
         };
         let ok = mm(vec![[0.0; 3], [MAX_POS_MM, -MAX_POS_MM, 0.0]]).unwrap();
-        assert_eq!(ok.get(0, 1), Some(Vec3::new(MAX_POS_MM, -MAX_POS_MM, 0.0)));
+        // (Z-up: source y is the project's -z)
+        assert_eq!(ok.get(0, 1), Some(Vec3::new(MAX_POS_MM, 0.0, MAX_POS_MM)));
         for (v, shown) in [(1e30f32, "1e30"), (-3.4e38, "-3.4e38"), (1_000_001.0, "1000001")] {
             let e = mm(vec![[0.0; 3], [1.0; 3], [0.0; 3], [v, 0.0, 0.0]]).unwrap_err();
             assert_eq!(

@@ -407,7 +407,13 @@ fn a_size_fitting_neither_analog_layout_is_refused() {
 fn arb_take() -> impl Strategy<Value = Take> {
     (1usize..40, 1usize..30, 1i64..200_000, 1.0f64..2000.0).prop_flat_map(|(m, f, first, rate)| {
         let samples = prop::collection::vec(
-            (any::<bool>(), prop::array::uniform3(any::<f32>().prop_filter("finite", |v| v.is_finite()))),
+            (
+                any::<bool>(),
+                // any finite f32, folded into what a take may hold (fmod is exact)
+                prop::array::uniform3(any::<f32>().prop_filter("finite", |v| v.is_finite()).prop_map(|v| {
+                    if v.abs() <= handover::take::MAX_POS_MM { v } else { v % handover::take::MAX_POS_MM }
+                })),
+            ),
             m * f,
         );
         let names = prop::collection::vec("[A-Za-z0-9_:. éß-]{0,20}[A-Za-z0-9_é]", m);

@@ -283,10 +283,12 @@ fn raw_take(names: Vec<String>, rate_hz: f64, first_frame: i64, samples: Vec<Opt
     }
 }
 
+/// A coordinate a take may hold (mm, within `take::MAX_POS_MM`), often with many digits.
 fn finite_f32() -> impl Strategy<Value = f32> {
     prop_oneof![
         4 => -5000.0f32..5000.0,
-        1 => proptest::num::f32::NORMAL | proptest::num::f32::SUBNORMAL | proptest::num::f32::ZERO,
+        1 => (proptest::num::f32::NORMAL | proptest::num::f32::SUBNORMAL | proptest::num::f32::ZERO)
+            .prop_filter("within a take's bound", |v| v.abs() <= handover::take::MAX_POS_MM),
     ]
 }
 

@@ -195,7 +195,7 @@ fn cli_build_search_reconstruct_on_generated_takes() {
     assert!(e.contains("21") && e.contains("20 candidate"), "{e}");
     let e = run_err(bin().args(["search", "--db", &ps(&db), "--test", &ps(&d.join("low.trc")), "--m", "2"]));
     assert!(e.contains("lacks") && e.contains("F0J0"), "{e}");
-    std::fs::write(d.join("bad.hodb"), b"HOPOSEDB\x01\0\0\0garbage").unwrap();
+    std::fs::write(d.join("bad.hodb"), b"HOPOSEDB\x02\0\0\0garbage").unwrap();
     let e = run_err(bin().args([
         "search",
         "--db",

@@ -640,23 +640,36 @@ pub(crate) mod tests {
         let p = Path::new("dir/x.hodb");
         let mut h = db.header.clone();
         h.markers[2] = h.markers[0].clone();
-        h.rate_hz = f64::NAN;
+        h.rate_hz = 0.0;
         h.corpus_hand_mm = Some(-1.0);
         h.units = "m".into();
         h.cluster_sizes.pop();
-        h.inertia_mm2 = f64::INFINITY;
+        h.inertia_mm2 = -1.0;
         let bad = PoseDb::from_parts(h, db.poses_mm().to_vec());
         let problems = bad.problems();
         let want = format!(
-            "invalid pose database: marker {:?} appears 2 times; units \"m\", expected mm; frame rate NaN Hz is not a positive number; \
+            "invalid pose database: marker {:?} appears 2 times; units \"m\", expected mm; frame rate 0 Hz is not a positive number; \
              corpus hand size -1 mm is not a positive number; cluster sizes has 5 entries for p = 6 poses; \
-             the clusters hold {} frames, the corpus 100; k-means inertia inf mm² is not a finite number of at least 0: dir/x.hodb",
+             the clusters hold {} frames, the corpus 100; k-means inertia -1 mm² is not a finite number of at least 0: dir/x.hodb",
             db.markers()[0],
             100 - db.header.cluster_sizes[5]
         );
         assert_eq!(PoseDbError::Invalid { problems, path: p.into() }.to_string(), want);
         // the same on load, behind a valid checksum
         assert_eq!(PoseDb::from_bytes(&bad.to_bytes(), p).unwrap_err().to_string(), want);
+        // NaN and infinity, which JSON cannot even hold (they would be written as null)
+        let mut h = db.header.clone();
+        h.rate_hz = f64::NAN;
+        h.inertia_mm2 = f64::INFINITY;
+        let problems = PoseDb::from_parts(h, db.poses_mm().to_vec()).problems();
+        assert!(
+            matches!(
+                problems.as_slice(),
+                [DbProblem::BadRate { rate_hz }, DbProblem::BadInertia { inertia_mm2 }]
+                    if rate_hz.is_nan() && *inertia_mm2 == f64::INFINITY
+            ),
+            "{problems:?}"
+        );
         // positions: what a validated take cannot hold
         let mut poses = db.poses_mm().to_vec();
         poses[db.n_markers() + 1][2] = 1e30;
