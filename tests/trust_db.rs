@@ -87,12 +87,14 @@ fn with_header(bytes: &[u8], edit: impl FnOnce(&mut serde_json::Value)) -> Vec<u
     out
 }
 
+type HeaderEdit = fn(&mut serde_json::Value);
+
 #[test]
 fn a_header_edited_behind_the_checksum_is_refused() {
     let dir = tempfile::tempdir().unwrap();
     let (_, path) = saved_db(dir.path());
     let bytes = std::fs::read(&path).unwrap();
-    let edits: [(&str, fn(&mut serde_json::Value)); 3] = [
+    let edits: [(&str, HeaderEdit); 3] = [
         ("rate", |h| h["rate_hz"] = serde_json::json!(60.0)),
         ("seed", |h| h["seed"] = serde_json::json!(7)),
         ("markers", |h| {
