@@ -94,7 +94,7 @@ pub struct PoseDbHeader {
     pub origins: Vec<PoseOrigin>,
     pub payload_sha256: String,
     /// The corpus hand's size (mm, `beyond::handsize`): what hand-size normalisation scales
-    /// from. Set by whoever builds from the takes; absent in files written before it.
+    /// from. Set by whoever builds from the takes; absent when built without one.
     #[serde(default)]
     pub corpus_hand_mm: Option<f32>,
 }
