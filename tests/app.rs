@@ -699,3 +699,20 @@ fn a_cancelled_build_is_handled_alike_when_polled_and_when_waited_for() {
         assert_eq!(s.messages[0].level, Level::Info);
     }
 }
+
+/// While a job runs and nothing plays, the app repaints a few times a second (progress, the
+/// busy arc), never every frame: on a software renderer each frame takes CPU from the job.
+#[test]
+fn a_running_job_does_not_repaint_every_frame() {
+    let Some(mut h) = harness(1280.0, 800.0) else { return };
+    h.state_mut().command(Command::OpenDemo);
+    h.state_mut().wait_for_jobs();
+    // the demo's full sweep runs for many seconds in a test build: it is still running below
+    h.state_mut().command(Command::RunSweep);
+    h.run_steps(3);
+    assert!(h.state().session.jobs.any_running());
+    assert!(!h.state().session.timeline.playing);
+    assert!(!h.ctx.requested_repaint_last_pass(), "repaints every frame: {:?}", h.ctx.repaint_causes());
+    h.state_mut().command(Command::CancelSweep);
+    h.state_mut().wait_for_jobs();
+}

@@ -30,6 +30,28 @@ pub mod tips {
         Candidate: a hand marker the search may choose. Ignored: not used.";
 }
 
+/// A busy indicator that, unlike `egui::Spinner`, asks for no repaint of its own: egui's spinner
+/// requests one every frame, which repaints at full rate for as long as a job runs and takes
+/// the CPU from the job on a software renderer. The app's update loop already repaints every
+/// 100 ms while a job runs, which turns this arc at that rate.
+pub fn busy_ui(ui: &mut egui::Ui) -> egui::Response {
+    let size = ui.style().spacing.interact_size.y;
+    let (rect, response) = ui.allocate_exact_size(egui::vec2(size, size), egui::Sense::hover());
+    if ui.is_rect_visible(rect) {
+        let radius = rect.height().min(rect.width()) * 0.5 - 2.0;
+        let start = ui.input(|i| i.time) * std::f64::consts::TAU;
+        let points: Vec<egui::Pos2> = (0..16)
+            .map(|i| {
+                let a = start + (i as f64 / 15.0) * 240f64.to_radians();
+                rect.center() + radius * egui::vec2(a.cos() as f32, a.sin() as f32)
+            })
+            .collect();
+        let color = ui.visuals().strong_text_color();
+        ui.painter().add(egui::Shape::line(points, egui::Stroke::new(3.0, color)));
+    }
+    response
+}
+
 fn fmt_mm(v: f64) -> String {
     if v.is_finite() { format!("{v:.2}") } else { "–".into() }
 }
@@ -59,7 +81,7 @@ pub fn top_bar_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands, stats: Op
             if running.is_empty() {
                 ui.label("idle");
             } else {
-                ui.spinner();
+                busy_ui(ui);
                 ui.label(format!("running: {}", running.join(", ")));
             }
             let Some(stats) = stats else { return };
@@ -127,7 +149,7 @@ pub fn data_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
             cmds.push(Command::Dialog(DialogRequest::OpenFiles));
         }
         if s.jobs.running(JobKind::Open) {
-            ui.spinner();
+            busy_ui(ui);
         }
         if s.data.demo {
             ui.label("(built-in demo)");
@@ -386,7 +408,7 @@ pub fn search_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
             }
             None if s.jobs.running(JobKind::Custom) => {
                 ui.horizontal(|ui| {
-                    ui.spinner();
+                    busy_ui(ui);
                     ui.label("evaluating…");
                 });
             }
@@ -427,7 +449,7 @@ pub fn export_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
     });
     if s.jobs.running(JobKind::Export) {
         ui.horizontal(|ui| {
-            ui.spinner();
+            busy_ui(ui);
             ui.label("exporting…");
         });
     }
