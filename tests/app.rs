@@ -716,3 +716,46 @@ fn a_running_job_does_not_repaint_every_frame() {
     h.state_mut().command(Command::CancelSweep);
     h.state_mut().wait_for_jobs();
 }
+
+/// Cancelling a database build leaves the earlier database, its search table, the selected
+/// row and its reconstruction as they were; a build that completes replaces them.
+#[test]
+fn a_cancelled_build_keeps_the_search_table() {
+    let Some(mut h) = harness(1100.0, 700.0) else { return };
+    h.state_mut().command(Command::OpenDemo);
+    h.state_mut().wait_for_jobs();
+    h.state_mut().session.ui.p = 50;
+    h.state_mut().command(Command::BuildDb);
+    h.state_mut().wait_for_jobs();
+    h.state_mut().session.ui.m = 2;
+    h.state_mut().command(Command::RunSearch);
+    h.state_mut().wait_for_jobs();
+    h.run_steps(2);
+    let before = h.state().session.search.as_ref().expect("a search result").rows[0].clone();
+    let set = h.state().session.recon.as_ref().expect("the best set is shown").set.clone();
+
+    h.state_mut().session.ui.p = 1000;
+    h.state_mut().command(Command::BuildDb);
+    h.run_steps(1);
+    h.state_mut().command(Command::CancelDb);
+    h.state_mut().wait_for_jobs();
+    h.run_steps(2);
+    {
+        let s = &h.state().session;
+        assert_eq!(s.db.as_ref().unwrap().info.p, 50, "the earlier database is kept");
+        let rows = &s.search.as_ref().expect("the search table is kept").rows;
+        assert_eq!(rows[0].markers, before.markers);
+        assert_eq!(rows[0].mean_mm, before.mean_mm);
+        assert_eq!(s.selected_row, Some(0));
+        assert_eq!(s.recon.as_ref().unwrap().set, set);
+    }
+    assert!(h.get_by_label(&before.markers.join(", ")).rect().width() > 0.0, "the table still shows it");
+
+    // a completed build replaces the database; the old table no longer matches it
+    h.state_mut().session.ui.p = 60;
+    h.state_mut().command(Command::BuildDb);
+    h.state_mut().wait_for_jobs();
+    let s = &h.state().session;
+    assert_eq!(s.db.as_ref().unwrap().info.p, 60);
+    assert!(s.search.is_none() && s.selected_row.is_none() && s.recon.is_none());
+}

@@ -355,8 +355,8 @@ impl Session {
             .map(|(i, t)| LoadedTake { name: format!("corpus {i}"), take: t })
             .collect();
         let (side, p) = (self.ui.side, self.ui.p);
-        self.search = None;
-        self.jobs.discard(JobKind::Search);
+        // the search table and the views stay as they are until the new database arrives
+        // (`on_db`): a cancelled or failed build leaves every earlier result intact
         self.jobs.start(JobKind::Db, "build database", move |w| {
             engine::build_db(&data, side, p, w).map(Outcome::Db)
         });
@@ -614,6 +614,17 @@ impl Session {
     fn on_db(&mut self, db: PoseDatabase) {
         self.info(format!("pose database: p = {} poses from {} frames", db.info.p, db.info.corpus_frames));
         self.db = Some(Arc::new(db));
+        // results of the previous database no longer match it
+        self.search = None;
+        self.jobs.discard(JobKind::Search);
+        self.selected_row = None;
+        self.recon = None;
+        self.jobs.discard(JobKind::Recon);
+        self.custom.result = None;
+        if !self.custom.picks.is_empty() {
+            let picks = self.custom.picks.clone();
+            self.start_recon(picks, true);
+        }
         if self.auto_chain {
             self.run_search();
         }
