@@ -759,3 +759,43 @@ fn a_cancelled_build_keeps_the_search_table() {
     assert_eq!(s.db.as_ref().unwrap().info.p, 60);
     assert!(s.search.is_none() && s.selected_row.is_none() && s.recon.is_none());
 }
+
+/// Presses that arrive together (a slow frame on a software renderer) and key repeats each
+/// step the timeline: ten presses and three repeats in one frame step 13 frames.
+#[test]
+fn every_arrow_press_in_a_frame_and_every_key_repeat_steps() {
+    let Some(mut h) = harness(900.0, 560.0) else { return };
+    open_fixture(&mut h);
+    h.state_mut().command(Command::Seek(0));
+    let key = |key, pressed, repeat, modifiers| egui::Event::Key {
+        key,
+        pressed,
+        repeat,
+        modifiers,
+        physical_key: None,
+    };
+    let plain = egui::Modifiers::default();
+    // kittest's key_press gives each event a frame of its own; these all land in one frame
+    let events = &mut h.input_mut().events;
+    for _ in 0..10 {
+        events.push(key(egui::Key::ArrowRight, true, false, plain));
+        events.push(key(egui::Key::ArrowRight, false, false, plain));
+    }
+    for _ in 0..3 {
+        events.push(key(egui::Key::ArrowRight, true, true, plain));
+    }
+    events.push(key(egui::Key::ArrowRight, false, false, plain));
+    h.step();
+    h.run_steps(1);
+    assert_eq!(h.state().session.timeline.frame, 13);
+    // shift is read from each press: two shifted and one plain press in one frame
+    let events = &mut h.input_mut().events;
+    for m in [egui::Modifiers::SHIFT, egui::Modifiers::SHIFT, plain] {
+        let k = if m.shift { egui::Key::ArrowLeft } else { egui::Key::ArrowRight };
+        events.push(key(k, true, false, m));
+        events.push(key(k, false, false, m));
+    }
+    h.step();
+    h.run_steps(1);
+    assert_eq!(h.state().session.timeline.frame, 60 + 13 - 20 + 1, "wraps when looping");
+}

@@ -174,35 +174,29 @@ impl App {
         if ctx.egui_wants_keyboard_input() {
             return;
         }
-        let (space, left, right, home, end, f) = ctx.input(|i| {
-            (
-                i.key_pressed(egui::Key::Space),
-                i.key_pressed(egui::Key::ArrowLeft),
-                i.key_pressed(egui::Key::ArrowRight),
-                i.key_pressed(egui::Key::Home),
-                i.key_pressed(egui::Key::End),
-                i.key_pressed(egui::Key::F),
-            )
+        // every key event counts, key repeats included: on a slow frame several presses of
+        // one key arrive together, and `key_pressed` would fold them into one
+        let presses: Vec<(egui::Key, bool)> = ctx.input(|i| {
+            i.events
+                .iter()
+                .filter_map(|e| match e {
+                    egui::Event::Key { key, pressed: true, modifiers, .. } => Some((*key, modifiers.shift)),
+                    _ => None,
+                })
+                .collect()
         });
-        let big = ctx.input(|i| i.modifiers.shift);
-        let step = if big { 10 } else { 1 };
-        if space {
-            self.commands.push(Command::TogglePlay);
-        }
-        if left {
-            self.commands.push(Command::Step(-step));
-        }
-        if right {
-            self.commands.push(Command::Step(step));
-        }
-        if home {
-            self.commands.push(Command::Seek(0));
-        }
-        if end {
-            self.commands.push(Command::Seek(usize::MAX));
-        }
-        if f {
-            self.commands.push(Command::FrameCamera);
+        for (key, shift) in presses {
+            let step = if shift { 10 } else { 1 };
+            let command = match key {
+                egui::Key::Space => Command::TogglePlay,
+                egui::Key::ArrowLeft => Command::Step(-step),
+                egui::Key::ArrowRight => Command::Step(step),
+                egui::Key::Home => Command::Seek(0),
+                egui::Key::End => Command::Seek(usize::MAX),
+                egui::Key::F => Command::FrameCamera,
+                _ => continue,
+            };
+            self.commands.push(command);
         }
         let dropped: Vec<PathBuf> = ctx.input(|i| {
             i.raw
