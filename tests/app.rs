@@ -799,3 +799,25 @@ fn every_arrow_press_in_a_frame_and_every_key_repeat_steps() {
     h.run_steps(1);
     assert_eq!(h.state().session.timeline.frame, 60 + 13 - 20 + 1, "wraps when looping");
 }
+
+/// Every running job is named in the top bar, the character's finger fit included.
+#[test]
+fn the_top_bar_names_every_running_job() {
+    let Some(mut h) = harness(1280.0, 800.0) else { return };
+    open_fixture(&mut h);
+    h.run_steps(2);
+    assert!(h.get_by_label("idle").rect().width() > 0.0);
+    // a job that runs until it is cancelled stands in for a long fit
+    h.state_mut().session.jobs.start(JobKind::Fit, "fit fingers", |w| {
+        while !w.cancel.load(std::sync::atomic::Ordering::Relaxed) {
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+        Err(handover::app::engine::EngineError::Cancelled)
+    });
+    h.run_steps(2);
+    assert!(h.get_by_label("running: fit fingers").rect().width() > 0.0);
+    h.state_mut().session.jobs.cancel(JobKind::Fit);
+    h.state_mut().wait_for_jobs();
+    h.run_steps(2);
+    assert!(h.get_by_label("idle").rect().width() > 0.0);
+}

@@ -66,18 +66,10 @@ pub fn top_bar_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands, stats: Op
                 cmds.push(Command::OpenDemo);
             }
             ui.separator();
-            let running: Vec<&str> = [
-                ("demo", s.jobs.running(JobKind::Demo)),
-                ("opening", s.jobs.running(JobKind::Open)),
-                ("database", s.jobs.running(JobKind::Db)),
-                ("search", s.jobs.running(JobKind::Search)),
-                ("reconstruct", s.jobs.running(JobKind::Recon) || s.jobs.running(JobKind::Custom)),
-                ("sweep", s.jobs.running(JobKind::Sweep)),
-                ("export", s.jobs.running(JobKind::Export)),
-            ]
-            .into_iter()
-            .filter_map(|(n, r)| r.then_some(n))
-            .collect();
+            // every kind of job, so nothing runs behind an "idle" (the fit after a selection
+            // takes seconds on a large character)
+            let running: Vec<&str> =
+                JobKind::ALL.into_iter().filter(|&k| s.jobs.running(k)).map(JobKind::what).collect();
             if running.is_empty() {
                 ui.label("idle");
             } else {
