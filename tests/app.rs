@@ -821,3 +821,30 @@ fn the_top_bar_names_every_running_job() {
     h.run_steps(2);
     assert!(h.get_by_label("idle").rect().width() > 0.0);
 }
+
+/// A long error wraps inside the side panel instead of running off its edge; it stays until
+/// the action that failed succeeds, and the log keeps it after that.
+#[test]
+fn messages_wrap_clear_when_the_action_succeeds_and_stay_in_the_log() {
+    let dir = tempfile::tempdir().unwrap();
+    let missing = dir.path().join("a_capture_file_with_a_long_name_that_does_not_exist_anywhere.trc");
+    let good = dir.path().join("good.trc");
+    handover::io::trc::write(&fixture_take(30), &good).unwrap();
+    let Some(mut h) = harness(1280.0, 800.0) else { return };
+    h.state_mut().command(Command::OpenFiles(vec![missing.clone()]));
+    h.state_mut().wait_for_jobs();
+    h.run_steps(2);
+    let text = h.state().session.messages[0].text.clone();
+    assert!(text.contains("does_not_exist_anywhere.trc") && text.contains("os error 2"), "{text}");
+    let r = h.get_by_label(&text).rect();
+    assert!(r.max.x <= 560.0, "the message runs past the side panel: {r:?}");
+    assert!(r.height() > 20.0, "a long message wraps onto several lines: {r:?}");
+
+    h.state_mut().command(Command::OpenFiles(vec![good]));
+    h.state_mut().wait_for_jobs();
+    h.run_steps(2);
+    let s = &h.state().session;
+    assert!(s.messages.iter().all(|m| m.level != Level::Error), "{:?}", s.messages);
+    assert!(s.log.iter().any(|m| m.text == text), "the log keeps the cleared error");
+    assert!(h.get_by_label_contains("message log (").rect().width() > 0.0);
+}

@@ -115,19 +115,36 @@ pub fn side_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
 pub fn messages_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands) {
     let start = s.messages.len().saturating_sub(6);
     for (i, m) in s.messages.iter().enumerate().skip(start) {
-        ui.horizontal(|ui| {
+        // top-aligned so a wrapped message keeps its × on its first line
+        ui.horizontal_top(|ui| {
             if ui.small_button("×").on_hover_text("dismiss").clicked() {
                 cmds.push(Command::DismissMessage(i));
             }
-            match m.level {
-                Level::Error => ui.colored_label(ui.visuals().error_fg_color, &m.text),
-                Level::Info => ui.label(&m.text),
-            };
+            message_label(ui, m);
         });
     }
-    if start < s.messages.len() {
+    if !s.log.is_empty() {
+        egui::CollapsingHeader::new(format!("message log ({})", s.log.len())).id_salt("message_log").show(
+            ui,
+            |ui| {
+                egui::ScrollArea::vertical().max_height(160.0).stick_to_bottom(true).show(ui, |ui| {
+                    for m in &s.log {
+                        message_label(ui, m);
+                    }
+                });
+            },
+        );
         ui.separator();
     }
+}
+
+/// One message, wrapped at the panel's edge (a path or an OS error is never cut off).
+fn message_label(ui: &mut egui::Ui, m: &crate::app::session::Message) {
+    let text = match m.level {
+        Level::Error => egui::RichText::new(&m.text).color(ui.visuals().error_fg_color),
+        Level::Info => egui::RichText::new(&m.text),
+    };
+    ui.add(egui::Label::new(text).wrap());
 }
 
 /// Files, split, hand side and the marker table.

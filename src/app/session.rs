@@ -30,7 +30,12 @@ pub enum Level {
 pub struct Message {
     pub level: Level,
     pub text: String,
+    /// The action an error is about: its next success clears the error.
+    pub action: Option<JobKind>,
 }
+
+/// How many messages the log keeps (the oldest go first).
+pub const LOG_LEN: usize = 1000;
 
 /// The timeline over the test take.
 #[derive(Debug, Clone, Default)]
@@ -61,7 +66,10 @@ pub struct Session {
     /// p × m heat map cells filled in so far.
     pub sweep: Arc<Mutex<Vec<SweepCell>>>,
     pub timeline: Timeline,
+    /// The messages shown (each dismissable).
     pub messages: Vec<Message>,
+    /// Every message said this session, dismissed ones included (the panel's log).
+    pub log: Vec<Message>,
     /// Last export verdicts (path, text).
     pub exports: Vec<(PathBuf, String)>,
     /// Where the 3D views were drawn last frame (view id, rect in points), for tests and picking.
@@ -93,6 +101,7 @@ impl Session {
             sweep: Arc::new(Mutex::new(Vec::new())),
             timeline: Timeline::default(),
             messages: Vec::new(),
+            log: Vec::new(),
             exports: Vec::new(),
             view_rects: Vec::new(),
             jobs: Jobs::new(repaint),
@@ -103,20 +112,34 @@ impl Session {
         }
     }
 
-    pub fn info(&mut self, text: impl Into<String>) {
-        self.messages.push(Message { level: Level::Info, text: text.into() });
-    }
-
-    pub fn error(&mut self, text: impl Into<String>) {
-        self.messages.push(Message { level: Level::Error, text: text.into() });
-    }
-
-    fn fail(&mut self, what: &str, e: EngineError) {
-        if e == EngineError::Cancelled {
-            self.info(format!("{what}: cancelled"));
-        } else {
-            self.error(format!("{what}: {e}"));
+    fn say(&mut self, m: Message) {
+        if self.log.len() == LOG_LEN {
+            self.log.remove(0);
         }
+        self.log.push(m.clone());
+        self.messages.push(m);
+    }
+
+    pub fn info(&mut self, text: impl Into<String>) {
+        self.say(Message { level: Level::Info, text: text.into(), action: None });
+    }
+
+    /// An error about `action`: shown until dismissed or until that action next succeeds.
+    pub fn error(&mut self, action: JobKind, text: impl Into<String>) {
+        self.say(Message { level: Level::Error, text: text.into(), action: Some(action) });
+    }
+
+    fn fail(&mut self, kind: JobKind, e: EngineError) {
+        if e == EngineError::Cancelled {
+            self.info(format!("{}: cancelled", kind.what()));
+        } else {
+            self.error(kind, format!("{}: {e}", kind.what()));
+        }
+    }
+
+    /// A success of `action` clears the errors shown about it (they stay in the log).
+    fn succeeded(&mut self, action: JobKind) {
+        self.messages.retain(|m| m.level != Level::Error || m.action != Some(action));
     }
 
     /// The ground-truth take of the views and the search: the test take, or the tail of the
@@ -250,7 +273,7 @@ impl Session {
                         engine::save_db(&db, &path, &read).map(|_| Outcome::Saved(path))
                     })
                 }
-                None => self.error("save database: no database built yet"),
+                None => self.error(JobKind::Save, "save database: no database built yet"),
             },
             Command::LoadDb(path) => {
                 self.jobs
@@ -344,7 +367,7 @@ impl Session {
     fn build_db(&mut self) {
         let (corpus, _) = self.split();
         if corpus.is_empty() {
-            self.error("build database: open corpus takes first");
+            self.error(JobKind::Db, "build database: open corpus takes first");
             return;
         }
         let mut data = self.data.clone();
@@ -364,7 +387,10 @@ impl Session {
 
     fn run_search(&mut self) {
         let (Some(db), Some(test)) = (self.db.clone(), self.truth()) else {
-            self.error("marker search: build or load a pose database and open a test take first");
+            self.error(
+                JobKind::Search,
+                "marker search: build or load a pose database and open a test take first",
+            );
             return;
         };
         let m = self.ui.m;
@@ -388,7 +414,7 @@ impl Session {
 
     fn run_sweep(&mut self) {
         let Some(test) = self.truth() else {
-            self.error("p × m sweep: open a test take first");
+            self.error(JobKind::Sweep, "p × m sweep: open a test take first");
             return;
         };
         let (corpus, _) = self.split();
@@ -417,7 +443,7 @@ impl Session {
 
     fn export(&mut self, kind: ExportKind, path: PathBuf) {
         let Some(r) = self.custom.result.clone().or_else(|| self.recon.clone()) else {
-            self.error("export: select a marker set first (nothing is reconstructed yet)");
+            self.error(JobKind::Export, "export: select a marker set first (nothing is reconstructed yet)");
             return;
         };
         let read = self.read_files();
@@ -430,11 +456,11 @@ impl Session {
             }
             ExportKind::CharacterGlb => {
                 let Some(ch) = self.data.character.clone() else {
-                    self.error("export: open a character (glTF/GLB) first");
+                    self.error(JobKind::Export, "export: open a character (glTF/GLB) first");
                     return;
                 };
                 let Some(layout) = self.data.layout(self.ui.side) else {
-                    self.error("export: the marker roles do not make a hand layout");
+                    self.error(JobKind::Export, "export: the marker roles do not make a hand layout");
                     return;
                 };
                 self.jobs.start(JobKind::Export, "export character", move |w| {
@@ -513,13 +539,16 @@ impl Session {
     /// Applies the result of a finished job of `kind`: the one handler of each stage's result.
     fn on_result(&mut self, kind: JobKind, r: Result<Outcome, EngineError>) {
         let out = match r {
-            Ok(out) => out,
+            Ok(out) => {
+                self.succeeded(kind);
+                out
+            }
             Err(e) => {
                 // a failed step ends the first run's demo → build → search → select chain
                 if matches!(kind, JobKind::Demo | JobKind::Db | JobKind::Search) {
                     self.auto_chain = false;
                 }
-                return self.fail(kind.what(), e);
+                return self.fail(kind, e);
             }
         };
         match out {
@@ -600,7 +629,7 @@ impl Session {
                     data.character = Some(c);
                     added = true;
                 }
-                Err(e) => self.error(format!("cannot open {}: {e}", path.display())),
+                Err(e) => self.error(JobKind::Open, format!("cannot open {}: {e}", path.display())),
             }
         }
         if added {
