@@ -699,3 +699,152 @@ fn a_cancelled_build_is_handled_alike_when_polled_and_when_waited_for() {
         assert_eq!(s.messages[0].level, Level::Info);
     }
 }
+
+/// While a job runs and nothing plays, the app repaints a few times a second (progress, the
+/// busy arc), never every frame: on a software renderer each frame takes CPU from the job.
+#[test]
+fn a_running_job_does_not_repaint_every_frame() {
+    let Some(mut h) = harness(1280.0, 800.0) else { return };
+    h.state_mut().command(Command::OpenDemo);
+    h.state_mut().wait_for_jobs();
+    // the demo's full sweep runs for many seconds in a test build: it is still running below
+    h.state_mut().command(Command::RunSweep);
+    h.run_steps(3);
+    assert!(h.state().session.jobs.any_running());
+    assert!(!h.state().session.timeline.playing);
+    assert!(!h.ctx.requested_repaint_last_pass(), "repaints every frame: {:?}", h.ctx.repaint_causes());
+    h.state_mut().command(Command::CancelSweep);
+    h.state_mut().wait_for_jobs();
+}
+
+/// Cancelling a database build leaves the earlier database, its search table, the selected
+/// row and its reconstruction as they were; a build that completes replaces them.
+#[test]
+fn a_cancelled_build_keeps_the_search_table() {
+    let Some(mut h) = harness(1100.0, 700.0) else { return };
+    h.state_mut().command(Command::OpenDemo);
+    h.state_mut().wait_for_jobs();
+    h.state_mut().session.ui.p = 50;
+    h.state_mut().command(Command::BuildDb);
+    h.state_mut().wait_for_jobs();
+    h.state_mut().session.ui.m = 2;
+    h.state_mut().command(Command::RunSearch);
+    h.state_mut().wait_for_jobs();
+    h.run_steps(2);
+    let before = h.state().session.search.as_ref().expect("a search result").rows[0].clone();
+    let set = h.state().session.recon.as_ref().expect("the best set is shown").set.clone();
+
+    h.state_mut().session.ui.p = 1000;
+    h.state_mut().command(Command::BuildDb);
+    h.run_steps(1);
+    h.state_mut().command(Command::CancelDb);
+    h.state_mut().wait_for_jobs();
+    h.run_steps(2);
+    {
+        let s = &h.state().session;
+        assert_eq!(s.db.as_ref().unwrap().info.p, 50, "the earlier database is kept");
+        let rows = &s.search.as_ref().expect("the search table is kept").rows;
+        assert_eq!(rows[0].markers, before.markers);
+        assert_eq!(rows[0].mean_mm, before.mean_mm);
+        assert_eq!(s.selected_row, Some(0));
+        assert_eq!(s.recon.as_ref().unwrap().set, set);
+    }
+    assert!(h.get_by_label(&before.markers.join(", ")).rect().width() > 0.0, "the table still shows it");
+
+    // a completed build replaces the database; the old table no longer matches it
+    h.state_mut().session.ui.p = 60;
+    h.state_mut().command(Command::BuildDb);
+    h.state_mut().wait_for_jobs();
+    let s = &h.state().session;
+    assert_eq!(s.db.as_ref().unwrap().info.p, 60);
+    assert!(s.search.is_none() && s.selected_row.is_none() && s.recon.is_none());
+}
+
+/// Presses that arrive together (a slow frame on a software renderer) and key repeats each
+/// step the timeline: ten presses and three repeats in one frame step 13 frames.
+#[test]
+fn every_arrow_press_in_a_frame_and_every_key_repeat_steps() {
+    let Some(mut h) = harness(900.0, 560.0) else { return };
+    open_fixture(&mut h);
+    h.state_mut().command(Command::Seek(0));
+    let key = |key, pressed, repeat, modifiers| egui::Event::Key {
+        key,
+        pressed,
+        repeat,
+        modifiers,
+        physical_key: None,
+    };
+    let plain = egui::Modifiers::default();
+    // kittest's key_press gives each event a frame of its own; these all land in one frame
+    let events = &mut h.input_mut().events;
+    for _ in 0..10 {
+        events.push(key(egui::Key::ArrowRight, true, false, plain));
+        events.push(key(egui::Key::ArrowRight, false, false, plain));
+    }
+    for _ in 0..3 {
+        events.push(key(egui::Key::ArrowRight, true, true, plain));
+    }
+    events.push(key(egui::Key::ArrowRight, false, false, plain));
+    h.step();
+    h.run_steps(1);
+    assert_eq!(h.state().session.timeline.frame, 13);
+    // shift is read from each press: two shifted and one plain press in one frame
+    let events = &mut h.input_mut().events;
+    for m in [egui::Modifiers::SHIFT, egui::Modifiers::SHIFT, plain] {
+        let k = if m.shift { egui::Key::ArrowLeft } else { egui::Key::ArrowRight };
+        events.push(key(k, true, false, m));
+        events.push(key(k, false, false, m));
+    }
+    h.step();
+    h.run_steps(1);
+    assert_eq!(h.state().session.timeline.frame, 60 + 13 - 20 + 1, "wraps when looping");
+}
+
+/// Every running job is named in the top bar, the character's finger fit included.
+#[test]
+fn the_top_bar_names_every_running_job() {
+    let Some(mut h) = harness(1280.0, 800.0) else { return };
+    open_fixture(&mut h);
+    h.run_steps(2);
+    assert!(h.get_by_label("idle").rect().width() > 0.0);
+    // a job that runs until it is cancelled stands in for a long fit
+    h.state_mut().session.jobs.start(JobKind::Fit, "fit fingers", |w| {
+        while !w.cancel.load(std::sync::atomic::Ordering::Relaxed) {
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+        Err(handover::app::engine::EngineError::Cancelled)
+    });
+    h.run_steps(2);
+    assert!(h.get_by_label("running: fit fingers").rect().width() > 0.0);
+    h.state_mut().session.jobs.cancel(JobKind::Fit);
+    h.state_mut().wait_for_jobs();
+    h.run_steps(2);
+    assert!(h.get_by_label("idle").rect().width() > 0.0);
+}
+
+/// A long error wraps inside the side panel instead of running off its edge; it stays until
+/// the action that failed succeeds, and the log keeps it after that.
+#[test]
+fn messages_wrap_clear_when_the_action_succeeds_and_stay_in_the_log() {
+    let dir = tempfile::tempdir().unwrap();
+    let missing = dir.path().join("a_capture_file_with_a_long_name_that_does_not_exist_anywhere.trc");
+    let good = dir.path().join("good.trc");
+    handover::io::trc::write(&fixture_take(30), &good).unwrap();
+    let Some(mut h) = harness(1280.0, 800.0) else { return };
+    h.state_mut().command(Command::OpenFiles(vec![missing.clone()]));
+    h.state_mut().wait_for_jobs();
+    h.run_steps(2);
+    let text = h.state().session.messages[0].text.clone();
+    assert!(text.contains("does_not_exist_anywhere.trc") && text.contains("os error 2"), "{text}");
+    let r = h.get_by_label(&text).rect();
+    assert!(r.max.x <= 560.0, "the message runs past the side panel: {r:?}");
+    assert!(r.height() > 20.0, "a long message wraps onto several lines: {r:?}");
+
+    h.state_mut().command(Command::OpenFiles(vec![good]));
+    h.state_mut().wait_for_jobs();
+    h.run_steps(2);
+    let s = &h.state().session;
+    assert!(s.messages.iter().all(|m| m.level != Level::Error), "{:?}", s.messages);
+    assert!(s.log.iter().any(|m| m.text == text), "the log keeps the cleared error");
+    assert!(h.get_by_label_contains("message log (").rect().width() > 0.0);
+}

@@ -30,6 +30,28 @@ pub mod tips {
         Candidate: a hand marker the search may choose. Ignored: not used.";
 }
 
+/// A busy indicator that, unlike `egui::Spinner`, asks for no repaint of its own: egui's spinner
+/// requests one every frame, which repaints at full rate for as long as a job runs and takes
+/// the CPU from the job on a software renderer. The app's update loop already repaints every
+/// 100 ms while a job runs, which turns this arc at that rate.
+pub fn busy_ui(ui: &mut egui::Ui) -> egui::Response {
+    let size = ui.style().spacing.interact_size.y;
+    let (rect, response) = ui.allocate_exact_size(egui::vec2(size, size), egui::Sense::hover());
+    if ui.is_rect_visible(rect) {
+        let radius = rect.height().min(rect.width()) * 0.5 - 2.0;
+        let start = ui.input(|i| i.time) * std::f64::consts::TAU;
+        let points: Vec<egui::Pos2> = (0..16)
+            .map(|i| {
+                let a = start + (i as f64 / 15.0) * 240f64.to_radians();
+                rect.center() + radius * egui::vec2(a.cos() as f32, a.sin() as f32)
+            })
+            .collect();
+        let color = ui.visuals().strong_text_color();
+        ui.painter().add(egui::Shape::line(points, egui::Stroke::new(3.0, color)));
+    }
+    response
+}
+
 fn fmt_mm(v: f64) -> String {
     if v.is_finite() { format!("{v:.2}") } else { "–".into() }
 }
@@ -44,22 +66,14 @@ pub fn top_bar_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands, stats: Op
                 cmds.push(Command::OpenDemo);
             }
             ui.separator();
-            let running: Vec<&str> = [
-                ("demo", s.jobs.running(JobKind::Demo)),
-                ("opening", s.jobs.running(JobKind::Open)),
-                ("database", s.jobs.running(JobKind::Db)),
-                ("search", s.jobs.running(JobKind::Search)),
-                ("reconstruct", s.jobs.running(JobKind::Recon) || s.jobs.running(JobKind::Custom)),
-                ("sweep", s.jobs.running(JobKind::Sweep)),
-                ("export", s.jobs.running(JobKind::Export)),
-            ]
-            .into_iter()
-            .filter_map(|(n, r)| r.then_some(n))
-            .collect();
+            // every kind of job, so nothing runs behind an "idle" (the fit after a selection
+            // takes seconds on a large character)
+            let running: Vec<&str> =
+                JobKind::ALL.into_iter().filter(|&k| s.jobs.running(k)).map(JobKind::what).collect();
             if running.is_empty() {
                 ui.label("idle");
             } else {
-                ui.spinner();
+                busy_ui(ui);
                 ui.label(format!("running: {}", running.join(", ")));
             }
             let Some(stats) = stats else { return };
@@ -101,19 +115,36 @@ pub fn side_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
 pub fn messages_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands) {
     let start = s.messages.len().saturating_sub(6);
     for (i, m) in s.messages.iter().enumerate().skip(start) {
-        ui.horizontal(|ui| {
+        // top-aligned so a wrapped message keeps its × on its first line
+        ui.horizontal_top(|ui| {
             if ui.small_button("×").on_hover_text("dismiss").clicked() {
                 cmds.push(Command::DismissMessage(i));
             }
-            match m.level {
-                Level::Error => ui.colored_label(ui.visuals().error_fg_color, &m.text),
-                Level::Info => ui.label(&m.text),
-            };
+            message_label(ui, m);
         });
     }
-    if start < s.messages.len() {
+    if !s.log.is_empty() {
+        egui::CollapsingHeader::new(format!("message log ({})", s.log.len())).id_salt("message_log").show(
+            ui,
+            |ui| {
+                egui::ScrollArea::vertical().max_height(160.0).stick_to_bottom(true).show(ui, |ui| {
+                    for m in &s.log {
+                        message_label(ui, m);
+                    }
+                });
+            },
+        );
         ui.separator();
     }
+}
+
+/// One message, wrapped at the panel's edge (a path or an OS error is never cut off).
+fn message_label(ui: &mut egui::Ui, m: &crate::app::session::Message) {
+    let text = match m.level {
+        Level::Error => egui::RichText::new(&m.text).color(ui.visuals().error_fg_color),
+        Level::Info => egui::RichText::new(&m.text),
+    };
+    ui.add(egui::Label::new(text).wrap());
 }
 
 /// Files, split, hand side and the marker table.
@@ -127,7 +158,7 @@ pub fn data_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
             cmds.push(Command::Dialog(DialogRequest::OpenFiles));
         }
         if s.jobs.running(JobKind::Open) {
-            ui.spinner();
+            busy_ui(ui);
         }
         if s.data.demo {
             ui.label("(built-in demo)");
@@ -386,7 +417,7 @@ pub fn search_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
             }
             None if s.jobs.running(JobKind::Custom) => {
                 ui.horizontal(|ui| {
-                    ui.spinner();
+                    busy_ui(ui);
                     ui.label("evaluating…");
                 });
             }
@@ -427,7 +458,7 @@ pub fn export_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
     });
     if s.jobs.running(JobKind::Export) {
         ui.horizontal(|ui| {
-            ui.spinner();
+            busy_ui(ui);
             ui.label("exporting…");
         });
     }
