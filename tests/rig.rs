@@ -115,6 +115,71 @@ fn corrupt_files_are_errors_not_panics() {
     assert!(e.to_string().contains("bad.gltf"), "{e}");
 }
 
+/// `glb` with its JSON chunk edited by `edit`.
+fn edit_glb(glb: &[u8], edit: impl FnOnce(&mut serde_json::Value)) -> Vec<u8> {
+    let g = gltf::binary::Glb::from_slice(glb).unwrap();
+    let mut json: serde_json::Value = serde_json::from_slice(&g.json).unwrap();
+    edit(&mut json);
+    let out = gltf::binary::Glb {
+        header: g.header,
+        json: std::borrow::Cow::Owned(serde_json::to_vec(&json).unwrap()),
+        bin: g.bin.clone(),
+    };
+    out.to_vec().unwrap()
+}
+
+/// Found by the fuzzer (`tests/fixtures/fuzz/gltf-*.glb`): the gltf crate's readers assert an
+/// accessor's element size, hit `unreachable!` on other component types and compute a count's
+/// byte span unchecked, so an accessor of the wrong shape for what reads it panicked.
+#[test]
+fn accessors_of_the_wrong_shape_are_errors_naming_them() {
+    let good = synth_glb(&SynthOptions::default());
+    let g = gltf::binary::Glb::from_slice(&good).unwrap();
+    let json: serde_json::Value = serde_json::from_slice(&g.json).unwrap();
+    let ibm = json["skins"][0]["inverseBindMatrices"].as_u64().unwrap();
+    let samplers = json["animations"][0]["samplers"].as_array().unwrap();
+    let times = samplers[0]["input"].as_u64().unwrap();
+    let channels = json["animations"][0]["channels"].as_array().unwrap();
+    let (rot_sampler, tr_sampler) = {
+        let by_path = |p: &str| {
+            channels.iter().find(|c| c["target"]["path"] == p).unwrap()["sampler"].as_u64().unwrap() as usize
+        };
+        (by_path("rotation"), by_path("translation"))
+    };
+    let rotations = samplers[rot_sampler]["output"].as_u64().unwrap();
+    let joints = json["meshes"][0]["primitives"][0]["attributes"]["JOINTS_0"].as_u64().unwrap();
+    type Edit = Box<dyn FnOnce(&mut serde_json::Value)>;
+    let cases: Vec<(Edit, String)> = vec![
+        (
+            Box::new(move |j| j["animations"][0]["samplers"][0]["input"] = ibm.into()),
+            format!("accessor {ibm} (animation times) holds MAT4 of float, not SCALAR of float"),
+        ),
+        (
+            Box::new(move |j| j["animations"][0]["samplers"][tr_sampler]["output"] = rotations.into()),
+            format!("accessor {rotations} (translations) holds VEC4 of float, not VEC3 of float"),
+        ),
+        (
+            Box::new(move |j| j["accessors"][times as usize]["count"] = 0.into()),
+            format!("accessor {times} (animation times) has no elements"),
+        ),
+        (
+            Box::new(move |j| j["accessors"][joints as usize]["componentType"] = 5126.into()),
+            format!(
+                "accessor {joints} (JOINTS_0) holds VEC4 of float, not VEC4 of unsigned byte or unsigned short"
+            ),
+        ),
+        (
+            Box::new(move |j| j["accessors"][times as usize]["count"] = u64::MAX.into()),
+            format!("accessor {times} (animation times) has {} elements, more than any buffer holds", u64::MAX),
+        ),
+    ];
+    for (edit, want) in cases {
+        let e = load_bytes(&edit_glb(&good, edit), "bad.glb").unwrap_err();
+        let msg = e.to_string();
+        assert_eq!(msg, format!("glTF: {want} in bad.glb"));
+    }
+}
+
 #[test]
 fn mapping_file_overrides_detection_json_and_toml() {
     let o = SynthOptions { convention: Convention::Unreal, tips: false, ..Default::default() };

@@ -24,6 +24,7 @@
 use std::path::{Path, PathBuf};
 
 use glam::{Mat4, Quat, Vec3};
+use gltf::accessor::{DataType, Dimensions};
 use serde::Serialize;
 
 use super::RigError;
@@ -201,6 +202,123 @@ pub struct SkippedChannel {
     pub path: String,
 }
 
+/// Whether accessor `a`, read as `what`, has a shape the gltf crate's readers accept: one of
+/// the `dims` and `types` (the readers assert the element size and hit `unreachable!` on other
+/// component types), at least one element, and a byte span (offset + stride × (count − 1) +
+/// element size, also of sparse indices and values) that does not overflow (the readers compute
+/// it unchecked).
+fn check_accessor(a: &gltf::Accessor, what: &str, dims: &[Dimensions], types: &[DataType]) -> Result<(), String> {
+    let i = a.index();
+    if !dims.contains(&a.dimensions()) || !types.contains(&a.data_type()) {
+        let names = |d: &[Dimensions], t: &[DataType]| {
+            let d: Vec<&str> = d.iter().map(|&d| dims_name(d)).collect();
+            let t: Vec<&str> = t.iter().map(|&t| type_name(t)).collect();
+            format!("{} of {}", d.join(" or "), t.join(" or "))
+        };
+        return Err(format!(
+            "accessor {i} ({what}) holds {}, not {}",
+            names(&[a.dimensions()], &[a.data_type()]),
+            names(dims, types)
+        ));
+    }
+    let span = |count: usize, stride: usize, offset: usize, size: usize| {
+        count.checked_sub(1)?.checked_mul(stride)?.checked_add(offset)?.checked_add(size)
+    };
+    let size = a.size();
+    let bad = |why: String| Err(format!("accessor {i} ({what}) {why}"));
+    if a.count() == 0 {
+        return bad("has no elements".into());
+    }
+    if let Some(view) = a.view() {
+        let stride = view.stride().unwrap_or(size);
+        if stride < size {
+            return bad(format!("has a byte stride of {stride}, less than its {size}-byte elements"));
+        }
+        if span(a.count(), stride, a.offset(), size).is_none() {
+            return bad(format!("has {} elements, more than any buffer holds", a.count()));
+        }
+    }
+    if let Some(sp) = a.sparse() {
+        let n = sp.count();
+        let index_size = match sp.indices().index_type() {
+            gltf::accessor::sparse::IndexType::U8 => 1,
+            gltf::accessor::sparse::IndexType::U16 => 2,
+            gltf::accessor::sparse::IndexType::U32 => 4,
+        };
+        let index_stride = sp.indices().view().stride().unwrap_or(index_size);
+        let value_stride = sp.values().view().stride().unwrap_or(size);
+        if n == 0
+            || index_stride < index_size
+            || value_stride < size
+            || span(n, index_stride, sp.indices().offset(), index_size).is_none()
+            || span(n, value_stride, sp.values().offset(), size).is_none()
+        {
+            return bad(format!("has a sparse part of {n} elements the buffers cannot hold"));
+        }
+    }
+    Ok(())
+}
+
+fn dims_name(d: Dimensions) -> &'static str {
+    match d {
+        Dimensions::Scalar => "SCALAR",
+        Dimensions::Vec2 => "VEC2",
+        Dimensions::Vec3 => "VEC3",
+        Dimensions::Vec4 => "VEC4",
+        Dimensions::Mat2 => "MAT2",
+        Dimensions::Mat3 => "MAT3",
+        Dimensions::Mat4 => "MAT4",
+    }
+}
+
+fn type_name(t: DataType) -> &'static str {
+    match t {
+        DataType::I8 => "byte",
+        DataType::U8 => "unsigned byte",
+        DataType::I16 => "short",
+        DataType::U16 => "unsigned short",
+        DataType::U32 => "unsigned int",
+        DataType::F32 => "float",
+    }
+}
+
+/// [`check_accessor`] for every attribute of a primitive the loader reads.
+fn check_primitive(p: &gltf::Primitive) -> Result<(), String> {
+    use gltf::Semantic;
+    let ints = [DataType::U8, DataType::U16];
+    let weights = [DataType::F32, DataType::U8, DataType::U16];
+    let reads: [(Semantic, &str, Dimensions, &[DataType]); 4] = [
+        (Semantic::Positions, "POSITION", Dimensions::Vec3, &[DataType::F32]),
+        (Semantic::Normals, "NORMAL", Dimensions::Vec3, &[DataType::F32]),
+        (Semantic::Joints(0), "JOINTS_0", Dimensions::Vec4, &ints),
+        (Semantic::Weights(0), "WEIGHTS_0", Dimensions::Vec4, &weights),
+    ];
+    for (sem, what, dims, types) in reads {
+        if let Some(a) = p.get(&sem) {
+            check_accessor(&a, what, &[dims], types)?;
+        }
+    }
+    if let Some(a) = p.indices() {
+        check_accessor(&a, "indices", &[Dimensions::Scalar], &[DataType::U8, DataType::U16, DataType::U32])?;
+    }
+    Ok(())
+}
+
+/// [`check_accessor`] for a channel's sampler: float times, outputs as the target path reads.
+fn check_channel(ch: &gltf::animation::Channel) -> Result<(), String> {
+    use gltf::animation::Property;
+    let s = ch.sampler();
+    check_accessor(&s.input(), "animation times", &[Dimensions::Scalar], &[DataType::F32])?;
+    let normalized = [DataType::F32, DataType::I8, DataType::U8, DataType::I16, DataType::U16];
+    let (what, dims, types): (&str, Dimensions, &[DataType]) = match ch.target().property() {
+        Property::Translation => ("translations", Dimensions::Vec3, &[DataType::F32]),
+        Property::Scale => ("scales", Dimensions::Vec3, &[DataType::F32]),
+        Property::Rotation => ("rotations", Dimensions::Vec4, &normalized),
+        Property::MorphTargetWeights => ("morph weights", Dimensions::Scalar, &normalized),
+    };
+    check_accessor(&s.output(), what, &[dims], types)
+}
+
 /// Names, parents and children of every node (what naming needs).
 type GraphParts = (Vec<Option<String>>, Vec<Option<usize>>, Vec<Vec<usize>>);
 
@@ -323,6 +441,10 @@ impl Character {
 
         let mut skins = Vec::new();
         for skin in doc.skins() {
+            if let Some(a) = skin.inverse_bind_matrices() {
+                check_accessor(&a, "inverse bind matrices", &[Dimensions::Mat4], &[DataType::F32])
+                    .map_err(gerr)?;
+            }
             let joints: Vec<usize> = skin.joints().map(|j| j.index()).collect();
             let inverse_bind = match skin.reader(get).read_inverse_bind_matrices() {
                 Some(it) => it.map(|m| Mat4::from_cols_array_2d(&m)).collect(),
@@ -340,6 +462,7 @@ impl Character {
         for mesh in doc.meshes() {
             let mut prims = Vec::new();
             for p in mesh.primitives() {
+                check_primitive(&p).map_err(gerr)?;
                 let r = p.reader(get);
                 prims.push(Primitive {
                     positions: r.read_positions().map(|i| i.collect()).unwrap_or_default(),
@@ -357,6 +480,7 @@ impl Character {
         for anim in doc.animations() {
             let mut channels = Vec::new();
             for ch in anim.channels() {
+                check_channel(&ch).map_err(gerr)?;
                 let r = ch.reader(get);
                 let times: Vec<f32> = r.read_inputs().map(|i| i.collect()).unwrap_or_default();
                 use gltf::animation::util::ReadOutputs;
