@@ -709,7 +709,7 @@ fn make_mutant(rng: &mut Rng, shape: Shape, seed: &[u8], others: &[&[u8]]) -> Ve
                 return mutate(rng, seed, others, false);
             }
             let (json, mut bin) = glb_split(seed);
-            let json = mutate(rng, &json, &[], true);
+            let json = if rng.chance(2) { mutate_json(rng, &json) } else { mutate(rng, &json, &[], true) };
             if rng.chance(4) {
                 bin = mutate(rng, &bin, &[], false);
             }
@@ -719,19 +719,135 @@ fn make_mutant(rng: &mut Rng, shape: Shape, seed: &[u8], others: &[&[u8]]) -> Ve
             let (header, payload) = hodb_split(seed);
             match rng.below(3) {
                 0 => mutate(rng, seed, others, false),
-                1 => hodb_join(seed, &mutate(rng, &header, &[], true), &payload),
+                1 if rng.chance(2) => hodb_join(seed, &mutate(rng, &header, &[], true), &payload),
+                1 => hodb_join(seed, &mutate_json(rng, &header), &payload),
                 _ => {
                     use sha2::Digest;
                     let new = mutate(rng, &payload, &[], false);
                     let old_hash = hex(&sha2::Sha256::digest(&payload));
                     let new_hash = hex(&sha2::Sha256::digest(&new));
                     let header = String::from_utf8_lossy(&header).replace(&old_hash, &new_hash);
-                    let header = if rng.chance(2) { mutate(rng, header.as_bytes(), &[], true) } else { header.into_bytes() };
+                    let header = match rng.below(3) {
+                        0 => mutate(rng, header.as_bytes(), &[], true),
+                        1 => mutate_json(rng, header.as_bytes()),
+                        _ => header.into_bytes(),
+                    };
                     hodb_join(seed, &header, &new)
                 }
             }
         }
     }
+}
+
+/// A step into a JSON document.
+#[derive(Clone)]
+enum Step {
+    Key(String),
+    Index(usize),
+}
+
+fn json_paths(v: &serde_json::Value, at: &mut Vec<Step>, out: &mut Vec<Vec<Step>>) {
+    out.push(at.clone());
+    match v {
+        serde_json::Value::Object(m) => {
+            for (k, c) in m {
+                at.push(Step::Key(k.clone()));
+                json_paths(c, at, out);
+                at.pop();
+            }
+        }
+        serde_json::Value::Array(a) => {
+            for (i, c) in a.iter().enumerate() {
+                at.push(Step::Index(i));
+                json_paths(c, at, out);
+                at.pop();
+            }
+        }
+        _ => {}
+    }
+}
+
+fn json_at<'a>(v: &'a mut serde_json::Value, path: &[Step]) -> Option<&'a mut serde_json::Value> {
+    path.iter().try_fold(v, |v, s| match s {
+        Step::Key(k) => v.get_mut(k.as_str()),
+        Step::Index(i) => v.get_mut(*i),
+    })
+}
+
+/// Values that break a glTF or a pose database header where they stand: indices out of range,
+/// counts of zero or past any buffer, negative and huge numbers, the wrong JSON type.
+fn json_value(rng: &mut Rng) -> serde_json::Value {
+    use serde_json::json;
+    match rng.below(4) {
+        0 => json!(rng.below(64)),
+        1 => (*rng.pick(&[
+            json!(0),
+            json!(-1),
+            json!(4_294_967_295u64),
+            json!(4_294_967_296u64),
+            json!(u64::MAX),
+            json!(1e30),
+            json!(-1e30),
+            json!(0.5),
+            json!(65535),
+            json!(5126),
+            json!(5121),
+            json!(5123),
+            json!(5125),
+        ]))
+        .clone(),
+        2 => (*rng.pick(&[json!(null), json!("x"), json!(""), json!([]), json!({}), json!(true), json!("VEC4"), json!("MAT4"), json!("SCALAR")])).clone(),
+        _ => json!(rng.below(8)),
+    }
+}
+
+/// Structure-aware mutations of a JSON document: a value replaced (by a breaking one or by
+/// another value of the document), removed, or duplicated in its array. Text that is not JSON
+/// gets the text mutations.
+fn mutate_json(rng: &mut Rng, text: &[u8]) -> Vec<u8> {
+    let Ok(mut v) = serde_json::from_slice::<serde_json::Value>(text) else {
+        return mutate(rng, text, &[], true);
+    };
+    for _ in 0..1 + rng.below(3) {
+        let mut paths = Vec::new();
+        json_paths(&v, &mut Vec::new(), &mut paths);
+        let path = rng.pick(&paths).clone();
+        match rng.below(5) {
+            0 | 1 => {
+                let new = json_value(rng);
+                if let Some(at) = json_at(&mut v, &path) {
+                    *at = new;
+                }
+            }
+            2 => {
+                let donor = rng.pick(&paths).clone();
+                let new = json_at(&mut v, &donor).map(|d| d.clone());
+                if let (Some(new), Some(at)) = (new, json_at(&mut v, &path)) {
+                    *at = new;
+                }
+            }
+            3 => {
+                let Some((last, parent)) = path.split_last() else { continue };
+                match (json_at(&mut v, parent), last) {
+                    (Some(serde_json::Value::Object(m)), Step::Key(k)) => {
+                        m.remove(k);
+                    }
+                    (Some(serde_json::Value::Array(a)), Step::Index(i)) if *i < a.len() => {
+                        a.remove(*i);
+                    }
+                    _ => {}
+                }
+            }
+            _ => {
+                let Some((Step::Index(i), parent)) = path.split_last() else { continue };
+                if let Some(serde_json::Value::Array(a)) = json_at(&mut v, parent) {
+                    let c = a[*i].clone();
+                    a.insert(*i, c);
+                }
+            }
+        }
+    }
+    serde_json::to_vec(&v).expect("a JSON value serialises")
 }
 
 // ---------------------------------------------------------------- targets

@@ -172,6 +172,22 @@ fn accessors_of_the_wrong_shape_are_errors_naming_them() {
             Box::new(move |j| j["accessors"][times as usize]["count"] = u64::MAX.into()),
             format!("accessor {times} (animation times) has {} elements, more than any buffer holds", u64::MAX),
         ),
+        (
+            Box::new(|j| j["meshes"][0]["primitives"][0]["attributes"]["POSITION"] = 34.into()),
+            format!(
+                "mesh 0 primitive 0 has POSITION accessor 34, but the file has {} accessors",
+                json["accessors"].as_array().unwrap().len()
+            ),
+        ),
+        (
+            Box::new(|j| j["bufferViews"][0]["byteOffset"] = u64::MAX.into()),
+            format!(
+                "buffer view 0 (offset {}, length {}) runs past buffer 0 of {} bytes",
+                u64::MAX,
+                json["bufferViews"][0]["byteLength"],
+                json["buffers"][0]["byteLength"]
+            ),
+        ),
     ];
     for (edit, want) in cases {
         let e = load_bytes(&edit_glb(&good, edit), "bad.glb").unwrap_err();

@@ -202,6 +202,45 @@ pub struct SkippedChannel {
     pub path: String,
 }
 
+/// Every primitive's `POSITION` names an accessor of the file: gltf-json's validation reads it
+/// without checking the index (and panics), so this runs before it.
+fn check_position_indices(root: &gltf::json::Root) -> Result<(), String> {
+    use gltf::json::validation::Checked;
+    let n = root.accessors.len();
+    for (mi, m) in root.meshes.iter().enumerate() {
+        for (pi, p) in m.primitives.iter().enumerate() {
+            if let Some(i) = p.attributes.get(&Checked::Valid(gltf::json::mesh::Semantic::Positions))
+                && i.value() >= n
+            {
+                return Err(format!(
+                    "mesh {mi} primitive {pi} has POSITION accessor {}, but the file has {n} accessors",
+                    i.value()
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Every buffer view lies inside its buffer's declared length: the readers add offset and
+/// length unchecked.
+fn check_views(doc: &gltf::Document) -> Result<(), String> {
+    for v in doc.views() {
+        let end = v.offset().checked_add(v.length());
+        if end.is_none_or(|e| e > v.buffer().length()) {
+            return Err(format!(
+                "buffer view {} (offset {}, length {}) runs past buffer {} of {} bytes",
+                v.index(),
+                v.offset(),
+                v.length(),
+                v.buffer().index(),
+                v.buffer().length()
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Whether accessor `a`, read as `what`, has a shape the gltf crate's readers accept: one of
 /// the `dims` and `types` (the readers assert the element size and hit `unreachable!` on other
 /// component types), at least one element, and a byte span (offset + stride × (count − 1) +
@@ -404,7 +443,9 @@ impl Character {
         }
         // Servable required extensions are checked above; the crate would refuse them.
         root.extensions_required.clear();
+        check_position_indices(&root).map_err(gerr)?;
         let doc = gltf::Document::from_json(root).map_err(|e| gerr(format!("invalid glTF: {e}")))?;
+        check_views(&doc).map_err(gerr)?;
         let buffers = gltf::import_buffers(&doc, Some(base), blob).map_err(|e| gerr(e.to_string()))?;
         let get = |b: gltf::Buffer| buffers.get(b.index()).map(|d| &d.0[..]);
 
