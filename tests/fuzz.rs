@@ -1096,20 +1096,21 @@ fn fuzz_all(per_target: &[(&str, usize)], seed: u64) {
 fn fuzz_short() {
     fuzz_all(
         &[
-            ("c3d", 700),
-            ("trc", 400),
-            ("motive", 400),
-            ("qualisys", 400),
-            ("plain_csv", 400),
-            ("bvh", 400),
-            ("hodb", 300),
-            ("gltf", 60),
+            ("c3d", 6000),
+            ("trc", 2000),
+            ("motive", 2000),
+            ("qualisys", 2000),
+            ("plain_csv", 2000),
+            ("bvh", 2000),
+            ("hodb", 2000),
+            ("gltf", 2000),
         ],
         0x5EED_F022,
     );
 }
 
-/// 100 000 mutants: `cargo test --release --no-default-features --test fuzz -- --ignored --nocapture`.
+/// 100 000 mutants: `cargo test --release --no-default-features --test fuzz -- --ignored --nocapture`
+/// (`HANDOVER_FUZZ_SEED=<u64>` for other mutants than the fixed seed's).
 #[test]
 #[ignore]
 fn fuzz_long() {
@@ -1124,7 +1125,7 @@ fn fuzz_long() {
             ("hodb", 10_000),
             ("gltf", 10_000),
         ],
-        0x10C6_F022,
+        std::env::var("HANDOVER_FUZZ_SEED").ok().and_then(|s| s.parse().ok()).unwrap_or(0x10C6_F022),
     );
 }
 
@@ -1153,6 +1154,7 @@ fn fuzz_regressions() {
 /// The mutations change the file (else the counts above would be of the seeds).
 #[test]
 fn mutants_differ_from_their_seed_and_hit_numbers() {
+    let _g = serial();
     let mut rng = Rng(1);
     let seed = b"a-X,a-Y,a-Z\n1.5,2,3\n".to_vec();
     let mut changed = 0;
