@@ -23,11 +23,11 @@ use std::time::{Duration, Instant};
 
 use handover::io::{self, c3d, c3d::testkit, plain_csv, qualisys, trc};
 use handover::layout::HandLayout;
+use handover::method::Method;
 use handover::method::align::align_take;
 use handover::method::posedb::{BuildOptions, PoseDb};
 use handover::method::reconstruct::{Options, reconstruct_with_db};
 use handover::method::synth::{self, SynthOptions};
-use handover::method::Method;
 use handover::rig::character::Character;
 use handover::rig::export::{ExportOptions, export};
 use handover::rig::fit::{FitOptions, fit_hand};
@@ -124,19 +124,63 @@ impl Rng {
 
 /// Numbers that break parsers: huge, negative, not finite, at integer limits, empty.
 const NUMBERS: &[&str] = &[
-    "0", "-1", "1e30", "-1e30", "1e308", "1e-45", "NaN", "nan", "inf", "-inf", "65535", "65536",
-    "-32768", "2147483648", "4294967295", "4294967296", "18446744073709551615",
-    "18446744073709551616", "99999999999999999999999", "-0", "", "1.", ".", "1e", "0x10", "+",
+    "0",
+    "-1",
+    "1e30",
+    "-1e30",
+    "1e308",
+    "1e-45",
+    "NaN",
+    "nan",
+    "inf",
+    "-inf",
+    "65535",
+    "65536",
+    "-32768",
+    "2147483648",
+    "4294967295",
+    "4294967296",
+    "18446744073709551615",
+    "18446744073709551616",
+    "99999999999999999999999",
+    "-0",
+    "",
+    "1.",
+    ".",
+    "1e",
+    "0x10",
+    "+",
 ];
 
 /// Bytes that mean something to one of the formats.
 const TOKENS: &[&[u8]] = &[
-    b",", b"\t", b"\n", b"\r\n", b"\"", b" ", b"-", b".", b"e", b"{", b"}", b"[", b"]", b":",
-    b"\0", b"\xff", b"\xc3", b"\xef\xbb\xbf", b"MOTION\n", b"Frames: ", b"JOINT ", b"End Site",
+    b",",
+    b"\t",
+    b"\n",
+    b"\r\n",
+    b"\"",
+    b" ",
+    b"-",
+    b".",
+    b"e",
+    b"{",
+    b"}",
+    b"[",
+    b"]",
+    b":",
+    b"\0",
+    b"\xff",
+    b"\xc3",
+    b"\xef\xbb\xbf",
+    b"MOTION\n",
+    b"Frames: ",
+    b"JOINT ",
+    b"End Site",
 ];
 
 /// Interesting little-endian and big-endian words for binary formats.
-const WORDS: &[u32] = &[0, 1, 2, 0x7f, 0x80, 0xff, 0x7fff, 0x8000, 0xffff, 0x1_0000, 0x7fff_ffff, 0x8000_0000, 0xffff_ffff];
+const WORDS: &[u32] =
+    &[0, 1, 2, 0x7f, 0x80, 0xff, 0x7fff, 0x8000, 0xffff, 0x1_0000, 0x7fff_ffff, 0x8000_0000, 0xffff_ffff];
 
 /// Ranges of digits, signs, points and exponents holding at least one digit.
 fn number_tokens(b: &[u8]) -> Vec<(usize, usize)> {
@@ -209,7 +253,8 @@ fn mutate_once(rng: &mut Rng, b: &mut Vec<u8>, others: &[&[u8]], text: bool) {
         }
         5 | 6 => {
             // splice: a chunk of a donor (or of the file itself) over or into the file
-            let donor: Vec<u8> = if others.is_empty() || rng.chance(3) { b.clone() } else { rng.pick(others).to_vec() };
+            let donor: Vec<u8> =
+                if others.is_empty() || rng.chance(3) { b.clone() } else { rng.pick(others).to_vec() };
             if donor.is_empty() {
                 return;
             }
@@ -349,8 +394,13 @@ fn motive_seed(take: &Take) -> Vec<u8> {
          Capture Start Frame,10,Total Frames in Take,{frames},Total Exported Frames,{frames},\
          Rotation Type,Quaternion,Length Units,Meters,Coordinate Space,Global\n\n"
     );
-    let (mut ty, mut nm, mut id, mut pr, mut ax) =
-        (",Type".to_string(), ",Name".to_string(), ",ID".to_string(), ",".to_string(), "Frame,Time (Seconds)".to_string());
+    let (mut ty, mut nm, mut id, mut pr, mut ax) = (
+        ",Type".to_string(),
+        ",Name".to_string(),
+        ",ID".to_string(),
+        ",".to_string(),
+        "Frame,Time (Seconds)".to_string(),
+    );
     for a in ["X", "Y", "Z"] {
         let _ = write!(ty, ",Rigid Body Marker");
         let _ = write!(nm, ",Hand:Marker1");
@@ -796,7 +846,18 @@ fn json_value(rng: &mut Rng) -> serde_json::Value {
             json!(5125),
         ]))
         .clone(),
-        2 => (*rng.pick(&[json!(null), json!("x"), json!(""), json!([]), json!({}), json!(true), json!("VEC4"), json!("MAT4"), json!("SCALAR")])).clone(),
+        2 => (*rng.pick(&[
+            json!(null),
+            json!("x"),
+            json!(""),
+            json!([]),
+            json!({}),
+            json!(true),
+            json!("VEC4"),
+            json!("MAT4"),
+            json!("SCALAR"),
+        ]))
+        .clone(),
         _ => json!(rng.below(8)),
     }
 }
@@ -929,7 +990,8 @@ fn quiet_panics() {
                     .map(|s| s.to_string())
                     .or_else(|| info.payload().downcast_ref::<String>().cloned())
                     .unwrap_or_default();
-                let at = info.location().map(|l| format!(" at {}:{}", l.file(), l.line())).unwrap_or_default();
+                let at =
+                    info.location().map(|l| format!(" at {}:{}", l.file(), l.line())).unwrap_or_default();
                 *LAST_PANIC.lock().unwrap_or_else(|e| e.into_inner()) = Some(format!("{msg}{at}"));
             } else {
                 default(info);
@@ -1054,7 +1116,12 @@ fn fuzz(t: &'static Target, n: usize, seed: u64) -> Stats {
                 std::fs::create_dir_all(&keep).unwrap();
                 let file = keep.join(format!("{}-{}-{k}.{}", t.name, f.kind(), t.ext));
                 std::fs::write(&file, &small).unwrap();
-                eprintln!("fuzz {}: mutant {k}: {f:?}; shrunk to {} bytes: {}", t.name, small.len(), file.display());
+                eprintln!(
+                    "fuzz {}: mutant {k}: {f:?}; shrunk to {} bytes: {}",
+                    t.name,
+                    small.len(),
+                    file.display()
+                );
                 s.failures.push((file.display().to_string(), f.clone()));
                 if f == Failure::Hang || s.failures.len() >= 20 {
                     break;
@@ -1068,7 +1135,8 @@ fn fuzz(t: &'static Target, n: usize, seed: u64) -> Stats {
 /// Fuzzes every target, prints a table and fails on any failure.
 fn fuzz_all(per_target: &[(&str, usize)], seed: u64) {
     let _g = serial();
-    let mut table = String::from("target      mutants  rejected  later  accepted  failures  max ms  peak KiB\n");
+    let mut table =
+        String::from("target      mutants  rejected  later  accepted  failures  max ms  peak KiB\n");
     let mut failures = Vec::new();
     for &(name, n) in per_target {
         let t = target(name);

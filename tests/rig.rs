@@ -170,7 +170,10 @@ fn accessors_of_the_wrong_shape_are_errors_naming_them() {
         ),
         (
             Box::new(move |j| j["accessors"][times as usize]["count"] = u64::MAX.into()),
-            format!("accessor {times} (animation times) has {} elements, more than any buffer holds", u64::MAX),
+            format!(
+                "accessor {times} (animation times) has {} elements, more than any buffer holds",
+                u64::MAX
+            ),
         ),
         (
             Box::new(|j| j["meshes"][0]["primitives"][0]["attributes"]["POSITION"] = 34.into()),

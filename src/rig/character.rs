@@ -20,6 +20,10 @@
 //!   is skipped for the fit and listed in [`Character::skipped_channels`] (the export keeps
 //!   it as it is); any other unknown path, or a target node that does not exist, is refused
 //!   ([`ChannelProblem`]).
+//! - Every accessor the loader reads must have the type and component type its use needs, at
+//!   least one element and a byte span that does not overflow, and every buffer view must lie
+//!   inside its buffer: the gltf crate's readers assert, hit `unreachable!` or overflow on
+//!   anything else. The error names the accessor (or view) and what it holds.
 
 use std::path::{Path, PathBuf};
 
@@ -246,7 +250,12 @@ fn check_views(doc: &gltf::Document) -> Result<(), String> {
 /// component types), at least one element, and a byte span (offset + stride × (count − 1) +
 /// element size, also of sparse indices and values) that does not overflow (the readers compute
 /// it unchecked).
-fn check_accessor(a: &gltf::Accessor, what: &str, dims: &[Dimensions], types: &[DataType]) -> Result<(), String> {
+fn check_accessor(
+    a: &gltf::Accessor,
+    what: &str,
+    dims: &[Dimensions],
+    types: &[DataType],
+) -> Result<(), String> {
     let i = a.index();
     if !dims.contains(&a.dimensions()) || !types.contains(&a.data_type()) {
         let names = |d: &[Dimensions], t: &[DataType]| {
