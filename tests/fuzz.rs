@@ -558,12 +558,23 @@ enum Verdict {
 /// What a check may find wrong beyond a panic, hang or memory.
 type Check = fn(&Path, &[u8]) -> Result<Verdict, String>;
 
+/// An error a check met: its message must be one line of text (the CLI prints one line, the app
+/// one label); a message that is not is kept for the harness to report.
+fn message(e: &dyn std::fmt::Display) {
+    let m = e.to_string();
+    if m.trim().is_empty() || m.contains('\n') {
+        BAD_MESSAGE.lock().unwrap_or_else(|e| e.into_inner()).get_or_insert(m);
+    }
+}
+
+static BAD_MESSAGE: Mutex<Option<String>> = Mutex::new(None);
+
 /// Validates a parsed take, and writes an accepted one back in both writers (which must not
 /// panic either).
 fn finish_take(raw: RawTake) -> Verdict {
     match Take::from_raw(raw) {
         Err(e) => {
-            let _ = e.to_string();
+            message(&e);
             Verdict::Later
         }
         Ok(t) => {
@@ -577,7 +588,7 @@ fn finish_take(raw: RawTake) -> Verdict {
 fn text_verdict<E: std::fmt::Display>(r: Result<RawTake, E>) -> Verdict {
     match r {
         Err(e) => {
-            let _ = e.to_string();
+            message(&e);
             Verdict::Rejected
         }
         Ok(raw) => finish_take(raw),
@@ -587,7 +598,7 @@ fn text_verdict<E: std::fmt::Display>(r: Result<RawTake, E>) -> Verdict {
 /// The sniffing loader on the file must not panic either (what `handover inspect` does).
 fn sniff_load(path: &Path) {
     if let Err(e) = io::load(path) {
-        let _ = e.to_string();
+        message(&e);
     }
 }
 
@@ -646,7 +657,7 @@ fn check_bvh(path: &Path, bytes: &[u8]) -> Result<Verdict, String> {
 fn check_hodb(path: &Path, bytes: &[u8]) -> Result<Verdict, String> {
     let db = match PoseDb::from_bytes(bytes, path) {
         Err(e) => {
-            let _ = e.to_string();
+            message(&e);
             return Ok(Verdict::Rejected);
         }
         Ok(db) => db,
@@ -659,7 +670,7 @@ fn check_hodb(path: &Path, bytes: &[u8]) -> Result<Verdict, String> {
     Ok(match reconstruct_with_db(&db, &ctx().hodb_input, &set, &opts, Work::none()) {
         Ok(_) => Verdict::Accepted,
         Err(e) => {
-            let _ = e.to_string();
+            message(&e);
             Verdict::Later
         }
     })
@@ -668,7 +679,7 @@ fn check_hodb(path: &Path, bytes: &[u8]) -> Result<Verdict, String> {
 fn check_glb(path: &Path, _bytes: &[u8]) -> Result<Verdict, String> {
     let ch = match Character::load(path) {
         Err(e) => {
-            let _ = e.to_string();
+            message(&e);
             return Ok(Verdict::Rejected);
         }
         Ok(ch) => ch,
@@ -680,7 +691,7 @@ fn check_glb(path: &Path, _bytes: &[u8]) -> Result<Verdict, String> {
         match fit_hand(&ch, &c.fit_take, l, &FitOptions::default(), Work::none()) {
             Ok(f) => fits.push(f),
             Err(e) => {
-                let _ = e.to_string();
+                message(&e);
                 return Ok(Verdict::Later);
             }
         }
@@ -689,7 +700,7 @@ fn check_glb(path: &Path, _bytes: &[u8]) -> Result<Verdict, String> {
     let done = export(path, &ch, &fits, &ExportOptions::default(), &out);
     let verdict = match done {
         Err(e) => {
-            let _ = e.to_string();
+            message(&e);
             Verdict::Later
         }
         Ok(rep) => {
@@ -1021,6 +1032,7 @@ fn run_one(t: &'static Target, bytes: Vec<u8>) -> Run {
     let path = work_dir().join(format!("mutant.{}", t.ext));
     std::fs::write(&path, &bytes).unwrap();
     let limit = memory_limit(bytes.len());
+    BAD_MESSAGE.lock().unwrap_or_else(|e| e.into_inner()).take();
     let (tx, rx) = std::sync::mpsc::channel();
     let base = IN_USE.load(Ordering::Relaxed);
     PEAK.store(base, Ordering::Relaxed);
@@ -1042,6 +1054,9 @@ fn run_one(t: &'static Target, bytes: Vec<u8>) -> Run {
                     LAST_PANIC.lock().unwrap_or_else(|e| e.into_inner()).take().unwrap_or_default(),
                 )),
                 Ok(Err(wrong)) => Err(Failure::Wrong(wrong)),
+                Ok(Ok(_)) if let Some(m) = BAD_MESSAGE.lock().unwrap_or_else(|e| e.into_inner()).take() => {
+                    Err(Failure::Wrong(format!("an error message that is not one line: {m:?}")))
+                }
                 Ok(Ok(_)) if peak_bytes > limit => Err(Failure::Memory { peak_bytes, limit_bytes: limit }),
                 Ok(Ok(v)) => Ok(v),
             }
@@ -1236,4 +1251,30 @@ fn mutants_differ_from_their_seed_and_hit_numbers() {
     assert!(changed > 180, "{changed} of 200 mutants differ");
     assert!(numbers > 10, "{numbers} of 200 mutants carry a parser-breaking number");
     assert_eq!(number_tokens(b"x 1.5e3,-2 a"), vec![(2, 7), (8, 10)]);
+}
+
+/// An error message of several lines is a failure of the mutant that produced it.
+#[test]
+fn an_error_message_of_several_lines_is_a_failure() {
+    let _g = serial();
+    fn two_lines(_: &Path, _: &[u8]) -> Result<Verdict, String> {
+        message(&"first\nsecond");
+        Ok(Verdict::Rejected)
+    }
+    static T: OnceLock<Target> = OnceLock::new();
+    let t = T.get_or_init(|| Target {
+        name: "two-lines",
+        ext: "txt",
+        shape: Shape::Text,
+        seeds: vec![],
+        check: two_lines,
+    });
+    let r = run_one(t, b"x".to_vec());
+    assert_eq!(
+        r.outcome,
+        Err(Failure::Wrong("an error message that is not one line: \"first\\nsecond\"".into()))
+    );
+    // the next mutant starts clean
+    let ok = run_one(target("trc"), target("trc").seeds[0].clone());
+    assert_eq!(ok.outcome, Ok(Verdict::Accepted));
 }
