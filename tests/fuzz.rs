@@ -1029,6 +1029,8 @@ fn work_dir() -> &'static Path {
 /// Runs `t`'s check on `bytes` on a thread of its own and judges it.
 fn run_one(t: &'static Target, bytes: Vec<u8>) -> Run {
     quiet_panics();
+    // made again after a passing run removed it
+    std::fs::create_dir_all(work_dir()).unwrap();
     let path = work_dir().join(format!("mutant.{}", t.ext));
     std::fs::write(&path, &bytes).unwrap();
     let limit = memory_limit(bytes.len());
@@ -1171,6 +1173,9 @@ fn fuzz_all(per_target: &[(&str, usize)], seed: u64) {
         failures.extend(s.failures.into_iter().map(|(f, e)| format!("{name}: {e:?} ({f})")));
     }
     eprintln!("{table}");
+    if failures.is_empty() {
+        let _ = std::fs::remove_dir_all(work_dir());
+    }
     assert!(failures.is_empty(), "{} failing inputs:\n{}", failures.len(), failures.join("\n"));
 }
 
@@ -1230,6 +1235,9 @@ fn fuzz_regressions() {
         if let Err(e) = r.outcome {
             bad.push(format!("{}: {e:?}", f.display()));
         }
+    }
+    if bad.is_empty() {
+        let _ = std::fs::remove_dir_all(work_dir());
     }
     assert!(bad.is_empty(), "{}", bad.join("\n"));
 }
