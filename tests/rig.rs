@@ -17,11 +17,11 @@ use handover::work::Work;
 
 use crate::common::shared_data;
 
-fn load_bytes(bytes: &[u8], name: &str) -> Result<Character, RigError> {
+pub(crate) fn load_bytes(bytes: &[u8], name: &str) -> Result<Character, RigError> {
     Character::from_slice(bytes, Path::new("."), Path::new(name))
 }
 
-fn write_tmp(dir: &Path, name: &str, bytes: &[u8]) -> PathBuf {
+pub(crate) fn write_tmp(dir: &Path, name: &str, bytes: &[u8]) -> PathBuf {
     let p = dir.join(name);
     std::fs::write(&p, bytes).unwrap();
     p
@@ -234,7 +234,7 @@ fn topo(ch: &Character) -> Vec<usize> {
 
 /// Which marker set a capture has.
 #[derive(Clone, Copy, PartialEq)]
-enum Markers {
+pub(crate) enum Markers {
     /// Wrist + every joint + tip (ManipNet style).
     Joints,
     /// Wrist + knuckle, middle joint, tip (guitar style).
@@ -242,7 +242,7 @@ enum Markers {
 }
 
 /// Virtual markers of `truth[frame]` on `side`, in capture mm after a similarity transform.
-fn virtual_take(
+pub(crate) fn virtual_take(
     ch: &Character,
     side: Side,
     truth: &[HashMap<usize, Quat>],
@@ -305,7 +305,7 @@ fn virtual_take(
 
 /// Synthetic finger motion on the synth rig, built from its known axes: flexion about ∓Z
 /// (left/right), abduction about Y, thumb MCP/IP about the documented tilted thumb axis.
-fn synth_truth(ch: &Character, side: Side, frames: usize) -> Vec<HashMap<usize, Quat>> {
+pub(crate) fn synth_truth(ch: &Character, side: Side, frames: usize) -> Vec<HashMap<usize, Quat>> {
     let h = ch.hand(side).unwrap();
     let s = if side == Side::Left { 1.0 } else { -1.0 };
     let flex = Vec3::new(0.0, 0.0, -s);
@@ -494,7 +494,7 @@ fn xbot_run_fingers_fit_from_virtual_markers() {
 
 // ---------------------------------------------------------------- export
 
-fn validator() -> Option<PathBuf> {
+pub(crate) fn validator() -> Option<PathBuf> {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     let script = root.join(".ci/gltf-validate.mjs");
     let have_node = std::process::Command::new("node")
@@ -513,7 +513,7 @@ fn validator() -> Option<PathBuf> {
 }
 
 /// `(errors, warnings)` from the Khronos validator.
-fn validate(file: &Path) -> Option<(u64, u64, String)> {
+pub(crate) fn validate(file: &Path) -> Option<(u64, u64, String)> {
     let script = validator()?;
     let out = std::process::Command::new("node").arg(script).arg(file).output().unwrap();
     let text = String::from_utf8_lossy(&out.stdout).to_string();
@@ -522,7 +522,7 @@ fn validate(file: &Path) -> Option<(u64, u64, String)> {
     Some((f["errors"].as_u64().unwrap(), f["warnings"].as_u64().unwrap(), text))
 }
 
-fn synth_fit(tips: bool) -> (tempfile::TempDir, PathBuf, Character, HandFit) {
+pub(crate) fn synth_fit(tips: bool) -> (tempfile::TempDir, PathBuf, Character, HandFit) {
     let dir = tempfile::tempdir().unwrap();
     let input = write_tmp(dir.path(), "in.glb", &synth_glb(&SynthOptions { tips, ..Default::default() }));
     let ch = Character::load(&input).unwrap();
@@ -749,7 +749,7 @@ fn manipnet_name(f: Finger, j: u8) -> String {
 }
 
 /// The virtual joint markers renamed as a ManipNet BVH names them (plus `THUMB_CMC_AA`).
-fn manipnet_take(take: &Take) -> Take {
+pub(crate) fn manipnet_take(take: &Take) -> Take {
     let mut names: Vec<String> = take
         .markers
         .iter()
@@ -774,7 +774,7 @@ fn manipnet_take(take: &Take) -> Take {
     Take::from_mm(names, take.rate_hz, frames).unwrap()
 }
 
-fn run_cli(args: &[&str]) -> std::process::Output {
+pub(crate) fn run_cli(args: &[&str]) -> std::process::Output {
     let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(".ci/gltf-validate.mjs");
     std::process::Command::new(env!("CARGO_BIN_EXE_handover"))
         .args(args)
@@ -930,7 +930,7 @@ fn export_from_gltf_with_external_buffer_and_image_embeds_them() {
 // ---------------------------------------------------------------- channels the crate cannot read
 
 /// The synth GLB with its JSON changed by `edit`.
-fn patched_glb(o: &SynthOptions, edit: impl FnOnce(&mut serde_json::Value)) -> Vec<u8> {
+pub(crate) fn patched_glb(o: &SynthOptions, edit: impl FnOnce(&mut serde_json::Value)) -> Vec<u8> {
     let glb = synth_glb(o);
     let g = gltf::binary::Glb::from_slice(&glb).unwrap();
     let mut doc: serde_json::Value = serde_json::from_slice(&g.json).unwrap();
@@ -941,7 +941,7 @@ fn patched_glb(o: &SynthOptions, edit: impl FnOnce(&mut serde_json::Value)) -> V
 }
 
 /// The JSON chunk of a GLB file.
-fn glb_json(path: &Path) -> serde_json::Value {
+pub(crate) fn glb_json(path: &Path) -> serde_json::Value {
     let bytes = std::fs::read(path).unwrap();
     let g = gltf::binary::Glb::from_slice(&bytes).unwrap();
     serde_json::from_slice(&g.json).unwrap()

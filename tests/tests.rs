@@ -15,3 +15,4 @@ mod trust_hangs;
 mod trust_messages;
 #[cfg(unix)] // hard links, symlinks, /dev/full
 mod trust_outputs;
+mod trust_rig;

@@ -29,6 +29,8 @@ pub struct FingerAnimation {
     pub bones: Vec<(usize, Vec<glam::Quat>)>,
     /// Mean fit residual, mm.
     pub residual_mm: f32,
+    /// The fit's warnings (frame ranges with coincident or collinear alignment markers).
+    pub warnings: Vec<String>,
 }
 
 /// Loads a character for drawing.
@@ -155,6 +157,7 @@ pub fn fit_fingers(
         set: r.set.clone(),
         bones: f.bones.iter().copied().zip(f.rotations).collect(),
         residual_mm: mean,
+        warnings: f.alignment_warnings.iter().map(|w| w.to_string()).collect(),
     })
 }
 

@@ -474,9 +474,11 @@ pub fn export_character(
         None => "; glTF validator not installed (cd .ci && npm ci)".to_string(),
     };
     let residual = rep.hands.first().map_or(f32::NAN, |h| h.residual_mm_mean);
+    let warnings: String =
+        rep.hands.iter().flat_map(|h| &h.alignment_warnings).map(|w| format!("; warning: {w}")).collect();
     let e = &rep.export;
     Ok(format!(
-        "animation {:?}: {} channels, {} keys, fit residual {residual:.1} mm, re-loads OK{verdict}",
+        "animation {:?}: {} channels, {} keys, fit residual {residual:.1} mm, re-loads OK{verdict}{warnings}",
         e.animation, e.channels, e.keys
     ))
 }

@@ -276,7 +276,8 @@ fn character_ui(
                 .into()
         }
         (Some(a), _) => {
-            format!("character: fingers fitted to {} (residual {:.1} mm)", a.set.join(", "), a.residual_mm)
+            let warnings: String = a.warnings.iter().map(|w| format!("\nwarning: {w}")).collect();
+            format!("character: fingers fitted to {} (residual {:.1} mm){warnings}", a.set.join(", "), a.residual_mm)
         }
         (None, true) => "character: fitting fingers…".into(),
         (None, false) => "character (rest pose)".into(),

@@ -66,6 +66,9 @@ pub fn print_text(r: &FitReport) -> anyhow::Result<()> {
                 String::new()
             }
         )?;
+        for w in &h.alignment_warnings {
+            outln!("  warning: {w}")?;
+        }
         for (m, o) in &h.dropped {
             outln!("  {m} not used: it coincides with {o}")?;
         }

@@ -11,8 +11,8 @@ use super::OpsError;
 use crate::layout::{HandLayout, Place, Side};
 use crate::rig::RigError;
 use crate::rig::character::{Character, HandReport, SkippedChannel};
-use crate::rig::export::{ExportOptions, ExportReport, export, written_files};
-use crate::rig::fit::{FitOptions, HandFit, fit_hand};
+use crate::rig::export::{ExportOptions, ExportReport, export, key_times_s, written_files};
+use crate::rig::fit::{AlignmentWarning, FitOptions, HandFit, fit_hand};
 use crate::take::Take;
 use crate::work::Work;
 
@@ -97,6 +97,9 @@ pub struct HandSummary {
     pub mirrored: bool,
     /// Mean finger curl towards the palm for this side (mm; negative = mirrored capture).
     pub chirality_mm: Option<f64>,
+    /// Frame ranges whose alignment markers are coincident or nearly collinear, so the hand's
+    /// rotation there is poorly fixed (its `Display` is the warning's text).
+    pub alignment_warnings: Vec<AlignmentWarning>,
 }
 
 /// The report of a fit and export.
@@ -161,10 +164,12 @@ fn summary(l: &HandLayout, fit: &HandFit) -> HandSummary {
         mirrored: fit.mirrored,
         dropped: fit.dropped.clone(),
         chirality_mm: fit.chirality_mm,
+        alignment_warnings: fit.alignment_warnings.clone(),
     }
 }
 
-/// Refuses an output that is an input ([`ExportJob::check_outputs`]), loads the character,
+/// Refuses an output that is an input ([`ExportJob::check_outputs`]) and a take too long for
+/// `f32` key times at its rate ([`key_times_s`]), loads the character,
 /// fits every layout's hand in `take`, exports, reads the written file back (its animation
 /// must be there) and runs the validator.
 pub fn fit_and_export(
@@ -174,6 +179,11 @@ pub fn fit_and_export(
     work: Work<'_>,
 ) -> Result<(FitReport, Vec<HandFit>), OpsError> {
     job.check_outputs()?;
+    if job.merge_into.is_none() {
+        // the export's own check, before the fit rather than after it
+        key_times_s(take.n_frames(), take.rate_hz)
+            .map_err(|cause| RigError::KeyTimes { cause, path: job.out.clone() })?;
+    }
     let ch = Character::load_mapped(&job.character, job.mapping.as_deref())?;
     let opts = FitOptions { calibrate_rigid: job.calibrate, ..Default::default() };
     let n = layouts.len().max(1) as f32;

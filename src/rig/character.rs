@@ -287,7 +287,7 @@ impl Character {
         // Servable required extensions are checked above; the crate would refuse them.
         root.extensions_required.clear();
         let doc = gltf::Document::from_json(root).map_err(|e| gerr(format!("invalid glTF: {e}")))?;
-        let buffers = gltf::import_buffers(&doc, Some(base), blob).map_err(|e| gerr(e.to_string()))?;
+        let buffers = super::buffers::read_checked(&doc, base, blob, source)?;
         let get = |b: gltf::Buffer| buffers.get(b.index()).map(|d| &d.0[..]);
 
         let n = doc.nodes().len();

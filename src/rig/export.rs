@@ -9,8 +9,9 @@
 //! * All buffers are packed into one binary buffer (the GLB `BIN` chunk, or `<out>.bin` next
 //!   to a `.gltf`); external image files are embedded as buffer views. Offsets stay 4-aligned.
 //! * Rotation channels only, LINEAR, quaternions normalised and sign-continuous, times strictly
-//!   increasing in seconds (frame `f` at `f / rate_hz`; merged: the body animation's own key
-//!   times, the fit sampled at `t - t_first` with slerp, held at its ends).
+//!   increasing in seconds (frame `f` at `f / rate_hz`, [`key_times_s`], which refuses a take
+//!   too long for `f32` seconds at its rate; merged: the body animation's own finite, strictly
+//!   increasing key times, the fit sampled at `t - t_first` with slerp, held at its ends).
 //! * [`ExportOptions::simplify_deg`] drops keys that linear interpolation of the kept neighbours
 //!   reproduces within the tolerance (degrees).
 //! * Files are written to a temporary file in the target folder and renamed. No output may be
@@ -93,6 +94,47 @@ fn referenced_files(doc: &Value, base: &Path) -> Vec<PathBuf> {
         .filter(|u| !u.starts_with("data:"))
         .map(|u| base.join(percent_decode(u)))
         .collect()
+}
+
+/// Why a take's frames have no strictly increasing `f32` key times ([`key_times_s`]).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum KeyTimesError {
+    #[error(
+        "frame {frame} at {rate_hz} Hz ({time_s} s) rounds to the key time of frame {} ({previous_s} s): glTF key times are f32 seconds, which keep at most {frame} frames apart at this rate, and the take has {frames}",
+        frame - 1
+    )]
+    Repeated { frame: usize, frames: usize, rate_hz: f64, time_s: f64, previous_s: f32 },
+    #[error(
+        "frame {frame} at {rate_hz} Hz is at {time_s:e} s, beyond the largest f32 (glTF key times are f32 seconds): at most {frame} frames fit at this rate, and the take has {frames}"
+    )]
+    Overflow { frame: usize, frames: usize, rate_hz: f64, time_s: f64 },
+}
+
+/// The key time of every frame of a take of `frames` frames at `rate_hz`: frame `f` at the
+/// `f32` nearest to `f / rate_hz` seconds (glTF key times are `f32`).
+///
+/// Rounding is monotonic, so the times never decrease; they are strictly increasing as long as
+/// the `f32` spacing at the take's end is finer than a frame, and then each is within half a
+/// frame of its true time. Past that (1024 s at 10 kHz, 36 h at 120 Hz) or where a time
+/// overflows `f32` (a rate below 3e-39 Hz), two frames would share a key time or one would be
+/// infinite. Nudging them apart would play the take at the wrong speed, so the take is
+/// refused, naming the first frame without a time of its own.
+pub fn key_times_s(frames: usize, rate_hz: f64) -> Result<Vec<f32>, KeyTimesError> {
+    let mut times = Vec::with_capacity(frames);
+    for f in 0..frames {
+        let exact = f as f64 / rate_hz;
+        let t = exact as f32;
+        if !t.is_finite() {
+            return Err(KeyTimesError::Overflow { frame: f, frames, rate_hz, time_s: exact });
+        }
+        if let Some(&previous_s) = times.last()
+            && t <= previous_s
+        {
+            return Err(KeyTimesError::Repeated { frame: f, frames, rate_hz, time_s: exact, previous_s });
+        }
+        times.push(t);
+    }
+    Ok(times)
 }
 
 /// Keys of one channel.
@@ -216,8 +258,8 @@ pub fn export(
         // the loader's reading, which takes out the channels the crate cannot hold
         let (mut root, _) = super::character::parse_root(&json_bytes, input)?;
         root.extensions_required.clear();
-        let d = gltf::Document::from_json_without_validation(root);
-        gltf::import_buffers(&d, Some(base), blob).map_err(|e| gerr(e.to_string()))?
+        let d = gltf::Document::from_json(root).map_err(|e| gerr(format!("invalid glTF: {e}")))?;
+        super::buffers::read_checked(&d, base, blob, input)?
     };
 
     // Pack every buffer into one.
@@ -280,13 +322,14 @@ pub fn export(
     };
     let mut channels: Vec<(usize, Keys)> = Vec::new();
     for fit in fits {
-        let n = fit.n_frames();
+        let frame_times = match merge_idx {
+            None => key_times_s(fit.n_frames(), fit.rate_hz)
+                .map_err(|cause| RigError::KeyTimes { cause, path: out.to_path_buf() })?,
+            Some(_) => Vec::new(),
+        };
         for (b, rots) in fit.bones.iter().zip(&fit.rotations) {
             let mut keys = match merge_idx {
-                None => Keys {
-                    times: (0..n).map(|f| (f as f64 / fit.rate_hz) as f32).collect(),
-                    rots: rots.clone(),
-                },
+                None => Keys { times: frame_times.clone(), rots: rots.clone() },
                 Some(ai) => {
                     let a = &ch.animations[ai];
                     let mut times: Vec<f32> = a
@@ -295,6 +338,8 @@ pub fn export(
                         .max_by_key(|c| c.times.len())
                         .map(|c| c.times.clone())
                         .unwrap_or_default();
+                    // the body's times as they are where valid: finite, strictly increasing
+                    times.retain(|t| t.is_finite());
                     times.dedup_by(|x, y| *x <= *y);
                     if times.is_empty() {
                         times.push(0.0);

@@ -82,6 +82,142 @@ fn median_distance_mm(take: &Take, a: usize, b: usize) -> Option<f64> {
     Some(d[d.len() / 2])
 }
 
+/// A frame whose rigid (alignment) markers' best-shaped triangle has a smallest height below
+/// this (mm) gets a warning ([`HandFit::alignment_warnings`]): the hand's rotation about the
+/// line the markers lie on is then set by their noise. See [`alignment_warnings`] for how the
+/// value was chosen.
+pub const ALIGN_MIN_HEIGHT_MM: f64 = 10.0;
+
+/// How a frame's alignment markers fail to fix the hand's orientation.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Degeneracy {
+    /// Two of them closer than [`COINCIDE_MM`] (the smallest distance over the range).
+    Coincident { a: String, b: String, distance_mm: f64 },
+    /// On one line, within [`ALIGN_MIN_HEIGHT_MM`] (the smallest height over the range).
+    Collinear { height_mm: f64 },
+}
+
+/// Consecutive frames (take frame indices from 0, both ends included) whose alignment markers
+/// are degenerate in the same way.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AlignmentWarning {
+    pub first_frame: usize,
+    pub last_frame: usize,
+    /// The rigid markers present in those frames.
+    pub markers: Vec<String>,
+    #[serde(flatten)]
+    pub problem: Degeneracy,
+}
+
+impl std::fmt::Display for AlignmentWarning {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.first_frame == self.last_frame {
+            write!(f, "frame {}: ", self.first_frame)?;
+        } else {
+            write!(f, "frames {}-{}: ", self.first_frame, self.last_frame)?;
+        }
+        match &self.problem {
+            Degeneracy::Coincident { a, b, distance_mm } => write!(
+                f,
+                "alignment markers {a} and {b} coincide ({distance_mm:.1} mm apart), so {} do not fix the hand's rotation",
+                self.markers.join(", ")
+            ),
+            Degeneracy::Collinear { height_mm } => write!(
+                f,
+                "alignment markers {} are nearly collinear (height {height_mm:.1} mm)",
+                self.markers.join(", ")
+            ),
+        }
+    }
+}
+
+/// The smallest height of the triangle `a b c`: twice its area over its longest side.
+fn min_height(a: DVec3, b: DVec3, c: DVec3) -> f64 {
+    let longest = (b - a).length().max((c - b).length()).max((a - c).length());
+    if longest > 0.0 { (b - a).cross(c - a).length() / longest } else { 0.0 }
+}
+
+/// What is wrong with one frame's alignment markers: two of them (by take index) coincide
+/// at a distance, or all lie within a height of one line.
+enum FrameFault {
+    Coincident(usize, usize, f64),
+    Collinear(f64),
+}
+
+/// The fault of one frame's present alignment markers `pts` (`(marker, position)`): `None`
+/// where fewer than 3 are present (a held frame) or some triangle of them is at least
+/// [`ALIGN_MIN_HEIGHT_MM`] high.
+fn frame_fault(pts: &[(usize, DVec3)]) -> Option<FrameFault> {
+    let mut best: Option<(f64, [usize; 3])> = None;
+    for i in 0..pts.len() {
+        for j in i + 1..pts.len() {
+            for k in j + 1..pts.len() {
+                let h = min_height(pts[i].1, pts[j].1, pts[k].1);
+                if best.is_none_or(|(b, _)| h > b) {
+                    best = Some((h, [i, j, k]));
+                }
+            }
+        }
+    }
+    let (height_mm, [i, j, k]) = best?;
+    if height_mm >= ALIGN_MIN_HEIGHT_MM {
+        return None;
+    }
+    let dist = |(a, b): (usize, usize)| (pts[a].1 - pts[b].1).length();
+    let (a, b) = [(i, j), (j, k), (i, k)].into_iter().min_by(|x, y| dist(*x).total_cmp(&dist(*y)))?;
+    let d = dist((a, b));
+    Some(if d < COINCIDE_MM { FrameFault::Coincident(pts[a].0, pts[b].0, d) } else { FrameFault::Collinear(height_mm) })
+}
+
+/// The frame ranges of `take` where the alignment markers `markers` (take index and name) are
+/// coincident or collinear ([`ALIGN_MIN_HEIGHT_MM`]): consecutive frames with the same markers
+/// present and the same fault (the same pair for coincident ones) are one range, holding its
+/// worst height or distance.
+pub fn alignment_warnings(take: &Take, markers: &[(usize, String)]) -> Vec<AlignmentWarning> {
+    let name = |m: usize| markers.iter().find(|(i, _)| *i == m).map(|(_, n)| n.clone()).unwrap_or_default();
+    let mut out: Vec<AlignmentWarning> = Vec::new();
+    let mut open = false;
+    for f in 0..take.n_frames() {
+        let pts: Vec<(usize, DVec3)> =
+            markers.iter().filter_map(|(m, _)| Some((*m, take.get(f, *m)?.as_dvec3()))).collect();
+        let Some(fault) = frame_fault(&pts) else {
+            open = false;
+            continue;
+        };
+        let present: Vec<String> = pts.iter().map(|(m, _)| name(*m)).collect();
+        let last = out.last_mut().filter(|w| open && w.markers == present);
+        let extended = match (last, &fault) {
+            (Some(w), FrameFault::Collinear(g)) => match &mut w.problem {
+                Degeneracy::Collinear { height_mm } => {
+                    *height_mm = height_mm.min(*g);
+                    w.last_frame = f;
+                    true
+                }
+                _ => false,
+            },
+            (Some(w), FrameFault::Coincident(a, b, e)) => match &mut w.problem {
+                Degeneracy::Coincident { a: na, b: nb, distance_mm } if *na == name(*a) && *nb == name(*b) => {
+                    *distance_mm = distance_mm.min(*e);
+                    w.last_frame = f;
+                    true
+                }
+                _ => false,
+            },
+            (None, _) => false,
+        };
+        if !extended {
+            let problem = match fault {
+                FrameFault::Coincident(a, b, d) => Degeneracy::Coincident { a: name(a), b: name(b), distance_mm: d },
+                FrameFault::Collinear(h) => Degeneracy::Collinear { height_mm: h },
+            };
+            out.push(AlignmentWarning { first_frame: f, last_frame: f, markers: present, problem });
+        }
+        open = true;
+    }
+    out
+}
+
 /// Whether to mirror the capture before fitting.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Mirror {
@@ -223,6 +359,9 @@ pub struct HandFit {
     pub chirality_mm: Option<f64>,
     /// Markers not used because they coincide with another: `(marker, coincides with)`.
     pub dropped: Vec<(String, String)>,
+    /// Frame ranges whose alignment (rigid) markers are coincident or collinear
+    /// ([`alignment_warnings`]); the fit aligns them all the same.
+    pub alignment_warnings: Vec<AlignmentWarning>,
 }
 
 impl HandFit {
@@ -688,6 +827,8 @@ pub fn fit_hand(
     let default_model = model.clone();
 
     let rigid_markers: Vec<usize> = rigid.iter().map(|&i| atts[i].marker_index).collect();
+    let named: Vec<(usize, String)> = rigid.iter().map(|&i| (atts[i].marker_index, atts[i].marker.clone())).collect();
+    let alignment_warnings = alignment_warnings(take, &named);
     let align_all = |model: &[DVec3], scale: Option<f64>| -> (Vec<Option<Similarity>>, usize) {
         let mut out = Vec::with_capacity(frames);
         let mut ok = 0;
@@ -912,6 +1053,7 @@ pub fn fit_hand(
         mirrored,
         chirality_mm: chirality,
         dropped,
+        alignment_warnings,
     })
 }
 

@@ -5,12 +5,14 @@
 //! the fitted finger rotations). Errors of the whole module are one [`RigError`].
 //!
 //! Besides: `synth` (feature `testkit`) builds procedural test characters, `glb` is the crate's one GLB writer
-//! (those characters and the demo mannequin), `linalg` the fit's small linear algebra.
+//! (those characters and the demo mannequin), `linalg` the fit's small linear algebra, `buffers`
+//! the check of a glTF's buffers, views and accessors that both loading and export read through.
 
 use std::path::PathBuf;
 
 use crate::layout::Side;
 
+pub mod buffers;
 pub mod character;
 pub mod export;
 pub mod fit;
@@ -41,6 +43,8 @@ pub enum RigError {
     NodeGraph { problems: Vec<character::GraphProblem>, path: PathBuf },
     #[error("glTF: {} in {}", join(problems), path.display())]
     Channels { problems: Vec<character::ChannelProblem>, path: PathBuf },
+    #[error("glTF: {} in {}", join(problems), path.display())]
+    Data { problems: Vec<buffers::DataProblem>, path: PathBuf },
     #[error("glTF requires extensions this loader cannot serve (extensionsRequired): {} in {}", names.join(", "), path.display())]
     UnsupportedExtension { names: Vec<String>, path: PathBuf },
     #[error("{source} in {}", path.display())]
@@ -56,6 +60,8 @@ pub enum RigError {
     NoAnimation { name: String, valid: Vec<String>, path: PathBuf },
     #[error(transparent)]
     OutputIsInput(#[from] crate::io::OutputIsInput),
+    #[error("{cause}, exporting {}", path.display())]
+    KeyTimes { cause: export::KeyTimesError, path: PathBuf },
     #[error("output must end in .glb or .gltf: {}", path.display())]
     OutputKind { path: PathBuf },
     #[error(transparent)]
