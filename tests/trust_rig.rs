@@ -9,7 +9,7 @@ use handover::layout::{HandLayout, Side};
 use handover::ops::character::{ExportJob, fit_and_export};
 use handover::rig::Character;
 use handover::rig::export::{ExportOptions, KeyTimesError, export, key_times_s};
-use handover::rig::fit::{Degeneracy, FitOptions, fit_hand};
+use handover::rig::fit::{ALIGN_MIN_HEIGHT_MM, Degeneracy, FitOptions, fit_hand};
 use handover::rig::synth::{SynthOptions, synth_glb};
 use handover::take::Take;
 use handover::work::Work;
@@ -61,7 +61,9 @@ fn an_accessor_count_of_1e15_is_refused_naming_the_accessor() {
     let e = load_error("count.glb", |d| d["accessors"][a]["count"] = json!(1000));
     assert_has(
         &e,
-        &[&format!("accessor {a} (1000 elements of 4 bytes, stride 4, from byte 0) needs 4000 bytes of buffer view {v}, which is 124 bytes long")],
+        &[&format!(
+            "accessor {a} (1000 elements of 4 bytes, stride 4, from byte 0) needs 4000 bytes of buffer view {v}, which is 124 bytes long"
+        )],
     );
     let e = load_error("zero.glb", |d| d["accessors"][a]["count"] = json!(0));
     assert_has(&e, &[&format!("accessor {a} has count 0")]);
@@ -75,7 +77,13 @@ fn a_buffer_view_beyond_its_buffer_is_refused_naming_the_view() {
     let e = load_error("view.glb", |d| d["bufferViews"][v]["byteOffset"] = json!(buffer_len));
     assert_has(
         &e,
-        &[&format!("buffer view {v} spans bytes {buffer_len}..{} of buffer 0, which is {buffer_len} bytes long", buffer_len + 124), "view.glb"],
+        &[
+            &format!(
+                "buffer view {v} spans bytes {buffer_len}..{} of buffer 0, which is {buffer_len} bytes long",
+                buffer_len + 124
+            ),
+            "view.glb",
+        ],
     );
     // the buffer itself longer than the BIN chunk
     let glb = synth_glb(&SynthOptions::default());
@@ -96,7 +104,9 @@ fn an_accessor_beyond_its_view_is_refused_and_every_problem_is_named() {
     assert_has(
         &e,
         &[
-            &format!("accessor {a} (31 elements of 4 bytes, stride 4, from byte 8) needs 132 bytes of buffer view {v}, which is 124 bytes long"),
+            &format!(
+                "accessor {a} (31 elements of 4 bytes, stride 4, from byte 8) needs 132 bytes of buffer view {v}, which is 124 bytes long"
+            ),
             &format!("accessor {out_acc} has count 1000000000000000"),
             "both.glb",
         ],
@@ -110,7 +120,9 @@ fn an_accessor_of_another_type_than_its_role_is_refused_not_a_panic() {
     let e = load_error("type.glb", |d| d["accessors"][a]["componentType"] = json!(5123));
     assert_has(
         &e,
-        &[&format!("accessor {a} is SCALAR UNSIGNED_SHORT, but the input of animation 0 sampler 0 must be SCALAR FLOAT")],
+        &[&format!(
+            "accessor {a} is SCALAR UNSIGNED_SHORT, but the input of animation 0 sampler 0 must be SCALAR FLOAT"
+        )],
     );
     let e = load_error("rot.glb", |d| {
         let o = d["animations"][0]["samplers"][0]["output"].as_u64().unwrap() as usize;
@@ -125,8 +137,9 @@ fn the_export_and_the_cli_refuse_a_faulty_character_and_write_nothing() {
     let (_, _, ch, fit) = synth_fit(true);
     let doc = synth_doc();
     let (a, _) = wave_input(&doc);
-    let bad =
-        patched_glb(&SynthOptions::default(), |d| d["accessors"][a]["count"] = json!(1_000_000_000_000_000u64));
+    let bad = patched_glb(&SynthOptions::default(), |d| {
+        d["accessors"][a]["count"] = json!(1_000_000_000_000_000u64)
+    });
     let input = write_tmp(dir.path(), "bad.glb", &bad);
     // the export reads the file again: what it copies is checked there too
     let out = dir.path().join("out.glb");
@@ -138,7 +151,8 @@ fn the_export_and_the_cli_refuse_a_faulty_character_and_write_nothing() {
     let (take, _) = virtual_take(&ch, Side::Left, &truth, Markers::Joints, 1.0);
     let trc = dir.path().join("take.trc");
     handover::io::trc::write(&manipnet_take(&take), &trc).unwrap();
-    let o = run_cli(&["fit", "--character", s(&input), "--markers", s(&trc), "--hand", "L", "--out", s(&out)]);
+    let o =
+        run_cli(&["fit", "--character", s(&input), "--markers", s(&trc), "--hand", "L", "--out", s(&out)]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert_eq!(err.trim().lines().count(), 1, "{err}");
@@ -187,7 +201,15 @@ fn a_rate_whose_key_times_overflow_f32_is_refused_before_anything_is_written() {
     let out = dir.path().join("out.glb");
     // frame 4 at 1e-38 Hz is 4e38 s, beyond f32's 3.4e38
     let e = fit_at(dir.path(), 1e-38, 6, &out).unwrap_err();
-    assert_has(&e, &["frame 4 at 0.00000000000000000000000000000000000001 Hz is at 4e38 s", "at most 4 frames", "has 6", s(&out)]);
+    assert_has(
+        &e,
+        &[
+            "frame 4 at 0.00000000000000000000000000000000000001 Hz is at 4e38 s",
+            "at most 4 frames",
+            "has 6",
+            s(&out),
+        ],
+    );
     assert!(!out.exists());
 }
 
@@ -213,8 +235,9 @@ fn a_take_too_long_for_f32_key_times_is_refused_naming_the_first_frame() {
 /// The synth rig's left hand, `frames` frames of joint markers, with a layout whose rigid
 /// (alignment) markers are only WRIST, INDEX_0 and PINKY_0.
 fn three_marker_take(frames: usize) -> (Character, Take, HandLayout) {
-    let ch = Character::from_slice(&synth_glb(&SynthOptions::default()), Path::new("."), Path::new("rig.glb"))
-        .unwrap();
+    let ch =
+        Character::from_slice(&synth_glb(&SynthOptions::default()), Path::new("."), Path::new("rig.glb"))
+            .unwrap();
     let truth = synth_truth(&ch, Side::Left, frames);
     let (take, mut layout) = virtual_take(&ch, Side::Left, &truth, Markers::Joints, 1.0);
     let gone = ["THUMB_0", "MIDDLE_0", "RING_0"];
@@ -225,7 +248,12 @@ fn three_marker_take(frames: usize) -> (Character, Take, HandLayout) {
 
 /// `take` with marker `m` at `at(wrist, index, n)` in `frames`, `n` the unit vector from the
 /// line wrist-index towards the marker (rigid with the hand).
-fn moved(take: &Take, m: &str, frames: std::ops::RangeInclusive<usize>, at: impl Fn(Vec3, Vec3, Vec3) -> Vec3) -> Take {
+fn moved(
+    take: &Take,
+    m: &str,
+    frames: std::ops::RangeInclusive<usize>,
+    at: impl Fn(Vec3, Vec3, Vec3) -> Vec3,
+) -> Take {
     let mut t = take.clone();
     let (w, i, k) =
         (t.marker_index("WRIST").unwrap(), t.marker_index("INDEX_0").unwrap(), t.marker_index(m).unwrap());
@@ -300,39 +328,50 @@ fn the_cli_prints_alignment_warnings_and_json_holds_them() {
     assert_eq!(w[0]["markers"][6], "THUMB_CMC_AA", "{w}");
 }
 
-/// `take` with up to ±`mm` of deterministic noise on every sample.
-fn noisy(take: &Take, mm: f32) -> Take {
-    let mut t = take.clone();
+/// Deterministic uniform noise in ±`mm` (xorshift).
+fn noise(state: &mut u32, mm: f64) -> f64 {
+    *state ^= *state << 13;
+    *state ^= *state >> 17;
+    *state ^= *state << 5;
+    (*state as f64 / u32::MAX as f64 - 0.5) * 2.0 * mm
+}
+
+/// Mean displacement (mm) of a point 80 mm out from the wrist (a fingertip) caused by aligning a
+/// wrist, knuckle, knuckle triangle of 90 mm base and `height_mm` whose markers carry ±0.5 mm of
+/// noise: the hand rotation that the alignment gets wrong, at the fingers.
+fn tip_error_mm(height_mm: f64) -> f64 {
+    use glam::{DQuat, DVec3};
+    let model = [DVec3::ZERO, DVec3::new(90.0, 0.0, 0.0), DVec3::new(45.0, height_mm, 0.0)];
+    let tip = DVec3::new(45.0, 0.0, 80.0);
     let mut state = 0x2545_f491u32;
-    let mut next = || {
-        state ^= state << 13;
-        state ^= state >> 17;
-        state ^= state << 5;
-        (state as f32 / u32::MAX as f32 - 0.5) * 2.0 * mm
-    };
-    for f in 0..t.n_frames() {
-        for m in 0..t.n_markers() {
-            if let Some(p) = t.get(f, m) {
-                t.set(f, m, p + Vec3::new(next(), next(), next()));
-            }
-        }
+    let trials = 400;
+    let mut sum = 0.0;
+    for k in 0..trials {
+        let r = DQuat::from_euler(glam::EulerRot::YXZ, k as f64 * 0.7, k as f64 * 0.3, k as f64 * 0.11);
+        let seen: Vec<DVec3> = model
+            .iter()
+            .map(|p| {
+                r * *p + DVec3::new(noise(&mut state, 0.5), noise(&mut state, 0.5), noise(&mut state, 0.5))
+            })
+            .collect();
+        let (s, q, t) = handover::rig::fit::umeyama(&seen, &model, Some(1.0)).unwrap();
+        sum += ((s * (q * (r * tip)) + t) - tip).length();
     }
-    t
+    sum / trials as f64
 }
 
 #[test]
-fn fit_residual_grows_as_the_alignment_markers_line_up() {
-    let (ch, take, layout) = three_marker_take(120);
-    let n = take.n_frames() - 1;
-    let residual = |t: &Take| fit_hand(&ch, t, &layout, &FitOptions::default(), Work::none()).unwrap().residual_stats().0;
-    let clean = residual(&noisy(&take, 0.5));
-    let (w, i, p) = ["WRIST", "INDEX_0", "PINKY_0"].map(|m| take.get(0, take.marker_index(m).unwrap()).unwrap()).into();
-    let (w, i, p): (Vec3, Vec3, Vec3) = (w, i, p);
-    let longest = (i - w).length().max((p - i).length()).max((w - p).length());
-    eprintln!("natural height {:.1} mm", (i - w).cross(p - w).length() / longest);
-    for h in [40.0f32, 20.0, 15.0, 10.0, 7.0, 5.0, 3.0, 2.0, 1.0, 0.5] {
-        let t = moved(&take, "PINKY_0", 0..=n, |w, i, n| (w + i) / 2.0 + h * n);
-        let r = residual(&noisy(&t, 0.5));
-        eprintln!("height {h} mm: residual {r:.3} mm (clean {clean:.3})");
+fn the_alignment_error_grows_as_its_markers_line_up() {
+    let errors: Vec<(f64, f64)> =
+        [60.0, 40.0, 20.0, 10.0, 5.0, 2.0, 1.0, 0.5].iter().map(|&h| (h, tip_error_mm(h))).collect();
+    for (h, e) in &errors {
+        eprintln!("height {h} mm: fingertip error {e:.2} mm");
     }
+    assert!(errors.windows(2).all(|w| w[1].1 > w[0].1), "{errors:?}");
+    // the threshold: 4 times the error of a hand's 60 mm, within a clean fit's residual; a
+    // quarter of it several times that
+    assert!(errors[0].1 < 1.0, "{errors:?}");
+    let at = tip_error_mm(ALIGN_MIN_HEIGHT_MM);
+    assert!((2.0..3.0).contains(&at), "{at}");
+    assert!(tip_error_mm(ALIGN_MIN_HEIGHT_MM / 4.0) > 8.0);
 }

@@ -277,7 +277,11 @@ fn character_ui(
         }
         (Some(a), _) => {
             let warnings: String = a.warnings.iter().map(|w| format!("\nwarning: {w}")).collect();
-            format!("character: fingers fitted to {} (residual {:.1} mm){warnings}", a.set.join(", "), a.residual_mm)
+            format!(
+                "character: fingers fitted to {} (residual {:.1} mm){warnings}",
+                a.set.join(", "),
+                a.residual_mm
+            )
         }
         (None, true) => "character: fitting fingers…".into(),
         (None, false) => "character (rest pose)".into(),

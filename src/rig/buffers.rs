@@ -21,9 +21,7 @@ use super::RigError;
 pub enum DataProblem {
     #[error("buffer {buffer} declares {declared} bytes but {holder} holds {actual}")]
     ShortBuffer { buffer: usize, declared: u64, actual: u64, holder: String },
-    #[error(
-        "buffer view {view} spans bytes {start}..{end} of buffer {buffer}, which is {length} bytes long"
-    )]
+    #[error("buffer view {view} spans bytes {start}..{end} of buffer {buffer}, which is {length} bytes long")]
     ViewOutsideBuffer { view: usize, buffer: usize, start: u64, end: u128, length: u64 },
     #[error("accessor {accessor} has count 0 (glTF requires at least 1)")]
     ZeroCount { accessor: usize },
@@ -44,7 +42,9 @@ pub enum DataProblem {
         view: usize,
         length: u64,
     },
-    #[error("accessor {accessor}'s elements are {element} bytes, more than the stride {stride} of buffer view {view}")]
+    #[error(
+        "accessor {accessor}'s elements are {element} bytes, more than the stride {stride} of buffer view {view}"
+    )]
     StrideTooSmall { accessor: usize, element: u64, stride: u64, view: usize },
     #[error(
         "accessor {accessor} starts at byte {offset} of its buffer, not a multiple of its {size}-byte components"
@@ -243,10 +243,13 @@ fn check_roles(doc: &gltf::Document) -> Vec<DataProblem> {
         for ch in anim.channels() {
             let s = ch.sampler();
             let role = |what: &str| format!("the {what} of animation {} sampler {}", anim.index(), s.index());
-            let input_ok = want(s.input(), role("input"), Dimensions::Scalar, &[DataType::F32], "SCALAR FLOAT");
+            let input_ok =
+                want(s.input(), role("input"), Dimensions::Scalar, &[DataType::F32], "SCALAR FLOAT");
             use gltf::animation::Property;
             let (dims, types, label) = match ch.target().property() {
-                Property::Translation | Property::Scale => (Dimensions::Vec3, &[DataType::F32][..], "VEC3 FLOAT"),
+                Property::Translation | Property::Scale => {
+                    (Dimensions::Vec3, &[DataType::F32][..], "VEC3 FLOAT")
+                }
                 Property::Rotation => {
                     (Dimensions::Vec4, FLOAT_OR_NORMALISED, "VEC4 FLOAT or normalised integers")
                 }
@@ -262,11 +265,7 @@ fn check_roles(doc: &gltf::Document) -> Vec<DataProblem> {
                 };
                 let (n_in, n_out) = (s.input().count() as u64, s.output().count() as u64);
                 let weights = ch.target().property() == Property::MorphTargetWeights;
-                let ok = if weights {
-                    n_out.is_multiple_of(per_key * n_in)
-                } else {
-                    n_out == per_key * n_in
-                };
+                let ok = if weights { n_out.is_multiple_of(per_key * n_in) } else { n_out == per_key * n_in };
                 if !ok {
                     counts.push(DataProblem::WrongCount {
                         accessor: s.output().index(),
@@ -310,18 +309,36 @@ fn check_roles(doc: &gltf::Document) -> Vec<DataProblem> {
                     }
                     Semantic::Joints(0) => {
                         let t = [DataType::U8, DataType::U16];
-                        want(a, role("JOINTS_0"), Dimensions::Vec4, &t, "VEC4 UNSIGNED_BYTE or UNSIGNED_SHORT");
+                        want(
+                            a,
+                            role("JOINTS_0"),
+                            Dimensions::Vec4,
+                            &t,
+                            "VEC4 UNSIGNED_BYTE or UNSIGNED_SHORT",
+                        );
                     }
                     Semantic::Weights(0) => {
                         let t = [DataType::F32, DataType::U8, DataType::U16];
-                        want(a, role("WEIGHTS_0"), Dimensions::Vec4, &t, "VEC4 FLOAT or normalised unsigned integers");
+                        want(
+                            a,
+                            role("WEIGHTS_0"),
+                            Dimensions::Vec4,
+                            &t,
+                            "VEC4 FLOAT or normalised unsigned integers",
+                        );
                     }
                     _ => {}
                 }
             }
             if let Some(a) = p.indices() {
                 let t = [DataType::U8, DataType::U16, DataType::U32];
-                want(a, role("indices"), Dimensions::Scalar, &t, "SCALAR UNSIGNED_BYTE, UNSIGNED_SHORT or UNSIGNED_INT");
+                want(
+                    a,
+                    role("indices"),
+                    Dimensions::Scalar,
+                    &t,
+                    "SCALAR UNSIGNED_BYTE, UNSIGNED_SHORT or UNSIGNED_INT",
+                );
             }
         }
     }

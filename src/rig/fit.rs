@@ -84,8 +84,14 @@ fn median_distance_mm(take: &Take, a: usize, b: usize) -> Option<f64> {
 
 /// A frame whose rigid (alignment) markers' best-shaped triangle has a smallest height below
 /// this (mm) gets a warning ([`HandFit::alignment_warnings`]): the hand's rotation about the
-/// line the markers lie on is then set by their noise. See [`alignment_warnings`] for how the
-/// value was chosen.
+/// line the markers lie on is then set by their noise.
+///
+/// Chosen by measurement (`the_alignment_error_grows_as_its_markers_line_up` in
+/// tests/trust_rig.rs): aligning a wrist–knuckle–knuckle triangle of 90 mm base whose markers
+/// carry ±0.5 mm of noise moves a point 80 mm out (a fingertip) by 0.64 mm at a height of
+/// 60 mm (a real hand's; the synth hand's is 54 mm), 1.4 mm at 20 mm, 2.6 mm at 10 mm, then
+/// about 26 mm divided by the height (5.1 mm at 5, 26 mm at 1): below 10 mm the alignment alone
+/// errs by more than a clean fit's residual, and doubles with every halving.
 pub const ALIGN_MIN_HEIGHT_MM: f64 = 10.0;
 
 /// How a frame's alignment markers fail to fix the hand's orientation.
@@ -167,7 +173,11 @@ fn frame_fault(pts: &[(usize, DVec3)]) -> Option<FrameFault> {
     let dist = |(a, b): (usize, usize)| (pts[a].1 - pts[b].1).length();
     let (a, b) = [(i, j), (j, k), (i, k)].into_iter().min_by(|x, y| dist(*x).total_cmp(&dist(*y)))?;
     let d = dist((a, b));
-    Some(if d < COINCIDE_MM { FrameFault::Coincident(pts[a].0, pts[b].0, d) } else { FrameFault::Collinear(height_mm) })
+    Some(if d < COINCIDE_MM {
+        FrameFault::Coincident(pts[a].0, pts[b].0, d)
+    } else {
+        FrameFault::Collinear(height_mm)
+    })
 }
 
 /// The frame ranges of `take` where the alignment markers `markers` (take index and name) are
@@ -197,7 +207,9 @@ pub fn alignment_warnings(take: &Take, markers: &[(usize, String)]) -> Vec<Align
                 _ => false,
             },
             (Some(w), FrameFault::Coincident(a, b, e)) => match &mut w.problem {
-                Degeneracy::Coincident { a: na, b: nb, distance_mm } if *na == name(*a) && *nb == name(*b) => {
+                Degeneracy::Coincident { a: na, b: nb, distance_mm }
+                    if *na == name(*a) && *nb == name(*b) =>
+                {
                     *distance_mm = distance_mm.min(*e);
                     w.last_frame = f;
                     true
@@ -208,7 +220,9 @@ pub fn alignment_warnings(take: &Take, markers: &[(usize, String)]) -> Vec<Align
         };
         if !extended {
             let problem = match fault {
-                FrameFault::Coincident(a, b, d) => Degeneracy::Coincident { a: name(a), b: name(b), distance_mm: d },
+                FrameFault::Coincident(a, b, d) => {
+                    Degeneracy::Coincident { a: name(a), b: name(b), distance_mm: d }
+                }
                 FrameFault::Collinear(h) => Degeneracy::Collinear { height_mm: h },
             };
             out.push(AlignmentWarning { first_frame: f, last_frame: f, markers: present, problem });
@@ -827,7 +841,8 @@ pub fn fit_hand(
     let default_model = model.clone();
 
     let rigid_markers: Vec<usize> = rigid.iter().map(|&i| atts[i].marker_index).collect();
-    let named: Vec<(usize, String)> = rigid.iter().map(|&i| (atts[i].marker_index, atts[i].marker.clone())).collect();
+    let named: Vec<(usize, String)> =
+        rigid.iter().map(|&i| (atts[i].marker_index, atts[i].marker.clone())).collect();
     let alignment_warnings = alignment_warnings(take, &named);
     let align_all = |model: &[DVec3], scale: Option<f64>| -> (Vec<Option<Similarity>>, usize) {
         let mut out = Vec::with_capacity(frames);
