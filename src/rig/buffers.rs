@@ -169,21 +169,21 @@ fn check(doc: &gltf::Document) -> Vec<DataProblem> {
         }
         if let Some(s) = a.sparse() {
             let n = s.count() as u64;
+            if n == 0 || n > count {
+                problems.push(DataProblem::WrongCount {
+                    accessor: i,
+                    role: format!("its sparse part of {count} elements"),
+                    count: n,
+                    want: format!("1 to {count}"),
+                });
+                continue;
+            }
             let index_size = s.indices().index_type().size() as u64;
             let parts = [
                 (" sparse indices", s.indices().view(), s.indices().offset() as u64, index_size),
                 (" sparse values", s.values().view(), s.values().offset() as u64, element),
             ];
             for (part, v, offset, el) in parts {
-                if n == 0 || n > count {
-                    problems.push(DataProblem::WrongCount {
-                        accessor: i,
-                        role: format!("its sparse part of {count} elements"),
-                        count: n,
-                        want: format!("1 to {count}"),
-                    });
-                    break;
-                }
                 if let Some(p) = outside(i, part, &v, offset, n, el, el) {
                     problems.push(p);
                 }
