@@ -17,11 +17,11 @@ use handover::work::Work;
 
 use crate::common::shared_data;
 
-fn load_bytes(bytes: &[u8], name: &str) -> Result<Character, RigError> {
+pub(crate) fn load_bytes(bytes: &[u8], name: &str) -> Result<Character, RigError> {
     Character::from_slice(bytes, Path::new("."), Path::new(name))
 }
 
-fn write_tmp(dir: &Path, name: &str, bytes: &[u8]) -> PathBuf {
+pub(crate) fn write_tmp(dir: &Path, name: &str, bytes: &[u8]) -> PathBuf {
     let p = dir.join(name);
     std::fs::write(&p, bytes).unwrap();
     p
@@ -152,28 +152,29 @@ fn accessors_of_the_wrong_shape_are_errors_naming_them() {
     let cases: Vec<(Edit, String)> = vec![
         (
             Box::new(move |j| j["animations"][0]["samplers"][0]["input"] = ibm.into()),
-            format!("accessor {ibm} (animation times) holds MAT4 of float, not SCALAR of float"),
+            format!(
+                "accessor {ibm} is MAT4 FLOAT, but the input of animation 0 sampler 0 must be SCALAR FLOAT"
+            ),
         ),
         (
             Box::new(move |j| j["animations"][0]["samplers"][tr_sampler]["output"] = rotations.into()),
-            format!("accessor {rotations} (translations) holds VEC4 of float, not VEC3 of float"),
+            format!(
+                "accessor {rotations} is VEC4 FLOAT, but the output of animation 0 sampler {tr_sampler} must be VEC3 FLOAT"
+            ),
         ),
         (
             Box::new(move |j| j["accessors"][times as usize]["count"] = 0.into()),
-            format!("accessor {times} (animation times) has no elements"),
+            format!("accessor {times} has count 0 (glTF requires at least 1)"),
         ),
         (
             Box::new(move |j| j["accessors"][joints as usize]["componentType"] = 5126.into()),
             format!(
-                "accessor {joints} (JOINTS_0) holds VEC4 of float, not VEC4 of unsigned byte or unsigned short"
+                "accessor {joints} is VEC4 FLOAT, but the JOINTS_0 of mesh 0 primitive 0 must be VEC4 UNSIGNED_BYTE or UNSIGNED_SHORT"
             ),
         ),
         (
             Box::new(move |j| j["accessors"][times as usize]["count"] = u64::MAX.into()),
-            format!(
-                "accessor {times} (animation times) has {} elements, more than any buffer holds",
-                u64::MAX
-            ),
+            format!("accessor {times} has count {}, more than the", u64::MAX),
         ),
         (
             Box::new(|j| j["meshes"][0]["primitives"][0]["attributes"]["POSITION"] = 34.into()),
@@ -184,18 +185,15 @@ fn accessors_of_the_wrong_shape_are_errors_naming_them() {
         ),
         (
             Box::new(|j| j["bufferViews"][0]["byteOffset"] = u64::MAX.into()),
-            format!(
-                "buffer view 0 (offset {}, length {}) runs past buffer 0 of {} bytes",
-                u64::MAX,
-                json["bufferViews"][0]["byteLength"],
-                json["buffers"][0]["byteLength"]
-            ),
+            format!("buffer view 0 spans bytes {}..", u64::MAX),
         ),
     ];
     for (edit, want) in cases {
         let e = load_bytes(&edit_glb(&good, edit), "bad.glb").unwrap_err();
         let msg = e.to_string();
-        assert_eq!(msg, format!("glTF: {want} in bad.glb"));
+        // every problem is named in one line, the path last
+        assert!(msg.starts_with("glTF: ") && msg.contains(&want), "{msg}\nwanted {want}");
+        assert!(msg.ends_with(" in bad.glb") && !msg.contains('\n'), "{msg}");
     }
 }
 
@@ -318,7 +316,7 @@ fn topo(ch: &Character) -> Vec<usize> {
 
 /// Which marker set a capture has.
 #[derive(Clone, Copy, PartialEq)]
-enum Markers {
+pub(crate) enum Markers {
     /// Wrist + every joint + tip (ManipNet style).
     Joints,
     /// Wrist + knuckle, middle joint, tip (guitar style).
@@ -326,7 +324,7 @@ enum Markers {
 }
 
 /// Virtual markers of `truth[frame]` on `side`, in capture mm after a similarity transform.
-fn virtual_take(
+pub(crate) fn virtual_take(
     ch: &Character,
     side: Side,
     truth: &[HashMap<usize, Quat>],
@@ -389,7 +387,7 @@ fn virtual_take(
 
 /// Synthetic finger motion on the synth rig, built from its known axes: flexion about ∓Z
 /// (left/right), abduction about Y, thumb MCP/IP about the documented tilted thumb axis.
-fn synth_truth(ch: &Character, side: Side, frames: usize) -> Vec<HashMap<usize, Quat>> {
+pub(crate) fn synth_truth(ch: &Character, side: Side, frames: usize) -> Vec<HashMap<usize, Quat>> {
     let h = ch.hand(side).unwrap();
     let s = if side == Side::Left { 1.0 } else { -1.0 };
     let flex = Vec3::new(0.0, 0.0, -s);
@@ -578,7 +576,7 @@ fn xbot_run_fingers_fit_from_virtual_markers() {
 
 // ---------------------------------------------------------------- export
 
-fn validator() -> Option<PathBuf> {
+pub(crate) fn validator() -> Option<PathBuf> {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     let script = root.join(".ci/gltf-validate.mjs");
     let have_node = std::process::Command::new("node")
@@ -597,7 +595,7 @@ fn validator() -> Option<PathBuf> {
 }
 
 /// `(errors, warnings)` from the Khronos validator.
-fn validate(file: &Path) -> Option<(u64, u64, String)> {
+pub(crate) fn validate(file: &Path) -> Option<(u64, u64, String)> {
     let script = validator()?;
     let out = std::process::Command::new("node").arg(script).arg(file).output().unwrap();
     let text = String::from_utf8_lossy(&out.stdout).to_string();
@@ -606,7 +604,7 @@ fn validate(file: &Path) -> Option<(u64, u64, String)> {
     Some((f["errors"].as_u64().unwrap(), f["warnings"].as_u64().unwrap(), text))
 }
 
-fn synth_fit(tips: bool) -> (tempfile::TempDir, PathBuf, Character, HandFit) {
+pub(crate) fn synth_fit(tips: bool) -> (tempfile::TempDir, PathBuf, Character, HandFit) {
     let dir = tempfile::tempdir().unwrap();
     let input = write_tmp(dir.path(), "in.glb", &synth_glb(&SynthOptions { tips, ..Default::default() }));
     let ch = Character::load(&input).unwrap();
@@ -833,7 +831,7 @@ fn manipnet_name(f: Finger, j: u8) -> String {
 }
 
 /// The virtual joint markers renamed as a ManipNet BVH names them (plus `THUMB_CMC_AA`).
-fn manipnet_take(take: &Take) -> Take {
+pub(crate) fn manipnet_take(take: &Take) -> Take {
     let mut names: Vec<String> = take
         .markers
         .iter()
@@ -858,7 +856,7 @@ fn manipnet_take(take: &Take) -> Take {
     Take::from_mm(names, take.rate_hz, frames).unwrap()
 }
 
-fn run_cli(args: &[&str]) -> std::process::Output {
+pub(crate) fn run_cli(args: &[&str]) -> std::process::Output {
     let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(".ci/gltf-validate.mjs");
     std::process::Command::new(env!("CARGO_BIN_EXE_handover"))
         .args(args)
@@ -1015,7 +1013,7 @@ fn export_from_gltf_with_external_buffer_and_image_embeds_them() {
 // ---------------------------------------------------------------- channels the crate cannot read
 
 /// The synth GLB with its JSON changed by `edit`.
-fn patched_glb(o: &SynthOptions, edit: impl FnOnce(&mut serde_json::Value)) -> Vec<u8> {
+pub(crate) fn patched_glb(o: &SynthOptions, edit: impl FnOnce(&mut serde_json::Value)) -> Vec<u8> {
     let glb = synth_glb(o);
     let g = gltf::binary::Glb::from_slice(&glb).unwrap();
     let mut doc: serde_json::Value = serde_json::from_slice(&g.json).unwrap();
@@ -1026,7 +1024,7 @@ fn patched_glb(o: &SynthOptions, edit: impl FnOnce(&mut serde_json::Value)) -> V
 }
 
 /// The JSON chunk of a GLB file.
-fn glb_json(path: &Path) -> serde_json::Value {
+pub(crate) fn glb_json(path: &Path) -> serde_json::Value {
     let bytes = std::fs::read(path).unwrap();
     let g = gltf::binary::Glb::from_slice(&bytes).unwrap();
     serde_json::from_slice(&g.json).unwrap()

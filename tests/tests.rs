@@ -16,5 +16,6 @@ mod trust_hangs;
 mod trust_messages;
 #[cfg(unix)] // hard links, symlinks, /dev/full
 mod trust_outputs;
+mod trust_rig;
 #[cfg(unix)] // signals, /proc
 mod trust_temps;
