@@ -35,7 +35,18 @@ fn table1_shape_on_manipnet_left_hands() {
     let test = takes[3].select_frames(1500..1800).unwrap();
     let test = align_take(&test, &layout.align, &layout.candidates).unwrap();
     let srcs: Vec<SourceFile> = paths[..3].iter().map(|p| SourceFile::hash(p, 0).unwrap()).collect();
-    let t = table1(&layout, &corpus, &srcs, &test, &[50, 500], &[2, 6], 1, Work::none()).unwrap();
+    let t = table1(
+        &layout,
+        &corpus,
+        &srcs,
+        &test,
+        &[50, 500],
+        &[2, 6],
+        1,
+        handover::method::search::DEFAULT_MAX_WORK,
+        Work::none(),
+    )
+    .unwrap();
     assert_eq!(t.test_frames_used, 300);
     let (small, big) = (&t.rows[0], &t.rows[1]);
     eprintln!("{:#?}", t.rows);
@@ -369,4 +380,15 @@ fn demo_database_and_search_do_not_depend_on_thread_count() {
     let (db2, top2) = run(2);
     assert!(db1 == db2, "the database differs between 1 and 2 threads");
     assert_eq!(top1, top2, "the ranking differs between 1 and 2 threads");
+}
+
+/// Writes the built-in demo's takes (seed 42) as `demo_corpus.trc` and `demo_test.trc` into
+/// `$HANDOVER_DEMO_DIR`, for timing `handover table` on them (docs/benchmarks.md).
+#[test]
+#[ignore]
+fn dump_demo_takes() {
+    let dir = PathBuf::from(std::env::var("HANDOVER_DEMO_DIR").expect("HANDOVER_DEMO_DIR"));
+    let demo = handover::demo::generate(42);
+    handover::io::trc::write(&demo.corpus, &dir.join("demo_corpus.trc")).unwrap();
+    handover::io::trc::write(&demo.test, &dir.join("demo_test.trc")).unwrap();
 }

@@ -307,6 +307,8 @@ pub struct SearchResult {
     pub rows: Vec<RankedSet>,
     /// Indices into `rows` of the best sets by error re-ranked by spread, largest first.
     pub by_spread: Vec<usize>,
+    /// How many sets were ranked (`rows` holds the best of them).
+    pub ranked: u128,
     pub frames_used: usize,
     pub frames_skipped: usize,
 }
@@ -329,6 +331,7 @@ pub fn search(db: &PoseDatabase, test: &Take, m: usize, work: Work<'_>) -> Resul
         p: db.info.p,
         rows,
         by_spread,
+        ranked: r.subsets,
         frames_used: r.frames_used,
         frames_skipped: r.frames_skipped,
     })

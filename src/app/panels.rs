@@ -322,7 +322,13 @@ pub fn search_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
     });
     method_ui(ui, s, cmds);
     if let Some(res) = &s.search {
-        ui.label(format!("{} sets of m = {} ranked (p = {})", res.rows.len(), res.m, res.p));
+        ui.label(format!(
+            "{} sets of m = {} ranked, best {} kept (p = {})",
+            res.ranked,
+            res.m,
+            res.rows.len(),
+            res.p
+        ));
         let order = s.display_rows();
         let rows = &res.rows;
         let mut sort = |ui: &mut egui::Ui, key: SortKey, label: &str, tip: &str| {

@@ -34,6 +34,14 @@ pub fn parse_range(s: &str) -> anyhow::Result<Range<usize>> {
     Ok(a..b)
 }
 
+/// `--max-work`: a positive count of subset·frame·pose, plain or in e-notation (`5e12`).
+pub fn parse_max_work(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(x) if x.is_finite() && x >= 1.0 => Ok(x),
+        _ => Err(format!("--max-work wants a count of at least 1 such as 2e12, got {s:?}")),
+    }
+}
+
 /// The hand layout of a corpus: detected, for one hand, or named.
 #[derive(Debug, Clone, clap::Args)]
 pub struct LayoutArgs {

@@ -6,12 +6,13 @@ use std::sync::atomic::AtomicBool;
 
 use serde_json::json;
 
+use super::args::parse_max_work;
 use super::args::parse_range;
 use super::out::outln;
 use crate::method::posedb::PoseDb;
-use crate::method::search::{Criterion, SearchOptions, SubsetScore, n_subsets};
+use crate::method::search::{Criterion, DEFAULT_MAX_WORK, SearchOptions, SubsetScore};
 use crate::ops::corpus::load_test_take;
-use crate::ops::search::search;
+use crate::ops::search::{estimate, search};
 use crate::work::Work;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -36,7 +37,8 @@ pub struct Args {
     /// Markers per subset.
     #[arg(long)]
     pub m: usize,
-    /// How many of the ranking to print (0 = all).
+    /// How many of the ranking to keep and print (0 = all: memory then grows with the
+    /// number of subsets).
     #[arg(long, default_value_t = 10)]
     pub top: usize,
     /// How many of the best by error to re-rank by spread.
@@ -44,6 +46,10 @@ pub struct Args {
     pub spread_top: usize,
     #[arg(long, value_enum, default_value_t = CriterionArg::All)]
     pub criterion: CriterionArg,
+    /// Most work (subsets × test frames × poses) to start; the default takes a few minutes
+    /// on two cores.
+    #[arg(long, value_parser = parse_max_work, default_value_t = DEFAULT_MAX_WORK as f64)]
+    pub max_work: f64,
     /// Print machine-readable JSON instead of text.
     #[arg(long)]
     pub json: bool,
@@ -61,8 +67,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         CriterionArg::All => Criterion::AllMarkers,
         CriterionArg::Subset => Criterion::SubsetOnly,
     };
-    let opts = SearchOptions { m: args.m, criterion, spread_top: args.spread_top };
+    let keep = if args.top == 0 { usize::MAX } else { args.top };
+    let opts = SearchOptions {
+        m: args.m,
+        criterion,
+        spread_top: args.spread_top,
+        keep,
+        max_work: args.max_work as u128,
+    };
+    let est = estimate(&db, &test, &[args.m])?;
     let pb = super::progress::bar("search", args.json);
+    pb.println(format!("search: {est}"));
     let cancel = AtomicBool::new(false);
     let rep = super::progress::reporter(&pb);
     let t0 = std::time::Instant::now();
@@ -76,7 +91,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "criterion": r.criterion,
             "p": db.p(),
             "candidates": db.markers(),
-            "subsets": n_subsets(db.n_markers(), r.m),
+            "subsets": r.subsets,
+            "work": r.work.work,
             "frames_used": r.frames_used,
             "frames_skipped": r.frames_skipped,
             "seconds": secs,
@@ -87,14 +103,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         return Ok(());
     }
     outln!(
-        "{} subsets of {} markers from {} candidates, p = {}, {} test frames ({} skipped), {:.2} s",
-        r.ranking.len(),
+        "{} subsets of {} markers from {} candidates, p = {}, {} test frames ({} skipped), {:.2} s; work {}",
+        r.subsets,
         r.m,
         db.n_markers(),
         db.p(),
         r.frames_used,
         r.frames_skipped,
-        secs
+        secs,
+        r.work
     )?;
     outln!("by error ({}):", if criterion == Criterion::AllMarkers { "all markers" } else { "subset only" })?;
     for (i, s) in r.ranking[..top].iter().enumerate() {

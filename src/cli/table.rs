@@ -7,11 +7,11 @@ use std::sync::atomic::AtomicBool;
 use anyhow::Context;
 use serde_json::json;
 
-use super::args::{LayoutArgs, parse_range};
+use super::args::{LayoutArgs, parse_max_work, parse_range};
 use super::out::outln;
 use crate::method::align::align_take;
-use crate::method::eval::{table1, table2};
-use crate::method::search::SearchError;
+use crate::method::eval::{table1, table1_work, table2};
+use crate::method::search::{DEFAULT_MAX_WORK, SearchError, sci};
 use crate::ops::corpus::{load_corpus, load_test_take};
 use crate::work::Work;
 
@@ -42,6 +42,10 @@ pub struct Args {
     pub spread_top: usize,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Most work (subsets × test frames × poses) one database's searches may take; the
+    /// default takes a few minutes on two cores.
+    #[arg(long, value_parser = parse_max_work, default_value_t = DEFAULT_MAX_WORK as f64)]
+    pub max_work: f64,
     /// Print machine-readable JSON instead of text.
     #[arg(long)]
     pub json: bool,
@@ -64,12 +68,27 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .context(format!("test take {}", args.test.display()));
     }
     let test = align_take(&take, &layout.align, &layout.candidates)?;
+    let est = table1_work(&test, &args.p, &args.m);
+    let planned: u128 = est.iter().map(|e| e.work).sum();
     let pb = super::progress::bar("table", args.json);
+    for (p, e) in args.p.iter().zip(&est) {
+        pb.println(format!("table: p = {p}: {e}"));
+    }
     let cancel = AtomicBool::new(false);
     let rep = super::progress::reporter(&pb);
     let t0 = std::time::Instant::now();
-    let mut t1 =
-        table1(layout, corpus, sources, &test, &args.p, &args.m, args.seed, Work::new(&cancel, &rep))?;
+    let max_work = args.max_work as u128;
+    let mut t1 = table1(
+        layout,
+        corpus,
+        sources,
+        &test,
+        &args.p,
+        &args.m,
+        args.seed,
+        max_work,
+        Work::new(&cancel, &rep),
+    )?;
     // Table 2 on the largest database (Table 1 built it), m = the largest m
     let m2 = *args.m.iter().max().unwrap_or(&1);
     let db = t1.largest_db.take().context("Table 1 built no database")?;
@@ -78,7 +97,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let secs = t0.elapsed().as_secs_f64();
     pb.finish_and_clear();
     if args.json {
-        let v = json!({"table1": t1, "table2": {"p": p2, "m": m2, "rows": t2}, "seconds": secs});
+        let v = json!({"table1": t1, "table2": {"p": p2, "m": m2, "rows": t2}, "planned_work": planned, "seconds": secs});
         outln!("{}", serde_json::to_string_pretty(&v)?)?;
         return Ok(());
     }
@@ -120,6 +139,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             r.names.join(",")
         )?;
     }
-    outln!("{:.1} s", secs)?;
+    outln!("{:.1} s; work {} subset·frame·pose (planned {})", secs, sci(t1.work), sci(planned))?;
     Ok(())
 }

@@ -10,8 +10,8 @@ use super::align::Aligned;
 use super::nearest::PoseTable;
 use super::posedb::{BuildOptions, PoseDb, PoseDbError, SourceFile};
 use super::search::{
-    Criterion, SearchError, SearchOptions, complete_frames, evaluate_set, pairwise_mean_distances, search,
-    spread_of,
+    Criterion, SearchError, SearchOptions, WorkEstimate, complete_frames, count_complete, evaluate_set,
+    pairwise_mean_distances, search, search_many, spread_of,
 };
 use crate::layout::HandLayout;
 use crate::work::Work;
@@ -61,13 +61,23 @@ pub struct Table1 {
     pub corpus_frames: usize,
     pub test_frames_used: usize,
     pub test_frames_skipped: usize,
+    /// Work of the searches (subsets × frames × poses, summed over the rows).
+    pub work: u128,
     /// The database of the largest p (for Table 2, so it is not built twice); not serialised.
     #[serde(skip)]
     pub largest_db: Option<PoseDb>,
 }
 
-/// Builds one database per p from the aligned corpus and searches each m on the aligned test
-/// take (which must have the corpus's candidates in order).
+/// The work of [`table1`]'s walks, one per p (at most p poses: a database is never larger),
+/// every m of a row ranked in one walk.
+pub fn table1_work(test: &Aligned, ps: &[usize], ms: &[usize]) -> Vec<WorkEstimate> {
+    let (n, _) = count_complete(test);
+    ps.iter().map(|&p| WorkEstimate::new(test.markers.len(), ms, n, p)).collect()
+}
+
+/// Builds one database per p from the aligned corpus and ranks every m on the aligned test
+/// take (which must have the corpus's candidates in order) in one walk per p. Refuses, before
+/// any database is built, a row whose walk would exceed `max_work`.
 #[allow(clippy::too_many_arguments)]
 pub fn table1(
     layout: &HandLayout,
@@ -77,12 +87,20 @@ pub fn table1(
     ps: &[usize],
     ms: &[usize],
     seed: u64,
+    max_work: u128,
     work: Work<'_>,
 ) -> Result<Table1, EvalError> {
     if ps.is_empty() || ms.is_empty() {
         return Err(EvalError::EmptyGrid);
     }
+    for &m in ms {
+        super::search::check_m(test.markers.len(), m)?;
+    }
+    for est in table1_work(test, ps, ms) {
+        est.check(max_work)?;
+    }
     let steps = ps.len() * (ms.len() + 2);
+    let mut total_work = 0u128;
     let mut step = 0usize;
     let mut rows = Vec::new();
     let mut corpus_frames = 0;
@@ -101,20 +119,18 @@ pub fn table1(
         step += 1;
         corpus_frames = db.header.corpus_frames;
         let mut cells = Vec::new();
-        for &m in ms {
-            let pr = sub(step);
-            let r = search(
-                &db,
-                test,
-                &SearchOptions { spread_top: 1, ..SearchOptions::new(m) },
-                Work::new(work.cancel, &pr),
-            )?;
-            step += 1;
+        let walk = |f: f32| work.report((step as f32 + f * ms.len() as f32) / steps as f32);
+        let opts = SearchOptions { spread_top: 1, keep: 1, max_work, ..SearchOptions::new(1) };
+        let mut row_work = 0;
+        for r in search_many(&db, test, ms, &opts, Work::new(work.cancel, &walk))? {
             used = r.frames_used;
             skipped = r.frames_skipped;
+            row_work = r.work.work;
             let b = &r.ranking[0];
-            cells.push(Cell { p, m, mean_mm: b.mean_mm, std_mm: b.std_mm, best: b.names.clone() });
+            cells.push(Cell { p, m: r.m, mean_mm: b.mean_mm, std_mm: b.std_mm, best: b.names.clone() });
         }
+        step += ms.len();
+        total_work += row_work;
         let (rows_t, _) = complete_frames(test);
         let all: Vec<usize> = (0..db.n_markers()).collect();
         let (fm, fs) = evaluate_set(&PoseTable::new(&db), &rows_t, &all, Criterion::AllMarkers);
@@ -139,6 +155,7 @@ pub fn table1(
         corpus_frames,
         test_frames_used: used,
         test_frames_skipped: skipped,
+        work: total_work,
         largest_db: largest,
     })
 }
@@ -164,7 +181,7 @@ pub fn table2(
     fixed: Option<&[String]>,
     work: Work<'_>,
 ) -> Result<Vec<SetRow>, EvalError> {
-    let r = search(db, test, &SearchOptions { spread_top, ..SearchOptions::new(m) }, work)?;
+    let r = search(db, test, &SearchOptions { spread_top, keep: 1, ..SearchOptions::new(m) }, work)?;
     let row = |label: &str, s: &super::search::SubsetScore| SetRow {
         label: label.into(),
         names: s.names.clone(),
@@ -197,6 +214,7 @@ mod tests {
     use super::*;
     use crate::method::align::align_take;
     use crate::method::posedb::tests::layout_of;
+    use crate::method::search::DEFAULT_MAX_WORK;
     use crate::method::synth;
 
     #[test]
@@ -206,7 +224,18 @@ mod tests {
         let (a, c) = synth::names(&corpus);
         let al = align_take(&corpus, &a, &c).unwrap();
         let tl = align_take(&test, &a, &c).unwrap();
-        let t = table1(&layout_of(&corpus), &[al], &[], &tl, &[10, 100], &[1, 4], 1, Work::none()).unwrap();
+        let t = table1(
+            &layout_of(&corpus),
+            &[al],
+            &[],
+            &tl,
+            &[10, 100],
+            &[1, 4],
+            1,
+            DEFAULT_MAX_WORK,
+            Work::none(),
+        )
+        .unwrap();
         assert_eq!(t.rows.len(), 2);
         assert_eq!(t.test_frames_used, 300);
         let (small, big) = (&t.rows[0], &t.rows[1]);

@@ -1,7 +1,7 @@
 //! Marker-set search (paper §2.1, Fig. 1): for every subset of m of the M candidate markers,
 //! reconstruct each frame of a held-out test take by its nearest database pose under the
 //! subset's ED (sum of the subset markers' Euclidean distances), and score the subset by the
-//! error of that pose; rank all subsets, then re-rank the best by marker spread.
+//! error of that pose; rank the subsets, then re-rank the best by marker spread.
 //!
 //! # Criteria
 //!
@@ -29,16 +29,28 @@
 //! are computed once (M × p, in cache), together with the all-marker error `E[pose]`. Subsets
 //! are walked depth-first in lexicographic order so the prefix sums over poses are built once
 //! per prefix; each leaf is one fused add + argmin over the poses (8 lanes, vectorised, with an
-//! AVX2 version picked at run time). Work is split into fixed tiles of frames, processed in
-//! parallel with rayon; each tile sums its error and error² per subset in f64 in frame order
-//! and the tiles are combined in tile order, so the result does not depend on the thread count.
-//! Memory is bounded by the tile size, never frames × poses × markers.
+//! AVX2 version picked at run time). Every node of the walk is itself a subset, of its own
+//! size: one walk ranks several sizes at once ([`search_many`]), each node scored as a subset of
+//! its depth.
+//!
+//! # Memory
+//!
+//! The walk is cut into blocks: runs of consecutive subtrees (roots of one depth, in
+//! lexicographic order) holding at most about [`BLOCK_NODES`] ranked subsets. A block is scored
+//! over every test frame, split into fixed tiles of frames processed in parallel with rayon;
+//! each tile sums its error and error² per subset in f64 in frame order and the tiles are
+//! combined in tile order, so the result does not depend on the thread count or the blocks.
+//! The finished block's subsets are offered to a top-K per size (K = what is reported: the
+//! kept ranking and the spread pool), ties broken by lexicographic order. Memory is the tiles'
+//! sums of one block and the K best, never the number of subsets C(M, m) nor frames × poses.
 //!
 //! # Bound
 //!
-//! A search ranks at most [`MAX_SUBSETS`] subsets ([`check_m`]): the count grows as the
-//! binomial `C(M, m)` (184 756 for 10 of 20 candidates, 10¹⁷ for 30 of 60), and each subset
-//! holds a score and two sums per tile of a wave.
+//! The work is subsets × frames × poses ([`WorkEstimate`]); a search refuses, before any
+//! work, more than [`SearchOptions::max_work`] (default [`DEFAULT_MAX_WORK`], a few minutes on
+//! two cores), quoting the estimate.
+
+use std::collections::BinaryHeap;
 
 use rayon::prelude::*;
 use serde::Serialize;
@@ -54,12 +66,15 @@ pub const TILE_FRAMES: usize = 32;
 /// Tiles whose partial sums are held at once (fixed: the combination order never depends on
 /// the thread count).
 const WAVE_TILES: usize = 16;
+/// Ranked subsets one block of the walk holds sums for (a subtree holding more is a block of
+/// its own): each tile of a wave holds two f64 per subset, 16 MB at this size.
+pub const BLOCK_NODES: usize = 1 << 16;
 
-/// Most m-subsets one search ranks: every m of up to 24 candidates, and 6 of 39 (a guitar
-/// take's markers, 3.26 million subsets, measured at 1.73 GB). Each holds two f64 sums in each
-/// of the wave's tiles and a score with its names, about 2.7 GB at the bound, until the search
-/// keeps only what it reports (issue 14).
-pub const MAX_SUBSETS: usize = 5_000_000;
+/// Default [`SearchOptions::max_work`]: 2·10¹² subset·frame·pose, about 2.5 minutes at the
+/// 13 G/s measured on two cores (M = 20, m = 6, p = 1000).
+pub const DEFAULT_MAX_WORK: u128 = 2_000_000_000_000;
+/// Throughput assumed for the time in a refusal (subset·frame·pose per second, two cores).
+pub const WORK_PER_S: f64 = 13e9;
 
 /// How a subset's error on a frame is measured (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Default)]
@@ -70,6 +85,11 @@ pub enum Criterion {
     SubsetOnly,
 }
 
+/// A count in scientific notation (`3.26e6`), for work estimates.
+pub fn sci(x: u128) -> String {
+    if x < 100_000 { x.to_string() } else { format!("{:.3e}", x as f64) }
+}
+
 /// Errors of the search.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SearchError {
@@ -77,10 +97,13 @@ pub enum SearchError {
     TooManyMarkers { m: usize, candidates: usize },
     #[error("m must be at least 1")]
     ZeroM,
+    #[error("m = {m} of {candidates} candidate markers gives more than 2^64 subsets")]
+    TooManySubsets { m: usize, candidates: usize },
     #[error(
-        "m = {m} of {candidates} candidate markers gives {subsets} subsets, more than the {max} a search ranks: give fewer candidates or another m"
+        "the search would take {} subsets × {frames} test frames × {poses} poses = {} subset·frame·pose (about {:.0} s on two cores), over the limit of {}: raise it with --max-work, or give fewer candidates, a smaller m, fewer test frames or a smaller p",
+        sci(*subsets), sci(*work), *work as f64 / WORK_PER_S, sci(*max)
     )]
-    TooManySubsets { m: usize, candidates: usize, subsets: usize, max: usize },
+    TooMuchWork { subsets: u128, frames: usize, poses: usize, work: u128, max: u128 },
     #[error("the test take lacks the database's markers: {}", missing.join(", "))]
     LayoutMismatch { missing: Vec<String> },
     #[error("the test take has no frame with every candidate marker present ({skipped} skipped)")]
@@ -100,11 +123,21 @@ pub struct SearchOptions {
     pub criterion: Criterion,
     /// How many of the best subsets by error are re-ranked by spread.
     pub spread_top: usize,
+    /// How many of the best subsets by error [`SearchResult::ranking`] keeps (at least one).
+    pub keep: usize,
+    /// Most work (subsets × frames × poses, [`WorkEstimate`]) a search starts.
+    pub max_work: u128,
 }
 
 impl SearchOptions {
     pub fn new(m: usize) -> SearchOptions {
-        SearchOptions { m, criterion: Criterion::AllMarkers, spread_top: 50 }
+        SearchOptions {
+            m,
+            criterion: Criterion::AllMarkers,
+            spread_top: 50,
+            keep: 1000,
+            max_work: DEFAULT_MAX_WORK,
+        }
     }
 }
 
@@ -122,15 +155,76 @@ pub struct SubsetScore {
     pub spread_mm: f64,
 }
 
+/// The size of a search: subsets × frames × poses, the count of nearest-pose distance sums.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct WorkEstimate {
+    /// Subsets ranked (summed over the sizes of one walk).
+    pub subsets: u128,
+    pub frames: usize,
+    pub poses: usize,
+    /// `subsets × frames × poses`, saturating.
+    pub work: u128,
+}
+
+impl WorkEstimate {
+    /// The work of ranking every size in `ms` (each once) of `big_m` candidates.
+    pub fn new(big_m: usize, ms: &[usize], frames: usize, poses: usize) -> WorkEstimate {
+        let mut sizes = ms.to_vec();
+        sizes.sort_unstable();
+        sizes.dedup();
+        let subsets = sizes.iter().fold(0u128, |a, &m| a.saturating_add(n_subsets(big_m, m)));
+        let work = subsets.saturating_mul(frames as u128).saturating_mul(poses as u128);
+        WorkEstimate { subsets, frames, poses, work }
+    }
+
+    /// Refuses more than `max_work`, with the estimate.
+    pub fn check(&self, max_work: u128) -> Result<(), SearchError> {
+        if self.work > max_work {
+            return Err(SearchError::TooMuchWork {
+                subsets: self.subsets,
+                frames: self.frames,
+                poses: self.poses,
+                work: self.work,
+                max: max_work,
+            });
+        }
+        Ok(())
+    }
+
+    /// Seconds at [`WORK_PER_S`].
+    pub fn seconds(&self) -> f64 {
+        self.work as f64 / WORK_PER_S
+    }
+}
+
+impl std::fmt::Display for WorkEstimate {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} subsets × {} frames × {} poses = {} subset·frame·pose (about {:.1} s on two cores)",
+            sci(self.subsets),
+            self.frames,
+            self.poses,
+            sci(self.work),
+            self.seconds()
+        )
+    }
+}
+
 /// The outcome of [`search`].
 #[derive(Debug, Clone, Serialize)]
 pub struct SearchResult {
     pub m: usize,
     pub criterion: Criterion,
-    /// Every subset, best (lowest mean error) first; ties in subset order.
+    /// The best [`SearchOptions::keep`] subsets, best (lowest mean error) first; ties in
+    /// lexicographic subset order.
     pub ranking: Vec<SubsetScore>,
-    /// The first `spread_top` of `ranking`, re-ranked by spread, largest first.
+    /// The first `spread_top` subsets by error, re-ranked by spread, largest first.
     pub by_spread: Vec<SubsetScore>,
+    /// How many subsets were ranked: C(M, m).
+    pub subsets: u128,
+    /// The work of the walk this size was ranked in.
+    pub work: WorkEstimate,
     pub frames_used: usize,
     /// Test frames without a wrist frame or lacking a candidate marker.
     pub frames_skipped: usize,
@@ -154,6 +248,26 @@ fn argmin_sum(a: &[f32], b: &[f32]) -> (u32, f32) {
     reduce_lanes(best, bi)
 }
 
+/// `out = a + b` and its argmin (an inner node of the walk that is ranked itself); the same
+/// sums and first minimum as [`argmin_sum`].
+#[inline(always)]
+fn add_argmin(out: &mut [f32], a: &[f32], b: &[f32]) -> (u32, f32) {
+    let mut best = [f32::INFINITY; 8];
+    let mut bi = [0u32; 8];
+    let mut idx: [u32; 8] = [0, 1, 2, 3, 4, 5, 6, 7];
+    for ((o, ca), cb) in out.chunks_exact_mut(8).zip(a.chunks_exact(8)).zip(b.chunks_exact(8)) {
+        for l in 0..8 {
+            let v = ca[l] + cb[l];
+            o[l] = v;
+            let lt = v < best[l];
+            best[l] = if lt { v } else { best[l] };
+            bi[l] = if lt { idx[l] } else { bi[l] };
+            idx[l] += 8;
+        }
+    }
+    reduce_lanes(best, bi)
+}
+
 #[inline(always)]
 fn add_into(out: &mut [f32], a: &[f32], b: &[f32]) {
     for ((o, x), y) in out.chunks_exact_mut(8).zip(a.chunks_exact(8)).zip(b.chunks_exact(8)) {
@@ -163,25 +277,26 @@ fn add_into(out: &mut [f32], a: &[f32], b: &[f32]) {
     }
 }
 
-/// Number of m-subsets of M, saturating at `usize::MAX`.
-pub fn n_subsets(big_m: usize, m: usize) -> usize {
+/// Number of m-subsets of M (the binomial), saturating at `u128::MAX`.
+pub fn n_subsets(big_m: usize, m: usize) -> u128 {
     if m > big_m {
         return 0;
     }
+    let m = m.min(big_m - m);
     let mut c: u128 = 1;
     for i in 0..m {
         // C(M, i + 1) = C(M, i) (M − i) / (i + 1), exact at every step
         match c.checked_mul((big_m - i) as u128) {
             Some(x) => c = x / (i + 1) as u128,
-            None => return usize::MAX,
+            None => return u128::MAX,
         }
     }
-    usize::try_from(c).unwrap_or(usize::MAX)
+    c
 }
 
-/// Checks a subset size against `big_m` candidates: 1 ≤ m ≤ M and at most [`MAX_SUBSETS`]
-/// subsets; returns their number.
-pub fn check_m(big_m: usize, m: usize) -> Result<usize, SearchError> {
+/// Checks a subset size against `big_m` candidates: 1 ≤ m ≤ M and fewer than 2⁶⁴ subsets;
+/// returns their number. The work bound is [`WorkEstimate::check`].
+pub fn check_m(big_m: usize, m: usize) -> Result<u128, SearchError> {
     if m == 0 {
         return Err(SearchError::ZeroM);
     }
@@ -189,15 +304,16 @@ pub fn check_m(big_m: usize, m: usize) -> Result<usize, SearchError> {
         return Err(SearchError::TooManyMarkers { m, candidates: big_m });
     }
     let subsets = n_subsets(big_m, m);
-    if subsets > MAX_SUBSETS {
-        return Err(SearchError::TooManySubsets { m, candidates: big_m, subsets, max: MAX_SUBSETS });
+    if subsets > u64::MAX as u128 {
+        return Err(SearchError::TooManySubsets { m, candidates: big_m });
     }
     Ok(subsets)
 }
 
-/// Every m-subset of `0..big_m` in lexicographic order (the walk's order).
+/// Every m-subset of `0..big_m` in lexicographic order (the walk's order), materialised: for
+/// the reference loop [`score_subsets_naive`] and tests, never the search.
 pub fn subsets(big_m: usize, m: usize) -> Vec<Vec<usize>> {
-    let mut out = Vec::with_capacity(n_subsets(big_m, m));
+    let mut out = Vec::new();
     if m == 0 || m > big_m {
         return out;
     }
@@ -218,34 +334,235 @@ pub fn subsets(big_m: usize, m: usize) -> Vec<Vec<usize>> {
     }
 }
 
+/// One walk over the subset tree: the ranked depths `eval` (sizes) up to `hi`, cut into blocks
+/// of subtrees rooted at depth `l`.
+#[derive(Debug, Clone)]
+struct Pass {
+    big_m: usize,
+    hi: usize,
+    l: usize,
+    /// `eval[d]`: subsets of size d are ranked (len hi + 1).
+    eval: Vec<bool>,
+    /// `next_eval[d]`: the smallest ranked size ≥ d (len hi + 1).
+    next_eval: Vec<usize>,
+    /// `1 / d` per depth, as the subset-only error divides.
+    inv: Vec<f64>,
+    /// Most ranked subsets per block ([`BLOCK_NODES`]; smaller in tests).
+    block: usize,
+}
+
+impl Pass {
+    fn new(big_m: usize, depths: &[usize], l: usize, block: usize) -> Pass {
+        let hi = *depths.last().expect("at least one size");
+        let mut eval = vec![false; hi + 1];
+        depths.iter().for_each(|&d| eval[d] = true);
+        let mut next_eval = vec![hi; hi + 1];
+        for d in (0..hi).rev() {
+            next_eval[d] = if eval[d] { d } else { next_eval[d + 1] };
+        }
+        let inv = (0..=hi).map(|d| 1.0 / d.max(1) as f64).collect();
+        Pass { big_m, hi, l, eval, next_eval, inv, block }
+    }
+
+    /// Ranked subsets in the subtree of a depth-`l` root whose last marker is `last` (the root
+    /// itself included when ranked).
+    fn subtree_nodes(&self, last: Option<usize>) -> u128 {
+        let rest = last.map_or(self.big_m, |c| self.big_m - 1 - c);
+        (self.l.max(1)..=self.hi)
+            .filter(|&d| self.eval[d])
+            .fold(0u128, |a, d| a.saturating_add(n_subsets(rest, d - self.l)))
+    }
+}
+
+/// The passes that rank the sorted, distinct sizes `depths`: the shallowest root depth whose
+/// first (largest) subtree fits a block; sizes above the roots go to a pass of their own.
+fn plan(big_m: usize, depths: &[usize], block: usize) -> Vec<Pass> {
+    let hi = *depths.last().expect("at least one size");
+    let mut l = hi - 1;
+    for cand in 0..hi {
+        let p = Pass::new(big_m, depths, cand, block);
+        if p.subtree_nodes(cand.checked_sub(1)) <= block as u128 {
+            l = cand;
+            break;
+        }
+    }
+    let split = depths.partition_point(|&d| d < l);
+    let mut out = if split > 0 { plan(big_m, &depths[..split], block) } else { Vec::new() };
+    out.push(Pass::new(big_m, &depths[split..], l, block));
+    out
+}
+
+/// Consecutive depth-`l` roots (lexicographic) and where each ranked size's sums start.
+#[derive(Debug, Clone)]
+struct Block {
+    /// `l` markers per root, flat.
+    roots: Vec<usize>,
+    n_roots: usize,
+    /// Start of each depth's slots in the block's sums (len hi + 1).
+    offset: Vec<usize>,
+    /// Ranked subsets of each depth (len hi + 1).
+    count: Vec<usize>,
+    nodes: usize,
+}
+
+/// The roots of a pass in lexicographic order, cut into blocks.
+struct Blocks<'a> {
+    pass: &'a Pass,
+    /// The next root, `None` when done.
+    next: Option<Vec<usize>>,
+}
+
+impl<'a> Blocks<'a> {
+    fn new(pass: &'a Pass) -> Blocks<'a> {
+        let first = (pass.l <= pass.big_m).then(|| (0..pass.l).collect());
+        Blocks { pass, next: first }
+    }
+
+    fn advance(&mut self) {
+        let (big_m, l) = (self.pass.big_m, self.pass.l);
+        let Some(c) = self.next.as_mut() else { return };
+        let Some(i) = (0..l).rev().find(|&i| c[i] < big_m - l + i) else {
+            self.next = None;
+            return;
+        };
+        c[i] += 1;
+        for k in i + 1..l {
+            c[k] = c[k - 1] + 1;
+        }
+    }
+}
+
+impl Iterator for Blocks<'_> {
+    type Item = Block;
+
+    fn next(&mut self) -> Option<Block> {
+        let pass = self.pass;
+        let mut count = vec![0usize; pass.hi + 1];
+        let mut roots = Vec::new();
+        let (mut n_roots, mut nodes) = (0, 0usize);
+        while let Some(root) = &self.next {
+            let last = root.last().copied();
+            let here = pass.subtree_nodes(last) as usize;
+            if here > 0 && n_roots > 0 && nodes + here > pass.block {
+                break;
+            }
+            if here > 0 {
+                let rest = last.map_or(pass.big_m, |c| pass.big_m - 1 - c);
+                for d in pass.l.max(1)..=pass.hi {
+                    if pass.eval[d] {
+                        count[d] += n_subsets(rest, d - pass.l) as usize;
+                    }
+                }
+                roots.extend_from_slice(root);
+                n_roots += 1;
+                nodes += here;
+            }
+            self.advance();
+            if pass.l == 0 {
+                self.next = None;
+            }
+        }
+        if n_roots == 0 {
+            return None;
+        }
+        let mut offset = vec![0usize; pass.hi + 1];
+        let mut at = 0;
+        for d in 0..=pass.hi {
+            offset[d] = at;
+            at += count[d];
+        }
+        Some(Block { roots, n_roots, offset, count, nodes })
+    }
+}
+
+/// Calls `f(depth, subset)` for the block's ranked subsets in the walk's order (the slots of
+/// [`walk_block`], in order within each depth).
+fn for_each_node(pass: &Pass, block: &Block, mut f: impl FnMut(usize, &[usize])) {
+    let (l, hi, big_m) = (pass.l, pass.hi, pass.big_m);
+    let mut c = vec![0usize; hi];
+    for r in 0..block.n_roots {
+        let root = &block.roots[r * l..(r + 1) * l];
+        c[..l].copy_from_slice(root);
+        if l >= 1 && pass.eval[l] {
+            f(l, &c[..l]);
+        }
+        let (mut d, mut j) = (l, root.last().map_or(0, |&x| x + 1));
+        loop {
+            let nd = d + 1;
+            let end = big_m.saturating_sub(pass.next_eval[nd] - nd);
+            if j >= end {
+                if d == l {
+                    break;
+                }
+                d -= 1;
+                j = c[d] + 1;
+                continue;
+            }
+            c[d] = j;
+            if nd == hi || j + 1 == big_m {
+                f(nd, &c[..nd]);
+                j += 1;
+            } else {
+                if pass.eval[nd] {
+                    f(nd, &c[..nd]);
+                }
+                d = nd;
+                j += 1;
+            }
+        }
+    }
+}
+
 /// Per-thread scratch of the subset walk for one frame.
 struct Walk {
     /// `D[j][pose]`, M × pp.
     d: Vec<f32>,
     /// All-marker error per pose (mean over M), pp.
     e: Vec<f32>,
-    /// Prefix sums, levels 0..m-1, each pp (level 0 is zeros).
+    /// Prefix sums, levels 0..hi-1, each pp (level 0 is zeros).
     levels: Vec<f32>,
+    /// The current subset.
+    c: Vec<usize>,
+    /// Next slot per depth.
+    slot: Vec<usize>,
 }
 
-/// Scores of one frame go here: subset counter → error.
-struct Frame<'a> {
-    t: &'a PoseTable,
-    m: usize,
+impl Walk {
+    fn new(big_m: usize, pp: usize, hi: usize) -> Walk {
+        Walk {
+            d: vec![0.0; big_m * pp],
+            e: vec![0.0; pp],
+            levels: vec![0.0; hi.max(1) * pp],
+            c: vec![0; hi],
+            slot: vec![0; hi + 1],
+        }
+    }
+}
+
+/// Where one frame's scores go: slot → error and error².
+struct Sink<'a> {
     criterion: Criterion,
     sums: &'a mut [f64],
     sumsq: &'a mut [f64],
 }
 
+/// Scores one frame `q` for every ranked subset of `block` into `sink` (slots in walk order).
 #[inline(always)]
-fn walk_frame<const AVX2: bool>(w: &mut Walk, f: &mut Frame<'_>, q: &[[f32; 3]]) {
-    let (t, pp, big_m) = (f.t, f.t.pp, f.t.m);
+fn walk_block<const AVX2: bool>(
+    w: &mut Walk,
+    t: &PoseTable,
+    pass: &Pass,
+    block: &Block,
+    sink: &mut Sink<'_>,
+    q: &[[f32; 3]],
+) {
+    let (pp, big_m, l, hi) = (t.pp, t.m, pass.l, pass.hi);
     for (j, &qj) in q.iter().enumerate().take(big_m) {
         let row = &mut w.d[j * pp..(j + 1) * pp];
         row.iter_mut().for_each(|x| *x = 0.0);
         t.add_dist(j, qj, row);
     }
-    if f.criterion == Criterion::AllMarkers {
+    if sink.criterion == Criterion::AllMarkers {
         w.e.iter_mut().for_each(|x| *x = 0.0);
         for j in 0..big_m {
             for (e, d) in w.e.iter_mut().zip(&w.d[j * pp..(j + 1) * pp]) {
@@ -256,41 +573,80 @@ fn walk_frame<const AVX2: bool>(w: &mut Walk, f: &mut Frame<'_>, q: &[[f32; 3]])
         w.e.iter_mut().for_each(|x| *x *= inv);
     }
     w.levels[..pp].iter_mut().for_each(|x| *x = 0.0);
-    // iterative depth-first walk: prefixes (m − 1 markers) in lexicographic order, level sums
-    // rebuilt only from the first changed position, then the leaf loop over the last marker
-    let m = f.m;
-    let k_pre = m - 1;
-    let mut c: Vec<usize> = (0..k_pre).collect();
-    let mut valid_from = 0;
-    let mut counter = 0usize;
-    let inv_m = 1.0 / m as f64;
-    loop {
-        for k in valid_from..k_pre {
-            let (lo, hi) = w.levels.split_at_mut((k + 1) * pp);
-            add_into(&mut hi[..pp], &lo[k * pp..], &w.d[c[k] * pp..(c[k] + 1) * pp]);
-        }
-        let prev = &w.levels[k_pre * pp..(k_pre + 1) * pp];
-        let start = if k_pre == 0 { 0 } else { c[k_pre - 1] + 1 };
-        for j in start..big_m {
-            let (i, v) = leaf::<AVX2>(prev, &w.d[j * pp..(j + 1) * pp]);
-            let err = match f.criterion {
-                Criterion::AllMarkers => w.e[i as usize] as f64,
-                Criterion::SubsetOnly => v as f64 * inv_m,
+    w.slot.copy_from_slice(&block.offset);
+    macro_rules! record {
+        ($depth:expr, $i:expr, $v:expr) => {{
+            let err = match sink.criterion {
+                Criterion::AllMarkers => w.e[$i as usize] as f64,
+                Criterion::SubsetOnly => $v as f64 * pass.inv[$depth],
             };
-            f.sums[counter] += err;
-            f.sumsq[counter] += err * err;
-            counter += 1;
+            let s = w.slot[$depth];
+            sink.sums[s] += err;
+            sink.sumsq[s] += err * err;
+            w.slot[$depth] = s + 1;
+        }};
+    }
+    for r in 0..block.n_roots {
+        let root = &block.roots[r * l..(r + 1) * l];
+        // level sums rebuilt only from the first position that differs from the last root
+        let from = if r == 0 {
+            0
+        } else {
+            let prev = &block.roots[(r - 1) * l..r * l];
+            prev.iter().zip(root).position(|(a, b)| a != b).unwrap_or(l)
+        };
+        for k in from..l {
+            let (lo, up) = w.levels.split_at_mut((k + 1) * pp);
+            let (out, a, b) = (&mut up[..pp], &lo[k * pp..], &w.d[root[k] * pp..(root[k] + 1) * pp]);
+            if k + 1 == l && pass.eval[l] {
+                let (i, v) = add_argmin(out, a, b);
+                record!(l, i, v);
+            } else {
+                add_into(out, a, b);
+            }
         }
-        // next prefix
-        let Some(i) = (0..k_pre).rev().find(|&i| c[i] < big_m - m + i) else { break };
-        c[i] += 1;
-        for k in i + 1..k_pre {
-            c[k] = c[k - 1] + 1;
+        w.c[..l].copy_from_slice(root);
+        // iterative depth-first walk below the root: a child is visited only when a ranked
+        // size is still reachable with the markers after it
+        let (mut d, mut j) = (l, root.last().map_or(0, |&x| x + 1));
+        loop {
+            let nd = d + 1;
+            let end = big_m.saturating_sub(pass.next_eval[nd] - nd);
+            if j >= end {
+                if d == l {
+                    break;
+                }
+                d -= 1;
+                j = w.c[d] + 1;
+                continue;
+            }
+            if nd == hi {
+                let prev = &w.levels[d * pp..(d + 1) * pp];
+                for jj in j..end {
+                    let (i, v) = leaf::<AVX2>(prev, &w.d[jj * pp..(jj + 1) * pp]);
+                    record!(nd, i, v);
+                }
+                j = end;
+            } else if j + 1 == big_m {
+                let (i, v) = leaf::<AVX2>(&w.levels[d * pp..(d + 1) * pp], &w.d[j * pp..(j + 1) * pp]);
+                record!(nd, i, v);
+                j += 1;
+            } else {
+                let (lo, up) = w.levels.split_at_mut(nd * pp);
+                let (out, a, b) = (&mut up[..pp], &lo[d * pp..], &w.d[j * pp..(j + 1) * pp]);
+                if pass.eval[nd] {
+                    let (i, v) = add_argmin(out, a, b);
+                    record!(nd, i, v);
+                } else {
+                    add_into(out, a, b);
+                }
+                w.c[d] = j;
+                d = nd;
+                j += 1;
+            }
         }
-        valid_from = i;
     }
 }
-
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
     use super::*;
@@ -357,8 +713,15 @@ mod avx2 {
     }
 
     #[target_feature(enable = "avx2,fma")]
-    pub(super) fn walk_frame_avx2(w: &mut Walk, f: &mut Frame<'_>, q: &[[f32; 3]]) {
-        walk_frame::<true>(w, f, q)
+    pub(super) fn walk_block_avx2(
+        w: &mut Walk,
+        t: &PoseTable,
+        pass: &Pass,
+        block: &Block,
+        sink: &mut Sink<'_>,
+        q: &[[f32; 3]],
+    ) {
+        walk_block::<true>(w, t, pass, block, sink, q)
     }
 }
 
@@ -367,67 +730,186 @@ mod avx2 {
 fn leaf<const AVX2: bool>(a: &[f32], b: &[f32]) -> (u32, f32) {
     #[cfg(target_arch = "x86_64")]
     if AVX2 {
-        // SAFETY: AVX2 = true only inside `walk_frame_avx2`, reached after feature detection.
+        // SAFETY: AVX2 = true only inside `walk_block_avx2`, reached after feature detection.
         return unsafe { avx2::argmin_sum(a, b) };
     }
     argmin_sum(a, b)
 }
 
-fn walk_frame_dispatch(w: &mut Walk, f: &mut Frame<'_>, q: &[[f32; 3]]) {
+fn walk_block_dispatch(
+    w: &mut Walk,
+    t: &PoseTable,
+    pass: &Pass,
+    block: &Block,
+    sink: &mut Sink<'_>,
+    q: &[[f32; 3]],
+) {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
         // SAFETY: the CPU supports the features the function was compiled for.
-        return unsafe { avx2::walk_frame_avx2(w, f, q) };
+        return unsafe { avx2::walk_block_avx2(w, t, pass, block, sink, q) };
     }
-    walk_frame::<false>(w, f, q)
+    walk_block::<false>(w, t, pass, block, sink, q)
 }
 
-/// Sum and sum of squares of the per-frame error of every m-subset (lexicographic order) over
-/// `frames` (frame-major `n × M` wrist-frame positions, all present). The engine of [`search`].
-pub fn score_subsets(
+/// One ranked subset of [`rank_subsets`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Ranked {
+    /// Candidate indices, ascending.
+    pub markers: Vec<usize>,
+    /// Position of the subset in the lexicographic order of its size (breaks ties).
+    pub index: u64,
+    pub mean_mm: f64,
+    pub std_mm: f64,
+}
+
+/// Heap order: worst first (highest mean, then latest in lexicographic order).
+struct ByError(Ranked);
+
+impl PartialEq for ByError {
+    fn eq(&self, o: &Self) -> bool {
+        self.cmp(o) == std::cmp::Ordering::Equal
+    }
+}
+impl Eq for ByError {}
+impl PartialOrd for ByError {
+    fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(o))
+    }
+}
+impl Ord for ByError {
+    fn cmp(&self, o: &Self) -> std::cmp::Ordering {
+        self.0.mean_mm.total_cmp(&o.0.mean_mm).then(self.0.index.cmp(&o.0.index))
+    }
+}
+
+/// The `k` best subsets of one size seen so far.
+struct TopK {
+    k: usize,
+    heap: BinaryHeap<ByError>,
+}
+
+impl TopK {
+    /// Whether a subset scoring `mean` at `index` enters.
+    fn wants(&self, mean: f64, index: u64) -> bool {
+        if self.heap.len() < self.k {
+            return true;
+        }
+        self.heap.peek().is_some_and(|w| {
+            mean.total_cmp(&w.0.mean_mm).then(index.cmp(&w.0.index)) == std::cmp::Ordering::Less
+        })
+    }
+
+    fn offer(&mut self, r: Ranked) {
+        if self.heap.len() == self.k {
+            self.heap.pop();
+        }
+        self.heap.push(ByError(r));
+    }
+}
+
+/// The best `k` subsets (by mean error, ties in lexicographic order) of each size in `ms`
+/// (each 1 ≤ m ≤ M), ranked in one walk over `frames` (frame-major `n × M` wrist-frame
+/// positions, all present); one list per entry of `ms`, best first. The engine of [`search`]
+/// and [`search_many`]; memory is bounded by the block size and `k` (module docs).
+pub fn rank_subsets(
     table: &PoseTable,
     frames: &[[f32; 3]],
-    m: usize,
+    ms: &[usize],
     criterion: Criterion,
+    k: usize,
     work: Work<'_>,
-) -> Result<(Vec<f64>, Vec<f64>), Cancelled> {
-    let big_m = table.m;
-    let n = frames.len() / big_m;
-    let ns = n_subsets(big_m, m);
-    let mut sums = vec![0.0f64; ns];
-    let mut sumsq = vec![0.0f64; ns];
-    if m == 0 || m > big_m {
-        return Ok((sums, sumsq));
-    }
-    let n_tiles = n.div_ceil(TILE_FRAMES);
-    let pp = table.pp;
-    for wave in (0..n_tiles).step_by(WAVE_TILES) {
-        work.check()?;
-        type Sums = Result<(Vec<f64>, Vec<f64>), Cancelled>;
-        let tiles: Vec<Sums> = (wave..(wave + WAVE_TILES).min(n_tiles))
-            .into_par_iter()
-            .map(|tile| {
-                let mut w =
-                    Walk { d: vec![0.0; big_m * pp], e: vec![0.0; pp], levels: vec![0.0; m.max(1) * pp] };
-                let (mut s, mut s2) = (vec![0.0f64; ns], vec![0.0f64; ns]);
-                for fi in tile * TILE_FRAMES..((tile + 1) * TILE_FRAMES).min(n) {
-                    work.check()?;
-                    let mut fr = Frame { t: table, m, criterion, sums: &mut s, sumsq: &mut s2 };
-                    walk_frame_dispatch(&mut w, &mut fr, &frames[fi * big_m..(fi + 1) * big_m]);
-                }
-                Ok((s, s2))
-            })
-            .collect();
-        for r in tiles {
-            let (s, s2) = r?;
-            sums.iter_mut().zip(&s).for_each(|(a, b)| *a += b);
-            sumsq.iter_mut().zip(&s2).for_each(|(a, b)| *a += b);
-        }
-        work.report(((wave + WAVE_TILES).min(n_tiles)) as f32 / n_tiles as f32);
-    }
-    Ok((sums, sumsq))
+) -> Result<Vec<Vec<Ranked>>, Cancelled> {
+    rank_in_blocks(table, frames, ms, criterion, k, BLOCK_NODES, work)
 }
 
+/// [`rank_subsets`] with blocks of at most `block_nodes` ranked subsets (where a subtree fits).
+fn rank_in_blocks(
+    table: &PoseTable,
+    frames: &[[f32; 3]],
+    ms: &[usize],
+    criterion: Criterion,
+    k: usize,
+    block_nodes: usize,
+    work: Work<'_>,
+) -> Result<Vec<Vec<Ranked>>, Cancelled> {
+    let big_m = table.m;
+    let n = frames.len() / big_m;
+    let mut depths: Vec<usize> = ms.iter().copied().filter(|&m| m >= 1 && m <= big_m).collect();
+    depths.sort_unstable();
+    depths.dedup();
+    let mut tops: Vec<Option<TopK>> = Vec::new();
+    if let Some(&hi) = depths.last() {
+        tops = (0..=hi).map(|_| None).collect();
+        depths.iter().for_each(|&d| tops[d] = Some(TopK { k: k.max(1), heap: BinaryHeap::new() }));
+    }
+    if n > 0 && !depths.is_empty() {
+        let total = WorkEstimate::new(big_m, &depths, n, 1).work.max(1) as f64;
+        let mut done = 0.0f64;
+        let n_tiles = n.div_ceil(TILE_FRAMES);
+        let pp = table.pp;
+        for pass in plan(big_m, &depths, block_nodes) {
+            // lexicographic position of the next subset of each size
+            let mut base = vec![0u64; pass.hi + 1];
+            for block in Blocks::new(&pass) {
+                let mut sums = vec![0.0f64; block.nodes];
+                let mut sumsq = vec![0.0f64; block.nodes];
+                for wave in (0..n_tiles).step_by(WAVE_TILES) {
+                    work.check()?;
+                    type Sums = Result<(Vec<f64>, Vec<f64>), Cancelled>;
+                    let tiles: Vec<Sums> = (wave..(wave + WAVE_TILES).min(n_tiles))
+                        .into_par_iter()
+                        .map(|tile| {
+                            let mut w = Walk::new(big_m, pp, pass.hi);
+                            let (mut s, mut s2) = (vec![0.0f64; block.nodes], vec![0.0f64; block.nodes]);
+                            for fi in tile * TILE_FRAMES..((tile + 1) * TILE_FRAMES).min(n) {
+                                work.check()?;
+                                let mut sink = Sink { criterion, sums: &mut s, sumsq: &mut s2 };
+                                let q = &frames[fi * big_m..(fi + 1) * big_m];
+                                walk_block_dispatch(&mut w, table, &pass, &block, &mut sink, q);
+                            }
+                            Ok((s, s2))
+                        })
+                        .collect();
+                    for r in tiles {
+                        let (s, s2) = r?;
+                        sums.iter_mut().zip(&s).for_each(|(a, b)| *a += b);
+                        sumsq.iter_mut().zip(&s2).for_each(|(a, b)| *a += b);
+                    }
+                    let frames_done = ((wave + WAVE_TILES) * TILE_FRAMES).min(n) - wave * TILE_FRAMES;
+                    done += (block.nodes * frames_done) as f64;
+                    work.report((done / total) as f32);
+                }
+                let mut local = block.offset.clone();
+                for_each_node(&pass, &block, |d, set| {
+                    let slot = local[d];
+                    local[d] += 1;
+                    let index = base[d] + (slot - block.offset[d]) as u64;
+                    let mean = sums[slot] / n as f64;
+                    let top = tops[d].as_mut().expect("a ranked size");
+                    if top.wants(mean, index) {
+                        let var = (sumsq[slot] / n as f64 - mean * mean).max(0.0);
+                        top.offer(Ranked { markers: set.to_vec(), index, mean_mm: mean, std_mm: var.sqrt() });
+                    }
+                });
+                for d in 0..=pass.hi {
+                    base[d] += block.count[d] as u64;
+                }
+            }
+        }
+    }
+    let mut lists: Vec<Option<Vec<Ranked>>> = tops
+        .into_iter()
+        .map(|t| t.map(|t| t.heap.into_sorted_vec().into_iter().map(|b| b.0).collect()))
+        .collect();
+    Ok(ms
+        .iter()
+        .map(|&m| match lists.get_mut(m) {
+            Some(Some(l)) => l.clone(),
+            _ => Vec::new(),
+        })
+        .collect())
+}
 /// `mean_pd[a * M + b]`: mean over the poses of the distance between markers a and b.
 pub fn pairwise_mean_distances(db: &PoseDb) -> Vec<f64> {
     let m = db.n_markers();
@@ -496,6 +978,34 @@ pub fn complete_frames(test: &Aligned) -> (Vec<[f32; 3]>, usize) {
     (rows, skipped)
 }
 
+/// Complete test frames (every candidate present) and the others, counted without copying.
+pub fn count_complete(test: &Aligned) -> (usize, usize) {
+    let used = (0..test.n_frames()).filter(|&f| test.is_complete(f)).count();
+    (used, test.n_frames() - used)
+}
+
+/// The work [`search_many`] would do for the sizes `ms` on `test`, checked like the search
+/// checks it (sizes, layout, complete frames) but not against the limit; nothing is allocated
+/// beyond the count.
+pub fn estimate(db: &PoseDb, test: &Aligned, ms: &[usize]) -> Result<WorkEstimate, SearchError> {
+    let big_m = db.n_markers();
+    if db.p() == 0 {
+        return Err(SearchError::EmptyDb);
+    }
+    for &m in ms {
+        check_m(big_m, m)?;
+    }
+    if test.markers != db.markers() {
+        let missing = db.markers().iter().filter(|n| !test.markers.contains(n)).cloned().collect();
+        return Err(SearchError::LayoutMismatch { missing });
+    }
+    let (n, skipped) = count_complete(test);
+    if n == 0 {
+        return Err(SearchError::NoCompleteFrames { skipped });
+    }
+    Ok(WorkEstimate::new(big_m, ms, n, db.p()))
+}
+
 /// Ranks every m-subset of the database's candidates on the aligned test take (see the module
 /// docs). `test` must have the database's candidates in the database's order
 /// ([`align_like_db`]).
@@ -505,50 +1015,60 @@ pub fn search(
     opts: &SearchOptions,
     work: Work<'_>,
 ) -> Result<SearchResult, SearchError> {
+    let mut r = search_many(db, test, &[opts.m], opts, work)?;
+    Ok(r.remove(0))
+}
+
+/// [`search`] for every size in `ms` in one walk (the per-frame distance tables and the prefix
+/// sums shared), one result per entry of `ms`, each as [`search`] gives it with `m` in place
+/// of `opts.m` (which is not used). The work limit applies to the whole walk.
+pub fn search_many(
+    db: &PoseDb,
+    test: &Aligned,
+    ms: &[usize],
+    opts: &SearchOptions,
+    work: Work<'_>,
+) -> Result<Vec<SearchResult>, SearchError> {
+    let est = estimate(db, test, ms)?;
+    est.check(opts.max_work)?;
     let big_m = db.n_markers();
-    if db.p() == 0 {
-        return Err(SearchError::EmptyDb);
-    }
-    check_m(big_m, opts.m)?;
-    if test.markers != db.markers() {
-        let missing = db.markers().iter().filter(|n| !test.markers.contains(n)).cloned().collect();
-        return Err(SearchError::LayoutMismatch { missing });
-    }
     let (rows, skipped) = complete_frames(test);
     let n = rows.len() / big_m;
-    if n == 0 {
-        return Err(SearchError::NoCompleteFrames { skipped });
-    }
     let table = PoseTable::new(db);
-    let (sums, sumsq) = score_subsets(&table, &rows, opts.m, opts.criterion, work)?;
+    let k = opts.keep.max(opts.spread_top).max(1);
+    let lists = rank_subsets(&table, &rows, ms, opts.criterion, k, work)?;
     let pd = pairwise_mean_distances(db);
-    let mut ranking: Vec<SubsetScore> = subsets(big_m, opts.m)
-        .into_iter()
-        .zip(sums.iter().zip(&sumsq))
-        .map(|(set, (&s, &s2))| {
-            let mean = s / n as f64;
-            let var = (s2 / n as f64 - mean * mean).max(0.0);
-            SubsetScore {
-                names: set.iter().map(|&j| db.markers()[j].clone()).collect(),
-                spread_mm: spread_of(&pd, big_m, &set),
-                markers: set,
-                mean_mm: mean,
-                std_mm: var.sqrt(),
+    Ok(ms
+        .iter()
+        .zip(lists)
+        .map(|(&m, list)| {
+            let ranking: Vec<SubsetScore> = list
+                .into_iter()
+                .map(|r| SubsetScore {
+                    names: r.markers.iter().map(|&j| db.markers()[j].clone()).collect(),
+                    spread_mm: spread_of(&pd, big_m, &r.markers),
+                    markers: r.markers,
+                    mean_mm: r.mean_mm,
+                    std_mm: r.std_mm,
+                })
+                .collect();
+            let mut by_spread: Vec<SubsetScore> = ranking.iter().take(opts.spread_top).cloned().collect();
+            // stable sort: ties keep the order by error
+            by_spread.sort_by(|a, b| b.spread_mm.total_cmp(&a.spread_mm));
+            let mut ranking = ranking;
+            ranking.truncate(opts.keep.max(1));
+            SearchResult {
+                m,
+                criterion: opts.criterion,
+                ranking,
+                by_spread,
+                subsets: n_subsets(big_m, m),
+                work: est,
+                frames_used: n,
+                frames_skipped: skipped,
             }
         })
-        .collect();
-    // stable sort: ties keep the lexicographic order
-    ranking.sort_by(|a, b| a.mean_mm.total_cmp(&b.mean_mm));
-    let mut by_spread: Vec<SubsetScore> = ranking.iter().take(opts.spread_top).cloned().collect();
-    by_spread.sort_by(|a, b| b.spread_mm.total_cmp(&a.spread_mm));
-    Ok(SearchResult {
-        m: opts.m,
-        criterion: opts.criterion,
-        ranking,
-        by_spread,
-        frames_used: n,
-        frames_skipped: skipped,
-    })
+        .collect())
 }
 
 /// Mean and standard deviation (mm) of the per-frame error of one given marker set on the
@@ -593,8 +1113,8 @@ pub fn evaluate_set(table: &PoseTable, rows: &[[f32; 3]], set: &[usize], criteri
 }
 
 /// The straightforward loop of Fig. 1 (every subset, every frame, every pose), the reference
-/// for tests and for the benchmark's speed-up figure. Returns `(sums, sums of squares)` like
-/// [`score_subsets`].
+/// for tests and for the benchmark's speed-up figure. Returns the sum and sum of squares of
+/// the per-frame error of every subset, in lexicographic order ([`subsets`]).
 pub fn score_subsets_naive(
     poses: &[[f32; 3]],
     frames: &[[f32; 3]],
@@ -656,19 +1176,113 @@ mod tests {
         (al, rows)
     }
 
+    /// The search before the walk kept only what it reports: every subset's sums held at once
+    /// (per tile, in frame order; tiles combined in order), the portable walk of one size.
+    fn full_sums(t: &PoseTable, frames: &[[f32; 3]], m: usize, c: Criterion) -> (Vec<f64>, Vec<f64>) {
+        let (big_m, pp) = (t.m, t.pp);
+        let n = frames.len() / big_m;
+        let ns = n_subsets(big_m, m) as usize;
+        let (mut sums, mut sumsq) = (vec![0.0f64; ns], vec![0.0f64; ns]);
+        for tile in 0..n.div_ceil(TILE_FRAMES) {
+            let (mut s, mut s2) = (vec![0.0f64; ns], vec![0.0f64; ns]);
+            let mut d = vec![0.0f32; big_m * pp];
+            let mut e = vec![0.0f32; pp];
+            let mut levels = vec![0.0f32; m * pp];
+            for fi in tile * TILE_FRAMES..((tile + 1) * TILE_FRAMES).min(n) {
+                let q = &frames[fi * big_m..(fi + 1) * big_m];
+                for (j, &qj) in q.iter().enumerate() {
+                    let row = &mut d[j * pp..(j + 1) * pp];
+                    row.iter_mut().for_each(|x| *x = 0.0);
+                    t.add_dist(j, qj, row);
+                }
+                e.iter_mut().for_each(|x| *x = 0.0);
+                for j in 0..big_m {
+                    for (e, d) in e.iter_mut().zip(&d[j * pp..(j + 1) * pp]) {
+                        *e += d;
+                    }
+                }
+                let inv = 1.0 / big_m as f32;
+                e.iter_mut().for_each(|x| *x *= inv);
+                levels[..pp].iter_mut().for_each(|x| *x = 0.0);
+                let k_pre = m - 1;
+                let mut cc: Vec<usize> = (0..k_pre).collect();
+                let (mut valid_from, mut counter) = (0, 0usize);
+                let inv_m = 1.0 / m as f64;
+                loop {
+                    for k in valid_from..k_pre {
+                        let (lo, hi) = levels.split_at_mut((k + 1) * pp);
+                        add_into(&mut hi[..pp], &lo[k * pp..], &d[cc[k] * pp..(cc[k] + 1) * pp]);
+                    }
+                    let prev = &levels[k_pre * pp..(k_pre + 1) * pp];
+                    let start = if k_pre == 0 { 0 } else { cc[k_pre - 1] + 1 };
+                    for j in start..big_m {
+                        let (i, v) = argmin_sum(prev, &d[j * pp..(j + 1) * pp]);
+                        let err = match c {
+                            Criterion::AllMarkers => e[i as usize] as f64,
+                            Criterion::SubsetOnly => v as f64 * inv_m,
+                        };
+                        s[counter] += err;
+                        s2[counter] += err * err;
+                        counter += 1;
+                    }
+                    let Some(i) = (0..k_pre).rev().find(|&i| cc[i] < big_m - m + i) else { break };
+                    cc[i] += 1;
+                    for k in i + 1..k_pre {
+                        cc[k] = cc[k - 1] + 1;
+                    }
+                    valid_from = i;
+                }
+            }
+            sums.iter_mut().zip(&s).for_each(|(a, b)| *a += b);
+            sumsq.iter_mut().zip(&s2).for_each(|(a, b)| *a += b);
+        }
+        (sums, sumsq)
+    }
+
+    /// The old ranking: every subset scored, stable-sorted by mean, the first `k`.
+    fn full_ranking(t: &PoseTable, frames: &[[f32; 3]], m: usize, c: Criterion, k: usize) -> Vec<Ranked> {
+        let n = (frames.len() / t.m) as f64;
+        let (s, s2) = full_sums(t, frames, m, c);
+        let mut all: Vec<Ranked> = subsets(t.m, m)
+            .into_iter()
+            .enumerate()
+            .map(|(i, set)| {
+                let mean = s[i] / n;
+                let var = (s2[i] / n - mean * mean).max(0.0);
+                Ranked { markers: set, index: i as u64, mean_mm: mean, std_mm: var.sqrt() }
+            })
+            .collect();
+        all.sort_by(|a, b| a.mean_mm.total_cmp(&b.mean_mm));
+        all.truncate(k);
+        all
+    }
+
+    /// Random poses and frames around them (uniform noise), frame-major `n × big_m`.
+    fn random_data(big_m: usize, p: usize, n: usize, seed: u64) -> (PoseTable, Vec<[f32; 3]>) {
+        let mut r = crate::method::kmeans::SplitMix64(seed);
+        let mut u = move || (r.next_u64() % 10_000) as f32 / 100.0;
+        let poses: Vec<[f32; 3]> = (0..p * big_m).map(|_| [u(), u(), u()]).collect();
+        let frames: Vec<[f32; 3]> = (0..n)
+            .flat_map(|f| poses[(f % p) * big_m..(f % p + 1) * big_m].to_vec())
+            .map(|x| [x[0] + u() * 0.3, x[1] + u() * 0.3, x[2] - u() * 0.3])
+            .collect();
+        (PoseTable::from_poses(&poses, big_m), frames)
+    }
+
     #[test]
     fn subsets_are_lexicographic_and_counted() {
         let s = subsets(5, 3);
         assert_eq!(s.len(), 10);
         assert_eq!(n_subsets(5, 3), 10);
         assert_eq!(n_subsets(20, 6), 38760);
+        assert_eq!(n_subsets(39, 6), 3_262_623);
         assert_eq!(n_subsets(60, 30), 118_264_581_564_861_424);
-        assert_eq!(n_subsets(200, 100), usize::MAX, "saturates instead of overflowing");
+        assert_eq!(n_subsets(10_000, 3), 166_616_670_000);
+        assert_eq!(n_subsets(400, 200), u128::MAX, "saturates instead of overflowing");
         assert_eq!(check_m(20, 10), Ok(184_756));
         assert_eq!(check_m(20, 0), Err(SearchError::ZeroM));
         assert_eq!(check_m(20, 21), Err(SearchError::TooManyMarkers { m: 21, candidates: 20 }));
-        let e = check_m(60, 30).unwrap_err();
-        assert!(matches!(e, SearchError::TooManySubsets { subsets: 118_264_581_564_861_424, .. }), "{e:?}");
+        assert_eq!(check_m(100, 50), Err(SearchError::TooManySubsets { m: 50, candidates: 100 }));
         assert_eq!(s[0], vec![0, 1, 2]);
         assert_eq!(s[1], vec![0, 1, 3]);
         assert_eq!(s[9], vec![2, 3, 4]);
@@ -681,17 +1295,130 @@ mod tests {
         let (_, db) = small_db(37, 400, 1);
         let (_, rows) = test_rows(&db, 90, 9);
         let t = PoseTable::new(&db);
+        let n = (rows.len() / 20) as f64;
         for m in [1, 3, 20] {
             for c in [Criterion::AllMarkers, Criterion::SubsetOnly] {
-                let (s, s2) = score_subsets(&t, &rows, m, c, Work::none()).unwrap();
+                let all = n_subsets(20, m) as usize;
+                let r = rank_subsets(&t, &rows, &[m], c, all, Work::none()).unwrap().remove(0);
                 let (ns, ns2) = score_subsets_naive(db.poses_mm(), &rows, 20, m, c);
-                assert_eq!(s.len(), ns.len());
-                for i in 0..s.len() {
-                    assert!((s[i] - ns[i]).abs() <= 1e-6 * ns[i].abs().max(1.0), "m={m} {c:?} subset {i}");
-                    assert!((s2[i] - ns2[i]).abs() <= 1e-6 * ns2[i].abs().max(1.0));
+                assert_eq!(r.len(), ns.len());
+                for x in &r {
+                    let i = x.index as usize;
+                    assert_eq!(x.markers, subsets(20, m)[i]);
+                    let mean = ns[i] / n;
+                    let std = (ns2[i] / n - mean * mean).max(0.0).sqrt();
+                    assert!((x.mean_mm - mean).abs() <= 1e-6 * mean.abs().max(1.0), "m={m} {c:?} subset {i}");
+                    assert!((x.std_mm - std).abs() <= 1e-4 * std.abs().max(1.0), "m={m} {c:?} subset {i}");
                 }
             }
         }
+    }
+
+    #[test]
+    fn top_k_equals_the_full_materialised_ranking_bit_for_bit() {
+        // random data, several sizes and criteria, whole blocks, tiny blocks (many blocks and
+        // passes) and k below and above the number of subsets
+        for (seed, p, n) in [(1u64, 13, 70), (2, 40, 33), (3, 5, 100)] {
+            let (t, frames) = random_data(9, p, n, seed);
+            for c in [Criterion::AllMarkers, Criterion::SubsetOnly] {
+                for m in [1, 2, 4, 6, 9] {
+                    for k in [1, 7, 500] {
+                        let want = full_ranking(&t, &frames, m, c, k);
+                        for block in [BLOCK_NODES, 40, 3, 1] {
+                            let got = rank_in_blocks(&t, &frames, &[m], c, k, block, Work::none())
+                                .unwrap()
+                                .remove(0);
+                            assert_eq!(got.len(), want.len(), "seed {seed} m {m} k {k} block {block}");
+                            for (g, w) in got.iter().zip(&want) {
+                                assert_eq!(
+                                    g.markers, w.markers,
+                                    "seed {seed} {c:?} m {m} k {k} block {block}"
+                                );
+                                assert_eq!(g.index, w.index);
+                                assert_eq!(g.mean_mm.to_bits(), w.mean_mm.to_bits());
+                                assert_eq!(g.std_mm.to_bits(), w.std_mm.to_bits());
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn ties_keep_the_lexicographic_order() {
+        // one pose: every subset picks it, every all-marker error is the same
+        let (t, frames) = random_data(8, 1, 20, 4);
+        for block in [BLOCK_NODES, 5] {
+            let r = rank_in_blocks(&t, &frames, &[3], Criterion::AllMarkers, 12, block, Work::none())
+                .unwrap()
+                .remove(0);
+            let want: Vec<Vec<usize>> = subsets(8, 3).into_iter().take(12).collect();
+            assert_eq!(r.iter().map(|x| x.markers.clone()).collect::<Vec<_>>(), want);
+            assert!(r.iter().all(|x| x.mean_mm == r[0].mean_mm));
+        }
+    }
+
+    #[test]
+    fn blocks_cover_the_walk_and_stay_bounded() {
+        // 39 candidates at m = 6 (3.26 million subsets): the blocks hold at most BLOCK_NODES
+        // subsets each (the sums a tile holds), and cover every subset once, in order
+        for (big_m, ms) in
+            [(39usize, vec![6usize]), (39, vec![2, 3, 4, 5, 6]), (25, vec![1, 12]), (10_000, vec![3])]
+        {
+            let mut per_size = vec![0u128; ms.iter().max().unwrap() + 1];
+            let passes = plan(big_m, &ms, BLOCK_NODES);
+            for pass in &passes {
+                let mut blocks = Blocks::new(pass);
+                // the 10 000-candidate walk is far too large to list: its first blocks only
+                let limit = if big_m > 100 { 50 } else { usize::MAX };
+                for block in blocks.by_ref().take(limit) {
+                    assert!(block.nodes <= BLOCK_NODES, "{big_m} {ms:?}: a block of {}", block.nodes);
+                    assert_eq!(block.count.iter().sum::<usize>(), block.nodes);
+                    for d in 0..=pass.hi {
+                        per_size[d] += block.count[d] as u128;
+                    }
+                }
+            }
+            if big_m <= 100 {
+                for &m in &ms {
+                    assert_eq!(per_size[m], n_subsets(big_m, m), "{big_m} {ms:?} size {m}");
+                }
+            }
+        }
+        // the walk of 39 candidates at m = 6 with few frames and poses completes and keeps k
+        let (t, frames) = random_data(39, 3, 2, 6);
+        let r = rank_subsets(&t, &frames, &[6], Criterion::AllMarkers, 10, Work::none()).unwrap().remove(0);
+        assert_eq!(r.len(), 10);
+        assert!(r.windows(2).all(|w| (w[0].mean_mm, w[0].index) <= (w[1].mean_mm, w[1].index)));
+        assert!(r.iter().all(|x| x.markers.len() == 6 && x.markers.windows(2).all(|w| w[0] < w[1])));
+    }
+
+    #[test]
+    fn many_sizes_in_one_walk_rank_like_one_size_each() {
+        let (t, frames) = random_data(10, 24, 50, 8);
+        for c in [Criterion::AllMarkers, Criterion::SubsetOnly] {
+            for block in [BLOCK_NODES, 30, 2] {
+                let ms = [5, 1, 3, 10, 3];
+                let many = rank_in_blocks(&t, &frames, &ms, c, 9, block, Work::none()).unwrap();
+                assert_eq!(many.len(), ms.len());
+                for (&m, got) in ms.iter().zip(&many) {
+                    assert_eq!(got, &full_ranking(&t, &frames, m, c, 9), "{c:?} m {m} block {block}");
+                }
+            }
+        }
+        // through the search: the same results as one search per size
+        let (_, db) = small_db(40, 400, 2);
+        let (al, _) = test_rows(&db, 70, 3);
+        let opts = SearchOptions { spread_top: 5, keep: 20, ..SearchOptions::new(1) };
+        let many = search_many(&db, &al, &[2, 3, 4], &opts, Work::none()).unwrap();
+        for r in &many {
+            let one = search(&db, &al, &SearchOptions { m: r.m, ..opts }, Work::none()).unwrap();
+            assert_eq!(r.ranking, one.ranking, "m {}", r.m);
+            assert_eq!(r.by_spread, one.by_spread, "m {}", r.m);
+            assert_eq!(r.subsets, n_subsets(20, r.m));
+        }
+        assert_eq!(many[0].work, WorkEstimate::new(20, &[2, 3, 4], 70, db.p()));
     }
 
     #[test]
@@ -701,12 +1428,50 @@ mod tests {
         let t = PoseTable::new(&db);
         let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
         let three = rayon::ThreadPoolBuilder::new().num_threads(3).build().unwrap();
-        let a = one.install(|| score_subsets(&t, &rows, 4, Criterion::AllMarkers, Work::none()).unwrap());
-        let b = three.install(|| score_subsets(&t, &rows, 4, Criterion::AllMarkers, Work::none()).unwrap());
-        assert_eq!(a, b);
+        let run = || rank_subsets(&t, &rows, &[2, 4], Criterion::AllMarkers, 100, Work::none()).unwrap();
+        assert_eq!(one.install(run), three.install(run));
         let cancel = std::sync::atomic::AtomicBool::new(true);
         let w = Work::new(&cancel, &|_| {});
-        assert_eq!(score_subsets(&t, &rows, 4, Criterion::AllMarkers, w), Err(Cancelled));
+        assert_eq!(rank_subsets(&t, &rows, &[4], Criterion::AllMarkers, 5, w), Err(Cancelled));
+    }
+
+    #[test]
+    fn too_much_work_is_refused_with_the_estimate() {
+        // 10 000 candidates at m = 3 on 4000 frames and 500 poses: refused by the estimate
+        let est = WorkEstimate::new(10_000, &[3], 4000, 500);
+        assert_eq!(est.subsets, 166_616_670_000);
+        assert_eq!(est.work, 166_616_670_000 * 4000 * 500);
+        let e = est.check(DEFAULT_MAX_WORK).unwrap_err();
+        let msg = e.to_string();
+        for part in [
+            "1.666e11 subsets",
+            "4000 test frames",
+            "500 poses",
+            "3.332e17 subset·frame·pose",
+            "--max-work",
+            "2.000e12",
+        ] {
+            assert!(msg.contains(part), "{part:?} not in {msg}");
+        }
+        assert!(WorkEstimate::new(20, &[6], 1000, 1000).check(DEFAULT_MAX_WORK).is_ok());
+        // the search checks before any work: 190 subsets × 150 frames × 60 poses
+        let (_, db) = small_db(60, 600, 3);
+        let (al, _) = test_rows(&db, 150, 4);
+        let e =
+            search(&db, &al, &SearchOptions { max_work: 1_000_000, ..SearchOptions::new(2) }, Work::none())
+                .unwrap_err();
+        assert_eq!(
+            e,
+            SearchError::TooMuchWork {
+                subsets: 190,
+                frames: 150,
+                poses: 60,
+                work: 1_710_000,
+                max: 1_000_000
+            }
+        );
+        // a whole walk counts every size it ranks
+        assert_eq!(WorkEstimate::new(20, &[2, 3, 3], 10, 2).subsets, 190 + 1140);
     }
 
     #[test]
@@ -715,7 +1480,8 @@ mod tests {
         let (al, rows) = test_rows(&db, 150, 4);
         let r2 = search(&db, &al, &SearchOptions { spread_top: 10, ..SearchOptions::new(2) }, Work::none())
             .unwrap();
-        assert_eq!(r2.ranking.len(), n_subsets(20, 2));
+        assert_eq!(r2.ranking.len() as u128, n_subsets(20, 2));
+        assert_eq!(r2.subsets, 190);
         assert!(r2.ranking.windows(2).all(|w| w[0].mean_mm <= w[1].mean_mm));
         assert_eq!(r2.by_spread.len(), 10);
         assert!(r2.by_spread.windows(2).all(|w| w[0].spread_mm >= w[1].spread_mm));
@@ -725,6 +1491,16 @@ mod tests {
         a.sort();
         b.sort();
         assert_eq!(a, b);
+        // keeping fewer keeps the head of the ranking and the same spread pool
+        let few = search(
+            &db,
+            &al,
+            &SearchOptions { spread_top: 10, keep: 3, ..SearchOptions::new(2) },
+            Work::none(),
+        )
+        .unwrap();
+        assert_eq!(few.ranking, r2.ranking[..3]);
+        assert_eq!(few.by_spread, r2.by_spread);
         // the best scored subset agrees with evaluate_set
         let t = PoseTable::new(&db);
         let (mean, std) = evaluate_set(&t, &rows, &r2.ranking[0].markers, Criterion::AllMarkers);

@@ -5,7 +5,7 @@ use super::OpsError;
 use super::corpus::Corpus;
 use super::database::{DbOptions, build_db};
 use crate::method::posedb::PoseDb;
-use crate::method::search::{self, SearchOptions, SearchResult};
+use crate::method::search::{self, SearchOptions, SearchResult, WorkEstimate};
 use crate::take::Take;
 use crate::work::Work;
 
@@ -18,6 +18,26 @@ pub fn search(
 ) -> Result<SearchResult, OpsError> {
     let al = search::align_like_db(db, test)?;
     Ok(search::search(db, &al, opts, work)?)
+}
+
+/// Aligns `test` with the database's layout and ranks every size in `ms` in one walk
+/// ([`search::search_many`]).
+pub fn search_many(
+    db: &PoseDb,
+    test: &Take,
+    ms: &[usize],
+    opts: &SearchOptions,
+    work: Work<'_>,
+) -> Result<Vec<SearchResult>, OpsError> {
+    let al = search::align_like_db(db, test)?;
+    Ok(search::search_many(db, &al, ms, opts, work)?)
+}
+
+/// The work [`search`] would do for the sizes `ms` (checked as the search checks, not against
+/// the limit), for printing before it starts.
+pub fn estimate(db: &PoseDb, test: &Take, ms: &[usize]) -> Result<WorkEstimate, OpsError> {
+    let al = search::align_like_db(db, test)?;
+    Ok(search::estimate(db, &al, ms)?)
 }
 
 /// One cell of the p × m heat map: the best mean error of any m-marker set with p poses.
@@ -34,9 +54,10 @@ pub struct SweepReport {
     pub skipped: Vec<(usize, String)>,
 }
 
-/// The p × m grid: a database per p, every m ranked on `test`; each cell goes to `on_cell` as
-/// soon as it is known. A p the corpus cannot serve skips its row (listed in the report); the
-/// other rows still fill in. Cancelling stops at the next database or search.
+/// The p × m grid: a database per p, every m of it ranked on `test` in one walk
+/// ([`search_many`]); each cell goes to `on_cell` when it is final (a row's cells together,
+/// when its walk ends). A p the corpus cannot serve skips its row (listed in the report); the
+/// other rows still fill in. Cancelling stops within the current walk.
 pub fn sweep(
     corpus: &Corpus,
     test: &Take,
@@ -63,15 +84,15 @@ pub fn sweep(
         };
         done += 1.0;
         work.report(done / total);
-        for &m in ms {
-            work.check()?;
-            let r = search(&db, test, &SearchOptions::new(m), Work::new(work.cancel, &quiet))?;
+        let walk = |f: f32| work.report((done + f * ms.len() as f32) / total);
+        let opts = SearchOptions { spread_top: 1, keep: 1, ..SearchOptions::new(1) };
+        for r in search_many(&db, test, ms, &opts, Work::new(work.cancel, &walk))? {
             if let Some(best) = r.ranking.first() {
-                on_cell(SweepCell { p, m, best_mean_mm: best.mean_mm });
+                on_cell(SweepCell { p, m: r.m, best_mean_mm: best.mean_mm });
             }
-            done += 1.0;
-            work.report(done / total);
         }
+        done += ms.len() as f32;
+        work.report(done / total);
     }
     Ok(report)
 }

@@ -5,7 +5,7 @@
 
 use handover::method::kmeans::{KMeansOptions, kmeans};
 use handover::method::nearest::PoseTable;
-use handover::method::search::{Criterion, score_subsets, score_subsets_naive};
+use handover::method::search::{Criterion, rank_subsets, score_subsets_naive};
 use handover::method::synth::{SynthOptions, hand_take, names};
 use handover::method::{align, posedb, reconstruct};
 use handover::work::Work;
@@ -33,21 +33,21 @@ fn search_m6_p1000_f1000(b: divan::Bencher) {
     let t = PoseTable::from_poses(&poses(1000), 20);
     let test = rows(1000, 7);
     b.counter(divan::counter::ItemsCount::new(38_760usize * 1000 * 1000))
-        .bench(|| score_subsets(&t, &test, 6, Criterion::AllMarkers, Work::none()).unwrap());
+        .bench(|| rank_subsets(&t, &test, &[6], Criterion::AllMarkers, 50, Work::none()).unwrap());
 }
 
 #[divan::bench(sample_count = 3, sample_size = 1)]
 fn search_m6_p1000_f250(b: divan::Bencher) {
     let t = PoseTable::from_poses(&poses(1000), 20);
     let test = rows(250, 7);
-    b.bench(|| score_subsets(&t, &test, 6, Criterion::AllMarkers, Work::none()).unwrap());
+    b.bench(|| rank_subsets(&t, &test, &[6], Criterion::AllMarkers, 50, Work::none()).unwrap());
 }
 
 #[divan::bench(sample_count = 3, sample_size = 1)]
 fn search_m6_p250_f1000(b: divan::Bencher) {
     let t = PoseTable::from_poses(&poses(250), 20);
     let test = rows(1000, 7);
-    b.bench(|| score_subsets(&t, &test, 6, Criterion::AllMarkers, Work::none()).unwrap());
+    b.bench(|| rank_subsets(&t, &test, &[6], Criterion::AllMarkers, 50, Work::none()).unwrap());
 }
 
 /// Small size: M = 20, m = 3 (1140 subsets), p = 100, 100 frames.
@@ -55,7 +55,7 @@ fn search_m6_p250_f1000(b: divan::Bencher) {
 fn small_fast_m3_p100_f100(b: divan::Bencher) {
     let t = PoseTable::from_poses(&poses(100), 20);
     let test = rows(100, 7);
-    b.bench(|| score_subsets(&t, &test, 3, Criterion::AllMarkers, Work::none()).unwrap());
+    b.bench(|| rank_subsets(&t, &test, &[3], Criterion::AllMarkers, 50, Work::none()).unwrap());
 }
 
 #[divan::bench(sample_count = 3, sample_size = 1)]

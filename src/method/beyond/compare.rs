@@ -330,7 +330,7 @@ pub fn compare(
             let r = search(
                 &choose_db,
                 on,
-                &SearchOptions { spread_top: 1, ..SearchOptions::new(m) },
+                &SearchOptions { spread_top: 1, keep: 1, ..SearchOptions::new(m) },
                 Work::new(work.cancel, &|_| {}),
             )?;
             let best = &r.ranking[0];
