@@ -92,7 +92,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "p": db.p(),
             "candidates": db.markers(),
             "subsets": r.subsets,
-            "work": r.work.work,
+            // saturating: the JSON number is a u64
+            "work": u64::try_from(r.work.work).unwrap_or(u64::MAX),
             "frames_used": r.frames_used,
             "frames_skipped": r.frames_skipped,
             "seconds": secs,

@@ -69,7 +69,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let test = align_take(&take, &layout.align, &layout.candidates)?;
     let est = table1_work(&test, &args.p, &args.m);
-    let planned: u128 = est.iter().map(|e| e.work).sum();
+    let planned = est.iter().fold(0u128, |a, e| a.saturating_add(e.work));
     let pb = super::progress::bar("table", args.json);
     for (p, e) in args.p.iter().zip(&est) {
         pb.println(format!("table: p = {p}: {e}"));
@@ -97,7 +97,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let secs = t0.elapsed().as_secs_f64();
     pb.finish_and_clear();
     if args.json {
-        let v = json!({"table1": t1, "table2": {"p": p2, "m": m2, "rows": t2}, "planned_work": planned, "seconds": secs});
+        let v = json!({"table1": t1, "table2": {"p": p2, "m": m2, "rows": t2}, "planned_work": u64::try_from(planned).unwrap_or(u64::MAX), "seconds": secs});
         outln!("{}", serde_json::to_string_pretty(&v)?)?;
         return Ok(());
     }
@@ -139,6 +139,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             r.names.join(",")
         )?;
     }
-    outln!("{:.1} s; work {} subset·frame·pose (planned {})", secs, sci(t1.work), sci(planned))?;
+    outln!("{:.1} s; work {} subset·frame·pose (planned {})", secs, sci(t1.work as u128), sci(planned))?;
     Ok(())
 }

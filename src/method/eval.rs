@@ -61,8 +61,8 @@ pub struct Table1 {
     pub corpus_frames: usize,
     pub test_frames_used: usize,
     pub test_frames_skipped: usize,
-    /// Work of the searches (subsets × frames × poses, summed over the rows).
-    pub work: u128,
+    /// Work of the searches (subsets × frames × poses, summed over the rows; saturating).
+    pub work: u64,
     /// The database of the largest p (for Table 2, so it is not built twice); not serialised.
     #[serde(skip)]
     pub largest_db: Option<PoseDb>,
@@ -130,7 +130,7 @@ pub fn table1(
             cells.push(Cell { p, m: r.m, mean_mm: b.mean_mm, std_mm: b.std_mm, best: b.names.clone() });
         }
         step += ms.len();
-        total_work += row_work;
+        total_work = total_work.saturating_add(row_work);
         let (rows_t, _) = complete_frames(test);
         let all: Vec<usize> = (0..db.n_markers()).collect();
         let (fm, fs) = evaluate_set(&PoseTable::new(&db), &rows_t, &all, Criterion::AllMarkers);
@@ -155,7 +155,7 @@ pub fn table1(
         corpus_frames,
         test_frames_used: used,
         test_frames_skipped: skipped,
-        work: total_work,
+        work: u64::try_from(total_work).unwrap_or(u64::MAX),
         largest_db: largest,
     })
 }
