@@ -21,6 +21,8 @@
 //! at least one candidate are there. When two presets match the same hand, the first in the
 //! table wins. [`detect`] lists the left hand before the right.
 
+pub mod discover;
+
 use serde::{Deserialize, Serialize};
 
 /// Which hand.

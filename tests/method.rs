@@ -193,8 +193,20 @@ fn cli_build_search_reconstruct_on_generated_takes() {
     let e =
         run_err(bin().args(["search", "--db", &ps(&db), "--test", &ps(&d.join("test.trc")), "--m", "21"]));
     assert!(e.contains("21") && e.contains("20 candidate"), "{e}");
-    let e = run_err(bin().args(["search", "--db", &ps(&db), "--test", &ps(&d.join("low.trc")), "--m", "2"]));
-    assert!(e.contains("lacks") && e.contains("F0J0"), "{e}");
+    // a test take lacking candidates is scored on the ones it has, and says so
+    let v = run_ok(bin().args([
+        "search",
+        "--db",
+        &ps(&db),
+        "--test",
+        &ps(&d.join("low.trc")),
+        "--m",
+        "2",
+        "--json",
+    ]));
+    let note = v["notes"][0].as_str().unwrap();
+    assert!(note.starts_with("low.trc lacks F0J0") && note.contains("scored on the"), "{note}");
+    assert!(v["ranking"][0]["markers"].as_array().unwrap().iter().all(|n| n != "F0J0"), "{v}");
     std::fs::write(d.join("bad.hodb"), b"HOPOSEDB\x01\0\0\0garbage").unwrap();
     let e = run_err(bin().args([
         "search",

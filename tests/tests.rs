@@ -5,6 +5,7 @@ mod app;
 mod beyond;
 mod cli;
 mod common;
+mod corpora;
 mod golden;
 mod io_bvh;
 mod io_c3d;

@@ -13,6 +13,7 @@ use crate::ops::OpsError;
 use crate::ops::character::ExportJob;
 use crate::ops::corpus::LayoutChoice;
 use crate::ops::reconstruct::MethodChoice;
+use crate::ops::refine::CorpusOptions;
 
 /// `L`/`R` (also `left`/`right`).
 pub fn parse_side(s: &str) -> anyhow::Result<Side> {
@@ -46,9 +47,21 @@ pub struct LayoutArgs {
     /// Candidate markers (default: the detected layout's).
     #[arg(long, value_delimiter = ',')]
     pub markers: Option<Vec<String>>,
+    /// Least coverage (0..=1, share of the corpus frames with a wrist frame) a candidate needs;
+    /// markers below it are left out with a note. 0 keeps every marker.
+    #[arg(long, default_value_t = crate::method::coverage::MIN_COVERAGE)]
+    pub min_coverage: f64,
 }
 
 impl LayoutArgs {
+    /// How the corpus picks its candidates.
+    pub fn corpus_options(&self) -> anyhow::Result<CorpusOptions> {
+        if !(0.0..=1.0).contains(&self.min_coverage) {
+            bail!("--min-coverage must be between 0 and 1, got {}", self.min_coverage);
+        }
+        Ok(CorpusOptions { min_coverage: self.min_coverage })
+    }
+
     pub fn choice(&self) -> anyhow::Result<LayoutChoice> {
         Ok(LayoutChoice {
             side: self.hand.as_deref().map(parse_side).transpose()?,

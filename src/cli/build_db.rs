@@ -8,7 +8,7 @@ use serde_json::json;
 use super::args::LayoutArgs;
 use super::out::outln;
 use crate::io::refuse_inputs;
-use crate::ops::corpus::load_corpus;
+use crate::ops::corpus::load_corpus_with;
 use crate::ops::database::{DbOptions, build_db};
 use crate::work::Work;
 
@@ -36,7 +36,7 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let choice = args.layout.choice()?;
     refuse_inputs(&[&args.out], &args.corpus)?;
-    let corpus = load_corpus(&args.corpus, &choice)?;
+    let corpus = load_corpus_with(&args.corpus, &choice, &args.layout.corpus_options()?)?;
     let skipped = corpus.frames_without_wrist();
     let pb = super::progress::bar("k-means", args.json);
     let cancel = AtomicBool::new(false);
@@ -59,6 +59,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "corpus_frames": h.corpus_frames,
             "frames_without_wrist_frame": skipped,
             "sources": h.sources,
+            "coverage": corpus.coverage,
+            "notes": corpus.notes.iter().map(|n| json!({"note": n, "message": n.to_string()})).collect::<Vec<_>>(),
             "seed": h.seed,
             "inertia_mm2": h.inertia_mm2,
             "iterations": h.iterations,
@@ -67,6 +69,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         });
         outln!("{}", serde_json::to_string_pretty(&v)?)?;
     } else {
+        for n in &corpus.notes {
+            outln!("note: {n}")?;
+        }
+        outln!("coverage of the candidates (frames with a wrist frame):")?;
+        let width = corpus.coverage.iter().map(|c| c.name.chars().count()).max().unwrap_or(0);
+        for c in &corpus.coverage {
+            outln!("  {:<width$}  {:5.1}%", c.name, 100.0 * c.fraction)?;
+        }
         outln!(
             "{} poses of {} markers from {} frames ({} takes; {} frames without a wrist frame skipped)",
             h.p,

@@ -13,7 +13,8 @@ use super::args::{parse_range, parse_side};
 use super::out::{out, outln};
 use crate::method::beyond::compare::{CompareOptions, Comparison, DEFAULT_METHODS, MethodSpec, compare};
 use crate::method::beyond::occlusion::DropPattern;
-use crate::ops::corpus::{LayoutChoice, load_take, load_test_take, resolve_layout};
+use crate::ops::corpus::{LayoutChoice, compare_layout, load_take, load_test_take, resolve_layout};
+use crate::ops::refine::CorpusOptions;
 use crate::work::Work;
 
 #[derive(Debug, clap::Args)]
@@ -67,6 +68,9 @@ pub struct Args {
     pub gap_fill: Option<usize>,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Least coverage (0..=1) a candidate needs in the corpus; 0 keeps every marker.
+    #[arg(long, default_value_t = crate::method::coverage::MIN_COVERAGE)]
+    pub min_coverage: f64,
     /// Print machine-readable JSON instead of text.
     #[arg(long)]
     pub json: bool,
@@ -105,6 +109,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let test = load_test_take(&args.test, frames)?;
     let first = corpus.first().context("no corpus take given")?;
     let layout = resolve_layout(first, &LayoutChoice { side, ..Default::default() })?;
+    // the candidates every corpus take holds with enough coverage, less what the test lacks
+    let (layout, notes) = compare_layout(
+        layout,
+        &corpus,
+        &args.corpus,
+        &test,
+        &args.test,
+        &CorpusOptions { min_coverage: args.min_coverage },
+    )?;
     let opts = CompareOptions {
         ps: args.p.clone(),
         ms: args.m.clone(),
@@ -117,8 +130,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let pb = super::progress::bar("compare", args.json);
     let cancel = AtomicBool::new(false);
     let rep = super::progress::reporter(&pb);
-    let c = compare(&layout, &corpus, &test, &opts, Work::new(&cancel, &rep))?;
+    let mut c = compare(&layout, &corpus, &test, &opts, Work::new(&cancel, &rep))?;
     pb.finish_and_clear();
+    c.notes = notes.iter().map(ToString::to_string).collect();
     if args.json {
         outln!("{}", serde_json::to_string_pretty(&c)?)?;
     } else {
@@ -131,6 +145,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 pub fn text(c: &Comparison) -> String {
     use std::fmt::Write;
     let mut s = String::new();
+    for n in &c.notes {
+        let _ = writeln!(s, "note: {n}");
+    }
     let _ = writeln!(
         s,
         "{} candidate markers; corpus {} frames; test {} frames ({} scored); sets chosen on {}",

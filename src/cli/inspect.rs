@@ -77,6 +77,14 @@ pub struct LayoutReport {
     pub align: Vec<String>,
     /// Candidate hand markers, in take order.
     pub candidates: Vec<String>,
+    /// `preset` (recognised by the marker names) or `data` (found from the geometry when no
+    /// preset matches: rigid triple, markers moving with it, side from names or chirality).
+    #[serde(default = "by_preset")]
+    pub found_by: String,
+}
+
+fn by_preset() -> String {
+    "preset".into()
 }
 
 /// Summarises one loaded take.
@@ -95,8 +103,17 @@ pub fn summarise(path: &Path, format: io::Format, take: &Take) -> Summary {
         units: take.units_read.label(),
         up_axis: axis_label(take.up_read).to_string(),
         markers,
-        layouts: layout::detect_named(&take.markers, &file_name).iter().map(layout_report).collect(),
+        layouts: layouts_of(take, &file_name),
     }
+}
+
+/// The layouts by the names, else found from the data.
+fn layouts_of(take: &Take, file_name: &str) -> Vec<LayoutReport> {
+    let by_names = layout::detect_named(&take.markers, file_name);
+    if !by_names.is_empty() {
+        return by_names.iter().map(layout_report).collect();
+    }
+    layout::discover::discover(take).iter().map(|h| layout_report(&h.layout)).collect()
 }
 
 fn axis_label(a: UpAxis) -> &'static str {
@@ -116,6 +133,7 @@ fn layout_report(l: &HandLayout) -> LayoutReport {
         preset: l.preset.clone(),
         align: l.align.to_vec(),
         candidates: l.candidates.clone(),
+        found_by: if l.preset == "data" { "data".into() } else { "preset".into() },
     }
 }
 
@@ -174,7 +192,7 @@ pub fn render_text(s: &Summary) -> String {
             o,
             "  hand layout: {} hand ({}), align {}, {} candidates: {}",
             l.side,
-            l.preset,
+            if l.found_by == "data" { "found from the data" } else { l.preset.as_str() },
             l.align.join(", "),
             l.candidates.len(),
             l.candidates.join(", ")

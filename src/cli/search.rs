@@ -11,7 +11,7 @@ use super::out::outln;
 use crate::method::posedb::PoseDb;
 use crate::method::search::{Criterion, SearchOptions, SubsetScore, n_subsets};
 use crate::ops::corpus::load_test_take;
-use crate::ops::search::search;
+use crate::ops::search::{search, searchable};
 use crate::work::Work;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -66,6 +66,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let cancel = AtomicBool::new(false);
     let rep = super::progress::reporter(&pb);
     let t0 = std::time::Instant::now();
+    // each physical marker once, and only those the test holds (the notes say what was left out)
+    let (db, notes) = searchable(&db, &test);
     let r = search(&db, &test, &opts, Work::new(&cancel, &rep))?;
     let secs = t0.elapsed().as_secs_f64();
     pb.finish_and_clear();
@@ -79,12 +81,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "subsets": n_subsets(db.n_markers(), r.m),
             "frames_used": r.frames_used,
             "frames_skipped": r.frames_skipped,
+            "notes": notes.iter().map(ToString::to_string).collect::<Vec<_>>(),
             "seconds": secs,
             "ranking": r.ranking[..top].iter().enumerate().map(|(i, s)| entry(i + 1, s)).collect::<Vec<_>>(),
             "by_spread": r.by_spread.iter().enumerate().map(|(i, s)| entry(i + 1, s)).collect::<Vec<_>>(),
         });
         outln!("{}", serde_json::to_string_pretty(&v)?)?;
         return Ok(());
+    }
+    for n in &notes {
+        outln!("note: {n}")?;
     }
     outln!(
         "{} subsets of {} markers from {} candidates, p = {}, {} test frames ({} skipped), {:.2} s",

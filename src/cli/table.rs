@@ -12,7 +12,7 @@ use super::out::outln;
 use crate::method::align::align_take;
 use crate::method::eval::{table1, table2};
 use crate::method::search::SearchError;
-use crate::ops::corpus::{load_corpus, load_test_take};
+use crate::ops::corpus::{load_corpus_with, load_test_take};
 use crate::work::Work;
 
 #[derive(Debug, clap::Args)]
@@ -49,7 +49,7 @@ pub struct Args {
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let frames = args.test_frames.as_deref().map(parse_range).transpose()?;
-    let c = load_corpus(&args.corpus, &args.layout.choice()?)?;
+    let c = load_corpus_with(&args.corpus, &args.layout.choice()?, &args.layout.corpus_options()?)?;
     let take = load_test_take(&args.test, frames)?;
     let (layout, corpus, sources) = (&c.layout, &c.aligned, &c.sources);
     let missing: Vec<String> = layout

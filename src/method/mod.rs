@@ -12,8 +12,10 @@
 
 pub mod align;
 pub mod beyond;
+pub mod coverage;
 pub mod eval;
 pub mod filter;
+pub mod gaps;
 pub mod keep;
 pub mod kmeans;
 pub mod methods;

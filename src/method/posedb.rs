@@ -1,6 +1,7 @@
-//! The pose database (paper §2.2): k-means over the complete wrist-aligned frames of the
-//! corpus takes (concatenated), p clusters, each represented by the captured frame nearest its
-//! centre; saved to and loaded from a versioned file.
+//! The pose database (paper §2.2): k-means over the wrist-aligned frames of the corpus takes
+//! (concatenated; frames missing a few candidates imputed, see [`super::gaps`]), p clusters,
+//! each represented by the complete captured frame nearest its centre; saved to and loaded
+//! from a versioned file.
 //!
 //! Clustering uses all M candidate markers: squared Euclidean distance on the `3M` vector, i.e.
 //! standard k-means (see [`super::kmeans`] for how that relates to the paper's sum of Euclidean
@@ -28,6 +29,7 @@ use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
 use super::align::Aligned;
+use super::gaps;
 use super::kmeans::{self, KMeansError, KMeansOptions};
 use crate::layout::HandLayout;
 use crate::work::{Cancelled, Work};
@@ -41,7 +43,7 @@ pub struct SourceFile {
     pub path: String,
     /// SHA-256 of the file's bytes, lowercase hex.
     pub sha256: String,
-    /// Frames of this take that entered the clustering (complete, aligned).
+    /// Frames of this take that entered the clustering (aligned; complete or imputed).
     pub frames_used: usize,
 }
 
@@ -80,7 +82,7 @@ pub struct PoseDbHeader {
     pub inertia_mm2: f64,
     pub iterations: usize,
     pub converged: bool,
-    /// Complete aligned frames clustered.
+    /// Aligned frames clustered (complete, and with gaps imputed: [`super::gaps`]).
     pub corpus_frames: usize,
     pub cluster_sizes: Vec<u32>,
     pub origins: Vec<PoseOrigin>,
@@ -104,7 +106,7 @@ pub struct PoseDb {
 pub enum PoseDbError {
     #[error("p must be at least 1")]
     ZeroP,
-    #[error("p = {p} poses asked for but the corpus has only {frames} complete aligned frames")]
+    #[error("p = {p} poses asked for but the corpus has only {frames} aligned frames")]
     TooFewFrames { p: usize, frames: usize },
     #[error("p = {p} poses asked for but the corpus has only {distinct} distinct poses")]
     TooFewDistinct { p: usize, distinct: usize },
@@ -154,21 +156,19 @@ impl PoseDb {
         }
         let first = corpus.first().ok_or(PoseDbError::EmptyCorpus)?;
         let markers = first.markers.clone();
-        let mut rows = Vec::new();
-        let mut origin_of_row = Vec::new();
         for (t, al) in corpus.iter().enumerate() {
             if al.markers != markers {
                 return Err(PoseDbError::MarkerMismatch { take: t, got: al.markers.clone(), want: markers });
             }
-            let (frames, r) = al.complete_rows();
-            if let Some(s) = sources.get_mut(t) {
-                s.frames_used = frames.len();
-            }
-            origin_of_row.extend(frames.iter().map(|&f| PoseOrigin { take: t as u32, frame: f as u32 }));
-            rows.extend(r);
         }
+        // frames with gaps enter imputed; representatives are complete frames (`gaps`)
+        let gap_rows = gaps::corpus_rows(corpus);
+        for (s, &used) in sources.iter_mut().zip(&gap_rows.per_take) {
+            s.frames_used = used;
+        }
+        let (rows, origin_of_row) = (&gap_rows.rows, &gap_rows.origins);
         let d = markers.len() * 3;
-        let n = rows.len() / d;
+        let n = gap_rows.n();
         if n < opts.p {
             return Err(PoseDbError::TooFewFrames { p: opts.p, frames: n });
         }
@@ -179,7 +179,7 @@ impl PoseDb {
             tol: opts.tol,
             local_trials: None,
         };
-        let res = kmeans::kmeans(&rows, d, &kopts, work).map_err(|e| match e {
+        let res = kmeans::kmeans(rows, d, &kopts, work).map_err(|e| match e {
             KMeansError::Cancelled(c) => PoseDbError::Cancelled(c),
             KMeansError::TooFewDistinct { distinct, .. } => {
                 PoseDbError::TooFewDistinct { p: opts.p, distinct }
@@ -187,7 +187,7 @@ impl PoseDb {
             KMeansError::TooFewPoints { n, .. } => PoseDbError::TooFewFrames { p: opts.p, frames: n },
             other => PoseDbError::Corrupt { reason: other.to_string(), path: PathBuf::new() },
         })?;
-        let reps = kmeans::nearest_to_centres(&rows, &res);
+        let reps = gaps::representatives(&gap_rows, &res);
         let mut poses_mm = Vec::with_capacity(opts.p * markers.len());
         for &i in &reps {
             for j in 0..markers.len() {
@@ -459,8 +459,9 @@ pub(crate) mod tests {
             SourceFile { path: "b".into(), sha256: String::new(), frames_used: 0 },
         ];
         let db = PoseDb::build(&layout_of(&a), &al, src, &BuildOptions::new(10), Work::none()).unwrap();
-        assert_eq!(db.header.corpus_frames, 149);
-        assert_eq!(db.header.sources[1].frames_used, 49);
+        // frame 10 of b lacks one marker: it is clustered (imputed) but represents no pose
+        assert_eq!(db.header.corpus_frames, 150);
+        assert_eq!(db.header.sources[1].frames_used, 50);
         assert!(!db.header.origins.iter().any(|o| o.take == 1 && o.frame == 10));
     }
 

@@ -5,9 +5,11 @@ use std::ops::Range;
 use std::path::{Path, PathBuf};
 
 use super::OpsError;
+use super::refine::{self, CorpusNote, CorpusOptions};
 use crate::layout::{self, HandLayout, Side};
 use crate::method::align::{Aligned, align_take};
 use crate::method::beyond::handsize;
+use crate::method::coverage::MarkerCoverage;
 use crate::method::posedb::SourceFile;
 use crate::take::Take;
 
@@ -45,6 +47,39 @@ fn source_path(take: &Take) -> PathBuf {
     take.source.clone().unwrap_or_default()
 }
 
+/// Every hand layout of a take: by the names (presets, left first), or when no preset matches,
+/// found from the data ([`layout::discover`]; preset `data`).
+pub fn detect_layouts(take: &Take) -> Vec<HandLayout> {
+    let path = source_path(take);
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let by_names = layout::detect_named(&take.markers, &name);
+    if !by_names.is_empty() {
+        return by_names;
+    }
+    layout::discover::discover(take).into_iter().map(|h| h.layout).collect()
+}
+
+/// [`layout::detect_side`] over [`detect_layouts`].
+fn detect_side(take: &Take, side: Option<Side>) -> Result<HandLayout, layout::LayoutError> {
+    let found = detect_layouts(take);
+    if found.is_empty() {
+        return Err(layout::LayoutError::Unknown { found: take.markers.clone() });
+    }
+    match side {
+        None => Ok(found[0].clone()),
+        Some(s) => {
+            found.iter().find(|l| l.side == s).cloned().ok_or_else(|| layout::LayoutError::NoSuchHand {
+                side: s,
+                found: found
+                    .iter()
+                    .map(|l| format!("{} ({})", l.side, l.preset))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            })
+        }
+    }
+}
+
 /// The hand layout of a take under `choice`. A marker named twice (among the alignment
 /// markers or the candidates) or not in the take is an error naming it and the take's file.
 pub fn resolve_layout(take: &Take, choice: &LayoutChoice) -> Result<HandLayout, OpsError> {
@@ -61,7 +96,7 @@ pub fn resolve_layout(take: &Take, choice: &LayoutChoice) -> Result<HandLayout, 
         let arr = [a[0].clone(), a[1].clone(), a[2].clone()];
         return layout::explicit(&take.markers, side, arr, choice.markers.as_deref()).map_err(wrap);
     }
-    let mut l = layout::detect_side(&take.markers, choice.side).map_err(wrap)?;
+    let mut l = detect_side(take, choice.side).map_err(wrap)?;
     if let Some(m) = &choice.markers {
         // the same check as an explicit layout's: known names, each once
         l.candidates = layout::chosen_candidates(&take.markers, m).map_err(wrap)?;
@@ -101,17 +136,33 @@ pub fn choose_layouts(
 /// each take came from, and the hand size the database records.
 #[derive(Debug, Clone)]
 pub struct Corpus {
+    /// The layout asked for, less the candidates the corpus cannot serve (see `notes`).
     pub layout: HandLayout,
     pub aligned: Vec<Aligned>,
     pub sources: Vec<SourceFile>,
     /// The mean over takes of each take's median hand size (mm; [`handsize`]).
     pub hand_mm: Option<f32>,
+    /// Coverage of each candidate kept, over the frames with a wrist frame.
+    pub coverage: Vec<MarkerCoverage>,
+    /// The candidates left out and why, each naming its marker and file.
+    pub notes: Vec<CorpusNote>,
 }
 
 impl Corpus {
-    /// Aligns `takes` with `layout` and measures the hand; each take comes with what the
-    /// database header records of its source.
+    /// [`Corpus::from_takes_with`] under the default [`CorpusOptions`].
     pub fn from_takes(layout: HandLayout, takes: &[(&Take, SourceFile)]) -> Result<Corpus, OpsError> {
+        Corpus::from_takes_with(layout, takes, &CorpusOptions::default())
+    }
+
+    /// Aligns `takes` with `layout` and measures the hand; each take comes with what the
+    /// database header records of its source. The candidates are those every take holds
+    /// (a note names what each file lacks), each physical marker once (a marker coincident with
+    /// another is left out with a note), with a coverage of at least `opts.min_coverage`.
+    pub fn from_takes_with(
+        layout: HandLayout,
+        takes: &[(&Take, SourceFile)],
+        opts: &CorpusOptions,
+    ) -> Result<Corpus, OpsError> {
         if takes.is_empty() {
             return Err(OpsError::NoCorpus);
         }
@@ -129,17 +180,37 @@ impl Corpus {
         if hands.iter().any(|(s, _)| *s != hands[0].0) {
             return Err(OpsError::MixedHands { hands });
         }
-        let mut aligned = Vec::with_capacity(takes.len());
-        for (t, s) in takes {
-            let path = PathBuf::from(&s.path);
-            let al = align_take(t, &layout.align, &layout.candidates)
-                .map_err(|cause| OpsError::Align { cause, path: path.clone() })?;
-            aligned.push(al);
+        let paths: Vec<PathBuf> = takes.iter().map(|(_, s)| PathBuf::from(&s.path)).collect();
+        let with_paths: Vec<(&Take, PathBuf)> =
+            takes.iter().map(|(t, _)| *t).zip(paths.iter().cloned()).collect();
+        let (mut layout, mut notes) = refine::shared_markers(&layout, &with_paths);
+        let no_candidates = |side| OpsError::Layout {
+            cause: layout::LayoutError::NoCandidates { side },
+            path: paths[0].clone(),
+        };
+        if layout.candidates.is_empty() {
+            return Err(no_candidates(layout.side));
         }
+        let mut aligned = align_all(takes, &layout)?;
+        let (mut coverage, low) = refine::low_coverage(&aligned, &paths, opts.min_coverage);
+        if !low.is_empty() {
+            let out: Vec<&String> =
+                coverage.iter().filter(|c| c.fraction < opts.min_coverage).map(|c| &c.name).collect();
+            layout.candidates.retain(|c| !out.contains(&c));
+            coverage.retain(|c| c.fraction >= opts.min_coverage);
+            notes.extend(low);
+            if layout.candidates.is_empty() {
+                return Err(no_candidates(layout.side));
+            }
+            aligned = align_all(takes, &layout)?;
+        }
+        // the places of markers left out would send the rig after markers no output holds
+        let kept: Vec<String> = layout.all_markers();
+        layout.places.retain(|(n, _)| kept.contains(n));
         let hand_mm = handsize::corpus_hand_mm(takes.iter().map(|(t, _)| *t), &layout.align)
             .map_err(|cause| OpsError::Take { cause, path: PathBuf::from(&takes[0].1.path) })?;
         let sources = takes.iter().map(|(_, s)| s.clone()).collect();
-        Ok(Corpus { layout, aligned, sources, hand_mm })
+        Ok(Corpus { layout, aligned, sources, hand_mm, coverage, notes })
     }
 
     /// Frames of the corpus without a wrist frame (skipped by the database).
@@ -148,8 +219,28 @@ impl Corpus {
     }
 }
 
-/// Loads corpus files, finds the layout on the first under `choice`, aligns every take.
+/// Every take aligned with `layout`; a take that cannot be is an error naming its file.
+fn align_all(takes: &[(&Take, SourceFile)], layout: &HandLayout) -> Result<Vec<Aligned>, OpsError> {
+    takes
+        .iter()
+        .map(|(t, s)| {
+            align_take(t, &layout.align, &layout.candidates)
+                .map_err(|cause| OpsError::Align { cause, path: PathBuf::from(&s.path) })
+        })
+        .collect()
+}
+
+/// [`load_corpus_with`] under the default [`CorpusOptions`].
 pub fn load_corpus(paths: &[PathBuf], choice: &LayoutChoice) -> Result<Corpus, OpsError> {
+    load_corpus_with(paths, choice, &CorpusOptions::default())
+}
+
+/// Loads corpus files, finds the layout on the first under `choice`, aligns every take.
+pub fn load_corpus_with(
+    paths: &[PathBuf],
+    choice: &LayoutChoice,
+    opts: &CorpusOptions,
+) -> Result<Corpus, OpsError> {
     let first = paths.first().ok_or(OpsError::NoCorpus)?;
     let mut takes = Vec::with_capacity(paths.len());
     for p in paths {
@@ -160,7 +251,36 @@ pub fn load_corpus(paths: &[PathBuf], choice: &LayoutChoice) -> Result<Corpus, O
         e => e,
     })?;
     let refs: Vec<(&Take, SourceFile)> = takes.iter().map(|(t, s)| (t, s.clone())).collect();
-    Corpus::from_takes(layout, &refs)
+    Corpus::from_takes_with(layout, &refs, opts)
+}
+
+/// The layout a comparison of `test` against the corpus `takes` (read from `paths`) uses: the
+/// candidates the corpus serves under `opts` ([`Corpus::from_takes_with`]) that the test holds,
+/// with the notes naming what was left out of which file.
+pub fn compare_layout(
+    layout: HandLayout,
+    takes: &[Take],
+    paths: &[PathBuf],
+    test: &Take,
+    test_path: &Path,
+    opts: &CorpusOptions,
+) -> Result<(HandLayout, Vec<CorpusNote>), OpsError> {
+    let srcs: Vec<(&Take, SourceFile)> = takes
+        .iter()
+        .zip(paths)
+        .map(|(t, p)| {
+            (t, SourceFile { path: p.display().to_string(), sha256: String::new(), frames_used: 0 })
+        })
+        .collect();
+    let c = Corpus::from_takes_with(layout, &srcs, opts)?;
+    let mut notes = c.notes;
+    let (l, note) = refine::for_test(&c.layout, test, test_path);
+    notes.extend(note);
+    let l = l.ok_or_else(|| OpsError::Layout {
+        cause: layout::LayoutError::NoCandidates { side: c.layout.side },
+        path: test_path.to_path_buf(),
+    })?;
+    Ok((l, notes))
 }
 
 #[cfg(test)]
@@ -178,8 +298,19 @@ mod tests {
         assert_eq!(c.aligned.len(), 2);
         let one = handsize::hand_size_mm(&a, &align, &[]).unwrap().unwrap();
         assert!((c.hand_mm.unwrap() - one).abs() < 1e-4);
-        let short = a.select_markers(&["A0", "A1", "A2", "F0J3"]).unwrap();
-        let e = Corpus::from_takes(l, &[(&a, src("a.trc")), (&short, src("short.trc"))]).unwrap_err();
+        // a take lacking candidates narrows the corpus to the shared ones, with a note
+        let short = a.select_markers(&["A0", "A1", "A2", "F0J3", "F1J3"]).unwrap();
+        let c = Corpus::from_takes(l.clone(), &[(&a, src("a.trc")), (&short, src("short.trc"))]).unwrap();
+        assert_eq!(c.layout.candidates, ["F0J3", "F1J3"]);
+        assert_eq!(c.aligned[0].markers, ["F0J3", "F1J3"]);
+        assert!(
+            c.notes[0].to_string().starts_with("short.trc lacks F0J0, F0J1, F0J2, F1J0"),
+            "{}",
+            c.notes[0]
+        );
+        // one lacking an alignment marker cannot be aligned: the error names it
+        let no_wrist = a.select_markers(&["A0", "A1", "F0J3"]).unwrap();
+        let e = Corpus::from_takes(l, &[(&a, src("a.trc")), (&no_wrist, src("short.trc"))]).unwrap_err();
         assert!(e.to_string().starts_with("aligning short.trc:"), "{e}");
     }
 

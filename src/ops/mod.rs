@@ -8,6 +8,7 @@
 //! | load a take, a test take's frames | [`corpus::load_take`], [`corpus::load_test_take`] |
 //! | find the hand layout | [`corpus::resolve_layout`], [`corpus::choose_layouts`] |
 //! | load and check a corpus (layout, alignment, hand size) | [`corpus::load_corpus`], [`corpus::Corpus::from_takes`] |
+//! | the candidates a corpus can serve (shared, coincident, coverage) | [`refine`] |
 //! | build a pose database | [`database::build_db`] |
 //! | rank marker sets | [`search::search`] |
 //! | reconstruct with a method | [`reconstruct::reconstruct`] ([`reconstruct::MethodChoice`]) |
@@ -18,6 +19,7 @@ pub mod character;
 pub mod corpus;
 pub mod database;
 pub mod reconstruct;
+pub mod refine;
 pub mod search;
 
 use std::path::PathBuf;

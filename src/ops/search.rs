@@ -1,23 +1,89 @@
 //! Ranking marker sets on a test take with a pose database (the CLI's `search`, the app's
 //! search panel), and the p × m sweep of the app's heat map.
 
+use std::borrow::Cow;
+
 use super::OpsError;
 use super::corpus::Corpus;
 use super::database::{DbOptions, build_db};
+use super::refine::CorpusNote;
+use crate::method::coverage::COINCIDENT_MM;
 use crate::method::posedb::PoseDb;
 use crate::method::search::{self, SearchOptions, SearchResult};
 use crate::take::Take;
 use crate::work::Work;
 
-/// Aligns `test` with the database's layout and ranks every subset of `opts.m` markers.
+/// [`search_noted`] without the notes.
 pub fn search(
     db: &PoseDb,
     test: &Take,
     opts: &SearchOptions,
     work: Work<'_>,
 ) -> Result<SearchResult, OpsError> {
-    let al = search::align_like_db(db, test)?;
-    Ok(search::search(db, &al, opts, work)?)
+    Ok(search_noted(db, test, opts, work)?.0)
+}
+
+/// Aligns `test` with the database's layout and ranks every subset of `opts.m` markers, each
+/// physical marker once (a database column that coincides with an earlier one in every pose,
+/// as in databases built before coincident markers were merged, is left out) and on the
+/// candidates the test holds; the notes say what was left out, naming the test's file.
+pub fn search_noted(
+    db: &PoseDb,
+    test: &Take,
+    opts: &SearchOptions,
+    work: Work<'_>,
+) -> Result<(SearchResult, Vec<CorpusNote>), OpsError> {
+    let (db, notes) = searchable(db, test);
+    let al = search::align_like_db(&db, test)?;
+    Ok((search::search(&db, &al, opts, work)?, notes))
+}
+
+/// The database less the columns that repeat an earlier one (within [`COINCIDENT_MM`] in every
+/// pose) and those `test` lacks; borrowed when nothing is left out.
+pub fn searchable<'a>(db: &'a PoseDb, test: &Take) -> (Cow<'a, PoseDb>, Vec<CorpusNote>) {
+    let m = db.n_markers();
+    let names = db.markers();
+    let mut keep = vec![true; m];
+    let mut notes = Vec::new();
+    for b in 0..m {
+        for a in (0..b).filter(|&a| keep[a]) {
+            let max_mm = (0..db.p()).map(|i| db.get(i, a).distance(db.get(i, b))).fold(0.0f32, f32::max);
+            if max_mm <= COINCIDENT_MM {
+                keep[b] = false;
+                notes.push(CorpusNote::Coincident {
+                    kept: names[a].clone(),
+                    dropped: names[b].clone(),
+                    max_mm,
+                });
+                break;
+            }
+        }
+    }
+    let lacks: Vec<String> = (0..m)
+        .filter(|&j| keep[j] && test.marker_index(&names[j]).is_none())
+        .map(|j| names[j].clone())
+        .collect();
+    for (j, n) in names.iter().enumerate() {
+        if lacks.contains(n) {
+            keep[j] = false;
+        }
+    }
+    let kept: Vec<usize> = (0..m).filter(|&j| keep[j]).collect();
+    if !lacks.is_empty() && !kept.is_empty() {
+        let path = test.source.clone().unwrap_or_default();
+        notes.push(CorpusNote::TestLacks { path, markers: lacks, scored_on: kept.len() });
+    }
+    // nothing left: the search's own error names what the test lacks
+    if kept.len() == m || kept.is_empty() {
+        return (Cow::Borrowed(db), if kept.is_empty() { Vec::new() } else { notes });
+    }
+    let mut header = db.header.clone();
+    header.markers = kept.iter().map(|&j| names[j].clone()).collect();
+    header.layout.candidates.retain(|c| header.markers.contains(c));
+    let kept_names = header.layout.all_markers();
+    header.layout.places.retain(|(n, _)| kept_names.contains(n));
+    let poses: Vec<[f32; 3]> = (0..db.p()).flat_map(|i| kept.iter().map(move |&j| db.pose(i)[j])).collect();
+    (Cow::Owned(PoseDb::from_parts(header, poses)), notes)
 }
 
 /// One cell of the p × m heat map: the best mean error of any m-marker set with p poses.

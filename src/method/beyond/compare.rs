@@ -215,6 +215,9 @@ pub struct Comparison {
     pub full: Vec<FullRow>,
     pub sets: Vec<SetChoice>,
     pub rows: Vec<Row>,
+    /// What the corpus left out and what the test lacks, each naming its file (set by the
+    /// caller that chose the layout).
+    pub notes: Vec<String>,
 }
 
 /// Runs the comparison (see the module docs). `corpus` and `test` hold the layout's markers.
@@ -271,7 +274,8 @@ pub fn compare(
     };
     // and so do database sizes beyond the frames they cluster (the whole corpus, and the
     // training parts the sets are chosen with)
-    let complete = |al: &[Aligned]| al.iter().map(|a| a.complete_frames().len()).sum::<usize>();
+    // (the frames `PoseDb::build` clusters: complete, and imputed ones with gaps)
+    let complete = |al: &[Aligned]| crate::method::gaps::corpus_rows(al).n();
     let frames =
         if opts.holdout > 0.0 { complete(&corpus_al).min(complete(&train_al)) } else { complete(&corpus_al) };
     for &p in &opts.ps {
@@ -420,6 +424,7 @@ pub fn compare(
         full,
         sets,
         rows,
+        notes: Vec::new(),
     })
 }
 

@@ -1,0 +1,415 @@
+//! Hands found from the data, for captures whose marker names match no preset (a vendor's own
+//! abbreviations, markers named by the lab, or names that mean nothing).
+//!
+//! # How
+//!
+//! 1. Over (up to [`MAX_FRAMES`] evenly spaced) frames, every pair of markers gets the mean,
+//!    standard deviation and maximum of its distance over the frames holding both. Markers
+//!    within [`crate::method::coverage::COINCIDENT_MM`] of an earlier one in every frame are
+//!    one marker (the later is passed over).
+//! 2. An **alignment triple** is three markers that stay rigid with respect to each other
+//!    (every pair's distance varies by at most [`RIGID_MM`] standard deviation), hand-sized
+//!    (sides [`MIN_SIDE_MM`]..[`MAX_SIDE_MM`]) and present together in most frames.
+//! 3. Its **candidates** are the markers that stay within hand reach ([`REACH_MM`]) of each of
+//!    the three and move with it (distance standard deviation at most [`FOLLOW_MM`]), except
+//!    markers rigid with something out of reach (a prop: the guitar's markers are rigid with
+//!    each other half a metre apart).
+//! 4. The triple with the most candidates (then the most rigid, within [`SPREAD_SLACK_MM`] of
+//!    the most rigid, the one with the longest shortest side) is a hand; its markers leave the
+//!    pool and the next hand is sought among the rest. A hand needs [`MIN_CANDIDATES`].
+//! 5. The **side** comes from the names when the hand's markers share a side word or prefix
+//!    (`L`/`R`, `Left`/`Right`, `l_`, ...). When they say nothing it comes from the hand's
+//!    chirality: with `d` the distal direction (wrist towards fingers), `n` the palmar normal
+//!    (the side fingertips move to as they curl) and `t` the thumb's side, a right hand has
+//!    `(d × n) · t > 0`, a left hand `< 0`. The thumb's side is the side of the palm plane's
+//!    lateral axis on which the markers' motion is least like the fingers' (the thumb flexes
+//!    across the palm, the fingers along it).
+
+use glam::Vec3;
+
+use super::{HandLayout, Place, Side};
+use crate::method::coverage::COINCIDENT_MM;
+use crate::take::Take;
+
+/// Most frames looked at (evenly spaced over the take).
+pub const MAX_FRAMES: usize = 3000;
+/// Largest standard deviation (mm) of a pair's distance for the pair to count as rigid.
+pub const RIGID_MM: f32 = 2.0;
+/// A triple's sides: at least this long (mm), so the wrist frame is well conditioned.
+pub const MIN_SIDE_MM: f32 = 15.0;
+/// ...and at most this long (mm): a hand, not a prop.
+pub const MAX_SIDE_MM: f32 = 150.0;
+/// A candidate stays within this distance (mm) of each alignment marker.
+pub const REACH_MM: f32 = 250.0;
+/// A candidate's distance to each alignment marker varies by at most this (mm, std).
+pub const FOLLOW_MM: f32 = 25.0;
+/// Triples this close (mm) to the most rigid one's spread count as rigid as it.
+pub const SPREAD_SLACK_MM: f32 = 0.3;
+/// Fewest candidates a hand has.
+pub const MIN_CANDIDATES: usize = 4;
+/// Least share of the frames a triple must be present in together.
+pub const MIN_TRIPLE_COVERAGE: f64 = 0.5;
+
+/// Distance statistics of one pair of markers over the frames holding both.
+#[derive(Debug, Clone, Copy, Default)]
+struct PairStats {
+    n: usize,
+    mean: f32,
+    std: f32,
+    max: f32,
+}
+
+/// A hand found from the data, with what it was found from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FoundHand {
+    pub layout: HandLayout,
+    /// Largest standard deviation (mm) of the triple's pairwise distances.
+    pub spread_mm: f32,
+    /// Whether the side came from the names (else from the chirality).
+    pub side_from_names: bool,
+}
+
+struct Sampled {
+    frames: Vec<usize>,
+}
+
+fn sample(take: &Take) -> Sampled {
+    let n = take.n_frames();
+    let step = n.div_ceil(MAX_FRAMES).max(1);
+    Sampled { frames: (0..n).step_by(step).collect() }
+}
+
+fn pair_stats(take: &Take, s: &Sampled) -> Vec<PairStats> {
+    let m = take.n_markers();
+    let mut out = vec![PairStats::default(); m * m];
+    for a in 0..m {
+        for b in a + 1..m {
+            let (mut n, mut sum, mut sum2, mut max) = (0usize, 0f64, 0f64, 0f32);
+            for &f in &s.frames {
+                if let (Some(p), Some(q)) = (take.get(f, a), take.get(f, b)) {
+                    let d = p.distance(q);
+                    n += 1;
+                    sum += d as f64;
+                    sum2 += (d as f64) * (d as f64);
+                    max = max.max(d);
+                }
+            }
+            let st = if n == 0 {
+                PairStats::default()
+            } else {
+                let mean = sum / n as f64;
+                let var = (sum2 / n as f64 - mean * mean).max(0.0);
+                PairStats { n, mean: mean as f32, std: var.sqrt() as f32, max }
+            };
+            out[a * m + b] = st;
+            out[b * m + a] = st;
+        }
+    }
+    out
+}
+
+/// The largest standard deviation of the pairwise distances of `triple` in `take`: how rigid
+/// it is (mm). `None` when two of them are never present together.
+pub fn triple_spread_mm(take: &Take, triple: [usize; 3]) -> Option<f32> {
+    let s = sample(take);
+    let mut worst = 0f32;
+    for (i, j) in [(0, 1), (0, 2), (1, 2)] {
+        let (a, b) = (triple[i], triple[j]);
+        let d: Vec<f32> =
+            s.frames.iter().filter_map(|&f| Some(take.get(f, a)?.distance(take.get(f, b)?))).collect();
+        if d.is_empty() {
+            return None;
+        }
+        let mean = d.iter().map(|&x| x as f64).sum::<f64>() / d.len() as f64;
+        let var = d.iter().map(|&x| (x as f64 - mean).powi(2)).sum::<f64>() / d.len() as f64;
+        worst = worst.max(var.sqrt() as f32);
+    }
+    Some(worst)
+}
+
+struct Triple {
+    idx: [usize; 3],
+    spread: f32,
+    min_side: f32,
+    members: Vec<usize>,
+}
+
+/// Every hand found in `take` from its geometry (left first). Names are used only for the side.
+pub fn discover(take: &Take) -> Vec<FoundHand> {
+    let m = take.n_markers();
+    let s = sample(take);
+    if s.frames.is_empty() || m < 3 + MIN_CANDIDATES {
+        return Vec::new();
+    }
+    let st = pair_stats(take, &s);
+    let at = |a: usize, b: usize| st[a * m + b];
+    let least = (s.frames.len() as f64 * MIN_TRIPLE_COVERAGE).ceil() as usize;
+    // one physical marker under two names: the later one is passed over
+    let mut alias = vec![false; m];
+    for b in 0..m {
+        for a in (0..b).filter(|&a| !alias[a]) {
+            let p = at(a, b);
+            if p.n > 0 && p.max <= COINCIDENT_MM {
+                alias[b] = true;
+                break;
+            }
+        }
+    }
+    let live: Vec<usize> = (0..m).filter(|&i| !alias[i]).collect();
+    let rigid = |a: usize, b: usize| {
+        let p = at(a, b);
+        p.n >= least && p.std <= RIGID_MM && (MIN_SIDE_MM..=MAX_SIDE_MM).contains(&p.mean)
+    };
+    let mut triples: Vec<Triple> = Vec::new();
+    for (x, &a) in live.iter().enumerate() {
+        for (y, &b) in live.iter().enumerate().skip(x + 1) {
+            if !rigid(a, b) {
+                continue;
+            }
+            for &c in &live[y + 1..] {
+                if !rigid(a, c) || !rigid(b, c) {
+                    continue;
+                }
+                let together = s
+                    .frames
+                    .iter()
+                    .filter(|&&f| take.is_present(f, a) && take.is_present(f, b) && take.is_present(f, c))
+                    .count();
+                if together < least {
+                    continue;
+                }
+                let idx = [a, b, c];
+                let members = members_of(&live, idx, &at);
+                let spread = at(a, b).std.max(at(a, c).std).max(at(b, c).std);
+                let min_side = at(a, b).mean.min(at(a, c).mean).min(at(b, c).mean);
+                triples.push(Triple { idx, spread, min_side, members });
+            }
+        }
+    }
+    // hands' triples, greedily: the most candidates first; a later triple must hold a marker
+    // that is not an earlier hand's (else it is that hand seen from another triple)
+    let mut in_triple = vec![false; m];
+    let mut taken = vec![false; m];
+    let mut chosen: Vec<&Triple> = Vec::new();
+    loop {
+        let count = |t: &Triple| t.members.iter().filter(|&&i| !in_triple[i]).count();
+        let open: Vec<&Triple> = triples
+            .iter()
+            .filter(|t| t.idx.iter().all(|&i| !in_triple[i]) && t.idx.iter().any(|&i| !taken[i]))
+            .filter(|t| count(t) >= MIN_CANDIDATES)
+            .collect();
+        let Some(most) = open.iter().map(|t| count(t)).max() else { break };
+        let best: Vec<&Triple> = open.into_iter().filter(|t| count(t) == most).collect();
+        let least_spread = best.iter().map(|t| t.spread).fold(f32::INFINITY, f32::min);
+        let Some(t) = best
+            .into_iter()
+            .filter(|t| t.spread <= least_spread + SPREAD_SLACK_MM)
+            .max_by(|a, b| a.min_side.total_cmp(&b.min_side))
+        else {
+            break;
+        };
+        for &i in t.idx.iter().chain(&t.members) {
+            taken[i] = true;
+        }
+        for &i in &t.idx {
+            in_triple[i] = true;
+        }
+        chosen.push(t);
+    }
+    // a marker two hands could hold goes to the one it follows most closely
+    let follow = |x: usize, t: &Triple| t.idx.iter().map(|&a| at(x, a).std).fold(0f32, f32::max);
+    let mut hands = Vec::new();
+    for (h, t) in chosen.iter().enumerate() {
+        let members: Vec<usize> = t
+            .members
+            .iter()
+            .copied()
+            .filter(|&x| !in_triple[x])
+            .filter(|&x| {
+                chosen.iter().enumerate().all(|(o, u)| {
+                    o == h
+                        || !u.members.contains(&x)
+                        || follow(x, t) < follow(x, u)
+                        || (follow(x, t) == follow(x, u) && h < o)
+                })
+            })
+            .collect();
+        if members.len() >= MIN_CANDIDATES {
+            hands.push(hand(take, &s, t.idx, members, t.spread));
+        }
+    }
+    hands.sort_by_key(|h| h.layout.side == Side::Right);
+    hands
+}
+
+/// The markers that stay within reach of every marker of `idx` and move with it, less those
+/// rigid with a marker out of reach (a prop near the hand).
+fn members_of(live: &[usize], idx: [usize; 3], at: &dyn Fn(usize, usize) -> PairStats) -> Vec<usize> {
+    let near = |x: usize| {
+        idx.iter().all(|&t| {
+            let p = at(x, t);
+            p.n > 0 && p.max <= REACH_MM && p.std <= FOLLOW_MM
+        })
+    };
+    live.iter()
+        .copied()
+        .filter(|x| !idx.contains(x))
+        .filter(|&x| near(x))
+        .filter(|&x| {
+            !live.iter().any(|&y| {
+                let p = at(x, y);
+                y != x && p.n > 0 && p.std <= RIGID_MM * 0.25 && !idx.contains(&y) && !near(y)
+            })
+        })
+        .collect()
+}
+
+/// The layout of a found hand: the triple ordered `[origin, primary, plane]` (origin the marker
+/// farthest from the candidates, primary the farther of the others from it), the side.
+fn hand(take: &Take, s: &Sampled, idx: [usize; 3], members: Vec<usize>, spread: f32) -> FoundHand {
+    let mean_of = |i: usize| -> Vec3 {
+        let (mut sum, mut n) = (Vec3::ZERO, 0);
+        for &f in &s.frames {
+            if let Some(p) = take.get(f, i) {
+                sum += p;
+                n += 1;
+            }
+        }
+        sum / n.max(1) as f32
+    };
+    // distances on the mean world positions only order the triple; nothing is measured there
+    let centre = members.iter().map(|&i| mean_of(i)).sum::<Vec3>() / members.len().max(1) as f32;
+    let mut tri = idx;
+    tri.sort_by(|&a, &b| mean_of(b).distance(centre).total_cmp(&mean_of(a).distance(centre)));
+    let (o, rest) = (tri[0], [tri[1], tri[2]]);
+    let (p, q) = if mean_of(rest[0]).distance(mean_of(o)) >= mean_of(rest[1]).distance(mean_of(o)) {
+        (rest[0], rest[1])
+    } else {
+        (rest[1], rest[0])
+    };
+    let mut candidates = members;
+    candidates.sort_unstable();
+    let names_of = |v: &[usize]| v.iter().map(|&i| take.markers[i].clone()).collect::<Vec<_>>();
+    let all: Vec<usize> = [o, p, q].into_iter().chain(candidates.iter().copied()).collect();
+    let (side, from_names) = match side_from_names(&names_of(&all)) {
+        Some(side) => (side, true),
+        None => (chirality(take, s, [o, p, q], &candidates), false),
+    };
+    let align = [o, p, q].map(|i| take.markers[i].clone());
+    let cands = names_of(&candidates);
+    let places = all.iter().map(|&i| (take.markers[i].clone(), Place::Other)).collect();
+    FoundHand {
+        layout: HandLayout { side, preset: "data".into(), align, candidates: cands, places },
+        spread_mm: spread,
+        side_from_names: from_names,
+    }
+}
+
+/// The side the names of one hand's markers agree on: a shared side word (`left`, `right`) or
+/// a side letter before a separator or a capital (`L-`, `R_`, `LTHM1`, `l.index`). `None` when
+/// they disagree or say nothing.
+pub fn side_from_names(names: &[String]) -> Option<Side> {
+    let of = |n: &str| -> Option<Side> {
+        let lower = n.to_ascii_lowercase();
+        let stripped = lower.rsplit([':', '|']).next().unwrap_or(&lower);
+        match (stripped.contains("left"), stripped.contains("right")) {
+            (true, false) => return Some(Side::Left),
+            (false, true) => return Some(Side::Right),
+            _ => {}
+        }
+        let raw = n.rsplit([':', '|']).next().unwrap_or(n);
+        let mut ch = raw.chars();
+        let first = ch.next()?;
+        let second = ch.next();
+        let sep =
+            matches!(second, Some('-' | '_' | '.' | ' ')) || second.is_some_and(|c| c.is_ascii_uppercase());
+        match (first, sep) {
+            ('L' | 'l', true) => Some(Side::Left),
+            ('R' | 'r', true) => Some(Side::Right),
+            _ => None,
+        }
+    };
+    let sides: Vec<Option<Side>> = names.iter().map(|n| of(n)).collect();
+    let first = sides.first().copied().flatten()?;
+    sides.iter().all(|s| *s == Some(first)).then_some(first)
+}
+
+/// Left or right from the geometry alone (see the module documentation).
+fn chirality(take: &Take, s: &Sampled, align: [usize; 3], candidates: &[usize]) -> Side {
+    let frames = wrist_frames(take, s, align, candidates);
+    if frames.is_empty() {
+        return Side::Left;
+    }
+    let k = candidates.len();
+    let n = frames.len() as f32;
+    let mean: Vec<Vec3> = (0..k).map(|j| frames.iter().map(|f| f[j]).sum::<Vec3>() / n).collect();
+    let centre = mean.iter().sum::<Vec3>() / k as f32;
+    // distal: from the wrist (the triple's centre, the origin of these local frames) outwards
+    let tri_centre = Vec3::ZERO;
+    let d = (centre - tri_centre).normalize_or_zero();
+    // palm plane: the candidates' mean positions, least-variance direction as the normal
+    let cov = covariance(mean.iter().map(|p| *p - centre));
+    let mut normal = smallest_eigenvector(cov);
+    normal = (normal - d * normal.dot(d)).normalize_or_zero();
+    // palmar: fingertips (the farthest half of the candidates) move palmar as they move in
+    let mut by_reach: Vec<usize> = (0..k).collect();
+    by_reach.sort_by(|&a, &b| mean[b].dot(d).total_cmp(&mean[a].dot(d)));
+    let tips = &by_reach[..k.div_ceil(2)];
+    let mut c = 0f32;
+    for &j in tips {
+        let (md, mn) = (mean[j].dot(d), mean[j].dot(normal));
+        c += frames.iter().map(|f| (f[j].dot(d) - md) * (f[j].dot(normal) - mn)).sum::<f32>();
+    }
+    let n_palm = if c <= 0.0 { normal } else { -normal };
+    let lateral = d.cross(n_palm);
+    // the thumb's side: where the motion is most across the palm plane's lateral axis
+    let mut side_sum = 0f32;
+    for j in 0..k {
+        let l = mean[j].dot(lateral) - centre.dot(lateral);
+        let across: f32 = frames.iter().map(|f| (f[j] - mean[j]).dot(lateral).powi(2)).sum::<f32>() / n;
+        side_sum += l.signum() * across;
+    }
+    if side_sum >= 0.0 { Side::Right } else { Side::Left }
+}
+
+/// The candidates in the triple's wrist frame, in the sampled frames where all are present.
+fn wrist_frames(take: &Take, s: &Sampled, align: [usize; 3], candidates: &[usize]) -> Vec<Vec<Vec3>> {
+    let mut out = Vec::new();
+    for &f in &s.frames {
+        let Some(a) = align.iter().map(|&i| take.get(f, i)).collect::<Option<Vec<Vec3>>>() else { continue };
+        let Some(w) = crate::method::align::wrist_frame(a[0], a[1], a[2]) else { continue };
+        let inv = w.inverse();
+        let Some(c) = candidates.iter().map(|&i| take.get(f, i).map(|p| inv.transform_point3(p))).collect()
+        else {
+            continue;
+        };
+        out.push(c);
+    }
+    out
+}
+
+fn covariance(points: impl Iterator<Item = Vec3>) -> glam::Mat3 {
+    let pts: Vec<Vec3> = points.collect();
+    let mut c = glam::Mat3::ZERO;
+    for p in &pts {
+        c += glam::Mat3::from_cols(*p * p.x, *p * p.y, *p * p.z);
+    }
+    c * (1.0 / pts.len().max(1) as f32)
+}
+
+/// The eigenvector of the smallest eigenvalue of a symmetric 3×3 matrix (power iteration on
+/// the shifted matrix `tr·I − C`, whose largest eigenvalue is C's smallest).
+fn smallest_eigenvector(c: glam::Mat3) -> Vec3 {
+    let tr = c.x_axis.x + c.y_axis.y + c.z_axis.z;
+    let shifted = glam::Mat3::from_diagonal(Vec3::splat(tr)) - c;
+    let mut v = Vec3::new(0.577, 0.577, 0.577);
+    for _ in 0..200 {
+        let w = shifted * v;
+        let len = w.length();
+        if len <= f32::EPSILON {
+            break;
+        }
+        v = w / len;
+    }
+    v
+}

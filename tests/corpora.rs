@@ -1,0 +1,204 @@
+//! Integration tests: real corpora (issue 12): markers with gaps, takes with different marker
+//! sets, coincident markers, each message naming its file.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use handover::layout::HandLayout;
+use handover::layout::discover::{discover, triple_spread_mm};
+use handover::method::synth;
+use handover::ops::corpus::{LayoutChoice, load_corpus};
+use handover::ops::database::{DbOptions, build_db};
+use handover::take::Take;
+use handover::work::Work;
+
+use crate::common::shared_data;
+
+fn run(args: &[&str]) -> (Option<i32>, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_handover")).args(args).output().expect("the binary runs");
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn explicit(take: &Take) -> LayoutChoice {
+    let (align, cands) = synth::names(take);
+    LayoutChoice { side: None, align: Some(align.to_vec()), markers: Some(cands) }
+}
+
+fn write(dir: &Path, name: &str, t: &Take) -> PathBuf {
+    let p = dir.join(name);
+    handover::io::trc::write(t, &p).unwrap();
+    p
+}
+
+/// A take of 300 frames whose candidate `F1J3` is missing in 90% of the frames and `F2J3` in
+/// every tenth: before the gap handling only the complete frames (27) counted.
+fn gappy_take() -> Take {
+    let mut t = synth::hand_take(300, 3, &synth::SynthOptions::default());
+    let sparse = t.marker_index("F1J3").unwrap();
+    let some = t.marker_index("F2J3").unwrap();
+    for f in 0..300 {
+        if f % 10 != 0 {
+            t.set_missing(f, sparse);
+        }
+        if f % 10 == 3 {
+            t.set_missing(f, some);
+        }
+    }
+    t
+}
+
+#[test]
+fn a_sparse_marker_is_left_out_and_frames_with_gaps_still_count() {
+    let dir = tempfile::tempdir().unwrap();
+    let t = gappy_take();
+    let p = write(dir.path(), "gappy.trc", &t);
+    let c = load_corpus(std::slice::from_ref(&p), &explicit(&t)).unwrap();
+    let db = build_db(&c, &DbOptions::new(100), Work::none()).unwrap();
+    assert!(!db.markers().contains(&"F1J3".to_string()), "{:?}", db.markers());
+    assert!(db.markers().contains(&"F2J3".to_string()));
+    // the 30 frames without F2J3 count too (imputed), but no pose lacks it
+    assert_eq!(db.header.corpus_frames, 300);
+    for o in &db.header.origins {
+        assert_ne!(o.frame % 10, 3, "pose from frame {} which lacks F2J3", o.frame);
+    }
+}
+
+#[test]
+fn takes_with_different_marker_sets_use_the_markers_they_share() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = synth::hand_take(200, 1, &synth::SynthOptions::default());
+    let b = synth::hand_take(200, 2, &synth::SynthOptions::default());
+    let keep: Vec<String> = b.markers.iter().filter(|m| *m != "F3J2" && *m != "F4J3").cloned().collect();
+    let b = b.select_markers(&keep).unwrap();
+    let pa = write(dir.path(), "full.trc", &a);
+    let pb = write(dir.path(), "short.trc", &b);
+    let c = load_corpus(&[pa, pb], &explicit(&a)).unwrap();
+    let db = build_db(&c, &DbOptions::new(50), Work::none()).unwrap();
+    assert_eq!(db.n_markers(), 18);
+    assert!(!db.markers().iter().any(|m| m == "F3J2" || m == "F4J3"));
+    assert_eq!(db.header.sources[1].frames_used, 200);
+}
+
+#[test]
+fn a_marker_exported_twice_is_one_candidate() {
+    let dir = tempfile::tempdir().unwrap();
+    let t = synth::hand_take(200, 4, &synth::SynthOptions::default());
+    let mut names = t.markers.clone();
+    names.push("F0J3_copy".into());
+    let twice = t.select_markers(&[t.markers.clone(), vec!["F0J3".into()]].concat()).unwrap();
+    let mut twice = twice;
+    twice.markers = names;
+    let p = write(dir.path(), "twice.trc", &twice);
+    let c = load_corpus(std::slice::from_ref(&p), &explicit(&twice)).unwrap();
+    let db = build_db(&c, &DbOptions::new(40), Work::none()).unwrap();
+    assert_eq!(db.markers().iter().filter(|m| m.starts_with("F0J3")).count(), 1, "{:?}", db.markers());
+    assert!(db.markers().contains(&"F0J3".to_string()));
+}
+
+#[test]
+fn the_guitar_corpora_build_for_the_right_hand() {
+    let Some(a) = shared_data("markers/guitar_nokov/Arpeggio.csv") else { return };
+    let Some(b) = shared_data("markers/guitar_nokov/BendDual.csv") else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("r.hodb");
+    let (code, stdout, stderr) =
+        run(&["build-db", "--corpus", s(&a), s(&b), "--hand", "R", "--p", "500", "--out", s(&out)]);
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(out.exists());
+    // which markers were left out, by which file, and the coverage of each
+    assert!(stdout.contains("BendDual.csv lacks R-B1, R-C1, R-D1"), "{stdout}");
+    assert!(stdout.contains("R-D1") && stdout.contains("coverage"), "{stdout}");
+}
+
+/// The take with every marker renamed `p00`, `p01`, ... in a shuffled order (so neither the
+/// names nor their order say anything), and the old name of each new one.
+fn renamed(t: &Take) -> (Take, Vec<(String, String)>) {
+    let m = t.n_markers();
+    let mut order: Vec<usize> = (0..m).collect();
+    // a fixed shuffle (multiplicative step coprime to m)
+    let step = (1..m).rev().find(|s| gcd(*s, m) == 1 && *s > m / 3).unwrap_or(1);
+    order = order.iter().map(|&i| (i * step + 7) % m).collect();
+    let old: Vec<String> = order.iter().map(|&i| t.markers[i].clone()).collect();
+    let mut r = t.select_markers(&old).unwrap();
+    r.markers = (0..m).map(|i| format!("p{i:02}")).collect();
+    let map = r.markers.iter().cloned().zip(old).collect();
+    (r, map)
+}
+
+fn gcd(a: usize, b: usize) -> usize {
+    if b == 0 { a } else { gcd(b, a % b) }
+}
+
+fn old_name(map: &[(String, String)], new: &str) -> String {
+    map.iter().find(|(n, _)| n == new).unwrap().1.clone()
+}
+
+/// Every hand of `take` (named by a preset) is found again on the renamed take: same side, a
+/// triple as rigid as the preset's (within 1 mm), and the preset's markers as candidates less
+/// the triple (and less the markers coincident with another, which are one marker).
+fn assert_found_like_the_preset(take: &Take, presets: &[HandLayout]) {
+    let (r, map) = renamed(take);
+    assert!(handover::layout::detect(&r.markers).is_empty(), "renamed names still match a preset");
+    let found = discover(&r);
+    assert_eq!(found.len(), presets.len(), "{:?}", found.iter().map(|h| &h.layout.align).collect::<Vec<_>>());
+    for p in presets {
+        let want: Vec<String> = p.all_markers();
+        // one physical marker under two names counts once, whichever name stands for it
+        let pairs = handover::method::coverage::coincident(&[take], &want);
+        let physical = |n: &str| -> String {
+            pairs.iter().find(|c| c.dropped == n).map_or(n.to_string(), |c| c.kept.clone())
+        };
+        let h = found
+            .iter()
+            .find(|h| want.contains(&old_name(&map, &h.layout.align[0])))
+            .unwrap_or_else(|| panic!("no hand found for the {} preset hand", p.side));
+        assert_eq!(h.layout.side, p.side, "side of the hand holding {:?}", p.align);
+        assert!(!h.side_from_names);
+        assert_eq!(h.layout.preset, "data");
+        let triple: Vec<String> = h.layout.align.iter().map(|n| old_name(&map, n)).collect();
+        let phys_triple: Vec<String> = triple.iter().map(|n| physical(n)).collect();
+        let mut cands: Vec<String> =
+            h.layout.candidates.iter().map(|n| physical(&old_name(&map, n))).collect();
+        let mut expect: Vec<String> =
+            want.iter().map(|n| physical(n)).filter(|n| !phys_triple.contains(n)).collect();
+        cands.sort();
+        expect.sort();
+        expect.dedup();
+        assert_eq!(cands, expect, "candidates of the {} hand (triple {triple:?})", p.side);
+        let idx =
+            |names: &[String]| -> [usize; 3] { [0, 1, 2].map(|i| take.marker_index(&names[i]).unwrap()) };
+        let preset_spread = triple_spread_mm(take, idx(&p.align)).unwrap();
+        assert!(
+            h.spread_mm <= preset_spread + 1.0,
+            "{} hand: triple {triple:?} spread {} mm, preset's {preset_spread} mm",
+            p.side,
+            h.spread_mm
+        );
+    }
+}
+
+#[test]
+fn guitar_hands_are_found_from_the_geometry_alone() {
+    let Some(a) = shared_data("markers/guitar_nokov/Arpeggio.csv") else { return };
+    let t = handover::ops::corpus::load_take(&a).unwrap();
+    assert_found_like_the_preset(&t, &handover::layout::detect(&t.markers));
+}
+
+#[test]
+fn manipnet_hands_are_found_from_the_geometry_alone() {
+    for name in ["cup1_leftHand.bvh", "cup1_rightHand.bvh", "mug1_leftHand.bvh", "mug1_rightHand.bvh"] {
+        let Some(p) = shared_data(&format!("bvh/manipnet_hands/{name}")) else { return };
+        let t = handover::ops::corpus::load_take(&p).unwrap();
+        let presets = handover::layout::detect_named(&t.markers, name);
+        assert_eq!(presets.len(), 1);
+        assert_found_like_the_preset(&t, &presets);
+    }
+}
