@@ -194,11 +194,14 @@ fn guitar_hands_are_found_from_the_geometry_alone() {
 
 #[test]
 fn manipnet_hands_are_found_from_the_geometry_alone() {
-    for name in ["cup1_leftHand.bvh", "cup1_rightHand.bvh", "mug1_leftHand.bvh", "mug1_rightHand.bvh"] {
-        let Some(p) = shared_data(&format!("bvh/manipnet_hands/{name}")) else { return };
-        let t = handover::ops::corpus::load_take(&p).unwrap();
-        let presets = handover::layout::detect_named(&t.markers, name);
-        assert_eq!(presets.len(), 1);
-        assert_found_like_the_preset(&t, &presets);
+    for object in ["cube_med2", "cup1", "cyl_med3", "mug1"] {
+        for hand in ["leftHand", "rightHand"] {
+            let name = format!("{object}_{hand}.bvh");
+            let Some(p) = shared_data(&format!("bvh/manipnet_hands/{name}")) else { return };
+            let t = handover::ops::corpus::load_take(&p).unwrap();
+            let presets = handover::layout::detect_named(&t.markers, &name);
+            assert_eq!(presets.len(), 1);
+            assert_found_like_the_preset(&t, &presets);
+        }
     }
 }

@@ -19,11 +19,15 @@
 //!    pool and the next hand is sought among the rest. A hand needs [`MIN_CANDIDATES`].
 //! 5. The **side** comes from the names when the hand's markers share a side word or prefix
 //!    (`L`/`R`, `Left`/`Right`, `l_`, ...). When they say nothing it comes from the hand's
-//!    chirality: with `d` the distal direction (wrist towards fingers), `n` the palmar normal
-//!    (the side fingertips move to as they curl) and `t` the thumb's side, a right hand has
-//!    `(d × n) · t > 0`, a left hand `< 0`. The thumb's side is the side of the palm plane's
-//!    lateral axis on which the markers' motion is least like the fingers' (the thumb flexes
-//!    across the palm, the fingers along it).
+//!    chirality: with `d` the distal direction (wrist towards the hand's markers), `n` the
+//!    palmar normal and `t` the thumb's side, a right hand has `(d × n) · t > 0`, a left hand
+//!    `< 0`. In the wrist frame, over the mean positions: the palm plane's normal is their
+//!    least-variance direction; the thumb's side is the side of the lateral axis (`d ×` normal)
+//!    with the farthest marker (the thumb sticks out further than the little finger), the
+//!    thumb the markers beyond [`THUMB_SHARE`] of that reach; the palmar side is the side of
+//!    the plane the other markers lie on relative to the thumb (the fingers curl palmar).
+//!    Measured right on every hand of the guitar takes and the ManipNet takes in
+//!    `../shared/data` (`tests/corpora.rs`).
 
 use glam::Vec3;
 
@@ -47,6 +51,8 @@ pub const FOLLOW_MM: f32 = 25.0;
 pub const SPREAD_SLACK_MM: f32 = 0.3;
 /// Fewest candidates a hand has.
 pub const MIN_CANDIDATES: usize = 4;
+/// Markers this far (share of the farthest) out on the thumb's side of the palm are the thumb.
+pub const THUMB_SHARE: f32 = 0.6;
 /// Least share of the frames a triple must be present in together.
 pub const MIN_TRIPLE_COVERAGE: f64 = 0.5;
 
@@ -344,32 +350,24 @@ fn chirality(take: &Take, s: &Sampled, align: [usize; 3], candidates: &[usize]) 
     let n = frames.len() as f32;
     let mean: Vec<Vec3> = (0..k).map(|j| frames.iter().map(|f| f[j]).sum::<Vec3>() / n).collect();
     let centre = mean.iter().sum::<Vec3>() / k as f32;
-    // distal: from the wrist (the triple's centre, the origin of these local frames) outwards
-    let tri_centre = Vec3::ZERO;
-    let d = (centre - tri_centre).normalize_or_zero();
-    // palm plane: the candidates' mean positions, least-variance direction as the normal
-    let cov = covariance(mean.iter().map(|p| *p - centre));
-    let mut normal = smallest_eigenvector(cov);
-    normal = (normal - d * normal.dot(d)).normalize_or_zero();
-    // palmar: fingertips (the farthest half of the candidates) move palmar as they move in
-    let mut by_reach: Vec<usize> = (0..k).collect();
-    by_reach.sort_by(|&a, &b| mean[b].dot(d).total_cmp(&mean[a].dot(d)));
-    let tips = &by_reach[..k.div_ceil(2)];
-    let mut c = 0f32;
-    for &j in tips {
-        let (md, mn) = (mean[j].dot(d), mean[j].dot(normal));
-        c += frames.iter().map(|f| (f[j].dot(d) - md) * (f[j].dot(normal) - mn)).sum::<f32>();
-    }
-    let n_palm = if c <= 0.0 { normal } else { -normal };
-    let lateral = d.cross(n_palm);
-    // the thumb's side: where the motion is most across the palm plane's lateral axis
-    let mut side_sum = 0f32;
-    for j in 0..k {
-        let l = mean[j].dot(lateral) - centre.dot(lateral);
-        let across: f32 = frames.iter().map(|f| (f[j] - mean[j]).dot(lateral).powi(2)).sum::<f32>() / n;
-        side_sum += l.signum() * across;
-    }
-    if side_sum >= 0.0 { Side::Right } else { Side::Left }
+    // distal: from the wrist (the triple's origin, the origin of these frames) to the hand
+    let d = centre.normalize_or_zero();
+    // the palm plane's normal: least-variance direction of the mean positions, made normal to d
+    let normal = smallest_eigenvector(covariance(mean.iter().map(|p| *p - centre)));
+    let normal = (normal - d * normal.dot(d)).normalize_or_zero();
+    let lateral = d.cross(normal);
+    // the thumb sticks out furthest to one side of the palm
+    let l: Vec<f32> = mean.iter().map(|p| (*p - centre).dot(lateral)).collect();
+    let (hi, lo) = (l.iter().copied().fold(f32::MIN, f32::max), l.iter().copied().fold(f32::MAX, f32::min));
+    let thumb_side = if hi >= -lo { 1.0 } else { -1.0 };
+    let reach = hi.max(-lo);
+    let thumb: Vec<usize> = (0..k).filter(|&j| l[j] * thumb_side >= THUMB_SHARE * reach).collect();
+    let rest: Vec<usize> = (0..k).filter(|j| !thumb.contains(j)).collect();
+    // the fingers curl palmar of the thumb: the palmar normal points from the thumb to them
+    let along = |v: &[usize]| v.iter().map(|&j| mean[j].dot(normal)).sum::<f32>() / v.len().max(1) as f32;
+    let palmar = if along(&rest) >= along(&thumb) { 1.0 } else { -1.0 };
+    // t · (d × n_palm) with t = thumb_side · lateral, n_palm = palmar · normal
+    if thumb_side * palmar > 0.0 { Side::Right } else { Side::Left }
 }
 
 /// The candidates in the triple's wrist frame, in the sampled frames where all are present.
