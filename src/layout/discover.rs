@@ -14,8 +14,8 @@
 //!    the three and move with it (distance standard deviation at most [`FOLLOW_MM`]), except
 //!    markers rigid with something out of reach (a prop: the guitar's markers are rigid with
 //!    each other half a metre apart).
-//! 4. The triple with the most candidates (then the most rigid, within [`SPREAD_SLACK_MM`] of
-//!    the most rigid, the one with the longest shortest side) is a hand; its markers leave the
+//! 4. The triple with the most candidates is a hand; among those, within [`RIGID_SLACK_MM`] of
+//!    the most rigid, the one with the longest shortest side (the best conditioned frame); its markers leave the
 //!    pool and the next hand is sought among the rest. A hand needs [`MIN_CANDIDATES`].
 //! 5. The **side** comes from the names when the hand's markers share a side word or prefix
 //!    (`L`/`R`, `Left`/`Right`, `l_`, ...). When they say nothing it comes from the hand's
@@ -48,7 +48,7 @@ pub const REACH_MM: f32 = 250.0;
 /// A candidate's distance to each alignment marker varies by at most this (mm, std).
 pub const FOLLOW_MM: f32 = 25.0;
 /// Triples this close (mm) to the most rigid one's spread count as rigid as it.
-pub const SPREAD_SLACK_MM: f32 = 0.3;
+pub const RIGID_SLACK_MM: f32 = 1.0;
 /// Fewest candidates a hand has.
 pub const MIN_CANDIDATES: usize = 4;
 /// Markers this far (share of the farthest) out on the thumb's side of the palm are the thumb.
@@ -207,9 +207,10 @@ pub fn discover(take: &Take) -> Vec<FoundHand> {
         let Some(most) = open.iter().map(|t| count(t)).max() else { break };
         let best: Vec<&Triple> = open.into_iter().filter(|t| count(t) == most).collect();
         let least_spread = best.iter().map(|t| t.spread).fold(f32::INFINITY, f32::min);
+        // nearly as rigid as the most rigid, the best conditioned wrist frame
         let Some(t) = best
             .into_iter()
-            .filter(|t| t.spread <= least_spread + SPREAD_SLACK_MM)
+            .filter(|t| t.spread <= least_spread + RIGID_SLACK_MM)
             .max_by(|a, b| a.min_side.total_cmp(&b.min_side))
         else {
             break;
