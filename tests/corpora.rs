@@ -280,14 +280,21 @@ fn search_on_a_manipnet_database_lists_each_physical_set_once() {
     assert!(old.markers().contains(&"THUMB_IP_FE_end".to_string()));
     let opts = handover::method::search::SearchOptions::new(3);
     let (r, notes) = handover::ops::search::search_noted(&old, &test, &opts, Work::none()).unwrap();
-    assert!(notes.iter().any(|n| n.to_string().starts_with("THUMB_IP_FE_end coincides with THUMB_IP_FE")), "{notes:?}");
+    assert!(
+        notes.iter().any(|n| n.to_string().starts_with("THUMB_IP_FE_end coincides with THUMB_IP_FE")),
+        "{notes:?}"
+    );
     let mut seen = std::collections::HashSet::new();
     for s in r.ranking.iter().chain(&r.by_spread.iter().take(0).cloned().collect::<Vec<_>>()) {
         assert!(!s.names.iter().any(|n| n.ends_with("_end")), "{:?}", s.names);
         assert!(seen.insert(s.names.clone()), "{:?} twice", s.names);
     }
     // and a database built now holds no `_end` column at all
-    let src = handover::method::posedb::SourceFile { path: "cup1_leftHand.bvh".into(), sha256: String::new(), frames_used: 0 };
+    let src = handover::method::posedb::SourceFile {
+        path: "cup1_leftHand.bvh".into(),
+        sha256: String::new(),
+        frames_used: 0,
+    };
     let c = handover::ops::corpus::Corpus::from_takes(l, &[(&corpus, src)]).unwrap();
     assert!(!c.layout.candidates.iter().any(|n| n.ends_with("_end")), "{:?}", c.layout.candidates);
     // 19 candidates less the 5 End Sites
@@ -299,7 +306,19 @@ fn compare_on_the_guitar_right_hand_scores_on_the_markers_the_test_has() {
     let Some(a) = shared_data("markers/guitar_nokov/Arpeggio.csv") else { return };
     let Some(b) = shared_data("markers/guitar_nokov/BendDual.csv") else { return };
     let (code, stdout, stderr) = run(&[
-        "compare", "--corpus", s(&a), "--test", s(&b), "--hand", "R", "--m", "3", "--p", "500", "--drop", "0",
+        "compare",
+        "--corpus",
+        s(&a),
+        "--test",
+        s(&b),
+        "--hand",
+        "R",
+        "--m",
+        "3",
+        "--p",
+        "500",
+        "--drop",
+        "0",
         "--json",
     ]);
     assert_eq!(code, Some(0), "{stderr}");
@@ -307,7 +326,9 @@ fn compare_on_the_guitar_right_hand_scores_on_the_markers_the_test_has() {
     let notes: Vec<&str> = v["notes"].as_array().unwrap().iter().map(|n| n.as_str().unwrap()).collect();
     assert!(notes.iter().any(|n| n.starts_with("BendDual.csv lacks R-B1")), "{notes:?}");
     assert!(notes.iter().any(|n| n.starts_with("R-D1 left out: coverage 4.2%")), "{notes:?}");
-    let err = |m: &str| v["rows"].as_array().unwrap().iter().find(|r| r["method"] == m).unwrap()["mean_mm"].as_f64().unwrap();
+    let err = |m: &str| {
+        v["rows"].as_array().unwrap().iter().find(|r| r["method"] == m).unwrap()["mean_mm"].as_f64().unwrap()
+    };
     let default = handover::method::Method::DEFAULT.id();
     assert!(err(default) < err("nn-cone"), "{default} {} vs nn-cone {}", err(default), err("nn-cone"));
 }

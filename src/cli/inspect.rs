@@ -249,6 +249,26 @@ mod tests {
     }
 
     #[test]
+    fn layouts_say_whether_the_names_or_the_data_found_them() {
+        // the generated hand's names (A0.., F0J0..) match no preset: found from the geometry
+        let t = crate::method::synth::hand_take(300, 1, &crate::method::synth::SynthOptions::default());
+        let s = summarise(Path::new("hand.trc"), io::Format::Trc, &t);
+        assert_eq!(s.layouts.len(), 1, "{:?}", s.layouts);
+        let l = &s.layouts[0];
+        assert_eq!((l.found_by.as_str(), l.preset.as_str()), ("data", "data"));
+        // 23 markers: 3 align the wrist, the other 20 are candidates
+        assert_eq!(l.candidates.len() + 3, t.n_markers());
+        assert!(render_text(&s).contains("(found from the data)"), "{}", render_text(&s));
+        let json = serde_json::to_value(&s).unwrap();
+        assert_eq!(json["layouts"][0]["found_by"], "data");
+        let names: Vec<String> =
+            ["WRIST", "INDEX_MCP", "PINKY_MCP", "THUMB_CMC_FE"].map(String::from).to_vec();
+        let m = Take::from_mm(names, 60.0, vec![vec![Some(Vec3::ONE); 4]]).unwrap();
+        let s = summarise(Path::new("cup1_rightHand.bvh"), io::Format::Bvh, &m);
+        assert_eq!(s.layouts[0].found_by, "preset");
+    }
+
+    #[test]
     fn rates_print_at_most_three_decimals() {
         assert_eq!(fmt_rate(107.5268783569336), "107.527");
         assert_eq!(fmt_rate(120.0), "120");
