@@ -77,6 +77,14 @@ pub struct LayoutReport {
     pub align: Vec<String>,
     /// Candidate hand markers, in take order.
     pub candidates: Vec<String>,
+    /// `preset` (recognised by the marker names) or `data` (found from the geometry when no
+    /// preset matches: rigid triple, markers moving with it, side from names or chirality).
+    #[serde(default = "by_preset")]
+    pub found_by: String,
+}
+
+fn by_preset() -> String {
+    "preset".into()
 }
 
 /// Summarises one loaded take.
@@ -95,8 +103,17 @@ pub fn summarise(path: &Path, format: io::Format, take: &Take) -> Summary {
         units: take.units_read.label(),
         up_axis: axis_label(take.up_read).to_string(),
         markers,
-        layouts: layout::detect_named(&take.markers, &file_name).iter().map(layout_report).collect(),
+        layouts: layouts_of(take, &file_name),
     }
+}
+
+/// The layouts by the names, else found from the data.
+fn layouts_of(take: &Take, file_name: &str) -> Vec<LayoutReport> {
+    let by_names = layout::detect_named(&take.markers, file_name);
+    if !by_names.is_empty() {
+        return by_names.iter().map(layout_report).collect();
+    }
+    layout::discover::discover(take).iter().map(|h| layout_report(&h.layout)).collect()
 }
 
 fn axis_label(a: UpAxis) -> &'static str {
@@ -116,6 +133,7 @@ fn layout_report(l: &HandLayout) -> LayoutReport {
         preset: l.preset.clone(),
         align: l.align.to_vec(),
         candidates: l.candidates.clone(),
+        found_by: if l.preset == "data" { "data".into() } else { "preset".into() },
     }
 }
 
@@ -174,7 +192,7 @@ pub fn render_text(s: &Summary) -> String {
             o,
             "  hand layout: {} hand ({}), align {}, {} candidates: {}",
             l.side,
-            l.preset,
+            if l.found_by == "data" { "found from the data" } else { l.preset.as_str() },
             l.align.join(", "),
             l.candidates.len(),
             l.candidates.join(", ")
@@ -228,6 +246,26 @@ mod tests {
         let s = summarise(Path::new("data/cup1_rightHand.bvh"), io::Format::Bvh, &t);
         assert_eq!(s.layouts.len(), 1);
         assert_eq!((s.layouts[0].side.as_str(), s.layouts[0].preset.as_str()), ("right", "manipnet"));
+    }
+
+    #[test]
+    fn layouts_say_whether_the_names_or_the_data_found_them() {
+        // the generated hand's names (A0.., F0J0..) match no preset: found from the geometry
+        let t = crate::method::synth::hand_take(300, 1, &crate::method::synth::SynthOptions::default());
+        let s = summarise(Path::new("hand.trc"), io::Format::Trc, &t);
+        assert_eq!(s.layouts.len(), 1, "{:?}", s.layouts);
+        let l = &s.layouts[0];
+        assert_eq!((l.found_by.as_str(), l.preset.as_str()), ("data", "data"));
+        // 23 markers: 3 align the wrist, the other 20 are candidates
+        assert_eq!(l.candidates.len() + 3, t.n_markers());
+        assert!(render_text(&s).contains("(found from the data)"), "{}", render_text(&s));
+        let json = serde_json::to_value(&s).unwrap();
+        assert_eq!(json["layouts"][0]["found_by"], "data");
+        let names: Vec<String> =
+            ["WRIST", "INDEX_MCP", "PINKY_MCP", "THUMB_CMC_FE"].map(String::from).to_vec();
+        let m = Take::from_mm(names, 60.0, vec![vec![Some(Vec3::ONE); 4]]).unwrap();
+        let s = summarise(Path::new("cup1_rightHand.bvh"), io::Format::Bvh, &m);
+        assert_eq!(s.layouts[0].found_by, "preset");
     }
 
     #[test]

@@ -12,7 +12,7 @@ use super::out::outln;
 use crate::method::posedb::PoseDb;
 use crate::method::search::{Criterion, DEFAULT_MAX_WORK, SearchOptions, SubsetScore};
 use crate::ops::corpus::load_test_take;
-use crate::ops::search::{estimate, search};
+use crate::ops::search::{estimate, search, searchable};
 use crate::work::Work;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -81,6 +81,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let cancel = AtomicBool::new(false);
     let rep = super::progress::reporter(&pb);
     let t0 = std::time::Instant::now();
+    // each physical marker once, and only those the test holds (the notes say what was left out)
+    let (db, notes) = searchable(&db, &test);
     let r = search(&db, &test, &opts, Work::new(&cancel, &rep))?;
     let secs = t0.elapsed().as_secs_f64();
     pb.finish_and_clear();
@@ -96,12 +98,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "work": u64::try_from(r.work.work).unwrap_or(u64::MAX),
             "frames_used": r.frames_used,
             "frames_skipped": r.frames_skipped,
+            "notes": notes.iter().map(ToString::to_string).collect::<Vec<_>>(),
             "seconds": secs,
             "ranking": r.ranking[..top].iter().enumerate().map(|(i, s)| entry(i + 1, s)).collect::<Vec<_>>(),
             "by_spread": r.by_spread.iter().enumerate().map(|(i, s)| entry(i + 1, s)).collect::<Vec<_>>(),
         });
         outln!("{}", serde_json::to_string_pretty(&v)?)?;
         return Ok(());
+    }
+    for n in &notes {
+        outln!("note: {n}")?;
     }
     outln!(
         "{} subsets of {} markers from {} candidates, p = {}, {} test frames ({} skipped), {:.2} s; work {}",
