@@ -95,15 +95,17 @@ pub fn search_many(
     opts: &SearchOptions,
     work: Work<'_>,
 ) -> Result<Vec<SearchResult>, OpsError> {
-    let al = search::align_like_db(db, test)?;
-    Ok(search::search_many(db, &al, ms, opts, work)?)
+    let (db, _) = searchable(db, test);
+    let al = search::align_like_db(&db, test)?;
+    Ok(search::search_many(&db, &al, ms, opts, work)?)
 }
 
-/// The work [`search`] would do for the sizes `ms` (checked as the search checks, not against
-/// the limit), for printing before it starts.
+/// The work [`search`] would do for the sizes `ms` on the [`searchable`] candidates (checked as
+/// the search checks, not against the limit), for printing before it starts.
 pub fn estimate(db: &PoseDb, test: &Take, ms: &[usize]) -> Result<WorkEstimate, OpsError> {
-    let al = search::align_like_db(db, test)?;
-    Ok(search::estimate(db, &al, ms)?)
+    let (db, _) = searchable(db, test);
+    let al = search::align_like_db(&db, test)?;
+    Ok(search::estimate(&db, &al, ms)?)
 }
 
 /// One cell of the p × m heat map: the best mean error of any m-marker set with p poses.
