@@ -20,6 +20,13 @@ pub enum Split {
     FrameRange { test_fraction: f32 },
 }
 
+impl Split {
+    /// The split every session starts with.
+    pub fn by_take() -> Split {
+        Split::ByTake
+    }
+}
+
 /// Which column the ranked table is sorted by.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum SortKey {
@@ -39,6 +46,9 @@ pub struct UiState {
     pub m: usize,
     /// Hand to work on.
     pub side: Side,
+    /// How the test take is chosen. Not persisted: it depends on the files opened, and a
+    /// restored "last part of the corpus" silently changed the next session's test take.
+    #[serde(skip, default = "Split::by_take")]
     pub split: Split,
     pub show_data: bool,
     pub show_posedb: bool,
@@ -147,6 +157,22 @@ mod tests {
         let partial: UiState = serde_json::from_str(r#"{"p": 50}"#).unwrap();
         assert_eq!(partial.p, 50);
         assert_eq!(partial.m, UiState::default().m);
+    }
+
+    /// The split depends on the files: a session never restores it, so the next files open
+    /// with their own test take.
+    #[test]
+    fn the_split_is_not_persisted() {
+        let s = UiState { split: Split::FrameRange { test_fraction: 0.2 }, p: 500, ..Default::default() };
+        let json = serde_json::to_string(&s).unwrap();
+        assert!(!json.contains("split") && !json.contains("test_fraction"), "{json}");
+        let back: UiState = serde_json::from_str(&json).unwrap();
+        assert_eq!(back.split, Split::ByTake);
+        assert_eq!(back.p, 500, "preferences are still restored");
+        // and a storage written before this change does not bring it back
+        let old = r#"{"p": 500, "split": {"FrameRange": {"test_fraction": 0.2}}}"#;
+        let back: UiState = serde_json::from_str(old).unwrap();
+        assert_eq!(back.split, Split::ByTake);
     }
 
     #[test]
