@@ -748,16 +748,22 @@ fn hex(b: &[u8]) -> String {
     b.iter().map(|x| format!("{x:02x}")).collect()
 }
 
+/// A database's header and pose payload, less the whole-file SHA-256 that ends it.
 fn hodb_split(b: &[u8]) -> (Vec<u8>, Vec<u8>) {
     let hlen = u64::from_le_bytes(b[12..20].try_into().unwrap()) as usize;
-    (b[20..20 + hlen].to_vec(), b[20 + hlen..].to_vec())
+    (b[20..20 + hlen].to_vec(), b[20 + hlen..b.len() - 32].to_vec())
 }
 
+/// The file again, with a fresh whole-file checksum, so a mutant of the header or the poses
+/// reaches the checks behind the checksum.
 fn hodb_join(prefix: &[u8], header: &[u8], payload: &[u8]) -> Vec<u8> {
+    use sha2::Digest;
     let mut out = prefix[..12].to_vec();
     out.extend_from_slice(&(header.len() as u64).to_le_bytes());
     out.extend_from_slice(header);
     out.extend_from_slice(payload);
+    let sum = sha2::Sha256::digest(&out);
+    out.extend_from_slice(&sum);
     out
 }
 

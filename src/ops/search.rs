@@ -100,7 +100,7 @@ pub fn search_many(
     Ok(search::search_many(&db, &al, ms, opts, work)?)
 }
 
-/// The work [`search`] would do for the sizes `ms` on the [`searchable`] candidates (checked as
+/// The work [`search()`] would do for the sizes `ms` on the [`searchable`] candidates (checked as
 /// the search checks, not against the limit), for printing before it starts.
 pub fn estimate(db: &PoseDb, test: &Take, ms: &[usize]) -> Result<WorkEstimate, OpsError> {
     let (db, _) = searchable(db, test);
