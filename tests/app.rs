@@ -149,6 +149,18 @@ fn open_fixture(h: &mut Harness<'_, App>) {
     h.run_steps(3);
 }
 
+/// The demo with a p = 50 database and an m = 2 search, every job finished.
+fn demo_searched(h: &mut Harness<'_, App>) {
+    h.state_mut().command(Command::OpenDemo);
+    h.state_mut().wait_for_jobs();
+    h.state_mut().session.ui.p = 50;
+    h.state_mut().command(Command::BuildDb);
+    h.state_mut().wait_for_jobs();
+    h.state_mut().session.ui.m = 2;
+    h.state_mut().command(Command::RunSearch);
+    h.state_mut().wait_for_jobs();
+}
+
 fn click(h: &mut Harness<'_, App>, p: egui::Pos2) {
     // move in from elsewhere and wait, so consecutive clicks are not one double click
     h.hover_at(p + egui::vec2(40.0, 40.0));
@@ -543,14 +555,7 @@ fn a_running_build_can_be_cancelled_and_replaced() {
 #[test]
 fn snapshot_of_the_demo_after_a_search() {
     let Some(mut h) = harness(880.0, 560.0) else { return };
-    h.state_mut().command(Command::OpenDemo);
-    h.state_mut().wait_for_jobs();
-    h.state_mut().session.ui.p = 50;
-    h.state_mut().command(Command::BuildDb);
-    h.state_mut().wait_for_jobs();
-    h.state_mut().session.ui.m = 2;
-    h.state_mut().command(Command::RunSearch);
-    h.state_mut().wait_for_jobs();
+    demo_searched(&mut h);
     h.state_mut().command(Command::Seek(240));
     h.run_steps(3);
     let img = render(&mut h);
@@ -722,14 +727,7 @@ fn a_running_job_does_not_repaint_every_frame() {
 #[test]
 fn a_cancelled_build_keeps_the_search_table() {
     let Some(mut h) = harness(1100.0, 700.0) else { return };
-    h.state_mut().command(Command::OpenDemo);
-    h.state_mut().wait_for_jobs();
-    h.state_mut().session.ui.p = 50;
-    h.state_mut().command(Command::BuildDb);
-    h.state_mut().wait_for_jobs();
-    h.state_mut().session.ui.m = 2;
-    h.state_mut().command(Command::RunSearch);
-    h.state_mut().wait_for_jobs();
+    demo_searched(&mut h);
     h.run_steps(2);
     let before = h.state().session.search.as_ref().expect("a search result").rows[0].clone();
     let set = h.state().session.recon.as_ref().expect("the best set is shown").set.clone();

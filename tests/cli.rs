@@ -1,19 +1,14 @@
 //! Integration tests: cli — runs the built `handover` binary (`inspect --json` on real files,
 //! error entries and exit codes).
 
-use std::path::Path;
 use std::process::{Command, Output};
 
 use serde_json::Value;
 
-use crate::common::shared_data;
+use crate::common::{s, shared_data};
 
 fn handover(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_handover")).args(args).output().expect("the handover binary runs")
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
 }
 
 #[test]

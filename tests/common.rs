@@ -1,6 +1,6 @@
 //! Helpers shared by the integration tests: the real-data folder and temporary paths.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// `../shared/data/<rel>` if present. When it is missing the test is skipped locally, but it
 /// **fails** under `CI=true`, so CI can never pass by silently skipping real data.
@@ -28,4 +28,19 @@ pub fn save_db(db: &handover::method::posedb::PoseDb, path: &std::path::Path) {
 pub fn read_back_db(path: &std::path::Path) -> handover::method::posedb::PoseDb {
     handover::method::posedb::PoseDb::load(path)
         .unwrap_or_else(|e| panic!("a written database does not read back: {e}"))
+}
+
+/// A path as the `&str` a command line takes (test paths are UTF-8).
+pub fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// The names in `dir`, sorted: what a command left in a folder.
+pub fn listing(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
 }

@@ -12,7 +12,7 @@ use handover::ops::database::{DbOptions, build_db};
 use handover::take::Take;
 use handover::work::Work;
 
-use crate::common::shared_data;
+use crate::common::{s, shared_data};
 
 fn run(args: &[&str]) -> (Option<i32>, String, String) {
     let out = Command::new(env!("CARGO_BIN_EXE_handover")).args(args).output().expect("the binary runs");
@@ -21,10 +21,6 @@ fn run(args: &[&str]) -> (Option<i32>, String, String) {
         String::from_utf8_lossy(&out.stdout).into_owned(),
         String::from_utf8_lossy(&out.stderr).into_owned(),
     )
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
 }
 
 fn explicit(take: &Take) -> LayoutChoice {

@@ -12,11 +12,7 @@ use handover::ops::corpus::{LayoutChoice, load_corpus};
 use handover::ops::database::{DbOptions, build_db};
 use handover::work::Work;
 
-use crate::common::{read_back_db, save_db};
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
+use crate::common::{read_back_db, s, save_db};
 
 /// Exit code and stderr of `handover args`.
 fn run(args: &[&str]) -> (Option<i32>, String) {

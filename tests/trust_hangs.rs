@@ -13,6 +13,8 @@ use handover::method::posedb::{BuildOptions, PoseDb};
 use handover::take::Take;
 use handover::work::Work;
 
+use crate::common::s;
+
 /// Longest a refused command may take (they all fail before any real work).
 const LIMIT: Duration = Duration::from_secs(10);
 
@@ -100,10 +102,6 @@ impl Fixture {
         args.extend(extra);
         run_limited(self.dir.path(), &args)
     }
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
 }
 
 const SET: &str = "LeftHandIndex4,LeftHandThumb4";

@@ -2,14 +2,14 @@
 //! 13): a cause is not printed twice, a BVH's frame count is called one, and a corpus whose
 //! takes are of different hands is refused, naming each file and its hand.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::Command;
 
 use handover::method::synth;
 use handover::ops::corpus::{LayoutChoice, load_corpus};
 use handover::take::Take;
 
-use crate::common::shared_data;
+use crate::common::{s, shared_data};
 
 /// Exit code and stderr of `handover args`.
 fn run(args: &[&str]) -> (Option<i32>, String) {
@@ -35,10 +35,6 @@ fn assert_said_once(code: Option<i32>, err: &str, must: &[&str]) {
     for (i, p) in pieces.iter().enumerate() {
         assert!(!pieces[i + 1..].contains(p), "{p:?} twice in: {err}");
     }
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
 }
 
 #[test]

@@ -5,6 +5,7 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 
+use crate::common::{listing, s};
 use handover::ops::corpus::{LayoutChoice, load_corpus};
 use handover::ops::database::{DbOptions, build_db};
 use handover::work::Work;
@@ -23,22 +24,9 @@ fn handover_with(dir: &Path, args: &[&str], stdout: Stdio) -> Output {
         .expect("the handover binary runs")
 }
 
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
 fn sha256(p: &Path) -> String {
     let bytes = std::fs::read(p).unwrap();
     sha2::Sha256::digest(&bytes).iter().map(|b| format!("{b:02x}")).collect()
-}
-
-fn listing(dir: &Path) -> Vec<String> {
-    let mut v: Vec<String> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    v.sort();
-    v
 }
 
 /// The demo's files in a temporary folder: a short corpus and test take (TRC), the mannequin,

@@ -15,14 +15,11 @@ use handover::take::Take;
 use handover::work::Work;
 use serde_json::{Value, json};
 
+use crate::common::s;
 use crate::rig::{
     Markers, glb_json, load_bytes, manipnet_take, patched_glb, run_cli, synth_fit, synth_truth, validate,
     virtual_take, write_tmp,
 };
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
 
 /// Index of the input accessor of "wave" (animation 0, sampler 0) and of its buffer view.
 fn wave_input(doc: &Value) -> (usize, usize) {

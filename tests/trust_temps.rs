@@ -10,20 +10,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use crate::common::read_back_db;
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
-fn listing(dir: &Path) -> Vec<String> {
-    let mut v: Vec<String> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    v.sort();
-    v
-}
+use crate::common::{listing, read_back_db, s};
 
 /// A corpus (TRC) in `dir` and the `build-db` arguments that cluster it into `out`.
 fn build_args(dir: &Path, out: &Path, p: usize) -> Vec<String> {

@@ -173,14 +173,19 @@ mod tests {
     use crate::method::synth;
     use std::sync::Mutex;
 
+    /// A corpus of one generated take with the generator's layout.
+    fn corpus_of(take: &crate::take::Take) -> Corpus {
+        let (align, cands) = synth::names(take);
+        let l = layout::explicit(&take.markers, Side::Left, align, Some(&cands)).unwrap();
+        let src = SourceFile { path: "c.trc".into(), sha256: String::new(), frames_used: 0 };
+        Corpus::from_takes(l, &[(take, src)]).unwrap()
+    }
+
     #[test]
     fn a_sweep_fills_every_cell_it_can_and_names_the_rows_it_skips() {
         let corpus = synth::hand_take(400, 1, &synth::SynthOptions::default());
         let test = synth::hand_take(60, 2, &synth::SynthOptions::default());
-        let (align, cands) = synth::names(&corpus);
-        let l = layout::explicit(&corpus.markers, Side::Left, align, Some(&cands)).unwrap();
-        let src = SourceFile { path: "c.trc".into(), sha256: String::new(), frames_used: 0 };
-        let c = Corpus::from_takes(l, &[(&corpus, src)]).unwrap();
+        let c = corpus_of(&corpus);
         let cells = Mutex::new(Vec::new());
         let r =
             sweep(&c, &test, &[10, 100_000, 20], &[1, 2], &|x| cells.lock().unwrap().push(x), Work::none())
@@ -202,10 +207,7 @@ mod tests {
     fn a_cancelled_sweep_stops_without_cells() {
         let corpus = synth::hand_take(200, 1, &synth::SynthOptions::default());
         let test = synth::hand_take(30, 2, &synth::SynthOptions::default());
-        let (align, cands) = synth::names(&corpus);
-        let l = layout::explicit(&corpus.markers, Side::Left, align, Some(&cands)).unwrap();
-        let src = SourceFile { path: "c.trc".into(), sha256: String::new(), frames_used: 0 };
-        let c = Corpus::from_takes(l, &[(&corpus, src)]).unwrap();
+        let c = corpus_of(&corpus);
         let cancel = std::sync::atomic::AtomicBool::new(true);
         let cells = Mutex::new(Vec::new());
         let e = sweep(
