@@ -127,8 +127,10 @@ pub fn messages_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands) {
         egui::CollapsingHeader::new(format!("message log ({})", s.log.len())).id_salt("message_log").show(
             ui,
             |ui| {
+                // the latest LOG_SHOWN: laying out all of a full log's wrapped lines every frame
+                // would cost the UI thread for nothing anyone scrolls back to
                 egui::ScrollArea::vertical().max_height(160.0).stick_to_bottom(true).show(ui, |ui| {
-                    for m in &s.log {
+                    for m in s.log.iter().skip(s.log.len().saturating_sub(LOG_SHOWN)) {
                         message_label(ui, m);
                     }
                 });
@@ -137,6 +139,9 @@ pub fn messages_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands) {
         ui.separator();
     }
 }
+
+/// How many of the latest messages the log panel lays out.
+const LOG_SHOWN: usize = 100;
 
 /// One message, wrapped at the panel's edge (a path or an OS error is never cut off).
 fn message_label(ui: &mut egui::Ui, m: &crate::app::session::Message) {

@@ -69,7 +69,7 @@ pub struct Session {
     /// The messages shown (each dismissable).
     pub messages: Vec<Message>,
     /// Every message said this session, dismissed ones included (the panel's log).
-    pub log: Vec<Message>,
+    pub log: std::collections::VecDeque<Message>,
     /// Last export verdicts (path, text).
     pub exports: Vec<(PathBuf, String)>,
     /// Where the 3D views were drawn last frame (view id, rect in points), for tests and picking.
@@ -101,7 +101,7 @@ impl Session {
             sweep: Arc::new(Mutex::new(Vec::new())),
             timeline: Timeline::default(),
             messages: Vec::new(),
-            log: Vec::new(),
+            log: Default::default(),
             exports: Vec::new(),
             view_rects: Vec::new(),
             jobs: Jobs::new(repaint),
@@ -114,9 +114,9 @@ impl Session {
 
     fn say(&mut self, m: Message) {
         if self.log.len() == LOG_LEN {
-            self.log.remove(0);
+            self.log.pop_front();
         }
-        self.log.push(m.clone());
+        self.log.push_back(m.clone());
         self.messages.push(m);
     }
 

@@ -12,7 +12,7 @@ use super::out::outln;
 use crate::method::posedb::PoseDb;
 use crate::method::search::{Criterion, DEFAULT_MAX_WORK, SearchOptions, SubsetScore};
 use crate::ops::corpus::load_test_take;
-use crate::ops::search::{estimate, search, searchable};
+use crate::ops::search::plan;
 use crate::work::Work;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -75,15 +75,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         keep,
         max_work: args.max_work as u128,
     };
-    let est = estimate(&db, &test, &[args.m])?;
+    // each physical marker once, and only those the test holds (the notes say what was left out)
+    let plan = plan(&db, &test, &[args.m])?;
+    let est = &plan.estimate;
     let pb = super::progress::bar("search", args.json);
     pb.println(format!("search: {est}"));
     let cancel = AtomicBool::new(false);
     let rep = super::progress::reporter(&pb);
     let t0 = std::time::Instant::now();
-    // each physical marker once, and only those the test holds (the notes say what was left out)
-    let (db, notes) = searchable(&db, &test);
-    let r = search(&db, &test, &opts, Work::new(&cancel, &rep))?;
+    let r = plan.search(&opts, Work::new(&cancel, &rep))?;
+    let (db, notes) = (&plan.db, &plan.notes);
     let secs = t0.elapsed().as_secs_f64();
     pb.finish_and_clear();
     let top = if args.top == 0 { r.ranking.len() } else { args.top.min(r.ranking.len()) };
@@ -106,7 +107,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         outln!("{}", serde_json::to_string_pretty(&v)?)?;
         return Ok(());
     }
-    for n in &notes {
+    for n in notes {
         outln!("note: {n}")?;
     }
     outln!(

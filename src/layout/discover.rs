@@ -319,10 +319,8 @@ pub fn side_from_names(names: &[String]) -> Option<Side> {
     let of = |n: &str| -> Option<Side> {
         let lower = n.to_ascii_lowercase();
         let stripped = lower.rsplit([':', '|']).next().unwrap_or(&lower);
-        match (stripped.contains("left"), stripped.contains("right")) {
-            (true, false) => return Some(Side::Left),
-            (false, true) => return Some(Side::Right),
-            _ => {}
+        if let Some(side) = super::side_from_name(stripped) {
+            return Some(side);
         }
         let raw = n.rsplit([':', '|']).next().unwrap_or(n);
         let mut ch = raw.chars();

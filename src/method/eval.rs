@@ -106,6 +106,8 @@ pub fn table1(
     let mut corpus_frames = 0;
     let (mut used, mut skipped) = (0, 0);
     let mut largest: Option<PoseDb> = None;
+    // the test's complete frames are the same for every p
+    let (rows_t, _) = complete_frames(test);
     for &p in ps {
         let sub = |k: usize| move |f: f32| work.report((k as f32 + f) / steps as f32);
         let pr = sub(step);
@@ -131,7 +133,6 @@ pub fn table1(
         }
         step += ms.len();
         total_work = total_work.saturating_add(row_work);
-        let (rows_t, _) = complete_frames(test);
         let all: Vec<usize> = (0..db.n_markers()).collect();
         let (fm, fs) = evaluate_set(&PoseTable::new(&db), &rows_t, &all, Criterion::AllMarkers);
         step += 1;

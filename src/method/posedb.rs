@@ -328,6 +328,14 @@ impl PoseDb {
     /// Saving and loading both refuse a database with any.
     pub fn problems(&self) -> Vec<DbProblem> {
         let mut v = header_problems(&self.header);
+        v.extend(self.pose_problems());
+        v
+    }
+
+    /// The poses' part of [`PoseDb::problems`]: their count against p × markers, and positions
+    /// not finite or beyond [`MAX_POSE_MM`].
+    fn pose_problems(&self) -> Vec<DbProblem> {
+        let mut v = Vec::new();
         let (p, m) = (self.header.p, self.header.markers.len());
         if self.poses_mm.len() != p * m {
             v.push(DbProblem::Shape { got: self.poses_mm.len(), p, m });
@@ -444,7 +452,8 @@ impl PoseDb {
             .map(|c| [0, 4, 8].map(|o| f32::from_le_bytes(c[o..o + 4].try_into().unwrap())))
             .collect();
         let db = PoseDb { header, poses_mm };
-        let problems = db.problems();
+        // the header was checked above, before its counts sized anything
+        let problems = db.pose_problems();
         if !problems.is_empty() {
             return Err(invalid(problems));
         }

@@ -20,7 +20,7 @@ pub fn search(
     opts: &SearchOptions,
     work: Work<'_>,
 ) -> Result<SearchResult, OpsError> {
-    Ok(search_noted(db, test, opts, work)?.0)
+    plan(db, test, &[opts.m])?.search(opts, work)
 }
 
 /// Aligns `test` with the database's layout and ranks every subset of `opts.m` markers, each
@@ -33,9 +33,36 @@ pub fn search_noted(
     opts: &SearchOptions,
     work: Work<'_>,
 ) -> Result<(SearchResult, Vec<CorpusNote>), OpsError> {
+    let plan = plan(db, test, &[opts.m])?;
+    let r = plan.search(opts, work)?;
+    Ok((r, plan.notes))
+}
+
+/// A search made ready once: the [`searchable`] database, the test aligned with it, what was
+/// left out, and the work, so a face can print the estimate before the search starts without
+/// narrowing or aligning twice.
+pub struct Plan<'a> {
+    pub db: Cow<'a, PoseDb>,
+    pub notes: Vec<CorpusNote>,
+    /// The work of the sizes planned for (checked as the search checks, not against the limit).
+    pub estimate: WorkEstimate,
+    aligned: crate::method::align::Aligned,
+}
+
+/// Narrows `db` to what `test` can score, aligns `test` with it and estimates the work of the
+/// sizes `ms`.
+pub fn plan<'a>(db: &'a PoseDb, test: &Take, ms: &[usize]) -> Result<Plan<'a>, OpsError> {
     let (db, notes) = searchable(db, test);
-    let al = search::align_like_db(&db, test)?;
-    Ok((search::search(&db, &al, opts, work)?, notes))
+    let aligned = search::align_like_db(&db, test)?;
+    let estimate = search::estimate(&db, &aligned, ms)?;
+    Ok(Plan { db, notes, estimate, aligned })
+}
+
+impl Plan<'_> {
+    /// Ranks every subset of `opts.m` markers (see [`search_noted`]).
+    pub fn search(&self, opts: &SearchOptions, work: Work<'_>) -> Result<SearchResult, OpsError> {
+        Ok(search::search(&self.db, &self.aligned, opts, work)?)
+    }
 }
 
 /// The database less the columns that repeat an earlier one (within [`COINCIDENT_MM`] in every
@@ -98,14 +125,6 @@ pub fn search_many(
     let (db, _) = searchable(db, test);
     let al = search::align_like_db(&db, test)?;
     Ok(search::search_many(&db, &al, ms, opts, work)?)
-}
-
-/// The work [`search()`] would do for the sizes `ms` on the [`searchable`] candidates (checked as
-/// the search checks, not against the limit), for printing before it starts.
-pub fn estimate(db: &PoseDb, test: &Take, ms: &[usize]) -> Result<WorkEstimate, OpsError> {
-    let (db, _) = searchable(db, test);
-    let al = search::align_like_db(&db, test)?;
-    Ok(search::estimate(&db, &al, ms)?)
 }
 
 /// One cell of the p × m heat map: the best mean error of any m-marker set with p poses.
