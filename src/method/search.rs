@@ -320,18 +320,43 @@ pub fn subsets(big_m: usize, m: usize) -> Vec<Vec<usize>> {
     let mut c: Vec<usize> = (0..m).collect();
     loop {
         out.push(c.clone());
-        let mut i = m;
-        while i > 0 && c[i - 1] == big_m - m + i - 1 {
-            i -= 1;
-        }
-        if i == 0 {
+        if !next_combination(&mut c, big_m) {
             return out;
         }
-        c[i - 1] += 1;
-        for k in i..m {
-            c[k] = c[k - 1] + 1;
-        }
     }
+}
+
+/// Steps `c` to the next `c.len()`-subset of `0..big_m` in lexicographic order; `false` (and
+/// `c` unchanged) after the last.
+fn next_combination(c: &mut [usize], big_m: usize) -> bool {
+    let m = c.len();
+    let Some(i) = (0..m).rev().find(|&i| c[i] < big_m - m + i) else { return false };
+    c[i] += 1;
+    for k in i + 1..m {
+        c[k] = c[k - 1] + 1;
+    }
+    true
+}
+
+/// The m-subset of `0..big_m` at lexicographic position `rank` (from 0); `rank` must be below
+/// C(big_m, m).
+fn unrank(big_m: usize, m: usize, mut rank: u128) -> Vec<usize> {
+    let mut c = Vec::with_capacity(m);
+    let mut x = 0;
+    for i in 0..m {
+        // the subsets whose next marker is x, then x + 1, ...: skip whole runs
+        loop {
+            let run = n_subsets(big_m - x - 1, m - i - 1);
+            if rank < run {
+                break;
+            }
+            rank -= run;
+            x += 1;
+        }
+        c.push(x);
+        x += 1;
+    }
+    c
 }
 
 /// One walk over the subset tree: the ranked depths `eval` (sizes) up to `hi`, cut into blocks
@@ -419,15 +444,9 @@ impl<'a> Blocks<'a> {
     }
 
     fn advance(&mut self) {
-        let (big_m, l) = (self.pass.big_m, self.pass.l);
         let Some(c) = self.next.as_mut() else { return };
-        let Some(i) = (0..l).rev().find(|&i| c[i] < big_m - l + i) else {
+        if !next_combination(c, self.pass.big_m) {
             self.next = None;
-            return;
-        };
-        c[i] += 1;
-        for k in i + 1..l {
-            c[k] = c[k - 1] + 1;
         }
     }
 }
@@ -472,44 +491,6 @@ impl Iterator for Blocks<'_> {
             at += count[d];
         }
         Some(Block { roots, n_roots, offset, count, nodes })
-    }
-}
-
-/// Calls `f(depth, subset)` for the block's ranked subsets in the walk's order (the slots of
-/// [`walk_block`], in order within each depth).
-fn for_each_node(pass: &Pass, block: &Block, mut f: impl FnMut(usize, &[usize])) {
-    let (l, hi, big_m) = (pass.l, pass.hi, pass.big_m);
-    let mut c = vec![0usize; hi];
-    for r in 0..block.n_roots {
-        let root = &block.roots[r * l..(r + 1) * l];
-        c[..l].copy_from_slice(root);
-        if l >= 1 && pass.eval[l] {
-            f(l, &c[..l]);
-        }
-        let (mut d, mut j) = (l, root.last().map_or(0, |&x| x + 1));
-        loop {
-            let nd = d + 1;
-            let end = big_m.saturating_sub(pass.next_eval[nd] - nd);
-            if j >= end {
-                if d == l {
-                    break;
-                }
-                d -= 1;
-                j = c[d] + 1;
-                continue;
-            }
-            c[d] = j;
-            if nd == hi || j + 1 == big_m {
-                f(nd, &c[..nd]);
-                j += 1;
-            } else {
-                if pass.eval[nd] {
-                    f(nd, &c[..nd]);
-                }
-                d = nd;
-                j += 1;
-            }
-        }
     }
 }
 
@@ -880,18 +861,26 @@ fn rank_in_blocks(
                     done += (block.nodes * frames_done) as f64;
                     work.report((done / total) as f32);
                 }
-                let mut local = block.offset.clone();
-                for_each_node(&pass, &block, |d, set| {
-                    let slot = local[d];
-                    local[d] += 1;
-                    let index = base[d] + (slot - block.offset[d]) as u64;
-                    let mean = sums[slot] / n as f64;
-                    let top = tops[d].as_mut().expect("a ranked size");
-                    if top.wants(mean, index) {
-                        let var = (sumsq[slot] / n as f64 - mean * mean).max(0.0);
-                        top.offer(Ranked { markers: set.to_vec(), index, mean_mm: mean, std_mm: var.sqrt() });
+                // a depth's slots in the block are consecutive subsets in lexicographic order,
+                // from position base[d]: the sets are stepped, not walked again
+                for d in (pass.l.max(1)..=pass.hi).filter(|&d| pass.eval[d] && block.count[d] > 0) {
+                    let mut set = unrank(big_m, d, base[d] as u128);
+                    for k in 0..block.count[d] {
+                        let (slot, index) = (block.offset[d] + k, base[d] + k as u64);
+                        let mean = sums[slot] / n as f64;
+                        let top = tops[d].as_mut().expect("a ranked size");
+                        if top.wants(mean, index) {
+                            let var = (sumsq[slot] / n as f64 - mean * mean).max(0.0);
+                            top.offer(Ranked {
+                                markers: set.clone(),
+                                index,
+                                mean_mm: mean,
+                                std_mm: var.sqrt(),
+                            });
+                        }
+                        next_combination(&mut set, big_m);
                     }
-                });
+                }
                 for d in 0..=pass.hi {
                     base[d] += block.count[d] as u64;
                 }
@@ -1339,6 +1328,25 @@ mod tests {
                                 assert_eq!(g.std_mm.to_bits(), w.std_mm.to_bits());
                             }
                         }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn unrank_and_next_combination_follow_the_lexicographic_order() {
+        for big_m in 1..8 {
+            for m in 1..=big_m {
+                let all = subsets(big_m, m);
+                assert_eq!(all.len() as u128, n_subsets(big_m, m));
+                for (r, want) in all.iter().enumerate() {
+                    let mut c = unrank(big_m, m, r as u128);
+                    assert_eq!(&c, want, "rank {r} of C({big_m}, {m})");
+                    let more = next_combination(&mut c, big_m);
+                    assert_eq!(more, r + 1 < all.len());
+                    if more {
+                        assert_eq!(c, all[r + 1]);
                     }
                 }
             }
