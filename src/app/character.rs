@@ -20,6 +20,9 @@ pub struct CharacterModel {
     pub inverse_bind: Vec<glam::Mat4>,
     /// The hand bone of each side found, for framing the view.
     pub hands: Vec<(Side, usize)>,
+    /// Per hand: the mesh vertices bound mostly to the hand bone or a bone below it (its
+    /// fingers), what "frame hand" frames.
+    pub hand_vertices: Vec<(Side, Vec<u32>)>,
 }
 
 /// Fitted finger rotations: per bone (node index), its local rotation per frame.
@@ -98,14 +101,48 @@ pub fn character_model(c: &CharacterFile) -> Result<CharacterModel, EngineError>
     if mesh.indices.is_empty() {
         return Err(EngineError::Failed(format!("{} has no skinned triangles", c.name)));
     }
+    let parents: Vec<Option<usize>> = ch.nodes.iter().map(|n| n.parent).collect();
+    let hands: Vec<(Side, usize)> = ch.hands.iter().map(|h| (h.side, h.hand)).collect();
+    let hand_vertices =
+        hands.iter().map(|&(side, hand)| (side, hand_vertices(&mesh, &joints, &parents, hand))).collect();
     Ok(CharacterModel {
         mesh: Arc::new(mesh),
-        parents: ch.nodes.iter().map(|n| n.parent).collect(),
+        parents,
         rest: ch.nodes.iter().map(|n| n.rest).collect(),
         joints,
         inverse_bind,
-        hands: ch.hands.iter().map(|h| (h.side, h.hand)).collect(),
+        hands,
+        hand_vertices,
     })
+}
+
+/// The vertices whose largest weight is on `hand` or a node below it.
+fn hand_vertices(
+    mesh: &crate::render::SkinnedMesh,
+    joints: &[usize],
+    parents: &[Option<usize>],
+    hand: usize,
+) -> Vec<u32> {
+    let below = |mut n: usize| {
+        for _ in 0..parents.len() {
+            if n == hand {
+                return true;
+            }
+            match parents.get(n).copied().flatten() {
+                Some(p) => n = p,
+                None => return false,
+            }
+        }
+        false
+    };
+    let in_hand: Vec<bool> = joints.iter().map(|&j| below(j)).collect();
+    (0..mesh.vertices.len() as u32)
+        .filter(|&i| {
+            let v = &mesh.vertices[i as usize];
+            let k = (0..4).max_by(|&a, &b| v.weights[a].total_cmp(&v.weights[b])).unwrap_or(0);
+            in_hand.get(v.joints[k] as usize).copied().unwrap_or(false)
+        })
+        .collect()
 }
 
 impl CharacterModel {
@@ -124,6 +161,41 @@ impl CharacterModel {
             })
             .collect();
         crate::render::scene::world_matrices(&self.parents, &local)
+    }
+
+    /// Centre and radius (mm) of the hand's posed mesh on `side` (the first hand found when
+    /// the character has none on that side): the skinned positions of its vertices, or the
+    /// bone's origin where no vertex is bound to the hand.
+    pub fn hand_bounds(&self, world: &[glam::Mat4], side: Side) -> Option<(glam::Vec3, f32)> {
+        let (_, hand) = *self.hands.iter().find(|(s, _)| *s == side).or(self.hands.first())?;
+        let verts = self.hand_vertices.iter().find(|(s, _)| *s == side).or(self.hand_vertices.first());
+        let joints = self.joint_matrices(world);
+        let pts: Vec<glam::Vec3> = verts
+            .map(|(_, v)| v.as_slice())
+            .unwrap_or_default()
+            .iter()
+            .map(|&i| {
+                let v = &self.mesh.vertices[i as usize];
+                let p = glam::Vec3::from_array(v.pos);
+                (0..4)
+                    .map(|k| {
+                        let m = joints.get(v.joints[k] as usize).copied().unwrap_or_default();
+                        m.transform_point3(p) * v.weights[k]
+                    })
+                    .sum::<glam::Vec3>()
+                    * 1000.0
+            })
+            .collect();
+        crate::app::camera::bounds_of(&pts)
+            .or_else(|| world.get(hand).map(|m| (m.w_axis.truncate() * 1000.0, 100.0)))
+    }
+
+    /// The mean of every joint's position (mm): where the body is, to look at a hand from
+    /// outside it.
+    pub fn body_center(&self, world: &[glam::Mat4]) -> glam::Vec3 {
+        let pts: Vec<glam::Vec3> =
+            self.joints.iter().filter_map(|&j| world.get(j)).map(|m| m.w_axis.truncate() * 1000.0).collect();
+        pts.iter().sum::<glam::Vec3>() / pts.len().max(1) as f32
     }
 
     /// Joint matrices of the skin from world matrices.
@@ -164,6 +236,53 @@ pub fn fit_fingers(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// "Frame hand" looks at the hand's mesh: on the generated character and on Xbot, its
+    /// centre is among the hand's and fingers' bones, well away from the hips.
+    #[test]
+    fn the_hand_bounds_hold_the_hand_mesh_not_the_body() {
+        use crate::rig::synth::{SynthOptions, synth_glb};
+        let mut models = vec![(
+            "synth".to_string(),
+            CharacterFile {
+                name: "x.glb".into(),
+                path: None,
+                bytes: Arc::new(synth_glb(&SynthOptions::default())),
+            },
+        )];
+        let xbot =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/gltf/threejs_Xbot.glb");
+        // real data, as tests/common.rs's shared_data: skipped where missing, except under CI
+        match std::fs::read(&xbot) {
+            Ok(bytes) => models.push((
+                "xbot".into(),
+                CharacterFile { name: "Xbot.glb".into(), path: Some(xbot), bytes: Arc::new(bytes) },
+            )),
+            Err(e) if std::env::var("CI").is_ok_and(|v| v == "true") => {
+                panic!("CI=true and {}: {e}", xbot.display())
+            }
+            Err(_) => eprintln!("skipping Xbot: {} is missing", xbot.display()),
+        }
+        for (what, c) in models {
+            let m = character_model(&c).unwrap();
+            let world = m.world(None, 0);
+            for &(side, hand) in &m.hands {
+                let (c, r) = m.hand_bounds(&world, side).unwrap();
+                let wrist = world[hand].w_axis.truncate() * 1000.0;
+                // a hand is 10-30 cm long: its box's half-diagonal is a few cm to 20 cm
+                assert!(r > 20.0 && r < 250.0, "{what} {side:?}: radius {r} mm");
+                assert!(c.distance(wrist) < r + 1.0, "{what} {side:?}: centre {c} vs wrist {wrist}, r {r}");
+                let body = m.body_center(&world);
+                assert!(
+                    c.distance(body) > 2.0 * r,
+                    "{what} {side:?}: the hand {c} is framed on the body {body}"
+                );
+                eprintln!(
+                    "{what} {side:?}: hand centre {c:.0} mm, wrist {wrist:.0}, radius {r:.0}, body {body:.0}"
+                );
+            }
+        }
+    }
 
     #[test]
     fn every_skin_of_a_character_is_drawn() {

@@ -36,6 +36,23 @@ impl ExportKind {
             ExportKind::MarkersC3d => ("synth.c3d", "c3d"),
         }
     }
+
+    /// The suffix of the default export file beside the take (`<take>_fingers.glb`).
+    pub fn default_suffix(self) -> &'static str {
+        match self {
+            ExportKind::CharacterGlb => "_fingers.glb",
+            ExportKind::MarkersTrc => "_synth.trc",
+            ExportKind::MarkersC3d => "_synth.c3d",
+        }
+    }
+
+    /// What a path's extension exports (`.glb`, `.trc`, `.c3d`, any case).
+    pub fn for_path(path: &std::path::Path) -> Option<ExportKind> {
+        let ext = path.extension()?.to_str()?.to_ascii_lowercase();
+        [ExportKind::CharacterGlb, ExportKind::MarkersTrc, ExportKind::MarkersC3d]
+            .into_iter()
+            .find(|k| k.suggested_file().1 == ext)
+    }
 }
 
 /// A file dialog to show; the path the user chooses becomes the command of the same name.
@@ -62,6 +79,11 @@ impl DialogRequest {
         }
     }
 
+    /// Whether the dialog names a file to write (a save dialog).
+    pub fn saves(self) -> bool {
+        matches!(self, DialogRequest::SaveDb | DialogRequest::Export(_))
+    }
+
     /// The command the chosen paths become; `None` when no path was chosen.
     pub fn command(self, mut paths: Vec<PathBuf>) -> Option<Command> {
         if paths.is_empty() {
@@ -82,6 +104,8 @@ pub enum Command {
     /// Show a file dialog (on a worker: the UI keeps drawing); the chosen path is then
     /// applied as the request's command.
     Dialog(DialogRequest),
+    /// Answer a file request in the in-app file browser instead of the system dialog.
+    Browse(DialogRequest),
     /// Open capture/character files (dialog, drop or command line).
     OpenFiles(Vec<PathBuf>),
     /// Replace the data with the built-in demo.
@@ -112,8 +136,12 @@ pub enum Command {
     Step(i64),
     /// Move the timeline to a frame.
     Seek(usize),
-    /// Frame the camera on the current hand.
+    /// Frame every view's camera on the current hand (and follow it again).
     FrameCamera,
+    /// Every view's camera back to its starting orientation, framed on the hand.
+    ResetCamera,
+    /// Forget a file of the recent-files list.
+    ForgetRecent(PathBuf),
     Export {
         kind: ExportKind,
         path: PathBuf,

@@ -95,7 +95,7 @@ impl JobKind {
 /// What a finished job gives back, one variant per kind of result.
 pub enum Outcome {
     /// A file dialog's answer to its request.
-    Chosen(DialogRequest, Option<Vec<PathBuf>>),
+    Chosen(DialogRequest, crate::app::dialog::DialogAnswer),
     Demo(Data),
     Opened(OpenedFiles),
     Character(character::CharacterModel),

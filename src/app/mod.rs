@@ -2,11 +2,15 @@
 //! [`commands::Command`]s, applied after the frame by the [`session::Session`]; all work runs
 //! in background jobs, so the UI never blocks.
 
+pub mod camera;
 pub mod character;
 pub mod commands;
 pub mod dialog;
 pub mod engine;
+pub mod file_browser;
+pub mod help;
 pub mod job_table;
+pub mod menu;
 pub mod panels;
 pub mod plots;
 pub mod session;
@@ -171,6 +175,18 @@ impl App {
     }
 
     fn shortcuts(&mut self, ctx: &egui::Context) {
+        // files dropped on the window open whatever has the keyboard (a path field included)
+        let dropped: Vec<PathBuf> = ctx.input(|i| {
+            i.raw
+                .dropped_files
+                .iter()
+                .map(|d| d.path().to_path_buf())
+                .filter(|p| !p.as_os_str().is_empty())
+                .collect()
+        });
+        if !dropped.is_empty() {
+            self.commands.push(Command::OpenFiles(dropped));
+        }
         if ctx.egui_wants_keyboard_input() {
             return;
         }
@@ -186,6 +202,8 @@ impl App {
                 .collect()
         });
         for (key, shift) in presses {
+            // `?` arrives as shift + slash on some keyboards
+            let key = if key == egui::Key::Slash && shift { egui::Key::Questionmark } else { key };
             let step = if shift { 10 } else { 1 };
             let command = match key {
                 egui::Key::Space => Command::TogglePlay,
@@ -194,20 +212,19 @@ impl App {
                 egui::Key::Home => Command::Seek(0),
                 egui::Key::End => Command::Seek(usize::MAX),
                 egui::Key::F => Command::FrameCamera,
+                // Home is the first frame: the view's reset has a key of its own
+                egui::Key::R => Command::ResetCamera,
+                egui::Key::Questionmark | egui::Key::F1 => {
+                    self.session.show_help = !self.session.show_help;
+                    continue;
+                }
+                egui::Key::Escape if self.session.show_help => {
+                    self.session.show_help = false;
+                    continue;
+                }
                 _ => continue,
             };
             self.commands.push(command);
-        }
-        let dropped: Vec<PathBuf> = ctx.input(|i| {
-            i.raw
-                .dropped_files
-                .iter()
-                .map(|d| d.path().to_path_buf())
-                .filter(|p| !p.as_os_str().is_empty())
-                .collect()
-        });
-        if !dropped.is_empty() {
-            self.commands.push(Command::OpenFiles(dropped));
         }
     }
 
@@ -230,12 +247,13 @@ impl eframe::App for App {
         let start = Instant::now();
         let ctx = ui.ctx().clone();
         self.session.poll_jobs();
-        let dt = ctx.input(|i| i.stable_dt).min(0.25) as f64;
-        self.session.advance(dt);
+        // real time from the session's clock, not egui's `stable_dt` (which assumes the frame
+        // rate egui predicts, so a slow renderer played slower than real time)
+        self.session.tick();
         self.shortcuts(&ctx);
 
         let stats = self.show_frame_time.then_some(&self.frame_stats);
-        panels::top_bar_ui(ui, &self.session, &mut self.commands, stats);
+        panels::top_bar_ui(ui, &mut self.session, &mut self.commands, stats);
         egui::Panel::left("handover_side")
             .resizable(true)
             .default_size(360.0)
@@ -258,6 +276,8 @@ impl eframe::App for App {
             viewport::compare_ui(ui, &mut self.session, &mut self.commands, self.renderer_ok, self.meshes_ok);
         });
 
+        file_browser::browser_window(&ctx, &mut self.session.browser, &mut self.commands);
+        help::help_window(&ctx, &mut self.session.show_help);
         self.apply_commands();
         if self.session.timeline.playing {
             ctx.request_repaint();

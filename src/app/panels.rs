@@ -57,10 +57,12 @@ fn fmt_mm(v: f64) -> String {
 }
 
 /// Menu, running jobs and frame time.
-pub fn top_bar_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands, stats: Option<&FrameStats>) {
+pub fn top_bar_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands, stats: Option<&FrameStats>) {
     egui::Panel::top("handover_top").show(ui, |ui| {
         ui.horizontal(|ui| {
             ui.strong("handover");
+            ui.separator();
+            crate::app::menu::menu_bar_ui(ui, s, cmds);
             ui.separator();
             if ui.button("Demo").on_hover_text("Open the built-in demo hand").clicked() {
                 cmds.push(Command::OpenDemo);
@@ -473,6 +475,7 @@ pub fn export_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
             ui.label("exporting…");
         });
     }
+    crate::app::file_browser::export_path_ui(ui, s, cmds, ready);
     for (p, verdict) in s.exports.iter().rev().take(4) {
         ui.label(format!("{}: {verdict}", p.display()));
     }
@@ -499,6 +502,11 @@ pub fn timeline_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
         }
         let rate = s.truth().map_or(120.0, |t| t.rate_hz);
         ui.label(format!("{} / {}  ({:.2} s)", s.timeline.frame, n, s.timeline.frame as f64 / rate));
+        if let Some(note) = s.playback_note() {
+            ui.colored_label(ui.visuals().warn_fg_color, note).on_hover_text(
+                "the UI shows fewer frames than the take has: playback skips frames to stay in real time",
+            );
+        }
         ui.add(egui::DragValue::new(&mut s.ui.speed).range(0.05..=8.0).speed(0.05).suffix("×"))
             .on_hover_text("playback speed");
         ui.checkbox(&mut s.ui.looping, "loop");

@@ -9,10 +9,11 @@ use std::sync::{Arc, Mutex};
 
 use crate::app::character;
 use crate::app::commands::{Command, ExportKind, Role};
-pub use crate::app::dialog::{FileDialog, system_file_dialog};
+pub use crate::app::dialog::{DialogAnswer, DialogError, FileDialog, system_file_dialog};
 use crate::app::engine::{
     self, Data, EngineError, LoadedTake, Opened, PoseDatabase, Reconstruction, SearchResult, SweepCell,
 };
+use crate::app::file_browser::FileBrowser;
 pub use crate::app::job_table::{JobKind, Jobs, OpenedFiles, Outcome, Repaint};
 use crate::app::state::{P_PRESETS, SortKey, Split, UiState};
 use crate::take::Take;
@@ -34,6 +35,15 @@ pub struct Message {
     pub action: Option<JobKind>,
 }
 
+/// A file size for messages: bytes, KB or MB.
+pub fn fmt_size(bytes: u64) -> String {
+    match bytes {
+        b if b < 1024 => format!("{b} bytes"),
+        b if b < 1024 * 1024 => format!("{:.1} KB", b as f64 / 1024.0),
+        b => format!("{:.1} MB", b as f64 / (1024.0 * 1024.0)),
+    }
+}
+
 /// How many messages the log keeps (the oldest go first).
 pub const LOG_LEN: usize = 1000;
 
@@ -44,7 +54,27 @@ pub struct Timeline {
     pub playing: bool,
     /// Fractional frames carried between UI frames while playing.
     carry: f64,
+    /// The clock reading of the last UI frame while playing.
+    last_tick_s: Option<f64>,
+    /// Clock readings of the latest UI frames while playing (the achieved frame rate).
+    shown_s: std::collections::VecDeque<f64>,
 }
+
+/// Seconds on a monotonic clock: what playback advances by. The app reads the system clock;
+/// tests step their own, so a slow frame is simulated, not waited for.
+pub type Clock = Arc<dyn Fn() -> f64 + Send + Sync>;
+
+/// The system's monotonic clock, in seconds since it was made.
+pub fn system_clock() -> Clock {
+    let start = std::time::Instant::now();
+    Arc::new(move || start.elapsed().as_secs_f64())
+}
+
+/// The longest step one UI frame may advance playback by: a stall longer than this (a window
+/// drag, a suspended machine) is not played through in one jump.
+pub const MAX_STEP_S: f64 = 1.0;
+/// How far back the achieved frame rate looks.
+const RATE_WINDOW_S: f64 = 1.0;
 
 /// A custom (picked) set and its evaluation, next to the best set of the same size.
 #[derive(Debug, Clone, Default)]
@@ -85,6 +115,14 @@ pub struct Session {
     pub fingers: Option<Arc<character::FingerAnimation>>,
     /// The character view's own camera (the character is in its own space).
     pub character_camera: crate::render::OrbitCamera,
+    /// The in-app file browser, while open (where the system dialog cannot open, or asked for).
+    pub browser: Option<FileBrowser>,
+    /// The export path field; empty for the default beside the take ([`Session::default_export_path`]).
+    pub export_path: String,
+    /// What playback advances by ([`system_clock`] in the app).
+    pub clock: Clock,
+    /// The keyboard and mouse help overlay (`?` or F1).
+    pub show_help: bool,
 }
 
 impl Session {
@@ -109,6 +147,10 @@ impl Session {
             character: None,
             fingers: None,
             character_camera: crate::render::OrbitCamera { yaw: 0.3, pitch: 0.25, ..Default::default() },
+            browser: None,
+            export_path: String::new(),
+            clock: system_clock(),
+            show_help: false,
         }
     }
 
@@ -210,6 +252,48 @@ impl Session {
         self.truth().map_or(0, |t| t.n_frames())
     }
 
+    /// Advances playback by the clock's time since the last UI frame: at the content's rate
+    /// (times the speed) however long a frame takes, skipping the frames a slow UI cannot
+    /// show. Called once per UI frame.
+    pub fn tick(&mut self) {
+        if !self.timeline.playing {
+            self.timeline.last_tick_s = None;
+            self.timeline.shown_s.clear();
+            return;
+        }
+        let now = (self.clock)();
+        let dt = self.timeline.last_tick_s.map_or(0.0, |t| (now - t).clamp(0.0, MAX_STEP_S));
+        self.timeline.last_tick_s = Some(now);
+        let shown = &mut self.timeline.shown_s;
+        shown.push_back(now);
+        while shown.len() > 2 && now - shown[0] > RATE_WINDOW_S {
+            shown.pop_front();
+        }
+        self.advance(dt);
+    }
+
+    /// The rate playback runs at: the content's times the speed, Hz.
+    pub fn playback_rate_hz(&self) -> f64 {
+        self.truth().map_or(120.0, |t| t.rate_hz) * self.ui.speed as f64
+    }
+
+    /// UI frames shown per second while playing, over the last second (`None` before two).
+    pub fn achieved_fps(&self) -> Option<f64> {
+        let s = &self.timeline.shown_s;
+        let span = s.back()? - s.front()?;
+        (s.len() >= 2 && span > 0.0).then(|| (s.len() - 1) as f64 / span)
+    }
+
+    /// "playing 120 Hz · showing 43 fps" while the UI shows fewer frames than the content has
+    /// (playback skips the rest and stays in real time); `None` otherwise.
+    pub fn playback_note(&self) -> Option<String> {
+        if !self.timeline.playing {
+            return None;
+        }
+        let (rate, fps) = (self.playback_rate_hz(), self.achieved_fps()?);
+        (fps < rate * 0.95).then(|| format!("playing {rate:.0} Hz · showing {fps:.0} fps"))
+    }
+
     /// Advances playback by `dt` seconds of wall time.
     pub fn advance(&mut self, dt: f64) {
         let n = self.n_frames();
@@ -236,6 +320,9 @@ impl Session {
     /// Applies one command.
     pub fn apply(&mut self, cmd: Command) {
         match cmd {
+            Command::Browse(req) => {
+                self.browser = Some(FileBrowser::new(req, self.dialog_start(req), None));
+            }
             Command::Dialog(req) => {
                 let pick = self.file_dialog.clone();
                 self.jobs.start(JobKind::Dialog, "file dialog", move |_| Ok(Outcome::Chosen(req, pick(req))));
@@ -325,7 +412,18 @@ impl Session {
             Command::Seek(f) => {
                 self.timeline.frame = f.min(self.n_frames().saturating_sub(1));
             }
-            Command::FrameCamera => self.frame_camera(),
+            Command::FrameCamera => {
+                self.ui.follow_hand = true;
+                self.frame_camera();
+                self.frame_character_camera(false);
+            }
+            Command::ResetCamera => {
+                crate::app::camera::reset_orientation(&mut self.ui.camera);
+                self.ui.follow_hand = true;
+                self.frame_camera();
+                self.frame_character_camera(true);
+            }
+            Command::ForgetRecent(p) => self.ui.recent.retain(|r| *r != p),
             Command::Export { kind, path } => self.export(kind, path),
             Command::DismissMessage(i) => {
                 if i < self.messages.len() {
@@ -471,14 +569,83 @@ impl Session {
         }
     }
 
-    /// Points the shared camera at the current ground-truth frame.
+    /// The markers of the hand in use and of the other hand, per marker of the ground truth
+    /// ([`crate::app::camera::hand_markers`]).
+    pub fn hand_markers(&self, truth: &Take) -> (Vec<bool>, Vec<bool>) {
+        crate::app::camera::hand_markers(truth, &self.data.roles, self.ui.side)
+    }
+
+    /// Points the shared camera at the hand in use at the current ground-truth frame (the
+    /// other hand and markers off the hand left out).
     pub fn frame_camera(&mut self) {
         let Some(t) = self.truth() else { return };
         let f = self.timeline.frame.min(t.n_frames().saturating_sub(1));
-        if let Some((c, r)) =
-            crate::render::scene::frame_bounds(&t, f).or_else(|| crate::render::scene::bounds(&t))
+        let (in_use, _) = self.hand_markers(&t);
+        if let Some((c, r)) = crate::app::camera::marker_bounds(&t, f, &in_use)
+            .or_else(|| crate::render::scene::frame_bounds(&t, f))
+            .or_else(|| crate::render::scene::bounds(&t))
         {
-            self.ui.camera.frame(c, r);
+            crate::app::camera::frame(&mut self.ui.camera, c, r);
+        }
+    }
+
+    /// Points the character camera at its hand's mesh (not the bone's origin); `reset` also
+    /// turns it to look from the front and from outside the body.
+    pub fn frame_character_camera(&mut self, reset: bool) {
+        let Some(m) = self.character.clone() else { return };
+        let world = m.world(self.fingers.as_deref(), self.timeline.frame);
+        let Some((c, r)) = m.hand_bounds(&world, self.ui.side) else { return };
+        let cam = &mut self.character_camera;
+        if reset {
+            cam.yaw = crate::app::camera::outside_yaw(c, m.body_center(&world));
+            cam.pitch = 0.25;
+        }
+        crate::app::camera::frame(cam, c, r);
+    }
+
+    /// The default export file: `<take><suffix>` beside the test take (its folder and stem),
+    /// in the working folder for the demo.
+    pub fn default_export_path(&self, kind: ExportKind) -> PathBuf {
+        let source = self.data.test.as_ref().or(self.data.corpus.first()).and_then(|t| t.take.source.clone());
+        let (dir, stem) = match &source {
+            Some(p) => (
+                p.parent().map(std::path::Path::to_path_buf).unwrap_or_default(),
+                p.file_stem().map_or("take".into(), |s| s.to_string_lossy().into_owned()),
+            ),
+            None => (std::env::current_dir().unwrap_or_default(), "demo".to_string()),
+        };
+        dir.join(format!("{stem}{}", kind.default_suffix()))
+    }
+
+    /// Where the in-app browser starts for `req`: the default export file, or the take's folder.
+    fn dialog_start(&self, req: crate::app::commands::DialogRequest) -> PathBuf {
+        use crate::app::commands::DialogRequest;
+        let glb = self.default_export_path(ExportKind::CharacterGlb);
+        let dir = glb.parent().map(std::path::Path::to_path_buf).unwrap_or_default();
+        match req {
+            DialogRequest::Export(kind) => self.default_export_path(kind),
+            DialogRequest::SaveDb => dir.join("hand.posedb"),
+            DialogRequest::OpenFiles | DialogRequest::LoadDb => dir,
+        }
+    }
+
+    /// What the export path field exports when empty: the character when one is open, else
+    /// the markers.
+    pub fn default_export_kind(&self) -> ExportKind {
+        if self.data.character.is_some() { ExportKind::CharacterGlb } else { ExportKind::MarkersTrc }
+    }
+
+    /// The export path field's path (the default when it is empty) and what it exports, from
+    /// its extension.
+    pub fn export_target(&self) -> Result<(ExportKind, PathBuf), String> {
+        let p = if self.export_path.trim().is_empty() {
+            self.default_export_path(self.default_export_kind())
+        } else {
+            PathBuf::from(self.export_path.trim())
+        };
+        match ExportKind::for_path(&p) {
+            Some(k) => Ok((k, p)),
+            None => Err(format!("export: {} does not end in .glb, .trc or .c3d", p.display())),
         }
     }
 
@@ -552,7 +719,12 @@ impl Session {
             }
         };
         match out {
-            Outcome::Chosen(req, paths) => match paths.and_then(|p| req.command(p)) {
+            Outcome::Chosen(req, Err(e)) => {
+                // say why, and answer the request in the app instead
+                self.info(format!("{}: {e}; choose the file in the in-app browser", req.what()));
+                self.browser = Some(FileBrowser::new(req, self.dialog_start(req), Some(e.to_string())));
+            }
+            Outcome::Chosen(req, Ok(paths)) => match paths.and_then(|p| req.command(p)) {
                 Some(c) => self.apply(c),
                 // rfd answers None both when the user cancels and when no dialog could open
                 None => self.info(format!(
@@ -571,19 +743,17 @@ impl Session {
             // the cells are already in `self.sweep`
             Outcome::Swept => {}
             Outcome::Exported(p, verdict) => {
-                self.info(format!("exported {}: {verdict}", p.display()));
+                let size = std::fs::metadata(&p)
+                    .map_or_else(|e| format!("size unknown: {e}"), |m| fmt_size(m.len()));
+                self.info(format!("exported {} ({size}): {verdict}", p.display()));
                 self.exports.push((p, verdict));
             }
         }
     }
 
     fn on_character(&mut self, m: character::CharacterModel) {
-        let world = m.world(None, 0);
-        if let Some(&(_, hand)) = m.hands.iter().find(|(s, _)| *s == self.ui.side).or(m.hands.first()) {
-            let p = world[hand].w_axis.truncate() * 1000.0;
-            self.character_camera.frame(p, 140.0);
-        }
         self.character = Some(Arc::new(m));
+        self.frame_character_camera(true);
         self.start_fit();
     }
 
@@ -616,6 +786,7 @@ impl Session {
         for (path, r) in files {
             match r {
                 Ok(Opened::Take(t)) => {
+                    self.ui.remember(&path);
                     let corpus_markers = data.corpus.first().map(|c| c.take.markers.clone());
                     if data.corpus.is_empty() || data.test.is_some() || corpus_markers.is_none() {
                         data.corpus.push(t);
@@ -626,6 +797,7 @@ impl Session {
                     added = true;
                 }
                 Ok(Opened::Character(c)) => {
+                    self.ui.remember(&path);
                     data.character = Some(c);
                     added = true;
                 }

@@ -80,7 +80,18 @@ pub struct UiState {
     pub keep_captured: bool,
     /// Scale the database hand to the capture's (the new methods only).
     pub scale_hand: bool,
+    /// The character view's camera turns and zooms with the marker views'.
+    pub sync_cameras: bool,
+    /// Draw the other hand's markers (hidden by default: clutter around the hand in use).
+    pub show_other_hand: bool,
+    /// Draw missing ground-truth markers as ghosts where they were last seen.
+    pub ghosts: bool,
+    /// Files opened lately, newest first (the File menu), at most [`RECENT_LEN`].
+    pub recent: Vec<std::path::PathBuf>,
 }
+
+/// How many recent files the File menu keeps.
+pub const RECENT_LEN: usize = 10;
 
 impl Default for UiState {
     fn default() -> Self {
@@ -108,6 +119,10 @@ impl Default for UiState {
             method: crate::method::reconstruct::Options::default().method,
             keep_captured: crate::method::reconstruct::Options::default().keep_observed,
             scale_hand: false,
+            sync_cameras: false,
+            show_other_hand: false,
+            ghosts: true,
+            recent: Vec::new(),
         }
     }
 }
@@ -115,6 +130,15 @@ impl Default for UiState {
 impl UiState {
     /// The eframe storage key.
     pub const KEY: &'static str = "handover.ui";
+
+    /// Puts `path` first in the recent files (once), dropping the oldest beyond
+    /// [`RECENT_LEN`].
+    pub fn remember(&mut self, path: &std::path::Path) {
+        let path = std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf());
+        self.recent.retain(|p| *p != path);
+        self.recent.insert(0, path);
+        self.recent.truncate(RECENT_LEN);
+    }
 
     /// Clamps values a hand-edited or older storage could hold out of range.
     pub fn sanitized(mut self) -> UiState {
@@ -133,6 +157,7 @@ impl UiState {
         if !camera_ok {
             *c = OrbitCamera::default();
         }
+        self.recent.truncate(RECENT_LEN);
         if let Split::FrameRange { test_fraction } = &mut self.split {
             if !test_fraction.is_finite() {
                 *test_fraction = 0.2;
@@ -173,6 +198,22 @@ mod tests {
         let old = r#"{"p": 500, "split": {"FrameRange": {"test_fraction": 0.2}}}"#;
         let back: UiState = serde_json::from_str(old).unwrap();
         assert_eq!(back.split, Split::ByTake);
+    }
+
+    #[test]
+    fn recent_files_are_newest_first_once_each_and_persisted() {
+        let mut s = UiState::default();
+        for i in 0..12 {
+            s.remember(std::path::Path::new(&format!("/no/such/take{i}.trc")));
+        }
+        s.remember(std::path::Path::new("/no/such/take5.trc"));
+        assert_eq!(s.recent.len(), RECENT_LEN);
+        assert_eq!(s.recent[0], std::path::PathBuf::from("/no/such/take5.trc"));
+        assert_eq!(s.recent[1], std::path::PathBuf::from("/no/such/take11.trc"));
+        assert_eq!(s.recent.iter().filter(|p| p.ends_with("take5.trc")).count(), 1);
+        assert!(!s.recent.iter().any(|p| p.ends_with("take1.trc")), "the oldest went first");
+        let back: UiState = serde_json::from_str(&serde_json::to_string(&s).unwrap()).unwrap();
+        assert_eq!(back.recent, s.recent);
     }
 
     #[test]

@@ -1,10 +1,13 @@
 //! The 3D views: ground truth and synthesized hand side by side (or overlaid) under one shared
-//! orbit/pan/zoom camera, markers picked by clicking (a CPU ray pick against marker positions).
+//! orbit/pan/zoom camera, markers picked by clicking (a CPU ray pick against marker positions);
+//! missing markers drawn as ghosts, the other hand hidden unless asked for; the character view
+//! with its own camera (or synced to the marker views').
 
 use std::sync::Arc;
 
 use glam::{Vec2, Vec3};
 
+use crate::app::camera::{self, ZOOM_PER_POINT};
 use crate::app::commands::{Command, Commands, Role};
 use crate::app::session::{JobKind, Session};
 use crate::render::scene::{self, DrawList, bones_from_places, error_color, palette};
@@ -21,15 +24,75 @@ pub const MARKER_MM: f32 = 6.0;
 /// Error (mm) drawn fully red in error colours.
 pub const ERROR_RED_MM: f32 = 20.0;
 
-/// Draw list of the ground-truth hand at frame `f`.
+/// Colour of a ghost (a missing marker drawn where it was last seen).
+pub const GHOST: [f32; 4] = [0.62, 0.62, 0.66, 1.0];
+/// How far (s) a ghost looks back, then ahead, for a sample of its marker.
+pub const GHOST_WINDOW_S: f64 = 2.0;
+
+/// Where a marker missing at frame `f` is drawn: its last sample within [`GHOST_WINDOW_S`]
+/// before `f`, else its next one after; `None` beyond that (then it is only listed).
+pub fn ghost_position(truth: &Take, f: usize, m: usize) -> Option<Vec3> {
+    let window = (truth.rate_hz * GHOST_WINDOW_S).ceil() as usize;
+    let n = truth.n_frames();
+    (1..=window.min(f))
+        .find_map(|k| truth.get(f - k, m))
+        .or_else(|| (f + 1..n.min(f + 1 + window)).find_map(|g| truth.get(g, m)))
+}
+
+/// The drawn markers (not the other hand's unless shown) missing at frame `f`, by name.
+pub fn missing_markers(s: &Session, truth: &Take, f: usize) -> Vec<String> {
+    let (_, other) = s.hand_markers(truth);
+    (0..truth.n_markers())
+        .filter(|&m| s.ui.show_other_hand || !other[m])
+        .filter(|&m| f < truth.n_frames() && truth.get(f, m).is_none())
+        .map(|m| truth.markers[m].clone())
+        .collect()
+}
+
+/// A hollow sphere: three great circles.
+fn wire_sphere(dl: &mut DrawList, c: Vec3, r: f32, color: [f32; 4]) {
+    const SEG: usize = 16;
+    for axis in 0..3 {
+        let at = |k: usize| {
+            let a = k as f32 / SEG as f32 * std::f32::consts::TAU;
+            let (u, v) = (a.cos() * r, a.sin() * r);
+            c + match axis {
+                0 => Vec3::new(u, v, 0.0),
+                1 => Vec3::new(u, 0.0, v),
+                _ => Vec3::new(0.0, u, v),
+            }
+        };
+        for k in 0..SEG {
+            dl.line(at(k), at(k + 1), color);
+        }
+    }
+}
+
+/// Draw list of the ground-truth hand at frame `f`: the other hand's markers only when shown,
+/// missing markers as ghosts (hollow, grey) where last seen.
 pub fn truth_draw(s: &Session, truth: &Take, f: usize, grid_y: f32) -> DrawList {
     let mut dl = DrawList::default();
     let center = Vec3::from_array(s.ui.camera.target_mm);
     dl.grid(center, grid_y, 50.0, 16);
-    let bones = bones_from_places(&truth.markers, &s.data.places);
+    let (_, other) = s.hand_markers(truth);
+    let shown = |m: usize| s.ui.show_other_hand || !other[m];
+    let bones: Vec<(usize, usize)> = bones_from_places(&truth.markers, &s.data.places)
+        .into_iter()
+        .filter(|&(a, b)| shown(a) && shown(b))
+        .collect();
     dl.bones(truth, f, &bones, palette::BONE);
+    if s.ui.ghosts && f < truth.n_frames() {
+        for m in (0..truth.n_markers()).filter(|&m| shown(m) && truth.get(f, m).is_none()) {
+            if let Some(p) = ghost_position(truth, f, m) {
+                wire_sphere(&mut dl, p, MARKER_MM, GHOST);
+            }
+        }
+    }
     let hl = s.highlighted();
     dl.markers(truth, f, |m| {
+        if !shown(m) {
+            return None;
+        }
         let name = &truth.markers[m];
         if hl.contains(name) {
             return Some((palette::PICKED, MARKER_MM * 1.45));
@@ -87,12 +150,17 @@ pub fn compare_ui(
         });
         return;
     };
+    view_toolbar_ui(ui, s, cmds);
     let f = s.timeline.frame.min(truth.n_frames().saturating_sub(1));
+    let (in_use, _) = s.hand_markers(&truth);
+    let hand = camera::marker_bounds(&truth, f, &in_use).or_else(|| scene::frame_bounds(&truth, f));
     if s.ui.follow_hand
-        && let Some((c, _)) = scene::frame_bounds(&truth, f)
+        && let Some((c, _)) = hand
     {
         s.ui.camera.target_mm = c.to_array();
     }
+    // the eye stays outside the hand (a whole take's size where no frame has it)
+    let near_mm = camera::near_limit_mm(hand.or_else(|| scene::bounds(&truth)).map_or(50.0, |(_, r)| r));
     let gy = grid_height(&truth);
     let synth = s.custom.result.as_ref().or(s.recon.as_ref()).map(|r| r.synth.clone());
     let mut avail = ui.available_rect_before_wrap();
@@ -142,7 +210,7 @@ pub fn compare_ui(
     s.view_rects.extend(views.iter().map(|(id, r, _, _)| (*id, *r)));
     for (id, rect, dl, label) in views {
         let resp = ui.interact(rect, ui.scope_id().with(("view", id)), egui::Sense::click_and_drag());
-        camera_input(ui, &resp, s);
+        camera_input(ui, &resp, s, near_mm);
         if id == TRUTH_VIEW
             && resp.clicked()
             && let Some(pos) = resp.interact_pointer_pos()
@@ -181,18 +249,40 @@ pub fn compare_ui(
             painter.text(
                 rect.left_bottom() + egui::vec2(8.0, -6.0),
                 egui::Align2::LEFT_BOTTOM,
-                "drag: orbit · right/shift-drag: pan · scroll: zoom · click a marker: pick",
+                "drag: orbit · right/shift-drag: pan · scroll: zoom at cursor · F: frame · R: reset · ?: keys",
                 egui::FontId::proportional(11.0),
                 egui::Color32::from_gray(150),
             );
+            let missing = missing_markers(s, &truth, f);
+            if !missing.is_empty() {
+                let how = if s.ui.ghosts { " (hollow grey: where last seen)" } else { "" };
+                ui.put(
+                    egui::Rect::from_min_size(
+                        rect.left_top() + egui::vec2(8.0, 24.0),
+                        egui::vec2(rect.width() - 16.0, 40.0),
+                    ),
+                    egui::Label::new(
+                        egui::RichText::new(format!("missing: {}{how}", missing.join(", ")))
+                            .color(egui::Color32::from_gray(170))
+                            .size(12.0),
+                    )
+                    .wrap(),
+                );
+            }
         }
     }
 }
 
-fn camera_input(ui: &egui::Ui, resp: &egui::Response, s: &mut Session) {
-    let cam = &mut s.ui.camera;
-    let mut panned = false;
+/// Orbit (drag), pan (right, middle or shift drag) and zoom at the cursor (scroll, stopping at
+/// `near_mm` from the target) for one view's camera; returns whether it panned.
+fn orbit_pan_zoom(
+    ui: &egui::Ui,
+    resp: &egui::Response,
+    cam: &mut crate::render::OrbitCamera,
+    near_mm: f32,
+) -> bool {
     let shift = ui.input(|i| i.modifiers.shift);
+    let mut panned = false;
     if resp.dragged_by(egui::PointerButton::Primary) && !shift {
         let d = resp.drag_delta();
         cam.orbit(d.x * 0.01, d.y * 0.01);
@@ -202,17 +292,50 @@ fn camera_input(ui: &egui::Ui, resp: &egui::Response, s: &mut Session) {
     {
         let d = resp.drag_delta();
         cam.pan(Vec2::new(d.x, d.y), resp.rect.height());
-        panned = true;
+        panned = d != egui::Vec2::ZERO;
     }
     if resp.hovered() {
         let scroll = ui.input(|i| i.smooth_scroll_delta.y);
         if scroll != 0.0 {
-            cam.zoom((scroll * 0.003).exp());
+            let rect = resp.rect;
+            let at = resp.hover_pos().unwrap_or(rect.center());
+            let ndc = Vec2::new(
+                (at.x - rect.min.x) / rect.width() * 2.0 - 1.0,
+                1.0 - (at.y - rect.min.y) / rect.height() * 2.0,
+            );
+            let aspect = rect.width() / rect.height().max(1.0);
+            camera::zoom_at(cam, (scroll * ZOOM_PER_POINT).exp(), ndc, aspect, near_mm);
         }
     }
-    if panned {
+    panned
+}
+
+fn camera_input(ui: &egui::Ui, resp: &egui::Response, s: &mut Session, near_mm: f32) {
+    if orbit_pan_zoom(ui, resp, &mut s.ui.camera, near_mm) {
         s.ui.follow_hand = false;
     }
+}
+
+/// The views' camera buttons and display toggles, above the views.
+fn view_toolbar_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
+    ui.horizontal(|ui| {
+        if ui.button("frame hand (F)").on_hover_text("centre every view on the hand in use").clicked() {
+            cmds.push(Command::FrameCamera);
+        }
+        if ui
+            .button("reset view (R)")
+            .on_hover_text("every view's camera back to its start, framed on the hand")
+            .clicked()
+        {
+            cmds.push(Command::ResetCamera);
+        }
+        ui.checkbox(&mut s.ui.sync_cameras, "sync character camera")
+            .on_hover_text("the character view turns and zooms with the marker views");
+        ui.checkbox(&mut s.ui.show_other_hand, "other hand")
+            .on_hover_text("draw the other hand's markers too (hidden: they clutter the hand in use)");
+        ui.checkbox(&mut s.ui.ghosts, "ghosts")
+            .on_hover_text("draw missing markers hollow and grey where they were last seen");
+    });
 }
 
 /// The character view: the skinned mesh posed with the fitted fingers at frame `f`.
@@ -228,21 +351,26 @@ fn character_ui(
     let anim = s.fingers.clone();
     let world = model.world(anim.as_deref(), f);
     let to_mm = glam::Mat4::from_scale(Vec3::splat(1000.0));
+    let hand = model.hand_bounds(&world, s.ui.side);
     if s.ui.follow_hand
-        && let Some(&(_, hand)) =
-            model.hands.iter().find(|(side, _)| *side == s.ui.side).or(model.hands.first())
+        && let Some((c, _)) = hand
     {
-        s.character_camera.target_mm = (world[hand].w_axis.truncate() * 1000.0).to_array();
+        s.character_camera.target_mm = c.to_array();
     }
+    let near_mm = camera::near_limit_mm(hand.map_or(100.0, |(_, r)| r));
     let resp = ui.interact(rect, ui.scope_id().with("character_view"), egui::Sense::click_and_drag());
-    if resp.dragged_by(egui::PointerButton::Primary) {
-        let d = resp.drag_delta();
-        s.character_camera.orbit(d.x * 0.01, d.y * 0.01);
+    let before = s.character_camera;
+    if orbit_pan_zoom(ui, &resp, &mut s.character_camera, near_mm) {
+        s.ui.follow_hand = false;
     }
-    if resp.hovered() {
-        let scroll = ui.input(|i| i.smooth_scroll_delta.y);
-        if scroll != 0.0 {
-            s.character_camera.zoom((scroll * 0.003).exp());
+    if s.ui.sync_cameras {
+        // one orientation and zoom for all views: a move here turns the marker views too
+        let (c, m) = (&mut s.character_camera, &mut s.ui.camera);
+        if *c != before {
+            (m.yaw, m.pitch, m.distance_mm) = (c.yaw, c.pitch, c.distance_mm);
+        } else {
+            (c.yaw, c.pitch) = (m.yaw, m.pitch);
+            c.distance_mm = m.distance_mm.max(near_mm);
         }
     }
     s.view_rects.push((CHARACTER_VIEW, rect));
