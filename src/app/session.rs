@@ -262,7 +262,11 @@ impl Session {
             return;
         }
         let now = (self.clock)();
-        let dt = self.timeline.last_tick_s.map_or(0.0, |t| (now - t).clamp(0.0, MAX_STEP_S));
+        if self.timeline.last_tick_s.is_some_and(|t| now <= t) {
+            // a second pass of one frame (egui may discard and rerun one): nothing to add
+            return;
+        }
+        let dt = self.timeline.last_tick_s.map_or(0.0, |t| (now - t).min(MAX_STEP_S));
         self.timeline.last_tick_s = Some(now);
         let shown = &mut self.timeline.shown_s;
         shown.push_back(now);

@@ -274,7 +274,8 @@ pub fn compare_ui(
 }
 
 /// Orbit (drag), pan (right, middle or shift drag) and zoom at the cursor (scroll, stopping at
-/// `near_mm` from the target) for one view's camera; returns whether it panned.
+/// `near_mm` from the target) for one view's camera; returns whether the target moved (a pan,
+/// or a zoom towards a point off the centre).
 fn orbit_pan_zoom(
     ui: &egui::Ui,
     resp: &egui::Response,
@@ -304,7 +305,10 @@ fn orbit_pan_zoom(
                 1.0 - (at.y - rect.min.y) / rect.height() * 2.0,
             );
             let aspect = rect.width() / rect.height().max(1.0);
+            let target = cam.target();
             camera::zoom_at(cam, (scroll * ZOOM_PER_POINT).exp(), ndc, aspect, near_mm);
+            // towards a point off the hand's centre: like a pan, the view no longer follows
+            panned |= cam.target().distance(target) > 0.5;
         }
     }
     panned
