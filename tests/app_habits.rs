@@ -463,15 +463,20 @@ fn recent_files_in_the_file_menu_and_the_keyboard_help() {
     let a_canon = canon(&a);
     std::fs::remove_file(&a).unwrap();
     h.run_steps(1);
+    assert_eq!(h.query_all_by_label("second.trc").count(), 1, "the data panel's take table");
     h.get_by_label("File").click();
     h.run_steps(2);
-    assert!(h.get_by_label("second.trc").rect().width() > 0.0);
+    assert_eq!(h.query_all_by_label("second.trc").count(), 2, "and the menu's recent file");
     let missing = h.get_by_label("first.trc (missing)");
     assert!(missing.accesskit_node().is_disabled(), "a missing file cannot be opened");
-    // the × before the missing entry forgets it
-    let forget: Vec<_> = h.get_all_by_label("×").collect();
-    assert_eq!(forget.len(), 2);
-    forget[1].click();
+    // the × on the missing entry's row forgets it
+    let row_y = missing.rect().center().y;
+    let forget = h
+        .get_all_by_label("×")
+        .min_by(|a, b| (a.rect().center().y - row_y).abs().total_cmp(&(b.rect().center().y - row_y).abs()))
+        .unwrap();
+    assert!((forget.rect().center().y - row_y).abs() < 4.0);
+    forget.click();
     h.run_steps(2);
     assert_eq!(h.state().session.ui.recent, vec![canon(&b)]);
     assert!(!h.state().session.ui.recent.contains(&a_canon));

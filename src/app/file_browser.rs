@@ -130,7 +130,7 @@ pub fn browser_window(ctx: &egui::Context, open: &mut Option<FileBrowser>, cmds:
                 ui.add(egui::Label::new(egui::RichText::new(r).color(ui.visuals().warn_fg_color)).wrap());
             }
             ui.horizontal(|ui| {
-                if ui.button("⬆ up").on_hover_text("the parent folder").clicked() {
+                if ui.button("up").on_hover_text("the parent folder").clicked() {
                     b.up();
                 }
                 ui.add(egui::Label::new(b.dir.display().to_string()).truncate());
@@ -138,7 +138,7 @@ pub fn browser_window(ctx: &egui::Context, open: &mut Option<FileBrowser>, cmds:
             let mut picked = None;
             egui::ScrollArea::vertical().max_height(260.0).id_salt("browser_entries").show(ui, |ui| {
                 for e in &b.entries {
-                    let label = if e.is_dir { format!("📁 {}", e.name) } else { e.name.clone() };
+                    let label = if e.is_dir { format!("{}/", e.name) } else { e.name.clone() };
                     if ui.selectable_label(false, label).clicked() {
                         picked = Some(e.clone());
                     }

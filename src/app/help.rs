@@ -4,7 +4,7 @@
 /// Every key and mouse input with what it does.
 pub const KEYS: &[(&str, &str)] = &[
     ("space", "play / pause"),
-    ("← / →", "step one frame (shift: 10)"),
+    ("Left / Right arrow", "step one frame (shift: 10)"),
     ("Home / End", "first / last frame"),
     ("F", "frame every view on the hand in use"),
     ("R", "reset every view's camera (Home is the first frame)"),

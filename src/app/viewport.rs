@@ -266,6 +266,7 @@ pub fn compare_ui(
                             .color(egui::Color32::from_gray(170))
                             .size(12.0),
                     )
+                    .selectable(false)
                     .wrap(),
                 );
             }
