@@ -5,12 +5,10 @@ use crate::app::commands::{Command, Commands, DialogRequest, ExportKind};
 use crate::app::help::key_for;
 use crate::app::session::Session;
 
-/// The File and View menus.
-pub fn menu_bar_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
-    egui::MenuBar::new().ui(ui, |ui| {
-        ui.menu_button("File", |ui| file_menu_ui(ui, s, cmds));
-        ui.menu_button("View", |ui| view_menu_ui(ui, s, cmds));
-    });
+/// The File and View menus (inside the top bar's `egui::MenuBar`).
+pub fn menus_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
+    ui.menu_button("File", |ui| file_menu_ui(ui, s, cmds));
+    ui.menu_button("View", |ui| view_menu_ui(ui, s, cmds));
 }
 
 fn item(ui: &mut egui::Ui, label: &str, key: &str) -> bool {

@@ -59,10 +59,11 @@ fn fmt_mm(v: f64) -> String {
 /// Menu, running jobs and frame time.
 pub fn top_bar_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands, stats: Option<&FrameStats>) {
     egui::Panel::top("handover_top").show(ui, |ui| {
-        ui.horizontal(|ui| {
+        // one menu bar holds the menus and the status: a menu bar of its own takes the row
+        egui::MenuBar::new().ui(ui, |ui| {
             ui.strong("handover");
             ui.separator();
-            crate::app::menu::menu_bar_ui(ui, s, cmds);
+            crate::app::menu::menus_ui(ui, s, cmds);
             ui.separator();
             if ui.button("Demo").on_hover_text("Open the built-in demo hand").clicked() {
                 cmds.push(Command::OpenDemo);

@@ -323,7 +323,7 @@ fn camera_input(ui: &egui::Ui, resp: &egui::Response, s: &mut Session, near_mm: 
 
 /// The views' camera buttons and display toggles, above the views.
 fn view_toolbar_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
-    ui.horizontal(|ui| {
+    ui.horizontal_wrapped(|ui| {
         if ui.button("frame hand (F)").on_hover_text("centre every view on the hand in use").clicked() {
             cmds.push(Command::FrameCamera);
         }
