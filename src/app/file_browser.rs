@@ -31,11 +31,11 @@ pub struct FileBrowser {
 }
 
 impl FileBrowser {
-    /// A browser for `request` at `start` (a file: its folder is listed and its name is the
-    /// path; a folder: listed, the path empty for opening).
+    /// A browser for `request` at `start` (a file: its folder is listed and it is the path; a
+    /// folder: listed, the path empty).
     pub fn new(request: DialogRequest, start: PathBuf, reason: Option<String>) -> FileBrowser {
         let (dir, path) = if start.is_dir() {
-            (start.clone(), if request.saves() { String::new() } else { start.display().to_string() })
+            (start.clone(), String::new())
         } else {
             let dir =
                 start.parent().filter(|p| !p.as_os_str().is_empty()).map_or_else(cwd, Path::to_path_buf);
