@@ -846,3 +846,34 @@ fn messages_wrap_clear_when_the_action_succeeds_and_stay_in_the_log() {
     assert!(s.log.iter().any(|m| m.text == text), "the log keeps the cleared error");
     assert!(h.get_by_label_contains("message log (").rect().width() > 0.0);
 }
+
+#[test]
+fn the_data_panel_shows_coverage_per_marker_and_the_markers_left_out() {
+    let Some(mut h) = harness(1000.0, 1200.0) else { return };
+    // P3 present in one frame of ten: below the coverage threshold
+    let mut corpus = fixture_take(240);
+    let p3 = corpus.marker_index("P3").unwrap();
+    for f in (0..240).filter(|f| f % 10 != 0) {
+        corpus.set_missing(f, p3);
+    }
+    let mut d = Data {
+        corpus: vec![LoadedTake { name: "gappy.trc".into(), take: Arc::new(corpus) }],
+        ..Default::default()
+    };
+    d.assign_roles(handover::layout::Side::Right);
+    h.state_mut().session.set_data(d);
+    for m in ["WRA", "WRB", "FA"] {
+        h.state_mut().command(Command::SetRole { marker: m.into(), role: Role::Alignment });
+    }
+    h.run_steps(3);
+    // the note names the marker, its coverage and the file; the table lists the 11 kept
+    h.get_by_label_contains("P3 left out: coverage 10.0%");
+    h.get_by_label_contains("gappy.trc 10.0%");
+    h.get_by_label("coverage: 11 candidates, 1 notes");
+    assert_eq!(h.query_all_by_label("100.0").count(), 11);
+    // a role change recomputes it: with P3 ignored nothing is left out
+    h.state_mut().command(Command::SetRole { marker: "P3".into(), role: Role::Ignored });
+    h.run_steps(3);
+    assert!(h.query_by_label_contains("P3 left out").is_none());
+    h.get_by_label("coverage: 11 candidates, 0 notes");
+}

@@ -156,10 +156,10 @@ fn assert_found_like_the_preset(take: &Take, presets: &[HandLayout]) {
             .iter()
             .find(|h| want.contains(&old_name(&map, &h.layout.align[0])))
             .unwrap_or_else(|| panic!("no hand found for the {} preset hand", p.side));
-        assert_eq!(h.layout.side, p.side, "side of the hand holding {:?}", p.align);
+        let triple: Vec<String> = h.layout.align.iter().map(|n| old_name(&map, n)).collect();
+        assert_eq!(h.layout.side, p.side, "side of the hand holding {:?} (found triple {triple:?})", p.align);
         assert!(!h.side_from_names);
         assert_eq!(h.layout.preset, "data");
-        let triple: Vec<String> = h.layout.align.iter().map(|n| old_name(&map, n)).collect();
         let phys_triple: Vec<String> = triple.iter().map(|n| physical(n)).collect();
         let mut cands: Vec<String> =
             h.layout.candidates.iter().map(|n| physical(&old_name(&map, n))).collect();
@@ -218,7 +218,8 @@ fn chain_error_mm(layout: HandLayout, corpus: &Take, test: &Take, p: usize, m: u
     (best.mean_mm, rec.error.unwrap().mean_mm)
 }
 
-/// Renamed takes (names say nothing) give the same errors within 5% through the whole chain.
+/// Renamed takes (names say nothing) give errors at most 5% above the named ones' through the
+/// whole chain.
 fn assert_chain_survives_renaming(corpus: &Take, test: &Take, preset: HandLayout, p: usize) {
     let (rc, map) = renamed(corpus);
     // the test renamed the same way
@@ -234,12 +235,15 @@ fn assert_chain_survives_renaming(corpus: &Take, test: &Take, preset: HandLayout
     let triple: Vec<String> = h.layout.align.iter().map(|n| old_name(&map, n)).collect();
     let (s1, e1) = chain_error_mm(h.layout, &rc, &rt, p, 3);
     eprintln!("chain: triple {:?}; search {s0:.3} vs {s1:.3} mm, reconstruct {e0:.3} vs {e1:.3} mm", triple);
-    assert!((s1 - s0).abs() <= 0.05 * s0, "search {s1} vs {s0}");
-    assert!((e1 - e0).abs() <= 0.05 * e0, "reconstruct {e1} vs {e0}");
+    // no more than 5% worse: the order of the triple (which marker is the origin, which sets
+    // the x axis) changes the frame's conditioning, and the found order may be the better one
+    // (on the guitar the same three markers as the preset's, in another order, err 14% and 8%
+    // less); names cannot be asked for the preset's order
+    assert!(s1 <= 1.05 * s0, "search {s1} vs {s0}");
+    assert!(e1 <= 1.05 * e0, "reconstruct {e1} vs {e0}");
 }
 
 #[test]
-#[ignore = "not met yet: the guitar's found triple (R-Wan-wai, R-A1, R-Wan-1) gives search 2.86 vs 3.29 mm and reconstruct 1.94 vs 1.70 mm against the preset's"]
 fn the_chain_on_renamed_guitar_and_manipnet_takes_matches_the_named_one() {
     let Some(a) = shared_data("markers/guitar_nokov/Arpeggio.csv") else { return };
     let t = handover::ops::corpus::load_take(&a).unwrap();
@@ -327,4 +331,108 @@ fn compare_on_the_guitar_right_hand_scores_on_the_markers_the_test_has() {
     };
     let default = handover::method::Method::DEFAULT.id();
     assert!(err(default) < err("nn-cone"), "{default} {} vs nn-cone {}", err(default), err("nn-cone"));
+}
+
+/// The mean reconstruction error (mm) of `test` from `db` on `set` with the default method.
+fn reconstruct_mm(db: &handover::method::posedb::PoseDb, test: &Take, set: &[String]) -> f64 {
+    use handover::ops::reconstruct::{MethodChoice, reconstruct};
+    let choice = MethodChoice::new(handover::method::Method::DEFAULT);
+    reconstruct(db, test, set, &choice, Work::none()).unwrap().error.unwrap().mean_mm
+}
+
+#[test]
+fn a_corpus_mixing_hands_is_refused_unless_mirrored_and_the_mirrored_take_serves_the_other_hand() {
+    use handover::layout::Side;
+    use handover::ops::refine::CorpusOptions;
+    let Some(left) = shared_data("bvh/manipnet_hands/cup1_leftHand.bvh") else { return };
+    let Some(right) = shared_data("bvh/manipnet_hands/cube_med2_rightHand.bvh") else { return };
+    let Some(cup_r) = shared_data("bvh/manipnet_hands/cup1_rightHand.bvh") else { return };
+    let Some(mug) = shared_data("bvh/manipnet_hands/mug1_rightHand.bvh") else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("m.hodb");
+    // refused, naming each file with its hand, and what would take it
+    let (code, _, stderr) =
+        run(&["build-db", "--corpus", s(&left), s(&right), "--hand", "R", "--p", "100", "--out", s(&out)]);
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(stderr.contains("left hand: ") && stderr.contains("cup1_leftHand.bvh"), "{stderr}");
+    assert!(stderr.contains("right hand: ") && stderr.contains("cube_med2_rightHand.bvh"), "{stderr}");
+    assert!(stderr.contains("--mirror"), "{stderr}");
+    assert!(!out.exists());
+    // mirrored: the database says which take, and inspect shows it
+    let (code, stdout, stderr) = run(&[
+        "build-db",
+        "--corpus",
+        s(&left),
+        s(&right),
+        "--hand",
+        "R",
+        "--p",
+        "100",
+        "--mirror",
+        "--out",
+        s(&out),
+    ]);
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(
+        stdout.contains("mirrored onto the right hand: ") && stdout.contains("cup1_leftHand.bvh"),
+        "{stdout}"
+    );
+    let db = handover::method::posedb::PoseDb::load(&out).unwrap();
+    assert_eq!(db.header.mirrored, [0]);
+    assert_eq!(db.header.layout.side, Side::Right);
+    let (code, stdout, stderr) = run(&["inspect", s(&out), "--json"]);
+    assert_eq!(code, Some(0), "{stderr}");
+    let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(v["files"][0]["side"], "right");
+    assert_eq!(v["files"][0]["mirrored"].as_array().unwrap().len(), 1);
+    assert!(v["files"][0]["mirrored"][0].as_str().unwrap().ends_with("cup1_leftHand.bvh"), "{stdout}");
+    let (_, text, _) = run(&["inspect", s(&out)]);
+    assert!(text.contains("cup1_leftHand.bvh (mirrored onto the right hand)"), "{text}");
+
+    // the left take alone, mirrored, reconstructs a right hand about as well as the right take
+    // of the same task; unmirrored it does not
+    let test = handover::ops::corpus::load_take(&mug).unwrap();
+    let test = test.select_frames(0..test.n_frames().min(1000)).unwrap();
+    let choice = LayoutChoice { side: Some(Side::Right), ..Default::default() };
+    let mirror = CorpusOptions { mirror: true, ..Default::default() };
+    let right_only = load_corpus(std::slice::from_ref(&cup_r), &choice).unwrap();
+    let rdb = build_db(&right_only, &DbOptions::new(200), Work::none()).unwrap();
+    let mirrored =
+        handover::ops::corpus::load_corpus_with(std::slice::from_ref(&left), &choice, &mirror).unwrap();
+    assert_eq!(mirrored.mirrored, [0]);
+    assert_eq!(mirrored.layout.candidates, right_only.layout.candidates);
+    let mdb = build_db(&mirrored, &DbOptions::new(200), Work::none()).unwrap();
+    let set = handover::ops::search::search(
+        &rdb,
+        &test,
+        &handover::method::search::SearchOptions::new(3),
+        Work::none(),
+    )
+    .unwrap()
+    .ranking[0]
+        .names
+        .clone();
+    let (e_right, e_mirrored) = (reconstruct_mm(&rdb, &test, &set), reconstruct_mm(&mdb, &test, &set));
+    // the same left take, not mirrored, as if it were a right hand
+    let raw = handover::ops::corpus::load_take(&left).unwrap();
+    let l = &mirrored.layout;
+    let al = handover::method::align::align_take(&raw, &l.align, &l.candidates).unwrap();
+    let udb = handover::method::posedb::PoseDb::build(
+        l,
+        &[al],
+        vec![handover::method::posedb::SourceFile {
+            path: "l".into(),
+            sha256: String::new(),
+            frames_used: 0,
+        }],
+        &handover::method::posedb::BuildOptions::new(200),
+        Work::none(),
+    )
+    .unwrap();
+    let e_unmirrored = reconstruct_mm(&udb, &test, &set);
+    eprintln!(
+        "mirror: set {set:?}; right-only {e_right:.3} mm, mirrored left {e_mirrored:.3} mm, unmirrored left {e_unmirrored:.3} mm"
+    );
+    assert!(e_mirrored <= 1.5 * e_right, "mirrored {e_mirrored} vs right-only {e_right}");
+    assert!(e_unmirrored > 1.5 * e_mirrored, "unmirrored {e_unmirrored} vs mirrored {e_mirrored}");
 }

@@ -265,6 +265,17 @@ pub fn build_db(data: &Data, side: Side, p: usize, work: Work<'_>) -> Result<Pos
     Ok(PoseDatabase::new(ops::database::build_db(&corpus, &DbOptions::new(p), work)?))
 }
 
+/// What the corpus under the roles' layout serves, before any build: each kept candidate's
+/// coverage and the notes on the markers left out (below the coverage threshold, lacking in a
+/// file, coincident with another), as a build would report them.
+pub fn corpus_coverage(
+    data: &Data,
+    side: Side,
+) -> Result<(Vec<crate::method::coverage::MarkerCoverage>, Vec<String>), EngineError> {
+    let c = corpus(data, side)?;
+    Ok((c.coverage, c.notes.iter().map(ToString::to_string).collect()))
+}
+
 /// The corpus takes aligned with the roles' layout.
 fn corpus(data: &Data, side: Side) -> Result<Corpus, EngineError> {
     let layout = data.layout(side).ok_or_else(|| {

@@ -258,6 +258,57 @@ pub fn data_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
             "roles need 3 alignment markers and at least 1 candidate",
         );
     }
+    coverage_ui(ui, s);
+}
+
+/// The corpus's coverage per kept candidate and the notes on the markers left out; computed
+/// again only when the corpus takes or the layout change (kept in egui's memory).
+fn coverage_ui(ui: &mut egui::Ui, s: &Session) {
+    use std::hash::{Hash, Hasher};
+    type Report = std::sync::Arc<Result<(Vec<crate::method::coverage::MarkerCoverage>, Vec<String>), String>>;
+    let Some(layout) = s.data.layout(s.ui.side).filter(|_| !s.data.corpus.is_empty()) else { return };
+    let mut h = std::hash::DefaultHasher::new();
+    for t in &s.data.corpus {
+        (t.name.as_str(), std::sync::Arc::as_ptr(&t.take) as usize).hash(&mut h);
+    }
+    format!("{layout:?}").hash(&mut h);
+    let (key, id) = (h.finish(), ui.id().with("corpus_coverage"));
+    let report = match ui.data(|d| d.get_temp::<(u64, Report)>(id)) {
+        Some((k, r)) if k == key => r,
+        _ => {
+            let r: Report = std::sync::Arc::new(
+                crate::app::engine::corpus_coverage(&s.data, s.ui.side).map_err(|e| e.to_string()),
+            );
+            ui.data_mut(|d| d.insert_temp(id, (key, r.clone())));
+            r
+        }
+    };
+    let (coverage, notes) = match &*report {
+        Ok(r) => r,
+        Err(e) => {
+            ui.colored_label(ui.visuals().warn_fg_color, e);
+            return;
+        }
+    };
+    egui::CollapsingHeader::new(format!("coverage: {} candidates, {} notes", coverage.len(), notes.len()))
+        .id_salt("coverage")
+        .default_open(!notes.is_empty())
+        .show(ui, |ui| {
+            for n in notes {
+                ui.colored_label(ui.visuals().warn_fg_color, n);
+            }
+            egui::Grid::new("coverage_table").striped(true).num_columns(2).show(ui, |ui| {
+                ui.strong("candidate");
+                ui.strong("coverage %")
+                    .on_hover_text("share of the corpus frames with a wrist frame holding it");
+                ui.end_row();
+                for c in coverage {
+                    ui.label(&c.name);
+                    ui.label(format!("{:.1}", 100.0 * c.fraction));
+                    ui.end_row();
+                }
+            });
+        });
 }
 
 /// p, build/cancel with progress, the database's numbers, save/load.

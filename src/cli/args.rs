@@ -59,6 +59,10 @@ pub struct LayoutArgs {
     /// markers below it are left out with a note. 0 keeps every marker.
     #[arg(long, default_value_t = crate::method::coverage::MIN_COVERAGE)]
     pub min_coverage: f64,
+    /// Mirror the corpus takes of the other hand onto this one (`--hand`) in the wrist frame
+    /// instead of refusing a corpus that mixes hands; the database records which.
+    #[arg(long)]
+    pub mirror: bool,
 }
 
 impl LayoutArgs {
@@ -67,7 +71,7 @@ impl LayoutArgs {
         if !(0.0..=1.0).contains(&self.min_coverage) {
             bail!("--min-coverage must be between 0 and 1, got {}", self.min_coverage);
         }
-        Ok(CorpusOptions { min_coverage: self.min_coverage })
+        Ok(CorpusOptions { min_coverage: self.min_coverage, mirror: self.mirror })
     }
 
     pub fn choice(&self) -> anyhow::Result<LayoutChoice> {

@@ -59,6 +59,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "corpus_frames": h.corpus_frames,
             "frames_without_wrist_frame": skipped,
             "sources": h.sources,
+            "mirrored": h.mirrored.iter().map(|&i| &h.sources[i].path).collect::<Vec<_>>(),
             "coverage": corpus.coverage,
             "notes": corpus.notes.iter().map(|n| json!({"note": n, "message": n.to_string()})).collect::<Vec<_>>(),
             "seed": h.seed,
@@ -71,6 +72,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     } else {
         for n in &corpus.notes {
             outln!("note: {n}")?;
+        }
+        for &i in &h.mirrored {
+            outln!("mirrored onto the {} hand: {}", h.layout.side, h.sources[i].path)?;
         }
         outln!("coverage of the candidates (frames with a wrist frame):")?;
         let width = corpus.coverage.iter().map(|c| c.name.chars().count()).max().unwrap_or(0);

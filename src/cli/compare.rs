@@ -116,7 +116,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         &args.corpus,
         &test,
         &args.test,
-        &CorpusOptions { min_coverage: args.min_coverage },
+        &CorpusOptions { min_coverage: args.min_coverage, mirror: false },
     )?;
     let opts = CompareOptions {
         ps: args.p.clone(),

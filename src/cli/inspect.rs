@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 use super::out::{out, outln};
 use crate::io::{self, LoadOptions};
 use crate::layout::{self, HandLayout, Side};
+use crate::method::posedb::{self, PoseDb};
 use crate::take::{Take, UpAxis};
 
 #[derive(Debug, clap::Args)]
@@ -40,7 +41,28 @@ pub struct Report {
 #[serde(untagged)]
 pub enum FileReport {
     Ok(Summary),
+    Database(DbSummary),
     Failed { path: String, error: String },
+}
+
+/// What a pose database (`.hodb`) holds, from its header.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DbSummary {
+    pub path: String,
+    /// The `.hodb` format version.
+    pub database: u32,
+    /// `left` or `right`: the hand the poses are of.
+    pub side: String,
+    pub preset: String,
+    pub align: Vec<String>,
+    /// The candidate markers, the columns of every pose.
+    pub markers: Vec<String>,
+    pub p: usize,
+    pub corpus_frames: usize,
+    /// The corpus files, as given to `build-db`.
+    pub sources: Vec<String>,
+    /// The corpus files of the other hand mirrored onto `side` (`build-db --mirror`).
+    pub mirrored: Vec<String>,
 }
 
 /// What was read from one file.
@@ -85,6 +107,57 @@ pub struct LayoutReport {
 
 fn by_preset() -> String {
     "preset".into()
+}
+
+/// Whether the file opens with the pose database's magic.
+fn is_database(path: &Path) -> bool {
+    use std::io::Read as _;
+    let mut magic = [0u8; 8];
+    std::fs::File::open(path).and_then(|mut f| f.read_exact(&mut magic)).is_ok() && &magic == posedb::MAGIC
+}
+
+/// Summarises one loaded pose database.
+pub fn summarise_db(path: &Path, db: &PoseDb) -> DbSummary {
+    let h = &db.header;
+    DbSummary {
+        path: path.display().to_string(),
+        database: posedb::FORMAT_VERSION,
+        side: layout_report(&h.layout).side,
+        preset: h.layout.preset.clone(),
+        align: h.layout.align.to_vec(),
+        markers: h.markers.clone(),
+        p: h.p,
+        corpus_frames: h.corpus_frames,
+        sources: h.sources.iter().map(|s| s.path.clone()).collect(),
+        mirrored: h.mirrored.iter().map(|&i| h.sources[i].path.clone()).collect(),
+    }
+}
+
+/// The text form of one database's summary.
+pub fn render_db_text(d: &DbSummary) -> String {
+    use std::fmt::Write as _;
+    let mut o = String::new();
+    let _ = writeln!(o, "{}", d.path);
+    let _ = writeln!(
+        o,
+        "  pose database (format {}): {} poses of the {} hand ({}), align {}, from {} frames",
+        d.database,
+        d.p,
+        d.side,
+        d.preset,
+        d.align.join(", "),
+        d.corpus_frames
+    );
+    let _ = writeln!(o, "  {} markers: {}", d.markers.len(), d.markers.join(", "));
+    for s in &d.sources {
+        let mirrored = if d.mirrored.contains(s) {
+            format!(" (mirrored onto the {} hand)", d.side)
+        } else {
+            String::new()
+        };
+        let _ = writeln!(o, "  source {s}{mirrored}");
+    }
+    o
 }
 
 /// Summarises one loaded take.
@@ -141,9 +214,18 @@ fn layout_report(l: &HandLayout) -> LayoutReport {
 pub fn report(files: &[PathBuf], opts: &LoadOptions) -> Report {
     let files = files
         .iter()
-        .map(|p| match io::load_with(p, opts) {
-            Ok((format, take)) => FileReport::Ok(summarise(p, format, &take)),
-            Err(e) => FileReport::Failed { path: p.display().to_string(), error: e.to_string() },
+        .map(|p| {
+            let failed = |error: String| FileReport::Failed { path: p.display().to_string(), error };
+            if is_database(p) {
+                return match PoseDb::load(p) {
+                    Ok(db) => FileReport::Database(summarise_db(p, &db)),
+                    Err(e) => failed(e.to_string()),
+                };
+            }
+            match io::load_with(p, opts) {
+                Ok((format, take)) => FileReport::Ok(summarise(p, format, &take)),
+                Err(e) => failed(e.to_string()),
+            }
         })
         .collect();
     Report { files }
@@ -215,6 +297,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         for f in &report.files {
             match f {
                 FileReport::Ok(s) => out!("{}", render_text(s))?,
+                FileReport::Database(d) => out!("{}", render_db_text(d))?,
                 FileReport::Failed { path, error } => outln!("{path}\n  error: {error}")?,
             }
         }
@@ -224,7 +307,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .iter()
         .filter_map(|f| match f {
             FileReport::Failed { path, .. } => Some(path.as_str()),
-            FileReport::Ok(_) => None,
+            FileReport::Ok(_) | FileReport::Database(_) => None,
         })
         .collect();
     if !failed.is_empty() {

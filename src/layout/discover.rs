@@ -14,9 +14,20 @@
 //!    the three and move with it (distance standard deviation at most [`FOLLOW_MM`]), except
 //!    markers rigid with something out of reach (a prop: the guitar's markers are rigid with
 //!    each other half a metre apart).
-//! 4. The triple with the most candidates is a hand; among those, within [`RIGID_SLACK_MM`] of
-//!    the most rigid, the one with the longest shortest side (the best conditioned frame); its markers leave the
-//!    pool and the next hand is sought among the rest. A hand needs [`MIN_CANDIDATES`].
+//! 4. Among the triples with at least [`MIN_CANDIDATES`] candidates, those within
+//!    [`RIGID_SLACK_MM`] of the most rigid count as rigid as it, and the one whose triangle has
+//!    the largest smallest height (the best conditioned wrist frame) is a hand; its markers
+//!    leave the pool and the next hand is sought among the rest. A triple whose smallest
+//!    height is under [`MIN_HEIGHT_MM`] is no wrist frame: a finger held still for a take is
+//!    as rigid as the back of the hand (the guitar's left index finger, L-B1..B3, is the most
+//!    rigid triple of `Arpeggio.csv`) but its markers lie nearly on a line. The number of
+//!    candidates does not rank triples: a triple of fingertips reaches further, into the other
+//!    hand (L-C2, L-D1, L-D2 of `Arpeggio.csv` reach the right thumb), so it would always win.
+//!    The slack is tight because a loose one lets a long side pick markers that move with the
+//!    fingers (with 1 mm: R-A1, the thumb tip, whose reconstruction of the guitar's right
+//!    hand erred 14% more than the preset's wrist triple's); 0.3 mm misses the wrist triple of
+//!    the first 2300 frames of `Arpeggio.csv` (0.79 mm against 0.43 mm of R-Wan-nei, R-Wan-2,
+//!    R-Wan-wai, a flatter triangle, 34 mm high against 45 mm).
 //! 5. The **side** comes from the names when the hand's markers share a side word or prefix
 //!    (`L`/`R`, `Left`/`Right`, `l_`, ...). When they say nothing it comes from the hand's
 //!    chirality: with `d` the distal direction (wrist towards the hand's markers), `n` the
@@ -48,7 +59,10 @@ pub const REACH_MM: f32 = 250.0;
 /// A candidate's distance to each alignment marker varies by at most this (mm, std).
 pub const FOLLOW_MM: f32 = 25.0;
 /// Triples this close (mm) to the most rigid one's spread count as rigid as it.
-pub const RIGID_SLACK_MM: f32 = 1.0;
+pub const RIGID_SLACK_MM: f32 = 0.4;
+/// A triple's smallest height (mm): its plane marker stands at least this far off the line of
+/// the other two, so the frame's rotation about that line is well defined.
+pub const MIN_HEIGHT_MM: f32 = 15.0;
 /// Fewest candidates a hand has.
 pub const MIN_CANDIDATES: usize = 4;
 /// Markers this far (share of the farthest) out on the thumb's side of the palm are the thumb.
@@ -136,8 +150,17 @@ pub fn triple_spread_mm(take: &Take, triple: [usize; 3]) -> Option<f32> {
 struct Triple {
     idx: [usize; 3],
     spread: f32,
-    min_side: f32,
+    /// The triangle's smallest height (mm, on the mean distances).
+    height: f32,
     members: Vec<usize>,
+}
+
+/// The smallest height (mm) of a triangle with sides `a`, `b`, `c` (twice the area, by Heron,
+/// over the longest side): how far the farthest-from-collinear point stands off the others.
+fn smallest_height_mm(a: f32, b: f32, c: f32) -> f32 {
+    let s = (a + b + c) / 2.0;
+    let area = (s * (s - a) * (s - b) * (s - c)).max(0.0).sqrt();
+    2.0 * area / a.max(b).max(c).max(f32::EPSILON)
 }
 
 /// Every hand found in `take` from its geometry (left first). Names are used only for the side.
@@ -184,16 +207,19 @@ pub fn discover(take: &Take) -> Vec<FoundHand> {
                 if together < least {
                     continue;
                 }
+                let height = smallest_height_mm(at(a, b).mean, at(a, c).mean, at(b, c).mean);
+                if height < MIN_HEIGHT_MM {
+                    continue;
+                }
                 let idx = [a, b, c];
                 let members = members_of(&live, idx, &at);
                 let spread = at(a, b).std.max(at(a, c).std).max(at(b, c).std);
-                let min_side = at(a, b).mean.min(at(a, c).mean).min(at(b, c).mean);
-                triples.push(Triple { idx, spread, min_side, members });
+                triples.push(Triple { idx, spread, height, members });
             }
         }
     }
-    // hands' triples, greedily: the most candidates first; a later triple must hold a marker
-    // that is not an earlier hand's (else it is that hand seen from another triple)
+    // hands' triples, greedily: the most rigid first; a later triple must hold a marker that is
+    // not an earlier hand's (else it is that hand seen from another triple)
     let mut in_triple = vec![false; m];
     let mut taken = vec![false; m];
     let mut chosen: Vec<&Triple> = Vec::new();
@@ -204,14 +230,12 @@ pub fn discover(take: &Take) -> Vec<FoundHand> {
             .filter(|t| t.idx.iter().all(|&i| !in_triple[i]) && t.idx.iter().any(|&i| !taken[i]))
             .filter(|t| count(t) >= MIN_CANDIDATES)
             .collect();
-        let Some(most) = open.iter().map(|t| count(t)).max() else { break };
-        let best: Vec<&Triple> = open.into_iter().filter(|t| count(t) == most).collect();
-        let least_spread = best.iter().map(|t| t.spread).fold(f32::INFINITY, f32::min);
-        // nearly as rigid as the most rigid, the best conditioned wrist frame
-        let Some(t) = best
+        let least_spread = open.iter().map(|t| t.spread).fold(f32::INFINITY, f32::min);
+        // as rigid as the most rigid, the best conditioned wrist frame
+        let Some(t) = open
             .into_iter()
             .filter(|t| t.spread <= least_spread + RIGID_SLACK_MM)
-            .max_by(|a, b| a.min_side.total_cmp(&b.min_side))
+            .max_by(|a, b| a.height.total_cmp(&b.height))
         else {
             break;
         };
@@ -341,16 +365,20 @@ pub fn side_from_names(names: &[String]) -> Option<Side> {
 
 /// Left or right from the geometry alone (see the module documentation).
 fn chirality(take: &Take, s: &Sampled, align: [usize; 3], candidates: &[usize]) -> Side {
-    let frames = wrist_frames(take, s, align, candidates);
+    let with_triple: Vec<usize> = candidates.iter().copied().chain(align).collect();
+    let frames = wrist_frames(take, s, align, &with_triple);
     if frames.is_empty() {
         return Side::Left;
     }
     let k = candidates.len();
     let n = frames.len() as f32;
-    let mean: Vec<Vec3> = (0..k).map(|j| frames.iter().map(|f| f[j]).sum::<Vec3>() / n).collect();
+    let mean_all: Vec<Vec3> = (0..k + 3).map(|j| frames.iter().map(|f| f[j]).sum::<Vec3>() / n).collect();
+    let (mean, triple) = mean_all.split_at(k);
     let centre = mean.iter().sum::<Vec3>() / k as f32;
-    // distal: from the wrist (the triple's origin, the origin of these frames) to the hand
-    let d = centre.normalize_or_zero();
+    // distal: from the wrist (the triple's centroid, whichever marker is the frames' origin) to
+    // the hand
+    let wrist = triple.iter().sum::<Vec3>() / 3.0;
+    let d = (centre - wrist).normalize_or_zero();
     // the palm plane's normal: least-variance direction of the mean positions, made normal to d
     let normal = smallest_eigenvector(covariance(mean.iter().map(|p| *p - centre)));
     let normal = (normal - d * normal.dot(d)).normalize_or_zero();

@@ -170,6 +170,22 @@ impl Aligned {
         self.n_frames
     }
 
+    /// The take mirrored in its wrist frame: every local position's `z` (the normal of the
+    /// alignment plane) negated, which turns a left hand into a right one and back. (A hand and
+    /// its mirror image, aligned on the same markers, have the same `x` and `y` axes and
+    /// opposite normals, so the mirror image's local positions are the hand's with `z` negated.)
+    /// The world transforms take the reflection in, so each world position stays where it was.
+    pub fn mirrored(mut self) -> Aligned {
+        for p in &mut self.local_mm {
+            p[2] = -p[2];
+        }
+        let flip = Affine3A::from_scale(Vec3::new(1.0, 1.0, -1.0));
+        for w in self.world_from_wrist.iter_mut().flatten() {
+            *w *= flip;
+        }
+        self
+    }
+
     pub fn n_markers(&self) -> usize {
         self.markers.len()
     }
@@ -228,6 +244,28 @@ mod tests {
 
     fn names(v: &[&str]) -> Vec<String> {
         v.iter().map(|s| s.to_string()).collect()
+    }
+
+    #[test]
+    fn a_mirrored_take_is_its_mirror_image_aligned() {
+        let t = crate::method::synth::hand_take(40, 3, &crate::method::synth::SynthOptions::default());
+        let (align, cands) = crate::method::synth::names(&t);
+        // the mirror image in the world: x negated (any reflection would do)
+        let rows = (0..t.n_frames())
+            .map(|f| (0..t.n_markers()).map(|i| t.get(f, i).map(|p| p * Vec3::new(-1.0, 1.0, 1.0))).collect())
+            .collect();
+        let image = Take::from_mm(t.markers.clone(), t.rate_hz, rows).unwrap();
+        let mirrored = align_take(&t, &align, &cands).unwrap().mirrored();
+        let want = align_take(&image, &align, &cands).unwrap();
+        for f in 0..t.n_frames() {
+            for j in 0..cands.len() {
+                let (a, b) = (mirrored.local(f, j).unwrap(), want.local(f, j).unwrap());
+                assert!(a.abs_diff_eq(b, 1e-3), "frame {f} {}: {a} vs {b}", cands[j]);
+                // and each world position stays where it was
+                let w = mirrored.world_from_wrist[f].unwrap().transform_point3(a);
+                assert!(w.abs_diff_eq(t.get(f, t.marker_index(&cands[j]).unwrap()).unwrap(), 1e-2));
+            }
+        }
     }
 
     #[test]

@@ -99,6 +99,11 @@ pub struct PoseDbHeader {
     /// from. Set by whoever builds from the takes; absent when built without one.
     #[serde(default)]
     pub corpus_hand_mm: Option<f32>,
+    /// The corpus takes (indices into `sources`) of the other hand, mirrored onto
+    /// `layout.side` in the wrist frame (`build-db --mirror`); empty (and absent from the file)
+    /// when none was.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub mirrored: Vec<usize>,
 }
 
 /// The pose database: p captured poses of the M candidate markers in the wrist frame (mm).
@@ -136,6 +141,8 @@ pub enum DbProblem {
     Shape { got: usize, p: usize, m: usize },
     #[error("pose {pose} marker {marker:?} holds {value} mm, not a finite number within ±{max_mm} mm")]
     BadPosition { pose: usize, marker: String, value: f32, max_mm: f32 },
+    #[error("mirrored take {index} is not one of the {sources} source files (or is listed twice)")]
+    BadMirrored { index: usize, sources: usize },
 }
 
 fn join_problems(p: &[DbProblem]) -> String {
@@ -267,6 +274,7 @@ impl PoseDb {
             origins: reps.iter().map(|&i| origin_of_row[i]).collect(),
             payload_sha256: String::new(),
             corpus_hand_mm: None,
+            mirrored: Vec::new(),
         };
         Ok(PoseDb::from_parts(header, poses_mm))
     }
@@ -503,6 +511,11 @@ fn header_problems(h: &PoseDbHeader) -> Vec<DbProblem> {
     if !(h.inertia_mm2.is_finite() && h.inertia_mm2 >= 0.0) {
         v.push(DbProblem::BadInertia { inertia_mm2: h.inertia_mm2 });
     }
+    for (k, &index) in h.mirrored.iter().enumerate() {
+        if index >= h.sources.len() || h.mirrored[..k].contains(&index) {
+            v.push(DbProblem::BadMirrored { index, sources: h.sources.len() });
+        }
+    }
     v
 }
 
@@ -642,6 +655,38 @@ pub(crate) mod tests {
         assert!(PoseDb::from_bytes(&bytes[..30], p).is_err());
         // no temp file left behind
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+
+    #[test]
+    fn the_mirrored_takes_are_recorded_checked_and_absent_when_none() {
+        let (take, db) = small_db(6, 100, 2);
+        let p = Path::new("dir/x.hodb");
+        // none mirrored: the header has no such field, so the bytes are what they were
+        let json = serde_json::to_string(&db.header).unwrap();
+        assert!(!json.contains("mirrored"), "{json}");
+        // recorded and read back, under the checksum
+        let (align, cands) = synth::names(&take);
+        let al = align_take(&take, &align, &cands).unwrap();
+        let src = |s: &str| SourceFile { path: s.into(), sha256: String::new(), frames_used: 0 };
+        let mut two = PoseDb::build(
+            &layout_of(&take),
+            &[al.clone(), al.mirrored()],
+            vec![src("a.trc"), src("b.trc")],
+            &BuildOptions::new(6),
+            Work::none(),
+        )
+        .unwrap();
+        two.header.mirrored = vec![1];
+        let back = PoseDb::from_bytes(&two.to_bytes(), p).unwrap();
+        assert_eq!(back.header.mirrored, [1]);
+        // an index that is no source, or one listed twice
+        two.header.mirrored = vec![1, 1, 2];
+        let e = PoseDb::from_bytes(&two.to_bytes(), p).unwrap_err().to_string();
+        assert_eq!(
+            e,
+            "invalid pose database: mirrored take 1 is not one of the 2 source files (or is listed twice); \
+             mirrored take 2 is not one of the 2 source files (or is listed twice): dir/x.hodb"
+        );
     }
 
     #[test]

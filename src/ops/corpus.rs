@@ -146,6 +146,9 @@ pub struct Corpus {
     pub coverage: Vec<MarkerCoverage>,
     /// The candidates left out and why, each naming its marker and file.
     pub notes: Vec<CorpusNote>,
+    /// The takes (indices into `aligned` and `sources`) of the other hand, mirrored onto
+    /// `layout.side` ([`CorpusOptions::mirror`]).
+    pub mirrored: Vec<usize>,
 }
 
 impl Corpus {
@@ -169,17 +172,27 @@ impl Corpus {
         // one layout aligns every take, so takes of the other hand would be merged in as this
         // one's without a word (ManipNet's `cup1_leftHand.bvh` and `cup1_rightHand.bvh` have the
         // same marker names); the command line and the app both build through here
-        let hands: Vec<(Side, PathBuf)> = takes
+        let sides: Vec<Option<Side>> = takes
             .iter()
-            .filter_map(|(t, s)| {
+            .map(|(t, s)| {
                 let path = PathBuf::from(&s.path);
                 let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-                layout::take_side(&t.markers, &name).map(|side| (side, path))
+                layout::take_side(&t.markers, &name)
             })
             .collect();
-        if hands.iter().any(|(s, _)| *s != hands[0].0) {
-            return Err(OpsError::MixedHands { hands });
-        }
+        let hands: Vec<(Side, PathBuf)> = sides
+            .iter()
+            .zip(takes)
+            .filter_map(|(side, (_, s))| side.map(|side| (side, PathBuf::from(&s.path))))
+            .collect();
+        let mirrored: Vec<usize> = if opts.mirror {
+            (0..takes.len()).filter(|&i| sides[i].is_some_and(|s| s != layout.side)).collect()
+        } else {
+            if hands.iter().any(|(s, _)| *s != hands[0].0) {
+                return Err(OpsError::MixedHands { hands });
+            }
+            Vec::new()
+        };
         let paths: Vec<PathBuf> = takes.iter().map(|(_, s)| PathBuf::from(&s.path)).collect();
         let with_paths: Vec<(&Take, PathBuf)> =
             takes.iter().map(|(t, _)| *t).zip(paths.iter().cloned()).collect();
@@ -191,7 +204,7 @@ impl Corpus {
         if layout.candidates.is_empty() {
             return Err(no_candidates(layout.side));
         }
-        let mut aligned = align_all(takes, &layout)?;
+        let mut aligned = align_all(takes, &layout, &mirrored)?;
         let (mut coverage, low) = refine::low_coverage(&aligned, &paths, opts.min_coverage);
         if !low.is_empty() {
             let out: Vec<&String> =
@@ -202,7 +215,7 @@ impl Corpus {
             if layout.candidates.is_empty() {
                 return Err(no_candidates(layout.side));
             }
-            aligned = align_all(takes, &layout)?;
+            aligned = align_all(takes, &layout, &mirrored)?;
         }
         // the places of markers left out would send the rig after markers no output holds
         let kept: Vec<String> = layout.all_markers();
@@ -210,7 +223,7 @@ impl Corpus {
         let hand_mm = handsize::corpus_hand_mm(takes.iter().map(|(t, _)| *t), &layout.align)
             .map_err(|cause| OpsError::Take { cause, path: PathBuf::from(&takes[0].1.path) })?;
         let sources = takes.iter().map(|(_, s)| s.clone()).collect();
-        Ok(Corpus { layout, aligned, sources, hand_mm, coverage, notes })
+        Ok(Corpus { layout, aligned, sources, hand_mm, coverage, notes, mirrored })
     }
 
     /// Frames of the corpus without a wrist frame (skipped by the database).
@@ -219,13 +232,20 @@ impl Corpus {
     }
 }
 
-/// Every take aligned with `layout`; a take that cannot be is an error naming its file.
-fn align_all(takes: &[(&Take, SourceFile)], layout: &HandLayout) -> Result<Vec<Aligned>, OpsError> {
+/// Every take aligned with `layout`, the takes `mirrored` mirrored in the wrist frame; a take
+/// that cannot be aligned is an error naming its file.
+fn align_all(
+    takes: &[(&Take, SourceFile)],
+    layout: &HandLayout,
+    mirrored: &[usize],
+) -> Result<Vec<Aligned>, OpsError> {
     takes
         .iter()
-        .map(|(t, s)| {
-            align_take(t, &layout.align, &layout.candidates)
-                .map_err(|cause| OpsError::Align { cause, path: PathBuf::from(&s.path) })
+        .enumerate()
+        .map(|(i, (t, s))| {
+            let a = align_take(t, &layout.align, &layout.candidates)
+                .map_err(|cause| OpsError::Align { cause, path: PathBuf::from(&s.path) })?;
+            Ok(if mirrored.contains(&i) { a.mirrored() } else { a })
         })
         .collect()
 }
@@ -235,21 +255,44 @@ pub fn load_corpus(paths: &[PathBuf], choice: &LayoutChoice) -> Result<Corpus, O
     load_corpus_with(paths, choice, &CorpusOptions::default())
 }
 
-/// Loads corpus files, finds the layout on the first under `choice`, aligns every take.
+/// Loads corpus files, finds the layout under `choice` on the first take of the asked hand (or
+/// of either), aligns every take.
 pub fn load_corpus_with(
     paths: &[PathBuf],
     choice: &LayoutChoice,
     opts: &CorpusOptions,
 ) -> Result<Corpus, OpsError> {
-    let first = paths.first().ok_or(OpsError::NoCorpus)?;
+    if paths.is_empty() {
+        return Err(OpsError::NoCorpus);
+    }
     let mut takes = Vec::with_capacity(paths.len());
     for p in paths {
         takes.push((load_take(p)?, SourceFile::hash(p, 0)?));
     }
-    let layout = resolve_layout(&takes[0].0, choice).map_err(|e| match e {
-        OpsError::Layout { cause, .. } => OpsError::Layout { cause, path: first.clone() },
+    // the layout of the asked hand comes from a take of that hand (or of either), so a corpus
+    // mixing hands is told as such (or mirrored) whichever comes first; when every take is of
+    // the other hand, mirroring takes the first as the asked hand
+    let side_of = |(t, s): &(Take, SourceFile)| {
+        let name = Path::new(&s.path).file_name().map(|n| n.to_string_lossy().into_owned());
+        layout::take_side(&t.markers, &name.unwrap_or_default())
+    };
+    let (at, retarget) = match choice.side {
+        Some(want) => match takes.iter().position(|x| side_of(x).is_none_or(|s| s == want)) {
+            Some(i) => (i, None),
+            None if opts.mirror => (0, Some(want)),
+            None => (0, None),
+        },
+        None => (0, None),
+    };
+    let own = LayoutChoice { side: retarget.map_or(choice.side, |_| side_of(&takes[0])), ..choice.clone() };
+    let layout = resolve_layout(&takes[at].0, &own).map_err(|e| match e {
+        OpsError::Layout { cause, .. } => OpsError::Layout { cause, path: paths[at].clone() },
         e => e,
     })?;
+    let layout = match retarget {
+        Some(want) => layout.with_side(want),
+        None => layout,
+    };
     let refs: Vec<(&Take, SourceFile)> = takes.iter().map(|(t, s)| (t, s.clone())).collect();
     Corpus::from_takes_with(layout, &refs, opts)
 }

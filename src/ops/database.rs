@@ -23,10 +23,11 @@ impl DbOptions {
 }
 
 /// Clusters the corpus into `p` poses; the database records the corpus hand's size for
-/// hand-size normalisation.
+/// hand-size normalisation and which takes were mirrored onto its hand.
 pub fn build_db(corpus: &Corpus, opts: &DbOptions, work: Work<'_>) -> Result<PoseDb, OpsError> {
     let bo = BuildOptions { seed: opts.seed, ..BuildOptions::new(opts.p) };
     let mut db = PoseDb::build(&corpus.layout, &corpus.aligned, corpus.sources.clone(), &bo, work)?;
     db.header.corpus_hand_mm = corpus.hand_mm;
+    db.header.mirrored = corpus.mirrored.clone();
     Ok(db)
 }

@@ -74,7 +74,7 @@ pub enum OpsError {
     #[error("the database holds the {held:?} hand ({preset} layout), not the {asked:?} hand")]
     WrongHand { held: crate::layout::Side, asked: crate::layout::Side, preset: String },
     #[error(
-        "the corpus takes are of different hands, and a pose database holds one: {}",
+        "the corpus takes are of different hands, and a pose database holds one (--mirror mirrors the other hand's takes onto the asked one): {}",
         hands.iter().map(|(s, p)| format!("{s} hand: {}", p.display())).collect::<Vec<_>>().join("; ")
     )]
     MixedHands { hands: Vec<(crate::layout::Side, PathBuf)> },

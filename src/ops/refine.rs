@@ -18,11 +18,14 @@ pub struct CorpusOptions {
     /// Least coverage (fraction of the frames with a wrist frame) a candidate needs; 0 keeps
     /// every marker.
     pub min_coverage: f64,
+    /// Takes of the other hand than the corpus's are mirrored onto it in the wrist frame
+    /// ([`crate::method::align::Aligned::mirrored`]) instead of refused.
+    pub mirror: bool,
 }
 
 impl Default for CorpusOptions {
     fn default() -> Self {
-        CorpusOptions { min_coverage: coverage::MIN_COVERAGE }
+        CorpusOptions { min_coverage: coverage::MIN_COVERAGE, mirror: false }
     }
 }
 
