@@ -340,7 +340,7 @@ mod tests {
         let l = &s.layouts[0];
         assert_eq!((l.found_by.as_str(), l.preset.as_str()), ("data", "data"));
         // 23 markers: 3 align the wrist, the other 20 are candidates
-        assert_eq!(l.candidates.len() + 3, t.n_markers());
+        assert_eq!(l.candidates.len() + 3, t.n_markers(), "{l:?}");
         assert!(render_text(&s).contains("(found from the data)"), "{}", render_text(&s));
         let json = serde_json::to_value(&s).unwrap();
         assert_eq!(json["layouts"][0]["found_by"], "data");

@@ -15,14 +15,17 @@
 //!    markers rigid with something out of reach (a prop: the guitar's markers are rigid with
 //!    each other half a metre apart).
 //! 4. Among the triples with at least [`MIN_CANDIDATES`] candidates, those within
-//!    [`RIGID_SLACK_MM`] of the most rigid count as rigid as it, and the one whose triangle has
-//!    the largest smallest height (the best conditioned wrist frame) is a hand; its markers
-//!    leave the pool and the next hand is sought among the rest. A triple whose smallest
-//!    height is under [`MIN_HEIGHT_MM`] is no wrist frame: a finger held still for a take is
-//!    as rigid as the back of the hand (the guitar's left index finger, L-B1..B3, is the most
-//!    rigid triple of `Arpeggio.csv`) but its markers lie nearly on a line. The number of
-//!    candidates does not rank triples: a triple of fingertips reaches further, into the other
-//!    hand (L-C2, L-D1, L-D2 of `Arpeggio.csv` reach the right thumb), so it would always win.
+//!    [`RIGID_SLACK_MM`] of the most rigid count as rigid as it; of those, the one with the most
+//!    candidates (a wrist triple on the knuckles of the thumb and the little finger loses the
+//!    index fingertip, which curls towards and away from them), then the one whose triangle
+//!    has the largest smallest height (the best conditioned wrist frame) is a hand; its
+//!    markers leave the pool and the next hand is sought among the rest. A triple whose
+//!    smallest height is under [`MIN_HEIGHT_MM`] is no wrist frame: a finger held still for a
+//!    take is as rigid as the back of the hand (the guitar's left index finger, L-B1..B3, is
+//!    the most rigid triple of `Arpeggio.csv`) but its markers lie nearly on a line. The
+//!    number of candidates ranks only triples as rigid as the most rigid: ranked first, a
+//!    triple of fingertips reaches further, into the other hand (L-C2, L-D1, L-D2 of
+//!    `Arpeggio.csv` reach the right thumb), and would win.
 //!    The slack is tight because a loose one lets a long side pick markers that move with the
 //!    fingers (with 1 mm: R-A1, the thumb tip, whose reconstruction of the guitar's right
 //!    hand erred 14% more than the preset's wrist triple's); 0.3 mm misses the wrist triple of
@@ -231,11 +234,12 @@ pub fn discover(take: &Take) -> Vec<FoundHand> {
             .filter(|t| count(t) >= MIN_CANDIDATES)
             .collect();
         let least_spread = open.iter().map(|t| t.spread).fold(f32::INFINITY, f32::min);
-        // as rigid as the most rigid, the best conditioned wrist frame
+        // as rigid as the most rigid: the one holding the most of the hand, then the best
+        // conditioned wrist frame
         let Some(t) = open
             .into_iter()
             .filter(|t| t.spread <= least_spread + RIGID_SLACK_MM)
-            .max_by(|a, b| a.height.total_cmp(&b.height))
+            .max_by(|a, b| count(a).cmp(&count(b)).then(a.height.total_cmp(&b.height)))
         else {
             break;
         };
