@@ -272,7 +272,7 @@ fn coverage_ui(ui: &mut egui::Ui, s: &Session) {
         (t.name.as_str(), std::sync::Arc::as_ptr(&t.take) as usize).hash(&mut h);
     }
     format!("{layout:?}").hash(&mut h);
-    let (key, id) = (h.finish(), ui.id().with("corpus_coverage"));
+    let (key, id) = (h.finish(), ui.scope_id().with("corpus_coverage"));
     let report = match ui.data(|d| d.get_temp::<(u64, Report)>(id)) {
         Some((k, r)) if k == key => r,
         _ => {
