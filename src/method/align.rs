@@ -258,12 +258,12 @@ mod tests {
         let mirrored = align_take(&t, &align, &cands).unwrap().mirrored();
         let want = align_take(&image, &align, &cands).unwrap();
         for f in 0..t.n_frames() {
-            for j in 0..cands.len() {
+            for (j, name) in cands.iter().enumerate() {
                 let (a, b) = (mirrored.local(f, j).unwrap(), want.local(f, j).unwrap());
-                assert!(a.abs_diff_eq(b, 1e-3), "frame {f} {}: {a} vs {b}", cands[j]);
+                assert!(a.abs_diff_eq(b, 1e-3), "frame {f} {name}: {a} vs {b}");
                 // and each world position stays where it was
                 let w = mirrored.world_from_wrist[f].unwrap().transform_point3(a);
-                assert!(w.abs_diff_eq(t.get(f, t.marker_index(&cands[j]).unwrap()).unwrap(), 1e-2));
+                assert!(w.abs_diff_eq(t.get(f, t.marker_index(name).unwrap()).unwrap(), 1e-2));
             }
         }
     }
