@@ -846,3 +846,215 @@ fn messages_wrap_clear_when_the_action_succeeds_and_stay_in_the_log() {
     assert!(s.log.iter().any(|m| m.text == text), "the log keeps the cleared error");
     assert!(h.get_by_label_contains("message log (").rect().width() > 0.0);
 }
+
+/// The largest frame-to-frame move of any hand marker over frames `range` (mm).
+fn max_step(t: &handover::take::Take, cols: &[usize], range: std::ops::Range<usize>) -> f32 {
+    let mut m = 0.0f32;
+    for f in range.start.max(1)..range.end {
+        for &c in cols {
+            m = m.max(t.get(f, c).unwrap().distance(t.get(f - 1, c).unwrap()));
+        }
+    }
+    m
+}
+
+/// Rotation keys of the "fingers" animation at times within `t0..=t1` (s), every channel.
+fn finger_keys(glb: &std::path::Path, t0: f32, t1: f32) -> Vec<f32> {
+    let ch = handover::rig::Character::load(glb).unwrap();
+    let a = ch.animations.iter().find(|a| a.name.as_deref() == Some("fingers")).expect("the fingers animation");
+    let mut v = Vec::new();
+    for c in &a.channels {
+        let w = c.values.len() / c.times.len().max(1);
+        for (k, t) in c.times.iter().enumerate() {
+            if (t0..=t1).contains(t) {
+                v.extend_from_slice(&c.values[k * w..(k + 1) * w]);
+            }
+        }
+    }
+    v
+}
+
+#[test]
+fn edit_a_range_of_the_demo_undo_it_and_export_the_edit() {
+    use handover::app::edits_ui::EditCommand;
+    let Some(mut h) = harness(1280.0, 800.0) else { return };
+    demo_searched(&mut h);
+    h.run_steps(3);
+    let base = h.state().session.recon.clone().expect("the best set is reconstructed");
+    let n = base.synth.n_frames();
+    let align = h.state().session.db.as_ref().unwrap().db.header.layout.align.clone();
+    let cols: Vec<usize> =
+        (0..base.synth.n_markers()).filter(|&c| !align.contains(&base.synth.markers[c])).collect();
+    let dir = tempfile::tempdir().unwrap();
+    let plain_glb = dir.path().join("plain.glb");
+    h.state_mut().command(Command::Export { kind: ExportKind::CharacterGlb, path: plain_glb.clone() });
+    h.state_mut().wait_for_jobs();
+    h.run_steps(2);
+
+    // drag frames 100..=160 on the range bar under the timeline
+    let bar = h.get_by_label("edit range bar").rect();
+    let x = |f: usize| bar.left() + bar.width() * (f as f32 + 0.5) / n as f32;
+    let y = bar.center().y;
+    h.hover_at(egui::pos2(x(100), y));
+    h.run_steps(2);
+    h.drag_at(egui::pos2(x(100), y));
+    h.run_steps(1);
+    for f in [110, 130, 150, 160] {
+        h.hover_at(egui::pos2(x(f), y));
+        h.run_steps(1);
+    }
+    h.drop_at(egui::pos2(x(160), y));
+    h.run_steps(3);
+    assert_eq!(h.state().session.editing.selection, Some((100, 160)), "the drag selects the range");
+
+    // a 12-frame blend, the nearest database pose from the panel's list
+    h.state_mut().command(Command::Edit(EditCommand::SetBlend(12)));
+    h.run_steps(2);
+    let near = h.state().session.nearest_poses(handover::app::edits_ui::NEAREST_K);
+    assert!(near.len() >= 2 && near.windows(2).all(|w| w[0].1 <= w[1].1), "{near:?}");
+    let (pose, err) = near[0];
+    h.get_by_label(&format!("pose {pose}: {err:.2} mm")).click_accesskit();
+    h.run_steps(3);
+    h.state_mut().wait_for_jobs();
+    h.run_steps(2);
+    let s = &h.state().session;
+    assert_eq!(s.editing.edits.edits.len(), 1);
+    let e = s.editing.edits.edits[0];
+    assert_eq!((e.first, e.last, e.blend), (100, 160, 12));
+    let ed = s.recon.clone().unwrap();
+    assert_eq!(ed.edits_applied, 1);
+    for f in 0..n {
+        for c in 0..ed.synth.n_markers() {
+            let same = ed.synth.get(f, c).map(|v| v.to_array().map(f32::to_bits))
+                == base.synth.get(f, c).map(|v| v.to_array().map(f32::to_bits));
+            if !(88..=172).contains(&f) {
+                assert!(same, "frame {f} marker {} changed outside the edit and its blend", ed.synth.markers[c]);
+            }
+        }
+        if (100..=160).contains(&f) {
+            assert!(cols.iter().any(|&c| ed.synth.get(f, c) != base.synth.get(f, c)), "frame {f} unchanged");
+        }
+    }
+    let largest = max_step(&base.synth, &cols, 0..n);
+    let (bin, bout) = (max_step(&ed.synth, &cols, 88..101), max_step(&ed.synth, &cols, 160..174));
+    assert!(bin <= largest && bout <= largest, "blend steps {bin} / {bout} mm, unedited largest {largest} mm");
+    assert!(ed.per_frame_mm[130] != base.per_frame_mm[130], "the error plot shows the edited error");
+    assert_eq!(ed.per_frame_unedited_mm[130].to_bits(), base.per_frame_mm[130].to_bits());
+
+    // the GLB with the edit: valid, and its keys in the range differ from the unedited export
+    let glb = dir.path().join("edited.glb");
+    h.state_mut().command(Command::Export { kind: ExportKind::CharacterGlb, path: glb.clone() });
+    h.state_mut().wait_for_jobs();
+    h.run_steps(2);
+    let msgs: Vec<String> = h.state().session.messages.iter().map(|m| m.text.clone()).collect();
+    assert!(msgs.iter().any(|m| m.contains("edited.glb") && m.contains("glTF validator: 0 errors")), "{msgs:?}");
+    let rate = h.state().session.truth().unwrap().rate_hz as f32;
+    let (k0, k1) = (finger_keys(&plain_glb, 100.0 / rate, 160.0 / rate), finger_keys(&glb, 100.0 / rate, 160.0 / rate));
+    assert_eq!(k0.len(), k1.len());
+    assert!(!k0.is_empty() && k0 != k1, "the finger keys in the range changed");
+    let (o0, o1) = (finger_keys(&plain_glb, 0.0, 80.0 / rate), finger_keys(&glb, 0.0, 80.0 / rate));
+    assert_eq!(o0, o1, "the keys before the blend are the unedited ones");
+
+    // the app's exported markers are the CLI's with the saved sidecar
+    let side = dir.path().join("test.edits.json");
+    h.state_mut().command(Command::Edit(EditCommand::Save(side.clone())));
+    let app_c3d = dir.path().join("app.c3d");
+    h.state_mut().command(Command::Export { kind: ExportKind::MarkersC3d, path: app_c3d.clone() });
+    let dbf = dir.path().join("demo.hodb");
+    h.state_mut().command(Command::SaveDb(dbf.clone()));
+    h.state_mut().wait_for_jobs();
+    let input = dir.path().join("test.c3d");
+    handover::io::c3d::write(&h.state().session.truth().unwrap(), &input).unwrap();
+    let cli_c3d = dir.path().join("cli.c3d");
+    let method = h.state().session.ui.method.id();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_handover"))
+        .args(["reconstruct", "--method", method, "--set", &ed.set.join(",")])
+        .arg("--db")
+        .arg(&dbf)
+        .arg("--input")
+        .arg(&input)
+        .arg("--edits")
+        .arg(&side)
+        .arg("--out")
+        .arg(&cli_c3d)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let (a, b) = (handover::io::load(&app_c3d).unwrap().1, handover::io::load(&cli_c3d).unwrap().1);
+    assert_eq!(a.markers, b.markers);
+    let mut worst = 0.0f32;
+    for f in 0..n {
+        for c in 0..a.n_markers() {
+            if let (Some(p), Some(q)) = (a.get(f, c), b.get(f, c)) {
+                worst = worst.max(p.distance(q));
+            }
+        }
+    }
+    assert!(worst < 1e-4, "the app's and the CLI's edited markers differ by {worst} mm");
+
+    // Ctrl+Z undoes the edit: the original result is back, bit for bit
+    h.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::Z);
+    h.run_steps(3);
+    h.state_mut().wait_for_jobs();
+    h.run_steps(2);
+    let s = &h.state().session;
+    assert!(s.editing.edits.is_empty(), "the edit is undone");
+    let back = s.recon.as_ref().unwrap();
+    assert_eq!(back.edits_applied, 0);
+    for f in 0..n {
+        for c in 0..back.synth.n_markers() {
+            assert_eq!(back.synth.get(f, c), base.synth.get(f, c), "frame {f} marker {c} after undo");
+        }
+    }
+    // and Ctrl+Shift+Z redoes it
+    h.key_press_modifiers(egui::Modifiers::COMMAND | egui::Modifiers::SHIFT, egui::Key::Z);
+    h.run_steps(3);
+    assert_eq!(h.state().session.editing.edits.edits.len(), 1);
+    assert_eq!(h.state().session.recon.as_ref().unwrap().synth.get(130, cols[0]), ed.synth.get(130, cols[0]));
+}
+
+#[test]
+fn undo_restores_the_picked_set_and_the_method() {
+    let Some(mut h) = harness(1100.0, 700.0) else { return };
+    demo_searched(&mut h);
+    h.run_steps(3);
+    let method0 = h.state().session.ui.method;
+    let picks: Vec<String> = h.state().session.data.candidates().into_iter().take(2).collect();
+    for p in &picks {
+        h.state_mut().command(Command::TogglePick(p.clone()));
+        h.state_mut().wait_for_jobs();
+        h.run_steps(2);
+    }
+    assert_eq!(h.state().session.custom.picks, picks);
+    // another method through the selector's state, as the combo box sets it
+    let other = handover::method::Method::ALL.into_iter().find(|m| *m != method0).unwrap();
+    h.state_mut().session.ui.method = other;
+    h.state_mut().command(Command::SelectRow(0));
+    h.state_mut().wait_for_jobs();
+    h.run_steps(2);
+    let picked_result = |h: &Harness<'_, App>| h.state().session.custom.result.as_ref().map(|r| r.set.clone());
+    // SelectRow drops the picks: undo brings back the method and the picks
+    h.state_mut().command(Command::Undo);
+    h.state_mut().wait_for_jobs();
+    h.run_steps(2);
+    assert_eq!(h.state().session.ui.method, method0, "undo restores the method");
+    assert_eq!(h.state().session.custom.picks, picks);
+    assert_eq!(picked_result(&h), Some(picks.clone()), "the picked set is evaluated again");
+    h.state_mut().command(Command::Undo);
+    h.state_mut().wait_for_jobs();
+    h.run_steps(2);
+    assert_eq!(h.state().session.custom.picks, picks[..1].to_vec(), "one pick undone");
+    h.state_mut().command(Command::Redo);
+    h.state_mut().command(Command::Redo);
+    h.state_mut().wait_for_jobs();
+    h.run_steps(2);
+    assert_eq!(h.state().session.ui.method, other, "redo goes forward again");
+    // a role change is undone too
+    let m = h.state().session.data.candidates()[0].clone();
+    h.state_mut().command(Command::SetRole { marker: m.clone(), role: Role::Ignored });
+    h.run_steps(2);
+    assert_eq!(h.state().session.role_of(&m), Role::Ignored);
+    h.get_by_label("Undo").click_accesskit();
+    h.run_steps(3);
+    assert_eq!(h.state().session.role_of(&m), Role::Candidate, "the Undo button undoes the role change");
+}

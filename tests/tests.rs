@@ -6,6 +6,7 @@ mod beyond;
 mod cli;
 mod common;
 mod corpora;
+mod edits;
 mod golden;
 mod io_bvh;
 mod io_c3d;

@@ -119,6 +119,11 @@ pub enum Command {
         path: PathBuf,
     },
     DismissMessage(usize),
+    /// Select frames, add, remove or reorder an edit, save or load the sidecar.
+    Edit(crate::app::edits_ui::EditCommand),
+    /// Step back or forward through the undoable changes ([`crate::app::undo`]).
+    Undo,
+    Redo,
 }
 
 /// The queue of one frame's commands.
@@ -132,6 +137,10 @@ impl Commands {
 
     pub fn take(&mut self) -> Vec<Command> {
         std::mem::take(&mut self.0)
+    }
+
+    pub fn extend(&mut self, c: impl IntoIterator<Item = Command>) {
+        self.0.extend(c);
     }
 
     pub fn is_empty(&self) -> bool {

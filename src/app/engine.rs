@@ -349,6 +349,55 @@ pub struct Reconstruction {
     pub per_marker_mm: Vec<(String, f64)>,
     pub mean_mm: f64,
     pub sigma_mm: f64,
+    /// The reconstruction before the edits (what edits apply to); `None` for a fixture.
+    pub base: Option<Arc<crate::method::reconstruct::Reconstruction>>,
+    /// [`Reconstruction::per_frame_mm`] before the edits.
+    pub per_frame_unedited_mm: Vec<f64>,
+    /// Edits applied to [`Reconstruction::synth`].
+    pub edits_applied: usize,
+}
+
+/// The error numbers of a reconstruction: per frame (NaN where not compared), per marker,
+/// mean and σ.
+fn error_numbers(
+    e: Option<&crate::method::reconstruct::ErrorReport>,
+    frames: usize,
+) -> (Vec<f64>, Vec<(String, f64)>, f64, f64) {
+    match e {
+        Some(e) => (
+            e.per_frame_mm.iter().map(|v| v.map_or(f64::NAN, f64::from)).collect(),
+            e.per_marker_mm.clone(),
+            e.mean_mm,
+            e.std_mm,
+        ),
+        None => (vec![f64::NAN; frames], Vec::new(), f64::NAN, f64::NAN),
+    }
+}
+
+/// `r` with `edits` applied to its unedited reconstruction ([`ops::reconstruct::apply_edits`]),
+/// its errors against `test` recomputed; no edits give the unedited result back.
+pub fn apply_edits(
+    db: &PoseDatabase,
+    test: &Take,
+    r: &Reconstruction,
+    edits: &crate::method::edits::Edits,
+) -> Result<Reconstruction, EngineError> {
+    let Some(base) = &r.base else { return Ok(r.clone()) };
+    let out = if edits.is_empty() {
+        base.as_ref().clone()
+    } else {
+        ops::reconstruct::apply_edits(&db.db, test, base, edits)?
+    };
+    let (per_frame_mm, per_marker_mm, mean_mm, sigma_mm) = error_numbers(out.error.as_ref(), test.n_frames());
+    Ok(Reconstruction {
+        synth: Arc::new(out.take),
+        per_frame_mm,
+        per_marker_mm,
+        mean_mm,
+        sigma_mm,
+        edits_applied: edits.edits.len(),
+        ..r.clone()
+    })
 }
 
 /// Reconstructs the test take from `set` and evaluates it against the full markers; with
@@ -370,22 +419,17 @@ pub fn reconstruct(
         ..MethodChoice::new(method)
     };
     let out = ops::reconstruct::reconstruct(&db.db, test, set, &choice, work)?;
-    let (per_frame_mm, per_marker_mm, mean_mm, sigma_mm) = match out.error {
-        Some(e) => (
-            e.per_frame_mm.iter().map(|v| v.map_or(f64::NAN, f64::from)).collect(),
-            e.per_marker_mm,
-            e.mean_mm,
-            e.std_mm,
-        ),
-        None => (vec![f64::NAN; test.n_frames()], Vec::new(), f64::NAN, f64::NAN),
-    };
+    let (per_frame_mm, per_marker_mm, mean_mm, sigma_mm) = error_numbers(out.error.as_ref(), test.n_frames());
     Ok(Reconstruction {
         set: set.to_vec(),
-        synth: Arc::new(out.take),
+        synth: Arc::new(out.take.clone()),
+        per_frame_unedited_mm: per_frame_mm.clone(),
         per_frame_mm,
         per_marker_mm,
         mean_mm,
         sigma_mm,
+        base: Some(Arc::new(out)),
+        edits_applied: 0,
     })
 }
 
@@ -565,6 +609,9 @@ mod tests {
             per_marker_mm: Vec::new(),
             mean_mm: 0.0,
             sigma_mm: 0.0,
+            base: None,
+            per_frame_unedited_mm: Vec::new(),
+            edits_applied: 0,
         };
         let before: Vec<Vec<u8>> =
             [&test_path, &char_path, &db_path].iter().map(|p| std::fs::read(p).unwrap()).collect();

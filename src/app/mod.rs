@@ -8,9 +8,11 @@ pub mod dialog;
 pub mod engine;
 pub mod job_table;
 pub mod panels;
+pub mod edits_ui;
 pub mod plots;
 pub mod session;
 pub mod state;
+pub mod undo;
 pub mod viewport;
 
 use std::collections::VecDeque;
@@ -185,6 +187,21 @@ impl App {
                 })
                 .collect()
         });
+        // Ctrl+Z undoes, Ctrl+Shift+Z and Ctrl+Y redo (⌘ on macOS)
+        let undo: Vec<Command> = ctx.input(|i| {
+            i.events
+                .iter()
+                .filter_map(|e| match e {
+                    egui::Event::Key { key: k @ (egui::Key::Z | egui::Key::Y), pressed: true, modifiers, .. }
+                        if modifiers.command =>
+                    {
+                        Some(if *k == egui::Key::Y || modifiers.shift { Command::Redo } else { Command::Undo })
+                    }
+                    _ => None,
+                })
+                .collect()
+        });
+        self.commands.extend(undo);
         for (key, shift) in presses {
             let step = if shift { 10 } else { 1 };
             let command = match key {
@@ -249,6 +266,7 @@ impl eframe::App for App {
             ui,
             |ui| {
                 panels::timeline_ui(ui, &mut self.session, &mut self.commands);
+                edits_ui::range_bar_ui(ui, &self.session, &mut self.commands);
                 if self.session.ui.show_plots {
                     plots::plots_ui(ui, &self.session, &mut self.commands);
                 }
@@ -259,6 +277,10 @@ impl eframe::App for App {
         });
 
         self.apply_commands();
+        // a drag (a slider, a range) is one undo step, recorded when it ends
+        if !ctx.input(|i| i.pointer.any_down()) {
+            self.session.record_undo();
+        }
         if self.session.timeline.playing {
             ctx.request_repaint();
         } else if self.session.jobs.any_running() {

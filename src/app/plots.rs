@@ -26,8 +26,11 @@ pub fn per_frame_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands, height:
         .height(height - 20.0)
         .legend(Legend::default())
         .allow_scroll(false)
+        // a drag selects frames to edit
+        .allow_drag(false)
         .x_axis_label("frame")
         .show(ui, |p| {
+            crate::app::edits_ui::plot_marks(p, s);
             if let Some(r) = &s.recon {
                 let pts: PlotPoints = r
                     .per_frame_mm
@@ -51,6 +54,7 @@ pub fn per_frame_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands, height:
             p.vline(VLine::new("frame", s.timeline.frame as f64));
             if p.response().clicked() { p.pointer_coordinate().map(|c| c.x) } else { None }
         });
+    crate::app::edits_ui::plot_select(&resp.response, &resp.transform, s, cmds);
     if let Some(x) = resp.inner
         && x.is_finite()
         && x >= 0.0

@@ -85,6 +85,10 @@ pub struct Session {
     pub fingers: Option<Arc<character::FingerAnimation>>,
     /// The character view's own camera (the character is in its own space).
     pub character_camera: crate::render::OrbitCamera,
+    /// The frame-range selection and the edits of the result ([`crate::app::edits_ui`]).
+    pub editing: crate::app::edits_ui::Editing,
+    /// Undo/redo of roles, picks, method and edits ([`crate::app::undo`]).
+    pub undo: crate::app::undo::UndoStack<crate::app::undo::Snapshot>,
 }
 
 impl Session {
@@ -109,6 +113,8 @@ impl Session {
             character: None,
             fingers: None,
             character_camera: crate::render::OrbitCamera { yaw: 0.3, pitch: 0.25, ..Default::default() },
+            editing: Default::default(),
+            undo: Default::default(),
         }
     }
 
@@ -327,6 +333,9 @@ impl Session {
             }
             Command::FrameCamera => self.frame_camera(),
             Command::Export { kind, path } => self.export(kind, path),
+            Command::Edit(c) => self.apply_edit(c),
+            Command::Undo => self.undo(),
+            Command::Redo => self.redo(),
             Command::DismissMessage(i) => {
                 if i < self.messages.len() {
                     self.messages.remove(i);
@@ -335,7 +344,7 @@ impl Session {
         }
     }
 
-    fn invalidate_db(&mut self) {
+    pub(crate) fn invalidate_db(&mut self) {
         self.db = None;
         self.jobs.discard(JobKind::Db);
         self.search = None;
@@ -399,7 +408,7 @@ impl Session {
         });
     }
 
-    fn start_recon(&mut self, set: Vec<String>, custom: bool) {
+    pub(crate) fn start_recon(&mut self, set: Vec<String>, custom: bool) {
         let (Some(db), Some(test)) = (self.db.clone(), self.truth()) else { return };
         let (method, keep, scale) = (self.ui.method, self.ui.keep_captured, self.ui.scale_hand);
         let f = move |w: Work<'_>| {
@@ -496,12 +505,14 @@ impl Session {
             None => self.jobs.discard(JobKind::Character),
         }
         self.timeline = Timeline::default();
+        // edits are frames of the test take they were made on
+        self.editing = Default::default();
         self.sweep.lock().unwrap_or_else(|e| e.into_inner()).clear();
         self.frame_camera();
     }
 
     /// Fits the character's fingers to the shown reconstruction (custom set first).
-    fn start_fit(&mut self) {
+    pub(crate) fn start_fit(&mut self) {
         let (Some(ch), Some(layout)) = (self.data.character.clone(), self.data.layout(self.ui.side)) else {
             return;
         };
@@ -597,7 +608,12 @@ impl Session {
         } else {
             self.recon = Some(rec);
         }
-        self.start_fit();
+        if self.editing.edits.is_empty() {
+            self.start_fit();
+        } else {
+            // the edits are the test take's: they apply again to the new result
+            self.reapply_edits();
+        }
     }
 
     fn on_demo(&mut self, mut d: Data) {

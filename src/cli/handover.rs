@@ -15,7 +15,7 @@ use crate::method::posedb::PoseDb;
 use crate::ops::OpsError;
 use crate::ops::character::FitReport;
 use crate::ops::corpus::load_take;
-use crate::ops::reconstruct::reconstruct;
+use crate::ops::reconstruct::{load_edits, reconstruct_edited};
 use crate::work::Work;
 
 #[derive(Debug, clap::Args)]
@@ -31,6 +31,9 @@ pub struct Args {
     pub set: Vec<String>,
     #[command(flatten)]
     pub method: MethodArgs,
+    /// Edits sidecar (`<take>.edits.json`, written by the app) applied to the reconstruction.
+    #[arg(long, value_name = "FILE.json")]
+    pub edits: Option<PathBuf>,
     #[command(flatten)]
     pub character: CharacterArgs,
     /// Print machine-readable JSON instead of text.
@@ -49,6 +52,8 @@ pub struct ReconstructSummary {
     pub filter_width: usize,
     pub frames_partial_set: usize,
     pub frames_pose_carried: usize,
+    /// Edits applied from `--edits` (0 without).
+    pub edits: usize,
     /// Mean reconstruction error (mm) where the input holds every database marker, else `null`.
     pub error_mm_mean: Option<f64>,
 }
@@ -63,15 +68,19 @@ pub struct HandoverReport {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let choice = args.method.choice()?;
     let kind = choice.method;
-    let job = args.character.job(vec![args.db.clone(), args.input.clone()]);
+    let mut read = vec![args.db.clone(), args.input.clone()];
+    read.extend(args.edits.clone());
+    let job = args.character.job(read);
     // before the reconstruction: a refused output costs nothing
     job.check_outputs()?;
     let db = PoseDb::load(&args.db)?;
     let input = load_take(&args.input)?;
+    // before the reconstruction: a bad sidecar costs nothing
+    let edits = args.edits.as_deref().map(|p| load_edits(p, &db, &input)).transpose()?;
     let cancel = AtomicBool::new(false);
     let pb = super::progress::bar("reconstruct", args.json);
     let rep = super::progress::reporter(&pb);
-    let rec = reconstruct(&db, &input, &args.set, &choice, Work::new(&cancel, &rep))
+    let rec = reconstruct_edited(&db, &input, &args.set, &choice, edits.as_ref(), Work::new(&cancel, &rep))
         .with_context(|| format!("reconstructing {}", args.input.display()))?;
     pb.finish_and_clear();
     let mut layout = db.header.layout.clone();
@@ -101,6 +110,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             filter_width: rec.local.smooth_width,
             frames_partial_set: rec.local.frames_partial,
             frames_pose_carried: rec.local.frames_filled,
+            edits: edits.as_ref().map_or(0, |e| e.edits.len()),
             error_mm_mean: rec.error.as_ref().map(|e| e.mean_mm),
         },
         fit,

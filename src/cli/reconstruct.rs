@@ -13,7 +13,7 @@ use super::out::outln;
 use crate::io::refuse_inputs;
 use crate::method::posedb::PoseDb;
 use crate::ops::corpus::load_take;
-use crate::ops::reconstruct::reconstruct;
+use crate::ops::reconstruct::{load_edits, reconstruct_edited};
 use crate::work::Work;
 
 #[derive(Debug, clap::Args)]
@@ -29,6 +29,9 @@ pub struct Args {
     pub set: Vec<String>,
     #[command(flatten)]
     pub method: MethodArgs,
+    /// Edits sidecar (`<take>.edits.json`, written by the app) applied to the reconstruction.
+    #[arg(long, value_name = "FILE.json")]
+    pub edits: Option<PathBuf>,
     /// Output file, `.c3d` or `.trc`.
     #[arg(long)]
     pub out: PathBuf,
@@ -44,14 +47,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let choice = args.method.choice()?;
     let kind = choice.method;
-    refuse_inputs(&[&args.out], &[&args.db, &args.input])?;
+    let mut read = vec![&args.db, &args.input];
+    read.extend(args.edits.as_ref());
+    refuse_inputs(&[&args.out], &read)?;
     let db = PoseDb::load(&args.db)?;
     let input = load_take(&args.input)?;
+    // before the reconstruction: a bad sidecar costs nothing
+    let edits = args.edits.as_deref().map(|p| load_edits(p, &db, &input)).transpose()?;
     let pb = super::progress::bar("reconstruct", args.json);
     let cancel = AtomicBool::new(false);
     let rep = super::progress::reporter(&pb);
     let t0 = std::time::Instant::now();
-    let r = reconstruct(&db, &input, &args.set, &choice, Work::new(&cancel, &rep))?;
+    let r = reconstruct_edited(&db, &input, &args.set, &choice, edits.as_ref(), Work::new(&cancel, &rep))?;
     let secs = t0.elapsed().as_secs_f64();
     pb.finish_and_clear();
     if ext == "c3d" {
@@ -66,6 +73,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "markers": r.take.markers,
             "set": args.set,
             "method": kind.id(),
+            "edits": edits.as_ref().map_or(0, |e| e.edits.len()),
             "filter_width": r.local.smooth_width,
             "frames_partial_set": r.local.frames_partial,
             "frames_pose_carried": r.local.frames_filled,

@@ -13,6 +13,7 @@
 pub mod align;
 pub mod beyond;
 pub mod coverage;
+pub mod edits;
 pub mod eval;
 pub mod filter;
 pub mod gaps;

@@ -304,6 +304,9 @@ pub struct Reconstruction {
     pub local: Local,
     /// Frames without a wrist frame, whose transform was carried from a neighbour.
     pub frames_wrist_carried: Vec<usize>,
+    /// The wrist transform used at each frame (carried where the frame has none): edits
+    /// ([`crate::method::edits`]) work in this frame.
+    pub world_from_wrist: Vec<Affine3A>,
     /// Present when the input holds every reference marker.
     pub error: Option<ErrorReport>,
 }
@@ -598,7 +601,7 @@ pub fn reconstruct<S: AsRef<str>>(
     take.format = "reconstructed".into();
     let error = error_report(&reference.markers, align, input, &take);
     work.report(1.0);
-    Ok(Reconstruction { take, local, frames_wrist_carried: wrist_carried, error })
+    Ok(Reconstruction { take, local, frames_wrist_carried: wrist_carried, world_from_wrist: wrist, error })
 }
 
 /// [`reconstruct`] from a pose database's poses (what the command line and the app run). A

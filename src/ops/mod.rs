@@ -12,6 +12,7 @@
 //! | build a pose database | [`database::build_db`] |
 //! | rank marker sets | [`search::search`] |
 //! | reconstruct with a method | [`reconstruct::reconstruct`] ([`reconstruct::MethodChoice`]) |
+//! | edits of the result: load a sidecar, apply | [`reconstruct::load_edits`], [`reconstruct::apply_edits`], [`reconstruct::reconstruct_edited`] |
 //! | fit a character, export glTF, validate | [`character::fit_and_export`], [`character::validate_gltf`] |
 //! | refuse an output that is an input (every command that writes, first) | [`crate::io::refuse_inputs`], [`character::ExportJob::check_outputs`] |
 
@@ -54,6 +55,8 @@ pub enum OpsError {
     Search(SearchError),
     #[error(transparent)]
     Reconstruct(ReconstructError),
+    #[error(transparent)]
+    Edits(#[from] crate::method::edits::EditError),
     // not transparent: that would pass on the `source` of `RigError::Read`/`Naming`, which
     // their message already holds
     #[error("{0}")]

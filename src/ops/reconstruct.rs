@@ -1,11 +1,14 @@
 //! Reconstruction with a pose database under a method chosen by the user (the CLI's
 //! `reconstruct` and `handover`, the app's set selection and picked sets).
 
+use std::path::Path;
+
 use super::OpsError;
 use crate::method::Method;
+use crate::method::edits::{self, Edits, Limits};
 use crate::method::methods::Filter;
 use crate::method::posedb::PoseDb;
-use crate::method::reconstruct::{Options, Reconstruction, reconstruct_with_db};
+use crate::method::reconstruct::{Options, Reconstruction, error_report, reconstruct_with_db};
 use crate::take::Take;
 use crate::work::Work;
 
@@ -60,6 +63,42 @@ pub fn reconstruct(
 ) -> Result<Reconstruction, OpsError> {
     choice.validate()?;
     Ok(reconstruct_with_db(db, input, set, &choice.options(), work)?)
+}
+
+/// [`reconstruct`], then the `edits` (when given) over its output ([`apply_edits`]): what
+/// `handover reconstruct --edits` and `handover handover --edits` run.
+pub fn reconstruct_edited(
+    db: &PoseDb,
+    input: &Take,
+    set: &[String],
+    choice: &MethodChoice,
+    edits: Option<&Edits>,
+    work: Work<'_>,
+) -> Result<Reconstruction, OpsError> {
+    let rec = reconstruct(db, input, set, choice, work)?;
+    match edits {
+        Some(e) if !e.is_empty() => apply_edits(db, input, &rec, e),
+        _ => Ok(rec),
+    }
+}
+
+/// What edits of a reconstruction of `input` with `db` are checked against.
+pub fn edit_limits(db: &PoseDb, input: &Take) -> Limits {
+    Limits::new(input.n_frames(), db)
+}
+
+/// Reads an edits sidecar and checks it against `input`'s frames and `db`'s poses and layout.
+pub fn load_edits(path: &Path, db: &PoseDb, input: &Take) -> Result<Edits, OpsError> {
+    Ok(Edits::load(path, &edit_limits(db, input))?)
+}
+
+/// The reconstruction `rec` of `input` with `edits` applied to its output markers (the
+/// alignment markers stay as captured), its error against `input` recomputed. The app's
+/// export and the CLI's both go through here, so they write the same markers.
+pub fn apply_edits(db: &PoseDb, input: &Take, rec: &Reconstruction, edits: &Edits) -> Result<Reconstruction, OpsError> {
+    let take = edits::apply(&rec.take, &rec.world_from_wrist, db, rec.local.scale, edits)?;
+    let error = error_report(db.markers(), &db.header.layout.align, input, &take);
+    Ok(Reconstruction { take, error, ..rec.clone() })
 }
 
 #[cfg(test)]

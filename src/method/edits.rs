@@ -1,0 +1,651 @@
+//! Edits of a reconstruction: corrections an animator layers over stretches of the result
+//! (another database pose, per-finger curl and spread, a held pose), each blended in and out,
+//! and the versioned JSON sidecar that keeps them beside the take.
+//!
+//! Edits work on the reconstruction's output markers (world mm) keyed by frames of the take,
+//! through the wrist frame the reconstruction used ([`crate::method::reconstruct::Reconstruction::world_from_wrist`]):
+//! they do not depend on the method or the marker set, so the same edits apply again after a
+//! rerun with another method or set. Only the reconstructed hand markers change; the alignment
+//! markers stay as captured. Edits apply in list order, each over the result of the ones before.
+//!
+//! # Blend
+//!
+//! An edit's weight is 1 on its frames `first..=last` and falls off over `blend` frames on
+//! either side with a smoothstep (`3t² − 2t³`, `t` from 1 at the range to 0 one frame past the
+//! blend), so the frames before `first − blend` and after `last + blend` are untouched (bit for
+//! bit) and nothing jumps. Pose and hold edits move every marker linearly towards the target by
+//! the weight; finger edits rotate by the weight times their angles.
+//!
+//! # Sidecar (`<take stem>.edits.json`)
+//!
+//! ```json
+//! { "version": 1,
+//!   "edits": [
+//!     { "first": 100, "last": 160, "blend": 12, "kind": "pose", "pose": 17 },
+//!     { "first": 300, "last": 340, "blend": 12, "kind": "hold" },
+//!     { "first": 500, "last": 520, "blend": 12, "kind": "finger", "finger": "index",
+//!       "curl_deg": 15.0, "spread_deg": -5.0 } ] }
+//! ```
+//!
+//! Loading checks every edit against the take and the database ([`Limits`]) and reports every
+//! problem at once ([`EditError::Invalid`]), each naming the edit's index.
+
+use std::path::{Path, PathBuf};
+
+use glam::{Affine3A, Quat, Vec3};
+use serde::{Deserialize, Serialize};
+
+use super::posedb::PoseDb;
+use crate::layout::{Finger, HandLayout, Place};
+use crate::take::Take;
+
+/// The sidecar format version this build reads and writes.
+pub const VERSION: u32 = 1;
+
+/// The default blend, in seconds (converted to frames at the take's rate by [`default_blend`]).
+pub const DEFAULT_BLEND_S: f64 = 0.1;
+
+/// Largest finger angle offset, degrees.
+pub const MAX_ANGLE_DEG: f32 = 180.0;
+
+/// The default blend in frames at `rate_hz` (about 0.1 s, at least one frame).
+pub fn default_blend(rate_hz: f64) -> usize {
+    ((DEFAULT_BLEND_S * rate_hz).round() as usize).max(1)
+}
+
+/// Finger names of the sidecar, thumb first.
+pub const FINGER_NAMES: [(&str, Finger); 5] = [
+    ("thumb", Finger::Thumb),
+    ("index", Finger::Index),
+    ("middle", Finger::Middle),
+    ("ring", Finger::Ring),
+    ("pinky", Finger::Pinky),
+];
+
+/// The sidecar name of a finger.
+pub fn finger_name(f: Finger) -> &'static str {
+    FINGER_NAMES.iter().find(|(_, g)| *g == f).map_or("?", |(n, _)| n)
+}
+
+fn parse_finger(name: &str) -> Option<Finger> {
+    let n = name.to_ascii_lowercase();
+    let n = if n == "little" { "pinky".to_string() } else { n };
+    FINGER_NAMES.iter().find(|(s, _)| *s == n).map(|(_, f)| *f)
+}
+
+/// What an edit does over its range.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum EditKind {
+    /// Replace the hand with database pose `index` (in the wrist frame).
+    Pose { index: usize },
+    /// Keep the pose of the range's first frame (in the wrist frame).
+    Hold,
+    /// Rotate one finger's markers about its base-joint marker: `curl_deg` about the axis
+    /// across the finger (`z × d`, `d` the base-to-tip direction, `z` the wrist frame's plane
+    /// normal), `spread_deg` about `z`.
+    Finger { finger: Finger, curl_deg: f32, spread_deg: f32 },
+}
+
+impl EditKind {
+    /// A short label for lists and messages.
+    pub fn label(&self) -> String {
+        match self {
+            EditKind::Pose { index } => format!("pose {index}"),
+            EditKind::Hold => "hold".into(),
+            EditKind::Finger { finger, curl_deg, spread_deg } => {
+                format!("{} curl {curl_deg:+.0}° spread {spread_deg:+.0}°", finger_name(*finger))
+            }
+        }
+    }
+}
+
+/// One correction over frames `first..=last` of the take (0-based), blended in and out over
+/// `blend` frames.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Edit {
+    pub first: usize,
+    pub last: usize,
+    pub blend: usize,
+    pub kind: EditKind,
+}
+
+impl Edit {
+    /// The edit's weight at frame `f` (1 on the range, smoothstep over the blend, else 0).
+    pub fn weight(&self, f: usize) -> f32 {
+        let outside = if f < self.first {
+            self.first - f
+        } else if f > self.last {
+            f - self.last
+        } else {
+            return 1.0;
+        };
+        if outside > self.blend {
+            return 0.0;
+        }
+        let t = (self.blend + 1 - outside) as f32 / (self.blend + 1) as f32;
+        t * t * (3.0 - 2.0 * t)
+    }
+
+    /// The frames the edit changes (range and blend), clipped to `n` frames.
+    pub fn span(&self, n: usize) -> std::ops::Range<usize> {
+        self.first.saturating_sub(self.blend).min(n)..(self.last.saturating_add(self.blend).saturating_add(1)).min(n)
+    }
+}
+
+/// What the edits are checked against.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Limits {
+    /// Frames of the take.
+    pub frames: usize,
+    /// Poses of the database.
+    pub poses: usize,
+    /// Fingers the database's layout has at least two markers of (base and a later joint).
+    pub fingers: Vec<Finger>,
+}
+
+impl Limits {
+    /// The limits of editing a reconstruction of `frames` frames with `db`.
+    pub fn new(frames: usize, db: &PoseDb) -> Limits {
+        let layout = &db.header.layout;
+        let fingers = FINGER_NAMES.iter().map(|(_, f)| *f).filter(|&f| finger_markers(layout, db.markers(), f).is_some()).collect();
+        Limits { frames, poses: db.p(), fingers }
+    }
+}
+
+/// One problem of one edit.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("edit {index}: {what}")]
+pub struct Problem {
+    /// Index of the edit in the list (0-based).
+    pub index: usize,
+    pub what: String,
+}
+
+fn list(problems: &[Problem]) -> String {
+    problems.iter().map(|p| p.to_string()).collect::<Vec<_>>().join("; ")
+}
+
+/// Errors of edits and their sidecar.
+#[derive(Debug, thiserror::Error)]
+pub enum EditError {
+    #[error("cannot read the edits: {cause}: {}", path.display())]
+    Read { cause: std::io::Error, path: PathBuf },
+    #[error("not an edits sidecar (JSON) at line {line}, column {column}: {cause}: {}", path.display())]
+    Parse { cause: String, line: usize, column: usize, path: PathBuf },
+    #[error("edits sidecar version {found}, this build reads version {VERSION}: {}", path.display())]
+    Version { found: String, path: PathBuf },
+    #[error("{} invalid edit(s): {}: {}", problems.len(), list(problems), path.display())]
+    Invalid { problems: Vec<Problem>, path: PathBuf },
+    #[error("{} invalid edit(s): {}", problems.len(), list(problems))]
+    Rejected { problems: Vec<Problem> },
+    #[error("{} frames of wrist transforms for a take of {frames} frames", transforms)]
+    WristFrames { transforms: usize, frames: usize },
+    #[error("cannot write the edits: {cause}")]
+    Write { cause: crate::io::IoError },
+}
+
+/// The list of edits of a take.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Edits {
+    pub edits: Vec<Edit>,
+}
+
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FileV1 {
+    version: u32,
+    #[serde(default)]
+    edits: Vec<RawEdit>,
+}
+
+// Lenient types (signed integers, optional fields) so that validation, not the parser, names
+// each out-of-range value with its edit.
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawEdit {
+    first: i64,
+    last: i64,
+    blend: i64,
+    kind: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pose: Option<i64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    finger: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    curl_deg: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    spread_deg: Option<f64>,
+}
+
+impl RawEdit {
+    fn from_edit(e: &Edit) -> RawEdit {
+        let mut r = RawEdit {
+            first: e.first as i64,
+            last: e.last as i64,
+            blend: e.blend as i64,
+            kind: String::new(),
+            pose: None,
+            finger: None,
+            curl_deg: None,
+            spread_deg: None,
+        };
+        match e.kind {
+            EditKind::Pose { index } => {
+                r.kind = "pose".into();
+                r.pose = Some(index as i64);
+            }
+            EditKind::Hold => r.kind = "hold".into(),
+            EditKind::Finger { finger, curl_deg, spread_deg } => {
+                r.kind = "finger".into();
+                r.finger = Some(finger_name(finger).into());
+                r.curl_deg = Some(curl_deg as f64);
+                r.spread_deg = Some(spread_deg as f64);
+            }
+        }
+        r
+    }
+
+    /// The edit, or every problem of it.
+    fn to_edit(&self, index: usize, lim: &Limits) -> Result<Edit, Vec<Problem>> {
+        let mut p = Vec::new();
+        let mut say = |what: String| p.push(Problem { index, what });
+        let n = lim.frames as i64;
+        if self.first < 0 || self.last < 0 || self.first > self.last || self.last >= n {
+            say(format!("frames {}..={} are not a range within the take's {} frames (0..={})", self.first, self.last, n, n - 1));
+        }
+        if self.blend < 0 {
+            say(format!("blend {} frames is negative", self.blend));
+        } else if self.blend > n {
+            say(format!("blend {} frames is longer than the take ({n} frames)", self.blend));
+        }
+        let angle = |name: &str, v: Option<f64>, say: &mut dyn FnMut(String)| -> f32 {
+            let v = v.unwrap_or(0.0);
+            if !v.is_finite() || v.abs() > MAX_ANGLE_DEG as f64 {
+                say(format!("{name} {v} is not a finite angle within ±{MAX_ANGLE_DEG}°"));
+            }
+            v as f32
+        };
+        let kind = match self.kind.as_str() {
+            "pose" => match self.pose {
+                Some(i) if i >= 0 && (i as usize) < lim.poses => Some(EditKind::Pose { index: i as usize }),
+                Some(i) => {
+                    say(format!("pose {i} is not in the database (0..={})", lim.poses as i64 - 1));
+                    None
+                }
+                None => {
+                    say("a pose edit needs \"pose\" (the database pose's index)".into());
+                    None
+                }
+            },
+            "hold" => Some(EditKind::Hold),
+            "finger" => {
+                let finger = match self.finger.as_deref().map(|f| (f, parse_finger(f))) {
+                    Some((_, Some(f))) if lim.fingers.contains(&f) => Some(f),
+                    Some((name, Some(_))) => {
+                        say(format!("finger {name:?} has fewer than two markers in the database's layout"));
+                        None
+                    }
+                    Some((name, None)) => {
+                        say(format!(
+                            "unknown finger {name:?} (one of {})",
+                            FINGER_NAMES.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", ")
+                        ));
+                        None
+                    }
+                    None => {
+                        say("a finger edit needs \"finger\"".into());
+                        None
+                    }
+                };
+                let curl_deg = angle("curl_deg", self.curl_deg, &mut say);
+                let spread_deg = angle("spread_deg", self.spread_deg, &mut say);
+                finger.map(|finger| EditKind::Finger { finger, curl_deg, spread_deg })
+            }
+            other => {
+                say(format!("unknown kind {other:?} (pose, hold or finger)"));
+                None
+            }
+        };
+        match kind {
+            Some(kind) if p.is_empty() => {
+                Ok(Edit { first: self.first as usize, last: self.last as usize, blend: self.blend as usize, kind })
+            }
+            _ => Err(p),
+        }
+    }
+}
+
+impl Edits {
+    pub fn is_empty(&self) -> bool {
+        self.edits.is_empty()
+    }
+
+    /// Every problem of the edits against `lim` (empty when they all apply).
+    pub fn problems(&self, lim: &Limits) -> Vec<Problem> {
+        self.edits
+            .iter()
+            .enumerate()
+            .flat_map(|(i, e)| RawEdit::from_edit(e).to_edit(i, lim).err().unwrap_or_default())
+            .collect()
+    }
+
+    /// The sidecar's JSON text.
+    pub fn to_json(&self) -> String {
+        let f = FileV1 { version: VERSION, edits: self.edits.iter().map(RawEdit::from_edit).collect() };
+        let mut s = serde_json::to_string_pretty(&f).unwrap_or_default();
+        s.push('\n');
+        s
+    }
+
+    /// Parses and checks a sidecar's text (`path` is named in the errors).
+    pub fn from_json(text: &str, lim: &Limits, path: &Path) -> Result<Edits, EditError> {
+        let parse = |e: serde_json::Error| EditError::Parse {
+            line: e.line(),
+            column: e.column(),
+            cause: e.to_string().split(" at line ").next().unwrap_or_default().to_string(),
+            path: path.to_path_buf(),
+        };
+        let v: serde_json::Value = serde_json::from_str(text).map_err(parse)?;
+        match v.get("version") {
+            Some(n) if n.as_u64() == Some(VERSION as u64) => {}
+            found => {
+                return Err(EditError::Version {
+                    found: found.map_or("missing".into(), |n| n.to_string()),
+                    path: path.to_path_buf(),
+                });
+            }
+        }
+        let f: FileV1 = serde_json::from_str(text).map_err(parse)?;
+        let mut edits = Vec::new();
+        let mut problems = Vec::new();
+        for (i, r) in f.edits.iter().enumerate() {
+            match r.to_edit(i, lim) {
+                Ok(e) => edits.push(e),
+                Err(p) => problems.extend(p),
+            }
+        }
+        if !problems.is_empty() {
+            return Err(EditError::Invalid { problems, path: path.to_path_buf() });
+        }
+        Ok(Edits { edits })
+    }
+
+    /// Reads and checks a sidecar.
+    pub fn load(path: &Path, lim: &Limits) -> Result<Edits, EditError> {
+        let bytes = std::fs::read(path).map_err(|cause| EditError::Read { cause, path: path.to_path_buf() })?;
+        let text = String::from_utf8_lossy(&bytes);
+        Edits::from_json(&text, lim, path)
+    }
+
+    /// Writes the sidecar (atomically: a failed write leaves the old file).
+    pub fn save(&self, path: &Path) -> Result<(), EditError> {
+        crate::io::write_atomic(path, self.to_json().as_bytes()).map_err(|cause| EditError::Write { cause })
+    }
+}
+
+/// The sidecar beside a take: `<dir>/<stem>.edits.json`.
+pub fn sidecar_path(take: &Path) -> PathBuf {
+    let stem = take.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "take".into());
+    take.with_file_name(format!("{stem}.edits.json"))
+}
+
+/// The markers of `finger` in `markers` (database order) as (index, joint), base joint first;
+/// `None` with fewer than two.
+fn finger_markers(layout: &HandLayout, markers: &[String], finger: Finger) -> Option<Vec<(usize, u8)>> {
+    let mut v: Vec<(usize, u8)> = markers
+        .iter()
+        .enumerate()
+        .filter(|(_, n)| !layout.align.contains(n))
+        .filter_map(|(j, n)| match layout.place_of(n) {
+            Some(Place::Finger { finger: g, joint }) if g == finger => Some((j, joint)),
+            _ => None,
+        })
+        .collect();
+    v.sort_by_key(|&(j, joint)| (joint, j));
+    (v.len() >= 2).then_some(v)
+}
+
+/// The reconstruction `take` (world mm, alignment markers and database markers) with `edits`
+/// applied. `world_from_wrist` is the reconstruction's wrist transform per frame, `scale` the
+/// hand scale it applied to the database poses. Refuses edits that do not fit the take or the
+/// database with every problem.
+pub fn apply(
+    take: &Take,
+    world_from_wrist: &[Affine3A],
+    db: &PoseDb,
+    scale: f32,
+    edits: &Edits,
+) -> Result<Take, EditError> {
+    let n = take.n_frames();
+    if world_from_wrist.len() != n {
+        return Err(EditError::WristFrames { transforms: world_from_wrist.len(), frames: n });
+    }
+    let problems = edits.problems(&Limits::new(n, db));
+    if !problems.is_empty() {
+        return Err(EditError::Rejected { problems });
+    }
+    let layout = &db.header.layout;
+    // database marker j → its column in the take (the alignment markers are not edited)
+    let cols: Vec<Option<usize>> = db
+        .markers()
+        .iter()
+        .map(|name| if layout.align.contains(name) { None } else { take.marker_index(name) })
+        .collect();
+    let mut out = take.clone();
+    for e in &edits.edits {
+        let span = e.span(n);
+        match e.kind {
+            EditKind::Pose { index } => {
+                let pose = db.pose(index);
+                let target: Vec<Vec3> = pose.iter().map(|p| Vec3::from_array(*p) * scale).collect();
+                blend_to(&mut out, e, span, &cols, world_from_wrist, |_| target.clone());
+            }
+            EditKind::Hold => {
+                let inv = world_from_wrist[e.first].inverse();
+                let held: Vec<Vec3> = cols
+                    .iter()
+                    .map(|c| c.and_then(|c| out.get(e.first, c)).map_or(Vec3::ZERO, |p| inv.transform_point3(p)))
+                    .collect();
+                blend_to(&mut out, e, span, &cols, world_from_wrist, |_| held.clone());
+            }
+            EditKind::Finger { finger, curl_deg, spread_deg } => {
+                let Some(members) = finger_markers(layout, db.markers(), finger) else { continue };
+                let cols_f: Vec<(usize, u8)> =
+                    members.iter().filter_map(|&(j, joint)| cols[j].map(|c| (c, joint))).collect();
+                if cols_f.len() < 2 {
+                    continue;
+                }
+                for f in span {
+                    let w = e.weight(f);
+                    let world = world_from_wrist[f];
+                    let inv = world.inverse();
+                    let local: Vec<Option<Vec3>> =
+                        cols_f.iter().map(|&(c, _)| out.get(f, c).map(|p| inv.transform_point3(p))).collect();
+                    let (Some(base), Some(tip)) = (local[0], *local.last().unwrap_or(&None)) else { continue };
+                    let z = Vec3::Z;
+                    let d = (tip - base).normalize_or_zero();
+                    let across = z.cross(d).normalize_or_zero();
+                    if across == Vec3::ZERO {
+                        continue;
+                    }
+                    let rot = Quat::from_axis_angle(z, (spread_deg * w).to_radians())
+                        * Quat::from_axis_angle(across, (curl_deg * w).to_radians());
+                    let base_joint = cols_f[0].1;
+                    for (k, &(c, joint)) in cols_f.iter().enumerate() {
+                        let Some(p) = local[k] else { continue };
+                        if joint == base_joint {
+                            continue;
+                        }
+                        out.set(f, c, world.transform_point3(base + rot * (p - base)));
+                    }
+                }
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Moves every edited marker of the frames `span` towards `target(f)` (wrist frame, database
+/// marker order) by the edit's weight.
+fn blend_to(
+    out: &mut Take,
+    e: &Edit,
+    span: std::ops::Range<usize>,
+    cols: &[Option<usize>],
+    world_from_wrist: &[Affine3A],
+    target: impl Fn(usize) -> Vec<Vec3>,
+) {
+    for f in span {
+        let w = e.weight(f);
+        if w <= 0.0 {
+            continue;
+        }
+        let t = target(f);
+        for (j, c) in cols.iter().enumerate() {
+            let Some(c) = *c else { continue };
+            let goal = world_from_wrist[f].transform_point3(t[j]);
+            let p = match out.get(f, c) {
+                Some(cur) if w < 1.0 => cur + (goal - cur) * w,
+                _ => goal,
+            };
+            out.set(f, c, p);
+        }
+    }
+}
+
+/// The `k` database poses nearest to the observed markers of the frames `range`: for each
+/// pose, the mean over the frames and the observed markers (`observed`, take columns of the
+/// database markers, `None` where not observed) of the distance between the pose (in the
+/// frame's wrist frame) and the observation; sorted by that error (mm), nearest first.
+pub fn nearest_poses(
+    take: &Take,
+    world_from_wrist: &[Affine3A],
+    db: &PoseDb,
+    scale: f32,
+    observed: &[Option<usize>],
+    range: std::ops::RangeInclusive<usize>,
+    k: usize,
+) -> Vec<(usize, f32)> {
+    let n = take.n_frames().min(world_from_wrist.len());
+    let first = *range.start();
+    let last = (*range.end()).min(n.saturating_sub(1));
+    // local observations once per frame
+    let mut obs: Vec<(usize, Vec3)> = Vec::new();
+    for f in first..=last {
+        if f >= n {
+            break;
+        }
+        let inv = world_from_wrist[f].inverse();
+        for (j, c) in observed.iter().enumerate() {
+            if let Some(p) = c.and_then(|c| take.get(f, c)) {
+                obs.push((j, inv.transform_point3(p)));
+            }
+        }
+    }
+    if obs.is_empty() {
+        return Vec::new();
+    }
+    let mut scored: Vec<(usize, f32)> = (0..db.p())
+        .map(|i| {
+            let pose = db.pose(i);
+            let s: f32 = obs.iter().map(|(j, p)| (Vec3::from_array(pose[*j]) * scale).distance(*p)).sum();
+            (i, s / obs.len() as f32)
+        })
+        .collect();
+    scored.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
+    scored.truncate(k);
+    scored
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn lim() -> Limits {
+        Limits { frames: 200, poses: 10, fingers: vec![Finger::Index, Finger::Thumb] }
+    }
+
+    #[test]
+    fn the_sidecar_round_trips() {
+        let e = Edits {
+            edits: vec![
+                Edit { first: 100, last: 160, blend: 12, kind: EditKind::Pose { index: 7 } },
+                Edit { first: 0, last: 5, blend: 0, kind: EditKind::Hold },
+                Edit {
+                    first: 20,
+                    last: 30,
+                    blend: 3,
+                    kind: EditKind::Finger { finger: Finger::Index, curl_deg: 12.5, spread_deg: -4.0 },
+                },
+            ],
+        };
+        let text = e.to_json();
+        assert!(text.contains("\"version\": 1") && text.contains("\"kind\": \"finger\""), "{text}");
+        let back = Edits::from_json(&text, &lim(), Path::new("t.edits.json")).unwrap();
+        assert_eq!(back, e);
+    }
+
+    #[test]
+    fn every_problem_of_a_sidecar_is_named_with_its_edit_and_the_file() {
+        let text = r#"{"version": 1, "edits": [
+            {"first": 100, "last": 260, "blend": 12, "kind": "pose", "pose": 3},
+            {"first": 10, "last": 20, "blend": -2, "kind": "pose", "pose": 10},
+            {"first": 10, "last": 20, "blend": 900, "kind": "finger", "finger": "toe", "curl_deg": 5},
+            {"first": 10, "last": 20, "blend": 2, "kind": "finger", "finger": "ring"},
+            {"first": 10, "last": 20, "blend": 2, "kind": "wiggle"}
+        ]}"#;
+        let e = Edits::from_json(text, &lim(), Path::new("/x/take.edits.json")).unwrap_err();
+        let EditError::Invalid { problems, .. } = &e else { panic!("{e}") };
+        let idx: Vec<usize> = problems.iter().map(|p| p.index).collect();
+        assert_eq!(idx, vec![0, 1, 1, 2, 2, 3, 4], "{e}");
+        let s = e.to_string();
+        assert!(s.starts_with("7 invalid edit(s): edit 0: frames 100..=260"), "{s}");
+        for part in ["blend -2 frames is negative", "pose 10 is not in the database (0..=9)", "blend 900 frames is longer", "unknown finger \"toe\"", "finger \"ring\" has fewer than two markers", "unknown kind \"wiggle\""] {
+            assert!(s.contains(part), "{part}: {s}");
+        }
+        assert!(s.ends_with("/x/take.edits.json"), "{s}");
+        // a NaN angle (reachable from the app, JSON has no NaN)
+        let nan = Edits {
+            edits: vec![Edit {
+                first: 1,
+                last: 2,
+                blend: 1,
+                kind: EditKind::Finger { finger: Finger::Index, curl_deg: f32::NAN, spread_deg: 0.0 },
+            }],
+        };
+        let p = nan.problems(&lim());
+        assert_eq!(p.len(), 1);
+        assert!(p[0].to_string().starts_with("edit 0: curl_deg NaN is not a finite angle"), "{}", p[0]);
+    }
+
+    #[test]
+    fn a_corrupt_or_other_version_sidecar_is_one_error() {
+        let p = Path::new("c.edits.json");
+        let e = Edits::from_json("{\"version\": 1, \"edits\": [ {\"first\": 1,", &lim(), p).unwrap_err();
+        assert!(matches!(e, EditError::Parse { line: 1, .. }), "{e}");
+        assert!(e.to_string().starts_with("not an edits sidecar (JSON) at line 1, column"), "{e}");
+        assert!(e.to_string().ends_with("c.edits.json"), "{e}");
+        let e = Edits::from_json("{\"version\": 2, \"edits\": []}", &lim(), p).unwrap_err();
+        assert_eq!(e.to_string(), "edits sidecar version 2, this build reads version 1: c.edits.json");
+        let e = Edits::from_json("{\"version\": 1, \"edits\": [{\"first\": 1, \"last\": 2, \"blend\": 1, \"kind\": \"hold\", \"colour\": 3}]}", &lim(), p).unwrap_err();
+        assert!(e.to_string().contains("unknown field `colour`"), "{e}");
+        let e = Edits::load(Path::new("/nonexistent/a.edits.json"), &lim()).unwrap_err();
+        assert!(e.to_string().starts_with("cannot read the edits: ") && e.to_string().ends_with("/nonexistent/a.edits.json"), "{e}");
+    }
+
+    #[test]
+    fn the_weight_is_one_on_the_range_and_eases_to_zero_past_the_blend() {
+        let e = Edit { first: 100, last: 160, blend: 12, kind: EditKind::Hold };
+        assert_eq!(e.weight(87), 0.0);
+        assert_eq!(e.weight(174), 0.0);
+        assert!(e.weight(88) > 0.0 && e.weight(88) < 0.02);
+        assert_eq!((e.weight(100), e.weight(130), e.weight(160)), (1.0, 1.0, 1.0));
+        for f in 88..100 {
+            assert!(e.weight(f) < e.weight(f + 1), "rising at {f}");
+            assert!((e.weight(f) - e.weight(260 - f)).abs() < 1e-6, "symmetric at {f}");
+        }
+        assert_eq!(e.span(1000), 88..173);
+        assert_eq!(e.span(120), 88..120);
+        assert_eq!(sidecar_path(Path::new("/a/b/take.bvh")), Path::new("/a/b/take.edits.json"));
+    }
+}
