@@ -861,7 +861,8 @@ fn max_step(t: &handover::take::Take, cols: &[usize], range: std::ops::Range<usi
 /// Rotation keys of the "fingers" animation at times within `t0..=t1` (s), every channel.
 fn finger_keys(glb: &std::path::Path, t0: f32, t1: f32) -> Vec<f32> {
     let ch = handover::rig::Character::load(glb).unwrap();
-    let a = ch.animations.iter().find(|a| a.name.as_deref() == Some("fingers")).expect("the fingers animation");
+    let a =
+        ch.animations.iter().find(|a| a.name.as_deref() == Some("fingers")).expect("the fingers animation");
     let mut v = Vec::new();
     for c in &a.channels {
         let w = c.values.len() / c.times.len().max(1);
@@ -928,7 +929,11 @@ fn edit_a_range_of_the_demo_undo_it_and_export_the_edit() {
             let same = ed.synth.get(f, c).map(|v| v.to_array().map(f32::to_bits))
                 == base.synth.get(f, c).map(|v| v.to_array().map(f32::to_bits));
             if !(88..=172).contains(&f) {
-                assert!(same, "frame {f} marker {} changed outside the edit and its blend", ed.synth.markers[c]);
+                assert!(
+                    same,
+                    "frame {f} marker {} changed outside the edit and its blend",
+                    ed.synth.markers[c]
+                );
             }
         }
         if (100..=160).contains(&f) {
@@ -937,9 +942,26 @@ fn edit_a_range_of_the_demo_undo_it_and_export_the_edit() {
     }
     let largest = max_step(&base.synth, &cols, 0..n);
     let (bin, bout) = (max_step(&ed.synth, &cols, 88..101), max_step(&ed.synth, &cols, 160..174));
-    assert!(bin <= largest && bout <= largest, "blend steps {bin} / {bout} mm, unedited largest {largest} mm");
+    assert!(
+        bin <= largest && bout <= largest,
+        "blend steps {bin} / {bout} mm, unedited largest {largest} mm"
+    );
     assert!(ed.per_frame_mm[130] != base.per_frame_mm[130], "the error plot shows the edited error");
     assert_eq!(ed.per_frame_unedited_mm[130].to_bits(), base.per_frame_mm[130].to_bits());
+
+    // the docs' picture of the Edits panel (only when asked for)
+    if let Some(shot) = std::env::var_os("HANDOVER_EDITS_SHOT") {
+        {
+            let ui = &mut h.state_mut().session.ui;
+            (ui.show_data, ui.show_posedb, ui.show_search) = (false, false, false);
+        }
+        h.state_mut().command(Command::Seek(130));
+        h.run_steps(4);
+        h.render().unwrap().save(shot).unwrap();
+        let ui = &mut h.state_mut().session.ui;
+        (ui.show_data, ui.show_posedb, ui.show_search) = (true, true, true);
+        h.run_steps(2);
+    }
 
     // the GLB with the edit: valid, and its keys in the range differ from the unedited export
     let glb = dir.path().join("edited.glb");
@@ -947,9 +969,13 @@ fn edit_a_range_of_the_demo_undo_it_and_export_the_edit() {
     h.state_mut().wait_for_jobs();
     h.run_steps(2);
     let msgs: Vec<String> = h.state().session.messages.iter().map(|m| m.text.clone()).collect();
-    assert!(msgs.iter().any(|m| m.contains("edited.glb") && m.contains("glTF validator: 0 errors")), "{msgs:?}");
+    assert!(
+        msgs.iter().any(|m| m.contains("edited.glb") && m.contains("glTF validator: 0 errors")),
+        "{msgs:?}"
+    );
     let rate = h.state().session.truth().unwrap().rate_hz as f32;
-    let (k0, k1) = (finger_keys(&plain_glb, 100.0 / rate, 160.0 / rate), finger_keys(&glb, 100.0 / rate, 160.0 / rate));
+    let (k0, k1) =
+        (finger_keys(&plain_glb, 100.0 / rate, 160.0 / rate), finger_keys(&glb, 100.0 / rate, 160.0 / rate));
     assert_eq!(k0.len(), k1.len());
     assert!(!k0.is_empty() && k0 != k1, "the finger keys in the range changed");
     let (o0, o1) = (finger_keys(&plain_glb, 0.0, 80.0 / rate), finger_keys(&glb, 0.0, 80.0 / rate));
@@ -1011,6 +1037,19 @@ fn edit_a_range_of_the_demo_undo_it_and_export_the_edit() {
     h.run_steps(3);
     assert_eq!(h.state().session.editing.edits.edits.len(), 1);
     assert_eq!(h.state().session.recon.as_ref().unwrap().synth.get(130, cols[0]), ed.synth.get(130, cols[0]));
+    // another set: the edits are frames of the take and apply again to the new result, whose
+    // range is the same pose in the same wrist frames
+    h.state_mut().command(Command::SelectRow(1));
+    h.state_mut().wait_for_jobs();
+    h.run_steps(2);
+    let other = h.state().session.recon.clone().unwrap();
+    assert_ne!(other.set, ed.set);
+    assert_eq!(other.edits_applied, 1);
+    for f in 100..=160 {
+        for &c in &cols {
+            assert_eq!(other.synth.get(f, c), ed.synth.get(f, c), "frame {f} marker {c} with the other set");
+        }
+    }
 }
 
 #[test]
@@ -1032,7 +1071,8 @@ fn undo_restores_the_picked_set_and_the_method() {
     h.state_mut().command(Command::SelectRow(0));
     h.state_mut().wait_for_jobs();
     h.run_steps(2);
-    let picked_result = |h: &Harness<'_, App>| h.state().session.custom.result.as_ref().map(|r| r.set.clone());
+    let picked_result =
+        |h: &Harness<'_, App>| h.state().session.custom.result.as_ref().map(|r| r.set.clone());
     // SelectRow drops the picks: undo brings back the method and the picks
     h.state_mut().command(Command::Undo);
     h.state_mut().wait_for_jobs();

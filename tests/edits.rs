@@ -49,7 +49,8 @@ fn a_pose_edit_changes_its_range_blends_without_a_jump_and_leaves_the_rest_bit_i
     let choice = MethodChoice::new(handover::method::Method::Lwr);
     let rec = reconstruct(&fx.db, &fx.test, &fx.set, &choice, Work::none()).unwrap();
     let n = rec.take.n_frames();
-    let cols: Vec<usize> = (0..rec.take.n_markers()).filter(|&c| !fx.align.contains(&rec.take.markers[c])).collect();
+    let cols: Vec<usize> =
+        (0..rec.take.n_markers()).filter(|&c| !fx.align.contains(&rec.take.markers[c])).collect();
     // the pose nearest to the range's captured set markers: a correction, not a jump
     let observed: Vec<Option<usize>> = fx
         .db
@@ -69,7 +70,9 @@ fn a_pose_edit_changes_its_range_blends_without_a_jump_and_leaves_the_rest_bit_i
     assert_eq!(near.len(), 5);
     assert!(near.windows(2).all(|w| w[0].1 <= w[1].1), "sorted by error: {near:?}");
     let pose = near[0].0;
-    let edits = Edits { edits: vec![Edit { first: 100, last: 160, blend: 12, kind: EditKind::Pose { index: pose } }] };
+    let edits = Edits {
+        edits: vec![Edit { first: 100, last: 160, blend: 12, kind: EditKind::Pose { index: pose } }],
+    };
     let ed = apply_edits(&fx.db, &fx.test, &rec, &edits).unwrap();
     for f in 0..n {
         for c in 0..rec.take.n_markers() {
@@ -88,12 +91,17 @@ fn a_pose_edit_changes_its_range_blends_without_a_jump_and_leaves_the_rest_bit_i
             let want = w.transform_point3(glam::Vec3::from_array(fx.db.pose(pose)[j]) * rec.local.scale);
             assert!(ed.take.get(f, c).unwrap().distance(want) < 1e-3, "frame {f} {name}");
         }
-        assert!(ed.take.get(f, cols[0]).unwrap() != rec.take.get(f, cols[0]).unwrap(), "frame {f} unchanged");
+        // (a marker rigid with the wrist, such as a thumb's base, is the same in every pose)
+        let changed = cols.iter().filter(|&&c| ed.take.get(f, c) != rec.take.get(f, c)).count();
+        assert!(changed * 2 > cols.len(), "frame {f}: {changed} of {} markers changed", cols.len());
     }
     let before = max_step(&rec.take, &cols, 0..n);
     let blend_in = max_step(&ed.take, &cols, 88..101);
     let blend_out = max_step(&ed.take, &cols, 160..174);
-    assert!(blend_in <= before && blend_out <= before, "blend steps {blend_in} / {blend_out} mm, result's largest {before} mm");
+    assert!(
+        blend_in <= before && blend_out <= before,
+        "blend steps {blend_in} / {blend_out} mm, result's largest {before} mm"
+    );
     // the error against the ground truth is recomputed for the edited markers
     let (e0, e1) = (rec.error.as_ref().unwrap(), ed.error.as_ref().unwrap());
     assert_eq!(e0.per_frame_mm[50], e1.per_frame_mm[50]);
@@ -136,12 +144,21 @@ fn hold_and_finger_edits_move_what_they_name() {
     };
     let tip = index_markers.last().unwrap();
     assert!(moved(tip) > 5.0, "the index tip moved {} mm", moved(tip));
-    let other = fx.db.markers().iter().find(|n| matches!(layout.place_of(n), Some(layout::Place::Finger { finger: Finger::Ring, .. }))).unwrap();
+    let other = fx
+        .db
+        .markers()
+        .iter()
+        .find(|n| matches!(layout.place_of(n), Some(layout::Place::Finger { finger: Finger::Ring, .. })))
+        .unwrap();
     assert_eq!(moved(other), 0.0, "the ring finger stays");
     // the edits are checked against the take and the database before anything is applied
-    let bad = Edits { edits: vec![Edit { first: 390, last: 420, blend: 0, kind: EditKind::Pose { index: 50 } }] };
+    let bad =
+        Edits { edits: vec![Edit { first: 390, last: 420, blend: 0, kind: EditKind::Pose { index: 50 } }] };
     let e = apply_edits(&fx.db, &fx.test, &rec, &bad).unwrap_err().to_string();
-    assert!(e.contains("edit 0: frames 390..=420") && e.contains("pose 50 is not in the database (0..=49)"), "{e}");
+    assert!(
+        e.contains("edit 0: frames 390..=420") && e.contains("pose 50 is not in the database (0..=49)"),
+        "{e}"
+    );
 }
 
 fn bin() -> Command {
@@ -224,8 +241,16 @@ fn the_cli_applies_a_sidecar_like_the_library_and_refuses_a_bad_one_with_one_lin
         assert!(!r.status.success());
         let e = String::from_utf8_lossy(&r.stderr);
         assert_eq!(e.trim().lines().count(), 1, "{e}");
-        assert!(e.contains("2 invalid edit(s): edit 0: frames 100..=9000 are not a range within the take's 400 frames"), "{e}");
-        assert!(e.contains("pose 99 is not in the database (0..=49)") && e.trim().ends_with("test.edits.json"), "{e}");
+        assert!(
+            e.contains(
+                "2 invalid edit(s): edit 0: frames 100..=9000 are not a range within the take's 400 frames"
+            ),
+            "{e}"
+        );
+        assert!(
+            e.contains("pose 99 is not in the database (0..=49)") && e.trim().ends_with("test.edits.json"),
+            "{e}"
+        );
     }
     assert_eq!(std::fs::read(&out).unwrap(), before, "the output is left as it was");
     std::fs::write(&side, "{\"version\": 1, \"edits\": [").unwrap();

@@ -13,7 +13,9 @@ use crate::app::commands::{Command, Commands};
 use crate::app::engine;
 use crate::app::session::{JobKind, Session};
 use crate::layout::Finger;
-use crate::method::edits::{Edit, EditKind, Edits, FINGER_NAMES, Limits, default_blend, finger_name, sidecar_path};
+use crate::method::edits::{
+    Edit, EditKind, Edits, FINGER_NAMES, Limits, default_blend, finger_name, sidecar_path,
+};
 
 /// How many nearest database poses the panel lists.
 pub const NEAREST_K: usize = 8;
@@ -60,7 +62,10 @@ pub enum EditCommand {
     Add(EditKind),
     Remove(usize),
     /// Move edit `from` to place `to`.
-    Move { from: usize, to: usize },
+    Move {
+        from: usize,
+        to: usize,
+    },
     /// Set the blend of the next edits (frames).
     SetBlend(usize),
     Save(PathBuf),
@@ -99,7 +104,10 @@ impl Session {
             }
             EditCommand::Add(kind) => {
                 let Some((first, last)) = self.editing.selection else {
-                    self.error(JobKind::Recon, "edit: select a frame range first (drag on the range bar or the error plot)");
+                    self.error(
+                        JobKind::Recon,
+                        "edit: select a frame range first (drag on the range bar or the error plot)",
+                    );
                     return;
                 };
                 let blend = self.edit_blend();
@@ -136,7 +144,10 @@ impl Session {
             }
             EditCommand::Load(path) => {
                 let Some(lim) = self.edit_limits() else {
-                    return self.error(JobKind::Open, "load edits: build or load a pose database and open a test take first");
+                    return self.error(
+                        JobKind::Open,
+                        "load edits: build or load a pose database and open a test take first",
+                    );
                 };
                 match Edits::load(&path, &lim) {
                     Ok(e) => {
@@ -171,7 +182,8 @@ impl Session {
     /// The k nearest database poses to the selection's observed (set) markers of the shown
     /// reconstruction, with their mean error (mm), nearest first.
     pub fn nearest_poses(&self, k: usize) -> Vec<(usize, f32)> {
-        let (Some((first, last)), Some(db), Some(test)) = (self.editing.selection, &self.db, self.truth()) else {
+        let (Some((first, last)), Some(db), Some(test)) = (self.editing.selection, &self.db, self.truth())
+        else {
             return Vec::new();
         };
         let Some(r) = self.custom.result.as_ref().or(self.recon.as_ref()) else { return Vec::new() };
@@ -200,7 +212,11 @@ pub fn edits_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
         if ui.add_enabled(s.undo.can_undo(), egui::Button::new("Undo")).on_hover_text("Ctrl+Z").clicked() {
             cmds.push(Command::Undo);
         }
-        if ui.add_enabled(s.undo.can_redo(), egui::Button::new("Redo")).on_hover_text("Ctrl+Shift+Z").clicked() {
+        if ui
+            .add_enabled(s.undo.can_redo(), egui::Button::new("Redo"))
+            .on_hover_text("Ctrl+Shift+Z")
+            .clicked()
+        {
             cmds.push(Command::Redo);
         }
     });
@@ -242,7 +258,11 @@ pub fn edits_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
     ui.add_enabled_ui(can_add, |ui| {
         ui.label("nearest database poses to the range's captured markers:");
         for (i, e) in s.nearest_poses(NEAREST_K) {
-            if ui.button(format!("pose {i}: {e:.2} mm")).on_hover_text("replace the range with this pose").clicked() {
+            if ui
+                .button(format!("pose {i}: {e:.2} mm"))
+                .on_hover_text("replace the range with this pose")
+                .clicked()
+            {
                 cmds.push(Command::Edit(EditCommand::Add(EditKind::Pose { index: i })));
             }
         }
@@ -257,13 +277,23 @@ pub fn edits_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
             }
         });
         ui.horizontal_wrapped(|ui| {
-            egui::ComboBox::from_id_salt("edit_finger").selected_text(finger_name(s.editing.finger)).show_ui(ui, |ui| {
-                for (name, f) in FINGER_NAMES {
-                    ui.selectable_value(&mut s.editing.finger, f, name);
-                }
-            });
-            ui.add(egui::DragValue::new(&mut s.editing.curl_deg).range(-90.0..=90.0).suffix("°").prefix("curl "));
-            ui.add(egui::DragValue::new(&mut s.editing.spread_deg).range(-45.0..=45.0).suffix("°").prefix("spread "));
+            egui::ComboBox::from_label("finger").selected_text(finger_name(s.editing.finger)).show_ui(
+                ui,
+                |ui| {
+                    for (name, f) in FINGER_NAMES {
+                        ui.selectable_value(&mut s.editing.finger, f, name);
+                    }
+                },
+            );
+            ui.add(
+                egui::DragValue::new(&mut s.editing.curl_deg).range(-90.0..=90.0).suffix("°").prefix("curl "),
+            );
+            ui.add(
+                egui::DragValue::new(&mut s.editing.spread_deg)
+                    .range(-45.0..=45.0)
+                    .suffix("°")
+                    .prefix("spread "),
+            );
             if ui.button("offset finger").clicked() {
                 cmds.push(Command::Edit(EditCommand::Add(EditKind::Finger {
                     finger: s.editing.finger,
@@ -281,10 +311,15 @@ pub fn edits_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
     for (i, e) in list.iter().enumerate() {
         ui.horizontal(|ui| {
             ui.label(format!("{}–{} (blend {}): {}", e.first, e.last, e.blend, e.kind.label()));
-            if ui.add_enabled(i > 0, egui::Button::new("↑").small()).on_hover_text("apply earlier").clicked() {
+            if ui.add_enabled(i > 0, egui::Button::new("↑").small()).on_hover_text("apply earlier").clicked()
+            {
                 cmds.push(Command::Edit(EditCommand::Move { from: i, to: i - 1 }));
             }
-            if ui.add_enabled(i + 1 < list.len(), egui::Button::new("↓").small()).on_hover_text("apply later").clicked() {
+            if ui
+                .add_enabled(i + 1 < list.len(), egui::Button::new("↓").small())
+                .on_hover_text("apply later")
+                .clicked()
+            {
                 cmds.push(Command::Edit(EditCommand::Move { from: i, to: i + 1 }));
             }
             if ui.small_button("×").on_hover_text("remove the edit").clicked() {
@@ -295,7 +330,10 @@ pub fn edits_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
     if let Some(r) = s.custom.result.as_ref().or(s.recon.as_ref()).filter(|r| r.edits_applied > 0) {
         let before = mean_finite(&r.per_frame_unedited_mm);
         if before.is_finite() {
-            ui.label(format!("error vs ground truth: {before:.2} mm before the edits, {:.2} mm after", r.mean_mm));
+            ui.label(format!(
+                "error vs ground truth: {before:.2} mm before the edits, {:.2} mm after",
+                r.mean_mm
+            ));
         }
     }
     ui.horizontal(|ui| {
@@ -323,7 +361,7 @@ pub fn range_bar_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands) {
     let n = s.n_frames();
     let (rect, resp) =
         ui.allocate_exact_size(egui::vec2(ui.available_width(), 14.0), egui::Sense::click_and_drag());
-    resp.widget_info(|| egui::WidgetInfo::labeled(egui::WidgetType::Other, true, "edit range bar"));
+    resp.widget_info(|| egui::WidgetInfo::labeled(egui::Role::Slider, true, "edit range bar"));
     let painter = ui.painter_at(rect);
     painter.rect_filled(rect, 2.0, ui.visuals().extreme_bg_color);
     if n == 0 {
@@ -343,15 +381,18 @@ pub fn range_bar_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands) {
     }
     let cx = x_of(s.timeline.frame as f32 + 0.5);
     painter.vline(cx, rect.y_range(), (1.5, ui.visuals().strong_text_color()));
-    let frame_at = |x: f32| (((x - rect.left()) / rect.width() * n as f32).floor().max(0.0) as usize).min(n - 1);
+    let frame_at =
+        |x: f32| (((x - rect.left()) / rect.width() * n as f32).floor().max(0.0) as usize).min(n - 1);
     let id = resp.id.with("drag_from");
+    // from where the press began: a drag starts only once the pointer has moved
     if resp.drag_started()
-        && let Some(p) = resp.interact_pointer_pos()
+        && let Some(p) = ui.input(|i| i.pointer.press_origin()).or(resp.interact_pointer_pos())
     {
         ui.ctx().data_mut(|d| d.insert_temp(id, frame_at(p.x)));
     }
     if resp.dragged()
-        && let (Some(p), Some(from)) = (resp.interact_pointer_pos(), ui.ctx().data(|d| d.get_temp::<usize>(id)))
+        && let (Some(p), Some(from)) =
+            (resp.interact_pointer_pos(), ui.ctx().data(|d| d.get_temp::<usize>(id)))
     {
         cmds.push(Command::Edit(EditCommand::Select(Some((from, frame_at(p.x))))));
     }
@@ -373,7 +414,8 @@ pub fn plot_marks(p: &mut PlotUi<'_>, s: &Session) {
     }
     if let Some((a, b)) = s.editing.selection {
         p.polygon(
-            Polygon::new("selection", band(a as f64 - 0.5, b as f64 + 0.5)).fill_color(SELECTION.gamma_multiply(0.4)),
+            Polygon::new("selection", band(a as f64 - 0.5, b as f64 + 0.5))
+                .fill_color(SELECTION.gamma_multiply(0.4)),
         );
     }
     if let Some(r) = s.custom.result.as_ref().or(s.recon.as_ref()).filter(|r| r.edits_applied > 0) {
@@ -394,15 +436,17 @@ pub fn plot_select(resp: &egui::Response, transform: &PlotTransform, s: &Session
     if n == 0 {
         return;
     }
-    let frame_at = |p: egui::Pos2| transform.value_from_position(p).x.round().clamp(0.0, (n - 1) as f64) as usize;
+    let frame_at =
+        |p: egui::Pos2| transform.value_from_position(p).x.round().clamp(0.0, (n - 1) as f64) as usize;
     let id = resp.id.with("select_from");
     if resp.drag_started()
-        && let Some(p) = resp.interact_pointer_pos()
+        && let Some(p) = resp.ctx.input(|i| i.pointer.press_origin()).or(resp.interact_pointer_pos())
     {
         resp.ctx.data_mut(|d| d.insert_temp(id, frame_at(p)));
     }
     if resp.dragged()
-        && let (Some(p), Some(from)) = (resp.interact_pointer_pos(), resp.ctx.data(|d| d.get_temp::<usize>(id)))
+        && let (Some(p), Some(from)) =
+            (resp.interact_pointer_pos(), resp.ctx.data(|d| d.get_temp::<usize>(id)))
     {
         cmds.push(Command::Edit(EditCommand::Select(Some((from, frame_at(p))))));
     }

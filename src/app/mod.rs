@@ -5,10 +5,10 @@
 pub mod character;
 pub mod commands;
 pub mod dialog;
+pub mod edits_ui;
 pub mod engine;
 pub mod job_table;
 pub mod panels;
-pub mod edits_ui;
 pub mod plots;
 pub mod session;
 pub mod state;
@@ -192,11 +192,16 @@ impl App {
             i.events
                 .iter()
                 .filter_map(|e| match e {
-                    egui::Event::Key { key: k @ (egui::Key::Z | egui::Key::Y), pressed: true, modifiers, .. }
-                        if modifiers.command =>
-                    {
-                        Some(if *k == egui::Key::Y || modifiers.shift { Command::Redo } else { Command::Undo })
-                    }
+                    egui::Event::Key {
+                        key: k @ (egui::Key::Z | egui::Key::Y),
+                        pressed: true,
+                        modifiers,
+                        ..
+                    } if modifiers.command => Some(if *k == egui::Key::Y || modifiers.shift {
+                        Command::Redo
+                    } else {
+                        Command::Undo
+                    }),
                     _ => None,
                 })
                 .collect()

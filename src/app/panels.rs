@@ -98,7 +98,9 @@ pub fn side_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
     if s.ui.show_search {
         egui::CollapsingHeader::new("Marker search").default_open(true).show(ui, |ui| search_ui(ui, s, cmds));
     }
-    egui::CollapsingHeader::new("Edits").default_open(true).show(ui, |ui| crate::app::edits_ui::edits_ui(ui, s, cmds));
+    egui::CollapsingHeader::new("Edits")
+        .default_open(true)
+        .show(ui, |ui| crate::app::edits_ui::edits_ui(ui, s, cmds));
     if s.ui.show_export {
         egui::CollapsingHeader::new("Export").default_open(true).show(ui, |ui| export_ui(ui, s, cmds));
     }

@@ -128,7 +128,8 @@ impl Edit {
 
     /// The frames the edit changes (range and blend), clipped to `n` frames.
     pub fn span(&self, n: usize) -> std::ops::Range<usize> {
-        self.first.saturating_sub(self.blend).min(n)..(self.last.saturating_add(self.blend).saturating_add(1)).min(n)
+        self.first.saturating_sub(self.blend).min(n)
+            ..(self.last.saturating_add(self.blend).saturating_add(1)).min(n)
     }
 }
 
@@ -147,7 +148,11 @@ impl Limits {
     /// The limits of editing a reconstruction of `frames` frames with `db`.
     pub fn new(frames: usize, db: &PoseDb) -> Limits {
         let layout = &db.header.layout;
-        let fingers = FINGER_NAMES.iter().map(|(_, f)| *f).filter(|&f| finger_markers(layout, db.markers(), f).is_some()).collect();
+        let fingers = FINGER_NAMES
+            .iter()
+            .map(|(_, f)| *f)
+            .filter(|&f| finger_markers(layout, db.markers(), f).is_some())
+            .collect();
         Limits { frames, poses: db.p(), fingers }
     }
 }
@@ -251,7 +256,13 @@ impl RawEdit {
         let mut say = |what: String| p.push(Problem { index, what });
         let n = lim.frames as i64;
         if self.first < 0 || self.last < 0 || self.first > self.last || self.last >= n {
-            say(format!("frames {}..={} are not a range within the take's {} frames (0..={})", self.first, self.last, n, n - 1));
+            say(format!(
+                "frames {}..={} are not a range within the take's {} frames (0..={})",
+                self.first,
+                self.last,
+                n,
+                n - 1
+            ));
         }
         if self.blend < 0 {
             say(format!("blend {} frames is negative", self.blend));
@@ -307,9 +318,12 @@ impl RawEdit {
             }
         };
         match kind {
-            Some(kind) if p.is_empty() => {
-                Ok(Edit { first: self.first as usize, last: self.last as usize, blend: self.blend as usize, kind })
-            }
+            Some(kind) if p.is_empty() => Ok(Edit {
+                first: self.first as usize,
+                last: self.last as usize,
+                blend: self.blend as usize,
+                kind,
+            }),
             _ => Err(p),
         }
     }
@@ -372,7 +386,8 @@ impl Edits {
 
     /// Reads and checks a sidecar.
     pub fn load(path: &Path, lim: &Limits) -> Result<Edits, EditError> {
-        let bytes = std::fs::read(path).map_err(|cause| EditError::Read { cause, path: path.to_path_buf() })?;
+        let bytes =
+            std::fs::read(path).map_err(|cause| EditError::Read { cause, path: path.to_path_buf() })?;
         let text = String::from_utf8_lossy(&bytes);
         Edits::from_json(&text, lim, path)
     }
@@ -389,13 +404,13 @@ pub fn sidecar_path(take: &Path) -> PathBuf {
     take.with_file_name(format!("{stem}.edits.json"))
 }
 
-/// The markers of `finger` in `markers` (database order) as (index, joint), base joint first;
-/// `None` with fewer than two.
+/// The markers of `finger` in `markers` (database order) as (index, joint), base joint first
+/// (an alignment marker on the finger's base joint is its pivot, never moved); `None` with
+/// fewer than two.
 fn finger_markers(layout: &HandLayout, markers: &[String], finger: Finger) -> Option<Vec<(usize, u8)>> {
     let mut v: Vec<(usize, u8)> = markers
         .iter()
         .enumerate()
-        .filter(|(_, n)| !layout.align.contains(n))
         .filter_map(|(j, n)| match layout.place_of(n) {
             Some(Place::Finger { finger: g, joint }) if g == finger => Some((j, joint)),
             _ => None,
@@ -444,14 +459,22 @@ pub fn apply(
                 let inv = world_from_wrist[e.first].inverse();
                 let held: Vec<Vec3> = cols
                     .iter()
-                    .map(|c| c.and_then(|c| out.get(e.first, c)).map_or(Vec3::ZERO, |p| inv.transform_point3(p)))
+                    .map(|c| {
+                        c.and_then(|c| out.get(e.first, c)).map_or(Vec3::ZERO, |p| inv.transform_point3(p))
+                    })
                     .collect();
                 blend_to(&mut out, e, span, &cols, world_from_wrist, |_| held.clone());
             }
             EditKind::Finger { finger, curl_deg, spread_deg } => {
                 let Some(members) = finger_markers(layout, db.markers(), finger) else { continue };
-                let cols_f: Vec<(usize, u8)> =
-                    members.iter().filter_map(|&(j, joint)| cols[j].map(|c| (c, joint))).collect();
+                // take columns, joints, and whether the marker is an alignment marker (kept)
+                let cols_f: Vec<(usize, u8, bool)> = members
+                    .iter()
+                    .filter_map(|&(j, joint)| {
+                        let name = &db.markers()[j];
+                        take.marker_index(name).map(|c| (c, joint, layout.align.contains(name)))
+                    })
+                    .collect();
                 if cols_f.len() < 2 {
                     continue;
                 }
@@ -459,9 +482,13 @@ pub fn apply(
                     let w = e.weight(f);
                     let world = world_from_wrist[f];
                     let inv = world.inverse();
-                    let local: Vec<Option<Vec3>> =
-                        cols_f.iter().map(|&(c, _)| out.get(f, c).map(|p| inv.transform_point3(p))).collect();
-                    let (Some(base), Some(tip)) = (local[0], *local.last().unwrap_or(&None)) else { continue };
+                    let local: Vec<Option<Vec3>> = cols_f
+                        .iter()
+                        .map(|&(c, _, _)| out.get(f, c).map(|p| inv.transform_point3(p)))
+                        .collect();
+                    let (Some(base), Some(tip)) = (local[0], *local.last().unwrap_or(&None)) else {
+                        continue;
+                    };
                     let z = Vec3::Z;
                     let d = (tip - base).normalize_or_zero();
                     let across = z.cross(d).normalize_or_zero();
@@ -471,9 +498,9 @@ pub fn apply(
                     let rot = Quat::from_axis_angle(z, (spread_deg * w).to_radians())
                         * Quat::from_axis_angle(across, (curl_deg * w).to_radians());
                     let base_joint = cols_f[0].1;
-                    for (k, &(c, joint)) in cols_f.iter().enumerate() {
+                    for (k, &(c, joint, align)) in cols_f.iter().enumerate() {
                         let Some(p) = local[k] else { continue };
-                        if joint == base_joint {
+                        if joint == base_joint || align {
                             continue;
                         }
                         out.set(f, c, world.transform_point3(base + rot * (p - base)));
@@ -600,7 +627,14 @@ mod tests {
         assert_eq!(idx, vec![0, 1, 1, 2, 2, 3, 4], "{e}");
         let s = e.to_string();
         assert!(s.starts_with("7 invalid edit(s): edit 0: frames 100..=260"), "{s}");
-        for part in ["blend -2 frames is negative", "pose 10 is not in the database (0..=9)", "blend 900 frames is longer", "unknown finger \"toe\"", "finger \"ring\" has fewer than two markers", "unknown kind \"wiggle\""] {
+        for part in [
+            "blend -2 frames is negative",
+            "pose 10 is not in the database (0..=9)",
+            "blend 900 frames is longer",
+            "unknown finger \"toe\"",
+            "finger \"ring\" has fewer than two markers",
+            "unknown kind \"wiggle\"",
+        ] {
             assert!(s.contains(part), "{part}: {s}");
         }
         assert!(s.ends_with("/x/take.edits.json"), "{s}");
@@ -630,7 +664,11 @@ mod tests {
         let e = Edits::from_json("{\"version\": 1, \"edits\": [{\"first\": 1, \"last\": 2, \"blend\": 1, \"kind\": \"hold\", \"colour\": 3}]}", &lim(), p).unwrap_err();
         assert!(e.to_string().contains("unknown field `colour`"), "{e}");
         let e = Edits::load(Path::new("/nonexistent/a.edits.json"), &lim()).unwrap_err();
-        assert!(e.to_string().starts_with("cannot read the edits: ") && e.to_string().ends_with("/nonexistent/a.edits.json"), "{e}");
+        assert!(
+            e.to_string().starts_with("cannot read the edits: ")
+                && e.to_string().ends_with("/nonexistent/a.edits.json"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -95,7 +95,12 @@ pub fn load_edits(path: &Path, db: &PoseDb, input: &Take) -> Result<Edits, OpsEr
 /// The reconstruction `rec` of `input` with `edits` applied to its output markers (the
 /// alignment markers stay as captured), its error against `input` recomputed. The app's
 /// export and the CLI's both go through here, so they write the same markers.
-pub fn apply_edits(db: &PoseDb, input: &Take, rec: &Reconstruction, edits: &Edits) -> Result<Reconstruction, OpsError> {
+pub fn apply_edits(
+    db: &PoseDb,
+    input: &Take,
+    rec: &Reconstruction,
+    edits: &Edits,
+) -> Result<Reconstruction, OpsError> {
     let take = edits::apply(&rec.take, &rec.world_from_wrist, db, rec.local.scale, edits)?;
     let error = error_report(db.markers(), &db.header.layout.align, input, &take);
     Ok(Reconstruction { take, error, ..rec.clone() })
