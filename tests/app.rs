@@ -913,8 +913,13 @@ fn edit_a_range_of_the_demo_undo_it_and_export_the_edit() {
     h.run_steps(2);
     let near = h.state().session.nearest_poses(handover::app::edits_ui::NEAREST_K);
     assert!(near.len() >= 2 && near.windows(2).all(|w| w[0].1 <= w[1].1), "{near:?}");
-    let (pose, err) = near[0];
-    h.get_by_label(&format!("pose {pose}: {err:.2} mm")).click_accesskit();
+    // another database pose: of all of them, the one the blend has the least to bridge to
+    let p = h.state().session.db.as_ref().unwrap().info.p;
+    let jump = |h: &Harness<'_, App>, i: usize| h.state().session.pose_jump_mm(i).unwrap();
+    let pose = (0..p).min_by(|&a, &b| jump(&h, a).total_cmp(&jump(&h, b))).unwrap();
+    h.state_mut().session.editing.pose = pose;
+    h.run_steps(1);
+    h.get_by_label("use pose").click_accesskit();
     h.run_steps(3);
     h.state_mut().wait_for_jobs();
     h.run_steps(2);

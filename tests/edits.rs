@@ -69,7 +69,20 @@ fn a_pose_edit_changes_its_range_blends_without_a_jump_and_leaves_the_rest_bit_i
     );
     assert_eq!(near.len(), 5);
     assert!(near.windows(2).all(|w| w[0].1 <= w[1].1), "sorted by error: {near:?}");
-    let pose = near[0].0;
+    // of every database pose, the one closest to the result where the range starts and ends:
+    // the blend has the least to bridge
+    let jump = |i: usize| {
+        handover::method::edits::pose_jump_mm(
+            &rec.take,
+            &rec.world_from_wrist,
+            &fx.db,
+            rec.local.scale,
+            i,
+            100,
+            160,
+        )
+    };
+    let pose = (0..fx.db.p()).min_by(|&a, &b| jump(a).total_cmp(&jump(b))).unwrap();
     let edits = Edits {
         edits: vec![Edit { first: 100, last: 160, blend: 12, kind: EditKind::Pose { index: pose } }],
     };
@@ -100,7 +113,8 @@ fn a_pose_edit_changes_its_range_blends_without_a_jump_and_leaves_the_rest_bit_i
     let blend_out = max_step(&ed.take, &cols, 160..174);
     assert!(
         blend_in <= before && blend_out <= before,
-        "blend steps {blend_in} / {blend_out} mm, result's largest {before} mm"
+        "blend steps {blend_in} / {blend_out} mm, result's largest {before} mm; pose {pose} {} mm from the result",
+        jump(pose)
     );
     // the error against the ground truth is recomputed for the edited markers
     let (e0, e1) = (rec.error.as_ref().unwrap(), ed.error.as_ref().unwrap());

@@ -179,6 +179,23 @@ impl Session {
         }
     }
 
+    /// [`crate::method::edits::pose_jump_mm`] of database pose `pose` over the selection, on the
+    /// shown (edited) result.
+    pub fn pose_jump_mm(&self, pose: usize) -> Option<f32> {
+        let ((first, last), db) = (self.editing.selection?, self.db.as_ref()?);
+        let r = self.custom.result.as_ref().or(self.recon.as_ref())?;
+        let base = r.base.as_ref()?;
+        Some(crate::method::edits::pose_jump_mm(
+            &r.synth,
+            &base.world_from_wrist,
+            &db.db,
+            base.local.scale,
+            pose,
+            first,
+            last,
+        ))
+    }
+
     /// The k nearest database poses to the selection's observed (set) markers of the shown
     /// reconstruction, with their mean error (mm), nearest first.
     pub fn nearest_poses(&self, k: usize) -> Vec<(usize, f32)> {
@@ -258,17 +275,23 @@ pub fn edits_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
     ui.add_enabled_ui(can_add, |ui| {
         ui.label("nearest database poses to the range's captured markers:");
         for (i, e) in s.nearest_poses(NEAREST_K) {
-            if ui
-                .button(format!("pose {i}: {e:.2} mm"))
-                .on_hover_text("replace the range with this pose")
-                .clicked()
+            let jump = s.pose_jump_mm(i).unwrap_or(f32::NAN);
+            let tip = format!(
+                "replace the range with this pose; at the range's ends it is up to {jump:.1} mm from the result (what the blend bridges)"
+            );
+            if ui.button(format!("pose {i}: {e:.2} mm")).on_hover_text(tip).clicked()
             {
                 cmds.push(Command::Edit(EditCommand::Add(EditKind::Pose { index: i })));
             }
         }
         ui.horizontal(|ui| {
             let p = s.db.as_ref().map_or(1, |d| d.info.p);
-            ui.add(egui::DragValue::new(&mut s.editing.pose).range(0..=p.saturating_sub(1)).prefix("pose "));
+            let tip = match s.pose_jump_mm(s.editing.pose) {
+                Some(j) => format!("any database pose; at the range's ends this one is up to {j:.1} mm from the result"),
+                None => "any database pose".into(),
+            };
+            ui.add(egui::DragValue::new(&mut s.editing.pose).range(0..=p.saturating_sub(1)).prefix("pose "))
+                .on_hover_text(tip);
             if ui.button("use pose").clicked() {
                 cmds.push(Command::Edit(EditCommand::Add(EditKind::Pose { index: s.editing.pose })));
             }
@@ -311,12 +334,12 @@ pub fn edits_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
     for (i, e) in list.iter().enumerate() {
         ui.horizontal(|ui| {
             ui.label(format!("{}–{} (blend {}): {}", e.first, e.last, e.blend, e.kind.label()));
-            if ui.add_enabled(i > 0, egui::Button::new("↑").small()).on_hover_text("apply earlier").clicked()
+            if ui.add_enabled(i > 0, egui::Button::new("up").small()).on_hover_text("apply earlier").clicked()
             {
                 cmds.push(Command::Edit(EditCommand::Move { from: i, to: i - 1 }));
             }
             if ui
-                .add_enabled(i + 1 < list.len(), egui::Button::new("↓").small())
+                .add_enabled(i + 1 < list.len(), egui::Button::new("down").small())
                 .on_hover_text("apply later")
                 .clicked()
             {

@@ -584,6 +584,36 @@ pub fn nearest_poses(
     scored
 }
 
+/// How far database pose `pose` is from the result `take` where a pose edit over
+/// `first..=last` starts and ends: the largest distance of an edited marker between the pose (in
+/// the frame's wrist frame) and the result at frames `first` and `last` (mm). What the blend has
+/// to bridge, so a small one blends in without a jump.
+pub fn pose_jump_mm(
+    take: &Take,
+    world_from_wrist: &[Affine3A],
+    db: &PoseDb,
+    scale: f32,
+    pose: usize,
+    first: usize,
+    last: usize,
+) -> f32 {
+    let align = &db.header.layout.align;
+    let mut worst = 0.0f32;
+    for f in [first, last] {
+        let (Some(w), true) = (world_from_wrist.get(f), pose < db.p()) else { continue };
+        for (j, name) in db.markers().iter().enumerate() {
+            if align.contains(name) {
+                continue;
+            }
+            if let Some(p) = take.marker_index(name).and_then(|c| take.get(f, c)) {
+                let goal = w.transform_point3(Vec3::from_array(db.pose(pose)[j]) * scale);
+                worst = worst.max(goal.distance(p));
+            }
+        }
+    }
+    worst
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
