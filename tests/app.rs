@@ -879,7 +879,16 @@ fn finger_keys(glb: &std::path::Path, t0: f32, t1: f32) -> Vec<f32> {
 fn edit_a_range_of_the_demo_undo_it_and_export_the_edit() {
     use handover::app::edits_ui::EditCommand;
     let Some(mut h) = harness(1280.0, 800.0) else { return };
-    demo_searched(&mut h);
+    // p = 500: a database dense enough to hold a pose near the result at both ends of the range
+    // (the 12-frame blend bridges that distance; p = 50 has none within 70 mm)
+    h.state_mut().command(Command::OpenDemo);
+    h.state_mut().wait_for_jobs();
+    h.state_mut().session.ui.p = 500;
+    h.state_mut().command(Command::BuildDb);
+    h.state_mut().wait_for_jobs();
+    h.state_mut().session.ui.m = 2;
+    h.state_mut().command(Command::RunSearch);
+    h.state_mut().wait_for_jobs();
     h.run_steps(3);
     let base = h.state().session.recon.clone().expect("the best set is reconstructed");
     let n = base.synth.n_frames();

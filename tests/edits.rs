@@ -23,13 +23,14 @@ struct Fixture {
     align: [String; 3],
 }
 
-fn fixture() -> Fixture {
+/// The demo with a database of `p` poses and the first `frames` frames of its test take.
+fn fixture(p: usize, frames: usize) -> Fixture {
     let d = handover::demo::generate(1);
     let l = layout::detect_side(&d.corpus.markers, Some(Side::Left)).unwrap();
     let al = align_take(&d.corpus, &l.align, &l.candidates).unwrap();
-    let db = PoseDb::build(&l, &[al], vec![], &BuildOptions::new(50), Work::none()).unwrap();
+    let db = PoseDb::build(&l, &[al], vec![], &BuildOptions::new(p), Work::none()).unwrap();
     let set = vec![l.candidates[3].clone(), l.candidates[8].clone(), l.candidates[13].clone()];
-    Fixture { db, test: d.test.select_frames(0..400).unwrap(), set, align: l.align.clone() }
+    Fixture { db, test: d.test.select_frames(0..frames).unwrap(), set, align: l.align.clone() }
 }
 
 /// The largest frame-to-frame move of any marker over frames `range` (mm).
@@ -45,7 +46,9 @@ fn max_step(t: &Take, cols: &[usize], range: std::ops::Range<usize>) -> f32 {
 
 #[test]
 fn a_pose_edit_changes_its_range_blends_without_a_jump_and_leaves_the_rest_bit_identical() {
-    let fx = fixture();
+    // a static pose bridged in 12 frames: a database dense enough to hold a pose near the
+    // result where the range starts and ends (p = 50 has none within 70 mm)
+    let fx = fixture(500, 1200);
     let choice = MethodChoice::new(handover::method::Method::Lwr);
     let rec = reconstruct(&fx.db, &fx.test, &fx.set, &choice, Work::none()).unwrap();
     let n = rec.take.n_frames();
@@ -124,7 +127,7 @@ fn a_pose_edit_changes_its_range_blends_without_a_jump_and_leaves_the_rest_bit_i
 
 #[test]
 fn hold_and_finger_edits_move_what_they_name() {
-    let fx = fixture();
+    let fx = fixture(50, 400);
     let choice = MethodChoice::new(handover::method::Method::Lwr);
     let rec = reconstruct(&fx.db, &fx.test, &fx.set, &choice, Work::none()).unwrap();
     let hold = Edits { edits: vec![Edit { first: 200, last: 260, blend: 0, kind: EditKind::Hold }] };
@@ -185,7 +188,7 @@ fn c3d_markers(path: &Path) -> Take {
 
 #[test]
 fn the_cli_applies_a_sidecar_like_the_library_and_refuses_a_bad_one_with_one_line() {
-    let fx = fixture();
+    let fx = fixture(50, 400);
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let (dbf, input) = (d.join("demo.hodb"), d.join("test.c3d"));
