@@ -428,7 +428,15 @@ pub fn range_bar_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands) {
 
 /// The edited ranges, the selection and the error before the edits, on the per-frame plot.
 pub fn plot_marks(p: &mut PlotUi<'_>, s: &Session) {
-    let band = |a: f64, b: f64| vec![[a, 0.0], [b, 0.0], [b, 1e3], [a, 1e3]];
+    // as tall as the curves, so the bands do not stretch the plot's range
+    let top = [&s.recon, &s.custom.result]
+        .into_iter()
+        .flatten()
+        .flat_map(|r| r.per_frame_mm.iter().chain(&r.per_frame_unedited_mm))
+        .copied()
+        .filter(|e| e.is_finite())
+        .fold(1.0f64, f64::max);
+    let band = |a: f64, b: f64| vec![[a, 0.0], [b, 0.0], [b, top], [a, top]];
     for e in &s.editing.edits.edits {
         p.polygon(
             Polygon::new("edited", band(e.first as f64 - 0.5, e.last as f64 + 0.5))
