@@ -728,6 +728,8 @@ enum Shape {
     /// A pose database: the whole file, its JSON header as text (length fixed), or its payload
     /// (hash fixed), so mutants also get past the checks of length and hash.
     Hodb,
+    /// A JSON document: as text, or its values replaced, copied and removed.
+    Json,
 }
 
 fn glb_split(b: &[u8]) -> (Vec<u8>, Vec<u8>) {
@@ -771,6 +773,8 @@ fn make_mutant(rng: &mut Rng, shape: Shape, seed: &[u8], others: &[&[u8]]) -> Ve
     match shape {
         Shape::Binary => mutate(rng, seed, others, false),
         Shape::Text => mutate(rng, seed, others, true),
+        Shape::Json if rng.chance(2) => mutate(rng, seed, others, true),
+        Shape::Json => mutate_json(rng, seed),
         Shape::Glb => {
             if rng.chance(3) {
                 return mutate(rng, seed, others, false);
@@ -928,6 +932,46 @@ fn mutate_json(rng: &mut Rng, text: &[u8]) -> Vec<u8> {
     serde_json::to_vec(&v).expect("a JSON value serialises")
 }
 
+/// An edits sidecar with one edit of each kind, valid against [`edits_limits`].
+fn edits_seed() -> handover::method::edits::Edits {
+    use handover::method::edits::{Edit, EditKind, Edits};
+    let finger =
+        EditKind::Finger { finger: handover::layout::Finger::Index, curl_deg: 10.0, spread_deg: -5.0 };
+    Edits {
+        edits: vec![
+            Edit { first: 10, last: 40, blend: 6, kind: EditKind::Pose { index: 3 } },
+            Edit { first: 50, last: 60, blend: 0, kind: EditKind::Hold },
+            Edit { first: 0, last: 199, blend: 12, kind: finger },
+        ],
+    }
+}
+
+fn edits_limits() -> handover::method::edits::Limits {
+    use handover::layout::Finger;
+    handover::method::edits::Limits { frames: 200, poses: 50, fingers: vec![Finger::Thumb, Finger::Index] }
+}
+
+/// A sidecar that loads is within the limits and writes back to the same edits.
+fn check_edits(path: &Path, _bytes: &[u8]) -> Result<Verdict, String> {
+    use handover::method::edits::Edits;
+    let lim = edits_limits();
+    match Edits::load(path, &lim) {
+        Err(e) => {
+            message(&e);
+            Ok(Verdict::Rejected)
+        }
+        Ok(e) => {
+            if !e.problems(&lim).is_empty() {
+                return Err(format!("loaded edits with problems: {:?}", e.problems(&lim)));
+            }
+            match Edits::from_json(&e.to_json(), &lim, path) {
+                Ok(back) if back == e => Ok(Verdict::Accepted),
+                other => Err(format!("written back as {other:?}, loaded as {e:?}")),
+            }
+        }
+    }
+}
+
 // ---------------------------------------------------------------- targets
 
 struct Target {
@@ -957,6 +1001,7 @@ fn targets() -> &'static [Target] {
             t("bvh", "bvh", Shape::Text, vec![bvh_seed()], check_bvh),
             t("hodb", "hodb", Shape::Hodb, vec![hodb_seed(dir.path())], check_hodb),
             t("gltf", "glb", Shape::Glb, glbs, check_glb),
+            t("edits", "json", Shape::Json, vec![edits_seed().to_json().into_bytes()], check_edits),
         ]
     })
 }
@@ -1198,6 +1243,7 @@ fn fuzz_short() {
             ("bvh", 2000),
             ("hodb", 2000),
             ("gltf", 2000),
+            ("edits", 2000),
         ],
         0x5EED_F022,
     );
@@ -1218,6 +1264,7 @@ fn fuzz_long() {
             ("bvh", 10_000),
             ("hodb", 10_000),
             ("gltf", 10_000),
+            ("edits", 10_000),
         ],
         std::env::var("HANDOVER_FUZZ_SEED").ok().and_then(|s| s.parse().ok()).unwrap_or(0x10C6_F022),
     );
