@@ -239,6 +239,26 @@ fn the_cli_applies_a_sidecar_like_the_library_and_refuses_a_bad_one_with_one_lin
     assert!(worst < 1e-4, "the CLI's markers differ from the library's edit by {worst} mm");
     assert!(edited > 1.0, "the edits moved markers ({edited} mm)");
 
+    // `handover handover --edits`: the fingers are fitted to the edited markers
+    let glb_in = d.join("hand.glb");
+    std::fs::write(&glb_in, handover::demo::character_glb(&handover::demo::HandSkeleton::left())).unwrap();
+    let glb_out = d.join("edited.glb");
+    let run = bin()
+        .args(["handover", "--db", s(&dbf), "--input", s(&input), "--set", &set, "--edits", s(&side)])
+        .args(["--character", s(&glb_in), "--out", s(&glb_out), "--json"])
+        .output()
+        .unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+    assert_eq!(v["reconstruct"]["edits"], 3);
+    assert!(
+        handover::rig::Character::load(&glb_out)
+            .unwrap()
+            .animations
+            .iter()
+            .any(|a| a.name.as_deref() == Some("fingers"))
+    );
+
     // a sidecar out of range: one line naming each problem and the file, non-zero exit
     std::fs::write(
         &side,
