@@ -8,10 +8,12 @@ pub const KEYS: &[(&str, &str)] = &[
     ("Home / End", "first / last frame"),
     ("F", "frame every view on the hand in use"),
     ("R", "reset every view's camera (Home is the first frame)"),
+    ("Ctrl+Z / Ctrl+Shift+Z or Ctrl+Y", "undo / redo (roles, side, picked set, method, edits)"),
     ("? / F1", "this help (Esc closes it)"),
     ("drag", "orbit"),
     ("right, middle or shift drag", "pan (turns \"follow\" off)"),
     ("scroll", "zoom towards the cursor (stops outside the hand)"),
+    ("drag on the range bar or the error plot", "select frames to edit"),
     ("click a marker", "add it to / remove it from the picked set"),
     ("drop files on the window", "open them"),
 ];

@@ -6,6 +6,7 @@ pub mod camera;
 pub mod character;
 pub mod commands;
 pub mod dialog;
+pub mod edits_ui;
 pub mod engine;
 pub mod file_browser;
 pub mod help;
@@ -15,6 +16,7 @@ pub mod panels;
 pub mod plots;
 pub mod session;
 pub mod state;
+pub mod undo;
 pub mod viewport;
 
 use std::collections::VecDeque;
@@ -201,6 +203,26 @@ impl App {
                 })
                 .collect()
         });
+        // Ctrl+Z undoes, Ctrl+Shift+Z and Ctrl+Y redo (⌘ on macOS)
+        let undo: Vec<Command> = ctx.input(|i| {
+            i.events
+                .iter()
+                .filter_map(|e| match e {
+                    egui::Event::Key {
+                        key: k @ (egui::Key::Z | egui::Key::Y),
+                        pressed: true,
+                        modifiers,
+                        ..
+                    } if modifiers.command => Some(if *k == egui::Key::Y || modifiers.shift {
+                        Command::Redo
+                    } else {
+                        Command::Undo
+                    }),
+                    _ => None,
+                })
+                .collect()
+        });
+        self.commands.extend(undo);
         for (key, shift) in presses {
             // `?` arrives as shift + slash on some keyboards
             let key = if key == egui::Key::Slash && shift { egui::Key::Questionmark } else { key };
@@ -267,6 +289,7 @@ impl eframe::App for App {
             ui,
             |ui| {
                 panels::timeline_ui(ui, &mut self.session, &mut self.commands);
+                edits_ui::range_bar_ui(ui, &self.session, &mut self.commands);
                 if self.session.ui.show_plots {
                     plots::plots_ui(ui, &self.session, &mut self.commands);
                 }
@@ -279,6 +302,10 @@ impl eframe::App for App {
         file_browser::browser_window(&ctx, &mut self.session.browser, &mut self.commands);
         help::help_window(&ctx, &mut self.session.show_help);
         self.apply_commands();
+        // a drag (a slider, a range) is one undo step, recorded when it ends
+        if !ctx.input(|i| i.pointer.any_down()) {
+            self.session.record_undo();
+        }
         if self.session.timeline.playing {
             ctx.request_repaint();
         } else if self.session.jobs.any_running() {

@@ -123,6 +123,10 @@ pub struct Session {
     pub clock: Clock,
     /// The keyboard and mouse help overlay (`?` or F1).
     pub show_help: bool,
+    /// The frame-range selection and the edits of the result ([`crate::app::edits_ui`]).
+    pub editing: crate::app::edits_ui::Editing,
+    /// Undo/redo of roles, picks, method and edits ([`crate::app::undo`]).
+    pub undo: crate::app::undo::UndoStack<crate::app::undo::Snapshot>,
 }
 
 impl Session {
@@ -151,6 +155,8 @@ impl Session {
             export_path: String::new(),
             clock: system_clock(),
             show_help: false,
+            editing: Default::default(),
+            undo: Default::default(),
         }
     }
 
@@ -429,6 +435,9 @@ impl Session {
             }
             Command::ForgetRecent(p) => self.ui.recent.retain(|r| *r != p),
             Command::Export { kind, path } => self.export(kind, path),
+            Command::Edit(c) => self.apply_edit(c),
+            Command::Undo => self.undo(),
+            Command::Redo => self.redo(),
             Command::DismissMessage(i) => {
                 if i < self.messages.len() {
                     self.messages.remove(i);
@@ -437,7 +446,7 @@ impl Session {
         }
     }
 
-    fn invalidate_db(&mut self) {
+    pub(crate) fn invalidate_db(&mut self) {
         self.db = None;
         self.jobs.discard(JobKind::Db);
         self.search = None;
@@ -501,7 +510,7 @@ impl Session {
         });
     }
 
-    fn start_recon(&mut self, set: Vec<String>, custom: bool) {
+    pub(crate) fn start_recon(&mut self, set: Vec<String>, custom: bool) {
         let (Some(db), Some(test)) = (self.db.clone(), self.truth()) else { return };
         let (method, keep, scale) = (self.ui.method, self.ui.keep_captured, self.ui.scale_hand);
         let f = move |w: Work<'_>| {
@@ -667,12 +676,14 @@ impl Session {
             None => self.jobs.discard(JobKind::Character),
         }
         self.timeline = Timeline::default();
+        // edits are frames of the test take they were made on
+        self.editing = Default::default();
         self.sweep.lock().unwrap_or_else(|e| e.into_inner()).clear();
         self.frame_camera();
     }
 
     /// Fits the character's fingers to the shown reconstruction (custom set first).
-    fn start_fit(&mut self) {
+    pub(crate) fn start_fit(&mut self) {
         let (Some(ch), Some(layout)) = (self.data.character.clone(), self.data.layout(self.ui.side)) else {
             return;
         };
@@ -771,7 +782,12 @@ impl Session {
         } else {
             self.recon = Some(rec);
         }
-        self.start_fit();
+        if self.editing.edits.is_empty() {
+            self.start_fit();
+        } else {
+            // the edits are the test take's: they apply again to the new result
+            self.reapply_edits();
+        }
     }
 
     fn on_demo(&mut self, mut d: Data) {
