@@ -15,7 +15,7 @@ use handover::app::{App, AppOptions};
 use handover::take::Take;
 
 /// A small procedural hand: 3 wrist markers and 4 fingers × 3 markers curling over time.
-fn fixture_take(frames: usize) -> Take {
+pub(crate) fn fixture_take(frames: usize) -> Take {
     let mut names = vec!["WRA".to_string(), "WRB".to_string(), "FA".to_string()];
     for f in ["I", "M", "R", "P"] {
         for j in 1..=3 {
@@ -45,7 +45,7 @@ fn fixture_take(frames: usize) -> Take {
     Take::from_mm(names, 120.0, rows).unwrap()
 }
 
-fn fixture_data() -> Data {
+pub(crate) fn fixture_data() -> Data {
     let corpus = fixture_take(240);
     let test = fixture_take(60);
     let mut d = Data {
@@ -58,20 +58,20 @@ fn fixture_data() -> Data {
 }
 
 /// A rendered frame as raw RGBA rows.
-struct Rgba {
-    width: u32,
-    height: u32,
+pub(crate) struct Rgba {
+    pub(crate) width: u32,
+    pub(crate) height: u32,
     raw: Vec<u8>,
 }
 
 impl Rgba {
-    fn px(&self, x: u32, y: u32) -> [u8; 4] {
+    pub(crate) fn px(&self, x: u32, y: u32) -> [u8; 4] {
         let i = ((y * self.width + x) * 4) as usize;
         [self.raw[i], self.raw[i + 1], self.raw[i + 2], self.raw[i + 3]]
     }
 }
 
-fn render(h: &mut Harness<'_, App>) -> Rgba {
+pub(crate) fn render(h: &mut Harness<'_, App>) -> Rgba {
     let img = h.render().expect("render");
     Rgba { width: img.width(), height: img.height(), raw: img.into_raw() }
 }
@@ -127,7 +127,7 @@ fn adapter_available() -> bool {
 }
 
 /// The app in a test harness, or `None` (the test skips) where no adapter renders it.
-fn harness(w: f32, h: f32) -> Option<Harness<'static, App>> {
+pub(crate) fn harness(w: f32, h: f32) -> Option<Harness<'static, App>> {
     if !adapter_available() {
         return None;
     }
@@ -139,7 +139,7 @@ fn harness(w: f32, h: f32) -> Option<Harness<'static, App>> {
     )
 }
 
-fn open_fixture(h: &mut Harness<'_, App>) {
+pub(crate) fn open_fixture(h: &mut Harness<'_, App>) {
     let app = h.state_mut();
     app.session.set_data(fixture_data());
     for m in ["WRA", "WRB", "FA"] {
@@ -150,7 +150,7 @@ fn open_fixture(h: &mut Harness<'_, App>) {
 }
 
 /// The demo with a p = 50 database and an m = 2 search, every job finished.
-fn demo_searched(h: &mut Harness<'_, App>) {
+pub(crate) fn demo_searched(h: &mut Harness<'_, App>) {
     h.state_mut().command(Command::OpenDemo);
     h.state_mut().wait_for_jobs();
     h.state_mut().session.ui.p = 50;
@@ -161,7 +161,7 @@ fn demo_searched(h: &mut Harness<'_, App>) {
     h.state_mut().wait_for_jobs();
 }
 
-fn click(h: &mut Harness<'_, App>, p: egui::Pos2) {
+pub(crate) fn click(h: &mut Harness<'_, App>, p: egui::Pos2) {
     // move in from elsewhere and wait, so consecutive clicks are not one double click
     h.hover_at(p + egui::vec2(40.0, 40.0));
     h.run_steps(30);
@@ -173,7 +173,7 @@ fn click(h: &mut Harness<'_, App>, p: egui::Pos2) {
     h.run_steps(2);
 }
 
-fn view_rect(h: &Harness<'_, App>, id: u64) -> egui::Rect {
+pub(crate) fn view_rect(h: &Harness<'_, App>, id: u64) -> egui::Rect {
     h.state().session.view_rects.iter().find(|(i, _)| *i == id).map(|(_, r)| *r).expect("the view was drawn")
 }
 

@@ -11,6 +11,7 @@ pub mod panels;
 pub mod plots;
 pub mod session;
 pub mod state;
+pub mod view_overlays;
 pub mod viewport;
 
 use std::collections::VecDeque;
@@ -236,15 +237,7 @@ impl eframe::App for App {
 
         let stats = self.show_frame_time.then_some(&self.frame_stats);
         panels::top_bar_ui(ui, &self.session, &mut self.commands, stats);
-        egui::Panel::left("handover_side")
-            .resizable(true)
-            .default_size(360.0)
-            .size_range(240.0..=560.0)
-            .show(ui, |ui| {
-                egui::ScrollArea::vertical().show(ui, |ui| {
-                    panels::side_ui(ui, &mut self.session, &mut self.commands);
-                });
-            });
+        panels::side_panel_ui(ui, &mut self.session, &mut self.commands);
         egui::Panel::bottom("handover_bottom").resizable(true).default_size(250.0).min_size(160.0).show(
             ui,
             |ui| {

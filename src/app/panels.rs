@@ -86,9 +86,30 @@ pub fn top_bar_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands, stats: Op
     });
 }
 
-/// The side panel: messages, then every tool section.
+/// The side panel, resizable. The messages sit at its foot, so a new one grows that area upward
+/// and moves no button; the ranked table has a resizable area of its own above them, so it shows
+/// many rows at any window size; the tool sections scroll above.
+pub fn side_panel_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
+    egui::Panel::left("handover_side").resizable(true).default_size(360.0).size_range(240.0..=560.0).show(
+        ui,
+        |ui| {
+            if !s.messages.is_empty() || !s.log.is_empty() {
+                egui::Panel::bottom("side_messages").resizable(false).show(ui, |ui| messages_ui(ui, s, cmds));
+            }
+            if s.ui.show_search && s.search.is_some() {
+                egui::Panel::bottom("ranked_sets")
+                    .resizable(true)
+                    .default_size(400.0)
+                    .size_range(120.0..=900.0)
+                    .show(ui, |ui| ranked_ui(ui, s, cmds));
+            }
+            egui::ScrollArea::vertical().show(ui, |ui| side_ui(ui, s, cmds));
+        },
+    );
+}
+
+/// Every tool section of the side panel, then the section toggles.
 pub fn side_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
-    messages_ui(ui, s, cmds);
     if s.ui.show_data {
         egui::CollapsingHeader::new("Data").default_open(true).show(ui, |ui| data_ui(ui, s, cmds));
     }
@@ -114,15 +135,18 @@ pub fn side_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
 /// Import errors, job failures and export verdicts, dismissable.
 pub fn messages_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands) {
     let start = s.messages.len().saturating_sub(6);
-    for (i, m) in s.messages.iter().enumerate().skip(start) {
-        // top-aligned so a wrapped message keeps its × on its first line
-        ui.horizontal_top(|ui| {
-            if ui.small_button("×").on_hover_text("dismiss").clicked() {
-                cmds.push(Command::DismissMessage(i));
-            }
-            message_label(ui, m);
-        });
-    }
+    // at most a few lines tall: the ranked table above keeps its room
+    egui::ScrollArea::vertical().id_salt("messages").max_height(140.0).stick_to_bottom(true).show(ui, |ui| {
+        for (i, m) in s.messages.iter().enumerate().skip(start) {
+            // top-aligned so a wrapped message keeps its × on its first line
+            ui.horizontal_top(|ui| {
+                if ui.small_button("×").on_hover_text("dismiss").clicked() {
+                    cmds.push(Command::DismissMessage(i));
+                }
+                message_label(ui, m);
+            });
+        }
+    });
     if !s.log.is_empty() {
         egui::CollapsingHeader::new(format!("message log ({})", s.log.len())).id_salt("message_log").show(
             ui,
@@ -136,7 +160,6 @@ pub fn messages_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands) {
                 });
             },
         );
-        ui.separator();
     }
 }
 
@@ -175,21 +198,27 @@ pub fn data_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
         ui.strong("markers");
         ui.strong("test");
         ui.end_row();
-        for (i, t) in s.data.corpus.iter().enumerate() {
+        // every take in name order whatever its role: "use as test" changes a row's button,
+        // never which take is under the cursor
+        let mut takes: Vec<_> = s
+            .data
+            .corpus
+            .iter()
+            .enumerate()
+            .map(|(i, t)| (t, Some(i)))
+            .chain(s.data.test.iter().map(|t| (t, None)))
+            .collect();
+        takes.sort_by(|a, b| a.0.name.cmp(&b.0.name));
+        for (t, corpus_index) in takes {
             ui.label(&t.name);
             ui.label(format!("{} @ {:.0} Hz", t.take.n_frames(), t.take.rate_hz));
             ui.label(t.take.n_markers().to_string());
-            if ui.small_button("use as test").clicked() {
-                cmds.push(Command::SetTestTake(Some(i)));
-            }
-            ui.end_row();
-        }
-        if let Some(t) = &s.data.test {
-            ui.label(&t.name);
-            ui.label(format!("{} @ {:.0} Hz", t.take.n_frames(), t.take.rate_hz));
-            ui.label(t.take.n_markers().to_string());
-            if ui.small_button("back to corpus").clicked() {
-                cmds.push(Command::SetTestTake(None));
+            let (label, test) = match corpus_index {
+                Some(i) => ("use as test", Some(i)),
+                None => ("back to corpus", None),
+            };
+            if ui.small_button(label).clicked() {
+                cmds.push(Command::SetTestTake(test));
             }
             ui.end_row();
         }
@@ -265,19 +294,30 @@ pub fn posedb_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
     ui.horizontal(|ui| {
         ui.add(egui::Slider::new(&mut s.ui.p, 10..=2000).logarithmic(true).text("p")).on_hover_text(tips::P);
     });
-    ui.horizontal(|ui| {
+    let built = s.db.as_ref().map(|db| db.info.p);
+    ui.horizontal_wrapped(|ui| {
         for p in P_PRESETS {
-            if ui.selectable_label(s.ui.p == p, p.to_string()).on_hover_text(tips::P).clicked() {
+            // the preset of the database built stays marked while another p is selected
+            let label = if built == Some(p) { format!("{p} (built)") } else { p.to_string() };
+            if ui.selectable_label(s.ui.p == p, label).on_hover_text(tips::P).clicked() {
                 s.ui.p = p;
             }
         }
     });
+    if let Some(b) = built.filter(|&b| b != s.ui.p && !s.jobs.running(JobKind::Db)) {
+        ui.colored_label(
+            ui.visuals().warn_fg_color,
+            format!("built: p = {b}; selected p = {}: rebuild needed", s.ui.p),
+        );
+    }
     ui.horizontal(|ui| {
         if s.jobs.running(JobKind::Db) {
             if ui.button("Cancel").clicked() {
                 cmds.push(Command::CancelDb);
             }
-            ui.add(egui::ProgressBar::new(s.jobs.progress(JobKind::Db)).show_percentage());
+            // as wide as what is left of the row, so it never widens the panel
+            let w = ui.available_width().max(20.0);
+            ui.add(egui::ProgressBar::new(s.jobs.progress(JobKind::Db)).desired_width(w).show_percentage());
         } else if ui.button("Build database").on_hover_text(tips::P).clicked() {
             cmds.push(Command::BuildDb);
         }
@@ -346,7 +386,10 @@ pub fn search_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
             if ui.button("Cancel").clicked() {
                 cmds.push(Command::CancelSearch);
             }
-            ui.add(egui::ProgressBar::new(s.jobs.progress(JobKind::Search)).show_percentage());
+            let w = ui.available_width().max(20.0);
+            ui.add(
+                egui::ProgressBar::new(s.jobs.progress(JobKind::Search)).desired_width(w).show_percentage(),
+            );
         } else if ui
             .add_enabled(s.db.is_some(), egui::Button::new("Run search"))
             .on_hover_text(tips::M)
@@ -354,56 +397,10 @@ pub fn search_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
         {
             cmds.push(Command::RunSearch);
         }
-        ui.checkbox(&mut s.ui.spread_rerank, "spread re-rank").on_hover_text(tips::SPREAD);
     });
+    ui.checkbox(&mut s.ui.spread_rerank, "spread re-rank").on_hover_text(tips::SPREAD);
     method_ui(ui, s, cmds);
-    if let Some(res) = &s.search {
-        ui.label(format!(
-            "{} sets of m = {} ranked, best {} kept (p = {})",
-            res.ranked,
-            res.m,
-            res.rows.len(),
-            res.p
-        ));
-        let order = s.display_rows();
-        let rows = &res.rows;
-        let mut sort = |ui: &mut egui::Ui, key: SortKey, label: &str, tip: &str| {
-            let arrow = if s.ui.sort == key { if s.ui.sort_descending { " v" } else { " ^" } } else { "" };
-            if ui.add(egui::Button::new(format!("{label}{arrow}")).frame(false)).on_hover_text(tip).clicked()
-            {
-                if s.ui.sort == key {
-                    s.ui.sort_descending = !s.ui.sort_descending;
-                } else {
-                    s.ui.sort = key;
-                    s.ui.sort_descending = false;
-                }
-            }
-        };
-        egui::ScrollArea::both().id_salt("ranked").max_height(220.0).show(ui, |ui| {
-            egui::Grid::new("ranked_table").striped(true).num_columns(5).show(ui, |ui| {
-                sort(ui, SortKey::Rank, "#", "rank by mean error");
-                ui.strong("set");
-                sort(ui, SortKey::Mean, "mean mm", tips::MEAN);
-                sort(ui, SortKey::Sigma, "σ mm", tips::SIGMA);
-                sort(ui, SortKey::Spread, "spread mm", tips::SPREAD);
-                ui.end_row();
-                for &i in order.iter().take(200) {
-                    let r = &rows[i];
-                    let selected = s.selected_row == Some(i) && s.custom.picks.is_empty();
-                    if ui.selectable_label(selected, format!("{}", i + 1)).clicked() {
-                        cmds.push(Command::SelectRow(i));
-                    }
-                    if ui.selectable_label(selected, r.markers.join(", ")).clicked() {
-                        cmds.push(Command::SelectRow(i));
-                    }
-                    ui.label(fmt_mm(r.mean_mm));
-                    ui.label(fmt_mm(r.sigma_mm));
-                    ui.label(fmt_mm(r.spread_mm));
-                    ui.end_row();
-                }
-            });
-        });
-    } else if !s.jobs.running(JobKind::Search) {
+    if s.search.is_none() && !s.jobs.running(JobKind::Search) {
         ui.weak("no search yet");
     }
     ui.separator();
@@ -449,6 +446,88 @@ pub fn search_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
     }
 }
 
+/// Widths (points) of the ranked table's columns #, set, mean, σ, spread in `full`: the numbers
+/// keep theirs, the set takes what is left and is cut with an ellipsis (whole on hover).
+fn ranked_widths(full: f32, gap: f32) -> [f32; 5] {
+    let (rank, mean, sigma, spread) = (34.0, 62.0, 44.0, 74.0);
+    let set = (full - rank - mean - sigma - spread - 4.0 * gap).max(60.0);
+    [rank, set, mean, sigma, spread]
+}
+
+/// The ranked table: a header that stays while the rows scroll, every row reachable, a new
+/// search shown from its best row.
+pub fn ranked_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
+    let Some(res) = &s.search else { return };
+    ui.add(
+        egui::Label::new(format!(
+            "{} sets of m = {} ranked, best {} kept (p = {})",
+            res.ranked,
+            res.m,
+            res.rows.len(),
+            res.p
+        ))
+        .truncate(),
+    );
+    let order = s.display_rows();
+    let rows = &res.rows;
+    let row_h = ui.spacing().interact_size.y;
+    let w = ranked_widths(ui.available_width(), ui.spacing().item_spacing.x);
+    let ui_state = &mut s.ui;
+    ui.horizontal(|ui| {
+        let mut sort = |ui: &mut egui::Ui, width: f32, key: SortKey, label: &str, tip: &str| {
+            let arrow =
+                if ui_state.sort == key { if ui_state.sort_descending { " v" } else { " ^" } } else { "" };
+            let b = egui::Button::new(egui::RichText::new(format!("{label}{arrow}")).strong()).frame(false);
+            if ui.add_sized([width, row_h], b).on_hover_text(tip).clicked() {
+                if ui_state.sort == key {
+                    ui_state.sort_descending = !ui_state.sort_descending;
+                } else {
+                    ui_state.sort = key;
+                    ui_state.sort_descending = false;
+                }
+            }
+        };
+        sort(ui, w[0], SortKey::Rank, "#", "rank by mean error");
+        ui.add_sized([w[1], row_h], egui::Label::new(egui::RichText::new("set").strong()));
+        sort(ui, w[2], SortKey::Mean, "mean mm", tips::MEAN);
+        sort(ui, w[3], SortKey::Sigma, "σ mm", tips::SIGMA);
+        sort(ui, w[4], SortKey::Spread, "spread mm", tips::SPREAD);
+    });
+    let selected_row = if s.custom.picks.is_empty() { s.selected_row } else { None };
+    // a scroll state per search result: a new search starts at its best row
+    egui::ScrollArea::vertical().id_salt(("ranked", s.search_serial)).auto_shrink([false, false]).show_rows(
+        ui,
+        row_h,
+        order.len(),
+        |ui, range| {
+            for k in range {
+                let i = order[k];
+                let r = &rows[i];
+                let selected = selected_row == Some(i);
+                if k % 2 == 1 {
+                    let stripe =
+                        egui::Rect::from_min_size(ui.cursor().min, egui::vec2(ui.available_width(), row_h));
+                    ui.painter().rect_filled(stripe, 0.0, ui.visuals().faint_bg_color);
+                }
+                ui.horizontal(|ui| {
+                    let set = r.markers.join(", ");
+                    let a =
+                        ui.add_sized([w[0], row_h], egui::Button::selectable(selected, format!("{}", i + 1)));
+                    let b = ui
+                        .add_sized([w[1], row_h], egui::Button::selectable(selected, set.as_str()).truncate())
+                        .on_hover_text(&set);
+                    if a.clicked() || b.clicked() {
+                        cmds.push(Command::SelectRow(i));
+                    }
+                    ui.add_sized([w[2], row_h], egui::Label::new(fmt_mm(r.mean_mm)));
+                    ui.add_sized([w[3], row_h], egui::Label::new(fmt_mm(r.sigma_mm)));
+                    ui.add_sized([w[4], row_h], egui::Label::new(fmt_mm(r.spread_mm)));
+                });
+            }
+        },
+    );
+}
+
 /// Export of the fitted character and the synthesized markers.
 pub fn export_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
     let ready = s.recon.is_some() || s.custom.result.is_some();
@@ -481,9 +560,12 @@ pub fn export_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
 /// Play/pause, stepping, speed, loop, scrubbing, view toggles.
 pub fn timeline_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
     let n = s.n_frames();
+    // fixed widths where the text changes (Play/Pause, the frame counter), so nothing after
+    // them moves or rewraps while playing
+    let h = ui.spacing().interact_size.y;
     ui.horizontal_wrapped(|ui| {
         let label = if s.timeline.playing { "Pause" } else { "Play" };
-        if ui.button(label).on_hover_text("space").clicked() {
+        if ui.add_sized([56.0, h], egui::Button::new(label)).on_hover_text("space").clicked() {
             cmds.push(Command::TogglePlay);
         }
         if ui.button("<").on_hover_text("previous frame (←, shift: 10)").clicked() {
@@ -498,7 +580,14 @@ pub fn timeline_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
             cmds.push(Command::Seek(f));
         }
         let rate = s.truth().map_or(120.0, |t| t.rate_hz);
-        ui.label(format!("{} / {}  ({:.2} s)", s.timeline.frame, n, s.timeline.frame as f64 / rate));
+        let f = s.timeline.frame;
+        let corpus =
+            crate::app::plots::corpus_frame(s, f).map_or(String::new(), |c| format!(" · corpus frame {c}"));
+        ui.add_sized(
+            [240.0, h],
+            egui::Label::new(format!("{f} / {n}  ({:.2} s){corpus}", f as f64 / rate)).truncate(),
+        )
+        .on_hover_text("test frame / frames (time); under a frame-range split, the corpus take's frame");
         ui.add(egui::DragValue::new(&mut s.ui.speed).range(0.05..=8.0).speed(0.05).suffix("×"))
             .on_hover_text("playback speed");
         ui.checkbox(&mut s.ui.looping, "loop");

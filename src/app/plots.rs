@@ -1,11 +1,15 @@
-//! egui_plot views of the errors: per-frame error with the timeline cursor (click to seek),
-//! per-marker error bars, and the p × m heat map that fills in as sweep cells complete.
+//! The error views: per-frame error with the timeline cursor (click to seek), per-marker error
+//! bars, and the p × m heat map that fills in as sweep cells complete.
 
-use egui_plot::{Bar, BarChart, Heatmap, Legend, Line, Plot, PlotPoints, VLine};
+use egui_plot::{Bar, BarChart, HoverPosition, Line, Plot, VLine};
 
 use crate::app::commands::{Command, Commands};
 use crate::app::session::{JobKind, Session};
-use crate::app::state::P_PRESETS;
+use crate::app::state::{M_RANGE, P_PRESETS, Split};
+
+/// The selected set's curve and the picked set's.
+const SET_COLOR: egui::Color32 = egui::Color32::from_rgb(90, 170, 255);
+const PICKED_COLOR: egui::Color32 = egui::Color32::from_rgb(50, 220, 100);
 
 /// The three plots side by side.
 pub fn plots_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands) {
@@ -17,36 +21,77 @@ pub fn plots_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands) {
     });
 }
 
-/// Per-frame mean marker error (mm) of the selected and the picked set; click to seek.
+/// The corpus frame that test frame `f` is, where the test sequence is the last part of the
+/// first corpus take; `None` where the test is a take of its own.
+pub fn corpus_frame(s: &Session, f: usize) -> Option<usize> {
+    if !matches!(s.ui.split, Split::FrameRange { .. }) {
+        return None;
+    }
+    let whole = s.data.corpus.first()?.take.n_frames();
+    let test = s.n_frames();
+    (test > 0 && test < whole).then(|| whole - test + f)
+}
+
+/// The points of a per-frame curve as runs of consecutive finite values: a frame without an
+/// error (a marker missing there) breaks the curve instead of being bridged by a straight line.
+pub fn per_frame_segments(per_frame_mm: &[f64]) -> Vec<Vec<[f64; 2]>> {
+    let mut segments = Vec::new();
+    let mut run: Vec<[f64; 2]> = Vec::new();
+    for (i, e) in per_frame_mm.iter().enumerate() {
+        if e.is_finite() {
+            run.push([i as f64, *e]);
+        } else if !run.is_empty() {
+            segments.push(std::mem::take(&mut run));
+        }
+    }
+    if !run.is_empty() {
+        segments.push(run);
+    }
+    segments
+}
+
+/// Per-frame mean marker error (mm) of the selected and the picked set; click to seek. The
+/// legend is a row of its own above the plot, so it never covers the curve.
 pub fn per_frame_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands, height: f32) {
-    ui.label("error per frame (mm)").on_hover_text(
-        "Mean distance over the candidate markers between reconstruction and capture, per test frame",
-    );
+    let mut series: Vec<(String, egui::Color32, &[f64])> = Vec::new();
+    if let Some(r) = &s.recon {
+        series.push((format!("set {}", r.set.join("+")), SET_COLOR, &r.per_frame_mm));
+    }
+    if let Some(r) = &s.custom.result {
+        series.push((format!("picked {}", r.set.join("+")), PICKED_COLOR, &r.per_frame_mm));
+    }
+    ui.horizontal(|ui| {
+        ui.label("error per frame (mm)").on_hover_text(
+            "Mean distance over the candidate markers between reconstruction and capture, per test \
+             frame; a gap where a marker is missing in the test take",
+        );
+        for (name, color, _) in &series {
+            ui.add(egui::Label::new(egui::RichText::new(format!("— {name}")).color(*color)).truncate());
+        }
+    });
+    let offset = corpus_frame(s, 0);
     let resp = Plot::new("per_frame")
         .height(height - 20.0)
-        .legend(Legend::default())
         .allow_scroll(false)
         .x_axis_label("frame")
+        .label_formatter(move |pos| {
+            let (name, p) = match pos {
+                HoverPosition::NearDataPoint { plot_name, position, .. } => (*plot_name, *position),
+                HoverPosition::Elsewhere { position } => ("", *position),
+            };
+            let f = p.x.round().max(0.0) as usize;
+            let corpus = offset.map_or(String::new(), |o| format!(" (corpus frame {})", o + f));
+            Some(if name.is_empty() {
+                format!("frame {f}{corpus}")
+            } else {
+                format!("{name}\nframe {f}{corpus}: {:.2} mm", p.y)
+            })
+        })
         .show(ui, |p| {
-            if let Some(r) = &s.recon {
-                let pts: PlotPoints = r
-                    .per_frame_mm
-                    .iter()
-                    .enumerate()
-                    .filter(|(_, e)| e.is_finite())
-                    .map(|(i, e)| [i as f64, *e])
-                    .collect();
-                p.line(Line::new(format!("set {}", r.set.join("+")), pts));
-            }
-            if let Some(r) = &s.custom.result {
-                let pts: PlotPoints = r
-                    .per_frame_mm
-                    .iter()
-                    .enumerate()
-                    .filter(|(_, e)| e.is_finite())
-                    .map(|(i, e)| [i as f64, *e])
-                    .collect();
-                p.line(Line::new("picked", pts));
+            for (name, color, per_frame) in &series {
+                for seg in per_frame_segments(per_frame) {
+                    p.line(Line::new(name.clone(), seg).color(*color));
+                }
             }
             p.vline(VLine::new("frame", s.timeline.frame as f64));
             if p.response().clicked() { p.pointer_coordinate().map(|c| c.x) } else { None }
@@ -65,87 +110,186 @@ pub fn per_marker_ui(ui: &mut egui::Ui, s: &Session, height: f32) {
         .on_hover_text("Mean over test frames of each reconstructed marker's error");
     let r = s.custom.result.as_ref().or(s.recon.as_ref());
     let hl = s.highlighted();
-    Plot::new("per_marker").height(height - 20.0).allow_scroll(false).show_x(false).show(ui, |p| {
-        if let Some(r) = r {
-            let bars: Vec<Bar> = r
-                .per_marker_mm
-                .iter()
-                .enumerate()
-                .map(|(i, (name, e))| {
-                    let name = name.clone();
-                    let color = if hl.contains(&name) {
-                        egui::Color32::from_rgb(50, 255, 100)
-                    } else {
-                        egui::Color32::from_rgb(255, 158, 64)
-                    };
-                    Bar::new(i as f64, if e.is_finite() { *e } else { 0.0 }).name(name).fill(color).width(0.7)
-                })
-                .collect();
-            p.bar_chart(BarChart::new("per marker", bars));
+    let names: Vec<String> =
+        r.map(|r| r.per_marker_mm.iter().map(|(n, _)| n.clone()).collect()).unwrap_or_default();
+    Plot::new("per_marker")
+        .height(height - 20.0)
+        .allow_scroll(false)
+        .show_x(false)
+        .label_formatter(move |pos| match pos {
+            HoverPosition::NearDataPoint { position, .. } => {
+                let name = names.get(position.x.round().max(0.0) as usize)?;
+                Some(format!("{name}: {:.2} mm", position.y))
+            }
+            HoverPosition::Elsewhere { .. } => None,
+        })
+        .show(ui, |p| {
+            if let Some(r) = r {
+                let bars: Vec<Bar> = r
+                    .per_marker_mm
+                    .iter()
+                    .enumerate()
+                    .map(|(i, (name, e))| {
+                        let name = name.clone();
+                        let color = if hl.contains(&name) {
+                            egui::Color32::from_rgb(50, 255, 100)
+                        } else {
+                            egui::Color32::from_rgb(255, 158, 64)
+                        };
+                        Bar::new(i as f64, if e.is_finite() { *e } else { 0.0 })
+                            .name(name)
+                            .fill(color)
+                            .width(0.7)
+                    })
+                    .collect();
+                p.bar_chart(BarChart::new("per marker", bars));
+            }
+        });
+}
+
+/// One drawn heat map cell: where, which p and m, and its best mean error (NaN: not computed).
+#[derive(Debug, Clone)]
+pub struct HeatCell {
+    pub rect: egui::Rect,
+    pub p: usize,
+    pub m: usize,
+    pub value_mm: f64,
+}
+
+/// What the heat map drew last frame: its cells, the numbers written in them and the tick
+/// labels of both axes, each with its rect (points). Kept in egui's memory for the hover
+/// read-out and the tests.
+#[derive(Debug, Clone, Default)]
+pub struct HeatMapLayout {
+    pub cells: Vec<HeatCell>,
+    pub labels: Vec<(egui::Rect, String)>,
+    /// m = 1..8, left to right.
+    pub m_ticks: Vec<(egui::Rect, String)>,
+    /// p, top to bottom (largest at the top).
+    pub p_ticks: Vec<(egui::Rect, String)>,
+}
+
+impl HeatMapLayout {
+    fn id() -> egui::Id {
+        egui::Id::unique("handover_heat_map_layout")
+    }
+
+    /// The layout of the heat map drawn in the last frame.
+    pub fn last(ctx: &egui::Context) -> Option<HeatMapLayout> {
+        ctx.data(|d| d.get_temp(Self::id()))
+    }
+}
+
+/// The heat map's colour for a best mean error between `lo` and `hi` (mm): green to red.
+fn heat_color(v: f64, lo: f64, hi: f64) -> egui::Color32 {
+    if !v.is_finite() {
+        return egui::Color32::from_gray(50);
+    }
+    let t = if hi > lo { ((v - lo) / (hi - lo)).clamp(0.0, 1.0) as f32 } else { 0.0 };
+    egui::Color32::from_rgb((60.0 + 195.0 * t) as u8, (200.0 - 140.0 * t) as u8, 90)
+}
+
+/// The number written in a cell of `cell` size: one decimal where it fits, else none, at the
+/// largest font from 14 pt down to 8 pt that fits; `None` where nothing fits (hover shows it).
+fn cell_label(ui: &egui::Ui, v: f64, cell: egui::Vec2) -> Option<std::sync::Arc<egui::Galley>> {
+    let largest = (cell.y * 0.55).min(14.0);
+    let sizes: Vec<f32> = (0..7).map(|i| largest - i as f32).filter(|&s| s >= 8.0).collect();
+    for decimals in [1, 0] {
+        for &size in &sizes {
+            let g = ui.painter().layout_no_wrap(
+                format!("{v:.decimals$}"),
+                egui::FontId::proportional(size),
+                egui::Color32::BLACK,
+            );
+            if g.size().x <= cell.x - 4.0 && g.size().y <= cell.y - 2.0 {
+                return Some(g);
+            }
         }
-    });
+    }
+    None
 }
 
 /// Best mean error (mm) for each p (rows) and m (columns); cells appear as the sweep runs.
+/// Each number is sized to its cell (or left out where none fits); hovering a cell names it.
 pub fn heat_map_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands, height: f32) {
+    ui.add(egui::Label::new("best error, p × m (mm)").truncate())
+        .on_hover_text("Each cell: the mean error of the best set of m markers with a database of p poses");
+    // the controls get a row of their own, so the bar never runs past the column's edge
     ui.horizontal(|ui| {
-        ui.label("best error, p × m (mm)").on_hover_text(
-            "Each cell: the mean error of the best set of m markers with a database of p poses",
-        );
         if s.jobs.running(JobKind::Sweep) {
             if ui.small_button("cancel").clicked() {
                 cmds.push(Command::CancelSweep);
             }
-            ui.add(egui::ProgressBar::new(s.jobs.progress(JobKind::Sweep)).desired_width(80.0));
+            let w = ui.available_width().max(20.0);
+            ui.add(
+                egui::ProgressBar::new(s.jobs.progress(JobKind::Sweep)).desired_width(w).show_percentage(),
+            );
         } else if ui.small_button("run sweep").clicked() {
             cmds.push(Command::RunSweep);
         }
     });
     let cells = s.sweep.lock().unwrap_or_else(|e| e.into_inner()).clone();
-    let cols = 8usize;
-    let mut values = vec![f64::NAN; P_PRESETS.len() * cols];
-    for c in &cells {
-        if let Some(row) = P_PRESETS.iter().position(|&p| p == c.p)
-            && (1..=cols).contains(&c.m)
-        {
-            values[row * cols + c.m - 1] = c.best_mean_mm;
-        }
-    }
-    let finite: Vec<f64> = values.iter().copied().filter(|v| v.is_finite()).collect();
+    let cols = *M_RANGE.end();
+    let value =
+        |p: usize, m: usize| cells.iter().find(|c| c.p == p && c.m == m).map_or(f64::NAN, |c| c.best_mean_mm);
+    let finite: Vec<f64> = cells.iter().map(|c| c.best_mean_mm).filter(|v| v.is_finite()).collect();
     let (lo, hi) = finite.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(*v), b.max(*v)));
-    Plot::new("heat_map")
-        .height(height - 24.0)
-        .allow_scroll(false)
-        .allow_drag(false)
-        .x_axis_label("m")
-        .y_axis_label("p")
-        // row r is centred on y = r (p = 50 at the bottom), column c on x = m = c + 1
-        .y_axis_formatter(|mark, _| {
-            let r = mark.value.round();
-            if (mark.value - r).abs() < 1e-6 && r >= 0.0 && (r as usize) < P_PRESETS.len() {
-                P_PRESETS[r as usize].to_string()
+
+    let size = egui::vec2(ui.available_width(), (height - 48.0).max(60.0));
+    let (rect, resp) = ui.allocate_exact_size(size, egui::Sense::hover());
+    let tick_font = egui::FontId::proportional(11.0);
+    let tick = |t: String| ui.painter().layout_no_wrap(t, tick_font.clone(), ui.visuals().text_color());
+    let p_galleys: Vec<_> = P_PRESETS.iter().rev().map(|p| tick(p.to_string())).collect();
+    let m_galleys: Vec<_> = (1..=cols).map(|m| tick(m.to_string())).collect();
+    let corner = tick("p \\ m".into());
+    let left = p_galleys.iter().map(|g| g.size().x).fold(corner.size().x, f32::max) + 6.0;
+    let bottom = corner.size().y + 4.0;
+    let grid = egui::Rect::from_min_max(rect.min + egui::vec2(left, 0.0), rect.max - egui::vec2(0.0, bottom));
+    let cell_size = egui::vec2(grid.width() / cols as f32, grid.height() / P_PRESETS.len() as f32);
+    let mut layout = HeatMapLayout::default();
+    let painter = ui.painter_at(rect);
+    for (row, p) in P_PRESETS.iter().rev().enumerate() {
+        let y = grid.min.y + row as f32 * cell_size.y;
+        for m in 1..=cols {
+            let min = egui::pos2(grid.min.x + (m - 1) as f32 * cell_size.x, y);
+            let r = egui::Rect::from_min_size(min, cell_size).shrink(1.0);
+            let v = value(*p, m);
+            painter.rect_filled(r, 2.0, heat_color(v, lo, hi));
+            if v.is_finite()
+                && let Some(g) = cell_label(ui, v, r.size())
+            {
+                let at = egui::Align2::CENTER_CENTER.anchor_size(r.center(), g.size());
+                layout.labels.push((at, g.text().to_string()));
+                painter.galley(at.min, g, egui::Color32::BLACK);
+            }
+            layout.cells.push(HeatCell { rect: r, p: *p, m, value_mm: v });
+        }
+        let g = p_galleys[row].clone();
+        let at = egui::Align2::RIGHT_CENTER
+            .anchor_size(egui::pos2(grid.min.x - 4.0, y + cell_size.y / 2.0), g.size());
+        layout.p_ticks.push((at, g.text().to_string()));
+        painter.galley(at.min, g, ui.visuals().text_color());
+    }
+    for (i, g) in m_galleys.into_iter().enumerate() {
+        let x = grid.min.x + (i as f32 + 0.5) * cell_size.x;
+        let at = egui::Align2::CENTER_TOP.anchor_size(egui::pos2(x, grid.max.y + 2.0), g.size());
+        layout.m_ticks.push((at, g.text().to_string()));
+        painter.galley(at.min, g, ui.visuals().text_color());
+    }
+    let at =
+        egui::Align2::RIGHT_TOP.anchor_size(egui::pos2(grid.min.x - 4.0, grid.max.y + 2.0), corner.size());
+    painter.galley(at.min, corner, ui.visuals().weak_text_color());
+
+    let hovered =
+        resp.hover_pos().and_then(|pos| layout.cells.iter().find(|c| c.rect.contains(pos)).cloned());
+    ui.ctx().data_mut(|d| d.insert_temp(HeatMapLayout::id(), layout));
+    if let Some(c) = hovered {
+        resp.on_hover_ui_at_pointer(|ui| {
+            if c.value_mm.is_finite() {
+                ui.label(format!("p = {}, m = {}: {:.2} mm", c.p, c.m, c.value_mm));
             } else {
-                String::new()
+                ui.label(format!("p = {}, m = {}: not computed (run sweep)", c.p, c.m));
             }
-        })
-        .show(ui, |p| {
-            if finite.is_empty() {
-                return;
-            }
-            let (lo, hi) = if hi > lo { (lo, hi) } else { (lo, lo + 1.0) };
-            let hm = Heatmap::new(values.clone(), cols)
-                .range(lo, hi)
-                .custom_mapping(Box::new(move |v| {
-                    if !v.is_finite() {
-                        return egui::Color32::from_gray(50);
-                    }
-                    let t = ((v - lo) / (hi - lo)).clamp(0.0, 1.0) as f32;
-                    egui::Color32::from_rgb((60.0 + 195.0 * t) as u8, (200.0 - 140.0 * t) as u8, 90)
-                }))
-                .formatter(Box::new(|v| if v.is_finite() { format!("{v:.1}") } else { "…".into() }))
-                .show_labels(true)
-                .at(egui_plot::PlotPoint::new(0.5, -0.5))
-                .tile_size(1.0, 1.0);
-            p.add(hm);
         });
+    }
 }

@@ -59,6 +59,8 @@ pub struct Session {
     pub data: Data,
     pub db: Option<Arc<PoseDatabase>>,
     pub search: Option<SearchResult>,
+    /// Search results received so far: the ranked table starts each new one at its top.
+    pub search_serial: u64,
     pub selected_row: Option<usize>,
     /// Reconstruction of the selected set.
     pub recon: Option<Reconstruction>,
@@ -95,6 +97,7 @@ impl Session {
             data: Data::default(),
             db: None,
             search: None,
+            search_serial: 0,
             selected_row: None,
             recon: None,
             custom: Custom::default(),
@@ -662,6 +665,7 @@ impl Session {
     fn on_search(&mut self, s: SearchResult) {
         let first = (!s.rows.is_empty()).then_some(0);
         self.search = Some(s);
+        self.search_serial += 1;
         self.selected_row = None;
         self.auto_chain = false;
         if let Some(i) = first {

@@ -82,9 +82,7 @@ pub fn compare_ui(
 ) {
     s.view_rects.clear();
     let Some(truth) = s.truth() else {
-        ui.centered_and_justified(|ui| {
-            ui.label("Open the demo or capture files (drop them here) to see the hand.");
-        });
+        crate::app::view_overlays::missing_truth_ui(ui, s);
         return;
     };
     let f = s.timeline.frame.min(truth.n_frames().saturating_sub(1));
@@ -126,7 +124,12 @@ pub fn compare_ui(
         }
     }
     let views: Vec<(u64, egui::Rect, DrawList, String)> = if overlay {
-        vec![(TRUTH_VIEW, rects[0], truth_dl, "ground truth (blue) + synthesized (orange)".into())]
+        vec![(
+            TRUTH_VIEW,
+            rects[0],
+            truth_dl,
+            crate::app::view_overlays::overlay_title(s.ui.error_colors).into(),
+        )]
     } else {
         let label = match (&s.custom.result, &s.recon) {
             (Some(c), _) => format!("synthesized from picked {}", c.set.join(", ")),
@@ -170,13 +173,10 @@ pub fn compare_ui(
                 egui::Color32::GRAY,
             );
         }
-        painter.text(
-            rect.left_top() + egui::vec2(8.0, 6.0),
-            egui::Align2::LEFT_TOP,
-            label,
-            egui::FontId::proportional(14.0),
-            egui::Color32::from_gray(220),
-        );
+        crate::app::view_overlays::title_ui(ui, rect, &label);
+        if s.ui.error_colors && synth.is_some() && (overlay || id == SYNTH_VIEW) {
+            crate::app::view_overlays::error_legend_ui(ui, rect, ERROR_RED_MM);
+        }
         if id == TRUTH_VIEW {
             painter.text(
                 rect.left_bottom() + egui::vec2(8.0, -6.0),
