@@ -74,6 +74,9 @@ fn scroll_at(h: &mut Harness<'_, App>, at: egui::Pos2, dy: f32) {
         modifiers: egui::Modifiers::default(),
     });
     h.run_steps(30);
+    // off the table, so no tooltip repeats a row's label
+    h.hover_at(egui::pos2(900.0, 60.0));
+    h.run_steps(2);
 }
 
 #[test]
@@ -164,10 +167,14 @@ fn the_error_legend_and_the_overlay_title_describe_the_colours() {
 /// The ranked rows visible below the header without scrolling the side panel.
 fn visible_rows(h: &Harness<'_, App>) -> (egui::Rect, Vec<usize>) {
     let header = rect(h, "mean mm");
-    // the table ends where the next thing below it starts (a message) or at the window
+    // the table ends where the next thing below it starts (a message's ×; the speed field's
+    // suffix in the timeline is one too) or at the window
+    let edge = side_panel_edge(h);
     let below = h
         .query_all_by_label("×")
-        .map(|n| n.rect().min.y)
+        .map(|n| n.rect())
+        .filter(|r| r.max.x < edge)
+        .map(|r| r.min.y)
         .filter(|&y| y > header.max.y)
         .fold(screen(h).max.y, f32::min);
     let s = &h.state().session;
@@ -256,11 +263,6 @@ fn progress_bars_messages_and_play_leave_the_layout_in_place() {
     let Some(mut h) = harness(1280.0, 800.0) else { return };
     fixture_searched(&mut h);
     let panel = side_panel_edge(&h);
-    for l in
-        ["Data", "Pose database", "Marker search", "Build database", "Run search", "spread re-rank", "hand:"]
-    {
-        eprintln!("DEBUG {l}: {:?}", h.query_by_label(l).map(|n| n.rect()));
-    }
     let search_button = rect(&h, "Run search");
     for kind in [JobKind::Db, JobKind::Search] {
         run_until_cancelled(&mut h, kind);
@@ -269,11 +271,6 @@ fn progress_bars_messages_and_play_leave_the_layout_in_place() {
         cancel(&mut h, kind);
     }
     h.run_steps(2);
-    for l in
-        ["Data", "Pose database", "Marker search", "Build database", "Run search", "spread re-rank", "hand:"]
-    {
-        eprintln!("DEBUG {l}: {:?}", h.query_by_label(l).map(|n| n.rect()));
-    }
     let search_button_after_jobs = rect(&h, "Run search");
     assert_eq!(search_button_after_jobs, search_button, "the job's messages moved the buttons");
     for i in 0..4 {

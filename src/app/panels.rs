@@ -254,7 +254,11 @@ pub fn data_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
         ui.weak("no takes open");
         return;
     };
-    egui::ScrollArea::vertical().id_salt("markers").max_height(220.0).show(ui, |ui| {
+    // a fixed height: the panel's visible height changes as messages come and go, and the
+    // sections below must not move with it
+    let markers =
+        egui::ScrollArea::vertical().id_salt("markers").max_height(220.0).min_scrolled_height(220.0);
+    markers.show(ui, |ui| {
         egui::Grid::new("marker_table").striped(true).num_columns(3).show(ui, |ui| {
             ui.strong("marker");
             ui.strong("missing %").on_hover_text(tips::MISSING);
