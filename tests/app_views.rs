@@ -83,14 +83,27 @@ fn scroll_at(h: &mut Harness<'_, App>, at: egui::Pos2, dy: f32) {
 fn the_sweep_progress_bar_stays_inside_the_window_at_1280x800() {
     let Some(mut h) = harness(1280.0, 800.0) else { return };
     demo_searched(&mut h);
+    // a search beside the sweep: its progress bar used to widen the side panel, which left the
+    // plots' columns too narrow for the sweep's title, button and bar in one row
+    run_until_cancelled(&mut h, JobKind::Search);
     run_until_cancelled(&mut h, JobKind::Sweep);
     h.run_steps(3);
     let screen = screen(&h);
-    let bar = h.get_by_role(egui::accesskit::Role::ProgressIndicator).rect();
+    // the sweep's bar, right of the side panel (the search's is in it)
+    let edge = side_panel_edge(&h);
+    let bars: Vec<egui::Rect> = h
+        .get_all_by_role(egui::accesskit::Role::ProgressIndicator)
+        .map(|n| n.rect())
+        .filter(|r| r.min.x >= edge)
+        .collect();
+    assert_eq!(bars.len(), 1, "{bars:?}");
+    let bar = bars[0];
     assert!(bar.width() >= 60.0, "a usable bar: {bar:?}");
     assert!(screen.contains_rect(bar), "the sweep's progress bar {bar:?} leaves the window {screen:?}");
     let cancel_button = rect(&h, "cancel");
     assert!(screen.contains_rect(cancel_button), "{cancel_button:?}");
+    // both asked to stop before waiting: waiting for the jobs waits for every one of them
+    h.state_mut().session.jobs.cancel(JobKind::Search);
     cancel(&mut h, JobKind::Sweep);
 }
 
@@ -256,35 +269,50 @@ fn the_ranked_table_keeps_every_column_in_view_for_long_sets() {
     assert_eq!(h.query_all_by_label(&full).count(), 2, "the full set is not shown on hover");
 }
 
-/// Progress bars do not widen the side panel, messages do not push its buttons down, and
-/// Play/Pause does not rewrap the timeline toolbar.
+/// Progress bars do not widen the side panel.
 #[test]
-fn progress_bars_messages_and_play_leave_the_layout_in_place() {
+fn progress_bars_leave_the_side_panel_width_alone() {
     let Some(mut h) = harness(1280.0, 800.0) else { return };
     fixture_searched(&mut h);
     let panel = side_panel_edge(&h);
-    let search_button = rect(&h, "Run search");
     for kind in [JobKind::Db, JobKind::Search] {
         run_until_cancelled(&mut h, kind);
         h.run_steps(3);
         assert_eq!(side_panel_edge(&h), panel, "the side panel changed width while {kind:?} ran");
         cancel(&mut h, kind);
     }
-    h.run_steps(2);
-    let search_button_after_jobs = rect(&h, "Run search");
-    assert_eq!(search_button_after_jobs, search_button, "the job's messages moved the buttons");
+}
+
+/// New messages (a job's and any other) do not push the side panel's buttons down.
+#[test]
+fn messages_leave_the_side_panel_buttons_in_place() {
+    let Some(mut h) = harness(1280.0, 800.0) else { return };
+    fixture_searched(&mut h);
+    let search_button = rect(&h, "Run search");
+    run_until_cancelled(&mut h, JobKind::Db);
+    cancel(&mut h, JobKind::Db);
+    assert!(h.state().session.messages.iter().any(|m| m.text == "pose database: cancelled"));
+    assert_eq!(rect(&h, "Run search"), search_button, "the job's message moved the buttons");
     for i in 0..4 {
         h.state_mut().session.info(format!("message {i}: a note that takes a line of its own"));
     }
     h.run_steps(3);
     assert_eq!(rect(&h, "Run search"), search_button, "new messages pushed the buttons down");
-    assert_eq!(side_panel_edge(&h), panel);
+}
 
-    let frame_hand = rect(&h, "frame hand");
+/// Play/Pause does not rewrap or shift the timeline toolbar.
+#[test]
+fn play_and_pause_leave_the_timeline_toolbar_in_place() {
+    let Some(mut h) = harness(1280.0, 800.0) else { return };
+    fixture_searched(&mut h);
+    // the widgets after the button on its row, and the last one (a rewrap moves it)
+    let after = ["<", ">", "loop", "frame hand"];
+    let before: Vec<egui::Rect> = after.iter().map(|l| rect(&h, l)).collect();
     h.state_mut().command(Command::TogglePlay);
     h.run_steps(2);
     assert!(h.query_by_label("Pause").is_some());
-    assert_eq!(rect(&h, "frame hand"), frame_hand, "Play → Pause moved the toolbar");
+    let playing: Vec<egui::Rect> = after.iter().map(|l| rect(&h, l)).collect();
+    assert_eq!(playing, before, "Play → Pause moved the toolbar {after:?}");
     h.state_mut().command(Command::TogglePlay);
     h.run_steps(2);
 }
