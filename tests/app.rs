@@ -59,13 +59,13 @@ pub(crate) fn fixture_data() -> Data {
 
 /// A rendered frame as raw RGBA rows.
 pub(crate) struct Rgba {
-    width: u32,
-    height: u32,
+    pub(crate) width: u32,
+    pub(crate) height: u32,
     raw: Vec<u8>,
 }
 
 impl Rgba {
-    fn px(&self, x: u32, y: u32) -> [u8; 4] {
+    pub(crate) fn px(&self, x: u32, y: u32) -> [u8; 4] {
         let i = ((y * self.width + x) * 4) as usize;
         [self.raw[i], self.raw[i + 1], self.raw[i + 2], self.raw[i + 3]]
     }

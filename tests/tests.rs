@@ -4,6 +4,8 @@
 mod app;
 #[cfg(feature = "gui")]
 mod app_habits;
+#[cfg(feature = "gui")]
+mod app_views;
 mod beyond;
 mod cli;
 mod common;

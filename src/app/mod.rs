@@ -17,6 +17,7 @@ pub mod plots;
 pub mod session;
 pub mod state;
 pub mod undo;
+pub mod view_overlays;
 pub mod viewport;
 
 use std::collections::VecDeque;
@@ -276,15 +277,7 @@ impl eframe::App for App {
 
         let stats = self.show_frame_time.then_some(&self.frame_stats);
         panels::top_bar_ui(ui, &mut self.session, &mut self.commands, stats);
-        egui::Panel::left("handover_side")
-            .resizable(true)
-            .default_size(360.0)
-            .size_range(240.0..=560.0)
-            .show(ui, |ui| {
-                egui::ScrollArea::vertical().show(ui, |ui| {
-                    panels::side_ui(ui, &mut self.session, &mut self.commands);
-                });
-            });
+        panels::side_panel_ui(ui, &mut self.session, &mut self.commands);
         egui::Panel::bottom("handover_bottom").resizable(true).default_size(250.0).min_size(160.0).show(
             ui,
             |ui| {
