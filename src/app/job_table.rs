@@ -107,8 +107,9 @@ pub enum Outcome {
     /// ([`JobKind::Custom`]).
     Recon(Reconstruction),
     Fingers(character::FingerAnimation),
-    /// The sweep filled [`Session::sweep`](crate::app::session::Session::sweep) as it went.
-    Swept,
+    /// The sweep filled [`Session::sweep`](crate::app::session::Session::sweep) as it went;
+    /// how long it took.
+    Swept(Duration),
     /// The exported path and the verdict from reading it back.
     Exported(PathBuf, String),
 }

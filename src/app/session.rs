@@ -429,7 +429,8 @@ impl Session {
         let side = self.ui.side;
         let ms: Vec<usize> = (1..=data.candidates().len().min(8)).collect();
         self.jobs.start(JobKind::Sweep, "p × m sweep", move |w| {
-            engine::sweep(&data, side, &test, &P_PRESETS, &ms, &cells, w).map(|_| Outcome::Swept)
+            let t0 = std::time::Instant::now();
+            engine::sweep(&data, side, &test, &P_PRESETS, &ms, &cells, w).map(|_| Outcome::Swept(t0.elapsed()))
         });
     }
 
@@ -569,7 +570,7 @@ impl Session {
             Outcome::Recon(rec) => self.on_recon(rec, kind == JobKind::Custom),
             Outcome::Fingers(a) => self.fingers = Some(Arc::new(a)),
             // the cells are already in `self.sweep`
-            Outcome::Swept => {}
+            Outcome::Swept(t) => self.info(format!("p × m sweep finished in {:.1} s", t.as_secs_f64())),
             Outcome::Exported(p, verdict) => {
                 self.info(format!("exported {}: {verdict}", p.display()));
                 self.exports.push((p, verdict));

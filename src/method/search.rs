@@ -374,6 +374,8 @@ struct Pass {
     inv: Vec<f64>,
     /// Most ranked subsets per block ([`BLOCK_NODES`]; smaller in tests).
     block: usize,
+    /// Which nodes drop poses that cannot win below them.
+    pruning: Pruning,
 }
 
 impl Pass {
@@ -386,7 +388,8 @@ impl Pass {
             next_eval[d] = if eval[d] { d } else { next_eval[d + 1] };
         }
         let inv = (0..=hi).map(|d| 1.0 / d.max(1) as f64).collect();
-        Pass { big_m, hi, l, eval, next_eval, inv, block }
+        let pruning = Pruning::new(big_m, hi, &eval);
+        Pass { big_m, hi, l, eval, next_eval, inv, block, pruning }
     }
 
     /// Ranked subsets in the subtree of a depth-`l` root whose last marker is `last` (the root
@@ -494,30 +497,222 @@ impl Iterator for Blocks<'_> {
     }
 }
 
+/// Most completion sizes a pruning bound looks ahead (deeper nodes only are pruned).
+const PRUNE_K: usize = 7;
+/// A node prunes when its subtree visits at least this many times the nodes the check and
+/// the copy of its candidate rows cost (per surviving pose, both).
+const PRUNE_PAYOFF: u128 = 4;
+/// Relative margin of the pruning test over the largest distance of the frame times the
+/// depth: far above f32 rounding of the sums (about 1e-6), far below any distance that matters.
+const PRUNE_MARGIN: f32 = 4e-5;
+
+/// Which completions a node of the walk checks its poses against: `ks[nd][s]` for a node of
+/// depth `nd` whose markers after it are `s..M`, the sizes `d' − nd` of the ranked depths `d'`
+/// below it (empty: the node does not prune).
+#[derive(Debug, Clone)]
+struct Pruning {
+    ks: Vec<Vec<Vec<usize>>>,
+    /// The largest k of any node (0: no node prunes, no bounds are prepared).
+    kmax: usize,
+}
+
+impl Pruning {
+    fn off(big_m: usize, hi: usize) -> Pruning {
+        Pruning { ks: vec![vec![Vec::new(); big_m + 1]; hi + 1], kmax: 0 }
+    }
+
+    fn new(big_m: usize, hi: usize, eval: &[bool]) -> Pruning {
+        let mut p = Pruning::off(big_m, hi);
+        for nd in 1..hi {
+            for s in 1..=big_m {
+                let r = big_m - s;
+                let ks: Vec<usize> = (nd + 1..=hi).filter(|&d| eval[d] && d - nd <= r).map(|d| d - nd).collect();
+                if ks.is_empty() || ks.iter().any(|&k| k > PRUNE_K) {
+                    continue;
+                }
+                // nodes the subtree visits per pose against the check and the rows' copy
+                let below = (1..=hi - nd).fold(0u128, |a, k| a.saturating_add(n_subsets(r, k)));
+                if below >= PRUNE_PAYOFF * (r + ks.len() + 2) as u128 {
+                    p.kmax = p.kmax.max(*ks.iter().max().expect("not empty"));
+                    p.ks[nd][s] = ks;
+                }
+            }
+        }
+        p
+    }
+}
+
+/// The poses a subtree still scores: a compacted copy of the distance rows of markers
+/// `first..M` for the poses `idx` (ascending, so the first minimum stays the first), padded
+/// to a multiple of 16 with +∞.
+struct Tab {
+    n: usize,
+    np: usize,
+    first: usize,
+    /// Position of the reference pose (never dropped).
+    jpos: usize,
+    idx: Vec<u32>,
+    rows: Vec<f32>,
+}
+
+impl Tab {
+    #[inline(always)]
+    fn row(&self, t: usize) -> &[f32] {
+        let at = (t - self.first) * self.np;
+        &self.rows[at..at + self.np]
+    }
+}
+
 /// Per-thread scratch of the subset walk for one frame.
 struct Walk {
-    /// `D[j][pose]`, M × pp.
-    d: Vec<f32>,
+    /// `tabs[0]`: every pose (its rows are `D[j][pose]`, M × pp); `tabs[d]`: the poses a
+    /// depth-d node kept for its subtree.
+    tabs: Vec<Tab>,
+    /// The table each depth's node sums in (`tab_at[d] ≤ d`).
+    tab_at: Vec<usize>,
     /// All-marker error per pose (mean over M), pp.
     e: Vec<f32>,
-    /// Prefix sums, levels 0..hi-1, each pp (level 0 is zeros).
+    /// Prefix sums, levels 0..hi-1, each pp (level 0 is zeros), in the table of their depth.
     levels: Vec<f32>,
+    /// `bounds[(s · kmax + k − 1) · pp + pose]`: the sum of the k smallest of
+    /// `D[t][pose] − D[t][ref]` over the markers `t ≥ s`, for the frame's reference pose.
+    bounds: Vec<f32>,
+    /// The frame's margin of the pruning test (mm).
+    margin: f32,
+    /// Positions a node keeps (scratch).
+    keep: Vec<u32>,
     /// The current subset.
     c: Vec<usize>,
     /// Next slot per depth.
     slot: Vec<usize>,
+    /// Poses dropped for a subtree, summed over the nodes (the tests' evidence of pruning).
+    dropped: u64,
 }
 
 impl Walk {
-    fn new(big_m: usize, pp: usize, hi: usize) -> Walk {
+    fn new(big_m: usize, pp: usize, hi: usize, kmax: usize) -> Walk {
+        let tab = |d: usize| Tab {
+            n: if d == 0 { pp } else { 0 },
+            np: pp,
+            first: 0,
+            jpos: 0,
+            idx: if d == 0 { (0..pp as u32).collect() } else { vec![0; pp] },
+            rows: vec![0.0; big_m * pp],
+        };
+        // only the depths that prune hold a table of their own
+        let n_tabs = if kmax > 0 { hi.max(1) } else { 1 };
         Walk {
-            d: vec![0.0; big_m * pp],
+            tabs: (0..n_tabs).map(tab).collect(),
+            tab_at: vec![0; hi.max(1)],
             e: vec![0.0; pp],
             levels: vec![0.0; hi.max(1) * pp],
+            bounds: vec![0.0; if kmax > 0 { big_m * kmax * pp } else { 0 }],
+            margin: 0.0,
+            keep: Vec::with_capacity(pp),
             c: vec![0; hi],
             slot: vec![0; hi + 1],
+            dropped: 0,
         }
     }
+
+    /// The frame's reference pose (the nearest by all markers), the bounds against it and the
+    /// margin; `tabs[0].n` = p real poses.
+    #[inline(always)]
+    fn prepare_bounds(&mut self, p: usize, pp: usize, big_m: usize, kmax: usize, hi: usize) {
+        let (js, _) = reduce_first_min(&self.e[..p]);
+        self.tabs[0].jpos = js;
+        self.tabs[0].n = p;
+        let d = &self.tabs[0].rows;
+        let mut dmax = 0.0f32;
+        for j in 0..big_m {
+            dmax = d[j * pp..j * pp + p].iter().fold(dmax, |a, &x| a.max(x));
+        }
+        self.margin = PRUNE_MARGIN * hi as f32 * dmax;
+        for ch in (0..pp).step_by(8) {
+            let mut best = [[f32::INFINITY; 8]; PRUNE_K];
+            for t in (0..big_m).rev() {
+                let row = &d[t * pp..(t + 1) * pp];
+                let r = row[js];
+                let mut x = [0.0f32; 8];
+                for l in 0..8 {
+                    x[l] = row[ch + l] - r;
+                }
+                // insertion into the sorted k smallest, lane-wise
+                for b in best.iter_mut().take(kmax) {
+                    for l in 0..8 {
+                        let lo = b[l].min(x[l]);
+                        x[l] = b[l].max(x[l]);
+                        b[l] = lo;
+                    }
+                }
+                let mut acc = [0.0f32; 8];
+                for (k, b) in best.iter().enumerate().take(kmax) {
+                    let at = (t * kmax + k) * pp + ch;
+                    for l in 0..8 {
+                        acc[l] += b[l];
+                        self.bounds[at + l] = acc[l];
+                    }
+                }
+            }
+        }
+    }
+
+    /// After a depth-`nd` node summed `levels[nd]` in its parent's table: drops the poses that
+    /// lose to the reference pose on every completion of the ranked sizes below (markers
+    /// `s..M`), into a table of its own when that leaves few enough.
+    #[inline(always)]
+    fn prune(&mut self, nd: usize, s: usize, ks: &[usize], kmax: usize, pp: usize, big_m: usize) {
+        let from = self.tab_at[nd - 1];
+        self.tab_at[nd] = from;
+        if ks.is_empty() {
+            return;
+        }
+        let (lo, up) = self.tabs.split_at_mut(nd);
+        let t = &lo[from];
+        let sums = &mut self.levels[nd * pp..(nd + 1) * pp];
+        let sj = sums[t.jpos];
+        self.keep.clear();
+        for q in 0..t.n {
+            let base = sums[q] - sj;
+            let pose = t.idx[q] as usize;
+            let loses = ks.iter().all(|&k| base + self.bounds[(s * kmax + k - 1) * pp + pose] > self.margin);
+            if !loses {
+                self.keep.push(q as u32);
+            }
+        }
+        let kept = self.keep.len();
+        self.dropped += (t.n - kept) as u64;
+        // a copy that saves little costs more than it gains
+        if kept * 8 > t.n * 7 {
+            return;
+        }
+        let to = &mut up[0];
+        let np = kept.div_ceil(16).max(1) * 16;
+        to.n = kept;
+        to.np = np;
+        to.first = s;
+        to.jpos = self.keep.partition_point(|&q| (q as usize) < t.jpos);
+        for (k, &q) in self.keep.iter().enumerate() {
+            to.idx[k] = t.idx[q as usize];
+            sums[k] = sums[q as usize];
+        }
+        sums[kept..np].iter_mut().for_each(|x| *x = f32::INFINITY);
+        for j in s..big_m {
+            let src = t.row(j);
+            let dst = &mut to.rows[(j - s) * np..(j - s + 1) * np];
+            for (k, &q) in self.keep.iter().enumerate() {
+                dst[k] = src[q as usize];
+            }
+            dst[kept..].iter_mut().for_each(|x| *x = f32::INFINITY);
+        }
+        self.tab_at[nd] = nd;
+    }
+}
+
+/// Index and value of the first minimum (scalar; `v` not empty).
+#[inline(always)]
+fn reduce_first_min(v: &[f32]) -> (usize, f32) {
+    v.iter().enumerate().fold((0, f32::INFINITY), |m, (i, &x)| if x < m.1 { (i, x) } else { m })
 }
 
 /// Where one frame's scores go: slot → error and error².
@@ -528,6 +723,13 @@ struct Sink<'a> {
 }
 
 /// Scores one frame `q` for every ranked subset of `block` into `sink` (slots in walk order).
+///
+/// A node that prunes ([`Pruning`]) keeps for its subtree only the poses that can still be
+/// the nearest: pose i is dropped when, against the frame's reference pose r (the nearest by
+/// all markers), `S_i − S_r + (sum of the k smallest of D_t(i) − D_t(r) over the markers
+/// left)` exceeds the margin for every ranked completion size k: then i's sum is above r's on
+/// every completion, so i is never the first minimum. The kept poses' sums are the same f32
+/// operations in the same order, so every argmin, tie and score is the plain walk's.
 #[inline(always)]
 fn walk_block<const AVX2: bool>(
     w: &mut Walk,
@@ -538,27 +740,36 @@ fn walk_block<const AVX2: bool>(
     q: &[[f32; 3]],
 ) {
     let (pp, big_m, l, hi) = (t.pp, t.m, pass.l, pass.hi);
-    for (j, &qj) in q.iter().enumerate().take(big_m) {
-        let row = &mut w.d[j * pp..(j + 1) * pp];
-        row.iter_mut().for_each(|x| *x = 0.0);
-        t.add_dist(j, qj, row);
+    let kmax = pass.pruning.kmax;
+    {
+        let d = &mut w.tabs[0].rows;
+        for (j, &qj) in q.iter().enumerate().take(big_m) {
+            let row = &mut d[j * pp..(j + 1) * pp];
+            row.iter_mut().for_each(|x| *x = 0.0);
+            t.add_dist(j, qj, row);
+        }
     }
-    if sink.criterion == Criterion::AllMarkers {
+    if sink.criterion == Criterion::AllMarkers || kmax > 0 {
         w.e.iter_mut().for_each(|x| *x = 0.0);
         for j in 0..big_m {
-            for (e, d) in w.e.iter_mut().zip(&w.d[j * pp..(j + 1) * pp]) {
+            for (e, d) in w.e.iter_mut().zip(&w.tabs[0].rows[j * pp..(j + 1) * pp]) {
                 *e += d;
             }
         }
         let inv = 1.0 / big_m as f32;
         w.e.iter_mut().for_each(|x| *x *= inv);
     }
+    if kmax > 0 {
+        w.prepare_bounds(t.p, pp, big_m, kmax, hi);
+    }
     w.levels[..pp].iter_mut().for_each(|x| *x = 0.0);
+    w.tab_at[0] = 0;
     w.slot.copy_from_slice(&block.offset);
     macro_rules! record {
-        ($depth:expr, $i:expr, $v:expr) => {{
+        ($depth:expr, $tab:expr, $i:expr, $v:expr) => {{
+            let pose = $tab.idx[$i as usize] as usize;
             let err = match sink.criterion {
-                Criterion::AllMarkers => w.e[$i as usize] as f64,
+                Criterion::AllMarkers => w.e[pose] as f64,
                 Criterion::SubsetOnly => $v as f64 * pass.inv[$depth],
             };
             let s = w.slot[$depth];
@@ -577,13 +788,19 @@ fn walk_block<const AVX2: bool>(
             prev.iter().zip(root).position(|(a, b)| a != b).unwrap_or(l)
         };
         for k in from..l {
+            let tab = &w.tabs[w.tab_at[k]];
+            let np = tab.np;
             let (lo, up) = w.levels.split_at_mut((k + 1) * pp);
-            let (out, a, b) = (&mut up[..pp], &lo[k * pp..], &w.d[root[k] * pp..(root[k] + 1) * pp]);
+            let (out, a, b) = (&mut up[..np], &lo[k * pp..k * pp + np], tab.row(root[k]));
             if k + 1 == l && pass.eval[l] {
                 let (i, v) = add_argmin(out, a, b);
-                record!(l, i, v);
+                record!(l, tab, i, v);
             } else {
                 add_into(out, a, b);
+            }
+            let nd = k + 1;
+            if nd < hi {
+                w.prune(nd, root[k] + 1, &pass.pruning.ks[nd][root[k] + 1], kmax, pp, big_m);
             }
         }
         w.c[..l].copy_from_slice(root);
@@ -601,30 +818,37 @@ fn walk_block<const AVX2: bool>(
                 j = w.c[d] + 1;
                 continue;
             }
+            let tab = &w.tabs[w.tab_at[d]];
+            let np = tab.np;
+            let prev = &w.levels[d * pp..d * pp + np];
             if nd == hi {
-                let prev = &w.levels[d * pp..(d + 1) * pp];
                 for jj in j..end {
-                    let (i, v) = leaf::<AVX2>(prev, &w.d[jj * pp..(jj + 1) * pp]);
-                    record!(nd, i, v);
+                    let (i, v) = leaf::<AVX2>(prev, tab.row(jj));
+                    record!(nd, tab, i, v);
                 }
                 j = end;
-            } else if j + 1 == big_m {
-                let (i, v) = leaf::<AVX2>(&w.levels[d * pp..(d + 1) * pp], &w.d[j * pp..(j + 1) * pp]);
-                record!(nd, i, v);
-                j += 1;
-            } else {
-                let (lo, up) = w.levels.split_at_mut(nd * pp);
-                let (out, a, b) = (&mut up[..pp], &lo[d * pp..], &w.d[j * pp..(j + 1) * pp]);
-                if pass.eval[nd] {
-                    let (i, v) = add_argmin(out, a, b);
-                    record!(nd, i, v);
-                } else {
-                    add_into(out, a, b);
-                }
-                w.c[d] = j;
-                d = nd;
-                j += 1;
+                continue;
             }
+            let child_end = big_m.saturating_sub(pass.next_eval[nd + 1] - nd - 1);
+            if j + 1 >= child_end {
+                // no child can reach a ranked size: the node is a leaf of the walk
+                let (i, v) = leaf::<AVX2>(prev, tab.row(j));
+                record!(nd, tab, i, v);
+                j += 1;
+                continue;
+            }
+            let (lo, up) = w.levels.split_at_mut(nd * pp);
+            let (out, a, b) = (&mut up[..np], &lo[d * pp..d * pp + np], tab.row(j));
+            if pass.eval[nd] {
+                let (i, v) = add_argmin(out, a, b);
+                record!(nd, tab, i, v);
+            } else {
+                add_into(out, a, b);
+            }
+            w.prune(nd, j + 1, &pass.pruning.ks[nd][j + 1], kmax, pp, big_m);
+            w.c[d] = j;
+            d = nd;
+            j += 1;
         }
     }
 }
@@ -801,10 +1025,81 @@ pub fn rank_subsets(
     k: usize,
     work: Work<'_>,
 ) -> Result<Vec<Vec<Ranked>>, Cancelled> {
-    rank_in_blocks(table, frames, ms, criterion, k, BLOCK_NODES, work)
+    Ok(rank_in_blocks(table, frames, ms, criterion, k, BLOCK_NODES, true, work)?.0)
 }
 
-/// [`rank_subsets`] with blocks of at most `block_nodes` ranked subsets (where a subtree fits).
+/// [`rank_subsets`] with the pruning of poses that cannot win on (`prune`, the search's
+/// walk) or off (every pose scored at every node: the same ranking bit for bit, for the tests'
+/// and benchmarks' comparisons), and how many poses the pruning dropped for a subtree (summed
+/// over the nodes and frames).
+pub fn rank_subsets_with(
+    table: &PoseTable,
+    frames: &[[f32; 3]],
+    ms: &[usize],
+    criterion: Criterion,
+    k: usize,
+    prune: bool,
+    work: Work<'_>,
+) -> Result<(Vec<Vec<Ranked>>, u64), Cancelled> {
+    rank_in_blocks(table, frames, ms, criterion, k, BLOCK_NODES, prune, work)
+}
+
+/// The sums of one block: error and error² per ranked subset of the block, slots in walk
+/// order (each depth's subsets consecutive, lexicographic), summed per tile of
+/// [`TILE_FRAMES`] frames in frame order and the tiles in tile order; and the poses the
+/// pruning dropped. The unit a scorer of another device replaces.
+struct BlockSums {
+    sums: Vec<f64>,
+    sumsq: Vec<f64>,
+    dropped: u64,
+}
+
+/// Scores every test frame of `frames` for the ranked subsets of `block` on the CPU (waves of
+/// [`WAVE_TILES`] tiles in parallel); `on_frames` gets the frames finished after each wave.
+fn score_block_cpu(
+    table: &PoseTable,
+    frames: &[[f32; 3]],
+    pass: &Pass,
+    block: &Block,
+    criterion: Criterion,
+    work: Work<'_>,
+    on_frames: &mut dyn FnMut(usize),
+) -> Result<BlockSums, Cancelled> {
+    let (big_m, pp) = (table.m, table.pp);
+    let n = frames.len() / big_m;
+    let n_tiles = n.div_ceil(TILE_FRAMES);
+    let mut out = BlockSums { sums: vec![0.0; block.nodes], sumsq: vec![0.0; block.nodes], dropped: 0 };
+    for wave in (0..n_tiles).step_by(WAVE_TILES) {
+        work.check()?;
+        type Sums = Result<(Vec<f64>, Vec<f64>, u64), Cancelled>;
+        let tiles: Vec<Sums> = (wave..(wave + WAVE_TILES).min(n_tiles))
+            .into_par_iter()
+            .map(|tile| {
+                let mut w = Walk::new(big_m, pp, pass.hi, pass.pruning.kmax);
+                let (mut s, mut s2) = (vec![0.0f64; block.nodes], vec![0.0f64; block.nodes]);
+                for fi in tile * TILE_FRAMES..((tile + 1) * TILE_FRAMES).min(n) {
+                    work.check()?;
+                    let mut sink = Sink { criterion, sums: &mut s, sumsq: &mut s2 };
+                    let q = &frames[fi * big_m..(fi + 1) * big_m];
+                    walk_block_dispatch(&mut w, table, pass, block, &mut sink, q);
+                }
+                Ok((s, s2, w.dropped))
+            })
+            .collect();
+        for r in tiles {
+            let (s, s2, dropped) = r?;
+            out.sums.iter_mut().zip(&s).for_each(|(a, b)| *a += b);
+            out.sumsq.iter_mut().zip(&s2).for_each(|(a, b)| *a += b);
+            out.dropped += dropped;
+        }
+        on_frames(((wave + WAVE_TILES) * TILE_FRAMES).min(n) - wave * TILE_FRAMES);
+    }
+    Ok(out)
+}
+
+/// [`rank_subsets`] with blocks of at most `block_nodes` ranked subsets (where a subtree fits),
+/// the pruning on or off; also the poses it dropped (summed over nodes and frames).
+#[allow(clippy::too_many_arguments)]
 fn rank_in_blocks(
     table: &PoseTable,
     frames: &[[f32; 3]],
@@ -812,8 +1107,9 @@ fn rank_in_blocks(
     criterion: Criterion,
     k: usize,
     block_nodes: usize,
+    prune: bool,
     work: Work<'_>,
-) -> Result<Vec<Vec<Ranked>>, Cancelled> {
+) -> Result<(Vec<Vec<Ranked>>, u64), Cancelled> {
     let big_m = table.m;
     let n = frames.len() / big_m;
     let mut depths: Vec<usize> = ms.iter().copied().filter(|&m| m >= 1 && m <= big_m).collect();
@@ -824,43 +1120,24 @@ fn rank_in_blocks(
         tops = (0..=hi).map(|_| None).collect();
         depths.iter().for_each(|&d| tops[d] = Some(TopK { k: k.max(1), heap: BinaryHeap::new() }));
     }
+    let mut dropped = 0u64;
     if n > 0 && !depths.is_empty() {
         let total = WorkEstimate::new(big_m, &depths, n, 1).work.max(1) as f64;
         let mut done = 0.0f64;
-        let n_tiles = n.div_ceil(TILE_FRAMES);
-        let pp = table.pp;
-        for pass in plan(big_m, &depths, block_nodes) {
+        for mut pass in plan(big_m, &depths, block_nodes) {
+            if !prune {
+                pass.pruning = Pruning::off(big_m, pass.hi);
+            }
             // lexicographic position of the next subset of each size
             let mut base = vec![0u64; pass.hi + 1];
             for block in Blocks::new(&pass) {
-                let mut sums = vec![0.0f64; block.nodes];
-                let mut sumsq = vec![0.0f64; block.nodes];
-                for wave in (0..n_tiles).step_by(WAVE_TILES) {
-                    work.check()?;
-                    type Sums = Result<(Vec<f64>, Vec<f64>), Cancelled>;
-                    let tiles: Vec<Sums> = (wave..(wave + WAVE_TILES).min(n_tiles))
-                        .into_par_iter()
-                        .map(|tile| {
-                            let mut w = Walk::new(big_m, pp, pass.hi);
-                            let (mut s, mut s2) = (vec![0.0f64; block.nodes], vec![0.0f64; block.nodes]);
-                            for fi in tile * TILE_FRAMES..((tile + 1) * TILE_FRAMES).min(n) {
-                                work.check()?;
-                                let mut sink = Sink { criterion, sums: &mut s, sumsq: &mut s2 };
-                                let q = &frames[fi * big_m..(fi + 1) * big_m];
-                                walk_block_dispatch(&mut w, table, &pass, &block, &mut sink, q);
-                            }
-                            Ok((s, s2))
-                        })
-                        .collect();
-                    for r in tiles {
-                        let (s, s2) = r?;
-                        sums.iter_mut().zip(&s).for_each(|(a, b)| *a += b);
-                        sumsq.iter_mut().zip(&s2).for_each(|(a, b)| *a += b);
-                    }
-                    let frames_done = ((wave + WAVE_TILES) * TILE_FRAMES).min(n) - wave * TILE_FRAMES;
-                    done += (block.nodes * frames_done) as f64;
+                let mut on_frames = |f: usize| {
+                    done += (block.nodes * f) as f64;
                     work.report((done / total) as f32);
-                }
+                };
+                let scored = score_block_cpu(table, frames, &pass, &block, criterion, work, &mut on_frames)?;
+                let (sums, sumsq) = (scored.sums, scored.sumsq);
+                dropped += scored.dropped;
                 // a depth's slots in the block are consecutive subsets in lexicographic order,
                 // from position base[d]: the sets are stepped, not walked again
                 for d in (pass.l.max(1)..=pass.hi).filter(|&d| pass.eval[d] && block.count[d] > 0) {
@@ -891,14 +1168,16 @@ fn rank_in_blocks(
         .into_iter()
         .map(|t| t.map(|t| t.heap.into_sorted_vec().into_iter().map(|b| b.0).collect()))
         .collect();
-    Ok(ms
+    let lists = ms
         .iter()
         .map(|&m| match lists.get_mut(m) {
             Some(Some(l)) => l.clone(),
             _ => Vec::new(),
         })
-        .collect())
+        .collect();
+    Ok((lists, dropped))
 }
+
 /// `mean_pd[a * M + b]`: mean over the poses of the distance between markers a and b.
 pub fn pairwise_mean_distances(db: &PoseDb) -> Vec<f64> {
     let m = db.n_markers();
@@ -1314,8 +1593,9 @@ mod tests {
                     for k in [1, 7, 500] {
                         let want = full_ranking(&t, &frames, m, c, k);
                         for block in [BLOCK_NODES, 40, 3, 1] {
-                            let got = rank_in_blocks(&t, &frames, &[m], c, k, block, Work::none())
+                            let got = rank_in_blocks(&t, &frames, &[m], c, k, block, true, Work::none())
                                 .unwrap()
+                                .0
                                 .remove(0);
                             assert_eq!(got.len(), want.len(), "seed {seed} m {m} k {k} block {block}");
                             for (g, w) in got.iter().zip(&want) {
@@ -1331,6 +1611,68 @@ mod tests {
                     }
                 }
             }
+        }
+    }
+
+    #[test]
+    fn pruning_drops_poses_and_ranks_like_the_plain_walk_bit_for_bit() {
+        // random poses with frames near them (the nearest pose stands out: much is pruned)
+        // and synthetic hands (a realistic spread), several sizes, one and many per walk, both
+        // criteria, one block and many
+        let (_, db) = small_db(300, 3000, 1);
+        let (_, hand) = test_rows(&db, 40, 9);
+        let hand_t = PoseTable::new(&db);
+        let cases: Vec<(String, PoseTable, Vec<[f32; 3]>)> = [(12usize, 200usize, 60usize, 1u64), (14, 37, 50, 2)]
+            .into_iter()
+            .map(|(big_m, p, n, seed)| {
+                let (t, f) = random_data(big_m, p, n, seed);
+                (format!("random M {big_m} p {p}"), t, f)
+            })
+            .chain([("synthetic hand p 300".to_string(), hand_t, hand)])
+            .collect();
+        for (name, t, frames) in &cases {
+            for ms in [vec![6], vec![4], vec![2, 3, 4, 5, 6], vec![3, 7]] {
+                for c in [Criterion::AllMarkers, Criterion::SubsetOnly] {
+                    for block in [BLOCK_NODES, 50] {
+                        let run = |prune| {
+                            rank_in_blocks(t, frames, &ms, c, 40, block, prune, Work::none()).unwrap()
+                        };
+                        let ((plain, none), (pruned, dropped)) = (run(false), run(true));
+                        assert_eq!(none, 0);
+                        let at = format!("{name} {ms:?} {c:?} block {block}");
+                        assert!(dropped > 0, "{at}: nothing pruned");
+                        for (a, b) in plain.iter().zip(&pruned) {
+                            assert_eq!(a.len(), b.len(), "{at}");
+                            for (x, y) in a.iter().zip(b) {
+                                assert_eq!((&x.markers, x.index), (&y.markers, y.index), "{at}");
+                                assert_eq!(x.mean_mm.to_bits(), y.mean_mm.to_bits(), "{at}");
+                                assert_eq!(x.std_mm.to_bits(), y.std_mm.to_bits(), "{at}");
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn pruning_keeps_the_first_of_tied_poses() {
+        // every pose doubled: each nearest pose has a twin of equal sums on every subset, and
+        // the plain walk takes the lower index; poses far off are pruned around them
+        let (t0, frames) = random_data(10, 40, 30, 11);
+        let mut poses = Vec::new();
+        for i in 0..40 {
+            for _ in 0..2 {
+                poses.extend((0..10).map(|j| [t0.axis(j, 0)[i], t0.axis(j, 1)[i], t0.axis(j, 2)[i]]));
+            }
+        }
+        let t = PoseTable::from_poses(&poses, 10);
+        for c in [Criterion::AllMarkers, Criterion::SubsetOnly] {
+            let (plain, _) = rank_in_blocks(&t, &frames, &[2, 5], c, 300, BLOCK_NODES, false, Work::none()).unwrap();
+            let (pruned, dropped) =
+                rank_in_blocks(&t, &frames, &[2, 5], c, 300, BLOCK_NODES, true, Work::none()).unwrap();
+            assert!(dropped > 0);
+            assert_eq!(plain, pruned, "{c:?}");
         }
     }
 
@@ -1358,8 +1700,9 @@ mod tests {
         // one pose: every subset picks it, every all-marker error is the same
         let (t, frames) = random_data(8, 1, 20, 4);
         for block in [BLOCK_NODES, 5] {
-            let r = rank_in_blocks(&t, &frames, &[3], Criterion::AllMarkers, 12, block, Work::none())
+            let r = rank_in_blocks(&t, &frames, &[3], Criterion::AllMarkers, 12, block, true, Work::none())
                 .unwrap()
+                .0
                 .remove(0);
             let want: Vec<Vec<usize>> = subsets(8, 3).into_iter().take(12).collect();
             assert_eq!(r.iter().map(|x| x.markers.clone()).collect::<Vec<_>>(), want);
@@ -1408,7 +1751,7 @@ mod tests {
         for c in [Criterion::AllMarkers, Criterion::SubsetOnly] {
             for block in [BLOCK_NODES, 30, 2] {
                 let ms = [5, 1, 3, 10, 3];
-                let many = rank_in_blocks(&t, &frames, &ms, c, 9, block, Work::none()).unwrap();
+                let many = rank_in_blocks(&t, &frames, &ms, c, 9, block, true, Work::none()).unwrap().0;
                 assert_eq!(many.len(), ms.len());
                 for (&m, got) in ms.iter().zip(&many) {
                     assert_eq!(got, &full_ranking(&t, &frames, m, c, 9), "{c:?} m {m} block {block}");
