@@ -12,6 +12,7 @@ mod io_c3d;
 mod io_text;
 mod method;
 mod rig;
+mod search_prune;
 mod trust_db;
 mod trust_hangs;
 mod trust_messages;

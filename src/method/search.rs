@@ -33,6 +33,20 @@
 //! size: one walk ranks several sizes at once ([`search_many`]), each node scored as a subset of
 //! its depth.
 //!
+//! # Pruning poses that cannot win
+//!
+//! Per frame, the reference pose r is the nearest by all markers. A node of the walk with
+//! prefix sums `S` and the markers `s..M` left drops pose i from its subtree when
+//! `S_i − S_r + (the k smallest of D_t(i) − D_t(r), t ≥ s)` exceeds a small margin for every
+//! ranked size `d + k` below it: then i's sum is above r's on every completion, so i is never
+//! the (first) nearest pose there. The sums of the k smallest differences are prepared once
+//! per frame for every suffix `s` (M × k × p); the kept poses go into a compacted copy of the
+//! rows `s..M` (their order kept, so the first minimum among equal sums is the same pose).
+//! Only nodes whose subtree costs several times the check prune ([`Pruning`]); the kept poses'
+//! sums are the same f32 operations in the same order, so every score is the plain walk's bit
+//! for bit ([`rank_subsets_with`] runs either). The margin (4·10⁻⁵ × depth × the frame's
+//! largest distance) is far above the f32 rounding of the sums.
+//!
 //! # Memory
 //!
 //! The walk is cut into blocks: runs of consecutive subtrees (roots of one depth, in
