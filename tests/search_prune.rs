@@ -23,7 +23,8 @@ fn pruned_search_ranks_a_real_manipnet_take_like_the_plain_walk() {
     let l = layout::detect_side(&corpus.markers, Some(Side::Left)).unwrap();
     let al = align_take(&corpus, &l.align, &l.candidates).unwrap();
     for p in [50, 400] {
-        let db = PoseDb::build(&l, &[al.clone()], vec![], &BuildOptions::new(p), Work::none()).unwrap();
+        let db = PoseDb::build(&l, std::slice::from_ref(&al), vec![], &BuildOptions::new(p), Work::none())
+            .unwrap();
         let (rows, _) = complete_frames(&align_like_db(&db, &test).unwrap());
         let table = PoseTable::new(&db);
         for ms in [vec![2, 3, 4, 5, 6], vec![6], vec![4]] {

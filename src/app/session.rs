@@ -430,7 +430,8 @@ impl Session {
         let ms: Vec<usize> = (1..=data.candidates().len().min(8)).collect();
         self.jobs.start(JobKind::Sweep, "p × m sweep", move |w| {
             let t0 = std::time::Instant::now();
-            engine::sweep(&data, side, &test, &P_PRESETS, &ms, &cells, w).map(|_| Outcome::Swept(t0.elapsed()))
+            engine::sweep(&data, side, &test, &P_PRESETS, &ms, &cells, w)
+                .map(|_| Outcome::Swept(t0.elapsed()))
         });
     }
 

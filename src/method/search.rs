@@ -511,7 +511,8 @@ impl Iterator for Blocks<'_> {
     }
 }
 
-/// Most completion sizes a pruning bound looks ahead (deeper nodes only are pruned).
+/// The largest completion size k a node's check looks at: a node with a ranked size more than
+/// this below it does not prune (its bound would be loose and its table large).
 const PRUNE_K: usize = 7;
 /// A node prunes when its subtree visits at least this many times the nodes the check and
 /// the copy of its candidate rows cost (per surviving pose, both).
@@ -540,7 +541,8 @@ impl Pruning {
         for nd in 1..hi {
             for s in 1..=big_m {
                 let r = big_m - s;
-                let ks: Vec<usize> = (nd + 1..=hi).filter(|&d| eval[d] && d - nd <= r).map(|d| d - nd).collect();
+                let ks: Vec<usize> =
+                    (nd + 1..=hi).filter(|&d| eval[d] && d - nd <= r).map(|d| d - nd).collect();
                 if ks.is_empty() || ks.iter().any(|&k| k > PRUNE_K) {
                     continue;
                 }
@@ -664,8 +666,8 @@ impl Walk {
                     let at = (t * kmax + k) * pp + ch;
                     for l in 0..8 {
                         acc[l] += b[l];
-                        self.bounds[at + l] = acc[l];
                     }
+                    self.bounds[at..at + 8].copy_from_slice(&acc);
                 }
             }
         }
@@ -1636,14 +1638,15 @@ mod tests {
         let (_, db) = small_db(300, 3000, 1);
         let (_, hand) = test_rows(&db, 40, 9);
         let hand_t = PoseTable::new(&db);
-        let cases: Vec<(String, PoseTable, Vec<[f32; 3]>)> = [(12usize, 200usize, 60usize, 1u64), (14, 37, 50, 2)]
-            .into_iter()
-            .map(|(big_m, p, n, seed)| {
-                let (t, f) = random_data(big_m, p, n, seed);
-                (format!("random M {big_m} p {p}"), t, f)
-            })
-            .chain([("synthetic hand p 300".to_string(), hand_t, hand)])
-            .collect();
+        let cases: Vec<(String, PoseTable, Vec<[f32; 3]>)> =
+            [(12usize, 200usize, 60usize, 1u64), (14, 37, 50, 2)]
+                .into_iter()
+                .map(|(big_m, p, n, seed)| {
+                    let (t, f) = random_data(big_m, p, n, seed);
+                    (format!("random M {big_m} p {p}"), t, f)
+                })
+                .chain([("synthetic hand p 300".to_string(), hand_t, hand)])
+                .collect();
         for (name, t, frames) in &cases {
             for ms in [vec![6], vec![4], vec![2, 3, 4, 5, 6], vec![3, 7]] {
                 for c in [Criterion::AllMarkers, Criterion::SubsetOnly] {
@@ -1682,7 +1685,8 @@ mod tests {
         }
         let t = PoseTable::from_poses(&poses, 10);
         for c in [Criterion::AllMarkers, Criterion::SubsetOnly] {
-            let (plain, _) = rank_in_blocks(&t, &frames, &[2, 5], c, 300, BLOCK_NODES, false, Work::none()).unwrap();
+            let (plain, _) =
+                rank_in_blocks(&t, &frames, &[2, 5], c, 300, BLOCK_NODES, false, Work::none()).unwrap();
             let (pruned, dropped) =
                 rank_in_blocks(&t, &frames, &[2, 5], c, 300, BLOCK_NODES, true, Work::none()).unwrap();
             assert!(dropped > 0);
