@@ -22,6 +22,11 @@ use commands::{Command, Commands};
 use session::Session;
 use state::UiState;
 
+/// How often the UI repaints while a job runs and nothing plays (progress bars, cells as they
+/// come): a few times a second. On a software renderer each frame costs tens of milliseconds of
+/// the CPU the job runs on.
+const JOB_REPAINT: Duration = Duration::from_millis(250);
+
 /// How the app starts.
 #[derive(Debug, Clone)]
 pub struct AppOptions {
@@ -127,9 +132,8 @@ impl App {
             cc.wgpu_render_state.as_ref().map(crate::render::Renderer3d::install).unwrap_or_default();
         let (renderer_ok, meshes_ok) = (support.views, support.meshes);
         let ctx = cc.egui_ctx.clone();
-        // progress reports wake the UI at most about 20 times a second
-        let repaint: session::Repaint =
-            Arc::new(move || ctx.request_repaint_after(Duration::from_millis(50)));
+        // progress reports wake the UI at most about 4 times a second
+        let repaint: session::Repaint = Arc::new(move || ctx.request_repaint_after(JOB_REPAINT));
         let mut session = Session::new(ui, repaint);
         session.auto_chain = opts.auto_chain && session.ui.auto_build_demo;
         let mut commands = Commands::default();
@@ -264,7 +268,7 @@ impl eframe::App for App {
         } else if self.session.jobs.any_running() {
             // progress bars and spinners: a few frames a second is enough and leaves the cores
             // to the job
-            ctx.request_repaint_after(Duration::from_millis(100));
+            ctx.request_repaint_after(JOB_REPAINT);
         }
         let busy = self.session.jobs.any_running();
         self.frame_stats.record(start, start.elapsed(), busy);
