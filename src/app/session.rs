@@ -543,7 +543,9 @@ impl Session {
         let side = self.ui.side;
         let ms: Vec<usize> = (1..=data.candidates().len().min(8)).collect();
         self.jobs.start(JobKind::Sweep, "p × m sweep", move |w| {
-            engine::sweep(&data, side, &test, &P_PRESETS, &ms, &cells, w).map(|_| Outcome::Swept)
+            let t0 = std::time::Instant::now();
+            engine::sweep(&data, side, &test, &P_PRESETS, &ms, &cells, w)
+                .map(|_| Outcome::Swept(t0.elapsed()))
         });
     }
 
@@ -759,7 +761,7 @@ impl Session {
             Outcome::Recon(rec) => self.on_recon(rec, kind == JobKind::Custom),
             Outcome::Fingers(a) => self.fingers = Some(Arc::new(a)),
             // the cells are already in `self.sweep`
-            Outcome::Swept => {}
+            Outcome::Swept(t) => self.info(format!("p × m sweep finished in {:.1} s", t.as_secs_f64())),
             Outcome::Exported(p, verdict) => {
                 let size = std::fs::metadata(&p)
                     .map_or_else(|e| format!("size unknown: {e}"), |m| fmt_size(m.len()));
