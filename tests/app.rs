@@ -14,6 +14,8 @@ use handover::app::viewport::{SYNTH_VIEW, TRUTH_VIEW, marker_screen_pos};
 use handover::app::{App, AppOptions};
 use handover::take::Take;
 
+use crate::common::pin_software_adapter;
+
 /// A small procedural hand: 3 wrist markers and 4 fingers × 3 markers curling over time.
 fn fixture_take(frames: usize) -> Take {
     let mut names = vec!["WRA".to_string(), "WRB".to_string(), "FA".to_string()];
@@ -74,24 +76,6 @@ impl Rgba {
 fn render(h: &mut Harness<'_, App>) -> Rgba {
     let img = h.render().expect("render");
     Rgba { width: img.width(), height: img.height(), raw: img.into_raw() }
-}
-
-/// Pins the software Vulkan adapter (lavapipe) when it is installed and the caller did not choose
-/// a backend, so a plain `cargo test` renders the snapshots the way CI does (GL and Vulkan differ
-/// in line rasterisation).
-fn pin_software_adapter() {
-    static ONCE: std::sync::Once = std::sync::Once::new();
-    ONCE.call_once(|| {
-        let icd = "/usr/share/vulkan/icd.d/lvp_icd.x86_64.json";
-        if std::env::var_os("WGPU_BACKEND").is_none() && std::path::Path::new(icd).exists() {
-            // SAFETY: runs once, before the first harness creates any wgpu instance; nothing in
-            // this process reads these variables concurrently at that point.
-            unsafe {
-                std::env::set_var("WGPU_BACKEND", "vulkan");
-                std::env::set_var("VK_ICD_FILENAMES", icd);
-            }
-        }
-    });
 }
 
 /// Polls a future to completion on this thread (wgpu's native adapter request is ready at once).

@@ -44,3 +44,24 @@ pub fn listing(dir: &Path) -> Vec<String> {
     v.sort();
     v
 }
+
+/// Pins the software Vulkan adapter (lavapipe) when it is installed and the caller did not choose
+/// a backend, so a plain `cargo test` renders the snapshots and runs the GPU search the way CI
+/// does (GL and Vulkan differ in line rasterisation). Tests that open wgpu call it first.
+#[cfg(any(feature = "gui", feature = "gpu"))]
+pub fn pin_software_adapter() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        if std::env::var_os("WGPU_BACKEND").is_none() && Path::new(LAVAPIPE_ICD).exists() {
+            // SAFETY: runs once, before the first harness creates any wgpu instance; nothing in
+            // this process reads these variables concurrently at that point.
+            unsafe {
+                std::env::set_var("WGPU_BACKEND", "vulkan");
+                std::env::set_var("VK_ICD_FILENAMES", LAVAPIPE_ICD);
+            }
+        }
+    });
+}
+
+/// The software Vulkan driver's manifest (mesa-vulkan-drivers).
+pub const LAVAPIPE_ICD: &str = "/usr/share/vulkan/icd.d/lvp_icd.x86_64.json";

@@ -44,6 +44,7 @@ fn table1_shape_on_manipnet_left_hands() {
         &[2, 6],
         1,
         handover::method::search::DEFAULT_MAX_WORK,
+        None,
         Work::none(),
     )
     .unwrap();

@@ -6,7 +6,10 @@ mod beyond;
 mod cli;
 mod common;
 mod corpora;
+mod device;
 mod golden;
+#[cfg(feature = "gpu")]
+mod gpu;
 mod io_bvh;
 mod io_c3d;
 mod io_text;

@@ -316,7 +316,10 @@ pub struct SearchResult {
 /// Ranks every marker subset of size `m` against the test take.
 pub fn search(db: &PoseDatabase, test: &Take, m: usize, work: Work<'_>) -> Result<SearchResult, EngineError> {
     use crate::method::search as s;
-    let r = ops::search::search(&db.db, test, &s::SearchOptions::new(m), work)?;
+    // the GPU where a hardware one is found (the same ranking as the CPU walk)
+    let scorer = ops::search::engine(ops::search::Device::Auto)?.scorer;
+    let r =
+        ops::search::search(&db.db, test, &s::SearchOptions { scorer, ..s::SearchOptions::new(m) }, work)?;
     let row = |x: &s::SubsetScore| RankedSet {
         markers: x.names.clone(),
         mean_mm: x.mean_mm,
@@ -405,7 +408,8 @@ pub fn sweep(
 ) -> Result<(), EngineError> {
     let corpus = corpus(data, side)?;
     let push = |c: SweepCell| cells.lock().unwrap_or_else(|e| e.into_inner()).push(c);
-    let r = ops::search::sweep(&corpus, test, ps, ms, &push, work)?;
+    let scorer = ops::search::engine(ops::search::Device::Auto)?.scorer;
+    let r = ops::search::sweep(&corpus, test, ps, ms, &push, scorer, work)?;
     if r.skipped.is_empty() {
         return Ok(());
     }

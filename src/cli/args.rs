@@ -14,6 +14,7 @@ use crate::ops::character::ExportJob;
 use crate::ops::corpus::LayoutChoice;
 use crate::ops::reconstruct::MethodChoice;
 use crate::ops::refine::CorpusOptions;
+use crate::ops::search::{Device, Engine, engine};
 
 /// `L`/`R` (also `left`/`right`).
 pub fn parse_side(s: &str) -> anyhow::Result<Side> {
@@ -33,6 +34,44 @@ pub fn parse_range(s: &str) -> anyhow::Result<Range<usize>> {
         bail!("empty frame range {s:?}");
     }
     Ok(a..b)
+}
+
+/// `--device`: where `search` and `table` score the marker subsets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum DeviceArg {
+    /// The GPU where a hardware adapter with compute shaders is found, else the CPU (with a note).
+    Auto,
+    /// The CPU walk.
+    Cpu,
+    /// The GPU, a software adapter (lavapipe) too; an error without one.
+    Gpu,
+}
+
+#[derive(Debug, Clone, clap::Args)]
+pub struct DeviceArgs {
+    /// Where to score the marker subsets (the same ranking on each).
+    #[arg(long, value_enum, default_value_t = DeviceArg::Auto)]
+    pub device: DeviceArg,
+}
+
+impl DeviceArgs {
+    /// The scorer (`gpu` without a GPU, or in a build without GPU support, is an error).
+    pub fn engine(&self) -> anyhow::Result<Engine> {
+        let device = match self.device {
+            DeviceArg::Auto => Device::Auto,
+            DeviceArg::Cpu => Device::Cpu,
+            DeviceArg::Gpu => Device::Gpu,
+        };
+        Ok(engine(device)?)
+    }
+}
+
+/// `auto`'s one-line note on standard error when it fell back to the CPU, said once the output
+/// is written so that a failure stays the one line on standard error.
+pub fn device_note(engine: &Engine) {
+    if let Some(note) = &engine.note {
+        eprintln!("note: {note}");
+    }
 }
 
 /// `--max-work`: a positive count of subset·frame·pose, plain or in e-notation (`5e12`).

@@ -6,8 +6,7 @@ use std::sync::atomic::AtomicBool;
 
 use serde_json::json;
 
-use super::args::parse_max_work;
-use super::args::parse_range;
+use super::args::{DeviceArgs, device_note, parse_max_work, parse_range};
 use super::out::outln;
 use crate::method::posedb::PoseDb;
 use crate::method::search::{Criterion, DEFAULT_MAX_WORK, SearchOptions, SubsetScore};
@@ -50,6 +49,8 @@ pub struct Args {
     /// on two cores.
     #[arg(long, value_parser = parse_max_work, default_value_t = DEFAULT_MAX_WORK as f64)]
     pub max_work: f64,
+    #[command(flatten)]
+    pub device: DeviceArgs,
     /// Print machine-readable JSON instead of text.
     #[arg(long)]
     pub json: bool,
@@ -60,6 +61,7 @@ fn entry(rank: usize, s: &SubsetScore) -> serde_json::Value {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
+    let engine = args.device.engine()?;
     let db = PoseDb::load(&args.db)?;
     let frames = args.test_frames.as_deref().map(parse_range).transpose()?;
     let test = load_test_take(&args.test, frames)?;
@@ -74,6 +76,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         spread_top: args.spread_top,
         keep,
         max_work: args.max_work as u128,
+        scorer: engine.scorer,
     };
     // each physical marker once, and only those the test holds (the notes say what was left out)
     let plan = plan(&db, &test, &[args.m])?;
@@ -101,17 +104,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "frames_skipped": r.frames_skipped,
             "notes": notes.iter().map(ToString::to_string).collect::<Vec<_>>(),
             "seconds": secs,
+            "device": engine.label(),
             "ranking": r.ranking[..top].iter().enumerate().map(|(i, s)| entry(i + 1, s)).collect::<Vec<_>>(),
             "by_spread": r.by_spread.iter().enumerate().map(|(i, s)| entry(i + 1, s)).collect::<Vec<_>>(),
         });
         outln!("{}", serde_json::to_string_pretty(&v)?)?;
+        device_note(&engine);
         return Ok(());
     }
     for n in notes {
         outln!("note: {n}")?;
     }
     outln!(
-        "{} subsets of {} markers from {} candidates, p = {}, {} test frames ({} skipped), {:.2} s; work {}",
+        "{} subsets of {} markers from {} candidates, p = {}, {} test frames ({} skipped), {:.2} s on the {}; work {}",
         r.subsets,
         r.m,
         db.n_markers(),
@@ -119,6 +124,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         r.frames_used,
         r.frames_skipped,
         secs,
+        engine.label(),
         r.work
     )?;
     outln!("by error ({}):", if criterion == Criterion::AllMarkers { "all markers" } else { "subset only" })?;
@@ -143,5 +149,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             s.names.join(",")
         )?;
     }
+    device_note(&engine);
     Ok(())
 }

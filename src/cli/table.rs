@@ -7,7 +7,7 @@ use std::sync::atomic::AtomicBool;
 use anyhow::Context;
 use serde_json::json;
 
-use super::args::{LayoutArgs, parse_max_work, parse_range};
+use super::args::{DeviceArgs, LayoutArgs, device_note, parse_max_work, parse_range};
 use super::out::outln;
 use crate::method::align::align_take;
 use crate::method::eval::{table1, table1_work, table2};
@@ -46,12 +46,15 @@ pub struct Args {
     /// default takes a few minutes on two cores.
     #[arg(long, value_parser = parse_max_work, default_value_t = DEFAULT_MAX_WORK as f64)]
     pub max_work: f64,
+    #[command(flatten)]
+    pub device: DeviceArgs,
     /// Print machine-readable JSON instead of text.
     #[arg(long)]
     pub json: bool,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
+    let engine = args.device.engine()?;
     let frames = args.test_frames.as_deref().map(parse_range).transpose()?;
     let c = load_corpus_with(&args.corpus, &args.layout.choice()?, &args.layout.corpus_options()?)?;
     let take = load_test_take(&args.test, frames)?;
@@ -87,18 +90,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         &args.m,
         args.seed,
         max_work,
+        engine.scorer,
         Work::new(&cancel, &rep),
     )?;
     // Table 2 on the largest database (Table 1 built it), m = the largest m
     let m2 = *args.m.iter().max().unwrap_or(&1);
     let db = t1.largest_db.take().context("Table 1 built no database")?;
     let p2 = db.header.p;
-    let t2 = table2(&db, &test, m2, args.spread_top, args.fixed.as_deref(), Work::none())?;
+    let t2 = table2(&db, &test, m2, args.spread_top, args.fixed.as_deref(), engine.scorer, Work::none())?;
     let secs = t0.elapsed().as_secs_f64();
     pb.finish_and_clear();
     if args.json {
-        let v = json!({"table1": t1, "table2": {"p": p2, "m": m2, "rows": t2}, "planned_work": u64::try_from(planned).unwrap_or(u64::MAX), "seconds": secs});
+        let v = json!({"table1": t1, "table2": {"p": p2, "m": m2, "rows": t2}, "planned_work": u64::try_from(planned).unwrap_or(u64::MAX), "seconds": secs, "device": engine.label()});
         outln!("{}", serde_json::to_string_pretty(&v)?)?;
+        device_note(&engine);
         return Ok(());
     }
     outln!(
@@ -139,6 +144,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             r.names.join(",")
         )?;
     }
-    outln!("{:.1} s; work {} subset·frame·pose (planned {})", secs, sci(t1.work as u128), sci(planned))?;
+    outln!(
+        "{:.1} s on the {}; work {} subset·frame·pose (planned {})",
+        secs,
+        engine.label(),
+        sci(t1.work as u128),
+        sci(planned)
+    )?;
+    device_note(&engine);
     Ok(())
 }

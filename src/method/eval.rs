@@ -10,8 +10,8 @@ use super::align::Aligned;
 use super::nearest::PoseTable;
 use super::posedb::{BuildOptions, PoseDb, PoseDbError, SourceFile};
 use super::search::{
-    Criterion, SearchError, SearchOptions, WorkEstimate, complete_frames, count_complete, evaluate_set,
-    pairwise_mean_distances, search, search_many, spread_of,
+    BlockScorer, Criterion, SearchError, SearchOptions, WorkEstimate, complete_frames, count_complete,
+    evaluate_set, pairwise_mean_distances, search, search_many, spread_of,
 };
 use crate::layout::HandLayout;
 use crate::work::Work;
@@ -76,8 +76,9 @@ pub fn table1_work(test: &Aligned, ps: &[usize], ms: &[usize]) -> Vec<WorkEstima
 }
 
 /// Builds one database per p from the aligned corpus and ranks every m on the aligned test
-/// take (which must have the corpus's candidates in order) in one walk per p. Refuses, before
-/// any database is built, a row whose walk would exceed `max_work`.
+/// take (which must have the corpus's candidates in order) in one walk per p, its blocks
+/// scored by `scorer` (`None`: the CPU walk). Refuses, before any database is built, a row
+/// whose walk would exceed `max_work`.
 #[allow(clippy::too_many_arguments)]
 pub fn table1(
     layout: &HandLayout,
@@ -88,6 +89,7 @@ pub fn table1(
     ms: &[usize],
     seed: u64,
     max_work: u128,
+    scorer: Option<&'static dyn BlockScorer>,
     work: Work<'_>,
 ) -> Result<Table1, EvalError> {
     if ps.is_empty() || ms.is_empty() {
@@ -122,7 +124,7 @@ pub fn table1(
         corpus_frames = db.header.corpus_frames;
         let mut cells = Vec::new();
         let walk = |f: f32| work.report((step as f32 + f * ms.len() as f32) / steps as f32);
-        let opts = SearchOptions { spread_top: 1, keep: 1, max_work, ..SearchOptions::new(1) };
+        let opts = SearchOptions { spread_top: 1, keep: 1, max_work, scorer, ..SearchOptions::new(1) };
         let mut row_work = 0;
         for r in search_many(&db, test, ms, &opts, Work::new(work.cancel, &walk))? {
             used = r.frames_used;
@@ -173,16 +175,18 @@ pub struct SetRow {
 }
 
 /// The paper's Table 2 on one database: best-error m-set, best-spread set among the
-/// `spread_top` best by error, and an optional fixed set (any size).
+/// `spread_top` best by error, and an optional fixed set (any size); the search's blocks scored
+/// by `scorer` (`None`: the CPU walk).
 pub fn table2(
     db: &PoseDb,
     test: &Aligned,
     m: usize,
     spread_top: usize,
     fixed: Option<&[String]>,
+    scorer: Option<&'static dyn BlockScorer>,
     work: Work<'_>,
 ) -> Result<Vec<SetRow>, EvalError> {
-    let r = search(db, test, &SearchOptions { spread_top, keep: 1, ..SearchOptions::new(m) }, work)?;
+    let r = search(db, test, &SearchOptions { spread_top, keep: 1, scorer, ..SearchOptions::new(m) }, work)?;
     let row = |label: &str, s: &super::search::SubsetScore| SetRow {
         label: label.into(),
         names: s.names.clone(),
@@ -234,6 +238,7 @@ mod tests {
             &[1, 4],
             1,
             DEFAULT_MAX_WORK,
+            None,
             Work::none(),
         )
         .unwrap();
@@ -258,13 +263,15 @@ mod tests {
         let test = synth::hand_take(200, 2, &synth::SynthOptions::default());
         let tl = crate::method::search::align_like_db(&db, &test).unwrap();
         let fixed: Vec<String> = ["F0J0", "F1J0"].map(String::from).to_vec();
-        let rows = table2(&db, &tl, 2, 20, Some(&fixed), Work::none()).unwrap();
+        let rows = table2(&db, &tl, 2, 20, Some(&fixed), None, Work::none()).unwrap();
         assert_eq!(rows.len(), 3);
         assert!(rows[0].mean_mm <= rows[1].mean_mm && rows[0].mean_mm <= rows[2].mean_mm);
         assert!(rows[1].spread_mm >= rows[0].spread_mm);
         // two knuckles: poor error
         assert!(rows[2].mean_mm > rows[0].mean_mm * 1.5);
         let bad: Vec<String> = vec!["zz".into()];
-        assert!(table2(&db, &tl, 2, 5, Some(&bad), Work::none()).unwrap_err().to_string().contains("zz"));
+        assert!(
+            table2(&db, &tl, 2, 5, Some(&bad), None, Work::none()).unwrap_err().to_string().contains("zz")
+        );
     }
 }

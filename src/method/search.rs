@@ -114,6 +114,55 @@ pub enum SearchError {
     Cancelled(#[from] Cancelled),
     #[error("alignment: {0}")]
     Align(String),
+    #[error("scoring the subsets on {device}: {cause}")]
+    Device { device: String, cause: String },
+}
+
+/// `count` consecutive `m`-subsets of one block in lexicographic order, from position `first`;
+/// their sums sit at `offset..offset + count` of the block's sums.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SetRun {
+    pub m: usize,
+    pub first: u64,
+    pub count: usize,
+    pub offset: usize,
+}
+
+impl SetRun {
+    /// The run's subsets of `big_m` candidates, `m` ascending marker indices each, flat.
+    pub fn sets(&self, big_m: usize) -> Vec<usize> {
+        let mut out = Vec::with_capacity(self.count * self.m);
+        let mut set = unrank(big_m, self.m, self.first as u128);
+        for k in 0..self.count {
+            out.extend_from_slice(&set);
+            if k + 1 < self.count {
+                next_combination(&mut set, big_m);
+            }
+        }
+        out
+    }
+}
+
+/// What scores a block of the walk in place of the CPU (the GPU, `gpu::Gpu`, feature `gpu`):
+/// into the zeroed `sums[s]` and `sumsq[s]` of every slot of `runs`, the error and error² of
+/// that subset summed over `frames` (frame-major `n × M`) in the CPU walk's order, so that the
+/// same top-K and tie rule rank either's sums alike: per tile of [`TILE_FRAMES`] frames from
+/// zero in frame order, the tiles' sums added in tile order.
+pub trait BlockScorer: Sync + std::fmt::Debug {
+    #[allow(clippy::too_many_arguments)]
+    fn score_block(
+        &self,
+        table: &PoseTable,
+        frames: &[[f32; 3]],
+        runs: &[SetRun],
+        criterion: Criterion,
+        sums: &mut [f64],
+        sumsq: &mut [f64],
+        work: Work<'_>,
+    ) -> Result<(), SearchError>;
+
+    /// Where it runs, for reports ("GPU: <adapter>").
+    fn label(&self) -> String;
 }
 
 /// Options of [`search`].
@@ -127,6 +176,9 @@ pub struct SearchOptions {
     pub keep: usize,
     /// Most work (subsets × frames × poses, [`WorkEstimate`]) a search starts.
     pub max_work: u128,
+    /// What scores the blocks: `None` the CPU walk, else a [`BlockScorer`] (the GPU); the
+    /// ranking is the same.
+    pub scorer: Option<&'static dyn BlockScorer>,
 }
 
 impl SearchOptions {
@@ -137,6 +189,7 @@ impl SearchOptions {
             spread_top: 50,
             keep: 1000,
             max_work: DEFAULT_MAX_WORK,
+            scorer: None,
         }
     }
 }
@@ -800,11 +853,25 @@ pub fn rank_subsets(
     criterion: Criterion,
     k: usize,
     work: Work<'_>,
-) -> Result<Vec<Vec<Ranked>>, Cancelled> {
-    rank_in_blocks(table, frames, ms, criterion, k, BLOCK_NODES, work)
+) -> Result<Vec<Vec<Ranked>>, SearchError> {
+    rank_subsets_on(table, frames, ms, criterion, k, None, work)
+}
+
+/// [`rank_subsets`] with the blocks scored by `scorer` (`None`: the CPU walk).
+pub fn rank_subsets_on(
+    table: &PoseTable,
+    frames: &[[f32; 3]],
+    ms: &[usize],
+    criterion: Criterion,
+    k: usize,
+    scorer: Option<&dyn BlockScorer>,
+    work: Work<'_>,
+) -> Result<Vec<Vec<Ranked>>, SearchError> {
+    rank_blocks(table, frames, ms, criterion, k, BLOCK_NODES, scorer, work)
 }
 
 /// [`rank_subsets`] with blocks of at most `block_nodes` ranked subsets (where a subtree fits).
+#[cfg(test)]
 fn rank_in_blocks(
     table: &PoseTable,
     frames: &[[f32; 3]],
@@ -813,7 +880,23 @@ fn rank_in_blocks(
     k: usize,
     block_nodes: usize,
     work: Work<'_>,
-) -> Result<Vec<Vec<Ranked>>, Cancelled> {
+) -> Result<Vec<Vec<Ranked>>, SearchError> {
+    rank_blocks(table, frames, ms, criterion, k, block_nodes, None, work)
+}
+
+/// [`rank_subsets_on`] with blocks of at most `block_nodes` ranked subsets (where a subtree
+/// fits).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn rank_blocks(
+    table: &PoseTable,
+    frames: &[[f32; 3]],
+    ms: &[usize],
+    criterion: Criterion,
+    k: usize,
+    block_nodes: usize,
+    scorer: Option<&dyn BlockScorer>,
+    work: Work<'_>,
+) -> Result<Vec<Vec<Ranked>>, SearchError> {
     let big_m = table.m;
     let n = frames.len() / big_m;
     let mut depths: Vec<usize> = ms.iter().copied().filter(|&m| m >= 1 && m <= big_m).collect();
@@ -835,7 +918,34 @@ fn rank_in_blocks(
             for block in Blocks::new(&pass) {
                 let mut sums = vec![0.0f64; block.nodes];
                 let mut sumsq = vec![0.0f64; block.nodes];
-                for wave in (0..n_tiles).step_by(WAVE_TILES) {
+                if let Some(scorer) = scorer {
+                    work.check()?;
+                    let runs: Vec<SetRun> = (pass.l.max(1)..=pass.hi)
+                        .filter(|&d| pass.eval[d] && block.count[d] > 0)
+                        .map(|d| SetRun {
+                            m: d,
+                            first: base[d],
+                            count: block.count[d],
+                            offset: block.offset[d],
+                        })
+                        .collect();
+                    let block_work = (block.nodes * n) as f64;
+                    let part = |f: f32| work.report(((done + f as f64 * block_work) / total) as f32);
+                    scorer.score_block(
+                        table,
+                        frames,
+                        &runs,
+                        criterion,
+                        &mut sums,
+                        &mut sumsq,
+                        Work::new(work.cancel, &part),
+                    )?;
+                    done += block_work;
+                    work.report((done / total) as f32);
+                }
+                // the CPU walk's waves, none where the scorer scored the block
+                let cpu_tiles = if scorer.is_none() { n_tiles } else { 0 };
+                for wave in (0..cpu_tiles).step_by(WAVE_TILES) {
                     work.check()?;
                     type Sums = Result<(Vec<f64>, Vec<f64>), Cancelled>;
                     let tiles: Vec<Sums> = (wave..(wave + WAVE_TILES).min(n_tiles))
@@ -1025,7 +1135,7 @@ pub fn search_many(
     let n = rows.len() / big_m;
     let table = PoseTable::new(db);
     let k = opts.keep.max(opts.spread_top).max(1);
-    let lists = rank_subsets(&table, &rows, ms, opts.criterion, k, work)?;
+    let lists = rank_subsets_on(&table, &rows, ms, opts.criterion, k, opts.scorer, work)?;
     let pd = pairwise_mean_distances(db);
     Ok(ms
         .iter()
@@ -1440,7 +1550,10 @@ mod tests {
         assert_eq!(one.install(run), three.install(run));
         let cancel = std::sync::atomic::AtomicBool::new(true);
         let w = Work::new(&cancel, &|_| {});
-        assert_eq!(rank_subsets(&t, &rows, &[4], Criterion::AllMarkers, 5, w), Err(Cancelled));
+        assert_eq!(
+            rank_subsets(&t, &rows, &[4], Criterion::AllMarkers, 5, w),
+            Err(SearchError::Cancelled(Cancelled))
+        );
     }
 
     #[test]

@@ -10,7 +10,7 @@
 //! | load and check a corpus (layout, alignment, hand size) | [`corpus::load_corpus`], [`corpus::Corpus::from_takes`] |
 //! | the candidates a corpus can serve (shared, coincident, coverage) | [`refine`] |
 //! | build a pose database | [`database::build_db`] |
-//! | rank marker sets | [`search::search`] |
+//! | rank marker sets, on the CPU or the GPU | [`search::search`], [`search::engine`] ([`search::Device`]) |
 //! | reconstruct with a method | [`reconstruct::reconstruct`] ([`reconstruct::MethodChoice`]) |
 //! | fit a character, export glTF, validate | [`character::fit_and_export`], [`character::validate_gltf`] |
 //! | refuse an output that is an input (every command that writes, first) | [`crate::io::refuse_inputs`], [`character::ExportJob::check_outputs`] |
@@ -78,6 +78,11 @@ pub enum OpsError {
         hands.iter().map(|(s, p)| format!("{s} hand: {}", p.display())).collect::<Vec<_>>().join("; ")
     )]
     MixedHands { hands: Vec<(crate::layout::Side, PathBuf)> },
+    #[error("the GPU was asked for, but this build has no GPU support (cargo feature `gpu`)")]
+    NoGpuSupport,
+    #[cfg(feature = "gpu")]
+    #[error(transparent)]
+    Gpu(#[from] crate::gpu::GpuError),
     // transparent: `Cancelled` says "cancelled" itself, and as a source it would say it twice
     #[error(transparent)]
     Cancelled(#[from] Cancelled),

@@ -1,5 +1,6 @@
 //! Ranking marker sets on a test take with a pose database (the CLI's `search`, the app's
-//! search panel), and the p × m sweep of the app's heat map.
+//! search panel), the p × m sweep of the app's heat map, and the device that scores the
+//! subsets (the CPU walk or the GPU, feature `gpu`).
 
 use std::borrow::Cow;
 
@@ -9,9 +10,70 @@ use super::database::{DbOptions, build_db};
 use super::refine::CorpusNote;
 use crate::method::coverage::COINCIDENT_MM;
 use crate::method::posedb::PoseDb;
-use crate::method::search::{self, SearchOptions, SearchResult, WorkEstimate};
+use crate::method::search::{self, BlockScorer, SearchOptions, SearchResult, WorkEstimate};
 use crate::take::Take;
 use crate::work::Work;
+
+/// Where the search scores its subsets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Device {
+    /// The GPU where a hardware adapter that runs compute shaders is found; else the CPU, with
+    /// a note saying why (a software adapter such as lavapipe is slower than the CPU walk).
+    #[default]
+    Auto,
+    Cpu,
+    /// The GPU, a software adapter too; an error where none is found or the build has no GPU
+    /// support.
+    Gpu,
+}
+
+/// What a [`Device`] resolved to.
+#[derive(Debug, Clone)]
+pub struct Engine {
+    /// For [`SearchOptions::scorer`]: `None` is the CPU walk.
+    pub scorer: Option<&'static dyn BlockScorer>,
+    /// One line for the user when [`Device::Auto`] did not get the GPU.
+    pub note: Option<String>,
+}
+
+impl Engine {
+    /// Where the subsets are scored, for reports: `CPU` or `GPU: <adapter> (<backend>, <kind>)`.
+    pub fn label(&self) -> String {
+        self.scorer.map_or_else(|| "CPU".to_string(), |s| s.label())
+    }
+}
+
+/// The scorer of `device` (the GPU is opened once per process and shared).
+pub fn engine(device: Device) -> Result<Engine, OpsError> {
+    let cpu = Engine { scorer: None, note: None };
+    match device {
+        Device::Cpu => Ok(cpu),
+        #[cfg(not(feature = "gpu"))]
+        Device::Auto => Ok(cpu),
+        #[cfg(not(feature = "gpu"))]
+        Device::Gpu => Err(OpsError::NoGpuSupport),
+        #[cfg(feature = "gpu")]
+        Device::Gpu => Ok(Engine { scorer: Some(crate::gpu::Gpu::shared()?), note: None }),
+        #[cfg(feature = "gpu")]
+        Device::Auto => Ok(auto_engine(crate::gpu::Gpu::shared())),
+    }
+}
+
+/// [`Device::Auto`]'s choice given the outcome of opening the GPU.
+#[cfg(feature = "gpu")]
+fn auto_engine(gpu: Result<&'static crate::gpu::Gpu, crate::gpu::GpuError>) -> Engine {
+    match gpu {
+        Ok(g) if !g.is_software() => Engine { scorer: Some(g), note: None },
+        Ok(g) => Engine {
+            scorer: None,
+            note: Some(format!(
+                "searching on the CPU: the only GPU adapter, {}, is a software one (slower than the CPU)",
+                g.label()
+            )),
+        },
+        Err(e) => Engine { scorer: None, note: Some(format!("searching on the CPU: {e}")) },
+    }
+}
 
 /// [`search_noted`] without the notes.
 pub fn search(
@@ -144,13 +206,15 @@ pub struct SweepReport {
 /// The p × m grid: a database per p, every m of it ranked on `test` in one walk
 /// ([`search_many`]); each cell goes to `on_cell` when it is final (a row's cells together,
 /// when its walk ends). A p the corpus cannot serve skips its row (listed in the report); the
-/// other rows still fill in. Cancelling stops within the current walk.
+/// other rows still fill in. Cancelling stops within the current walk. The walks' blocks are
+/// scored by `scorer` (`None`: the CPU walk, [`engine`]).
 pub fn sweep(
     corpus: &Corpus,
     test: &Take,
     ps: &[usize],
     ms: &[usize],
     on_cell: &(dyn Fn(SweepCell) + Sync),
+    scorer: Option<&'static dyn BlockScorer>,
     work: Work<'_>,
 ) -> Result<SweepReport, OpsError> {
     let total = (ps.len() * (ms.len() + 1)).max(1) as f32;
@@ -172,7 +236,7 @@ pub fn sweep(
         done += 1.0;
         work.report(done / total);
         let walk = |f: f32| work.report((done + f * ms.len() as f32) / total);
-        let opts = SearchOptions { spread_top: 1, keep: 1, ..SearchOptions::new(1) };
+        let opts = SearchOptions { spread_top: 1, keep: 1, scorer, ..SearchOptions::new(1) };
         for r in search_many(&db, test, ms, &opts, Work::new(work.cancel, &walk))? {
             if let Some(best) = r.ranking.first() {
                 on_cell(SweepCell { p, m: r.m, best_mean_mm: best.mean_mm });
@@ -187,6 +251,36 @@ pub fn sweep(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[cfg(not(feature = "gpu"))]
+    #[test]
+    fn without_the_gpu_feature_auto_is_the_cpu_and_gpu_an_error() {
+        let e = engine(Device::Auto).unwrap();
+        assert_eq!((e.label().as_str(), e.note), ("CPU", None));
+        let err = engine(Device::Gpu).unwrap_err();
+        assert!(matches!(err, OpsError::NoGpuSupport), "{err:?}");
+        assert_eq!(
+            err.to_string(),
+            "the GPU was asked for, but this build has no GPU support (cargo feature `gpu`)"
+        );
+        assert_eq!(engine(Device::Cpu).unwrap().label(), "CPU");
+    }
+
+    #[cfg(feature = "gpu")]
+    #[test]
+    fn auto_falls_back_to_the_cpu_with_one_line_naming_the_driver_package() {
+        let e = auto_engine(Err(crate::gpu::GpuError::NoAdapter));
+        assert!(e.scorer.is_none());
+        assert_eq!(e.label(), "CPU");
+        let note = e.note.unwrap();
+        assert!(note.starts_with("searching on the CPU: no GPU adapter found"), "{note}");
+        assert!(note.contains("mesa-vulkan-drivers") && !note.contains('\n'), "{note}");
+        let e = auto_engine(Err(crate::gpu::GpuError::NoCompute { adapter: "X (Gl)".into() }));
+        assert_eq!(
+            e.note.unwrap(),
+            "searching on the CPU: the GPU adapter X (Gl) cannot run compute shaders"
+        );
+    }
     use crate::layout::{self, Side};
     use crate::method::posedb::SourceFile;
     use crate::method::synth;
@@ -206,9 +300,16 @@ mod tests {
         let test = synth::hand_take(60, 2, &synth::SynthOptions::default());
         let c = corpus_of(&corpus);
         let cells = Mutex::new(Vec::new());
-        let r =
-            sweep(&c, &test, &[10, 100_000, 20], &[1, 2], &|x| cells.lock().unwrap().push(x), Work::none())
-                .unwrap();
+        let r = sweep(
+            &c,
+            &test,
+            &[10, 100_000, 20],
+            &[1, 2],
+            &|x| cells.lock().unwrap().push(x),
+            None,
+            Work::none(),
+        )
+        .unwrap();
         let cells = cells.into_inner().unwrap();
         let at: Vec<(usize, usize)> = cells.iter().map(|x| (x.p, x.m)).collect();
         assert_eq!(at, [(10, 1), (10, 2), (20, 1), (20, 2)]);
@@ -235,6 +336,7 @@ mod tests {
             &[10, 20],
             &[1, 2],
             &|x| cells.lock().unwrap().push(x),
+            None,
             Work::new(&cancel, &|_| {}),
         )
         .unwrap_err();

@@ -747,10 +747,15 @@ mod tests {
             .validate(&module)
             .unwrap_or_else(|e| panic!("{}: {e:?}", path.display()));
             let name = path.file_name().unwrap().to_str().unwrap();
-            assert!(SHADERS.iter().any(|(n, _)| *n == name), "{name} is not in SHADERS");
+            // the compute floor's shaders (the search on the GPU) sit in the same folder
+            let known = SHADERS.iter().chain(crate::gpu::SHADERS);
+            assert!(
+                known.clone().any(|(n, _)| *n == name),
+                "{name} is in neither render's nor gpu's SHADERS"
+            );
             seen += 1;
         }
-        assert_eq!(seen, SHADERS.len());
+        assert_eq!(seen, SHADERS.len() + crate::gpu::SHADERS.len());
     }
 
     #[test]
