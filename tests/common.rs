@@ -64,4 +64,5 @@ pub fn pin_software_adapter() {
 }
 
 /// The software Vulkan driver's manifest (mesa-vulkan-drivers).
+#[cfg(any(feature = "gui", feature = "gpu"))]
 pub const LAVAPIPE_ICD: &str = "/usr/share/vulkan/icd.d/lvp_icd.x86_64.json";

@@ -47,6 +47,7 @@ fn stderr(out: &Output) -> String {
 }
 
 /// `(markers, mean_mm)` of every ranked set.
+#[cfg(feature = "gpu")]
 fn ranking(v: &serde_json::Value) -> Vec<(serde_json::Value, f64)> {
     v["ranking"]
         .as_array()
