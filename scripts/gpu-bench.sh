@@ -17,14 +17,14 @@ mode="${1:-all}"
 build() {
     cargo bench --no-default-features --features gpu --bench search_gpu --no-run
     local exe
-    exe=$(ls -t target/release/deps/search_gpu-* | grep -v '\.d$' | head -1)
+    exe=$(ls -t "${CARGO_TARGET_DIR:-target}"/release/deps/search_gpu-* | grep -v '\.d$' | head -1)
     mkdir -p .gpubench
     cp "$exe" .gpubench/search_gpu
     echo "built .gpubench/search_gpu (from $exe)"
 }
 
 run() {
-    if [ -d .gl ] && ls .gl/*.deb >/dev/null 2>&1 && ! ldconfig -p | grep -q libvulkan; then
+    if [ -d .gl ] && ls .gl/*.deb >/dev/null 2>&1 && ! ldconfig -p | grep libvulkan >/dev/null; then
         for f in .gl/*.deb; do dpkg -x "$f" /; done
         ldconfig
     fi

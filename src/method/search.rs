@@ -44,6 +44,13 @@
 //! kept ranking and the spread pool), ties broken by lexicographic order. Memory is the tiles'
 //! sums of one block and the K best, never the number of subsets C(M, m) nor frames × poses.
 //!
+//! # Devices
+//!
+//! A block can be scored by a [`BlockScorer`] instead of the CPU walk
+//! ([`SearchOptions::scorer`]; the GPU, `gpu::Gpu`, feature `gpu`): given the block's subsets as
+//! runs of lexicographic positions ([`SetRun`]), it returns their sums in the block's slot
+//! order and in the walk's order of summation, and the same top-K and tie rule rank them.
+//!
 //! # Bound
 //!
 //! The work is subsets × frames × poses ([`WorkEstimate`]); a search refuses, before any
