@@ -58,6 +58,13 @@
 //! kept ranking and the spread pool), ties broken by lexicographic order. Memory is the tiles'
 //! sums of one block and the K best, never the number of subsets C(M, m) nor frames × poses.
 //!
+//! # Devices
+//!
+//! A block can be scored by a [`BlockScorer`] instead of the CPU walk
+//! ([`SearchOptions::scorer`]; the GPU, `gpu::Gpu`, feature `gpu`): given the block's subsets as
+//! runs of lexicographic positions ([`SetRun`]), it returns their sums in the block's slot
+//! order and in the walk's order of summation, and the same top-K and tie rule rank them.
+//!
 //! # Bound
 //!
 //! The work is subsets × frames × poses ([`WorkEstimate`]); a search refuses, before any
@@ -128,6 +135,55 @@ pub enum SearchError {
     Cancelled(#[from] Cancelled),
     #[error("alignment: {0}")]
     Align(String),
+    #[error("scoring the subsets on {device}: {cause}")]
+    Device { device: String, cause: String },
+}
+
+/// `count` consecutive `m`-subsets of one block in lexicographic order, from position `first`;
+/// their sums sit at `offset..offset + count` of the block's sums.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SetRun {
+    pub m: usize,
+    pub first: u64,
+    pub count: usize,
+    pub offset: usize,
+}
+
+impl SetRun {
+    /// The run's subsets of `big_m` candidates, `m` ascending marker indices each, flat.
+    pub fn sets(&self, big_m: usize) -> Vec<usize> {
+        let mut out = Vec::with_capacity(self.count * self.m);
+        let mut set = unrank(big_m, self.m, self.first as u128);
+        for k in 0..self.count {
+            out.extend_from_slice(&set);
+            if k + 1 < self.count {
+                next_combination(&mut set, big_m);
+            }
+        }
+        out
+    }
+}
+
+/// What scores a block of the walk in place of the CPU (the GPU, `gpu::Gpu`, feature `gpu`):
+/// into the zeroed `sums[s]` and `sumsq[s]` of every slot of `runs`, the error and error² of
+/// that subset summed over `frames` (frame-major `n × M`) in the CPU walk's order, so that the
+/// same top-K and tie rule rank either's sums alike: per tile of [`TILE_FRAMES`] frames from
+/// zero in frame order, the tiles' sums added in tile order.
+pub trait BlockScorer: Sync + std::fmt::Debug {
+    #[allow(clippy::too_many_arguments)]
+    fn score_block(
+        &self,
+        table: &PoseTable,
+        frames: &[[f32; 3]],
+        runs: &[SetRun],
+        criterion: Criterion,
+        sums: &mut [f64],
+        sumsq: &mut [f64],
+        work: Work<'_>,
+    ) -> Result<(), SearchError>;
+
+    /// Where it runs, for reports ("GPU: <adapter>").
+    fn label(&self) -> String;
 }
 
 /// Options of [`search`].
@@ -141,6 +197,9 @@ pub struct SearchOptions {
     pub keep: usize,
     /// Most work (subsets × frames × poses, [`WorkEstimate`]) a search starts.
     pub max_work: u128,
+    /// What scores the blocks: `None` the CPU walk, else a [`BlockScorer`] (the GPU); the
+    /// ranking is the same.
+    pub scorer: Option<&'static dyn BlockScorer>,
 }
 
 impl SearchOptions {
@@ -151,6 +210,7 @@ impl SearchOptions {
             spread_top: 50,
             keep: 1000,
             max_work: DEFAULT_MAX_WORK,
+            scorer: None,
         }
     }
 }
@@ -1040,8 +1100,21 @@ pub fn rank_subsets(
     criterion: Criterion,
     k: usize,
     work: Work<'_>,
-) -> Result<Vec<Vec<Ranked>>, Cancelled> {
-    Ok(rank_in_blocks(table, frames, ms, criterion, k, BLOCK_NODES, true, work)?.0)
+) -> Result<Vec<Vec<Ranked>>, SearchError> {
+    rank_subsets_on(table, frames, ms, criterion, k, None, work)
+}
+
+/// [`rank_subsets`] with the blocks scored by `scorer` (`None`: the CPU walk, with the pruning).
+pub fn rank_subsets_on(
+    table: &PoseTable,
+    frames: &[[f32; 3]],
+    ms: &[usize],
+    criterion: Criterion,
+    k: usize,
+    scorer: Option<&dyn BlockScorer>,
+    work: Work<'_>,
+) -> Result<Vec<Vec<Ranked>>, SearchError> {
+    Ok(rank_blocks(table, frames, ms, criterion, k, BLOCK_NODES, true, scorer, work)?.0)
 }
 
 /// [`rank_subsets`] with the pruning of poses that cannot win on (`prune`, the search's
@@ -1056,8 +1129,8 @@ pub fn rank_subsets_with(
     k: usize,
     prune: bool,
     work: Work<'_>,
-) -> Result<(Vec<Vec<Ranked>>, u64), Cancelled> {
-    rank_in_blocks(table, frames, ms, criterion, k, BLOCK_NODES, prune, work)
+) -> Result<(Vec<Vec<Ranked>>, u64), SearchError> {
+    rank_blocks(table, frames, ms, criterion, k, BLOCK_NODES, prune, None, work)
 }
 
 /// The sums of one block: error and error² per ranked subset of the block, slots in walk
@@ -1115,6 +1188,7 @@ fn score_block_cpu(
 
 /// [`rank_subsets`] with blocks of at most `block_nodes` ranked subsets (where a subtree fits),
 /// the pruning on or off; also the poses it dropped (summed over nodes and frames).
+#[cfg(test)]
 #[allow(clippy::too_many_arguments)]
 fn rank_in_blocks(
     table: &PoseTable,
@@ -1125,7 +1199,25 @@ fn rank_in_blocks(
     block_nodes: usize,
     prune: bool,
     work: Work<'_>,
-) -> Result<(Vec<Vec<Ranked>>, u64), Cancelled> {
+) -> Result<(Vec<Vec<Ranked>>, u64), SearchError> {
+    rank_blocks(table, frames, ms, criterion, k, block_nodes, prune, None, work)
+}
+
+/// [`rank_subsets_on`] with blocks of at most `block_nodes` ranked subsets (where a subtree
+/// fits), the CPU walk's pruning on or off (a scorer scores every pose); also the poses the
+/// pruning dropped.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn rank_blocks(
+    table: &PoseTable,
+    frames: &[[f32; 3]],
+    ms: &[usize],
+    criterion: Criterion,
+    k: usize,
+    block_nodes: usize,
+    prune: bool,
+    scorer: Option<&dyn BlockScorer>,
+    work: Work<'_>,
+) -> Result<(Vec<Vec<Ranked>>, u64), SearchError> {
     let big_m = table.m;
     let n = frames.len() / big_m;
     let mut depths: Vec<usize> = ms.iter().copied().filter(|&m| m >= 1 && m <= big_m).collect();
@@ -1147,13 +1239,42 @@ fn rank_in_blocks(
             // lexicographic position of the next subset of each size
             let mut base = vec![0u64; pass.hi + 1];
             for block in Blocks::new(&pass) {
-                let mut on_frames = |f: usize| {
-                    done += (block.nodes * f) as f64;
+                let (sums, sumsq) = if let Some(scorer) = scorer {
+                    work.check()?;
+                    let runs: Vec<SetRun> = (pass.l.max(1)..=pass.hi)
+                        .filter(|&d| pass.eval[d] && block.count[d] > 0)
+                        .map(|d| SetRun {
+                            m: d,
+                            first: base[d],
+                            count: block.count[d],
+                            offset: block.offset[d],
+                        })
+                        .collect();
+                    let (mut sums, mut sumsq) = (vec![0.0f64; block.nodes], vec![0.0f64; block.nodes]);
+                    let block_work = (block.nodes * n) as f64;
+                    let part = |f: f32| work.report(((done + f as f64 * block_work) / total) as f32);
+                    scorer.score_block(
+                        table,
+                        frames,
+                        &runs,
+                        criterion,
+                        &mut sums,
+                        &mut sumsq,
+                        Work::new(work.cancel, &part),
+                    )?;
+                    done += block_work;
                     work.report((done / total) as f32);
+                    (sums, sumsq)
+                } else {
+                    let mut on_frames = |f: usize| {
+                        done += (block.nodes * f) as f64;
+                        work.report((done / total) as f32);
+                    };
+                    let scored =
+                        score_block_cpu(table, frames, &pass, &block, criterion, work, &mut on_frames)?;
+                    dropped += scored.dropped;
+                    (scored.sums, scored.sumsq)
                 };
-                let scored = score_block_cpu(table, frames, &pass, &block, criterion, work, &mut on_frames)?;
-                let (sums, sumsq) = (scored.sums, scored.sumsq);
-                dropped += scored.dropped;
                 // a depth's slots in the block are consecutive subsets in lexicographic order,
                 // from position base[d]: the sets are stepped, not walked again
                 for d in (pass.l.max(1)..=pass.hi).filter(|&d| pass.eval[d] && block.count[d] > 0) {
@@ -1320,7 +1441,7 @@ pub fn search_many(
     let n = rows.len() / big_m;
     let table = PoseTable::new(db);
     let k = opts.keep.max(opts.spread_top).max(1);
-    let lists = rank_subsets(&table, &rows, ms, opts.criterion, k, work)?;
+    let lists = rank_subsets_on(&table, &rows, ms, opts.criterion, k, opts.scorer, work)?;
     let pd = pairwise_mean_distances(db);
     Ok(ms
         .iter()
@@ -1801,7 +1922,10 @@ mod tests {
         assert_eq!(one.install(run), three.install(run));
         let cancel = std::sync::atomic::AtomicBool::new(true);
         let w = Work::new(&cancel, &|_| {});
-        assert_eq!(rank_subsets(&t, &rows, &[4], Criterion::AllMarkers, 5, w), Err(Cancelled));
+        assert_eq!(
+            rank_subsets(&t, &rows, &[4], Criterion::AllMarkers, 5, w),
+            Err(SearchError::Cancelled(Cancelled))
+        );
     }
 
     #[test]
