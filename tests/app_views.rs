@@ -9,7 +9,7 @@ use egui_kittest::kittest::{NodeT, Queryable};
 use handover::app::App;
 use handover::app::commands::Command;
 use handover::app::engine::{Data, LoadedTake, RankedSet, SearchResult};
-use handover::app::plots::{HeatMapLayout, per_frame_segments};
+use handover::app::plots::{HeatMapLayout, per_frame_readout, per_frame_segments, per_marker_readout};
 use handover::app::session::JobKind;
 use handover::app::viewport::{SYNTH_VIEW, TRUTH_VIEW};
 
@@ -435,4 +435,73 @@ fn readme_screenshot() {
         ppm.extend(img.into_raw().chunks(4).flat_map(|p| [p[0], p[1], p[2]]));
         std::fs::write(path, ppm).unwrap();
     }
+}
+
+/// The plots' hover read-outs: the series, the test frame (rounded to the nearest), the corpus
+/// frame under a frame-range split, and the error; a bar's marker by its index.
+#[test]
+fn the_plots_hover_read_outs_name_the_frame_the_corpus_frame_and_the_error() {
+    assert_eq!(per_frame_readout("set A+B", 11.6, 3.404, None), "set A+B\nframe 12: 3.40 mm");
+    assert_eq!(
+        per_frame_readout("set A+B", 11.4, 3.404, Some(960)),
+        "set A+B\nframe 11 (corpus frame 971): 3.40 mm"
+    );
+    assert_eq!(per_frame_readout("", -3.0, 1.0, Some(960)), "frame 0 (corpus frame 960)");
+    let names: Vec<String> = ["THUMB_TIP", "INDEX_TIP", "RING_TIP"].map(String::from).to_vec();
+    assert_eq!(per_marker_readout(&names, 1.2, 7.0).as_deref(), Some("INDEX_TIP: 7.00 mm"));
+    assert_eq!(per_marker_readout(&names, 2.4, 0.5).as_deref(), Some("RING_TIP: 0.50 mm"));
+    assert_eq!(per_marker_readout(&names, 3.0, 1.0), None, "past the last bar");
+    assert_eq!(per_marker_readout(&names, -1.0, 1.0), None, "before the first bar");
+}
+
+/// The side panel's edge can be dragged: the views start further right, and no further than the
+/// panel's widest (560 points).
+#[test]
+fn the_side_panel_is_resized_by_dragging_its_edge() {
+    let Some(mut h) = harness(1280.0, 800.0) else { return };
+    fixture_searched(&mut h);
+    let before = side_panel_edge(&h);
+    let drag = |h: &mut Harness<'_, App>, from: egui::Pos2, by: f32| {
+        let event = |pos, pressed| egui::Event::PointerButton {
+            pos,
+            button: egui::PointerButton::Primary,
+            pressed,
+            modifiers: egui::Modifiers::default(),
+        };
+        h.hover_at(from);
+        h.run_steps(2);
+        h.event(event(from, true));
+        h.run_steps(1);
+        for i in 1..=6 {
+            h.hover_at(from + egui::vec2(by * i as f32 / 6.0, 0.0));
+            h.run_steps(1);
+        }
+        h.event(event(from + egui::vec2(by, 0.0), false));
+        h.run_steps(3);
+    };
+    // the panel's outer edge: where, left of the views, the pointer turns into a resize cursor
+    let edge = |h: &mut Harness<'_, App>| {
+        let views = side_panel_edge(h);
+        let x = (0..60).map(|i| views - i as f32).find(|&x| {
+            h.hover_at(egui::pos2(x, 400.0));
+            h.run_steps(1);
+            let icon = h.output().platform_output.cursor_icon;
+            matches!(
+                icon,
+                egui::CursorIcon::ResizeHorizontal
+                    | egui::CursorIcon::ResizeColumn
+                    | egui::CursorIcon::ResizeEast
+                    | egui::CursorIcon::ResizeWest
+            )
+        });
+        x.expect("no resize cursor within 60 points left of the views")
+    };
+    let e0 = edge(&mut h);
+    drag(&mut h, egui::pos2(e0, 400.0), 120.0);
+    let (e1, wider) = (edge(&mut h), side_panel_edge(&h));
+    assert!((e1 - e0 - 120.0).abs() < 6.0, "edge {e0} dragged 120 points went to {e1}");
+    assert!((wider - before - 120.0).abs() < 6.0, "the views moved from {before} to {wider}");
+    drag(&mut h, egui::pos2(e1, 400.0), 600.0);
+    let e2 = edge(&mut h);
+    assert!(e2 <= 561.0 + 16.0 && e2 > e1, "the side panel past its widest (560 points): edge at {e2}");
 }

@@ -81,13 +81,7 @@ pub fn per_frame_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands, height:
                 HoverPosition::NearDataPoint { plot_name, position, .. } => (*plot_name, *position),
                 HoverPosition::Elsewhere { position } => ("", *position),
             };
-            let f = p.x.round().max(0.0) as usize;
-            let corpus = offset.map_or(String::new(), |o| format!(" (corpus frame {})", o + f));
-            Some(if name.is_empty() {
-                format!("frame {f}{corpus}")
-            } else {
-                format!("{name}\nframe {f}{corpus}: {:.2} mm", p.y)
-            })
+            Some(per_frame_readout(name, p.x, p.y, offset))
         })
         .show(ui, |p| {
             crate::app::edits_ui::plot_marks(p, s);
@@ -108,6 +102,29 @@ pub fn per_frame_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands, height:
     }
 }
 
+/// The per-frame plot's hover text at plot point (`x` frame, `y` mm): the series near the
+/// pointer (`""`: none), the test frame and, under a frame-range split (`corpus_offset`, the
+/// corpus frame of test frame 0), the corpus frame.
+pub fn per_frame_readout(series: &str, x: f64, y_mm: f64, corpus_offset: Option<usize>) -> String {
+    let f = x.round().max(0.0) as usize;
+    let corpus = corpus_offset.map_or(String::new(), |o| format!(" (corpus frame {})", o + f));
+    if series.is_empty() {
+        format!("frame {f}{corpus}")
+    } else {
+        format!("{series}\nframe {f}{corpus}: {y_mm:.2} mm")
+    }
+}
+
+/// The per-marker bars' hover text at plot point (`x` bar index, `y` mm): the bar's marker and
+/// its error; `None` off the bars.
+pub fn per_marker_readout(names: &[String], x: f64, y_mm: f64) -> Option<String> {
+    if x < -0.5 {
+        return None;
+    }
+    let name = names.get(x.round() as usize)?;
+    Some(format!("{name}: {y_mm:.2} mm"))
+}
+
 /// Mean error per candidate marker (mm); the selected set's markers stand out.
 pub fn per_marker_ui(ui: &mut egui::Ui, s: &Session, height: f32) {
     ui.label("error per marker (mm)")
@@ -122,8 +139,7 @@ pub fn per_marker_ui(ui: &mut egui::Ui, s: &Session, height: f32) {
         .show_x(false)
         .label_formatter(move |pos| match pos {
             HoverPosition::NearDataPoint { position, .. } => {
-                let name = names.get(position.x.round().max(0.0) as usize)?;
-                Some(format!("{name}: {:.2} mm", position.y))
+                per_marker_readout(&names, position.x, position.y)
             }
             HoverPosition::Elsewhere { .. } => None,
         })
