@@ -284,10 +284,16 @@ fn search_on_a_manipnet_database_lists_each_physical_set_once() {
         notes.iter().any(|n| n.to_string().starts_with("THUMB_IP_FE_end coincides with THUMB_IP_FE")),
         "{notes:?}"
     );
-    let mut seen = std::collections::HashSet::new();
-    for s in r.ranking.iter().chain(&r.by_spread.iter().take(0).cloned().collect::<Vec<_>>()) {
-        assert!(!s.names.iter().any(|n| n.ends_with("_end")), "{:?}", s.names);
-        assert!(seen.insert(s.names.clone()), "{:?} twice", s.names);
+    // each list on its own: the spread re-rank holds sets of the error ranking
+    for list in [&r.ranking, &r.by_spread] {
+        assert!(!list.is_empty());
+        let mut seen = std::collections::HashSet::new();
+        for s in list {
+            assert!(!s.names.iter().any(|n| n.ends_with("_end")), "{:?}", s.names);
+            let mut key = s.names.clone();
+            key.sort();
+            assert!(seen.insert(key), "{:?} twice", s.names);
+        }
     }
     // and a database built now holds no `_end` column at all
     let src = handover::method::posedb::SourceFile {
