@@ -42,7 +42,7 @@
 //! the (first) nearest pose there. The sums of the k smallest differences are prepared once
 //! per frame for every suffix `s` (M × k × p); the kept poses go into a compacted copy of the
 //! rows `s..M` (their order kept, so the first minimum among equal sums is the same pose).
-//! Only nodes whose subtree costs several times the check prune ([`Pruning`]); the kept poses'
+//! Only nodes whose subtree costs several times the check prune (`Pruning`); the kept poses'
 //! sums are the same f32 operations in the same order, so every score is the plain walk's bit
 //! for bit ([`rank_subsets_with`] runs either). The margin (4·10⁻⁵ × depth × the frame's
 //! largest distance) is far above the f32 rounding of the sums.
@@ -182,7 +182,7 @@ pub trait BlockScorer: Sync + std::fmt::Debug {
         work: Work<'_>,
     ) -> Result<(), SearchError>;
 
-    /// Where it runs, for reports ("GPU: <adapter>").
+    /// Where it runs, for reports ("GPU: `<adapter>`").
     fn label(&self) -> String;
 }
 
@@ -869,10 +869,10 @@ fn walk_block<const AVX2: bool>(
             let (lo, up) = w.levels.split_at_mut((k + 1) * pp);
             let (out, a, b) = (&mut up[..np], &lo[k * pp..k * pp + np], tab.row(root[k]));
             if k + 1 == l && pass.eval[l] {
-                let (i, v) = add_argmin(out, a, b);
+                let (i, v) = node_add_argmin::<AVX2>(out, a, b);
                 record!(l, tab, i, v);
             } else {
-                add_into(out, a, b);
+                node_add::<AVX2>(out, a, b);
             }
             let nd = k + 1;
             if nd < hi {
@@ -916,10 +916,10 @@ fn walk_block<const AVX2: bool>(
             let (lo, up) = w.levels.split_at_mut(nd * pp);
             let (out, a, b) = (&mut up[..np], &lo[d * pp..d * pp + np], tab.row(j));
             if pass.eval[nd] {
-                let (i, v) = add_argmin(out, a, b);
+                let (i, v) = node_add_argmin::<AVX2>(out, a, b);
                 record!(nd, tab, i, v);
             } else {
-                add_into(out, a, b);
+                node_add::<AVX2>(out, a, b);
             }
             w.prune(nd, j + 1, &pass.pruning.ks[nd][j + 1], kmax, pp, big_m);
             w.c[d] = j;
@@ -967,8 +967,14 @@ mod avx2 {
             idx1 = _mm256_add_epi32(idx1, step);
             k += 16;
         }
-        // tie-aware reduction in registers: smaller value wins, equal values take the
-        // smaller index (the first minimum, as the scalar loop)
+        reduce(best0, bi0, best1, bi1)
+    }
+
+    /// Tie-aware reduction of two chains in registers: smaller value wins, equal values take
+    /// the smaller index (the first minimum, as the scalar loop).
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn reduce(best0: __m256, bi0: __m256i, best1: __m256, bi1: __m256i) -> (u32, f32) {
         let (mut best, mut bi) = pick(best0, bi0, best1, bi1);
         let o = _mm256_permute2f128_ps::<1>(best, best);
         let oi = _mm256_permute2f128_si256::<1>(bi, bi);
@@ -993,6 +999,62 @@ mod avx2 {
         (_mm256_min_ps(a, b), i)
     }
 
+    /// [`super::add_into`] with AVX2 intrinsics: the same sums (one f32 add each). The
+    /// portable loop is not vectorised where it is inlined into the walk (its output and
+    /// inputs are parts of one buffer there), and at m = 3 the inner nodes' adds took a
+    /// quarter of the search.
+    #[target_feature(enable = "avx2")]
+    pub(super) fn add_into(out: &mut [f32], a: &[f32], b: &[f32]) {
+        let n = out.len().min(a.len()).min(b.len());
+        let mut k = 0;
+        while k + 8 <= n {
+            // SAFETY: k + 8 <= n and the three slices hold at least n values.
+            unsafe {
+                let v = _mm256_add_ps(_mm256_loadu_ps(a.as_ptr().add(k)), _mm256_loadu_ps(b.as_ptr().add(k)));
+                _mm256_storeu_ps(out.as_mut_ptr().add(k), v);
+            }
+            k += 8;
+        }
+    }
+
+    /// [`super::add_argmin`] with AVX2 intrinsics: the same sums and the same first minimum.
+    #[target_feature(enable = "avx2")]
+    pub(super) fn add_argmin(out: &mut [f32], a: &[f32], b: &[f32]) -> (u32, f32) {
+        let n = out.len().min(a.len()).min(b.len());
+        debug_assert!(n.is_multiple_of(16));
+        let mut best0 = _mm256_set1_ps(f32::INFINITY);
+        let mut best1 = best0;
+        let mut bi0 = _mm256_setzero_si256();
+        let mut bi1 = bi0;
+        let mut idx0 = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+        let mut idx1 = _mm256_setr_epi32(8, 9, 10, 11, 12, 13, 14, 15);
+        let step = _mm256_set1_epi32(16);
+        let mut k = 0;
+        while k + 16 <= n {
+            // SAFETY: k + 16 <= n and the three slices hold at least n values.
+            unsafe {
+                let v0 =
+                    _mm256_add_ps(_mm256_loadu_ps(a.as_ptr().add(k)), _mm256_loadu_ps(b.as_ptr().add(k)));
+                let v1 = _mm256_add_ps(
+                    _mm256_loadu_ps(a.as_ptr().add(k + 8)),
+                    _mm256_loadu_ps(b.as_ptr().add(k + 8)),
+                );
+                _mm256_storeu_ps(out.as_mut_ptr().add(k), v0);
+                _mm256_storeu_ps(out.as_mut_ptr().add(k + 8), v1);
+                let lt0 = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LT_OQ>(v0, best0));
+                let lt1 = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LT_OQ>(v1, best1));
+                best0 = _mm256_min_ps(v0, best0);
+                best1 = _mm256_min_ps(v1, best1);
+                bi0 = _mm256_blendv_epi8(bi0, idx0, lt0);
+                bi1 = _mm256_blendv_epi8(bi1, idx1, lt1);
+            }
+            idx0 = _mm256_add_epi32(idx0, step);
+            idx1 = _mm256_add_epi32(idx1, step);
+            k += 16;
+        }
+        reduce(best0, bi0, best1, bi1)
+    }
+
     #[target_feature(enable = "avx2,fma")]
     pub(super) fn walk_block_avx2(
         w: &mut Walk,
@@ -1015,6 +1077,28 @@ fn leaf<const AVX2: bool>(a: &[f32], b: &[f32]) -> (u32, f32) {
         return unsafe { avx2::argmin_sum(a, b) };
     }
     argmin_sum(a, b)
+}
+
+/// `out = a + b` of an inner node: AVX2 intrinsics inside the AVX2 walk, else the portable loop.
+#[inline(always)]
+fn node_add<const AVX2: bool>(out: &mut [f32], a: &[f32], b: &[f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if AVX2 {
+        // SAFETY: AVX2 = true only inside `walk_block_avx2`, reached after feature detection.
+        return unsafe { avx2::add_into(out, a, b) };
+    }
+    add_into(out, a, b)
+}
+
+/// [`add_argmin`] of an inner node that is ranked itself, dispatched as [`node_add`].
+#[inline(always)]
+fn node_add_argmin<const AVX2: bool>(out: &mut [f32], a: &[f32], b: &[f32]) -> (u32, f32) {
+    #[cfg(target_arch = "x86_64")]
+    if AVX2 {
+        // SAFETY: as in `node_add`.
+        return unsafe { avx2::add_argmin(out, a, b) };
+    }
+    add_argmin(out, a, b)
 }
 
 fn walk_block_dispatch(
