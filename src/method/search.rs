@@ -937,8 +937,17 @@ mod avx2 {
     /// Same result as the portable version (first index on ties).
     #[target_feature(enable = "avx2")]
     pub(super) fn argmin_sum(a: &[f32], b: &[f32]) -> (u32, f32) {
+        sum_argmin::<false>(&mut [], a, b)
+    }
+
+    /// The first minimum of `a + b` (two 8-lane chains), storing the sums in `out` when
+    /// `STORE` (an inner node that is ranked itself).
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn sum_argmin<const STORE: bool>(out: &mut [f32], a: &[f32], b: &[f32]) -> (u32, f32) {
         let n = a.len().min(b.len());
         debug_assert!(n.is_multiple_of(16));
+        assert!(!STORE || out.len() >= n);
         let mut best0 = _mm256_set1_ps(f32::INFINITY);
         let mut best1 = best0;
         let mut bi0 = _mm256_setzero_si256();
@@ -948,7 +957,8 @@ mod avx2 {
         let step = _mm256_set1_epi32(16);
         let mut k = 0;
         while k + 16 <= n {
-            // SAFETY: k + 16 <= n and both slices hold at least n values.
+            // SAFETY: k + 16 <= n, both inputs hold at least n values and, when storing, `out`
+            // too (asserted above).
             unsafe {
                 let v0 =
                     _mm256_add_ps(_mm256_loadu_ps(a.as_ptr().add(k)), _mm256_loadu_ps(b.as_ptr().add(k)));
@@ -956,6 +966,10 @@ mod avx2 {
                     _mm256_loadu_ps(a.as_ptr().add(k + 8)),
                     _mm256_loadu_ps(b.as_ptr().add(k + 8)),
                 );
+                if STORE {
+                    _mm256_storeu_ps(out.as_mut_ptr().add(k), v0);
+                    _mm256_storeu_ps(out.as_mut_ptr().add(k + 8), v1);
+                }
                 let lt0 = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LT_OQ>(v0, best0));
                 let lt1 = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LT_OQ>(v1, best1));
                 best0 = _mm256_min_ps(v0, best0);
@@ -1020,39 +1034,7 @@ mod avx2 {
     /// [`super::add_argmin`] with AVX2 intrinsics: the same sums and the same first minimum.
     #[target_feature(enable = "avx2")]
     pub(super) fn add_argmin(out: &mut [f32], a: &[f32], b: &[f32]) -> (u32, f32) {
-        let n = out.len().min(a.len()).min(b.len());
-        debug_assert!(n.is_multiple_of(16));
-        let mut best0 = _mm256_set1_ps(f32::INFINITY);
-        let mut best1 = best0;
-        let mut bi0 = _mm256_setzero_si256();
-        let mut bi1 = bi0;
-        let mut idx0 = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
-        let mut idx1 = _mm256_setr_epi32(8, 9, 10, 11, 12, 13, 14, 15);
-        let step = _mm256_set1_epi32(16);
-        let mut k = 0;
-        while k + 16 <= n {
-            // SAFETY: k + 16 <= n and the three slices hold at least n values.
-            unsafe {
-                let v0 =
-                    _mm256_add_ps(_mm256_loadu_ps(a.as_ptr().add(k)), _mm256_loadu_ps(b.as_ptr().add(k)));
-                let v1 = _mm256_add_ps(
-                    _mm256_loadu_ps(a.as_ptr().add(k + 8)),
-                    _mm256_loadu_ps(b.as_ptr().add(k + 8)),
-                );
-                _mm256_storeu_ps(out.as_mut_ptr().add(k), v0);
-                _mm256_storeu_ps(out.as_mut_ptr().add(k + 8), v1);
-                let lt0 = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LT_OQ>(v0, best0));
-                let lt1 = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LT_OQ>(v1, best1));
-                best0 = _mm256_min_ps(v0, best0);
-                best1 = _mm256_min_ps(v1, best1);
-                bi0 = _mm256_blendv_epi8(bi0, idx0, lt0);
-                bi1 = _mm256_blendv_epi8(bi1, idx1, lt1);
-            }
-            idx0 = _mm256_add_epi32(idx0, step);
-            idx1 = _mm256_add_epi32(idx1, step);
-            k += 16;
-        }
-        reduce(best0, bi0, best1, bi1)
+        sum_argmin::<true>(out, a, b)
     }
 
     #[target_feature(enable = "avx2,fma")]
@@ -2133,6 +2115,26 @@ mod tests {
             if std::arch::is_x86_feature_detected!("avx2") {
                 // SAFETY: AVX2 is available.
                 assert_eq!(unsafe { avx2::argmin_sum(&a, &b) }, want, "avx2, case {case}");
+            }
+            // the inner nodes' sums and argmin, portable and AVX2: the same bits
+            let sum: Vec<u32> = (0..n).map(|i| (a[i] + b[i]).to_bits()).collect();
+            let mut out = vec![f32::NAN; n];
+            assert_eq!(add_argmin(&mut out, &a, &b), want, "portable add_argmin, case {case}");
+            assert_eq!(out.iter().map(|x| x.to_bits()).collect::<Vec<_>>(), sum);
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2") {
+                let mut out = vec![f32::NAN; n];
+                // SAFETY: AVX2 is available.
+                assert_eq!(
+                    unsafe { avx2::add_argmin(&mut out, &a, &b) },
+                    want,
+                    "avx2 add_argmin, case {case}"
+                );
+                assert_eq!(out.iter().map(|x| x.to_bits()).collect::<Vec<_>>(), sum, "case {case}");
+                let mut out = vec![f32::NAN; n];
+                // SAFETY: as above.
+                unsafe { avx2::add_into(&mut out, &a, &b) };
+                assert_eq!(out.iter().map(|x| x.to_bits()).collect::<Vec<_>>(), sum, "case {case}");
             }
         }
     }
