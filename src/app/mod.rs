@@ -30,9 +30,12 @@ use session::Session;
 use state::UiState;
 
 /// How often the UI repaints while a job runs and nothing plays (progress bars, cells as they
-/// come): a few times a second. On a software renderer each frame costs tens of milliseconds of
-/// the CPU the job runs on.
+/// come): a few times a second.
 const JOB_REPAINT: Duration = Duration::from_millis(250);
+/// The same on a software renderer (lavapipe, llvmpipe): there every frame is drawn on the
+/// cores the job runs on (about 0.3 CPU-s a frame at 1280×800 on a 2-core machine), and at 4 Hz
+/// the app's p × m sweep took 2.2× the command line's.
+const SOFTWARE_JOB_REPAINT: Duration = Duration::from_millis(1000);
 
 /// How the app starts.
 #[derive(Debug, Clone)]
@@ -118,6 +121,8 @@ pub struct App {
     pub show_frame_time: bool,
     pub frame_stats: FrameStats,
     stats_path: Option<PathBuf>,
+    /// [`JOB_REPAINT`], or [`SOFTWARE_JOB_REPAINT`] on a software adapter.
+    job_repaint: Duration,
 }
 
 impl App {
@@ -139,8 +144,13 @@ impl App {
             cc.wgpu_render_state.as_ref().map(crate::render::Renderer3d::install).unwrap_or_default();
         let (renderer_ok, meshes_ok) = (support.views, support.meshes);
         let ctx = cc.egui_ctx.clone();
-        // progress reports wake the UI at most about 4 times a second
-        let repaint: session::Repaint = Arc::new(move || ctx.request_repaint_after(JOB_REPAINT));
+        let software = cc
+            .wgpu_render_state
+            .as_ref()
+            .is_some_and(|rs| rs.adapter.get_info().device_type == wgpu::DeviceType::Cpu);
+        let job_repaint = if software { SOFTWARE_JOB_REPAINT } else { JOB_REPAINT };
+        // progress reports wake the UI no more often than the frames while a job runs
+        let repaint: session::Repaint = Arc::new(move || ctx.request_repaint_after(job_repaint));
         let mut session = Session::new(ui, repaint);
         session.auto_chain = opts.auto_chain && session.ui.auto_build_demo;
         let mut commands = Commands::default();
@@ -158,6 +168,7 @@ impl App {
             show_frame_time: opts.show_frame_time,
             frame_stats: FrameStats::default(),
             stats_path: std::env::var_os("HANDOVER_FRAME_STATS").map(PathBuf::from),
+            job_repaint,
         };
         app.apply_commands();
         app
@@ -308,7 +319,7 @@ impl eframe::App for App {
         } else if self.session.jobs.any_running() {
             // progress bars and spinners: a few frames a second is enough and leaves the cores
             // to the job
-            ctx.request_repaint_after(JOB_REPAINT);
+            ctx.request_repaint_after(self.job_repaint);
         }
         let busy = self.session.jobs.any_running();
         self.frame_stats.record(start, start.elapsed(), busy);
