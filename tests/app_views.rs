@@ -305,14 +305,26 @@ fn messages_leave_the_side_panel_buttons_in_place() {
 fn play_and_pause_leave_the_timeline_toolbar_in_place() {
     let Some(mut h) = harness(1280.0, 800.0) else { return };
     fixture_searched(&mut h);
+    // the app's clock held still: frames take no time unless the test says so
+    let clock = crate::app_habits::test_clock(&mut h);
     // the widgets after the button on its row, and the last one (a rewrap moves it)
     let after = ["<", ">", "loop", "frame hand"];
     let before: Vec<egui::Rect> = after.iter().map(|l| rect(&h, l)).collect();
     h.state_mut().command(Command::TogglePlay);
     h.run_steps(2);
     assert!(h.query_by_label("Pause").is_some());
+    assert_eq!(h.state().session.playback_note(), None);
     let playing: Vec<egui::Rect> = after.iter().map(|l| rect(&h, l)).collect();
     assert_eq!(playing, before, "Play → Pause moved the toolbar {after:?}");
+    // playback falling behind (16 UI frames a second for 120 Hz) adds its note after them
+    for _ in 0..4 {
+        *clock.lock().unwrap() += 1.0 / 16.0;
+        h.step();
+    }
+    h.run_steps(1);
+    assert!(h.state().session.playback_note().is_some(), "no playback note after slow frames");
+    let behind: Vec<egui::Rect> = after.iter().map(|l| rect(&h, l)).collect();
+    assert_eq!(behind, before, "the playback note moved the toolbar {after:?}");
     h.state_mut().command(Command::TogglePlay);
     h.run_steps(2);
 }

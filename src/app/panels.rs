@@ -650,11 +650,6 @@ pub fn timeline_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
             egui::Label::new(format!("{f} / {n}  ({:.2} s){corpus}", f as f64 / rate)).truncate(),
         )
         .on_hover_text("test frame / frames (time); under a frame-range split, the corpus take's frame");
-        if let Some(note) = s.playback_note() {
-            ui.colored_label(ui.visuals().warn_fg_color, note).on_hover_text(
-                "the UI shows fewer frames than the take has: playback skips frames to stay in real time",
-            );
-        }
         ui.add(egui::DragValue::new(&mut s.ui.speed).range(0.05..=8.0).speed(0.05).suffix("×"))
             .on_hover_text("playback speed");
         ui.checkbox(&mut s.ui.looping, "loop");
@@ -669,6 +664,12 @@ pub fn timeline_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
             .on_hover_text("keep the hand in the middle of the views");
         if ui.button("frame hand").on_hover_text("F").clicked() {
             cmds.push(Command::FrameCamera);
+        }
+        // last on the toolbar: appearing when playback falls behind, it moves nothing
+        if let Some(note) = s.playback_note() {
+            ui.colored_label(ui.visuals().warn_fg_color, note).on_hover_text(
+                "the UI shows fewer frames than the take has: playback skips frames to stay in real time",
+            );
         }
     });
 }
