@@ -137,10 +137,15 @@ pub(crate) fn open_fixture(h: &mut Harness<'_, App>) {
 pub(crate) fn demo_searched(h: &mut Harness<'_, App>) {
     h.state_mut().command(Command::OpenDemo);
     h.state_mut().wait_for_jobs();
-    h.state_mut().session.ui.p = 50;
+    build_and_search(h, 50, 2);
+}
+
+/// Builds a database of `p` poses from the open data, then searches sets of `m` markers.
+pub(crate) fn build_and_search(h: &mut Harness<'_, App>, p: usize, m: usize) {
+    h.state_mut().session.ui.p = p;
     h.state_mut().command(Command::BuildDb);
     h.state_mut().wait_for_jobs();
-    h.state_mut().session.ui.m = 2;
+    h.state_mut().session.ui.m = m;
     h.state_mut().command(Command::RunSearch);
     h.state_mut().wait_for_jobs();
 }
@@ -902,12 +907,7 @@ fn edit_a_range_of_the_demo_undo_it_and_export_the_edit() {
     // (the 12-frame blend bridges that distance; p = 50 has none within 70 mm)
     h.state_mut().command(Command::OpenDemo);
     h.state_mut().wait_for_jobs();
-    h.state_mut().session.ui.p = 500;
-    h.state_mut().command(Command::BuildDb);
-    h.state_mut().wait_for_jobs();
-    h.state_mut().session.ui.m = 2;
-    h.state_mut().command(Command::RunSearch);
-    h.state_mut().wait_for_jobs();
+    build_and_search(&mut h, 500, 2);
     h.run_steps(3);
     let base = h.state().session.recon.clone().expect("the best set is reconstructed");
     let n = base.synth.n_frames();

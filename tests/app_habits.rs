@@ -216,7 +216,12 @@ fn scroll_at(h: &mut Harness<'_, App>, at: egui::Pos2, notches: usize, down: boo
     h.run_steps(20);
 }
 
-fn drag_with(h: &mut Harness<'_, App>, button: egui::PointerButton, from: egui::Pos2, by: egui::Vec2) {
+pub(crate) fn drag_with(
+    h: &mut Harness<'_, App>,
+    button: egui::PointerButton,
+    from: egui::Pos2,
+    by: egui::Vec2,
+) {
     let event = |pos, pressed| egui::Event::PointerButton {
         pos,
         button,

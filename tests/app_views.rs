@@ -13,7 +13,7 @@ use handover::app::plots::{HeatMapLayout, per_frame_readout, per_frame_segments,
 use handover::app::session::JobKind;
 use handover::app::viewport::{SYNTH_VIEW, TRUTH_VIEW};
 
-use crate::app::{demo_searched, fixture_take, harness, open_fixture, render, view_rect};
+use crate::app::{build_and_search, demo_searched, fixture_take, harness, open_fixture, render, view_rect};
 
 /// Starts a job of `kind` that runs until it is cancelled (a long build, search or sweep).
 fn run_until_cancelled(h: &mut Harness<'_, App>, kind: JobKind) {
@@ -54,12 +54,7 @@ fn screen(h: &Harness<'_, App>) -> egui::Rect {
 /// The fixture with a p = 50 database, an m = 2 search and the best set reconstructed.
 fn fixture_searched(h: &mut Harness<'_, App>) {
     open_fixture(h);
-    h.state_mut().session.ui.p = 50;
-    h.state_mut().command(Command::BuildDb);
-    h.state_mut().wait_for_jobs();
-    h.state_mut().session.ui.m = 2;
-    h.state_mut().command(Command::RunSearch);
-    h.state_mut().wait_for_jobs();
+    build_and_search(h, 50, 2);
     h.run_steps(3);
 }
 
@@ -423,12 +418,7 @@ fn readme_screenshot() {
     let Some(mut h) = harness(1280.0, 800.0) else { return };
     h.state_mut().command(Command::OpenDemo);
     h.state_mut().wait_for_jobs();
-    h.state_mut().session.ui.p = 100;
-    h.state_mut().command(Command::BuildDb);
-    h.state_mut().wait_for_jobs();
-    h.state_mut().session.ui.m = 3;
-    h.state_mut().command(Command::RunSearch);
-    h.state_mut().wait_for_jobs();
+    build_and_search(&mut h, 100, 3);
     let sweep = std::env::var("HANDOVER_SCREENSHOT_SWEEP").map_or(true, |v| v != "0");
     if sweep {
         h.state_mut().command(Command::RunSweep);
@@ -474,22 +464,7 @@ fn the_side_panel_is_resized_by_dragging_its_edge() {
     fixture_searched(&mut h);
     let before = side_panel_edge(&h);
     let drag = |h: &mut Harness<'_, App>, from: egui::Pos2, by: f32| {
-        let event = |pos, pressed| egui::Event::PointerButton {
-            pos,
-            button: egui::PointerButton::Primary,
-            pressed,
-            modifiers: egui::Modifiers::default(),
-        };
-        h.hover_at(from);
-        h.run_steps(2);
-        h.event(event(from, true));
-        h.run_steps(1);
-        for i in 1..=6 {
-            h.hover_at(from + egui::vec2(by * i as f32 / 6.0, 0.0));
-            h.run_steps(1);
-        }
-        h.event(event(from + egui::vec2(by, 0.0), false));
-        h.run_steps(3);
+        crate::app_habits::drag_with(h, egui::PointerButton::Primary, from, egui::vec2(by, 0.0));
     };
     // the panel's outer edge: where, left of the views, the pointer turns into a resize cursor
     let edge = |h: &mut Harness<'_, App>| {

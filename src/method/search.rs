@@ -1252,23 +1252,6 @@ fn score_block_cpu(
     Ok(out)
 }
 
-/// [`rank_subsets`] with blocks of at most `block_nodes` ranked subsets (where a subtree fits),
-/// the pruning on or off; also the poses it dropped (summed over nodes and frames).
-#[cfg(test)]
-#[allow(clippy::too_many_arguments)]
-fn rank_in_blocks(
-    table: &PoseTable,
-    frames: &[[f32; 3]],
-    ms: &[usize],
-    criterion: Criterion,
-    k: usize,
-    block_nodes: usize,
-    prune: bool,
-    work: Work<'_>,
-) -> Result<(Vec<Vec<Ranked>>, u64), SearchError> {
-    rank_blocks(table, frames, ms, criterion, k, block_nodes, prune, None, work)
-}
-
 /// [`rank_subsets_on`] with blocks of at most `block_nodes` ranked subsets (where a subtree
 /// fits), the CPU walk's pruning on or off (a scorer scores every pose); also the poses the
 /// pruning dropped.
@@ -1796,7 +1779,7 @@ mod tests {
                     for k in [1, 7, 500] {
                         let want = full_ranking(&t, &frames, m, c, k);
                         for block in [BLOCK_NODES, 40, 3, 1] {
-                            let got = rank_in_blocks(&t, &frames, &[m], c, k, block, true, Work::none())
+                            let got = rank_blocks(&t, &frames, &[m], c, k, block, true, None, Work::none())
                                 .unwrap()
                                 .0
                                 .remove(0);
@@ -1839,7 +1822,7 @@ mod tests {
                 for c in [Criterion::AllMarkers, Criterion::SubsetOnly] {
                     for block in [BLOCK_NODES, 50] {
                         let run = |prune| {
-                            rank_in_blocks(t, frames, &ms, c, 40, block, prune, Work::none()).unwrap()
+                            rank_blocks(t, frames, &ms, c, 40, block, prune, None, Work::none()).unwrap()
                         };
                         let ((plain, none), (pruned, dropped)) = (run(false), run(true));
                         assert_eq!(none, 0);
@@ -1873,9 +1856,9 @@ mod tests {
         let t = PoseTable::from_poses(&poses, 10);
         for c in [Criterion::AllMarkers, Criterion::SubsetOnly] {
             let (plain, _) =
-                rank_in_blocks(&t, &frames, &[2, 5], c, 300, BLOCK_NODES, false, Work::none()).unwrap();
+                rank_blocks(&t, &frames, &[2, 5], c, 300, BLOCK_NODES, false, None, Work::none()).unwrap();
             let (pruned, dropped) =
-                rank_in_blocks(&t, &frames, &[2, 5], c, 300, BLOCK_NODES, true, Work::none()).unwrap();
+                rank_blocks(&t, &frames, &[2, 5], c, 300, BLOCK_NODES, true, None, Work::none()).unwrap();
             assert!(dropped > 0);
             assert_eq!(plain, pruned, "{c:?}");
         }
@@ -1905,10 +1888,11 @@ mod tests {
         // one pose: every subset picks it, every all-marker error is the same
         let (t, frames) = random_data(8, 1, 20, 4);
         for block in [BLOCK_NODES, 5] {
-            let r = rank_in_blocks(&t, &frames, &[3], Criterion::AllMarkers, 12, block, true, Work::none())
-                .unwrap()
-                .0
-                .remove(0);
+            let r =
+                rank_blocks(&t, &frames, &[3], Criterion::AllMarkers, 12, block, true, None, Work::none())
+                    .unwrap()
+                    .0
+                    .remove(0);
             let want: Vec<Vec<usize>> = subsets(8, 3).into_iter().take(12).collect();
             assert_eq!(r.iter().map(|x| x.markers.clone()).collect::<Vec<_>>(), want);
             assert!(r.iter().all(|x| x.mean_mm == r[0].mean_mm));
@@ -1956,7 +1940,7 @@ mod tests {
         for c in [Criterion::AllMarkers, Criterion::SubsetOnly] {
             for block in [BLOCK_NODES, 30, 2] {
                 let ms = [5, 1, 3, 10, 3];
-                let many = rank_in_blocks(&t, &frames, &ms, c, 9, block, true, Work::none()).unwrap().0;
+                let many = rank_blocks(&t, &frames, &ms, c, 9, block, true, None, Work::none()).unwrap().0;
                 assert_eq!(many.len(), ms.len());
                 for (&m, got) in ms.iter().zip(&many) {
                     assert_eq!(got, &full_ranking(&t, &frames, m, c, 9), "{c:?} m {m} block {block}");
