@@ -37,6 +37,14 @@ fn search(db: &str, test: &str, device: &str) -> Command {
     c
 }
 
+/// `auto` looks at the adapters whatever the work (by default a search this small stays on the
+/// CPU without opening the GPU).
+#[cfg(feature = "gpu")]
+fn look(mut c: Command) -> Command {
+    c.args(["--auto-gpu-min-work", "0"]);
+    c
+}
+
 fn json(out: &Output) -> serde_json::Value {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     serde_json::from_slice(&out.stdout).unwrap()
@@ -106,7 +114,7 @@ fn without_an_adapter_gpu_is_one_error_and_auto_falls_back_with_a_note() {
     let e = stderr(&out);
     assert_eq!(e.trim().lines().count(), 1, "one line: {e}");
     assert!(e.starts_with("error: no GPU adapter found") && e.contains("mesa-vulkan-drivers"), "{e}");
-    let auto = none(search(&db, &test, "auto"));
+    let auto = none(look(search(&db, &test, "auto")));
     let note = stderr(&auto);
     assert_eq!(note.lines().count(), 1, "one line: {note}");
     assert!(note.starts_with("note: searching on the CPU: no GPU adapter found"), "{note}");
@@ -147,7 +155,10 @@ fn on_lavapipe_gpu_ranks_as_the_cpu_and_auto_keeps_the_cpu() {
     assert_eq!(c.iter().map(|x| &x.0).collect::<Vec<_>>(), g.iter().map(|x| &x.0).collect::<Vec<_>>());
     assert!(c.iter().zip(&g).all(|(c, g)| (c.1 - g.1).abs() <= 1e-4));
     assert_eq!(gpu["by_spread"], cpu["by_spread"]);
-    let auto = lvp(search(&db, &test, "auto"));
+    // a search this small stays on the CPU without a look at the adapter
+    let small = lvp(search(&db, &test, "auto"));
+    assert_eq!((stderr(&small).as_str(), json(&small)["device"].as_str()), ("", Some("CPU")));
+    let auto = lvp(look(search(&db, &test, "auto")));
     let note = stderr(&auto);
     assert_eq!(note.lines().count(), 1, "one line: {note}");
     assert!(note.starts_with("note: searching on the CPU: the only GPU adapter, "), "{note}");

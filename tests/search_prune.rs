@@ -5,7 +5,7 @@ use handover::layout::{self, Side};
 use handover::method::align::align_take;
 use handover::method::nearest::PoseTable;
 use handover::method::posedb::{BuildOptions, PoseDb};
-use handover::method::search::{Criterion, align_like_db, complete_frames, rank_subsets_with};
+use handover::method::search::{Criterion, Prune, align_like_db, complete_frames, rank_subsets_with};
 use handover::work::Work;
 
 use crate::common::shared_data;
@@ -30,11 +30,14 @@ fn pruned_search_ranks_a_real_manipnet_take_like_the_plain_walk() {
         for ms in [vec![2, 3, 4, 5, 6], vec![6], vec![4]] {
             for c in [Criterion::AllMarkers, Criterion::SubsetOnly] {
                 let run = |prune| rank_subsets_with(&table, &rows, &ms, c, 200, prune, Work::none()).unwrap();
-                let ((plain, _), (pruned, dropped)) = (run(false), run(true));
+                let ((plain, _), (pruned, dropped)) = (run(Prune::Off), run(Prune::Always));
+                // measured pruning decides only where it runs: one check of its ranking per p
+                let measured =
+                    if c == Criterion::AllMarkers { run(Prune::Measured).0 } else { plain.clone() };
                 let at = format!("p {p} {ms:?} {c:?}");
                 assert!(dropped > 0, "{at}: nothing pruned");
                 assert_eq!(plain.len(), ms.len());
-                for (a, b) in plain.iter().zip(&pruned) {
+                for (a, b) in plain.iter().zip(&pruned).chain(plain.iter().zip(&measured)) {
                     assert!(!a.is_empty(), "{at}");
                     assert_eq!(a.len(), b.len(), "{at}");
                     for (x, y) in a.iter().zip(b) {

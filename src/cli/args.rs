@@ -14,7 +14,7 @@ use crate::ops::character::ExportJob;
 use crate::ops::corpus::LayoutChoice;
 use crate::ops::reconstruct::MethodChoice;
 use crate::ops::refine::CorpusOptions;
-use crate::ops::search::{Device, Engine, engine};
+use crate::ops::search::{AUTO_GPU_MIN_WORK, Device, Engine, engine_for};
 
 /// `L`/`R` (also `left`/`right`).
 pub fn parse_side(s: &str) -> anyhow::Result<Side> {
@@ -52,17 +52,22 @@ pub struct DeviceArgs {
     /// Where to score the marker subsets (the same ranking on each).
     #[arg(long, value_enum, default_value_t = DeviceArg::Auto)]
     pub device: DeviceArg,
+    /// Work (subset·frame·pose) below which `auto` stays on the CPU without opening the GPU
+    /// (hidden: for the tests of what `auto` says on a machine's adapters).
+    #[arg(long, hide = true, value_parser = parse_work, default_value_t = AUTO_GPU_MIN_WORK as f64)]
+    pub auto_gpu_min_work: f64,
 }
 
 impl DeviceArgs {
-    /// The scorer (`gpu` without a GPU, or in a build without GPU support, is an error).
-    pub fn engine(&self) -> anyhow::Result<Engine> {
+    /// The scorer for a search of `work` subset·frame·pose (`gpu` without a GPU, or in a build
+    /// without GPU support, is an error; `auto` keeps a small search on the CPU).
+    pub fn engine(&self, work: u128) -> anyhow::Result<Engine> {
         let device = match self.device {
             DeviceArg::Auto => Device::Auto,
             DeviceArg::Cpu => Device::Cpu,
             DeviceArg::Gpu => Device::Gpu,
         };
-        Ok(engine(device)?)
+        Ok(engine_for(device, work, self.auto_gpu_min_work as u128)?)
     }
 }
 
@@ -71,6 +76,14 @@ impl DeviceArgs {
 pub fn device_note(engine: &Engine) {
     if let Some(note) = &engine.note {
         eprintln!("note: {note}");
+    }
+}
+
+/// A count of subset·frame·pose of at least 0, plain or in e-notation.
+fn parse_work(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(x) if x.is_finite() && x >= 0.0 => Ok(x),
+        _ => Err(format!("wants a count of at least 0 such as 1e10, got {s:?}")),
     }
 }
 

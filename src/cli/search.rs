@@ -61,7 +61,6 @@ fn entry(rank: usize, s: &SubsetScore) -> serde_json::Value {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let engine = args.device.engine()?;
     let db = PoseDb::load(&args.db)?;
     let frames = args.test_frames.as_deref().map(parse_range).transpose()?;
     let test = load_test_take(&args.test, frames)?;
@@ -76,11 +75,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         spread_top: args.spread_top,
         keep,
         max_work: args.max_work as u128,
-        scorer: engine.scorer,
+        scorer: None,
     };
     // each physical marker once, and only those the test holds (the notes say what was left out)
     let plan = plan(&db, &test, &[args.m])?;
     let est = &plan.estimate;
+    let engine = args.device.engine(est.work)?;
+    let opts = SearchOptions { scorer: engine.scorer, ..opts };
     let pb = super::progress::bar("search", args.json);
     pb.println(format!("search: {est}"));
     let cancel = AtomicBool::new(false);

@@ -54,7 +54,6 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let engine = args.device.engine()?;
     let frames = args.test_frames.as_deref().map(parse_range).transpose()?;
     let c = load_corpus_with(&args.corpus, &args.layout.choice()?, &args.layout.corpus_options()?)?;
     let take = load_test_take(&args.test, frames)?;
@@ -73,6 +72,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let test = align_take(&take, &layout.align, &layout.candidates)?;
     let est = table1_work(&test, &args.p, &args.m);
     let planned = est.iter().fold(0u128, |a, e| a.saturating_add(e.work));
+    let engine = args.device.engine(planned)?;
     let pb = super::progress::bar("table", args.json);
     for (p, e) in args.p.iter().zip(&est) {
         pb.println(format!("table: p = {p}: {e}"));

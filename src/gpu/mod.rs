@@ -163,7 +163,7 @@ fn adapter_label(info: &wgpu::AdapterInfo) -> String {
 mod tests {
     use super::*;
     use crate::method::kmeans::SplitMix64;
-    use crate::method::search::{n_subsets, rank_blocks};
+    use crate::method::search::{Prune, n_subsets, rank_blocks};
 
     /// A GPU with batches of `batch_bytes`, or `None` (the test skips; it fails under `CI=true`)
     /// where wgpu finds no adapter. The software Vulkan adapter where the caller chose none.
@@ -218,8 +218,10 @@ mod tests {
     ) {
         let all = ms.iter().map(|&m| n_subsets(t.m, m) as usize).max().unwrap();
         for c in [Criterion::AllMarkers, Criterion::SubsetOnly] {
-            let cpu = rank_blocks(t, frames, ms, c, all, block, true, None, Work::none()).unwrap().0;
-            let gpu = rank_blocks(t, frames, ms, c, all, block, true, Some(g), Work::none()).unwrap().0;
+            let cpu =
+                rank_blocks(t, frames, ms, c, all, block, Prune::Measured, None, Work::none()).unwrap().0;
+            let gpu =
+                rank_blocks(t, frames, ms, c, all, block, Prune::Measured, Some(g), Work::none()).unwrap().0;
             for ((m, c_), g_) in ms.iter().zip(&cpu).zip(&gpu) {
                 assert_eq!(c_.len(), n_subsets(t.m, *m) as usize, "{case} m {m}");
                 if g.is_software() {
@@ -284,7 +286,8 @@ mod tests {
         let (t, frames) = random_data(6, 40, 10, 1);
         let cancel = std::sync::atomic::AtomicBool::new(true);
         let w = Work::new(&cancel, &|_| {});
-        let e = rank_blocks(&t, &frames, &[2], Criterion::AllMarkers, 5, 4, true, Some(g), w).unwrap_err();
+        let e = rank_blocks(&t, &frames, &[2], Criterion::AllMarkers, 5, 4, Prune::Measured, Some(g), w)
+            .unwrap_err();
         assert_eq!(e, SearchError::Cancelled(crate::work::Cancelled));
     }
 

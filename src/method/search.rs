@@ -72,6 +72,7 @@
 //! two cores), quoting the estimate.
 
 use std::collections::BinaryHeap;
+use std::sync::atomic::{AtomicU8, Ordering::Relaxed};
 
 use rayon::prelude::*;
 use serde::Serialize;
@@ -581,6 +582,29 @@ const PRUNE_PAYOFF: u128 = 4;
 /// depth: far above f32 rounding of the sums (about 1e-6), far below any distance that matters.
 const PRUNE_MARGIN: f32 = 4e-5;
 
+/// Frames a tile times pruned and as many plain, alternating, before it keeps the faster
+/// ([`Prune::Measured`]; fewer when one way is clearly faster).
+const PROBE_FRAMES: usize = 3;
+/// A block's decision on pruning, shared by its tiles.
+const UNDECIDED: u8 = 0;
+const PRUNE_ON: u8 = 1;
+const PRUNE_OFF: u8 = 2;
+
+/// Whether the CPU walk drops poses that cannot win ([`rank_subsets_with`]). The ranking is
+/// the same bit for bit in each case; only the time differs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Prune {
+    /// Every pose scored at every node.
+    Off,
+    /// Pruning where the walk's shape says it may pay, kept on only where it is faster: the
+    /// first tiles of a block time up to [`PROBE_FRAMES`] frames each way, and the block keeps
+    /// the faster (the search's default: at m = 3 on real hands pruning saves less than its
+    /// bounds cost, at m = 6 it is several times faster).
+    Measured,
+    /// Pruning wherever the walk's shape says it may pay (the tests' check of the pruning).
+    Always,
+}
+
 /// Which completions a node of the walk checks its poses against: `ks[nd][s]` for a node of
 /// depth `nd` whose markers after it are `s..M`, the sizes `d' − nd` of the ranked depths `d'`
 /// below it (empty: the node does not prune).
@@ -589,11 +613,13 @@ struct Pruning {
     ks: Vec<Vec<Vec<usize>>>,
     /// The largest k of any node (0: no node prunes, no bounds are prepared).
     kmax: usize,
+    /// Each tile keeps pruning only where its first frames show that it pays ([`Prune`]).
+    measured: bool,
 }
 
 impl Pruning {
     fn off(big_m: usize, hi: usize) -> Pruning {
-        Pruning { ks: vec![vec![Vec::new(); big_m + 1]; hi + 1], kmax: 0 }
+        Pruning { ks: vec![vec![Vec::new(); big_m + 1]; hi + 1], kmax: 0, measured: true }
     }
 
     fn new(big_m: usize, hi: usize, eval: &[bool]) -> Pruning {
@@ -663,6 +689,13 @@ struct Walk {
     slot: Vec<usize>,
     /// Poses dropped for a subtree, summed over the nodes (the tests' evidence of pruning).
     dropped: u64,
+    /// Whether this frame's nodes prune ([`Prune::Measured`]: each tile times its first
+    /// frames both ways and keeps the faster; the scores are the same either way).
+    on: bool,
+    /// Frames scored so far (by this walk, a tile).
+    frames: usize,
+    /// The fastest probed frame pruned and plain (ns).
+    fastest: [u64; 2],
 }
 
 impl Walk {
@@ -684,10 +717,13 @@ impl Walk {
             levels: vec![0.0; hi.max(1) * pp],
             bounds: vec![0.0; if kmax > 0 { big_m * kmax * pp } else { 0 }],
             margin: 0.0,
-            keep: Vec::with_capacity(pp),
+            keep: vec![0; pp],
             c: vec![0; hi],
             slot: vec![0; hi + 1],
             dropped: 0,
+            on: kmax > 0,
+            frames: 0,
+            fastest: [u64::MAX; 2],
         }
     }
 
@@ -704,26 +740,40 @@ impl Walk {
             dmax = d[j * pp..j * pp + p].iter().fold(dmax, |a, &x| a.max(x));
         }
         self.margin = PRUNE_MARGIN * hi as f32 * dmax;
+        // the k smallest kept in registers: one instance per k (a loop over a run-time k
+        // was a third of the m = 3 search)
+        match kmax {
+            1 => self.bounds_k::<1>(pp, big_m, js),
+            2 => self.bounds_k::<2>(pp, big_m, js),
+            3 => self.bounds_k::<3>(pp, big_m, js),
+            4 => self.bounds_k::<4>(pp, big_m, js),
+            5 => self.bounds_k::<5>(pp, big_m, js),
+            6 => self.bounds_k::<6>(pp, big_m, js),
+            _ => self.bounds_k::<PRUNE_K>(pp, big_m, js),
+        }
+    }
+
+    /// The bounds of [`Walk::prepare_bounds`] for `K` = the largest k, against pose `js`.
+    #[inline(always)]
+    fn bounds_k<const K: usize>(&mut self, pp: usize, big_m: usize, js: usize) {
+        let d = &self.tabs[0].rows;
         for ch in (0..pp).step_by(8) {
-            let mut best = [[f32::INFINITY; 8]; PRUNE_K];
+            let mut best = [[f32::INFINITY; 8]; K];
             for t in (0..big_m).rev() {
                 let row = &d[t * pp..(t + 1) * pp];
                 let r = row[js];
-                let mut x = [0.0f32; 8];
-                for l in 0..8 {
-                    x[l] = row[ch + l] - r;
-                }
-                // insertion into the sorted k smallest, lane-wise
-                for b in best.iter_mut().take(kmax) {
+                let mut x: [f32; 8] = std::array::from_fn(|l| row[ch + l] - r);
+                // insertion into the sorted k smallest, lane-wise (no NaN: plain compares)
+                for b in best.iter_mut() {
                     for l in 0..8 {
-                        let lo = b[l].min(x[l]);
-                        x[l] = b[l].max(x[l]);
+                        let (lo, hi) = if b[l] < x[l] { (b[l], x[l]) } else { (x[l], b[l]) };
                         b[l] = lo;
+                        x[l] = hi;
                     }
                 }
                 let mut acc = [0.0f32; 8];
-                for (k, b) in best.iter().enumerate().take(kmax) {
-                    let at = (t * kmax + k) * pp + ch;
+                for (k, b) in best.iter().enumerate() {
+                    let at = (t * K + k) * pp + ch;
                     for l in 0..8 {
                         acc[l] += b[l];
                     }
@@ -737,38 +787,43 @@ impl Walk {
     /// lose to the reference pose on every completion of the ranked sizes below (markers
     /// `s..M`), into a table of its own when that leaves few enough.
     #[inline(always)]
-    fn prune(&mut self, nd: usize, s: usize, ks: &[usize], kmax: usize, pp: usize, big_m: usize) {
+    fn prune(&mut self, nd: usize, s: usize, p: &Pruning, pp: usize, big_m: usize) {
         let from = self.tab_at[nd - 1];
         self.tab_at[nd] = from;
-        if ks.is_empty() {
+        let ks = &p.ks[nd][s];
+        if ks.is_empty() || !self.on {
             return;
         }
+        let kmax = p.kmax;
         let (lo, up) = self.tabs.split_at_mut(nd);
         let t = &lo[from];
         let sums = &mut self.levels[nd * pp..(nd + 1) * pp];
         let sj = sums[t.jpos];
-        self.keep.clear();
+        // branch-free: whether a pose is kept is a coin toss the branch predictor loses
+        let mut kept = 0;
         for q in 0..t.n {
             let base = sums[q] - sj;
             let pose = t.idx[q] as usize;
-            let loses = ks.iter().all(|&k| base + self.bounds[(s * kmax + k - 1) * pp + pose] > self.margin);
-            if !loses {
-                self.keep.push(q as u32);
+            let mut loses = true;
+            for &k in ks {
+                loses &= base + self.bounds[(s * kmax + k - 1) * pp + pose] > self.margin;
             }
+            self.keep[kept] = q as u32;
+            kept += usize::from(!loses);
         }
-        let kept = self.keep.len();
         self.dropped += (t.n - kept) as u64;
         // a copy that saves little costs more than it gains
         if kept * 8 > t.n * 7 {
             return;
         }
+        let keep = &self.keep[..kept];
         let to = &mut up[0];
         let np = kept.div_ceil(16).max(1) * 16;
         to.n = kept;
         to.np = np;
         to.first = s;
-        to.jpos = self.keep.partition_point(|&q| (q as usize) < t.jpos);
-        for (k, &q) in self.keep.iter().enumerate() {
+        to.jpos = keep.partition_point(|&q| (q as usize) < t.jpos);
+        for (k, &q) in keep.iter().enumerate() {
             to.idx[k] = t.idx[q as usize];
             sums[k] = sums[q as usize];
         }
@@ -776,7 +831,7 @@ impl Walk {
         for j in s..big_m {
             let src = t.row(j);
             let dst = &mut to.rows[(j - s) * np..(j - s + 1) * np];
-            for (k, &q) in self.keep.iter().enumerate() {
+            for (k, &q) in keep.iter().enumerate() {
                 dst[k] = src[q as usize];
             }
             dst[kept..].iter_mut().for_each(|x| *x = f32::INFINITY);
@@ -816,7 +871,7 @@ fn walk_block<const AVX2: bool>(
     q: &[[f32; 3]],
 ) {
     let (pp, big_m, l, hi) = (t.pp, t.m, pass.l, pass.hi);
-    let kmax = pass.pruning.kmax;
+    let kmax = if w.on { pass.pruning.kmax } else { 0 };
     {
         let d = &mut w.tabs[0].rows;
         for (j, &qj) in q.iter().enumerate().take(big_m) {
@@ -876,7 +931,7 @@ fn walk_block<const AVX2: bool>(
             }
             let nd = k + 1;
             if nd < hi {
-                w.prune(nd, root[k] + 1, &pass.pruning.ks[nd][root[k] + 1], kmax, pp, big_m);
+                w.prune(nd, root[k] + 1, &pass.pruning, pp, big_m);
             }
         }
         w.c[..l].copy_from_slice(root);
@@ -898,9 +953,28 @@ fn walk_block<const AVX2: bool>(
             let np = tab.np;
             let prev = &w.levels[d * pp..d * pp + np];
             if nd == hi {
-                for jj in j..end {
-                    let (i, v) = leaf::<AVX2>(prev, tab.row(jj));
-                    record!(nd, tab, i, v);
+                // a tab's rows are consecutive: up to four leaves at a time share the
+                // parent's sums
+                let mut jj = j;
+                while jj < end {
+                    let rows = &tab.rows[(jj - tab.first) * np..];
+                    let r = (end - jj).min(4);
+                    match r {
+                        4 => leaves::<AVX2, 4>(prev, rows, np)
+                            .into_iter()
+                            .for_each(|(i, v)| record!(nd, tab, i, v)),
+                        3 => leaves::<AVX2, 3>(prev, rows, np)
+                            .into_iter()
+                            .for_each(|(i, v)| record!(nd, tab, i, v)),
+                        2 => leaves::<AVX2, 2>(prev, rows, np)
+                            .into_iter()
+                            .for_each(|(i, v)| record!(nd, tab, i, v)),
+                        _ => {
+                            let (i, v) = leaf::<AVX2>(prev, tab.row(jj));
+                            record!(nd, tab, i, v);
+                        }
+                    }
+                    jj += r;
                 }
                 j = end;
                 continue;
@@ -921,7 +995,7 @@ fn walk_block<const AVX2: bool>(
             } else {
                 node_add::<AVX2>(out, a, b);
             }
-            w.prune(nd, j + 1, &pass.pruning.ks[nd][j + 1], kmax, pp, big_m);
+            w.prune(nd, j + 1, &pass.pruning, pp, big_m);
             w.c[d] = j;
             d = nd;
             j += 1;
@@ -933,21 +1007,14 @@ mod avx2 {
     use super::*;
     use std::arch::x86_64::*;
 
-    /// [`argmin_sum`] with AVX2 intrinsics, two independent 8-lane accumulators.
-    /// Same result as the portable version (first index on ties).
-    #[target_feature(enable = "avx2")]
-    pub(super) fn argmin_sum(a: &[f32], b: &[f32]) -> (u32, f32) {
-        sum_argmin::<false>(&mut [], a, b)
-    }
-
-    /// The first minimum of `a + b` (two 8-lane chains), storing the sums in `out` when
-    /// `STORE` (an inner node that is ranked itself).
+    /// The first minimum of `a + b` (two 8-lane chains), storing the sums in `out` (an inner
+    /// node that is ranked itself).
     #[inline]
     #[target_feature(enable = "avx2")]
-    fn sum_argmin<const STORE: bool>(out: &mut [f32], a: &[f32], b: &[f32]) -> (u32, f32) {
+    fn sum_argmin(out: &mut [f32], a: &[f32], b: &[f32]) -> (u32, f32) {
         let n = a.len().min(b.len());
         debug_assert!(n.is_multiple_of(16));
-        assert!(!STORE || out.len() >= n);
+        assert!(out.len() >= n);
         let mut best0 = _mm256_set1_ps(f32::INFINITY);
         let mut best1 = best0;
         let mut bi0 = _mm256_setzero_si256();
@@ -957,8 +1024,7 @@ mod avx2 {
         let step = _mm256_set1_epi32(16);
         let mut k = 0;
         while k + 16 <= n {
-            // SAFETY: k + 16 <= n, both inputs hold at least n values and, when storing, `out`
-            // too (asserted above).
+            // SAFETY: k + 16 <= n, both inputs and `out` hold at least n values (asserted).
             unsafe {
                 let v0 =
                     _mm256_add_ps(_mm256_loadu_ps(a.as_ptr().add(k)), _mm256_loadu_ps(b.as_ptr().add(k)));
@@ -966,10 +1032,8 @@ mod avx2 {
                     _mm256_loadu_ps(a.as_ptr().add(k + 8)),
                     _mm256_loadu_ps(b.as_ptr().add(k + 8)),
                 );
-                if STORE {
-                    _mm256_storeu_ps(out.as_mut_ptr().add(k), v0);
-                    _mm256_storeu_ps(out.as_mut_ptr().add(k + 8), v1);
-                }
+                _mm256_storeu_ps(out.as_mut_ptr().add(k), v0);
+                _mm256_storeu_ps(out.as_mut_ptr().add(k + 8), v1);
                 let lt0 = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LT_OQ>(v0, best0));
                 let lt1 = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LT_OQ>(v1, best1));
                 best0 = _mm256_min_ps(v0, best0);
@@ -982,6 +1046,66 @@ mod avx2 {
             k += 16;
         }
         reduce(best0, bi0, best1, bi1)
+    }
+
+    /// [`super::argmin_sum`] of `a` (`n` values, a multiple of 16) against each of `R` rows,
+    /// the r-th `rows[r · stride..][..n]`, the loads of `a` shared: the leaves of one parent,
+    /// most of the walk at small m.
+    ///
+    /// Each lane keeps the smallest sum of its pair of values in every block of 16 and the
+    /// first block where that was smallest: a compare and a blend per 16 values, not per 8.
+    /// The winning block (smallest sum, then the smallest block, as [`reduce`] picks) holds
+    /// the first minimum, which a last look at its 16 sums finds: the sums are computed the
+    /// same way twice, so the minimum is found bit for bit.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    pub(super) fn argmin_sum_rows<const R: usize>(a: &[f32], rows: &[f32], stride: usize) -> [(u32, f32); R] {
+        let n = a.len();
+        assert!(n.is_multiple_of(16) && n <= stride && rows.len() >= (R - 1) * stride + n);
+        let mut best = [_mm256_set1_ps(f32::INFINITY); R];
+        let mut bi = [_mm256_setzero_si256(); R];
+        let mut blk = _mm256_setzero_si256();
+        let one = _mm256_set1_epi32(1);
+        let (pa, pr) = (a.as_ptr(), rows.as_ptr());
+        let mut k = 0;
+        while k + 16 <= n {
+            // SAFETY: k + 16 <= n; `a` holds n values and row r n from r · stride (asserted).
+            unsafe {
+                let p0 = _mm256_loadu_ps(pa.add(k));
+                let p1 = _mm256_loadu_ps(pa.add(k + 8));
+                for r in 0..R {
+                    let v0 = _mm256_add_ps(p0, _mm256_loadu_ps(pr.add(r * stride + k)));
+                    let v1 = _mm256_add_ps(p1, _mm256_loadu_ps(pr.add(r * stride + k + 8)));
+                    // ties within the block: either is the block's value, the same bits
+                    let v = _mm256_min_ps(v0, v1);
+                    let lt = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LT_OQ>(v, best[r]));
+                    best[r] = _mm256_min_ps(v, best[r]);
+                    bi[r] = _mm256_blendv_epi8(bi[r], blk, lt);
+                }
+            }
+            blk = _mm256_add_epi32(blk, one);
+            k += 16;
+        }
+        let mut out = [(0u32, 0f32); R];
+        for r in 0..R {
+            let (b, v) = reduce(best[r], bi[r], best[r], bi[r]);
+            let at = b as usize * 16;
+            // SAFETY: block b starts at a multiple of 16 below n (n ≥ 16: the loop ran).
+            let mask = unsafe {
+                let m = _mm256_set1_ps(v);
+                let s0 = _mm256_add_ps(_mm256_loadu_ps(pa.add(at)), _mm256_loadu_ps(pr.add(r * stride + at)));
+                let s1 = _mm256_add_ps(
+                    _mm256_loadu_ps(pa.add(at + 8)),
+                    _mm256_loadu_ps(pr.add(r * stride + at + 8)),
+                );
+                let e0 = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_EQ_OQ>(s0, m)) as u32;
+                let e1 = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_EQ_OQ>(s1, m)) as u32;
+                e0 | (e1 << 8)
+            };
+            debug_assert!(mask != 0, "the block's minimum is one of its sums");
+            out[r] = ((at as u32) + mask.trailing_zeros().min(15), v);
+        }
+        out
     }
 
     /// Tie-aware reduction of two chains in registers: smaller value wins, equal values take
@@ -1034,7 +1158,7 @@ mod avx2 {
     /// [`super::add_argmin`] with AVX2 intrinsics: the same sums and the same first minimum.
     #[target_feature(enable = "avx2")]
     pub(super) fn add_argmin(out: &mut [f32], a: &[f32], b: &[f32]) -> (u32, f32) {
-        sum_argmin::<true>(out, a, b)
+        sum_argmin(out, a, b)
     }
 
     #[target_feature(enable = "avx2,fma")]
@@ -1053,12 +1177,19 @@ mod avx2 {
 /// The leaf: AVX2 intrinsics when compiled into the AVX2 walk, else the portable loop.
 #[inline(always)]
 fn leaf<const AVX2: bool>(a: &[f32], b: &[f32]) -> (u32, f32) {
+    leaves::<AVX2, 1>(a, b, b.len())[0]
+}
+
+/// `R` leaves of one parent: the first minimum of `a + row` for `R` rows, the r-th
+/// `rows[r · stride..][..a.len()]`, as [`leaf`] gives each.
+#[inline(always)]
+fn leaves<const AVX2: bool, const R: usize>(a: &[f32], rows: &[f32], stride: usize) -> [(u32, f32); R] {
     #[cfg(target_arch = "x86_64")]
     if AVX2 {
         // SAFETY: AVX2 = true only inside `walk_block_avx2`, reached after feature detection.
-        return unsafe { avx2::argmin_sum(a, b) };
+        return unsafe { avx2::argmin_sum_rows::<R>(a, rows, stride) };
     }
-    argmin_sum(a, b)
+    std::array::from_fn(|r| argmin_sum(a, &rows[r * stride..r * stride + a.len()]))
 }
 
 /// `out = a + b` of an inner node: AVX2 intrinsics inside the AVX2 walk, else the portable loop.
@@ -1180,12 +1311,12 @@ pub fn rank_subsets_on(
     scorer: Option<&dyn BlockScorer>,
     work: Work<'_>,
 ) -> Result<Vec<Vec<Ranked>>, SearchError> {
-    Ok(rank_blocks(table, frames, ms, criterion, k, BLOCK_NODES, true, scorer, work)?.0)
+    Ok(rank_blocks(table, frames, ms, criterion, k, BLOCK_NODES, Prune::Measured, scorer, work)?.0)
 }
 
-/// [`rank_subsets`] with the pruning of poses that cannot win on (`prune`, the search's
-/// walk) or off (every pose scored at every node: the same ranking bit for bit, for the tests'
-/// and benchmarks' comparisons), and how many poses the pruning dropped for a subtree (summed
+/// [`rank_subsets`] with the pruning of poses that cannot win as `prune` says (the search
+/// measures where it pays; off or always, the same ranking bit for bit, for the tests' and
+/// benchmarks' comparisons), and how many poses the pruning dropped for a subtree (summed
 /// over the nodes and frames).
 pub fn rank_subsets_with(
     table: &PoseTable,
@@ -1193,7 +1324,7 @@ pub fn rank_subsets_with(
     ms: &[usize],
     criterion: Criterion,
     k: usize,
-    prune: bool,
+    prune: Prune,
     work: Work<'_>,
 ) -> Result<(Vec<Vec<Ranked>>, u64), SearchError> {
     rank_blocks(table, frames, ms, criterion, k, BLOCK_NODES, prune, None, work)
@@ -1224,6 +1355,7 @@ fn score_block_cpu(
     let n = frames.len() / big_m;
     let n_tiles = n.div_ceil(TILE_FRAMES);
     let mut out = BlockSums { sums: vec![0.0; block.nodes], sumsq: vec![0.0; block.nodes], dropped: 0 };
+    let decided = AtomicU8::new(UNDECIDED);
     for wave in (0..n_tiles).step_by(WAVE_TILES) {
         work.check()?;
         type Sums = Result<(Vec<f64>, Vec<f64>, u64), Cancelled>;
@@ -1231,12 +1363,39 @@ fn score_block_cpu(
             .into_par_iter()
             .map(|tile| {
                 let mut w = Walk::new(big_m, pp, pass.hi, pass.pruning.kmax);
+                // Prune::Measured: pruned and plain frames alternate until the faster is known,
+                // in the first tiles; the later ones take their decision
+                let mut probing = pass.pruning.measured && pass.pruning.kmax > 0;
+                if probing && decided.load(Relaxed) != UNDECIDED {
+                    w.on = decided.load(Relaxed) == PRUNE_ON;
+                    probing = false;
+                }
                 let (mut s, mut s2) = (vec![0.0f64; block.nodes], vec![0.0f64; block.nodes]);
                 for fi in tile * TILE_FRAMES..((tile + 1) * TILE_FRAMES).min(n) {
                     work.check()?;
                     let mut sink = Sink { criterion, sums: &mut s, sumsq: &mut s2 };
                     let q = &frames[fi * big_m..(fi + 1) * big_m];
+                    if probing {
+                        w.on = w.frames.is_multiple_of(2);
+                    }
+                    let t0 = probing.then(std::time::Instant::now);
                     walk_block_dispatch(&mut w, table, pass, block, &mut sink, q);
+                    if let Some(t0) = t0 {
+                        let ns = u64::try_from(t0.elapsed().as_nanos()).unwrap_or(u64::MAX);
+                        let fastest = &mut w.fastest[usize::from(!w.on)];
+                        *fastest = (*fastest).min(ns);
+                        let [on, off] = w.fastest;
+                        // after each pair: decided when one way is clearly faster, or at the end
+                        let clear = on.saturating_mul(3) < off.saturating_mul(2)
+                            || off.saturating_mul(3) < on.saturating_mul(2);
+                        if !w.frames.is_multiple_of(2) && (clear || w.frames + 1 == 2 * PROBE_FRAMES) {
+                            w.on = on <= off;
+                            probing = false;
+                            let to = if w.on { PRUNE_ON } else { PRUNE_OFF };
+                            let _ = decided.compare_exchange(UNDECIDED, to, Relaxed, Relaxed);
+                        }
+                    }
+                    w.frames += 1;
                 }
                 Ok((s, s2, w.dropped))
             })
@@ -1263,7 +1422,7 @@ pub(crate) fn rank_blocks(
     criterion: Criterion,
     k: usize,
     block_nodes: usize,
-    prune: bool,
+    prune: Prune,
     scorer: Option<&dyn BlockScorer>,
     work: Work<'_>,
 ) -> Result<(Vec<Vec<Ranked>>, u64), SearchError> {
@@ -1282,8 +1441,10 @@ pub(crate) fn rank_blocks(
         let total = WorkEstimate::new(big_m, &depths, n, 1).work.max(1) as f64;
         let mut done = 0.0f64;
         for mut pass in plan(big_m, &depths, block_nodes) {
-            if !prune {
-                pass.pruning = Pruning::off(big_m, pass.hi);
+            match prune {
+                Prune::Off => pass.pruning = Pruning::off(big_m, pass.hi),
+                Prune::Measured => {}
+                Prune::Always => pass.pruning.measured = false,
             }
             // lexicographic position of the next subset of each size
             let mut base = vec![0u64; pass.hi + 1];
@@ -1712,6 +1873,18 @@ mod tests {
     }
 
     /// Random poses and frames around them (uniform noise), frame-major `n × big_m`.
+    /// The best `k` of size `m` with blocks of `block` nodes, pruning wherever it may.
+    fn ranked_in_blocks(
+        t: &PoseTable,
+        frames: &[[f32; 3]],
+        m: usize,
+        c: Criterion,
+        k: usize,
+        block: usize,
+    ) -> Vec<Ranked> {
+        rank_blocks(t, frames, &[m], c, k, block, Prune::Always, None, Work::none()).unwrap().0.remove(0)
+    }
+
     fn random_data(big_m: usize, p: usize, n: usize, seed: u64) -> (PoseTable, Vec<[f32; 3]>) {
         let mut r = crate::method::kmeans::SplitMix64(seed);
         let mut u = move || (r.next_u64() % 10_000) as f32 / 100.0;
@@ -1779,10 +1952,7 @@ mod tests {
                     for k in [1, 7, 500] {
                         let want = full_ranking(&t, &frames, m, c, k);
                         for block in [BLOCK_NODES, 40, 3, 1] {
-                            let got = rank_blocks(&t, &frames, &[m], c, k, block, true, None, Work::none())
-                                .unwrap()
-                                .0
-                                .remove(0);
+                            let got = ranked_in_blocks(&t, &frames, m, c, k, block);
                             assert_eq!(got.len(), want.len(), "seed {seed} m {m} k {k} block {block}");
                             for (g, w) in got.iter().zip(&want) {
                                 assert_eq!(
@@ -1824,11 +1994,16 @@ mod tests {
                         let run = |prune| {
                             rank_blocks(t, frames, &ms, c, 40, block, prune, None, Work::none()).unwrap()
                         };
-                        let ((plain, none), (pruned, dropped)) = (run(false), run(true));
+                        let ((plain, none), (pruned, dropped)) = (run(Prune::Off), run(Prune::Always));
+                        // measured pruning decides only where it runs: one check of its ranking
+                        let measured = match (c, block) {
+                            (Criterion::AllMarkers, BLOCK_NODES) => run(Prune::Measured).0,
+                            _ => plain.clone(),
+                        };
                         assert_eq!(none, 0);
                         let at = format!("{name} {ms:?} {c:?} block {block}");
                         assert!(dropped > 0, "{at}: nothing pruned");
-                        for (a, b) in plain.iter().zip(&pruned) {
+                        for (a, b) in plain.iter().zip(&pruned).chain(plain.iter().zip(&measured)) {
                             assert_eq!(a.len(), b.len(), "{at}");
                             for (x, y) in a.iter().zip(b) {
                                 assert_eq!((&x.markers, x.index), (&y.markers, y.index), "{at}");
@@ -1856,9 +2031,11 @@ mod tests {
         let t = PoseTable::from_poses(&poses, 10);
         for c in [Criterion::AllMarkers, Criterion::SubsetOnly] {
             let (plain, _) =
-                rank_blocks(&t, &frames, &[2, 5], c, 300, BLOCK_NODES, false, None, Work::none()).unwrap();
+                rank_blocks(&t, &frames, &[2, 5], c, 300, BLOCK_NODES, Prune::Off, None, Work::none())
+                    .unwrap();
             let (pruned, dropped) =
-                rank_blocks(&t, &frames, &[2, 5], c, 300, BLOCK_NODES, true, None, Work::none()).unwrap();
+                rank_blocks(&t, &frames, &[2, 5], c, 300, BLOCK_NODES, Prune::Always, None, Work::none())
+                    .unwrap();
             assert!(dropped > 0);
             assert_eq!(plain, pruned, "{c:?}");
         }
@@ -1888,11 +2065,7 @@ mod tests {
         // one pose: every subset picks it, every all-marker error is the same
         let (t, frames) = random_data(8, 1, 20, 4);
         for block in [BLOCK_NODES, 5] {
-            let r =
-                rank_blocks(&t, &frames, &[3], Criterion::AllMarkers, 12, block, true, None, Work::none())
-                    .unwrap()
-                    .0
-                    .remove(0);
+            let r = ranked_in_blocks(&t, &frames, 3, Criterion::AllMarkers, 12, block);
             let want: Vec<Vec<usize>> = subsets(8, 3).into_iter().take(12).collect();
             assert_eq!(r.iter().map(|x| x.markers.clone()).collect::<Vec<_>>(), want);
             assert!(r.iter().all(|x| x.mean_mm == r[0].mean_mm));
@@ -1940,7 +2113,8 @@ mod tests {
         for c in [Criterion::AllMarkers, Criterion::SubsetOnly] {
             for block in [BLOCK_NODES, 30, 2] {
                 let ms = [5, 1, 3, 10, 3];
-                let many = rank_blocks(&t, &frames, &ms, c, 9, block, true, None, Work::none()).unwrap().0;
+                let many =
+                    rank_blocks(&t, &frames, &ms, c, 9, block, Prune::Always, None, Work::none()).unwrap().0;
                 assert_eq!(many.len(), ms.len());
                 for (&m, got) in ms.iter().zip(&many) {
                     assert_eq!(got, &full_ranking(&t, &frames, m, c, 9), "{c:?} m {m} block {block}");
@@ -2098,7 +2272,15 @@ mod tests {
             #[cfg(target_arch = "x86_64")]
             if std::arch::is_x86_feature_detected!("avx2") {
                 // SAFETY: AVX2 is available.
-                assert_eq!(unsafe { avx2::argmin_sum(&a, &b) }, want, "avx2, case {case}");
+                assert_eq!(unsafe { avx2::argmin_sum_rows::<1>(&a, &b, n) }, [want], "avx2, case {case}");
+                // four rows at once, each a shifted copy: the same first minimum as each alone
+                let rows: Vec<f32> =
+                    (0..4).flat_map(|r| (0..n).map(move |i| (i + r) % n)).map(|i| b[i]).collect();
+                let each: Vec<(u32, f32)> =
+                    (0..4).map(|r| argmin_sum(&a, &rows[r * n..(r + 1) * n])).collect();
+                // SAFETY: as above.
+                assert_eq!(unsafe { avx2::argmin_sum_rows::<4>(&a, &rows, n) }.to_vec(), each, "case {case}");
+                assert_eq!(leaves::<false, 4>(&a, &rows, n).to_vec(), each, "portable rows, case {case}");
             }
             // the inner nodes' sums and argmin, portable and AVX2: the same bits
             let sum: Vec<u32> = (0..n).map(|i| (a[i] + b[i]).to_bits()).collect();

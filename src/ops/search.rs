@@ -43,6 +43,20 @@ impl Engine {
     }
 }
 
+/// The default work (subset·frame·pose) below which [`Device::Auto`] scores on the CPU without
+/// opening the GPU ([`engine_for`]): under about a second of the CPU walk, less than opening an
+/// adapter and compiling the kernel may cost (0.15 s of a 0.45 s search at m = 3, lavapipe).
+pub const AUTO_GPU_MIN_WORK: u128 = 10_000_000_000;
+
+/// [`engine`] for a search of `work` subset·frame·pose: [`Device::Auto`] is the CPU, with no
+/// note and the GPU left unopened, below `gpu_min_work` (default [`AUTO_GPU_MIN_WORK`]).
+pub fn engine_for(device: Device, work: u128, gpu_min_work: u128) -> Result<Engine, OpsError> {
+    if device == Device::Auto && work < gpu_min_work {
+        return Ok(Engine { scorer: None, note: None });
+    }
+    engine(device)
+}
+
 /// The scorer of `device` (the GPU is opened once per process and shared).
 pub fn engine(device: Device) -> Result<Engine, OpsError> {
     let cpu = Engine { scorer: None, note: None };
@@ -264,6 +278,22 @@ mod tests {
             "the GPU was asked for, but this build has no GPU support (cargo feature `gpu`)"
         );
         assert_eq!(engine(Device::Cpu).unwrap().label(), "CPU");
+    }
+
+    #[test]
+    fn auto_keeps_a_small_search_on_the_cpu_without_opening_the_gpu() {
+        // opening lavapipe (or any adapter) would give a note or a GPU scorer
+        let e = engine_for(Device::Auto, AUTO_GPU_MIN_WORK - 1, AUTO_GPU_MIN_WORK).unwrap();
+        assert_eq!((e.label().as_str(), e.note), ("CPU", None));
+        assert_eq!(engine_for(Device::Cpu, u128::MAX, 0).unwrap().label(), "CPU");
+        #[cfg(not(feature = "gpu"))]
+        assert!(matches!(engine_for(Device::Gpu, 1, AUTO_GPU_MIN_WORK), Err(OpsError::NoGpuSupport)));
+        #[cfg(feature = "gpu")]
+        {
+            // a big search opens the GPU as `engine` does: the scorer, or a note saying why not
+            let big = engine_for(Device::Auto, 1, 1).unwrap();
+            assert!(big.scorer.is_some() || big.note.is_some());
+        }
     }
 
     #[cfg(feature = "gpu")]

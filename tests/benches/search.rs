@@ -5,7 +5,7 @@
 
 use handover::method::kmeans::{KMeansOptions, kmeans};
 use handover::method::nearest::PoseTable;
-use handover::method::search::{Criterion, rank_subsets, rank_subsets_with, score_subsets_naive};
+use handover::method::search::{Criterion, Prune, rank_subsets, rank_subsets_with, score_subsets_naive};
 use handover::method::synth::{SynthOptions, hand_take, names};
 use handover::method::{align, posedb, reconstruct};
 use handover::work::Work;
@@ -43,7 +43,7 @@ fn plain_m6_p1000_f1000(b: divan::Bencher) {
     let t = PoseTable::from_poses(&poses(1000), 20);
     let test = rows(1000, 7);
     b.counter(divan::counter::ItemsCount::new(38_760usize * 1000 * 1000)).bench(|| {
-        rank_subsets_with(&t, &test, &[6], Criterion::AllMarkers, 50, false, Work::none()).unwrap()
+        rank_subsets_with(&t, &test, &[6], Criterion::AllMarkers, 50, Prune::Off, Work::none()).unwrap()
     });
 }
 
@@ -52,14 +52,18 @@ fn plain_m6_p1000_f1000(b: divan::Bencher) {
 fn pruned_f250<const M: usize>(b: divan::Bencher, p: usize) {
     let t = PoseTable::from_poses(&poses(p), 20);
     let test = rows(250, 7);
-    b.bench(|| rank_subsets_with(&t, &test, &[M], Criterion::AllMarkers, 50, true, Work::none()).unwrap());
+    b.bench(|| {
+        rank_subsets_with(&t, &test, &[M], Criterion::AllMarkers, 50, Prune::Measured, Work::none()).unwrap()
+    });
 }
 
 #[divan::bench(consts = [2, 3, 4, 5, 6], args = [100, 1000], sample_count = 3, sample_size = 1)]
 fn plain_f250<const M: usize>(b: divan::Bencher, p: usize) {
     let t = PoseTable::from_poses(&poses(p), 20);
     let test = rows(250, 7);
-    b.bench(|| rank_subsets_with(&t, &test, &[M], Criterion::AllMarkers, 50, false, Work::none()).unwrap());
+    b.bench(|| {
+        rank_subsets_with(&t, &test, &[M], Criterion::AllMarkers, 50, Prune::Off, Work::none()).unwrap()
+    });
 }
 
 /// Every m = 2 … 6 in one walk, as the sweep ranks a row (M = 20, p = 1000, 250 frames).
@@ -68,7 +72,16 @@ fn sweep_row_m2to6_p1000_f250(b: divan::Bencher, prune: bool) {
     let t = PoseTable::from_poses(&poses(1000), 20);
     let test = rows(250, 7);
     b.bench(|| {
-        rank_subsets_with(&t, &test, &[2, 3, 4, 5, 6], Criterion::AllMarkers, 1, prune, Work::none()).unwrap()
+        rank_subsets_with(
+            &t,
+            &test,
+            &[2, 3, 4, 5, 6],
+            Criterion::AllMarkers,
+            1,
+            if prune { Prune::Measured } else { Prune::Off },
+            Work::none(),
+        )
+        .unwrap()
     });
 }
 
