@@ -22,6 +22,7 @@
 use std::path::Path;
 
 use glam::{DMat3, DVec3};
+use rayon::prelude::*;
 
 use super::IoError;
 use crate::take::{MAX_RATE_HZ, RawTake, Take, Units, UpAxis};
@@ -440,6 +441,9 @@ fn open_node(
     Ok(joints.len() - 1)
 }
 
+/// Motion lines one task of [`parse_motion`] reads.
+const MOTION_RUN_LINES: usize = 256;
+
 fn parse_motion(text: &str, first_line: usize, n_channels: usize) -> Result<Motion, BvhError> {
     let mut lines = text.lines().enumerate().map(|(i, l)| (first_line + i, l));
     lines.next(); // MOTION
@@ -474,21 +478,30 @@ fn parse_motion(text: &str, first_line: usize, n_channels: usize) -> Result<Moti
     if rate_hz > MAX_RATE_HZ {
         return Err(BvhError::RateTooHigh { line: ln, frame_time_s, rate_hz, max_hz: MAX_RATE_HZ });
     }
-    let mut values = Vec::new();
-    let mut got_frames = 0usize;
-    for (ln, l) in lines {
-        if l.trim().is_empty() {
-            continue;
-        }
-        let before = values.len();
-        for w in l.split_whitespace() {
-            values.push(parse_num(w, ln)?);
-        }
-        let got = values.len() - before;
-        if got != n_channels {
-            return Err(BvhError::ChannelCount { line: ln, expected: n_channels, got });
-        }
-        got_frames += 1;
+    // the numbers are most of a file's reading time: runs of lines in parallel, in order, the
+    // first bad line reported
+    let rows: Vec<(usize, &str)> = lines.filter(|(_, l)| !l.trim().is_empty()).collect();
+    let got_frames = rows.len();
+    let runs: Vec<Result<Vec<f64>, BvhError>> = rows
+        .par_chunks(MOTION_RUN_LINES)
+        .map(|run| {
+            let mut values = Vec::with_capacity(run.len() * n_channels);
+            for &(ln, l) in run {
+                let before = values.len();
+                for w in l.split_whitespace() {
+                    values.push(parse_num(w, ln)?);
+                }
+                let got = values.len() - before;
+                if got != n_channels {
+                    return Err(BvhError::ChannelCount { line: ln, expected: n_channels, got });
+                }
+            }
+            Ok(values)
+        })
+        .collect();
+    let mut values = Vec::with_capacity(got_frames * n_channels);
+    for run in runs {
+        values.extend(run?);
     }
     if got_frames != n_frames {
         return Err(BvhError::FrameCount { expected: n_frames, got: got_frames });
@@ -511,12 +524,13 @@ pub fn from_bytes(bytes: &[u8]) -> Result<RawTake, BvhError> {
 /// Forward kinematics of every frame into a raw take of virtual markers.
 pub fn to_raw(skeleton: &Skeleton, motion: &Motion) -> RawTake {
     let n = skeleton.joints.len();
-    let mut pos = Vec::with_capacity(motion.n_frames * n);
-    for f in 0..motion.n_frames {
-        for p in skeleton.positions(motion.frame(f)) {
-            pos.push([p.x as f32, p.y as f32, p.z as f32]);
+    let mut pos = vec![[0.0f32; 3]; motion.n_frames * n];
+    // frames are independent: in parallel
+    pos.par_chunks_mut(n.max(1)).enumerate().for_each(|(f, out)| {
+        for (o, p) in out.iter_mut().zip(skeleton.positions(motion.frame(f))) {
+            *o = [p.x as f32, p.y as f32, p.z as f32];
         }
-    }
+    });
     let present = vec![true; pos.len()];
     RawTake {
         format: "bvh",

@@ -55,6 +55,17 @@ impl PoseTable {
         }
     }
 
+    /// The Euclidean distance from `q` to marker `j` of every pose, into `out` (len `pp`): the
+    /// values [`PoseTable::add_dist`] adds to zeros, without the zeros.
+    #[inline(always)]
+    pub(crate) fn set_dist(&self, j: usize, q: [f32; 3], out: &mut [f32]) {
+        let (xs, ys, zs) = (self.axis(j, 0), self.axis(j, 1), self.axis(j, 2));
+        for (((a, x), y), z) in out.iter_mut().zip(xs).zip(ys).zip(zs) {
+            let (dx, dy, dz) = (x - q[0], y - q[1], z - q[2]);
+            *a = (dx * dx + dy * dy + dz * dz).sqrt();
+        }
+    }
+
     /// The paper's ED from one frame to every pose: `out[pose] = Σ_k ||points[k] − pose[set[k]]||`
     /// (`out` has `pp` entries; padding entries are huge).
     pub fn distances(&self, set: &[usize], points: &[[f32; 3]], out: &mut Vec<f32>) {

@@ -875,9 +875,7 @@ fn walk_block<const AVX2: bool>(
     {
         let d = &mut w.tabs[0].rows;
         for (j, &qj) in q.iter().enumerate().take(big_m) {
-            let row = &mut d[j * pp..(j + 1) * pp];
-            row.iter_mut().for_each(|x| *x = 0.0);
-            t.add_dist(j, qj, row);
+            t.set_dist(j, qj, &mut d[j * pp..(j + 1) * pp]);
         }
     }
     if sink.criterion == Criterion::AllMarkers || kmax > 0 {
