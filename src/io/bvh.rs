@@ -681,6 +681,30 @@ Frame Time: 0.008333334
     }
 
     #[test]
+    fn a_long_motion_is_read_in_order_and_its_first_bad_line_reported() {
+        // frames in several of the parallel runs: every frame's values where they belong
+        let n = 3 * MOTION_RUN_LINES + 7;
+        let head = CHAIN.split("Frames:").next().unwrap();
+        let frame = |f: usize| format!("{f} 0 0 0 0 0 0 0 0\n");
+        let text = |frames: &[String]| {
+            format!("{head}Frames: {}\nFrame Time: 0.008333334\n{}", frames.len(), frames.concat())
+        };
+        let mut frames: Vec<String> = (0..n).map(frame).collect();
+        let raw = from_bytes(text(&frames).as_bytes()).unwrap();
+        let per = raw.markers.len();
+        assert_eq!(raw.pos.len(), n * per);
+        assert!((0..n).all(|f| raw.pos[f * per][0] == f as f32), "root x = the frame number");
+        // a bad number in the third run and a short line in the second: the earlier line
+        let first = head.lines().count() + 3;
+        frames[2 * MOTION_RUN_LINES + 5] = "1 0 0 x 0 0 0 0 0\n".into();
+        frames[MOTION_RUN_LINES + 9] = "1 0 0 0 0 0 0 0\n".into();
+        assert_eq!(
+            from_bytes(text(&frames).as_bytes()).unwrap_err(),
+            BvhError::ChannelCount { line: first + MOTION_RUN_LINES + 9, expected: 9, got: 8 }
+        );
+    }
+
+    #[test]
     fn positions_beyond_f32_are_an_error() {
         let huge = CHAIN.replace("10 20 30 90 0 0 0 90 0", "10 1e300 30 90 0 0 0 90 0");
         assert_eq!(

@@ -583,9 +583,9 @@ const PRUNE_PAYOFF: u128 = 4;
 const PRUNE_MARGIN: f32 = 4e-5;
 
 /// Frames a tile times pruned and as many plain, alternating, before it keeps the faster
-/// ([`Prune::Measured`]; fewer when one way is clearly faster).
+/// ([`Prune::Measured`]).
 const PROBE_FRAMES: usize = 3;
-/// A block's decision on pruning, shared by its tiles.
+/// A pass's decision on pruning, shared by its blocks' tiles.
 const UNDECIDED: u8 = 0;
 const PRUNE_ON: u8 = 1;
 const PRUNE_OFF: u8 = 2;
@@ -597,7 +597,7 @@ pub enum Prune {
     /// Every pose scored at every node.
     Off,
     /// Pruning where the walk's shape says it may pay, kept on only where it is faster: the
-    /// first tiles of a block time up to [`PROBE_FRAMES`] frames each way, and the block keeps
+    /// first tiles of a pass time up to [`PROBE_FRAMES`] frames each way, and the pass keeps
     /// the faster (the search's default: at m = 3 on real hands pruning saves less than its
     /// bounds cost, at m = 6 it is several times faster).
     Measured,
@@ -1005,14 +1005,22 @@ mod avx2 {
     use super::*;
     use std::arch::x86_64::*;
 
-    /// The first minimum of `a + b` (two 8-lane chains), storing the sums in `out` (an inner
-    /// node that is ranked itself).
+    /// [`argmin_sum`] with two independent 8-lane chains of values and indices: for short
+    /// rows (a pruned subtree's few poses), where [`argmin_sum_rows`]'s last look at the
+    /// winning block costs more than the blends it saves.
+    #[target_feature(enable = "avx2")]
+    pub(super) fn argmin_sum(a: &[f32], b: &[f32]) -> (u32, f32) {
+        sum_argmin::<false>(&mut [], a, b)
+    }
+
+    /// The first minimum of `a + b` (two 8-lane chains), storing the sums in `out` when
+    /// `STORE` (an inner node that is ranked itself).
     #[inline]
     #[target_feature(enable = "avx2")]
-    fn sum_argmin(out: &mut [f32], a: &[f32], b: &[f32]) -> (u32, f32) {
+    fn sum_argmin<const STORE: bool>(out: &mut [f32], a: &[f32], b: &[f32]) -> (u32, f32) {
         let n = a.len().min(b.len());
         debug_assert!(n.is_multiple_of(16));
-        assert!(out.len() >= n);
+        assert!(!STORE || out.len() >= n);
         let mut best0 = _mm256_set1_ps(f32::INFINITY);
         let mut best1 = best0;
         let mut bi0 = _mm256_setzero_si256();
@@ -1022,7 +1030,8 @@ mod avx2 {
         let step = _mm256_set1_epi32(16);
         let mut k = 0;
         while k + 16 <= n {
-            // SAFETY: k + 16 <= n, both inputs and `out` hold at least n values (asserted).
+            // SAFETY: k + 16 <= n, both inputs hold at least n values and, when storing, `out`
+            // too (asserted above).
             unsafe {
                 let v0 =
                     _mm256_add_ps(_mm256_loadu_ps(a.as_ptr().add(k)), _mm256_loadu_ps(b.as_ptr().add(k)));
@@ -1030,8 +1039,10 @@ mod avx2 {
                     _mm256_loadu_ps(a.as_ptr().add(k + 8)),
                     _mm256_loadu_ps(b.as_ptr().add(k + 8)),
                 );
-                _mm256_storeu_ps(out.as_mut_ptr().add(k), v0);
-                _mm256_storeu_ps(out.as_mut_ptr().add(k + 8), v1);
+                if STORE {
+                    _mm256_storeu_ps(out.as_mut_ptr().add(k), v0);
+                    _mm256_storeu_ps(out.as_mut_ptr().add(k + 8), v1);
+                }
                 let lt0 = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LT_OQ>(v0, best0));
                 let lt1 = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LT_OQ>(v1, best1));
                 best0 = _mm256_min_ps(v0, best0);
@@ -1156,7 +1167,7 @@ mod avx2 {
     /// [`super::add_argmin`] with AVX2 intrinsics: the same sums and the same first minimum.
     #[target_feature(enable = "avx2")]
     pub(super) fn add_argmin(out: &mut [f32], a: &[f32], b: &[f32]) -> (u32, f32) {
-        sum_argmin(out, a, b)
+        sum_argmin::<true>(out, a, b)
     }
 
     #[target_feature(enable = "avx2,fma")]
@@ -1178,10 +1189,20 @@ fn leaf<const AVX2: bool>(a: &[f32], b: &[f32]) -> (u32, f32) {
     leaves::<AVX2, 1>(a, b, b.len())[0]
 }
 
+/// Rows shorter than this are leaves of a pruned subtree: [`avx2::argmin_sum`] there.
+const ROWS_MIN_POSES: usize = 64;
+
 /// `R` leaves of one parent: the first minimum of `a + row` for `R` rows, the r-th
 /// `rows[r · stride..][..a.len()]`, as [`leaf`] gives each.
 #[inline(always)]
 fn leaves<const AVX2: bool, const R: usize>(a: &[f32], rows: &[f32], stride: usize) -> [(u32, f32); R] {
+    #[cfg(target_arch = "x86_64")]
+    if AVX2 && a.len() < ROWS_MIN_POSES {
+        // SAFETY: AVX2 = true only inside `walk_block_avx2`, reached after feature detection.
+        return std::array::from_fn(|r| unsafe {
+            avx2::argmin_sum(a, &rows[r * stride..r * stride + a.len()])
+        });
+    }
     #[cfg(target_arch = "x86_64")]
     if AVX2 {
         // SAFETY: AVX2 = true only inside `walk_block_avx2`, reached after feature detection.
@@ -1340,12 +1361,14 @@ struct BlockSums {
 
 /// Scores every test frame of `frames` for the ranked subsets of `block` on the CPU (waves of
 /// [`WAVE_TILES`] tiles in parallel); `on_frames` gets the frames finished after each wave.
+#[allow(clippy::too_many_arguments)]
 fn score_block_cpu(
     table: &PoseTable,
     frames: &[[f32; 3]],
     pass: &Pass,
     block: &Block,
     criterion: Criterion,
+    decided: &AtomicU8,
     work: Work<'_>,
     on_frames: &mut dyn FnMut(usize),
 ) -> Result<BlockSums, Cancelled> {
@@ -1353,7 +1376,6 @@ fn score_block_cpu(
     let n = frames.len() / big_m;
     let n_tiles = n.div_ceil(TILE_FRAMES);
     let mut out = BlockSums { sums: vec![0.0; block.nodes], sumsq: vec![0.0; block.nodes], dropped: 0 };
-    let decided = AtomicU8::new(UNDECIDED);
     for wave in (0..n_tiles).step_by(WAVE_TILES) {
         work.check()?;
         type Sums = Result<(Vec<f64>, Vec<f64>, u64), Cancelled>;
@@ -1382,11 +1404,13 @@ fn score_block_cpu(
                         let ns = u64::try_from(t0.elapsed().as_nanos()).unwrap_or(u64::MAX);
                         let fastest = &mut w.fastest[usize::from(!w.on)];
                         *fastest = (*fastest).min(ns);
+                        // pruning, the safe side (off can cost 10× at large m, on 1.3× at m = 3),
+                        // is taken as soon as it is clearly faster; plain only on the fastest of
+                        // each (a frame preempted midway does not decide)
                         let [on, off] = w.fastest;
-                        // after each pair: decided when one way is clearly faster, or at the end
-                        let clear = on.saturating_mul(3) < off.saturating_mul(2)
-                            || off.saturating_mul(3) < on.saturating_mul(2);
-                        if !w.frames.is_multiple_of(2) && (clear || w.frames + 1 == 2 * PROBE_FRAMES) {
+                        let clear =
+                            !w.frames.is_multiple_of(2) && on.saturating_mul(3) < off.saturating_mul(2);
+                        if clear || w.frames + 1 == 2 * PROBE_FRAMES {
                             w.on = on <= off;
                             probing = false;
                             let to = if w.on { PRUNE_ON } else { PRUNE_OFF };
@@ -1446,6 +1470,8 @@ pub(crate) fn rank_blocks(
             }
             // lexicographic position of the next subset of each size
             let mut base = vec![0u64; pass.hi + 1];
+            // Prune::Measured's decision, made by the first tiles, for the whole pass
+            let decided = AtomicU8::new(UNDECIDED);
             for block in Blocks::new(&pass) {
                 let (sums, sumsq) = if let Some(scorer) = scorer {
                     work.check()?;
@@ -1478,8 +1504,16 @@ pub(crate) fn rank_blocks(
                         done += (block.nodes * f) as f64;
                         work.report((done / total) as f32);
                     };
-                    let scored =
-                        score_block_cpu(table, frames, &pass, &block, criterion, work, &mut on_frames)?;
+                    let scored = score_block_cpu(
+                        table,
+                        frames,
+                        &pass,
+                        &block,
+                        criterion,
+                        &decided,
+                        work,
+                        &mut on_frames,
+                    )?;
                     dropped += scored.dropped;
                     (scored.sums, scored.sumsq)
                 };
@@ -2271,6 +2305,8 @@ mod tests {
             if std::arch::is_x86_feature_detected!("avx2") {
                 // SAFETY: AVX2 is available.
                 assert_eq!(unsafe { avx2::argmin_sum_rows::<1>(&a, &b, n) }, [want], "avx2, case {case}");
+                // SAFETY: as above.
+                assert_eq!(unsafe { avx2::argmin_sum(&a, &b) }, want, "avx2 short rows, case {case}");
                 // four rows at once, each a shifted copy: the same first minimum as each alone
                 let rows: Vec<f32> =
                     (0..4).flat_map(|r| (0..n).map(move |i| (i + r) % n)).map(|i| b[i]).collect();
