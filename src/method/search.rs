@@ -29,7 +29,9 @@
 //! are computed once (M × p, in cache), together with the all-marker error `E[pose]`. Subsets
 //! are walked depth-first in lexicographic order so the prefix sums over poses are built once
 //! per prefix; each leaf is one fused add + argmin over the poses (8 lanes, vectorised, with an
-//! AVX2 version picked at run time). Every node of the walk is itself a subset, of its own
+//! AVX2 version picked at run time), the leaves of one parent four at a time on its sums, with
+//! one compare and blend per 16 poses (the first minimum found again in its block of 16, from
+//! the same sums). Every node of the walk is itself a subset, of its own
 //! size: one walk ranks several sizes at once ([`search_many`]), each node scored as a subset of
 //! its depth.
 //!
@@ -46,6 +48,12 @@
 //! sums are the same f32 operations in the same order, so every score is the plain walk's bit
 //! for bit ([`rank_subsets_with`] runs either). The margin (4·10⁻⁵ × depth × the frame's
 //! largest distance) is far above the f32 rounding of the sums.
+//!
+//! Whether it pays depends on the data as much as on the shape ([`Prune::Measured`], the
+//! search's default): the first tiles of a pass time frames pruned and plain, alternating, and
+//! the pass keeps the faster. On a real ManipNet take at m = 3 the bounds cost more than the
+//! poses they drop save (a pruned frame took 107–128 µs, a plain one 79–82 µs); at m = 6,
+//! p = 1000 pruning is 4× faster.
 //!
 //! # Memory
 //!
@@ -1360,7 +1368,8 @@ struct BlockSums {
 }
 
 /// Scores every test frame of `frames` for the ranked subsets of `block` on the CPU (waves of
-/// [`WAVE_TILES`] tiles in parallel); `on_frames` gets the frames finished after each wave.
+/// [`WAVE_TILES`] tiles in parallel), pruning as the pass's `decided` says or deciding it;
+/// `on_frames` gets the frames finished after each wave.
 #[allow(clippy::too_many_arguments)]
 fn score_block_cpu(
     table: &PoseTable,
