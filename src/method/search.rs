@@ -1125,6 +1125,45 @@ mod avx2 {
         out
     }
 
+    /// [`argmin_sum_rows`] for short rows (a pruned subtree's few poses): per-lane index
+    /// chains as [`argmin_sum`], one per row, the loads of `a` shared, the rows' reductions
+    /// independent.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    pub(super) fn argmin_sum_rows_short<const R: usize>(
+        a: &[f32],
+        rows: &[f32],
+        stride: usize,
+    ) -> [(u32, f32); R] {
+        let n = a.len();
+        assert!(n.is_multiple_of(8) && n <= stride && rows.len() >= (R - 1) * stride + n);
+        let mut best = [_mm256_set1_ps(f32::INFINITY); R];
+        let mut bi = [_mm256_setzero_si256(); R];
+        let mut idx = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+        let step = _mm256_set1_epi32(8);
+        let (pa, pr) = (a.as_ptr(), rows.as_ptr());
+        let mut k = 0;
+        while k + 8 <= n {
+            // SAFETY: k + 8 <= n; `a` holds n values and row r n from r · stride (asserted).
+            unsafe {
+                let p = _mm256_loadu_ps(pa.add(k));
+                for r in 0..R {
+                    let v = _mm256_add_ps(p, _mm256_loadu_ps(pr.add(r * stride + k)));
+                    let lt = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LT_OQ>(v, best[r]));
+                    best[r] = _mm256_min_ps(v, best[r]);
+                    bi[r] = _mm256_blendv_epi8(bi[r], idx, lt);
+                }
+            }
+            idx = _mm256_add_epi32(idx, step);
+            k += 8;
+        }
+        let mut out = [(0u32, 0f32); R];
+        for r in 0..R {
+            out[r] = reduce(best[r], bi[r], best[r], bi[r]);
+        }
+        out
+    }
+
     /// Tie-aware reduction of two chains in registers: smaller value wins, equal values take
     /// the smaller index (the first minimum, as the scalar loop).
     #[inline]
@@ -1206,10 +1245,12 @@ const ROWS_MIN_POSES: usize = 64;
 fn leaves<const AVX2: bool, const R: usize>(a: &[f32], rows: &[f32], stride: usize) -> [(u32, f32); R] {
     #[cfg(target_arch = "x86_64")]
     if AVX2 && a.len() < ROWS_MIN_POSES {
-        // SAFETY: AVX2 = true only inside `walk_block_avx2`, reached after feature detection.
-        return std::array::from_fn(|r| unsafe {
-            avx2::argmin_sum(a, &rows[r * stride..r * stride + a.len()])
-        });
+        if R == 1 {
+            // SAFETY: AVX2 = true only inside `walk_block_avx2`, reached after feature detection.
+            return std::array::from_fn(|_| unsafe { avx2::argmin_sum(a, &rows[..a.len()]) });
+        }
+        // SAFETY: as above.
+        return unsafe { avx2::argmin_sum_rows_short::<R>(a, rows, stride) };
     }
     #[cfg(target_arch = "x86_64")]
     if AVX2 {
@@ -2324,6 +2365,12 @@ mod tests {
                 // SAFETY: as above.
                 assert_eq!(unsafe { avx2::argmin_sum_rows::<4>(&a, &rows, n) }.to_vec(), each, "case {case}");
                 assert_eq!(leaves::<false, 4>(&a, &rows, n).to_vec(), each, "portable rows, case {case}");
+                // SAFETY: as above.
+                assert_eq!(
+                    unsafe { avx2::argmin_sum_rows_short::<4>(&a, &rows, n) }.to_vec(),
+                    each,
+                    "case {case}"
+                );
             }
             // the inner nodes' sums and argmin, portable and AVX2: the same bits
             let sum: Vec<u32> = (0..n).map(|i| (a[i] + b[i]).to_bits()).collect();
