@@ -605,7 +605,7 @@ pub enum Prune {
     /// Every pose scored at every node.
     Off,
     /// Pruning where the walk's shape says it may pay, kept on only where it is faster: the
-    /// first tiles of a pass time up to [`PROBE_FRAMES`] frames each way, and the pass keeps
+    /// first tiles of a pass time up to three frames each way, and the pass keeps
     /// the faster (the search's default: at m = 3 on real hands pruning saves less than its
     /// bounds cost, at m = 6 it is several times faster).
     Measured,
