@@ -621,7 +621,7 @@ struct Pruning {
     ks: Vec<Vec<Vec<usize>>>,
     /// The largest k of any node (0: no node prunes, no bounds are prepared).
     kmax: usize,
-    /// Each tile keeps pruning only where its first frames show that it pays ([`Prune`]).
+    /// Each pass keeps pruning only where its first tiles' frames show that it pays ([`Prune`]).
     measured: bool,
 }
 
@@ -748,8 +748,8 @@ impl Walk {
             dmax = d[j * pp..j * pp + p].iter().fold(dmax, |a, &x| a.max(x));
         }
         self.margin = PRUNE_MARGIN * hi as f32 * dmax;
-        // the k smallest kept in registers: one instance per k (a loop over a run-time k
-        // was a third of the m = 3 search)
+        // the k smallest kept in registers: one instance per k (over a run-time k they live
+        // in memory, and the bounds cost as much as the walk at m = 3)
         match kmax {
             1 => self.bounds_k::<1>(pp, big_m, js),
             2 => self.bounds_k::<2>(pp, big_m, js),
