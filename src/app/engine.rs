@@ -327,10 +327,12 @@ pub struct SearchResult {
 /// Ranks every marker subset of size `m` against the test take.
 pub fn search(db: &PoseDatabase, test: &Take, m: usize, work: Work<'_>) -> Result<SearchResult, EngineError> {
     use crate::method::search as s;
-    // the GPU where a hardware one is found (the same ranking as the CPU walk)
-    let scorer = ops::search::engine(ops::search::Device::Auto)?.scorer;
-    let r =
-        ops::search::search(&db.db, test, &s::SearchOptions { scorer, ..s::SearchOptions::new(m) }, work)?;
+    // the GPU where a hardware one is found and the search is big enough to gain from it, as
+    // the command line's `--device auto` (the same ranking as the CPU walk)
+    let plan = ops::search::plan(&db.db, test, &[m])?;
+    let (auto, min) = (ops::search::Device::Auto, ops::search::AUTO_GPU_MIN_WORK);
+    let scorer = ops::search::engine_for(auto, plan.estimate.work, min)?.scorer;
+    let r = plan.search(&s::SearchOptions { scorer, ..s::SearchOptions::new(m) }, work)?;
     let row = |x: &s::SubsetScore| RankedSet {
         markers: x.names.clone(),
         mean_mm: x.mean_mm,

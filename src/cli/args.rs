@@ -54,7 +54,7 @@ pub struct DeviceArgs {
     pub device: DeviceArg,
     /// Work (subset·frame·pose) below which `auto` stays on the CPU without opening the GPU
     /// (hidden: for the tests of what `auto` says on a machine's adapters).
-    #[arg(long, hide = true, value_parser = parse_work, default_value_t = AUTO_GPU_MIN_WORK as f64)]
+    #[arg(long, hide = true, value_parser = parse_min_work, default_value_t = AUTO_GPU_MIN_WORK as f64)]
     pub auto_gpu_min_work: f64,
 }
 
@@ -79,19 +79,21 @@ pub fn device_note(engine: &Engine) {
     }
 }
 
-/// A count of subset·frame·pose of at least 0, plain or in e-notation.
-fn parse_work(s: &str) -> Result<f64, String> {
-    match s.trim().parse::<f64>() {
-        Ok(x) if x.is_finite() && x >= 0.0 => Ok(x),
-        _ => Err(format!("wants a count of at least 0 such as 1e10, got {s:?}")),
-    }
-}
-
 /// `--max-work`: a positive count of subset·frame·pose, plain or in e-notation (`5e12`).
 pub fn parse_max_work(s: &str) -> Result<f64, String> {
+    parse_work(s, 1.0).map_err(|e| format!("--max-work {e} such as 2e12, got {s:?}"))
+}
+
+/// `--auto-gpu-min-work`: a count of subset·frame·pose of at least 0.
+fn parse_min_work(s: &str) -> Result<f64, String> {
+    parse_work(s, 0.0).map_err(|e| format!("{e} such as 1e10, got {s:?}"))
+}
+
+/// A count of subset·frame·pose of at least `min`, plain or in e-notation.
+fn parse_work(s: &str, min: f64) -> Result<f64, String> {
     match s.trim().parse::<f64>() {
-        Ok(x) if x.is_finite() && x >= 1.0 => Ok(x),
-        _ => Err(format!("--max-work wants a count of at least 1 such as 2e12, got {s:?}")),
+        Ok(x) if x.is_finite() && x >= min => Ok(x),
+        _ => Err(format!("wants a count of at least {min}")),
     }
 }
 
@@ -237,5 +239,22 @@ impl CharacterArgs {
             calibrate: !self.no_calibrate,
             read,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn work_counts_are_parsed_and_a_bad_one_named() {
+        assert_eq!(parse_max_work(" 2e12 "), Ok(2e12));
+        assert_eq!(
+            parse_max_work("0.5"),
+            Err("--max-work wants a count of at least 1 such as 2e12, got \"0.5\"".into())
+        );
+        assert_eq!(parse_min_work("0"), Ok(0.0));
+        assert_eq!(parse_min_work("-1"), Err("wants a count of at least 0 such as 1e10, got \"-1\"".into()));
+        assert!(parse_min_work("inf").is_err() && parse_max_work("nan").is_err());
     }
 }

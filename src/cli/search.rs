@@ -69,19 +69,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         CriterionArg::Subset => Criterion::SubsetOnly,
     };
     let keep = if args.top == 0 { usize::MAX } else { args.top };
+    // each physical marker once, and only those the test holds (the notes say what was left out)
+    let plan = plan(&db, &test, &[args.m])?;
+    let est = &plan.estimate;
+    let engine = args.device.engine(est.work)?;
     let opts = SearchOptions {
         m: args.m,
         criterion,
         spread_top: args.spread_top,
         keep,
         max_work: args.max_work as u128,
-        scorer: None,
+        scorer: engine.scorer,
     };
-    // each physical marker once, and only those the test holds (the notes say what was left out)
-    let plan = plan(&db, &test, &[args.m])?;
-    let est = &plan.estimate;
-    let engine = args.device.engine(est.work)?;
-    let opts = SearchOptions { scorer: engine.scorer, ..opts };
     let pb = super::progress::bar("search", args.json);
     pb.println(format!("search: {est}"));
     let cancel = AtomicBool::new(false);

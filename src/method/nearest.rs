@@ -48,21 +48,23 @@ impl PoseTable {
     /// Adds the Euclidean distance from `q` to marker `j` of every pose into `acc` (len `pp`).
     #[inline(always)]
     pub(crate) fn add_dist(&self, j: usize, q: [f32; 3], acc: &mut [f32]) {
-        let (xs, ys, zs) = (self.axis(j, 0), self.axis(j, 1), self.axis(j, 2));
-        for (((a, x), y), z) in acc.iter_mut().zip(xs).zip(ys).zip(zs) {
-            let (dx, dy, dz) = (x - q[0], y - q[1], z - q[2]);
-            *a += (dx * dx + dy * dy + dz * dz).sqrt();
-        }
+        self.each_dist(j, q, acc, |a, d| *a += d);
     }
 
     /// The Euclidean distance from `q` to marker `j` of every pose, into `out` (len `pp`): the
     /// values [`PoseTable::add_dist`] adds to zeros, without the zeros.
     #[inline(always)]
     pub(crate) fn set_dist(&self, j: usize, q: [f32; 3], out: &mut [f32]) {
+        self.each_dist(j, q, out, |a, d| *a = d);
+    }
+
+    /// `f(out[pose], distance from q to marker j of the pose)` for every pose.
+    #[inline(always)]
+    fn each_dist(&self, j: usize, q: [f32; 3], out: &mut [f32], f: impl Fn(&mut f32, f32)) {
         let (xs, ys, zs) = (self.axis(j, 0), self.axis(j, 1), self.axis(j, 2));
         for (((a, x), y), z) in out.iter_mut().zip(xs).zip(ys).zip(zs) {
             let (dx, dy, dz) = (x - q[0], y - q[1], z - q[2]);
-            *a = (dx * dx + dy * dy + dz * dz).sqrt();
+            f(a, (dx * dx + dy * dy + dz * dz).sqrt());
         }
     }
 

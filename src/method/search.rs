@@ -598,6 +598,20 @@ const UNDECIDED: u8 = 0;
 const PRUNE_ON: u8 = 1;
 const PRUNE_OFF: u8 = 2;
 
+/// [`Prune::Measured`]'s decision after `probed` frames, pruned and plain alternating, whose
+/// fastest took `fastest` = [pruned, plain] ns: `Some(prune)`, or `None` to time more.
+/// Pruning, the safe side (plain can cost 10× at large m, pruning 1.3× at m = 3), is taken as
+/// soon as a pair shows it clearly faster; plain only on the fastest of [`PROBE_FRAMES`] each,
+/// so that a frame preempted midway does not turn pruning off.
+fn probe_decision(fastest: [u64; 2], probed: usize) -> Option<bool> {
+    let [on, off] = fastest;
+    let pair = probed.is_multiple_of(2);
+    if pair && on.saturating_mul(3) < off.saturating_mul(2) {
+        return Some(true);
+    }
+    (probed >= 2 * PROBE_FRAMES).then_some(on <= off)
+}
+
 /// Whether the CPU walk drops poses that cannot win ([`rank_subsets_with`]). The ranking is
 /// the same bit for bit in each case; only the time differs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -621,13 +635,11 @@ struct Pruning {
     ks: Vec<Vec<Vec<usize>>>,
     /// The largest k of any node (0: no node prunes, no bounds are prepared).
     kmax: usize,
-    /// Each pass keeps pruning only where its first tiles' frames show that it pays ([`Prune`]).
-    measured: bool,
 }
 
 impl Pruning {
     fn off(big_m: usize, hi: usize) -> Pruning {
-        Pruning { ks: vec![vec![Vec::new(); big_m + 1]; hi + 1], kmax: 0, measured: true }
+        Pruning { ks: vec![vec![Vec::new(); big_m + 1]; hi + 1], kmax: 0 }
     }
 
     fn new(big_m: usize, hi: usize, eval: &[bool]) -> Pruning {
@@ -697,13 +709,9 @@ struct Walk {
     slot: Vec<usize>,
     /// Poses dropped for a subtree, summed over the nodes (the tests' evidence of pruning).
     dropped: u64,
-    /// Whether this frame's nodes prune ([`Prune::Measured`]: each tile times its first
-    /// frames both ways and keeps the faster; the scores are the same either way).
+    /// Whether this frame's nodes prune ([`Prune::Measured`]: the first tiles of a pass time
+    /// frames both ways and the pass keeps the faster; the scores are the same either way).
     on: bool,
-    /// Frames scored so far (by this walk, a tile).
-    frames: usize,
-    /// The fastest probed frame pruned and plain (ns).
-    fastest: [u64; 2],
 }
 
 impl Walk {
@@ -730,8 +738,6 @@ impl Walk {
             slot: vec![0; hi + 1],
             dropped: 0,
             on: kmax > 0,
-            frames: 0,
-            fastest: [u64::MAX; 2],
         }
     }
 
@@ -1435,39 +1441,33 @@ fn score_block_cpu(
                 let mut w = Walk::new(big_m, pp, pass.hi, pass.pruning.kmax);
                 // Prune::Measured: pruned and plain frames alternate until the faster is known,
                 // in the first tiles; the later ones take their decision
-                let mut probing = pass.pruning.measured && pass.pruning.kmax > 0;
-                if probing && decided.load(Relaxed) != UNDECIDED {
-                    w.on = decided.load(Relaxed) == PRUNE_ON;
-                    probing = false;
+                let mut probing = pass.pruning.kmax > 0;
+                match decided.load(Relaxed) {
+                    UNDECIDED => {}
+                    d => (w.on, probing) = (w.on && d == PRUNE_ON, false),
                 }
+                // the fastest probed frame pruned and plain (ns)
+                let mut fastest = [u64::MAX; 2];
                 let (mut s, mut s2) = (vec![0.0f64; block.nodes], vec![0.0f64; block.nodes]);
-                for fi in tile * TILE_FRAMES..((tile + 1) * TILE_FRAMES).min(n) {
+                for (probed, fi) in (tile * TILE_FRAMES..((tile + 1) * TILE_FRAMES).min(n)).enumerate() {
                     work.check()?;
                     let mut sink = Sink { criterion, sums: &mut s, sumsq: &mut s2 };
                     let q = &frames[fi * big_m..(fi + 1) * big_m];
                     if probing {
-                        w.on = w.frames.is_multiple_of(2);
+                        w.on = probed.is_multiple_of(2);
                     }
                     let t0 = probing.then(std::time::Instant::now);
                     walk_block_dispatch(&mut w, table, pass, block, &mut sink, q);
                     if let Some(t0) = t0 {
                         let ns = u64::try_from(t0.elapsed().as_nanos()).unwrap_or(u64::MAX);
-                        let fastest = &mut w.fastest[usize::from(!w.on)];
-                        *fastest = (*fastest).min(ns);
-                        // pruning, the safe side (off can cost 10× at large m, on 1.3× at m = 3),
-                        // is taken as soon as it is clearly faster; plain only on the fastest of
-                        // each (a frame preempted midway does not decide)
-                        let [on, off] = w.fastest;
-                        let clear =
-                            !w.frames.is_multiple_of(2) && on.saturating_mul(3) < off.saturating_mul(2);
-                        if clear || w.frames + 1 == 2 * PROBE_FRAMES {
-                            w.on = on <= off;
-                            probing = false;
-                            let to = if w.on { PRUNE_ON } else { PRUNE_OFF };
+                        let f = &mut fastest[usize::from(!w.on)];
+                        *f = (*f).min(ns);
+                        if let Some(on) = probe_decision(fastest, probed + 1) {
+                            (w.on, probing) = (on, false);
+                            let to = if on { PRUNE_ON } else { PRUNE_OFF };
                             let _ = decided.compare_exchange(UNDECIDED, to, Relaxed, Relaxed);
                         }
                     }
-                    w.frames += 1;
                 }
                 Ok((s, s2, w.dropped))
             })
@@ -1513,15 +1513,13 @@ pub(crate) fn rank_blocks(
         let total = WorkEstimate::new(big_m, &depths, n, 1).work.max(1) as f64;
         let mut done = 0.0f64;
         for mut pass in plan(big_m, &depths, block_nodes) {
-            match prune {
-                Prune::Off => pass.pruning = Pruning::off(big_m, pass.hi),
-                Prune::Measured => {}
-                Prune::Always => pass.pruning.measured = false,
+            if prune == Prune::Off {
+                pass.pruning = Pruning::off(big_m, pass.hi);
             }
             // lexicographic position of the next subset of each size
             let mut base = vec![0u64; pass.hi + 1];
             // Prune::Measured's decision, made by the first tiles, for the whole pass
-            let decided = AtomicU8::new(UNDECIDED);
+            let decided = AtomicU8::new(if prune == Prune::Always { PRUNE_ON } else { UNDECIDED });
             for block in Blocks::new(&pass) {
                 let (sums, sumsq) = if let Some(scorer) = scorer {
                     work.check()?;
@@ -1954,7 +1952,6 @@ mod tests {
         all
     }
 
-    /// Random poses and frames around them (uniform noise), frame-major `n × big_m`.
     /// The best `k` of size `m` with blocks of `block` nodes, pruning wherever it may.
     fn ranked_in_blocks(
         t: &PoseTable,
@@ -1967,6 +1964,7 @@ mod tests {
         rank_blocks(t, frames, &[m], c, k, block, Prune::Always, None, Work::none()).unwrap().0.remove(0)
     }
 
+    /// Random poses and frames around them (uniform noise), frame-major `n × big_m`.
     fn random_data(big_m: usize, p: usize, n: usize, seed: u64) -> (PoseTable, Vec<[f32; 3]>) {
         let mut r = crate::method::kmeans::SplitMix64(seed);
         let mut u = move || (r.next_u64() % 10_000) as f32 / 100.0;
@@ -2337,6 +2335,21 @@ mod tests {
         let less = take.select_markers(&["A0", "A1", "A2", "F0J0"]).unwrap();
         let e = align_like_db(&db, &less).unwrap_err();
         assert!(e.to_string().contains("F4J3"), "{e}");
+    }
+
+    #[test]
+    fn measured_pruning_takes_pruning_early_and_plain_only_on_the_fastest_of_each() {
+        // pruned frames first: nothing is decided before a pair
+        assert_eq!(probe_decision([100, u64::MAX], 1), None);
+        // a pair with pruning clearly faster decides at once
+        assert_eq!(probe_decision([100, 200], 2), Some(true));
+        // plain faster, or pruning only a little faster: time all the pairs
+        assert_eq!(probe_decision([200, 100], 2), None);
+        assert_eq!(probe_decision([100, 120], 4), None);
+        assert_eq!(probe_decision([200, 100], 2 * PROBE_FRAMES), Some(false));
+        assert_eq!(probe_decision([100, 120], 2 * PROBE_FRAMES), Some(true));
+        // equal: pruning (its scores are the same; its worst case is the milder)
+        assert_eq!(probe_decision([100, 100], 2 * PROBE_FRAMES), Some(true));
     }
 
     #[test]
