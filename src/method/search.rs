@@ -654,7 +654,10 @@ impl Pruning {
                 }
                 // nodes the subtree visits per pose against the check and the rows' copy
                 let below = (1..=hi - nd).fold(0u128, |a, k| a.saturating_add(n_subsets(r, k)));
-                if below >= PRUNE_PAYOFF * (r + ks.len() + 2) as u128 {
+                if below
+                    >= std::env::var("HO_PAYOFF").ok().and_then(|v| v.parse().ok()).unwrap_or(PRUNE_PAYOFF)
+                        * (r + ks.len() + 2) as u128
+                {
                     p.kmax = p.kmax.max(*ks.iter().max().expect("not empty"));
                     p.ks[nd][s] = ks;
                 }
@@ -674,6 +677,8 @@ struct Tab {
     /// Position of the reference pose (never dropped).
     jpos: usize,
     idx: Vec<u32>,
+    /// The all-marker error of each pose (its mean distance, mm), when that is the criterion.
+    err: Vec<f64>,
     rows: Vec<f32>,
 }
 
@@ -722,6 +727,7 @@ impl Walk {
             first: 0,
             jpos: 0,
             idx: if d == 0 { (0..pp as u32).collect() } else { vec![0; pp] },
+            err: vec![0.0; pp],
             rows: vec![0.0; big_m * pp],
         };
         // only the depths that prune hold a table of their own
@@ -801,7 +807,7 @@ impl Walk {
     /// lose to the reference pose on every completion of the ranked sizes below (markers
     /// `s..M`), into a table of its own when that leaves few enough.
     #[inline(always)]
-    fn prune(&mut self, nd: usize, s: usize, p: &Pruning, pp: usize, big_m: usize) {
+    fn prune<const AVX2: bool>(&mut self, nd: usize, s: usize, p: &Pruning, pp: usize, big_m: usize) {
         let from = self.tab_at[nd - 1];
         self.tab_at[nd] = from;
         let ks = &p.ks[nd][s];
@@ -813,44 +819,93 @@ impl Walk {
         let t = &lo[from];
         let sums = &mut self.levels[nd * pp..(nd + 1) * pp];
         let sj = sums[t.jpos];
-        // branch-free: whether a pose is kept is a coin toss the branch predictor loses
-        let mut kept = 0;
-        for q in 0..t.n {
-            let base = sums[q] - sj;
-            let pose = t.idx[q] as usize;
-            let mut loses = true;
-            for &k in ks {
-                loses &= base + self.bounds[(s * kmax + k - 1) * pp + pose] > self.margin;
-            }
-            self.keep[kept] = q as u32;
-            kept += usize::from(!loses);
-        }
+        // the bound rows of the node's completion sizes
+        let mut at = [0usize; PRUNE_K];
+        ks.iter().zip(&mut at).for_each(|(&k, a)| *a = (s * kmax + k - 1) * pp);
+        let at = &at[..ks.len()];
+        let kept =
+            keep_poses::<AVX2>(sums, sj, &t.idx, t.n, &self.bounds, at, pp, self.margin, &mut self.keep);
         self.dropped += (t.n - kept) as u64;
         // a copy that saves little costs more than it gains
         if kept * 8 > t.n * 7 {
             return;
         }
-        let keep = &self.keep[..kept];
         let to = &mut up[0];
-        let np = kept.div_ceil(16).max(1) * 16;
+        // short rows run the 8-lane leaves; longer ones take blocks of 16
+        let np = if kept < ROWS_MIN_POSES { kept.div_ceil(8) * 8 } else { kept.div_ceil(16) * 16 };
         to.n = kept;
         to.np = np;
         to.first = s;
-        to.jpos = keep.partition_point(|&q| (q as usize) < t.jpos);
-        for (k, &q) in keep.iter().enumerate() {
-            to.idx[k] = t.idx[q as usize];
-            sums[k] = sums[q as usize];
-        }
+        to.jpos = self.keep[..kept].partition_point(|&q| (q as usize) < t.jpos);
+        gather(&t.idx, &self.keep, kept, &mut to.idx);
+        gather(&t.err, &self.keep, kept, &mut to.err);
+        gather_in_place(sums, &self.keep, kept);
         sums[kept..np].iter_mut().for_each(|x| *x = f32::INFINITY);
         for j in s..big_m {
-            let src = t.row(j);
             let dst = &mut to.rows[(j - s) * np..(j - s + 1) * np];
-            for (k, &q) in keep.iter().enumerate() {
-                dst[k] = src[q as usize];
-            }
+            gather(t.row(j), &self.keep, kept, dst);
             dst[kept..].iter_mut().for_each(|x| *x = f32::INFINITY);
         }
         self.tab_at[nd] = nd;
+    }
+}
+
+/// The positions `q < n` whose pose `idx[q]` can still win, into `keep` (ascending), and
+/// their count: pose `idx[q]` loses when `sums[q] − sj + bounds[a + idx[q]] > margin` for
+/// every bound row `a` of `at` (each `pp` long). Branch-free: whether a pose is kept is a
+/// coin toss the branch predictor loses.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn keep_poses<const AVX2: bool>(
+    sums: &[f32],
+    sj: f32,
+    idx: &[u32],
+    n: usize,
+    bounds: &[f32],
+    at: &[usize],
+    pp: usize,
+    margin: f32,
+    keep: &mut [u32],
+) -> usize {
+    #[cfg(target_arch = "x86_64")]
+    if AVX2 {
+        // SAFETY: AVX2 = true only inside `walk_block_avx2`, reached after feature detection.
+        return unsafe { avx2::keep_poses(sums, sj, idx, n, bounds, at, pp, margin, keep) };
+    }
+    let mut kept = 0;
+    for q in 0..n {
+        let base = sums[q] - sj;
+        let pose = idx[q] as usize;
+        let mut loses = true;
+        for &a in at {
+            loses &= base + bounds[a + pose] > margin;
+        }
+        keep[kept] = q as u32;
+        kept += usize::from(!loses);
+    }
+    kept
+}
+
+/// `dst[k] = src[keep[k]]` for `k < kept` (`keep` ascending). Plain loads: with AVX2 gathers
+/// the big case took 5 % longer (gathers are slow on CPUs with the gather-data-sampling
+/// fix), while for the checks' bounds, eight per gather beside a compare, they pay.
+#[inline(always)]
+fn gather<T: Copy>(src: &[T], keep: &[u32], kept: usize, dst: &mut [T]) {
+    let keep = &keep[..kept];
+    // `keep` ascends: its last position bounds every read
+    assert!(keep.last().is_none_or(|&q| (q as usize) < src.len()) && dst.len() >= kept);
+    for (k, &q) in keep.iter().enumerate() {
+        // SAFETY: k < kept ≤ dst.len() and q ≤ the last position < src.len() (asserted).
+        unsafe { *dst.get_unchecked_mut(k) = *src.get_unchecked(q as usize) };
+    }
+}
+
+/// [`gather`] of `v` into its own front (`keep` ascending: each value is read before it is
+/// overwritten).
+#[inline(always)]
+fn gather_in_place(v: &mut [f32], keep: &[u32], kept: usize) {
+    for k in 0..kept {
+        v[k] = v[keep[k] as usize];
     }
 }
 
@@ -863,8 +918,8 @@ fn reduce_first_min(v: &[f32]) -> (usize, f32) {
 /// Where one frame's scores go: slot → error and error².
 struct Sink<'a> {
     criterion: Criterion,
-    sums: &'a mut [f64],
-    sumsq: &'a mut [f64],
+    /// Per slot: the sum of errors and of their squares.
+    sums: &'a mut [[f64; 2]],
 }
 
 /// Scores one frame `q` for every ranked subset of `block` into `sink` (slots in walk order).
@@ -901,6 +956,7 @@ fn walk_block<const AVX2: bool>(
         }
         let inv = 1.0 / big_m as f32;
         w.e.iter_mut().for_each(|x| *x *= inv);
+        w.tabs[0].err.iter_mut().zip(&w.e).for_each(|(a, &e)| *a = e as f64);
     }
     if kmax > 0 {
         w.prepare_bounds(t.p, pp, big_m, kmax, hi);
@@ -910,17 +966,48 @@ fn walk_block<const AVX2: bool>(
     w.slot.copy_from_slice(&block.offset);
     macro_rules! record {
         ($depth:expr, $tab:expr, $i:expr, $v:expr) => {{
-            let pose = $tab.idx[$i as usize] as usize;
             let err = match sink.criterion {
-                Criterion::AllMarkers => w.e[pose] as f64,
+                Criterion::AllMarkers => $tab.err[$i as usize],
                 Criterion::SubsetOnly => $v as f64 * pass.inv[$depth],
             };
             let s = w.slot[$depth];
-            sink.sums[s] += err;
-            sink.sumsq[s] += err * err;
+            let a = &mut sink.sums[s];
+            a[0] += err;
+            a[1] += err * err;
             w.slot[$depth] = s + 1;
         }};
     }
+    // the leaves `from..to` of one parent (sums `prev` in `tab`): a tab's rows are
+    // consecutive, so up to four leaves at a time share the parent's sums
+    macro_rules! leaf_run {
+        ($depth:expr, $tab:expr, $prev:expr, $np:expr, $from:expr, $to:expr) => {{
+            let (tab, prev, np, to) = ($tab, $prev, $np, $to);
+            let mut jj = $from;
+            while jj < to {
+                let rows = &tab.rows[(jj - tab.first) * np..];
+                let r = (to - jj).min(4);
+                match r {
+                    4 => leaves::<AVX2, 4>(prev, rows, np)
+                        .into_iter()
+                        .for_each(|(i, v)| record!($depth, tab, i, v)),
+                    3 => leaves::<AVX2, 3>(prev, rows, np)
+                        .into_iter()
+                        .for_each(|(i, v)| record!($depth, tab, i, v)),
+                    2 => leaves::<AVX2, 2>(prev, rows, np)
+                        .into_iter()
+                        .for_each(|(i, v)| record!($depth, tab, i, v)),
+                    _ => {
+                        let (i, v) = leaf::<AVX2>(prev, tab.row(jj));
+                        record!($depth, tab, i, v);
+                    }
+                }
+                jj += r;
+            }
+        }};
+    }
+    // whether the nodes above the leaves never prune (always, by `Pruning::new`'s payoff;
+    // checked, as the bottom loop skips their check)
+    let bottom = hi >= 2 && (!w.on || pass.pruning.ks[hi - 1].iter().all(Vec::is_empty));
     for r in 0..block.n_roots {
         let root = &block.roots[r * l..(r + 1) * l];
         // level sums rebuilt only from the first position that differs from the last root
@@ -943,7 +1030,7 @@ fn walk_block<const AVX2: bool>(
             }
             let nd = k + 1;
             if nd < hi {
-                w.prune(nd, root[k] + 1, &pass.pruning, pp, big_m);
+                w.prune::<AVX2>(nd, root[k] + 1, &pass.pruning, pp, big_m);
             }
         }
         w.c[..l].copy_from_slice(root);
@@ -965,28 +1052,32 @@ fn walk_block<const AVX2: bool>(
             let np = tab.np;
             let prev = &w.levels[d * pp..d * pp + np];
             if nd == hi {
-                // a tab's rows are consecutive: up to four leaves at a time share the
-                // parent's sums
-                let mut jj = j;
-                while jj < end {
-                    let rows = &tab.rows[(jj - tab.first) * np..];
-                    let r = (end - jj).min(4);
-                    match r {
-                        4 => leaves::<AVX2, 4>(prev, rows, np)
-                            .into_iter()
-                            .for_each(|(i, v)| record!(nd, tab, i, v)),
-                        3 => leaves::<AVX2, 3>(prev, rows, np)
-                            .into_iter()
-                            .for_each(|(i, v)| record!(nd, tab, i, v)),
-                        2 => leaves::<AVX2, 2>(prev, rows, np)
-                            .into_iter()
-                            .for_each(|(i, v)| record!(nd, tab, i, v)),
-                        _ => {
-                            let (i, v) = leaf::<AVX2>(prev, tab.row(jj));
-                            record!(nd, tab, i, v);
-                        }
+                leaf_run!(nd, tab, prev, np, j, end);
+                j = end;
+                continue;
+            }
+            if nd + 1 == hi && bottom {
+                // the last two levels in one loop (their nodes never prune): each child j
+                // of this node, then its leaves j+1..M
+                let end_leaf = big_m;
+                w.tab_at[nd] = w.tab_at[d];
+                for jc in j..end {
+                    let (lo, up) = w.levels.split_at_mut(nd * pp);
+                    let (out, a, b) = (&mut up[..np], &lo[d * pp..d * pp + np], tab.row(jc));
+                    if jc + 1 >= end_leaf {
+                        // no leaf below: a ranked node of the walk's last marker
+                        let (i, v) = leaf::<AVX2>(a, b);
+                        record!(nd, tab, i, v);
+                        continue;
                     }
-                    jj += r;
+                    if pass.eval[nd] {
+                        let (i, v) = node_add_argmin::<AVX2>(out, a, b);
+                        record!(nd, tab, i, v);
+                    } else {
+                        node_add::<AVX2>(out, a, b);
+                    }
+                    let prev = &w.levels[nd * pp..nd * pp + np];
+                    leaf_run!(hi, tab, prev, np, jc + 1, end_leaf);
                 }
                 j = end;
                 continue;
@@ -1007,7 +1098,7 @@ fn walk_block<const AVX2: bool>(
             } else {
                 node_add::<AVX2>(out, a, b);
             }
-            w.prune(nd, j + 1, &pass.pruning, pp, big_m);
+            w.prune::<AVX2>(nd, j + 1, &pass.pruning, pp, big_m);
             w.c[d] = j;
             d = nd;
             j += 1;
@@ -1033,7 +1124,7 @@ mod avx2 {
     #[target_feature(enable = "avx2")]
     fn sum_argmin<const STORE: bool>(out: &mut [f32], a: &[f32], b: &[f32]) -> (u32, f32) {
         let n = a.len().min(b.len());
-        debug_assert!(n.is_multiple_of(16));
+        debug_assert!(n.is_multiple_of(8));
         assert!(!STORE || out.len() >= n);
         let mut best0 = _mm256_set1_ps(f32::INFINITY);
         let mut best1 = best0;
@@ -1067,6 +1158,19 @@ mod avx2 {
             idx0 = _mm256_add_epi32(idx0, step);
             idx1 = _mm256_add_epi32(idx1, step);
             k += 16;
+        }
+        if k + 8 <= n {
+            // SAFETY: k + 8 <= n, as above.
+            unsafe {
+                let v0 =
+                    _mm256_add_ps(_mm256_loadu_ps(a.as_ptr().add(k)), _mm256_loadu_ps(b.as_ptr().add(k)));
+                if STORE {
+                    _mm256_storeu_ps(out.as_mut_ptr().add(k), v0);
+                }
+                let lt0 = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LT_OQ>(v0, best0));
+                best0 = _mm256_min_ps(v0, best0);
+                bi0 = _mm256_blendv_epi8(bi0, idx0, lt0);
+            }
         }
         reduce(best0, bi0, best1, bi1)
     }
@@ -1109,9 +1213,9 @@ mod avx2 {
             blk = _mm256_add_epi32(blk, one);
             k += 16;
         }
-        let mut out = [(0u32, 0f32); R];
-        for r in 0..R {
-            let (b, v) = reduce(best[r], bi[r], best[r], bi[r]);
+        let mut out = reduce_rows(best, bi);
+        for (r, o) in out.iter_mut().enumerate() {
+            let (b, v) = *o;
             let at = b as usize * 16;
             // SAFETY: block b starts at a multiple of 16 below n (n ≥ 16: the loop ran).
             let mask = unsafe {
@@ -1126,7 +1230,7 @@ mod avx2 {
                 e0 | (e1 << 8)
             };
             debug_assert!(mask != 0, "the block's minimum is one of its sums");
-            out[r] = ((at as u32) + mask.trailing_zeros().min(15), v);
+            *o = ((at as u32) + mask.trailing_zeros().min(15), v);
         }
         out
     }
@@ -1163,11 +1267,135 @@ mod avx2 {
             idx = _mm256_add_epi32(idx, step);
             k += 8;
         }
+        reduce_rows(best, bi)
+    }
+
+    /// [`reduce`] of each of `R` chains, up to four at a time in one tournament of their
+    /// lanes (the same first minimum of each, in fewer steps).
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn reduce_rows<const R: usize>(best: [__m256; R], bi: [__m256i; R]) -> [(u32, f32); R] {
+        if R == 1 {
+            return std::array::from_fn(|r| reduce(best[r], bi[r], best[r], bi[r]));
+        }
+        let g = |r: usize| if r < R { (best[r], bi[r]) } else { (best[0], bi[0]) };
         let mut out = [(0u32, 0f32); R];
-        for r in 0..R {
-            out[r] = reduce(best[r], bi[r], best[r], bi[r]);
+        for c in (0..R).step_by(4) {
+            let four = reduce4([g(c), g(c + 1), g(c + 2), g(c + 3)]);
+            for (r, o) in out.iter_mut().enumerate().skip(c).take(4) {
+                *o = four[r - c];
+            }
         }
         out
+    }
+
+    /// The first minimum of each of four chains: the lanes of two chains halved into one
+    /// register, then within each half, as [`reduce`] does for one.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn reduce4(c: [(__m256, __m256i); 4]) -> [(u32, f32); 4] {
+        let ps = _mm256_castsi256_ps;
+        let si = _mm256_castps_si256;
+        // [0.lo, 1.lo] against [0.hi, 1.hi]; [2.lo, 3.lo] against [2.hi, 3.hi]
+        let half = |(a, ia): (__m256, __m256i), (b, ib): (__m256, __m256i)| {
+            pick(
+                _mm256_permute2f128_ps::<0x20>(a, b),
+                _mm256_permute2f128_si256::<0x20>(ia, ib),
+                _mm256_permute2f128_ps::<0x31>(a, b),
+                _mm256_permute2f128_si256::<0x31>(ia, ib),
+            )
+        };
+        let (v01, i01) = half(c[0], c[1]);
+        let (v23, i23) = half(c[2], c[3]);
+        // per 128-bit half: [01.0, 01.1, 23.0, 23.1] against [01.2, 01.3, 23.2, 23.3]
+        let (w, iw) = pick(
+            _mm256_shuffle_ps::<0b01_00_01_00>(v01, v23),
+            si(_mm256_shuffle_ps::<0b01_00_01_00>(ps(i01), ps(i23))),
+            _mm256_shuffle_ps::<0b11_10_11_10>(v01, v23),
+            si(_mm256_shuffle_ps::<0b11_10_11_10>(ps(i01), ps(i23))),
+        );
+        // [w0, w2] against [w1, w3]: lanes 0, 1, 4, 5 hold chains 0, 2, 1, 3
+        let (z, iz) = pick(
+            _mm256_shuffle_ps::<0b10_00_10_00>(w, w),
+            si(_mm256_shuffle_ps::<0b10_00_10_00>(ps(iw), ps(iw))),
+            _mm256_shuffle_ps::<0b11_01_11_01>(w, w),
+            si(_mm256_shuffle_ps::<0b11_01_11_01>(ps(iw), ps(iw))),
+        );
+        let (mut v, mut i) = ([0f32; 8], [0u32; 8]);
+        // SAFETY: two stores of 8 lanes into arrays of 8.
+        unsafe {
+            _mm256_storeu_ps(v.as_mut_ptr(), z);
+            _mm256_storeu_si256(i.as_mut_ptr().cast(), iz);
+        }
+        [(i[0], v[0]), (i[4], v[4]), (i[1], v[1]), (i[5], v[5])]
+    }
+
+    /// Left-packing permutations: `PACK[m]` lists the set bits of `m`, then zeros.
+    const PACK: [[u32; 8]; 256] = {
+        let mut t = [[0u32; 8]; 256];
+        let mut m = 0;
+        while m < 256 {
+            let (mut b, mut k) = (0, 0);
+            while b < 8 {
+                if m & (1 << b) != 0 {
+                    t[m][k] = b as u32;
+                    k += 1;
+                }
+                b += 1;
+            }
+            m += 1;
+        }
+        t
+    };
+
+    /// [`super::keep_poses`], eight poses at a time: the bounds gathered by pose, the kept
+    /// positions packed with a permutation; the same f32 operations, so the same poses.
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    pub(super) fn keep_poses(
+        sums: &[f32],
+        sj: f32,
+        idx: &[u32],
+        n: usize,
+        bounds: &[f32],
+        at: &[usize],
+        pp: usize,
+        margin: f32,
+        keep: &mut [u32],
+    ) -> usize {
+        let n8 = n.div_ceil(8) * 8;
+        assert!(sums.len() >= n8 && idx.len() >= n8 && keep.len() >= n8 && pp > 0);
+        assert!(at.iter().all(|&a| a + pp <= bounds.len()));
+        let (vsj, vm) = (_mm256_set1_ps(sj), _mm256_set1_ps(margin));
+        let top = _mm256_set1_epi32(pp as i32 - 1);
+        let mut kept = 0;
+        let mut q = 0;
+        while q < n {
+            // SAFETY: q + 8 ≤ n8 ≤ the lengths of sums, idx and keep (asserted), kept ≤ q; the
+            // gathered indices are clamped below pp and each bound row holds pp values.
+            unsafe {
+                let base = _mm256_sub_ps(_mm256_loadu_ps(sums.as_ptr().add(q)), vsj);
+                let iv = _mm256_min_epu32(_mm256_loadu_si256(idx.as_ptr().add(q).cast()), top);
+                let mut loses = _mm256_castsi256_ps(_mm256_set1_epi32(-1));
+                for &a in at {
+                    let b = _mm256_i32gather_ps::<4>(bounds.as_ptr().add(a), iv);
+                    loses = _mm256_and_ps(loses, _mm256_cmp_ps::<_CMP_GT_OQ>(_mm256_add_ps(base, b), vm));
+                }
+                let mut m = !(_mm256_movemask_ps(loses) as u32) & 0xff;
+                if n - q < 8 {
+                    m &= (1 << (n - q)) - 1;
+                }
+                let lanes = _mm256_add_epi32(
+                    _mm256_set1_epi32(q as i32),
+                    _mm256_loadu_si256(PACK[m as usize].as_ptr().cast()),
+                );
+                _mm256_storeu_si256(keep.as_mut_ptr().add(kept).cast(), lanes);
+                kept += m.count_ones() as usize;
+            }
+            q += 8;
+        }
+        kept
     }
 
     /// Tie-aware reduction of two chains in registers: smaller value wins, equal values take
@@ -1434,7 +1662,7 @@ fn score_block_cpu(
     let mut out = BlockSums { sums: vec![0.0; block.nodes], sumsq: vec![0.0; block.nodes], dropped: 0 };
     for wave in (0..n_tiles).step_by(WAVE_TILES) {
         work.check()?;
-        type Sums = Result<(Vec<f64>, Vec<f64>, u64), Cancelled>;
+        type Sums = Result<(Vec<[f64; 2]>, u64), Cancelled>;
         let tiles: Vec<Sums> = (wave..(wave + WAVE_TILES).min(n_tiles))
             .into_par_iter()
             .map(|tile| {
@@ -1448,10 +1676,10 @@ fn score_block_cpu(
                 }
                 // the fastest probed frame pruned and plain (ns)
                 let mut fastest = [u64::MAX; 2];
-                let (mut s, mut s2) = (vec![0.0f64; block.nodes], vec![0.0f64; block.nodes]);
+                let mut s = vec![[0.0f64; 2]; block.nodes];
                 for (probed, fi) in (tile * TILE_FRAMES..((tile + 1) * TILE_FRAMES).min(n)).enumerate() {
                     work.check()?;
-                    let mut sink = Sink { criterion, sums: &mut s, sumsq: &mut s2 };
+                    let mut sink = Sink { criterion, sums: &mut s };
                     let q = &frames[fi * big_m..(fi + 1) * big_m];
                     if probing {
                         w.on = probed.is_multiple_of(2);
@@ -1469,13 +1697,13 @@ fn score_block_cpu(
                         }
                     }
                 }
-                Ok((s, s2, w.dropped))
+                Ok((s, w.dropped))
             })
             .collect();
         for r in tiles {
-            let (s, s2, dropped) = r?;
-            out.sums.iter_mut().zip(&s).for_each(|(a, b)| *a += b);
-            out.sumsq.iter_mut().zip(&s2).for_each(|(a, b)| *a += b);
+            let (s, dropped) = r?;
+            out.sums.iter_mut().zip(&s).for_each(|(a, b)| *a += b[0]);
+            out.sumsq.iter_mut().zip(&s).for_each(|(a, b)| *a += b[1]);
             out.dropped += dropped;
         }
         on_frames(((wave + WAVE_TILES) * TILE_FRAMES).min(n) - wave * TILE_FRAMES);
@@ -2356,7 +2584,8 @@ mod tests {
     fn leaf_argmin_takes_the_first_minimum_in_every_lane_layout() {
         let mut r = crate::method::kmeans::SplitMix64(5);
         for case in 0..200 {
-            let n = 16 * (1 + case % 7);
+            // multiples of 8: short rows (a pruned table) pad to 8, the others to 16
+            let n = 8 * (1 + case % 14);
             // few distinct values: many ties across lanes and accumulators
             let a: Vec<f32> = (0..n).map(|_| (r.next_u64() % 4) as f32).collect();
             let b: Vec<f32> = (0..n).map(|_| (r.next_u64() % 3) as f32).collect();
@@ -2366,17 +2595,31 @@ mod tests {
             assert_eq!(argmin_sum(&a, &b), want, "portable, case {case}");
             #[cfg(target_arch = "x86_64")]
             if std::arch::is_x86_feature_detected!("avx2") {
+                if n.is_multiple_of(16) {
+                    // SAFETY: AVX2 is available.
+                    assert_eq!(unsafe { avx2::argmin_sum_rows::<1>(&a, &b, n) }, [want], "avx2, case {case}");
+                }
                 // SAFETY: AVX2 is available.
-                assert_eq!(unsafe { avx2::argmin_sum_rows::<1>(&a, &b, n) }, [want], "avx2, case {case}");
-                // SAFETY: as above.
                 assert_eq!(unsafe { avx2::argmin_sum(&a, &b) }, want, "avx2 short rows, case {case}");
                 // four rows at once, each a shifted copy: the same first minimum as each alone
                 let rows: Vec<f32> =
                     (0..4).flat_map(|r| (0..n).map(move |i| (i + r) % n)).map(|i| b[i]).collect();
                 let each: Vec<(u32, f32)> =
                     (0..4).map(|r| argmin_sum(&a, &rows[r * n..(r + 1) * n])).collect();
-                // SAFETY: as above.
-                assert_eq!(unsafe { avx2::argmin_sum_rows::<4>(&a, &rows, n) }.to_vec(), each, "case {case}");
+                if n.is_multiple_of(16) {
+                    // SAFETY: as above.
+                    assert_eq!(
+                        unsafe { avx2::argmin_sum_rows::<4>(&a, &rows, n) }.to_vec(),
+                        each,
+                        "case {case}"
+                    );
+                    // SAFETY: as above.
+                    assert_eq!(
+                        unsafe { avx2::argmin_sum_rows::<3>(&a, &rows, n) }.to_vec(),
+                        each[..3],
+                        "case {case}"
+                    );
+                }
                 assert_eq!(leaves::<false, 4>(&a, &rows, n).to_vec(), each, "portable rows, case {case}");
                 // SAFETY: as above.
                 assert_eq!(
@@ -2384,6 +2627,11 @@ mod tests {
                     each,
                     "case {case}"
                 );
+                // fewer rows than a tournament of four: the same, row by row
+                // SAFETY: as above.
+                assert_eq!(unsafe { avx2::argmin_sum_rows_short::<3>(&a, &rows, n) }.to_vec(), each[..3]);
+                // SAFETY: as above.
+                assert_eq!(unsafe { avx2::argmin_sum_rows_short::<2>(&a, &rows, n) }.to_vec(), each[..2]);
             }
             // the inner nodes' sums and argmin, portable and AVX2: the same bits
             let sum: Vec<u32> = (0..n).map(|i| (a[i] + b[i]).to_bits()).collect();
@@ -2406,5 +2654,34 @@ mod tests {
                 assert_eq!(out.iter().map(|x| x.to_bits()).collect::<Vec<_>>(), sum, "case {case}");
             }
         }
+    }
+
+    #[test]
+    fn the_vector_check_of_poses_keeps_the_poses_of_the_scalar_one() {
+        let mut r = crate::method::kmeans::SplitMix64(8);
+        let pp = 64;
+        let (mut dropped, mut stayed) = (0, 0);
+        for case in 0..300 {
+            // every count of poses, some positions mapped to other poses (a compacted table)
+            let n = 1 + case % pp;
+            let idx: Vec<u32> = (0..pp as u32).map(|q| (q * 7 + case as u32) % pp as u32).collect();
+            let mut f = || (r.next_u64() % 9) as f32 - 4.0;
+            let sums: Vec<f32> = (0..pp).map(|_| f()).collect();
+            let bounds: Vec<f32> = (0..3 * pp).map(|_| f()).collect();
+            let at: Vec<usize> = (0..1 + case % 3).map(|k| k * pp).collect();
+            let (sj, margin) = (f(), 0.5 * (case % 3) as f32);
+            let mut want = vec![0u32; pp];
+            let kept = keep_poses::<false>(&sums, sj, &idx, n, &bounds, &at, pp, margin, &mut want);
+            (dropped, stayed) = (dropped + n - kept, stayed + kept);
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2") {
+                let mut got = vec![u32::MAX; pp];
+                // SAFETY: AVX2 is available.
+                let k = unsafe { avx2::keep_poses(&sums, sj, &idx, n, &bounds, &at, pp, margin, &mut got) };
+                assert_eq!((k, &got[..k]), (kept, &want[..kept]), "case {case}");
+            }
+        }
+        // the check is a real one: poses go and poses stay
+        assert!(dropped > 1000 && stayed > 1000, "{dropped} dropped, {stayed} kept");
     }
 }
