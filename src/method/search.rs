@@ -31,7 +31,9 @@
 //! per prefix; each leaf is one fused add + argmin over the poses (8 lanes, vectorised, with an
 //! AVX2 version picked at run time), the leaves of one parent four at a time on its sums, with
 //! one compare and blend per 16 poses (the first minimum found again in its block of 16, from
-//! the same sums). Every node of the walk is itself a subset, of its own
+//! the same sums) and their lanes reduced in one tournament. The last two levels of the walk
+//! (the leaves' parents, which never prune, and the leaves) run in one loop, without the
+//! walk's bookkeeping per node. Every node of the walk is itself a subset, of its own
 //! size: one walk ranks several sizes at once ([`search_many`]), each node scored as a subset of
 //! its depth.
 //!
@@ -42,8 +44,9 @@
 //! `S_i − S_r + (the k smallest of D_t(i) − D_t(r), t ≥ s)` exceeds a small margin for every
 //! ranked size `d + k` below it: then i's sum is above r's on every completion, so i is never
 //! the (first) nearest pose there. The sums of the k smallest differences are prepared once
-//! per frame for every suffix `s` (M × k × p); the kept poses go into a compacted copy of the
-//! rows `s..M` (their order kept, so the first minimum among equal sums is the same pose).
+//! per frame for every suffix `s` (M × k × p); the check runs eight poses at a time, and the
+//! kept poses go into a compacted copy of the rows `s..M` (their order kept, so the first
+//! minimum among equal sums is the same pose), padded to 8 poses when short.
 //! Only nodes whose subtree costs several times the check prune (`Pruning`); the kept poses'
 //! sums are the same f32 operations in the same order, so every score is the plain walk's bit
 //! for bit ([`rank_subsets_with`] runs either). The margin (4·10⁻⁵ × depth × the frame's
@@ -53,7 +56,7 @@
 //! search's default): the first tiles of a pass time frames pruned and plain, alternating, and
 //! the pass keeps the faster. On a real ManipNet take at m = 3 the bounds cost more than the
 //! poses they drop save (a pruned frame took 107–128 µs, a plain one 79–82 µs); at m = 6,
-//! p = 1000 pruning is 4× faster.
+//! p = 1000 pruning is 5× faster.
 //!
 //! # Memory
 //!
