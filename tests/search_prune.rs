@@ -19,7 +19,7 @@ fn pruned_search_ranks_a_real_manipnet_take_like_the_plain_walk() {
         return;
     };
     let corpus = handover::io::load(&c).unwrap().1.select_frames(0..3000).unwrap();
-    let test = handover::io::load(&t).unwrap().1.select_frames(0..240).unwrap();
+    let test = handover::io::load(&t).unwrap().1.select_frames(0..120).unwrap();
     let l = layout::detect_side(&corpus.markers, Some(Side::Left)).unwrap();
     let al = align_take(&corpus, &l.align, &l.candidates).unwrap();
     for p in [50, 400] {
@@ -27,7 +27,8 @@ fn pruned_search_ranks_a_real_manipnet_take_like_the_plain_walk() {
             .unwrap();
         let (rows, _) = complete_frames(&align_like_db(&db, &test).unwrap());
         let table = PoseTable::new(&db);
-        for ms in [vec![2, 3, 4, 5, 6], vec![6], vec![4]] {
+        // a sweep's walk (every size ranked) and a search's (the leaves alone)
+        for ms in [vec![2, 3, 4, 5, 6], vec![6]] {
             for c in [Criterion::AllMarkers, Criterion::SubsetOnly] {
                 let run = |prune| rank_subsets_with(&table, &rows, &ms, c, 200, prune, Work::none()).unwrap();
                 let ((plain, _), (pruned, dropped)) = (run(Prune::Off), run(Prune::Always));

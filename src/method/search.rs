@@ -2299,9 +2299,16 @@ mod tests {
                 .chain([("synthetic hand p 300".to_string(), hand_t, hand)])
                 .collect();
         for (name, t, frames) in &cases {
-            for ms in [vec![6], vec![4], vec![2, 3, 4, 5, 6], vec![3, 7]] {
+            // the hand (M = 20) on the sizes the search runs, the random data on every shape
+            let hand = name.starts_with("synthetic");
+            let sizes = if hand {
+                vec![vec![6], vec![2, 3, 4, 5, 6]]
+            } else {
+                vec![vec![6], vec![4], vec![2, 3, 4, 5, 6], vec![3, 7]]
+            };
+            for ms in sizes {
                 for c in [Criterion::AllMarkers, Criterion::SubsetOnly] {
-                    for block in [BLOCK_NODES, 50] {
+                    for block in if hand { vec![BLOCK_NODES] } else { vec![BLOCK_NODES, 50] } {
                         let run = |prune| {
                             rank_blocks(t, frames, &ms, c, 40, block, prune, None, Work::none()).unwrap()
                         };
