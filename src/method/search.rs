@@ -46,7 +46,7 @@
 //! the (first) nearest pose there. The sums of the k smallest differences are prepared once
 //! per frame for every suffix `s` (M × k × p); the check runs eight poses at a time, and the
 //! kept poses go into a compacted copy of the rows `s..M` (their order kept, so the first
-//! minimum among equal sums is the same pose), padded to 8 poses when short.
+//! minimum among equal sums is the same pose), padded to a multiple of 8 poses when short.
 //! Only nodes whose subtree costs several times the check prune (`Pruning`); the kept poses'
 //! sums are the same f32 operations in the same order, so every score is the plain walk's bit
 //! for bit ([`rank_subsets_with`] runs either). The margin (4·10⁻⁵ × depth × the frame's
@@ -657,10 +657,7 @@ impl Pruning {
                 }
                 // nodes the subtree visits per pose against the check and the rows' copy
                 let below = (1..=hi - nd).fold(0u128, |a, k| a.saturating_add(n_subsets(r, k)));
-                if below
-                    >= std::env::var("HO_PAYOFF").ok().and_then(|v| v.parse().ok()).unwrap_or(PRUNE_PAYOFF)
-                        * (r + ks.len() + 2) as u128
-                {
+                if below >= PRUNE_PAYOFF * (r + ks.len() + 2) as u128 {
                     p.kmax = p.kmax.max(*ks.iter().max().expect("not empty"));
                     p.ks[nd][s] = ks;
                 }
@@ -672,7 +669,7 @@ impl Pruning {
 
 /// The poses a subtree still scores: a compacted copy of the distance rows of markers
 /// `first..M` for the poses `idx` (ascending, so the first minimum stays the first), padded
-/// to a multiple of 16 with +∞.
+/// with +∞ to a multiple of 8 when under [`ROWS_MIN_POSES`] poses, else of 16.
 struct Tab {
     n: usize,
     np: usize,
@@ -828,6 +825,8 @@ impl Walk {
         let at = &at[..ks.len()];
         let kept =
             keep_poses::<AVX2>(sums, sj, &t.idx, t.n, &self.bounds, at, pp, self.margin, &mut self.keep);
+        // the reference pose stays (its bound against itself is 0)
+        debug_assert!(kept > 0);
         self.dropped += (t.n - kept) as u64;
         // a copy that saves little costs more than it gains
         if kept * 8 > t.n * 7 {
@@ -840,13 +839,17 @@ impl Walk {
         to.np = np;
         to.first = s;
         to.jpos = self.keep[..kept].partition_point(|&q| (q as usize) < t.jpos);
-        gather(&t.idx, &self.keep, kept, &mut to.idx);
-        gather(&t.err, &self.keep, kept, &mut to.err);
+        // SAFETY (the gathers): `keep_poses` wrote ascending positions.
+        unsafe {
+            gather(&t.idx, &self.keep, kept, &mut to.idx);
+            gather(&t.err, &self.keep, kept, &mut to.err);
+        }
         gather_in_place(sums, &self.keep, kept);
         sums[kept..np].iter_mut().for_each(|x| *x = f32::INFINITY);
         for j in s..big_m {
             let dst = &mut to.rows[(j - s) * np..(j - s + 1) * np];
-            gather(t.row(j), &self.keep, kept, dst);
+            // SAFETY: as above.
+            unsafe { gather(t.row(j), &self.keep, kept, dst) };
             dst[kept..].iter_mut().for_each(|x| *x = f32::INFINITY);
         }
         self.tab_at[nd] = nd;
@@ -889,16 +892,20 @@ fn keep_poses<const AVX2: bool>(
     kept
 }
 
-/// `dst[k] = src[keep[k]]` for `k < kept` (`keep` ascending). Plain loads: with AVX2 gathers
+/// `dst[k] = src[keep[k]]` for `k < kept`.
+///
+/// # Safety
+/// `keep[..kept]` ascends (so its last position bounds every read, which is checked). Plain loads: with AVX2 gathers
 /// the big case took 5 % longer (gathers are slow on CPUs with the gather-data-sampling
 /// fix), while for the checks' bounds, eight per gather beside a compare, they pay.
 #[inline(always)]
-fn gather<T: Copy>(src: &[T], keep: &[u32], kept: usize, dst: &mut [T]) {
+unsafe fn gather<T: Copy>(src: &[T], keep: &[u32], kept: usize, dst: &mut [T]) {
     let keep = &keep[..kept];
-    // `keep` ascends: its last position bounds every read
+    debug_assert!(keep.is_sorted());
     assert!(keep.last().is_none_or(|&q| (q as usize) < src.len()) && dst.len() >= kept);
     for (k, &q) in keep.iter().enumerate() {
-        // SAFETY: k < kept ≤ dst.len() and q ≤ the last position < src.len() (asserted).
+        // SAFETY: k < kept ≤ dst.len(), and q ≤ the last position (`keep` ascends, the
+        // caller's promise) < src.len() (asserted).
         unsafe { *dst.get_unchecked_mut(k) = *src.get_unchecked(q as usize) };
     }
 }
@@ -1334,7 +1341,7 @@ mod avx2 {
     }
 
     /// Left-packing permutations: `PACK[m]` lists the set bits of `m`, then zeros.
-    const PACK: [[u32; 8]; 256] = {
+    static PACK: [[u32; 8]; 256] = {
         let mut t = [[0u32; 8]; 256];
         let mut m = 0;
         while m < 256 {
@@ -2674,7 +2681,10 @@ mod tests {
         for case in 0..300 {
             // every count of poses, some positions mapped to other poses (a compacted table)
             let n = 1 + case % pp;
-            let idx: Vec<u32> = (0..pp as u32).map(|q| (q * 7 + case as u32) % pp as u32).collect();
+            // past n, positions no pose holds: the vector check's loads there must stay in bounds
+            let idx: Vec<u32> = (0..pp as u32)
+                .map(|q| if (q as usize) < n { (q * 7 + case as u32) % pp as u32 } else { u32::MAX })
+                .collect();
             let mut f = || (r.next_u64() % 9) as f32 - 4.0;
             let sums: Vec<f32> = (0..pp).map(|_| f()).collect();
             let bounds: Vec<f32> = (0..3 * pp).map(|_| f()).collect();
