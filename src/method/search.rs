@@ -823,8 +823,9 @@ impl Walk {
         let mut at = [0usize; PRUNE_K];
         ks.iter().zip(&mut at).for_each(|(&k, a)| *a = (s * kmax + k - 1) * pp);
         let at = &at[..ks.len()];
-        let kept =
-            keep_poses::<AVX2>(sums, sj, &t.idx, t.n, &self.bounds, at, pp, self.margin, &mut self.keep);
+        let check =
+            Check { sums, sj, idx: &t.idx, n: t.n, bounds: &self.bounds, at, pp, margin: self.margin };
+        let kept = keep_poses::<AVX2>(&check, &mut self.keep);
         // the reference pose stays (its bound against itself is 0)
         debug_assert!(kept > 0);
         self.dropped += (t.n - kept) as u64;
@@ -856,28 +857,30 @@ impl Walk {
     }
 }
 
-/// The positions `q < n` whose pose `idx[q]` can still win, into `keep` (ascending), and
-/// their count: pose `idx[q]` loses when `sums[q] − sj + bounds[a + idx[q]] > margin` for
-/// every bound row `a` of `at` (each `pp` long). Branch-free: whether a pose is kept is a
-/// coin toss the branch predictor loses.
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-fn keep_poses<const AVX2: bool>(
-    sums: &[f32],
+/// One node's check of its poses ([`keep_poses`]): pose `idx[q]` (position `q < n`) loses
+/// when `sums[q] − sj + bounds[a + idx[q]] > margin` for every bound row `a` of `at` (each
+/// `pp` long).
+struct Check<'a> {
+    sums: &'a [f32],
     sj: f32,
-    idx: &[u32],
+    idx: &'a [u32],
     n: usize,
-    bounds: &[f32],
-    at: &[usize],
+    bounds: &'a [f32],
+    at: &'a [usize],
     pp: usize,
     margin: f32,
-    keep: &mut [u32],
-) -> usize {
+}
+
+/// The positions of [`Check`]'s poses that can still win, into `keep` (ascending), and their
+/// count. Branch-free: whether a pose is kept is a coin toss the branch predictor loses.
+#[inline(always)]
+fn keep_poses<const AVX2: bool>(c: &Check<'_>, keep: &mut [u32]) -> usize {
     #[cfg(target_arch = "x86_64")]
     if AVX2 {
         // SAFETY: AVX2 = true only inside `walk_block_avx2`, reached after feature detection.
-        return unsafe { avx2::keep_poses(sums, sj, idx, n, bounds, at, pp, margin, keep) };
+        return unsafe { avx2::keep_poses(c, keep) };
     }
+    let Check { sums, sj, idx, n, bounds, at, margin, .. } = *c;
     let mut kept = 0;
     for q in 0..n {
         let base = sums[q] - sj;
@@ -1360,20 +1363,10 @@ mod avx2 {
 
     /// [`super::keep_poses`], eight poses at a time: the bounds gathered by pose, the kept
     /// positions packed with a permutation; the same f32 operations, so the same poses.
-    #[allow(clippy::too_many_arguments)]
     #[inline]
     #[target_feature(enable = "avx2")]
-    pub(super) fn keep_poses(
-        sums: &[f32],
-        sj: f32,
-        idx: &[u32],
-        n: usize,
-        bounds: &[f32],
-        at: &[usize],
-        pp: usize,
-        margin: f32,
-        keep: &mut [u32],
-    ) -> usize {
+    pub(super) fn keep_poses(c: &Check<'_>, keep: &mut [u32]) -> usize {
+        let Check { sums, sj, idx, n, bounds, at, pp, margin } = *c;
         let n8 = n.div_ceil(8) * 8;
         assert!(sums.len() >= n8 && idx.len() >= n8 && keep.len() >= n8 && pp > 0);
         assert!(at.iter().all(|&a| a + pp <= bounds.len()));
@@ -2691,13 +2684,14 @@ mod tests {
             let at: Vec<usize> = (0..1 + case % 3).map(|k| k * pp).collect();
             let (sj, margin) = (f(), 0.5 * (case % 3) as f32);
             let mut want = vec![0u32; pp];
-            let kept = keep_poses::<false>(&sums, sj, &idx, n, &bounds, &at, pp, margin, &mut want);
+            let check = Check { sums: &sums, sj, idx: &idx, n, bounds: &bounds, at: &at, pp, margin };
+            let kept = keep_poses::<false>(&check, &mut want);
             (dropped, stayed) = (dropped + n - kept, stayed + kept);
             #[cfg(target_arch = "x86_64")]
             if std::arch::is_x86_feature_detected!("avx2") {
                 let mut got = vec![u32::MAX; pp];
                 // SAFETY: AVX2 is available.
-                let k = unsafe { avx2::keep_poses(&sums, sj, &idx, n, &bounds, &at, pp, margin, &mut got) };
+                let k = unsafe { avx2::keep_poses(&check, &mut got) };
                 assert_eq!((k, &got[..k]), (kept, &want[..kept]), "case {case}");
             }
         }
