@@ -1072,12 +1072,11 @@ fn walk_block<const AVX2: bool>(
             if nd + 1 == hi && bottom {
                 // the last two levels in one loop (their nodes never prune): each child j
                 // of this node, then its leaves j+1..M
-                let end_leaf = big_m;
                 w.tab_at[nd] = w.tab_at[d];
                 for jc in j..end {
                     let (lo, up) = w.levels.split_at_mut(nd * pp);
                     let (out, a, b) = (&mut up[..np], &lo[d * pp..d * pp + np], tab.row(jc));
-                    if jc + 1 >= end_leaf {
+                    if jc + 1 >= big_m {
                         // no leaf below: a ranked node of the walk's last marker
                         let (i, v) = leaf::<AVX2>(a, b);
                         record!(nd, tab, i, v);
@@ -1090,7 +1089,7 @@ fn walk_block<const AVX2: bool>(
                         node_add::<AVX2>(out, a, b);
                     }
                     let prev = &w.levels[nd * pp..nd * pp + np];
-                    leaf_run!(hi, tab, prev, np, jc + 1, end_leaf);
+                    leaf_run!(hi, tab, prev, np, jc + 1, big_m);
                 }
                 j = end;
                 continue;
