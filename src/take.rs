@@ -223,6 +223,10 @@ pub struct Take {
     pos_mm: Vec<[f32; 3]>,
     present: Vec<bool>,
     pub source: Option<PathBuf>,
+    /// What the reader changed to read the file, one line each (a C3D's repeated labels made
+    /// unique); `inspect` shows them.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub notes: Vec<String>,
 }
 
 impl Take {
@@ -317,6 +321,7 @@ impl Take {
             pos_mm: pos,
             present,
             source,
+            notes: Vec::new(),
         })
     }
 
@@ -493,6 +498,7 @@ impl Take {
             pos_mm: Vec::new(),
             present: Vec::new(),
             source: self.source.clone(),
+            notes: self.notes.clone(),
         }
     }
 }

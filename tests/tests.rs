@@ -23,6 +23,8 @@ mod rig;
 mod search_prune;
 mod trust_db;
 mod trust_hangs;
+#[cfg(unix)] // named pipes, /dev/zero, wait4
+mod trust_inputs;
 mod trust_messages;
 #[cfg(unix)] // hard links, symlinks, /dev/full
 mod trust_outputs;

@@ -180,8 +180,8 @@ fn file_name(path: &Path) -> String {
 pub fn open_file(path: &Path) -> Result<Opened, EngineError> {
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
     if ext == "glb" || ext == "gltf" {
-        let bytes = std::fs::read(path)
-            .map_err(|e| EngineError::Failed(format!("cannot read {}: {e}", path.display())))?;
+        let bytes =
+            crate::rig::character::read_character(path).map_err(|e| EngineError::Failed(e.to_string()))?;
         return Ok(Opened::Character(CharacterFile {
             name: file_name(path),
             path: Some(path.to_path_buf()),

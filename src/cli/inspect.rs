@@ -81,6 +81,9 @@ pub struct Summary {
     pub up_axis: String,
     pub markers: Vec<MarkerReport>,
     pub layouts: Vec<LayoutReport>,
+    /// What the reader changed to read the file ([`Take::notes`]).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub notes: Vec<String>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -109,11 +112,13 @@ fn by_preset() -> String {
     "preset".into()
 }
 
-/// Whether the file opens with the pose database's magic.
+/// Whether the file is a pose database: named `.hodb`, or opening with its magic (a pipe or a
+/// device is neither, and the capture reader refuses it in its turn).
 fn is_database(path: &Path) -> bool {
-    use std::io::Read as _;
-    let mut magic = [0u8; 8];
-    std::fs::File::open(path).and_then(|mut f| f.read_exact(&mut magic)).is_ok() && &magic == posedb::MAGIC
+    path.extension().is_some_and(|e| e.eq_ignore_ascii_case("hodb"))
+        || io::Input::open(path, io::input::DATABASE)
+            .and_then(|mut i| i.head(posedb::MAGIC.len()))
+            .is_ok_and(|m| m == posedb::MAGIC)
 }
 
 /// Summarises one loaded pose database.
@@ -177,6 +182,7 @@ pub fn summarise(path: &Path, format: io::Format, take: &Take) -> Summary {
         up_axis: axis_label(take.up_read).to_string(),
         markers,
         layouts: layouts_of(take, &file_name),
+        notes: take.notes.clone(),
     }
 }
 
@@ -279,6 +285,9 @@ pub fn render_text(s: &Summary) -> String {
             l.candidates.len(),
             l.candidates.join(", ")
         );
+    }
+    for n in &s.notes {
+        let _ = writeln!(o, "  note: {n}");
     }
     o
 }

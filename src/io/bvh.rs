@@ -547,7 +547,7 @@ pub fn to_raw(skeleton: &Skeleton, motion: &Motion) -> RawTake {
 
 /// Loads a BVH file as a take of virtual markers (mm, Y-up).
 pub fn load(path: &Path) -> Result<Take, IoError> {
-    let bytes = std::fs::read(path).map_err(|cause| IoError::Read { path: path.to_path_buf(), cause })?;
+    let bytes = super::read_input(path, super::input::CAPTURE)?;
     let mut raw = from_bytes(&bytes).map_err(|cause| IoError::Bvh { cause, path: path.to_path_buf() })?;
     raw.source = Some(path.to_path_buf());
     Ok(Take::from_raw(raw)?)

@@ -41,7 +41,10 @@
 //!   strides and the bytes each needs. Without a declared frame count the header's is used.
 //! * **Names**: `POINT:LABELS`, `LABELS2`, `LABELS3`... concatenated (each holds at most 255);
 //!   trailing blanks are padding. A blank or absent label becomes `M001`, `M002`... (1-based
-//!   point index); duplicates are left for [`Take::from_raw`] to report.
+//!   point index). A repeated label is made unique (`LANK`, `LANK#2`, `LANK#3`), every point
+//!   kept, with a note naming them ([`Take::notes`]): two subjects in one capture, or points
+//!   left unlabelled under one name, repeat labels.
+//! * **Analog only**: a file of no points but analog channels is [`C3dError::AnalogOnly`].
 //! * **Rate** `POINT:RATE` (else header), **units** `POINT:UNITS` via [`Units::parse`] (absent
 //!   or blank = mm; an unknown unit is an error, not a guess).
 //! * **Up axis** from `POINT:Y_SCREEN` (the axis pointing up on screen): `+X`/`+Y`/`+Z` map to
@@ -73,7 +76,6 @@
 mod params;
 mod write;
 
-use std::fs::File;
 use std::io::{BufReader, Read, Seek, SeekFrom};
 use std::path::Path;
 
@@ -143,6 +145,8 @@ pub enum C3dError {
     TooLarge { what: &'static str, value: u64, max: u64 },
     #[error("cannot write: the frame rate {rate_hz} Hz does not fit the file's f32")]
     RateTooLarge { rate_hz: f64 },
+    #[error("no marker data (analog only)")]
+    AnalogOnly,
     #[error("cancelled")]
     Cancelled,
 }
@@ -242,6 +246,8 @@ struct Meta {
     units: Units,
     up: UpAxis,
     labels: Vec<String>,
+    /// What the reader changed to read the file (repeated labels made unique).
+    notes: Vec<String>,
 }
 
 fn truncated(what: &'static str, len: u64, needed: u64) -> C3dError {
@@ -305,6 +311,10 @@ fn parse_meta(prefix: &[u8], file_len: u64) -> Result<Meta, C3dError> {
     let params = Params::parse(prefix, ps, end, proc);
     let num = |g: &str, n: &str| params.numbers(prefix, proc, g, n);
     let first_num = |g: &str, n: &str| num(g, n).and_then(|v| v.first().copied());
+    // a force plate's or an EMG's file: nothing to reconstruct from, and no invalid take either
+    if points == 0 && (analog_words > 0 || first_num("ANALOG", "USED").is_some_and(|u| u > 0.0)) {
+        return Err(C3dError::AnalogOnly);
+    }
 
     // Storage and scale.
     let scale = match first_num("POINT", "SCALE") {
@@ -434,6 +444,7 @@ fn parse_meta(prefix: &[u8], file_len: u64) -> Result<Meta, C3dError> {
             *l = format!("M{:03}", i + 1);
         }
     }
+    let notes = unique_labels(&mut labels).into_iter().collect();
 
     Ok(Meta {
         proc,
@@ -448,7 +459,48 @@ fn parse_meta(prefix: &[u8], file_len: u64) -> Result<Meta, C3dError> {
         units,
         up,
         labels,
+        notes,
     })
+}
+
+/// Makes repeated labels unique, keeping every point: the second `LANK` becomes `LANK#2`, the
+/// third `LANK#3` (a number already taken by another label is skipped). Two subjects in one
+/// capture, or points left unlabelled under one name, repeat labels; each point is still a
+/// marker of its own. Returns the note naming what was renamed.
+fn unique_labels(labels: &mut [String]) -> Option<String> {
+    let mut count: std::collections::HashMap<String, usize> = Default::default();
+    for l in labels.iter() {
+        *count.entry(l.clone()).or_default() += 1;
+    }
+    let mut repeated: Vec<(String, usize)> =
+        count.iter().filter(|(_, c)| **c > 1).map(|(l, c)| (l.clone(), *c)).collect();
+    if repeated.is_empty() {
+        return None;
+    }
+    let mut taken: std::collections::HashSet<String> = count.into_keys().collect();
+    let mut seen: std::collections::HashMap<String, usize> = Default::default();
+    let mut renamed: std::collections::HashMap<String, Vec<String>> = Default::default();
+    for l in labels.iter_mut() {
+        let k = seen.entry(l.clone()).or_default();
+        *k += 1;
+        if *k == 1 {
+            continue;
+        }
+        let base = l.clone();
+        let mut name = format!("{base}#{k}");
+        while taken.contains(&name) {
+            *k += 1;
+            name = format!("{base}#{k}");
+        }
+        taken.insert(name.clone());
+        renamed.entry(base).or_default().push(name.clone());
+        *l = name;
+    }
+    // in the order the labels first appear
+    repeated.sort_by_key(|(l, _)| labels.iter().position(|x| x == l));
+    let list: Vec<String> =
+        repeated.iter().map(|(l, c)| format!("{l} {c} times (now {l}, {})", renamed[l].join(", "))).collect();
+    Some(format!("repeated point labels made unique: {}", list.join("; ")))
 }
 
 /// Analog values stored after each frame's points, as the two sources of a file state them.
@@ -597,8 +649,9 @@ fn decode_frames(chunk: &[u8], m: &Meta, pos: &mut Vec<[f32; 3]>, present: &mut 
     }
 }
 
-fn raw_take(m: Meta, pos: Vec<[f32; 3]>, present: Vec<bool>) -> RawTake {
-    RawTake {
+fn raw_take(m: Meta, pos: Vec<[f32; 3]>, present: Vec<bool>) -> (RawTake, Vec<String>) {
+    let notes = m.notes;
+    let raw = RawTake {
         format: "c3d",
         markers: m.labels,
         rate_hz: m.rate_hz,
@@ -608,7 +661,8 @@ fn raw_take(m: Meta, pos: Vec<[f32; 3]>, present: Vec<bool>) -> RawTake {
         pos,
         present,
         source: None,
-    }
+    };
+    (raw, notes)
 }
 
 /// Parses a whole C3D file held in memory into its raw form (file units and axes).
@@ -622,7 +676,7 @@ pub fn from_bytes(bytes: &[u8]) -> Result<RawTake, C3dError> {
         let data = &bytes[start..start + m.frames * m.frame_bytes];
         decode_frames(data, &m, &mut pos, &mut present);
     }
-    Ok(raw_take(m, pos, present))
+    Ok(raw_take(m, pos, present).0)
 }
 
 /// Loads a C3D file into a validated [`Take`] (mm, Y-up), streaming frames from disk.
@@ -632,24 +686,40 @@ pub fn load(path: &Path) -> Result<Take, IoError> {
 
 /// [`load`] with cancellation (checked between chunks) and progress.
 pub fn load_with(path: &Path, work: Work<'_>) -> Result<Take, IoError> {
-    Ok(Take::from_raw(load_raw(path, work)?)?)
+    let (raw, notes) = load_noted(path, work)?;
+    let mut take = Take::from_raw(raw)?;
+    take.notes = notes;
+    Ok(take)
 }
 
 /// Streams a file into its raw form (file units and axes, `source` set), for callers that
 /// must override what the file claims (e.g. `golfswing.c3d` says Z-up but is X-up) before
 /// [`Take::from_raw`].
 pub fn load_raw(path: &Path, work: Work<'_>) -> Result<RawTake, IoError> {
-    let mut raw = read_raw(path, work).map_err(|e| match e {
+    Ok(load_noted(path, work)?.0)
+}
+
+/// [`load_raw`] with the reader's notes ([`Take::notes`]).
+fn load_noted(path: &Path, work: Work<'_>) -> Result<(RawTake, Vec<String>), IoError> {
+    let (mut raw, notes) = read_raw(path, work).map_err(|e| match e {
         LoadError::Io(cause) => IoError::Read { path: path.to_path_buf(), cause },
         LoadError::C3d(cause) => IoError::C3d { cause, path: path.to_path_buf() },
+        LoadError::Input(e) => IoError::Input(e),
     })?;
     raw.source = Some(path.to_path_buf());
-    Ok(raw)
+    Ok((raw, notes))
 }
 
 enum LoadError {
     Io(std::io::Error),
     C3d(C3dError),
+    Input(crate::io::InputError),
+}
+
+impl From<crate::io::InputError> for LoadError {
+    fn from(e: crate::io::InputError) -> Self {
+        LoadError::Input(e)
+    }
 }
 
 impl From<std::io::Error> for LoadError {
@@ -679,9 +749,8 @@ fn read_to(r: &mut impl Read, buf: &mut Vec<u8>, upto: usize) -> std::io::Result
 
 /// Streams a file into a [`RawTake`]: header and parameters first, then fixed-size chunks of
 /// frames decoded straight into vectors preallocated from the frame count.
-fn read_raw(path: &Path, work: Work<'_>) -> Result<RawTake, LoadError> {
-    let file = File::open(path)?;
-    let len = file.metadata()?.len();
+fn read_raw(path: &Path, work: Work<'_>) -> Result<(RawTake, Vec<String>), LoadError> {
+    let (file, len) = crate::io::Input::open(path, crate::io::input::CAPTURE)?.into_file()?;
     let mut r = BufReader::with_capacity(64 << 10, file);
     let mut head = Vec::new();
     read_to(&mut r, &mut head, len.min(512) as usize)?;

@@ -4,12 +4,12 @@
 //! only breaks ties) and dispatches to the format's `load`. Every reader parses into a
 //! [`crate::take::RawTake`] first; [`Take::from_raw`] then validates and converts.
 
-use std::io::Read;
 use std::path::{Path, PathBuf};
 
 pub mod atomic;
 pub mod bvh;
 pub mod c3d;
+pub mod input;
 pub mod motive;
 pub mod outputs;
 pub mod plain_csv;
@@ -19,6 +19,7 @@ pub mod trc;
 
 use crate::take::{RawTake, Take, TakeError};
 pub use atomic::{remove_live_temps, write_atomic, write_atomic_with};
+pub use input::{Input, InputError, InputKind, read_input};
 pub use outputs::{OutputIsInput, refuse_inputs};
 
 /// A capture file format the project reads.
@@ -126,6 +127,8 @@ pub enum IoError {
     #[error("{format}: {cause} in {}", path.display())]
     Text { format: Format, cause: text::TextError, path: PathBuf },
     #[error(transparent)]
+    Input(#[from] InputError),
+    #[error(transparent)]
     Take(#[from] TakeError),
     #[error(transparent)]
     OutputIsInput(#[from] OutputIsInput),
@@ -190,13 +193,11 @@ pub fn load(path: &Path) -> Result<(Format, Take), IoError> {
     load_with(path, &LoadOptions::default())
 }
 
-/// Sniffs the format from the first [`SNIFF_BYTES`] and loads the file with it.
+/// Sniffs the format from the first [`SNIFF_BYTES`] and loads the file with it. Only a regular
+/// file within [`input::CAPTURE`]'s limit is read ([`Input::open`]).
 pub fn load_with(path: &Path, opts: &LoadOptions) -> Result<(Format, Take), IoError> {
-    let read_err = |cause| IoError::Read { path: path.to_path_buf(), cause };
-    let mut prefix = Vec::with_capacity(4096);
-    std::fs::File::open(path)
-        .and_then(|f| f.take(SNIFF_BYTES as u64).read_to_end(&mut prefix))
-        .map_err(read_err)?;
+    // a pipe, a device or a file above the limit is refused here, before a byte is read
+    let prefix = Input::open(path, input::CAPTURE)?.head(SNIFF_BYTES)?;
     if prefix.iter().all(|b| b.is_ascii_whitespace()) {
         return Err(IoError::Empty { path: path.to_path_buf() });
     }
@@ -217,7 +218,7 @@ pub(crate) fn load_text(
     format: Format,
     parse: impl FnOnce(&[u8]) -> Result<RawTake, text::TextError>,
 ) -> Result<Take, IoError> {
-    let bytes = std::fs::read(path).map_err(|cause| IoError::Read { path: path.to_path_buf(), cause })?;
+    let bytes = read_input(path, input::CAPTURE)?;
     let mut raw = parse(&bytes).map_err(|cause| IoError::Text { format, cause, path: path.to_path_buf() })?;
     raw.source = Some(path.to_path_buf());
     Ok(Take::from_raw(raw)?)
@@ -314,7 +315,7 @@ mod tests {
         let missing = dir.path().join("nope.trc");
         for p in [missing.as_path(), dir.path()] {
             let e = load(p).unwrap_err();
-            assert!(matches!(e, IoError::Read { .. }), "{e}");
+            assert!(matches!(e, IoError::Input(_)), "{e}");
             assert!(e.to_string().ends_with(&p.display().to_string()), "{e}");
         }
         let e = write_atomic(&dir.path().join("no-dir").join("a.trc"), b"x").unwrap_err().to_string();

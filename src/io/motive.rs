@@ -146,7 +146,7 @@ pub fn from_str(s: &str, opts: MotiveOptions) -> Result<RawTake, TextError> {
         }
     }
 
-    let rows = text::read_marker_rows(lines, ',', width, true, &columns, &mut problems);
+    let rows = text::read_marker_rows(lines, ',', width, text::FrameColumn::First, &columns, &mut problems);
     problems.check_frames(rows.frames, total_frames);
     problems.finish()?;
     Ok(RawTake {

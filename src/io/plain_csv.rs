@@ -87,7 +87,7 @@ pub fn from_str(s: &str, rate_hz: f64) -> Result<RawTake, TextError> {
     let n = markers.len();
     let width = 3 * n;
     let triplets: Vec<usize> = (0..n).map(|m| 3 * m).collect();
-    let rows = text::read_marker_rows(lines, ',', width, false, &triplets, &mut problems);
+    let rows = text::read_marker_rows(lines, ',', width, text::FrameColumn::None, &triplets, &mut problems);
     problems.check_frames(rows.frames, None);
     problems.finish()?;
     Ok(RawTake {

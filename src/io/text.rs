@@ -38,6 +38,14 @@ pub enum TextError {
     NoData,
     #[error("the file ends before line {line} ({what})")]
     Truncated { line: usize, what: String },
+    #[error("bad frame number {text:?} at line {line}: frame numbers are whole numbers")]
+    BadFrameNumber { line: usize, text: String },
+    #[error("frame number {frame} at line {line} does not follow {previous}: frame numbers must increase")]
+    FrameNotIncreasing { line: usize, frame: i64, previous: i64 },
+    #[error(
+        "the frame numbers skip {skipped} frames (from {from} to {to} at line {line}), more than the {rows} rows the file holds"
+    )]
+    FrameGapsTooLong { line: usize, from: i64, to: i64, skipped: u64, rows: usize },
     #[error("cannot write marker name {name:?}: {why}")]
     Unwritable { name: String, why: String },
     #[error("{}{}", join(problems), more_suffix(*more))]
@@ -216,23 +224,45 @@ pub struct MarkerRows {
     pub present: Vec<bool>,
     /// The first row's frame number, when the table has a frame column and it parsed.
     pub first_frame: Option<i64>,
+    /// Frames: the rows, and with [`FrameColumn::Numbered`] the missing frames of the gaps.
     pub frames: usize,
+    /// Rows read (`frames` less the gaps' frames).
+    pub rows: usize,
+}
+
+/// What column 0 of a marker table holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FrameColumn {
+    /// No frame numbers.
+    None,
+    /// A frame number, of which only the first row's is read (the first frame).
+    First,
+    /// Every row's frame number: whole numbers that increase, each row the frame it names. A
+    /// number that does not increase (repeated, descending) or is not whole is an error naming
+    /// its line; the frames a gap skips are missing frames, as long as the gaps add no more
+    /// frames than the file has rows (a typo such as `1000000` in a take of 1000 frames would
+    /// otherwise be a million frames).
+    Numbered,
 }
 
 /// Reads the data rows shared by the TRC, Motive and per-column CSV readers: blank lines are
 /// skipped, each row is `width` cells (a ragged row is reported and padded as missing), column 0
-/// holds the frame number when `frame_column`, and each entry of `triplets` is the 0-based
-/// column of one marker's X cell. Bad cells go to `problems`.
+/// holds the frame number as `frames` says, and each entry of `triplets` is the 0-based column
+/// of one marker's X cell. Bad cells go to `problems`.
 pub fn read_marker_rows<'a>(
     lines: impl IntoIterator<Item = (usize, &'a str)>,
     sep: char,
     width: usize,
-    frame_column: bool,
+    frames: FrameColumn,
     triplets: &[usize],
     problems: &mut Problems,
 ) -> MarkerRows {
+    let frame_column = frames != FrameColumn::None;
     let mut out = MarkerRows::default();
     let mut row = Vec::with_capacity(width + 1);
+    // Numbered: (row, line, frame) of each row after a gap, and the first bad number seen
+    let mut gaps: Vec<(usize, usize, i64)> = Vec::new();
+    let (mut previous, mut numbering_failed) = (None::<i64>, false);
     for (line, l) in lines {
         if is_blank(l, sep) {
             continue;
@@ -245,8 +275,27 @@ pub fn read_marker_rows<'a>(
         if frame_column && out.first_frame.is_none() {
             match frame_number(row[0]) {
                 Some(f) => out.first_frame = Some(f),
+                None if frames == FrameColumn::Numbered => {
+                    problems.push(TextError::BadFrameNumber { line, text: row[0].to_string() });
+                    numbering_failed = true;
+                }
                 None => problems.push(TextError::BadNumber { line, column: 1, text: row[0].to_string() }),
             }
+        }
+        if frames == FrameColumn::Numbered && !numbering_failed {
+            match (frame_number(row[0]), previous) {
+                (None, _) => {
+                    problems.push(TextError::BadFrameNumber { line, text: row[0].to_string() });
+                    numbering_failed = true;
+                }
+                (Some(f), Some(p)) if f <= p => {
+                    problems.push(TextError::FrameNotIncreasing { line, frame: f, previous: p });
+                    numbering_failed = true;
+                }
+                (Some(f), Some(p)) if f > p + 1 => gaps.push((out.rows, line, f)),
+                _ => {}
+            }
+            previous = frame_number(row[0]).or(previous);
         }
         for &c in triplets {
             push_triplet(
@@ -258,9 +307,51 @@ pub fn read_marker_rows<'a>(
                 problems,
             );
         }
-        out.frames += 1;
+        out.rows += 1;
+    }
+    out.frames = out.rows;
+    if !numbering_failed && !gaps.is_empty() {
+        fill_gaps(&mut out, triplets.len(), &gaps, problems);
     }
     out
+}
+
+/// Inserts the missing frames of the gaps (`(row, line, frame)` of each row after one) into
+/// `rows`, or reports gaps that add more frames than there are rows ([`FrameColumn::Numbered`]).
+fn fill_gaps(rows: &mut MarkerRows, n: usize, gaps: &[(usize, usize, i64)], problems: &mut Problems) {
+    let first = rows.first_frame.unwrap_or(0);
+    let mut skipped = 0u64;
+    for &(row, line, frame) in gaps {
+        // the frame a gapless take would have at this row, and the frames it skips to get here
+        let expected = first as i128 + row as i128 + skipped as i128;
+        skipped += (frame as i128 - expected) as u64;
+        if skipped > rows.rows as u64 {
+            problems.push(TextError::FrameGapsTooLong {
+                line,
+                from: (expected - 1) as i64,
+                to: frame,
+                skipped,
+                rows: rows.rows,
+            });
+            return;
+        }
+    }
+    let frames = rows.rows + skipped as usize;
+    let (mut pos, mut present) = (Vec::with_capacity(frames * n), Vec::with_capacity(frames * n));
+    let mut done = 0;
+    let mut skipped = 0u64;
+    for &(row, _, frame) in gaps {
+        pos.extend_from_slice(&rows.pos[done * n..row * n]);
+        present.extend_from_slice(&rows.present[done * n..row * n]);
+        let gap = (frame as i128 - (first as i128 + row as i128 + skipped as i128)) as usize;
+        pos.resize(pos.len() + gap * n, [0.0; 3]);
+        present.resize(present.len() + gap * n, false);
+        skipped += gap as u64;
+        done = row;
+    }
+    pos.extend_from_slice(&rows.pos[done * n..]);
+    present.extend_from_slice(&rows.present[done * n..]);
+    (rows.pos, rows.present, rows.frames) = (pos, present, frames);
 }
 
 /// Parses one marker's three coordinate cells into `pos`/`present`, reporting bad cells.

@@ -13,7 +13,10 @@
 //! ```
 //!
 //! Units come from the `Units` header, the rate from `DataRate` (`CameraRate` when it is
-//! missing), the first frame from the first row's `Frame#`. TRC is Y-up (OpenSim). Empty cells
+//! missing), the first frame from the first row's `Frame#`. Each row is the frame its `Frame#`
+//! names: the numbers must be whole and increase (a repeated, descending or fractional number is
+//! an error naming its line), and the frames a gap skips are missing frames, up to as many as
+//! the file has rows ([`text::FrameColumn::Numbered`]). TRC is Y-up (OpenSim). Empty cells
 //! (and `nan`) are missing samples. The reader checks `NumFrames` and `NumMarkers` against the
 //! data and reports every bad cell (up to [`super::text::MAX_PROBLEMS`]).
 //!
@@ -106,8 +109,10 @@ pub fn from_str(s: &str) -> Result<RawTake, TextError> {
     let n = markers.len();
     let width = 2 + 3 * n;
     let triplets: Vec<usize> = (0..n).map(|m| 2 + 3 * m).collect();
-    let rows = text::read_marker_rows(lines, '\t', width, true, &triplets, &mut problems);
-    problems.check_frames(rows.frames, num_frames);
+    let rows =
+        text::read_marker_rows(lines, '\t', width, text::FrameColumn::Numbered, &triplets, &mut problems);
+    // NumFrames counts the rows, or the frames with the gaps'
+    problems.check_frames(rows.frames, num_frames.filter(|&h| h != rows.rows));
     problems.finish()?;
     Ok(RawTake {
         format: "trc",

@@ -173,8 +173,8 @@ fn list(problems: &[Problem]) -> String {
 /// Errors of edits and their sidecar.
 #[derive(Debug, thiserror::Error)]
 pub enum EditError {
-    #[error("cannot read the edits: {cause}: {}", path.display())]
-    Read { cause: std::io::Error, path: PathBuf },
+    #[error("cannot read the edits: {cause}")]
+    Read { cause: crate::io::InputError },
     #[error("not an edits sidecar (JSON) at line {line}, column {column}: {cause}: {}", path.display())]
     Parse { cause: String, line: usize, column: usize, path: PathBuf },
     #[error("edits sidecar version {found}, this build reads version {VERSION}: {}", path.display())]
@@ -187,6 +187,13 @@ pub enum EditError {
     WristFrames { transforms: usize, frames: usize },
     #[error("cannot write the edits: {cause}")]
     Write { cause: crate::io::IoError },
+}
+
+// not `#[from]`, which would make the cause a source too, printed after the message
+impl From<crate::io::InputError> for EditError {
+    fn from(cause: crate::io::InputError) -> Self {
+        EditError::Read { cause }
+    }
 }
 
 /// The list of edits of a take.
@@ -384,11 +391,12 @@ impl Edits {
         Ok(Edits { edits })
     }
 
-    /// Reads and checks a sidecar.
+    /// Reads and checks a sidecar: a regular file within [`crate::io::input::EDITS`]'s limit, in
+    /// UTF-8 (a byte-order mark is dropped) or UTF-16 with its byte-order mark, as an editor
+    /// saves it.
     pub fn load(path: &Path, lim: &Limits) -> Result<Edits, EditError> {
-        let bytes =
-            std::fs::read(path).map_err(|cause| EditError::Read { cause, path: path.to_path_buf() })?;
-        let text = String::from_utf8_lossy(&bytes);
+        let bytes = crate::io::read_input(path, crate::io::input::EDITS)?;
+        let text = crate::io::text::decode(&bytes);
         Edits::from_json(&text, lim, path)
     }
 

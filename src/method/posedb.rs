@@ -58,8 +58,7 @@ pub struct SourceFile {
 impl SourceFile {
     /// Hashes the file at `path`.
     pub fn hash(path: &Path, frames_used: usize) -> Result<SourceFile, PoseDbError> {
-        let bytes = std::fs::read(path)
-            .map_err(|e| PoseDbError::Io { path: path.to_path_buf(), message: e.to_string() })?;
+        let bytes = crate::io::read_input(path, crate::io::input::CAPTURE)?;
         Ok(SourceFile { path: path.display().to_string(), sha256: hex(&Sha256::digest(&bytes)), frames_used })
     }
 }
@@ -166,6 +165,8 @@ pub enum PoseDbError {
     Cancelled(#[from] Cancelled),
     #[error("{message}: {}", path.display())]
     Io { path: PathBuf, message: String },
+    #[error(transparent)]
+    Input(#[from] crate::io::InputError),
     #[error("not a handover pose database (bad magic): {}", path.display())]
     BadMagic { path: PathBuf },
     #[error("pose database format version {found} is newer than this program reads ({supported}): {}", path.display())]
@@ -389,11 +390,14 @@ impl PoseDb {
         })
     }
 
-    /// Reads and checks a database file.
+    /// Reads and checks a database file: a regular file within [`crate::io::input::DATABASE`]'s
+    /// limit whose magic is checked before the rest is read.
     pub fn load(path: &Path) -> Result<PoseDb, PoseDbError> {
-        let bytes = std::fs::read(path)
-            .map_err(|e| PoseDbError::Io { path: path.to_path_buf(), message: e.to_string() })?;
-        PoseDb::from_bytes(&bytes, path)
+        let mut input = crate::io::Input::open(path, crate::io::input::DATABASE)?;
+        if input.head(MAGIC.len())? != MAGIC {
+            return Err(PoseDbError::BadMagic { path: path.to_path_buf() });
+        }
+        PoseDb::from_bytes(&input.read_all()?, path)
     }
 
     /// Parses a database from bytes (`path` is only used in errors).

@@ -9,8 +9,13 @@
 //! input's views and accessors as they are, so a file that passes here cannot carry one of these
 //! faults into the output. Every problem is collected ([`DataProblem`]) and refused at once
 //! ([`super::RigError::Data`]).
+//!
+//! A buffer or image URI that is not `data:` names a file inside the character's folder
+//! ([`resolve_uri`]): a URI with `..`, an absolute path, a scheme (`file:`, `http:`) or a link
+//! leading out of the folder is refused, so a character cannot pack a file from elsewhere into
+//! the export.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use gltf::accessor::{DataType, Dimensions};
 
@@ -73,8 +78,16 @@ pub(crate) fn read_checked(
             gltf::buffer::Source::Uri(u) if u.starts_with("data:") => ("its data: URI".to_string(), None),
             gltf::buffer::Source::Uri(u) => (format!("the file {u}"), None),
         };
-        let data = gltf::buffer::Data::from_source_and_blob(b.source(), Some(base), &mut blob)
-            .map_err(|e| gerr(format!("buffer {}: {e}", b.index())))?;
+        let data = match b.source() {
+            gltf::buffer::Source::Uri(u) if !u.starts_with("data:") => {
+                let mut bytes = read_uri(base, u, source)?;
+                // as the crate pads what it reads
+                bytes.resize(bytes.len().next_multiple_of(4), 0);
+                gltf::buffer::Data(bytes)
+            }
+            s => gltf::buffer::Data::from_source_and_blob(s, Some(base), &mut blob)
+                .map_err(|e| gerr(format!("buffer {}: {e}", b.index())))?,
+        };
         // the crate pads the data to 4 bytes; the chunk itself is what the file holds
         let actual = raw_len.unwrap_or(data.len()) as u64;
         if actual < b.length() as u64 {
@@ -93,6 +106,76 @@ pub(crate) fn read_checked(
     } else {
         Err(RigError::Data { problems, path: source.to_path_buf() })
     }
+}
+
+/// Why a URI is not a file inside the character's folder.
+fn refusal(decoded: &str) -> Option<&'static str> {
+    let parts = || decoded.split(['/', '\\']);
+    if let Some((scheme, _)) = decoded.split_once(':')
+        && !scheme.contains(['/', '\\'])
+    {
+        return Some(match scheme.to_ascii_lowercase().as_str() {
+            "file" => "uses the file: scheme",
+            "http" | "https" => "names a web address",
+            s if s.len() == 1 => "is an absolute path",
+            _ => "uses a scheme other than data:",
+        });
+    }
+    if decoded.starts_with(['/', '\\']) {
+        return Some("is an absolute path");
+    }
+    if parts().any(|p| p == "..") {
+        return Some("leads out of the character's folder (..)");
+    }
+    None
+}
+
+/// Percent-decoding of a URI's path (`%20` is a space); a `%` not followed by two hex digits
+/// stays as it is.
+pub(crate) fn percent_decode(s: &str) -> String {
+    let b = s.as_bytes();
+    let hex = |c: u8| (c as char).to_digit(16).map(|d| d as u8);
+    let mut out = Vec::with_capacity(b.len());
+    let mut i = 0;
+    while i < b.len() {
+        if b[i] == b'%'
+            && let (Some(h), Some(l)) =
+                (b.get(i + 1).and_then(|&c| hex(c)), b.get(i + 2).and_then(|&c| hex(c)))
+        {
+            out.push(h << 4 | l);
+            i += 3;
+            continue;
+        }
+        out.push(b[i]);
+        i += 1;
+    }
+    String::from_utf8_lossy(&out).into_owned()
+}
+
+/// The file a buffer or image URI (not `data:`) names inside the character's folder `base`, or
+/// the refusal naming the URI: `..`, an absolute path, a scheme, or a path that leaves the folder
+/// through a link. `source` is the character, named in the error.
+pub(crate) fn resolve_uri(base: &Path, uri: &str, source: &Path) -> Result<PathBuf, RigError> {
+    let refused = |why: &'static str| RigError::Uri { uri: uri.to_string(), why, path: source.to_path_buf() };
+    let decoded = percent_decode(uri);
+    if let Some(why) = refusal(&decoded) {
+        return Err(refused(why));
+    }
+    let p = base.join(&decoded);
+    // a link inside the folder may still lead out of it; a file that does not exist is the
+    // read's error, named as such
+    if let (Ok(real), Ok(root)) = (p.canonicalize(), base.canonicalize())
+        && !real.starts_with(&root)
+    {
+        return Err(refused("leads out of the character's folder through a link"));
+    }
+    Ok(p)
+}
+
+/// Reads the file a buffer or image URI names ([`resolve_uri`], [`crate::io::input::CHARACTER_PART`]).
+pub(crate) fn read_uri(base: &Path, uri: &str, source: &Path) -> Result<Vec<u8>, RigError> {
+    let p = resolve_uri(base, uri, source)?;
+    Ok(crate::io::read_input(&p, crate::io::input::CHARACTER_PART)?)
 }
 
 fn component_size(t: DataType) -> u64 {

@@ -263,11 +263,30 @@ pub struct FingerReport {
     pub tip: Option<String>,
 }
 
+/// Whether a file's first bytes open a GLB (its magic) or a glTF's JSON object (after a
+/// byte-order mark and whitespace).
+pub fn looks_like_gltf(head: &[u8]) -> bool {
+    let json = head.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(head);
+    head.starts_with(b"glTF") || json.trim_ascii_start().starts_with(b"{")
+}
+
+/// A character file's bytes: a regular file within [`crate::io::input::CHARACTER`]'s limit whose
+/// first bytes are a GLB's or a glTF's ([`looks_like_gltf`]), checked before the rest is read.
+pub fn read_character(path: &Path) -> Result<Vec<u8>, RigError> {
+    let mut input = crate::io::Input::open(path, crate::io::input::CHARACTER)?;
+    if !looks_like_gltf(&input.head(256)?) {
+        return Err(RigError::Gltf {
+            message: "not a glTF or GLB file (it opens with neither the GLB magic nor a JSON object)".into(),
+            path: path.to_path_buf(),
+        });
+    }
+    Ok(input.read_all()?)
+}
+
 impl Character {
     /// Loads a `.gltf` or `.glb` (sniffed by content) and detects the hands.
     pub fn load(path: &Path) -> Result<Character, RigError> {
-        let bytes =
-            std::fs::read(path).map_err(|source| RigError::Read { path: path.to_path_buf(), source })?;
+        let bytes = read_character(path)?;
         let base = path.parent().unwrap_or(Path::new("."));
         Character::from_slice(&bytes, base, path)
     }
@@ -277,9 +296,8 @@ impl Character {
     /// must not stop a rig that the file maps. Without a mapping, [`Character::load`].
     pub fn load_mapped(path: &Path, mapping: Option<&Path>) -> Result<Character, RigError> {
         let Some(mp) = mapping else { return Character::load(path) };
-        let m = naming::read_mapping(mp).map_err(|(source, path)| RigError::Naming { source, path })?;
-        let bytes =
-            std::fs::read(path).map_err(|source| RigError::Read { path: path.to_path_buf(), source })?;
+        let m = naming::read_mapping(mp)?;
+        let bytes = read_character(path)?;
         let base = path.parent().unwrap_or(Path::new("."));
         let mut c = Character::without_hands(&bytes, base, path)?;
         c.apply_mapping(&m, mp)?;

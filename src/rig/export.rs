@@ -84,15 +84,16 @@ pub fn written_files(out: &Path) -> Vec<PathBuf> {
 }
 
 /// The files a glTF document refers to (buffers and images not embedded as `data:` URIs),
-/// resolved against the document's folder `base`.
-fn referenced_files(doc: &Value, base: &Path) -> Vec<PathBuf> {
+/// resolved inside the document's folder `base` (a URI leading elsewhere is refused,
+/// [`super::buffers::resolve_uri`]); `source` is the document, named in errors.
+fn referenced_files(doc: &Value, base: &Path, source: &Path) -> Result<Vec<PathBuf>, RigError> {
     ["buffers", "images"]
         .iter()
         .filter_map(|k| doc.get(*k).and_then(Value::as_array))
         .flatten()
         .filter_map(|o| o.get("uri").and_then(Value::as_str))
         .filter(|u| !u.starts_with("data:"))
-        .map(|u| base.join(percent_decode(u)))
+        .map(|u| super::buffers::resolve_uri(base, u, source))
         .collect()
 }
 
@@ -195,25 +196,6 @@ fn mime_of(uri: &str) -> &'static str {
     }
 }
 
-fn percent_decode(s: &str) -> String {
-    let b = s.as_bytes();
-    let mut out = Vec::with_capacity(b.len());
-    let mut i = 0;
-    while i < b.len() {
-        if b[i] == b'%'
-            && i + 2 < b.len()
-            && let Ok(v) = u8::from_str_radix(&s[i + 1..i + 3], 16)
-        {
-            out.push(v);
-            i += 3;
-            continue;
-        }
-        out.push(b[i]);
-        i += 1;
-    }
-    String::from_utf8_lossy(&out).into_owned()
-}
-
 fn pad4(v: &mut Vec<u8>) {
     while !v.len().is_multiple_of(4) {
         v.push(0);
@@ -240,8 +222,7 @@ pub fn export(
     };
     let bin_path = (!glb_out).then(|| out.with_extension("bin"));
     let gerr = |message: String| RigError::Gltf { message, path: input.to_path_buf() };
-    let bytes =
-        std::fs::read(input).map_err(|source| RigError::Read { path: input.to_path_buf(), source })?;
+    let bytes = super::character::read_character(input)?;
     let (json_bytes, blob) = if bytes.starts_with(b"glTF") {
         let glb = gltf::binary::Glb::from_slice(&bytes).map_err(|e| gerr(e.to_string()))?;
         (glb.json.into_owned(), glb.bin.map(|b| b.into_owned()))
@@ -252,7 +233,7 @@ pub fn export(
     let base = input.parent().unwrap_or(Path::new("."));
     // the character and every file it refers to are read: no output may replace one of them
     let mut read = vec![input.to_path_buf()];
-    read.extend(referenced_files(&doc, base));
+    read.extend(referenced_files(&doc, base, input)?);
     crate::io::refuse_inputs(&written_files(out), &read)?;
     let buffers = {
         // the loader's reading, which takes out the channels the crate cannot hold
@@ -290,8 +271,7 @@ pub fn export(
             if uri.starts_with("data:") {
                 continue;
             }
-            let p = base.join(percent_decode(&uri));
-            let data = std::fs::read(&p).map_err(|source| RigError::Read { path: p.clone(), source })?;
+            let data = super::buffers::read_uri(base, &uri, input)?;
             pad4(&mut bin);
             new_views.push(json!({"buffer": 0, "byteOffset": bin.len(), "byteLength": data.len()}));
             bin.extend_from_slice(&data);
@@ -638,7 +618,11 @@ mod tests {
 
     #[test]
     fn percent_decoding() {
+        use super::super::buffers::percent_decode;
         assert_eq!(percent_decode("a%20b.png"), "a b.png");
         assert_eq!(percent_decode("100%"), "100%");
+        // at the end, and beside a character of several bytes (no slicing inside it)
+        assert_eq!(percent_decode("a%2e"), "a.");
+        assert_eq!(percent_decode("%é%2"), "%é%2");
     }
 }

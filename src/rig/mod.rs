@@ -60,6 +60,13 @@ pub enum RigError {
     NoAnimation { name: String, valid: Vec<String>, path: PathBuf },
     #[error(transparent)]
     OutputIsInput(#[from] crate::io::OutputIsInput),
+    #[error(transparent)]
+    Input(#[from] crate::io::InputError),
+    #[error(
+        "glTF: the URI {uri:?} {why}; a buffer or image must be a file in the character's folder or a data: URI, in {}",
+        path.display()
+    )]
+    Uri { uri: String, why: &'static str, path: PathBuf },
     #[error("{cause}, exporting {}", path.display())]
     KeyTimes { cause: export::KeyTimesError, path: PathBuf },
     #[error("output must end in .glb or .gltf: {}", path.display())]

@@ -10,7 +10,7 @@
 //! one that finds a complete hand (5 fingers × 3 bones) wins.
 
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
@@ -581,11 +581,13 @@ impl MappingFile {
     }
 }
 
-/// Reads a mapping file from disk (errors carry the path through `RigError`).
-pub fn read_mapping(path: &Path) -> Result<MappingFile, (NamingError, PathBuf)> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| (NamingError::Mapping { message: format!("cannot read: {e}") }, path.to_path_buf()))?;
-    MappingFile::parse(&text, path).map_err(|e| (e, path.to_path_buf()))
+/// Reads a mapping file from disk: a regular file within [`crate::io::input::MAPPING`]'s limit,
+/// UTF-8 (a byte-order mark dropped) or UTF-16 with its byte-order mark.
+pub fn read_mapping(path: &Path) -> Result<MappingFile, super::RigError> {
+    let bytes = crate::io::read_input(path, crate::io::input::MAPPING)?;
+    let text = crate::io::text::decode(&bytes);
+    MappingFile::parse(&text, path)
+        .map_err(|source| super::RigError::Naming { source, path: path.to_path_buf() })
 }
 
 #[cfg(test)]
