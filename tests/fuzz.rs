@@ -972,6 +972,60 @@ fn check_edits(path: &Path, _bytes: &[u8]) -> Result<Verdict, String> {
     }
 }
 
+/// The edits seed as an editor may save it: with a UTF-8 byte-order mark, and in UTF-16 (little
+/// endian, with its mark).
+fn edits_encoded_seeds() -> Vec<Vec<u8>> {
+    let json = edits_seed().to_json();
+    let bom: Vec<u8> = b"\xEF\xBB\xBF".iter().copied().chain(json.bytes()).collect();
+    let utf16: Vec<u8> =
+        [0xFF, 0xFE].into_iter().chain(json.encode_utf16().flat_map(u16::to_le_bytes)).collect();
+    vec![bom, utf16]
+}
+
+/// The character a mapping file is applied to: the synthetic one with Unreal names, no tips.
+fn mapping_glb() -> &'static [u8] {
+    static G: OnceLock<Vec<u8>> = OnceLock::new();
+    G.get_or_init(|| {
+        use handover::rig::naming::Convention;
+        use handover::rig::synth::{SynthOptions, synth_glb};
+        synth_glb(&SynthOptions { convention: Convention::Unreal, tips: false, ..Default::default() })
+    })
+}
+
+/// Mapping files of [`mapping_glb`]'s left hand: JSON, TOML, and JSON with a byte-order mark.
+fn mapping_seeds() -> Vec<Vec<u8>> {
+    let names = |f: &str| (1..=3).map(|i| format!("\"{f}_0{i}_l\"")).collect::<Vec<_>>().join(", ");
+    let fingers = ["thumb", "index", "middle", "ring", "pinky"];
+    let json = format!(
+        "{{\"left\": {{\"hand\": \"hand_l\", {}}}}}",
+        fingers.map(|f| format!("\"{f}\": [{}]", names(f))).join(", ")
+    );
+    let toml = format!("[left]\n{}", fingers.map(|f| format!("{f} = [{}]\n", names(f))).concat());
+    let bom: Vec<u8> = b"\xEF\xBB\xBF".iter().copied().chain(json.bytes()).collect();
+    vec![json.into_bytes(), toml.into_bytes(), bom]
+}
+
+/// A mapping file that reads is applied to the character; one that applies gives hands whose
+/// report can be made.
+fn check_mapping(path: &Path, _bytes: &[u8]) -> Result<Verdict, String> {
+    if let Err(e) = handover::rig::naming::read_mapping(path) {
+        message(&e);
+        return Ok(Verdict::Rejected);
+    }
+    let glb = path.with_file_name("mapped-character.glb");
+    std::fs::write(&glb, mapping_glb()).map_err(|e| format!("cannot write the character: {e}"))?;
+    Ok(match Character::load_mapped(&glb, Some(path)) {
+        Err(e) => {
+            message(&e);
+            Verdict::Later
+        }
+        Ok(ch) => {
+            let _ = ch.hand_reports();
+            Verdict::Accepted
+        }
+    })
+}
+
 // ---------------------------------------------------------------- targets
 
 struct Target {
@@ -993,7 +1047,9 @@ fn targets() -> &'static [Target] {
         glbs.push(handover::rig::synth::synth_glb(&handover::rig::synth::SynthOptions::default()));
         let t = |name, ext, shape, seeds, check| Target { name, ext, shape, seeds, check };
         vec![
-            t("c3d", "c3d", Shape::Binary, c3d_seeds(&take), check_c3d as Check),
+            t("edits_enc", "json", Shape::Text, edits_encoded_seeds(), check_edits as Check),
+            t("mapping", "toml", Shape::Json, mapping_seeds(), check_mapping),
+            t("c3d", "c3d", Shape::Binary, c3d_seeds(&take), check_c3d),
             t("trc", "trc", Shape::Text, vec![trc::to_string(&take).unwrap().into_bytes()], check_trc),
             t("motive", "csv", Shape::Text, vec![motive_seed(&take)], check_motive),
             t("qualisys", "tsv", Shape::Text, vec![qualisys_seed(&take)], check_qualisys),
@@ -1235,6 +1291,8 @@ fn fuzz_all(per_target: &[(&str, usize)], seed: u64) {
 fn fuzz_short() {
     fuzz_all(
         &[
+            ("edits_enc", 1000),
+            ("mapping", 1000),
             ("c3d", 6000),
             ("trc", 2000),
             ("motive", 2000),
@@ -1256,6 +1314,8 @@ fn fuzz_short() {
 fn fuzz_long() {
     fuzz_all(
         &[
+            ("edits_enc", 5_000),
+            ("mapping", 10_000),
             ("c3d", 30_000),
             ("trc", 10_000),
             ("motive", 10_000),

@@ -42,7 +42,7 @@ fn a_directory_given_as_a_take_is_one_line_that_says_its_cause_once() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("db.hdb");
     let (code, err) = run(&["build-db", "--corpus", s(dir.path()), "--p", "10", "--out", s(&out)]);
-    assert_said_once(code, &err, &["os error 21"]);
+    assert_said_once(code, &err, &["cannot read a directory, not a regular file"]);
     assert!(err.trim_end().ends_with(s(dir.path())), "path last: {err}");
 }
 

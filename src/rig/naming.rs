@@ -526,7 +526,7 @@ impl MappingFile {
         if is_json {
             serde_json::from_str(text).map_err(|e| NamingError::Mapping { message: e.to_string() })
         } else {
-            toml::from_str(text).map_err(|e| NamingError::Mapping { message: e.to_string() })
+            toml::from_str(text).map_err(|e| NamingError::Mapping { message: toml_message(&e, text) })
         }
     }
 
@@ -581,6 +581,21 @@ impl MappingFile {
     }
 }
 
+/// A TOML error on one line: where, then what. The crate's `Display` quotes the line under a
+/// caret over several lines, and an error is one line.
+fn toml_message(e: &toml::de::Error, text: &str) -> String {
+    let what = e.message().split_whitespace().collect::<Vec<_>>().join(" ");
+    match e.span() {
+        Some(span) => {
+            let before = text.get(..span.start).unwrap_or(text);
+            let line = before.matches('\n').count() + 1;
+            let column = before.rsplit('\n').next().unwrap_or("").chars().count() + 1;
+            format!("TOML parse error at line {line}, column {column}: {what}")
+        }
+        None => format!("TOML parse error: {what}"),
+    }
+}
+
 /// Reads a mapping file from disk: a regular file within [`crate::io::input::MAPPING`]'s limit,
 /// UTF-8 (a byte-order mark dropped) or UTF-16 with its byte-order mark.
 pub fn read_mapping(path: &Path) -> Result<MappingFile, super::RigError> {
@@ -593,6 +608,15 @@ pub fn read_mapping(path: &Path) -> Result<MappingFile, super::RigError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_toml_mapping_error_is_one_line_saying_where() {
+        let e = MappingFile::parse("[left]\nindex = [\"a\"\n", Path::new("m.toml")).unwrap_err().to_string();
+        assert!(
+            e.starts_with("mapping file: TOML parse error at line 2, column ") && !e.contains('\n'),
+            "{e}"
+        );
+    }
 
     #[test]
     fn conventions_parse_their_names() {
