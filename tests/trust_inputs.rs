@@ -42,6 +42,7 @@ struct Ran {
 /// Runs `handover args`, killed past [`LIMIT`] (then the test fails); its exit code, stderr,
 /// wall time and peak resident memory (this child's own, from `wait4`).
 #[cfg(unix)]
+#[expect(clippy::zombie_processes, reason = "the child is reaped by wait4, which gives its own rusage")]
 fn run(dir: &Path, args: &[&str]) -> Ran {
     use std::os::unix::process::ExitStatusExt;
     static N: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);

@@ -64,7 +64,7 @@ pub fn size_label(bytes: u64) -> String {
         return format!("{bytes} bytes");
     }
     let v = bytes as f64 / unit as f64;
-    if bytes % unit == 0 { format!("{v} {name}") } else { format!("{v:.1} {name}") }
+    if bytes.is_multiple_of(unit) { format!("{v} {name}") } else { format!("{v:.1} {name}") }
 }
 
 /// An input file, open, known to be a regular file within its kind's limit.
