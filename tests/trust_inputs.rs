@@ -297,6 +297,23 @@ fn buffer_uris_outside_the_characters_folder_are_refused_naming_the_uri() {
         );
         assert_eq!(e.to_string(), want);
     }
+    // inside the folder, a file above the limit or a pipe is refused before it is read
+    let big = sparse(gltf.parent().unwrap(), "big.bin", b"");
+    let fifo = gltf.with_file_name("pipe.bin");
+    mkfifo(&fifo);
+    for (uri, want) in [
+        (
+            "big.bin",
+            format!(
+                "the file is 2 GiB, above the 512 MiB limit for a character's buffer or image: {}",
+                big.display()
+            ),
+        ),
+        ("pipe.bin", format!("cannot read a named pipe (FIFO), not a regular file: {}", fifo.display())),
+    ] {
+        with_uri(&gltf, "buffers", uri);
+        assert_eq!(Character::load(&gltf).err().map(|e| e.to_string()), Some(want));
+    }
     // inside the folder, percent-encoded, or as a data: URI, it loads
     std::fs::rename(&bin, gltf.with_file_name("in 1.bin")).unwrap();
     with_uri(&gltf, "buffers", "in%201.bin");
