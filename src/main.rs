@@ -9,6 +9,11 @@ fn main() -> std::process::ExitCode {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
+    #[cfg(feature = "gpu")]
+    // SAFETY: first thing in main, before any thread starts
+    unsafe {
+        handover::gpu::quiet_vulkan_without_session();
+    }
     let args = Cli::parse();
     let result = match args.command {
         Some(cmd) => {

@@ -1002,8 +1002,12 @@ fn edit_a_range_of_the_demo_undo_it_and_export_the_edit() {
     h.state_mut().wait_for_jobs();
     h.run_steps(2);
     let msgs: Vec<String> = h.state().session.messages.iter().map(|m| m.text.clone()).collect();
+    // the validator's verdict only where it is installed (`rig::validator` skips with a note,
+    // and fails under CI=true, where it must be)
+    let validated = crate::rig::validator().is_some();
     assert!(
-        msgs.iter().any(|m| m.contains("edited.glb") && m.contains("glTF validator: 0 errors")),
+        msgs.iter()
+            .any(|m| m.contains("edited.glb") && (!validated || m.contains("glTF validator: 0 errors"))),
         "{msgs:?}"
     );
     let rate = h.state().session.truth().unwrap().rate_hz as f32;

@@ -140,8 +140,11 @@ fn on_lavapipe_gpu_ranks_as_the_cpu_and_auto_keeps_the_cpu() {
     }
     let dir = tempfile::tempdir().unwrap();
     let (corpus, db, test) = setup(dir.path());
+    // as in an ssh session, a container or a CI runner: no Wayland session, so Mesa's
+    // device-select layer must not print libwayland's "error: XDG_RUNTIME_DIR is invalid"
     let lvp = |mut c: Command| {
         c.env("WGPU_BACKEND", "vulkan").env("VK_ICD_FILENAMES", LAVAPIPE_ICD);
+        c.env_remove("XDG_RUNTIME_DIR").env_remove("NODEVICE_SELECT");
         c.output().unwrap()
     };
     let cpu = json(&search(&db, &test, "cpu").output().unwrap());

@@ -37,6 +37,27 @@ pub const SEARCH_WGSL: &str = include_str!("../../shaders/search.wgsl");
 /// Every compute shader with its file name (validated by a test with naga).
 pub const SHADERS: &[(&str, &str)] = &[("search.wgsl", SEARCH_WGSL)];
 
+/// Keeps the Vulkan stack quiet where no Wayland session runs (`XDG_RUNTIME_DIR` unset or not
+/// a folder: ssh sessions, containers, CI runners). Mesa's implicit device-select layer asks the
+/// Wayland compositor which GPU drives the screen whenever an instance enables the Wayland
+/// surface extension (wgpu always does), and libwayland prints "error: XDG_RUNTIME_DIR is
+/// invalid or not set in the environment." on every adapter enumeration; a successful command
+/// would print those lines. Without a session there is no compositor to ask, so the layer is
+/// turned off through its documented switch (`NODEVICE_SELECT=1`); wgpu still sees every
+/// adapter and picks one by its own preference. A user's own `NODEVICE_SELECT` is kept.
+///
+/// # Safety
+///
+/// Sets an environment variable: call it first thing in `main`, before any thread starts.
+pub unsafe fn quiet_vulkan_without_session() {
+    let has_session = std::env::var_os("XDG_RUNTIME_DIR")
+        .is_some_and(|d| !d.is_empty() && std::path::Path::new(&d).is_dir());
+    if !has_session && std::env::var_os("NODEVICE_SELECT").is_none() {
+        // SAFETY: the caller's promise: no other thread runs yet
+        unsafe { std::env::set_var("NODEVICE_SELECT", "1") };
+    }
+}
+
 /// Errors of opening the GPU.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum GpuError {
