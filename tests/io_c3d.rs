@@ -231,7 +231,7 @@ fn writer_never_replaces_its_source_nor_leaves_half_files() {
     let mut t = c3d::load(&path).unwrap();
     t.set_missing(0, 0);
     let err = c3d::write(&t, &path).unwrap_err();
-    assert!(matches!(err, IoError::OutputIsInput(_)), "{err}");
+    assert!(matches!(err, IoError::OutputRefused(_)), "{err}");
     assert_eq!(std::fs::read(&path).unwrap(), before);
     // a folder that does not exist: an error, and no file appears anywhere
     let bad = dir.path().join("nope/out.c3d");

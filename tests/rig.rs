@@ -694,7 +694,7 @@ fn export_refuses_input_and_leaves_nothing_on_failure() {
     let (dir, input, ch, fit) = synth_fit(true);
     let before = std::fs::read(&input).unwrap();
     let e = export(&input, &ch, std::slice::from_ref(&fit), &ExportOptions::default(), &input).unwrap_err();
-    assert!(matches!(e, RigError::OutputIsInput { .. }), "{e}");
+    assert!(matches!(e, RigError::OutputRefused { .. }), "{e}");
     let same = dir.path().join(".").join("in.glb");
     assert!(export(&input, &ch, std::slice::from_ref(&fit), &ExportOptions::default(), &same).is_err());
     assert_eq!(std::fs::read(&input).unwrap(), before);
@@ -730,7 +730,7 @@ fn export_never_writes_over_a_file_the_character_refers_to() {
     let ch = Character::load(&character).unwrap();
     let e =
         export(&character, &ch, std::slice::from_ref(&fit), &ExportOptions::default(), &first).unwrap_err();
-    assert!(matches!(e, RigError::OutputIsInput(_)), "{e}");
+    assert!(matches!(e, RigError::OutputRefused(_)), "{e}");
     assert_eq!(
         e.to_string(),
         format!("refusing to write {}: it is the input {}", bin.display(), bin.display())

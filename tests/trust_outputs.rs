@@ -255,3 +255,234 @@ fn a_full_standard_output_is_a_one_line_error() {
         assert!(stderr.starts_with("error: ") && stderr.contains("standard output"), "{args:?}: {stderr}");
     }
 }
+
+/// The pid of a process that has ended (and been reaped): no process runs under it here, as
+/// for a writer in another PID namespace.
+fn ended_pid() -> u32 {
+    let mut c = Command::new("true").spawn().unwrap();
+    let pid = c.id();
+    c.wait().unwrap();
+    pid
+}
+
+/// What a folder entry is, read without following a link or opening a FIFO: its kind, the
+/// content's digest, the link's target or the device number, its mode and its owner.
+fn entry(p: &Path) -> String {
+    use std::os::unix::fs::{FileTypeExt, MetadataExt};
+    let m = std::fs::symlink_metadata(p).unwrap();
+    let t = m.file_type();
+    let what = if t.is_symlink() {
+        format!("link to {}", std::fs::read_link(p).unwrap().display())
+    } else if t.is_file() {
+        format!("file {}", sha256(p))
+    } else if t.is_char_device() {
+        format!("character device {}", m.rdev())
+    } else if t.is_fifo() {
+        "FIFO".into()
+    } else {
+        format!("{t:?}")
+    };
+    format!("{what}, mode {:o}, owner {}:{}", m.mode() & 0o7777, m.uid(), m.gid())
+}
+
+fn snapshot(dir: &Path) -> std::collections::BTreeMap<String, String> {
+    listing(dir).into_iter().map(|n| (n.clone(), entry(&dir.join(&n)))).collect()
+}
+
+fn mode_and_owner(p: &Path) -> (u32, u32, u32) {
+    use std::os::unix::fs::MetadataExt;
+    let m = std::fs::metadata(p).unwrap();
+    (m.mode() & 0o7777, m.uid(), m.gid())
+}
+
+#[test]
+fn every_writing_command_changes_only_its_output_and_keeps_its_mode() {
+    let f = fixture();
+    let d = f.dir.path();
+    // SAFETY: geteuid only reads the process's effective user id
+    let root = unsafe { libc::geteuid() } == 0;
+    let dead = ended_pid();
+    // other programs' temps, whatever their pid: never ours to remove
+    for n in [format!(".thesis.docx.{dead}.0.tmp"), format!(".x.{dead}.0.tmp"), format!(".corpus.trc.{dead}.3.tmp")] {
+        std::fs::write(d.join(n), b"someone else's").unwrap();
+    }
+    std::fs::write(d.join("X.bin"), b"someone's buffer, no X.gltf refers to it").unwrap();
+    let (db, test, ch) = (s(&f.db), s(&f.test), s(&f.character));
+    let cases: [(&str, &str, Vec<&str>); 6] = [
+        ("db", "hodb", vec!["build-db", "--corpus", s(&f.corpus), "--p", "5"]),
+        ("rec", "trc", vec!["reconstruct", "--db", db, "--input", test, "--set", &f.set]),
+        ("rec", "c3d", vec!["reconstruct", "--db", db, "--input", test, "--set", &f.set]),
+        ("fit", "glb", vec!["fit", "--markers", test, "--character", ch]),
+        ("fit", "gltf", vec!["fit", "--markers", test, "--character", ch]),
+        ("one", "glb", vec!["handover", "--db", db, "--input", test, "--set", &f.set, "--character", ch]),
+    ];
+    // a writer of the same output in another PID namespace: its pid does not run here, its lock
+    // is held (by this test)
+    let mut live_writers = Vec::new();
+    let mut refused: Vec<(usize, String, &str)> = Vec::new();
+    for (i, (cmd, ext, _)) in cases.iter().enumerate() {
+        let name = |what: &str| format!("{what}-{cmd}.{ext}");
+        let out = d.join(name("out"));
+        std::fs::write(&out, b"old").unwrap();
+        std::fs::set_permissions(&out, std::os::unix::fs::PermissionsExt::from_mode(0o600)).unwrap();
+        if root {
+            std::os::unix::fs::chown(&out, Some(1234), Some(1234)).unwrap();
+        }
+        let temp = std::fs::File::create(d.join(format!(".{}.{dead}.0.tmp", name("out")))).unwrap();
+        temp.try_lock().unwrap();
+        live_writers.push(temp);
+        std::fs::write(d.join(name("target")), b"the link's target").unwrap();
+        std::os::unix::fs::symlink(name("target"), d.join(name("link"))).unwrap();
+        refused.push((i, name("link"), "a symbolic link"));
+        // as /dev/stdout is: a link to a pipe here
+        std::os::unix::fs::symlink("/proc/self/fd/1", d.join(name("stdout"))).unwrap();
+        refused.push((i, name("stdout"), "a symbolic link"));
+        let c = |p: &Path| std::ffi::CString::new(s(p)).unwrap();
+        // SAFETY: mkfifo and mknod read a NUL-terminated path that lives across the call
+        assert_eq!(unsafe { libc::mkfifo(c(&d.join(name("fifo"))).as_ptr(), 0o644) }, 0);
+        refused.push((i, name("fifo"), "a FIFO"));
+        let dev = c(&d.join(name("dev")));
+        // SAFETY: as above; the node is made like /dev/null (character device 1, 3)
+        if root && unsafe { libc::mknod(dev.as_ptr(), libc::S_IFCHR | 0o666, libc::makedev(1, 3)) } == 0 {
+            refused.push((i, name("dev"), "a character device"));
+        } else if i == 0 {
+            eprintln!("not root (or no mknod here): the device-node outputs are not tried");
+        }
+    }
+    let seeded = snapshot(d);
+    let run = |i: usize, out: &str| {
+        let mut a = cases[i].2.clone();
+        a.extend(["--out", out]);
+        (a.join(" "), handover_in(d, &a))
+    };
+    for (i, out, kind) in &refused {
+        let (a, o) = run(*i, out);
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{a}: {stderr}");
+        assert_eq!(stderr.trim().lines().count(), 1, "{a}: {stderr}");
+        let want = format!("error: refusing to write {out}: it is {kind}, not a regular file");
+        assert_eq!(stderr.trim(), want, "{a}");
+        assert_eq!(snapshot(d), seeded, "{a}: a file changed");
+    }
+    for i in [4, 5] {
+        let (a, o) = run(i, "X.gltf");
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{a}: {stderr}");
+        assert_eq!(
+            stderr.trim(),
+            "error: refusing to write X.gltf: its buffer would replace X.bin, which no glTF file there refers to",
+            "{a}"
+        );
+        assert_eq!(snapshot(d), seeded, "{a}: a file changed");
+    }
+    let mut expected = seeded.clone();
+    let mut written = Vec::new();
+    for (i, (cmd, ext, _)) in cases.iter().enumerate() {
+        let out = format!("out-{cmd}.{ext}");
+        written.extend([out.clone(), format!("out-{cmd}.bin")]);
+        let owner = mode_and_owner(&d.join(&out));
+        // twice: a .gltf's own .bin is its to replace
+        for round in 0..2 {
+            let (a, o) = run(i, &out);
+            assert!(o.status.success(), "{a}: {}", String::from_utf8_lossy(&o.stderr));
+            assert_ne!(std::fs::read(d.join(&out)).unwrap(), b"old", "{a}");
+            assert_eq!(mode_and_owner(&d.join(&out)), owner, "{a}: the output keeps its mode and owner");
+            let mut now = snapshot(d);
+            for n in &written {
+                now.remove(n);
+                expected.remove(n);
+            }
+            assert_eq!(now, expected, "{a} (round {round}): only the output changed");
+        }
+    }
+    drop(live_writers);
+}
+
+#[test]
+fn an_output_name_of_up_to_255_bytes_is_written() {
+    let f = fixture();
+    let before = listing(f.dir.path());
+    for (len, ext) in [(241, "trc"), (255, "c3d")] {
+        let out = format!("{}.{ext}", "n".repeat(len - 4));
+        assert_eq!(out.len(), len);
+        let o = handover_in(
+            f.dir.path(),
+            &["reconstruct", "--db", s(&f.db), "--input", s(&f.test), "--set", &f.set, "--out", &out],
+        );
+        assert!(o.status.success(), "{len} bytes: {}", String::from_utf8_lossy(&o.stderr));
+        handover::io::load(&f.dir.path().join(&out)).unwrap();
+    }
+    let out = format!("{}.hodb", "d".repeat(250));
+    let o = handover_in(f.dir.path(), &["build-db", "--corpus", s(&f.corpus), "--p", "5", "--out", &out]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    crate::common::read_back_db(&f.dir.path().join(&out));
+    let added: Vec<String> = listing(f.dir.path()).into_iter().filter(|n| !before.contains(n)).collect();
+    assert_eq!(added.len(), 3, "the outputs and no temp: {added:?}");
+    assert!(added.iter().all(|n| !n.ends_with(".tmp")), "{added:?}");
+}
+
+/// A stand-in for the Khronos validator (`HANDOVER_GLTF_VALIDATOR`): it reports `FAKE_ERRORS`
+/// errors in a file that is whole (a GLB, or a .gltf whose buffer file is there), and a
+/// `NOT_WHOLE` error in any other.
+fn fake_validator(dir: &Path) -> PathBuf {
+    let v = dir.join("validator");
+    std::fs::create_dir_all(v.join("node_modules/gltf-validator")).unwrap();
+    let script = v.join("validate.mjs");
+    std::fs::write(
+        &script,
+        r#"import { readFileSync, existsSync } from "node:fs";
+import path from "node:path";
+const file = process.argv[2];
+const data = readFileSync(file);
+let whole = data.subarray(0, 4).toString() === "glTF";
+if (!whole) {
+  const uri = JSON.parse(data.toString()).buffers[0].uri;
+  whole = existsSync(path.join(path.dirname(file), uri));
+}
+const errors = whole ? Number(process.env.FAKE_ERRORS) : 1;
+const code = whole ? "FAKE_ERROR" : "NOT_WHOLE";
+const messages = errors ? [{ code, severity: 0, pointer: "/animations/0", message: "made up" }] : [];
+console.log(JSON.stringify({ files: [{ file, errors, warnings: 0, infos: 0, hints: 0, messages }] }));
+process.exit(errors ? 1 : 0);
+"#,
+    )
+    .unwrap();
+    script
+}
+
+#[test]
+fn a_file_the_validator_finds_errors_in_never_replaces_the_output() {
+    if Command::new("node").arg("--version").output().is_err() {
+        eprintln!("skipping: node is not installed");
+        return;
+    }
+    let f = fixture();
+    let d = f.dir.path();
+    let script = fake_validator(d);
+    let fit = |out: &str, errors: &str| {
+        Command::new(env!("CARGO_BIN_EXE_handover"))
+            .args(["fit", "--markers", s(&f.test), "--character", s(&f.character), "--out", out, "--json"])
+            .current_dir(d)
+            .env("HANDOVER_GLTF_VALIDATOR", &script)
+            .env("FAKE_ERRORS", errors)
+            .output()
+            .unwrap()
+    };
+    for out in ["a.glb", "b.gltf"] {
+        let o = fit(out, "0");
+        assert!(o.status.success(), "{out}: {}", String::from_utf8_lossy(&o.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        assert_eq!(v["validator"]["file"], out, "the report names the output, not its temp");
+        let before = snapshot(d);
+        let o = fit(out, "2");
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{out}: {stderr}");
+        assert_eq!(
+            stderr.trim(),
+            format!(
+                "error: the glTF-Validator found 2 errors (first: FAKE_ERROR at /animations/0: made up) in the export, so it was not written: {out}"
+            )
+        );
+        assert_eq!(snapshot(d), before, "{out}: the old output (and its .bin) unchanged, no temp left");
+    }
+}

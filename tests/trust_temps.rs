@@ -1,6 +1,7 @@
 //! Integration tests: no temporary file outlives its write (issue 11 item 9). An interrupted
 //! command removes the temp it was writing and leaves the old output as it was; the next write
-//! to a folder removes the temps of processes that no longer run, and only those.
+//! of an output removes that output's temps whose writer has ended (its lock is free), and
+//! only those: never another name's temp, nor one a live writer holds (issue 22 items 2, 16).
 //!
 //! The interrupted write is made to wait with `HANDOVER_TEST_HOLD_TEMP_S` (the seconds
 //! `io::write_atomic` holds a finished temp before renaming it), so the signal lands mid-write
@@ -78,45 +79,62 @@ fn an_interrupted_write_removes_its_temp_and_keeps_the_old_output() {
 }
 
 #[test]
-fn a_write_removes_stale_temps_of_ended_processes_only() {
+fn a_write_removes_only_the_unlocked_temps_of_its_own_output() {
+    use std::ffi::OsStr;
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let dead = ended_pid();
-    let mut alive = Command::new("sleep").arg("60").spawn().unwrap();
-    let stale = [format!(".x.{dead}.0.tmp"), format!(".db.hodb.{dead}.17.tmp")];
+    let long = format!("{}.trc", "l".repeat(246));
+    let long_stem = handover::io::atomic::temp_stem(OsStr::new(&long)).into_string().unwrap();
+    // temps of out.trc and of the long name whose writer ended: its lock ended with it
+    let stale = [
+        format!(".out.trc.{dead}.0.tmp"),
+        format!(".out.trc.{}.17.tmp", std::process::id()),
+        format!(".{long_stem}.{dead}.0.tmp"),
+    ];
+    // a writer of out.trc in another PID namespace: its pid does not run here, it holds its lock
+    let locked = format!(".out.trc.{dead}.1.tmp");
     let kept = [
-        // temps of running processes: this test's own, another's
-        format!(".x.{}.0.tmp", std::process::id()),
-        format!(".y.{}.3.tmp", alive.id()),
-        // not our pattern
-        format!(".x.{dead}.tmp"),
-        format!("x.{dead}.0.tmp"),
-        format!("..{dead}.0.tmp"),
-        format!(".x.{dead}.0.tmp.bak"),
-        format!(".x.{dead}x.0.tmp"),
+        locked.clone(),
+        // other names' temps, whoever wrote them
+        format!(".thesis.docx.{dead}.0.tmp"),
+        format!(".x.{dead}.0.tmp"),
+        format!(".{long}.{dead}.0.tmp")[..255].to_string(),
+        // not the pattern
+        format!(".out.trc.{dead}.tmp"),
+        format!("out.trc.{dead}.0.tmp"),
+        format!(".out.trc.{dead}.0.tmp.bak"),
+        format!(".out.trc.{dead}x.0.tmp"),
         "notes.txt".to_string(),
     ];
     for n in stale.iter().chain(&kept) {
         std::fs::write(d.join(n), b"temp").unwrap();
     }
+    let lock = std::fs::File::open(d.join(&locked)).unwrap();
+    lock.try_lock().unwrap();
     // a folder in the pattern is not a temp file
-    let folder = format!(".f.{dead}.0.tmp");
+    let folder = format!(".out.trc.{dead}.2.tmp");
     std::fs::create_dir(d.join(&folder)).unwrap();
 
     handover::io::write_atomic(&d.join("out.trc"), b"written").unwrap();
-    let _ = alive.kill();
-    let _ = alive.wait();
+    handover::io::write_atomic(&d.join(&long), b"long").unwrap();
 
-    let mut want: Vec<String> = kept.iter().cloned().chain([folder, "out.trc".to_string()]).collect();
+    let mut want: Vec<String> = kept.iter().cloned().chain([folder, "out.trc".into(), long.clone()]).collect();
     want.sort();
     assert_eq!(listing(d), want);
     assert_eq!(std::fs::read(d.join("out.trc")).unwrap(), b"written");
-    // a folder's stale temps go at the next write of a command too (the .hodb writer)
-    std::fs::write(d.join(&stale[0]), b"temp").unwrap();
+    assert_eq!(std::fs::read(d.join(&locked)).unwrap(), b"temp", "a live writer's temp is untouched");
+    // its writer gone, its temp goes at the next write of that output
+    drop(lock);
+    handover::io::write_atomic(&d.join("out.trc"), b"again").unwrap();
+    assert!(!d.join(&locked).exists());
+    // a command's write sweeps the same way (the .hodb writer)
+    let stale_db = format!(".db.hodb.{dead}.0.tmp");
+    std::fs::write(d.join(&stale_db), b"temp").unwrap();
     let out: PathBuf = d.join("db.hodb");
     let st = Command::new(env!("CARGO_BIN_EXE_handover")).args(build_args(d, &out, 5)).output().unwrap();
     assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
     read_back_db(&out);
-    assert!(!d.join(&stale[0]).exists());
-    assert!(d.join(&kept[0]).exists());
+    assert!(!d.join(&stale_db).exists());
+    assert!(d.join(&kept[1]).exists() && d.join(&kept[2]).exists());
 }

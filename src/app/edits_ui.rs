@@ -130,7 +130,7 @@ impl Session {
             }
             EditCommand::SetBlend(b) => self.editing.blend = Some(b),
             EditCommand::Save(path) => {
-                if let Err(e) = crate::io::refuse_inputs(&[&path], &self.data.files()) {
+                if let Err(e) = crate::io::refuse_outputs(&[&path], &self.data.files()) {
                     return self.error(JobKind::Save, format!("save edits: {e}"));
                 }
                 match self.editing.edits.save(&path) {

@@ -287,7 +287,7 @@ fn corpus(data: &Data, side: Side) -> Result<Corpus, EngineError> {
 
 /// Saves a database file, never over one of the files the app read (`read`).
 pub fn save_db(db: &PoseDatabase, path: &Path, read: &[PathBuf]) -> Result<(), EngineError> {
-    crate::io::refuse_inputs(&[path], read).map_err(EngineError::failed)?;
+    crate::io::refuse_outputs(&[path], read).map_err(EngineError::failed)?;
     db.db.save(path).map_err(EngineError::failed)
 }
 
@@ -482,7 +482,7 @@ pub fn export_markers(
     c3d: bool,
     read: &[PathBuf],
 ) -> Result<String, EngineError> {
-    crate::io::refuse_inputs(&[path], read).map_err(EngineError::failed)?;
+    crate::io::refuse_outputs(&[path], read).map_err(EngineError::failed)?;
     let take = &r.synth;
     let written = if c3d { crate::io::c3d::write(take, path) } else { crate::io::trc::write(take, path) };
     written.map_err(EngineError::failed)?;

@@ -7,7 +7,7 @@ use serde_json::json;
 
 use super::args::LayoutArgs;
 use super::out::outln;
-use crate::io::refuse_inputs;
+use crate::io::refuse_outputs;
 use crate::ops::corpus::load_corpus_with;
 use crate::ops::database::{DbOptions, build_db};
 use crate::work::Work;
@@ -35,7 +35,7 @@ pub struct Args {
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let choice = args.layout.choice()?;
-    refuse_inputs(&[&args.out], &args.corpus)?;
+    refuse_outputs(&[&args.out], &args.corpus)?;
     let corpus = load_corpus_with(&args.corpus, &choice, &args.layout.corpus_options()?)?;
     let skipped = corpus.frames_without_wrist();
     let pb = super::progress::bar("k-means", args.json);

@@ -1,5 +1,6 @@
 //! The character step that `fit` and `handover` both end with: the fit and export with a
-//! progress bar, the report as text, and the validator's verdict as the exit status.
+//! progress bar and the report as text (a file the validator finds errors in is not written:
+//! [`fit_and_export`] fails).
 
 use std::sync::atomic::AtomicBool;
 
@@ -21,18 +22,6 @@ pub fn fit_with_progress(
     let (report, _) = fit_and_export(take, layouts, job, Work::new(&cancel, &rep))?;
     pb.finish_and_clear();
     Ok(report)
-}
-
-/// Fails when the validator found errors in the written file.
-pub fn check_validator(report: &FitReport) -> anyhow::Result<()> {
-    if report.validator_errors() > 0 {
-        anyhow::bail!(
-            "the glTF-Validator found {} errors in {}",
-            report.validator_errors(),
-            report.export.out.display()
-        );
-    }
-    Ok(())
 }
 
 /// Prints the report as text.

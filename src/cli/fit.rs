@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use super::args::CharacterArgs;
-use super::character::{check_validator, fit_with_progress, print_text};
+use super::character::{fit_with_progress, print_text};
 use super::out::outln;
 use crate::ops::corpus::{choose_layouts, load_take};
 
@@ -31,5 +31,5 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     } else {
         print_text(&report)?;
     }
-    check_validator(&report)
+    Ok(())
 }

@@ -8,7 +8,7 @@ use anyhow::Context;
 use serde::Serialize;
 
 use super::args::{CharacterArgs, HandArg, MethodArgs};
-use super::character::{check_validator, fit_with_progress, print_text};
+use super::character::{fit_with_progress, print_text};
 use super::out::outln;
 use crate::layout::Side;
 use crate::method::posedb::PoseDb;
@@ -132,5 +132,5 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         )?;
         print_text(&report.fit)?;
     }
-    check_validator(&report.fit)
+    Ok(())
 }

@@ -10,7 +10,7 @@ use serde_json::json;
 
 use super::args::MethodArgs;
 use super::out::outln;
-use crate::io::refuse_inputs;
+use crate::io::refuse_outputs;
 use crate::method::posedb::PoseDb;
 use crate::ops::corpus::load_take;
 use crate::ops::reconstruct::{load_edits, reconstruct_edited};
@@ -49,7 +49,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let kind = choice.method;
     let mut read = vec![&args.db, &args.input];
     read.extend(args.edits.as_ref());
-    refuse_inputs(&[&args.out], &read)?;
+    refuse_outputs(&[&args.out], &read)?;
     let db = PoseDb::load(&args.db)?;
     let input = load_take(&args.input)?;
     // before the reconstruction: a bad sidecar costs nothing

@@ -1,13 +1,31 @@
 //! Atomic writes, the one way any output reaches disk: a temporary file beside the target, then
 //! a rename, so no reader ever sees a half-written file, and no temp outlives its write.
 //!
-//! A temp is named `.{name}.{pid}.{n}.tmp` (`n` counts this process's writes). Every temp
-//! being written is registered here: [`remove_live_temps`] (the CLI's SIGINT/SIGTERM handler)
-//! removes them and stops any further write before the process exits. A process killed
-//! outright (SIGKILL, a crash, a power cut) cannot do that, so each write first removes, from
-//! its target folder, the temps in that pattern whose process no longer runs (unix; the temps
-//! of running processes, this one's included, are never touched, nor any other file).
+//! * Only a regular file is replaced. An output that exists as anything else (a symbolic link,
+//!   a folder, a device node, a FIFO, a socket) is refused ([`super::outputs::not_a_file`]; the
+//!   commands refuse it up front with [`super::refuse_outputs`]).
+//! * The temp takes the replaced file's permissions (and its owner, where the process may set
+//!   it) when it is created, before any byte is written: the output keeps its mode and owner,
+//!   and its new content is never readable by more users than the old.
+//! * A temp is named `.{stem}.{pid}.{n}.tmp` (`n` counts this process's writes). The stem is
+//!   the output's file name, or for a name too long to leave room for the rest within the
+//!   255 bytes a file name may have, its first bytes, `~` and 16 hex digits of its SHA-256
+//!   ([`temp_stem`]).
+//! * The writer holds an exclusive lock (`flock`) on its temp from its creation to its rename.
+//!   Every temp being written is registered here: [`remove_live_temps`] (the CLI's
+//!   SIGINT/SIGTERM handler) removes them and stops any further write before the process
+//!   exits. A process killed outright (SIGKILL, a crash, a power cut) cannot do that, but its
+//!   lock ends with it: so each write first removes, from its target folder, the temps of the
+//!   same output (its stem, then a decimal pid and count) whose lock it can take (unix). A live
+//!   writer keeps its lock, whatever its PID namespace or machine, where the filesystem has
+//!   locks; on one without, no lock can be taken and no temp is removed. The temps of other
+//!   names and every other file are never touched.
+//! * [`stage`] writes the temp and hands it back unrenamed, so a caller can check the written
+//!   file (the glTF validator) before [`Staged::commit`] puts it in place; a [`Staged`] dropped
+//!   uncommitted removes its temp and leaves the target as it was.
 
+use std::ffi::{OsStr, OsString};
+use std::fs::File;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -18,6 +36,13 @@ use super::IoError;
 /// Test hook: seconds a finished temp is held before its rename, so a test can interrupt a
 /// write while its temp exists (`tests/trust_temps.rs`). Unset in normal use.
 pub const HOLD_TEMP_ENV: &str = "HANDOVER_TEST_HOLD_TEMP_S";
+
+/// The longest file name (bytes) most filesystems take (`NAME_MAX`).
+const NAME_MAX: usize = 255;
+
+/// The longest stem that leaves room in [`NAME_MAX`] for the rest of a temp's name: the `.`
+/// before it and `.{pid}.{n}.tmp` after it (a u32 pid, a u64 count).
+pub const MAX_STEM: usize = NAME_MAX - (1 + 1 + 10 + 1 + 20 + 4);
 
 /// The temps being written, and whether [`remove_live_temps`] has closed writing.
 struct Live {
@@ -33,7 +58,7 @@ fn live() -> std::sync::MutexGuard<'static, Live> {
 }
 
 /// Writes `bytes` to `path` atomically (see the module doc). Whether `path` is one of the
-/// command's inputs is the caller's check ([`super::refuse_inputs`]), made before any work
+/// command's inputs is the caller's check ([`super::refuse_outputs`]), made before any work
 /// starts.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
     write_atomic_with(path, |w| w.write_all(bytes))
@@ -46,47 +71,196 @@ pub fn write_atomic_with(
     path: &Path,
     write: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
 ) -> Result<(), IoError> {
+    stage(path, write)?.commit()
+}
+
+/// A finished temp of `target`, locked and fsynced, not yet renamed ([`stage`]).
+#[derive(Debug)]
+pub struct Staged {
+    temp: PathBuf,
+    target: PathBuf,
+    /// Holds the lock that tells a sweep the temp is being written.
+    _file: File,
+    committed: bool,
+}
+
+impl Staged {
+    /// The temp file, to check before [`Staged::commit`].
+    pub fn temp(&self) -> &Path {
+        &self.temp
+    }
+
+    /// Renames the temp over the target.
+    pub fn commit(mut self) -> Result<(), IoError> {
+        rename_registered(&self.temp, &self.target)
+            .map_err(|cause| IoError::Write { path: self.target.clone(), cause })?;
+        self.committed = true;
+        Ok(())
+    }
+}
+
+impl Drop for Staged {
+    fn drop(&mut self) {
+        if !self.committed {
+            let _ = std::fs::remove_file(&self.temp);
+            live().temps.retain(|t| t != &self.temp);
+        }
+    }
+}
+
+/// Writes the temp of `path` (see the module doc) and returns it unrenamed: [`Staged::commit`]
+/// puts it in place, dropping it removes it. Refuses a `path` that exists and is not a regular
+/// file.
+pub fn stage(
+    path: &Path,
+    write: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
+) -> Result<Staged, IoError> {
     let write_err = |cause| IoError::Write { path: path.to_path_buf(), cause };
+    if let Some(kind) = super::outputs::not_a_file(path) {
+        return Err(write_err(std::io::Error::other(format!("it is {kind}, not a regular file"))));
+    }
+    let old = std::fs::metadata(path).ok();
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
         _ => PathBuf::from("."),
     };
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "out".into());
-    remove_stale_temps(&dir);
-    // unique per process and per call: two threads writing the same file never share a temp
-    static NEXT: AtomicU64 = AtomicU64::new(0);
-    let n = NEXT.fetch_add(1, Ordering::Relaxed);
-    let tmp = dir.join(format!(".{name}.{}.{n}.tmp", std::process::id()));
-    let file = create_registered(&tmp).map_err(write_err)?;
-    let result = (|| {
-        let mut w = std::io::BufWriter::with_capacity(1 << 20, file);
+    let stem = temp_stem(path.file_name().unwrap_or(OsStr::new("out")));
+    remove_stale_temps(&dir, &stem);
+    let (temp, file) = create_registered(&dir, &stem, old.as_ref()).map_err(write_err)?;
+    let staged = Staged { temp, target: path.to_path_buf(), _file: file, committed: false };
+    (|| {
+        let mut w = std::io::BufWriter::with_capacity(1 << 20, &staged._file);
         write(&mut w)?;
-        let file = w.into_inner().map_err(|e| e.into_error())?;
-        file.sync_all()?;
-        hold_for_test();
-        rename_registered(&tmp, path)
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-        live().temps.retain(|t| t != &tmp);
+        w.into_inner().map_err(|e| e.into_error())?;
+        staged._file.sync_all()
+    })()
+    .map_err(write_err)?;
+    hold_for_test();
+    Ok(staged)
+}
+
+/// The stem of the temps of an output named `name`: the name itself, or for one longer than
+/// [`MAX_STEM`] bytes its first bytes (whole characters), `~` and the first 16 hex digits of
+/// the SHA-256 of the whole name, [`MAX_STEM`] bytes at most.
+pub fn temp_stem(name: &OsStr) -> OsString {
+    use sha2::Digest;
+    let bytes = name.as_encoded_bytes();
+    if bytes.len() <= MAX_STEM {
+        return name.to_owned();
     }
-    result.map_err(write_err)
+    let hex: String = sha2::Sha256::digest(bytes)[..8].iter().map(|b| format!("{b:02x}")).collect();
+    let lossy = name.to_string_lossy();
+    let mut keep = (MAX_STEM - 1 - hex.len()).min(lossy.len());
+    while !lossy.is_char_boundary(keep) {
+        keep -= 1;
+    }
+    OsString::from(format!("{}~{hex}", &lossy[..keep]))
+}
+
+/// Whether `file_name` is a temp of the outputs whose stem is `stem`: `.{stem}.{pid}.{n}.tmp`
+/// with a decimal pid and count.
+pub fn is_temp_of(stem: &OsStr, file_name: &OsStr) -> bool {
+    let digits = |s: &[u8]| !s.is_empty() && s.iter().all(u8::is_ascii_digit);
+    let rest = file_name
+        .as_encoded_bytes()
+        .strip_prefix(b".")
+        .and_then(|r| r.strip_prefix(stem.as_encoded_bytes()))
+        .and_then(|r| r.strip_prefix(b"."))
+        .and_then(|r| r.strip_suffix(b".tmp"));
+    let Some(rest) = rest else { return false };
+    let mut parts = rest.split(|b| *b == b'.');
+    matches!((parts.next(), parts.next(), parts.next()), (Some(pid), Some(n), None) if digits(pid) && digits(n))
 }
 
 fn interrupted() -> std::io::Error {
     std::io::Error::new(std::io::ErrorKind::Interrupted, "interrupted")
 }
 
-/// Creates the temp and registers it in one step under the lock, so [`remove_live_temps`]
-/// either sees it or runs before it exists (and then it is never made).
-fn create_registered(tmp: &Path) -> std::io::Result<std::fs::File> {
+/// Creates a temp of `stem` in `dir`, locks it and registers it, under the registry's lock so
+/// [`remove_live_temps`] either sees it or runs before it exists (and then it is never made).
+/// A name already taken (a writer of another PID namespace with the same pid and count), or
+/// one a sweep took the lock of between its creation and ours, is passed over for the next.
+fn create_registered(dir: &Path, stem: &OsStr, old: Option<&std::fs::Metadata>) -> std::io::Result<(PathBuf, File)> {
+    // unique per process and per call: two threads writing the same file never share a temp
+    static NEXT: AtomicU64 = AtomicU64::new(0);
     let mut live = live();
-    if live.closed {
-        return Err(interrupted());
+    let mut tries = 0;
+    loop {
+        if live.closed {
+            return Err(interrupted());
+        }
+        let n = NEXT.fetch_add(1, Ordering::Relaxed);
+        let mut name = OsString::from(".");
+        name.push(stem);
+        name.push(format!(".{}.{n}.tmp", std::process::id()));
+        let temp = dir.join(name);
+        tries += 1;
+        let file = match create_new(&temp, old) {
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && tries < 100 => continue,
+            r => r?,
+        };
+        match file.try_lock() {
+            // where the filesystem has no locks, no sweep can take one either
+            Ok(()) | Err(std::fs::TryLockError::Error(_)) => {}
+            // a sweep holds it and removes it
+            Err(std::fs::TryLockError::WouldBlock) => continue,
+        }
+        if !same_file(&file, &temp) {
+            // a sweep removed it before the lock was ours
+            continue;
+        }
+        if let Some(m) = old {
+            keep_owner_and_mode(&file, m)?;
+        }
+        live.temps.push(temp.clone());
+        return Ok((temp, file));
     }
-    let file = std::fs::File::create_new(tmp)?;
-    live.temps.push(tmp.to_path_buf());
-    Ok(file)
+}
+
+/// Creates `temp`; where it replaces `old`, readable by its owner only until
+/// [`keep_owner_and_mode`] gives it the old file's mode.
+fn create_new(temp: &Path, old: Option<&std::fs::Metadata>) -> std::io::Result<File> {
+    let mut o = std::fs::OpenOptions::new();
+    o.write(true).create_new(true);
+    #[cfg(unix)]
+    if old.is_some() {
+        use std::os::unix::fs::OpenOptionsExt;
+        o.mode(0o600);
+    }
+    #[cfg(not(unix))]
+    let _ = old;
+    o.open(temp)
+}
+
+/// Gives `file` the owner (where the process may: root, or a group it is in) and the mode of
+/// `old`. The set-user and set-group bits are kept only with the owner.
+#[cfg(unix)]
+fn keep_owner_and_mode(file: &File, old: &std::fs::Metadata) -> std::io::Result<()> {
+    use std::os::unix::fs::{MetadataExt, PermissionsExt, fchown};
+    let owned = fchown(file, Some(old.uid()), Some(old.gid())).is_ok()
+        || (fchown(file, None, Some(old.gid())).is_ok() && old.uid() == file.metadata()?.uid());
+    let mode = if owned { old.mode() & 0o7777 } else { old.mode() & 0o1777 };
+    file.set_permissions(std::fs::Permissions::from_mode(mode))
+}
+
+#[cfg(not(unix))]
+fn keep_owner_and_mode(file: &File, old: &std::fs::Metadata) -> std::io::Result<()> {
+    file.set_permissions(old.permissions())
+}
+
+/// Whether the open `file` is the one named `path` now (not removed nor replaced).
+#[cfg(unix)]
+fn same_file(file: &File, path: &Path) -> bool {
+    use std::os::unix::fs::MetadataExt;
+    match (file.metadata(), std::fs::symlink_metadata(path)) {
+        (Ok(a), Ok(b)) => a.dev() == b.dev() && a.ino() == b.ino(),
+        _ => false,
+    }
+}
+
+#[cfg(not(unix))]
+fn same_file(_: &File, path: &Path) -> bool {
+    path.exists()
 }
 
 /// Renames under the lock: after [`remove_live_temps`] no temp becomes an output.
@@ -120,53 +294,37 @@ pub fn remove_live_temps() {
     }
 }
 
-/// The pid in a temp name of ours, `.{name}.{pid}.{n}.tmp` (name not empty, pid and n
-/// decimal); `None` for any other name.
-pub fn temp_pid(file_name: &str) -> Option<u32> {
-    let digits = |s: &str| !s.is_empty() && s.bytes().all(|b| b.is_ascii_digit());
-    let stem = file_name.strip_prefix('.')?.strip_suffix(".tmp")?;
-    let (rest, n) = stem.rsplit_once('.')?;
-    let (name, pid) = rest.rsplit_once('.')?;
-    if name.is_empty() || !digits(n) || !digits(pid) {
-        return None;
-    }
-    pid.parse().ok()
-}
-
-/// Removes the regular files in `dir` named like our temps whose process no longer runs.
-/// Best effort: a folder that cannot be listed, or a file that cannot be removed, is left.
+/// Removes the regular files in `dir` that are temps of `stem` ([`is_temp_of`]) and whose
+/// lock can be taken: their writer has ended. This process's own temps are passed over by
+/// name too (a filesystem whose locks are per process would grant them). Best effort: a
+/// folder that cannot be listed, or a file that cannot be opened or removed, is left.
 #[cfg(unix)]
-fn remove_stale_temps(dir: &Path) {
+fn remove_stale_temps(dir: &Path, stem: &OsStr) {
+    use std::os::unix::fs::OpenOptionsExt;
     let Ok(entries) = std::fs::read_dir(dir) else { return };
-    let own = std::process::id();
     for e in entries.flatten() {
         let name = e.file_name();
-        let Some(pid) = name.to_str().and_then(temp_pid) else { continue };
-        if pid == own || process_runs(pid) {
+        if !is_temp_of(stem, &name) || !e.file_type().is_ok_and(|t| t.is_file()) {
             continue;
         }
-        if e.file_type().is_ok_and(|t| t.is_file()) {
-            let _ = std::fs::remove_file(e.path());
+        if live().temps.iter().any(|t| t.file_name() == Some(&name)) {
+            continue;
+        }
+        let path = e.path();
+        let Ok(f) = std::fs::OpenOptions::new().read(true).custom_flags(libc::O_NOFOLLOW | libc::O_NONBLOCK).open(&path)
+        else {
+            continue;
+        };
+        // the lock is held until `f` closes: no writer can take this temp over meanwhile
+        if f.try_lock().is_ok() && same_file(&f, &path) {
+            let _ = std::fs::remove_file(&path);
         }
     }
 }
 
-/// Without a portable way to ask whether a pid runs, stale temps stay.
+/// Without a check that the file removed is the one locked, stale temps stay.
 #[cfg(not(unix))]
-fn remove_stale_temps(_dir: &Path) {}
-
-/// Whether a process `pid` exists (running or not yet reaped); one we may not signal exists.
-#[cfg(unix)]
-fn process_runs(pid: u32) -> bool {
-    let Ok(pid) = libc::pid_t::try_from(pid) else { return false };
-    if pid <= 0 {
-        // 0 would ask about our process group: not a process of its own, keep its temps
-        return true;
-    }
-    // SAFETY: signal 0 delivers nothing; it only checks that the process exists
-    let r = unsafe { libc::kill(pid, 0) };
-    r == 0 || std::io::Error::last_os_error().raw_os_error() != Some(libc::ESRCH)
-}
+fn remove_stale_temps(_dir: &Path, _stem: &OsStr) {}
 
 #[cfg(test)]
 mod tests {
@@ -196,15 +354,60 @@ mod tests {
     }
 
     #[test]
-    fn only_our_temp_names_give_a_pid() {
-        assert_eq!(temp_pid(".a.trc.123.0.tmp"), Some(123));
-        assert_eq!(temp_pid(".db.hodb.4194304.17.tmp"), Some(4_194_304));
-        assert_eq!(temp_pid("..1.0.tmp"), None);
-        for n in [".a.123.tmp", "a.trc.1.0.tmp", ".a.1x.0.tmp", ".a.1.0.tmp.bak", ".a.1..tmp", ".a.-1.0.tmp"]
-        {
-            assert_eq!(temp_pid(n), None, "{n}");
+    fn only_our_temp_names_of_that_output_are_its_temps() {
+        let stem = OsStr::new("a.trc");
+        for n in [".a.trc.123.0.tmp", ".a.trc.4194304.17.tmp"] {
+            assert!(is_temp_of(stem, OsStr::new(n)), "{n}");
         }
-        assert_eq!(temp_pid(".a.99999999999.0.tmp"), None, "past u32");
+        for n in [
+            ".b.trc.123.0.tmp",
+            ".xa.trc.1.0.tmp",
+            ".a.trc.123.tmp",
+            "a.trc.1.0.tmp",
+            ".a.trc.1x.0.tmp",
+            ".a.trc.1.0.tmp.bak",
+            ".a.trc.1..tmp",
+            ".a.trc.-1.0.tmp",
+            ".a.trc.1.2.3.tmp",
+            ".a.trc..1.0.tmp",
+        ] {
+            assert!(!is_temp_of(stem, OsStr::new(n)), "{n}");
+        }
+    }
+
+    #[test]
+    fn a_long_name_gets_a_short_stem_of_its_own() {
+        let short = OsStr::new("a.trc");
+        assert_eq!(temp_stem(short), short);
+        let at_limit = "a".repeat(MAX_STEM);
+        assert_eq!(temp_stem(OsStr::new(&at_limit)), OsStr::new(&at_limit));
+        let long = |c: char| format!("{}{c}.trc", "é".repeat(120));
+        let (x, y) = (temp_stem(OsStr::new(&long('x'))), temp_stem(OsStr::new(&long('y'))));
+        assert_ne!(x, y, "names that differ only past the cut differ in their hash");
+        let x = x.to_str().unwrap();
+        assert!(x.len() <= MAX_STEM && x.starts_with("éé") && x.contains('~'), "{x}");
+        // the longest temp name of a 255-byte output name fits in a file name
+        let worst = format!(".{x}.{}.{}.tmp", u32::MAX, u64::MAX);
+        assert!(worst.len() <= NAME_MAX, "{}", worst.len());
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_replaced_file_keeps_its_mode_and_a_dropped_stage_leaves_it() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("secret.trc");
+        std::fs::write(&p, b"old").unwrap();
+        std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o640)).unwrap();
+        let staged = stage(&p, |w| w.write_all(b"new")).unwrap();
+        let mode = |p: &Path| std::fs::metadata(p).unwrap().permissions().mode() & 0o7777;
+        assert_eq!(mode(staged.temp()), 0o640);
+        assert_eq!(std::fs::read(staged.temp()).unwrap(), b"new");
+        drop(staged);
+        assert_eq!(std::fs::read(&p).unwrap(), b"old");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+        write_atomic(&p, b"new").unwrap();
+        assert_eq!((std::fs::read(&p).unwrap(), mode(&p)), (b"new".to_vec(), 0o640));
     }
 
     #[test]

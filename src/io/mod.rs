@@ -19,7 +19,7 @@ pub mod trc;
 
 use crate::take::{RawTake, Take, TakeError};
 pub use atomic::{remove_live_temps, write_atomic, write_atomic_with};
-pub use outputs::{OutputIsInput, refuse_inputs};
+pub use outputs::{OutputRefused, refuse_outputs};
 
 /// A capture file format the project reads.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -128,7 +128,7 @@ pub enum IoError {
     #[error(transparent)]
     Take(#[from] TakeError),
     #[error(transparent)]
-    OutputIsInput(#[from] OutputIsInput),
+    OutputRefused(#[from] OutputRefused),
 }
 
 /// Options a format cannot carry itself.

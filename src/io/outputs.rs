@@ -1,5 +1,11 @@
-//! The one check that keeps a command from writing over a file it read: every writer's output
-//! is compared with the command's inputs by canonical path and by file identity.
+//! The one check every command that writes makes before any work starts: no output may be one
+//! of the command's inputs, nor anything but a regular file ([`refuse_outputs`]).
+//!
+//! An output that exists as something else (a symbolic link, a folder, a device node such as
+//! `/dev/null`, a FIFO, a socket; `/dev/stdout` is a link to one) is refused, not replaced:
+//! [`super::write_atomic`] renames a new file over the name, which would turn a device into a
+//! file and a link into a copy while the file it points to stays as it was. A link is not
+//! followed either: the user names the file it points to.
 //!
 //! A path alone misses a hard link (two names, one file) and a symlink that does not resolve
 //! the same way twice; the file's identity alone misses an output that does not exist yet. So
@@ -8,12 +14,52 @@
 
 use std::path::{Path, PathBuf};
 
-/// An output that is one of the command's inputs. Both paths are as the caller spelled them.
+/// An output a command may not write. Paths are as the caller spelled them.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("refusing to write {}: it is the input {}", out.display(), input.display())]
-pub struct OutputIsInput {
-    pub out: PathBuf,
-    pub input: PathBuf,
+pub enum OutputRefused {
+    /// The output is one of the command's inputs.
+    #[error("refusing to write {}: it is the input {}", out.display(), input.display())]
+    Input { out: PathBuf, input: PathBuf },
+    /// The output exists and is not a regular file; `kind` says what it is ([`not_a_file`]).
+    #[error("refusing to write {}: it is {kind}, not a regular file", path.display())]
+    NotAFile { kind: &'static str, path: PathBuf },
+    /// A `.gltf` output would write its buffer over a `.bin` that is not its own: no glTF file
+    /// at the output refers to it.
+    #[error(
+        "refusing to write {}: its buffer would replace {}, which no glTF file there refers to",
+        path.display(),
+        bin.display()
+    )]
+    ForeignBuffer { bin: PathBuf, path: PathBuf },
+}
+
+/// What `path` is when it exists and is not a regular file ("a symbolic link", "a character
+/// device", ...); `None` for a regular file or nothing there. A link is not followed.
+pub fn not_a_file(path: &Path) -> Option<&'static str> {
+    let t = std::fs::symlink_metadata(path).ok()?.file_type();
+    if t.is_file() {
+        return None;
+    }
+    if t.is_symlink() {
+        return Some("a symbolic link");
+    }
+    if t.is_dir() {
+        return Some("a folder");
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        let unix = [
+            (t.is_char_device(), "a character device"),
+            (t.is_block_device(), "a block device"),
+            (t.is_fifo(), "a FIFO"),
+            (t.is_socket(), "a socket"),
+        ];
+        if let Some((_, kind)) = unix.into_iter().find(|(is, _)| *is) {
+            return Some(kind);
+        }
+    }
+    Some("a special file")
 }
 
 /// What makes two paths the same file.
@@ -63,21 +109,25 @@ fn file_id(_: &Path) -> Option<(u64, u64)> {
     None
 }
 
-/// Refuses when any of `outputs` is any of `inputs` (same canonical path or same file); the
-/// error names the first such pair. Call it before any work starts, so a refused command
-/// computes nothing and leaves no temporary file.
-pub fn refuse_inputs<O: AsRef<Path>, I: AsRef<Path>>(
+/// Refuses when any of `outputs` is any of `inputs` (same canonical path or same file), or
+/// exists and is not a regular file ([`not_a_file`]); the error names the first such output.
+/// Call it before any work starts, so a refused command computes nothing and leaves no
+/// temporary file.
+pub fn refuse_outputs<O: AsRef<Path>, I: AsRef<Path>>(
     outputs: &[O],
     inputs: &[I],
-) -> Result<(), OutputIsInput> {
+) -> Result<(), OutputRefused> {
     let ins: Vec<Identity> = inputs.iter().map(|i| Identity::of(i.as_ref())).collect();
     for out in outputs {
         let o = Identity::of(out.as_ref());
         if let Some(i) = ins.iter().position(|i| o.same(i)) {
-            return Err(OutputIsInput {
+            return Err(OutputRefused::Input {
                 out: out.as_ref().to_path_buf(),
                 input: inputs[i].as_ref().to_path_buf(),
             });
+        }
+        if let Some(kind) = not_a_file(out.as_ref()) {
+            return Err(OutputRefused::NotAFile { kind, path: out.as_ref().to_path_buf() });
         }
     }
     Ok(())
@@ -102,15 +152,15 @@ mod tests {
             outs.push(soft);
         }
         for out in &outs {
-            let e = refuse_inputs(&[out], &[&input]).unwrap_err();
-            assert_eq!(e, OutputIsInput { out: out.clone(), input: input.clone() });
+            let e = refuse_outputs(&[out], &[&input]).unwrap_err();
+            assert_eq!(e, OutputRefused::Input { out: out.clone(), input: input.clone() });
             assert_eq!(
                 e.to_string(),
                 format!("refusing to write {}: it is the input {}", out.display(), input.display())
             );
         }
         // the input named through a link is still the input
-        assert!(refuse_inputs(&[&input], &[&outs[2]]).is_err());
+        assert!(refuse_outputs(&[&input], &[&outs[2]]).is_err());
     }
 
     #[test]
@@ -121,14 +171,14 @@ mod tests {
         let copy = dir.path().join("b.trc");
         std::fs::copy(&input, &copy).unwrap();
         let fresh = dir.path().join("c.trc");
-        refuse_inputs(&[&copy, &fresh], &[&input]).unwrap();
-        refuse_inputs::<&Path, &Path>(&[], &[&input]).unwrap();
-        refuse_inputs::<&Path, &Path>(&[&input], &[]).unwrap();
+        refuse_outputs(&[&copy, &fresh], &[&input]).unwrap();
+        refuse_outputs::<&Path, &Path>(&[], &[&input]).unwrap();
+        refuse_outputs::<&Path, &Path>(&[&input], &[]).unwrap();
         // an output not there yet is compared by its folder's canonical path and its name
         let sub = dir.path().join("sub");
         std::fs::create_dir(&sub).unwrap();
         let missing_in = sub.join("new.trc");
-        assert!(refuse_inputs(&[dir.path().join("sub/../sub/new.trc")], &[&missing_in]).is_err());
-        assert!(refuse_inputs(&[dir.path().join("nope/x.trc")], &[dir.path().join("nope/./x.trc")]).is_err());
+        assert!(refuse_outputs(&[dir.path().join("sub/../sub/new.trc")], &[&missing_in]).is_err());
+        assert!(refuse_outputs(&[dir.path().join("nope/x.trc")], &[dir.path().join("nope/./x.trc")]).is_err());
     }
 }

@@ -190,10 +190,10 @@ fn render(take: &Take, file_name: &str) -> Result<String, TextError> {
 }
 
 /// Writes the take as a TRC file, atomically (a temporary file in the same folder, renamed).
-/// Refuses to replace the file the take was read from ([`super::refuse_inputs`]).
+/// Refuses to replace the file the take was read from ([`super::refuse_outputs`]).
 pub fn write(take: &Take, path: &Path) -> Result<(), IoError> {
     if let Some(src) = &take.source {
-        super::refuse_inputs(&[path], &[src])?;
+        super::refuse_outputs(&[path], &[src])?;
     }
     let name =
         path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "take.trc".into());
@@ -260,7 +260,7 @@ mod tests {
         std::fs::hard_link(&p, &hard).unwrap();
         for out in [p.clone(), dir.path().join(".").join("x.trc"), hard] {
             let e = write(&take, &out).unwrap_err();
-            assert!(matches!(e, IoError::OutputIsInput(_)), "{e}");
+            assert!(matches!(e, IoError::OutputRefused(_)), "{e}");
             assert!(crate::io::c3d::write(&take, &out).is_err());
         }
         assert_eq!(std::fs::read_to_string(&p).unwrap(), SAMPLE);

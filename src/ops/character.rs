@@ -5,13 +5,13 @@
 use std::path::{Path, PathBuf};
 
 use serde::Serialize;
-use serde_json::Value;
+use serde_json::{Value, json};
 
 use super::OpsError;
 use crate::layout::{HandLayout, Place, Side};
 use crate::rig::RigError;
 use crate::rig::character::{Character, HandReport, SkippedChannel};
-use crate::rig::export::{ExportOptions, ExportReport, export, key_times_s, written_files};
+use crate::rig::export::{ExportOptions, ExportReport, export_checked, key_times_s, written_files};
 use crate::rig::fit::{AlignmentWarning, FitOptions, HandFit, fit_hand};
 use crate::take::Take;
 use crate::work::Work;
@@ -65,11 +65,13 @@ impl ExportJob {
         written_files(&self.out)
     }
 
-    /// Refuses a job that would write over one of its inputs. [`fit_and_export`] calls it
+    /// Refuses a job that would write over one of its inputs, over anything but a regular file
+    /// or over a `.bin` not its own ([`crate::rig::export::refuse_foreign_buffer`]). [`fit_and_export`] calls it
     /// first; a command with work before the export (`handover` reconstructs first) calls it
     /// before that work.
     pub fn check_outputs(&self) -> Result<(), OpsError> {
-        Ok(crate::io::refuse_inputs(&self.outputs(), &self.inputs())?)
+        crate::io::refuse_outputs(&self.outputs(), &self.inputs())?;
+        Ok(crate::rig::export::refuse_foreign_buffer(&self.out)?)
     }
 }
 
@@ -117,13 +119,6 @@ pub struct FitReport {
     pub validator: Option<Value>,
 }
 
-impl FitReport {
-    /// Errors the validator found (0 when it did not run).
-    pub fn validator_errors(&self) -> u64 {
-        self.validator.as_ref().and_then(|v| v["errors"].as_u64()).unwrap_or(0)
-    }
-}
-
 /// Runs the Khronos validator through `node .ci/gltf-validate.mjs` when both are there
 /// (looked up in `$HANDOVER_GLTF_VALIDATOR`, then `./.ci/`, then the source checkout's).
 pub fn validate_gltf(file: &Path) -> Option<Value> {
@@ -138,6 +133,17 @@ pub fn validate_gltf(file: &Path) -> Option<Value> {
     let out = std::process::Command::new("node").arg(&script).arg(file).output().ok()?;
     let v: Value = serde_json::from_slice(&out.stdout).ok()?;
     v.get("files")?.get(0).cloned()
+}
+
+/// The validator's first message, `CODE at POINTER: MESSAGE` (or that there is none).
+fn first_message(v: &Value) -> String {
+    let m = &v["messages"][0];
+    let text = |k: &str| m[k].as_str().unwrap_or_default().to_string();
+    match (text("code"), text("pointer"), text("message")) {
+        (c, _, _) if c.is_empty() => "no message given".into(),
+        (c, p, msg) if p.is_empty() => format!("first: {c}: {msg}"),
+        (c, p, msg) => format!("first: {c} at {p}: {msg}"),
+    }
 }
 
 fn summary(l: &HandLayout, fit: &HandFit) -> HandSummary {
@@ -168,10 +174,11 @@ fn summary(l: &HandLayout, fit: &HandFit) -> HandSummary {
     }
 }
 
-/// Refuses an output that is an input ([`ExportJob::check_outputs`]) and a take too long for
-/// `f32` key times at its rate ([`key_times_s`]), loads the character,
-/// fits every layout's hand in `take`, exports, reads the written file back (its animation
-/// must be there) and runs the validator.
+/// Refuses an output it may not write ([`ExportJob::check_outputs`]) and a take too long for
+/// `f32` key times at its rate ([`key_times_s`]), loads the character, fits every layout's
+/// hand in `take` and exports. The written file is read back (its animation must be there)
+/// and validated before it replaces the output ([`export_checked`]): a file the validator
+/// finds errors in is an error ([`RigError::Invalid`]), and the old output stays.
 pub fn fit_and_export(
     take: &Take,
     layouts: &[HandLayout],
@@ -200,18 +207,32 @@ pub fn fit_and_export(
         merge_into: job.merge_into.clone(),
         simplify_deg: job.simplify_deg,
     };
-    let export = export(&job.character, &ch, &fits, &eo, &job.out)?;
-    // The written file has the input's bone names, so it needs the same mapping to load.
-    let back = Character::load_mapped(&job.out, job.mapping.as_deref())?;
-    if !back.animations.iter().any(|a| a.name.as_deref() == Some(export.animation.as_str())) {
-        return Err(RigError::NoAnimation {
-            name: export.animation.clone(),
-            valid: back.animations.iter().filter_map(|a| a.name.clone()).collect(),
-            path: job.out.clone(),
+    // the written file is read back and validated before it replaces the output
+    let mut validator = None;
+    let export = export_checked(&job.character, &ch, &fits, &eo, &job.out, |written| {
+        // it has the input's bone names, so it needs the same mapping to load
+        let back = Character::load_mapped(written, job.mapping.as_deref())?;
+        let name = job.merge_into.as_ref().unwrap_or(&job.animation);
+        if back.animation_index(name).is_none() {
+            return Err(RigError::NoAnimation {
+                name: name.clone(),
+                valid: back.animations.iter().filter_map(|a| a.name.clone()).collect(),
+                path: job.out.clone(),
+            });
         }
-        .into());
-    }
-    let validator = validate_gltf(&job.out);
+        validator = validate_gltf(written).map(|mut v| {
+            v["file"] = json!(job.out.display().to_string());
+            v
+        });
+        match &validator {
+            Some(v) if v["errors"].as_u64().unwrap_or(0) > 0 => Err(RigError::Invalid {
+                errors: v["errors"].as_u64().unwrap_or(0),
+                first: first_message(v),
+                path: job.out.clone(),
+            }),
+            _ => Ok(()),
+        }
+    })?;
     Ok((
         FitReport {
             character: job.character.clone(),

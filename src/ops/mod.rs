@@ -14,7 +14,7 @@
 //! | reconstruct with a method | [`reconstruct::reconstruct`] ([`reconstruct::MethodChoice`]) |
 //! | edits of the result: load a sidecar, apply | [`reconstruct::load_edits`], [`reconstruct::apply_edits`], [`reconstruct::reconstruct_edited`] |
 //! | fit a character, export glTF, validate | [`character::fit_and_export`], [`character::validate_gltf`] |
-//! | refuse an output that is an input (every command that writes, first) | [`crate::io::refuse_inputs`], [`character::ExportJob::check_outputs`] |
+//! | refuse an output that is an input (every command that writes, first) | [`crate::io::refuse_outputs`], [`character::ExportJob::check_outputs`] |
 
 pub mod character;
 pub mod corpus;
@@ -25,7 +25,7 @@ pub mod search;
 
 use std::path::PathBuf;
 
-use crate::io::{IoError, OutputIsInput};
+use crate::io::{IoError, OutputRefused};
 use crate::layout::LayoutError;
 use crate::method::align::AlignError;
 use crate::method::posedb::PoseDbError;
@@ -42,7 +42,7 @@ pub enum OpsError {
     #[error(transparent)]
     Io(#[from] IoError),
     #[error(transparent)]
-    OutputIsInput(#[from] OutputIsInput),
+    OutputRefused(#[from] OutputRefused),
     #[error("hand layout of {}: {cause}", path.display())]
     Layout { cause: LayoutError, path: PathBuf },
     #[error("aligning {}: {cause}", path.display())]
@@ -138,7 +138,7 @@ impl From<RigError> for OpsError {
         match e {
             RigError::Cancelled(c) => OpsError::Cancelled(c),
             // one kind whichever layer refused the output
-            RigError::OutputIsInput(e) => OpsError::OutputIsInput(e),
+            RigError::OutputRefused(e) => OpsError::OutputRefused(e),
             e => OpsError::Rig(e),
         }
     }

@@ -14,8 +14,11 @@
 //!   increasing key times, the fit sampled at `t - t_first` with slerp, held at its ends).
 //! * [`ExportOptions::simplify_deg`] drops keys that linear interpolation of the kept neighbours
 //!   reproduces within the tolerance (degrees).
-//! * Files are written to a temporary file in the target folder and renamed. No output may be
-//!   the input or a file it refers to (by path or file identity, [`crate::io::refuse_inputs`]).
+//! * Files are written to a temporary file in the target folder ([`crate::io::atomic::stage`]),
+//!   checked ([`export_checked`]: the read-back and the validator) and only then renamed. No
+//!   output may be the input or a file it refers to, nor anything but a regular file
+//!   ([`crate::io::refuse_outputs`]), and a `.gltf`'s `.bin` may replace only the buffer of the
+//!   glTF file already at the output ([`refuse_foreign_buffer`]).
 
 use std::path::{Path, PathBuf};
 
@@ -62,15 +65,51 @@ pub struct ExportReport {
     pub replaced_channels: usize,
 }
 
-/// Writes `bytes` to `path` with [`crate::io::write_atomic`] (a temporary file unique per call
-/// in the same folder, then a rename), its error as a [`RigError::Write`] on `path`.
-fn write_file(path: &Path, bytes: &[u8]) -> Result<(), RigError> {
-    crate::io::write_atomic(path, bytes).map_err(|e| match e {
+/// An I/O error of writing `path` as a [`RigError::Write`] on it.
+fn write_error(path: &Path, e: crate::io::IoError) -> RigError {
+    match e {
         crate::io::IoError::Write { path, cause } => RigError::Write { path, cause },
-        other => {
-            RigError::Write { path: path.to_path_buf(), cause: std::io::Error::other(other.to_string()) }
-        }
-    })
+        other => RigError::Write { path: path.to_path_buf(), cause: std::io::Error::other(other.to_string()) },
+    }
+}
+
+/// Writes the temp of `path` ([`crate::io::atomic::stage`]: a temporary file unique per call in
+/// the same folder, renamed by its `commit`).
+fn stage_file(path: &Path, bytes: &[u8]) -> Result<crate::io::atomic::Staged, RigError> {
+    crate::io::atomic::stage(path, |w| w.write_all(bytes)).map_err(|e| write_error(path, e))
+}
+
+fn commit(staged: crate::io::atomic::Staged, path: &Path) -> Result<(), RigError> {
+    staged.commit().map_err(|e| write_error(path, e))
+}
+
+/// [`stage_file`] and [`commit`] at once.
+#[cfg(test)]
+fn write_file(path: &Path, bytes: &[u8]) -> Result<(), RigError> {
+    commit(stage_file(path, bytes)?, path)
+}
+
+/// Refuses a `.gltf` output whose `.bin` exists and is not its own: a file that no buffer of
+/// the glTF file already at `out` names. Rewriting an export replaces its buffer; a user's
+/// unrelated `.bin` stays. Other outputs pass.
+pub fn refuse_foreign_buffer(out: &Path) -> Result<(), crate::io::OutputRefused> {
+    let files = written_files(out);
+    let [_, bin] = &files[..] else { return Ok(()) };
+    if std::fs::symlink_metadata(bin).is_err() {
+        return Ok(());
+    }
+    let bin_name = bin.file_name().map(|n| n.to_string_lossy().into_owned());
+    let doc: Option<Value> = std::fs::read(out).ok().and_then(|b| serde_json::from_slice(&b).ok());
+    let names = doc
+        .as_ref()
+        .and_then(|d| d.get("buffers")?.as_array().cloned())
+        .unwrap_or_default()
+        .into_iter()
+        .filter_map(|b| Some(percent_decode(b.get("uri")?.as_str()?)));
+    if names.into_iter().any(|n| Some(n) == bin_name) {
+        return Ok(());
+    }
+    Err(crate::io::OutputRefused::ForeignBuffer { bin: bin.clone(), path: out.to_path_buf() })
 }
 
 /// The files [`export`] writes for `out`: the file itself, and beside a `.gltf` its `.bin`.
@@ -232,6 +271,21 @@ pub fn export(
     opts: &ExportOptions,
     out: &Path,
 ) -> Result<ExportReport, RigError> {
+    export_checked(input, ch, fits, opts, out, |_| Ok(()))
+}
+
+/// [`export`], with `check` run on the written file before it replaces `out`: on its error
+/// no output is replaced and no temp is left. The file checked is the temp of `out`; a
+/// `.gltf`'s buffer there is the temp of its `.bin` (the document renamed into place names
+/// the `.bin` itself and is otherwise the same).
+pub fn export_checked(
+    input: &Path,
+    ch: &Character,
+    fits: &[HandFit],
+    opts: &ExportOptions,
+    out: &Path,
+    check: impl FnOnce(&Path) -> Result<(), RigError>,
+) -> Result<ExportReport, RigError> {
     let ext = out.extension().map(|e| e.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();
     let glb_out = match ext.as_str() {
         "glb" => true,
@@ -253,7 +307,8 @@ pub fn export(
     // the character and every file it refers to are read: no output may replace one of them
     let mut read = vec![input.to_path_buf()];
     read.extend(referenced_files(&doc, base));
-    crate::io::refuse_inputs(&written_files(out), &read)?;
+    crate::io::refuse_outputs(&written_files(out), &read)?;
+    refuse_foreign_buffer(out)?;
     let buffers = {
         // the loader's reading, which takes out the channels the crate cannot hold
         let (mut root, _) = super::character::parse_root(&json_bytes, input)?;
@@ -549,19 +604,31 @@ pub fn export(
     }
     let views = obj.entry("bufferViews").or_insert_with(|| json!([]));
     views.as_array_mut().ok_or_else(|| gerr("bufferViews is not an array".into()))?.extend(new_views);
-    let mut buffer = json!({"byteLength": bin.len()});
-    if let Some(b) = &bin_path {
-        buffer["uri"] = json!(b.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default());
-    }
-    obj.insert("buffers".into(), json!([buffer]));
-
-    let text = serde_json::to_vec(&doc).map_err(|e| gerr(e.to_string()))?;
-    if glb_out {
-        write_file(out, &super::glb::container(text, bin))?;
-    } else {
-        let b = bin_path.as_ref().expect("set for .gltf");
-        write_file(b, &bin)?;
-        write_file(out, &text)?;
+    let byte_length = bin.len();
+    // the document with its one buffer, named `uri` beside a .gltf
+    let mut text = |uri: Option<&Path>| {
+        let mut buffer = json!({"byteLength": byte_length});
+        if let Some(u) = uri {
+            buffer["uri"] = json!(u.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default());
+        }
+        doc["buffers"] = json!([buffer]);
+        serde_json::to_vec(&doc).map_err(|e| gerr(e.to_string()))
+    };
+    match &bin_path {
+        None => {
+            let staged = stage_file(out, &super::glb::container(text(None)?, bin))?;
+            check(staged.temp())?;
+            commit(staged, out)?;
+        }
+        Some(b) => {
+            let staged_bin = stage_file(b, &bin)?;
+            let probe = stage_file(out, &text(Some(staged_bin.temp()))?)?;
+            check(probe.temp())?;
+            drop(probe);
+            let staged = stage_file(out, &text(Some(b))?)?;
+            commit(staged_bin, b)?;
+            commit(staged, out)?;
+        }
     }
     Ok(ExportReport {
         out: out.to_path_buf(),

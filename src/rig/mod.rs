@@ -59,11 +59,14 @@ pub enum RigError {
     #[error("no animation named {name:?} (the file has: {}) in {}", valid.join(", "), path.display())]
     NoAnimation { name: String, valid: Vec<String>, path: PathBuf },
     #[error(transparent)]
-    OutputIsInput(#[from] crate::io::OutputIsInput),
+    OutputRefused(#[from] crate::io::OutputRefused),
     #[error("{cause}, exporting {}", path.display())]
     KeyTimes { cause: export::KeyTimesError, path: PathBuf },
     #[error("output must end in .glb or .gltf: {}", path.display())]
     OutputKind { path: PathBuf },
+    /// The Khronos validator found errors in the export's temp: nothing was replaced.
+    #[error("the glTF-Validator found {errors} errors ({first}) in the export, so it was not written: {}", path.display())]
+    Invalid { errors: u64, first: String, path: PathBuf },
     #[error(transparent)]
     Cancelled(#[from] crate::work::Cancelled),
 }

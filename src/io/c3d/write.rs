@@ -10,10 +10,10 @@ use crate::take::Take;
 /// Writes the take as a C3D file (Intel, float, mm, Y-up; see the module doc), atomically
 /// ([`crate::io::write_atomic_with`]: a temporary file in the target folder, streamed, then
 /// renamed over `path`). Refuses to replace the file the take was read from
-/// ([`crate::io::refuse_inputs`]).
+/// ([`crate::io::refuse_outputs`]).
 pub fn write(take: &Take, path: &Path) -> Result<(), IoError> {
     if let Some(src) = &take.source {
-        crate::io::refuse_inputs(&[path], &[src])?;
+        crate::io::refuse_outputs(&[path], &[src])?;
     }
     let head = header_and_params(take, Enc::INTEL_FLOAT)
         .map_err(|cause| IoError::C3d { cause, path: path.to_path_buf() })?;
