@@ -303,7 +303,11 @@ fn every_writing_command_changes_only_its_output_and_keeps_its_mode() {
     let root = unsafe { libc::geteuid() } == 0;
     let dead = ended_pid();
     // other programs' temps, whatever their pid: never ours to remove
-    for n in [format!(".thesis.docx.{dead}.0.tmp"), format!(".x.{dead}.0.tmp"), format!(".corpus.trc.{dead}.3.tmp")] {
+    for n in [
+        format!(".thesis.docx.{dead}.0.tmp"),
+        format!(".x.{dead}.0.tmp"),
+        format!(".corpus.trc.{dead}.3.tmp"),
+    ] {
         std::fs::write(d.join(n), b"someone else's").unwrap();
     }
     std::fs::write(d.join("X.bin"), b"someone's buffer, no X.gltf refers to it").unwrap();
@@ -459,9 +463,12 @@ fn a_file_the_validator_finds_errors_in_never_replaces_the_output() {
     let f = fixture();
     let d = f.dir.path();
     let script = fake_validator(d);
+    // the refused file differs from the old one: its animation has another name
     let fit = |out: &str, errors: &str| {
+        let name = if errors == "0" { "fingers" } else { "refused" };
         Command::new(env!("CARGO_BIN_EXE_handover"))
             .args(["fit", "--markers", s(&f.test), "--character", s(&f.character), "--out", out, "--json"])
+            .args(["--name", name])
             .current_dir(d)
             .env("HANDOVER_GLTF_VALIDATOR", &script)
             .env("FAKE_ERRORS", errors)

@@ -119,7 +119,8 @@ fn a_write_removes_only_the_unlocked_temps_of_its_own_output() {
     handover::io::write_atomic(&d.join("out.trc"), b"written").unwrap();
     handover::io::write_atomic(&d.join(&long), b"long").unwrap();
 
-    let mut want: Vec<String> = kept.iter().cloned().chain([folder, "out.trc".into(), long.clone()]).collect();
+    let mut want: Vec<String> =
+        kept.iter().cloned().chain([folder, "out.trc".into(), long.clone()]).collect();
     want.sort();
     assert_eq!(listing(d), want);
     assert_eq!(std::fs::read(d.join("out.trc")).unwrap(), b"written");

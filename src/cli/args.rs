@@ -203,7 +203,8 @@ pub struct CharacterArgs {
     /// Character to animate (.glb or .gltf).
     #[arg(long)]
     pub character: PathBuf,
-    /// Output file (.glb, or .gltf with a .bin beside it). Never the input.
+    /// Output file (.glb, or .gltf with a .bin beside it, which may replace only the buffer of
+    /// the .gltf already there). Never an input, a link or a device.
     #[arg(long)]
     pub out: PathBuf,
     /// Hand(s) to fit; default: every hand the marker layout recognises.

@@ -57,7 +57,7 @@ pub const INTERRUPTED_EXIT: i32 = 130;
 /// handler runs on a thread of its own, not in signal context. Call once, before any work.
 pub fn remove_temps_on_interrupt() {
     // without a handler (one already set) the default action still ends the process; the
-    // next write to the folder then removes the temps left (io::write_atomic)
+    // next write of the same output then removes the temps left (io::write_atomic)
     let _ = ctrlc::set_handler(|| {
         crate::io::remove_live_temps();
         std::process::exit(INTERRUPTED_EXIT);

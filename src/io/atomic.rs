@@ -180,7 +180,11 @@ fn interrupted() -> std::io::Error {
 /// [`remove_live_temps`] either sees it or runs before it exists (and then it is never made).
 /// A name already taken (a writer of another PID namespace with the same pid and count), or
 /// one a sweep took the lock of between its creation and ours, is passed over for the next.
-fn create_registered(dir: &Path, stem: &OsStr, old: Option<&std::fs::Metadata>) -> std::io::Result<(PathBuf, File)> {
+fn create_registered(
+    dir: &Path,
+    stem: &OsStr,
+    old: Option<&std::fs::Metadata>,
+) -> std::io::Result<(PathBuf, File)> {
     // unique per process and per call: two threads writing the same file never share a temp
     static NEXT: AtomicU64 = AtomicU64::new(0);
     let mut live = live();
@@ -311,7 +315,10 @@ fn remove_stale_temps(dir: &Path, stem: &OsStr) {
             continue;
         }
         let path = e.path();
-        let Ok(f) = std::fs::OpenOptions::new().read(true).custom_flags(libc::O_NOFOLLOW | libc::O_NONBLOCK).open(&path)
+        let Ok(f) = std::fs::OpenOptions::new()
+            .read(true)
+            .custom_flags(libc::O_NOFOLLOW | libc::O_NONBLOCK)
+            .open(&path)
         else {
             continue;
         };

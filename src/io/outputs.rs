@@ -179,6 +179,35 @@ mod tests {
         std::fs::create_dir(&sub).unwrap();
         let missing_in = sub.join("new.trc");
         assert!(refuse_outputs(&[dir.path().join("sub/../sub/new.trc")], &[&missing_in]).is_err());
-        assert!(refuse_outputs(&[dir.path().join("nope/x.trc")], &[dir.path().join("nope/./x.trc")]).is_err());
+        assert!(
+            refuse_outputs(&[dir.path().join("nope/x.trc")], &[dir.path().join("nope/./x.trc")]).is_err()
+        );
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn an_output_that_is_not_a_regular_file_is_refused_and_named() {
+        // only looked at: refuse_outputs never writes
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("a.trc");
+        std::fs::write(&file, "x").unwrap();
+        let link = dir.path().join("link.trc");
+        std::os::unix::fs::symlink(&file, &link).unwrap();
+        let cases = [
+            (PathBuf::from("/dev/null"), "a character device"),
+            (PathBuf::from("/dev/stdout"), "a symbolic link"),
+            (link, "a symbolic link"),
+            (dir.path().to_path_buf(), "a folder"),
+        ];
+        // a container may have no /dev/stdout
+        for (out, kind) in cases.into_iter().filter(|(p, _)| std::fs::symlink_metadata(p).is_ok()) {
+            let e = refuse_outputs::<_, &Path>(&[&out], &[]).unwrap_err();
+            assert_eq!(e, OutputRefused::NotAFile { kind, path: out.clone() });
+            assert_eq!(
+                e.to_string(),
+                format!("refusing to write {}: it is {kind}, not a regular file", out.display())
+            );
+        }
+        refuse_outputs::<_, &Path>(&[&file, &dir.path().join("new.trc")], &[]).unwrap();
     }
 }

@@ -69,7 +69,9 @@ pub struct ExportReport {
 fn write_error(path: &Path, e: crate::io::IoError) -> RigError {
     match e {
         crate::io::IoError::Write { path, cause } => RigError::Write { path, cause },
-        other => RigError::Write { path: path.to_path_buf(), cause: std::io::Error::other(other.to_string()) },
+        other => {
+            RigError::Write { path: path.to_path_buf(), cause: std::io::Error::other(other.to_string()) }
+        }
     }
 }
 
@@ -609,7 +611,8 @@ pub fn export_checked(
     let mut text = |uri: Option<&Path>| {
         let mut buffer = json!({"byteLength": byte_length});
         if let Some(u) = uri {
-            buffer["uri"] = json!(u.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default());
+            buffer["uri"] =
+                json!(u.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default());
         }
         doc["buffers"] = json!([buffer]);
         serde_json::to_vec(&doc).map_err(|e| gerr(e.to_string()))
