@@ -45,6 +45,16 @@ pub fn listing(dir: &Path) -> Vec<String> {
     v
 }
 
+/// The pid of a process that has ended (and been reaped): no process runs under it here, as
+/// for a writer in another PID namespace.
+#[cfg(unix)]
+pub fn ended_pid() -> u32 {
+    let mut c = std::process::Command::new("true").spawn().unwrap();
+    let pid = c.id();
+    c.wait().unwrap();
+    pid
+}
+
 /// Pins the software Vulkan adapter (lavapipe) when it is installed and the caller did not choose
 /// a backend, so a plain `cargo test` renders the snapshots and runs the GPU search the way CI
 /// does (GL and Vulkan differ in line rasterisation). Tests that open wgpu call it first.

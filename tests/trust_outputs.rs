@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 
-use crate::common::{listing, s};
+use crate::common::{ended_pid, listing, s};
 use handover::ops::corpus::{LayoutChoice, load_corpus};
 use handover::ops::database::{DbOptions, build_db};
 use handover::work::Work;
@@ -254,15 +254,6 @@ fn a_full_standard_output_is_a_one_line_error() {
         assert_eq!(stderr.trim().lines().count(), 1, "{args:?}: {stderr}");
         assert!(stderr.starts_with("error: ") && stderr.contains("standard output"), "{args:?}: {stderr}");
     }
-}
-
-/// The pid of a process that has ended (and been reaped): no process runs under it here, as
-/// for a writer in another PID namespace.
-fn ended_pid() -> u32 {
-    let mut c = Command::new("true").spawn().unwrap();
-    let pid = c.id();
-    c.wait().unwrap();
-    pid
 }
 
 /// What a folder entry is, read without following a link or opening a FIFO: its kind, the

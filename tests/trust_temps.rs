@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use crate::common::{listing, read_back_db, s};
+use crate::common::{ended_pid, listing, read_back_db, s};
 
 /// A corpus (TRC) in `dir` and the `build-db` arguments that cluster it into `out`.
 fn build_args(dir: &Path, out: &Path, p: usize) -> Vec<String> {
@@ -21,14 +21,6 @@ fn build_args(dir: &Path, out: &Path, p: usize) -> Vec<String> {
         handover::io::trc::write(&take, &corpus).unwrap();
     }
     ["build-db", "--corpus", s(&corpus), "--p", &p.to_string(), "--out", s(out)].map(String::from).to_vec()
-}
-
-/// The pid of a process that has ended (and been reaped): no process runs under it.
-fn ended_pid() -> u32 {
-    let mut c = Command::new("true").spawn().unwrap();
-    let pid = c.id();
-    c.wait().unwrap();
-    pid
 }
 
 #[test]

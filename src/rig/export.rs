@@ -101,7 +101,10 @@ pub fn refuse_foreign_buffer(out: &Path) -> Result<(), crate::io::OutputRefused>
         return Ok(());
     }
     let bin_name = bin.file_name().map(|n| n.to_string_lossy().into_owned());
-    let doc: Option<Value> = std::fs::read(out).ok().and_then(|b| serde_json::from_slice(&b).ok());
+    // only a regular file is read (a FIFO would never end): anything else is refused anyway
+    let regular = std::fs::symlink_metadata(out).is_ok_and(|m| m.is_file());
+    let doc: Option<Value> =
+        regular.then(|| std::fs::read(out).ok()).flatten().and_then(|b| serde_json::from_slice(&b).ok());
     let names = doc
         .as_ref()
         .and_then(|d| d.get("buffers")?.as_array().cloned())
