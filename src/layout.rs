@@ -25,22 +25,8 @@ pub mod discover;
 
 use serde::{Deserialize, Serialize};
 
-/// Which hand.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-pub enum Side {
-    Left,
-    Right,
-}
-
-impl std::fmt::Display for Side {
-    /// `left` / `right`, as in messages and the `--json` output.
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(match self {
-            Side::Left => "left",
-            Side::Right => "right",
-        })
-    }
-}
+/// Which hand (defined with the take, which records the side a marker file states).
+pub use crate::take::Side;
 
 /// A finger, thumb first.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -331,34 +317,49 @@ pub fn detect(markers: &[String]) -> Vec<HandLayout> {
 /// Presets whose marker names carry no side; [`detect_named`] takes it from the file name.
 const SIDELESS_PRESETS: [&str; 1] = ["manipnet"];
 
-/// Like [`detect`], for markers read from a file called `file_name`: a layout of a preset whose
-/// names carry no side (`manipnet`) gets the side the file name spells out ([`side_from_name`]:
-/// `cup1_rightHand.bvh` is a right hand), and keeps the preset's default when it names none.
-pub fn detect_named(markers: &[String], file_name: &str) -> Vec<HandLayout> {
-    let side = side_from_name(file_name);
+/// Presets whose side a marker file's recorded side ([`crate::take::Take::side`]) sets: those
+/// whose names carry none, and the glove, whose side is a default unless a `left_` / `right_`
+/// marker names it (a reconstruction holds only the glove's markers).
+const RECORDED_SIDE_PRESETS: [&str; 2] = ["manipnet", "dfki_glove"];
+
+/// Like [`detect`], for markers read from a file called `file_name` that records the side
+/// `recorded` ([`crate::take::Take::side`]): a layout of a preset whose names carry no side
+/// (`manipnet`) gets the recorded side, else the side the file name spells out
+/// ([`side_from_name`]: `cup1_rightHand.bvh` is a right hand), and keeps the preset's default
+/// when neither says; the glove's layout gets the recorded side too.
+pub fn detect_named(markers: &[String], file_name: &str, recorded: Option<Side>) -> Vec<HandLayout> {
+    let named = side_from_name(file_name);
     let mut out: Vec<HandLayout> = detect(markers)
         .into_iter()
-        .map(|l| match side {
-            Some(s) if SIDELESS_PRESETS.contains(&l.preset.as_str()) => l.with_side(s),
-            _ => l,
+        .map(|l| {
+            let preset = l.preset.as_str();
+            match (recorded, named) {
+                (Some(s), _) if RECORDED_SIDE_PRESETS.contains(&preset) => l.with_side(s),
+                (_, Some(s)) if SIDELESS_PRESETS.contains(&preset) => l.with_side(s),
+                _ => l,
+            }
         })
         .collect();
     out.sort_by_key(|l| l.side == Side::Right);
     out
 }
 
-/// The one hand a take holds, by its markers (and, for a preset whose names carry no side, its
-/// file name `file_name`): `None` when it holds both, none, or a sideless preset's hand under a
-/// name that spells out no side (such a take could be of either hand).
-pub fn take_side(markers: &[String], file_name: &str) -> Option<Side> {
+/// The one hand a take holds, by its markers (and, for a preset whose names carry no side, the
+/// side its file records, `recorded`, else its file name `file_name`): `None` when it holds
+/// both, or a sideless preset's hand under a name that spells out no side (such a take could be
+/// of either hand). Markers no preset knows are of the `recorded` side.
+pub fn take_side(markers: &[String], file_name: &str, recorded: Option<Side>) -> Option<Side> {
     match detect(markers).as_slice() {
+        [] => recorded,
+        [one] if recorded.is_some() && RECORDED_SIDE_PRESETS.contains(&one.preset.as_str()) => recorded,
         [one] if SIDELESS_PRESETS.contains(&one.preset.as_str()) => side_from_name(file_name),
         [one] => Some(one.side),
         _ => None,
     }
 }
 
-fn describe(found: &[HandLayout]) -> String {
+/// The layouts found, for messages: `left (guitar), right (guitar)`, or `none`.
+pub fn describe(found: &[HandLayout]) -> String {
     if found.is_empty() {
         return "none".into();
     }
@@ -657,13 +658,13 @@ mod tests {
     #[test]
     fn sideless_presets_take_the_side_from_the_file_name() {
         let m = manipnet_names();
-        let sides = |name: &str| detect_named(&m, name).iter().map(|l| l.side).collect::<Vec<_>>();
+        let sides = |name: &str| detect_named(&m, name, None).iter().map(|l| l.side).collect::<Vec<_>>();
         assert_eq!(sides("cup1_rightHand.bvh"), vec![Side::Right]);
         assert_eq!(sides("cup1_leftHand.bvh"), vec![Side::Left]);
         assert_eq!(sides("hand.bvh"), vec![Side::Left]);
         // names that carry a side are not overridden by the file name
         let g = guitar_names();
-        let sides: Vec<Side> = detect_named(&g, "left_take.csv").iter().map(|l| l.side).collect();
+        let sides: Vec<Side> = detect_named(&g, "left_take.csv", None).iter().map(|l| l.side).collect();
         assert_eq!(sides, vec![Side::Left, Side::Right]);
     }
 

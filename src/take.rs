@@ -30,6 +30,34 @@ use std::path::PathBuf;
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
+/// Which hand.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Side {
+    Left,
+    Right,
+}
+
+impl std::fmt::Display for Side {
+    /// `left` / `right`, as in messages, the `--json` output and the marker files' side field.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Side::Left => "left",
+            Side::Right => "right",
+        })
+    }
+}
+
+impl Side {
+    /// The side a file states (`left` / `right`, any case, blanks around ignored).
+    pub fn parse(s: &str) -> Option<Side> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "left" => Some(Side::Left),
+            "right" => Some(Side::Right),
+            _ => None,
+        }
+    }
+}
+
 /// The highest frame rate a take may have (Hz). Motion capture runs at most a few kHz
 /// (high-speed optical systems at reduced resolution, inertial sensors at about 1 kHz), so a
 /// higher rate is a broken header; the bound keeps the windows scaled to the rate (filters,
@@ -135,6 +163,9 @@ pub struct RawTake {
     pub pos: Vec<[f32; 3]>,
     pub present: Vec<bool>,
     pub source: Option<PathBuf>,
+    /// The hand the file states its markers are of (TRC and C3D files written by this program
+    /// record it), `None` when it states none.
+    pub side: Option<Side>,
 }
 
 /// One problem found while validating a [`RawTake`].
@@ -223,6 +254,10 @@ pub struct Take {
     pos_mm: Vec<[f32; 3]>,
     present: Vec<bool>,
     pub source: Option<PathBuf>,
+    /// The hand the file states its markers are of ([`RawTake::side`]); a reconstruction's
+    /// output records the database's, so the marker files it is written to keep it.
+    #[serde(default)]
+    pub side: Option<Side>,
 }
 
 impl Take {
@@ -233,7 +268,8 @@ impl Take {
     /// sample's marker and frame, [`TakeProblem::OutOfRange`]). Every reader's take passes
     /// here, so no format can hand the clustering a sample whose square overflows.
     pub fn from_raw(raw: RawTake) -> Result<Take, TakeError> {
-        let RawTake { format, markers, rate_hz, first_frame, units, up, mut pos, mut present, source } = raw;
+        let RawTake { format, markers, rate_hz, first_frame, units, up, mut pos, mut present, source, side } =
+            raw;
         let mut problems = Vec::new();
         if markers.is_empty() {
             problems.push(TakeProblem::NoMarkers);
@@ -317,6 +353,7 @@ impl Take {
             pos_mm: pos,
             present,
             source,
+            side,
         })
     }
 
@@ -363,6 +400,7 @@ impl Take {
             pos,
             present,
             source: None,
+            side: None,
         })
     }
 
@@ -493,6 +531,7 @@ impl Take {
             pos_mm: Vec::new(),
             present: Vec::new(),
             source: self.source.clone(),
+            side: self.side,
         }
     }
 }
@@ -513,6 +552,7 @@ mod tests {
             pos,
             present,
             source: None,
+            side: None,
         }
     }
 

@@ -195,7 +195,7 @@ fn manipnet_hands_are_found_from_the_geometry_alone() {
             let name = format!("{object}_{hand}.bvh");
             let Some(p) = shared_data(&format!("bvh/manipnet_hands/{name}")) else { return };
             let t = handover::ops::corpus::load_take(&p).unwrap();
-            let presets = handover::layout::detect_named(&t.markers, &name);
+            let presets = handover::layout::detect_named(&t.markers, &name, None);
             assert_eq!(presets.len(), 1);
             assert_found_like_the_preset(&t, &presets);
         }

@@ -41,6 +41,7 @@ fn pattern_take(markers: usize, frames: usize, first_frame: i64) -> Take {
         pos,
         present,
         source: None,
+        side: None,
     })
     .unwrap()
 }
@@ -429,6 +430,7 @@ fn arb_take() -> impl Strategy<Value = Take> {
                 pos,
                 present,
                 source: None,
+                side: None,
             })
             .ok()
         })

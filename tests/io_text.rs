@@ -280,6 +280,7 @@ fn raw_take(names: Vec<String>, rate_hz: f64, first_frame: i64, samples: Vec<Opt
         present: samples.iter().map(|s| s.is_some()).collect(),
         pos: samples.iter().map(|s| s.unwrap_or([0.0; 3])).collect(),
         source: None,
+        side: None,
     }
 }
 

@@ -131,7 +131,7 @@ impl Data {
             return side;
         };
         let markers = first.take.markers.clone();
-        let layouts = crate::layout::detect(&markers);
+        let layouts = ops::corpus::named_layouts(&first.take);
         let layout = layouts.iter().find(|l| l.side == side).or(layouts.first());
         self.roles = markers
             .iter()

@@ -24,7 +24,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     job.check_outputs()?;
     let take = load_take(&args.markers)?;
     let sides = args.character.hand.map(|h| h.sides());
-    let layouts = choose_layouts(&take.markers, sides, &args.markers)?;
+    let layouts = choose_layouts(&take, sides, &args.markers)?;
     let report = fit_with_progress(&take, &layouts, &job, args.json)?;
     if args.json {
         outln!("{}", serde_json::to_string_pretty(&report)?)?;

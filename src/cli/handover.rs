@@ -14,7 +14,7 @@ use crate::layout::Side;
 use crate::method::posedb::PoseDb;
 use crate::ops::OpsError;
 use crate::ops::character::FitReport;
-use crate::ops::corpus::load_take;
+use crate::ops::corpus::{db_hand, load_take};
 use crate::ops::reconstruct::{load_edits, reconstruct_edited};
 use crate::work::Work;
 
@@ -93,8 +93,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(s) = want
         && s != layout.side
     {
-        // ManipNet names carry no side: the database's side is a default the caller may correct.
-        if layout.preset != "manipnet" {
+        // ManipNet names carry no side: where nothing else says which, the database's side is a
+        // default the caller may correct
+        if layout.preset != "manipnet" || db_hand(&db).is_some() {
             return Err(OpsError::WrongHand { held: layout.side, asked: s, preset: layout.preset }.into());
         }
         layout = layout.with_side(s);

@@ -182,7 +182,7 @@ pub fn summarise(path: &Path, format: io::Format, take: &Take) -> Summary {
 
 /// The layouts by the names, else found from the data.
 fn layouts_of(take: &Take, file_name: &str) -> Vec<LayoutReport> {
-    let by_names = layout::detect_named(&take.markers, file_name);
+    let by_names = layout::detect_named(&take.markers, file_name, take.side);
     if !by_names.is_empty() {
         return by_names.iter().map(layout_report).collect();
     }

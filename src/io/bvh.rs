@@ -542,6 +542,7 @@ pub fn to_raw(skeleton: &Skeleton, motion: &Motion) -> RawTake {
         pos,
         present,
         source: None,
+        side: None,
     }
 }
 

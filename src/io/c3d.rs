@@ -50,6 +50,8 @@
 //!   fixes the horizontal heading, which the project does not use. Files can lie: c3d.org's
 //!   Phoenix `golfswing.c3d` says `+Z` but its data is X-up; the reader follows the file (no
 //!   guessing from data) and [`load_raw`] lets a caller override `up` before [`Take::from_raw`].
+//! * **Side** from `HAND:SIDE` (`left` / `right`, which this program's writer records): the hand
+//!   the markers are of, for files whose marker names carry none; another value is an error.
 //! * **Missing**: a sample is missing exactly when its residual word is negative (for int16
 //!   storage the sign of the word; for float storage a negative or NaN value). The C3D
 //!   specification (c3d.org) defines only this; `(0, 0, 0)` with a non-negative residual is a
@@ -65,7 +67,8 @@
 //!
 //! [`to_bytes`]/[`write()`]: Intel float storage, `POINT:SCALE = -1`, millimetres, the
 //! project's Y-up positions unchanged with `POINT:X_SCREEN = +X`, `Y_SCREEN = +Y`, so reading it
-//! back is bit-exact (positions, mask, names). Missing samples are `(0, 0, 0)` with residual -1;
+//! back is bit-exact (positions, mask, names), and the take's side, when it has one, as
+//! `HAND:SIDE` (group 4). Missing samples are `(0, 0, 0)` with residual -1;
 //! present ones have residual 0. No analog data (the test-only `testkit` module writes some, laid
 //! out either way, for the frame-stride tests). Frame counts above 65535 go to
 //! `TRIAL:ACTUAL_*_FIELD`; the header's frame words saturate. The rate is stored as f32.
@@ -87,7 +90,7 @@ pub mod testkit {
 }
 
 use crate::io::IoError;
-use crate::take::{RawTake, Take, Units, UpAxis};
+use crate::take::{RawTake, Side, Take, Units, UpAxis};
 use crate::work::Work;
 use params::Params;
 
@@ -137,6 +140,8 @@ pub enum C3dError {
     },
     #[error("unknown POINT:UNITS {units:?} (byte {offset})")]
     UnknownUnits { units: String, offset: u64 },
+    #[error("HAND:SIDE is {side:?}, not left or right (byte {offset})")]
+    UnknownSide { side: String, offset: u64 },
     #[error("cannot write marker {index} name {name:?}: {reason}")]
     BadName { index: usize, name: String, reason: &'static str },
     #[error("cannot write: {what} is {value}, C3D allows at most {max}")]
@@ -242,6 +247,7 @@ struct Meta {
     units: Units,
     up: UpAxis,
     labels: Vec<String>,
+    side: Option<Side>,
 }
 
 fn truncated(what: &'static str, len: u64, needed: u64) -> C3dError {
@@ -399,6 +405,15 @@ fn parse_meta(prefix: &[u8], file_len: u64) -> Result<Meta, C3dError> {
         None => UpAxis::Z,
     };
 
+    // written by this program's writer: which hand the markers are of
+    let side = match params.strings(prefix, "HAND", "SIDE").and_then(|v| v.into_iter().next()) {
+        None => None,
+        Some(v) => Some(Side::parse(&v).ok_or_else(|| C3dError::UnknownSide {
+            side: v.trim().to_string(),
+            offset: params.get("HAND", "SIDE").map_or(0, |p| p.offset as u64),
+        })?),
+    };
+
     let mut labels: Vec<String> = Vec::with_capacity(points);
     let mut found_labels = false;
     for k in 1.. {
@@ -448,6 +463,7 @@ fn parse_meta(prefix: &[u8], file_len: u64) -> Result<Meta, C3dError> {
         units,
         up,
         labels,
+        side,
     })
 }
 
@@ -608,6 +624,7 @@ fn raw_take(m: Meta, pos: Vec<[f32; 3]>, present: Vec<bool>) -> RawTake {
         pos,
         present,
         source: None,
+        side: m.side,
     }
 }
 

@@ -159,6 +159,7 @@ pub fn from_str(s: &str, opts: MotiveOptions) -> Result<RawTake, TextError> {
         pos: rows.pos,
         present: rows.present,
         source: None,
+        side: None,
     })
 }
 

@@ -100,6 +100,7 @@ pub fn from_str(s: &str, rate_hz: f64) -> Result<RawTake, TextError> {
         pos: rows.pos,
         present: rows.present,
         source: None,
+        side: None,
     })
 }
 

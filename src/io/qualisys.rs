@@ -194,6 +194,7 @@ pub fn from_str(s: &str) -> Result<RawTake, TextError> {
         pos,
         present,
         source: None,
+        side: None,
     })
 }
 

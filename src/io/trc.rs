@@ -13,7 +13,9 @@
 //! ```
 //!
 //! Units come from the `Units` header, the rate from `DataRate` (`CameraRate` when it is
-//! missing), the first frame from the first row's `Frame#`. TRC is Y-up (OpenSim). Empty cells
+//! missing), the first frame from the first row's `Frame#`, the hand the markers are of from
+//! an optional `Hand` header after the standard ones ([`SIDE_KEY`], `left` / `right`, which the
+//! writer adds when the take has a side). TRC is Y-up (OpenSim). Empty cells
 //! (and `nan`) are missing samples. The reader checks `NumFrames` and `NumMarkers` against the
 //! data and reports every bad cell (up to [`super::text::MAX_PROBLEMS`]).
 //!
@@ -25,7 +27,12 @@ use std::path::Path;
 
 use super::text::{self, Problems, TextError};
 use super::{Format, IoError};
-use crate::take::{RawTake, Take, Units, UpAxis};
+use crate::take::{RawTake, Side, Take, Units, UpAxis};
+
+/// The header key, after the standard ones, under which the writer records the take's side
+/// (`left` / `right`) and the reader takes it back: the hand the markers are of, which marker
+/// names such as ManipNet's do not carry.
+pub const SIDE_KEY: &str = "Hand";
 
 /// Parses TRC bytes (UTF-8 or Latin-1).
 pub fn from_bytes(bytes: &[u8]) -> Result<RawTake, TextError> {
@@ -80,6 +87,13 @@ pub fn from_str(s: &str) -> Result<RawTake, TextError> {
     };
     let num_frames = count("NumFrames", &mut problems);
     let num_markers = count("NumMarkers", &mut problems);
+    let side = header(SIDE_KEY).and_then(|v| {
+        let side = Side::parse(v);
+        if side.is_none() {
+            problems.push(TextError::BadHeader { line: values_line, key: SIDE_KEY.into(), text: v.into() });
+        }
+        side
+    });
 
     let (names_line, names) = next("marker names row", 4)?;
     let names_cells: Vec<&str> = text::cells(names, '\t').collect();
@@ -119,6 +133,7 @@ pub fn from_str(s: &str) -> Result<RawTake, TextError> {
         pos: rows.pos,
         present: rows.present,
         source: None,
+        side,
     })
 }
 
@@ -163,8 +178,15 @@ fn render(take: &Take, file_name: &str) -> Result<String, TextError> {
     let rate = take.rate_hz;
     let mut s = String::with_capacity(64 + frames * (16 + n * 30));
     let _ = writeln!(s, "PathFileType\t4\t(X/Y/Z)\t{file_name}");
-    s.push_str("DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames\n");
-    let _ = writeln!(s, "{rate}\t{rate}\t{frames}\t{n}\tmm\t{rate}\t{}\t{frames}", take.first_frame);
+    s.push_str("DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames");
+    if take.side.is_some() {
+        let _ = write!(s, "\t{SIDE_KEY}");
+    }
+    let _ = write!(s, "\n{rate}\t{rate}\t{frames}\t{n}\tmm\t{rate}\t{}\t{frames}", take.first_frame);
+    if let Some(side) = take.side {
+        let _ = write!(s, "\t{side}");
+    }
+    s.push('\n');
     s.push_str("Frame#\tTime");
     for name in &take.markers {
         let _ = write!(s, "\t{name}\t\t");

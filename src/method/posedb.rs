@@ -44,6 +44,13 @@ const CHECKSUM_BYTES: usize = 32;
 /// The largest wrist-frame coordinate a pose may hold (mm). A take's positions are within
 /// [`MAX_POS_MM`] of the origin, so a marker is within `2·sqrt(3)·MAX_POS_MM` of the wrist.
 pub const MAX_POSE_MM: f32 = 4.0 * MAX_POS_MM;
+/// The smallest corpus hand size (mm, `beyond::handsize`: the mean distance of the primary and
+/// plane alignment markers to the origin) a database may record: a newborn's wrist is about
+/// 25 mm across. Below it the capture was read in the wrong units, or the header was changed.
+pub const MIN_HAND_MM: f32 = 10.0;
+/// The largest corpus hand size (mm) a database may record: the longest hand measured is about
+/// 320 mm from wrist to fingertip, and the alignment markers sit nearer the wrist than that.
+pub const MAX_HAND_MM: f32 = 400.0;
 
 /// A corpus file the database was built from.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -129,6 +136,20 @@ pub enum DbProblem {
     BadRate { rate_hz: f64 },
     #[error("corpus hand size {hand_mm} mm is not a positive number")]
     BadHandSize { hand_mm: f32 },
+    #[error("corpus hand size {hand_mm} mm is not a human hand's ({min_mm} to {max_mm} mm)")]
+    HandSizeRange { hand_mm: f32, min_mm: f32, max_mm: f32 },
+    #[error("alignment marker {name:?} is named {count} times")]
+    RepeatedAlign { name: String, count: usize },
+    #[error("alignment marker {name:?} is also a candidate (a pose column)")]
+    AlignIsCandidate { name: String },
+    #[error("pose column {name:?} is not one of the layout's candidates")]
+    NotACandidate { name: String },
+    #[error("the layout's candidate {name:?} has no pose column")]
+    CandidateWithoutColumn { name: String },
+    #[error("pose {pose} comes from take {take}, but the database lists {sources} source files")]
+    BadOrigin { pose: usize, take: u32, sources: usize },
+    #[error("the source files used {got} frames, the corpus {corpus_frames}")]
+    SourceFrames { got: u64, corpus_frames: usize },
     #[error("the database is empty (p = 0)")]
     Empty,
     #[error("{what} has {got} entries for p = {p} poses")]
@@ -331,8 +352,10 @@ impl PoseDb {
     }
 
     /// Everything wrong with the header and the poses: empty, repeated or no marker names, units
-    /// other than mm, a rate or hand size that is not a positive number, counts that disagree
-    /// with p, a non-finite inertia, positions that are not finite or beyond [`MAX_POSE_MM`].
+    /// other than mm, a rate that is not a positive number, a hand size outside
+    /// [`MIN_HAND_MM`]..=[`MAX_HAND_MM`], alignment markers repeated or among the pose columns,
+    /// columns that are not the layout's candidates, counts that disagree with p or with each
+    /// other, a non-finite inertia, positions that are not finite or beyond [`MAX_POSE_MM`].
     /// Saving and loading both refuse a database with any.
     pub fn problems(&self) -> Vec<DbProblem> {
         let mut v = header_problems(&self.header);
@@ -491,11 +514,14 @@ fn header_problems(h: &PoseDbHeader) -> Vec<DbProblem> {
     if !(h.rate_hz.is_finite() && h.rate_hz > 0.0) {
         v.push(DbProblem::BadRate { rate_hz: h.rate_hz });
     }
-    if let Some(hand_mm) = h.corpus_hand_mm
-        && !(hand_mm.is_finite() && hand_mm > 0.0)
-    {
-        v.push(DbProblem::BadHandSize { hand_mm });
+    if let Some(hand_mm) = h.corpus_hand_mm {
+        if !(hand_mm.is_finite() && hand_mm > 0.0) {
+            v.push(DbProblem::BadHandSize { hand_mm });
+        } else if !(MIN_HAND_MM..=MAX_HAND_MM).contains(&hand_mm) {
+            v.push(DbProblem::HandSizeRange { hand_mm, min_mm: MIN_HAND_MM, max_mm: MAX_HAND_MM });
+        }
     }
+    v.extend(layout_problems(h));
     if h.p == 0 {
         v.push(DbProblem::Empty);
     }
@@ -515,6 +541,55 @@ fn header_problems(h: &PoseDbHeader) -> Vec<DbProblem> {
         if index >= h.sources.len() || h.mirrored[..k].contains(&index) {
             v.push(DbProblem::BadMirrored { index, sources: h.sources.len() });
         }
+    }
+    v.extend(source_problems(h));
+    v
+}
+
+/// The layout against the pose columns: three distinct alignment markers, none of them a
+/// column (an alignment marker is the wrist frame, all but fixed in it: as a candidate it
+/// collapses the search onto the wrist), and the columns exactly the layout's candidates.
+fn layout_problems(h: &PoseDbHeader) -> Vec<DbProblem> {
+    let mut v = Vec::new();
+    let align = &h.layout.align;
+    for (k, name) in align.iter().enumerate() {
+        let count = align.iter().filter(|a| *a == name).count();
+        if count > 1 && !align[..k].contains(name) {
+            v.push(DbProblem::RepeatedAlign { name: name.clone(), count });
+        }
+    }
+    for name in align.iter().enumerate().filter(|(k, a)| !align[..*k].contains(a)).map(|(_, a)| a) {
+        if h.markers.contains(name) {
+            v.push(DbProblem::AlignIsCandidate { name: name.clone() });
+        }
+    }
+    for name in h.markers.iter().filter(|m| !align.contains(m)) {
+        if !h.layout.candidates.contains(name) {
+            v.push(DbProblem::NotACandidate { name: name.clone() });
+        }
+    }
+    for name in h.layout.candidates.iter().filter(|c| !align.contains(c)) {
+        if !h.markers.contains(name) {
+            v.push(DbProblem::CandidateWithoutColumn { name: name.clone() });
+        }
+    }
+    v
+}
+
+/// The poses' origins and the frames used against the source files, when the database lists
+/// them (one built from takes in memory lists none).
+fn source_problems(h: &PoseDbHeader) -> Vec<DbProblem> {
+    let mut v = Vec::new();
+    if h.sources.is_empty() {
+        return v;
+    }
+    let sources = h.sources.len();
+    if let Some((pose, o)) = h.origins.iter().enumerate().find(|(_, o)| o.take as usize >= sources) {
+        v.push(DbProblem::BadOrigin { pose, take: o.take, sources });
+    }
+    let used: u64 = h.sources.iter().map(|s| s.frames_used as u64).sum();
+    if used != h.corpus_frames as u64 {
+        v.push(DbProblem::SourceFrames { got: used, corpus_frames: h.corpus_frames });
     }
     v
 }

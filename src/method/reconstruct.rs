@@ -606,7 +606,8 @@ pub fn reconstruct<S: AsRef<str>>(
 
 /// [`reconstruct`] from a pose database's poses (what the command line and the app run). A
 /// database file holds no corpus, so the neighbours always come from its p poses
-/// (`opts.source` is not read); hand-size normalisation scales from its `corpus_hand_mm`.
+/// (`opts.source` is not read); hand-size normalisation scales from its `corpus_hand_mm`. The
+/// output take's [`Take::side`] is the database's hand.
 pub fn reconstruct_with_db<S: AsRef<str>>(
     db: &PoseDb,
     input: &Take,
@@ -615,7 +616,12 @@ pub fn reconstruct_with_db<S: AsRef<str>>(
     work: Work<'_>,
 ) -> Result<Reconstruction, ReconstructError> {
     let reference = Reference::from_db(db);
-    reconstruct(&reference, &db.header.layout.align, input, set, db.header.corpus_hand_mm, opts, work)
+    let mut r =
+        reconstruct(&reference, &db.header.layout.align, input, set, db.header.corpus_hand_mm, opts, work)?;
+    // the database's hand: the marker files the output is written to record it, so a fit of
+    // them fits this hand whatever the marker names say
+    r.take.side = Some(db.header.layout.side);
+    Ok(r)
 }
 
 /// Per-frame and per-marker error of `out` against `truth` over the markers `names` where

@@ -10,7 +10,7 @@ use crate::layout::{self, HandLayout, Side};
 use crate::method::align::{Aligned, align_take};
 use crate::method::beyond::handsize;
 use crate::method::coverage::MarkerCoverage;
-use crate::method::posedb::SourceFile;
+use crate::method::posedb::{PoseDb, SourceFile};
 use crate::take::Take;
 
 /// Loads any supported capture file.
@@ -47,12 +47,79 @@ fn source_path(take: &Take) -> PathBuf {
     take.source.clone().unwrap_or_default()
 }
 
-/// Every hand layout of a take: by the names (presets, left first), or when no preset matches,
+fn file_name(path: &Path) -> String {
+    path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()
+}
+
+/// The hand layouts a take's names give (presets, left first), each of the side the file
+/// records ([`Take::side`]) or its name spells out where the names carry none
+/// ([`layout::detect_named`]): what `fit`, `inspect` and the app read a marker file with.
+pub fn named_layouts(take: &Take) -> Vec<HandLayout> {
+    layout::detect_named(&take.markers, &file_name(&source_path(take)), take.side)
+}
+
+/// The one hand a take is of, by its names, the side its file records or its file name
+/// ([`layout::take_side`]); `None` when they do not say.
+pub fn take_hand(take: &Take) -> Option<Side> {
+    layout::take_side(&take.markers, &file_name(&source_path(take)), take.side)
+}
+
+/// The hand a database holds, where something other than a default says so: its markers' names,
+/// its source files' names, the geometry (preset `data`) or a build that mirrored takes onto it.
+/// A ManipNet database built from files whose names spell no side is of either hand.
+pub fn db_hand(db: &PoseDb) -> Option<Side> {
+    let h = &db.header;
+    held_hand(&h.layout, &h.sources, !h.mirrored.is_empty())
+}
+
+/// [`db_hand`] of a corpus.
+pub fn corpus_hand(c: &Corpus) -> Option<Side> {
+    held_hand(&c.layout, &c.sources, !c.mirrored.is_empty())
+}
+
+fn held_hand(l: &HandLayout, sources: &[SourceFile], mirrored: bool) -> Option<Side> {
+    let names = layout::take_side(&l.all_markers(), "", None) == Some(l.side);
+    let files = sources.iter().any(|s| layout::side_from_name(&file_name(Path::new(&s.path))) == Some(l.side));
+    (names || files || l.preset == "data" || mirrored).then_some(l.side)
+}
+
+/// Refuses a take of the other hand than the one `held` (by the database or the corpus, `by`):
+/// its poses would be applied mirrored without a word. Nothing is refused where either side is
+/// not known. Search, reconstruction, `handover`, `compare` and the app all check through here.
+pub fn check_hand(held: Option<Side>, by: HeldBy, take: &Take) -> Result<(), OpsError> {
+    match (held, take_hand(take)) {
+        (Some(held), Some(side)) if held != side => {
+            Err(OpsError::OtherHand { take: side, held, by, path: source_path(take) })
+        }
+        _ => Ok(()),
+    }
+}
+
+/// [`check_hand`] of a take against a database.
+pub fn check_db_hand(db: &PoseDb, take: &Take) -> Result<(), OpsError> {
+    check_hand(db_hand(db), HeldBy::Database, take)
+}
+
+/// What holds the hand a take is checked against ([`check_hand`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum HeldBy {
+    Database,
+    Corpus,
+}
+
+impl std::fmt::Display for HeldBy {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            HeldBy::Database => "the database holds",
+            HeldBy::Corpus => "the corpus takes are of",
+        })
+    }
+}
+
+/// Every hand layout of a take: by the names ([`named_layouts`]), or when no preset matches,
 /// found from the data ([`layout::discover`]; preset `data`).
 pub fn detect_layouts(take: &Take) -> Vec<HandLayout> {
-    let path = source_path(take);
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let by_names = layout::detect_named(&take.markers, &name);
+    let by_names = named_layouts(take);
     if !by_names.is_empty() {
         return by_names;
     }
@@ -68,14 +135,11 @@ fn detect_side(take: &Take, side: Option<Side>) -> Result<HandLayout, layout::La
     match side {
         None => Ok(found[0].clone()),
         Some(s) => {
-            found.iter().find(|l| l.side == s).cloned().ok_or_else(|| layout::LayoutError::NoSuchHand {
-                side: s,
-                found: found
-                    .iter()
-                    .map(|l| format!("{} ({})", l.side, l.preset))
-                    .collect::<Vec<_>>()
-                    .join(", "),
-            })
+            found
+                .iter()
+                .find(|l| l.side == s)
+                .cloned()
+                .ok_or_else(|| layout::LayoutError::NoSuchHand { side: s, found: layout::describe(&found) })
         }
     }
 }
@@ -105,15 +169,13 @@ pub fn resolve_layout(take: &Take, choice: &LayoutChoice) -> Result<HandLayout, 
 }
 
 /// The layouts to fit for `sides` (`None`: every hand recognised) among those recognised in
-/// `markers`. A layout whose marker names carry no side (ManipNet BVH) is taken as the
+/// `take` ([`named_layouts`]: of the side the file records or its name spells out where the
+/// names carry none). A layout whose marker names carry no side (ManipNet BVH) is taken as the
 /// requested hand.
-pub fn choose_layouts(
-    markers: &[String],
-    sides: Option<&[Side]>,
-    path: &Path,
-) -> Result<Vec<HandLayout>, OpsError> {
+pub fn choose_layouts(take: &Take, sides: Option<&[Side]>, path: &Path) -> Result<Vec<HandLayout>, OpsError> {
     let wrap = |cause| OpsError::Layout { cause, path: path.to_path_buf() };
-    let found = layout::detect(markers);
+    let markers = &take.markers;
+    let found = named_layouts(take);
     if found.is_empty() {
         return Err(wrap(layout::LayoutError::Unknown { found: markers.to_vec() }));
     }
@@ -124,10 +186,11 @@ pub fn choose_layouts(
             if let Some(l) = found.iter().find(|l| l.side == s) {
                 return Ok(l.clone());
             }
-            if found.len() == 1 && found[0].preset == "manipnet" {
+            // names without a side, in a file that states none: the hand the caller says
+            if found.len() == 1 && found[0].preset == "manipnet" && take_hand(take).is_none() {
                 return Ok(found[0].clone().with_side(s));
             }
-            layout::detect_side(markers, Some(s)).map_err(wrap)
+            Err(wrap(layout::LayoutError::NoSuchHand { side: s, found: layout::describe(&found) }))
         })
         .collect()
 }
@@ -175,9 +238,7 @@ impl Corpus {
         let sides: Vec<Option<Side>> = takes
             .iter()
             .map(|(t, s)| {
-                let path = PathBuf::from(&s.path);
-                let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-                layout::take_side(&t.markers, &name)
+                layout::take_side(&t.markers, &file_name(Path::new(&s.path)), t.side)
             })
             .collect();
         let hands: Vec<(Side, PathBuf)> = sides
@@ -272,10 +333,7 @@ pub fn load_corpus_with(
     // the layout of the asked hand comes from a take of that hand (or of either), so a corpus
     // mixing hands is told as such (or mirrored) whichever comes first; when every take is of
     // the other hand, mirroring takes the first as the asked hand
-    let side_of = |(t, s): &(Take, SourceFile)| {
-        let name = Path::new(&s.path).file_name().map(|n| n.to_string_lossy().into_owned());
-        layout::take_side(&t.markers, &name.unwrap_or_default())
-    };
+    let side_of = |(t, s): &(Take, SourceFile)| layout::take_side(&t.markers, &file_name(Path::new(&s.path)), t.side);
     let (at, retarget) = match choice.side {
         Some(want) => match takes.iter().position(|x| side_of(x).is_none_or(|s| s == want)) {
             Some(i) => (i, None),
@@ -316,6 +374,7 @@ pub fn compare_layout(
         })
         .collect();
     let c = Corpus::from_takes_with(layout, &srcs, opts)?;
+    check_hand(corpus_hand(&c), HeldBy::Corpus, test)?;
     let mut notes = c.notes;
     let (l, note) = refine::for_test(&c.layout, test, test_path);
     notes.extend(note);

@@ -74,6 +74,12 @@ pub enum OpsError {
     ScaleHandPaper { method: &'static str },
     #[error("{method} has no temporal filter, so a filter width does not apply")]
     NoFilter { method: &'static str },
+    #[error(
+        "the take is of the {take} hand, but {by} the {held} hand: use a {take}-hand database or corpus (`build-db --hand {}`, with `--mirror` to mirror takes of the {held} hand onto it): {}",
+        if *take == crate::layout::Side::Left { "L" } else { "R" },
+        path.display()
+    )]
+    OtherHand { take: crate::layout::Side, held: crate::layout::Side, by: corpus::HeldBy, path: PathBuf },
     #[error("the database holds the {held:?} hand ({preset} layout), not the {asked:?} hand")]
     WrongHand { held: crate::layout::Side, asked: crate::layout::Side, preset: String },
     #[error(

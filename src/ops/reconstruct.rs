@@ -53,7 +53,8 @@ impl MethodChoice {
     }
 }
 
-/// Reconstructs every database marker of `input` from its markers `set`.
+/// Reconstructs every database marker of `input` from its markers `set`; a take of the other
+/// hand than the database's is refused ([`super::corpus::check_db_hand`]).
 pub fn reconstruct(
     db: &PoseDb,
     input: &Take,
@@ -62,6 +63,7 @@ pub fn reconstruct(
     work: Work<'_>,
 ) -> Result<Reconstruction, OpsError> {
     choice.validate()?;
+    super::corpus::check_db_hand(db, input)?;
     Ok(reconstruct_with_db(db, input, set, &choice.options(), work)?)
 }
 

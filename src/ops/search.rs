@@ -126,8 +126,10 @@ pub struct Plan<'a> {
 }
 
 /// Narrows `db` to what `test` can score, aligns `test` with it and estimates the work of the
-/// sizes `ms`.
+/// sizes `ms`; a test take of the other hand than the database's is refused
+/// ([`super::corpus::check_db_hand`]).
 pub fn plan<'a>(db: &'a PoseDb, test: &Take, ms: &[usize]) -> Result<Plan<'a>, OpsError> {
+    super::corpus::check_db_hand(db, test)?;
     let (db, notes) = searchable(db, test);
     let aligned = search::align_like_db(&db, test)?;
     let estimate = search::estimate(&db, &aligned, ms)?;
@@ -231,6 +233,7 @@ pub fn sweep(
     scorer: Option<&'static dyn BlockScorer>,
     work: Work<'_>,
 ) -> Result<SweepReport, OpsError> {
+    super::corpus::check_hand(super::corpus::corpus_hand(corpus), super::corpus::HeldBy::Corpus, test)?;
     let total = (ps.len() * (ms.len() + 1)).max(1) as f32;
     let mut done = 0.0;
     let mut report = SweepReport::default();

@@ -61,6 +61,10 @@ pub enum FitError {
     TooFewRigidMarkers { found: Vec<String> },
     #[error("no frame has 3 rigid hand markers present (wrist, dorsum, knuckles)")]
     NoAlignableFrame,
+    #[error(
+        "no frame's rigid hand markers (wrist, dorsum, knuckles) map onto the character's hand at a positive scale"
+    )]
+    NoScale,
     #[error("layout marker {name:?} is not in the take")]
     MissingMarker { name: String },
     #[error("the take has no frames")]
@@ -70,6 +74,10 @@ pub enum FitError {
 /// A finger marker whose median distance to a lower joint's marker of the same finger is
 /// below this (mm) is not used: it carries no information about the joint between them.
 pub const COINCIDE_MM: f64 = 2.0;
+
+/// Rigid rest points of a hand that lie within this of each other (character units, metres for
+/// most) are one point: a real hand's wrist and knuckles are centimetres apart.
+const DEGENERATE_SPREAD: f64 = 1e-9;
 
 fn median_distance_mm(take: &Take, a: usize, b: usize) -> Option<f64> {
     let mut d: Vec<f64> = (0..take.n_frames())
@@ -838,6 +846,18 @@ pub fn fit_hand(
         dmat(ch.rest_relative(hand.hand, a.bone)).transform_point3(DVec3::from_array(a.offset))
     };
     let mut model: Vec<DVec3> = rigid.iter().map(|&i| rigid_point(&atts[i])).collect();
+    // rigid points all at one place (every first finger bone at the hand bone's origin) fix no
+    // orientation, and no scale maps the markers onto them
+    let spread = model.iter().map(|p| p.distance(model[0])).fold(0.0, f64::max);
+    if !(spread > DEGENERATE_SPREAD) {
+        let name = |n: usize| ch.nodes[n].name.clone().unwrap_or_else(|| format!("node {n}"));
+        return Err(RigError::DegenerateHand {
+            side,
+            hand: name(hand.hand),
+            bones: FINGERS.iter().map(|f| name(hand.finger(*f).bones[0])).collect(),
+            path: ch.source.clone(),
+        });
+    }
     let default_model = model.clone();
 
     let rigid_markers: Vec<usize> = rigid.iter().map(|&i| atts[i].marker_index).collect();
@@ -868,6 +888,9 @@ pub fn fit_hand(
     }
     let mut scales: Vec<f64> =
         first.iter().flatten().map(|a| a.0).filter(|s| s.is_finite() && *s > 0.0).collect();
+    if scales.is_empty() {
+        return Err(FitError::NoScale.into());
+    }
     scales.sort_by(f64::total_cmp);
     let mut scale = scales[scales.len() / 2];
     let (mut aligns, _) = align_all(&model, Some(scale));

@@ -53,6 +53,12 @@ pub enum RigError {
     AmbiguousSkins { bone: String, skins: Vec<String>, path: PathBuf },
     #[error("the character has no {side:?} hand bones (it has: {}) in {}", found.join(", "), path.display())]
     NoHand { side: Side, found: Vec<String>, path: PathBuf },
+    #[error(
+        "the character's {side:?} hand cannot be aligned: its rigid points (hand bone {hand}, first finger bones {}) all sit at one place in its rest pose, in {}",
+        bones.join(", "),
+        path.display()
+    )]
+    DegenerateHand { side: Side, hand: String, bones: Vec<String>, path: PathBuf },
     // not `#[from]`, which would make the fit error a source too, printed after this message
     #[error("fit: {0}")]
     Fit(fit::FitError),

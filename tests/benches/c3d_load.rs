@@ -50,6 +50,7 @@ fn generated(frames: usize) -> Take {
         pos,
         present,
         source: None,
+        side: None,
     };
     Take::from_raw(raw).unwrap()
 }

@@ -272,6 +272,11 @@ fn header_and_params(take: &Take, enc: Enc) -> Result<Vec<u8>, C3dError> {
     s.param(2, "RATE", &[], Value::F32(analog.map_or(take.rate_hz as f32, |a| a.rate_hz)));
     s.param(3, "ACTUAL_START_FIELD", &[2], Value::I16(&field(first)));
     s.param(3, "ACTUAL_END_FIELD", &[2], Value::I16(&field(last)));
+    if let Some(side) = take.side {
+        let word = side.to_string();
+        s.group(4, "HAND");
+        s.param(4, "SIDE", &[word.len() as u8], Value::Chars { len: word.len() as u8, items: &[word.as_bytes()] });
+    }
     if let Some(at) = s.last_offset_at {
         s.bytes[at..at + 2].copy_from_slice(&[0, 0]);
     }
