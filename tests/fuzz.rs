@@ -2,7 +2,8 @@
 //! replacements of small generated fixtures, with a fixed seed.
 //!
 //! Targets: C3D in all six encodings (and with analog samples), TRC, Motive CSV, Qualisys TSV,
-//! per-column CSV, BVH, the pose database (`.hodb`) and the glTF character through load, fit,
+//! per-column CSV, BVH, the pose database (`.hodb`: its bytes, and its header's values, which
+//! must be values a database may hold) and the glTF character through load, fit,
 //! export and re-load. Every mutant runs on a thread of its own under `catch_unwind`; it fails
 //! on a panic, on running past [`HANG_LIMIT`] (a hang cannot block the suite: the harness stops
 //! waiting) and on allocating more than [`memory_limit`] (the counting allocator of this test
@@ -25,7 +26,7 @@ use handover::io::{self, c3d, c3d::testkit, plain_csv, qualisys, trc};
 use handover::layout::HandLayout;
 use handover::method::Method;
 use handover::method::align::align_take;
-use handover::method::posedb::{BuildOptions, PoseDb};
+use handover::method::posedb::{BuildOptions, PoseDb, SourceFile};
 use handover::method::reconstruct::{Options, reconstruct_with_db};
 use handover::method::synth::{self, SynthOptions};
 use handover::rig::character::Character;
@@ -730,6 +731,9 @@ enum Shape {
     Hodb,
     /// A JSON document: as text, or its values replaced, copied and removed.
     Json,
+    /// A pose database whose header's values are replaced by ones a database may not hold
+    /// (hand sizes, alignment markers among the columns, counts), its checksums recomputed.
+    HodbValues,
 }
 
 fn glb_split(b: &[u8]) -> (Vec<u8>, Vec<u8>) {
@@ -786,6 +790,7 @@ fn make_mutant(rng: &mut Rng, shape: Shape, seed: &[u8], others: &[&[u8]]) -> Ve
             }
             glb_join(json, bin)
         }
+        Shape::HodbValues => mutate_hodb_values(rng, seed),
         Shape::Hodb => {
             let (header, payload) = hodb_split(seed);
             match rng.below(3) {
@@ -972,6 +977,150 @@ fn check_edits(path: &Path, _bytes: &[u8]) -> Result<Verdict, String> {
     }
 }
 
+/// A pose database whose header records a hand size and a source file, so every value the
+/// header's checks read is there to be broken.
+fn hodb_values_seed(dir: &Path) -> Vec<u8> {
+    let mut db = PoseDb::from_bytes(&hodb_seed(dir), Path::new("seed.hodb")).unwrap();
+    db.header.corpus_hand_mm = Some(64.0);
+    let frames_used = db.header.corpus_frames;
+    db.header.sources = vec![SourceFile { path: "corpus_leftHand.trc".into(), sha256: String::new(), frames_used }];
+    db.to_bytes()
+}
+
+/// Values a pose database header may not hold, where they stand: hand sizes at and past the
+/// human range, alignment markers among the columns (and columns among them), candidates
+/// added or lost, origins of no source, counts off by one.
+fn mutate_hodb_values(rng: &mut Rng, seed: &[u8]) -> Vec<u8> {
+    use serde_json::json;
+    let (header, payload) = hodb_split(seed);
+    let mut h: serde_json::Value = serde_json::from_slice(&header).expect("the seed's header is JSON");
+    let names = |h: &serde_json::Value, key: &str| -> Vec<String> {
+        let v = if key == "align" { &h["layout"]["align"] } else { &h[key] };
+        v.as_array().map(|a| a.iter().filter_map(|x| x.as_str().map(String::from)).collect()).unwrap_or_default()
+    };
+    for _ in 0..1 + rng.below(3) {
+        let (align, markers) = (names(&h, "align"), names(&h, "markers"));
+        let bump = |v: &mut serde_json::Value, d: i64| {
+            if let Some(n) = v.as_i64() {
+                *v = json!(n.saturating_add(d).max(0));
+            }
+        };
+        match rng.below(9) {
+            0 => {
+                let v = *rng.pick(&[1e-30, 1e30, 0.0, -1.0, 9.99, 10.0, 400.0, 400.5, 1e6, 64.0, f64::NAN]);
+                h["corpus_hand_mm"] = if v.is_nan() { json!(null) } else { json!(v) };
+            }
+            1 if !markers.is_empty() => {
+                let i = rng.below(markers.len());
+                h["markers"][i] = json!(rng.pick(&align));
+            }
+            2 if !align.is_empty() => {
+                let j = rng.below(3);
+                let donor = if rng.chance(2) { rng.pick(&markers).clone() } else { rng.pick(&align).clone() };
+                h["layout"]["align"][j] = json!(donor);
+            }
+            3 => {
+                let c = &mut h["layout"]["candidates"];
+                if let Some(a) = c.as_array_mut() {
+                    match rng.below(3) {
+                        0 => a.push(json!(rng.pick(&align))),
+                        1 if !a.is_empty() => {
+                            a.remove(rng.below(a.len()));
+                        }
+                        _ => a.push(json!("extra")),
+                    }
+                }
+            }
+            4 => {
+                let o = &mut h["origins"];
+                let n = o.as_array().map_or(0, Vec::len);
+                if n > 0 {
+                    o[rng.below(n)]["take"] = json!(*rng.pick(&[0u64, 1, 2, 1000, u32::MAX as u64]));
+                }
+            }
+            5 => {
+                let k = *rng.pick(&[-1i64, 1, 40, -40]);
+                match rng.below(3) {
+                    0 => bump(&mut h["sources"][0]["frames_used"], k),
+                    1 => bump(&mut h["corpus_frames"], k),
+                    _ => bump(&mut h["cluster_sizes"][0], k),
+                }
+            }
+            6 => {
+                let src = json!({"path": "b.trc", "sha256": "", "frames_used": rng.below(50)});
+                match (rng.below(3), h["sources"].as_array_mut()) {
+                    (0, Some(a)) => a.push(src),
+                    (1, Some(a)) => a.clear(),
+                    _ => h["mirrored"] = json!(*rng.pick(&[vec![0], vec![1], vec![0, 0]])),
+                }
+            }
+            7 => bump(&mut h["p"], *rng.pick(&[-1i64, 1])),
+            _ => return hodb_join(seed, &mutate_json(rng, &serde_json::to_vec(&h).unwrap()), &payload),
+        }
+    }
+    hodb_join(seed, &serde_json::to_vec(&h).unwrap(), &payload)
+}
+
+/// What a database that loads holds, checked here without the loader's own code: a human hand
+/// size, three distinct alignment markers none of which is a column, the columns the layout's
+/// candidates, and counts that agree.
+fn header_value_problems(h: &handover::method::posedb::PoseDbHeader) -> Vec<String> {
+    use handover::method::posedb::{MAX_HAND_MM, MIN_HAND_MM};
+    let mut v = Vec::new();
+    if let Some(mm) = h.corpus_hand_mm
+        && !(MIN_HAND_MM..=MAX_HAND_MM).contains(&mm)
+    {
+        v.push(format!("hand size {mm} mm"));
+    }
+    let a = &h.layout.align;
+    if a[0] == a[1] || a[1] == a[2] || a[0] == a[2] {
+        v.push(format!("alignment markers {a:?}"));
+    }
+    if let Some(m) = h.markers.iter().find(|m| a.contains(m)) {
+        v.push(format!("alignment marker {m} is a column"));
+    }
+    let mut cols: Vec<&String> = h.markers.iter().collect();
+    let mut cands: Vec<&String> = h.layout.candidates.iter().filter(|c| !a.contains(c)).collect();
+    cols.sort();
+    cands.sort();
+    if cols != cands {
+        v.push(format!("columns {cols:?}, candidates {cands:?}"));
+    }
+    if h.origins.len() != h.p || h.cluster_sizes.len() != h.p {
+        v.push(format!("{} origins, {} clusters, p = {}", h.origins.len(), h.cluster_sizes.len(), h.p));
+    }
+    if h.cluster_sizes.iter().map(|&c| c as u64).sum::<u64>() != h.corpus_frames as u64 {
+        v.push("cluster sizes against corpus frames".into());
+    }
+    if !h.sources.is_empty() {
+        if h.origins.iter().any(|o| o.take as usize >= h.sources.len()) {
+            v.push("an origin of no source".into());
+        }
+        if h.sources.iter().map(|s| s.frames_used as u64).sum::<u64>() != h.corpus_frames as u64 {
+            v.push("frames used against corpus frames".into());
+        }
+    }
+    v
+}
+
+/// A database whose header values were broken loads only when they are values a database may
+/// hold ([`header_value_problems`]), and then reconstructs as [`check_hodb`] does.
+fn check_hodb_values(path: &Path, bytes: &[u8]) -> Result<Verdict, String> {
+    match PoseDb::from_bytes(bytes, path) {
+        Err(e) => {
+            message(&e);
+            Ok(Verdict::Rejected)
+        }
+        Ok(db) => {
+            let problems = header_value_problems(&db.header);
+            if !problems.is_empty() {
+                return Err(format!("a header the loader accepted holds: {}", problems.join("; ")));
+            }
+            check_hodb(path, bytes)
+        }
+    }
+}
+
 // ---------------------------------------------------------------- targets
 
 struct Target {
@@ -1002,6 +1151,7 @@ fn targets() -> &'static [Target] {
             t("hodb", "hodb", Shape::Hodb, vec![hodb_seed(dir.path())], check_hodb),
             t("gltf", "glb", Shape::Glb, glbs, check_glb),
             t("edits", "json", Shape::Json, vec![edits_seed().to_json().into_bytes()], check_edits),
+            t("hodb_values", "hodb", Shape::HodbValues, vec![hodb_values_seed(dir.path())], check_hodb_values),
         ]
     })
 }
@@ -1244,6 +1394,7 @@ fn fuzz_short() {
             ("hodb", 2000),
             ("gltf", 2000),
             ("edits", 2000),
+            ("hodb_values", 2000),
         ],
         0x5EED_F022,
     );
@@ -1265,6 +1416,7 @@ fn fuzz_long() {
             ("hodb", 10_000),
             ("gltf", 10_000),
             ("edits", 10_000),
+            ("hodb_values", 10_000),
         ],
         std::env::var("HANDOVER_FUZZ_SEED").ok().and_then(|s| s.parse().ok()).unwrap_or(0x10C6_F022),
     );

@@ -22,10 +22,12 @@ mod method;
 mod rig;
 mod search_prune;
 mod trust_db;
+mod trust_db_header;
 mod trust_hangs;
 mod trust_messages;
 #[cfg(unix)] // hard links, symlinks, /dev/full
 mod trust_outputs;
 mod trust_rig;
+mod trust_sides;
 #[cfg(unix)] // signals, /proc
 mod trust_temps;
