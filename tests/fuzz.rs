@@ -994,67 +994,85 @@ fn mutate_hodb_values(rng: &mut Rng, seed: &[u8]) -> Vec<u8> {
     use serde_json::json;
     let (header, payload) = hodb_split(seed);
     let mut h: serde_json::Value = serde_json::from_slice(&header).expect("the seed's header is JSON");
-    let names = |h: &serde_json::Value, key: &str| -> Vec<String> {
-        let v = if key == "align" { &h["layout"]["align"] } else { &h[key] };
-        v.as_array().map(|a| a.iter().filter_map(|x| x.as_str().map(String::from)).collect()).unwrap_or_default()
+    let key = |k: &str| Step::Key(k.to_string());
+    let strings = |v: Option<&mut serde_json::Value>| -> Vec<String> {
+        let a = v.and_then(|v| v.as_array().cloned()).unwrap_or_default();
+        a.iter().filter_map(|x| x.as_str().map(String::from)).collect()
+    };
+    // sets the value at `path` where there is one (a mutation may have removed it)
+    let set = |h: &mut serde_json::Value, path: &[Step], new: serde_json::Value| {
+        if let Some(at) = json_at(h, path) {
+            *at = new;
+        }
+    };
+    let bump = |h: &mut serde_json::Value, path: &[Step], d: i64| {
+        if let Some(at) = json_at(h, path)
+            && let Some(n) = at.as_i64()
+        {
+            *at = json!(n.saturating_add(d).max(0));
+        }
     };
     for _ in 0..1 + rng.below(3) {
-        let (align, markers) = (names(&h, "align"), names(&h, "markers"));
-        let bump = |v: &mut serde_json::Value, d: i64| {
-            if let Some(n) = v.as_i64() {
-                *v = json!(n.saturating_add(d).max(0));
-            }
-        };
+        let align = strings(json_at(&mut h, &[key("layout"), key("align")]));
+        let markers = strings(json_at(&mut h, &[key("markers")]));
+        let any_of = |rng: &mut Rng, v: &[String]| if v.is_empty() { "x".to_string() } else { rng.pick(v).clone() };
         match rng.below(9) {
             0 => {
                 let v = *rng.pick(&[1e-30, 1e30, 0.0, -1.0, 9.99, 10.0, 400.0, 400.5, 1e6, 64.0, f64::NAN]);
-                h["corpus_hand_mm"] = if v.is_nan() { json!(null) } else { json!(v) };
+                set(&mut h, &[key("corpus_hand_mm")], if v.is_nan() { json!(null) } else { json!(v) });
             }
-            1 if !markers.is_empty() => {
+            1 => {
                 let i = rng.below(markers.len());
-                h["markers"][i] = json!(rng.pick(&align));
+                let a = any_of(rng, &align);
+                set(&mut h, &[key("markers"), Step::Index(i)], json!(a));
             }
-            2 if !align.is_empty() => {
+            2 => {
                 let j = rng.below(3);
-                let donor = if rng.chance(2) { rng.pick(&markers).clone() } else { rng.pick(&align).clone() };
-                h["layout"]["align"][j] = json!(donor);
+                let donor = if rng.chance(2) { any_of(rng, &markers) } else { any_of(rng, &align) };
+                set(&mut h, &[key("layout"), key("align"), Step::Index(j)], json!(donor));
             }
             3 => {
-                let c = &mut h["layout"]["candidates"];
-                if let Some(a) = c.as_array_mut() {
-                    match rng.below(3) {
-                        0 => a.push(json!(rng.pick(&align))),
-                        1 if !a.is_empty() => {
-                            a.remove(rng.below(a.len()));
+                let a = any_of(rng, &align);
+                let choice = rng.below(3);
+                let at = rng.next() as usize;
+                if let Some(c) = json_at(&mut h, &[key("layout"), key("candidates")]).and_then(|c| c.as_array_mut()) {
+                    match choice {
+                        0 => c.push(json!(a)),
+                        1 if !c.is_empty() => {
+                            c.remove(at % c.len());
                         }
-                        _ => a.push(json!("extra")),
+                        _ => c.push(json!("extra")),
                     }
                 }
             }
             4 => {
-                let o = &mut h["origins"];
-                let n = o.as_array().map_or(0, Vec::len);
-                if n > 0 {
-                    o[rng.below(n)]["take"] = json!(*rng.pick(&[0u64, 1, 2, 1000, u32::MAX as u64]));
-                }
+                let i = rng.below(8);
+                let take = *rng.pick(&[0u64, 1, 2, 1000, u32::MAX as u64]);
+                set(&mut h, &[key("origins"), Step::Index(i), key("take")], json!(take));
             }
             5 => {
                 let k = *rng.pick(&[-1i64, 1, 40, -40]);
-                match rng.below(3) {
-                    0 => bump(&mut h["sources"][0]["frames_used"], k),
-                    1 => bump(&mut h["corpus_frames"], k),
-                    _ => bump(&mut h["cluster_sizes"][0], k),
-                }
+                let path = match rng.below(3) {
+                    0 => vec![key("sources"), Step::Index(0), key("frames_used")],
+                    1 => vec![key("corpus_frames")],
+                    _ => vec![key("cluster_sizes"), Step::Index(rng.below(6))],
+                };
+                bump(&mut h, &path, k);
             }
             6 => {
                 let src = json!({"path": "b.trc", "sha256": "", "frames_used": rng.below(50)});
-                match (rng.below(3), h["sources"].as_array_mut()) {
+                let mirrored = json!(*rng.pick(&[vec![0], vec![1], vec![0, 0]]));
+                let choice = rng.below(3);
+                match (choice, json_at(&mut h, &[key("sources")]).and_then(|a| a.as_array_mut())) {
                     (0, Some(a)) => a.push(src),
                     (1, Some(a)) => a.clear(),
-                    _ => h["mirrored"] = json!(*rng.pick(&[vec![0], vec![1], vec![0, 0]])),
+                    _ => set(&mut h, &[key("mirrored")], mirrored),
                 }
             }
-            7 => bump(&mut h["p"], *rng.pick(&[-1i64, 1])),
+            7 => {
+                let d = *rng.pick(&[-1i64, 1]);
+                bump(&mut h, &[key("p")], d);
+            }
             _ => return hodb_join(seed, &mutate_json(rng, &serde_json::to_vec(&h).unwrap()), &payload),
         }
     }

@@ -140,6 +140,8 @@ pub enum DbProblem {
     HandSizeRange { hand_mm: f32, min_mm: f32, max_mm: f32 },
     #[error("alignment marker {name:?} is named {count} times")]
     RepeatedAlign { name: String, count: usize },
+    #[error("the layout names candidate {name:?} {count} times")]
+    RepeatedCandidate { name: String, count: usize },
     #[error("alignment marker {name:?} is also a candidate (a pose column)")]
     AlignIsCandidate { name: String },
     #[error("pose column {name:?} is not one of the layout's candidates")]
@@ -548,7 +550,8 @@ fn header_problems(h: &PoseDbHeader) -> Vec<DbProblem> {
 
 /// The layout against the pose columns: three distinct alignment markers, none of them a
 /// column (an alignment marker is the wrist frame, all but fixed in it: as a candidate it
-/// collapses the search onto the wrist), and the columns exactly the layout's candidates.
+/// collapses the search onto the wrist), and the columns exactly the layout's candidates, each
+/// named once.
 fn layout_problems(h: &PoseDbHeader) -> Vec<DbProblem> {
     let mut v = Vec::new();
     let align = &h.layout.align;
@@ -568,9 +571,14 @@ fn layout_problems(h: &PoseDbHeader) -> Vec<DbProblem> {
             v.push(DbProblem::NotACandidate { name: name.clone() });
         }
     }
-    for name in h.layout.candidates.iter().filter(|c| !align.contains(c)) {
+    let cands = &h.layout.candidates;
+    for (k, name) in cands.iter().enumerate().filter(|(k, c)| !align.contains(c) && !cands[..*k].contains(c)) {
         if !h.markers.contains(name) {
             v.push(DbProblem::CandidateWithoutColumn { name: name.clone() });
+        }
+        let count = cands[k..].iter().filter(|c| *c == name).count();
+        if count > 1 {
+            v.push(DbProblem::RepeatedCandidate { name: name.clone(), count });
         }
     }
     v
