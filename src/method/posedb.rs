@@ -787,9 +787,11 @@ pub(crate) mod tests {
         let problems = bad.problems();
         let want = format!(
             "invalid pose database: marker {:?} appears 2 times; units \"m\", expected mm; frame rate 0 Hz is not a positive number; \
-             corpus hand size -1 mm is not a positive number; cluster sizes has 5 entries for p = 6 poses; \
+             corpus hand size -1 mm is not a positive number; the layout's candidate {:?} has no pose column; \
+             cluster sizes has 5 entries for p = 6 poses; \
              the clusters hold {} frames, the corpus 100; k-means inertia -1 mm² is not a finite number of at least 0: dir/x.hodb",
             db.markers()[0],
+            db.markers()[2],
             100 - db.header.cluster_sizes[5]
         );
         assert_eq!(PoseDbError::Invalid { problems, path: p.into() }.to_string(), want);
