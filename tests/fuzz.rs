@@ -983,7 +983,8 @@ fn hodb_values_seed(dir: &Path) -> Vec<u8> {
     let mut db = PoseDb::from_bytes(&hodb_seed(dir), Path::new("seed.hodb")).unwrap();
     db.header.corpus_hand_mm = Some(64.0);
     let frames_used = db.header.corpus_frames;
-    db.header.sources = vec![SourceFile { path: "corpus_leftHand.trc".into(), sha256: String::new(), frames_used }];
+    db.header.sources =
+        vec![SourceFile { path: "corpus_leftHand.trc".into(), sha256: String::new(), frames_used }];
     db.to_bytes()
 }
 
@@ -1015,7 +1016,8 @@ fn mutate_hodb_values(rng: &mut Rng, seed: &[u8]) -> Vec<u8> {
     for _ in 0..1 + rng.below(3) {
         let align = strings(json_at(&mut h, &[key("layout"), key("align")]));
         let markers = strings(json_at(&mut h, &[key("markers")]));
-        let any_of = |rng: &mut Rng, v: &[String]| if v.is_empty() { "x".to_string() } else { rng.pick(v).clone() };
+        let any_of =
+            |rng: &mut Rng, v: &[String]| if v.is_empty() { "x".to_string() } else { rng.pick(v).clone() };
         match rng.below(9) {
             0 => {
                 let v = *rng.pick(&[1e-30, 1e30, 0.0, -1.0, 9.99, 10.0, 400.0, 400.5, 1e6, 64.0, f64::NAN]);
@@ -1035,7 +1037,9 @@ fn mutate_hodb_values(rng: &mut Rng, seed: &[u8]) -> Vec<u8> {
                 let a = any_of(rng, &align);
                 let choice = rng.below(3);
                 let at = rng.next() as usize;
-                if let Some(c) = json_at(&mut h, &[key("layout"), key("candidates")]).and_then(|c| c.as_array_mut()) {
+                if let Some(c) =
+                    json_at(&mut h, &[key("layout"), key("candidates")]).and_then(|c| c.as_array_mut())
+                {
                     match choice {
                         0 => c.push(json!(a)),
                         1 if !c.is_empty() => {
@@ -1169,7 +1173,13 @@ fn targets() -> &'static [Target] {
             t("hodb", "hodb", Shape::Hodb, vec![hodb_seed(dir.path())], check_hodb),
             t("gltf", "glb", Shape::Glb, glbs, check_glb),
             t("edits", "json", Shape::Json, vec![edits_seed().to_json().into_bytes()], check_edits),
-            t("hodb_values", "hodb", Shape::HodbValues, vec![hodb_values_seed(dir.path())], check_hodb_values),
+            t(
+                "hodb_values",
+                "hodb",
+                Shape::HodbValues,
+                vec![hodb_values_seed(dir.path())],
+                check_hodb_values,
+            ),
         ]
     })
 }

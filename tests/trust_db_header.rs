@@ -43,7 +43,9 @@ fn header_values_no_database_can_hold_are_refused_behind_valid_checksums() {
         (
             "tiny-hand",
             Box::new(|h| h.corpus_hand_mm = Some(1e-30)),
-            vec![format!("corpus hand size 0.000000000000000000000000000001 mm is not a human hand's ({MIN_HAND_MM} to {MAX_HAND_MM} mm)")],
+            vec![format!(
+                "corpus hand size 0.000000000000000000000000000001 mm is not a human hand's ({MIN_HAND_MM} to {MAX_HAND_MM} mm)"
+            )],
         ),
         (
             "huge-hand",

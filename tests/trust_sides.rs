@@ -97,10 +97,14 @@ fn every_command_refuses_a_take_of_the_other_hand_than_the_database() {
     assert_other_hand(code, &err, &h.right, "handover");
     assert!(!glb.exists(), "handover wrote {}", glb.display());
     let corpus = d.join("corpus_leftHand.trc");
-    let compare = ["compare", "--corpus", s(&corpus), "--m", "2", "--p", "20", "--drop", "0", "--methods", "nn"];
+    let compare =
+        ["compare", "--corpus", s(&corpus), "--m", "2", "--p", "20", "--drop", "0", "--methods", "nn"];
     let (code, err) = cli(&[&compare[..], &["--test", s(&h.right)]].concat());
     assert_eq!(code, Some(1), "compare: {err}");
-    assert!(err.contains("the take is of the right hand, but the corpus takes are of the left hand"), "{err}");
+    assert!(
+        err.contains("the take is of the right hand, but the corpus takes are of the left hand"),
+        "{err}"
+    );
     assert!(err.trim_end().ends_with(s(&h.right)), "compare: path last: {err}");
 }
 
@@ -173,14 +177,32 @@ fn reconstruct_then_fit_fits_the_hand_the_one_shot_fits_and_inspect_names_it() {
         assert_eq!(o.status.code(), Some(0), "{ext}: {}", String::from_utf8_lossy(&o.stderr));
         assert_eq!(fitted_side(&String::from_utf8_lossy(&o.stdout)), "Right", "{ext}");
         // the file's side is kept: asking for the other hand is refused, not relabelled
-        let o =
-            run_cli(&["fit", "--markers", s(&out), "--character", s(&h.rig), "--hand", "L", "--out", s(&glb)]);
+        let o = run_cli(&[
+            "fit",
+            "--markers",
+            s(&out),
+            "--character",
+            s(&h.rig),
+            "--hand",
+            "L",
+            "--out",
+            s(&glb),
+        ]);
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(1), "{ext}: {err}");
         assert!(err.contains("no left hand") && err.contains("right (manipnet)"), "{ext}: {err}");
     }
     // a file of sideless names that records nothing: the file name says which hand
-    let o = run_cli(&["fit", "--markers", s(&h.right), "--character", s(&h.rig), "--out", s(&one_shot), "--json"]);
+    let o = run_cli(&[
+        "fit",
+        "--markers",
+        s(&h.right),
+        "--character",
+        s(&h.rig),
+        "--out",
+        s(&one_shot),
+        "--json",
+    ]);
     assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(fitted_side(&String::from_utf8_lossy(&o.stdout)), "Right");
 }
@@ -241,14 +263,17 @@ fn a_hand_whose_first_finger_bones_sit_at_its_origin_is_refused_naming_them() {
     let r = std::panic::catch_unwind(|| fit_hand(&ch, &take, &layout, &FitOptions::default(), Work::none()));
     let e = r.expect("the fit does not panic").err().expect("the fit is refused").to_string();
     assert_eq!(e.lines().count(), 1, "{e}");
-    for want in [hand_name(&o, Side::Left).as_str(), s(&path)].into_iter().chain(firsts.iter().map(String::as_str)) {
+    for want in
+        [hand_name(&o, Side::Left).as_str(), s(&path)].into_iter().chain(firsts.iter().map(String::as_str))
+    {
         assert!(e.contains(want), "{want:?} missing from: {e}");
     }
     // the command line: one line, exit 1, nothing written
     let trc = dir.path().join("take.trc");
     handover::io::trc::write(&manipnet_take(&take), &trc).unwrap();
     let out = dir.path().join("out.glb");
-    let (code, err) = cli(&["fit", "--character", s(&path), "--markers", s(&trc), "--hand", "L", "--out", s(&out)]);
+    let (code, err) =
+        cli(&["fit", "--character", s(&path), "--markers", s(&trc), "--hand", "L", "--out", s(&out)]);
     assert_eq!(code, Some(1), "{err}");
     assert_eq!(err.trim().lines().count(), 1, "{err}");
     assert!(err.contains("all sit at one place") && err.contains(&firsts[2]), "{err}");

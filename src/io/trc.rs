@@ -178,7 +178,9 @@ fn render(take: &Take, file_name: &str) -> Result<String, TextError> {
     let rate = take.rate_hz;
     let mut s = String::with_capacity(64 + frames * (16 + n * 30));
     let _ = writeln!(s, "PathFileType\t4\t(X/Y/Z)\t{file_name}");
-    s.push_str("DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames");
+    s.push_str(
+        "DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames",
+    );
     if take.side.is_some() {
         let _ = write!(s, "\t{SIDE_KEY}");
     }

@@ -572,7 +572,8 @@ fn layout_problems(h: &PoseDbHeader) -> Vec<DbProblem> {
         }
     }
     let cands = &h.layout.candidates;
-    for (k, name) in cands.iter().enumerate().filter(|(k, c)| !align.contains(c) && !cands[..*k].contains(c)) {
+    for (k, name) in cands.iter().enumerate().filter(|(k, c)| !align.contains(c) && !cands[..*k].contains(c))
+    {
         if !h.markers.contains(name) {
             v.push(DbProblem::CandidateWithoutColumn { name: name.clone() });
         }

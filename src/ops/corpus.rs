@@ -79,7 +79,8 @@ pub fn corpus_hand(c: &Corpus) -> Option<Side> {
 
 fn held_hand(l: &HandLayout, sources: &[SourceFile], mirrored: bool) -> Option<Side> {
     let names = layout::take_side(&l.all_markers(), "", None) == Some(l.side);
-    let files = sources.iter().any(|s| layout::side_from_name(&file_name(Path::new(&s.path))) == Some(l.side));
+    let files =
+        sources.iter().any(|s| layout::side_from_name(&file_name(Path::new(&s.path))) == Some(l.side));
     (names || files || l.preset == "data" || mirrored).then_some(l.side)
 }
 
@@ -134,13 +135,11 @@ fn detect_side(take: &Take, side: Option<Side>) -> Result<HandLayout, layout::La
     }
     match side {
         None => Ok(found[0].clone()),
-        Some(s) => {
-            found
-                .iter()
-                .find(|l| l.side == s)
-                .cloned()
-                .ok_or_else(|| layout::LayoutError::NoSuchHand { side: s, found: layout::describe(&found) })
-        }
+        Some(s) => found
+            .iter()
+            .find(|l| l.side == s)
+            .cloned()
+            .ok_or_else(|| layout::LayoutError::NoSuchHand { side: s, found: layout::describe(&found) }),
     }
 }
 
@@ -237,9 +236,7 @@ impl Corpus {
         // same marker names); the command line and the app both build through here
         let sides: Vec<Option<Side>> = takes
             .iter()
-            .map(|(t, s)| {
-                layout::take_side(&t.markers, &file_name(Path::new(&s.path)), t.side)
-            })
+            .map(|(t, s)| layout::take_side(&t.markers, &file_name(Path::new(&s.path)), t.side))
             .collect();
         let hands: Vec<(Side, PathBuf)> = sides
             .iter()
@@ -333,7 +330,8 @@ pub fn load_corpus_with(
     // the layout of the asked hand comes from a take of that hand (or of either), so a corpus
     // mixing hands is told as such (or mirrored) whichever comes first; when every take is of
     // the other hand, mirroring takes the first as the asked hand
-    let side_of = |(t, s): &(Take, SourceFile)| layout::take_side(&t.markers, &file_name(Path::new(&s.path)), t.side);
+    let side_of =
+        |(t, s): &(Take, SourceFile)| layout::take_side(&t.markers, &file_name(Path::new(&s.path)), t.side);
     let (at, retarget) = match choice.side {
         Some(want) => match takes.iter().position(|x| side_of(x).is_none_or(|s| s == want)) {
             Some(i) => (i, None),

@@ -275,7 +275,12 @@ fn header_and_params(take: &Take, enc: Enc) -> Result<Vec<u8>, C3dError> {
     if let Some(side) = take.side {
         let word = side.to_string();
         s.group(4, "HAND");
-        s.param(4, "SIDE", &[word.len() as u8], Value::Chars { len: word.len() as u8, items: &[word.as_bytes()] });
+        s.param(
+            4,
+            "SIDE",
+            &[word.len() as u8],
+            Value::Chars { len: word.len() as u8, items: &[word.as_bytes()] },
+        );
     }
     if let Some(at) = s.last_offset_at {
         s.bytes[at..at + 2].copy_from_slice(&[0, 0]);
