@@ -32,6 +32,9 @@ fn edited(db: &PoseDb, path: &Path, edit: impl FnOnce(&mut PoseDbHeader)) -> Pat
     path.to_path_buf()
 }
 
+/// A change of a header, applied once.
+type Edit = Box<dyn FnOnce(&mut PoseDbHeader)>;
+
 #[test]
 fn header_values_no_database_can_hold_are_refused_behind_valid_checksums() {
     let dir = tempfile::tempdir().unwrap();
@@ -39,7 +42,7 @@ fn header_values_no_database_can_hold_are_refused_behind_valid_checksums() {
     assert!(db.header.corpus_hand_mm.is_some_and(|h| (MIN_HAND_MM..=MAX_HAND_MM).contains(&h)));
     let align = db.header.layout.align.clone();
     let first = db.markers()[0].clone();
-    let cases: Vec<(&str, Box<dyn FnOnce(&mut PoseDbHeader)>, Vec<String>)> = vec![
+    let cases: Vec<(&str, Edit, Vec<String>)> = vec![
         (
             "tiny-hand",
             Box::new(|h| h.corpus_hand_mm = Some(1e-30)),

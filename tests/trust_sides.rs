@@ -261,7 +261,7 @@ fn a_hand_whose_first_finger_bones_sit_at_its_origin_is_refused_naming_them() {
     let truth = synth_truth(&good, Side::Left, 10);
     let (take, layout) = virtual_take(&good, Side::Left, &truth, Markers::Joints, 1.0);
     let r = std::panic::catch_unwind(|| fit_hand(&ch, &take, &layout, &FitOptions::default(), Work::none()));
-    let e = r.expect("the fit does not panic").err().expect("the fit is refused").to_string();
+    let e = r.expect("the fit does not panic").expect_err("the fit is refused").to_string();
     assert_eq!(e.lines().count(), 1, "{e}");
     for want in
         [hand_name(&o, Side::Left).as_str(), s(&path)].into_iter().chain(firsts.iter().map(String::as_str))
