@@ -128,16 +128,19 @@ fn the_ops_the_app_calls_refuse_the_other_hand_naming_both() {
     reconstruct(&db, &load_take(&h.left).unwrap(), &set, &choice, Work::none()).unwrap();
 }
 
-/// The `side` of the fit report of `fit --json` (the first hand fitted).
-fn fitted_side(json: &str) -> String {
-    let v: Value = serde_json::from_str(json).unwrap_or_else(|e| panic!("{e}: {json}"));
-    v["hands"][0]["side"].as_str().unwrap_or_else(|| panic!("no side in {json}")).to_string()
+/// Runs a command that fits (`fit`, `handover`) with `--json`; the side of the first hand fitted.
+fn fitted_side(args: &[&str]) -> String {
+    let o = run_cli(&[args, &["--json"]].concat());
+    assert_eq!(o.status.code(), Some(0), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+    let v: Value = serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{args:?}: {e}"));
+    v["hands"][0]["side"].as_str().unwrap_or_else(|| panic!("no side in {v}")).to_string()
 }
 
 #[test]
 fn reconstruct_then_fit_fits_the_hand_the_one_shot_fits_and_inspect_names_it() {
     let h = hands();
     let d = h.dir.path();
+    let rig = s(&h.rig);
     // a right-hand database, from a right-hand corpus named as such
     let corpus = d.join("corpus_rightHand.trc");
     handover::io::trc::write(&manipnet_hand(Side::Right, 240), &corpus).unwrap();
@@ -145,22 +148,8 @@ fn reconstruct_then_fit_fits_the_hand_the_one_shot_fits_and_inspect_names_it() {
     let (code, err) = cli(&["build-db", "--corpus", s(&corpus), "--p", "60", "--out", s(&db)]);
     assert_eq!(code, Some(0), "{err}");
     let one_shot = d.join("one.glb");
-    let o = run_cli(&[
-        "handover",
-        "--db",
-        s(&db),
-        "--input",
-        s(&h.right),
-        "--set",
-        SET,
-        "--character",
-        s(&h.rig),
-        "--out",
-        s(&one_shot),
-        "--json",
-    ]);
-    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
-    assert_eq!(fitted_side(&String::from_utf8_lossy(&o.stdout)), "Right");
+    let args = ["handover", "--db", s(&db), "--input", s(&h.right), "--set", SET, "--character", rig];
+    assert_eq!(fitted_side(&[&args[..], &["--out", s(&one_shot)]].concat()), "Right");
     // written under a name that spells no side, TRC and C3D alike
     for ext in ["trc", "c3d"] {
         let out = d.join(format!("rec.{ext}"));
@@ -173,38 +162,18 @@ fn reconstruct_then_fit_fits_the_hand_the_one_shot_fits_and_inspect_names_it() {
         let layouts = &v["files"][0]["layouts"];
         assert_eq!(layouts[0]["side"], "right", "{ext}: {layouts}");
         let glb = d.join(format!("fit-{ext}.glb"));
-        let o = run_cli(&["fit", "--markers", s(&out), "--character", s(&h.rig), "--out", s(&glb), "--json"]);
-        assert_eq!(o.status.code(), Some(0), "{ext}: {}", String::from_utf8_lossy(&o.stderr));
-        assert_eq!(fitted_side(&String::from_utf8_lossy(&o.stdout)), "Right", "{ext}");
+        let fit = ["fit", "--markers", s(&out), "--character", rig, "--out", s(&glb)];
+        assert_eq!(fitted_side(&fit), "Right", "{ext}");
         // the file's side is kept: asking for the other hand is refused, not relabelled
-        let o = run_cli(&[
-            "fit",
-            "--markers",
-            s(&out),
-            "--character",
-            s(&h.rig),
-            "--hand",
-            "L",
-            "--out",
-            s(&glb),
-        ]);
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(1), "{ext}: {err}");
+        let (code, err) = cli(&[&fit[..], &["--hand", "L"]].concat());
+        assert_eq!(code, Some(1), "{ext}: {err}");
         assert!(err.contains("no left hand") && err.contains("right (manipnet)"), "{ext}: {err}");
     }
     // a file of sideless names that records nothing: the file name says which hand
-    let o = run_cli(&[
-        "fit",
-        "--markers",
-        s(&h.right),
-        "--character",
-        s(&h.rig),
-        "--out",
-        s(&one_shot),
-        "--json",
-    ]);
-    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
-    assert_eq!(fitted_side(&String::from_utf8_lossy(&o.stdout)), "Right");
+    assert_eq!(
+        fitted_side(&["fit", "--markers", s(&h.right), "--character", rig, "--out", s(&one_shot)]),
+        "Right"
+    );
 }
 
 #[test]
