@@ -1,5 +1,6 @@
 //! The take model every layer speaks: named markers, frames × markers of positions in the
-//! project's convention, an explicit missing mask, the rate and where the take came from.
+//! project's convention, an explicit missing mask, the rate, where the take came from and the
+//! hand ([`Side`]) its file says the markers are of.
 //!
 //! # Convention (the one place units and axes are converted)
 //!

@@ -106,6 +106,12 @@ fn every_command_refuses_a_take_of_the_other_hand_than_the_database() {
         "{err}"
     );
     assert!(err.trim_end().ends_with(s(&h.right)), "compare: path last: {err}");
+    let (code, err) = cli(&["table", "--corpus", s(&corpus), "--test", s(&h.right), "--p", "20", "--m", "2"]);
+    assert_eq!(code, Some(1), "table: {err}");
+    assert!(
+        err.contains("the take is of the right hand, but the corpus takes are of the left hand"),
+        "{err}"
+    );
 }
 
 /// The app calls the same ops functions as the command line: the check lives there.

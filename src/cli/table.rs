@@ -12,7 +12,7 @@ use super::out::outln;
 use crate::method::align::align_take;
 use crate::method::eval::{table1, table1_work, table2};
 use crate::method::search::{DEFAULT_MAX_WORK, SearchError, sci};
-use crate::ops::corpus::{load_corpus_with, load_test_take};
+use crate::ops::corpus::{HeldBy, check_hand, corpus_hand, load_corpus_with, load_test_take};
 use crate::work::Work;
 
 #[derive(Debug, clap::Args)]
@@ -57,6 +57,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let frames = args.test_frames.as_deref().map(parse_range).transpose()?;
     let c = load_corpus_with(&args.corpus, &args.layout.choice()?, &args.layout.corpus_options()?)?;
     let take = load_test_take(&args.test, frames)?;
+    check_hand(corpus_hand(&c), HeldBy::Corpus, &take)?;
     let (layout, corpus, sources) = (&c.layout, &c.aligned, &c.sources);
     let missing: Vec<String> = layout
         .align
