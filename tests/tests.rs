@@ -22,6 +22,7 @@ mod method;
 mod rig;
 mod search_prune;
 mod trust_db;
+mod trust_db_header;
 mod trust_hangs;
 #[cfg(unix)] // named pipes, /dev/zero, wait4
 mod trust_inputs;
@@ -29,5 +30,6 @@ mod trust_messages;
 #[cfg(unix)] // hard links, symlinks, /dev/full
 mod trust_outputs;
 mod trust_rig;
+mod trust_sides;
 #[cfg(unix)] // signals, /proc
 mod trust_temps;

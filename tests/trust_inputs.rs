@@ -203,6 +203,7 @@ fn two_gigabyte_files_of_every_format_are_refused_before_they_are_read() {
         pos: vec![[1.0, 2.0, 3.0]],
         present: vec![true],
         source: None,
+        side: None,
     })
     .unwrap();
     let captures = [
@@ -421,6 +422,7 @@ fn a_c3ds_repeated_labels_are_made_unique_with_a_note() {
         pos: (0..names.len()).map(|i| [i as f32, 0.0, 0.0]).collect(),
         present: vec![true; names.len()],
         source: None,
+        side: None,
     };
     // written with distinct labels of one length, then made the same in the file's bytes
     let take = Take::from_raw(raw(&["LANK", "VMID", "LANX", "VMIX", "VMIY", "LANK#2x"])).unwrap();
@@ -467,6 +469,7 @@ fn an_analog_only_c3d_has_no_marker_data() {
         pos: vec![[1.0, 2.0, 3.0]],
         present: vec![true],
         source: None,
+        side: None,
     })
     .unwrap();
     let mut bytes = c3d::to_bytes(&take).unwrap();
