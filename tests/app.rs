@@ -93,7 +93,7 @@ fn block_on<F: std::future::Future>(f: F) -> F::Output {
 /// Whether wgpu finds an adapter to render on. Without one (a machine with no GPU and no
 /// mesa-vulkan-drivers) the app tests skip with a message, except under `CI=true`, where they
 /// fail: CI must never pass by skipping the app.
-fn adapter_available() -> bool {
+pub(crate) fn adapter_available() -> bool {
     static AVAILABLE: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
     *AVAILABLE.get_or_init(|| {
         pin_software_adapter();

@@ -501,6 +501,13 @@ pub fn export_markers(
     Ok(format!("{} frames x {} markers, read back OK", back.n_frames(), back.n_markers()))
 }
 
+/// The layout the fit and the export of a reconstruction from `db` place its markers by: the
+/// database's on `side`, prepared as `handover handover --hand` prepares it
+/// ([`ops::character::fit_layout`]), never the roles' (which name markers the corpus left out).
+pub fn fit_layout(db: &PoseDatabase, side: Side) -> Result<HandLayout, EngineError> {
+    Ok(ops::character::fit_layout(&db.db, Some(side))?)
+}
+
 /// Fits the character's fingers to the synthesized markers (placed by `layout`) and writes a
 /// glTF/GLB with the finger animation ([`ops::character::fit_and_export`]: the written file is
 /// read back and validated), never over one of the files the app read (`read`).

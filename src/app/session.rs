@@ -575,11 +575,13 @@ impl Session {
                     self.error(JobKind::Export, "export: open a character (glTF/GLB) first");
                     return;
                 };
-                let Some(layout) = self.data.layout(self.ui.side) else {
-                    self.error(JobKind::Export, "export: the marker roles do not make a hand layout");
+                let Some(db) = self.db.clone() else {
+                    self.error(JobKind::Export, "export: build or load a pose database first");
                     return;
                 };
+                let side = self.ui.side;
                 self.jobs.start(JobKind::Export, "export character", move |w| {
+                    let layout = engine::fit_layout(&db, side)?;
                     engine::export_character(&ch, &r, &layout, &path, &read, w)
                         .map(|v| Outcome::Exported(path, v))
                 });
@@ -689,11 +691,11 @@ impl Session {
 
     /// Fits the character's fingers to the shown reconstruction (custom set first).
     pub(crate) fn start_fit(&mut self) {
-        let (Some(ch), Some(layout)) = (self.data.character.clone(), self.data.layout(self.ui.side)) else {
-            return;
-        };
+        let (Some(ch), Some(db)) = (self.data.character.clone(), self.db.clone()) else { return };
         let Some(r) = self.custom.result.clone().or_else(|| self.recon.clone()) else { return };
+        let side = self.ui.side;
         self.jobs.start(JobKind::Fit, "fit fingers", move |w| {
+            let layout = engine::fit_layout(&db, side)?;
             character::fit_fingers(&ch, &r, &layout, w).map(Outcome::Fingers)
         });
     }
@@ -808,17 +810,12 @@ impl Session {
     fn on_open(&mut self, files: OpenedFiles) {
         let mut data = if self.data.demo { Data::default() } else { self.data.clone() };
         let mut added = false;
+        let mut takes = Vec::new();
         for (path, r) in files {
             match r {
                 Ok(Opened::Take(t)) => {
                     self.ui.remember(&path);
-                    let corpus_markers = data.corpus.first().map(|c| c.take.markers.clone());
-                    if data.corpus.is_empty() || data.test.is_some() || corpus_markers.is_none() {
-                        data.corpus.push(t);
-                    } else {
-                        // the second take opened becomes the test take; more go to the corpus
-                        data.test = Some(t);
-                    }
+                    takes.push(t);
                     added = true;
                 }
                 Ok(Opened::Character(c)) => {
@@ -828,6 +825,10 @@ impl Session {
                 }
                 Err(e) => self.error(JobKind::Open, format!("cannot open {}: {e}", path.display())),
             }
+        }
+        if !takes.is_empty() {
+            let said = add_takes(&mut data, takes);
+            self.info(said);
         }
         if added {
             data.demo = false;
@@ -871,6 +872,30 @@ impl Session {
     pub fn role_of(&self, marker: &str) -> Role {
         self.data.roles.iter().find(|(n, _)| n == marker).map_or(Role::Ignored, |r| r.1)
     }
+}
+
+/// Adds takes opened together (`handover A.bvh B.bvh C.bvh`, one pick, one drop) to `data`:
+/// while there is no test take and the data then holds two takes or more, the last one opened
+/// is the test take and the others go to the corpus; otherwise all go to the corpus. Returns
+/// the message that says which take is which.
+fn add_takes(data: &mut Data, mut takes: Vec<LoadedTake>) -> String {
+    let opened: Vec<String> = takes.iter().map(|t| t.name.clone()).collect();
+    let test = if data.test.is_none() && data.corpus.len() + takes.len() >= 2 { takes.pop() } else { None };
+    data.corpus.extend(takes);
+    let corpus: Vec<&str> = data.corpus.iter().map(|t| t.name.as_str()).collect();
+    let said = match (&test, &data.test) {
+        (Some(t), _) => format!(
+            "test take: {} (the last take opened); corpus: {} (\"use as test\" picks another)",
+            t.name,
+            corpus.join(", ")
+        ),
+        (None, Some(t)) => format!("added to the corpus: {}; the test take stays {}", opened.join(", "), t.name),
+        (None, None) => format!("corpus: {}; open another take to test on", corpus.join(", ")),
+    };
+    if test.is_some() {
+        data.test = test;
+    }
+    said
 }
 
 #[cfg(test)]

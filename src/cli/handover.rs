@@ -12,8 +12,7 @@ use super::character::{fit_with_progress, print_text};
 use super::out::outln;
 use crate::layout::Side;
 use crate::method::posedb::PoseDb;
-use crate::ops::OpsError;
-use crate::ops::character::FitReport;
+use crate::ops::character::{FitReport, fit_layout};
 use crate::ops::corpus::load_take;
 use crate::ops::reconstruct::{load_edits, reconstruct_edited};
 use crate::work::Work;
@@ -83,22 +82,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let rec = reconstruct_edited(&db, &input, &args.set, &choice, edits.as_ref(), Work::new(&cancel, &rep))
         .with_context(|| format!("reconstructing {}", args.input.display()))?;
     pb.finish_and_clear();
-    let mut layout = db.header.layout.clone();
     let want = match args.character.hand {
         Some(HandArg::L) => Some(Side::Left),
         Some(HandArg::R) => Some(Side::Right),
         Some(HandArg::Both) => anyhow::bail!("--hand both: a pose database holds one hand"),
         None => None,
     };
-    if let Some(s) = want
-        && s != layout.side
-    {
-        // ManipNet names carry no side: the database's side is a default the caller may correct.
-        if layout.preset != "manipnet" {
-            return Err(OpsError::WrongHand { held: layout.side, asked: s, preset: layout.preset }.into());
-        }
-        layout = layout.with_side(s);
-    }
+    let layout = fit_layout(&db, want)?;
     let fit = fit_with_progress(&rec.take, std::slice::from_ref(&layout), &job, args.json)?;
     let report = HandoverReport {
         reconstruct: ReconstructSummary {

@@ -9,6 +9,7 @@ use serde_json::{Value, json};
 
 use super::OpsError;
 use crate::layout::{HandLayout, Place, Side};
+use crate::method::posedb::PoseDb;
 use crate::rig::RigError;
 use crate::rig::character::{Character, HandReport, SkippedChannel};
 use crate::rig::export::{ExportOptions, ExportReport, export_checked, key_times_s, written_files};
@@ -72,6 +73,23 @@ impl ExportJob {
     pub fn check_outputs(&self) -> Result<(), OpsError> {
         crate::io::refuse_outputs(&self.outputs(), &self.inputs())?;
         Ok(crate::rig::export::refuse_foreign_buffer(&self.out)?)
+    }
+}
+
+/// The layout a reconstruction from `db` is fitted by (the CLI's `handover`, the app's fit and
+/// export): the database's own, whose candidates and places are those its corpus kept, so no
+/// marker merged away as coincident or left out for its coverage is looked for in the
+/// reconstruction. `hand` asks for a side (`None`: the database's); ManipNet names carry no
+/// side, so there the asked side replaces the database's, and any other layout of the other
+/// hand is refused.
+pub fn fit_layout(db: &PoseDb, hand: Option<Side>) -> Result<HandLayout, OpsError> {
+    let layout = db.header.layout.clone();
+    match hand {
+        Some(s) if s != layout.side && layout.preset != "manipnet" => {
+            Err(OpsError::WrongHand { held: layout.side, asked: s, preset: layout.preset })
+        }
+        Some(s) => Ok(layout.with_side(s)),
+        None => Ok(layout),
     }
 }
 
