@@ -40,7 +40,11 @@ fn app_matches_cli(files: Vec<PathBuf>, side: Side) {
     let character = files.iter().find(|p| p.to_string_lossy().ends_with(".glb")).unwrap().clone();
     let mut ss = session_on(files);
     let test_name = test_file.file_name().unwrap().to_string_lossy().into_owned();
-    assert_eq!(ss.data.test.as_ref().map(|t| t.name.as_str()), Some(test_name.as_str()), "the last take tests");
+    assert_eq!(
+        ss.data.test.as_ref().map(|t| t.name.as_str()),
+        Some(test_name.as_str()),
+        "the last take tests"
+    );
     ss.apply(Command::SetSide(side));
     let method = Method::DEFAULT;
     ss.ui.method = method;
@@ -74,7 +78,10 @@ fn app_matches_cli(files: Vec<PathBuf>, side: Side) {
     let cli_residual = rep["hands"][0]["residual_mm_mean"].as_f64().unwrap() as f32;
     assert_eq!(view.residual_mm, cli_residual, "the character view's fit residual is the CLI's");
     let (_, verdict) = ss.exports.iter().find(|(p, _)| *p == app_glb).expect("the app exported");
-    assert!(verdict.contains(&format!("fit residual {cli_residual:.1} mm")), "{verdict} against {cli_residual}");
+    assert!(
+        verdict.contains(&format!("fit residual {cli_residual:.1} mm")),
+        "{verdict} against {cli_residual}"
+    );
     assert!(read(&app_glb) == read(&cli_glb), "the app's GLB differs from `handover handover`'s");
 }
 
@@ -82,14 +89,14 @@ fn read(p: &Path) -> Vec<u8> {
     std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
 
-/// Issue 24: the app's fit placed ManipNet's End Sites merged away as coincident ("layout
+/// Issue 24: on four ManipNet takes the app's fit placed the End Sites merged away as coincident ("layout
 /// marker THUMB_IP_FE_end is not in the take"); the app and `handover handover` now fit by
 /// the database's layout alike.
 #[test]
 fn manipnet_takes_fit_and_export_in_the_app_as_on_the_command_line() {
     let Some(dir) = shared_data("bvh/manipnet_hands") else { return };
     let Some(xbot) = shared_data("gltf/threejs_Xbot.glb") else { return };
-    let takes = ["cube_med2", "cup1", "mug1"].map(|t| dir.join(format!("{t}_leftHand.bvh")));
+    let takes = ["cube_med2", "cup1", "cyl_med3", "mug1"].map(|t| dir.join(format!("{t}_leftHand.bvh")));
     let mut files = takes.to_vec();
     files.insert(1, xbot);
     app_matches_cli(files, Side::Left);

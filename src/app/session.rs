@@ -889,7 +889,9 @@ fn add_takes(data: &mut Data, mut takes: Vec<LoadedTake>) -> String {
             t.name,
             corpus.join(", ")
         ),
-        (None, Some(t)) => format!("added to the corpus: {}; the test take stays {}", opened.join(", "), t.name),
+        (None, Some(t)) => {
+            format!("added to the corpus: {}; the test take stays {}", opened.join(", "), t.name)
+        }
         (None, None) => format!("corpus: {}; open another take to test on", corpus.join(", ")),
     };
     if test.is_some() {

@@ -263,3 +263,27 @@ pub fn fit_and_export(
         fits,
     ))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The CLI's `--hand` and the app's side are asked alike: the database's layout, on the side
+    /// asked where its names carry no side (ManipNet), refused for the other hand otherwise.
+    #[test]
+    fn the_fit_layout_is_the_databases_on_the_side_asked() {
+        let (_, mut db) = crate::method::posedb::tests::small_db(4, 60, 1);
+        let held = db.header.layout.clone();
+        let other = if held.side == Side::Left { Side::Right } else { Side::Left };
+        assert_eq!(fit_layout(&db, None).unwrap(), held);
+        assert_eq!(fit_layout(&db, Some(held.side)).unwrap(), held);
+        let e = fit_layout(&db, Some(other)).unwrap_err();
+        assert!(
+            matches!(&e, OpsError::WrongHand { held: h, asked, .. } if *h == held.side && *asked == other),
+            "{e}"
+        );
+        db.header.layout.preset = "manipnet".into();
+        let l = fit_layout(&db, Some(other)).unwrap();
+        assert_eq!(l, HandLayout { side: other, preset: "manipnet".into(), ..held });
+    }
+}
