@@ -8,7 +8,9 @@ use serde::Serialize;
 use serde_json::{Value, json};
 
 use super::OpsError;
+use super::corpus::db_hand;
 use crate::layout::{HandLayout, Place, Side};
+use crate::method::posedb::PoseDb;
 use crate::rig::RigError;
 use crate::rig::character::{Character, HandReport, SkippedChannel};
 use crate::rig::export::{ExportOptions, ExportReport, export_checked, key_times_s, written_files};
@@ -72,6 +74,23 @@ impl ExportJob {
     pub fn check_outputs(&self) -> Result<(), OpsError> {
         crate::io::refuse_outputs(&self.outputs(), &self.inputs())?;
         Ok(crate::rig::export::refuse_foreign_buffer(&self.out)?)
+    }
+}
+
+/// The layout a reconstruction from `db` is fitted by (the CLI's `handover`, the app's fit and
+/// export): the database's own, whose candidates and places are those its corpus kept, so no
+/// marker merged away as coincident or left out for its coverage is looked for in the
+/// reconstruction. `hand` asks for a side (`None`: the database's); ManipNet names carry no
+/// side, so where nothing else says which hand the database holds ([`db_hand`]) the asked side
+/// replaces the database's default, and any other layout of the other hand is refused.
+pub fn fit_layout(db: &PoseDb, hand: Option<Side>) -> Result<HandLayout, OpsError> {
+    let layout = db.header.layout.clone();
+    match hand {
+        Some(s) if s != layout.side && (layout.preset != "manipnet" || db_hand(db).is_some()) => {
+            Err(OpsError::WrongHand { held: layout.side, asked: s, preset: layout.preset })
+        }
+        Some(s) => Ok(layout.with_side(s)),
+        None => Ok(layout),
     }
 }
 
@@ -244,4 +263,28 @@ pub fn fit_and_export(
         },
         fits,
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The CLI's `--hand` and the app's side are asked alike: the database's layout, on the side
+    /// asked where its names carry no side (ManipNet), refused for the other hand otherwise.
+    #[test]
+    fn the_fit_layout_is_the_databases_on_the_side_asked() {
+        let (_, mut db) = crate::method::posedb::tests::small_db(4, 60, 1);
+        let held = db.header.layout.clone();
+        let other = if held.side == Side::Left { Side::Right } else { Side::Left };
+        assert_eq!(fit_layout(&db, None).unwrap(), held);
+        assert_eq!(fit_layout(&db, Some(held.side)).unwrap(), held);
+        let e = fit_layout(&db, Some(other)).unwrap_err();
+        assert!(
+            matches!(&e, OpsError::WrongHand { held: h, asked, .. } if *h == held.side && *asked == other),
+            "{e}"
+        );
+        db.header.layout.preset = "manipnet".into();
+        let l = fit_layout(&db, Some(other)).unwrap();
+        assert_eq!(l, HandLayout { side: other, preset: "manipnet".into(), ..held });
+    }
 }
