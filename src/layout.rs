@@ -394,10 +394,10 @@ pub fn chosen_candidates<S: AsRef<str>>(
         if !markers.iter().any(|m| m == n) {
             return Err(LayoutError::UnknownMarker { name: n.to_string(), valid: markers.to_vec() });
         }
-        if v.iter().any(|c| c == n) {
-            return Err(LayoutError::RepeatedCandidate { name: n.to_string() });
-        }
         v.push(n.to_string());
+    }
+    if let Some(n) = crate::names::first_repeated(&v) {
+        return Err(LayoutError::RepeatedCandidate { name: n.clone() });
     }
     Ok(v)
 }
@@ -421,10 +421,8 @@ pub fn explicit<S: AsRef<str>>(
         }
     };
     let align = [check(align[0].as_ref())?, check(align[1].as_ref())?, check(align[2].as_ref())?];
-    for i in 0..3 {
-        if align[..i].contains(&align[i]) {
-            return Err(LayoutError::RepeatedAlignMarker { name: align[i].clone() });
-        }
+    if let Some(n) = crate::names::first_repeated(&align) {
+        return Err(LayoutError::RepeatedAlignMarker { name: n.clone() });
     }
     let preset = detect(markers).into_iter().find(|l| l.side == side);
     let candidates: Vec<String> = match candidates {

@@ -12,7 +12,7 @@
 //! | compute | `gpu` (feature `gpu`, on with `gui`) | the marker-set search's blocks scored on the GPU (wgpu compute, `shaders/search.wgsl`) |
 //! | method | [`method`], [`demo`] | alignment, pose database, search, the one reconstruction pipeline and its method registry; the built-in demo |
 //! | data | [`layout`], [`io`], [`rig`] | files in and out (one reader per format, registered in [`io::Format::info`]); hand layouts; the character and its fit |
-//! | ground | [`take`], [`work`], [`jobs`] | the take model; cancel/progress; the one place that owns threads |
+//! | ground | [`take`], [`work`], [`jobs`], [`names`] | the take model; cancel/progress; the one place that owns threads; paths on one line in messages, repeated names |
 //!
 //! Data flows one way: files → [`io`] → [`take::Take`] → `align` → `posedb` → `search` /
 //! `reconstruct` → [`rig::fit`] → [`rig::export`] → file. Domain modules never import egui,
@@ -32,6 +32,7 @@ pub mod io;
 pub mod jobs;
 pub mod layout;
 pub mod method;
+pub mod names;
 pub mod ops;
 pub mod rig;
 pub mod take;

@@ -1,7 +1,6 @@
 //! The `handover` binary: a subcommand runs on the command line; none opens the desktop app.
 
-use clap::Parser;
-use handover::cli::{self, Cli};
+use handover::cli;
 
 fn main() -> std::process::ExitCode {
     #[cfg(unix)]
@@ -9,7 +8,7 @@ fn main() -> std::process::ExitCode {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
-    let args = Cli::parse();
+    let args = cli::parse();
     let result = match args.command {
         Some(cmd) => {
             cli::remove_temps_on_interrupt();

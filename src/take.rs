@@ -200,7 +200,7 @@ fn join_problems(p: &[TakeProblem]) -> String {
 
 fn source_suffix(s: &Option<PathBuf>) -> String {
     match s {
-        Some(p) => format!(" in {}", p.display()),
+        Some(p) => format!(" in {}", crate::names::path(p)),
         None => String::new(),
     }
 }

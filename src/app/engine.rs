@@ -535,7 +535,7 @@ pub fn export_character(
             v.get("errors").and_then(|x| x.as_u64()).unwrap_or(0),
             v.get("warnings").and_then(|x| x.as_u64()).unwrap_or(0)
         ),
-        None => "; glTF validator not installed (cd .ci && npm ci)".to_string(),
+        None => format!("; glTF validator: {}", ops::character::validator_missing()),
     };
     let residual = rep.hands.first().map_or(f32::NAN, |h| h.residual_mm_mean);
     let warnings: String =

@@ -36,6 +36,22 @@ pub fn parse_range(s: &str) -> anyhow::Result<Range<usize>> {
     Ok(a..b)
 }
 
+/// A whole-number option (a count, a seed): clap names the option and the value it refuses,
+/// a negative one too (see [`super::command`]).
+pub fn whole<T: std::str::FromStr>(s: &str) -> Result<T, String> {
+    s.trim().parse().map_err(|_| "wants a whole number of 0 or more".to_string())
+}
+
+/// A number option, refused at parse time unless finite: NaN or an infinity would pass every
+/// later range check that compares with it.
+pub fn finite<T: std::str::FromStr + Copy + Into<f64>>(s: &str) -> Result<T, String> {
+    match s.trim().parse::<T>() {
+        Ok(x) if x.into().is_finite() => Ok(x),
+        Ok(_) => Err("wants a finite number (not NaN or an infinity)".into()),
+        Err(_) => Err("wants a number".into()),
+    }
+}
+
 /// `--device`: where `search` and `table` score the marker subsets.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum DeviceArg {
@@ -111,7 +127,7 @@ pub struct LayoutArgs {
     pub markers: Option<Vec<String>>,
     /// Least coverage (0..=1, share of the corpus frames with a wrist frame) a candidate needs;
     /// markers below it are left out with a note. 0 keeps every marker.
-    #[arg(long, default_value_t = crate::method::coverage::MIN_COVERAGE)]
+    #[arg(long, value_parser = finite::<f64>, default_value_t = crate::method::coverage::MIN_COVERAGE)]
     pub min_coverage: f64,
     /// Mirror the corpus takes of the other hand onto this one (`--hand`) in the wrist frame
     /// instead of refusing a corpus that mixes hands; the database records which.
@@ -155,7 +171,7 @@ pub struct MethodArgs {
     pub scale_hand: bool,
     /// The temporal filter's window in samples (odd), used as is; default: the method's window
     /// at 120 Hz (15 for nn-cone, 9 for the new methods) scaled to the take's rate.
-    #[arg(long)]
+    #[arg(long, value_parser = whole::<usize>)]
     pub filter_width: Option<usize>,
 }
 
@@ -219,7 +235,7 @@ pub struct CharacterArgs {
     #[arg(long, value_name = "ANIM", default_value = "fingers")]
     pub name: String,
     /// Drop finger keys that interpolation reproduces within TOL degrees.
-    #[arg(long, value_name = "TOL")]
+    #[arg(long, value_parser = finite::<f32>, value_name = "TOL")]
     pub simplify: Option<f32>,
     /// Keep the default attachments of the wrist/dorsum/knuckle markers (no calibration).
     #[arg(long)]

@@ -5,7 +5,7 @@ use std::sync::atomic::AtomicBool;
 
 use serde_json::json;
 
-use super::args::LayoutArgs;
+use super::args::{LayoutArgs, whole};
 use super::out::outln;
 use crate::io::refuse_inputs;
 use crate::ops::corpus::load_corpus_with;
@@ -20,10 +20,10 @@ pub struct Args {
     #[command(flatten)]
     pub layout: LayoutArgs,
     /// Number of poses.
-    #[arg(long)]
+    #[arg(long, value_parser = whole::<usize>)]
     pub p: usize,
     /// k-means++ seed.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, value_parser = whole::<u64>, default_value_t = 1)]
     pub seed: u64,
     /// Output database file.
     #[arg(long)]

@@ -29,7 +29,7 @@ pub fn check_validator(report: &FitReport) -> anyhow::Result<()> {
         anyhow::bail!(
             "the glTF-Validator found {} errors in {}",
             report.validator_errors(),
-            report.export.out.display()
+            crate::names::path(&report.export.out)
         );
     }
     Ok(())
@@ -95,7 +95,7 @@ pub fn print_text(r: &FitReport) -> anyhow::Result<()> {
     )?;
     match &r.validator {
         Some(v) => outln!("glTF-Validator: {} errors, {} warnings", v["errors"], v["warnings"])?,
-        None => outln!("glTF-Validator: not available (node + .ci/node_modules/gltf-validator)")?,
+        None => outln!("glTF-Validator: {}", crate::ops::character::validator_missing())?,
     }
     Ok(())
 }

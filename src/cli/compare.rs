@@ -9,7 +9,7 @@ use std::sync::atomic::AtomicBool;
 
 use anyhow::{Context, bail};
 
-use super::args::{parse_range, parse_side};
+use super::args::{finite, parse_range, parse_side, whole};
 use super::out::{out, outln};
 use crate::method::beyond::compare::{CompareOptions, Comparison, DEFAULT_METHODS, MethodSpec, compare};
 use crate::method::beyond::occlusion::DropPattern;
@@ -29,13 +29,13 @@ pub struct Args {
     #[arg(long)]
     pub hand: Option<String>,
     /// Marker counts.
-    #[arg(long, value_delimiter = ',', default_value = "2,3,4,6")]
+    #[arg(long, value_parser = whole::<usize>, value_delimiter = ',', default_value = "2,3,4,6")]
     pub m: Vec<usize>,
     /// Database sizes.
-    #[arg(long, value_delimiter = ',', default_value = "500,1000")]
+    #[arg(long, value_parser = whole::<usize>, value_delimiter = ',', default_value = "500,1000")]
     pub p: Vec<usize>,
     /// Fractions of the set's samples dropped from the input.
-    #[arg(long, value_delimiter = ',', default_value = "0,0.1,0.3")]
+    #[arg(long, value_parser = finite::<f64>, value_delimiter = ',', default_value = "0,0.1,0.3")]
     pub drop: Vec<f64>,
     /// `runs` (10..=60 frames, like occlusion) or `random` (single samples).
     #[arg(long, default_value = "runs")]
@@ -43,33 +43,33 @@ pub struct Args {
     #[arg(long, value_delimiter = ',', help = methods_help())]
     pub methods: Option<Vec<String>>,
     /// Fraction of each corpus take held out to choose the marker sets (0: choose on the test).
-    #[arg(long, default_value_t = 0.2)]
+    #[arg(long, value_parser = finite::<f64>, default_value_t = 0.2)]
     pub holdout: f64,
     /// Use only these frames of the test take, `A..B` (0-based, end exclusive).
     #[arg(long)]
     pub test_frames: Option<String>,
     /// Override the neighbour count of the new methods.
-    #[arg(long)]
+    #[arg(long, value_parser = whole::<usize>)]
     pub k: Option<usize>,
     /// Override the ridge of `lwr`.
-    #[arg(long)]
+    #[arg(long, value_parser = finite::<f32>)]
     pub ridge: Option<f32>,
     /// Override the ridge's growth with extrapolation of `lwr` (0 = fixed ridge).
-    #[arg(long)]
+    #[arg(long, value_parser = finite::<f32>)]
     pub ridge_adapt: Option<f32>,
     /// Override the Savitzky–Golay window (odd, at 120 Hz; 1 = none) of the new methods.
-    #[arg(long)]
+    #[arg(long, value_parser = whole::<usize>)]
     pub smooth: Option<usize>,
     /// Override the transition cost of `coherent`.
-    #[arg(long)]
+    #[arg(long, value_parser = finite::<f32>)]
     pub transition: Option<f32>,
     /// Override the longest bridged gap (frames; 0 = off) of the new methods.
-    #[arg(long)]
+    #[arg(long, value_parser = whole::<usize>)]
     pub gap_fill: Option<usize>,
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, value_parser = whole::<u64>, default_value_t = 1)]
     pub seed: u64,
     /// Least coverage (0..=1) a candidate needs in the corpus; 0 keeps every marker.
-    #[arg(long, default_value_t = crate::method::coverage::MIN_COVERAGE)]
+    #[arg(long, value_parser = finite::<f64>, default_value_t = crate::method::coverage::MIN_COVERAGE)]
     pub min_coverage: f64,
     /// Print machine-readable JSON instead of text.
     #[arg(long)]

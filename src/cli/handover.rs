@@ -4,7 +4,6 @@
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 
-use anyhow::Context;
 use serde::Serialize;
 
 use super::args::{CharacterArgs, HandArg, MethodArgs};
@@ -81,7 +80,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let pb = super::progress::bar("reconstruct", args.json);
     let rep = super::progress::reporter(&pb);
     let rec = reconstruct_edited(&db, &input, &args.set, &choice, edits.as_ref(), Work::new(&cancel, &rep))
-        .with_context(|| format!("reconstructing {}", args.input.display()))?;
+?;
     pb.finish_and_clear();
     let mut layout = db.header.layout.clone();
     let want = match args.character.hand {

@@ -3,6 +3,7 @@
 //! layouts). A bad file gets its own error entry; the others still print; the exit is then
 //! non-zero. The JSON schema is documented in the README and is the [`Report`] type.
 
+use super::args::{finite};
 use std::path::{Path, PathBuf};
 
 use anyhow::bail;
@@ -23,7 +24,7 @@ pub struct Args {
     #[arg(long)]
     pub json: bool,
     /// Frame rate in Hz for files that store none (per-column CSV); default 120.
-    #[arg(long, value_name = "HZ")]
+    #[arg(long, value_parser = finite::<f64>, value_name = "HZ")]
     pub rate: Option<f64>,
     /// Motive CSV: also read rigid-body marker columns.
     #[arg(long)]
@@ -242,7 +243,8 @@ pub fn fmt_rate(rate_hz: f64) -> String {
 /// the per-file listing).
 pub fn failure_summary(failed: &[&str], total: usize) -> String {
     let files = if total == 1 { "file" } else { "files" };
-    format!("{} of {total} {files} could not be read: {}", failed.len(), failed.join(", "))
+    let names: Vec<String> = failed.iter().map(|p| crate::names::path(std::path::Path::new(p)).to_string()).collect();
+    format!("{} of {total} {files} could not be read: {}", failed.len(), names.join(", "))
 }
 
 /// The text form of one file's summary.

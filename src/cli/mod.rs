@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 
 pub mod args;
 pub mod build_db;
@@ -46,6 +46,55 @@ pub enum Command {
     Handover(handover::Args),
     /// Compare reconstruction methods (error, jitter, missing markers).
     Compare(compare::Args),
+}
+
+/// The command line as clap builds it from [`Cli`], every option's value allowed to look like
+/// a negative number: `--p -1` reaches the value's parser, which refuses it by name, rather
+/// than being taken for an unknown flag `-1`.
+pub fn command() -> clap::Command {
+    let numbers = |a: clap::Arg| {
+        if !a.is_positional() && a.get_action().takes_values() { a.allow_negative_numbers(true) } else { a }
+    };
+    Cli::command().mut_subcommands(move |c| c.mut_args(numbers))
+}
+
+/// Parses the process's arguments. Help and version print as clap prints them (exit 0); a
+/// usage error is one line on standard error ([`usage_line`]) and exit 2.
+pub fn parse() -> Cli {
+    let parsed = command().try_get_matches().and_then(|mut m| Cli::from_arg_matches_mut(&mut m));
+    match parsed {
+        Ok(cli) => cli,
+        Err(e) if !e.use_stderr() => e.exit(),
+        Err(e) => {
+            eprintln!("{}", usage_line(&e.render().to_string()));
+            std::process::exit(e.exit_code())
+        }
+    }
+}
+
+/// clap's rendering of a usage error on one line: the message, its list (the missing
+/// arguments), the possible values and the tips kept; the usage and the pointer to `--help`
+/// left out (`--help` says both).
+pub fn usage_line(rendered: &str) -> String {
+    let mut line = String::new();
+    let mut listing = false;
+    for l in rendered.lines().map(str::trim).filter(|l| !l.is_empty()) {
+        if l.starts_with("Usage:") || l.starts_with("For more information") {
+            break;
+        }
+        if line.is_empty() {
+            listing = l.ends_with(':');
+        } else if l.starts_with('[') {
+            line.push(' ');
+        } else if listing && !l.starts_with("tip:") {
+            line.push_str(if line.ends_with(':') { " " } else { ", " });
+        } else {
+            listing = false;
+            line.push_str("; ");
+        }
+        line.push_str(l);
+    }
+    line
 }
 
 /// The exit status of a command ended by SIGINT or SIGTERM (the shell's 128 + SIGINT).

@@ -43,7 +43,7 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let ext = args.out.extension().map(|e| e.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();
     if ext != "c3d" && ext != "trc" {
-        bail!("--out must end in .c3d or .trc: {}", args.out.display());
+        bail!("--out must end in .c3d or .trc: {}", crate::names::path(&args.out));
     }
     let choice = args.method.choice()?;
     let kind = choice.method;

@@ -6,10 +6,11 @@ use std::sync::atomic::AtomicBool;
 
 use serde_json::json;
 
-use super::args::{DeviceArgs, device_note, parse_max_work, parse_range};
+use super::args::{DeviceArgs, device_note, parse_max_work, parse_range, whole};
 use super::out::outln;
 use crate::method::posedb::PoseDb;
 use crate::method::search::{Criterion, DEFAULT_MAX_WORK, SearchOptions, SubsetScore};
+use crate::ops::OpsError;
 use crate::ops::corpus::load_test_take;
 use crate::ops::search::plan;
 use crate::work::Work;
@@ -34,14 +35,14 @@ pub struct Args {
     #[arg(long)]
     pub test_frames: Option<String>,
     /// Markers per subset.
-    #[arg(long)]
+    #[arg(long, value_parser = whole::<usize>)]
     pub m: usize,
     /// How many of the ranking to keep and print (0 = all: memory then grows with the
     /// number of subsets).
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, value_parser = whole::<usize>, default_value_t = 10)]
     pub top: usize,
     /// How many of the best by error to re-rank by spread.
-    #[arg(long, default_value_t = 50)]
+    #[arg(long, value_parser = whole::<usize>, default_value_t = 50)]
     pub spread_top: usize,
     #[arg(long, value_enum, default_value_t = CriterionArg::All)]
     pub criterion: CriterionArg,
@@ -72,6 +73,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     // each physical marker once, and only those the test holds (the notes say what was left out)
     let plan = plan(&db, &test, &[args.m])?;
     let est = &plan.estimate;
+    // refused before a word of the plan: the refusal is the one line, with the figures
+    est.check(args.max_work as u128).map_err(OpsError::from)?;
     let engine = args.device.engine(est.work)?;
     let opts = SearchOptions {
         m: args.m,
@@ -82,7 +85,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         scorer: engine.scorer,
     };
     let pb = super::progress::bar("search", args.json);
-    pb.println(format!("search: {est}"));
+    super::progress::announce(&pb, &format!("search: {est}"), args.json, est.seconds());
     let cancel = AtomicBool::new(false);
     let rep = super::progress::reporter(&pb);
     let t0 = std::time::Instant::now();

@@ -7,11 +7,12 @@ use std::sync::atomic::AtomicBool;
 use anyhow::Context;
 use serde_json::json;
 
-use super::args::{DeviceArgs, LayoutArgs, device_note, parse_max_work, parse_range};
+use super::args::{DeviceArgs, LayoutArgs, device_note, parse_max_work, parse_range, whole};
 use super::out::outln;
 use crate::method::align::align_take;
-use crate::method::eval::{table1, table1_work, table2};
+use crate::method::eval::{EvalError, check_fixed, table1, table1_work, table2};
 use crate::method::search::{DEFAULT_MAX_WORK, SearchError, sci};
+use crate::ops::OpsError;
 use crate::ops::corpus::{load_corpus_with, load_test_take};
 use crate::work::Work;
 
@@ -27,10 +28,10 @@ pub struct Args {
     #[arg(long)]
     pub test_frames: Option<String>,
     /// Database sizes (rows).
-    #[arg(long, value_delimiter = ',', default_value = "50,100,500,1000")]
+    #[arg(long, value_parser = whole::<usize>, value_delimiter = ',', default_value = "50,100,500,1000")]
     pub p: Vec<usize>,
     /// Marker counts (columns).
-    #[arg(long, value_delimiter = ',', default_value = "2,4,6")]
+    #[arg(long, value_parser = whole::<usize>, value_delimiter = ',', default_value = "2,4,6")]
     pub m: Vec<usize>,
     #[command(flatten)]
     pub layout: LayoutArgs,
@@ -38,9 +39,9 @@ pub struct Args {
     #[arg(long, value_delimiter = ',')]
     pub fixed: Option<Vec<String>>,
     /// Table 2: how many of the best by error are re-ranked by spread.
-    #[arg(long, default_value_t = 50)]
+    #[arg(long, value_parser = whole::<usize>, default_value_t = 50)]
     pub spread_top: usize,
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, value_parser = whole::<u64>, default_value_t = 1)]
     pub seed: u64,
     /// Most work (subsets × test frames × poses) one database's searches may take; the
     /// default takes a few minutes on two cores.
@@ -55,6 +56,7 @@ pub struct Args {
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let frames = args.test_frames.as_deref().map(parse_range).transpose()?;
+    check_fixed(args.fixed.as_deref())?;
     let c = load_corpus_with(&args.corpus, &args.layout.choice()?, &args.layout.corpus_options()?)?;
     let take = load_test_take(&args.test, frames)?;
     let (layout, corpus, sources) = (&c.layout, &c.aligned, &c.sources);
@@ -66,21 +68,32 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .cloned()
         .collect();
     if !missing.is_empty() {
-        return Err(SearchError::LayoutMismatch { missing })
-            .context(format!("test take {}", args.test.display()));
+        return Err(OpsError::SearchIn { cause: SearchError::LayoutMismatch { missing }, path: args.test.clone() }.into());
     }
-    let test = align_take(&take, &layout.align, &layout.candidates)?;
+    // what the test take lacks is named with its file (the database here has none)
+    let in_test = |e: EvalError| -> anyhow::Error {
+        match e {
+            EvalError::Search(e) => OpsError::search_in(e, None, Some(&args.test)).into(),
+            e => e.into(),
+        }
+    };
+    let test = align_take(&take, &layout.align, &layout.candidates)
+        .map_err(|cause| OpsError::Align { cause, path: args.test.clone() })?;
     let est = table1_work(&test, &args.p, &args.m);
+    let max_work = args.max_work as u128;
+    // refused before a word of the plan, as Table 1 would refuse it: the refusal is the one line
+    for e in &est {
+        e.check(max_work).map_err(OpsError::from)?;
+    }
     let planned = est.iter().fold(0u128, |a, e| a.saturating_add(e.work));
     let engine = args.device.engine(planned)?;
     let pb = super::progress::bar("table", args.json);
     for (p, e) in args.p.iter().zip(&est) {
-        pb.println(format!("table: p = {p}: {e}"));
+        super::progress::announce(&pb, &format!("table: p = {p}: {e}"), args.json, e.seconds());
     }
     let cancel = AtomicBool::new(false);
     let rep = super::progress::reporter(&pb);
     let t0 = std::time::Instant::now();
-    let max_work = args.max_work as u128;
     let mut t1 = table1(
         layout,
         corpus,
@@ -92,12 +105,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         max_work,
         engine.scorer,
         Work::new(&cancel, &rep),
-    )?;
+    )
+    .map_err(in_test)?;
     // Table 2 on the largest database (Table 1 built it), m = the largest m
     let m2 = *args.m.iter().max().unwrap_or(&1);
     let db = t1.largest_db.take().context("Table 1 built no database")?;
     let p2 = db.header.p;
-    let t2 = table2(&db, &test, m2, args.spread_top, args.fixed.as_deref(), engine.scorer, Work::none())?;
+    let t2 = table2(&db, &test, m2, args.spread_top, args.fixed.as_deref(), engine.scorer, Work::none())
+        .map_err(in_test)?;
     let secs = t0.elapsed().as_secs_f64();
     pb.finish_and_clear();
     if args.json {

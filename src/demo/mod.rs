@@ -61,7 +61,7 @@ pub fn generate(seed: u64) -> Demo {
 /// Errors of writing the demo assets.
 #[derive(Debug, thiserror::Error)]
 pub enum DemoError {
-    #[error("cannot write the demo character: {cause}: {}", path.display())]
+    #[error("cannot write the demo character: {cause}: {}", crate::names::path(path))]
     Write { path: std::path::PathBuf, cause: std::io::Error },
 }
 

@@ -111,19 +111,19 @@ impl std::fmt::Display for Format {
 /// were only a source would be lost in the app and come after the path.
 #[derive(Debug, thiserror::Error)]
 pub enum IoError {
-    #[error("cannot read: {cause}: {}", path.display())]
+    #[error("cannot read: {cause}: {}", crate::names::path(path))]
     Read { path: PathBuf, cause: std::io::Error },
-    #[error("cannot write: {cause}: {}", path.display())]
+    #[error("cannot write: {cause}: {}", crate::names::path(path))]
     Write { path: PathBuf, cause: std::io::Error },
-    #[error("the file is empty: {}", path.display())]
+    #[error("the file is empty: {}", crate::names::path(path))]
     Empty { path: PathBuf },
-    #[error("unknown capture format (not C3D, TRC, Motive CSV, Qualisys TSV, per-column CSV or BVH): {}", path.display())]
+    #[error("unknown capture format (not C3D, TRC, Motive CSV, Qualisys TSV, per-column CSV or BVH): {}", crate::names::path(path))]
     UnknownFormat { path: PathBuf },
-    #[error("C3D: {cause} in {}", path.display())]
+    #[error("C3D: {cause} in {}", crate::names::path(path))]
     C3d { cause: c3d::C3dError, path: PathBuf },
-    #[error("BVH: {cause} in {}", path.display())]
+    #[error("BVH: {cause} in {}", crate::names::path(path))]
     Bvh { cause: bvh::BvhError, path: PathBuf },
-    #[error("{format}: {cause} in {}", path.display())]
+    #[error("{format}: {cause} in {}", crate::names::path(path))]
     Text { format: Format, cause: text::TextError, path: PathBuf },
     #[error(transparent)]
     Take(#[from] TakeError),

@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 
 /// An output that is one of the command's inputs. Both paths are as the caller spelled them.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("refusing to write {}: it is the input {}", out.display(), input.display())]
+#[error("refusing to write {}: it is the input {}", crate::names::path(out), crate::names::path(input))]
 pub struct OutputIsInput {
     pub out: PathBuf,
     pub input: PathBuf,

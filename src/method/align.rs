@@ -112,10 +112,7 @@ pub fn align_take<S: AsRef<str>>(
     candidates: &[S],
 ) -> Result<Aligned, AlignError> {
     let align_names: [String; 3] = [0, 1, 2].map(|i| align[i].as_ref().to_string());
-    if align_names[0] == align_names[1]
-        || align_names[0] == align_names[2]
-        || align_names[1] == align_names[2]
-    {
+    if crate::names::first_repeated(&align_names).is_some() {
         return Err(AlignError::RepeatedAlignMarker { names: align_names.to_vec() });
     }
     if candidates.is_empty() {

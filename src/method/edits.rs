@@ -173,13 +173,13 @@ fn list(problems: &[Problem]) -> String {
 /// Errors of edits and their sidecar.
 #[derive(Debug, thiserror::Error)]
 pub enum EditError {
-    #[error("cannot read the edits: {cause}: {}", path.display())]
+    #[error("cannot read the edits: {cause}: {}", crate::names::path(path))]
     Read { cause: std::io::Error, path: PathBuf },
-    #[error("not an edits sidecar (JSON) at line {line}, column {column}: {cause}: {}", path.display())]
+    #[error("not an edits sidecar (JSON) at line {line}, column {column}: {cause}: {}", crate::names::path(path))]
     Parse { cause: String, line: usize, column: usize, path: PathBuf },
-    #[error("edits sidecar version {found}, this build reads version {VERSION}: {}", path.display())]
+    #[error("edits sidecar version {found}, this build reads version {VERSION}: {}", crate::names::path(path))]
     Version { found: String, path: PathBuf },
-    #[error("{} invalid edit(s): {}: {}", problems.len(), list(problems), path.display())]
+    #[error("{} invalid edit(s): {}: {}", problems.len(), list(problems), crate::names::path(path))]
     Invalid { problems: Vec<Problem>, path: PathBuf },
     #[error("{} invalid edit(s): {}", problems.len(), list(problems))]
     Rejected { problems: Vec<Problem> },

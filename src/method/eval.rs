@@ -25,6 +25,8 @@ pub enum EvalError {
     Search(#[from] SearchError),
     #[error("unknown marker {name:?} in the fixed set; the database's markers are: {}", valid.join(", "))]
     UnknownMarker { name: String, valid: Vec<String> },
+    #[error("marker {name:?} appears twice in the fixed set")]
+    RepeatedMarker { name: String },
     #[error("nothing to tabulate: give at least one p and one m")]
     EmptyGrid,
 }
@@ -174,6 +176,15 @@ pub struct SetRow {
     pub spread_mm: f64,
 }
 
+/// Refuses a fixed set for [`table2`] that names a marker twice, as reconstruction refuses
+/// such a set: a face calls it before Table 1's work starts.
+pub fn check_fixed(fixed: Option<&[String]>) -> Result<(), EvalError> {
+    match fixed.and_then(crate::names::first_repeated) {
+        Some(n) => Err(EvalError::RepeatedMarker { name: n.clone() }),
+        None => Ok(()),
+    }
+}
+
 /// The paper's Table 2 on one database: best-error m-set, best-spread set among the
 /// `spread_top` best by error, and an optional fixed set (any size); the search's blocks scored
 /// by `scorer` (`None`: the CPU walk).
@@ -186,6 +197,7 @@ pub fn table2(
     scorer: Option<&'static dyn BlockScorer>,
     work: Work<'_>,
 ) -> Result<Vec<SetRow>, EvalError> {
+    check_fixed(fixed)?;
     let r = search(db, test, &SearchOptions { spread_top, keep: 1, scorer, ..SearchOptions::new(m) }, work)?;
     let row = |label: &str, s: &super::search::SubsetScore| SetRow {
         label: label.into(),

@@ -107,11 +107,21 @@ pub struct PoseDbHeader {
 }
 
 /// The pose database: p captured poses of the M candidate markers in the wrist frame (mm).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct PoseDb {
     pub header: PoseDbHeader,
     /// `p × M` positions, pose-major.
     poses_mm: Vec<[f32; 3]>,
+    /// The file it was read from, for the errors about it (`None` when built in memory).
+    pub source: Option<PathBuf>,
+}
+
+/// Equal header and poses: where a database was read from is not part of what it holds (a
+/// saved database reads back equal to the one in memory).
+impl PartialEq for PoseDb {
+    fn eq(&self, other: &PoseDb) -> bool {
+        self.header == other.header && self.poses_mm == other.poses_mm
+    }
 }
 
 /// One thing wrong with a database's header or poses (the checks of [`PoseDb::problems`]).
@@ -164,22 +174,22 @@ pub enum PoseDbError {
     EmptyCorpus,
     #[error(transparent)]
     Cancelled(#[from] Cancelled),
-    #[error("{message}: {}", path.display())]
+    #[error("{message}: {}", crate::names::path(path))]
     Io { path: PathBuf, message: String },
-    #[error("not a handover pose database (bad magic): {}", path.display())]
+    #[error("not a handover pose database (bad magic): {}", crate::names::path(path))]
     BadMagic { path: PathBuf },
-    #[error("pose database format version {found} is newer than this program reads ({supported}): {}", path.display())]
+    #[error("pose database format version {found} is newer than this program reads ({supported}): {}", crate::names::path(path))]
     NewerVersion { found: u32, supported: u32, path: PathBuf },
     #[error(
         "pose database format version {found} is older than this program reads ({supported}); rebuild it with `handover build-db`: {}",
-        path.display()
+        crate::names::path(path)
     )]
     OlderVersion { found: u32, supported: u32, path: PathBuf },
-    #[error("invalid pose database: {}: {}", join_problems(problems), path.display())]
+    #[error("invalid pose database: {}: {}", join_problems(problems), crate::names::path(path))]
     Invalid { problems: Vec<DbProblem>, path: PathBuf },
     #[error("k-means: {cause}")]
     Clustering { cause: KMeansError },
-    #[error("corrupt pose database ({reason}): {}", path.display())]
+    #[error("corrupt pose database ({reason}): {}", crate::names::path(path))]
     Corrupt { reason: String, path: PathBuf },
 }
 
@@ -283,7 +293,7 @@ impl PoseDb {
     pub fn from_parts(mut header: PoseDbHeader, poses_mm: Vec<[f32; 3]>) -> PoseDb {
         header.p = poses_mm.len() / header.markers.len().max(1);
         header.payload_sha256 = hex(&Sha256::digest(payload_bytes(&poses_mm)));
-        PoseDb { header, poses_mm }
+        PoseDb { header, poses_mm, source: None }
     }
 
     pub fn p(&self) -> usize {
@@ -396,7 +406,7 @@ impl PoseDb {
         PoseDb::from_bytes(&bytes, path)
     }
 
-    /// Parses a database from bytes (`path` is only used in errors).
+    /// Parses a database from bytes (`path` is named in errors and kept as its source).
     pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<PoseDb, PoseDbError> {
         let corrupt = |reason: String| PoseDbError::Corrupt { reason, path: path.to_path_buf() };
         if bytes.len() < 8 || &bytes[..8] != MAGIC {
@@ -459,7 +469,7 @@ impl PoseDb {
             .chunks_exact(12)
             .map(|c| [0, 4, 8].map(|o| f32::from_le_bytes(c[o..o + 4].try_into().unwrap())))
             .collect();
-        let db = PoseDb { header, poses_mm };
+        let db = PoseDb { header, poses_mm, source: Some(path.to_path_buf()) };
         // the header was checked above, before its counts sized anything
         let problems = db.pose_problems();
         if !problems.is_empty() {

@@ -323,10 +323,8 @@ pub fn prepare<S: AsRef<str>>(
         return Err(ReconstructError::EmptySet);
     }
     let names: Vec<String> = set.iter().map(|s| s.as_ref().to_string()).collect();
-    for (i, n) in names.iter().enumerate() {
-        if names[..i].contains(n) {
-            return Err(ReconstructError::RepeatedMarker { name: n.clone() });
-        }
+    if let Some(n) = crate::names::first_repeated(&names) {
+        return Err(ReconstructError::RepeatedMarker { name: n.clone() });
     }
     let set_idx: Vec<usize> = names
         .iter()

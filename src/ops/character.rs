@@ -127,17 +127,48 @@ impl FitReport {
 /// Runs the Khronos validator through `node .ci/gltf-validate.mjs` when both are there
 /// (looked up in `$HANDOVER_GLTF_VALIDATOR`, then `./.ci/`, then the source checkout's).
 pub fn validate_gltf(file: &Path) -> Option<Value> {
-    let script = std::env::var_os("HANDOVER_GLTF_VALIDATOR").map(PathBuf::from).unwrap_or_else(|| {
-        let here = PathBuf::from(".ci/gltf-validate.mjs");
-        if here.exists() { here } else { Path::new(env!("CARGO_MANIFEST_DIR")).join(".ci/gltf-validate.mjs") }
-    });
-    let modules = script.parent()?.join("node_modules/gltf-validator");
+    let script = validator_script();
+    let modules = script.parent()?.join(VALIDATOR_PACKAGE);
     if !script.exists() || !modules.exists() {
         return None;
     }
     let out = std::process::Command::new("node").arg(&script).arg(file).output().ok()?;
     let v: Value = serde_json::from_slice(&out.stdout).ok()?;
     v.get("files")?.get(0).cloned()
+}
+
+/// The validator's package, installed beside its script by `npm ci`.
+const VALIDATOR_PACKAGE: &str = "node_modules/gltf-validator";
+
+/// The script [`validate_gltf`] runs: `$HANDOVER_GLTF_VALIDATOR`, else `./.ci/gltf-validate.mjs`
+/// where it exists, else the source checkout's.
+fn validator_script() -> PathBuf {
+    std::env::var_os("HANDOVER_GLTF_VALIDATOR").map(PathBuf::from).unwrap_or_else(|| {
+        let here = PathBuf::from(".ci/gltf-validate.mjs");
+        if here.exists() { here } else { Path::new(env!("CARGO_MANIFEST_DIR")).join(".ci/gltf-validate.mjs") }
+    })
+}
+
+/// What a report without the validator's verdict ([`FitReport::validator`] `None`) means for
+/// the user, and how to get the validator, in one line for the CLI's report and the app's
+/// status: which of the script, its package and Node.js is missing.
+pub fn validator_missing() -> String {
+    let script = validator_script();
+    let dir = script.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let node_runs = || std::process::Command::new("node").arg("--version").output().is_ok_and(|o| o.status.success());
+    let why = if !script.exists() {
+        format!("there is no {}", crate::names::path(&script))
+    } else if !dir.join(VALIDATOR_PACKAGE).exists() {
+        format!("{} has no {VALIDATOR_PACKAGE}", crate::names::path(dir))
+    } else if !node_runs() {
+        "Node.js (`node`) is not installed".to_string()
+    } else {
+        return format!("not validated: the glTF validator ({}) gave no report", crate::names::path(&script));
+    };
+    format!(
+        "not validated: the Khronos glTF validator is not installed ({why}); to validate, install Node.js and run `npm ci` in {}, or set HANDOVER_GLTF_VALIDATOR to a gltf-validate.mjs with the gltf-validator package installed beside it",
+        crate::names::path(dir)
+    )
 }
 
 fn summary(l: &HandLayout, fit: &HandFit) -> HandSummary {

@@ -23,7 +23,7 @@ pub mod reconstruct;
 pub mod refine;
 pub mod search;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use crate::io::{IoError, OutputIsInput};
 use crate::layout::LayoutError;
@@ -43,18 +43,22 @@ pub enum OpsError {
     Io(#[from] IoError),
     #[error(transparent)]
     OutputIsInput(#[from] OutputIsInput),
-    #[error("hand layout of {}: {cause}", path.display())]
+    #[error("hand layout of {}: {cause}", crate::names::path(path))]
     Layout { cause: LayoutError, path: PathBuf },
-    #[error("aligning {}: {cause}", path.display())]
+    #[error("aligning {}: {cause}", crate::names::path(path))]
     Align { cause: AlignError, path: PathBuf },
-    #[error("{cause} in {}", path.display())]
+    #[error("{cause} in {}", crate::names::path(path))]
     Take { cause: TakeError, path: PathBuf },
     #[error(transparent)]
     PoseDb(PoseDbError),
     #[error(transparent)]
     Search(SearchError),
+    #[error("{cause} in {}", crate::names::path(path))]
+    SearchIn { cause: SearchError, path: PathBuf },
     #[error(transparent)]
     Reconstruct(ReconstructError),
+    #[error("{cause} in {}", crate::names::path(path))]
+    ReconstructIn { cause: ReconstructError, path: PathBuf },
     #[error(transparent)]
     Edits(#[from] crate::method::edits::EditError),
     // not transparent: that would pass on the `source` of `RigError::Read`/`Naming`, which
@@ -65,7 +69,7 @@ pub enum OpsError {
     AlignCount { got: usize },
     #[error("no corpus take given")]
     NoCorpus,
-    #[error("frames {start}..{end} asked for, but {} has {frames} frames", path.display())]
+    #[error("frames {start}..{end} asked for, but {} has {frames} frames", crate::names::path(path))]
     FrameRange { start: usize, end: usize, frames: usize, path: PathBuf },
     #[error(
         "hand-size normalisation applies to the new methods ({}), not the paper's {method}",
@@ -78,7 +82,7 @@ pub enum OpsError {
     WrongHand { held: crate::layout::Side, asked: crate::layout::Side, preset: String },
     #[error(
         "the corpus takes are of different hands, and a pose database holds one (--mirror mirrors the other hand's takes onto the asked one): {}",
-        hands.iter().map(|(s, p)| format!("{s} hand: {}", p.display())).collect::<Vec<_>>().join("; ")
+        hands.iter().map(|(s, p)| format!("{s} hand: {}", crate::names::path(p))).collect::<Vec<_>>().join("; ")
     )]
     MixedHands { hands: Vec<(crate::layout::Side, PathBuf)> },
     #[error("the GPU was asked for, but this build has no GPU support (cargo feature `gpu`)")]
@@ -101,6 +105,39 @@ impl OpsError {
     /// The job was cancelled through its flag (not a failure to report).
     pub fn is_cancelled(&self) -> bool {
         matches!(self, OpsError::Cancelled(_))
+    }
+
+    /// A search error naming the file it is about, where that file is known: the database's
+    /// (`db`) for its candidates, the test take's (`test`) for what the take lacks.
+    pub fn search_in(e: SearchError, db: Option<&Path>, test: Option<&Path>) -> OpsError {
+        use SearchError as E;
+        let path = match &e {
+            E::TooManyMarkers { .. } | E::TooManySubsets { .. } | E::EmptyDb => db,
+            E::LayoutMismatch { .. } | E::NoCompleteFrames { .. } | E::Align(_) => test,
+            _ => None,
+        };
+        match path {
+            Some(p) => OpsError::SearchIn { cause: e, path: p.to_path_buf() },
+            None => e.into(),
+        }
+    }
+
+    /// A reconstruction error naming the file it is about, where that file is known: the
+    /// database's (`db`) for its markers and hand, the input take's (`input`) for what the take
+    /// lacks.
+    pub fn reconstruct_in(e: ReconstructError, db: Option<&Path>, input: Option<&Path>) -> OpsError {
+        use ReconstructError as E;
+        let named = |t: &TakeError| matches!(t, TakeError::Invalid { file: Some(_), .. });
+        let path = match &e {
+            E::Take(t) | E::Align(AlignError::Take(t)) if named(t) => None,
+            E::UnknownMarker { .. } | E::EmptyReference | E::NoCorpusHandSize => db,
+            E::MissingInInput { .. } | E::NoUsableFrame | E::Align(_) | E::Take(_) => input,
+            _ => None,
+        };
+        match path {
+            Some(p) => OpsError::ReconstructIn { cause: e, path: p.to_path_buf() },
+            None => e.into(),
+        }
     }
 }
 

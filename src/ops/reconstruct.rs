@@ -62,7 +62,8 @@ pub fn reconstruct(
     work: Work<'_>,
 ) -> Result<Reconstruction, OpsError> {
     choice.validate()?;
-    Ok(reconstruct_with_db(db, input, set, &choice.options(), work)?)
+    reconstruct_with_db(db, input, set, &choice.options(), work)
+        .map_err(|e| OpsError::reconstruct_in(e, db.source.as_deref(), input.source.as_deref()))
 }
 
 /// [`reconstruct`], then the `edits` (when given) over its output ([`apply_edits`]): what

@@ -123,21 +123,26 @@ pub struct Plan<'a> {
     /// The work of the sizes planned for (checked as the search checks, not against the limit).
     pub estimate: WorkEstimate,
     aligned: crate::method::align::Aligned,
+    /// The test take's file, for the errors about it.
+    test_source: Option<std::path::PathBuf>,
 }
 
 /// Narrows `db` to what `test` can score, aligns `test` with it and estimates the work of the
 /// sizes `ms`.
 pub fn plan<'a>(db: &'a PoseDb, test: &Take, ms: &[usize]) -> Result<Plan<'a>, OpsError> {
     let (db, notes) = searchable(db, test);
-    let aligned = search::align_like_db(&db, test)?;
-    let estimate = search::estimate(&db, &aligned, ms)?;
-    Ok(Plan { db, notes, estimate, aligned })
+    let in_file = |e| OpsError::search_in(e, db.source.as_deref(), test.source.as_deref());
+    let aligned = search::align_like_db(&db, test).map_err(in_file)?;
+    let estimate = search::estimate(&db, &aligned, ms).map_err(in_file)?;
+    Ok(Plan { db, notes, estimate, aligned, test_source: test.source.clone() })
 }
 
 impl Plan<'_> {
     /// Ranks every subset of `opts.m` markers (see [`search_noted`]).
     pub fn search(&self, opts: &SearchOptions, work: Work<'_>) -> Result<SearchResult, OpsError> {
-        Ok(search::search(&self.db, &self.aligned, opts, work)?)
+        search::search(&self.db, &self.aligned, opts, work).map_err(|e| {
+            OpsError::search_in(e, self.db.source.as_deref(), self.test_source.as_deref())
+        })
     }
 }
 
@@ -186,7 +191,9 @@ pub fn searchable<'a>(db: &'a PoseDb, test: &Take) -> (Cow<'a, PoseDb>, Vec<Corp
     let kept_names = header.layout.all_markers();
     header.layout.places.retain(|(n, _)| kept_names.contains(n));
     let poses: Vec<[f32; 3]> = (0..db.p()).flat_map(|i| kept.iter().map(move |&j| db.pose(i)[j])).collect();
-    (Cow::Owned(PoseDb::from_parts(header, poses)), notes)
+    let mut narrowed = PoseDb::from_parts(header, poses);
+    narrowed.source = db.source.clone();
+    (Cow::Owned(narrowed), notes)
 }
 
 /// Aligns `test` with the database's layout and ranks every size in `ms` in one walk
@@ -199,8 +206,9 @@ pub fn search_many(
     work: Work<'_>,
 ) -> Result<Vec<SearchResult>, OpsError> {
     let (db, _) = searchable(db, test);
-    let al = search::align_like_db(&db, test)?;
-    Ok(search::search_many(&db, &al, ms, opts, work)?)
+    let in_file = |e| OpsError::search_in(e, db.source.as_deref(), test.source.as_deref());
+    let al = search::align_like_db(&db, test).map_err(in_file)?;
+    search::search_many(&db, &al, ms, opts, work).map_err(in_file)
 }
 
 /// One cell of the p × m heat map: the best mean error of any m-marker set with p poses.

@@ -33,36 +33,36 @@ pub use naming::{Convention, FingerBones, HandBones, MappingFile};
 /// cause once, in the message.
 #[derive(Debug, thiserror::Error)]
 pub enum RigError {
-    #[error("cannot read {}: {source}", path.display())]
+    #[error("cannot read {}: {source}", crate::names::path(path))]
     Read { path: PathBuf, source: std::io::Error },
-    #[error("cannot write {}: {cause}", path.display())]
+    #[error("cannot write {}: {cause}", crate::names::path(path))]
     Write { path: PathBuf, cause: std::io::Error },
-    #[error("glTF: {message} in {}", path.display())]
+    #[error("glTF: {message} in {}", crate::names::path(path))]
     Gltf { message: String, path: PathBuf },
-    #[error("glTF: the nodes are not a tree: {} in {}", join(problems), path.display())]
+    #[error("glTF: the nodes are not a tree: {} in {}", join(problems), crate::names::path(path))]
     NodeGraph { problems: Vec<character::GraphProblem>, path: PathBuf },
-    #[error("glTF: {} in {}", join(problems), path.display())]
+    #[error("glTF: {} in {}", join(problems), crate::names::path(path))]
     Channels { problems: Vec<character::ChannelProblem>, path: PathBuf },
-    #[error("glTF: {} in {}", join(problems), path.display())]
+    #[error("glTF: {} in {}", join(problems), crate::names::path(path))]
     Data { problems: Vec<buffers::DataProblem>, path: PathBuf },
-    #[error("glTF requires extensions this loader cannot serve (extensionsRequired): {} in {}", names.join(", "), path.display())]
+    #[error("glTF requires extensions this loader cannot serve (extensionsRequired): {} in {}", names.join(", "), crate::names::path(path))]
     UnsupportedExtension { names: Vec<String>, path: PathBuf },
-    #[error("{source} in {}", path.display())]
+    #[error("{source} in {}", crate::names::path(path))]
     Naming { source: naming::NamingError, path: PathBuf },
-    #[error("several skeletons name a bone {bone:?}, so it is ambiguous which skin holds the hands ({}): give a mapping file, in {}", skins.join(", "), path.display())]
+    #[error("several skeletons name a bone {bone:?}, so it is ambiguous which skin holds the hands ({}): give a mapping file, in {}", skins.join(", "), crate::names::path(path))]
     AmbiguousSkins { bone: String, skins: Vec<String>, path: PathBuf },
-    #[error("the character has no {side:?} hand bones (it has: {}) in {}", found.join(", "), path.display())]
+    #[error("the character has no {side:?} hand bones (it has: {}) in {}", found.join(", "), crate::names::path(path))]
     NoHand { side: Side, found: Vec<String>, path: PathBuf },
     // not `#[from]`, which would make the fit error a source too, printed after this message
     #[error("fit: {0}")]
     Fit(fit::FitError),
-    #[error("no animation named {name:?} (the file has: {}) in {}", valid.join(", "), path.display())]
+    #[error("no animation named {name:?} (the file has: {}) in {}", valid.join(", "), crate::names::path(path))]
     NoAnimation { name: String, valid: Vec<String>, path: PathBuf },
     #[error(transparent)]
     OutputIsInput(#[from] crate::io::OutputIsInput),
-    #[error("{cause}, exporting {}", path.display())]
+    #[error("{cause}, exporting {}", crate::names::path(path))]
     KeyTimes { cause: export::KeyTimesError, path: PathBuf },
-    #[error("output must end in .glb or .gltf: {}", path.display())]
+    #[error("output must end in .glb or .gltf: {}", crate::names::path(path))]
     OutputKind { path: PathBuf },
     #[error(transparent)]
     Cancelled(#[from] crate::work::Cancelled),

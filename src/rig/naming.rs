@@ -277,6 +277,8 @@ pub enum NamingError {
     Mapping { message: String },
     #[error("mapping file: no node named {name:?}")]
     UnknownNode { name: String },
+    #[error("mapping file: bone {name:?} is named twice (each finger bone and hand is one bone of its own)")]
+    RepeatedBone { name: String },
     #[error("the {side:?} {finger} finger has no bone {missing:?} (it has {}): its bones must run without a gap from the first; a mapping file can name the chain", present.join(", "))]
     Gap { side: Side, finger: &'static str, missing: String, present: Vec<String> },
     #[error("{child:?} is not a descendant of {parent:?}: the chain must run from the palm to the tip")]
@@ -530,8 +532,24 @@ impl MappingFile {
         }
     }
 
-    /// Resolves the names against the node graph.
+    /// Every bone name the file gives, both sides, hands and fingers, in file order.
+    fn bone_names(&self) -> Vec<&str> {
+        let mut v = Vec::new();
+        for m in [&self.left, &self.right].into_iter().flatten() {
+            v.extend(m.hand.as_deref());
+            for f in [&m.thumb, &m.index, &m.middle, &m.ring, &m.pinky] {
+                v.extend(f.iter().map(String::as_str));
+            }
+        }
+        v
+    }
+
+    /// Resolves the names against the node graph. A bone named twice is refused: it would be
+    /// animated twice (two channels on one node, an invalid glTF).
     pub fn resolve(&self, g: &Graph) -> Result<Vec<HandBones>, NamingError> {
+        if let Some(n) = crate::names::first_repeated(&self.bone_names()) {
+            return Err(NamingError::RepeatedBone { name: n.to_string() });
+        }
         let find = |n: &str| -> Result<usize, NamingError> {
             g.names
                 .iter()
