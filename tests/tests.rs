@@ -29,3 +29,4 @@ mod trust_outputs;
 mod trust_rig;
 #[cfg(unix)] // signals, /proc
 mod trust_temps;
+mod trust_usage;

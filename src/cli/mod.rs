@@ -50,10 +50,16 @@ pub enum Command {
 
 /// The command line as clap builds it from [`Cli`], every option's value allowed to look like
 /// a negative number: `--p -1` reaches the value's parser, which refuses it by name, rather
-/// than being taken for an unknown flag `-1`.
+/// than being taken for an unknown flag `-1`; a number option's value may start with `-`
+/// (`-inf`, which clap does not count as a number).
 pub fn command() -> clap::Command {
     let numbers = |a: clap::Arg| {
-        if !a.is_positional() && a.get_action().takes_values() { a.allow_negative_numbers(true) } else { a }
+        if a.is_positional() || !a.get_action().takes_values() {
+            return a;
+        }
+        let t = a.get_value_parser().type_id();
+        let float = t == std::any::TypeId::of::<f64>() || t == std::any::TypeId::of::<f32>();
+        a.allow_negative_numbers(true).allow_hyphen_values(float)
     };
     Cli::command().mut_subcommands(move |c| c.mut_args(numbers))
 }
