@@ -127,10 +127,15 @@ fn usage_errors_are_one_line_and_exit_2_and_a_negative_number_is_named() {
             &["search", "--db", "a", "--test", "b", "--m", "2", "--device", "tpu"],
             &["invalid value 'tpu' for '--device <DEVICE>' [possible values: auto, cpu, gpu]", "tip:"],
         ),
-        (&["search", "--dbb", "x"], &["unexpected argument '--dbb' found", "tip: a similar argument exists: '--db'"]),
+        (
+            &["search", "--dbb", "x"],
+            &["unexpected argument '--dbb' found", "tip: a similar argument exists: '--db'"],
+        ),
         (
             &["reconstruct"],
-            &["the following required arguments were not provided: --db <DB>, --input <INPUT>, --set <SET>, --out <OUT>"],
+            &[
+                "the following required arguments were not provided: --db <DB>, --input <INPUT>, --set <SET>, --out <OUT>",
+            ],
         ),
     ];
     for (args, wants) in cases {
@@ -220,8 +225,19 @@ fn table_names_the_test_take_that_lacks_the_corpus_markers_once() {
     take.markers[j] = "ZZ".into();
     let test = dir.path().join("lacking.trc");
     handover::io::trc::write(&take, &test).unwrap();
-    let (code, _, err) =
-        run(&["table", "--corpus", s(&corpus), "--test", s(&test), "--align", "A0,A1,A2", "--p", "10", "--m", "1"]);
+    let (code, _, err) = run(&[
+        "table",
+        "--corpus",
+        s(&corpus),
+        "--test",
+        s(&test),
+        "--align",
+        "A0,A1,A2",
+        "--p",
+        "10",
+        "--m",
+        "1",
+    ]);
     assert_eq!(code, Some(1), "{err}");
     assert_one_line(&err, &["the test take lacks the database's markers: F2J1"]);
     assert!(err.trim_end().ends_with(&format!(" in {}", s(&test))), "{err}");
@@ -256,7 +272,10 @@ fn non_finite_numbers_are_refused_when_the_options_are_parsed() {
         ([&fit[..], &["--simplify", "NaN"]].concat(), "--simplify <TOL>"),
         ([&fit[..], &["--simplify", "inf"]].concat(), "--simplify <TOL>"),
         ([&fit[..], &["--simplify", "1e39"]].concat(), "--simplify <TOL>"),
-        (vec!["build-db", "--corpus", "c.trc", "--out", "d.hodb", "--p", "5", "--min-coverage", "NaN"], "--min-coverage"),
+        (
+            vec!["build-db", "--corpus", "c.trc", "--out", "d.hodb", "--p", "5", "--min-coverage", "NaN"],
+            "--min-coverage",
+        ),
         ([&compare[..], &["--holdout", "nan"]].concat(), "--holdout"),
         ([&compare[..], &["--drop", "0,NaN"]].concat(), "--drop"),
         ([&compare[..], &["--ridge", "inf"]].concat(), "--ridge"),
@@ -282,7 +301,10 @@ fn a_search_says_its_work_and_time_before_it_starts_and_refuses_too_much() {
     assert_eq!(code, Some(0), "{err}");
     assert!(out.contains("1140 subsets of 3 markers"), "{out}");
     let plan = err.lines().find(|l| l.starts_with("search: ")).unwrap_or_else(|| panic!("no plan in: {err}"));
-    assert!(plan.contains("1140 subsets × 90 frames × 20 poses = ") && plan.contains("s on two cores"), "{plan}");
+    assert!(
+        plan.contains("1140 subsets × 90 frames × 20 poses = ") && plan.contains("s on two cores"),
+        "{plan}"
+    );
     // a quick --json search keeps standard error empty
     let (code, _, err) = run(&["search", "--db", s(&db), "--test", s(&test), "--m", "3", "--json"]);
     assert_eq!((code, err.as_str()), (Some(0), ""));
@@ -291,7 +313,10 @@ fn a_search_says_its_work_and_time_before_it_starts_and_refuses_too_much() {
         run(&["search", "--db", s(&db), "--test", s(&test), "--m", "3", "--max-work", "1000"]);
     assert_eq!(code, Some(1), "{err}");
     assert_eq!(out, "");
-    assert_one_line(&err, &["1140 subsets × 90 test frames × 20 poses", "over the limit of 1000", "--max-work"]);
+    assert_one_line(
+        &err,
+        &["1140 subsets × 90 test frames × 20 poses", "over the limit of 1000", "--max-work"],
+    );
 }
 
 // ---------------------------------------------------------------- item 23: no validator
@@ -318,13 +343,13 @@ fn a_fit_without_the_validator_says_the_file_was_not_validated_and_how_to_instal
     let line = text.lines().find(|l| l.starts_with("glTF-Validator: ")).unwrap_or_else(|| panic!("{text}"));
     assert!(line.contains("not validated: the Khronos glTF validator is not installed"), "{line}");
     assert!(line.contains(&format!("there is no {}", s(&nowhere))), "{line}");
-    assert!(line.contains("install Node.js and run `npm ci` in ") && line.contains("HANDOVER_GLTF_VALIDATOR"), "{line}");
+    assert!(
+        line.contains("install Node.js and run `npm ci` in ") && line.contains("HANDOVER_GLTF_VALIDATOR"),
+        "{line}"
+    );
     assert!(!line.contains("cd .ci"), "{line}");
     // the script without its package beside it
     let script = write_tmp(dir.path(), "gltf-validate.mjs", b"// not run\n");
     let (_, text, _) = fit(&script);
-    assert!(
-        text.contains(&format!("{} has no node_modules/gltf-validator", s(dir.path()))),
-        "{text}"
-    );
+    assert!(text.contains(&format!("{} has no node_modules/gltf-validator", s(dir.path()))), "{text}");
 }

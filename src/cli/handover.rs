@@ -79,8 +79,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let cancel = AtomicBool::new(false);
     let pb = super::progress::bar("reconstruct", args.json);
     let rep = super::progress::reporter(&pb);
-    let rec = reconstruct_edited(&db, &input, &args.set, &choice, edits.as_ref(), Work::new(&cancel, &rep))
-?;
+    let rec = reconstruct_edited(&db, &input, &args.set, &choice, edits.as_ref(), Work::new(&cancel, &rep))?;
     pb.finish_and_clear();
     let mut layout = db.header.layout.clone();
     let want = match args.character.hand {

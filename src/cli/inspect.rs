@@ -3,7 +3,7 @@
 //! layouts). A bad file gets its own error entry; the others still print; the exit is then
 //! non-zero. The JSON schema is documented in the README and is the [`Report`] type.
 
-use super::args::{finite};
+use super::args::finite;
 use std::path::{Path, PathBuf};
 
 use anyhow::bail;
@@ -243,7 +243,8 @@ pub fn fmt_rate(rate_hz: f64) -> String {
 /// the per-file listing).
 pub fn failure_summary(failed: &[&str], total: usize) -> String {
     let files = if total == 1 { "file" } else { "files" };
-    let names: Vec<String> = failed.iter().map(|p| crate::names::path(std::path::Path::new(p)).to_string()).collect();
+    let names: Vec<String> =
+        failed.iter().map(|p| crate::names::path(std::path::Path::new(p)).to_string()).collect();
     format!("{} of {total} {files} could not be read: {}", failed.len(), names.join(", "))
 }
 

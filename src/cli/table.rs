@@ -68,7 +68,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .cloned()
         .collect();
     if !missing.is_empty() {
-        return Err(OpsError::SearchIn { cause: SearchError::LayoutMismatch { missing }, path: args.test.clone() }.into());
+        return Err(OpsError::SearchIn {
+            cause: SearchError::LayoutMismatch { missing },
+            path: args.test.clone(),
+        }
+        .into());
     }
     // what the test take lacks is named with its file (the database here has none)
     let in_test = |e: EvalError| -> anyhow::Error {

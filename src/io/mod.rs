@@ -117,7 +117,10 @@ pub enum IoError {
     Write { path: PathBuf, cause: std::io::Error },
     #[error("the file is empty: {}", crate::names::path(path))]
     Empty { path: PathBuf },
-    #[error("unknown capture format (not C3D, TRC, Motive CSV, Qualisys TSV, per-column CSV or BVH): {}", crate::names::path(path))]
+    #[error(
+        "unknown capture format (not C3D, TRC, Motive CSV, Qualisys TSV, per-column CSV or BVH): {}",
+        crate::names::path(path)
+    )]
     UnknownFormat { path: PathBuf },
     #[error("C3D: {cause} in {}", crate::names::path(path))]
     C3d { cause: c3d::C3dError, path: PathBuf },

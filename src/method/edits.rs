@@ -175,9 +175,15 @@ fn list(problems: &[Problem]) -> String {
 pub enum EditError {
     #[error("cannot read the edits: {cause}: {}", crate::names::path(path))]
     Read { cause: std::io::Error, path: PathBuf },
-    #[error("not an edits sidecar (JSON) at line {line}, column {column}: {cause}: {}", crate::names::path(path))]
+    #[error(
+        "not an edits sidecar (JSON) at line {line}, column {column}: {cause}: {}",
+        crate::names::path(path)
+    )]
     Parse { cause: String, line: usize, column: usize, path: PathBuf },
-    #[error("edits sidecar version {found}, this build reads version {VERSION}: {}", crate::names::path(path))]
+    #[error(
+        "edits sidecar version {found}, this build reads version {VERSION}: {}",
+        crate::names::path(path)
+    )]
     Version { found: String, path: PathBuf },
     #[error("{} invalid edit(s): {}: {}", problems.len(), list(problems), crate::names::path(path))]
     Invalid { problems: Vec<Problem>, path: PathBuf },

@@ -178,7 +178,10 @@ pub enum PoseDbError {
     Io { path: PathBuf, message: String },
     #[error("not a handover pose database (bad magic): {}", crate::names::path(path))]
     BadMagic { path: PathBuf },
-    #[error("pose database format version {found} is newer than this program reads ({supported}): {}", crate::names::path(path))]
+    #[error(
+        "pose database format version {found} is newer than this program reads ({supported}): {}",
+        crate::names::path(path)
+    )]
     NewerVersion { found: u32, supported: u32, path: PathBuf },
     #[error(
         "pose database format version {found} is older than this program reads ({supported}); rebuild it with `handover build-db`: {}",

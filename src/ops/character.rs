@@ -155,7 +155,8 @@ fn validator_script() -> PathBuf {
 pub fn validator_missing() -> String {
     let script = validator_script();
     let dir = script.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let node_runs = || std::process::Command::new("node").arg("--version").output().is_ok_and(|o| o.status.success());
+    let node_runs =
+        || std::process::Command::new("node").arg("--version").output().is_ok_and(|o| o.status.success());
     let why = if !script.exists() {
         format!("there is no {}", crate::names::path(&script))
     } else if !dir.join(VALIDATOR_PACKAGE).exists() {

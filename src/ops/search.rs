@@ -140,9 +140,8 @@ pub fn plan<'a>(db: &'a PoseDb, test: &Take, ms: &[usize]) -> Result<Plan<'a>, O
 impl Plan<'_> {
     /// Ranks every subset of `opts.m` markers (see [`search_noted`]).
     pub fn search(&self, opts: &SearchOptions, work: Work<'_>) -> Result<SearchResult, OpsError> {
-        search::search(&self.db, &self.aligned, opts, work).map_err(|e| {
-            OpsError::search_in(e, self.db.source.as_deref(), self.test_source.as_deref())
-        })
+        search::search(&self.db, &self.aligned, opts, work)
+            .map_err(|e| OpsError::search_in(e, self.db.source.as_deref(), self.test_source.as_deref()))
     }
 }
 
