@@ -302,7 +302,8 @@ fn a_search_says_its_work_and_time_before_it_starts_and_refuses_too_much() {
     assert!(out.contains("1140 subsets of 3 markers"), "{out}");
     let plan = err.lines().find(|l| l.starts_with("search: ")).unwrap_or_else(|| panic!("no plan in: {err}"));
     assert!(
-        plan.contains("1140 subsets × 90 frames × 20 poses = ") && plan.contains("s on two cores"),
+        plan.contains("1140 subsets × 90 frames × (20 poses + 50) = 7.182e6 subset·frame·pose")
+            && plan.contains("s on two cores"),
         "{plan}"
     );
     // a quick --json search keeps standard error empty
@@ -315,7 +316,7 @@ fn a_search_says_its_work_and_time_before_it_starts_and_refuses_too_much() {
     assert_eq!(out, "");
     assert_one_line(
         &err,
-        &["1140 subsets × 90 test frames × 20 poses", "over the limit of 1000", "--max-work"],
+        &["1140 subsets × 90 test frames × (20 poses + 50)", "over the limit of 1000", "--max-work"],
     );
 }
 

@@ -181,7 +181,7 @@ pub fn open_file(path: &Path) -> Result<Opened, EngineError> {
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
     if ext == "glb" || ext == "gltf" {
         let bytes = std::fs::read(path)
-            .map_err(|e| EngineError::Failed(format!("cannot read {}: {e}", path.display())))?;
+            .map_err(|e| EngineError::Failed(format!("cannot read {}: {e}", crate::names::path(path))))?;
         return Ok(Opened::Character(CharacterFile {
             name: file_name(path),
             path: Some(path.to_path_buf()),
@@ -495,7 +495,7 @@ pub fn export_markers(
             back.n_markers(),
             take.n_frames(),
             take.n_markers(),
-            path.display()
+            crate::names::path(path)
         )));
     }
     Ok(format!("{} frames x {} markers, read back OK", back.n_frames(), back.n_markers()))
@@ -522,7 +522,7 @@ pub fn export_character(
     job.check_outputs()?;
     if character.path.is_none() {
         std::fs::write(&tmp, character.bytes.as_slice())
-            .map_err(|e| EngineError::Failed(format!("cannot write {}: {e}", tmp.display())))?;
+            .map_err(|e| EngineError::Failed(format!("cannot write {}: {e}", crate::names::path(&tmp))))?;
     }
     let result = ops::character::fit_and_export(&r.synth, std::slice::from_ref(layout), &job, work);
     if character.path.is_none() {

@@ -663,7 +663,7 @@ impl Session {
         };
         match ExportKind::for_path(&p) {
             Some(k) => Ok((k, p)),
-            None => Err(format!("export: {} does not end in .glb, .trc or .c3d", p.display())),
+            None => Err(format!("export: {} does not end in .glb, .trc or .c3d", crate::names::path(&p))),
         }
     }
 
@@ -826,7 +826,9 @@ impl Session {
                     data.character = Some(c);
                     added = true;
                 }
-                Err(e) => self.error(JobKind::Open, format!("cannot open {}: {e}", path.display())),
+                Err(e) => {
+                    self.error(JobKind::Open, format!("cannot open {}: {e}", crate::names::path(&path)))
+                }
             }
         }
         if added {

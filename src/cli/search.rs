@@ -46,7 +46,7 @@ pub struct Args {
     pub spread_top: usize,
     #[arg(long, value_enum, default_value_t = CriterionArg::All)]
     pub criterion: CriterionArg,
-    /// Most work (subsets × test frames × poses) to start; the default takes a few minutes
+    /// Most work (subsets × test frames × (poses + 50), a subset·frame costing about 50 poses) to start; the default takes a few minutes
     /// on two cores.
     #[arg(long, value_parser = parse_max_work, default_value_t = DEFAULT_MAX_WORK as f64)]
     pub max_work: f64,

@@ -43,7 +43,7 @@ pub struct Args {
     pub spread_top: usize,
     #[arg(long, value_parser = whole::<u64>, default_value_t = 1)]
     pub seed: u64,
-    /// Most work (subsets × test frames × poses) one database's searches may take; the
+    /// Most work (subsets × test frames × (poses + 50), a subset·frame costing about 50 poses) one database's searches may take; the
     /// default takes a few minutes on two cores.
     #[arg(long, value_parser = parse_max_work, default_value_t = DEFAULT_MAX_WORK as f64)]
     pub max_work: f64,

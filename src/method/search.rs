@@ -78,8 +78,8 @@
 //!
 //! # Bound
 //!
-//! The work is subsets × frames × poses ([`WorkEstimate`]); a search refuses, before any
-//! work, more than [`SearchOptions::max_work`] (default [`DEFAULT_MAX_WORK`], a few minutes on
+//! The work is subsets × frames × poses, each subset·frame counted as [`FRAME_POSES`] poses
+//! more ([`WorkEstimate`]); a search refuses, before any work, more than [`SearchOptions::max_work`] (default [`DEFAULT_MAX_WORK`], a few minutes on
 //! two cores), quoting the estimate.
 
 use std::collections::BinaryHeap;
@@ -108,6 +108,11 @@ pub const BLOCK_NODES: usize = 1 << 16;
 pub const DEFAULT_MAX_WORK: u128 = 2_000_000_000_000;
 /// Throughput assumed for the time in a refusal (subset·frame·pose per second, two cores).
 pub const WORK_PER_S: f64 = 13e9;
+/// What one subset costs on one frame beside its poses (the error of the chosen pose, the
+/// sums, the walk's step), in poses: measured 29–35 ns a subset·frame against 0.56 ns a pose
+/// (M = 39, m = 5 and 6, p = 10–160, two loaded cores). At a small p it is most of the work:
+/// counted as poses alone, M = 39, m = 7 at p = 10 was estimated at 0.7 s and took 47 s.
+pub const FRAME_POSES: u128 = 50;
 
 /// How a subset's error on a frame is measured (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Default)]
@@ -133,7 +138,7 @@ pub enum SearchError {
     #[error("m = {m} of {candidates} candidate markers gives more than 2^64 subsets")]
     TooManySubsets { m: usize, candidates: usize },
     #[error(
-        "the search would take {} subsets × {frames} test frames × {poses} poses = {} subset·frame·pose (about {:.0} s on two cores), over the limit of {}: raise it with --max-work, or give fewer candidates, a smaller m, fewer test frames or a smaller p",
+        "the search would take {} subsets × {frames} test frames × ({poses} poses + {FRAME_POSES}) = {} subset·frame·pose (about {:.0} s on two cores), over the limit of {}: raise it with --max-work, or give fewer candidates, a smaller m, fewer test frames or a smaller p",
         sci(*subsets), sci(*work), *work as f64 / WORK_PER_S, sci(*max)
     )]
     TooMuchWork { subsets: u128, frames: usize, poses: usize, work: u128, max: u128 },
@@ -250,6 +255,9 @@ pub struct WorkEstimate {
     pub poses: usize,
     /// `subsets × frames × poses`, saturating.
     pub work: u128,
+    /// `subsets × frames × (poses + FRAME_POSES)`, saturating: what the limit and the time
+    /// count ([`FRAME_POSES`]).
+    pub cost: u128,
 }
 
 impl WorkEstimate {
@@ -260,26 +268,29 @@ impl WorkEstimate {
         sizes.dedup();
         let subsets = sizes.iter().fold(0u128, |a, &m| a.saturating_add(n_subsets(big_m, m)));
         let work = subsets.saturating_mul(frames as u128).saturating_mul(poses as u128);
-        WorkEstimate { subsets, frames, poses, work }
+        let cost = subsets
+            .saturating_mul(frames as u128)
+            .saturating_mul((poses as u128).saturating_add(FRAME_POSES));
+        WorkEstimate { subsets, frames, poses, work, cost }
     }
 
-    /// Refuses more than `max_work`, with the estimate.
+    /// Refuses a cost of more than `max_work`, with the estimate.
     pub fn check(&self, max_work: u128) -> Result<(), SearchError> {
-        if self.work > max_work {
+        if self.cost > max_work {
             return Err(SearchError::TooMuchWork {
                 subsets: self.subsets,
                 frames: self.frames,
                 poses: self.poses,
-                work: self.work,
+                work: self.cost,
                 max: max_work,
             });
         }
         Ok(())
     }
 
-    /// Seconds at [`WORK_PER_S`].
+    /// Seconds of the cost at [`WORK_PER_S`].
     pub fn seconds(&self) -> f64 {
-        self.work as f64 / WORK_PER_S
+        self.cost as f64 / WORK_PER_S
     }
 }
 
@@ -287,11 +298,11 @@ impl std::fmt::Display for WorkEstimate {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "{} subsets × {} frames × {} poses = {} subset·frame·pose (about {:.1} s on two cores)",
+            "{} subsets × {} frames × ({} poses + {FRAME_POSES}) = {} subset·frame·pose (about {:.1} s on two cores)",
             sci(self.subsets),
             self.frames,
             self.poses,
-            sci(self.work),
+            sci(self.cost),
             self.seconds()
         )
     }
@@ -2481,14 +2492,15 @@ mod tests {
             "1.666e11 subsets",
             "4000 test frames",
             "500 poses",
-            "3.332e17 subset·frame·pose",
+            "(500 poses + 50)",
+            "3.665e17 subset·frame·pose",
             "--max-work",
             "2.000e12",
         ] {
             assert!(msg.contains(part), "{part:?} not in {msg}");
         }
         assert!(WorkEstimate::new(20, &[6], 1000, 1000).check(DEFAULT_MAX_WORK).is_ok());
-        // the search checks before any work: 190 subsets × 150 frames × 60 poses
+        // the search checks before any work: 190 subsets × 150 frames × (60 poses + 50)
         let (_, db) = small_db(60, 600, 3);
         let (al, _) = test_rows(&db, 150, 4);
         let e =
@@ -2500,7 +2512,7 @@ mod tests {
                 subsets: 190,
                 frames: 150,
                 poses: 60,
-                work: 1_710_000,
+                work: 3_135_000,
                 max: 1_000_000
             }
         );
