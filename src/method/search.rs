@@ -2493,7 +2493,7 @@ mod tests {
             "4000 test frames",
             "500 poses",
             "(500 poses + 50)",
-            "3.665e17 subset·frame·pose",
+            "3.666e17 subset·frame·pose",
             "--max-work",
             "2.000e12",
         ] {
