@@ -180,8 +180,8 @@ fn file_name(path: &Path) -> String {
 pub fn open_file(path: &Path) -> Result<Opened, EngineError> {
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
     if ext == "glb" || ext == "gltf" {
-        let bytes = std::fs::read(path)
-            .map_err(|e| EngineError::Failed(format!("cannot read {}: {e}", crate::names::path(path))))?;
+        let bytes =
+            crate::rig::character::read_character(path).map_err(|e| EngineError::Failed(e.to_string()))?;
         return Ok(Opened::Character(CharacterFile {
             name: file_name(path),
             path: Some(path.to_path_buf()),
@@ -287,7 +287,7 @@ fn corpus(data: &Data, side: Side) -> Result<Corpus, EngineError> {
 
 /// Saves a database file, never over one of the files the app read (`read`).
 pub fn save_db(db: &PoseDatabase, path: &Path, read: &[PathBuf]) -> Result<(), EngineError> {
-    crate::io::refuse_inputs(&[path], read).map_err(EngineError::failed)?;
+    crate::io::refuse_outputs(&[path], read).map_err(EngineError::failed)?;
     db.db.save(path).map_err(EngineError::failed)
 }
 
@@ -482,7 +482,7 @@ pub fn export_markers(
     c3d: bool,
     read: &[PathBuf],
 ) -> Result<String, EngineError> {
-    crate::io::refuse_inputs(&[path], read).map_err(EngineError::failed)?;
+    crate::io::refuse_outputs(&[path], read).map_err(EngineError::failed)?;
     let take = &r.synth;
     let written = if c3d { crate::io::c3d::write(take, path) } else { crate::io::trc::write(take, path) };
     written.map_err(EngineError::failed)?;

@@ -13,7 +13,10 @@
 //! ```
 //!
 //! Units come from the `Units` header, the rate from `DataRate` (`CameraRate` when it is
-//! missing), the first frame from the first row's `Frame#`. TRC is Y-up (OpenSim). Empty cells
+//! missing), the first frame from the first row's `Frame#`. Each row is the frame its `Frame#`
+//! names: the numbers must be whole and increase (a repeated, descending or fractional number is
+//! an error naming its line), and the frames a gap skips are missing frames, up to as many as
+//! the file has rows ([`text::FrameColumn::Numbered`]). TRC is Y-up (OpenSim). Empty cells
 //! (and `nan`) are missing samples. The reader checks `NumFrames` and `NumMarkers` against the
 //! data and reports every bad cell (up to [`super::text::MAX_PROBLEMS`]).
 //!
@@ -106,8 +109,10 @@ pub fn from_str(s: &str) -> Result<RawTake, TextError> {
     let n = markers.len();
     let width = 2 + 3 * n;
     let triplets: Vec<usize> = (0..n).map(|m| 2 + 3 * m).collect();
-    let rows = text::read_marker_rows(lines, '\t', width, true, &triplets, &mut problems);
-    problems.check_frames(rows.frames, num_frames);
+    let rows =
+        text::read_marker_rows(lines, '\t', width, text::FrameColumn::Numbered, &triplets, &mut problems);
+    // NumFrames counts the rows, or the frames with the gaps'
+    problems.check_frames(rows.frames, num_frames.filter(|&h| h != rows.rows));
     problems.finish()?;
     Ok(RawTake {
         format: "trc",
@@ -190,10 +195,10 @@ fn render(take: &Take, file_name: &str) -> Result<String, TextError> {
 }
 
 /// Writes the take as a TRC file, atomically (a temporary file in the same folder, renamed).
-/// Refuses to replace the file the take was read from ([`super::refuse_inputs`]).
+/// Refuses to replace the file the take was read from ([`super::refuse_outputs`]).
 pub fn write(take: &Take, path: &Path) -> Result<(), IoError> {
     if let Some(src) = &take.source {
-        super::refuse_inputs(&[path], &[src])?;
+        super::refuse_outputs(&[path], &[src])?;
     }
     let name =
         path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "take.trc".into());
@@ -260,7 +265,7 @@ mod tests {
         std::fs::hard_link(&p, &hard).unwrap();
         for out in [p.clone(), dir.path().join(".").join("x.trc"), hard] {
             let e = write(&take, &out).unwrap_err();
-            assert!(matches!(e, IoError::OutputIsInput(_)), "{e}");
+            assert!(matches!(e, IoError::OutputRefused(_)), "{e}");
             assert!(crate::io::c3d::write(&take, &out).is_err());
         }
         assert_eq!(std::fs::read_to_string(&p).unwrap(), SAMPLE);

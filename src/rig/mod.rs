@@ -59,11 +59,24 @@ pub enum RigError {
     #[error("no animation named {name:?} (the file has: {}) in {}", valid.join(", "), crate::names::path(path))]
     NoAnimation { name: String, valid: Vec<String>, path: PathBuf },
     #[error(transparent)]
-    OutputIsInput(#[from] crate::io::OutputIsInput),
+    OutputRefused(#[from] crate::io::OutputRefused),
+    #[error(transparent)]
+    Input(#[from] crate::io::InputError),
+    #[error(
+        "glTF: the URI {uri:?} {why}; a buffer or image must be a file in the character's folder or a data: URI, in {}",
+        crate::names::path(path)
+    )]
+    Uri { uri: String, why: &'static str, path: PathBuf },
     #[error("{cause}, exporting {}", crate::names::path(path))]
     KeyTimes { cause: export::KeyTimesError, path: PathBuf },
     #[error("output must end in .glb or .gltf: {}", crate::names::path(path))]
     OutputKind { path: PathBuf },
+    /// The Khronos validator found errors in the export's temp: nothing was replaced.
+    #[error(
+        "the glTF-Validator found {errors} errors ({first}) in the export, so it was not written: {}",
+        crate::names::path(path)
+    )]
+    Invalid { errors: u64, first: String, path: PathBuf },
     #[error(transparent)]
     Cancelled(#[from] crate::work::Cancelled),
 }

@@ -10,7 +10,7 @@
 //! one that finds a complete hand (5 fingers × 3 bones) wins.
 
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
@@ -528,7 +528,7 @@ impl MappingFile {
         if is_json {
             serde_json::from_str(text).map_err(|e| NamingError::Mapping { message: e.to_string() })
         } else {
-            toml::from_str(text).map_err(|e| NamingError::Mapping { message: e.to_string() })
+            toml::from_str(text).map_err(|e| NamingError::Mapping { message: toml_message(&e, text) })
         }
     }
 
@@ -599,16 +599,42 @@ impl MappingFile {
     }
 }
 
-/// Reads a mapping file from disk (errors carry the path through `RigError`).
-pub fn read_mapping(path: &Path) -> Result<MappingFile, (NamingError, PathBuf)> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| (NamingError::Mapping { message: format!("cannot read: {e}") }, path.to_path_buf()))?;
-    MappingFile::parse(&text, path).map_err(|e| (e, path.to_path_buf()))
+/// A TOML error on one line: where, then what. The crate's `Display` quotes the line under a
+/// caret over several lines, and an error is one line.
+fn toml_message(e: &toml::de::Error, text: &str) -> String {
+    let what = e.message().split_whitespace().collect::<Vec<_>>().join(" ");
+    match e.span() {
+        Some(span) => {
+            let before = text.get(..span.start).unwrap_or(text);
+            let line = before.matches('\n').count() + 1;
+            let column = before.rsplit('\n').next().unwrap_or("").chars().count() + 1;
+            format!("TOML parse error at line {line}, column {column}: {what}")
+        }
+        None => format!("TOML parse error: {what}"),
+    }
+}
+
+/// Reads a mapping file from disk: a regular file within [`crate::io::input::MAPPING`]'s limit,
+/// UTF-8 (a byte-order mark dropped) or UTF-16 with its byte-order mark.
+pub fn read_mapping(path: &Path) -> Result<MappingFile, super::RigError> {
+    let bytes = crate::io::read_input(path, crate::io::input::MAPPING)?;
+    let text = crate::io::text::decode(&bytes);
+    MappingFile::parse(&text, path)
+        .map_err(|source| super::RigError::Naming { source, path: path.to_path_buf() })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_toml_mapping_error_is_one_line_saying_where() {
+        let e = MappingFile::parse("[left]\nindex = [\"a\"\n", Path::new("m.toml")).unwrap_err().to_string();
+        assert!(
+            e.starts_with("mapping file: TOML parse error at line 2, column ") && !e.contains('\n'),
+            "{e}"
+        );
+    }
 
     #[test]
     fn conventions_parse_their_names() {
