@@ -296,19 +296,28 @@ fn non_finite_numbers_are_refused_when_the_options_are_parsed() {
 fn a_search_says_its_work_and_time_before_it_starts_and_refuses_too_much() {
     let dir = tempfile::tempdir().unwrap();
     let (_, db, test) = setup(dir.path());
-    // standard error is a pipe here, not a terminal: the plan is still said
+    // standard error is a pipe here, not a terminal: a quick search keeps it for its errors
     let (code, out, err) = run(&["search", "--db", s(&db), "--test", s(&test), "--m", "3"]);
-    assert_eq!(code, Some(0), "{err}");
+    assert_eq!((code, err.as_str()), (Some(0), ""), "{out}");
     assert!(out.contains("1140 subsets of 3 markers"), "{out}");
-    let plan = err.lines().find(|l| l.starts_with("search: ")).unwrap_or_else(|| panic!("no plan in: {err}"));
-    assert!(
-        plan.contains("1140 subsets × 90 frames × (20 poses + 50) = 7.182e6 subset·frame·pose")
-            && plan.contains("s on two cores"),
-        "{plan}"
-    );
-    // a quick --json search keeps standard error empty
-    let (code, _, err) = run(&["search", "--db", s(&db), "--test", s(&test), "--m", "3", "--json"]);
-    assert_eq!((code, err.as_str()), (Some(0), ""));
+    // one estimated above --announce-after-s (10 s by default) says its plan before it starts,
+    // with --json too
+    for json in [false, true] {
+        let mut args =
+            vec!["search", "--db", s(&db), "--test", s(&test), "--m", "3", "--announce-after-s", "0"];
+        if json {
+            args.push("--json");
+        }
+        let (code, _, err) = run(&args);
+        assert_eq!(code, Some(0), "{err}");
+        assert_one_line(
+            &err,
+            &[
+                "search: 1140 subsets × 90 frames × (20 poses + 50) = 7.182e6 subset·frame·pose",
+                "s on two cores",
+            ],
+        );
+    }
     // over the bound: one line with the figures and the option that raises it, nothing else
     let (code, out, err) =
         run(&["search", "--db", s(&db), "--test", s(&test), "--m", "3", "--max-work", "1000"]);

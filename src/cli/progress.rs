@@ -23,21 +23,29 @@ pub fn reporter(pb: &ProgressBar) -> impl Fn(f32) + Sync + '_ {
     move |f: f32| pb.set_position((f * 1000.0) as u64)
 }
 
-/// Estimated seconds from which [`announce`] speaks with `--json` too: a quick command's
-/// standard error stays empty, a long one never runs without a word.
-pub const ANNOUNCE_JSON_S: f64 = 10.0;
+/// Estimated seconds from which [`announce`] speaks outside a terminal (a log, a pipe, or with
+/// `--json`): a quick command's standard error stays for its errors, a long one never runs
+/// without a word.
+pub const ANNOUNCE_S: f64 = 10.0;
 
-/// `line` (a command's work and estimated time) on standard error before the work starts:
-/// above the bar on a terminal, a plain line otherwise (a log, a pipe), where a hidden bar
-/// would print nothing; with `--json` (`json`) only when `seconds` is at least
-/// [`ANNOUNCE_JSON_S`].
-pub fn announce(pb: &ProgressBar, line: &str, json: bool, seconds: f64) {
-    if json && seconds < ANNOUNCE_JSON_S {
-        return;
-    }
-    if pb.is_hidden() {
-        eprintln!("{line}");
-    } else {
-        pb.println(line);
+/// When a long command says its work outside a terminal.
+#[derive(Debug, Clone, clap::Args)]
+pub struct AnnounceArgs {
+    /// Estimated seconds from which the work is said outside a terminal (hidden: for the tests
+    /// of what a long command says in a log).
+    #[arg(long, hide = true, value_parser = super::args::finite::<f64>, default_value_t = ANNOUNCE_S)]
+    pub announce_after_s: f64,
+}
+
+impl AnnounceArgs {
+    /// `line` (a command's work and estimated time) on standard error before the work starts:
+    /// above the bar on a terminal; a plain line elsewhere (where a hidden bar would print
+    /// nothing) when `seconds` is at least `--announce-after-s`.
+    pub fn announce(&self, pb: &ProgressBar, line: &str, seconds: f64) {
+        if !pb.is_hidden() {
+            pb.println(line);
+        } else if seconds >= self.announce_after_s {
+            eprintln!("{line}");
+        }
     }
 }

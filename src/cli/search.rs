@@ -52,6 +52,8 @@ pub struct Args {
     pub max_work: f64,
     #[command(flatten)]
     pub device: DeviceArgs,
+    #[command(flatten)]
+    pub announce: super::progress::AnnounceArgs,
     /// Print machine-readable JSON instead of text.
     #[arg(long)]
     pub json: bool,
@@ -85,7 +87,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         scorer: engine.scorer,
     };
     let pb = super::progress::bar("search", args.json);
-    super::progress::announce(&pb, &format!("search: {est}"), args.json, est.seconds());
+    args.announce.announce(&pb, &format!("search: {est}"), est.seconds());
     let cancel = AtomicBool::new(false);
     let rep = super::progress::reporter(&pb);
     let t0 = std::time::Instant::now();

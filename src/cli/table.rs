@@ -49,6 +49,8 @@ pub struct Args {
     pub max_work: f64,
     #[command(flatten)]
     pub device: DeviceArgs,
+    #[command(flatten)]
+    pub announce: super::progress::AnnounceArgs,
     /// Print machine-readable JSON instead of text.
     #[arg(long)]
     pub json: bool,
@@ -93,7 +95,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let engine = args.device.engine(planned)?;
     let pb = super::progress::bar("table", args.json);
     for (p, e) in args.p.iter().zip(&est) {
-        super::progress::announce(&pb, &format!("table: p = {p}: {e}"), args.json, e.seconds());
+        args.announce.announce(&pb, &format!("table: p = {p}: {e}"), e.seconds());
     }
     let cancel = AtomicBool::new(false);
     let rep = super::progress::reporter(&pb);
