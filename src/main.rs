@@ -1,7 +1,6 @@
 //! The `handover` binary: a subcommand runs on the command line; none opens the desktop app.
 
-use clap::Parser;
-use handover::cli::{self, Cli};
+use handover::cli;
 
 fn main() -> std::process::ExitCode {
     #[cfg(unix)]
@@ -14,7 +13,7 @@ fn main() -> std::process::ExitCode {
     unsafe {
         handover::gpu::quiet_vulkan_without_session();
     }
-    let args = Cli::parse();
+    let args = cli::parse();
     let result = match args.command {
         Some(cmd) => {
             cli::remove_temps_on_interrupt();

@@ -35,3 +35,4 @@ mod trust_rig;
 mod trust_sides;
 #[cfg(unix)] // signals, /proc
 mod trust_temps;
+mod trust_usage;

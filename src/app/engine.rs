@@ -495,7 +495,7 @@ pub fn export_markers(
             back.n_markers(),
             take.n_frames(),
             take.n_markers(),
-            path.display()
+            crate::names::path(path)
         )));
     }
     Ok(format!("{} frames x {} markers, read back OK", back.n_frames(), back.n_markers()))
@@ -529,7 +529,7 @@ pub fn export_character(
     job.check_outputs()?;
     if character.path.is_none() {
         std::fs::write(&tmp, character.bytes.as_slice())
-            .map_err(|e| EngineError::Failed(format!("cannot write {}: {e}", tmp.display())))?;
+            .map_err(|e| EngineError::Failed(format!("cannot write {}: {e}", crate::names::path(&tmp))))?;
     }
     let result = ops::character::fit_and_export(&r.synth, std::slice::from_ref(layout), &job, work);
     if character.path.is_none() {
@@ -542,7 +542,7 @@ pub fn export_character(
             v.get("errors").and_then(|x| x.as_u64()).unwrap_or(0),
             v.get("warnings").and_then(|x| x.as_u64()).unwrap_or(0)
         ),
-        None => "; glTF validator not installed (cd .ci && npm ci)".to_string(),
+        None => format!("; glTF validator: {}", ops::character::validator_missing()),
     };
     let residual = rep.hands.first().map_or(f32::NAN, |h| h.residual_mm_mean);
     let warnings: String =

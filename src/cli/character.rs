@@ -84,7 +84,7 @@ pub fn print_text(r: &FitReport) -> anyhow::Result<()> {
     )?;
     match &r.validator {
         Some(v) => outln!("glTF-Validator: {} errors, {} warnings", v["errors"], v["warnings"])?,
-        None => outln!("glTF-Validator: not available (node + .ci/node_modules/gltf-validator)")?,
+        None => outln!("glTF-Validator: {}", crate::ops::character::validator_missing())?,
     }
     Ok(())
 }

@@ -4,7 +4,6 @@
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 
-use anyhow::Context;
 use serde::Serialize;
 
 use super::args::{CharacterArgs, HandArg, MethodArgs};
@@ -79,8 +78,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let cancel = AtomicBool::new(false);
     let pb = super::progress::bar("reconstruct", args.json);
     let rep = super::progress::reporter(&pb);
-    let rec = reconstruct_edited(&db, &input, &args.set, &choice, edits.as_ref(), Work::new(&cancel, &rep))
-        .with_context(|| format!("reconstructing {}", args.input.display()))?;
+    let rec = reconstruct_edited(&db, &input, &args.set, &choice, edits.as_ref(), Work::new(&cancel, &rep))?;
     pb.finish_and_clear();
     let want = match args.character.hand {
         Some(HandArg::L) => Some(Side::Left),

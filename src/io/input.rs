@@ -46,11 +46,11 @@ pub const MAPPING: InputKind = InputKind { what: "a mapping file", max_bytes: MI
 /// message, so that the domain errors that wrap this one stay `Clone` and `PartialEq`.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum InputError {
-    #[error("cannot read: {cause}: {}", path.display())]
+    #[error("cannot read: {cause}: {}", crate::names::path(path))]
     Read { cause: String, path: PathBuf },
-    #[error("cannot read {}, not a regular file: {}", kind, path.display())]
+    #[error("cannot read {}, not a regular file: {}", kind, crate::names::path(path))]
     NotAFile { kind: &'static str, path: PathBuf },
-    #[error("the file is {}, above the {} limit for {what}: {}", size_label(*size), size_label(*limit), path.display())]
+    #[error("the file is {}, above the {} limit for {what}: {}", size_label(*size), size_label(*limit), crate::names::path(path))]
     TooLarge { size: u64, limit: u64, what: &'static str, path: PathBuf },
 }
 

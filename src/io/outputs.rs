@@ -18,17 +18,17 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum OutputRefused {
     /// The output is one of the command's inputs.
-    #[error("refusing to write {}: it is the input {}", out.display(), input.display())]
+    #[error("refusing to write {}: it is the input {}", crate::names::path(out), crate::names::path(input))]
     Input { out: PathBuf, input: PathBuf },
     /// The output exists and is not a regular file; `kind` says what it is ([`not_a_file`]).
-    #[error("refusing to write {}: it is {kind}, not a regular file", path.display())]
+    #[error("refusing to write {}: it is {kind}, not a regular file", crate::names::path(path))]
     NotAFile { kind: &'static str, path: PathBuf },
     /// A `.gltf` output would write its buffer over a `.bin` that is not its own: no glTF file
     /// at the output refers to it.
     #[error(
         "refusing to write {}: its buffer would replace {}, which no glTF file there refers to",
-        path.display(),
-        bin.display()
+        crate::names::path(path),
+        crate::names::path(bin)
     )]
     ForeignBuffer { bin: PathBuf, path: PathBuf },
 }

@@ -33,25 +33,25 @@ pub use naming::{Convention, FingerBones, HandBones, MappingFile};
 /// cause once, in the message.
 #[derive(Debug, thiserror::Error)]
 pub enum RigError {
-    #[error("cannot read {}: {source}", path.display())]
+    #[error("cannot read {}: {source}", crate::names::path(path))]
     Read { path: PathBuf, source: std::io::Error },
-    #[error("cannot write {}: {cause}", path.display())]
+    #[error("cannot write {}: {cause}", crate::names::path(path))]
     Write { path: PathBuf, cause: std::io::Error },
-    #[error("glTF: {message} in {}", path.display())]
+    #[error("glTF: {message} in {}", crate::names::path(path))]
     Gltf { message: String, path: PathBuf },
-    #[error("glTF: the nodes are not a tree: {} in {}", join(problems), path.display())]
+    #[error("glTF: the nodes are not a tree: {} in {}", join(problems), crate::names::path(path))]
     NodeGraph { problems: Vec<character::GraphProblem>, path: PathBuf },
-    #[error("glTF: {} in {}", join(problems), path.display())]
+    #[error("glTF: {} in {}", join(problems), crate::names::path(path))]
     Channels { problems: Vec<character::ChannelProblem>, path: PathBuf },
-    #[error("glTF: {} in {}", join(problems), path.display())]
+    #[error("glTF: {} in {}", join(problems), crate::names::path(path))]
     Data { problems: Vec<buffers::DataProblem>, path: PathBuf },
-    #[error("glTF requires extensions this loader cannot serve (extensionsRequired): {} in {}", names.join(", "), path.display())]
+    #[error("glTF requires extensions this loader cannot serve (extensionsRequired): {} in {}", names.join(", "), crate::names::path(path))]
     UnsupportedExtension { names: Vec<String>, path: PathBuf },
-    #[error("{source} in {}", path.display())]
+    #[error("{source} in {}", crate::names::path(path))]
     Naming { source: naming::NamingError, path: PathBuf },
-    #[error("several skeletons name a bone {bone:?}, so it is ambiguous which skin holds the hands ({}): give a mapping file, in {}", skins.join(", "), path.display())]
+    #[error("several skeletons name a bone {bone:?}, so it is ambiguous which skin holds the hands ({}): give a mapping file, in {}", skins.join(", "), crate::names::path(path))]
     AmbiguousSkins { bone: String, skins: Vec<String>, path: PathBuf },
-    #[error("the character has no {side:?} hand bones (it has: {}) in {}", found.join(", "), path.display())]
+    #[error("the character has no {side:?} hand bones (it has: {}) in {}", found.join(", "), crate::names::path(path))]
     NoHand { side: Side, found: Vec<String>, path: PathBuf },
     #[error(
         "the character's {side:?} hand cannot be aligned: its rigid points (hand bone {hand}, first finger bones {}) all sit at one place in its rest pose, in {}",
@@ -62,7 +62,7 @@ pub enum RigError {
     // not `#[from]`, which would make the fit error a source too, printed after this message
     #[error("fit: {0}")]
     Fit(fit::FitError),
-    #[error("no animation named {name:?} (the file has: {}) in {}", valid.join(", "), path.display())]
+    #[error("no animation named {name:?} (the file has: {}) in {}", valid.join(", "), crate::names::path(path))]
     NoAnimation { name: String, valid: Vec<String>, path: PathBuf },
     #[error(transparent)]
     OutputRefused(#[from] crate::io::OutputRefused),
@@ -70,15 +70,18 @@ pub enum RigError {
     Input(#[from] crate::io::InputError),
     #[error(
         "glTF: the URI {uri:?} {why}; a buffer or image must be a file in the character's folder or a data: URI, in {}",
-        path.display()
+        crate::names::path(path)
     )]
     Uri { uri: String, why: &'static str, path: PathBuf },
-    #[error("{cause}, exporting {}", path.display())]
+    #[error("{cause}, exporting {}", crate::names::path(path))]
     KeyTimes { cause: export::KeyTimesError, path: PathBuf },
-    #[error("output must end in .glb or .gltf: {}", path.display())]
+    #[error("output must end in .glb or .gltf: {}", crate::names::path(path))]
     OutputKind { path: PathBuf },
     /// The Khronos validator found errors in the export's temp: nothing was replaced.
-    #[error("the glTF-Validator found {errors} errors ({first}) in the export, so it was not written: {}", path.display())]
+    #[error(
+        "the glTF-Validator found {errors} errors ({first}) in the export, so it was not written: {}",
+        crate::names::path(path)
+    )]
     Invalid { errors: u64, first: String, path: PathBuf },
     #[error(transparent)]
     Cancelled(#[from] crate::work::Cancelled),
