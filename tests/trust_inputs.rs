@@ -1,7 +1,6 @@
 //! Integration tests: every input is read through one bounded reader (issue 22). Named pipes,
 //! devices and files above their kind's limit end in one line and exit 1 at once, without
-//! reading (the built binary runs under a 10 s hang guard, its peak memory taken from
-//! `wait4`); a character's URIs stay inside its folder; TRC frame numbers are checked; edits
+//! reading (the built binary runs under a 10 s hang guard and a 100 MB data limit); a character's URIs stay inside its folder; TRC frame numbers are checked; edits
 //! sidecars in UTF-16 or with a byte-order mark load; a C3D's repeated labels are made unique.
 
 use std::path::{Path, PathBuf};
@@ -25,8 +24,12 @@ use crate::common::s;
 const LIMIT: Duration = Duration::from_secs(10);
 /// What a refused special input may take, generously (the issue asks for 2 s).
 const QUICK: Duration = Duration::from_secs(2);
-/// The peak resident memory a refused special input may reach (the issue asks for 100 MB).
-const PEAK_KB: i64 = 100 * 1000;
+/// The memory a refused special input may take (the issue asks for a peak under 100 MB): the
+/// child's data limit (`RLIMIT_DATA`, its heap and private writable mappings), so an
+/// allocation past it fails and the child aborts instead of exiting 1. `ru_maxrss` cannot
+/// measure it: a child spawned with `CLONE_VM` keeps the high-water mark of the test process it
+/// shared memory with until its exec, hundreds of MB while other tests run.
+const PEAK_BYTES: libc::rlim_t = 100 * 1000 * 1000;
 
 /// 2 GiB: above every kind's limit.
 const BIG: u64 = 2 << 30;
@@ -36,19 +39,30 @@ struct Ran {
     stdout: String,
     stderr: String,
     took: Duration,
-    max_rss_kb: i64,
 }
 
-/// Runs `handover args`, killed past [`LIMIT`] (then the test fails); its exit code, stderr,
-/// wall time and peak resident memory (this child's own, from `wait4`).
+/// Runs `handover args` under a data limit of [`PEAK_BYTES`], killed past [`LIMIT`] (then the
+/// test fails); its exit code, stdout, stderr and wall time.
 #[cfg(unix)]
-#[expect(clippy::zombie_processes, reason = "the child is reaped by wait4, which gives its own rusage")]
+#[expect(clippy::zombie_processes, reason = "the child is reaped by wait4, polled against the limit")]
 fn run(dir: &Path, args: &[&str]) -> Ran {
-    use std::os::unix::process::ExitStatusExt;
+    use std::os::unix::process::{CommandExt, ExitStatusExt};
     static N: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
     let n = N.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     let (out_path, err_path) = (dir.join(format!("stdout-{n}.txt")), dir.join(format!("stderr-{n}.txt")));
-    let child = Command::new(env!("CARGO_BIN_EXE_handover"))
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_handover"));
+    // SAFETY: setrlimit is async-signal-safe; the closure touches nothing else
+    unsafe {
+        cmd.pre_exec(|| {
+            let lim = libc::rlimit { rlim_cur: PEAK_BYTES, rlim_max: PEAK_BYTES };
+            if libc::setrlimit(libc::RLIMIT_DATA, &lim) == 0 {
+                Ok(())
+            } else {
+                Err(std::io::Error::last_os_error())
+            }
+        });
+    }
+    let child = cmd
         .args(args)
         .stdin(Stdio::null())
         .stdout(std::fs::File::create(&out_path).unwrap())
@@ -59,17 +73,15 @@ fn run(dir: &Path, args: &[&str]) -> Ran {
     let t0 = Instant::now();
     loop {
         let mut status = 0;
-        // SAFETY: a zeroed rusage is a valid value for wait4 to fill
-        let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
         // SAFETY: pid is our own child, not yet reaped (std's Child is never waited on here)
-        let r = unsafe { libc::wait4(pid, &mut status, libc::WNOHANG, &mut usage) };
+        let r = unsafe { libc::wait4(pid, &mut status, libc::WNOHANG, std::ptr::null_mut()) };
         assert!(r >= 0, "wait4: {}", std::io::Error::last_os_error());
         if r == pid {
             let took = t0.elapsed();
             let code = std::process::ExitStatus::from_raw(status).code();
             let stdout = std::fs::read_to_string(&out_path).unwrap();
             let stderr = std::fs::read_to_string(&err_path).unwrap();
-            return Ran { code, stdout, stderr, took, max_rss_kb: usage.ru_maxrss };
+            return Ran { code, stdout, stderr, took };
         }
         if t0.elapsed() > LIMIT {
             // SAFETY: signalling our own child
@@ -92,7 +104,6 @@ fn assert_refused(dir: &Path, args: &[&str], want: &str) {
     let said = if args[0] == "inspect" { &r.stdout } else { line };
     assert!(said.contains(want), "handover {what}: {said}\nwanted {want}");
     assert!(r.took < QUICK, "handover {what} took {:?}", r.took);
-    assert!(r.max_rss_kb < PEAK_KB, "handover {what} peaked at {} kB", r.max_rss_kb);
 }
 
 #[cfg(unix)]
