@@ -119,6 +119,43 @@ impl Units {
     }
 }
 
+/// How a take's unit was decided: the loader's decision ([`crate::io::units`]), kept with the
+/// take so that reports can say it.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct UnitsFrom {
+    pub how: UnitsHow,
+    /// The unit the file declares, or the format's unit when it declares none.
+    pub file: Option<Units>,
+    /// The proportion measured and its length in mm in the unit decided (`None`: nothing
+    /// measurable: no hand or body the names identify).
+    pub measure: Option<(Proportion, f32)>,
+}
+
+/// Where a take's unit comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum UnitsHow {
+    /// The file declares it (C3D `POINT:UNITS`, TRC `Units`, Motive `Length Units`).
+    #[default]
+    Declared,
+    /// The format's unit: the file declares none (BVH, per-column CSV, Qualisys TSV).
+    Format,
+    /// Inferred from human proportions (the file declares none, or one they contradict).
+    Inferred,
+    /// Given by the caller (`--units`, the app).
+    Given,
+}
+
+/// A human proportion a unit is inferred from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Proportion {
+    /// Wrist to middle fingertip.
+    Hand,
+    /// Top of the head to the foot.
+    Body,
+}
+
 /// A take as an importer read it: the file's units and axes, non-finite values allowed.
 ///
 /// `pos` is frame-major: sample `(frame f, marker m)` is `pos[f * markers.len() + m]`.
@@ -219,6 +256,9 @@ pub struct Take {
     pub units_read: Units,
     /// Up axis of the source (positions are already converted to Y-up).
     pub up_read: UpAxis,
+    /// How `units_read` was decided.
+    #[serde(default)]
+    pub units_from: UnitsFrom,
     /// Frame-major positions in mm; 0 where `present` is false.
     pos_mm: Vec<[f32; 3]>,
     present: Vec<bool>,
@@ -314,10 +354,47 @@ impl Take {
             first_frame,
             units_read: units,
             up_read: up,
+            units_from: UnitsFrom::default(),
             pos_mm: pos,
             present,
             source,
         })
+    }
+
+    /// The take as if its file had been in `units` instead of `units_read`: every position
+    /// rescaled (in f64, so within an f32 step of reading the file in `units`) and checked
+    /// against [`MAX_POS_MM`] again, as [`Take::from_raw`] does. The other conversion of a
+    /// take's positions, used by the loader once the unit is decided ([`crate::io::units`]).
+    pub fn reunit(mut self, units: Units, from: UnitsFrom) -> Result<Take, TakeError> {
+        let k = units.mm_per_unit() as f64 / self.units_read.mm_per_unit() as f64;
+        if !(k.is_finite() && k > 0.0) {
+            let problems = vec![TakeProblem::BadScale { scale: units.mm_per_unit() }];
+            return Err(TakeError::Invalid { problems, file: self.source });
+        }
+        if k != 1.0 {
+            let n_m = self.markers.len().max(1);
+            let mut overflow: Option<(usize, f64, usize)> = None;
+            for (i, p) in self.pos_mm.iter_mut().enumerate() {
+                let mm = p.map(|c| c as f64 * k);
+                if let Some(far) = mm.iter().copied().find(|c| c.abs() > MAX_POS_MM as f64) {
+                    overflow.get_or_insert((i, far, 0)).2 += 1;
+                }
+                *p = mm.map(|c| c as f32);
+            }
+            if let Some((i, value_mm, count)) = overflow {
+                let problem = TakeProblem::OutOfRange {
+                    marker: self.markers[i % n_m].clone(),
+                    frame: i / n_m,
+                    value_mm,
+                    max_mm: MAX_POS_MM,
+                    count,
+                };
+                return Err(TakeError::Invalid { problems: vec![problem], file: self.source });
+            }
+        }
+        self.units_read = units;
+        self.units_from = from;
+        Ok(self)
     }
 
     /// Builds a take directly in the project's convention (mm, Y-up). `None` = missing.
@@ -490,6 +567,7 @@ impl Take {
             first_frame: self.first_frame,
             units_read: self.units_read,
             up_read: self.up_read,
+            units_from: self.units_from.clone(),
             pos_mm: Vec::new(),
             present: Vec::new(),
             source: self.source.clone(),

@@ -21,6 +21,7 @@ mod io_text;
 mod method;
 mod rig;
 mod search_prune;
+mod units;
 mod trust_db;
 mod trust_hangs;
 mod trust_messages;

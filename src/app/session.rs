@@ -812,6 +812,8 @@ impl Session {
             match r {
                 Ok(Opened::Take(t)) => {
                     self.ui.remember(&path);
+                    let units = crate::io::units::describe(t.take.units_read, &t.take.units_from);
+                    self.info(format!("opened {}: {units}", t.name));
                     let corpus_markers = data.corpus.first().map(|c| c.take.markers.clone());
                     if data.corpus.is_empty() || data.test.is_some() || corpus_markers.is_none() {
                         data.corpus.push(t);

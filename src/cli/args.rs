@@ -15,6 +15,7 @@ use crate::ops::corpus::LayoutChoice;
 use crate::ops::reconstruct::MethodChoice;
 use crate::ops::refine::CorpusOptions;
 use crate::ops::search::{AUTO_GPU_MIN_WORK, Device, Engine, engine_for};
+use crate::take::Units;
 
 /// `L`/`R` (also `left`/`right`).
 pub fn parse_side(s: &str) -> anyhow::Result<Side> {
@@ -97,6 +98,20 @@ fn parse_work(s: &str, min: f64) -> Result<f64, String> {
     }
 }
 
+/// `--units`: the unit of the takes' numbers, for every take the command reads.
+#[derive(Debug, Clone, clap::Args)]
+pub struct UnitsArgs {
+    /// Unit of the takes' numbers, overriding the one inferred from the hand and body
+    /// proportions and the one a file declares (default: decided from the data; see
+    /// docs/formats.md, "Units").
+    #[arg(long, value_parser = units_parser())]
+    pub units: Option<Units>,
+}
+
+fn units_parser() -> impl TypedValueParser<Value = Units> {
+    PossibleValuesParser::new(["mm", "cm", "dm", "m", "in"]).try_map(|s| Units::parse(&s).ok_or("unknown unit"))
+}
+
 /// The hand layout of a corpus: detected, for one hand, or named.
 #[derive(Debug, Clone, clap::Args)]
 pub struct LayoutArgs {
@@ -117,6 +132,8 @@ pub struct LayoutArgs {
     /// instead of refusing a corpus that mixes hands; the database records which.
     #[arg(long)]
     pub mirror: bool,
+    #[command(flatten)]
+    pub units: UnitsArgs,
 }
 
 impl LayoutArgs {
@@ -125,7 +142,7 @@ impl LayoutArgs {
         if !(0.0..=1.0).contains(&self.min_coverage) {
             bail!("--min-coverage must be between 0 and 1, got {}", self.min_coverage);
         }
-        Ok(CorpusOptions { min_coverage: self.min_coverage, mirror: self.mirror })
+        Ok(CorpusOptions { min_coverage: self.min_coverage, mirror: self.mirror, units: self.units.units })
     }
 
     pub fn choice(&self) -> anyhow::Result<LayoutChoice> {

@@ -9,11 +9,11 @@ use std::sync::atomic::AtomicBool;
 
 use anyhow::{Context, bail};
 
-use super::args::{parse_range, parse_side};
+use super::args::{UnitsArgs, parse_range, parse_side};
 use super::out::{out, outln};
 use crate::method::beyond::compare::{CompareOptions, Comparison, DEFAULT_METHODS, MethodSpec, compare};
 use crate::method::beyond::occlusion::DropPattern;
-use crate::ops::corpus::{LayoutChoice, compare_layout, load_take, load_test_take, resolve_layout};
+use crate::ops::corpus::{LayoutChoice, compare_layout, load_take_in, load_test_take, resolve_layout};
 use crate::ops::refine::CorpusOptions;
 use crate::work::Work;
 
@@ -71,6 +71,8 @@ pub struct Args {
     /// Least coverage (0..=1) a candidate needs in the corpus; 0 keeps every marker.
     #[arg(long, default_value_t = crate::method::coverage::MIN_COVERAGE)]
     pub min_coverage: f64,
+    #[command(flatten)]
+    pub units: UnitsArgs,
     /// Print machine-readable JSON instead of text.
     #[arg(long)]
     pub json: bool,
@@ -105,8 +107,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let frames = args.test_frames.as_deref().map(parse_range).transpose()?;
     let corpus: Vec<crate::take::Take> =
-        args.corpus.iter().map(|p| load_take(p)).collect::<Result<_, _>>()?;
-    let test = load_test_take(&args.test, frames)?;
+        args.corpus.iter().map(|p| load_take_in(p, args.units.units)).collect::<Result<_, _>>()?;
+    let test = load_test_take(&args.test, frames, args.units.units)?;
     let first = corpus.first().context("no corpus take given")?;
     let layout = resolve_layout(first, &LayoutChoice { side, ..Default::default() })?;
     // the candidates every corpus take holds with enough coverage, less what the test lacks
@@ -116,7 +118,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         &args.corpus,
         &test,
         &args.test,
-        &CorpusOptions { min_coverage: args.min_coverage, mirror: false },
+        &CorpusOptions { min_coverage: args.min_coverage, mirror: false, units: args.units.units },
     )?;
     let opts = CompareOptions {
         ps: args.p.clone(),

@@ -2,10 +2,10 @@
 
 use std::path::PathBuf;
 
-use super::args::CharacterArgs;
+use super::args::{CharacterArgs, UnitsArgs};
 use super::character::{fit_with_progress, print_text};
 use super::out::outln;
-use crate::ops::corpus::{choose_layouts, load_take};
+use crate::ops::corpus::{choose_layouts, load_take_in};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -14,6 +14,8 @@ pub struct Args {
     pub markers: PathBuf,
     #[command(flatten)]
     pub character: CharacterArgs,
+    #[command(flatten)]
+    pub units: UnitsArgs,
     /// Print machine-readable JSON instead of text.
     #[arg(long)]
     pub json: bool,
@@ -22,7 +24,7 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let job = args.character.job(vec![args.markers.clone()]);
     job.check_outputs()?;
-    let take = load_take(&args.markers)?;
+    let take = load_take_in(&args.markers, args.units.units)?;
     let sides = args.character.hand.map(|h| h.sides());
     let layouts = choose_layouts(&take.markers, sides, &args.markers)?;
     let report = fit_with_progress(&take, &layouts, &job, args.json)?;

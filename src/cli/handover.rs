@@ -7,14 +7,14 @@ use std::sync::atomic::AtomicBool;
 use anyhow::Context;
 use serde::Serialize;
 
-use super::args::{CharacterArgs, HandArg, MethodArgs};
+use super::args::{CharacterArgs, HandArg, MethodArgs, UnitsArgs};
 use super::character::{fit_with_progress, print_text};
 use super::out::outln;
 use crate::layout::Side;
 use crate::method::posedb::PoseDb;
 use crate::ops::OpsError;
 use crate::ops::character::FitReport;
-use crate::ops::corpus::load_take;
+use crate::ops::corpus::load_take_in;
 use crate::ops::reconstruct::{load_edits, reconstruct_edited};
 use crate::work::Work;
 
@@ -31,6 +31,8 @@ pub struct Args {
     pub set: Vec<String>,
     #[command(flatten)]
     pub method: MethodArgs,
+    #[command(flatten)]
+    pub units: UnitsArgs,
     /// Edits sidecar (`<take>.edits.json`, written by the app) applied to the reconstruction.
     #[arg(long, value_name = "FILE.json")]
     pub edits: Option<PathBuf>,
@@ -74,7 +76,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     // before the reconstruction: a refused output costs nothing
     job.check_outputs()?;
     let db = PoseDb::load(&args.db)?;
-    let input = load_take(&args.input)?;
+    let input = load_take_in(&args.input, args.units.units)?;
     // before the reconstruction: a bad sidecar costs nothing
     let edits = args.edits.as_deref().map(|p| load_edits(p, &db, &input)).transpose()?;
     let cancel = AtomicBool::new(false);

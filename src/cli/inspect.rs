@@ -28,6 +28,8 @@ pub struct Args {
     /// Motive CSV: also read rigid-body marker columns.
     #[arg(long)]
     pub rigid_body_markers: bool,
+    #[command(flatten)]
+    pub units: super::args::UnitsArgs,
 }
 
 /// The whole `--json` output.
@@ -75,8 +77,15 @@ pub struct Summary {
     pub rate_hz: f64,
     pub duration_s: f64,
     pub first_frame: i64,
-    /// Units as the file states them (`mm`, `cm`, `m`, ...); positions are converted to mm.
+    /// The unit of the file's numbers (`mm`, `cm`, `m`, ...); positions are converted to mm.
     pub units: String,
+    /// How `units` was decided: `declared` (by the file), `format` (the format's unit, the file
+    /// states none), `inferred` (from the hand or body proportions) or `given` (`--units`).
+    #[serde(default)]
+    pub units_from: String,
+    /// The same in words, with the measure: `cm: inferred from a 186 mm hand`.
+    #[serde(default)]
+    pub units_note: String,
     /// Up axis of the file (`X`, `Y`, `Z`); positions are converted to Y-up.
     pub up_axis: String,
     pub markers: Vec<MarkerReport>,
@@ -174,6 +183,11 @@ pub fn summarise(path: &Path, format: io::Format, take: &Take) -> Summary {
         duration_s: take.duration_s(),
         first_frame: take.first_frame,
         units: take.units_read.label(),
+        units_from: serde_json::to_value(take.units_from.how)
+            .ok()
+            .and_then(|v| v.as_str().map(str::to_string))
+            .unwrap_or_default(),
+        units_note: io::units::describe(take.units_read, &take.units_from),
         up_axis: axis_label(take.up_read).to_string(),
         markers,
         layouts: layouts_of(take, &file_name),
@@ -252,13 +266,14 @@ pub fn render_text(s: &Summary) -> String {
     let _ = writeln!(o, "{}", s.path);
     let _ = writeln!(
         o,
-        "  format {}, {} frames at {} Hz ({:.3} s), first frame {}, units {}, up axis {}",
+        "  format {}, {} frames at {} Hz ({:.3} s), first frame {}, units {} ({}), up axis {}",
         s.format,
         s.frames,
         fmt_rate(s.rate_hz),
         s.duration_s,
         s.first_frame,
         s.units,
+        s.units_note.split_once(": ").map_or(s.units_from.as_str(), |(_, how)| how),
         s.up_axis
     );
     let _ = writeln!(o, "  {} markers (missing):", s.markers.len());
@@ -289,7 +304,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     {
         bail!("--rate {r} is not a positive number of Hz");
     }
-    let opts = LoadOptions { rate_hz: args.rate, motive_rigid_body_markers: args.rigid_body_markers };
+    let opts = LoadOptions { rate_hz: args.rate, motive_rigid_body_markers: args.rigid_body_markers, units: args.units.units };
     let report = report(&args.files, &opts);
     if args.json {
         outln!("{}", serde_json::to_string_pretty(&report)?)?;

@@ -8,11 +8,11 @@ use std::sync::atomic::AtomicBool;
 use anyhow::bail;
 use serde_json::json;
 
-use super::args::MethodArgs;
+use super::args::{MethodArgs, UnitsArgs};
 use super::out::outln;
 use crate::io::refuse_outputs;
 use crate::method::posedb::PoseDb;
-use crate::ops::corpus::load_take;
+use crate::ops::corpus::load_take_in;
 use crate::ops::reconstruct::{load_edits, reconstruct_edited};
 use crate::work::Work;
 
@@ -29,6 +29,8 @@ pub struct Args {
     pub set: Vec<String>,
     #[command(flatten)]
     pub method: MethodArgs,
+    #[command(flatten)]
+    pub units: UnitsArgs,
     /// Edits sidecar (`<take>.edits.json`, written by the app) applied to the reconstruction.
     #[arg(long, value_name = "FILE.json")]
     pub edits: Option<PathBuf>,
@@ -51,7 +53,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     read.extend(args.edits.as_ref());
     refuse_outputs(&[&args.out], &read)?;
     let db = PoseDb::load(&args.db)?;
-    let input = load_take(&args.input)?;
+    let input = load_take_in(&args.input, args.units.units)?;
     // before the reconstruction: a bad sidecar costs nothing
     let edits = args.edits.as_deref().map(|p| load_edits(p, &db, &input)).transpose()?;
     let pb = super::progress::bar("reconstruct", args.json);

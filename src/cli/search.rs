@@ -6,7 +6,7 @@ use std::sync::atomic::AtomicBool;
 
 use serde_json::json;
 
-use super::args::{DeviceArgs, device_note, parse_max_work, parse_range};
+use super::args::{DeviceArgs, UnitsArgs, device_note, parse_max_work, parse_range};
 use super::out::outln;
 use crate::method::posedb::PoseDb;
 use crate::method::search::{Criterion, DEFAULT_MAX_WORK, SearchOptions, SubsetScore};
@@ -51,6 +51,8 @@ pub struct Args {
     pub max_work: f64,
     #[command(flatten)]
     pub device: DeviceArgs,
+    #[command(flatten)]
+    pub units: UnitsArgs,
     /// Print machine-readable JSON instead of text.
     #[arg(long)]
     pub json: bool,
@@ -63,7 +65,7 @@ fn entry(rank: usize, s: &SubsetScore) -> serde_json::Value {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let db = PoseDb::load(&args.db)?;
     let frames = args.test_frames.as_deref().map(parse_range).transpose()?;
-    let test = load_test_take(&args.test, frames)?;
+    let test = load_test_take(&args.test, frames, args.units.units)?;
     let criterion = match args.criterion {
         CriterionArg::All => Criterion::AllMarkers,
         CriterionArg::Subset => Criterion::SubsetOnly,

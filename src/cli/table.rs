@@ -56,7 +56,7 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let frames = args.test_frames.as_deref().map(parse_range).transpose()?;
     let c = load_corpus_with(&args.corpus, &args.layout.choice()?, &args.layout.corpus_options()?)?;
-    let take = load_test_take(&args.test, frames)?;
+    let take = load_test_take(&args.test, frames, args.layout.units.units)?;
     let (layout, corpus, sources) = (&c.layout, &c.aligned, &c.sources);
     let missing: Vec<String> = layout
         .align

@@ -16,6 +16,7 @@ pub mod plain_csv;
 pub mod qualisys;
 pub mod text;
 pub mod trc;
+pub mod units;
 
 use crate::take::{RawTake, Take, TakeError};
 pub use atomic::{remove_live_temps, write_atomic, write_atomic_with};
@@ -139,6 +140,9 @@ pub struct LoadOptions {
     pub rate_hz: Option<f64>,
     /// Motive CSV: also read rigid-body (and bone) marker columns, not only `Marker` ones.
     pub motive_rigid_body_markers: bool,
+    /// The unit of the file's numbers (`--units`), overriding the one inferred from the data
+    /// and the one the file declares ([`units::settle`]).
+    pub units: Option<crate::take::Units>,
 }
 
 /// How many leading bytes [`load_with`] reads to sniff the format.
@@ -206,9 +210,11 @@ pub fn load_with(path: &Path, opts: &LoadOptions) -> Result<(Format, Take), IoEr
     Ok((format, take))
 }
 
-/// Loads a file as the given format (no sniffing).
+/// Loads a file as the given format (no sniffing), its unit decided from the data unless
+/// `opts.units` gives it ([`units::settle`]).
 pub fn load_as(path: &Path, format: Format, opts: &LoadOptions) -> Result<Take, IoError> {
-    (format.info().load)(path, opts)
+    let take = (format.info().load)(path, opts)?;
+    Ok(units::settle(take, format, opts.units)?)
 }
 
 /// Reads a whole text file, parses it with `parse`, and validates it into a [`Take`].

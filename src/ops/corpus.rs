@@ -11,16 +11,27 @@ use crate::method::align::{Aligned, align_take};
 use crate::method::beyond::handsize;
 use crate::method::coverage::MarkerCoverage;
 use crate::method::posedb::SourceFile;
-use crate::take::Take;
+use crate::take::{Take, Units};
 
-/// Loads any supported capture file.
+/// Loads any supported capture file, its unit decided from the data.
 pub fn load_take(path: &Path) -> Result<Take, OpsError> {
-    Ok(crate::io::load(path)?.1)
+    load_take_in(path, None)
 }
 
-/// Loads a take and keeps `frames` of it (0-based, end exclusive) when given.
-pub fn load_test_take(path: &Path, frames: Option<Range<usize>>) -> Result<Take, OpsError> {
-    let take = load_take(path)?;
+/// Loads any supported capture file; `units` (`--units`) overrides the unit decided from the
+/// data ([`crate::io::units`]).
+pub fn load_take_in(path: &Path, units: Option<Units>) -> Result<Take, OpsError> {
+    Ok(crate::io::load_with(path, &crate::io::LoadOptions { units, ..Default::default() })?.1)
+}
+
+/// Loads a take (in `units` when given) and keeps `frames` of it (0-based, end exclusive) when
+/// given.
+pub fn load_test_take(
+    path: &Path,
+    frames: Option<Range<usize>>,
+    units: Option<Units>,
+) -> Result<Take, OpsError> {
+    let take = load_take_in(path, units)?;
     match frames {
         None => Ok(take),
         Some(r) if r.end > take.n_frames() || r.start >= r.end => Err(OpsError::FrameRange {
@@ -267,7 +278,7 @@ pub fn load_corpus_with(
     }
     let mut takes = Vec::with_capacity(paths.len());
     for p in paths {
-        takes.push((load_take(p)?, SourceFile::hash(p, 0)?));
+        takes.push((load_take_in(p, opts.units)?, SourceFile::hash(p, 0)?));
     }
     // the layout of the asked hand comes from a take of that hand (or of either), so a corpus
     // mixing hands is told as such (or mirrored) whichever comes first; when every take is of
@@ -362,8 +373,8 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("t.trc");
         crate::io::trc::write(&synth::hand_take(20, 1, &synth::SynthOptions::default()), &p).unwrap();
-        assert_eq!(load_test_take(&p, Some(5..10)).unwrap().n_frames(), 5);
-        let e = load_test_take(&p, Some(10..30)).unwrap_err().to_string();
+        assert_eq!(load_test_take(&p, Some(5..10), None).unwrap().n_frames(), 5);
+        let e = load_test_take(&p, Some(10..30), None).unwrap_err().to_string();
         assert!(e.contains("10..30") && e.contains("20 frames") && e.contains("t.trc"), "{e}");
     }
 }

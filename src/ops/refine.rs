@@ -21,11 +21,13 @@ pub struct CorpusOptions {
     /// Takes of the other hand than the corpus's are mirrored onto it in the wrist frame
     /// ([`crate::method::align::Aligned::mirrored`]) instead of refused.
     pub mirror: bool,
+    /// The unit of the corpus files' numbers (`--units`); `None`: decided from the data.
+    pub units: Option<crate::take::Units>,
 }
 
 impl Default for CorpusOptions {
     fn default() -> Self {
-        CorpusOptions { min_coverage: coverage::MIN_COVERAGE, mirror: false }
+        CorpusOptions { min_coverage: coverage::MIN_COVERAGE, mirror: false, units: None }
     }
 }
 
