@@ -21,7 +21,6 @@ mod io_text;
 mod method;
 mod rig;
 mod search_prune;
-mod units;
 mod trust_db;
 mod trust_hangs;
 mod trust_messages;
@@ -30,3 +29,4 @@ mod trust_outputs;
 mod trust_rig;
 #[cfg(unix)] // signals, /proc
 mod trust_temps;
+mod units;

@@ -49,7 +49,12 @@ fn mixamo_bones() -> Vec<Bone> {
             push(&mut b, "Hand", &format!("Hand{f}1"), base);
             push(&mut b, &format!("Hand{f}1"), &format!("Hand{f}2"), second);
             push(&mut b, &format!("Hand{f}2"), &format!("Hand{f}3"), [second[0] * 0.7, 0.0, second[2] * 0.7]);
-            push(&mut b, &format!("Hand{f}3"), &format!("Hand{f}4"), [second[0] * 0.625, 0.0, second[2] * 0.5]);
+            push(
+                &mut b,
+                &format!("Hand{f}3"),
+                &format!("Hand{f}4"),
+                [second[0] * 0.625, 0.0, second[2] * 0.5],
+            );
         }
         let hips = |b: &Vec<Bone>| at(b, "Hips");
         let h = hips(&b);
@@ -74,7 +79,9 @@ fn mixamo_bvh() -> String {
         out.push_str(&format!("{pad}{kw} mixamorig:{name}\n{pad}{{\n"));
         out.push_str(&format!("{pad}\tOFFSET {:.4} {:.4} {:.4}\n", o[0], o[1], o[2]));
         if parent.is_none() {
-            out.push_str(&format!("{pad}\tCHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n"));
+            out.push_str(&format!(
+                "{pad}\tCHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n"
+            ));
         } else {
             out.push_str(&format!("{pad}\tCHANNELS 3 Zrotation Xrotation Yrotation\n"));
         }
@@ -181,7 +188,10 @@ fn a_declared_unit_the_hand_contradicts_is_corrected() {
     let p = dir.path().join("hand.trc");
     std::fs::write(&p, s).unwrap();
     let (_, t) = io::load(&p).unwrap();
-    assert_eq!((t.units_read, t.units_from.how, t.units_from.file), (Units::Mm, UnitsHow::Inferred, Some(Units::Cm)));
+    assert_eq!(
+        (t.units_read, t.units_from.how, t.units_from.file),
+        (Units::Mm, UnitsHow::Inferred, Some(Units::Cm))
+    );
     assert!((hand_mm(&t, "WRIST", "MIDDLE_DIP_FE_end") - 186.0).abs() < 0.01);
     assert_eq!(
         io::units::describe(t.units_read, &t.units_from),
@@ -194,7 +204,8 @@ fn inspect_reports_the_unit_and_how_it_was_decided() {
     let dir = tempfile::tempdir().unwrap();
     let p = write_mixamo(dir.path());
     let run = |extra: &[&str]| {
-        let o = Command::new(env!("CARGO_BIN_EXE_handover")).arg("inspect").arg(&p).args(extra).output().unwrap();
+        let o =
+            Command::new(env!("CARGO_BIN_EXE_handover")).arg("inspect").arg(&p).args(extra).output().unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         String::from_utf8(o.stdout).unwrap()
     };
@@ -205,5 +216,67 @@ fn inspect_reports_the_unit_and_how_it_was_decided() {
     let text = run(&[]);
     assert!(text.contains("units cm (inferred from a "), "{text}");
     let json: serde_json::Value = serde_json::from_str(&run(&["--json", "--units", "mm"])).unwrap();
-    assert_eq!((json["files"][0]["units"].as_str(), json["files"][0]["units_from"].as_str()), (Some("mm"), Some("given")));
+    assert_eq!(
+        (json["files"][0]["units"].as_str(), json["files"][0]["units_from"].as_str()),
+        (Some("mm"), Some("given"))
+    );
+}
+
+/// `cup1_leftHand.bvh`'s first `frames` frames, every length times `k` (`name` in `dir`).
+fn manipnet_scaled(dir: &Path, name: &str, k: f64, frames: usize) -> Option<std::path::PathBuf> {
+    let src = std::fs::read_to_string(shared_data("bvh/manipnet_hands/cup1_leftHand.bvh")?).unwrap();
+    let (head, motion) = src.split_once("MOTION").unwrap();
+    let scale = |w: &str| format!("{:.6}", w.parse::<f64>().unwrap() * k);
+    let mut out = String::new();
+    for l in head.lines() {
+        match l.trim().strip_prefix("OFFSET") {
+            Some(rest) => {
+                out +=
+                    &format!("OFFSET {}\n", rest.split_whitespace().map(scale).collect::<Vec<_>>().join(" "))
+            }
+            None => out += &format!("{l}\n"),
+        }
+    }
+    let mut lines = motion.lines().filter(|l| !l.trim().is_empty());
+    let _frames = lines.next();
+    out += &format!("MOTION\nFrames: {frames}\n{}\n", lines.next().unwrap());
+    for l in lines.take(frames) {
+        let v: Vec<&str> = l.split_whitespace().collect();
+        let pos: Vec<String> = v[..3].iter().map(|w| scale(w)).collect();
+        out += &format!("{} {}\n", pos.join(" "), v[3..].join(" "));
+    }
+    let p = dir.join(name);
+    std::fs::write(&p, out).unwrap();
+    Some(p)
+}
+
+#[test]
+fn corpus_takes_whose_hand_sizes_disagree_are_refused_naming_both() {
+    use handover::ops::corpus::{LayoutChoice, load_corpus_with};
+    use handover::ops::refine::CorpusOptions;
+    let dir = tempfile::tempdir().unwrap();
+    let Some(dm) = manipnet_scaled(dir.path(), "a_leftHand.bvh", 1.0, 120) else { return };
+    let cm = manipnet_scaled(dir.path(), "b_leftHand.bvh", 10.0, 120).unwrap();
+    let corpus = [dm.clone(), cm.clone()];
+    // decided from the data, both hands are the same size
+    let c = load_corpus_with(&corpus, &LayoutChoice::default(), &CorpusOptions::default()).unwrap();
+    let sizes: Vec<f32> = corpus
+        .iter()
+        .map(|p| {
+            let t = io::load(p).unwrap().1;
+            handover::method::beyond::handsize::hand_size_mm(&t, &c.layout.align, &[]).unwrap().unwrap()
+        })
+        .collect();
+    assert!((sizes[1] / sizes[0] - 1.0).abs() < 1e-3, "{sizes:?}");
+    // one unit forced on both: ten times apart, refused in one line naming both files
+    let forced = CorpusOptions { units: Some(Units::Dm), ..Default::default() };
+    let e = load_corpus_with(&corpus, &LayoutChoice::default(), &forced).unwrap_err().to_string();
+    assert!(!e.contains('\n') && e.starts_with("the corpus takes' units disagree: hand sizes "), "{e}");
+    assert!(e.contains("a_leftHand.bvh (dm: given") && e.contains("b_leftHand.bvh (dm: given"), "{e}");
+    assert!(e.contains("--scale-hand"), "{e}");
+    // --scale-hand: each scaled to the mean
+    let scaled = CorpusOptions { scale_hand: true, ..forced };
+    let c = load_corpus_with(&corpus, &LayoutChoice::default(), &scaled).unwrap();
+    let mean = (sizes[0] + sizes[1] * 10.0) / 2.0;
+    assert!((c.hand_mm.unwrap() / mean - 1.0).abs() < 1e-3, "{:?} vs {mean}", c.hand_mm);
 }

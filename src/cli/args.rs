@@ -109,7 +109,8 @@ pub struct UnitsArgs {
 }
 
 fn units_parser() -> impl TypedValueParser<Value = Units> {
-    PossibleValuesParser::new(["mm", "cm", "dm", "m", "in"]).try_map(|s| Units::parse(&s).ok_or("unknown unit"))
+    PossibleValuesParser::new(["mm", "cm", "dm", "m", "in"])
+        .try_map(|s| Units::parse(&s).ok_or("unknown unit"))
 }
 
 /// The hand layout of a corpus: detected, for one hand, or named.
@@ -132,6 +133,10 @@ pub struct LayoutArgs {
     /// instead of refusing a corpus that mixes hands; the database records which.
     #[arg(long)]
     pub mirror: bool,
+    /// Scale each corpus take's hand to the corpus's mean instead of refusing takes whose hand
+    /// sizes differ by more than 1.5x (units that disagree, or people of very different size).
+    #[arg(long)]
+    pub scale_hand: bool,
     #[command(flatten)]
     pub units: UnitsArgs,
 }
@@ -142,7 +147,12 @@ impl LayoutArgs {
         if !(0.0..=1.0).contains(&self.min_coverage) {
             bail!("--min-coverage must be between 0 and 1, got {}", self.min_coverage);
         }
-        Ok(CorpusOptions { min_coverage: self.min_coverage, mirror: self.mirror, units: self.units.units })
+        Ok(CorpusOptions {
+            min_coverage: self.min_coverage,
+            mirror: self.mirror,
+            scale_hand: self.scale_hand,
+            units: self.units.units,
+        })
     }
 
     pub fn choice(&self) -> anyhow::Result<LayoutChoice> {

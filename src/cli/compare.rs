@@ -118,7 +118,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         &args.corpus,
         &test,
         &args.test,
-        &CorpusOptions { min_coverage: args.min_coverage, mirror: false, units: args.units.units },
+        &CorpusOptions { min_coverage: args.min_coverage, units: args.units.units, ..Default::default() },
     )?;
     let opts = CompareOptions {
         ps: args.p.clone(),

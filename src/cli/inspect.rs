@@ -304,7 +304,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     {
         bail!("--rate {r} is not a positive number of Hz");
     }
-    let opts = LoadOptions { rate_hz: args.rate, motive_rigid_body_markers: args.rigid_body_markers, units: args.units.units };
+    let opts = LoadOptions {
+        rate_hz: args.rate,
+        motive_rigid_body_markers: args.rigid_body_markers,
+        units: args.units.units,
+    };
     let report = report(&args.files, &opts);
     if args.json {
         outln!("{}", serde_json::to_string_pretty(&report)?)?;

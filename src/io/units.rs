@@ -57,7 +57,8 @@ pub fn settle(take: Take, format: Format, given: Option<Units>) -> Result<Take, 
     let file = take.units_read;
     let k_file = file.mm_per_unit();
     // the measures in the file's numbers, so that each candidate only rescales them
-    let raw: Vec<(Proportion, f32)> = measures_mm(&take).into_iter().map(|(p, mm)| (p, mm / k_file)).collect();
+    let raw: Vec<(Proportion, f32)> =
+        measures_mm(&take).into_iter().map(|(p, mm)| (p, mm / k_file)).collect();
     let at = |u: Units| raw.iter().map(|&(p, r)| (p, r * u.mm_per_unit())).collect::<Vec<_>>();
     let fits = |u: Units| at(u).iter().filter(|(p, mm)| range_of(*p).contains(mm)).count();
     // the in-range measure (the first when none is) at the unit decided
@@ -106,7 +107,9 @@ pub fn describe(units: Units, from: &UnitsFrom) -> String {
         UnitsHow::Inferred => {
             let what = measure.map_or_else(|| "the proportions".to_string(), |(w, _)| w);
             match from.file {
-                Some(f) if f != units => format!("{unit}: inferred from {what}; the file declares {}", f.label()),
+                Some(f) if f != units => {
+                    format!("{unit}: inferred from {what}; the file declares {}", f.label())
+                }
                 _ => format!("{unit}: inferred from {what}"),
             }
         }
@@ -130,7 +133,7 @@ pub fn measures_mm(take: &Take) -> Vec<(Proportion, f32)> {
 /// Frame indices a measure looks at.
 fn sampled(take: &Take) -> impl Iterator<Item = usize> {
     let n = take.n_frames();
-    let k = n.min(SAMPLED_FRAMES).max(1);
+    let k = n.clamp(1, SAMPLED_FRAMES);
     (0..k).map(move |i| i * n / k)
 }
 
@@ -152,7 +155,8 @@ fn hand_mm(take: &Take, l: &layout::HandLayout) -> Option<f32> {
         _ => None,
     };
     let middle: Vec<&String> = all.iter().filter(|m| finger_of(m) == Some(Finger::Middle)).collect();
-    let tips = if middle.is_empty() { all.iter().filter(|m| finger_of(m).is_some()).collect() } else { middle };
+    let tips =
+        if middle.is_empty() { all.iter().filter(|m| finger_of(m).is_some()).collect() } else { middle };
     let tips: Vec<usize> = tips.into_iter().filter_map(|m| take.marker_index(m)).collect();
     let per_frame = sampled(take).filter_map(|f| {
         let w = take.get(f, wrist)?;
@@ -166,7 +170,9 @@ fn body_mm(take: &Take) -> Option<f32> {
     let lower: Vec<String> = take.markers.iter().map(|m| m.to_ascii_lowercase()).collect();
     let is_head = |m: &str| m.contains("head") || m.ends_with("fhd") || m.ends_with("bhd");
     let is_foot = |m: &str| {
-        ["foot", "toe", "heel", "ankle"].iter().any(|w| m.contains(w)) || m.ends_with("ank") || m.ends_with("hee")
+        ["foot", "toe", "heel", "ankle"].iter().any(|w| m.contains(w))
+            || m.ends_with("ank")
+            || m.ends_with("hee")
     };
     let head: Vec<usize> = (0..lower.len()).filter(|&i| is_head(&lower[i])).collect();
     let foot: Vec<usize> = (0..lower.len()).filter(|&i| is_foot(&lower[i]) && !is_head(&lower[i])).collect();
@@ -190,7 +196,8 @@ mod tests {
     /// middle fingertip `len` numbers along +X.
     fn hand(len: f32, units: Units) -> Take {
         let names = ["WRIST", "INDEX_MCP", "PINKY_MCP", "MIDDLE_MCP", "MIDDLE_DIP_FE_end"];
-        let numbers = [Vec3::ZERO, Vec3::new(0.5, 0.0, 0.1), Vec3::new(0.45, 0.0, -0.15), Vec3::X * 0.5, Vec3::X];
+        let numbers =
+            [Vec3::ZERO, Vec3::new(0.5, 0.0, 0.1), Vec3::new(0.45, 0.0, -0.15), Vec3::X * 0.5, Vec3::X];
         let row: Vec<Option<Vec3>> = numbers.iter().map(|&p| Some(p * len * units.mm_per_unit())).collect();
         let mut t = Take::from_mm(names.map(String::from).to_vec(), 30.0, vec![row; 3]).unwrap();
         t.units_read = units;
@@ -221,7 +228,10 @@ mod tests {
     fn a_declared_unit_the_hand_contradicts_is_corrected_and_said() {
         let t = settle(hand(186.0, Units::Cm), Format::C3d, None).unwrap();
         assert_eq!(t.units_read, Units::Mm);
-        assert_eq!(describe(t.units_read, &t.units_from), "mm: inferred from a 186 mm hand; the file declares cm");
+        assert_eq!(
+            describe(t.units_read, &t.units_from),
+            "mm: inferred from a 186 mm hand; the file declares cm"
+        );
         let t = settle(hand(186.0, Units::Mm), Format::Trc, None).unwrap();
         assert_eq!(describe(t.units_read, &t.units_from), "mm: declared; a 186 mm hand agrees");
         // inches: 7.3 in is 185 mm
@@ -239,7 +249,8 @@ mod tests {
 
     #[test]
     fn names_of_no_hand_or_body_keep_the_files_unit() {
-        let t = Take::from_mm(vec!["a".into(), "b".into()], 30.0, vec![vec![Some(Vec3::ZERO), Some(Vec3::X)]]);
+        let t =
+            Take::from_mm(vec!["a".into(), "b".into()], 30.0, vec![vec![Some(Vec3::ZERO), Some(Vec3::X)]]);
         let t = settle(t.unwrap(), Format::Trc, None).unwrap();
         assert_eq!(describe(t.units_read, &t.units_from), "mm: declared; nothing to measure");
     }

@@ -180,6 +180,15 @@ impl Corpus {
         if takes.is_empty() {
             return Err(OpsError::NoCorpus);
         }
+        let scaled = same_hand_size(&layout, takes, opts)?;
+        let owned: Vec<(&Take, SourceFile)>;
+        let takes = match &scaled {
+            Some(v) => {
+                owned = v.iter().zip(takes).map(|(t, (_, s))| (t, s.clone())).collect();
+                &owned[..]
+            }
+            None => takes,
+        };
         // one layout aligns every take, so takes of the other hand would be merged in as this
         // one's without a word (ManipNet's `cup1_leftHand.bvh` and `cup1_rightHand.bvh` have the
         // same marker names); the command line and the app both build through here
@@ -264,6 +273,52 @@ fn align_all(
 /// [`load_corpus_with`] under the default [`CorpusOptions`].
 pub fn load_corpus(paths: &[PathBuf], choice: &LayoutChoice) -> Result<Corpus, OpsError> {
     load_corpus_with(paths, choice, &CorpusOptions::default())
+}
+
+/// The largest ratio of two corpus takes' hand sizes accepted as one corpus: people's hands
+/// differ by less (a 150 to a 230 mm hand), a unit read wrong by 2.5x or more.
+pub const MAX_HAND_RATIO: f32 = 1.5;
+
+/// `None` when the takes' hand sizes (on the alignment markers, [`handsize::hand_size_mm`])
+/// are within [`MAX_HAND_RATIO`] of each other; else the takes each scaled to the mean hand
+/// with `opts.scale_hand`, or the refusal naming the smallest and the largest hand.
+fn same_hand_size(
+    layout: &HandLayout,
+    takes: &[(&Take, SourceFile)],
+    opts: &CorpusOptions,
+) -> Result<Option<Vec<Take>>, OpsError> {
+    let mut sizes = Vec::with_capacity(takes.len());
+    for (t, _) in takes {
+        // a take without the alignment markers is told later, by the alignment
+        sizes.push(handsize::hand_size_mm(t, &layout.align, &[]).ok().flatten().filter(|mm| *mm > 0.0));
+    }
+    let known: Vec<(usize, f32)> = sizes.iter().enumerate().filter_map(|(i, s)| s.map(|s| (i, s))).collect();
+    let (Some(&small), Some(&big)) =
+        (known.iter().min_by(|a, b| a.1.total_cmp(&b.1)), known.iter().max_by(|a, b| a.1.total_cmp(&b.1)))
+    else {
+        return Ok(None);
+    };
+    if big.1 <= small.1 * MAX_HAND_RATIO {
+        return Ok(None);
+    }
+    if !opts.scale_hand {
+        let entry = |(i, mm): (usize, f32)| {
+            let t = takes[i].0;
+            (PathBuf::from(&takes[i].1.path), mm, crate::io::units::describe(t.units_read, &t.units_from))
+        };
+        return Err(OpsError::HandSizes { takes: vec![entry(small), entry(big)], max_ratio: MAX_HAND_RATIO });
+    }
+    let mean = handsize::mean_size(&known.iter().map(|k| k.1).collect::<Vec<_>>()).unwrap_or(1.0);
+    takes
+        .iter()
+        .zip(&sizes)
+        .map(|((t, s), size)| match size {
+            Some(mm) => handsize::scale_hand(t, &layout.align[0], mean / mm)
+                .map_err(|cause| OpsError::Take { cause, path: PathBuf::from(&s.path) }),
+            None => Ok((*t).clone()),
+        })
+        .collect::<Result<Vec<_>, _>>()
+        .map(Some)
 }
 
 /// Loads corpus files, finds the layout under `choice` on the first take of the asked hand (or

@@ -45,6 +45,14 @@ pub enum OpsError {
     OutputRefused(#[from] OutputRefused),
     #[error("hand layout of {}: {cause}", path.display())]
     Layout { cause: LayoutError, path: PathBuf },
+    /// Corpus takes whose hands differ by more than [`corpus::MAX_HAND_RATIO`]: their units
+    /// most likely disagree. `takes`: the smallest and the largest hand, each with its size
+    /// (mm, [`crate::method::beyond::handsize`]) and how its unit was decided.
+    #[error(
+        "the corpus takes' units disagree: hand sizes {} differ by more than {max_ratio}x; give --units, or --scale-hand to scale each take's hand to the corpus's mean",
+        takes.iter().map(|(p, mm, how)| format!("{mm:.0} mm in {} ({how})", p.display())).collect::<Vec<_>>().join(" and ")
+    )]
+    HandSizes { takes: Vec<(PathBuf, f32, String)>, max_ratio: f32 },
     #[error("aligning {}: {cause}", path.display())]
     Align { cause: AlignError, path: PathBuf },
     #[error("{cause} in {}", path.display())]

@@ -21,13 +21,16 @@ pub struct CorpusOptions {
     /// Takes of the other hand than the corpus's are mirrored onto it in the wrist frame
     /// ([`crate::method::align::Aligned::mirrored`]) instead of refused.
     pub mirror: bool,
+    /// Takes whose hand sizes differ by more than [`super::corpus::MAX_HAND_RATIO`] are each
+    /// scaled to the corpus's mean hand instead of refused (`--scale-hand`).
+    pub scale_hand: bool,
     /// The unit of the corpus files' numbers (`--units`); `None`: decided from the data.
     pub units: Option<crate::take::Units>,
 }
 
 impl Default for CorpusOptions {
     fn default() -> Self {
-        CorpusOptions { min_coverage: coverage::MIN_COVERAGE, mirror: false, units: None }
+        CorpusOptions { min_coverage: coverage::MIN_COVERAGE, mirror: false, scale_hand: false, units: None }
     }
 }
 
