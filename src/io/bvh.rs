@@ -13,8 +13,9 @@
 //!   right angles gives exact positions.
 //! * BVH is Y-up ([`UpAxis::Y`]). BVH has no unit: this reader says [`BVH_UNITS`] =
 //!   [`Units::Dm`], checked on the ManipNet hands (wrist to middle fingertip 1.86 units, a
-//!   18.6 cm hand). Callers with other BVH sources can rescale the [`RawTake`] before
-//!   [`Take::from_raw`].
+//!   18.6 cm hand). [`crate::io::load_as`] then decides the unit from the hand and body
+//!   proportions ([`crate::io::units`]): a BVH in centimetres (Mixamo, CMU conversions) reads as
+//!   cm, the ManipNet hands stay dm.
 //! * `Frame Time` gives `rate_hz = 1 / frame_time`, snapped to the nearest integer when within a
 //!   relative 1e-4 (0.008333334 s gives exactly 120 Hz). A frame time that is not positive, or
 //!   gives a rate above [`MAX_RATE_HZ`], is an error on its line.
