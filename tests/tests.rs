@@ -36,3 +36,4 @@ mod trust_sides;
 #[cfg(unix)] // signals, /proc
 mod trust_temps;
 mod trust_usage;
+mod units;

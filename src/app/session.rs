@@ -815,6 +815,8 @@ impl Session {
             match r {
                 Ok(Opened::Take(t)) => {
                     self.ui.remember(&path);
+                    let units = crate::io::units::describe(t.take.units_read, &t.take.units_from);
+                    self.info(format!("opened {}: {units}", t.name));
                     takes.push(t);
                     added = true;
                 }

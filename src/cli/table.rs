@@ -60,7 +60,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let frames = args.test_frames.as_deref().map(parse_range).transpose()?;
     check_fixed(args.fixed.as_deref())?;
     let c = load_corpus_with(&args.corpus, &args.layout.choice()?, &args.layout.corpus_options()?)?;
-    let take = load_test_take(&args.test, frames)?;
+    let take = load_test_take(&args.test, frames, args.layout.units.units)?;
     check_hand(corpus_hand(&c), HeldBy::Corpus, &take)?;
     let (layout, corpus, sources) = (&c.layout, &c.aligned, &c.sources);
     let missing: Vec<String> = layout
