@@ -9,6 +9,8 @@
 //! | `manipnet` | ManipNet BVH joints `WRIST`, `THUMB_CMC_FE`, ..., `PINKY_DIP_FE` and `*_end` sites | not in the names: [`Side::Left`], override with [`HandLayout::with_side`] (e.g. with [`side_from_name`] of the file name) | `WRIST`, `INDEX_MCP`, `PINKY_MCP` | the other 19 points |
 //! | `mixamo` | `LeftHand`, `LeftHandThumb1..4`, `LeftHandIndex1..4`, ... (any `prefix:` such as `mixamorig:`, also `mixamorig` glued, and `_end` sites) | `Left` / `Right` in the name | `Hand`, `HandIndex1`, `HandPinky1` | the other hand joints |
 //! | `vicon` | `LWRA`, `LWRB` (wrist bar), `LFIN` (back of hand), fingers `LTHM1..4`/`LTH1..4`, `LIDX`/`LIF`/`LIN`, `LMID`/`LMF`, `LRNG`/`LRF`, `LPNK`/`LLF`/`LPK` + 1..4 counted from the knuckle (1 base joint .. 4 tip) | prefix `L` / `R` | `WRA`, `WRB`, `FIN` | the finger markers |
+//! | `vicon_fingers` | Vicon FrontWaist / Production with 3, 5 or 10 finger markers: `LIWR`, `LOWR` (styloids), `LIHAND`, `LOHAND` (back of hand), fingers `LTHM3 LTHM6 LIDX3 LIDX6 LMID0 LMID6 LRNG3 LRNG6 LPNK3 LPNK6` (3 fingers: `THM3 IDX3 PNK3`; 5: `THM6 IDX6 MID6 RNG6 PNK6`), `0` the base knuckle, `3` along the finger, `6` the tip | prefix `L` / `R` | `IWR`, `OWR`, `IHAND` | `OHAND` + the finger markers |
+//! | `art` | ART finger tracking: thumb `LTIN LTMI LTOU LTTI`, index `LIFI LIFM LIFO LIFT`, `LMF*`, `LRF*`, `LPI*` likewise (inner, middle, outer joint, tip), hand `LHAN` | prefix `L` / `R` | `HAN`, `IFI`, `PII` (hand and finger bases) | the other 18 |
 //! | `dfki_glove` | DFKI Qualisys glove: `hand_top`, `hand_left`, `hand_right` (back of hand), `thumb/index/middle/ring/little` + `_tip` / `_middle` | a marker named `right_*` / `left_*` elsewhere in the take, else [`Side::Right`] (the glove is a right-hand glove) | `hand_left`, `hand_right`, `hand_top` | the 10 finger markers |
 //!
 //! Whether the alignment markers that sit rigidly on the hand are also candidates is the
@@ -16,8 +18,9 @@
 //! frame" of the method notes are all points but `WRIST`, i.e. 19 candidates + `INDEX_MCP` and
 //! `PINKY_MCP`, which are rigid with the wrist in a BVH hand and carry no information there).
 //!
-//! Names are matched exactly (case-insensitively for `vicon` and `dfki_glove`); the layout keeps
-//! the take's spelling. A preset is reported for a hand only when its three alignment markers and
+//! Names are matched exactly (case-insensitively for `vicon`, `vicon_fingers`, `art` and
+//! `dfki_glove`) after a subject prefix (`Actor1:`, `Human4:`) is stripped; the layout keeps
+//! the take's spelling, prefix included. A preset is reported for a hand only when its three alignment markers and
 //! at least one candidate are there. When two presets match the same hand, the first in the
 //! table wins. [`detect`] lists the left hand before the right.
 
@@ -74,7 +77,7 @@ pub enum Place {
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct HandLayout {
     pub side: Side,
-    /// Preset that recognised it (`guitar`, `manipnet`, `mixamo`, `vicon`, `explicit`).
+    /// Preset that recognised it (a preset's id, `data` when found from the data, `explicit`).
     pub preset: String,
     /// Alignment markers: `[origin, primary, plane]`, see `method::align` for the frame built.
     pub align: [String; 3],
@@ -192,7 +195,7 @@ fn guitar(markers: &[String]) -> Vec<HandLayout> {
     }
     let mut out = Vec::new();
     for (side, prefix) in [(Side::Left, "L-"), (Side::Right, "R-")] {
-        let key_of = |m: &str| m.strip_prefix(prefix).map(str::to_string);
+        let key_of = |m: &str| strip_subject(m).strip_prefix(prefix).map(str::to_string);
         out.extend(build(markers, side, "guitar", &specs, ["Wan-nei", "Wan-wai", "Wan-1"], &key_of));
     }
     out
@@ -219,9 +222,14 @@ fn manipnet(markers: &[String]) -> Vec<HandLayout> {
         .collect()
 }
 
+/// Strips a subject or namespace prefix (`Actor1:`, `Human4:`, `rig|`): the name matched.
+fn strip_subject(m: &str) -> &str {
+    m.rsplit([':', '|']).next().unwrap_or(m)
+}
+
 /// Strips a namespace (`mixamorig:`, `mixamorig1:`, `rig|`...) or a glued `mixamorig`.
 fn strip_namespace(m: &str) -> &str {
-    let m = m.rsplit([':', '|']).next().unwrap_or(m);
+    let m = strip_subject(m);
     let lower = m.to_ascii_lowercase();
     if lower.starts_with("mixamorig") {
         let rest = &m["mixamorig".len()..];
@@ -269,11 +277,66 @@ fn vicon(markers: &[String]) -> Vec<HandLayout> {
     }
     let mut out = Vec::new();
     for (side, prefix) in [(Side::Left, 'L'), (Side::Right, 'R')] {
-        let key_of = |m: &str| {
-            let u = m.trim().to_ascii_uppercase();
-            u.strip_prefix(prefix).map(str::to_string)
-        };
+        let key_of = |m: &str| side_key(m, prefix);
         out.extend(build(markers, side, "vicon", &specs, ["WRA", "WRB", "FIN"], &key_of));
+    }
+    out
+}
+
+/// A name without its subject prefix, upper case, less its side letter `prefix`.
+fn side_key(m: &str, prefix: char) -> Option<String> {
+    let u = strip_subject(m).trim().to_ascii_uppercase();
+    u.strip_prefix(prefix).map(str::to_string)
+}
+
+/// Vicon's FrontWaist and Production marker sets with 3, 5 or 10 finger markers a hand
+/// (Shogun): styloid markers `IWR`/`OWR`, back-of-hand markers `IHAND`/`OHAND`, and per
+/// finger `0` (base knuckle), `3` (along the finger) and `6` (on the nail).
+fn vicon_fingers(markers: &[String]) -> Vec<HandLayout> {
+    let mut specs = vec![
+        Spec { key: "IWR".into(), place: Place::Wrist },
+        Spec { key: "OWR".into(), place: Place::Wrist },
+        Spec { key: "IHAND".into(), place: Place::Dorsum },
+        Spec { key: "OHAND".into(), place: Place::Dorsum },
+    ];
+    // only the markers these sets name; `3` counts as the second joint (thumb MCP, finger
+    // PIP), `6` as the tip
+    let named: [(&str, Finger, &[(u8, u8)]); 5] = [
+        ("THM", Finger::Thumb, &[(3, 1), (6, 3)]),
+        ("IDX", Finger::Index, &[(3, 1), (6, 3)]),
+        ("MID", Finger::Middle, &[(0, 0), (6, 3)]),
+        ("RNG", Finger::Ring, &[(3, 1), (6, 3)]),
+        ("PNK", Finger::Pinky, &[(3, 1), (6, 3)]),
+    ];
+    for (name, f, numbers) in named {
+        for &(n, joint) in numbers {
+            specs.push(Spec { key: format!("{name}{n}"), place: finger(f, joint) });
+        }
+    }
+    let mut out = Vec::new();
+    for (side, prefix) in [(Side::Left, 'L'), (Side::Right, 'R')] {
+        let key_of = |m: &str| side_key(m, prefix);
+        out.extend(build(markers, side, "vicon_fingers", &specs, ["IWR", "OWR", "IHAND"], &key_of));
+    }
+    out
+}
+
+/// ART finger tracking: per finger an inner, middle and outer joint and the tip (thumb `TIN`
+/// `TMI` `TOU` `TTI`, then `IF`, `MF`, `RF`, `PI` + `I`/`M`/`O`/`T`), and the hand marker `HAN`.
+fn art(markers: &[String]) -> Vec<HandLayout> {
+    let mut specs = vec![Spec { key: "HAN".into(), place: Place::Dorsum }];
+    for (j, end) in ["IN", "MI", "OU", "TI"].into_iter().enumerate() {
+        specs.push(Spec { key: format!("T{end}"), place: finger(Finger::Thumb, j as u8) });
+    }
+    for (name, f) in ["IF", "MF", "RF", "PI"].into_iter().zip(&FINGERS[1..]) {
+        for (j, end) in ['I', 'M', 'O', 'T'].into_iter().enumerate() {
+            specs.push(Spec { key: format!("{name}{end}"), place: finger(*f, j as u8) });
+        }
+    }
+    let mut out = Vec::new();
+    for (side, prefix) in [(Side::Left, 'L'), (Side::Right, 'R')] {
+        let key_of = |m: &str| side_key(m, prefix);
+        out.extend(build(markers, side, "art", &specs, ["HAN", "IFI", "PII"], &key_of));
     }
     out
 }
@@ -315,7 +378,7 @@ pub fn side_from_name(name: &str) -> Option<Side> {
 
 /// Every hand layout recognised in `markers` (both hands when both are there), left first.
 pub fn detect(markers: &[String]) -> Vec<HandLayout> {
-    let presets: [Preset; 5] = [guitar, manipnet, mixamo, vicon, dfki_glove];
+    let presets: [Preset; 7] = [guitar, manipnet, mixamo, vicon, vicon_fingers, art, dfki_glove];
     let mut out: Vec<HandLayout> = Vec::new();
     for p in presets {
         for l in p(markers) {

@@ -18,6 +18,7 @@ mod gpu;
 mod io_bvh;
 mod io_c3d;
 mod io_text;
+mod layouts;
 mod method;
 mod rig;
 mod search_prune;

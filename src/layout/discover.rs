@@ -72,6 +72,16 @@ pub const MIN_CANDIDATES: usize = 4;
 pub const THUMB_SHARE: f32 = 0.6;
 /// Least share of the frames a triple must be present in together.
 pub const MIN_TRIPLE_COVERAGE: f64 = 0.5;
+/// How far (mm) a hand's own markers lie behind its triple, against the distal direction: the
+/// wrist's styloid markers sit 50–70 mm behind a triple on the back of the hand; a forearm
+/// marker (halfway up the forearm) 150 mm and more, the elbow and the waist further.
+pub const WRIST_ZONE_MM: f32 = 100.0;
+/// A triple this far (mm) distal of a hand's triple, among its candidates, rigid in itself but
+/// jointed to it, is the hand's and the first one the forearm's (the styloids and the forearm
+/// marker are one rigid body; the hand moves against it at the wrist).
+pub const DISTAL_STEP_MM: f32 = 30.0;
+/// Frames looked at to place the candidates in a triple's frame (evenly spaced).
+const PLACE_FRAMES: usize = 300;
 
 /// Distance statistics of one pair of markers over the frames holding both.
 #[derive(Debug, Clone, Copy, Default)]
@@ -156,6 +166,14 @@ struct Triple {
     /// The triangle's smallest height (mm, on the mean distances).
     height: f32,
     members: Vec<usize>,
+    /// The markers within reach that move with it, before the prop and distal filters: a
+    /// later triple all of whose markers are here is this hand seen again.
+    near: Vec<usize>,
+    /// The members' mean positions in the triple's frame, its centroid there and the distal
+    /// direction (from the centroid towards the members).
+    placed: Vec<(usize, Vec3)>,
+    centre: Vec3,
+    distal: Vec3,
 }
 
 /// The smallest height (mm) of a triangle with sides `a`, `b`, `c` (twice the area, by Heron,
@@ -188,6 +206,8 @@ pub fn discover(take: &Take) -> Vec<FoundHand> {
         }
     }
     let live: Vec<usize> = (0..m).filter(|&i| !alias[i]).collect();
+    let step = s.frames.len().div_ceil(PLACE_FRAMES).max(1);
+    let placed_frames: Vec<usize> = s.frames.iter().copied().step_by(step).collect();
     let rigid = |a: usize, b: usize| {
         let p = at(a, b);
         p.n >= least && p.std <= RIGID_MM && (MIN_SIDE_MM..=MAX_SIDE_MM).contains(&p.mean)
@@ -215,42 +235,18 @@ pub fn discover(take: &Take) -> Vec<FoundHand> {
                     continue;
                 }
                 let idx = [a, b, c];
+                let near = near_of(&live, idx, &at);
                 let members = members_of(&live, idx, &at);
                 let spread = at(a, b).std.max(at(a, c).std).max(at(b, c).std);
-                triples.push(Triple { idx, spread, height, members });
+                let (members, placed, centre, distal) = distal_only(take, &placed_frames, idx, members);
+                triples.push(Triple { idx, spread, height, members, near, placed, centre, distal });
             }
         }
     }
-    // hands' triples, greedily: the most rigid first; a later triple must hold a marker that is
-    // not an earlier hand's (else it is that hand seen from another triple)
     let mut in_triple = vec![false; m];
     let mut taken = vec![false; m];
     let mut chosen: Vec<&Triple> = Vec::new();
-    loop {
-        let count = |t: &Triple| t.members.iter().filter(|&&i| !in_triple[i]).count();
-        let open: Vec<&Triple> = triples
-            .iter()
-            .filter(|t| t.idx.iter().all(|&i| !in_triple[i]) && t.idx.iter().any(|&i| !taken[i]))
-            .filter(|t| count(t) >= MIN_CANDIDATES)
-            .collect();
-        let least_spread = open.iter().map(|t| t.spread).fold(f32::INFINITY, f32::min);
-        // as rigid as the most rigid: the one holding the most of the hand, then the best
-        // conditioned wrist frame
-        let Some(t) = open
-            .into_iter()
-            .filter(|t| t.spread <= least_spread + RIGID_SLACK_MM)
-            .max_by(|a, b| count(a).cmp(&count(b)).then(a.height.total_cmp(&b.height)))
-        else {
-            break;
-        };
-        for &i in t.idx.iter().chain(&t.members) {
-            taken[i] = true;
-        }
-        for &i in &t.idx {
-            in_triple[i] = true;
-        }
-        chosen.push(t);
-    }
+    choose(&triples, &mut chosen, &mut in_triple, &mut taken, &at);
     // a marker two hands could hold goes to the one it follows most closely
     let follow = |x: usize, t: &Triple| t.idx.iter().map(|&a| at(x, a).std).fold(0f32, f32::max);
     let mut hands = Vec::new();
@@ -277,15 +273,76 @@ pub fn discover(take: &Take) -> Vec<FoundHand> {
     hands
 }
 
+/// Picks the hands' triples, greedily: the most rigid first; a later triple must hold a marker
+/// that is not an earlier hand's (else it is that hand seen from another triple).
+fn choose<'a>(
+    triples: &'a [Triple],
+    chosen: &mut Vec<&'a Triple>,
+    in_triple: &mut [bool],
+    taken: &mut [bool],
+    at: &dyn Fn(usize, usize) -> PairStats,
+) {
+    loop {
+        let count = |t: &Triple| t.members.iter().filter(|&&i| !in_triple[i]).count();
+        // a triple whose markers all move with an earlier hand's triple is that hand again (an
+        // ART hand's finger bases, the forearm behind a hand): one hand is never two
+        let seen = |t: &Triple| chosen.iter().any(|u| t.idx.iter().all(|i| u.idx.contains(i) || u.near.contains(i)));
+        let open: Vec<&Triple> = triples
+            .iter()
+            .filter(|t| t.idx.iter().all(|&i| !in_triple[i]) && t.idx.iter().any(|&i| !taken[i]))
+            .filter(|t| count(t) >= MIN_CANDIDATES && !seen(t))
+            .collect();
+        let least_spread = open.iter().map(|t| t.spread).fold(f32::INFINITY, f32::min);
+        let best = |v: Vec<&'a Triple>| {
+            v.into_iter().max_by(|a, b| count(a).cmp(&count(b)).then(a.height.total_cmp(&b.height)))
+        };
+        // as rigid as the most rigid: the one holding the most of the hand, then the best
+        // conditioned wrist frame
+        let Some(mut t) = best(open.iter().copied().filter(|t| t.spread <= least_spread + RIGID_SLACK_MM).collect())
+        else {
+            break;
+        };
+        // then as far out along the limb as a rigid triple goes: a triple on the forearm holds
+        // the hand as its candidates, and the hand's own triple lies distal of it, jointed
+        for _ in 0..triples.len() {
+            let further = open.iter().copied().filter(|u| {
+                u.spread <= least_spread + RIGID_SLACK_MM
+                    && u.idx.iter().all(|i| t.members.contains(i))
+                    && jointed(t.idx, u.idx, &at)
+                    && distal_step(t, u) >= DISTAL_STEP_MM
+            });
+            match best(further.collect()) {
+                Some(u) => t = u,
+                None => break,
+            }
+        }
+        for &i in t.idx.iter().chain(&t.members) {
+            taken[i] = true;
+        }
+        for &i in &t.idx {
+            in_triple[i] = true;
+        }
+        chosen.push(t);
+    }
+}
+
+/// Whether two triples move against each other (some pair across them is not rigid).
+fn jointed(a: [usize; 3], b: [usize; 3], at: &dyn Fn(usize, usize) -> PairStats) -> bool {
+    a.iter().any(|&x| b.iter().any(|&y| x != y && at(x, y).std > RIGID_MM))
+}
+
+/// How far (mm) `u`'s markers lie distal of `t`'s centroid, in `t`'s frame.
+fn distal_step(t: &Triple, u: &Triple) -> f32 {
+    let at = |i: usize| t.placed.iter().find(|p| p.0 == i).map(|p| p.1);
+    let Some(ps) = u.idx.iter().map(|&i| at(i)).collect::<Option<Vec<Vec3>>>() else { return f32::MIN };
+    let c = ps.iter().sum::<Vec3>() / 3.0;
+    (c - t.centre).dot(t.distal)
+}
+
 /// The markers that stay within reach of every marker of `idx` and move with it, less those
 /// rigid with a marker out of reach (a prop near the hand).
 fn members_of(live: &[usize], idx: [usize; 3], at: &dyn Fn(usize, usize) -> PairStats) -> Vec<usize> {
-    let near = |x: usize| {
-        idx.iter().all(|&t| {
-            let p = at(x, t);
-            p.n > 0 && p.max <= REACH_MM && p.std <= FOLLOW_MM
-        })
-    };
+    let near = |x: usize| near_to(x, idx, at);
     live.iter()
         .copied()
         .filter(|x| !idx.contains(x))
@@ -297,6 +354,66 @@ fn members_of(live: &[usize], idx: [usize; 3], at: &dyn Fn(usize, usize) -> Pair
             })
         })
         .collect()
+}
+
+/// Whether `x` stays within reach of every marker of `idx` and moves with it.
+fn near_to(x: usize, idx: [usize; 3], at: &dyn Fn(usize, usize) -> PairStats) -> bool {
+    idx.iter().all(|&t| {
+        let p = at(x, t);
+        p.n > 0 && p.max <= REACH_MM && p.std <= FOLLOW_MM
+    })
+}
+
+/// The markers near `idx` ([`near_to`]), props and all.
+fn near_of(live: &[usize], idx: [usize; 3], at: &dyn Fn(usize, usize) -> PairStats) -> Vec<usize> {
+    live.iter().copied().filter(|x| !idx.contains(x) && near_to(*x, idx, at)).collect()
+}
+
+/// Mean positions of `members` in the frame of `idx` over `frames`, and the members that are
+/// not behind it: with the distal direction from the triple's centroid to the members', those
+/// at most [`WRIST_ZONE_MM`] behind (a member never seen with the triple is kept). Returns the
+/// kept members, the placed ones, the centroid and the distal direction.
+fn distal_only(
+    take: &Take,
+    frames: &[usize],
+    idx: [usize; 3],
+    members: Vec<usize>,
+) -> (Vec<usize>, Vec<(usize, Vec3)>, Vec3, Vec3) {
+    let mut sum = vec![(Vec3::ZERO, 0usize); members.len()];
+    let (mut tri, mut n_tri) = (Vec3::ZERO, 0usize);
+    for &f in frames {
+        let Some(a) = idx.iter().map(|&i| take.get(f, i)).collect::<Option<Vec<Vec3>>>() else { continue };
+        let Some(w) = crate::method::align::wrist_frame(a[0], a[1], a[2]) else { continue };
+        let inv = w.inverse();
+        tri += a.iter().map(|p| inv.transform_point3(*p)).sum::<Vec3>() / 3.0;
+        n_tri += 1;
+        for (k, &i) in members.iter().enumerate() {
+            if let Some(p) = take.get(f, i) {
+                sum[k].0 += inv.transform_point3(p);
+                sum[k].1 += 1;
+            }
+        }
+    }
+    let centre = tri / n_tri.max(1) as f32;
+    let placed: Vec<(usize, Vec3)> =
+        members.iter().zip(&sum).filter(|(_, s)| s.1 > 0).map(|(&i, s)| (i, s.0 / s.1 as f32)).collect();
+    let place = |i: usize| placed.iter().find(|p| p.0 == i).map(|p| p.1);
+    let mut kept = members.clone();
+    let mut distal = Vec3::ZERO;
+    // twice: the first direction leans towards the markers behind, which the second leaves out
+    for _ in 0..2 {
+        let ps: Vec<Vec3> = kept.iter().filter_map(|&i| place(i)).collect();
+        if ps.is_empty() {
+            break;
+        }
+        distal = (ps.iter().sum::<Vec3>() / ps.len() as f32 - centre).normalize_or_zero();
+        kept = members
+            .iter()
+            .copied()
+            .filter(|&i| place(i).is_none_or(|p| (p - centre).dot(distal) >= -WRIST_ZONE_MM))
+            .collect();
+    }
+    (kept, placed, centre, distal)
 }
 
 /// The layout of a found hand: the triple ordered `[origin, primary, plane]` (origin the marker

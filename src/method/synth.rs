@@ -6,6 +6,8 @@
 //! wrist, then `F{finger}J{joint}` for each finger and joint (joint 0 is the knuckle, rigid
 //! with the hand; the last is the tip).
 
+pub mod body;
+
 use glam::{EulerRot, Quat, Vec3};
 
 use super::kmeans::SplitMix64;
