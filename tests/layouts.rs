@@ -8,6 +8,8 @@ use handover::take::Take;
 
 const FRAMES: usize = 900;
 const RATE_HZ: f64 = 60.0;
+/// The markers' noise (mm, half-width): a real capture's, so no two are exactly rigid.
+const NOISE_MM: f32 = 0.5;
 
 fn letter(side: Side) -> char {
     match side {
@@ -86,8 +88,12 @@ fn renamed(mut t: Take, marks: &[Mark]) -> Take {
 
 /// The names of one hand's markers in `t` (wrist markers counted as the hand's).
 fn hand_names(t: &Take, marks: &[Mark], side: Side) -> Vec<String> {
-    let mut v: Vec<String> =
-        marks.iter().zip(&t.markers).filter(|(m, _)| m.hand(true) == Some(side)).map(|(_, n)| n.clone()).collect();
+    let mut v: Vec<String> = marks
+        .iter()
+        .zip(&t.markers)
+        .filter(|(m, _)| m.hand(true) == Some(side))
+        .map(|(_, n)| n.clone())
+        .collect();
     v.sort();
     v
 }
@@ -107,14 +113,14 @@ fn assert_one_layout_per_hand(t: &Take, marks: &[Mark], found: &[HandLayout], pr
         assert_eq!(sorted(l), hand_names(t, marks, l.side), "the {} hand", l.side);
         let idx = l.align.clone().map(|n| t.marker_index(&n).unwrap());
         let spread = triple_spread_mm(t, idx).unwrap();
-        assert!(spread < 0.05 * RIGID_MM, "{} hand: alignment {:?} spread {spread} mm", l.side, l.align);
+        assert!(spread < RIGID_MM, "{} hand: alignment {:?} spread {spread} mm", l.side, l.align);
     }
 }
 
 #[test]
 fn vicon_frontwaist_finger_sets_give_one_preset_layout_per_hand() {
     for (set, n) in [(&VICON_10[..], 10), (&VICON_5[..], 5), (&VICON_3[..], 3)] {
-        let (t, marks) = body_take(FRAMES, RATE_HZ, 1, HandSet::WristAndDorsum(set), &vicon);
+        let (t, marks) = body_take(FRAMES, RATE_HZ, 1, NOISE_MM, HandSet::WristAndDorsum(set), &vicon);
         let found = detect(&t.markers);
         assert_one_layout_per_hand(&t, &marks, &found, "vicon_fingers");
         let l = &found[0];
@@ -122,15 +128,21 @@ fn vicon_frontwaist_finger_sets_give_one_preset_layout_per_hand() {
         assert_eq!(l.candidates.len(), n + 1, "{n} fingers and OHAND: {:?}", l.candidates);
         assert!(found[1].candidates.iter().all(|c| c.starts_with("Actor1:R")));
     }
-    let (t, _) = body_take(10, RATE_HZ, 1, HandSet::WristAndDorsum(&VICON_10), &vicon);
+    let (t, _) = body_take(10, RATE_HZ, 1, NOISE_MM, HandSet::WristAndDorsum(&VICON_10), &vicon);
     let l = &detect(&t.markers)[1];
-    assert_eq!(l.place_of("Actor1:RMID0"), Some(handover::layout::Place::Finger { finger: Finger::Middle, joint: 0 }));
-    assert_eq!(l.place_of("Actor1:RPNK6"), Some(handover::layout::Place::Finger { finger: Finger::Pinky, joint: 3 }));
+    assert_eq!(
+        l.place_of("Actor1:RMID0"),
+        Some(handover::layout::Place::Finger { finger: Finger::Middle, joint: 0 })
+    );
+    assert_eq!(
+        l.place_of("Actor1:RPNK6"),
+        Some(handover::layout::Place::Finger { finger: Finger::Pinky, joint: 3 })
+    );
 }
 
 #[test]
 fn art_finger_tracking_gives_one_preset_layout_per_hand() {
-    let (t, marks) = body_take(FRAMES, RATE_HZ, 2, HandSet::Dorsum(&ALL_JOINTS), &art);
+    let (t, marks) = body_take(FRAMES, RATE_HZ, 2, NOISE_MM, HandSet::Dorsum(&ALL_JOINTS), &art);
     let found = detect(&t.markers);
     assert_one_layout_per_hand(&t, &marks, &found, "art");
     assert_eq!(found[1].align, ["Human4:RHAN", "Human4:RIFI", "Human4:RPII"]);
@@ -149,8 +161,14 @@ fn assert_found_one_hand_per_side(t: &Take, marks: &[Mark]) -> Vec<HandLayout> {
     let sides: Vec<Side> = found.iter().map(|l| l.side).collect();
     assert_eq!(sides, [Side::Left, Side::Right], "{found:#?}");
     for l in &found {
-        let body: Vec<String> = sorted(l).into_iter().filter(|n| !hand_names(t, marks, l.side).contains(n)).collect();
-        assert!(body.is_empty(), "the {} hand holds body markers {body:?} ({:?})", l.side, named(t, marks, &body));
+        let body: Vec<String> =
+            sorted(l).into_iter().filter(|n| !hand_names(t, marks, l.side).contains(n)).collect();
+        assert!(
+            body.is_empty(),
+            "the {} hand holds body markers {body:?} ({:?})",
+            l.side,
+            named(t, marks, &body)
+        );
     }
     found
 }
@@ -162,7 +180,8 @@ fn named(t: &Take, marks: &[Mark], names: &[String]) -> Vec<String> {
 
 #[test]
 fn a_full_body_capture_named_by_no_preset_gives_one_hand_of_17_markers_per_side() {
-    let (t, marks) = body_take(FRAMES, RATE_HZ, 3, HandSet::Dorsum(&SIXTEEN), &|m| Some(format!("{m:?}")));
+    let (t, marks) =
+        body_take(FRAMES, RATE_HZ, 3, NOISE_MM, HandSet::Dorsum(&SIXTEEN), &|m| Some(format!("{m:?}")));
     let t = renamed(t, &marks);
     let found = assert_found_one_hand_per_side(&t, &marks);
     for l in &found {
@@ -176,7 +195,9 @@ fn a_full_body_capture_named_by_no_preset_gives_one_hand_of_17_markers_per_side(
 
 #[test]
 fn a_vicon_like_capture_named_by_no_preset_gives_each_hand_its_10_finger_markers() {
-    let (t, marks) = body_take(FRAMES, RATE_HZ, 4, HandSet::WristAndDorsum(&VICON_10), &|m| Some(format!("{m:?}")));
+    let (t, marks) = body_take(FRAMES, RATE_HZ, 4, NOISE_MM, HandSet::WristAndDorsum(&VICON_10), &|m| {
+        Some(format!("{m:?}"))
+    });
     let t = renamed(t, &marks);
     let found = assert_found_one_hand_per_side(&t, &marks);
     for l in &found {

@@ -14,6 +14,9 @@
 //!    the three and move with it (distance standard deviation at most [`FOLLOW_MM`]), except
 //!    markers rigid with something out of reach (a prop: the guitar's markers are rigid with
 //!    each other half a metre apart).
+//!    Of those, the ones more than [`WRIST_ZONE_MM`] behind the triple (against the distal
+//!    direction, from the triple's centroid towards its candidates, in its frame) are not the
+//!    hand's: the forearm marker, the elbow, the waist by a hanging arm.
 //! 4. Among the triples with at least [`MIN_CANDIDATES`] candidates, those within
 //!    [`RIGID_SLACK_MM`] of the most rigid count as rigid as it; of those, the one with the most
 //!    candidates (a wrist triple on the knuckles of the thumb and the little finger loses the
@@ -31,6 +34,11 @@
 //!    hand erred 14% more than the preset's wrist triple's); 0.3 mm misses the wrist triple of
 //!    the first 2300 frames of `Arpeggio.csv` (0.79 mm against 0.43 mm of R-Wan-nei, R-Wan-2,
 //!    R-Wan-wai, a flatter triangle, 34 mm high against 45 mm).
+//!    The hand then walks out along the limb: a triple among its candidates, as rigid, jointed
+//!    to it (some pair across the two is not rigid) and [`DISTAL_STEP_MM`] distal of it takes
+//!    its place (the styloid and forearm markers of a full-body set are one rigid body that holds
+//!    the hand as candidates; the hand's own triple lies beyond the wrist). A later triple whose
+//!    markers all move with an earlier hand's is that hand again and never a second hand.
 //! 5. The **side** comes from the names when the hand's markers share a side word or prefix
 //!    (`L`/`R`, `Left`/`Right`, `l_`, ...). When they say nothing it comes from the hand's
 //!    chirality: with `d` the distal direction (wrist towards the hand's markers), `n` the
@@ -286,7 +294,8 @@ fn choose<'a>(
         let count = |t: &Triple| t.members.iter().filter(|&&i| !in_triple[i]).count();
         // a triple whose markers all move with an earlier hand's triple is that hand again (an
         // ART hand's finger bases, the forearm behind a hand): one hand is never two
-        let seen = |t: &Triple| chosen.iter().any(|u| t.idx.iter().all(|i| u.idx.contains(i) || u.near.contains(i)));
+        let seen =
+            |t: &Triple| chosen.iter().any(|u| t.idx.iter().all(|i| u.idx.contains(i) || u.near.contains(i)));
         let open: Vec<&Triple> = triples
             .iter()
             .filter(|t| t.idx.iter().all(|&i| !in_triple[i]) && t.idx.iter().any(|&i| !taken[i]))
@@ -298,7 +307,8 @@ fn choose<'a>(
         };
         // as rigid as the most rigid: the one holding the most of the hand, then the best
         // conditioned wrist frame
-        let Some(mut t) = best(open.iter().copied().filter(|t| t.spread <= least_spread + RIGID_SLACK_MM).collect())
+        let Some(mut t) =
+            best(open.iter().copied().filter(|t| t.spread <= least_spread + RIGID_SLACK_MM).collect())
         else {
             break;
         };

@@ -91,12 +91,15 @@ pub const SIXTEEN: [(Finger, u8); 16] = [
     (Finger::Pinky, 3),
 ];
 
-/// The generated capture: `frames` frames at `rate_hz`, deterministic in `seed`, with each
-/// marker named by `name` (markers named `None` are left out).
+/// The generated capture: `frames` frames at `rate_hz`, deterministic in `seed`, uniform noise
+/// of `noise_mm` half-width on every marker, each marker named by `name` (markers named `None`
+/// are left out). The right arm gestures; the left one hangs by the waist and moves a quarter
+/// as much (the wrist and the fingers as much as the right's).
 pub fn body_take(
     frames: usize,
     rate_hz: f64,
     seed: u64,
+    noise_mm: f32,
     hands: HandSet,
     name: &dyn Fn(Mark) -> Option<String>,
 ) -> (Take, Vec<Mark>) {
@@ -104,12 +107,18 @@ pub fn body_take(
     let mut rng = SplitMix64(seed.wrapping_mul(0x9E37_79B9) ^ 0xB0D7);
     let mut u = move |a: f32, b: f32| a + (b - a) * rng.next_f64() as f32;
     // per side: shoulder (3), elbow flexion, pronation, wrist flexion; frequency and phase each
-    let mut arm = [[[0f32; 2]; 6]; 2];
-    for s in &mut arm {
-        for j in s.iter_mut() {
-            *j = [u(0.15, 0.6), u(0.0, 6.3)];
+    let mut arm = [[[0f32; 3]; 6]; 2];
+    for (side, s) in arm.iter_mut().enumerate() {
+        for (k, j) in s.iter_mut().enumerate() {
+            let amp = if side == side_index(Side::Left) && k < 5 { 0.25 } else { 1.0 };
+            *j = [u(0.15, 0.6), u(0.0, 6.3), amp];
         }
     }
+    let mut noise = SplitMix64(seed ^ 0x0A15E);
+    let mut jitter = move || {
+        let mut c = || (noise.next_f64() as f32 - 0.5) * 2.0 * noise_mm;
+        Vec3::new(c(), c(), c())
+    };
     // per side, per finger, per joint: frequency, phase
     let mut fing = [[[[0f32; 2]; 3]; 5]; 2];
     for s in &mut fing {
@@ -127,7 +136,8 @@ pub fn body_take(
         let ts = t as f32 / rate_hz as f32;
         let wave = |p: [f32; 2]| (std::f32::consts::TAU * p[0] * ts + p[1]).sin();
         // the pelvis: walks a slow loop and turns
-        let root = Vec3::new(600.0 * (0.05 * ts).sin(), 1000.0 + 15.0 * (0.9 * ts).sin(), 400.0 * (0.07 * ts).cos());
+        let root =
+            Vec3::new(600.0 * (0.05 * ts).sin(), 1000.0 + 15.0 * (0.9 * ts).sin(), 400.0 * (0.07 * ts).cos());
         let yaw = Quat::from_rotation_y(0.8 * (0.04 * ts).sin());
         let lean = Quat::from_euler(EulerRot::XYZ, 0.12 * (0.3 * ts).sin(), 0.0, 0.06 * (0.23 * ts).cos());
         let torso = yaw * lean;
@@ -140,16 +150,18 @@ pub fn body_take(
                     Mark::Body { side, key } => body_point(side, key, &yaw, &torso, &arm, &wave),
                     _ => {
                         let side = match m {
-                            Mark::Wrist { side, .. } | Mark::Dorsum { side, .. } | Mark::Finger { side, .. } => side,
+                            Mark::Wrist { side, .. }
+                            | Mark::Dorsum { side, .. }
+                            | Mark::Finger { side, .. } => side,
                             Mark::Body { .. } => unreachable!(),
                         };
                         let s = side_index(side);
                         let local = arm_point(m, &arm[s], &fing[s], &wave);
                         let p = mirror(side, local);
-                        return Some(world(torso, p));
+                        return Some(world(torso, p) + jitter());
                     }
                 };
-                Some(root + p)
+                Some(root + p + jitter())
             })
             .collect();
         out.push(row);
@@ -211,7 +223,7 @@ fn body_point(
     key: &'static str,
     yaw: &Quat,
     torso: &Quat,
-    arm: &[[[f32; 2]; 6]; 2],
+    arm: &[[[f32; 3]; 6]; 2],
     wave: &dyn Fn([f32; 2]) -> f32,
 ) -> Vec3 {
     let on_torso = |p: Vec3| *torso * p;
@@ -255,28 +267,36 @@ struct Arm {
     hand: Quat,
 }
 
-const UPPER_ARM_MM: f32 = 290.0;
-const FOREARM_MM: f32 = 260.0;
+const UPPER_ARM_MM: f32 = 280.0;
+const FOREARM_MM: f32 = 235.0;
 
-fn pose_arm(a: &[[f32; 2]; 6], wave: &dyn Fn([f32; 2]) -> f32) -> Arm {
+fn pose_arm(a: &[[f32; 3]; 6], wave: &dyn Fn([f32; 2]) -> f32) -> Arm {
+    // a quiet arm (amplitude `p[2]` under 1) also hangs nearer straight down
+    let wave = |p: [f32; 3]| p[2] * wave([p[0], p[1]]);
     let shoulder = Vec3::new(-180.0, 450.0, 0.0);
     // flexion forward (−x axis turns −y towards +z), abduction outwards, rotation about the arm
-    let upper = Quat::from_rotation_x(-(0.45 + 0.4 * wave(a[0])))
-        * Quat::from_rotation_z(-(0.2 + 0.15 * wave(a[1])))
+    let upper = Quat::from_rotation_x(-(0.45 * a[0][2] + 0.4 * wave(a[0])))
+        * Quat::from_rotation_z(-(0.2 * a[1][2] + 0.15 * wave(a[1])))
         * Quat::from_rotation_y(0.3 * wave(a[2]));
     let elbow = shoulder + upper * Vec3::new(0.0, -UPPER_ARM_MM, 0.0);
-    let fore = upper * Quat::from_rotation_x(-(0.9 + 0.5 * wave(a[3]))) * Quat::from_rotation_y(0.4 * wave(a[4]));
+    let fore = upper
+        * Quat::from_rotation_x(-(0.9 * a[3][2] + 0.5 * wave(a[3])))
+        * Quat::from_rotation_y(0.4 * wave(a[4]));
     let wrist = elbow + fore * Vec3::new(0.0, -FOREARM_MM, 0.0);
-    // wrist flexion turns the hand about the styloids' line (z in the forearm's frame)
-    let hand = fore * Quat::from_rotation_z(0.5 * wave(a[5]));
+    // wrist flexion turns the hand about the styloids' line (z in the forearm's frame), the
+    // radial and ulnar deviation about the dorso-palmar axis (x)
+    let hand = fore
+        * Quat::from_rotation_z(0.5 * wave(a[5]))
+        * Quat::from_rotation_x(0.1 * wave([a[5][0] * 1.7, a[5][1], 1.0]));
     Arm { shoulder, upper, elbow, fore, wrist, hand }
 }
 
 /// A point of the right arm in the torso's frame. Hand points are given in the hand's own
 /// axes (dorsal, distal, radial) and turned into the model's (−x, −y, +z at rest).
-fn arm_point(m: Mark, a: &[[f32; 2]; 6], f: &[[[f32; 2]; 3]; 5], wave: &dyn Fn([f32; 2]) -> f32) -> Vec3 {
+fn arm_point(m: Mark, a: &[[f32; 3]; 6], f: &[[[f32; 2]; 3]; 5], wave: &dyn Fn([f32; 2]) -> f32) -> Vec3 {
     let arm = pose_arm(a, wave);
-    let hand = |dorsal: f32, distal: f32, radial: f32| arm.wrist + arm.hand * Vec3::new(-dorsal, -distal, radial);
+    let hand =
+        |dorsal: f32, distal: f32, radial: f32| arm.wrist + arm.hand * Vec3::new(-dorsal, -distal, radial);
     match m {
         Mark::Body { key, .. } => match key {
             "SHO" => arm.shoulder + Vec3::new(-10.0, 40.0, 0.0),
@@ -286,7 +306,9 @@ fn arm_point(m: Mark, a: &[[f32; 2]; 6], f: &[[[f32; 2]; 3]; 5], wave: &dyn Fn([
             "FRM" => arm.elbow + arm.fore * Vec3::new(-30.0, -130.0, 0.0),
             _ => arm.shoulder,
         },
-        Mark::Wrist { radial, .. } => arm.wrist + arm.fore * Vec3::new(0.0, 0.0, if radial { 27.0 } else { -27.0 }),
+        Mark::Wrist { radial, .. } => {
+            arm.wrist + arm.fore * Vec3::new(0.0, 0.0, if radial { 27.0 } else { -27.0 })
+        }
         Mark::Dorsum { at, .. } => match at {
             DorsumAt::Radial => hand(16.0, 55.0, 22.0),
             DorsumAt::Ulnar => hand(16.0, 50.0, -24.0),
@@ -332,7 +354,7 @@ mod tests {
     #[test]
     fn hands_are_mirror_images_and_segments_keep_their_lengths() {
         let name = |m: Mark| Some(format!("{m:?}"));
-        let (t, marks) = body_take(200, 60.0, 1, HandSet::Dorsum(&SIXTEEN), &name);
+        let (t, marks) = body_take(200, 60.0, 1, 0.0, HandSet::Dorsum(&SIXTEEN), &name);
         assert_eq!(t.n_markers(), marks.len());
         assert_eq!(t.n_markers(), 4 + 24 + 2 * 17);
         let idx = |m: Mark| marks.iter().position(|x| *x == m).unwrap();
@@ -346,7 +368,8 @@ mod tests {
         assert!((d(elb, upa, 0) - d(elb, upa, 150)).abs() < 1e-2);
         assert!((d(knuckle, dorsum, 0) - d(knuckle, dorsum, 150)).abs() < 1e-2);
         let tips: Vec<f32> = (0..200).map(|f| d(tip, dorsum, f)).collect();
-        let spread = tips.iter().copied().fold(f32::MIN, f32::max) - tips.iter().copied().fold(f32::MAX, f32::min);
+        let spread =
+            tips.iter().copied().fold(f32::MIN, f32::max) - tips.iter().copied().fold(f32::MAX, f32::min);
         assert!(spread > 15.0, "{spread}");
     }
 }
