@@ -687,6 +687,18 @@ mod tests {
     }
 
     #[test]
+    fn subject_prefixes_are_stripped_for_matching_and_kept_in_the_layout() {
+        let m: Vec<String> = guitar_names().iter().map(|n| format!("Actor1:{n}")).collect();
+        let found = detect(&m);
+        assert_eq!(found.len(), 2);
+        assert_eq!(found[0].align, ["Actor1:L-Wan-nei", "Actor1:L-Wan-wai", "Actor1:L-Wan-1"]);
+        let m = names(&["Human4:LWRA", "Human4:LWRB", "Human4:LFIN", "Human4:LIDX3"]);
+        let l = detect_side(&m, None).unwrap();
+        assert_eq!((l.side, l.preset.as_str()), (Side::Left, "vicon"));
+        assert_eq!(l.candidates, ["Human4:LIDX3"]);
+    }
+
+    #[test]
     fn dfki_glove_right_hand() {
         let m = names(&[
             "hand_top",
