@@ -23,7 +23,7 @@ pub fn reporter(pb: &ProgressBar) -> impl Fn(f32) + Sync + '_ {
     move |f: f32| pb.set_position((f * 1000.0) as u64)
 }
 
-/// Estimated seconds from which [`announce`] speaks outside a terminal (a log, a pipe, or with
+/// Estimated seconds from which [`AnnounceArgs::announce`] speaks outside a terminal (a log, a pipe, or with
 /// `--json`): a quick command's standard error stays for its errors, a long one never runs
 /// without a word.
 pub const ANNOUNCE_S: f64 = 10.0;

@@ -38,7 +38,7 @@ use super::IoError;
 pub const HOLD_TEMP_ENV: &str = "HANDOVER_TEST_HOLD_TEMP_S";
 
 /// The longest file name (bytes) most filesystems take (`NAME_MAX`).
-const NAME_MAX: usize = 255;
+pub const NAME_MAX: usize = 255;
 
 /// The longest stem that leaves room in [`NAME_MAX`] for the rest of a temp's name: the `.`
 /// before it and `.{pid}.{n}.tmp` after it (a u32 pid, a u64 count).

@@ -11,7 +11,7 @@
 //! ([`super::RigError::Data`]).
 //!
 //! A buffer or image URI that is not `data:` names a file inside the character's folder
-//! ([`resolve_uri`]): a URI with `..`, an absolute path, a scheme (`file:`, `http:`) or a link
+//! (`resolve_uri`): a URI with `..`, an absolute path, a scheme (`file:`, `http:`) or a link
 //! leading out of the folder is refused, so a character cannot pack a file from elsewhere into
 //! the export.
 
