@@ -1,5 +1,6 @@
 //! The one place that owns threads: a [`Job`] runs a domain function on a worker thread with a
-//! cancel flag and progress; dropping the job cancels it.
+//! cancel flag and progress; dropping the job cancels it. [`for_each_parallel`] runs a list of
+//! independent items on a few workers (the takes of `handover batch`).
 
 use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use std::sync::{Arc, Mutex};
@@ -103,10 +104,58 @@ impl<T: Send + 'static> Drop for Job<T> {
     }
 }
 
+/// Calls `f(index, item)` for every item of `items` on up to `threads` workers (at least one),
+/// each worker taking the next item not yet taken, in order; returns when every item is done.
+/// A panic in `f` is resumed here once the other workers have finished their items.
+pub fn for_each_parallel<T: Sync>(items: &[T], threads: usize, f: impl Fn(usize, &T) + Sync) {
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let worker = || {
+        loop {
+            let i = next.fetch_add(1, Ordering::Relaxed);
+            let Some(item) = items.get(i) else { break };
+            f(i, item);
+        }
+    };
+    let n = threads.clamp(1, items.len().max(1));
+    std::thread::scope(|s| {
+        for k in 0..n {
+            std::thread::Builder::new()
+                .name(format!("worker {k}"))
+                .spawn_scoped(s, worker)
+                .expect("spawn a worker thread");
+        }
+    });
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use std::time::{Duration, Instant};
+
+    #[test]
+    fn every_item_runs_once_on_at_most_the_threads_asked() {
+        let items: Vec<u32> = (0..40).collect();
+        let seen = Mutex::new(Vec::new());
+        let busy = AtomicU32::new(0);
+        let most = AtomicU32::new(0);
+        for_each_parallel(&items, 3, |i, &x| {
+            let now = busy.fetch_add(1, Ordering::SeqCst) + 1;
+            most.fetch_max(now, Ordering::SeqCst);
+            std::thread::sleep(Duration::from_millis(2));
+            seen.lock().unwrap().push((i, x));
+            busy.fetch_sub(1, Ordering::SeqCst);
+        });
+        let mut seen = seen.into_inner().unwrap();
+        seen.sort();
+        assert_eq!(seen, items.iter().map(|&x| (x as usize, x)).collect::<Vec<_>>());
+        let most = most.load(Ordering::SeqCst);
+        assert!((2..=3).contains(&most), "{most} workers at once");
+        // nothing to do, and zero threads asked: no hang, no panic
+        for_each_parallel(&[] as &[u32], 0, |_, _| unreachable!());
+        let one = Mutex::new(0);
+        for_each_parallel(&[7u32], 0, |_, &x| *one.lock().unwrap() += x);
+        assert_eq!(*one.lock().unwrap(), 7);
+    }
 
     #[test]
     fn runs_reports_and_returns() {

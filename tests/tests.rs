@@ -8,6 +8,7 @@ mod app_fit;
 mod app_habits;
 #[cfg(feature = "gui")]
 mod app_views;
+mod batch;
 mod beyond;
 mod cli;
 mod common;

@@ -4,17 +4,11 @@
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 
-use serde::Serialize;
-
 use super::args::{CharacterArgs, HandArg, MethodArgs, UnitsArgs};
-use super::character::{fit_with_progress, print_text};
+use super::character::print_text;
 use super::out::outln;
 use crate::layout::Side;
-use crate::method::posedb::PoseDb;
-use crate::ops::character::{FitReport, fit_layout};
-use crate::ops::corpus::load_take_in;
-use crate::ops::reconstruct::{load_edits, reconstruct_edited};
-use crate::work::Work;
+use crate::ops::handover::{HandoverOptions, Stage, run_one};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -41,70 +35,40 @@ pub struct Args {
     pub json: bool,
 }
 
-/// The reconstruction part of the report.
-#[derive(Debug, Serialize)]
-pub struct ReconstructSummary {
-    pub method: String,
-    pub db: PathBuf,
-    pub input: PathBuf,
-    pub set: Vec<String>,
-    pub frames: usize,
-    pub filter_width: usize,
-    pub frames_partial_set: usize,
-    pub frames_pose_carried: usize,
-    /// Edits applied from `--edits` (0 without).
-    pub edits: usize,
-    /// Mean reconstruction error (mm) where the input holds every database marker, else `null`.
-    pub error_mm_mean: Option<f64>,
-}
-
-#[derive(Debug, Serialize)]
-pub struct HandoverReport {
-    pub reconstruct: ReconstructSummary,
-    #[serde(flatten)]
-    pub fit: FitReport,
-}
-
 pub fn run(args: Args) -> anyhow::Result<()> {
     let choice = args.method.choice()?;
-    let kind = choice.method;
-    let mut read = vec![args.db.clone(), args.input.clone()];
-    read.extend(args.edits.clone());
-    let job = args.character.job(read);
-    // before the reconstruction: a refused output costs nothing
-    job.check_outputs()?;
-    let db = PoseDb::load(&args.db)?;
-    let input = load_take_in(&args.input, args.units.units)?;
-    // before the reconstruction: a bad sidecar costs nothing
-    let edits = args.edits.as_deref().map(|p| load_edits(p, &db, &input)).transpose()?;
-    let cancel = AtomicBool::new(false);
-    let pb = super::progress::bar("reconstruct", args.json);
-    let rep = super::progress::reporter(&pb);
-    let rec = reconstruct_edited(&db, &input, &args.set, &choice, edits.as_ref(), Work::new(&cancel, &rep))?;
-    pb.finish_and_clear();
-    let want = match args.character.hand {
+    let hand = match args.character.hand {
         Some(HandArg::L) => Some(Side::Left),
         Some(HandArg::R) => Some(Side::Right),
         Some(HandArg::Both) => anyhow::bail!("--hand both: a pose database holds one hand"),
         None => None,
     };
-    let layout = fit_layout(&db, want)?;
-    let fit = fit_with_progress(&rec.take, std::slice::from_ref(&layout), &job, args.json)?;
-    let report = HandoverReport {
-        reconstruct: ReconstructSummary {
-            method: kind.id().to_string(),
-            db: args.db.clone(),
-            input: args.input.clone(),
-            set: args.set.clone(),
-            frames: rec.take.n_frames(),
-            filter_width: rec.local.smooth_width,
-            frames_partial_set: rec.local.frames_partial,
-            frames_pose_carried: rec.local.frames_filled,
-            edits: edits.as_ref().map_or(0, |e| e.edits.len()),
-            error_mm_mean: rec.error.as_ref().map(|e| e.mean_mm),
-        },
-        fit,
+    let opts = HandoverOptions {
+        db: args.db.clone(),
+        input: args.input.clone(),
+        set: args.set.clone(),
+        choice,
+        units: args.units.units,
+        edits: args.edits.clone(),
+        hand,
+        job: args.character.job(Vec::new()),
     };
+    let cancel = AtomicBool::new(false);
+    let rec_bar = super::progress::bar("reconstruct", args.json);
+    let fit_bar = super::progress::bar("fit", args.json);
+    let progress = |stage: Stage, f: f32| match stage {
+        Stage::Reconstruct => rec_bar.set_position((f * 1000.0) as u64),
+        Stage::Fit => {
+            if !rec_bar.is_finished() {
+                rec_bar.finish_and_clear();
+            }
+            fit_bar.set_position((f * 1000.0) as u64)
+        }
+    };
+    let report = run_one(&opts, &cancel, &progress);
+    rec_bar.finish_and_clear();
+    fit_bar.finish_and_clear();
+    let report = report?;
     if args.json {
         outln!("{}", serde_json::to_string_pretty(&report)?)?;
     } else {

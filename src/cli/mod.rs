@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 
 pub mod args;
+pub mod batch;
 pub mod build_db;
 pub mod character;
 pub mod compare;
@@ -46,6 +47,8 @@ pub enum Command {
     Handover(handover::Args),
     /// Compare reconstruction methods (error, jitter, missing markers).
     Compare(compare::Args),
+    /// Run the one shot over every take of a manifest: in parallel, resumable, sharded.
+    Batch(batch::Args),
 }
 
 /// The command line as clap builds it from [`Cli`], every option's value allowed to look like
@@ -130,5 +133,6 @@ pub fn run(cmd: Command) -> anyhow::Result<()> {
         Command::Fit(a) => fit::run(a),
         Command::Handover(a) => handover::run(a),
         Command::Compare(a) => compare::run(a),
+        Command::Batch(a) => batch::run(a),
     }
 }

@@ -1,5 +1,5 @@
 //! The one way every input file is opened: captures, `--db`, `--character` (and the buffers and
-//! images it refers to), `--edits` and `--mapping`.
+//! images it refers to), `--edits`, `--mapping` and a batch manifest.
 //!
 //! [`Input::open`] opens without blocking and refuses anything but a regular file up front (a
 //! named pipe would block the open itself until a writer comes, and `/dev/zero` never ends), then
@@ -41,6 +41,9 @@ pub const CHARACTER_PART: InputKind =
 pub const EDITS: InputKind = InputKind { what: "an edits sidecar", max_bytes: 4 * MIB };
 /// A `--mapping` file: a few dozen bone names.
 pub const MAPPING: InputKind = InputKind { what: "a mapping file", max_bytes: MIB };
+/// A `handover batch` manifest (TOML, parsed into a tree with spans): about 100 bytes a take,
+/// so 16 MiB is over a hundred thousand takes.
+pub const MANIFEST: InputKind = InputKind { what: "a batch manifest", max_bytes: 16 * MIB };
 
 /// Why an input cannot be read. The path comes last. The system's error is kept as its
 /// message, so that the domain errors that wrap this one stay `Clone` and `PartialEq`.

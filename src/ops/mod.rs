@@ -15,10 +15,14 @@
 //! | edits of the result: load a sidecar, apply | [`reconstruct::load_edits`], [`reconstruct::apply_edits`], [`reconstruct::reconstruct_edited`] |
 //! | fit a character, export glTF, validate | [`character::fit_and_export`], [`character::validate_gltf`] |
 //! | refuse an output that is an input (every command that writes, first) | [`crate::io::refuse_outputs`], [`character::ExportJob::check_outputs`] |
+//! | the one shot: reconstruct, fit, export | [`handover::run_one`] ([`handover::HandoverOptions`]) |
+//! | a manifest of takes: check, shard, run, resume | [`batch::Manifest::load`], [`batch::run`] ([`batch::Shard`], [`batch::take_digest`]) |
 
+pub mod batch;
 pub mod character;
 pub mod corpus;
 pub mod database;
+pub mod handover;
 pub mod reconstruct;
 pub mod refine;
 pub mod search;
