@@ -70,8 +70,9 @@ impl Fixture {
 }
 
 fn json(o: &Output) -> Value {
-    serde_json::from_slice(&o.stdout)
-        .unwrap_or_else(|e| panic!("{e}: {}\n{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr)))
+    serde_json::from_slice(&o.stdout).unwrap_or_else(|e| {
+        panic!("{e}: {}\n{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
+    })
 }
 
 fn mtime(p: &Path) -> SystemTime {
@@ -109,7 +110,10 @@ fn a_manifest_with_a_broken_take_writes_the_good_ones_resumes_and_shards() {
     assert_eq!(stderr.trim(), "error: 1 of 3 takes failed: c");
     let r = json(&o);
     assert_eq!((named(&r, "ok"), named(&r, "failed")), (vec!["a".into(), "b".into()], vec!["c".to_string()]));
-    assert_eq!((r["ok"].as_u64(), r["failed"].as_u64(), r["up_to_date"].as_u64()), (Some(2), Some(1), Some(0)));
+    assert_eq!(
+        (r["ok"].as_u64(), r["failed"].as_u64(), r["up_to_date"].as_u64()),
+        (Some(2), Some(1), Some(0))
+    );
     let c = &r["takes"][2];
     assert!(c["error"].as_str().unwrap().contains("c.trc"), "{c}");
     assert!(c["frames"].is_null());
@@ -158,7 +162,9 @@ fn a_manifest_with_a_broken_take_writes_the_good_ones_resumes_and_shards() {
     let two = json(&f.batch(&[s(&m2), "--json", "--shard", "2/2"]));
     assert_eq!(listing(&f.path("shards")), [".handover-batch", "a.glb", "b.glb"]);
     assert_eq!(mtime(&f.path("shards/a.glb")), ta, "shard 2/2 does not write shard 1/2's output");
-    let names = |r: &Value| r["takes"].as_array().unwrap().iter().map(|t| t["index"].as_u64().unwrap()).collect::<Vec<_>>();
+    let names = |r: &Value| {
+        r["takes"].as_array().unwrap().iter().map(|t| t["index"].as_u64().unwrap()).collect::<Vec<_>>()
+    };
     assert_eq!((names(&one), names(&two)), (vec![0, 2], vec![1]));
     assert_eq!((named(&one, "ok"), named(&two, "ok")), (vec!["a".to_string()], vec!["b".to_string()]));
     assert_eq!(one["shard"], serde_json::json!({"index": 1, "count": 2}));
@@ -166,7 +172,10 @@ fn a_manifest_with_a_broken_take_writes_the_good_ones_resumes_and_shards() {
     let stderr = String::from_utf8_lossy(&e.stderr);
     assert_eq!(e.status.code(), Some(2), "{stderr}");
     assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
-    assert!(stderr.contains("--shard wants I/N, whole numbers with 1 <= I <= N (such as 2/8), got \"3/2\""), "{stderr}");
+    assert!(
+        stderr.contains("--shard wants I/N, whole numbers with 1 <= I <= N (such as 2/8), got \"3/2\""),
+        "{stderr}"
+    );
 }
 
 #[test]

@@ -44,7 +44,8 @@ fn shard(s: &str) -> Result<Shard, String> {
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let manifest = Manifest::load(&args.manifest)?;
-    let opts = RunOptions { jobs: args.jobs.unwrap_or_else(default_jobs), shard: args.shard, force: args.force };
+    let opts =
+        RunOptions { jobs: args.jobs.unwrap_or_else(default_jobs), shard: args.shard, force: args.force };
     let total = manifest.takes.iter().filter(|t| opts.shard.is_none_or(|s| s.holds(t.index))).count();
     let pb = progress_line(total, args.json);
     let failed_write: Mutex<Option<StdoutError>> = Mutex::new(None);
@@ -114,7 +115,9 @@ fn take_line(t: &TakeReport) -> String {
             figures(),
             crate::names::path(&t.out)
         ),
-        Status::UpToDate => format!("[{}] up to date: {} ({})", t.name, crate::names::path(&t.out), figures()),
+        Status::UpToDate => {
+            format!("[{}] up to date: {} ({})", t.name, crate::names::path(&t.out), figures())
+        }
         Status::Failed => format!("[{}] failed: {}", t.name, t.error.as_deref().unwrap_or("no message")),
     }
 }
@@ -122,7 +125,15 @@ fn take_line(t: &TakeReport) -> String {
 /// The report as a table: each take's status and figures, or its error line.
 fn print_report(r: &BatchReport) -> anyhow::Result<()> {
     let w = r.takes.iter().map(|t| t.name.chars().count()).max().unwrap_or(4).max(4);
-    outln!("{:<w$}  {:<10}  {:>6}  {:>8}  {:>11}  {:>7}  output or error", "take", "status", "frames", "error mm", "residual mm", "seconds")?;
+    outln!(
+        "{:<w$}  {:<10}  {:>6}  {:>8}  {:>11}  {:>7}  output or error",
+        "take",
+        "status",
+        "frames",
+        "error mm",
+        "residual mm",
+        "seconds"
+    )?;
     let opt = |x: Option<String>| x.unwrap_or_else(|| "-".into());
     for t in &r.takes {
         let f = &t.figures;

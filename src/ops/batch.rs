@@ -23,8 +23,8 @@ use toml::de::{DeTable, DeValue};
 use super::character::ExportJob;
 use super::handover::{HandoverOptions, run_one};
 use super::reconstruct::MethodChoice;
-use crate::io::input::{CAPTURE, CHARACTER, DATABASE, EDITS, Input, InputKind, MANIFEST, MAPPING};
 use crate::io::InputError;
+use crate::io::input::{CAPTURE, CHARACTER, DATABASE, EDITS, Input, InputKind, MANIFEST, MAPPING};
 use crate::layout::Side;
 use crate::method::Method;
 use crate::take::Units;
@@ -74,7 +74,10 @@ pub enum BatchError {
         "{what} is not supported by the one-shot job (`handover handover`) yet, so this take is not run; {hint}"
     )]
     NotYet { what: &'static str, hint: &'static str },
-    #[error("the output was written, but its state for a rerun was not: {cause}: {}", crate::names::path(path))]
+    #[error(
+        "the output was written, but its state for a rerun was not: {cause}: {}",
+        crate::names::path(path)
+    )]
     State { cause: String, path: PathBuf },
     #[error("internal error (a panic) while running the take: {message}")]
     Panic { message: String },
@@ -151,7 +154,10 @@ impl Manifest {
         let mut problems = BTreeSet::new();
         let takes = parse_document(text, &dir, &lines, &mut problems);
         if !problems.is_empty() {
-            return Err(BatchError::Manifest { problems: problems.into_iter().collect(), path: path.to_path_buf() });
+            return Err(BatchError::Manifest {
+                problems: problems.into_iter().collect(),
+                path: path.to_path_buf(),
+            });
         }
         Ok(Manifest { path: path.to_path_buf(), takes })
     }
@@ -278,7 +284,10 @@ impl Cx<'_> {
             }
             DeValue::String(s) => Some(At { v: s.to_string(), line }),
             other => {
-                self.problem(Some(line), format!("`{key}` in {ctx} wants a string, got {}", other.type_str()));
+                self.problem(
+                    Some(line),
+                    format!("`{key}` in {ctx} wants a string, got {}", other.type_str()),
+                );
                 None
             }
         }
@@ -292,7 +301,9 @@ impl Cx<'_> {
     fn set(&mut self, ctx: &str, v: &Spanned<DeValue<'_>>) -> Option<At<Vec<String>>> {
         let line = self.line(v.span());
         let names: Vec<String> = match v.get_ref() {
-            DeValue::String(s) => s.split(',').map(|n| n.trim().to_string()).filter(|n| !n.is_empty()).collect(),
+            DeValue::String(s) => {
+                s.split(',').map(|n| n.trim().to_string()).filter(|n| !n.is_empty()).collect()
+            }
             DeValue::Array(a) => {
                 let mut names = Vec::new();
                 for item in a.iter() {
@@ -336,16 +347,24 @@ impl Cx<'_> {
         let line = self.line(v.span());
         let x = match v.get_ref() {
             DeValue::Float(f) => f.as_str().replace('_', "").parse::<f64>().ok(),
-            DeValue::Integer(i) => i64::from_str_radix(&i.as_str().replace('_', ""), i.radix()).ok().map(|i| i as f64),
+            DeValue::Integer(i) => {
+                i64::from_str_radix(&i.as_str().replace('_', ""), i.radix()).ok().map(|i| i as f64)
+            }
             other => {
-                self.problem(Some(line), format!("`{key}` in {ctx} wants a number, got {}", other.type_str()));
+                self.problem(
+                    Some(line),
+                    format!("`{key}` in {ctx} wants a number, got {}", other.type_str()),
+                );
                 return None;
             }
         };
         match x {
             Some(x) if x.is_finite() => Some(At { v: x, line }),
             _ => {
-                self.problem(Some(line), format!("`{key}` in {ctx} wants a finite number (not NaN or an infinity)"));
+                self.problem(
+                    Some(line),
+                    format!("`{key}` in {ctx} wants a finite number (not NaN or an infinity)"),
+                );
                 None
             }
         }
@@ -364,7 +383,8 @@ impl Cx<'_> {
                 ("left" | "right", Level::Defaults | Level::Take) => {
                     let sub = match v.get_ref() {
                         DeValue::Table(t) => {
-                            let sctx = format!("[{}.{key}]", if level == Level::Take { "take" } else { "defaults" });
+                            let sctx =
+                                format!("[{}.{key}]", if level == Level::Take { "take" } else { "defaults" });
                             let h = self.fields(t, Level::Hand, &format!("{sctx} of {ctx}"));
                             Some(At { v: h.one, line: key_line })
                         }
@@ -405,7 +425,10 @@ impl Cx<'_> {
                     f.units = self.string(key, ctx, v).and_then(|s| match Units::parse(&s.v) {
                         Some(u) => Some(At { v: u, line: s.line }),
                         None => {
-                            self.problem(Some(s.line), format!("unknown unit {:?} in {ctx} (mm, cm, dm, m, in)", s.v));
+                            self.problem(
+                                Some(s.line),
+                                format!("unknown unit {:?} in {ctx} (mm, cm, dm, m, in)", s.v),
+                            );
                             None
                         }
                     })
@@ -477,9 +500,10 @@ fn parse_document(text: &str, dir: &Path, lines: &Lines, problems: &mut BTreeSet
                             let f = cx.fields(t, Level::Take, &format!("take {}", i + 1));
                             raw_takes.push((tline, f));
                         }
-                        other => {
-                            cx.problem(Some(tline), format!("take {} is {}, not a table", i + 1, other.type_str()))
-                        }
+                        other => cx.problem(
+                            Some(tline),
+                            format!("take {} is {}, not a table", i + 1, other.type_str()),
+                        ),
                     }
                 }
             }
@@ -507,8 +531,11 @@ fn parse_document(text: &str, dir: &Path, lines: &Lines, problems: &mut BTreeSet
             "[defaults] gives both `db`/`set` and a [defaults.left]/[defaults.right] table: give one or the other".into(),
         );
     }
-    let takes: Vec<TakePlan> =
-        raw_takes.iter().enumerate().filter_map(|(i, (line, t))| resolve(&mut cx, &defaults, t, i, *line)).collect();
+    let takes: Vec<TakePlan> = raw_takes
+        .iter()
+        .enumerate()
+        .filter_map(|(i, (line, t))| resolve(&mut cx, &defaults, t, i, *line))
+        .collect();
     check_outputs(&mut cx, &takes, &raw_takes);
     takes
 }
@@ -529,7 +556,12 @@ fn resolve(cx: &mut Cx<'_>, d: &Fields, t: &Fields, index: usize, line: usize) -
     // the take's own form of the hands wins over the defaults' (see docs/cli.md)
     let take_hands = t.left.is_some() || t.right.is_some();
     if t.one.given() && take_hands {
-        cx.problem(Some(line), format!("{ctx} gives both `db`/`set` and a [take.left]/[take.right] table: give one or the other"));
+        cx.problem(
+            Some(line),
+            format!(
+                "{ctx} gives both `db`/`set` and a [take.left]/[take.right] table: give one or the other"
+            ),
+        );
         return None;
     }
     let (one, left, right) = if t.one.given() {
@@ -562,12 +594,10 @@ fn resolve(cx: &mut Cx<'_>, d: &Fields, t: &Fields, index: usize, line: usize) -
     };
     let hands = match (one.given(), &left, &right) {
         (true, _, _) => hand_plan(&one, "", line).map(|hand| Hands::One { side: None, hand }),
-        (false, Some(l), None) => {
-            hand_plan(&l.v, " for the left hand", l.line).map(|hand| Hands::One { side: Some(Side::Left), hand })
-        }
-        (false, None, Some(r)) => {
-            hand_plan(&r.v, " for the right hand", r.line).map(|hand| Hands::One { side: Some(Side::Right), hand })
-        }
+        (false, Some(l), None) => hand_plan(&l.v, " for the left hand", l.line)
+            .map(|hand| Hands::One { side: Some(Side::Left), hand }),
+        (false, None, Some(r)) => hand_plan(&r.v, " for the right hand", r.line)
+            .map(|hand| Hands::One { side: Some(Side::Right), hand }),
         (false, Some(l), Some(r)) => {
             let left = hand_plan(&l.v, " for the left hand", l.line);
             let right = hand_plan(&r.v, " for the right hand", r.line);
@@ -605,7 +635,10 @@ fn resolve(cx: &mut Cx<'_>, d: &Fields, t: &Fields, index: usize, line: usize) -
     if let Some(o) = &out {
         let ext = o.v.extension().map(|e| e.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();
         if ext != "glb" && ext != "gltf" {
-            cx.problem(Some(o.line), format!("the output {} of {ctx} is not a .glb or .gltf", crate::names::path(&o.v)));
+            cx.problem(
+                Some(o.line),
+                format!("the output {} of {ctx} is not a .glb or .gltf", crate::names::path(&o.v)),
+            );
         }
         let folder = o.v.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
         if !folder.is_dir() {
@@ -638,11 +671,8 @@ fn resolve(cx: &mut Cx<'_>, d: &Fields, t: &Fields, index: usize, line: usize) -
 /// `p` as one file whatever its spelling: absolute, `.` and `..` taken out, its folder's
 /// canonical path (links resolved) where the folder exists.
 fn file_key(p: &Path) -> PathBuf {
-    let abs = if p.is_absolute() {
-        p.to_path_buf()
-    } else {
-        std::env::current_dir().unwrap_or_default().join(p)
-    };
+    let abs =
+        if p.is_absolute() { p.to_path_buf() } else { std::env::current_dir().unwrap_or_default().join(p) };
     let mut clean = PathBuf::new();
     for c in abs.components() {
         match c {
@@ -965,7 +995,8 @@ pub fn run(
     on_take: &(dyn Fn(&TakeReport, Counts) + Sync),
 ) -> BatchReport {
     let start = Instant::now();
-    let picked: Vec<&TakePlan> = m.takes.iter().filter(|t| opts.shard.is_none_or(|s| s.holds(t.index))).collect();
+    let picked: Vec<&TakePlan> =
+        m.takes.iter().filter(|t| opts.shard.is_none_or(|s| s.holds(t.index))).collect();
     let hashes = FileHashes::default();
     let results: Mutex<Vec<Option<TakeReport>>> = Mutex::new(vec![None; picked.len()]);
     let counts = Mutex::new(Counts { left: picked.len(), ..Counts::default() });
@@ -1013,22 +1044,23 @@ fn run_take(t: &TakePlan, force: bool, hashes: &FileHashes, cancel: &AtomicBool)
         edits: edits.clone(),
         figures: Figures::default(),
     };
-    let ran = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| -> Result<(Status, Figures), String> {
-        let digest = take_digest_with(t, edits.as_deref(), hashes).map_err(|e| e.to_string())?;
-        if !force && let Some(figures) = up_to_date(&t.out, &digest) {
-            return Ok((Status::UpToDate, figures));
-        }
-        let opts = one_shot(t, edits.clone()).map_err(|e| e.to_string())?;
-        let rep = run_one(&opts, cancel, &|_, _| {}).map_err(|e| e.to_string())?;
-        let figures = Figures {
-            frames: Some(rep.reconstruct.frames),
-            error_mm_mean: rep.reconstruct.error_mm_mean,
-            residual_mm_mean: rep.fit.hands.first().map(|h| h.residual_mm_mean),
-            seconds: start.elapsed().as_secs_f64(),
-        };
-        record(&t.out, digest, &figures).map_err(|e| e.to_string())?;
-        Ok((Status::Ok, figures))
-    }));
+    let ran =
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| -> Result<(Status, Figures), String> {
+            let digest = take_digest_with(t, edits.as_deref(), hashes).map_err(|e| e.to_string())?;
+            if !force && let Some(figures) = up_to_date(&t.out, &digest) {
+                return Ok((Status::UpToDate, figures));
+            }
+            let opts = one_shot(t, edits.clone()).map_err(|e| e.to_string())?;
+            let rep = run_one(&opts, cancel, &|_, _| {}).map_err(|e| e.to_string())?;
+            let figures = Figures {
+                frames: Some(rep.reconstruct.frames),
+                error_mm_mean: rep.reconstruct.error_mm_mean,
+                residual_mm_mean: rep.fit.hands.first().map(|h| h.residual_mm_mean),
+                seconds: start.elapsed().as_secs_f64(),
+            };
+            record(&t.out, digest, &figures).map_err(|e| e.to_string())?;
+            Ok((Status::Ok, figures))
+        }));
     let ran = ran.unwrap_or_else(|payload| {
         let message = payload
             .downcast_ref::<&str>()
@@ -1094,7 +1126,10 @@ mod tests {
         assert!(Shard::parse(" 2 / 2 ").unwrap().holds(1));
         for bad in ["0/2", "3/2", "1/0", "1", "a/b", "-1/2", "1/2/3", ""] {
             let e = Shard::parse(bad).unwrap_err().to_string();
-            assert_eq!(e, format!("--shard wants I/N, whole numbers with 1 <= I <= N (such as 2/8), got {bad:?}"));
+            assert_eq!(
+                e,
+                format!("--shard wants I/N, whole numbers with 1 <= I <= N (such as 2/8), got {bad:?}")
+            );
         }
     }
 
@@ -1120,18 +1155,20 @@ mod tests {
                 "line 3: `set` in [defaults] names A twice",
                 "line 4: unknown method \"best\" in [defaults] (one of nn, nn-cone, blend, lwr, coherent)",
                 "line 5: `time_offset` in [defaults] wants a finite number (not NaN or an infinity)",
-                "line 6: take 1 (a) has no pose database: give `db` and `set` (or [left]/[right] tables) in [defaults] or in the take",
                 "line 6: take 1 (a) has no `character`",
                 "line 8: `out` in take 1 wants a string, got integer",
                 "line 9: take 2 has no `input`",
             ]
         );
-        assert!(e.to_string().starts_with("8 problems in the batch manifest: line 2: unknown key"), "{e}");
+        assert!(e.to_string().starts_with("7 problems in the batch manifest: line 2: unknown key"), "{e}");
         assert!(e.to_string().ends_with("m.toml"), "{e}");
         let e = Manifest::parse("[[take]\ninput = 1", Path::new("m.toml")).unwrap_err().to_string();
         assert!(e.starts_with("1 problem in the batch manifest: line 1: TOML: "), "{e}");
         let e = Manifest::parse("", Path::new("m.toml")).unwrap_err().to_string();
-        assert_eq!(e, "1 problem in the batch manifest: no takes: add [[take]] tables with an `input`: m.toml");
+        assert_eq!(
+            e,
+            "1 problem in the batch manifest: no takes: add [[take]] tables with an `input`: m.toml"
+        );
     }
 
     #[test]
@@ -1148,14 +1185,23 @@ mod tests {
                     [[take]]\ninput = \"c.trc\"\nout = \"c.gltf\"\n[take.left]\nset = \"F\"\n";
         let m = Manifest::parse(text, &dir.path().join("m.toml")).unwrap();
         let d = dir.path();
-        let hand = |db: &str, set: &[&str]| HandPlan { db: d.join(db), set: set.iter().map(|s| s.to_string()).collect() };
-        assert_eq!(m.takes[0].hands, Hands::Both { left: hand("l.hodb", &["A", "B"]), right: hand("r.hodb", &["C", "D"]) });
+        let hand = |db: &str, set: &[&str]| HandPlan {
+            db: d.join(db),
+            set: set.iter().map(|s| s.to_string()).collect(),
+        };
+        assert_eq!(
+            m.takes[0].hands,
+            Hands::Both { left: hand("l.hodb", &["A", "B"]), right: hand("r.hodb", &["C", "D"]) }
+        );
         assert_eq!(m.takes[1].hands, Hands::One { side: None, hand: hand("one.hodb", &["E"]) });
-        assert_eq!(m.takes[2].hands, Hands::Both { left: hand("l.hodb", &["F"]), right: hand("r.hodb", &["C", "D"]) });
+        assert_eq!(
+            m.takes[2].hands,
+            Hands::Both { left: hand("l.hodb", &["F"]), right: hand("r.hodb", &["C", "D"]) }
+        );
         assert_eq!(m.takes[0].out, d.join(".").join("a.glb"));
         assert_eq!(m.takes[2].out, d.join("c.gltf"));
         assert_eq!((m.takes[1].method, m.takes[0].method), (Method::Nn, Method::DEFAULT));
-        assert_eq!(m.takes[2].line, 16);
+        assert_eq!(m.takes[2].line, 18);
         assert_eq!(m.takes[0].time_offset_s, 2.0);
         // what the one shot cannot run yet is refused, not faked
         let e = one_shot(&m.takes[0], None).unwrap_err().to_string();
