@@ -1,12 +1,13 @@
 //! Integration tests: `handover batch` over a generated manifest of three takes, one broken —
 //! exit 1 with both good GLBs and a report naming the bad take; a rerun skips the good takes
-//! (their mtimes unchanged) and redoes one whose input changed; shards 1/2 and 2/2 write every
+//! (their mtimes unchanged) and redoes one whose input, edits sidecar or output changed; shards 1/2 and 2/2 write every
 //! output once; a bad manifest is refused before any work with every problem on its line.
 
 use std::path::{Path, PathBuf};
 use std::process::Output;
 use std::time::SystemTime;
 
+use handover::method::edits::{Edit, EditKind, Edits};
 use handover::ops::corpus::{LayoutChoice, load_corpus};
 use handover::ops::database::{DbOptions, build_db};
 use handover::work::Work;
@@ -150,6 +151,19 @@ fn a_manifest_with_a_broken_take_writes_the_good_ones_resumes_and_shards() {
     let r = json(&f.batch(&[s(&m), "--json"]));
     assert_eq!((named(&r, "up_to_date"), named(&r, "ok")), (vec!["a".to_string()], vec!["b".to_string()]));
     assert_eq!(mtime(&a), ta);
+    assert!(r["takes"][0]["edits"].is_null());
+    // an edits sidecar beside a take's input is applied, and is one of its inputs: redone
+    let side = f.path("takes/a.edits.json");
+    Edits { edits: vec![Edit { first: 10, last: 40, blend: 4, kind: EditKind::Hold }] }.save(&side).unwrap();
+    let r = json(&f.batch(&[s(&m), "--json"]));
+    assert_eq!((named(&r, "ok"), named(&r, "up_to_date")), (vec!["a".to_string()], vec!["b".to_string()]));
+    assert_eq!(r["takes"][0]["edits"], s(&side));
+    assert_ne!(std::fs::read(&a).unwrap(), bytes_a, "the edits changed the fingers");
+    // an output removed is written again
+    std::fs::remove_file(&b).unwrap();
+    let r = json(&f.batch(&[s(&m), "--json"]));
+    assert_eq!((named(&r, "ok"), named(&r, "up_to_date")), (vec!["b".to_string()], vec!["a".to_string()]));
+    assert!(has_fingers(&b));
     // --force redoes an up-to-date take (the first shard: a and c)
     let r = json(&f.batch(&[s(&m), "--json", "--force", "--shard", "1/2"]));
     assert_eq!((named(&r, "ok"), named(&r, "failed")), (vec!["a".to_string()], vec!["c".to_string()]));
@@ -176,6 +190,10 @@ fn a_manifest_with_a_broken_take_writes_the_good_ones_resumes_and_shards() {
         stderr.contains("--shard wants I/N, whole numbers with 1 <= I <= N (such as 2/8), got \"3/2\""),
         "{stderr}"
     );
+    let e = f.batch(&[s(&m2), "--jobs", "0"]);
+    let stderr = String::from_utf8_lossy(&e.stderr);
+    assert_eq!(e.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("'--jobs <JOBS>': wants at least 1"), "{stderr}");
 }
 
 #[test]
