@@ -1,7 +1,8 @@
 //! Integration tests: `handover batch` over a generated manifest of three takes, one broken —
 //! exit 1 with both good GLBs and a report naming the bad take; a rerun skips the good takes
-//! (their mtimes unchanged) and redoes one whose input, edits sidecar or output changed; shards 1/2 and 2/2 write every
-//! output once; a bad manifest is refused before any work with every problem on its line.
+//! (their mtimes unchanged) and redoes one whose input, edits sidecar or output changed;
+//! shards 1/2 and 2/2 write every output once; a bad manifest is refused before any work with
+//! every problem on its line.
 
 use std::path::{Path, PathBuf};
 use std::process::Output;
