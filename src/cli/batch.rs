@@ -51,7 +51,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let failed_write: Mutex<Option<StdoutError>> = Mutex::new(None);
     let on_take = |t: &TakeReport, c: Counts| {
         if !args.json {
-            let line = pb.suspend(|| outln!("{}", take_line(t)));
+            let line = pb.suspend(|| {
+                outln!("{}", take_line(t))?;
+                t.figures.warnings.iter().try_for_each(|w| outln!("[{}]   warning: {w}", t.name))
+            });
             if let Err(e) = line {
                 failed_write.lock().unwrap_or_else(|e| e.into_inner()).get_or_insert(e);
             }

@@ -881,6 +881,10 @@ pub struct Figures {
     pub residual_mm_mean: Option<f32>,
     /// Seconds the take took (for a take up to date: the run that wrote its output).
     pub seconds: f64,
+    /// The fit's warnings: frames whose alignment markers do not fix the hand's rotation, a
+    /// mirrored capture.
+    #[serde(default)]
+    pub warnings: Vec<String>,
 }
 
 #[derive(Debug, Serialize, Deserialize)]
@@ -1057,6 +1061,7 @@ fn run_take(t: &TakePlan, force: bool, hashes: &FileHashes, cancel: &AtomicBool)
                 error_mm_mean: rep.reconstruct.error_mm_mean,
                 residual_mm_mean: rep.fit.hands.first().map(|h| h.residual_mm_mean),
                 seconds: start.elapsed().as_secs_f64(),
+                warnings: fit_warnings(&rep.fit),
             };
             record(&t.out, digest, &figures).map_err(|e| e.to_string())?;
             Ok((Status::Ok, figures))
@@ -1080,6 +1085,18 @@ fn run_take(t: &TakePlan, force: bool, hashes: &FileHashes, cancel: &AtomicBool)
         }
     }
     report
+}
+
+/// The fit's warnings of each hand, one line each.
+fn fit_warnings(fit: &super::character::FitReport) -> Vec<String> {
+    let mut v = Vec::new();
+    for h in &fit.hands {
+        v.extend(h.alignment_warnings.iter().map(|w| w.to_string()));
+        if h.mirrored {
+            v.push(format!("the capture was mirrored (x -> -x) to fit the {:?} hand", h.side));
+        }
+    }
+    v
 }
 
 /// The one shot's options for a take; what it cannot run yet is refused.
