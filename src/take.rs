@@ -244,6 +244,12 @@ pub enum TakeError {
     UnknownMarker { name: String, valid: Vec<String> },
     #[error("frame range {start}..{end} is outside the take's {frames} frames")]
     BadRange { start: usize, end: usize, frames: usize },
+    /// [`Take::join`]: the parts do not cover the same frames.
+    #[error("cannot join takes: their {what} differ ({first} against {other})")]
+    JoinMismatch { what: &'static str, first: String, other: String },
+    /// [`Take::join`]: a marker name in two parts.
+    #[error("cannot join takes: marker {name:?} is in two of them")]
+    JoinRepeated { name: String },
 }
 
 /// A coordinate in few digits: `1e30`, `-3.4e38`, `2000000`.
@@ -603,6 +609,50 @@ impl Take {
         })
     }
 
+    /// One take holding the markers of `parts`, in order: the reconstructions of each hand of
+    /// one capture joined into the take the marker writers and the fit read, so both hands go
+    /// into one file and one animation. The parts must cover the same frames (count, rate and
+    /// first frame) and share no marker name; the side is kept where every part states the same
+    /// one, else none (a file of both hands states no single side).
+    pub fn join(parts: &[&Take]) -> Result<Take, TakeError> {
+        let Some(first) = parts.first() else {
+            return Err(TakeError::Invalid { problems: vec![TakeProblem::NoMarkers], file: None });
+        };
+        let mut seen = std::collections::HashSet::new();
+        for t in parts {
+            let checks: [(&'static str, String, String); 3] = [
+                ("frame counts", first.n_frames().to_string(), t.n_frames().to_string()),
+                ("rates", format!("{} Hz", first.rate_hz), format!("{} Hz", t.rate_hz)),
+                ("first frames", first.first_frame.to_string(), t.first_frame.to_string()),
+            ];
+            if let Some((what, a, b)) = checks.into_iter().find(|(_, a, b)| a != b) {
+                return Err(TakeError::JoinMismatch { what, first: a, other: b });
+            }
+            if let Some(m) = t.markers.iter().find(|m| !seen.insert(m.as_str())) {
+                return Err(TakeError::JoinRepeated { name: m.clone() });
+            }
+        }
+        let frames = first.n_frames();
+        let n: usize = parts.iter().map(|t| t.n_markers()).sum();
+        let mut pos = Vec::with_capacity(frames * n);
+        let mut present = Vec::with_capacity(frames * n);
+        for f in 0..frames {
+            for t in parts {
+                let (p, k) = t.frame(f);
+                pos.extend_from_slice(p);
+                present.extend_from_slice(k);
+            }
+        }
+        let side = first.side.filter(|s| parts.iter().all(|t| t.side == Some(*s)));
+        Ok(Take {
+            markers: parts.iter().flat_map(|t| t.markers.iter().cloned()).collect(),
+            pos_mm: pos,
+            present,
+            side,
+            ..first.clone_meta()
+        })
+    }
+
     fn clone_meta(&self) -> Take {
         Take {
             format: self.format.clone(),
@@ -624,6 +674,32 @@ impl Take {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn join_puts_each_parts_markers_side_by_side_frame_by_frame() {
+        let v = |x: f32| Some(Vec3::new(x, 0.0, 0.0));
+        let mut a = Take::from_mm(vec!["L1".into()], 60.0, vec![vec![v(1.0)], vec![None]]).unwrap();
+        let mut b =
+            Take::from_mm(vec!["R1".into(), "R2".into()], 60.0, vec![vec![v(2.0), v(3.0)], vec![v(4.0), None]])
+                .unwrap();
+        a.side = Some(Side::Left);
+        b.side = Some(Side::Right);
+        let j = Take::join(&[&a, &b]).unwrap();
+        assert_eq!(j.markers, ["L1", "R1", "R2"]);
+        assert_eq!(j.get(0, 0), v(1.0));
+        assert_eq!(j.get(0, 2), v(3.0));
+        assert_eq!(j.get(1, 0), None);
+        assert_eq!(j.get(1, 1), v(4.0));
+        assert_eq!(j.get(1, 2), None);
+        assert_eq!(j.side, None, "two sides: none stated");
+        b.side = Some(Side::Left);
+        assert_eq!(Take::join(&[&a, &b]).unwrap().side, Some(Side::Left));
+        let e = Take::join(&[&a, &a]).unwrap_err();
+        assert!(e.to_string().contains("\"L1\" is in two"), "{e}");
+        let short = b.select_frames(0..1).unwrap();
+        let e = Take::join(&[&a, &short]).unwrap_err();
+        assert!(e.to_string().contains("frame counts differ (2 against 1)"), "{e}");
+    }
 
     fn raw(markers: &[&str], pos: Vec<[f32; 3]>) -> RawTake {
         let present = vec![true; pos.len()];
