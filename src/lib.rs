@@ -28,6 +28,7 @@
 
 pub mod cli;
 pub mod demo;
+pub mod geom;
 pub mod io;
 pub mod jobs;
 pub mod layout;

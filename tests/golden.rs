@@ -96,8 +96,7 @@ fn golden_every_method_on_the_demo() {
     let l = layout::detect_side(&d.corpus.markers, Some(Side::Left)).unwrap();
     let al = align_take(&d.corpus, &l.align, &l.candidates).unwrap();
     let mut db = PoseDb::build(&l, &[al], vec![], &BuildOptions::new(100), Work::none()).unwrap();
-    db.header.corpus_hand_mm =
-        handover::method::beyond::handsize::corpus_hand_mm([&d.corpus], &l.align).unwrap();
+    db.header.corpus_hand_mm = handover::method::handsize::corpus_hand_mm([&d.corpus], &l.align).unwrap();
     let set = [l.candidates[3].as_str(), l.candidates[8].as_str(), l.candidates[13].as_str()];
     let full = d.test.select_frames(0..800).unwrap();
     check("demo, full test take", &db, &full, &set, DEMO_FULL);
@@ -120,8 +119,7 @@ fn golden_every_method_on_a_real_manipnet_take() {
     let l = layout::detect_side(&corpus.markers, Some(Side::Left)).unwrap();
     let al = align_take(&corpus, &l.align, &l.candidates).unwrap();
     let mut db = PoseDb::build(&l, &[al], vec![], &BuildOptions::new(64), Work::none()).unwrap();
-    db.header.corpus_hand_mm =
-        handover::method::beyond::handsize::corpus_hand_mm([&corpus], &l.align).unwrap();
+    db.header.corpus_hand_mm = handover::method::handsize::corpus_hand_mm([&corpus], &l.align).unwrap();
     let set = ["THUMB_IP_FE", "INDEX_DIP_FE", "RING_DIP_FE"];
     let mut keep: Vec<&str> = l.align.iter().map(|s| s.as_str()).collect();
     keep.extend(set);

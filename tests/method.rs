@@ -246,7 +246,7 @@ fn cli_build_search_reconstruct_on_generated_takes() {
 
 #[test]
 fn cli_scale_hand_maps_the_database_hand_onto_a_bigger_capture() {
-    use handover::method::beyond::handsize::scale_hand;
+    use handover::method::handsize::scale_hand;
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let ps = |p: &Path| p.display().to_string();

@@ -20,6 +20,7 @@ mod gpu;
 mod io_bvh;
 mod io_c3d;
 mod io_text;
+mod layers;
 mod layouts;
 mod method;
 mod rig;

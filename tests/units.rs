@@ -264,7 +264,7 @@ fn corpus_takes_whose_hand_sizes_disagree_are_refused_naming_both() {
         .iter()
         .map(|p| {
             let t = io::load(p).unwrap().1;
-            handover::method::beyond::handsize::hand_size_mm(&t, &c.layout.align, &[]).unwrap().unwrap()
+            handover::method::handsize::hand_size_mm(&t, &c.layout.align, &[]).unwrap().unwrap()
         })
         .collect();
     assert!((sizes[1] / sizes[0] - 1.0).abs() < 1e-3, "{sizes:?}");

@@ -5,7 +5,7 @@
 //!
 //! 1. Over (up to [`MAX_FRAMES`] evenly spaced) frames, every pair of markers gets the mean,
 //!    standard deviation and maximum of its distance over the frames holding both. Markers
-//!    within [`crate::method::coverage::COINCIDENT_MM`] of an earlier one in every frame are
+//!    within [`crate::geom::COINCIDENT_MM`] of an earlier one in every frame are
 //!    one marker (the later is passed over).
 //! 2. An **alignment triple** is three markers that stay rigid with respect to each other
 //!    (every pair's distance varies by at most [`RIGID_MM`] standard deviation), hand-sized
@@ -54,7 +54,7 @@
 use glam::Vec3;
 
 use super::{HandLayout, Place, Side};
-use crate::method::coverage::COINCIDENT_MM;
+use crate::geom::COINCIDENT_MM;
 use crate::take::Take;
 
 /// Most frames looked at (evenly spaced over the take).
@@ -393,7 +393,7 @@ fn distal_only(
     let (mut tri, mut n_tri) = (Vec3::ZERO, 0usize);
     for &f in frames {
         let Some(a) = idx.iter().map(|&i| take.get(f, i)).collect::<Option<Vec<Vec3>>>() else { continue };
-        let Some(w) = crate::method::align::wrist_frame(a[0], a[1], a[2]) else { continue };
+        let Some(w) = crate::geom::wrist_frame(a[0], a[1], a[2]) else { continue };
         let inv = w.inverse();
         tri += a.iter().map(|p| inv.transform_point3(*p)).sum::<Vec3>() / 3.0;
         n_tri += 1;
@@ -533,7 +533,7 @@ fn wrist_frames(take: &Take, s: &Sampled, align: [usize; 3], candidates: &[usize
     let mut out = Vec::new();
     for &f in &s.frames {
         let Some(a) = align.iter().map(|&i| take.get(f, i)).collect::<Option<Vec<Vec3>>>() else { continue };
-        let Some(w) = crate::method::align::wrist_frame(a[0], a[1], a[2]) else { continue };
+        let Some(w) = crate::geom::wrist_frame(a[0], a[1], a[2]) else { continue };
         let inv = w.inverse();
         let Some(c) = candidates.iter().map(|&i| take.get(f, i).map(|p| inv.transform_point3(p))).collect()
         else {

@@ -24,10 +24,7 @@ use serde::Serialize;
 
 use crate::take::{Take, TakeError};
 
-/// Below this length (mm) two alignment markers count as coincident.
-pub const MIN_AXIS_MM: f32 = 1e-3;
-/// Below this sine of the angle at the origin the three alignment markers count as collinear.
-pub const MIN_SINE: f32 = 1e-4;
+pub use crate::geom::{MIN_AXIS_MM, MIN_SINE};
 
 /// Why a frame has no wrist frame.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -86,24 +83,7 @@ pub struct Aligned {
     pub skipped: Vec<SkippedFrame>,
 }
 
-/// Builds the wrist frame from the three alignment positions, or `None` when degenerate.
-pub fn wrist_frame(a0: Vec3, a1: Vec3, a2: Vec3) -> Option<Affine3A> {
-    let e1 = a1 - a0;
-    let e2 = a2 - a0;
-    let (l1, l2) = (e1.length(), e2.length());
-    if l1.is_nan() || l2.is_nan() || l1 <= MIN_AXIS_MM || l2 <= MIN_AXIS_MM {
-        return None;
-    }
-    let x = e1 / l1;
-    let n = x.cross(e2 / l2);
-    let s = n.length();
-    if s.is_nan() || s <= MIN_SINE {
-        return None;
-    }
-    let z = n / s;
-    let y = z.cross(x);
-    Some(Affine3A::from_mat3_translation(glam::Mat3::from_cols(x, y, z), a0))
-}
+pub use crate::geom::wrist_frame;
 
 /// Expresses `candidates` of `take` in the wrist frame of the alignment markers `align`.
 pub fn align_take<S: AsRef<str>>(

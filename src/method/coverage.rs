@@ -11,8 +11,7 @@ use serde::{Deserialize, Serialize};
 use super::align::Aligned;
 use crate::take::Take;
 
-/// Two markers closer than this (mm) in every frame where both are present are one marker.
-pub const COINCIDENT_MM: f32 = 0.5;
+pub use crate::geom::COINCIDENT_MM;
 
 /// Default least coverage of a candidate marker (fraction of the corpus frames that have a
 /// wrist frame). Chosen by measurement on the guitar corpora (docs/method.md, "Corpora with

@@ -17,6 +17,7 @@ pub mod edits;
 pub mod eval;
 pub mod filter;
 pub mod gaps;
+pub mod handsize;
 pub mod keep;
 pub mod kmeans;
 pub mod methods;

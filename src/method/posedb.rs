@@ -44,7 +44,7 @@ const CHECKSUM_BYTES: usize = 32;
 /// The largest wrist-frame coordinate a pose may hold (mm). A take's positions are within
 /// [`MAX_POS_MM`] of the origin, so a marker is within `2·sqrt(3)·MAX_POS_MM` of the wrist.
 pub const MAX_POSE_MM: f32 = 4.0 * MAX_POS_MM;
-/// The smallest corpus hand size (mm, `beyond::handsize`: the mean distance of the primary and
+/// The smallest corpus hand size (mm, `method::handsize`: the mean distance of the primary and
 /// plane alignment markers to the origin) a database may record: a newborn's wrist is about
 /// 25 mm across. Below it the capture was read in the wrong units, or the header was changed.
 pub const MIN_HAND_MM: f32 = 10.0;
@@ -101,7 +101,7 @@ pub struct PoseDbHeader {
     pub cluster_sizes: Vec<u32>,
     pub origins: Vec<PoseOrigin>,
     pub payload_sha256: String,
-    /// The corpus hand's size (mm, `beyond::handsize`): what hand-size normalisation scales
+    /// The corpus hand's size (mm, `method::handsize`): what hand-size normalisation scales
     /// from. Set by whoever builds from the takes; absent when built without one.
     #[serde(default)]
     pub corpus_hand_mm: Option<f32>,

@@ -42,8 +42,9 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use super::align::{AlignError, Aligned, align_take};
-use super::beyond::{coherent, handsize};
+use super::filter::fill_gaps;
 use super::filter::{cone_filter, savitzky_golay, scaled_width};
+use super::handsize;
 use super::keep::{KEEP_FADE_120, keep_observed, observations};
 use super::methods::{Estimate, Filter, FrameQuery, Method, Scratch};
 use super::nearest::Reference;
@@ -419,7 +420,7 @@ fn match_frames(
 /// Step 4: every frame's pose, from its neighbours in time where it has none.
 fn fill_frames(per_frame: Vec<Option<Vec<[f32; 3]>>>, paper: bool) -> Option<Vec<Vec<[f32; 3]>>> {
     if !paper {
-        return coherent::fill_gaps(&per_frame);
+        return fill_gaps(&per_frame);
     }
     // the paper's carry: the nearest earlier matched pose, else the nearest later one
     let mut last = per_frame.iter().flatten().next().cloned()?;
@@ -810,13 +811,13 @@ mod tests {
         let (align, cands) = synth::names(&corpus);
         let al = align_take(&corpus, &align, &cands).unwrap();
         let r = Reference::from_corpus(std::slice::from_ref(&al));
-        let big = crate::method::beyond::handsize::scale_hand(
+        let big = crate::method::handsize::scale_hand(
             &synth::hand_take(500, 8, &synth::SynthOptions::default()),
             "A0",
             1.2,
         )
         .unwrap();
-        let size = crate::method::beyond::handsize::hand_size_mm(&corpus, &align, &[]).unwrap();
+        let size = crate::method::handsize::hand_size_mm(&corpus, &align, &[]).unwrap();
         let set = ["F0J3", "F2J3", "F4J3"];
         let err = |scale_hand: bool| {
             let o = Options { scale_hand, source: Source::Corpus, ..Options::default() };

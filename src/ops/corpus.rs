@@ -8,8 +8,8 @@ use super::OpsError;
 use super::refine::{self, CorpusNote, CorpusOptions};
 use crate::layout::{self, HandLayout, Side};
 use crate::method::align::{Aligned, align_take};
-use crate::method::beyond::handsize;
 use crate::method::coverage::MarkerCoverage;
+use crate::method::handsize;
 use crate::method::posedb::{PoseDb, SourceFile};
 use crate::take::{Take, Units};
 

@@ -47,7 +47,7 @@ pub enum OpsError {
     Layout { cause: LayoutError, path: PathBuf },
     /// Corpus takes whose hands differ by more than [`corpus::MAX_HAND_RATIO`]: their units
     /// most likely disagree. `takes`: the smallest and the largest hand, each with its size
-    /// (mm, [`crate::method::beyond::handsize`]) and how its unit was decided.
+    /// (mm, [`crate::method::handsize`]) and how its unit was decided.
     #[error(
         "the corpus takes' units disagree: hand sizes {} differ by more than {max_ratio}x; give --units, or --scale-hand to scale each take's hand to the corpus's mean",
         takes.iter().map(|(p, mm, how)| format!("{mm:.0} mm in {} ({how})", crate::names::path(p))).collect::<Vec<_>>().join(" and ")

@@ -8,7 +8,7 @@ use super::OpsError;
 use super::corpus::Corpus;
 use super::database::{DbOptions, build_db};
 use super::refine::CorpusNote;
-use crate::method::coverage::COINCIDENT_MM;
+use crate::geom::COINCIDENT_MM;
 use crate::method::posedb::PoseDb;
 use crate::method::search::{self, BlockScorer, SearchOptions, SearchResult, WorkEstimate};
 use crate::take::Take;

@@ -42,9 +42,10 @@ use serde::Serialize;
 
 use super::RigError;
 use super::character::Character;
+use super::linalg::Similarity;
 pub use super::linalg::umeyama;
-use super::linalg::{Similarity, solve_spd};
 use super::naming::{FINGERS, HandBones, finger_key};
+use crate::geom::solve_spd;
 use crate::layout::{Finger, HandLayout, Place, Side};
 use crate::take::Take;
 use crate::work::Work;
@@ -720,11 +721,11 @@ fn solve_chain(c: &Chain, theta: &mut [f64], targets: &[Target], w: Weights, ite
             for k in 0..n {
                 a[k * n + k] += lambda * (jtj[k * n + k] + 1e-9);
             }
-            let neg: Vec<f64> = g.iter().map(|v| -v).collect();
-            let Some(step) = solve_spd(&a, &neg, n) else {
+            let mut step: Vec<f64> = g.iter().map(|v| -v).collect();
+            if !solve_spd(&mut a, &mut step, n) {
                 lambda *= 10.0;
                 continue;
-            };
+            }
             let cand: Vec<f64> = (0..n).map(|k| (theta[k] + step[k]).clamp(lo[k], hi[k])).collect();
             let rc = residuals(c, &cand, &prev, targets, w, &mut buf);
             let cc: f64 = rc.iter().map(|v| v * v).sum();

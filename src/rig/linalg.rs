@@ -1,6 +1,6 @@
 //! The small linear algebra of the finger fit: similarity alignment of point sets (Umeyama,
-//! with Horn's quaternion method for the rotation and a 4×4 Jacobi eigen-solver) and a
-//! Cholesky solve for the small normal equations of Levenberg–Marquardt.
+//! with Horn's quaternion method for the rotation and a 4×4 Jacobi eigen-solver). The Cholesky
+//! solve of Levenberg–Marquardt's normal equations is the shared [`crate::geom::solve_spd`].
 
 use glam::{DMat3, DQuat, DVec3};
 
@@ -122,44 +122,6 @@ fn jacobi4(mut a: [[f64; 4]; 4]) -> ([f64; 4], [[f64; 4]; 4]) {
     (vals, vecs)
 }
 
-/// Solves `A x = b` for a small symmetric positive definite `A` (Cholesky); `None` if singular.
-pub fn solve_spd(a: &[f64], b: &[f64], n: usize) -> Option<Vec<f64>> {
-    let mut l = vec![0.0; n * n];
-    for i in 0..n {
-        for j in 0..=i {
-            let mut s = a[i * n + j];
-            for k in 0..j {
-                s -= l[i * n + k] * l[j * n + k];
-            }
-            if i == j {
-                if s <= 0.0 {
-                    return None;
-                }
-                l[i * n + i] = s.sqrt();
-            } else {
-                l[i * n + j] = s / l[j * n + j];
-            }
-        }
-    }
-    let mut y = vec![0.0; n];
-    for i in 0..n {
-        let mut s = b[i];
-        for k in 0..i {
-            s -= l[i * n + k] * y[k];
-        }
-        y[i] = s / l[i * n + i];
-    }
-    let mut x = vec![0.0; n];
-    for i in (0..n).rev() {
-        let mut s = y[i];
-        for k in i + 1..n {
-            s -= l[k * n + i] * x[k];
-        }
-        x[i] = s / l[i * n + i];
-    }
-    Some(x)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -179,13 +141,5 @@ mod tests {
         assert!(q.angle_between(r) < 1e-7);
         assert!((t - DVec3::new(1., 2., 3.)).length() < 1e-9);
         assert!(umeyama(&src[..2], &dst[..2], None).is_none());
-    }
-
-    #[test]
-    fn cholesky_solves() {
-        let a = [4.0, 1.0, 1.0, 3.0];
-        let x = solve_spd(&a, &[1.0, 2.0], 2).unwrap();
-        assert!((4.0 * x[0] + x[1] - 1.0).abs() < 1e-12 && (x[0] + 3.0 * x[1] - 2.0).abs() < 1e-12);
-        assert!(solve_spd(&[0.0, 0.0, 0.0, 0.0], &[1.0, 1.0], 2).is_none());
     }
 }

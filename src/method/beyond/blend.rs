@@ -201,44 +201,7 @@ pub fn lwr(
     }
 }
 
-/// Solves `A x = b` in place for a symmetric positive definite `n × n` row-major `A`
-/// (Cholesky; `A` is overwritten, `b` becomes `x`). `false` when not positive definite.
-#[allow(clippy::needless_range_loop)] // triangular index arithmetic
-pub fn solve_spd(a: &mut [f64], b: &mut [f64], n: usize) -> bool {
-    for j in 0..n {
-        let mut d = a[j * n + j];
-        for k in 0..j {
-            d -= a[j * n + k] * a[j * n + k];
-        }
-        if d.is_nan() || d <= 0.0 {
-            return false;
-        }
-        let d = d.sqrt();
-        a[j * n + j] = d;
-        for i in j + 1..n {
-            let mut s = a[i * n + j];
-            for k in 0..j {
-                s -= a[i * n + k] * a[j * n + k];
-            }
-            a[i * n + j] = s / d;
-        }
-    }
-    for i in 0..n {
-        let mut s = b[i];
-        for k in 0..i {
-            s -= a[i * n + k] * b[k];
-        }
-        b[i] = s / a[i * n + i];
-    }
-    for i in (0..n).rev() {
-        let mut s = b[i];
-        for k in i + 1..n {
-            s -= a[k * n + i] * b[k];
-        }
-        b[i] = s / a[i * n + i];
-    }
-    true
-}
+use crate::geom::solve_spd;
 
 #[cfg(test)]
 mod tests {
@@ -361,16 +324,5 @@ mod tests {
         let fast = reference.nearest_k(&[0, 1], &q, 64, &mut s);
         reference.table.distances(&[0, 1], &q, &mut s);
         assert_eq!(fast, nearest_k_of(&s[..700], 64));
-    }
-
-    #[test]
-    fn cholesky_solves_and_refuses_indefinite() {
-        let mut a = vec![4.0, 2.0, 2.0, 3.0];
-        let mut b = vec![2.0, 1.0];
-        assert!(solve_spd(&mut a, &mut b, 2));
-        // 4x + 2y = 2, 2x + 3y = 1 → x = 0.5, y = 0
-        assert!((b[0] - 0.5).abs() < 1e-12 && b[1].abs() < 1e-12, "{b:?}");
-        let mut a = vec![1.0, 2.0, 2.0, 1.0];
-        assert!(!solve_spd(&mut a, &mut [1.0, 1.0], 2));
     }
 }

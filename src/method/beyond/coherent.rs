@@ -5,7 +5,7 @@
 //!   candidates' own costs plus `transition ×` the distance between consecutive choices: a
 //!   dynamic programme over the whole take, `O(n k²)`.
 //! - [`COHERENT`]: the `coherent` method, a Viterbi path through each frame's k nearest poses.
-//! - [`fill_gaps`]: frames with no estimate are filled by linear interpolation between the
+//! - [`fill_gaps`](crate::method::filter::fill_gaps): frames with no estimate are filled by linear interpolation between the
 //!   nearest estimated frames (held at the ends).
 
 use glam::Vec3;
@@ -92,34 +92,6 @@ pub fn viterbi(unary: &[Vec<f32>], pair: impl Fn(usize, usize, usize) -> f32) ->
     Some(path)
 }
 
-/// Fills `None` frames by linear interpolation between the nearest `Some` frames (held at the
-/// ends); `None` when every frame is `None`.
-#[allow(clippy::needless_range_loop)] // frame index used for the interpolation weights
-pub fn fill_gaps(v: &[Option<Vec<[f32; 3]>>]) -> Option<Vec<Vec<[f32; 3]>>> {
-    let known: Vec<usize> = (0..v.len()).filter(|&t| v[t].is_some()).collect();
-    let (&first, &last) = (known.first()?, known.last()?);
-    let mut out: Vec<Vec<[f32; 3]>> = Vec::with_capacity(v.len());
-    let mut next_k = 0usize;
-    for t in 0..v.len() {
-        if let Some(p) = &v[t] {
-            out.push(p.clone());
-            next_k += 1;
-            continue;
-        }
-        if t < first {
-            out.push(v[first].clone().unwrap());
-        } else if t > last {
-            out.push(v[last].clone().unwrap());
-        } else {
-            let (a, b) = (known[next_k - 1], known[next_k]);
-            let s = (t - a) as f32 / (b - a) as f32;
-            let (pa, pb) = (v[a].as_ref().unwrap(), v[b].as_ref().unwrap());
-            out.push(pa.iter().zip(pb).map(|(x, y)| [0, 1, 2].map(|c| x[c] + s * (y[c] - x[c]))).collect());
-        }
-    }
-    Some(out)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -157,16 +129,5 @@ mod tests {
         }
         assert!((cost(&path) - best).abs() < 1e-5);
         assert!(viterbi(&[vec![1.0], vec![]], p).is_none());
-    }
-
-    #[test]
-    fn gaps_are_interpolated_and_held() {
-        let v = vec![None, Some(vec![[0.0, 0.0, 0.0]]), None, None, Some(vec![[3.0, 6.0, 0.0]]), None];
-        let f = fill_gaps(&v).unwrap();
-        assert_eq!(f[0], vec![[0.0; 3]]);
-        assert_eq!(f[2], vec![[1.0, 2.0, 0.0]]);
-        assert_eq!(f[3], vec![[2.0, 4.0, 0.0]]);
-        assert_eq!(f[5], vec![[3.0, 6.0, 0.0]]);
-        assert!(fill_gaps(&[None, None]).is_none());
     }
 }

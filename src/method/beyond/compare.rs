@@ -23,11 +23,11 @@ use std::time::Instant;
 use glam::Vec3;
 use serde::Serialize;
 
-use super::handsize;
 use super::occlusion::{self, DropPattern, OcclusionError};
 use crate::layout::HandLayout;
 use crate::method::Method;
 use crate::method::align::{AlignError, Aligned, align_take};
+use crate::method::handsize;
 use crate::method::nearest::{PoseTable, Reference};
 use crate::method::posedb::{BuildOptions, PoseDb, PoseDbError};
 use crate::method::reconstruct::{Options, ReconstructError, Source, reconstruct_local};

@@ -22,5 +22,4 @@
 pub mod blend;
 pub mod coherent;
 pub mod compare;
-pub mod handsize;
 pub mod occlusion;
