@@ -11,6 +11,9 @@
 //! | `vicon` | `LWRA`, `LWRB` (wrist bar), `LFIN` (back of hand), fingers `LTHM1..4`/`LTH1..4`, `LIDX`/`LIF`/`LIN`, `LMID`/`LMF`, `LRNG`/`LRF`, `LPNK`/`LLF`/`LPK` + 1..4 counted from the knuckle (1 base joint .. 4 tip) | prefix `L` / `R` | `WRA`, `WRB`, `FIN` | the finger markers |
 //! | `vicon_fingers` | Vicon FrontWaist / Production with 3, 5 or 10 finger markers: `LIWR`, `LOWR` (styloids), `LIHAND`, `LOHAND` (back of hand), fingers `LTHM3 LTHM6 LIDX3 LIDX6 LMID0 LMID6 LRNG3 LRNG6 LPNK3 LPNK6` (3 fingers: `THM3 IDX3 PNK3`; 5: `THM6 IDX6 MID6 RNG6 PNK6`), `0` the base knuckle, `3` along the finger, `6` the tip | prefix `L` / `R` | `IWR`, `OWR`, `IHAND` | `OHAND` + the finger markers |
 //! | `art` | ART finger tracking: thumb `LTIN LTMI LTOU LTTI`, index `LIFI LIFM LIFO LIFT`, `LMF*`, `LRF*`, `LPI*` likewise (inner, middle, outer joint, tip), hand `LHAN` | prefix `L` / `R` | `HAN`, `IFI`, `PII` (hand and finger bases) | the other 18 |
+//! | `optitrack` | OptiTrack Motive: hand `LWristOut` (radial styloid), `LWristIn` (ulnar), `LHandOut` (below the little finger's knuckle), `LHandIn` (below the index finger's); fingers `LThumb1..3`, `LIndex1..3`, `LMiddle1..3`, `LRing1..3`, `LPinky1..3` (`n` the finger's `n`-th joint from the knuckle, 3 the tip) | prefix `L` / `R` | `WristOut`, `WristIn`, `HandOut` | `HandIn` + the finger markers |
+//! | `qualisys` | Qualisys Animation Marker Set hands: `LWristOut LWristIn LHandOut` (`LHandIn` optional) as above; tips `LThumbTip LIndexTip LPinkyTip` (fingers), all five tips + `LThumb1 LIndex2 LMiddle2 LRing2 LPinky2` (full fingers: the thumb's MCP, the fingers' middle phalanx) | prefix `L` / `R` | `WristOut`, `WristIn`, `HandOut` | `HandIn` + the finger markers |
+//! | `kit` | KIT Whole-Body Human Motion Database: `LWTS` / `LWPS` (wrist thumb / little finger side: the styloids), `LHTS` / `LHPS` (hand thumb / little finger side: base knuckles of the 2nd and 5th finger), `LIFD` (index finger, distal; `LIFP` proximal) | prefix `L` / `R` | `WTS`, `WPS`, `HTS` | `HPS`, `IFD` / `IFP` |
 //! | `dfki_glove` | DFKI Qualisys glove: `hand_top`, `hand_left`, `hand_right` (back of hand), `thumb/index/middle/ring/little` + `_tip` / `_middle` | a marker named `right_*` / `left_*` elsewhere in the take, else [`Side::Right`] (the glove is a right-hand glove) | `hand_left`, `hand_right`, `hand_top` | the 10 finger markers |
 //!
 //! Whether the alignment markers that sit rigidly on the hand are also candidates is the
@@ -18,11 +21,13 @@
 //! frame" of the method notes are all points but `WRIST`, i.e. 19 candidates + `INDEX_MCP` and
 //! `PINKY_MCP`, which are rigid with the wrist in a BVH hand and carry no information there).
 //!
-//! Names are matched exactly (case-insensitively for `vicon`, `vicon_fingers`, `art` and
-//! `dfki_glove`) after a subject prefix (`Actor1:`, `Human4:`) is stripped; the layout keeps
-//! the take's spelling, prefix included. A preset is reported for a hand only when its three alignment markers and
-//! at least one candidate are there. When two presets match the same hand, the first in the
-//! table wins. [`detect`] lists the left hand before the right.
+//! Names are matched exactly (case-insensitively for `vicon`, `vicon_fingers`, `art`,
+//! `optitrack`, `qualisys`, `kit` and `dfki_glove`) after a subject prefix (`Actor1:`,
+//! `Human4:`) is stripped; the layout keeps the take's spelling, prefix included. A preset is
+//! reported for a hand only when its three alignment markers and at least one candidate are
+//! there. When two presets match the same hand (`optitrack` and `qualisys` share the wrist and
+//! hand markers and `LThumb1`, `LIndex2`, ...), the one that recognises more of its markers
+//! wins, the first in the table on a tie. [`detect`] lists the left hand before the right.
 
 pub mod discover;
 
@@ -327,6 +332,82 @@ fn art(markers: &[String]) -> Vec<HandLayout> {
     out
 }
 
+/// The wrist and hand markers OptiTrack Motive's hand marker sets and Qualisys's Animation
+/// Marker Set share (upper case, as [`side_key`] gives them): `WristOut` on the radial styloid,
+/// `WristIn` on the ulnar one, `HandOut` below the little finger's knuckle, `HandIn` below the
+/// index finger's.
+fn wrist_out_in_specs() -> Vec<Spec> {
+    vec![
+        Spec { key: "WRISTOUT".into(), place: Place::Wrist },
+        Spec { key: "WRISTIN".into(), place: Place::Wrist },
+        Spec { key: "HANDOUT".into(), place: Place::Dorsum },
+        Spec { key: "HANDIN".into(), place: Place::Dorsum },
+    ]
+}
+
+/// The alignment of the `WristOut` family: both styloids and the hand marker every set has.
+const WRIST_OUT_IN_ALIGN: [&str; 3] = ["WRISTOUT", "WRISTIN", "HANDOUT"];
+
+const FINGER_WORDS: [&str; 5] = ["THUMB", "INDEX", "MIDDLE", "RING", "PINKY"];
+
+/// OptiTrack Motive's hand markers (`LWristOut LWristIn LHandOut LHandIn`) and its finger
+/// markers `LThumb1..3`, `LIndex1..3`, `LMiddle1..3`, `LRing1..3`, `LPinky1..3`: `n` at the
+/// finger's `n`-th joint from the knuckle, 3 the tip.
+fn optitrack(markers: &[String]) -> Vec<HandLayout> {
+    let mut specs = wrist_out_in_specs();
+    for (word, f) in FINGER_WORDS.into_iter().zip(FINGERS) {
+        for n in 1..=3u8 {
+            specs.push(Spec { key: format!("{word}{n}"), place: finger(f, n) });
+        }
+    }
+    let mut out = Vec::new();
+    for (side, prefix) in [(Side::Left, 'L'), (Side::Right, 'R')] {
+        let key_of = |m: &str| side_key(m, prefix);
+        out.extend(build(markers, side, "optitrack", &specs, WRIST_OUT_IN_ALIGN, &key_of));
+    }
+    out
+}
+
+/// Qualisys's Animation Marker Set hands (`LWristOut LWristIn LHandOut`, `LHandIn` optional),
+/// its finger tips (`LThumbTip LIndexTip LPinkyTip`, all five in the full-finger set) and the
+/// full-finger set's second markers `LThumb1 LIndex2 LMiddle2 LRing2 LPinky2` (the thumb's on
+/// its MCP, the fingers' on the middle phalanx, by the PIP).
+fn qualisys(markers: &[String]) -> Vec<HandLayout> {
+    let mut specs = wrist_out_in_specs();
+    for (word, f) in FINGER_WORDS.into_iter().zip(FINGERS) {
+        specs.push(Spec { key: format!("{word}TIP"), place: finger(f, 3) });
+        let second = if f == Finger::Thumb { "1" } else { "2" };
+        specs.push(Spec { key: format!("{word}{second}"), place: finger(f, 1) });
+    }
+    let mut out = Vec::new();
+    for (side, prefix) in [(Side::Left, 'L'), (Side::Right, 'R')] {
+        let key_of = |m: &str| side_key(m, prefix);
+        out.extend(build(markers, side, "qualisys", &specs, WRIST_OUT_IN_ALIGN, &key_of));
+    }
+    out
+}
+
+/// The KIT Whole-Body Human Motion Database's hands: `LWTS` / `LWPS` (wrist, thumb and little
+/// finger side: the styloids), `LHTS` / `LHPS` (hand, thumb and little finger side: the base
+/// knuckles of the 2nd and 5th finger) and the index finger's `LIFD` (distal; `LIFP`, proximal,
+/// in its place on some subjects).
+fn kit(markers: &[String]) -> Vec<HandLayout> {
+    let specs = vec![
+        Spec { key: "WTS".into(), place: Place::Wrist },
+        Spec { key: "WPS".into(), place: Place::Wrist },
+        Spec { key: "HTS".into(), place: finger(Finger::Index, 0) },
+        Spec { key: "HPS".into(), place: finger(Finger::Pinky, 0) },
+        Spec { key: "IFD".into(), place: finger(Finger::Index, 3) },
+        Spec { key: "IFP".into(), place: finger(Finger::Index, 1) },
+    ];
+    let mut out = Vec::new();
+    for (side, prefix) in [(Side::Left, 'L'), (Side::Right, 'R')] {
+        let key_of = |m: &str| side_key(m, prefix);
+        out.extend(build(markers, side, "kit", &specs, ["WTS", "WPS", "HTS"], &key_of));
+    }
+    out
+}
+
 fn dfki_glove(markers: &[String]) -> Vec<HandLayout> {
     let mut specs = vec![
         Spec { key: "hand_top".into(), place: Place::Dorsum },
@@ -364,12 +445,17 @@ pub fn side_from_name(name: &str) -> Option<Side> {
 
 /// Every hand layout recognised in `markers` (both hands when both are there), left first.
 pub fn detect(markers: &[String]) -> Vec<HandLayout> {
-    let presets: [Preset; 7] = [guitar, manipnet, mixamo, vicon, vicon_fingers, art, dfki_glove];
+    let presets: [Preset; 10] =
+        [guitar, manipnet, mixamo, vicon, vicon_fingers, art, optitrack, qualisys, kit, dfki_glove];
     let mut out: Vec<HandLayout> = Vec::new();
     for p in presets {
         for l in p(markers) {
-            if !out.iter().any(|o| o.side == l.side) {
-                out.push(l);
+            // presets that share names (OptiTrack's and Qualisys's wrist and hand markers):
+            // the one that knows more of the hand's markers wins, the first on a tie
+            match out.iter_mut().find(|o| o.side == l.side) {
+                Some(o) if l.places.len() > o.places.len() => *o = l,
+                Some(_) => {}
+                None => out.push(l),
             }
         }
     }
@@ -695,6 +781,52 @@ mod tests {
         let l = detect_side(&m, None).unwrap();
         assert_eq!((l.side, l.preset.as_str()), (Side::Left, "vicon"));
         assert_eq!(l.candidates, ["Human4:LIDX3"]);
+    }
+
+    #[test]
+    fn optitrack_and_qualisys_share_names_and_the_preset_knowing_more_markers_wins() {
+        let wrist = ["RWristOut", "RWristIn", "RHandOut", "RHandIn"];
+        let with = |fingers: &[&str]| names(&[&wrist[..], fingers].concat());
+        // Qualisys full fingers: half of its finger names are also OptiTrack's
+        let q = with(&[
+            "RThumb1", "RThumbTip", "RIndex2", "RIndexTip", "RMiddle2", "RMiddleTip", "RRing2", "RRingTip",
+            "RPinky2", "RPinkyTip",
+        ]);
+        let l = detect_side(&q, None).unwrap();
+        assert_eq!((l.side, l.preset.as_str(), l.candidates.len()), (Side::Right, "qualisys", 11));
+        assert_eq!(l.align, ["RWristOut", "RWristIn", "RHandOut"]);
+        assert_eq!(l.place_of("RIndex2"), Some(Place::Finger { finger: Finger::Index, joint: 1 }));
+        assert_eq!(l.place_of("RPinkyTip"), Some(Place::Finger { finger: Finger::Pinky, joint: 3 }));
+        // OptiTrack's three markers a finger
+        let mut fingers = Vec::new();
+        for f in ["Thumb", "Index", "Middle", "Ring", "Pinky"] {
+            for n in 1..=3 {
+                fingers.push(format!("R{f}{n}"));
+            }
+        }
+        let o = with(&fingers.iter().map(String::as_str).collect::<Vec<_>>());
+        let l = detect_side(&o, None).unwrap();
+        assert_eq!((l.preset.as_str(), l.candidates.len()), ("optitrack", 16));
+        assert_eq!(l.place_of("RIndex2"), Some(Place::Finger { finger: Finger::Index, joint: 2 }));
+        assert_eq!(l.place_of("RHandIn"), Some(Place::Dorsum));
+        // a tie (the wrist and hand markers alone): the first in the table
+        let l = detect_side(&with(&[]), None).unwrap();
+        assert_eq!((l.preset.as_str(), l.candidates.as_slice()), ("optitrack", &["RHandIn".to_string()][..]));
+        // without its alignment markers (`HandOut`) no hand is reported
+        let q: Vec<String> = q.into_iter().filter(|n| n != "RHandOut").collect();
+        assert!(detect(&q).is_empty());
+    }
+
+    #[test]
+    fn kit_hands_with_the_distal_or_the_proximal_index_marker() {
+        let m = names(&["LWTS", "LWPS", "LHTS", "LHPS", "LIFD", "RWTS", "RWPS", "RHTS", "RHPS", "RIFP", "RAEL"]);
+        let found = detect(&m);
+        assert_eq!(describe(&found), "left (kit), right (kit)");
+        assert_eq!(found[0].candidates, ["LHPS", "LIFD"]);
+        assert_eq!(found[1].candidates, ["RHPS", "RIFP"]);
+        assert_eq!(found[1].place_of("RIFP"), Some(Place::Finger { finger: Finger::Index, joint: 1 }));
+        assert_eq!(found[1].place_of("RHTS"), Some(Place::Finger { finger: Finger::Index, joint: 0 }));
+        assert_eq!(found[1].place_of("RWPS"), Some(Place::Wrist));
     }
 
     #[test]

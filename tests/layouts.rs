@@ -2,7 +2,7 @@
 //! as presets, and hands found from the data, one layout per hand, on generated captures.
 
 use handover::layout::discover::{RIGID_MM, discover, triple_spread_mm};
-use handover::layout::{Finger, HandLayout, Side, detect};
+use handover::layout::{Finger, HandLayout, Place, Side, detect};
 use handover::method::synth::body::{ALL_JOINTS, DorsumAt, HandSet, Mark, SIXTEEN, body_take};
 use handover::take::Take;
 
@@ -153,6 +153,182 @@ fn art_finger_tracking_gives_one_preset_layout_per_hand() {
     );
 }
 
+/// OptiTrack Motive's finger markers: each finger's three joints from the knuckle on.
+const OPTITRACK_15: [(Finger, u8); 15] = {
+    let f = [Finger::Thumb, Finger::Index, Finger::Middle, Finger::Ring, Finger::Pinky];
+    let mut v = [(Finger::Thumb, 0u8); 15];
+    let mut i = 0;
+    while i < 15 {
+        v[i] = (f[i / 3], (i % 3) as u8 + 1);
+        i += 1;
+    }
+    v
+};
+/// Qualisys's Animation Marker Set with fingers: three tips.
+const QUALISYS_TIPS: [(Finger, u8); 3] = [(Finger::Thumb, 3), (Finger::Index, 3), (Finger::Pinky, 3)];
+/// Qualisys's full fingers: every tip and the thumb's MCP, the fingers' PIP.
+const QUALISYS_FULL: [(Finger, u8); 10] = [
+    (Finger::Thumb, 1),
+    (Finger::Thumb, 3),
+    (Finger::Index, 1),
+    (Finger::Index, 3),
+    (Finger::Middle, 1),
+    (Finger::Middle, 3),
+    (Finger::Ring, 1),
+    (Finger::Ring, 3),
+    (Finger::Pinky, 1),
+    (Finger::Pinky, 3),
+];
+/// The KIT set's one finger marker, on the index finger's distal phalanx.
+const KIT_FINGER: [(Finger, u8); 1] = [(Finger::Index, 3)];
+
+const WORDS: [&str; 5] = ["Thumb", "Index", "Middle", "Ring", "Pinky"];
+
+/// OptiTrack's and Qualisys's names of the generator's arm and leg markers (the rest keep
+/// Vicon's): the elbow, forearm and shoulder markers a hand must not take.
+fn out_in_body(side: Option<Side>, key: &str) -> String {
+    let word = match key {
+        "SHO" => "ShoulderTop",
+        "UPA" => "Arm",
+        "ELB" => "ElbowOut",
+        "IEL" => "ElbowIn",
+        "FRM" => "ForeArm",
+        "THI" => "Thigh",
+        "KNE" => "KneeOut",
+        "ANK" => "AnkleOut",
+        _ => key,
+    };
+    body_name(side, word)
+}
+
+/// The wrist and hand markers OptiTrack and Qualisys share (`LWristOut`, `LHandIn`, ...), or
+/// `None` for a finger marker.
+fn wrist_out_in(m: Mark) -> Option<String> {
+    match m {
+        Mark::Body { side, key } => Some(out_in_body(side, key)),
+        Mark::Wrist { side, radial } => Some(format!("{}Wrist{}", letter(side), if radial { "Out" } else { "In" })),
+        Mark::Dorsum { side, at } => {
+            // `HandOut` sits below the little finger's knuckle, `HandIn` below the index's
+            Some(format!("{}Hand{}", letter(side), if at == DorsumAt::Ulnar { "Out" } else { "In" }))
+        }
+        Mark::Finger { .. } => None,
+    }
+}
+
+/// OptiTrack Motive names (`Skeleton001:LWristOut`, `Skeleton001:LIndex2`, ...).
+fn optitrack(m: Mark) -> Option<String> {
+    let n = match m {
+        Mark::Finger { side, finger, joint } => format!("{}{}{joint}", letter(side), WORDS[finger as usize]),
+        m => wrist_out_in(m)?,
+    };
+    Some(format!("Skeleton001:{n}"))
+}
+
+/// Qualisys Animation Marker Set names (`LWristOut`, `LThumbTip`, `LThumb1`, `LIndex2`, ...).
+fn qualisys(m: Mark) -> Option<String> {
+    match m {
+        Mark::Finger { side, finger, joint } => {
+            let w = WORDS[finger as usize];
+            Some(match (finger, joint) {
+                (_, 3) => format!("{}{w}Tip", letter(side)),
+                (Finger::Thumb, 1) => format!("{}{w}1", letter(side)),
+                (_, 1) => format!("{}{w}2", letter(side)),
+                _ => panic!("no Qualisys marker at joint {joint} of the {finger:?}"),
+            })
+        }
+        m => wrist_out_in(m),
+    }
+}
+
+/// KIT Whole-Body Human Motion Database names (`LWTS`, `LHPS`, `LIFD`, `LAEL`, `LFRA`, ...).
+fn kit(m: Mark) -> Option<String> {
+    Some(match m {
+        Mark::Body { side, key } => {
+            let key = match key {
+                "ELB" => "AEL",
+                "IEL" => "AOL",
+                "FRM" => "FRA",
+                k => k,
+            };
+            body_name(side, key)
+        }
+        Mark::Wrist { side, radial } => format!("{}{}", letter(side), if radial { "WTS" } else { "WPS" }),
+        Mark::Dorsum { side, at } => {
+            format!("{}{}", letter(side), if at == DorsumAt::Radial { "HTS" } else { "HPS" })
+        }
+        Mark::Finger { side, finger: Finger::Index, joint: 3 } => format!("{}IFD", letter(side)),
+        Mark::Finger { .. } => panic!("the KIT set has one finger marker, LIFD"),
+    })
+}
+
+/// How much the distance of markers `a` and `b` changes over the take (mm).
+fn pair_range_mm(t: &Take, a: &str, b: &str) -> f32 {
+    let (a, b) = (t.marker_index(a).unwrap(), t.marker_index(b).unwrap());
+    let d = (0..t.n_frames()).filter_map(|f| Some(t.get(f, a)?.distance(t.get(f, b)?)));
+    let (lo, hi) = d.fold((f32::MAX, f32::MIN), |(lo, hi), x| (lo.min(x), hi.max(x)));
+    hi - lo
+}
+
+/// A preset's capture, generated twice. With the markers' noise: one layout per hand holding
+/// exactly that hand's markers, its alignment rigid as a found hand's must be
+/// ([`assert_one_layout_per_hand`]: each distance's standard deviation under [`RIGID_MM`]).
+/// Without noise: the two styloid markers (the alignment's origin and primary, both on the
+/// forearm) keep their distance within 0.5 mm over the whole take. The third, on the back of
+/// the hand, is across the wrist: the flexion about the styloids' line keeps its distances,
+/// the radial and ulnar deviation does not (5.1 mm over the take in every preset that aligns
+/// on a wrist and a hand marker, `vicon_fingers` too), which no set with two hand markers
+/// avoids.
+fn check_preset(
+    hands: HandSet,
+    name: &dyn Fn(Mark) -> Option<String>,
+    preset: &str,
+    seed: u64,
+) -> Vec<HandLayout> {
+    let (t, marks) = body_take(FRAMES, RATE_HZ, seed, NOISE_MM, hands, name);
+    let found = detect(&t.markers);
+    assert_one_layout_per_hand(&t, &marks, &found, preset);
+    let (exact, _) = body_take(FRAMES, RATE_HZ, seed, 0.0, hands, name);
+    for l in &detect(&exact.markers) {
+        let range = pair_range_mm(&exact, &l.align[0], &l.align[1]);
+        assert!(range < 0.5, "{preset} {} hand: {:?} vary by {range} mm", l.side, &l.align[..2]);
+    }
+    found
+}
+
+#[test]
+fn optitrack_motive_finger_markers_give_one_preset_layout_per_hand() {
+    let found = check_preset(HandSet::WristAndDorsum(&OPTITRACK_15), &optitrack, "optitrack", 5);
+    let r = &found[1];
+    assert_eq!(r.align, ["Skeleton001:RWristOut", "Skeleton001:RWristIn", "Skeleton001:RHandOut"]);
+    assert_eq!(r.candidates.len(), 16, "HandIn and 15 finger markers: {:?}", r.candidates);
+    assert_eq!(r.place_of("Skeleton001:RRing2"), Some(Place::Finger { finger: Finger::Ring, joint: 2 }));
+    assert_eq!(r.place_of("Skeleton001:RThumb3"), Some(Place::Finger { finger: Finger::Thumb, joint: 3 }));
+    assert_eq!(r.place_of("Skeleton001:RHandIn"), Some(Place::Dorsum));
+}
+
+#[test]
+fn qualisys_animation_and_full_finger_markers_give_one_preset_layout_per_hand() {
+    for (set, fingers) in [(&QUALISYS_TIPS[..], 3), (&QUALISYS_FULL[..], 10)] {
+        let found = check_preset(HandSet::WristAndDorsum(set), &qualisys, "qualisys", 6);
+        assert_eq!(found[1].align, ["RWristOut", "RWristIn", "RHandOut"]);
+        assert_eq!(found[1].candidates.len(), fingers + 1, "HandIn and {fingers}: {:?}", found[1].candidates);
+        assert_eq!(found[0].place_of("LIndexTip"), Some(Place::Finger { finger: Finger::Index, joint: 3 }));
+    }
+    let (t, _) = body_take(10, RATE_HZ, 6, NOISE_MM, HandSet::WristAndDorsum(&QUALISYS_FULL), &qualisys);
+    let l = &detect(&t.markers)[0];
+    assert_eq!(l.place_of("LThumb1"), Some(Place::Finger { finger: Finger::Thumb, joint: 1 }));
+    assert_eq!(l.place_of("LMiddle2"), Some(Place::Finger { finger: Finger::Middle, joint: 1 }));
+}
+
+#[test]
+fn kit_whole_body_hand_markers_give_one_preset_layout_per_hand() {
+    let found = check_preset(HandSet::WristAndDorsum(&KIT_FINGER), &kit, "kit", 7);
+    assert_eq!(found[1].align, ["RWTS", "RWPS", "RHTS"]);
+    assert_eq!(found[1].candidates, ["RHPS", "RIFD"]);
+    assert_eq!(found[0].place_of("LHPS"), Some(Place::Finger { finger: Finger::Pinky, joint: 0 }));
+    assert_eq!(found[0].place_of("LIFD"), Some(Place::Finger { finger: Finger::Index, joint: 3 }));
+}
+
 /// Found from the data alone: exactly one hand per side, with every marker of that hand and no
 /// marker of the body (the elbow, the forearm, the waist), whichever triple it aligns on.
 fn assert_found_one_hand_per_side(t: &Take, marks: &[Mark]) -> Vec<HandLayout> {
@@ -213,3 +389,4 @@ fn a_vicon_like_capture_named_by_no_preset_gives_each_hand_its_10_finger_markers
         assert!(missing.is_empty(), "the {} hand lacks {missing:?}", l.side);
     }
 }
+
