@@ -789,8 +789,16 @@ mod tests {
         let with = |fingers: &[&str]| names(&[&wrist[..], fingers].concat());
         // Qualisys full fingers: half of its finger names are also OptiTrack's
         let q = with(&[
-            "RThumb1", "RThumbTip", "RIndex2", "RIndexTip", "RMiddle2", "RMiddleTip", "RRing2", "RRingTip",
-            "RPinky2", "RPinkyTip",
+            "RThumb1",
+            "RThumbTip",
+            "RIndex2",
+            "RIndexTip",
+            "RMiddle2",
+            "RMiddleTip",
+            "RRing2",
+            "RRingTip",
+            "RPinky2",
+            "RPinkyTip",
         ]);
         let l = detect_side(&q, None).unwrap();
         assert_eq!((l.side, l.preset.as_str(), l.candidates.len()), (Side::Right, "qualisys", 11));
@@ -819,7 +827,8 @@ mod tests {
 
     #[test]
     fn kit_hands_with_the_distal_or_the_proximal_index_marker() {
-        let m = names(&["LWTS", "LWPS", "LHTS", "LHPS", "LIFD", "RWTS", "RWPS", "RHTS", "RHPS", "RIFP", "RAEL"]);
+        let m =
+            names(&["LWTS", "LWPS", "LHTS", "LHPS", "LIFD", "RWTS", "RWPS", "RHTS", "RHPS", "RIFP", "RAEL"]);
         let found = detect(&m);
         assert_eq!(describe(&found), "left (kit), right (kit)");
         assert_eq!(found[0].candidates, ["LHPS", "LIFD"]);

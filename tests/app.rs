@@ -512,6 +512,31 @@ fn demo_build_search_select_pick_scrub_export() {
     assert!(msgs.iter().any(|m| m.contains("hand.glb") && m.contains("re-loads OK")), "{msgs:?}");
     let back = handover::rig::Character::load(&glb).unwrap();
     assert!(back.animations.iter().any(|a| a.name.as_deref() == Some("fingers")));
+    // the export panel's time offset: the animation's keys start there, and the verdict says so
+    assert!(h.query_all_by_label_contains("time offset").count() >= 1, "the offset is shown");
+    h.state_mut().session.export_time_offset_s = 1.5;
+    let late = dir.path().join("late.glb");
+    h.state_mut().command(Command::Export {
+        kind: handover::app::commands::ExportKind::CharacterGlb,
+        path: late.clone(),
+    });
+    h.state_mut().wait_for_jobs();
+    h.run_steps(2);
+    let msgs: Vec<String> = h.state().session.messages.iter().map(|m| m.text.clone()).collect();
+    assert!(
+        msgs.iter().any(|m| m.contains("late.glb") && m.contains("time offset 1.500 s, as given")),
+        "{msgs:?}"
+    );
+    let (early, later) =
+        (handover::rig::Character::load(&glb).unwrap(), handover::rig::Character::load(&late).unwrap());
+    let fingers = |c: &handover::rig::Character| {
+        c.animations[c.animation_index("fingers").unwrap()].channels[0].times.clone()
+    };
+    let (t0, t1) = (fingers(&early), fingers(&later));
+    assert_eq!(t0.len(), t1.len());
+    assert!(t0.iter().zip(&t1).all(|(a, b)| (b - a - 1.5).abs() < 1e-5), "{:?} vs {:?}", &t0[..3], &t1[..3]);
+    h.state_mut().session.export_time_offset_s = 0.0;
+    std::fs::remove_file(&late).unwrap();
     assert!(
         std::fs::read_dir(dir.path()).unwrap().all(|e| !e
             .unwrap()

@@ -206,7 +206,9 @@ fn out_in_body(side: Option<Side>, key: &str) -> String {
 fn wrist_out_in(m: Mark) -> Option<String> {
     match m {
         Mark::Body { side, key } => Some(out_in_body(side, key)),
-        Mark::Wrist { side, radial } => Some(format!("{}Wrist{}", letter(side), if radial { "Out" } else { "In" })),
+        Mark::Wrist { side, radial } => {
+            Some(format!("{}Wrist{}", letter(side), if radial { "Out" } else { "In" }))
+        }
         Mark::Dorsum { side, at } => {
             // `HandOut` sits below the little finger's knuckle, `HandIn` below the index's
             Some(format!("{}Hand{}", letter(side), if at == DorsumAt::Ulnar { "Out" } else { "In" }))
@@ -389,4 +391,3 @@ fn a_vicon_like_capture_named_by_no_preset_gives_each_hand_its_10_finger_markers
         assert!(missing.is_empty(), "the {} hand lacks {missing:?}", l.side);
     }
 }
-

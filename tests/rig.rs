@@ -689,6 +689,159 @@ fn export_merges_into_a_body_animation_and_simplifies() {
     }
 }
 
+/// The synthetic fit: 60 frames at 60 Hz (0–0.983 s); the character's "wave": 31 keys at 30
+/// per second (0–1 s).
+#[test]
+fn export_time_offset_shifts_the_keys_and_names_the_frames_outside_the_merged_animation() {
+    let (dir, input, ch, fit) = synth_fit(false);
+    assert_eq!((fit.n_frames(), fit.rate_hz), (60, 60.0));
+    // a new animation: every key shifted by the offset exactly
+    let out = dir.path().join("late.glb");
+    let opts = ExportOptions { name: "late".into(), time_offset_s: Some(2.5), ..Default::default() };
+    let rep = export(&input, &ch, std::slice::from_ref(&fit), &opts, &out).unwrap();
+    assert_round_trip(&out, "late", &fit, false);
+    let back = Character::load(&out).unwrap();
+    for c in &back.animations[back.animation_index("late").unwrap()].channels {
+        let want: Vec<f32> = (0..60).map(|f| (f as f64 / 60.0 + 2.5) as f32).collect();
+        assert_eq!(c.times, want);
+    }
+    let t = &rep.timing[0];
+    assert_eq!((t.offset_s, t.offset_given, t.capture_s), (2.5, true, [2.5, 2.5 + 59.0 / 60.0]));
+    assert_eq!(t.to_string(), "timing: capture 60 frames at 2.50–3.48 s (time offset 2.500 s, as given)");
+
+    // merged half a second in: frames 32–60 (at 1.017–1.483 s) fall after the animation's end
+    let out = dir.path().join("merged.glb");
+    let opts =
+        ExportOptions { merge_into: Some("wave".into()), time_offset_s: Some(0.5), ..Default::default() };
+    let rep = export(&input, &ch, std::slice::from_ref(&fit), &opts, &out).unwrap();
+    assert_round_trip(&out, "wave", &fit, true);
+    let m = rep.timing[0].merged.as_ref().unwrap();
+    assert_eq!((m.animation.as_str(), m.animation_s, m.overlap_s), ("wave", [0.0, 1.0], Some([0.5, 1.0])));
+    assert_eq!((m.outside.as_slice(), m.outside_frames), (&[[32, 60]][..], 29));
+    assert_eq!(m.held_keys, 15, "the keys at 0.00–0.47 s hold the capture's first pose");
+    assert_eq!(
+        rep.timing[0].to_string(),
+        "timing: capture 60 frames at 0.50–1.48 s (time offset 0.500 s, as given); overlap with \"wave\" (0.00–1.00 s): 0.50–1.00 s; frames 32–60 (29 frames) fall outside \"wave\" (0.00–1.00 s), kept as finger keys extending it to 0.00–1.48 s; the fingers hold the capture's end poses over 15 of its keys"
+    );
+    let back = Character::load(&out).unwrap();
+    let wave = &back.animations[back.animation_index("wave").unwrap()];
+    let body_times = &ch.animations[ch.animation_index("wave").unwrap()].channels[0].times;
+    for (b, rots) in fit.bones.iter().zip(&fit.rotations) {
+        let c = wave.channels.iter().find(|c| c.node == *b).unwrap();
+        assert_eq!(c.times.len(), 31 + 29, "the body's keys and the 29 frames after them");
+        assert_eq!(&c.times[..31], &body_times[..]);
+        let got = c.rotations();
+        for (k, f) in (31..60).zip(31..60usize) {
+            assert_eq!(c.times[k], (f as f64 / 60.0 + 0.5) as f32);
+            let (g, r) = (got[k], rots[f]);
+            assert!((g - r).length() < 1e-5 || (g + r).length() < 1e-5, "frame {f}: {g} vs {r}");
+        }
+        // the body's key at 0.7 s samples the capture's frame 12 (0.2 s into it)
+        let (g, r) = (got[21], rots[12]);
+        assert!((g - r).length() < 1e-4 || (g + r).length() < 1e-4, "{g} vs {r}");
+    }
+    if let Some((errors, _, text)) = validate(&out) {
+        assert_eq!(errors, 0, "{text}");
+    }
+
+    // merged by default: the capture's first frame at the animation's start, nothing outside
+    let opts = ExportOptions { merge_into: Some("wave".into()), ..Default::default() };
+    let rep = export(&input, &ch, std::slice::from_ref(&fit), &opts, &out).unwrap();
+    let t = &rep.timing[0];
+    assert_eq!((t.offset_s, t.offset_given), (0.0, false));
+    assert_eq!(t.merged.as_ref().unwrap().outside_frames, 0);
+    assert!(t.to_string().contains("assumed: the capture's first frame at the start of \"wave\""), "{t}");
+
+    // keys before 0 s, or an offset that is no number: refused, nothing written
+    let before = std::fs::read(&out).unwrap();
+    for merge in [None, Some("wave".to_string())] {
+        let opts =
+            ExportOptions { merge_into: merge.clone(), time_offset_s: Some(-0.1), ..Default::default() };
+        let e = export(&input, &ch, std::slice::from_ref(&fit), &opts, &out).unwrap_err();
+        assert!(
+            e.to_string().starts_with(
+                "a time offset of -0.1 s puts frames 1–6 (6 of 60 frames at 60 Hz) before 0 s, where glTF has no key times: the offset must be at least 0, exporting "
+            ),
+            "{e}"
+        );
+        let opts = ExportOptions { merge_into: merge, time_offset_s: Some(f64::NAN), ..Default::default() };
+        let e = export(&input, &ch, std::slice::from_ref(&fit), &opts, &out).unwrap_err();
+        assert!(
+            e.to_string().starts_with("the time offset must be a finite number of seconds, got NaN"),
+            "{e}"
+        );
+    }
+    assert_eq!(std::fs::read(&out).unwrap(), before, "the refused exports left the output as it was");
+}
+
+/// `fit --time-offset` with `--merge-into`: the report's line names the frames outside the
+/// animation, `--json` has them, the start of a file numbered from frame 101 is said, and a
+/// negative offset is one line.
+#[test]
+fn cli_fit_time_offset_reports_the_overlap_and_the_frames_outside() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = write_tmp(dir.path(), "rig.glb", &synth_glb(&SynthOptions::default()));
+    let ch = Character::load(&input).unwrap();
+    let truth = synth_truth(&ch, Side::Left, 60);
+    let (take, _) = virtual_take(&ch, Side::Left, &truth, Markers::Joints, 1.0);
+    let mut take = manipnet_take(&take);
+    take.first_frame = 101;
+    let trc = dir.path().join("take.trc");
+    handover::io::trc::write(&take, &trc).unwrap();
+    let out = dir.path().join("out.glb");
+    let s = |p: &Path| p.to_str().unwrap().to_string();
+    let args = |offset: &str, json: bool| {
+        let mut v = vec!["fit", "--character", &s(&input), "--markers", &s(&trc), "--hand", "L"]
+            .into_iter()
+            .map(String::from)
+            .collect::<Vec<_>>();
+        v.extend(["--merge-into", "wave", "--time-offset", offset, "--out", &s(&out)].map(String::from));
+        if json {
+            v.push("--json".into());
+        }
+        v
+    };
+    let run = |a: Vec<String>| run_cli(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    let o = run(args("0.5", false));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("; overlap with \"wave\" (0.00–1.00 s): 0.50–1.00 s; frames 32–60 (29 frames) fall outside \"wave\" (0.00–1.00 s), kept as finger keys extending it to 0.00–1.48 s"),
+        "{text}"
+    );
+    assert!(
+        text.contains("timing: the capture's file starts at its frame 101 (1.667 s into its recording at 60 Hz); that frame was taken as the capture's start, at 0.500 s\n"),
+        "{text}"
+    );
+    let o = run(args("0.5", true));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let t = &v["export"]["timing"][0];
+    assert_eq!((t["offset_s"].as_f64(), t["offset_given"].as_bool()), (Some(0.5), Some(true)));
+    assert_eq!(t["merged"]["outside"], serde_json::json!([[32, 60]]));
+    assert_eq!(t["merged"]["outside_frames"], 29);
+    assert_eq!(t["merged"]["overlap_s"], serde_json::json!([0.5, 1.0]));
+    assert_eq!(v["capture_first_frame"], 101);
+    // a key before 0 s: one line naming the frames, nothing written
+    let before = std::fs::read(&out).unwrap();
+    let o = run(args("-1", false));
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("a time offset of -1 s puts frames 1–60 (60 of 60 frames at 60 Hz) before 0 s"),
+        "{err}"
+    );
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert_eq!(std::fs::read(&out).unwrap(), before);
+    let o = run(args("nan", false));
+    assert!(!o.status.success());
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("--time-offset"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
 #[test]
 fn export_refuses_input_and_leaves_nothing_on_failure() {
     let (dir, input, ch, fit) = synth_fit(true);

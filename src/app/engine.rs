@@ -510,13 +510,15 @@ pub fn fit_layout(db: &PoseDatabase, side: Side) -> Result<HandLayout, EngineErr
 
 /// Fits the character's fingers to the synthesized markers (placed by `layout`) and writes a
 /// glTF/GLB with the finger animation ([`ops::character::fit_and_export`]: the written file is
-/// read back and validated), never over one of the files the app read (`read`).
+/// read back and validated), never over one of the files the app read (`read`); its keys at
+/// the capture's times plus `time_offset_s` (0: the capture's first frame at 0 s).
 pub fn export_character(
     character: &CharacterFile,
     r: &Reconstruction,
     layout: &HandLayout,
     path: &Path,
     read: &[PathBuf],
+    time_offset_s: f64,
     work: Work<'_>,
 ) -> Result<String, EngineError> {
     // the exporter copies the input asset: an in-memory character (the demo) goes to a
@@ -524,7 +526,11 @@ pub fn export_character(
     let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
     let tmp = dir.join(format!(".handover-character-{}.glb", std::process::id()));
     let input = character.path.clone().unwrap_or_else(|| tmp.clone());
-    let job = ExportJob { read: read.to_vec(), ..ExportJob::new(input, path.to_path_buf()) };
+    let job = ExportJob {
+        read: read.to_vec(),
+        time_offset_s: (time_offset_s != 0.0).then_some(time_offset_s),
+        ..ExportJob::new(input, path.to_path_buf())
+    };
     // before the in-memory character is written out: a refused export leaves nothing behind
     job.check_outputs()?;
     if character.path.is_none() {
@@ -547,9 +553,10 @@ pub fn export_character(
     let residual = rep.hands.first().map_or(f32::NAN, |h| h.residual_mm_mean);
     let warnings: String =
         rep.hands.iter().flat_map(|h| &h.alignment_warnings).map(|w| format!("; warning: {w}")).collect();
+    let timing: String = rep.timing_lines().iter().map(|l| format!("; {l}")).collect();
     let e = &rep.export;
     Ok(format!(
-        "animation {:?}: {} channels, {} keys, fit residual {residual:.1} mm, re-loads OK{verdict}{warnings}",
+        "animation {:?}: {} channels, {} keys, fit residual {residual:.1} mm, re-loads OK{verdict}{warnings}{timing}",
         e.animation, e.channels, e.keys
     ))
 }
@@ -653,11 +660,11 @@ mod tests {
         refused(save_db(&db, &hard, &read).unwrap_err(), &test_path);
         refused(export_markers(&r, &test_path, false, &read).unwrap_err(), &test_path);
         refused(export_markers(&r, &hard, false, &read).unwrap_err(), &test_path);
-        refused(export_character(&ch, &r, &layout, &soft, &read, Work::none()).unwrap_err(), &char_path);
+        refused(export_character(&ch, &r, &layout, &soft, &read, 0.0, Work::none()).unwrap_err(), &char_path);
         // the in-memory demo character too, before its temporary copy is written
         let demo_ch = CharacterFile { path: None, ..ch };
         refused(
-            export_character(&demo_ch, &r, &layout, &char_path, &read, Work::none()).unwrap_err(),
+            export_character(&demo_ch, &r, &layout, &char_path, &read, 0.0, Work::none()).unwrap_err(),
             &char_path,
         );
         let after: Vec<Vec<u8>> =

@@ -607,6 +607,16 @@ pub fn export_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
             cmds.push(Command::Dialog(DialogRequest::Export(ExportKind::MarkersC3d)));
         }
     });
+    ui.horizontal(|ui| {
+        ui.label("time offset");
+        ui.add(
+            egui::DragValue::new(&mut s.export_time_offset_s).range(0.0..=86_400.0).speed(0.01).suffix(" s"),
+        )
+        .on_hover_text(
+            "Seconds added to the capture's times in the character's finger animation: where \
+                 the capture's first frame falls on the character's time line (0: at its start).",
+        );
+    });
     if s.jobs.running(JobKind::Export) {
         ui.horizontal(|ui| {
             busy_ui(ui);

@@ -121,6 +121,9 @@ pub struct Session {
     pub browser: Option<FileBrowser>,
     /// The export path field; empty for the default beside the take ([`Session::default_export_path`]).
     pub export_path: String,
+    /// Seconds added to the capture's times in the character export's animation (the export
+    /// panel's "time offset"; a data choice, so not persisted).
+    pub export_time_offset_s: f64,
     /// What playback advances by ([`system_clock`] in the app).
     pub clock: Clock,
     /// The keyboard and mouse help overlay (`?` or F1).
@@ -156,6 +159,7 @@ impl Session {
             character_camera: crate::render::OrbitCamera { yaw: 0.3, pitch: 0.25, ..Default::default() },
             browser: None,
             export_path: String::new(),
+            export_time_offset_s: 0.0,
             clock: system_clock(),
             show_help: false,
             editing: Default::default(),
@@ -580,9 +584,10 @@ impl Session {
                     return;
                 };
                 let side = self.ui.side;
+                let offset_s = self.export_time_offset_s;
                 self.jobs.start(JobKind::Export, "export character", move |w| {
                     let layout = engine::fit_layout(&db, side)?;
-                    engine::export_character(&ch, &r, &layout, &path, &read, w)
+                    engine::export_character(&ch, &r, &layout, &path, &read, offset_s, w)
                         .map(|v| Outcome::Exported(path, v))
                 });
             }

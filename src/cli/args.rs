@@ -268,6 +268,13 @@ pub struct CharacterArgs {
     /// Keep the default attachments of the wrist/dorsum/knuckle markers (no calibration).
     #[arg(long)]
     pub no_calibrate: bool,
+    /// Seconds added to the capture's times (its first frame at 0 s) for the key times: with
+    /// --merge-into, where the capture starts on the animation's time line (default: at the
+    /// animation's start); else the new animation's start (default 0). Capture frames outside
+    /// the merged animation are kept as keys extending it, and named in the report; a key
+    /// before 0 s is refused.
+    #[arg(long, value_name = "SECONDS", value_parser = finite::<f64>, allow_negative_numbers = true)]
+    pub time_offset: Option<f64>,
 }
 
 impl CharacterArgs {
@@ -280,6 +287,7 @@ impl CharacterArgs {
             animation: self.name.clone(),
             merge_into: self.merge_into.clone(),
             simplify_deg: self.simplify,
+            time_offset_s: self.time_offset,
             calibrate: !self.no_calibrate,
             read,
         }

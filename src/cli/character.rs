@@ -82,6 +82,9 @@ pub fn print_text(r: &FitReport) -> anyhow::Result<()> {
         e.channels,
         e.keys
     )?;
+    for line in r.timing_lines() {
+        outln!("{line}")?;
+    }
     match &r.validator {
         Some(v) => outln!("glTF-Validator: {} errors, {} warnings", v["errors"], v["warnings"])?,
         None => outln!("glTF-Validator: {}", crate::ops::character::validator_missing())?,

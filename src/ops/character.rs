@@ -13,7 +13,7 @@ use crate::layout::{HandLayout, Place, Side};
 use crate::method::posedb::PoseDb;
 use crate::rig::RigError;
 use crate::rig::character::{Character, HandReport, SkippedChannel};
-use crate::rig::export::{ExportOptions, ExportReport, export_checked, key_times_s, written_files};
+use crate::rig::export::{ExportOptions, ExportReport, export_checked, offset_key_times_s, written_files};
 use crate::rig::fit::{AlignmentWarning, FitOptions, HandFit, fit_hand};
 use crate::take::Take;
 use crate::work::Work;
@@ -33,6 +33,9 @@ pub struct ExportJob {
     pub merge_into: Option<String>,
     /// Drop finger keys that interpolation reproduces within this many degrees.
     pub simplify_deg: Option<f32>,
+    /// Seconds added to the capture's times (its first frame at 0 s) for the key times
+    /// ([`ExportOptions::time_offset_s`]; `None`: 0, or merged, the animation's start).
+    pub time_offset_s: Option<f64>,
     /// Calibrate the wrist/dorsum/knuckle markers' attachments (else their defaults).
     pub calibrate: bool,
     /// The other files the command read (the marker take, the pose database): no output may
@@ -49,6 +52,7 @@ impl ExportJob {
             animation: "fingers".into(),
             merge_into: None,
             simplify_deg: None,
+            time_offset_s: None,
             calibrate: true,
             read: Vec::new(),
         }
@@ -136,6 +140,38 @@ pub struct FitReport {
     /// Khronos glTF-Validator summary of the written file, `null` where node or the validator
     /// package is not available.
     pub validator: Option<Value>,
+    /// The file's number of the capture's first frame (a C3D's header or timecode, a TRC's
+    /// `FirstFrame`): the key times count from this frame, which is at
+    /// [`crate::rig::export::Timing::offset_s`], whatever its number.
+    pub capture_first_frame: i64,
+}
+
+impl FitReport {
+    /// The report's timing, as lines for the faces: each distinct [`Timing`] line (both hands
+    /// of one take share one), and where the capture's file numbers its first frame past 1,
+    /// the start that was assumed for it.
+    ///
+    /// [`Timing`]: crate::rig::export::Timing
+    pub fn timing_lines(&self) -> Vec<String> {
+        let mut lines: Vec<String> = Vec::new();
+        for t in &self.export.timing {
+            let l = t.to_string();
+            if !lines.contains(&l) {
+                lines.push(l);
+            }
+        }
+        if let (true, Some(t)) = (self.capture_first_frame > 1, self.export.timing.first()) {
+            lines.push(format!(
+                "timing: the capture's file starts at its frame {} ({:.3} s into its recording at {} Hz); that frame was taken as the capture's start, at {:.3} s{}",
+                self.capture_first_frame,
+                (self.capture_first_frame - 1) as f64 / t.rate_hz,
+                t.rate_hz,
+                t.offset_s,
+                if t.offset_given { "" } else { " (a time offset sets another)" }
+            ));
+        }
+        lines
+    }
 }
 
 /// Runs the Khronos validator through `node .ci/gltf-validate.mjs` when both are there
@@ -226,7 +262,7 @@ fn summary(l: &HandLayout, fit: &HandFit) -> HandSummary {
 }
 
 /// Refuses an output it may not write ([`ExportJob::check_outputs`]) and a take too long for
-/// `f32` key times at its rate ([`key_times_s`]), loads the character, fits every layout's
+/// `f32` key times at its rate and offset, or one before 0 s ([`offset_key_times_s`]), loads the character, fits every layout's
 /// hand in `take` and exports. The written file is read back (its animation must be there)
 /// and validated before it replaces the output ([`export_checked`]): a file the validator
 /// finds errors in is an error ([`RigError::Invalid`]), and the old output stays.
@@ -237,9 +273,9 @@ pub fn fit_and_export(
     work: Work<'_>,
 ) -> Result<(FitReport, Vec<HandFit>), OpsError> {
     job.check_outputs()?;
-    if job.merge_into.is_none() {
+    if job.merge_into.is_none() || job.time_offset_s.is_some() {
         // the export's own check, before the fit rather than after it
-        key_times_s(take.n_frames(), take.rate_hz)
+        offset_key_times_s(take.n_frames(), take.rate_hz, job.time_offset_s.unwrap_or(0.0))
             .map_err(|cause| RigError::KeyTimes { cause, path: job.out.clone() })?;
     }
     let ch = Character::load_mapped(&job.character, job.mapping.as_deref())?;
@@ -257,6 +293,7 @@ pub fn fit_and_export(
         name: job.animation.clone(),
         merge_into: job.merge_into.clone(),
         simplify_deg: job.simplify_deg,
+        time_offset_s: job.time_offset_s,
     };
     // the written file is read back and validated before it replaces the output
     let mut validator = None;
@@ -292,6 +329,7 @@ pub fn fit_and_export(
             export,
             skipped_channels: ch.skipped_channels.clone(),
             validator,
+            capture_first_frame: take.first_frame,
         },
         fits,
     ))

@@ -10,8 +10,13 @@
 //!   to a `.gltf`); external image files are embedded as buffer views. Offsets stay 4-aligned.
 //! * Rotation channels only, LINEAR, quaternions normalised and sign-continuous, times strictly
 //!   increasing in seconds (frame `f` at `f / rate_hz`, [`key_times_s`], which refuses a take
-//!   too long for `f32` seconds at its rate; merged: the body animation's own finite, strictly
-//!   increasing key times, the fit sampled at `t - t_first` with slerp, held at its ends).
+//!   too long for `f32` seconds at its rate), plus [`ExportOptions::time_offset_s`] (a key
+//!   before 0 s is refused). Merged: the body animation's own finite, strictly increasing key
+//!   times, the fit sampled at `t - offset` with slerp (default offset: the animation's first
+//!   key time), held at its ends; the capture's frames outside the animation's range are added
+//!   as keys at their own times, extending it, and counted in the report ([`Timing`]): a
+//!   capture longer than the body animation keeps every frame, where dropping them would lose
+//!   finger motion without a word, and refusing would leave no way to merge such a take.
 //! * [`ExportOptions::simplify_deg`] drops keys that linear interpolation of the kept neighbours
 //!   reproduces within the tolerance (degrees).
 //! * Files are written to a temporary file in the target folder ([`crate::io::atomic::stage`]),
@@ -41,11 +46,106 @@ pub struct ExportOptions {
     pub merge_into: Option<String>,
     /// Drop keys reproduced by interpolation within this many degrees.
     pub simplify_deg: Option<f32>,
+    /// Seconds added to the capture's times (its first frame at 0 s) to give a key's time
+    /// ([`Timing`]). `None`: 0 for a new animation; with `merge_into`, the animation's first
+    /// key time (the capture's first frame at the animation's start).
+    pub time_offset_s: Option<f64>,
 }
 
 impl Default for ExportOptions {
     fn default() -> Self {
-        ExportOptions { name: "fingers".into(), merge_into: None, simplify_deg: None }
+        ExportOptions { name: "fingers".into(), merge_into: None, simplify_deg: None, time_offset_s: None }
+    }
+}
+
+/// How one fitted hand's capture lies on the time line of the animation written.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Timing {
+    pub side: crate::layout::Side,
+    pub frames: usize,
+    pub rate_hz: f64,
+    /// Seconds added to the capture's times: a frame `f` (0-based) has its key at
+    /// `f / rate_hz + offset_s`.
+    pub offset_s: f64,
+    /// Whether the offset was asked for ([`ExportOptions::time_offset_s`]) or assumed.
+    pub offset_given: bool,
+    /// The key times of the capture's first and last frame (s).
+    pub capture_s: [f64; 2],
+    /// With a merge: how the capture and the animation overlap.
+    pub merged: Option<MergeTiming>,
+}
+
+/// The capture against the animation it is merged into.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MergeTiming {
+    pub animation: String,
+    /// The animation's first and last key time (s).
+    pub animation_s: [f64; 2],
+    /// Where the capture (after the offset) and the animation overlap; `None` when they do not.
+    pub overlap_s: Option<[f64; 2]>,
+    /// The capture's frames outside the animation's range, as inclusive 1-based ranges (frame 1
+    /// is the capture's first): kept as finger keys at their own times, which extend the
+    /// animation, never dropped.
+    pub outside: Vec<[usize; 2]>,
+    pub outside_frames: usize,
+    /// The animation's key times outside the capture, where the fingers hold the capture's
+    /// first or last pose.
+    pub held_keys: usize,
+}
+
+/// `frames 1–30 and 2901–3000`.
+fn frame_ranges(ranges: &[[usize; 2]]) -> String {
+    let one =
+        |r: &[usize; 2]| if r[0] == r[1] { format!("{}", r[0]) } else { format!("{}–{}", r[0], r[1]) };
+    let parts: Vec<String> = ranges.iter().map(one).collect();
+    let word = if ranges.len() == 1 && ranges[0][0] == ranges[0][1] { "frame" } else { "frames" };
+    match parts.as_slice() {
+        [] => String::new(),
+        [a] => format!("{word} {a}"),
+        [init @ .., last] => format!("{word} {} and {last}", init.join(", ")),
+    }
+}
+
+impl std::fmt::Display for Timing {
+    /// One line: the capture's span, the offset and where it came from; merged, the overlap and
+    /// the frames outside the animation.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let [c0, c1] = self.capture_s;
+        let from = match (&self.merged, self.offset_given) {
+            (_, true) => "as given".to_string(),
+            (Some(m), false) => {
+                format!("assumed: the capture's first frame at the start of {:?}", m.animation)
+            }
+            (None, false) => "assumed: the capture's first frame at 0 s".to_string(),
+        };
+        write!(
+            f,
+            "timing: capture {} frames at {:.2}–{:.2} s (time offset {:.3} s, {from})",
+            self.frames, c0, c1, self.offset_s
+        )?;
+        let Some(m) = &self.merged else { return Ok(()) };
+        let [a0, a1] = m.animation_s;
+        match m.overlap_s {
+            Some([o0, o1]) => {
+                write!(f, "; overlap with {:?} ({a0:.2}–{a1:.2} s): {o0:.2}–{o1:.2} s", m.animation)?
+            }
+            None => write!(f, "; no overlap with {:?} ({a0:.2}–{a1:.2} s)", m.animation)?,
+        }
+        if m.outside_frames > 0 {
+            write!(
+                f,
+                "; {} ({} frames) fall outside {:?} ({a0:.2}–{a1:.2} s), kept as finger keys extending it to {:.2}–{:.2} s",
+                frame_ranges(&m.outside),
+                m.outside_frames,
+                m.animation,
+                c0.min(a0),
+                c1.max(a1)
+            )?;
+        }
+        if m.held_keys > 0 {
+            write!(f, "; the fingers hold the capture's end poses over {} of its keys", m.held_keys)?;
+        }
+        Ok(())
     }
 }
 
@@ -63,6 +163,8 @@ pub struct ExportReport {
     pub keys: usize,
     /// Channels of the merged animation that were replaced (all paths on the finger bones).
     pub replaced_channels: usize,
+    /// Per fitted hand: where its capture lies on the animation's time line.
+    pub timing: Vec<Timing>,
 }
 
 /// An I/O error of writing `path` as a [`RigError::Write`] on it.
@@ -155,6 +257,13 @@ pub enum KeyTimesError {
         "frame {frame} at {rate_hz} Hz is at {time_s:e} s, beyond the largest f32 (glTF key times are f32 seconds): at most {frame} frames fit at this rate, and the take has {frames}"
     )]
     Overflow { frame: usize, frames: usize, rate_hz: f64, time_s: f64 },
+    #[error(
+        "a time offset of {offset_s} s puts {} ({before} of {frames} frames at {rate_hz} Hz) before 0 s, where glTF has no key times: the offset must be at least 0",
+        frame_ranges(&[[1, *before]])
+    )]
+    BeforeZero { offset_s: f64, before: usize, frames: usize, rate_hz: f64 },
+    #[error("the time offset must be a finite number of seconds, got {offset_s}")]
+    OffsetNotFinite { offset_s: f64 },
 }
 
 /// The key time of every frame of a take of `frames` frames at `rate_hz`: frame `f` at the
@@ -167,9 +276,23 @@ pub enum KeyTimesError {
 /// infinite. Nudging them apart would play the take at the wrong speed, so the take is
 /// refused, naming the first frame without a time of its own.
 pub fn key_times_s(frames: usize, rate_hz: f64) -> Result<Vec<f32>, KeyTimesError> {
+    offset_key_times_s(frames, rate_hz, 0.0)
+}
+
+/// [`key_times_s`] shifted by `offset_s` seconds: frame `f` at the `f32` nearest to
+/// `f / rate_hz + offset_s`. A frame before 0 s is refused (glTF key times are at least 0), as
+/// is an offset that is not finite.
+pub fn offset_key_times_s(frames: usize, rate_hz: f64, offset_s: f64) -> Result<Vec<f32>, KeyTimesError> {
+    if !offset_s.is_finite() {
+        return Err(KeyTimesError::OffsetNotFinite { offset_s });
+    }
+    let before = (0..frames).take_while(|&f| f as f64 / rate_hz + offset_s < 0.0).count();
+    if before > 0 {
+        return Err(KeyTimesError::BeforeZero { offset_s, before, frames, rate_hz });
+    }
     let mut times = Vec::with_capacity(frames);
     for f in 0..frames {
-        let exact = f as f64 / rate_hz;
+        let exact = f as f64 / rate_hz + offset_s;
         let t = exact as f32;
         if !t.is_finite() {
             return Err(KeyTimesError::Overflow { frame: f, frames, rate_hz, time_s: exact });
@@ -225,6 +348,94 @@ fn simplify(k: Keys, tol_deg: f32) -> Keys {
         times: keep.iter().map(|&i| k.times[i]).collect(),
         rots: keep.iter().map(|&i| k.rots[i]).collect(),
     }
+}
+
+/// Where a key's rotation comes from: a capture frame, or the capture sampled at a time (s,
+/// the capture's own clock, its first frame at 0), held at its ends.
+enum At {
+    Frame(usize),
+    Capture(f64),
+}
+
+/// One fit's key times and what each samples.
+struct Line {
+    times: Vec<f32>,
+    at: Vec<At>,
+}
+
+/// The key times of `fit`: its frames at their times plus `offset_s` (default 0), or merged
+/// into `merge`, the animation's own finite, strictly increasing key times (the capture sampled
+/// at `t - offset_s`, default offset the animation's first key time) with the capture's frames
+/// outside the animation's range added at their own times, before and after it.
+fn timeline(
+    fit: &HandFit,
+    merge: Option<&super::character::Animation>,
+    offset_s: Option<f64>,
+) -> Result<(Line, Timing), KeyTimesError> {
+    let n = fit.n_frames();
+    let span = |o: f64| [o, o + n.saturating_sub(1) as f64 / fit.rate_hz];
+    let Some(a) = merge else {
+        let o = offset_s.unwrap_or(0.0);
+        let times = offset_key_times_s(n, fit.rate_hz, o)?;
+        let timing = Timing {
+            side: fit.side,
+            frames: n,
+            rate_hz: fit.rate_hz,
+            offset_s: o,
+            offset_given: offset_s.is_some(),
+            capture_s: span(o),
+            merged: None,
+        };
+        return Ok((Line { times, at: (0..n).map(At::Frame).collect() }, timing));
+    };
+    let mut body: Vec<f32> =
+        a.channels.iter().max_by_key(|c| c.times.len()).map(|c| c.times.clone()).unwrap_or_default();
+    // the body's times as they are where valid: finite, strictly increasing
+    body.retain(|t| t.is_finite());
+    body.dedup_by(|x, y| *x <= *y);
+    if body.is_empty() {
+        body.push(0.0);
+    }
+    let (first, last) = (body[0], *body.last().expect("not empty"));
+    let o = offset_s.unwrap_or((first as f64).max(0.0));
+    let own = offset_key_times_s(n, fit.rate_hz, o)?;
+    let before: Vec<usize> = (0..n).filter(|&f| own[f] < first).collect();
+    let after: Vec<usize> = (0..n).filter(|&f| own[f] > last).collect();
+    let mut times: Vec<f32> = before.iter().map(|&f| own[f]).collect();
+    let mut at: Vec<At> = before.iter().map(|&f| At::Frame(f)).collect();
+    times.extend(&body);
+    at.extend(body.iter().map(|&t| At::Capture(t as f64 - o)));
+    times.extend(after.iter().map(|&f| own[f]));
+    at.extend(after.iter().map(|&f| At::Frame(f)));
+    let capture_s = span(o);
+    let (a0, a1) = (first as f64, last as f64);
+    let overlap_s =
+        (capture_s[0] <= a1 && capture_s[1] >= a0).then(|| [capture_s[0].max(a0), capture_s[1].min(a1)]);
+    let mut outside = Vec::new();
+    if let (Some(&f0), Some(&f1)) = (before.first(), before.last()) {
+        outside.push([f0 + 1, f1 + 1]);
+    }
+    if let (Some(&f0), Some(&f1)) = (after.first(), after.last()) {
+        outside.push([f0 + 1, f1 + 1]);
+    }
+    let held_keys = body.iter().filter(|&&t| (t as f64) < capture_s[0] || (t as f64) > capture_s[1]).count();
+    let timing = Timing {
+        side: fit.side,
+        frames: n,
+        rate_hz: fit.rate_hz,
+        offset_s: o,
+        offset_given: offset_s.is_some(),
+        capture_s,
+        merged: Some(MergeTiming {
+            animation: a.name.clone().unwrap_or_default(),
+            animation_s: [a0, a1],
+            overlap_s,
+            outside,
+            outside_frames: before.len() + after.len(),
+            held_keys,
+        }),
+    };
+    Ok((Line { times, at }, timing))
 }
 
 fn mime_of(uri: &str) -> &'static str {
@@ -363,33 +574,23 @@ pub fn export_checked(
         None => None,
     };
     let mut channels: Vec<(usize, Keys)> = Vec::new();
+    let mut timing = Vec::new();
     for fit in fits {
-        let frame_times = match merge_idx {
-            None => key_times_s(fit.n_frames(), fit.rate_hz)
-                .map_err(|cause| RigError::KeyTimes { cause, path: out.to_path_buf() })?,
-            Some(_) => Vec::new(),
-        };
+        let merge = merge_idx.map(|ai| &ch.animations[ai]);
+        let (line, t) = timeline(fit, merge, opts.time_offset_s)
+            .map_err(|cause| RigError::KeyTimes { cause, path: out.to_path_buf() })?;
+        timing.push(t);
         for (b, rots) in fit.bones.iter().zip(&fit.rotations) {
-            let mut keys = match merge_idx {
-                None => Keys { times: frame_times.clone(), rots: rots.clone() },
-                Some(ai) => {
-                    let a = &ch.animations[ai];
-                    let mut times: Vec<f32> = a
-                        .channels
-                        .iter()
-                        .max_by_key(|c| c.times.len())
-                        .map(|c| c.times.clone())
-                        .unwrap_or_default();
-                    // the body's times as they are where valid: finite, strictly increasing
-                    times.retain(|t| t.is_finite());
-                    times.dedup_by(|x, y| *x <= *y);
-                    if times.is_empty() {
-                        times.push(0.0);
-                    }
-                    let t0 = times[0] as f64;
-                    let rs = times.iter().map(|&t| sample(rots, fit.rate_hz, t as f64 - t0)).collect();
-                    Keys { times, rots: rs }
-                }
+            let mut keys = Keys {
+                times: line.times.clone(),
+                rots: line
+                    .at
+                    .iter()
+                    .map(|a| match *a {
+                        At::Frame(f) => rots[f],
+                        At::Capture(t) => sample(rots, fit.rate_hz, t),
+                    })
+                    .collect(),
             };
             for q in keys.rots.iter_mut() {
                 *q = q.normalize();
@@ -626,6 +827,7 @@ pub fn export_checked(
         channels: channels.len(),
         keys: total_keys,
         replaced_channels: replaced,
+        timing,
     })
 }
 
