@@ -859,6 +859,75 @@ fn push_channels(a: &mut json::Animation, new: &[(usize, usize, usize)]) {
 mod tests {
     use super::*;
 
+    /// A fit of `frames` frames at 10 Hz (the rotations do not matter here).
+    fn fit(frames: usize) -> HandFit {
+        HandFit {
+            side: crate::layout::Side::Right,
+            rate_hz: 10.0,
+            bones: vec![0],
+            rotations: vec![vec![Quat::IDENTITY; frames]],
+            residual_mm: vec![Some(0.0); frames],
+            scale_rig_per_mm: 1.0,
+            attachments: Vec::new(),
+            held_frames: 0,
+            marker_residual_mm: Vec::new(),
+            mirrored: false,
+            chirality_mm: None,
+            dropped: Vec::new(),
+            alignment_warnings: Vec::new(),
+        }
+    }
+
+    /// A body animation keyed at 2.0, 2.1, ... 3.0 s.
+    fn body() -> super::super::character::Animation {
+        use super::super::character::{Animation, Channel, ChannelPath, Interpolation};
+        let times: Vec<f32> = (0..=10).map(|i| 2.0 + i as f32 / 10.0).collect();
+        let values = vec![0.0; 3 * times.len()];
+        let c = Channel {
+            node: 1,
+            path: ChannelPath::Translation,
+            interpolation: Interpolation::Linear,
+            times,
+            values,
+        };
+        Animation { name: Some("body".into()), channels: vec![c] }
+    }
+
+    #[test]
+    fn a_capture_around_the_merged_animation_keeps_its_frames_before_and_after_it() {
+        // 40 frames at 10 Hz from 1.5 s: frames 1-5 (1.5-1.9 s) before the body, 17-40 after
+        let (line, t) = timeline(&fit(40), Some(&body()), Some(1.5)).unwrap();
+        assert_eq!(line.times.len(), 5 + 11 + 24);
+        assert!(line.times.windows(2).all(|w| w[0] < w[1]), "{:?}", line.times);
+        assert_eq!(&line.times[..6], &[1.5, 1.6, 1.7, 1.8, 1.9, 2.0]);
+        assert!(matches!(line.at[4], At::Frame(4)) && matches!(line.at[39], At::Frame(39)));
+        assert!(matches!(line.at[5], At::Capture(c) if (c - 0.5).abs() < 1e-9));
+        let m = t.merged.as_ref().unwrap();
+        assert_eq!((m.outside.as_slice(), m.outside_frames, m.held_keys), (&[[1, 5], [17, 40]][..], 29, 0));
+        assert_eq!(m.overlap_s, Some([2.0, 3.0]));
+        assert_eq!(
+            t.to_string(),
+            "timing: capture 40 frames at 1.50–5.40 s (time offset 1.500 s, as given); overlap with \"body\" (2.00–3.00 s): 2.00–3.00 s; frames 1–5 and 17–40 (29 frames) fall outside \"body\" (2.00–3.00 s), kept as finger keys extending it to 1.50–5.40 s"
+        );
+        // by default the capture starts with the animation, at 2 s
+        let (_, t) = timeline(&fit(40), Some(&body()), None).unwrap();
+        assert_eq!((t.offset_s, t.offset_given), (2.0, false));
+        assert_eq!(t.merged.unwrap().outside, [[12, 40]]);
+        // a capture after the animation's end: no overlap, all its frames kept after it
+        let (line, t) = timeline(&fit(3), Some(&body()), Some(10.0)).unwrap();
+        assert_eq!(&line.times[11..], &[10.0, 10.1, 10.2]);
+        let m = t.merged.unwrap();
+        assert_eq!((m.overlap_s, m.outside.as_slice(), m.held_keys), (None, &[[1, 3]][..], 11));
+        // a new animation: the frames at their times plus the offset, one frame named alone
+        let (line, t) = timeline(&fit(2), None, Some(0.25)).unwrap();
+        assert_eq!((line.times.as_slice(), t.capture_s), (&[0.25, 0.35][..], [0.25, 0.35]));
+        assert_eq!(frame_ranges(&[[7, 7]]), "frame 7");
+        assert_eq!(frame_ranges(&[[1, 30], [2901, 3000]]), "frames 1–30 and 2901–3000");
+        let e = timeline(&fit(2), None, Some(-0.05)).err().unwrap();
+        assert_eq!(e, KeyTimesError::BeforeZero { offset_s: -0.05, before: 1, frames: 2, rate_hz: 10.0 });
+        assert!(e.to_string().starts_with("a time offset of -0.05 s puts frame 1 (1 of 2 frames"), "{e}");
+    }
+
     #[test]
     fn simplify_drops_only_reproducible_keys() {
         let times: Vec<f32> = (0..11).map(|i| i as f32 * 0.1).collect();
