@@ -140,8 +140,8 @@ pub struct FitReport {
     /// Khronos glTF-Validator summary of the written file, `null` where node or the validator
     /// package is not available.
     pub validator: Option<Value>,
-    /// The file's number of the capture's first frame (a C3D's header or timecode, a TRC's
-    /// `FirstFrame`): the key times count from this frame, which is at
+    /// The file's number of the capture's first frame (a C3D's header, a TRC's `FirstFrame`,
+    /// a Qualisys TSV's frame column): the key times count from this frame, which is at
     /// [`crate::rig::export::Timing::offset_s`], whatever its number.
     pub capture_first_frame: i64,
 }
@@ -262,8 +262,8 @@ fn summary(l: &HandLayout, fit: &HandFit) -> HandSummary {
 }
 
 /// Refuses an output it may not write ([`ExportJob::check_outputs`]) and a take too long for
-/// `f32` key times at its rate and offset, or one before 0 s ([`offset_key_times_s`]), loads the character, fits every layout's
-/// hand in `take` and exports. The written file is read back (its animation must be there)
+/// `f32` key times at its rate and offset, or with a key before 0 s ([`offset_key_times_s`]),
+/// loads the character, fits every layout's hand in `take` and exports. The written file is read back (its animation must be there)
 /// and validated before it replaces the output ([`export_checked`]): a file the validator
 /// finds errors in is an error ([`RigError::Invalid`]), and the old output stays.
 pub fn fit_and_export(
