@@ -953,7 +953,7 @@ fn edit_a_range_of_the_demo_undo_it_and_export_the_edit() {
     h.run_steps(2);
     let s = &h.state().session;
     assert_eq!(s.editing.edits.edits.len(), 1);
-    let e = s.editing.edits.edits[0];
+    let e = s.editing.edits.edits[0].clone();
     assert_eq!((e.first, e.last, e.blend), (100, 160, 12));
     let ed = s.recon.clone().unwrap();
     assert_eq!(ed.edits_applied, 1);

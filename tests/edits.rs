@@ -8,7 +8,7 @@ use std::process::Command;
 
 use handover::layout::{self, Finger, Side};
 use handover::method::align::align_take;
-use handover::method::edits::{Edit, EditKind, Edits, Limits};
+use handover::method::edits::{Edit, EditKind, Edits, Limits, PosePick};
 use handover::method::posedb::{BuildOptions, PoseDb};
 use handover::ops::reconstruct::{MethodChoice, apply_edits, reconstruct, reconstruct_edited};
 use handover::take::Take;
@@ -87,7 +87,7 @@ fn a_pose_edit_changes_its_range_blends_without_a_jump_and_leaves_the_rest_bit_i
     };
     let pose = (0..fx.db.p()).min_by(|&a, &b| jump(a).total_cmp(&jump(b))).unwrap();
     let edits = Edits {
-        edits: vec![Edit { first: 100, last: 160, blend: 12, kind: EditKind::Pose { index: pose } }],
+        edits: vec![Edit { first: 100, last: 160, blend: 12, kind: EditKind::Pose(PosePick::of(&fx.db, pose)) }],
     };
     let ed = apply_edits(&fx.db, &fx.test, &rec, &edits).unwrap();
     for f in 0..n {
@@ -169,11 +169,12 @@ fn hold_and_finger_edits_move_what_they_name() {
         .unwrap();
     assert_eq!(moved(other), 0.0, "the ring finger stays");
     // the edits are checked against the take and the database before anything is applied
-    let bad =
-        Edits { edits: vec![Edit { first: 390, last: 420, blend: 0, kind: EditKind::Pose { index: 50 } }] };
+    let bad = Edits {
+        edits: vec![Edit { first: 390, last: 420, blend: 0, kind: EditKind::Pose(PosePick::index_only(50)) }],
+    };
     let e = apply_edits(&fx.db, &fx.test, &rec, &bad).unwrap_err().to_string();
     assert!(
-        e.contains("edit 0: frames 390..=420") && e.contains("pose 50 is not in the database (0..=49)"),
+        e.contains("edit 0: frames 390..=420") && e.contains("edit 0: pose 50 is named by index only"),
         "{e}"
     );
 }
@@ -197,7 +198,7 @@ fn the_cli_applies_a_sidecar_like_the_library_and_refuses_a_bad_one_with_one_lin
     let loaded = handover::ops::corpus::load_take(&input).unwrap();
     let edits = Edits {
         edits: vec![
-            Edit { first: 100, last: 160, blend: 12, kind: EditKind::Pose { index: 7 } },
+            Edit { first: 100, last: 160, blend: 12, kind: EditKind::Pose(PosePick::of(&fx.db, 7)) },
             Edit {
                 first: 150,
                 last: 200,
@@ -298,4 +299,86 @@ fn the_cli_applies_a_sidecar_like_the_library_and_refuses_a_bad_one_with_one_lin
         .unwrap();
     let e = String::from_utf8_lossy(&r.stderr);
     assert!(!r.status.success() && e.contains("not an edits sidecar (JSON) at line 1"), "{e}");
+}
+
+/// Issue 24: a pose edit stored only its index, so after a rebuild at another p "pose 7" was
+/// another pose and the hand changed shape without a word, in the app and through the sidecar.
+/// The edit keeps the pose itself: applied with a database of another p, by the library and by
+/// `reconstruct --edits`, the range is the pose it was made with. An old index-only sidecar
+/// still loads, with a note that its poses were taken from the database given.
+#[test]
+fn a_pose_edit_keeps_its_pose_after_a_rebuild_at_another_p_in_the_library_and_on_the_cli() {
+    let (a, b) = (fixture(50, 300), fixture(100, 300));
+    assert!(a.db.pose(7) != b.db.pose(7), "pose 7 is another pose in the other database");
+    let choice = MethodChoice::new(handover::method::Method::DEFAULT);
+    let kept = Edits {
+        edits: vec![Edit { first: 100, last: 160, blend: 12, kind: EditKind::Pose(PosePick::of(&a.db, 7)) }],
+    };
+    let ra = reconstruct(&a.db, &a.test, &a.set, &choice, Work::none()).unwrap();
+    let rb = reconstruct(&b.db, &b.test, &b.set, &choice, Work::none()).unwrap();
+    let ea = apply_edits(&a.db, &a.test, &ra, &kept).unwrap().take;
+    let eb = apply_edits(&b.db, &b.test, &rb, &kept).unwrap().take;
+    let by_index = Edits {
+        edits: vec![Edit { first: 100, last: 160, blend: 12, kind: EditKind::Pose(PosePick::of(&b.db, 7)) }],
+    };
+    let other = apply_edits(&b.db, &b.test, &rb, &by_index).unwrap().take;
+    let hand: Vec<usize> = (0..ea.n_markers()).filter(|&c| !a.align.contains(&ea.markers[c])).collect();
+    let (mut same, mut moved) = (0.0f32, 0.0f32);
+    for f in 100..=160 {
+        for &c in &hand {
+            same = same.max(ea.get(f, c).unwrap().distance(eb.get(f, c).unwrap()));
+            moved = moved.max(eb.get(f, c).unwrap().distance(other.get(f, c).unwrap()));
+        }
+    }
+    assert!(same < 1e-3, "the kept pose differs by {same} mm under the other database");
+    assert!(moved > 5.0, "database b's pose 7 is another hand ({moved} mm away)");
+
+    // the sidecar keeps the pose too: `reconstruct --edits` with database b writes pose 7 of a
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (dbf, input, side, out) = (d.join("b.hodb"), d.join("test.c3d"), d.join("t.edits.json"), d.join("o.c3d"));
+    crate::common::save_db(&b.db, &dbf);
+    handover::io::c3d::write(&b.test, &input).unwrap();
+    kept.save(&side).unwrap();
+    let loaded = handover::ops::corpus::load_take(&input).unwrap();
+    let run = |side: &Path| {
+        let r = bin()
+            .args(["reconstruct", "--db", s(&dbf), "--input", s(&input), "--set", &b.set.join(",")])
+            .args(["--edits", s(side), "--out", s(&out)])
+            .output()
+            .unwrap();
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+        (c3d_markers(&out), String::from_utf8_lossy(&r.stderr).into_owned())
+    };
+    let want = reconstruct_edited(&b.db, &loaded, &b.set, &choice, Some(&kept), Work::none()).unwrap().take;
+    let (cli, stderr) = run(&side);
+    assert_eq!(stderr, "", "a kept pose needs no note");
+    let worst = |x: &Take, y: &Take| {
+        let mut w = 0.0f32;
+        for f in 100..=160 {
+            for &c in &hand {
+                w = w.max(x.get(f, c).unwrap().distance(y.get(f, c).unwrap()));
+            }
+        }
+        w
+    };
+    assert!(worst(&cli, &want) < 1e-3 && worst(&cli, &ea) < 1e-2, "the CLI applies the kept pose");
+    // a version 1 sidecar (pose by index): read, its pose taken from database b, and said
+    std::fs::write(
+        &side,
+        r#"{"version": 1, "edits": [{"first": 100, "last": 160, "blend": 12, "kind": "pose", "pose": 7}]}"#,
+    )
+    .unwrap();
+    let (cli, stderr) = run(&side);
+    assert!(
+        stderr.starts_with("note: ")
+            && stderr.contains("t.edits.json names database poses by index only (edit 0: pose 7;")
+            && stderr.contains("taken from this database (p = 100, ")
+            && stderr.trim().lines().count() == 1,
+        "{stderr}"
+    );
+    assert!(worst(&cli, &other) < 1e-2, "the index is database b's pose 7");
+    let lib = handover::ops::reconstruct::load_edits(&side, &b.db, &loaded).unwrap();
+    assert_eq!(lib.edits, by_index, "the library takes the same pose");
+    assert_eq!(lib.notes.len(), 1);
 }

@@ -939,12 +939,18 @@ fn mutate_json(rng: &mut Rng, text: &[u8]) -> Vec<u8> {
 
 /// An edits sidecar with one edit of each kind, valid against [`edits_limits`].
 fn edits_seed() -> handover::method::edits::Edits {
-    use handover::method::edits::{Edit, EditKind, Edits};
+    use handover::method::edits::{Edit, EditKind, Edits, PosePick};
+    let pick = PosePick {
+        index: 3,
+        database: Some("5d41402abc4b2a76b9719d911017c592".into()),
+        markers: vec!["F0J3".into(), "F1J3".into()],
+        pose_mm: vec![[12.5, -3.0, 80.25], [30.0, 1.5, 95.0]],
+    };
     let finger =
         EditKind::Finger { finger: handover::layout::Finger::Index, curl_deg: 10.0, spread_deg: -5.0 };
     Edits {
         edits: vec![
-            Edit { first: 10, last: 40, blend: 6, kind: EditKind::Pose { index: 3 } },
+            Edit { first: 10, last: 40, blend: 6, kind: EditKind::Pose(pick) },
             Edit { first: 50, last: 60, blend: 0, kind: EditKind::Hold },
             Edit { first: 0, last: 199, blend: 12, kind: finger },
         ],
@@ -953,7 +959,12 @@ fn edits_seed() -> handover::method::edits::Edits {
 
 fn edits_limits() -> handover::method::edits::Limits {
     use handover::layout::Finger;
-    handover::method::edits::Limits { frames: 200, poses: 50, fingers: vec![Finger::Thumb, Finger::Index] }
+    handover::method::edits::Limits {
+        frames: 200,
+        poses: 50,
+        fingers: vec![Finger::Thumb, Finger::Index],
+        markers: vec!["F0J3".into()],
+    }
 }
 
 /// A sidecar that loads is within the limits and writes back to the same edits.

@@ -3,6 +3,8 @@
 #[cfg(feature = "gui")]
 mod app;
 #[cfg(feature = "gui")]
+mod app_choices;
+#[cfg(feature = "gui")]
 mod app_fit;
 #[cfg(feature = "gui")]
 mod app_habits;

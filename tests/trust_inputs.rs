@@ -401,7 +401,7 @@ fn an_edits_sidecar_with_a_byte_order_mark_or_in_utf16_loads() {
     use handover::layout::Finger;
     use handover::method::edits::{Edit, EditKind, Limits};
     let edits = Edits { edits: vec![Edit { first: 2, last: 5, blend: 1, kind: EditKind::Hold }] };
-    let lim = Limits { frames: 10, poses: 4, fingers: vec![Finger::Index] };
+    let lim = Limits { frames: 10, poses: 4, fingers: vec![Finger::Index], markers: Vec::new() };
     let json = edits.to_json();
     let dir = tempfile::tempdir().unwrap();
     let utf16 = |le: bool| -> Vec<u8> {

@@ -117,6 +117,8 @@ pub enum Command {
     SetSide(Side),
     /// Mark corpus take `index` as the test take (or back).
     SetTestTake(Option<usize>),
+    /// Remove corpus take `index`, or the test take (`None`), from the session.
+    RemoveTake(Option<usize>),
     BuildDb,
     CancelDb,
     SaveDb(PathBuf),

@@ -14,7 +14,7 @@ use crate::app::engine;
 use crate::app::session::{JobKind, Session};
 use crate::layout::Finger;
 use crate::method::edits::{
-    Edit, EditKind, Edits, FINGER_NAMES, Limits, default_blend, finger_name, sidecar_path,
+    Edit, EditKind, Edits, FINGER_NAMES, Limits, PosePick, default_blend, finger_name, sidecar_path,
 };
 
 /// How many nearest database poses the panel lists.
@@ -60,6 +60,8 @@ pub enum EditCommand {
     Select(Option<(usize, usize)>),
     /// Add an edit of this kind over the selection with the current blend.
     Add(EditKind),
+    /// Add a pose edit of pose `index` of the database loaded now (the edit keeps the pose).
+    AddPose(usize),
     Remove(usize),
     /// Move edit `from` to place `to`.
     Move {
@@ -102,6 +104,13 @@ impl Session {
                     (a.min(n - 1), b.min(n - 1))
                 });
             }
+            EditCommand::AddPose(index) => {
+                let Some(db) = self.db.clone().filter(|d| index < d.db.p()) else {
+                    let p = self.db.as_ref().map_or(0, |d| d.db.p());
+                    return self.error(JobKind::Recon, format!("edit: pose {index} is not in the database ({p} poses)"));
+                };
+                self.apply_edit(EditCommand::Add(EditKind::Pose(PosePick::of(&db.db, index))));
+            }
             EditCommand::Add(kind) => {
                 let Some((first, last)) = self.editing.selection else {
                     self.error(
@@ -143,16 +152,20 @@ impl Session {
                 }
             }
             EditCommand::Load(path) => {
-                let Some(lim) = self.edit_limits() else {
+                let (Some(db), Some(test)) = (self.db.clone(), self.truth()) else {
                     return self.error(
                         JobKind::Open,
                         "load edits: build or load a pose database and open a test take first",
                     );
                 };
-                match Edits::load(&path, &lim) {
-                    Ok(e) => {
-                        self.info(format!("loaded {} edit(s) from {}", e.edits.len(), path.display()));
-                        self.editing.edits = e;
+                match engine::load_edits(&db, &test, &path) {
+                    Ok(loaded) => {
+                        let n = loaded.edits.edits.len();
+                        self.info(format!("loaded {n} edit(s) from {}", path.display()));
+                        for note in loaded.notes {
+                            self.info(format!("load edits: {note}"));
+                        }
+                        self.editing.edits = loaded.edits;
                         self.reapply_edits();
                     }
                     Err(e) => self.error(JobKind::Open, format!("load edits: {e}")),
@@ -281,7 +294,7 @@ pub fn edits_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
             );
             if ui.button(format!("pose {i}: {e:.2} mm")).on_hover_text(tip).clicked()
             {
-                cmds.push(Command::Edit(EditCommand::Add(EditKind::Pose { index: i })));
+                cmds.push(Command::Edit(EditCommand::AddPose(i)));
             }
         }
         ui.horizontal(|ui| {
@@ -293,7 +306,7 @@ pub fn edits_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
             ui.add(egui::DragValue::new(&mut s.editing.pose).range(0..=p.saturating_sub(1)).prefix("pose "))
                 .on_hover_text(tip);
             if ui.button("use pose").clicked() {
-                cmds.push(Command::Edit(EditCommand::Add(EditKind::Pose { index: s.editing.pose })));
+                cmds.push(Command::Edit(EditCommand::AddPose(s.editing.pose)));
             }
             if ui.button("hold").on_hover_text("keep the pose of the range's first frame").clicked() {
                 cmds.push(Command::Edit(EditCommand::Add(EditKind::Hold)));
@@ -333,7 +346,7 @@ pub fn edits_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
     }
     for (i, e) in list.iter().enumerate() {
         ui.horizontal(|ui| {
-            ui.label(format!("{}–{} (blend {}): {}", e.first, e.last, e.blend, e.kind.label()));
+            ui.label(format!("{}–{} (blend {}): {}", e.first, e.last, e.blend, edit_label(e, s)));
             if ui.add_enabled(i > 0, egui::Button::new("up").small()).on_hover_text("apply earlier").clicked()
             {
                 cmds.push(Command::Edit(EditCommand::Move { from: i, to: i - 1 }));
@@ -369,6 +382,16 @@ pub fn edits_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
             cmds.push(Command::Edit(EditCommand::Load(s.edits_path())));
         }
     });
+}
+
+/// An edit as the list shows it: a pose of another database than the one loaded says so (it
+/// keeps its own pose).
+pub fn edit_label(e: &Edit, s: &Session) -> String {
+    let other = match (&e.kind, &s.db) {
+        (EditKind::Pose(p), Some(db)) => !p.is_from(&db.db.header.payload_sha256),
+        _ => false,
+    };
+    if other { format!("{}, of another database (its pose is kept)", e.kind.label()) } else { e.kind.label() }
 }
 
 fn mean_finite(v: &[f64]) -> f64 {

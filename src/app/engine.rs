@@ -93,8 +93,10 @@ impl Data {
         takes.chain(self.character.as_ref().and_then(|c| c.path.clone())).collect()
     }
 
-    /// The hand layout the roles describe: the first three alignment markers and every
-    /// candidate; `None` until there are three alignment markers and one candidate.
+    /// The hand layout the roles describe: while they are the recognised layout's, that layout
+    /// itself (its alignment order and candidate order, as `handover build-db --hand` finds it,
+    /// so the app's database is the command line's); else the first three alignment markers
+    /// and every candidate. `None` until there are three alignment markers and one candidate.
     pub fn layout(&self, side: Side) -> Option<HandLayout> {
         let align: Vec<String> =
             self.roles.iter().filter(|(_, r)| *r == Role::Alignment).map(|(n, _)| n.clone()).collect();
@@ -102,6 +104,13 @@ impl Data {
             self.roles.iter().filter(|(_, r)| *r == Role::Candidate).map(|(n, _)| n.clone()).collect();
         if align.len() < 3 || candidates.is_empty() {
             return None;
+        }
+        let same = |a: &[String], b: &[String]| a.len() == b.len() && a.iter().all(|x| b.contains(x));
+        if let Some(l) = self.recognised_layout(side).filter(|l| l.side == side)
+            && same(&l.align, &align)
+            && same(&l.candidates, &candidates)
+        {
+            return Some(l);
         }
         Some(HandLayout {
             side,
@@ -122,6 +131,18 @@ impl Data {
         self.roles.iter().filter(|(_, r)| *r == Role::Candidate).map(|(n, _)| n.clone()).collect()
     }
 
+    /// The layout recognised in the first take's names for `side` (a ManipNet take whose file
+    /// spells out no side is of the hand asked for), else the hand the markers have when they
+    /// hold only the other one; `None` when no preset matches.
+    fn recognised_layout(&self, side: Side) -> Option<HandLayout> {
+        let first = self.corpus.first().or(self.test.as_ref())?;
+        let layouts = ops::corpus::named_layouts(&first.take);
+        if crate::app::takes::either_hand(&first.take, &layouts) {
+            return Some(layouts[0].clone().with_side(side));
+        }
+        layouts.iter().find(|l| l.side == side).or(layouts.first()).cloned()
+    }
+
     /// Assigns roles from the recognised layout for `side`, or the hand the markers have when
     /// they hold only the other one; returns the side used. Without a recognised layout every
     /// marker is a candidate (pick three alignment markers in the table).
@@ -131,8 +152,8 @@ impl Data {
             return side;
         };
         let markers = first.take.markers.clone();
-        let layouts = ops::corpus::named_layouts(&first.take);
-        let layout = layouts.iter().find(|l| l.side == side).or(layouts.first());
+        let layout = self.recognised_layout(side);
+        let layout = layout.as_ref();
         self.roles = markers
             .iter()
             .map(|m| {
@@ -176,17 +197,18 @@ fn file_name(path: &Path) -> String {
     path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| path.display().to_string())
 }
 
-/// Opens one file: a glTF/GLB character by extension, anything else through the importers.
+/// Opens one file: a glTF/GLB character by extension (read as the character view reads it, so a
+/// broken one is an error here), anything else through the importers.
 pub fn open_file(path: &Path) -> Result<Opened, EngineError> {
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
     if ext == "glb" || ext == "gltf" {
         let bytes =
             crate::rig::character::read_character(path).map_err(|e| EngineError::Failed(e.to_string()))?;
-        return Ok(Opened::Character(CharacterFile {
-            name: file_name(path),
-            path: Some(path.to_path_buf()),
-            bytes: Arc::new(bytes),
-        }));
+        let file = CharacterFile { name: file_name(path), path: Some(path.to_path_buf()), bytes: Arc::new(bytes) };
+        // a file that only opens like a glTF must not replace the character already loaded:
+        // it is read as the view reads it before it counts as opened
+        guarded("character", || crate::app::character::character_model(&file).map(|_| ()))?;
+        return Ok(Opened::Character(file));
     }
     guarded("io::load", || {
         let (_, take) = crate::io::load(path).map_err(|e| EngineError::Failed(e.to_string()))?;
@@ -245,9 +267,14 @@ impl PoseDatabase {
     }
 }
 
-/// Identifies an in-memory take for the database header: its name and a hash of its samples.
+/// Identifies a take for the database header: its file and the file's SHA-256, as `build-db`
+/// records it; an in-memory take (the demo, a split's part) by its name and a hash of its
+/// samples.
 fn source_of(t: &LoadedTake) -> SourceFile {
     use sha2::Digest;
+    if let Some(file) = t.take.source.as_deref().and_then(|p| SourceFile::hash(p, 0).ok()) {
+        return file;
+    }
     let mut h = sha2::Sha256::new();
     for (p, ok) in t.take.positions_mm().iter().zip(t.take.present_mask()) {
         for c in p {
@@ -414,6 +441,16 @@ pub fn apply_edits(
         edits_applied: edits.edits.len(),
         ..r.clone()
     })
+}
+
+/// Reads an edits sidecar for `test` with `db` ([`ops::reconstruct::load_edits`], as the CLI's
+/// `--edits`): the poses of a version 1 sidecar are taken from `db`, with a note.
+pub fn load_edits(
+    db: &PoseDatabase,
+    test: &Take,
+    path: &Path,
+) -> Result<ops::reconstruct::LoadedEdits, EngineError> {
+    Ok(ops::reconstruct::load_edits(path, &db.db, test)?)
 }
 
 /// Reconstructs the test take from `set` and evaluates it against the full markers; with

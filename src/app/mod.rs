@@ -16,6 +16,7 @@ pub mod panels;
 pub mod plots;
 pub mod session;
 pub mod state;
+pub mod takes;
 pub mod undo;
 pub mod view_overlays;
 pub mod viewport;
@@ -132,14 +133,13 @@ impl App {
     }
 
     pub fn with_options(cc: &eframe::CreationContext<'_>, opts: AppOptions) -> App {
-        let ui: UiState = if opts.persistence {
-            cc.storage
-                .and_then(|s| eframe::get_value::<UiState>(s, UiState::KEY))
-                .map(UiState::sanitized)
-                .unwrap_or_default()
+        let restored = if opts.persistence {
+            cc.storage.and_then(|s| eframe::get_value::<UiState>(s, UiState::KEY)).map(UiState::sanitized)
         } else {
-            UiState::default()
+            None
         };
+        let note = restored.as_ref().and_then(UiState::restored_note);
+        let ui = restored.unwrap_or_default();
         let support =
             cc.wgpu_render_state.as_ref().map(crate::render::Renderer3d::install).unwrap_or_default();
         let (renderer_ok, meshes_ok) = (support.views, support.meshes);
@@ -152,6 +152,9 @@ impl App {
         // progress reports wake the UI no more often than the frames while a job runs
         let repaint: session::Repaint = Arc::new(move || ctx.request_repaint_after(job_repaint));
         let mut session = Session::new(ui, repaint);
+        if let Some(note) = note {
+            session.info(note);
+        }
         session.auto_chain = opts.auto_chain && session.ui.auto_build_demo;
         let mut commands = Commands::default();
         if !opts.files.is_empty() {

@@ -203,6 +203,7 @@ pub fn data_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
         ui.strong("frames");
         ui.strong("markers");
         ui.strong("test");
+        ui.label("");
         ui.end_row();
         // every take in name order whatever its role: "use as test" changes a row's button,
         // never which take is under the cursor
@@ -225,6 +226,10 @@ pub fn data_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
             };
             if ui.small_button(label).clicked() {
                 cmds.push(Command::SetTestTake(test));
+            }
+            let remove = ui.small_button("×").on_hover_text(format!("remove {} from the session", t.name));
+            if remove.clicked() {
+                cmds.push(Command::RemoveTake(corpus_index));
             }
             ui.end_row();
         }

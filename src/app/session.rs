@@ -11,7 +11,7 @@ use crate::app::character;
 use crate::app::commands::{Command, ExportKind, Role};
 pub use crate::app::dialog::{DialogAnswer, DialogError, FileDialog, system_file_dialog};
 use crate::app::engine::{
-    self, Data, EngineError, LoadedTake, Opened, PoseDatabase, Reconstruction, SearchResult, SweepCell,
+    self, Data, EngineError, LoadedTake, PoseDatabase, Reconstruction, SearchResult, SweepCell,
 };
 use crate::app::file_browser::FileBrowser;
 pub use crate::app::job_table::{JobKind, Jobs, OpenedFiles, Outcome, Repaint};
@@ -351,10 +351,8 @@ impl Session {
                     self.invalidate_db();
                 }
             }
-            Command::SetSide(side) => {
-                self.ui.side = self.data.assign_roles(side);
-                self.invalidate_db();
-            }
+            Command::SetSide(side) => self.set_side(side),
+            Command::RemoveTake(index) => self.remove_take(index),
             Command::SetTestTake(index) => {
                 if let Some(t) = self.data.test.take() {
                     self.data.corpus.push(t);
@@ -401,6 +399,8 @@ impl Session {
                 self.custom.result = None;
                 if self.custom.picks.is_empty() {
                     self.jobs.discard(JobKind::Custom);
+                    // the row's reconstruction is shown again
+                    self.start_fit();
                 } else {
                     let picks = self.custom.picks.clone();
                     self.start_recon(picks, true);
@@ -409,6 +409,7 @@ impl Session {
             Command::ClearPicks => {
                 self.custom = Custom::default();
                 self.jobs.discard(JobKind::Custom);
+                self.start_fit();
             }
             Command::TogglePlay => {
                 self.timeline.playing = !self.timeline.playing && self.n_frames() > 0;
@@ -459,6 +460,7 @@ impl Session {
         self.jobs.discard(JobKind::Recon);
         self.custom = Custom::default();
         self.jobs.discard(JobKind::Custom);
+        self.start_fit();
     }
 
     fn open_files(&mut self, paths: Vec<PathBuf>) {
@@ -673,15 +675,7 @@ impl Session {
     pub fn set_data(&mut self, data: Data) {
         self.invalidate_db();
         self.data = data;
-        self.character = None;
-        self.fingers = None;
-        self.jobs.discard(JobKind::Fit);
-        match self.data.character.clone() {
-            Some(c) => self.jobs.start(JobKind::Character, "character", move |_| {
-                character::character_model(&c).map(Outcome::Character)
-            }),
-            None => self.jobs.discard(JobKind::Character),
-        }
+        self.load_character();
         self.timeline = Timeline::default();
         // edits are frames of the test take they were made on
         self.editing = Default::default();
@@ -691,8 +685,17 @@ impl Session {
 
     /// Fits the character's fingers to the shown reconstruction (custom set first).
     pub(crate) fn start_fit(&mut self) {
+        let shown = self.custom.result.clone().or_else(|| self.recon.clone());
+        // the character view never names a set other than the one shown (issue 24: after an
+        // undo it kept the picked set's fit while the marker views showed the row's)
+        if self.fingers.as_ref().is_some_and(|f| shown.as_ref().is_none_or(|r| r.set != f.set)) {
+            self.fingers = None;
+        }
         let (Some(ch), Some(db)) = (self.data.character.clone(), self.db.clone()) else { return };
-        let Some(r) = self.custom.result.clone().or_else(|| self.recon.clone()) else { return };
+        let Some(r) = shown else {
+            self.jobs.discard(JobKind::Fit);
+            return;
+        };
         let side = self.ui.side;
         self.jobs.start(JobKind::Fit, "fit fingers", move |w| {
             let layout = engine::fit_layout(&db, side)?;
@@ -761,7 +764,7 @@ impl Session {
             Outcome::Saved(p) => self.info(format!("database saved to {}", p.display())),
             Outcome::Search(s) => self.on_search(s),
             Outcome::Recon(rec) => self.on_recon(rec, kind == JobKind::Custom),
-            Outcome::Fingers(a) => self.fingers = Some(Arc::new(a)),
+            Outcome::Fingers(a) => self.on_fingers(a),
             // the cells are already in `self.sweep`
             Outcome::Swept(t) => self.info(format!("p × m sweep finished in {:.1} s", t.as_secs_f64())),
             Outcome::Exported(p, verdict) => {
@@ -770,6 +773,14 @@ impl Session {
                 self.info(format!("exported {} ({size}): {verdict}", p.display()));
                 self.exports.push((p, verdict));
             }
+        }
+    }
+
+    /// A fit of a set no longer shown is dropped (its refit is already running).
+    fn on_fingers(&mut self, a: character::FingerAnimation) {
+        let shown = self.custom.result.as_ref().or(self.recon.as_ref());
+        if shown.is_some_and(|r| r.set == a.set) {
+            self.fingers = Some(Arc::new(a));
         }
     }
 
@@ -808,38 +819,7 @@ impl Session {
     }
 
     fn on_open(&mut self, files: OpenedFiles) {
-        let mut data = if self.data.demo { Data::default() } else { self.data.clone() };
-        let mut added = false;
-        let mut takes = Vec::new();
-        for (path, r) in files {
-            match r {
-                Ok(Opened::Take(t)) => {
-                    self.ui.remember(&path);
-                    let units = crate::io::units::describe(t.take.units_read, &t.take.units_from);
-                    self.info(format!("opened {}: {units}", t.name));
-                    takes.push(t);
-                    added = true;
-                }
-                Ok(Opened::Character(c)) => {
-                    self.ui.remember(&path);
-                    data.character = Some(c);
-                    added = true;
-                }
-                Err(e) => {
-                    self.error(JobKind::Open, format!("cannot open {}: {e}", crate::names::path(&path)))
-                }
-            }
-        }
-        if !takes.is_empty() {
-            let said = add_takes(&mut data, takes);
-            self.info(said);
-        }
-        if added {
-            data.demo = false;
-            self.ui.side = data.assign_roles(self.ui.side);
-            self.auto_chain = false;
-            self.set_data(data);
-        }
+        self.on_opened(files);
     }
 
     fn on_db(&mut self, db: PoseDatabase) {
@@ -852,6 +832,8 @@ impl Session {
         self.recon = None;
         self.jobs.discard(JobKind::Recon);
         self.custom.result = None;
+        // nothing of the new database is shown yet: neither is a fit of the old one
+        self.start_fit();
         if !self.custom.picks.is_empty() {
             let picks = self.custom.picks.clone();
             self.start_recon(picks, true);
@@ -876,32 +858,6 @@ impl Session {
     pub fn role_of(&self, marker: &str) -> Role {
         self.data.roles.iter().find(|(n, _)| n == marker).map_or(Role::Ignored, |r| r.1)
     }
-}
-
-/// Adds takes opened together (`handover A.bvh B.bvh C.bvh`, one pick, one drop) to `data`:
-/// while there is no test take and the data then holds two takes or more, the last one opened
-/// is the test take and the others go to the corpus; otherwise all go to the corpus. Returns
-/// the message that says which take is which.
-fn add_takes(data: &mut Data, mut takes: Vec<LoadedTake>) -> String {
-    let opened: Vec<String> = takes.iter().map(|t| t.name.clone()).collect();
-    let test = if data.test.is_none() && data.corpus.len() + takes.len() >= 2 { takes.pop() } else { None };
-    data.corpus.extend(takes);
-    let corpus: Vec<&str> = data.corpus.iter().map(|t| t.name.as_str()).collect();
-    let said = match (&test, &data.test) {
-        (Some(t), _) => format!(
-            "test take: {} (the last take opened); corpus: {} (\"use as test\" picks another)",
-            t.name,
-            corpus.join(", ")
-        ),
-        (None, Some(t)) => {
-            format!("added to the corpus: {}; the test take stays {}", opened.join(", "), t.name)
-        }
-        (None, None) => format!("corpus: {}; open another take to test on", corpus.join(", ")),
-    };
-    if test.is_some() {
-        data.test = test;
-    }
-    said
 }
 
 #[cfg(test)]

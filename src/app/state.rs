@@ -140,6 +140,34 @@ impl UiState {
         self.recent.truncate(RECENT_LEN);
     }
 
+    /// The restored choices that change results and differ from a fresh start's, each as
+    /// "method nn-cone (the default is lwr)": what the app says when it restores them, so a
+    /// result never changes without a word (issue 24: a persisted `nn-cone` made the next
+    /// demo's error red).
+    pub fn restored_choices(&self) -> Vec<String> {
+        let d = UiState::default();
+        let on_off = |b: bool| if b { "on" } else { "off" };
+        let mut v = Vec::new();
+        if self.method != d.method {
+            v.push(format!("method {} (the default is {})", self.method.id(), d.method.id()));
+        }
+        if self.keep_captured != d.keep_captured && !self.method.is_paper() {
+            v.push(format!("keep captured markers {} (the default is {})", on_off(self.keep_captured), on_off(d.keep_captured)));
+        }
+        if self.scale_hand != d.scale_hand && !self.method.is_paper() {
+            v.push(format!("hand-size normalisation {} (the default is {})", on_off(self.scale_hand), on_off(d.scale_hand)));
+        }
+        v
+    }
+
+    /// The message that names [`UiState::restored_choices`], `None` when there is none.
+    pub fn restored_note(&self) -> Option<String> {
+        let v = self.restored_choices();
+        (!v.is_empty()).then(|| {
+            format!("restored from the last session: {} (change it under Marker search)", v.join(", "))
+        })
+    }
+
     /// Clamps values a hand-edited or older storage could hold out of range.
     pub fn sanitized(mut self) -> UiState {
         self.p = self.p.clamp(1, 100_000);
@@ -214,6 +242,23 @@ mod tests {
         assert!(!s.recent.iter().any(|p| p.ends_with("take1.trc")), "the oldest went first");
         let back: UiState = serde_json::from_str(&serde_json::to_string(&s).unwrap()).unwrap();
         assert_eq!(back.recent, s.recent);
+    }
+
+    /// Issue 24: a persisted method other than the default changed the next session's results
+    /// with no word; the app now names what it restored.
+    #[test]
+    fn restored_choices_that_change_results_are_named() {
+        assert_eq!(UiState::default().restored_note(), None, "a fresh start restores nothing to tell");
+        let s = UiState { method: crate::method::Method::NnCone, p: 500, ..Default::default() };
+        let note = s.restored_note().unwrap();
+        let d = crate::method::Method::DEFAULT.id();
+        assert!(note.starts_with("restored from the last session: method nn-cone (the default is "), "{note}");
+        assert!(note.contains(&format!("(the default is {d})")), "{note}");
+        // preferences that change no result are not named
+        let s = UiState { p: 500, overlay: true, ..Default::default() };
+        assert_eq!(s.restored_note(), None);
+        let s = UiState { scale_hand: true, ..Default::default() };
+        assert!(s.restored_note().unwrap().contains("hand-size normalisation on (the default is off)"));
     }
 
     #[test]

@@ -168,6 +168,8 @@ impl Session {
             self.custom = Custom { picks: s.picks.clone(), result: None };
             if s.picks.is_empty() {
                 self.jobs.discard(JobKind::Custom);
+                // the row's reconstruction is shown again: so is its fit
+                self.start_fit();
             } else {
                 self.start_recon(s.picks.clone(), true);
             }

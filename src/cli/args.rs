@@ -96,6 +96,22 @@ pub fn device_note(engine: &Engine) {
     }
 }
 
+/// `--edits FILE`: the sidecar read and checked against the database and the input before any
+/// work (`reconstruct`, `handover`), its notes (poses a version 1 sidecar names by index, taken
+/// from this database) on standard error.
+pub fn load_sidecar(
+    path: Option<&std::path::Path>,
+    db: &crate::method::posedb::PoseDb,
+    input: &crate::take::Take,
+) -> anyhow::Result<Option<crate::method::edits::Edits>> {
+    let Some(path) = path else { return Ok(None) };
+    let loaded = crate::ops::reconstruct::load_edits(path, db, input)?;
+    for n in &loaded.notes {
+        eprintln!("note: {n}");
+    }
+    Ok(Some(loaded.edits))
+}
+
 /// `--max-work`: a positive count of subset·frame·pose, plain or in e-notation (`5e12`).
 pub fn parse_max_work(s: &str) -> Result<f64, String> {
     parse_work(s, 1.0).map_err(|e| format!("--max-work {e} such as 2e12, got {s:?}"))

@@ -13,7 +13,7 @@ use crate::layout::Side;
 use crate::method::posedb::PoseDb;
 use crate::ops::character::{FitReport, fit_layout};
 use crate::ops::corpus::load_take_in;
-use crate::ops::reconstruct::{load_edits, reconstruct_edited};
+use crate::ops::reconstruct::reconstruct_edited;
 use crate::work::Work;
 
 #[derive(Debug, clap::Args)]
@@ -76,7 +76,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let db = PoseDb::load(&args.db)?;
     let input = load_take_in(&args.input, args.units.units)?;
     // before the reconstruction: a bad sidecar costs nothing
-    let edits = args.edits.as_deref().map(|p| load_edits(p, &db, &input)).transpose()?;
+    let edits = super::args::load_sidecar(args.edits.as_deref(), &db, &input)?;
     let cancel = AtomicBool::new(false);
     let pb = super::progress::bar("reconstruct", args.json);
     let rep = super::progress::reporter(&pb);

@@ -16,12 +16,23 @@
 //! bit) and nothing jumps. Pose and hold edits move every marker linearly towards the target by
 //! the weight; finger edits rotate by the weight times their angles.
 //!
+//! # Pose edits keep the pose
+//!
+//! A pose edit holds the pose itself ([`PosePick`]: each edited marker's wrist-frame position),
+//! with the index it had and the payload SHA-256 of the database it came from, so a rebuild at
+//! another p (where "pose 24" is another pose) or another database never changes the hand's
+//! shape. A version 1 sidecar named the pose by index only: it still loads, the index is taken
+//! from the database it is loaded against, and that is said ([`Edits::adopt_poses`],
+//! [`adopted_note`]); an index-only pose is never applied.
+//!
 //! # Sidecar (`<take stem>.edits.json`)
 //!
 //! ```json
-//! { "version": 1,
+//! { "version": 2,
 //!   "edits": [
-//!     { "first": 100, "last": 160, "blend": 12, "kind": "pose", "pose": 17 },
+//!     { "first": 100, "last": 160, "blend": 12, "kind": "pose", "pose": 17,
+//!       "database": "5d41402a…", "markers": ["THUMB_TIP", "INDEX_TIP"],
+//!       "pose_mm": [[12.5, -3.0, 80.25], [30.0, 1.5, 95.0]] },
 //!     { "first": 300, "last": 340, "blend": 12, "kind": "hold" },
 //!     { "first": 500, "last": 520, "blend": 12, "kind": "finger", "finger": "index",
 //!       "curl_deg": 15.0, "spread_deg": -5.0 } ] }
@@ -39,8 +50,8 @@ use super::posedb::PoseDb;
 use crate::layout::{Finger, HandLayout, Place};
 use crate::take::Take;
 
-/// The sidecar format version this build reads and writes.
-pub const VERSION: u32 = 1;
+/// The sidecar format version this build writes (it reads 1 and 2).
+pub const VERSION: u32 = 2;
 
 /// The default blend, in seconds (converted to frames at the take's rate by [`default_blend`]).
 pub const DEFAULT_BLEND_S: f64 = 0.1;
@@ -73,11 +84,66 @@ fn parse_finger(name: &str) -> Option<Finger> {
     FINGER_NAMES.iter().find(|(s, _)| *s == n).map(|(_, f)| *f)
 }
 
+/// A database pose as a pose edit keeps it: the pose itself, and where it came from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PosePick {
+    /// Its index in the database it was taken from (a label: the pose below is what applies).
+    pub index: usize,
+    /// That database's payload SHA-256 ([`crate::method::posedb::PoseDbHeader::payload_sha256`]);
+    /// `None` for a version 1 sidecar's index-only pose.
+    pub database: Option<String>,
+    /// The edited markers (the database's, alignment markers left out) in database order;
+    /// empty for an index-only pose.
+    pub markers: Vec<String>,
+    /// Their positions in the wrist frame, mm, before the hand scale, one per marker.
+    pub pose_mm: Vec<[f32; 3]>,
+}
+
+impl PosePick {
+    /// Pose `index` of `db`, kept as it is now (`index` must be below `db.p()`).
+    pub fn of(db: &PoseDb, index: usize) -> PosePick {
+        let align = &db.header.layout.align;
+        let (markers, pose_mm) = db
+            .markers()
+            .iter()
+            .zip(db.pose(index))
+            .filter(|(n, _)| !align.contains(n))
+            .map(|(n, p)| (n.clone(), *p))
+            .unzip();
+        PosePick { index, database: Some(db.header.payload_sha256.clone()), markers, pose_mm }
+    }
+
+    /// A pose named by index only (a version 1 sidecar's): applied only once taken from a
+    /// database ([`Edits::adopt_poses`]).
+    pub fn index_only(index: usize) -> PosePick {
+        PosePick { index, database: None, markers: Vec::new(), pose_mm: Vec::new() }
+    }
+
+    pub fn is_index_only(&self) -> bool {
+        self.markers.is_empty()
+    }
+
+    /// Whether it came from the database whose payload hash is `sha256`.
+    pub fn is_from(&self, sha256: &str) -> bool {
+        self.database.as_deref() == Some(sha256)
+    }
+
+    /// The pose's position of `marker` (wrist frame, mm, unscaled).
+    pub fn get(&self, marker: &str) -> Option<Vec3> {
+        self.markers.iter().position(|m| m == marker).map(|i| Vec3::from_array(self.pose_mm[i]))
+    }
+}
+
+/// The first characters of a database hash, for labels.
+fn short(sha256: &str) -> &str {
+    sha256.get(..8).unwrap_or(sha256)
+}
+
 /// What an edit does over its range.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum EditKind {
-    /// Replace the hand with database pose `index` (in the wrist frame).
-    Pose { index: usize },
+    /// Replace the hand with a database pose (in the wrist frame), kept in the edit.
+    Pose(PosePick),
     /// Keep the pose of the range's first frame (in the wrist frame).
     Hold,
     /// Rotate one finger's markers about its base-joint marker: `curl_deg` about the axis
@@ -90,7 +156,10 @@ impl EditKind {
     /// A short label for lists and messages.
     pub fn label(&self) -> String {
         match self {
-            EditKind::Pose { index } => format!("pose {index}"),
+            EditKind::Pose(p) => match &p.database {
+                Some(db) => format!("pose {} (database {})", p.index, short(db)),
+                None => format!("pose {} (by index only)", p.index),
+            },
             EditKind::Hold => "hold".into(),
             EditKind::Finger { finger, curl_deg, spread_deg } => {
                 format!("{} curl {curl_deg:+.0}° spread {spread_deg:+.0}°", finger_name(*finger))
@@ -101,7 +170,7 @@ impl EditKind {
 
 /// One correction over frames `first..=last` of the take (0-based), blended in and out over
 /// `blend` frames.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Edit {
     pub first: usize,
     pub last: usize,
@@ -142,6 +211,9 @@ pub struct Limits {
     pub poses: usize,
     /// Fingers the database's layout has at least two markers of (base and a later joint).
     pub fingers: Vec<Finger>,
+    /// The markers a pose edit moves (the database's, alignment markers left out): a kept
+    /// pose must hold each of them.
+    pub markers: Vec<String>,
 }
 
 impl Limits {
@@ -153,7 +225,9 @@ impl Limits {
             .map(|(_, f)| *f)
             .filter(|&f| finger_markers(layout, db.markers(), f).is_some())
             .collect();
-        Limits { frames, poses: db.p(), fingers }
+        let align = &layout.align;
+        let markers = db.markers().iter().filter(|n| !align.contains(n)).cloned().collect();
+        Limits { frames, poses: db.p(), fingers, markers }
     }
 }
 
@@ -181,7 +255,7 @@ pub enum EditError {
     )]
     Parse { cause: String, line: usize, column: usize, path: PathBuf },
     #[error(
-        "edits sidecar version {found}, this build reads version {VERSION}: {}",
+        "edits sidecar version {found}, this build reads versions 1 to {VERSION}: {}",
         crate::names::path(path)
     )]
     Version { found: String, path: PathBuf },
@@ -210,7 +284,7 @@ pub struct Edits {
 
 #[derive(Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct FileV1 {
+struct File {
     version: u32,
     #[serde(default)]
     edits: Vec<RawEdit>,
@@ -233,6 +307,12 @@ struct RawEdit {
     curl_deg: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     spread_deg: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    database: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    markers: Option<Vec<String>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pose_mm: Option<Vec<[f32; 3]>>,
 }
 
 impl RawEdit {
@@ -246,14 +326,22 @@ impl RawEdit {
             finger: None,
             curl_deg: None,
             spread_deg: None,
+            database: None,
+            markers: None,
+            pose_mm: None,
         };
-        match e.kind {
-            EditKind::Pose { index } => {
+        match &e.kind {
+            EditKind::Pose(p) => {
                 r.kind = "pose".into();
-                r.pose = Some(index as i64);
+                r.pose = Some(p.index as i64);
+                r.database = p.database.clone();
+                if !p.is_index_only() {
+                    r.markers = Some(p.markers.clone());
+                    r.pose_mm = Some(p.pose_mm.clone());
+                }
             }
             EditKind::Hold => r.kind = "hold".into(),
-            EditKind::Finger { finger, curl_deg, spread_deg } => {
+            &EditKind::Finger { finger, curl_deg, spread_deg } => {
                 r.kind = "finger".into();
                 r.finger = Some(finger_name(finger).into());
                 r.curl_deg = Some(curl_deg as f64);
@@ -263,8 +351,8 @@ impl RawEdit {
         r
     }
 
-    /// The edit, or every problem of it.
-    fn to_edit(&self, index: usize, lim: &Limits) -> Result<Edit, Vec<Problem>> {
+    /// The edit, or every problem of it; `version` is the sidecar's (1 named poses by index).
+    fn to_edit(&self, index: usize, lim: &Limits, version: u32) -> Result<Edit, Vec<Problem>> {
         let mut p = Vec::new();
         let mut say = |what: String| p.push(Problem { index, what });
         let n = lim.frames as i64;
@@ -291,11 +379,14 @@ impl RawEdit {
         };
         let kind = match self.kind.as_str() {
             "pose" => match self.pose {
-                Some(i) if i >= 0 && (i as usize) < lim.poses => Some(EditKind::Pose { index: i as usize }),
-                Some(i) => {
+                Some(i) if i >= 0 && version == 1 && (i as usize) < lim.poses => {
+                    Some(EditKind::Pose(PosePick::index_only(i as usize)))
+                }
+                Some(i) if i < 0 || version == 1 => {
                     say(format!("pose {i} is not in the database (0..={})", lim.poses as i64 - 1));
                     None
                 }
+                Some(i) => self.kept_pose(i as usize, lim, &mut say).map(EditKind::Pose),
                 None => {
                     say("a pose edit needs \"pose\" (the database pose's index)".into());
                     None
@@ -342,6 +433,54 @@ impl RawEdit {
     }
 }
 
+impl RawEdit {
+    /// A version 2 pose edit's pose, checked: its markers and positions, one each, finite and
+    /// within [`crate::method::posedb::MAX_POSE_MM`], holding every marker the database edits.
+    fn kept_pose(&self, index: usize, lim: &Limits, say: &mut dyn FnMut(String)) -> Option<PosePick> {
+        let (Some(markers), Some(pose_mm)) = (&self.markers, &self.pose_mm) else {
+            say(format!(
+                "pose {index} is named by index only (as in an edits sidecar of version 1), without the pose itself (\"markers\" and \"pose_mm\"): load the sidecar against a database to take the pose from it"
+            ));
+            return None;
+        };
+        let before = lim.markers.len();
+        let mut ok = true;
+        if markers.len() != pose_mm.len() || markers.is_empty() {
+            say(format!("pose {index}: {} markers but {} positions", markers.len(), pose_mm.len()));
+            ok = false;
+        }
+        if let Some(m) = crate::names::first_repeated(markers) {
+            say(format!("pose {index}: marker {m:?} is named twice"));
+            ok = false;
+        }
+        let max = crate::method::posedb::MAX_POSE_MM;
+        if let Some((m, v)) = markers
+            .iter()
+            .zip(pose_mm)
+            .find(|(_, p)| p.iter().any(|c| !c.is_finite() || c.abs() > max))
+        {
+            say(format!("pose {index}: marker {m:?} at {v:?} mm is not a finite position within ±{max} mm"));
+            ok = false;
+        }
+        let missing: Vec<&str> =
+            lim.markers.iter().filter(|m| !markers.contains(m)).map(String::as_str).collect();
+        if !missing.is_empty() {
+            say(format!(
+                "pose {index} holds no position for {} of the database's {before} edited markers: {}",
+                missing.len(),
+                missing.join(", ")
+            ));
+            ok = false;
+        }
+        ok.then(|| PosePick {
+            index,
+            database: self.database.clone(),
+            markers: markers.clone(),
+            pose_mm: pose_mm.clone(),
+        })
+    }
+}
+
 impl Edits {
     pub fn is_empty(&self) -> bool {
         self.edits.is_empty()
@@ -352,13 +491,13 @@ impl Edits {
         self.edits
             .iter()
             .enumerate()
-            .flat_map(|(i, e)| RawEdit::from_edit(e).to_edit(i, lim).err().unwrap_or_default())
+            .flat_map(|(i, e)| RawEdit::from_edit(e).to_edit(i, lim, VERSION).err().unwrap_or_default())
             .collect()
     }
 
     /// The sidecar's JSON text.
     pub fn to_json(&self) -> String {
-        let f = FileV1 { version: VERSION, edits: self.edits.iter().map(RawEdit::from_edit).collect() };
+        let f = File { version: VERSION, edits: self.edits.iter().map(RawEdit::from_edit).collect() };
         let mut s = serde_json::to_string_pretty(&f).unwrap_or_default();
         s.push('\n');
         s
@@ -373,20 +512,21 @@ impl Edits {
             path: path.to_path_buf(),
         };
         let v: serde_json::Value = serde_json::from_str(text).map_err(parse)?;
-        match v.get("version") {
-            Some(n) if n.as_u64() == Some(VERSION as u64) => {}
-            found => {
+        let version = match v.get("version").and_then(|n| n.as_u64()) {
+            Some(n @ 1..=2) => n as u32,
+            _ => {
+                let found = v.get("version");
                 return Err(EditError::Version {
                     found: found.map_or("missing".into(), |n| n.to_string()),
                     path: path.to_path_buf(),
                 });
             }
-        }
-        let f: FileV1 = serde_json::from_str(text).map_err(parse)?;
+        };
+        let f: File = serde_json::from_str(text).map_err(parse)?;
         let mut edits = Vec::new();
         let mut problems = Vec::new();
         for (i, r) in f.edits.iter().enumerate() {
-            match r.to_edit(i, lim) {
+            match r.to_edit(i, lim, version) {
                 Ok(e) => edits.push(e),
                 Err(p) => problems.extend(p),
             }
@@ -406,10 +546,46 @@ impl Edits {
         Edits::from_json(&text, lim, path)
     }
 
+    /// Takes the index-only poses (a version 1 sidecar's) from `db`, as they are in it now;
+    /// returns the edits (their indices) so taken, which [`adopted_note`] tells. An index beyond
+    /// `db` stays index-only (and is refused when applied).
+    pub fn adopt_poses(&mut self, db: &PoseDb) -> Vec<usize> {
+        let mut taken = Vec::new();
+        for (i, e) in self.edits.iter_mut().enumerate() {
+            if let EditKind::Pose(p) = &mut e.kind
+                && p.is_index_only()
+                && p.index < db.p()
+            {
+                *p = PosePick::of(db, p.index);
+                taken.push(i);
+            }
+        }
+        taken
+    }
+
     /// Writes the sidecar (atomically: a failed write leaves the old file).
     pub fn save(&self, path: &Path) -> Result<(), EditError> {
         crate::io::write_atomic(path, self.to_json().as_bytes()).map_err(|cause| EditError::Write { cause })
     }
+}
+
+/// What is said when [`Edits::adopt_poses`] took index-only poses (edits `taken` of `edits`,
+/// read from `path`) from `db`: the sidecar does not say which database they were made with.
+pub fn adopted_note(edits: &Edits, taken: &[usize], db: &PoseDb, path: &Path) -> String {
+    let list: Vec<String> = taken
+        .iter()
+        .filter_map(|&i| match &edits.edits.get(i)?.kind {
+            EditKind::Pose(p) => Some(format!("edit {i}: pose {}", p.index)),
+            _ => None,
+        })
+        .collect();
+    format!(
+        "{} names database poses by index only ({}; an edits sidecar of version 1 does not say which database they are of): they were taken from this database (p = {}, {}), check them and save the edits to keep the poses themselves",
+        crate::names::path(path),
+        list.join(", "),
+        db.p(),
+        short(&db.header.payload_sha256)
+    )
 }
 
 /// The sidecar beside a take: `<dir>/<stem>.edits.json`.
@@ -463,23 +639,22 @@ pub fn apply(
     let mut out = take.clone();
     for e in &edits.edits {
         let span = e.span(n);
-        match e.kind {
-            EditKind::Pose { index } => {
-                let pose = db.pose(index);
-                let target: Vec<Vec3> = pose.iter().map(|p| Vec3::from_array(*p) * scale).collect();
-                blend_to(&mut out, e, span, &cols, world_from_wrist, |_| target.clone());
+        match &e.kind {
+            EditKind::Pose(pick) => {
+                // the pose kept in the edit, whatever database is loaded now
+                let target: Vec<Option<Vec3>> =
+                    db.markers().iter().map(|name| pick.get(name).map(|p| p * scale)).collect();
+                blend_to(&mut out, e, span, &cols, world_from_wrist, &target);
             }
             EditKind::Hold => {
                 let inv = world_from_wrist[e.first].inverse();
-                let held: Vec<Vec3> = cols
+                let held: Vec<Option<Vec3>> = cols
                     .iter()
-                    .map(|c| {
-                        c.and_then(|c| out.get(e.first, c)).map_or(Vec3::ZERO, |p| inv.transform_point3(p))
-                    })
+                    .map(|c| c.and_then(|c| out.get(e.first, c)).map(|p| inv.transform_point3(p)))
                     .collect();
-                blend_to(&mut out, e, span, &cols, world_from_wrist, |_| held.clone());
+                blend_to(&mut out, e, span, &cols, world_from_wrist, &held);
             }
-            EditKind::Finger { finger, curl_deg, spread_deg } => {
+            &EditKind::Finger { finger, curl_deg, spread_deg } => {
                 let Some(members) = finger_markers(layout, db.markers(), finger) else { continue };
                 // take columns, joints, and whether the marker is an alignment marker (kept)
                 let cols_f: Vec<(usize, u8, bool)> = members
@@ -526,25 +701,24 @@ pub fn apply(
     Ok(out)
 }
 
-/// Moves every edited marker of the frames `span` towards `target(f)` (wrist frame, database
-/// marker order) by the edit's weight.
+/// Moves every edited marker of the frames `span` towards `target` (wrist frame, database
+/// marker order; `None` leaves the marker) by the edit's weight.
 fn blend_to(
     out: &mut Take,
     e: &Edit,
     span: std::ops::Range<usize>,
     cols: &[Option<usize>],
     world_from_wrist: &[Affine3A],
-    target: impl Fn(usize) -> Vec<Vec3>,
+    target: &[Option<Vec3>],
 ) {
     for f in span {
         let w = e.weight(f);
         if w <= 0.0 {
             continue;
         }
-        let t = target(f);
         for (j, c) in cols.iter().enumerate() {
-            let Some(c) = *c else { continue };
-            let goal = world_from_wrist[f].transform_point3(t[j]);
+            let (Some(c), Some(t)) = (*c, target[j]) else { continue };
+            let goal = world_from_wrist[f].transform_point3(t);
             let p = match out.get(f, c) {
                 Some(cur) if w < 1.0 => cur + (goal - cur) * w,
                 _ => goal,
@@ -633,14 +807,28 @@ mod tests {
     use super::*;
 
     fn lim() -> Limits {
-        Limits { frames: 200, poses: 10, fingers: vec![Finger::Index, Finger::Thumb] }
+        Limits {
+            frames: 200,
+            poses: 10,
+            fingers: vec![Finger::Index, Finger::Thumb],
+            markers: vec!["I1".into(), "T1".into()],
+        }
+    }
+
+    fn pick(index: usize) -> PosePick {
+        PosePick {
+            index,
+            database: Some("0123456789abcdef".into()),
+            markers: vec!["T1".into(), "I1".into(), "X".into()],
+            pose_mm: vec![[1.5, -2.25, 80.0], [0.1, 0.2, 0.3], [1e-7, 3.0e4, -5.0]],
+        }
     }
 
     #[test]
     fn the_sidecar_round_trips() {
         let e = Edits {
             edits: vec![
-                Edit { first: 100, last: 160, blend: 12, kind: EditKind::Pose { index: 7 } },
+                Edit { first: 100, last: 160, blend: 12, kind: EditKind::Pose(pick(7)) },
                 Edit { first: 0, last: 5, blend: 0, kind: EditKind::Hold },
                 Edit {
                     first: 20,
@@ -651,9 +839,39 @@ mod tests {
             ],
         };
         let text = e.to_json();
-        assert!(text.contains("\"version\": 1") && text.contains("\"kind\": \"finger\""), "{text}");
+        assert!(text.contains("\"version\": 2") && text.contains("\"kind\": \"finger\""), "{text}");
+        assert!(text.contains("\"database\": \"0123456789abcdef\"") && text.contains("\"pose_mm\""), "{text}");
         let back = Edits::from_json(&text, &lim(), Path::new("t.edits.json")).unwrap();
-        assert_eq!(back, e);
+        assert_eq!(back, e, "the pose itself, bit for bit");
+        assert_eq!(e.edits[0].kind.label(), "pose 7 (database 01234567)");
+    }
+
+    /// Issue 24: a pose edit kept only an index, so after a rebuild at another p "pose 24" was
+    /// another pose. A version 1 sidecar still loads, index-only; such a pose is never applied
+    /// until taken from a database, and a kept pose must hold every marker the database edits.
+    #[test]
+    fn a_version_1_pose_is_index_only_and_a_kept_pose_must_hold_every_edited_marker() {
+        let v1 = r#"{"version": 1, "edits": [{"first": 1, "last": 5, "blend": 1, "kind": "pose", "pose": 3}]}"#;
+        let e = Edits::from_json(v1, &lim(), Path::new("old.edits.json")).unwrap();
+        assert_eq!(e.edits[0].kind, EditKind::Pose(PosePick::index_only(3)));
+        assert_eq!(e.edits[0].kind.label(), "pose 3 (by index only)");
+        let p = e.problems(&lim());
+        assert_eq!(p.len(), 1, "{p:?}");
+        assert!(p[0].to_string().starts_with("edit 0: pose 3 is named by index only"), "{}", p[0]);
+        // version 1 still checks the index against the database it is loaded with
+        let far = v1.replace("\"pose\": 3", "\"pose\": 12");
+        let e = Edits::from_json(&far, &lim(), Path::new("old.edits.json")).unwrap_err();
+        assert!(e.to_string().contains("pose 12 is not in the database (0..=9)"), "{e}");
+        // a version 2 pose lacking a marker of the database, or with a bad position
+        let mut short = pick(2);
+        short.markers.remove(0);
+        short.pose_mm.remove(0);
+        short.pose_mm[1] = [f32::INFINITY, 0.0, 0.0];
+        let e = Edits { edits: vec![Edit { first: 1, last: 2, blend: 0, kind: EditKind::Pose(short) }] };
+        let p: Vec<String> = e.problems(&lim()).iter().map(|p| p.to_string()).collect();
+        assert_eq!(p.len(), 2, "{p:?}");
+        assert!(p[0].starts_with("edit 0: pose 2: marker \"X\" at [inf, 0.0, 0.0] mm"), "{p:?}");
+        assert_eq!(p[1], "edit 0: pose 2 holds no position for 1 of the database's 2 edited markers: T1");
     }
 
     #[test]
@@ -703,8 +921,8 @@ mod tests {
         assert!(matches!(e, EditError::Parse { line: 1, .. }), "{e}");
         assert!(e.to_string().starts_with("not an edits sidecar (JSON) at line 1, column"), "{e}");
         assert!(e.to_string().ends_with("c.edits.json"), "{e}");
-        let e = Edits::from_json("{\"version\": 2, \"edits\": []}", &lim(), p).unwrap_err();
-        assert_eq!(e.to_string(), "edits sidecar version 2, this build reads version 1: c.edits.json");
+        let e = Edits::from_json("{\"version\": 3, \"edits\": []}", &lim(), p).unwrap_err();
+        assert_eq!(e.to_string(), "edits sidecar version 3, this build reads versions 1 to 2: c.edits.json");
         let e = Edits::from_json("{\"version\": 1, \"edits\": [{\"first\": 1, \"last\": 2, \"blend\": 1, \"kind\": \"hold\", \"colour\": 3}]}", &lim(), p).unwrap_err();
         assert!(e.to_string().contains("unknown field `colour`"), "{e}");
         let e = Edits::load(Path::new("/nonexistent/a.edits.json"), &lim()).unwrap_err();

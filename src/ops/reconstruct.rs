@@ -90,9 +90,23 @@ pub fn edit_limits(db: &PoseDb, input: &Take) -> Limits {
     Limits::new(input.n_frames(), db)
 }
 
-/// Reads an edits sidecar and checks it against `input`'s frames and `db`'s poses and layout.
-pub fn load_edits(path: &Path, db: &PoseDb, input: &Take) -> Result<Edits, OpsError> {
-    Ok(Edits::load(path, &edit_limits(db, input))?)
+/// A sidecar read by [`load_edits`], and what is to be said about it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoadedEdits {
+    pub edits: Edits,
+    /// Index-only poses (a version 1 sidecar's) taken from the database
+    /// ([`edits::adopted_note`]); empty when none was.
+    pub notes: Vec<String>,
+}
+
+/// Reads an edits sidecar and checks it against `input`'s frames and `db`'s poses and layout;
+/// the poses a version 1 sidecar names by index are taken from `db`, with a note (the CLI's
+/// `--edits` and the app's "Load edits" alike).
+pub fn load_edits(path: &Path, db: &PoseDb, input: &Take) -> Result<LoadedEdits, OpsError> {
+    let mut edits = Edits::load(path, &edit_limits(db, input))?;
+    let taken = edits.adopt_poses(db);
+    let notes = if taken.is_empty() { Vec::new() } else { vec![edits::adopted_note(&edits, &taken, db, path)] };
+    Ok(LoadedEdits { edits, notes })
 }
 
 /// The reconstruction `rec` of `input` with `edits` applied to its output markers (the
