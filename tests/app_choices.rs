@@ -233,25 +233,24 @@ fn broken_characters_keep_the_good_one_and_each_is_named() {
     assert_eq!(s.data.corpus.len(), 1, "the takes stay");
 }
 
-/// Issue 24: the app's database differed from `build-db`'s for the same corpus (inertia 256.5
-/// against 268.8 mm²): the app ordered the alignment markers and the candidates as the file
-/// lists them. It builds by the layout `build-db` finds, so the payload hash is the same.
-#[test]
-fn the_apps_database_is_build_dbs_for_the_same_corpus() {
-    let Some(dir) = shared_data("bvh/manipnet_hands") else { return };
+/// Builds in the app (p = 50) on `corpus` with `test` as the test take, on `side`, and with
+/// `handover build-db --hand` on the same files; the databases must hold the same poses.
+fn app_db_is_build_dbs(corpus: &[PathBuf], test: &Path, side: Side) {
     let out = tempfile::tempdir().unwrap();
-    let corpus: Vec<PathBuf> = ["cube_med2", "cup1"].iter().map(|t| dir.join(format!("{t}_leftHand.bvh"))).collect();
-    let test = dir.join("mug1_leftHand.bvh");
     let mut ss = session(UiState::default());
-    run(&mut ss, Command::OpenFiles(corpus.iter().chain([&test]).cloned().collect()));
-    run(&mut ss, Command::SetSide(Side::Left));
+    run(&mut ss, Command::OpenFiles(corpus.iter().chain([&test.to_path_buf()]).cloned().collect()));
+    run(&mut ss, Command::SetSide(side));
     ss.ui.p = 50;
     run(&mut ss, Command::BuildDb);
     assert_eq!(errors(&ss), Vec::<String>::new());
     let app = ss.db.clone().unwrap();
     let dbf = out.path().join("cli.hodb");
+    let hand = if side == Side::Left { "L" } else { "R" };
     let r = std::process::Command::new(env!("CARGO_BIN_EXE_handover"))
-        .args(["build-db", "--corpus", s(&corpus[0]), s(&corpus[1]), "--hand", "L", "--p", "50", "--out", s(&dbf)])
+        .arg("build-db")
+        .arg("--corpus")
+        .args(corpus)
+        .args(["--hand", hand, "--p", "50", "--out", s(&dbf)])
         .output()
         .unwrap();
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
@@ -262,4 +261,18 @@ fn the_apps_database_is_build_dbs_for_the_same_corpus() {
     assert_eq!(a.inertia_mm2, c.inertia_mm2);
     assert_eq!(a.payload_sha256, c.payload_sha256, "the same poses");
     assert_eq!(a.sources, c.sources, "the same files, by their SHA-256");
+}
+
+/// Issue 24: the app's database differed from `build-db`'s for the same corpus (inertia 256.5
+/// against 268.8 mm²), so app results could not be reproduced on the command line. The app
+/// builds by the layout `build-db` finds (its alignment and candidate order, not the file's
+/// column order) and records the files as `build-db` does: the same payload hash.
+#[test]
+fn the_apps_database_is_build_dbs_for_the_same_corpus() {
+    let Some(dir) = shared_data("bvh/manipnet_hands") else { return };
+    let corpus: Vec<PathBuf> = ["cube_med2", "cup1"].iter().map(|t| dir.join(format!("{t}_leftHand.bvh"))).collect();
+    app_db_is_build_dbs(&corpus, &dir.join("mug1_leftHand.bvh"), Side::Left);
+    let Some(arpeggio) = shared_data("markers/guitar_nokov/Arpeggio.csv") else { return };
+    let Some(bend) = shared_data("markers/guitar_nokov/BendDual.csv") else { return };
+    app_db_is_build_dbs(&[arpeggio], &bend, Side::Right);
 }
