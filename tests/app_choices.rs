@@ -55,7 +55,8 @@ fn build_and_search(s: &mut Session, p: usize) {
 fn hand_range(s: &Session, range: std::ops::RangeInclusive<usize>) -> Vec<Option<glam::Vec3>> {
     let r = s.recon.as_ref().unwrap();
     let align = &s.db.as_ref().unwrap().db.header.layout.align;
-    let cols: Vec<usize> = (0..r.synth.n_markers()).filter(|&c| !align.contains(&r.synth.markers[c])).collect();
+    let cols: Vec<usize> =
+        (0..r.synth.n_markers()).filter(|&c| !align.contains(&r.synth.markers[c])).collect();
     range.flat_map(|f| cols.iter().map(move |&c| r.synth.get(f, c))).collect()
 }
 
@@ -87,12 +88,16 @@ fn a_pose_edit_keeps_its_shape_after_a_rebuild_at_another_p() {
     let gap = max_gap(&hand_range(&s, 100..=160), &edited);
     assert!(gap < 1e-3, "the edited hand changed by {gap} mm after the rebuild");
     let label = edit_label(&s.editing.edits.edits[0], &s);
-    assert!(label.starts_with("pose 7 (database ") && label.ends_with("of another database (its pose is kept)"), "{label}");
+    assert!(
+        label.starts_with("pose 7 (database ") && label.ends_with("of another database (its pose is kept)"),
+        "{label}"
+    );
 
     // an old index-only sidecar: loaded, its poses taken from this database, and said so
     let dir = tempfile::tempdir().unwrap();
     let side = dir.path().join("old.edits.json");
-    let v1 = r#"{"version": 1, "edits": [{"first": 100, "last": 160, "blend": 6, "kind": "pose", "pose": 7}]}"#;
+    let v1 =
+        r#"{"version": 1, "edits": [{"first": 100, "last": 160, "blend": 6, "kind": "pose", "pose": 7}]}"#;
     std::fs::write(&side, v1).unwrap();
     run(&mut s, Command::Edit(EditCommand::Load(side.clone())));
     assert_eq!(errors(&s), Vec::<String>::new());
@@ -104,7 +109,11 @@ fn a_pose_edit_keeps_its_shape_after_a_rebuild_at_another_p() {
     let saved = dir.path().join("new.edits.json");
     run(&mut s, Command::Edit(EditCommand::Save(saved.clone())));
     let text = std::fs::read_to_string(&saved).unwrap();
-    assert!(text.contains("\"version\": 2") && text.contains("\"pose_mm\"") && text.contains(&db.db.header.payload_sha256));
+    assert!(
+        text.contains("\"version\": 2")
+            && text.contains("\"pose_mm\"")
+            && text.contains(&db.db.header.payload_sha256)
+    );
 }
 
 /// Issue 24 item 4: clicking the other hand on one-hand data wiped the database and the search
@@ -119,7 +128,8 @@ fn the_other_hand_on_one_hand_data_is_refused_and_clears_nothing() {
     assert!(Arc::ptr_eq(s.db.as_ref().unwrap(), &db), "the database stays");
     assert_eq!(s.search.as_ref().map(|r| r.rows.clone()), Some(rows), "the search stays");
     assert!(s.recon.is_some());
-    let msg = "hand: demo corpus (seed 1) holds only the left hand; the side stays left and nothing was cleared";
+    let msg =
+        "hand: demo corpus (seed 1) holds only the left hand; the side stays left and nothing was cleared";
     assert!(s.messages.iter().any(|m| m.text == msg), "{:?}", s.messages);
 }
 
@@ -128,7 +138,8 @@ fn the_other_hand_on_one_hand_data_is_refused_and_clears_nothing() {
 #[test]
 fn manipnet_right_hand_takes_open_as_the_right_hand_whatever_side_was_persisted() {
     let Some(dir) = shared_data("bvh/manipnet_hands") else { return };
-    let files: Vec<PathBuf> = ["cup1", "mug1"].iter().map(|t| dir.join(format!("{t}_rightHand.bvh"))).collect();
+    let files: Vec<PathBuf> =
+        ["cup1", "mug1"].iter().map(|t| dir.join(format!("{t}_rightHand.bvh"))).collect();
     let mut s = session(UiState { side: Side::Left, ..UiState::default() });
     run(&mut s, Command::OpenFiles(files));
     assert_eq!(errors(&s), Vec::<String>::new());
@@ -187,7 +198,10 @@ fn a_recent_file_is_not_added_twice_and_a_take_can_be_removed() {
     let names = |s: &Session| s.data.corpus.iter().map(|t| t.name.clone()).collect::<Vec<_>>();
     assert_eq!(names(&s), ["a.trc"], "not added again");
     assert_eq!(s.data.test.as_ref().map(|t| t.name.as_str()), Some("c.trc"));
-    assert!(Arc::ptr_eq(s.db.as_ref().unwrap(), &db) && s.search.is_some() && s.recon.is_some(), "nothing wiped");
+    assert!(
+        Arc::ptr_eq(s.db.as_ref().unwrap(), &db) && s.search.is_some() && s.recon.is_some(),
+        "nothing wiped"
+    );
     assert!(said(&s, "a.trc is already in the corpus: not added again"), "{:?}", s.log);
     assert!(said(&s, "c.trc is already the test take: not added again"), "{:?}", s.log);
     // a new take joins the corpus; the database and the search stay, with a note
@@ -270,7 +284,8 @@ fn app_db_is_build_dbs(corpus: &[PathBuf], test: &Path, side: Side) {
 #[test]
 fn the_apps_database_is_build_dbs_for_the_same_corpus() {
     let Some(dir) = shared_data("bvh/manipnet_hands") else { return };
-    let corpus: Vec<PathBuf> = ["cube_med2", "cup1"].iter().map(|t| dir.join(format!("{t}_leftHand.bvh"))).collect();
+    let corpus: Vec<PathBuf> =
+        ["cube_med2", "cup1"].iter().map(|t| dir.join(format!("{t}_leftHand.bvh"))).collect();
     app_db_is_build_dbs(&corpus, &dir.join("mug1_leftHand.bvh"), Side::Left);
     let Some(arpeggio) = shared_data("markers/guitar_nokov/Arpeggio.csv") else { return };
     let Some(bend) = shared_data("markers/guitar_nokov/BendDual.csv") else { return };

@@ -87,7 +87,12 @@ fn a_pose_edit_changes_its_range_blends_without_a_jump_and_leaves_the_rest_bit_i
     };
     let pose = (0..fx.db.p()).min_by(|&a, &b| jump(a).total_cmp(&jump(b))).unwrap();
     let edits = Edits {
-        edits: vec![Edit { first: 100, last: 160, blend: 12, kind: EditKind::Pose(PosePick::of(&fx.db, pose)) }],
+        edits: vec![Edit {
+            first: 100,
+            last: 160,
+            blend: 12,
+            kind: EditKind::Pose(PosePick::of(&fx.db, pose)),
+        }],
     };
     let ed = apply_edits(&fx.db, &fx.test, &rec, &edits).unwrap();
     for f in 0..n {
@@ -336,7 +341,8 @@ fn a_pose_edit_keeps_its_pose_after_a_rebuild_at_another_p_in_the_library_and_on
     // the sidecar keeps the pose too: `reconstruct --edits` with database b writes pose 7 of a
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let (dbf, input, side, out) = (d.join("b.hodb"), d.join("test.c3d"), d.join("t.edits.json"), d.join("o.c3d"));
+    let (dbf, input, side, out) =
+        (d.join("b.hodb"), d.join("test.c3d"), d.join("t.edits.json"), d.join("o.c3d"));
     crate::common::save_db(&b.db, &dbf);
     handover::io::c3d::write(&b.test, &input).unwrap();
     kept.save(&side).unwrap();

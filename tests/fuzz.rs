@@ -977,8 +977,13 @@ fn check_edits(path: &Path, _bytes: &[u8]) -> Result<Verdict, String> {
             Ok(Verdict::Rejected)
         }
         Ok(e) => {
-            if !e.problems(&lim).is_empty() {
-                return Err(format!("loaded edits with problems: {:?}", e.problems(&lim)));
+            use handover::method::edits::EditKind;
+            // a pose named by index only (a version 1 sidecar's) loads, and is applied only once
+            // taken from a database: the one problem a loaded sidecar may have
+            let index_only = |i: usize| matches!(&e.edits[i].kind, EditKind::Pose(p) if p.is_index_only());
+            let problems: Vec<_> = e.problems(&lim).into_iter().filter(|p| !index_only(p.index)).collect();
+            if !problems.is_empty() {
+                return Err(format!("loaded edits with problems: {problems:?}"));
             }
             match Edits::from_json(&e.to_json(), &lim, path) {
                 Ok(back) if back == e => Ok(Verdict::Accepted),

@@ -107,7 +107,10 @@ impl Session {
             EditCommand::AddPose(index) => {
                 let Some(db) = self.db.clone().filter(|d| index < d.db.p()) else {
                     let p = self.db.as_ref().map_or(0, |d| d.db.p());
-                    return self.error(JobKind::Recon, format!("edit: pose {index} is not in the database ({p} poses)"));
+                    return self.error(
+                        JobKind::Recon,
+                        format!("edit: pose {index} is not in the database ({p} poses)"),
+                    );
                 };
                 self.apply_edit(EditCommand::Add(EditKind::Pose(PosePick::of(&db.db, index))));
             }

@@ -204,7 +204,8 @@ pub fn open_file(path: &Path) -> Result<Opened, EngineError> {
     if ext == "glb" || ext == "gltf" {
         let bytes =
             crate::rig::character::read_character(path).map_err(|e| EngineError::Failed(e.to_string()))?;
-        let file = CharacterFile { name: file_name(path), path: Some(path.to_path_buf()), bytes: Arc::new(bytes) };
+        let file =
+            CharacterFile { name: file_name(path), path: Some(path.to_path_buf()), bytes: Arc::new(bytes) };
         // a file that only opens like a glTF must not replace the character already loaded:
         // it is read as the view reads it before it counts as opened
         guarded("character", || crate::app::character::character_model(&file).map(|_| ()))?;

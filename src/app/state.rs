@@ -152,10 +152,18 @@ impl UiState {
             v.push(format!("method {} (the default is {})", self.method.id(), d.method.id()));
         }
         if self.keep_captured != d.keep_captured && !self.method.is_paper() {
-            v.push(format!("keep captured markers {} (the default is {})", on_off(self.keep_captured), on_off(d.keep_captured)));
+            v.push(format!(
+                "keep captured markers {} (the default is {})",
+                on_off(self.keep_captured),
+                on_off(d.keep_captured)
+            ));
         }
         if self.scale_hand != d.scale_hand && !self.method.is_paper() {
-            v.push(format!("hand-size normalisation {} (the default is {})", on_off(self.scale_hand), on_off(d.scale_hand)));
+            v.push(format!(
+                "hand-size normalisation {} (the default is {})",
+                on_off(self.scale_hand),
+                on_off(d.scale_hand)
+            ));
         }
         v
     }
@@ -252,7 +260,10 @@ mod tests {
         let s = UiState { method: crate::method::Method::NnCone, p: 500, ..Default::default() };
         let note = s.restored_note().unwrap();
         let d = crate::method::Method::DEFAULT.id();
-        assert!(note.starts_with("restored from the last session: method nn-cone (the default is "), "{note}");
+        assert!(
+            note.starts_with("restored from the last session: method nn-cone (the default is "),
+            "{note}"
+        );
         assert!(note.contains(&format!("(the default is {d})")), "{note}");
         // preferences that change no result are not named
         let s = UiState { p: 500, overlay: true, ..Default::default() };

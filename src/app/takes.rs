@@ -68,7 +68,8 @@ impl Session {
         for (path, r) in files {
             let known = canonical(&path);
             let held = holder(&data, &known).or_else(|| {
-                let twice = takes.iter().any(|t| t.take.source.as_deref().is_some_and(|s| canonical(s) == known));
+                let twice =
+                    takes.iter().any(|t| t.take.source.as_deref().is_some_and(|s| canonical(s) == known));
                 twice.then_some("opened twice")
             });
             match r {
@@ -116,7 +117,10 @@ impl Session {
         };
         let keep = !fresh
             && same(data.test.as_ref(), self.data.test.as_ref())
-            && same(data.corpus.first().or(data.test.as_ref()), self.data.corpus.first().or(self.data.test.as_ref()));
+            && same(
+                data.corpus.first().or(data.test.as_ref()),
+                self.data.corpus.first().or(self.data.test.as_ref()),
+            );
         if !keep {
             self.ui.side = data.assign_roles(self.ui.side);
             self.set_data(data);
@@ -177,7 +181,10 @@ impl Session {
         if markers(&self.data).is_none_or(|m| m != roles_from) {
             self.ui.side = self.data.assign_roles(self.ui.side);
             self.invalidate_db();
-            self.info(format!("removed {} from the corpus; the marker roles are those of the next take", t.name));
+            self.info(format!(
+                "removed {} from the corpus; the marker roles are those of the next take",
+                t.name
+            ));
         } else if self.db.is_some() {
             self.info(format!(
                 "removed {} from the corpus; the database and the search were built with it: Build again without it",

@@ -351,8 +351,8 @@ impl RawEdit {
         r
     }
 
-    /// The edit, or every problem of it; `version` is the sidecar's (1 named poses by index).
-    fn to_edit(&self, index: usize, lim: &Limits, version: u32) -> Result<Edit, Vec<Problem>> {
+    /// The edit, or every problem of it.
+    fn to_edit(&self, index: usize, lim: &Limits) -> Result<Edit, Vec<Problem>> {
         let mut p = Vec::new();
         let mut say = |what: String| p.push(Problem { index, what });
         let n = lim.frames as i64;
@@ -379,10 +379,16 @@ impl RawEdit {
         };
         let kind = match self.kind.as_str() {
             "pose" => match self.pose {
-                Some(i) if i >= 0 && version == 1 && (i as usize) < lim.poses => {
+                // by index only (a version 1 sidecar's pose): the index must be the database's
+                Some(i)
+                    if i >= 0
+                        && self.markers.is_none()
+                        && self.pose_mm.is_none()
+                        && (i as usize) < lim.poses =>
+                {
                     Some(EditKind::Pose(PosePick::index_only(i as usize)))
                 }
-                Some(i) if i < 0 || version == 1 => {
+                Some(i) if i < 0 || (self.markers.is_none() && self.pose_mm.is_none()) => {
                     say(format!("pose {i} is not in the database (0..={})", lim.poses as i64 - 1));
                     None
                 }
@@ -438,9 +444,7 @@ impl RawEdit {
     /// within [`crate::method::posedb::MAX_POSE_MM`], holding every marker the database edits.
     fn kept_pose(&self, index: usize, lim: &Limits, say: &mut dyn FnMut(String)) -> Option<PosePick> {
         let (Some(markers), Some(pose_mm)) = (&self.markers, &self.pose_mm) else {
-            say(format!(
-                "pose {index} is named by index only (as in an edits sidecar of version 1), without the pose itself (\"markers\" and \"pose_mm\"): load the sidecar against a database to take the pose from it"
-            ));
+            say(format!("pose {index} needs both \"markers\" and \"pose_mm\" (the pose itself)"));
             return None;
         };
         let before = lim.markers.len();
@@ -454,10 +458,8 @@ impl RawEdit {
             ok = false;
         }
         let max = crate::method::posedb::MAX_POSE_MM;
-        if let Some((m, v)) = markers
-            .iter()
-            .zip(pose_mm)
-            .find(|(_, p)| p.iter().any(|c| !c.is_finite() || c.abs() > max))
+        if let Some((m, v)) =
+            markers.iter().zip(pose_mm).find(|(_, p)| p.iter().any(|c| !c.is_finite() || c.abs() > max))
         {
             say(format!("pose {index}: marker {m:?} at {v:?} mm is not a finite position within ±{max} mm"));
             ok = false;
@@ -486,12 +488,27 @@ impl Edits {
         self.edits.is_empty()
     }
 
-    /// Every problem of the edits against `lim` (empty when they all apply).
+    /// Every problem of the edits against `lim` (empty when they all apply); a pose named by
+    /// index only is one: it is applied only once taken from a database ([`Edits::adopt_poses`]).
     pub fn problems(&self, lim: &Limits) -> Vec<Problem> {
+        let index_only = |(i, e): (usize, &Edit)| match &e.kind {
+            EditKind::Pose(p) if p.is_index_only() => vec![Problem {
+                index: i,
+                what: format!(
+                    "pose {} is named by index only (as in an edits sidecar of version 1), without the pose itself: load the sidecar against a database to take the pose from it",
+                    p.index
+                ),
+            }],
+            _ => Vec::new(),
+        };
         self.edits
             .iter()
             .enumerate()
-            .flat_map(|(i, e)| RawEdit::from_edit(e).to_edit(i, lim, VERSION).err().unwrap_or_default())
+            .flat_map(|(i, e)| {
+                let mut p = RawEdit::from_edit(e).to_edit(i, lim).err().unwrap_or_default();
+                p.extend(index_only((i, e)));
+                p
+            })
             .collect()
     }
 
@@ -512,8 +529,8 @@ impl Edits {
             path: path.to_path_buf(),
         };
         let v: serde_json::Value = serde_json::from_str(text).map_err(parse)?;
-        let version = match v.get("version").and_then(|n| n.as_u64()) {
-            Some(n @ 1..=2) => n as u32,
+        match v.get("version").and_then(|n| n.as_u64()) {
+            Some(1..=2) => {}
             _ => {
                 let found = v.get("version");
                 return Err(EditError::Version {
@@ -521,12 +538,12 @@ impl Edits {
                     path: path.to_path_buf(),
                 });
             }
-        };
+        }
         let f: File = serde_json::from_str(text).map_err(parse)?;
         let mut edits = Vec::new();
         let mut problems = Vec::new();
         for (i, r) in f.edits.iter().enumerate() {
-            match r.to_edit(i, lim, version) {
+            match r.to_edit(i, lim) {
                 Ok(e) => edits.push(e),
                 Err(p) => problems.extend(p),
             }
@@ -840,7 +857,10 @@ mod tests {
         };
         let text = e.to_json();
         assert!(text.contains("\"version\": 2") && text.contains("\"kind\": \"finger\""), "{text}");
-        assert!(text.contains("\"database\": \"0123456789abcdef\"") && text.contains("\"pose_mm\""), "{text}");
+        assert!(
+            text.contains("\"database\": \"0123456789abcdef\"") && text.contains("\"pose_mm\""),
+            "{text}"
+        );
         let back = Edits::from_json(&text, &lim(), Path::new("t.edits.json")).unwrap();
         assert_eq!(back, e, "the pose itself, bit for bit");
         assert_eq!(e.edits[0].kind.label(), "pose 7 (database 01234567)");
@@ -851,7 +871,8 @@ mod tests {
     /// until taken from a database, and a kept pose must hold every marker the database edits.
     #[test]
     fn a_version_1_pose_is_index_only_and_a_kept_pose_must_hold_every_edited_marker() {
-        let v1 = r#"{"version": 1, "edits": [{"first": 1, "last": 5, "blend": 1, "kind": "pose", "pose": 3}]}"#;
+        let v1 =
+            r#"{"version": 1, "edits": [{"first": 1, "last": 5, "blend": 1, "kind": "pose", "pose": 3}]}"#;
         let e = Edits::from_json(v1, &lim(), Path::new("old.edits.json")).unwrap();
         assert_eq!(e.edits[0].kind, EditKind::Pose(PosePick::index_only(3)));
         assert_eq!(e.edits[0].kind.label(), "pose 3 (by index only)");

@@ -105,7 +105,8 @@ pub struct LoadedEdits {
 pub fn load_edits(path: &Path, db: &PoseDb, input: &Take) -> Result<LoadedEdits, OpsError> {
     let mut edits = Edits::load(path, &edit_limits(db, input))?;
     let taken = edits.adopt_poses(db);
-    let notes = if taken.is_empty() { Vec::new() } else { vec![edits::adopted_note(&edits, &taken, db, path)] };
+    let notes =
+        if taken.is_empty() { Vec::new() } else { vec![edits::adopted_note(&edits, &taken, db, path)] };
     Ok(LoadedEdits { edits, notes })
 }
 
