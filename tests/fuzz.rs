@@ -939,12 +939,18 @@ fn mutate_json(rng: &mut Rng, text: &[u8]) -> Vec<u8> {
 
 /// An edits sidecar with one edit of each kind, valid against [`edits_limits`].
 fn edits_seed() -> handover::method::edits::Edits {
-    use handover::method::edits::{Edit, EditKind, Edits};
+    use handover::method::edits::{Edit, EditKind, Edits, PosePick};
+    let pick = PosePick {
+        index: 3,
+        database: Some("5d41402abc4b2a76b9719d911017c592".into()),
+        markers: vec!["F0J3".into(), "F1J3".into()],
+        pose_mm: vec![[12.5, -3.0, 80.25], [30.0, 1.5, 95.0]],
+    };
     let finger =
         EditKind::Finger { finger: handover::layout::Finger::Index, curl_deg: 10.0, spread_deg: -5.0 };
     Edits {
         edits: vec![
-            Edit { first: 10, last: 40, blend: 6, kind: EditKind::Pose { index: 3 } },
+            Edit { first: 10, last: 40, blend: 6, kind: EditKind::Pose(pick) },
             Edit { first: 50, last: 60, blend: 0, kind: EditKind::Hold },
             Edit { first: 0, last: 199, blend: 12, kind: finger },
         ],
@@ -953,7 +959,12 @@ fn edits_seed() -> handover::method::edits::Edits {
 
 fn edits_limits() -> handover::method::edits::Limits {
     use handover::layout::Finger;
-    handover::method::edits::Limits { frames: 200, poses: 50, fingers: vec![Finger::Thumb, Finger::Index] }
+    handover::method::edits::Limits {
+        frames: 200,
+        poses: 50,
+        fingers: vec![Finger::Thumb, Finger::Index],
+        markers: vec!["F0J3".into()],
+    }
 }
 
 /// A sidecar that loads is within the limits and writes back to the same edits.
@@ -966,8 +977,13 @@ fn check_edits(path: &Path, _bytes: &[u8]) -> Result<Verdict, String> {
             Ok(Verdict::Rejected)
         }
         Ok(e) => {
-            if !e.problems(&lim).is_empty() {
-                return Err(format!("loaded edits with problems: {:?}", e.problems(&lim)));
+            use handover::method::edits::EditKind;
+            // a pose named by index only (a version 1 sidecar's) loads, and is applied only once
+            // taken from a database: the one problem a loaded sidecar may have
+            let index_only = |i: usize| matches!(&e.edits[i].kind, EditKind::Pose(p) if p.is_index_only());
+            let problems: Vec<_> = e.problems(&lim).into_iter().filter(|p| !index_only(p.index)).collect();
+            if !problems.is_empty() {
+                return Err(format!("loaded edits with problems: {problems:?}"));
             }
             match Edits::from_json(&e.to_json(), &lim, path) {
                 Ok(back) if back == e => Ok(Verdict::Accepted),

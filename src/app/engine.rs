@@ -93,8 +93,10 @@ impl Data {
         takes.chain(self.character.as_ref().and_then(|c| c.path.clone())).collect()
     }
 
-    /// The hand layout the roles describe: the first three alignment markers and every
-    /// candidate; `None` until there are three alignment markers and one candidate.
+    /// The hand layout the roles describe: while they are the recognised layout's, that layout
+    /// itself (its alignment order and candidate order, as `handover build-db --hand` finds it,
+    /// so the app's database is the command line's); else the first three alignment markers
+    /// and every candidate. `None` until there are three alignment markers and one candidate.
     pub fn layout(&self, side: Side) -> Option<HandLayout> {
         let align: Vec<String> =
             self.roles.iter().filter(|(_, r)| *r == Role::Alignment).map(|(n, _)| n.clone()).collect();
@@ -102,6 +104,13 @@ impl Data {
             self.roles.iter().filter(|(_, r)| *r == Role::Candidate).map(|(n, _)| n.clone()).collect();
         if align.len() < 3 || candidates.is_empty() {
             return None;
+        }
+        let same = |a: &[String], b: &[String]| a.len() == b.len() && a.iter().all(|x| b.contains(x));
+        if let Some(l) = self.recognised_layout(side).filter(|l| l.side == side)
+            && same(&l.align, &align)
+            && same(&l.candidates, &candidates)
+        {
+            return Some(l);
         }
         Some(HandLayout {
             side,
@@ -122,6 +131,18 @@ impl Data {
         self.roles.iter().filter(|(_, r)| *r == Role::Candidate).map(|(n, _)| n.clone()).collect()
     }
 
+    /// The layout recognised in the first take's names for `side` (a ManipNet take whose file
+    /// spells out no side is of the hand asked for), else the hand the markers have when they
+    /// hold only the other one; `None` when no preset matches.
+    fn recognised_layout(&self, side: Side) -> Option<HandLayout> {
+        let first = self.corpus.first().or(self.test.as_ref())?;
+        let layouts = ops::corpus::named_layouts(&first.take);
+        if crate::app::takes::either_hand(&first.take, &layouts) {
+            return Some(layouts[0].clone().with_side(side));
+        }
+        layouts.iter().find(|l| l.side == side).or(layouts.first()).cloned()
+    }
+
     /// Assigns roles from the recognised layout for `side`, or the hand the markers have when
     /// they hold only the other one; returns the side used. Without a recognised layout every
     /// marker is a candidate (pick three alignment markers in the table).
@@ -131,8 +152,8 @@ impl Data {
             return side;
         };
         let markers = first.take.markers.clone();
-        let layouts = ops::corpus::named_layouts(&first.take);
-        let layout = layouts.iter().find(|l| l.side == side).or(layouts.first());
+        let layout = self.recognised_layout(side);
+        let layout = layout.as_ref();
         self.roles = markers
             .iter()
             .map(|m| {
@@ -176,17 +197,19 @@ fn file_name(path: &Path) -> String {
     path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| path.display().to_string())
 }
 
-/// Opens one file: a glTF/GLB character by extension, anything else through the importers.
+/// Opens one file: a glTF/GLB character by extension (read as the character view reads it, so a
+/// broken one is an error here), anything else through the importers.
 pub fn open_file(path: &Path) -> Result<Opened, EngineError> {
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
     if ext == "glb" || ext == "gltf" {
         let bytes =
             crate::rig::character::read_character(path).map_err(|e| EngineError::Failed(e.to_string()))?;
-        return Ok(Opened::Character(CharacterFile {
-            name: file_name(path),
-            path: Some(path.to_path_buf()),
-            bytes: Arc::new(bytes),
-        }));
+        let file =
+            CharacterFile { name: file_name(path), path: Some(path.to_path_buf()), bytes: Arc::new(bytes) };
+        // a file that only opens like a glTF must not replace the character already loaded:
+        // it is read as the view reads it before it counts as opened
+        guarded("character", || crate::app::character::character_model(&file).map(|_| ()))?;
+        return Ok(Opened::Character(file));
     }
     guarded("io::load", || {
         let (_, take) = crate::io::load(path).map_err(|e| EngineError::Failed(e.to_string()))?;
@@ -245,9 +268,14 @@ impl PoseDatabase {
     }
 }
 
-/// Identifies an in-memory take for the database header: its name and a hash of its samples.
+/// Identifies a take for the database header: its file and the file's SHA-256, as `build-db`
+/// records it; an in-memory take (the demo, a split's part) by its name and a hash of its
+/// samples.
 fn source_of(t: &LoadedTake) -> SourceFile {
     use sha2::Digest;
+    if let Some(file) = t.take.source.as_deref().and_then(|p| SourceFile::hash(p, 0).ok()) {
+        return file;
+    }
     let mut h = sha2::Sha256::new();
     for (p, ok) in t.take.positions_mm().iter().zip(t.take.present_mask()) {
         for c in p {
@@ -416,6 +444,16 @@ pub fn apply_edits(
     })
 }
 
+/// Reads an edits sidecar for `test` with `db` ([`ops::reconstruct::load_edits`], as the CLI's
+/// `--edits`): the poses of a version 1 sidecar are taken from `db`, with a note.
+pub fn load_edits(
+    db: &PoseDatabase,
+    test: &Take,
+    path: &Path,
+) -> Result<ops::reconstruct::LoadedEdits, EngineError> {
+    Ok(ops::reconstruct::load_edits(path, &db.db, test)?)
+}
+
 /// Reconstructs the test take from `set` and evaluates it against the full markers; with
 /// `keep_captured` the new methods output the set markers as captured, with `scale_hand` they
 /// scale the database hand to the capture's.
@@ -510,13 +548,15 @@ pub fn fit_layout(db: &PoseDatabase, side: Side) -> Result<HandLayout, EngineErr
 
 /// Fits the character's fingers to the synthesized markers (placed by `layout`) and writes a
 /// glTF/GLB with the finger animation ([`ops::character::fit_and_export`]: the written file is
-/// read back and validated), never over one of the files the app read (`read`).
+/// read back and validated), never over one of the files the app read (`read`); its keys at
+/// the capture's times plus `time_offset_s` (0: the capture's first frame at 0 s).
 pub fn export_character(
     character: &CharacterFile,
     r: &Reconstruction,
     layout: &HandLayout,
     path: &Path,
     read: &[PathBuf],
+    time_offset_s: f64,
     work: Work<'_>,
 ) -> Result<String, EngineError> {
     // the exporter copies the input asset: an in-memory character (the demo) goes to a
@@ -524,7 +564,11 @@ pub fn export_character(
     let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
     let tmp = dir.join(format!(".handover-character-{}.glb", std::process::id()));
     let input = character.path.clone().unwrap_or_else(|| tmp.clone());
-    let job = ExportJob { read: read.to_vec(), ..ExportJob::new(input, path.to_path_buf()) };
+    let job = ExportJob {
+        read: read.to_vec(),
+        time_offset_s: (time_offset_s != 0.0).then_some(time_offset_s),
+        ..ExportJob::new(input, path.to_path_buf())
+    };
     // before the in-memory character is written out: a refused export leaves nothing behind
     job.check_outputs()?;
     if character.path.is_none() {
@@ -547,9 +591,10 @@ pub fn export_character(
     let residual = rep.hands.first().map_or(f32::NAN, |h| h.residual_mm_mean);
     let warnings: String =
         rep.hands.iter().flat_map(|h| &h.alignment_warnings).map(|w| format!("; warning: {w}")).collect();
+    let timing: String = rep.timing_lines().iter().map(|l| format!("; {l}")).collect();
     let e = &rep.export;
     Ok(format!(
-        "animation {:?}: {} channels, {} keys, fit residual {residual:.1} mm, re-loads OK{verdict}{warnings}",
+        "animation {:?}: {} channels, {} keys, fit residual {residual:.1} mm, re-loads OK{verdict}{warnings}{timing}",
         e.animation, e.channels, e.keys
     ))
 }
@@ -653,11 +698,11 @@ mod tests {
         refused(save_db(&db, &hard, &read).unwrap_err(), &test_path);
         refused(export_markers(&r, &test_path, false, &read).unwrap_err(), &test_path);
         refused(export_markers(&r, &hard, false, &read).unwrap_err(), &test_path);
-        refused(export_character(&ch, &r, &layout, &soft, &read, Work::none()).unwrap_err(), &char_path);
+        refused(export_character(&ch, &r, &layout, &soft, &read, 0.0, Work::none()).unwrap_err(), &char_path);
         // the in-memory demo character too, before its temporary copy is written
         let demo_ch = CharacterFile { path: None, ..ch };
         refused(
-            export_character(&demo_ch, &r, &layout, &char_path, &read, Work::none()).unwrap_err(),
+            export_character(&demo_ch, &r, &layout, &char_path, &read, 0.0, Work::none()).unwrap_err(),
             &char_path,
         );
         let after: Vec<Vec<u8>> =

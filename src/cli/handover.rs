@@ -69,6 +69,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     rec_bar.finish_and_clear();
     fit_bar.finish_and_clear();
     let report = report?;
+    for n in &report.notes {
+        eprintln!("note: {n}");
+    }
     if args.json {
         outln!("{}", serde_json::to_string_pretty(&report)?)?;
     } else {

@@ -56,7 +56,7 @@ impl fmt::Display for Problem {
 }
 
 /// Errors of a batch: a manifest refused before any work, a bad `--shard`, a take the one shot
-/// cannot run yet, a state file that cannot be written.
+/// cannot run yet (both hands), a state file that cannot be written.
 #[derive(Debug, thiserror::Error)]
 pub enum BatchError {
     #[error(
@@ -119,7 +119,8 @@ pub struct TakePlan {
     pub merge_into: Option<String>,
     /// The new animation's name (without `merge_into`).
     pub animation: String,
-    pub time_offset_s: f64,
+    /// Seconds added to the capture's times (`None`: 0, or merged, the animation's start).
+    pub time_offset_s: Option<f64>,
 }
 
 impl TakePlan {
@@ -664,7 +665,7 @@ fn resolve(cx: &mut Cx<'_>, d: &Fields, t: &Fields, index: usize, line: usize) -
         units: t.units.as_ref().or(d.units.as_ref()).map(|u| u.v),
         merge_into: t.merge_into.clone().or(d.merge_into.clone()).map(|m| m.v),
         animation: t.animation.clone().or(d.animation.clone()).map_or_else(|| "fingers".into(), |a| a.v),
-        time_offset_s: t.time_offset_s.as_ref().or(d.time_offset_s.as_ref()).map_or(0.0, |o| o.v),
+        time_offset_s: t.time_offset_s.as_ref().or(d.time_offset_s.as_ref()).map(|o| o.v),
     })
 }
 
@@ -881,8 +882,8 @@ pub struct Figures {
     pub residual_mm_mean: Option<f32>,
     /// Seconds the take took (for a take up to date: the run that wrote its output).
     pub seconds: f64,
-    /// The fit's warnings: frames whose alignment markers do not fix the hand's rotation, a
-    /// mirrored capture.
+    /// The notes on the edits sidecar and the fit's warnings: frames whose alignment markers do
+    /// not fix the hand's rotation, a mirrored capture.
     #[serde(default)]
     pub warnings: Vec<String>,
 }
@@ -1061,7 +1062,7 @@ fn run_take(t: &TakePlan, force: bool, hashes: &FileHashes, cancel: &AtomicBool)
                 error_mm_mean: rep.reconstruct.error_mm_mean,
                 residual_mm_mean: rep.fit.hands.first().map(|h| h.residual_mm_mean),
                 seconds: start.elapsed().as_secs_f64(),
-                warnings: fit_warnings(&rep.fit),
+                warnings: rep.notes.iter().cloned().chain(fit_warnings(&rep.fit)).collect(),
             };
             record(&t.out, digest, &figures).map_err(|e| e.to_string())?;
             Ok((Status::Ok, figures))
@@ -1110,13 +1111,11 @@ fn one_shot(t: &TakePlan, edits: Option<PathBuf>) -> Result<HandoverOptions, Bat
             });
         }
     };
-    if t.time_offset_s != 0.0 {
-        return Err(BatchError::NotYet { what: "`time_offset`", hint: "leave it out or set it to 0" });
-    }
     let mut job = ExportJob::new(t.character.clone(), t.out.clone());
     job.mapping = t.mapping.clone();
     job.animation = t.animation.clone();
     job.merge_into = t.merge_into.clone();
+    job.time_offset_s = t.time_offset_s;
     Ok(HandoverOptions {
         db: hand.db.clone(),
         input: t.input.clone(),
@@ -1219,11 +1218,11 @@ mod tests {
         assert_eq!(m.takes[2].out, d.join("c.gltf"));
         assert_eq!((m.takes[1].method, m.takes[0].method), (Method::Nn, Method::DEFAULT));
         assert_eq!(m.takes[2].line, 18);
-        assert_eq!(m.takes[0].time_offset_s, 2.0);
+        assert_eq!((m.takes[0].time_offset_s, m.takes[1].time_offset_s), (Some(2.0), Some(2.0)));
         // what the one shot cannot run yet is refused, not faked
         let e = one_shot(&m.takes[0], None).unwrap_err().to_string();
         assert!(e.starts_with("both hands in one take ([left] and [right]) is not supported"), "{e}");
-        let e = one_shot(&m.takes[1], None).unwrap_err().to_string();
-        assert!(e.starts_with("`time_offset` is not supported"), "{e}");
+        let one = one_shot(&m.takes[1], None).unwrap();
+        assert_eq!((one.job.time_offset_s, one.hand, one.db), (Some(2.0), None, d.join("one.hodb")));
     }
 }

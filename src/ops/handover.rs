@@ -68,6 +68,10 @@ pub struct HandoverReport {
     pub reconstruct: ReconstructSummary,
     #[serde(flatten)]
     pub fit: FitReport,
+    /// Notes on the edits sidecar (poses a version 1 sidecar names by index, taken from the
+    /// database): the CLI's `note:` lines on standard error, not part of its JSON.
+    #[serde(skip)]
+    pub notes: Vec<String>,
 }
 
 /// Refuses an output that is one of the inputs before any work, loads the database, the input
@@ -86,7 +90,11 @@ pub fn run_one(
     job.check_outputs()?;
     let db = PoseDb::load(&opts.db)?;
     let input = load_take_in(&opts.input, opts.units)?;
-    let edits = opts.edits.as_deref().map(|p| load_edits(p, &db, &input)).transpose()?;
+    let loaded = opts.edits.as_deref().map(|p| load_edits(p, &db, &input)).transpose()?;
+    let (edits, notes) = match loaded {
+        Some(l) => (Some(l.edits), l.notes),
+        None => (None, Vec::new()),
+    };
     let rec_progress = |f: f32| progress(Stage::Reconstruct, f);
     let rec = reconstruct_edited(
         &db,
@@ -114,5 +122,6 @@ pub fn run_one(
             error_mm_mean: rec.error.as_ref().map(|e| e.mean_mm),
         },
         fit,
+        notes,
     })
 }
