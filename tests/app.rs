@@ -742,13 +742,17 @@ fn a_cancelled_build_keeps_the_search_table() {
     }
     assert!(h.get_by_label(&before.markers.join(", ")).rect().width() > 0.0, "the table still shows it");
 
-    // a completed build replaces the database; the old table no longer matches it
+    // a completed build replaces the database; the old table no longer matches it and is
+    // searched again on the new one (the same m), its best row shown again
     h.state_mut().session.ui.p = 60;
     h.state_mut().command(Command::BuildDb);
     h.state_mut().wait_for_jobs();
     let s = &h.state().session;
     assert_eq!(s.db.as_ref().unwrap().info.p, 60);
-    assert!(s.search.is_none() && s.selected_row.is_none() && s.recon.is_none());
+    let search = s.search.as_ref().expect("the search ran again");
+    assert_eq!((search.p, search.m, s.search_stale), (60, 2, false));
+    assert_eq!(s.selected_row, Some(0));
+    assert_eq!(s.recon.as_ref().unwrap().set, search.rows[0].markers);
 }
 
 /// Presses that arrive together (a slow frame on a software renderer) and key repeats each

@@ -440,7 +440,7 @@ fn readme_screenshot() {
 }
 
 /// The plots' hover read-outs: the series, the test frame (rounded to the nearest), the corpus
-/// frame under a frame-range split, and the error; a bar's marker by its index.
+/// frame under a frame-range split, and the error; a bar's marker by its row.
 #[test]
 fn the_plots_hover_read_outs_name_the_frame_the_corpus_frame_and_the_error() {
     assert_eq!(per_frame_readout("set A+B", 11.6, 3.404, None), "set A+B\nframe 12: 3.40 mm");
@@ -450,10 +450,12 @@ fn the_plots_hover_read_outs_name_the_frame_the_corpus_frame_and_the_error() {
     );
     assert_eq!(per_frame_readout("", -3.0, 1.0, Some(960)), "frame 0 (corpus frame 960)");
     let names: Vec<String> = ["THUMB_TIP", "INDEX_TIP", "RING_TIP"].map(String::from).to_vec();
+    // the bars lie across, the first marker in the top row
     assert_eq!(per_marker_readout(&names, 1.2, 7.0).as_deref(), Some("INDEX_TIP: 7.00 mm"));
-    assert_eq!(per_marker_readout(&names, 2.4, 0.5).as_deref(), Some("RING_TIP: 0.50 mm"));
-    assert_eq!(per_marker_readout(&names, 3.0, 1.0), None, "past the last bar");
-    assert_eq!(per_marker_readout(&names, -1.0, 1.0), None, "before the first bar");
+    assert_eq!(per_marker_readout(&names, 2.4, 0.5).as_deref(), Some("THUMB_TIP: 0.50 mm"));
+    assert_eq!(per_marker_readout(&names, 0.0, 1.5).as_deref(), Some("RING_TIP: 1.50 mm"));
+    assert_eq!(per_marker_readout(&names, 3.0, 1.0), None, "above the first bar");
+    assert_eq!(per_marker_readout(&names, -1.0, 1.0), None, "below the last bar");
 }
 
 /// The side panel's edge can be dragged: the views start further right, and no further than the

@@ -7,6 +7,8 @@ mod app_fit;
 #[cfg(feature = "gui")]
 mod app_habits;
 #[cfg(feature = "gui")]
+mod app_steady;
+#[cfg(feature = "gui")]
 mod app_views;
 mod beyond;
 mod cli;

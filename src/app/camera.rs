@@ -1,5 +1,5 @@
-//! Camera moves every 3D view shares: zoom towards the cursor with a near limit (the eye never
-//! goes inside what the view frames), framing a sphere, the reset view, and the markers that
+//! Camera moves every 3D view shares: zoom towards the cursor by a bounded step per wheel notch
+//! with a near limit (the eye stays outside what the view frames), framing a sphere, the reset view, and the markers that
 //! make the hand in use (what "frame hand" and "follow" look at).
 
 use glam::{Vec2, Vec3};
@@ -9,14 +9,27 @@ use crate::layout::Side;
 use crate::render::OrbitCamera;
 use crate::take::Take;
 
-/// How far one scroll point zooms (a factor of `exp(points · ZOOM_PER_POINT)`).
-pub const ZOOM_PER_POINT: f32 = 0.003;
+/// How far one scroll-wheel notch zooms: 8 % nearer (or farther), so six notches come a little
+/// over 1.5 times nearer, not into the hand.
+pub const ZOOM_PER_NOTCH: f32 = 1.08;
+
+/// The zoom factor (> 1 nearer) of a scroll of `scroll_points`, where one wheel notch scrolls
+/// `notch_points` (egui's `line_scroll_speed`); a touchpad's points zoom in proportion.
+pub fn zoom_factor(scroll_points: f32, notch_points: f32) -> f32 {
+    if !(scroll_points.is_finite() && notch_points > 0.0) {
+        return 1.0;
+    }
+    ZOOM_PER_NOTCH.powf(scroll_points / notch_points)
+}
+
+/// How far outside the framed sphere the eye stays, as a share of its radius.
+pub const NEAR_MARGIN: f32 = 0.5;
 
 /// The nearest the eye may come to the target, for a view framing a sphere of `radius_mm`:
-/// its surface, so zooming in stops outside the hand instead of inside it (or inside the
-/// character's forearm).
+/// half a radius outside its surface, so zooming in stops outside the hand instead of inside
+/// it (or inside the character's forearm).
 pub fn near_limit_mm(radius_mm: f32) -> f32 {
-    radius_mm.max(5.0)
+    radius_mm.max(5.0) * (1.0 + NEAR_MARGIN)
 }
 
 /// Zooms by `factor` (> 1 closer) towards the point under the cursor at `ndc` (-1..1, y up)
@@ -64,6 +77,15 @@ pub fn outside_yaw(hand: Vec3, body: Vec3) -> f32 {
     let out = Vec3::new(hand.x - body.x, 0.0, hand.z - body.z).normalize_or_zero();
     let dir = Vec3::Z + out;
     dir.x.atan2(dir.z)
+}
+
+/// Whether `cam` looks at a hand at `hand` from the side of the body centred at `body` (its
+/// eye on the body's side of the hand, so the torso or a thigh may hide the hand): framing the
+/// hand then turns the view to [`outside_yaw`].
+pub fn looks_from_the_body(cam: &OrbitCamera, hand: Vec3, body: Vec3) -> bool {
+    let out = Vec3::new(hand.x - body.x, 0.0, hand.z - body.z).normalize_or_zero();
+    let eye = cam.eye() - cam.target();
+    Vec3::new(eye.x, 0.0, eye.z).normalize_or_zero().dot(out) < 0.0
 }
 
 /// Which markers of `take` make the hand drawn and framed: in use (alignment or candidate) and
@@ -141,10 +163,10 @@ mod tests {
         for _ in 0..40 {
             zoom_at(&mut cam, 1.3, Vec2::new(0.2, 0.1), 1.0, near_limit_mm(100.0));
         }
-        assert_eq!(cam.distance_mm, 100.0, "never inside the framed sphere");
+        assert_eq!(cam.distance_mm, 150.0, "never inside the framed sphere nor at its surface");
         // zooming out is not limited by it
         zoom_at(&mut cam, 0.5, Vec2::ZERO, 1.0, near_limit_mm(100.0));
-        assert_eq!(cam.distance_mm, 200.0);
+        assert_eq!(cam.distance_mm, 300.0);
         // a camera already nearer than the limit is not pushed out by a zoom in
         cam.distance_mm = 50.0;
         zoom_at(&mut cam, 2.0, Vec2::ZERO, 1.0, 100.0);
@@ -156,16 +178,44 @@ mod tests {
     }
 
     #[test]
+    fn a_wheel_notch_zooms_at_most_a_tenth_and_six_stay_outside_the_hand() {
+        // egui's wheel notch is 40 points on native
+        let notch = 40.0;
+        let one = zoom_factor(notch, notch);
+        assert!(one > 1.0 && one <= 1.1, "{one}");
+        assert!((zoom_factor(-notch, notch) * one - 1.0).abs() < 1e-6, "out undoes in");
+        // a notch spread by egui over frames zooms as much as one step
+        let spread: f32 = (0..5).map(|_| zoom_factor(notch / 5.0, notch)).product();
+        assert!((spread - one).abs() < 1e-5, "{spread} vs {one}");
+        assert_eq!(zoom_factor(f32::NAN, notch), 1.0);
+        assert_eq!(zoom_factor(notch, 0.0), 1.0);
+        // six notches from a framed view leave the eye outside the hand's sphere
+        let mut cam = OrbitCamera::default();
+        frame(&mut cam, Vec3::ZERO, 80.0);
+        let framed = cam.distance_mm;
+        for _ in 0..6 {
+            zoom_at(&mut cam, zoom_factor(notch, notch), Vec2::new(0.3, 0.2), 1.5, near_limit_mm(80.0));
+        }
+        assert!(cam.distance_mm >= framed / 1.1f32.powi(6) - 1e-3, "{} from {framed}", cam.distance_mm);
+        assert!(cam.distance_mm >= 80.0 * 1.5 - 1e-3, "{}", cam.distance_mm);
+    }
+
+    #[test]
     fn the_reset_yaw_looks_from_the_front_and_outside_the_body() {
         // a right hand of a character facing +Z sits at -X
         let yaw = outside_yaw(Vec3::new(-600.0, 900.0, 0.0), Vec3::new(0.0, 1000.0, 0.0));
         let cam = OrbitCamera { yaw, pitch: 0.0, ..Default::default() };
         let eye_dir = (cam.eye() - cam.target()).normalize();
         assert!(eye_dir.x < -0.5 && eye_dir.z > 0.5, "{eye_dir}");
-        let yaw = outside_yaw(Vec3::new(600.0, 900.0, 0.0), Vec3::new(0.0, 1000.0, 0.0));
+        let (hand, body) = (Vec3::new(600.0, 900.0, 0.0), Vec3::new(0.0, 1000.0, 0.0));
+        let yaw = outside_yaw(hand, body);
         let cam = OrbitCamera { yaw, pitch: 0.0, ..Default::default() };
         let eye_dir = (cam.eye() - cam.target()).normalize();
         assert!(eye_dir.x > 0.5 && eye_dir.z > 0.5, "{eye_dir}");
+        assert!(!looks_from_the_body(&cam, hand, body));
+        // from the other side of the hand the body is in the way
+        let behind = OrbitCamera { yaw: yaw + std::f32::consts::PI, pitch: 0.3, ..Default::default() };
+        assert!(looks_from_the_body(&behind, hand, body));
     }
 
     #[test]

@@ -126,6 +126,11 @@ pub enum Command {
     /// Start the p × m sweep for the heat map.
     RunSweep,
     CancelSweep,
+    /// Take the p and m of a heat map cell (clicked) as the selected p and m.
+    UseSweepCell {
+        p: usize,
+        m: usize,
+    },
     /// Select a row of the ranked table (index into the search result rows).
     SelectRow(usize),
     /// Add or remove a marker of the custom (picked) set.

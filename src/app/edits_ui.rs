@@ -36,6 +36,9 @@ pub struct Editing {
     pub spread_deg: f32,
     /// The sidecar path of the save/load field (empty: beside the test take).
     pub path: String,
+    /// An edit shown over the selection but not applied yet, and the shown result with it.
+    pub preview: Option<EditKind>,
+    pub preview_result: Option<crate::app::engine::Reconstruction>,
 }
 
 impl Default for Editing {
@@ -49,6 +52,8 @@ impl Default for Editing {
             curl_deg: 15.0,
             spread_deg: 0.0,
             path: String::new(),
+            preview: None,
+            preview_result: None,
         }
     }
 }
@@ -68,6 +73,13 @@ pub enum EditCommand {
     },
     /// Set the blend of the next edits (frames).
     SetBlend(usize),
+    /// Set the blend (frames) of edit `index` of the list.
+    SetEditBlend {
+        index: usize,
+        blend: usize,
+    },
+    /// Show an edit of this kind over the selection without applying it (`None`: stop).
+    Preview(Option<EditKind>),
     Save(PathBuf),
     Load(PathBuf),
 }
@@ -92,9 +104,27 @@ impl Session {
         Some(Limits::new(self.truth()?.n_frames(), &self.db.as_ref()?.db))
     }
 
-    /// Applies one editing command.
+    /// Applies one editing command. Any but a preview ends the preview shown (it was made
+    /// on the selection and the edits as they were).
     pub fn apply_edit(&mut self, c: EditCommand) {
+        if !matches!(c, EditCommand::Preview(_) | EditCommand::SetBlend(_)) {
+            self.editing.preview = None;
+            self.editing.preview_result = None;
+        }
         match c {
+            EditCommand::Preview(kind) => {
+                self.editing.preview = kind;
+                self.update_preview();
+            }
+            EditCommand::SetEditBlend { index, blend } => {
+                let n = self.n_frames();
+                if let Some(e) = self.editing.edits.edits.get_mut(index)
+                    && e.blend != blend
+                {
+                    e.blend = blend.min(n);
+                    self.reapply_edits();
+                }
+            }
             EditCommand::Select(sel) => {
                 let n = self.n_frames();
                 self.editing.selection = sel.filter(|_| n > 0).map(|(a, b)| {
@@ -128,7 +158,10 @@ impl Session {
                     self.reapply_edits();
                 }
             }
-            EditCommand::SetBlend(b) => self.editing.blend = Some(b),
+            EditCommand::SetBlend(b) => {
+                self.editing.blend = Some(b);
+                self.update_preview();
+            }
             EditCommand::Save(path) => {
                 if let Err(e) = crate::io::refuse_outputs(&[&path], &self.data.files()) {
                     return self.error(JobKind::Save, format!("save edits: {e}"));
@@ -159,6 +192,34 @@ impl Session {
                 }
             }
         }
+    }
+
+    /// The shown result with the edit list and the previewed edit over the selection (with
+    /// the next edit's blend), in [`Editing::preview_result`]; nothing without a preview.
+    pub fn update_preview(&mut self) {
+        self.editing.preview_result = None;
+        let Some(kind) = self.editing.preview else { return };
+        let Some((first, last)) = self.editing.selection else {
+            self.editing.preview = None;
+            return;
+        };
+        let (Some(db), Some(test)) = (self.db.clone(), self.truth()) else { return };
+        let Some(r) = self.custom.result.as_ref().or(self.recon.as_ref()) else { return };
+        let mut edits = self.editing.edits.clone();
+        edits.edits.push(Edit { first, last, blend: self.edit_blend(), kind });
+        match engine::apply_edits(&db, &test, r, &edits) {
+            Ok(p) => self.editing.preview_result = Some(p),
+            Err(e) => {
+                self.editing.preview = None;
+                self.error(JobKind::Recon, format!("preview: {e}"));
+            }
+        }
+    }
+
+    /// The edits whose span (blend included) holds test frame `f`, in list order.
+    pub fn edits_at(&self, f: usize) -> Vec<&Edit> {
+        let n = self.n_frames();
+        self.editing.edits.edits.iter().filter(|e| e.span(n).contains(&f)).collect()
     }
 
     /// Applies the edit list to the shown reconstructions (both the selected set's and the
@@ -279,10 +340,12 @@ pub fn edits_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
             let tip = format!(
                 "replace the range with this pose; at the range's ends it is up to {jump:.1} mm from the result (what the blend bridges)"
             );
-            if ui.button(format!("pose {i}: {e:.2} mm")).on_hover_text(tip).clicked()
-            {
-                cmds.push(Command::Edit(EditCommand::Add(EditKind::Pose { index: i })));
-            }
+            ui.horizontal(|ui| {
+                preview_button_ui(ui, s, cmds, EditKind::Pose { index: i });
+                if ui.button(format!("pose {i}: {e:.2} mm")).on_hover_text(tip).clicked() {
+                    cmds.push(Command::Edit(EditCommand::Add(EditKind::Pose { index: i })));
+                }
+            });
         }
         ui.horizontal(|ui| {
             let p = s.db.as_ref().map_or(1, |d| d.info.p);
@@ -292,6 +355,7 @@ pub fn edits_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
             };
             ui.add(egui::DragValue::new(&mut s.editing.pose).range(0..=p.saturating_sub(1)).prefix("pose "))
                 .on_hover_text(tip);
+            preview_button_ui(ui, s, cmds, EditKind::Pose { index: s.editing.pose });
             if ui.button("use pose").clicked() {
                 cmds.push(Command::Edit(EditCommand::Add(EditKind::Pose { index: s.editing.pose })));
             }
@@ -326,14 +390,38 @@ pub fn edits_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
             }
         });
     });
+    // one line whether or not a preview shows, so the list and Export below stay in place
+    crate::app::panels::reserved_line_ui(ui, |ui| match &s.editing.preview {
+        Some(kind) => {
+            if ui.small_button("apply").on_hover_text("add the previewed edit to the list").clicked() {
+                cmds.push(Command::Edit(EditCommand::Add(*kind)));
+            }
+            if ui.small_button("discard").clicked() {
+                cmds.push(Command::Edit(EditCommand::Preview(None)));
+            }
+            let text = egui::RichText::new(format!("previewing {} (not applied)", kind.label()))
+                .color(ui.visuals().warn_fg_color);
+            ui.add(egui::Label::new(text).truncate());
+        }
+        None => {
+            ui.add(egui::Label::new(egui::RichText::new("preview: a pose's preview button shows it before it is applied").weak()).truncate());
+        }
+    });
     ui.separator();
+    let n_frames = n;
     let list = &s.editing.edits.edits;
     if list.is_empty() {
         ui.weak("no edits");
     }
     for (i, e) in list.iter().enumerate() {
         ui.horizontal(|ui| {
-            ui.label(format!("{}–{} (blend {}): {}", e.first, e.last, e.blend, e.kind.label()));
+            ui.label(format!("{}–{}: {}", e.first, e.last, e.kind.label()));
+            // the blend of an edit already made, changed in place (applied again at once)
+            let mut blend = e.blend;
+            let field = egui::DragValue::new(&mut blend).range(0..=n_frames.max(1)).prefix("blend ");
+            if ui.add(field).on_hover_text("frames over which this edit eases in and out").changed() {
+                cmds.push(Command::Edit(EditCommand::SetEditBlend { index: i, blend }));
+            }
             if ui.add_enabled(i > 0, egui::Button::new("up").small()).on_hover_text("apply earlier").clicked()
             {
                 cmds.push(Command::Edit(EditCommand::Move { from: i, to: i - 1 }));
@@ -369,6 +457,15 @@ pub fn edits_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
             cmds.push(Command::Edit(EditCommand::Load(s.edits_path())));
         }
     });
+}
+
+/// The button that previews `kind` over the selection (pressed again: the preview ends).
+fn preview_button_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands, kind: EditKind) {
+    let on = s.editing.preview.as_ref() == Some(&kind);
+    let tip = format!("preview {} over the selection without applying it", kind.label());
+    if ui.selectable_label(on, "preview").on_hover_text(tip).clicked() {
+        cmds.push(Command::Edit(EditCommand::Preview((!on).then_some(kind))));
+    }
 }
 
 fn mean_finite(v: &[f64]) -> f64 {

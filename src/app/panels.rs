@@ -89,16 +89,19 @@ pub fn top_bar_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands, stats
     });
 }
 
-/// The side panel, resizable. The messages sit at its foot, so a new one grows that area upward
-/// and moves no button; the ranked table has a resizable area of its own above them, so it shows
-/// many rows at any window size; the tool sections scroll above.
+/// The side panel, resizable. The messages sit at its foot in an area of fixed height, so one
+/// that comes or goes moves nothing; the ranked table has a resizable area of its own above
+/// them, so it shows many rows at any window size; the tool sections scroll above.
 pub fn side_panel_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
     egui::Panel::left("handover_side").resizable(true).default_size(360.0).size_range(240.0..=560.0).show(
         ui,
         |ui| {
-            if !s.messages.is_empty() || !s.log.is_empty() {
-                egui::Panel::bottom("side_messages").resizable(false).show(ui, |ui| messages_ui(ui, s, cmds));
-            }
+            // always there and always as tall: a message that comes or goes moves neither the
+            // ranked table above it nor any button (a click aimed at one hit another)
+            egui::Panel::bottom("side_messages")
+                .resizable(false)
+                .exact_size(MESSAGE_AREA_H)
+                .show(ui, |ui| messages_ui(ui, s, cmds));
             if s.ui.show_search && s.search.is_some() {
                 egui::Panel::bottom("ranked_sets")
                     .resizable(true)
@@ -138,11 +141,36 @@ pub fn side_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
     });
 }
 
-/// Import errors, job failures and export verdicts, dismissable.
+/// The height (points) of the message area at the side panel's foot.
+pub const MESSAGE_AREA_H: f32 = 132.0;
+
+/// Import errors, job failures and export verdicts, dismissable; or, switched, the log of
+/// every message. Both fill the same fixed area ([`MESSAGE_AREA_H`]) and scroll inside it.
 pub fn messages_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands) {
+    let id = egui::Id::unique("handover_show_message_log");
+    let mut show_log = ui.data(|d| d.get_temp::<bool>(id)).unwrap_or(false);
+    ui.horizontal(|ui| {
+        let log = format!("message log ({})", s.log.len());
+        if ui.toggle_value(&mut show_log, log).on_hover_text("every message of this session").changed() {
+            ui.data_mut(|d| d.insert_temp(id, show_log));
+        }
+        if !show_log && s.messages.is_empty() {
+            ui.weak("no messages");
+        }
+    });
+    let area = egui::ScrollArea::vertical().auto_shrink([false, false]).stick_to_bottom(true);
+    if show_log {
+        // the latest LOG_SHOWN: laying out all of a full log's wrapped lines every frame
+        // would cost the UI thread for nothing anyone scrolls back to
+        area.id_salt("message_log").show(ui, |ui| {
+            for m in s.log.iter().skip(s.log.len().saturating_sub(LOG_SHOWN)) {
+                message_label(ui, m);
+            }
+        });
+        return;
+    }
     let start = s.messages.len().saturating_sub(6);
-    // at most a few lines tall: the ranked table above keeps its room
-    egui::ScrollArea::vertical().id_salt("messages").max_height(140.0).stick_to_bottom(true).show(ui, |ui| {
+    area.id_salt("messages").show(ui, |ui| {
         for (i, m) in s.messages.iter().enumerate().skip(start) {
             // top-aligned so a wrapped message keeps its × on its first line
             ui.horizontal_top(|ui| {
@@ -153,20 +181,6 @@ pub fn messages_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands) {
             });
         }
     });
-    if !s.log.is_empty() {
-        egui::CollapsingHeader::new(format!("message log ({})", s.log.len())).id_salt("message_log").show(
-            ui,
-            |ui| {
-                // the latest LOG_SHOWN: laying out all of a full log's wrapped lines every frame
-                // would cost the UI thread for nothing anyone scrolls back to
-                egui::ScrollArea::vertical().max_height(160.0).stick_to_bottom(true).show(ui, |ui| {
-                    for m in s.log.iter().skip(s.log.len().saturating_sub(LOG_SHOWN)) {
-                        message_label(ui, m);
-                    }
-                });
-            },
-        );
-    }
 }
 
 /// How many of the latest messages the log panel lays out.
@@ -365,24 +379,26 @@ pub fn posedb_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
             }
         }
     });
-    if let Some(b) = built.filter(|&b| b != s.ui.p && !s.jobs.running(JobKind::Db)) {
-        ui.colored_label(
-            ui.visuals().warn_fg_color,
-            format!("built: p = {b}; selected p = {}: rebuild needed", s.ui.p),
-        );
-    }
+    // a line of its own whether or not the note shows, so Build never moves under the cursor
+    let stale = built.filter(|&b| b != s.ui.p && !s.jobs.running(JobKind::Db));
+    reserved_line_ui(ui, |ui| {
+        if let Some(b) = stale {
+            let note = format!("built: p = {b}; selected p = {}: rebuild needed", s.ui.p);
+            ui.add(egui::Label::new(egui::RichText::new(note).color(ui.visuals().warn_fg_color)).truncate());
+        }
+    });
     ui.horizontal(|ui| {
-        if s.jobs.running(JobKind::Db) {
-            if ui.button("Cancel").clicked() {
-                cmds.push(Command::CancelDb);
-            }
+        let running = s.jobs.running(JobKind::Db);
+        if job_button_ui(ui, running, "Build database").on_hover_text(tips::P).clicked() {
+            cmds.push(if running { Command::CancelDb } else { Command::BuildDb });
+        }
+        if running {
             // as wide as what is left of the row, so it never widens the panel
             let w = ui.available_width().max(20.0);
             ui.add(egui::ProgressBar::new(s.jobs.progress(JobKind::Db)).desired_width(w).show_percentage());
-        } else if ui.button("Build database").on_hover_text(tips::P).clicked() {
-            cmds.push(Command::BuildDb);
         }
     });
+    // two lines with or without a database: what follows stays where it is
     match &s.db {
         Some(db) => {
             ui.label(format!(
@@ -395,6 +411,7 @@ pub fn posedb_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
         }
         None => {
             ui.weak("no database yet");
+            ui.weak("Build clusters the corpus into p poses");
         }
     }
     ui.horizontal(|ui| {
@@ -443,27 +460,28 @@ fn method_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
 pub fn search_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
     ui.add(egui::Slider::new(&mut s.ui.m, M_RANGE).text("m")).on_hover_text(tips::M);
     ui.horizontal(|ui| {
-        if s.jobs.running(JobKind::Search) {
-            if ui.button("Cancel").clicked() {
-                cmds.push(Command::CancelSearch);
-            }
+        let running = s.jobs.running(JobKind::Search);
+        let enabled = running || s.db.is_some();
+        let b = ui.add_enabled_ui(enabled, |ui| job_button_ui(ui, running, "Run search")).inner;
+        if b.on_hover_text(tips::M).clicked() {
+            cmds.push(if running { Command::CancelSearch } else { Command::RunSearch });
+        }
+        if running {
             let w = ui.available_width().max(20.0);
             ui.add(
                 egui::ProgressBar::new(s.jobs.progress(JobKind::Search)).desired_width(w).show_percentage(),
             );
-        } else if ui
-            .add_enabled(s.db.is_some(), egui::Button::new("Run search"))
-            .on_hover_text(tips::M)
-            .clicked()
-        {
-            cmds.push(Command::RunSearch);
         }
     });
     ui.checkbox(&mut s.ui.spread_rerank, "spread re-rank").on_hover_text(tips::SPREAD);
     method_ui(ui, s, cmds);
-    if s.search.is_none() && !s.jobs.running(JobKind::Search) {
-        ui.weak("no search yet");
-    }
+    // one line in every state, so the sections below never move while a search runs
+    let status = match &s.search {
+        _ if s.jobs.running(JobKind::Search) => "searching…".to_string(),
+        Some(r) => frames_scored(r),
+        None => "no search yet".to_string(),
+    };
+    ui.add(egui::Label::new(egui::RichText::new(status).weak()).truncate());
     ui.separator();
     ui.label("Picked set (click markers on the ground-truth hand):");
     if s.custom.picks.is_empty() {
@@ -507,6 +525,37 @@ pub fn search_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
     }
 }
 
+/// The width of a job's start button, which turns into its Cancel button while the job runs:
+/// one width for both, so Cancel sits where the button was clicked and nothing beside it moves.
+pub const JOB_BUTTON_W: f32 = 120.0;
+
+/// A job's start button (`label`), or its Cancel button in the same place and size while the
+/// job runs.
+pub fn job_button_ui(ui: &mut egui::Ui, running: bool, label: &str) -> egui::Response {
+    let text = if running { "Cancel" } else { label };
+    ui.add_sized([JOB_BUTTON_W, ui.spacing().interact_size.y], egui::Button::new(text))
+}
+
+/// A row one line tall whatever `add` puts in it (nothing, or one truncated label): a note
+/// that comes and goes there moves nothing below it.
+pub fn reserved_line_ui(ui: &mut egui::Ui, add: impl FnOnce(&mut egui::Ui)) {
+    let h = ui.spacing().interact_size.y;
+    let size = egui::vec2(ui.available_width(), h);
+    ui.allocate_ui_with_layout(size, egui::Layout::left_to_right(egui::Align::Center), |ui| {
+        ui.set_min_size(size);
+        add(ui);
+    });
+}
+
+/// How many test frames a search scored and how many it skipped (as the command line's
+/// "1354 test frames (12 skipped)"), and at which p it ran.
+pub fn frames_scored(r: &crate::app::engine::SearchResult) -> String {
+    format!(
+        "m = {}, p = {}: {} test frames scored ({} skipped)",
+        r.m, r.p, r.frames_used, r.frames_skipped
+    )
+}
+
 /// Widths (points) of the ranked table's columns #, set, mean, σ, spread in `full`: the numbers
 /// keep theirs, the set takes what is left and is cut with an ellipsis (whole on hover).
 fn ranked_widths(full: f32, gap: f32) -> [f32; 5] {
@@ -521,14 +570,27 @@ pub fn ranked_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
     let Some(res) = &s.search else { return };
     ui.add(
         egui::Label::new(format!(
-            "{} sets of m = {} ranked, best {} kept (p = {})",
+            "{} sets of m = {} ranked, best {} kept (p = {}); {} test frames ({} skipped)",
             res.ranked,
             res.m,
             res.rows.len(),
-            res.p
+            res.p,
+            res.frames_used,
+            res.frames_skipped
         ))
         .truncate(),
     );
+    // the line is there whether or not the note is, so the rows never move under the cursor
+    reserved_line_ui(ui, |ui| {
+        if s.search_stale {
+            let note = if s.jobs.running(JobKind::Search) {
+                "stale: from the previous database; searching again…"
+            } else {
+                "stale: from the previous database (Run search to rank on this one)"
+            };
+            ui.add(egui::Label::new(egui::RichText::new(note).color(ui.visuals().warn_fg_color)).truncate());
+        }
+    });
     let order = s.display_rows();
     let rows = &res.rows;
     let row_h = ui.spacing().interact_size.y;

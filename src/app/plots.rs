@@ -115,17 +115,21 @@ pub fn per_frame_readout(series: &str, x: f64, y_mm: f64, corpus_offset: Option<
     }
 }
 
-/// The per-marker bars' hover text at plot point (`x` bar index, `y` mm): the bar's marker and
-/// its error; `None` off the bars.
-pub fn per_marker_readout(names: &[String], x: f64, y_mm: f64) -> Option<String> {
-    if x < -0.5 {
+/// The per-marker bars' hover text at plot point (`row` on the row axis, see
+/// [`per_marker_row`]; `mm` along the bars): the bar's marker and its error; `None` off the
+/// bars.
+pub fn per_marker_readout(names: &[String], row: f64, mm: f64) -> Option<String> {
+    let n = names.len();
+    if row < -0.5 || row > n as f64 - 0.5 {
         return None;
     }
-    let name = names.get(x.round() as usize)?;
-    Some(format!("{name}: {y_mm:.2} mm"))
+    let name = names.get(n - 1 - row.round() as usize)?;
+    Some(format!("{name}: {mm:.2} mm"))
 }
 
-/// Mean error per candidate marker (mm); the selected set's markers stand out.
+/// Mean error per candidate marker (mm); the selected set's markers stand out. The bars lie
+/// across, one row per marker, each row named with its marker (not an index), so long names
+/// never collide as the labels of upright bars would.
 pub fn per_marker_ui(ui: &mut egui::Ui, s: &Session, height: f32) {
     ui.label("error per marker (mm)")
         .on_hover_text("Mean over test frames of each reconstructed marker's error");
@@ -133,38 +137,60 @@ pub fn per_marker_ui(ui: &mut egui::Ui, s: &Session, height: f32) {
     let hl = s.highlighted();
     let names: Vec<String> =
         r.map(|r| r.per_marker_mm.iter().map(|(n, _)| n.clone()).collect()).unwrap_or_default();
+    let hover_names = names.clone();
+    let text_color = ui.visuals().strong_text_color();
     Plot::new("per_marker")
         .height(height - 20.0)
         .allow_scroll(false)
-        .show_x(false)
+        .show_y(false)
+        // the rows are named on the bars: the axis's numbers would mean nothing
+        .show_axes([true, false])
         .label_formatter(move |pos| match pos {
             HoverPosition::NearDataPoint { position, .. } => {
-                per_marker_readout(&names, position.x, position.y)
+                per_marker_readout(&hover_names, position.y, position.x)
             }
             HoverPosition::Elsewhere { .. } => None,
         })
         .show(ui, |p| {
-            if let Some(r) = r {
-                let bars: Vec<Bar> = r
-                    .per_marker_mm
-                    .iter()
-                    .enumerate()
-                    .map(|(i, (name, e))| {
-                        let name = name.clone();
-                        let color = if hl.contains(&name) {
-                            egui::Color32::from_rgb(50, 255, 100)
-                        } else {
-                            egui::Color32::from_rgb(255, 158, 64)
-                        };
-                        Bar::new(i as f64, if e.is_finite() { *e } else { 0.0 })
-                            .name(name)
-                            .fill(color)
-                            .width(0.7)
-                    })
-                    .collect();
-                p.bar_chart(BarChart::new("per marker", bars));
+            let Some(r) = r else { return };
+            let bars: Vec<Bar> = r
+                .per_marker_mm
+                .iter()
+                .enumerate()
+                .map(|(i, (name, e))| {
+                    let color = if hl.contains(name) {
+                        egui::Color32::from_rgb(50, 255, 100)
+                    } else {
+                        egui::Color32::from_rgb(255, 158, 64)
+                    };
+                    Bar::new(per_marker_row(names.len(), i), if e.is_finite() { *e } else { 0.0 })
+                        .name(name.clone())
+                        .fill(color)
+                        .width(0.7)
+                })
+                .collect();
+            p.bar_chart(BarChart::new("per marker", bars).horizontal());
+            for (i, name) in names.iter().enumerate() {
+                let at = egui_plot::PlotPoint::new(0.0, per_marker_row(names.len(), i));
+                let text = egui::RichText::new(format!(" {name}")).size(10.0).color(text_color);
+                p.text(egui_plot::Text::new("marker names", at, text).anchor(egui::Align2::LEFT_CENTER));
             }
         });
+    ui.ctx().data_mut(|d| d.insert_temp(per_marker_names_id(), names));
+}
+
+/// Where bar `i` of `n` lies on the per-marker plot's row axis: the first marker at the top.
+pub fn per_marker_row(n: usize, i: usize) -> f64 {
+    (n - 1 - i.min(n.saturating_sub(1))) as f64
+}
+
+fn per_marker_names_id() -> egui::Id {
+    egui::Id::unique("handover_per_marker_names")
+}
+
+/// The marker names the per-marker bars were labelled with in the last frame, top to bottom.
+pub fn per_marker_names(ctx: &egui::Context) -> Vec<String> {
+    ctx.data(|d| d.get_temp(per_marker_names_id())).unwrap_or_default()
 }
 
 /// One drawn heat map cell: where, which p and m, and its best mean error (NaN: not computed).
@@ -187,6 +213,9 @@ pub struct HeatMapLayout {
     pub m_ticks: Vec<(egui::Rect, String)>,
     /// p, top to bottom (largest at the top).
     pub p_ticks: Vec<(egui::Rect, String)>,
+    /// The colour legend's bar and its labels (0 mm, the middle, [`HEAT_RED_MM`]+ mm).
+    pub legend_bar: Option<egui::Rect>,
+    pub legend: Vec<(egui::Rect, String)>,
 }
 
 impl HeatMapLayout {
@@ -200,13 +229,19 @@ impl HeatMapLayout {
     }
 }
 
-/// The heat map's colour for a best mean error between `lo` and `hi` (mm): green to red.
-fn heat_color(v: f64, lo: f64, hi: f64) -> egui::Color32 {
-    if !v.is_finite() {
+/// The error (mm) the heat map draws fully red. A fixed scale, not the sweep's own range: a
+/// colour means the same error on every corpus (4.6 mm is the same yellow-green everywhere).
+pub const HEAT_RED_MM: f64 = 10.0;
+
+/// The heat map's colour for a best mean error (mm): green at 0 through yellow to red at
+/// [`HEAT_RED_MM`] and beyond (the ramp of the 3D views' error colours); grey where not
+/// computed.
+pub fn heat_color(v_mm: f64) -> egui::Color32 {
+    if !v_mm.is_finite() {
         return egui::Color32::from_gray(50);
     }
-    let t = if hi > lo { ((v - lo) / (hi - lo)).clamp(0.0, 1.0) as f32 } else { 0.0 };
-    egui::Color32::from_rgb((60.0 + 195.0 * t) as u8, (200.0 - 140.0 * t) as u8, 90)
+    let [r, g, b, _] = crate::render::scene::error_color(v_mm as f32, HEAT_RED_MM as f32);
+    egui::Color32::from_rgb((r * 255.0) as u8, (g * 255.0) as u8, (b * 255.0) as u8)
 }
 
 /// The number written in a cell of `cell` size: one decimal where it fits, else none, at the
@@ -252,18 +287,18 @@ pub fn heat_map_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands, height: 
     let cols = *M_RANGE.end();
     let value =
         |p: usize, m: usize| cells.iter().find(|c| c.p == p && c.m == m).map_or(f64::NAN, |c| c.best_mean_mm);
-    let finite: Vec<f64> = cells.iter().map(|c| c.best_mean_mm).filter(|v| v.is_finite()).collect();
-    let (lo, hi) = finite.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(*v), b.max(*v)));
 
     let size = egui::vec2(ui.available_width(), (height - 48.0).max(60.0));
-    let (rect, resp) = ui.allocate_exact_size(size, egui::Sense::hover());
+    let (rect, resp) = ui.allocate_exact_size(size, egui::Sense::click());
     let tick_font = egui::FontId::proportional(11.0);
     let tick = |t: String| ui.painter().layout_no_wrap(t, tick_font.clone(), ui.visuals().text_color());
     let p_galleys: Vec<_> = P_PRESETS.iter().rev().map(|p| tick(p.to_string())).collect();
     let m_galleys: Vec<_> = (1..=cols).map(|m| tick(m.to_string())).collect();
     let corner = tick("p \\ m".into());
     let left = p_galleys.iter().map(|g| g.size().x).fold(corner.size().x, f32::max) + 6.0;
-    let bottom = corner.size().y + 4.0;
+    // the m ticks, then the colour legend: a bar with its labels under it
+    let (legend_h, bar_h) = (corner.size().y + 10.0, 6.0);
+    let bottom = corner.size().y + 4.0 + legend_h;
     let grid = egui::Rect::from_min_max(rect.min + egui::vec2(left, 0.0), rect.max - egui::vec2(0.0, bottom));
     let cell_size = egui::vec2(grid.width() / cols as f32, grid.height() / P_PRESETS.len() as f32);
     let mut layout = HeatMapLayout::default();
@@ -274,7 +309,7 @@ pub fn heat_map_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands, height: 
             let min = egui::pos2(grid.min.x + (m - 1) as f32 * cell_size.x, y);
             let r = egui::Rect::from_min_size(min, cell_size).shrink(1.0);
             let v = value(*p, m);
-            painter.rect_filled(r, 2.0, heat_color(v, lo, hi));
+            painter.rect_filled(r, 2.0, heat_color(v));
             if v.is_finite()
                 && let Some(g) = cell_label(ui, v, r.size())
             {
@@ -299,9 +334,18 @@ pub fn heat_map_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands, height: 
     let at =
         egui::Align2::RIGHT_TOP.anchor_size(egui::pos2(grid.min.x - 4.0, grid.max.y + 2.0), corner.size());
     painter.galley(at.min, corner, ui.visuals().weak_text_color());
+    heat_legend(ui, &painter, grid, rect.max.y - legend_h + 2.0, bar_h, &mut layout);
 
-    let hovered =
-        resp.hover_pos().and_then(|pos| layout.cells.iter().find(|c| c.rect.contains(pos)).cloned());
+    let at_pointer = |pos: Option<egui::Pos2>| {
+        pos.and_then(|pos| layout.cells.iter().find(|c| c.rect.contains(pos)).cloned())
+    };
+    let hovered = at_pointer(resp.hover_pos());
+    // a click takes the cell's p and m (applied after the frame, as every command)
+    if resp.clicked()
+        && let Some(c) = at_pointer(resp.interact_pointer_pos())
+    {
+        cmds.push(Command::UseSweepCell { p: c.p, m: c.m });
+    }
     ui.ctx().data_mut(|d| d.insert_temp(HeatMapLayout::id(), layout));
     if let Some(c) = hovered {
         resp.on_hover_ui_at_pointer(|ui| {
@@ -310,6 +354,54 @@ pub fn heat_map_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands, height: 
             } else {
                 ui.label(format!("p = {}, m = {}: not computed (run sweep)", c.p, c.m));
             }
+            ui.weak("click: use this p and m");
         });
+    }
+}
+
+/// The heat map's colour legend under the grid, from `top`: the fixed scale's ramp across the
+/// grid's width, "0 mm" under its left end, the middle under its centre and "10+ mm" under its
+/// right end; the middle label is left out where it would touch another.
+fn heat_legend(
+    ui: &egui::Ui,
+    painter: &egui::Painter,
+    grid: egui::Rect,
+    top: f32,
+    bar_h: f32,
+    layout: &mut HeatMapLayout,
+) {
+    let bar = egui::Rect::from_min_size(egui::pos2(grid.min.x, top), egui::vec2(grid.width(), bar_h));
+    let n = 24;
+    let mut mesh = egui::Mesh::default();
+    for i in 0..=n {
+        let t = i as f32 / n as f32;
+        let c = heat_color(t as f64 * HEAT_RED_MM);
+        let x = bar.min.x + t * bar.width();
+        mesh.colored_vertex(egui::pos2(x, bar.min.y), c);
+        mesh.colored_vertex(egui::pos2(x, bar.max.y), c);
+        if i > 0 {
+            let k = 2 * i as u32;
+            mesh.add_triangle(k - 2, k - 1, k);
+            mesh.add_triangle(k - 1, k, k + 1);
+        }
+    }
+    painter.add(mesh);
+    layout.legend_bar = Some(bar);
+    let font = egui::FontId::proportional(10.0);
+    let color = ui.visuals().text_color();
+    let y = bar.max.y + 1.0;
+    let labels = [
+        (egui::Align2::LEFT_TOP, bar.min.x, "0 mm".to_string()),
+        (egui::Align2::RIGHT_TOP, bar.max.x, format!("{HEAT_RED_MM:.0}+ mm")),
+        (egui::Align2::CENTER_TOP, bar.center().x, format!("{:.0}", HEAT_RED_MM / 2.0)),
+    ];
+    for (align, x, text) in labels {
+        let g = painter.layout_no_wrap(text, font.clone(), color);
+        let at = align.anchor_size(egui::pos2(x, y), g.size());
+        if layout.legend.iter().any(|(r, _)| r.expand(2.0).intersects(at)) {
+            continue;
+        }
+        layout.legend.push((at, g.text().to_string()));
+        painter.galley(at.min, g, color);
     }
 }

@@ -89,6 +89,8 @@ pub struct Session {
     pub data: Data,
     pub db: Option<Arc<PoseDatabase>>,
     pub search: Option<SearchResult>,
+    /// The search shown was made on an earlier database (kept, marked, searched again).
+    pub search_stale: bool,
     /// Search results received so far: the ranked table starts each new one at its top.
     pub search_serial: u64,
     pub selected_row: Option<usize>,
@@ -139,6 +141,7 @@ impl Session {
             data: Data::default(),
             db: None,
             search: None,
+            search_stale: false,
             search_serial: 0,
             selected_row: None,
             recon: None,
@@ -383,6 +386,7 @@ impl Session {
             Command::CancelSearch => self.jobs.cancel(JobKind::Search),
             Command::RunSweep => self.run_sweep(),
             Command::CancelSweep => self.jobs.cancel(JobKind::Sweep),
+            Command::UseSweepCell { p, m } => self.use_sweep_cell(p, m),
             Command::SelectRow(i) => {
                 self.selected_row = Some(i);
                 self.custom = Custom::default();
@@ -449,10 +453,22 @@ impl Session {
         }
     }
 
+    /// Takes a heat map cell's p and m as the selected ones and says what is left to do.
+    fn use_sweep_cell(&mut self, p: usize, m: usize) {
+        self.ui.p = p.clamp(10, 2000);
+        self.ui.m = m.clamp(*crate::app::state::M_RANGE.start(), *crate::app::state::M_RANGE.end());
+        let next = match self.db.as_ref().map(|d| d.info.p) {
+            Some(b) if b == self.ui.p => "Run search to rank its sets",
+            _ => "Build database, then Run search",
+        };
+        self.info(format!("p = {}, m = {} taken from the heat map: {next}", self.ui.p, self.ui.m));
+    }
+
     pub(crate) fn invalidate_db(&mut self) {
         self.db = None;
         self.jobs.discard(JobKind::Db);
         self.search = None;
+        self.search_stale = false;
         self.jobs.discard(JobKind::Search);
         self.selected_row = None;
         self.recon = None;
@@ -610,14 +626,18 @@ impl Session {
     }
 
     /// Points the character camera at its hand's mesh (not the bone's origin); `reset` also
-    /// turns it to look from the front and from outside the body.
+    /// turns it to look from the front and from outside the body, as does a view from the
+    /// body's side (where the torso or a thigh would hide the hand).
     pub fn frame_character_camera(&mut self, reset: bool) {
         let Some(m) = self.character.clone() else { return };
         let world = m.world(self.fingers.as_deref(), self.timeline.frame);
         let Some((c, r)) = m.hand_bounds(&world, self.ui.side) else { return };
+        let body = m.body_center(&world);
         let cam = &mut self.character_camera;
+        if reset || crate::app::camera::looks_from_the_body(cam, c, body) {
+            cam.yaw = crate::app::camera::outside_yaw(c, body);
+        }
         if reset {
-            cam.yaw = crate::app::camera::outside_yaw(c, m.body_center(&world));
             cam.pitch = 0.25;
         }
         crate::app::camera::frame(cam, c, r);
@@ -795,6 +815,8 @@ impl Session {
             // the edits are the test take's: they apply again to the new result
             self.reapply_edits();
         }
+        // a preview shown is of the result before this one
+        self.update_preview();
     }
 
     fn on_demo(&mut self, mut d: Data) {
@@ -845,18 +867,24 @@ impl Session {
     fn on_db(&mut self, db: PoseDatabase) {
         self.info(format!("pose database: p = {} poses from {} frames", db.info.p, db.info.corpus_frames));
         self.db = Some(Arc::new(db));
-        // results of the previous database no longer match it
-        self.search = None;
+        // results of the previous database no longer match it: the ranked table stays, marked
+        // stale, while the same search runs again on the new one; the reconstructions and the
+        // character's fit are dropped (a title naming the old fit would be stale) and come
+        // back with the new search's best row or the picked set
+        let searched = self.search.is_some();
+        self.search_stale = searched;
         self.jobs.discard(JobKind::Search);
         self.selected_row = None;
         self.recon = None;
         self.jobs.discard(JobKind::Recon);
         self.custom.result = None;
+        self.fingers = None;
+        self.jobs.discard(JobKind::Fit);
         if !self.custom.picks.is_empty() {
             let picks = self.custom.picks.clone();
             self.start_recon(picks, true);
         }
-        if self.auto_chain {
+        if self.auto_chain || searched {
             self.run_search();
         }
     }
@@ -864,9 +892,17 @@ impl Session {
     fn on_search(&mut self, s: SearchResult) {
         let first = (!s.rows.is_empty()).then_some(0);
         self.search = Some(s);
+        self.search_stale = false;
         self.search_serial += 1;
         self.selected_row = None;
         self.auto_chain = false;
+        // a picked set whose markers are all still candidates stays the shown result (selecting
+        // the best row would drop it); otherwise the best row is shown
+        let candidates = self.data.candidates();
+        let picks = &self.custom.picks;
+        if !picks.is_empty() && picks.iter().all(|p| candidates.contains(p)) {
+            return;
+        }
         if let Some(i) = first {
             self.apply(Command::SelectRow(i));
         }

@@ -32,9 +32,56 @@ pub fn title_ui(ui: &mut egui::Ui, view: egui::Rect, title: &str) {
     put_label(ui, r, egui::Layout::left_to_right(egui::Align::Min), text);
 }
 
+/// Where the test frame `f` is edited: a badge under the view's title naming the edits over it
+/// (the range bar under the timeline shows where they lie), so an edited hand is never taken
+/// for the reconstruction; nothing on an unedited frame. In the overlaid view it sits below
+/// the list of missing markers.
+pub fn edited_badge_ui(ui: &mut egui::Ui, view: egui::Rect, s: &Session, f: usize, overlay: bool) {
+    let edits = s.edits_at(f);
+    if edits.is_empty() {
+        return;
+    }
+    let what: Vec<String> =
+        edits.iter().map(|e| format!("{} ({}–{})", e.kind.label(), e.first, e.last)).collect();
+    let top = view.min.y + if overlay { 66.0 } else { 26.0 };
+    let r = egui::Rect::from_min_max(egui::pos2(view.min.x + 8.0, top), egui::pos2(view.max.x - 8.0, top + 20.0));
+    let text = egui::RichText::new(format!("edited frame {f}: {}", what.join(", ")))
+        .size(12.0)
+        .color(egui::Color32::from_rgb(240, 170, 70));
+    put_label(ui, r, egui::Layout::left_to_right(egui::Align::Min), text);
+}
+
+/// The mouse and key help in the view's bottom-left corner, wrapped (upwards) to leave
+/// `legend_w` points free at the right for the colour bar, so the two never overlap (at
+/// 900×600 the line ran under the bar's labels). Its rect is kept for [`help_line_rect`].
+pub fn help_line_ui(ui: &mut egui::Ui, view: egui::Rect, legend_w: Option<f32>) {
+    let text = "drag: orbit · right/shift-drag: pan · scroll: zoom at cursor · F: frame · R: reset · ?: keys";
+    let room = (view.width() - 16.0 - legend_w.map_or(0.0, |w| w + 24.0)).max(40.0);
+    let galley = ui.painter().layout(
+        text.to_string(),
+        egui::FontId::proportional(11.0),
+        egui::Color32::from_gray(150),
+        room,
+    );
+    let at = egui::Align2::LEFT_BOTTOM.anchor_size(view.left_bottom() + egui::vec2(8.0, -6.0), galley.size());
+    ui.painter_at(view).galley(at.min, galley, egui::Color32::from_gray(150));
+    ui.ctx().data_mut(|d| d.insert_temp(help_line_id(), at));
+}
+
+fn help_line_id() -> egui::Id {
+    egui::Id::unique("handover_view_help_line")
+}
+
+/// Where the views' help line was drawn last frame.
+pub fn help_line_rect(ctx: &egui::Context) -> Option<egui::Rect> {
+    ctx.data(|d| d.get_temp(help_line_id()))
+}
+
 /// The error colour bar in the view's bottom-right corner: the colours the synthesized
-/// markers take from 0 mm (green) to `red_mm` and beyond (red).
-pub fn error_legend_ui(ui: &mut egui::Ui, view: egui::Rect, red_mm: f32) {
+/// markers take from 0 mm (green) to `red_mm` and beyond (red). Returns the width (points)
+/// it takes from the view's right edge. The middle label is left out where the bar is too
+/// narrow for it between the end labels.
+pub fn error_legend_ui(ui: &mut egui::Ui, view: egui::Rect, red_mm: f32) -> f32 {
     let (w, h) = (160.0_f32.min(view.width() * 0.4), 10.0);
     let bar = egui::Rect::from_min_size(view.right_bottom() + egui::vec2(-12.0 - w, -34.0), egui::vec2(w, h));
     let painter = ui.painter_at(view);
@@ -64,9 +111,15 @@ pub fn error_legend_ui(ui: &mut egui::Ui, view: egui::Rect, red_mm: f32) {
     put_label(ui, caption, egui::Layout::left_to_right(egui::Align::Min), small("marker error"));
     let ticks =
         egui::Rect::from_min_max(egui::pos2(bar.min.x, bar.max.y + 1.0), bar.max + egui::vec2(0.0, 16.0));
-    put_label(ui, ticks, egui::Layout::left_to_right(egui::Align::Min), small("0 mm"));
-    put_label(ui, ticks, egui::Layout::top_down(egui::Align::Center), small(&format!("{:.0}", red_mm / 2.0)));
-    put_label(ui, ticks, egui::Layout::right_to_left(egui::Align::Min), small(&format!("{red_mm:.0}+ mm")));
+    let lo = put_label(ui, ticks, egui::Layout::left_to_right(egui::Align::Min), small("0 mm"));
+    let hi = put_label(ui, ticks, egui::Layout::right_to_left(egui::Align::Min), small(&format!("{red_mm:.0}+ mm")));
+    let mid = format!("{:.0}", red_mm / 2.0);
+    let mid_w = ui.painter().layout_no_wrap(mid.clone(), egui::FontId::proportional(11.0), egui::Color32::WHITE).size().x;
+    let (c, half) = (ticks.center().x, mid_w / 2.0 + 4.0);
+    if c - half > lo.max.x && c + half < hi.min.x {
+        put_label(ui, ticks, egui::Layout::top_down(egui::Align::Center), small(&mid));
+    }
+    w + 12.0
 }
 
 /// Where there is no ground truth to draw: the open prompt without data; with takes open but

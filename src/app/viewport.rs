@@ -7,7 +7,7 @@ use std::sync::Arc;
 
 use glam::{Vec2, Vec3};
 
-use crate::app::camera::{self, ZOOM_PER_POINT};
+use crate::app::camera;
 use crate::app::commands::{Command, Commands, Role};
 use crate::app::session::{JobKind, Session};
 use crate::render::scene::{self, DrawList, bones_from_places, error_color, palette};
@@ -160,7 +160,16 @@ pub fn compare_ui(
     // the eye stays outside the hand (a whole take's size where no frame has it)
     let near_mm = camera::near_limit_mm(hand.or_else(|| scene::bounds(&truth)).map_or(50.0, |(_, r)| r));
     let gy = grid_height(&truth);
-    let synth = s.custom.result.as_ref().or(s.recon.as_ref()).map(|r| r.synth.clone());
+    // a previewed edit shows in the synthesized hand until it is applied or discarded
+    let preview = s.editing.preview.filter(|_| s.editing.preview_result.is_some());
+    let synth = s
+        .editing
+        .preview_result
+        .as_ref()
+        .filter(|_| preview.is_some())
+        .or(s.custom.result.as_ref())
+        .or(s.recon.as_ref())
+        .map(|r| r.synth.clone());
     let mut avail = ui.available_rect_before_wrap();
     if s.ui.show_character && s.character.is_some() {
         let full = avail;
@@ -200,6 +209,7 @@ pub fn compare_ui(
         )]
     } else {
         let label = match (&s.custom.result, &s.recon) {
+            _ if let Some(kind) = preview => format!("preview of {} (not applied)", kind.label()),
             (Some(c), _) => format!("synthesized from picked {}", c.set.join(", ")),
             (None, Some(r)) => format!("synthesized from {}", r.set.join(", ")),
             _ if s.jobs.running(JobKind::Recon) || s.jobs.running(JobKind::Custom) => {
@@ -242,17 +252,13 @@ pub fn compare_ui(
             );
         }
         crate::app::view_overlays::title_ui(ui, rect, &label);
-        if s.ui.error_colors && synth.is_some() && (overlay || id == SYNTH_VIEW) {
-            crate::app::view_overlays::error_legend_ui(ui, rect, ERROR_RED_MM);
+        if overlay || id == SYNTH_VIEW {
+            crate::app::view_overlays::edited_badge_ui(ui, rect, s, f, overlay);
         }
+        let legend = s.ui.error_colors && synth.is_some() && (overlay || id == SYNTH_VIEW);
+        let legend_w = legend.then(|| crate::app::view_overlays::error_legend_ui(ui, rect, ERROR_RED_MM));
         if id == TRUTH_VIEW {
-            painter.text(
-                rect.left_bottom() + egui::vec2(8.0, -6.0),
-                egui::Align2::LEFT_BOTTOM,
-                "drag: orbit · right/shift-drag: pan · scroll: zoom at cursor · F: frame · R: reset · ?: keys",
-                egui::FontId::proportional(11.0),
-                egui::Color32::from_gray(150),
-            );
+            crate::app::view_overlays::help_line_ui(ui, rect, legend_w);
             let missing = missing_markers(s, &truth, f);
             if !missing.is_empty() {
                 let how = if s.ui.ghosts { " (hollow grey: where last seen)" } else { "" };
@@ -307,7 +313,8 @@ fn orbit_pan_zoom(
             );
             let aspect = rect.width() / rect.height().max(1.0);
             let target = cam.target();
-            camera::zoom_at(cam, (scroll * ZOOM_PER_POINT).exp(), ndc, aspect, near_mm);
+            let notch = ui.ctx().options(|o| o.input_options.line_scroll_speed);
+            camera::zoom_at(cam, camera::zoom_factor(scroll, notch), ndc, aspect, near_mm);
             // towards a point off the hand's centre: like a pan, the view no longer follows
             panned |= cam.target().distance(target) > 0.5;
         }
