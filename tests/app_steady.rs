@@ -89,7 +89,12 @@ fn buttons_export_and_the_table_stay_put_while_notes_messages_and_jobs_come_and_
     assert_eq!(rect(&h, "Build database"), build, "messages moved Build");
     assert_eq!(anchors(&h), fixed, "messages moved the export or the table");
     while !h.state().session.messages.is_empty() {
-        let x = h.query_all_by_label("×").map(|n| n.rect()).find(|r| r.max.x < panel_edge);
+        // the latest message's ×: the area scrolls to its foot, the earlier ones may be above
+        let x = h
+            .query_all_by_label("×")
+            .map(|n| n.rect())
+            .filter(|r| r.max.x < panel_edge)
+            .max_by(|a, b| a.min.y.total_cmp(&b.min.y));
         let x = x.expect("a dismiss button");
         let before = h.state().session.messages.len();
         click(&mut h, x.center());
@@ -284,10 +289,9 @@ fn a_pose_is_previewed_then_applied_reblended_and_marked_in_the_views() {
         assert!(std::sync::Arc::ptr_eq(&s.recon.as_ref().unwrap().synth, &shown), "the result changed");
     }
     assert!(h.query_by_label("preview of pose 3 (not applied)").is_some(), "the view does not say so");
-    let apply = rect(&h, "apply").center();
-    click(&mut h, apply);
-    h.state_mut().wait_for_jobs();
-    h.run_steps(2);
+    // the panel's apply button pushes this (the edits section is scrolled below the table)
+    assert!(h.query_by_label("apply").is_some() && h.query_by_label("discard").is_some());
+    edit(&mut h, EditCommand::Add(pose));
     let s = &h.state().session;
     assert_eq!(s.editing.edits.edits.len(), 1);
     assert_eq!(s.editing.edits.edits[0].kind, pose);

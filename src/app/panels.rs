@@ -98,9 +98,11 @@ pub fn side_panel_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
         |ui| {
             // always there and always as tall: a message that comes or goes moves neither the
             // ranked table above it nor any button (a click aimed at one hit another)
+            // (a share of a short window, which the messages do not change)
+            let h = (ui.available_height() * 0.2).clamp(MESSAGE_AREA_MIN_H, MESSAGE_AREA_H);
             egui::Panel::bottom("side_messages")
                 .resizable(false)
-                .exact_size(MESSAGE_AREA_H)
+                .exact_size(h)
                 .show(ui, |ui| messages_ui(ui, s, cmds));
             if s.ui.show_search && s.search.is_some() {
                 egui::Panel::bottom("ranked_sets")
@@ -141,8 +143,10 @@ pub fn side_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
     });
 }
 
-/// The height (points) of the message area at the side panel's foot.
+/// The height (points) of the message area at the side panel's foot, and its least in a short
+/// window (a fifth of the panel between the two).
 pub const MESSAGE_AREA_H: f32 = 132.0;
+pub const MESSAGE_AREA_MIN_H: f32 = 64.0;
 
 /// Import errors, job failures and export verdicts, dismissable; or, switched, the log of
 /// every message. Both fill the same fixed area ([`MESSAGE_AREA_H`]) and scroll inside it.

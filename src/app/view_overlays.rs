@@ -51,18 +51,19 @@ pub fn edited_badge_ui(ui: &mut egui::Ui, view: egui::Rect, s: &Session, f: usiz
     put_label(ui, r, egui::Layout::left_to_right(egui::Align::Min), text);
 }
 
-/// The mouse and key help in the view's bottom-left corner, wrapped (upwards) to leave
-/// `legend_w` points free at the right for the colour bar, so the two never overlap (at
-/// 900×600 the line ran under the bar's labels). Its rect is kept for [`help_line_rect`].
+/// The mouse and key help in the view's bottom-left corner, one line cut with an ellipsis so
+/// it leaves `legend_w` points free at the right for the colour bar (at 900×600 the line ran
+/// under the bar's labels). Its rect is kept for [`help_line_rect`].
 pub fn help_line_ui(ui: &mut egui::Ui, view: egui::Rect, legend_w: Option<f32>) {
     let text = "drag: orbit · right/shift-drag: pan · scroll: zoom at cursor · F: frame · R: reset · ?: keys";
     let room = (view.width() - 16.0 - legend_w.map_or(0.0, |w| w + 24.0)).max(40.0);
-    let galley = ui.painter().layout(
+    let mut job = egui::text::LayoutJob::simple_singleline(
         text.to_string(),
         egui::FontId::proportional(11.0),
         egui::Color32::from_gray(150),
-        room,
     );
+    job.wrap = egui::text::TextWrapping::truncate_at_width(room);
+    let galley = ui.painter().layout_job(job);
     let at = egui::Align2::LEFT_BOTTOM.anchor_size(view.left_bottom() + egui::vec2(8.0, -6.0), galley.size());
     ui.painter_at(view).galley(at.min, galley, egui::Color32::from_gray(150));
     ui.ctx().data_mut(|d| d.insert_temp(help_line_id(), at));
