@@ -83,7 +83,9 @@ fn buttons_export_and_the_table_stay_put_while_notes_messages_and_jobs_come_and_
 
     // messages come (the cancelled build's, then more) and go
     for i in 0..5 {
-        h.state_mut().session.info(format!("message {i}: a note long enough to wrap onto a second line of its own"));
+        h.state_mut()
+            .session
+            .info(format!("message {i}: a note long enough to wrap onto a second line of its own"));
     }
     h.run_steps(3);
     assert_eq!(rect(&h, "Build database"), build, "messages moved Build");
@@ -165,7 +167,10 @@ fn the_heat_map_has_a_fixed_scale_with_a_legend_and_a_click_takes_a_cells_p_and_
             }
         }
         let img = render(&mut h);
-        let (l, r) = (img.px(bar.min.x as u32 + 2, bar.center().y as u32), img.px(bar.max.x as u32 - 2, bar.center().y as u32));
+        let (l, r) = (
+            img.px(bar.min.x as u32 + 2, bar.center().y as u32),
+            img.px(bar.max.x as u32 - 2, bar.center().y as u32),
+        );
         assert!(l[1] > l[0] + 60 && r[0] > r[1] + 60, "green to red: {l:?} … {r:?} at {w}");
 
         // a click on p = 500, m = 5 takes them, after the frame, and says so
@@ -303,7 +308,10 @@ fn a_pose_is_previewed_then_applied_reblended_and_marked_in_the_views() {
     let base = s.recon.as_ref().unwrap().base.as_ref().unwrap().take.clone();
     let eased = s.recon.as_ref().unwrap().synth.clone();
     let off = |a: &handover::take::Take| {
-        (0..a.n_markers()).filter_map(|m| a.get(f, m).zip(base.get(f, m))).map(|(x, y)| x.distance(y)).sum::<f32>()
+        (0..a.n_markers())
+            .filter_map(|m| a.get(f, m).zip(base.get(f, m)))
+            .map(|(x, y)| x.distance(y))
+            .sum::<f32>()
     };
     assert!(off(&eased) > 0.5, "the default blend does not reach frame {f}");
     edit(&mut h, EditCommand::SetEditBlend { index: 0, blend: 2 });
@@ -379,7 +387,10 @@ fn the_colour_bar_labels_do_not_overlap_at_900x600() {
         let help = handover::app::view_overlays::help_line_rect(&h.ctx);
         if let Some(help) = help.filter(|r| view.intersects(*r)) {
             for (t, r) in &labels {
-                assert!(!help.intersects(*r), "{t} {r:?} overlaps the help line {help:?} (overlay {overlay})");
+                assert!(
+                    !help.intersects(*r),
+                    "{t} {r:?} overlaps the help line {help:?} (overlay {overlay})"
+                );
             }
         }
     }

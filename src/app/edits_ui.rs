@@ -404,7 +404,13 @@ pub fn edits_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
             ui.add(egui::Label::new(text).truncate());
         }
         None => {
-            ui.add(egui::Label::new(egui::RichText::new("preview: a pose's preview button shows it before it is applied").weak()).truncate());
+            ui.add(
+                egui::Label::new(
+                    egui::RichText::new("preview: a pose's preview button shows it before it is applied")
+                        .weak(),
+                )
+                .truncate(),
+            );
         }
     });
     ui.separator();

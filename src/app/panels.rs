@@ -554,10 +554,7 @@ pub fn reserved_line_ui(ui: &mut egui::Ui, add: impl FnOnce(&mut egui::Ui)) {
 /// How many test frames a search scored and how many it skipped (as the command line's
 /// "1354 test frames (12 skipped)"), and at which p it ran.
 pub fn frames_scored(r: &crate::app::engine::SearchResult) -> String {
-    format!(
-        "m = {}, p = {}: {} test frames scored ({} skipped)",
-        r.m, r.p, r.frames_used, r.frames_skipped
-    )
+    format!("m = {}, p = {}: {} test frames scored ({} skipped)", r.m, r.p, r.frames_used, r.frames_skipped)
 }
 
 /// Widths (points) of the ranked table's columns #, set, mean, σ, spread in `full`: the numbers

@@ -44,7 +44,8 @@ pub fn edited_badge_ui(ui: &mut egui::Ui, view: egui::Rect, s: &Session, f: usiz
     let what: Vec<String> =
         edits.iter().map(|e| format!("{} ({}–{})", e.kind.label(), e.first, e.last)).collect();
     let top = view.min.y + if overlay { 66.0 } else { 26.0 };
-    let r = egui::Rect::from_min_max(egui::pos2(view.min.x + 8.0, top), egui::pos2(view.max.x - 8.0, top + 20.0));
+    let r =
+        egui::Rect::from_min_max(egui::pos2(view.min.x + 8.0, top), egui::pos2(view.max.x - 8.0, top + 20.0));
     let text = egui::RichText::new(format!("edited frame {f}: {}", what.join(", ")))
         .size(12.0)
         .color(egui::Color32::from_rgb(240, 170, 70));
@@ -113,9 +114,18 @@ pub fn error_legend_ui(ui: &mut egui::Ui, view: egui::Rect, red_mm: f32) -> f32 
     let ticks =
         egui::Rect::from_min_max(egui::pos2(bar.min.x, bar.max.y + 1.0), bar.max + egui::vec2(0.0, 16.0));
     let lo = put_label(ui, ticks, egui::Layout::left_to_right(egui::Align::Min), small("0 mm"));
-    let hi = put_label(ui, ticks, egui::Layout::right_to_left(egui::Align::Min), small(&format!("{red_mm:.0}+ mm")));
+    let hi = put_label(
+        ui,
+        ticks,
+        egui::Layout::right_to_left(egui::Align::Min),
+        small(&format!("{red_mm:.0}+ mm")),
+    );
     let mid = format!("{:.0}", red_mm / 2.0);
-    let mid_w = ui.painter().layout_no_wrap(mid.clone(), egui::FontId::proportional(11.0), egui::Color32::WHITE).size().x;
+    let mid_w = ui
+        .painter()
+        .layout_no_wrap(mid.clone(), egui::FontId::proportional(11.0), egui::Color32::WHITE)
+        .size()
+        .x;
     let (c, half) = (ticks.center().x, mid_w / 2.0 + 4.0);
     if c - half > lo.max.x && c + half < hi.min.x {
         put_label(ui, ticks, egui::Layout::top_down(egui::Align::Center), small(&mid));
