@@ -193,6 +193,17 @@ fn the_per_marker_bars_show_marker_names() {
         h.state().session.recon.as_ref().unwrap().per_marker_mm.iter().map(|(n, _)| n.clone()).collect();
     assert!(want.iter().any(|n| n == "I3"), "{want:?}");
     assert_eq!(per_marker_names(&h.ctx), want);
+    // the demo's 19 candidates in a short plot: the names that fit, in order, every k-th
+    let Some(mut h) = harness(1280.0, 800.0) else { return };
+    demo_searched(&mut h);
+    h.run_steps(2);
+    let want: Vec<String> =
+        h.state().session.recon.as_ref().unwrap().per_marker_mm.iter().map(|(n, _)| n.clone()).collect();
+    let drawn = per_marker_names(&h.ctx);
+    assert!(drawn.len() >= want.len() / 3, "{drawn:?}");
+    let every = want.len().div_ceil(drawn.len());
+    let spaced: Vec<String> = want.iter().step_by(every).cloned().collect();
+    assert_eq!(drawn, spaced, "not every {every}th name of {want:?}");
 }
 
 /// A search keeps the picked set; a rebuild keeps the ranked table (marked stale while the
@@ -395,3 +406,4 @@ fn the_colour_bar_labels_do_not_overlap_at_900x600() {
         }
     }
 }
+

@@ -238,6 +238,8 @@ impl Session {
             Some(e) => self.error(JobKind::Recon, format!("edits: {e}")),
             None => self.start_fit(),
         }
+        // a preview shown (after an undo, say) is of the list before
+        self.update_preview();
     }
 
     /// [`crate::method::edits::pose_jump_mm`] of database pose `pose` over the selection, on the

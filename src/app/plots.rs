@@ -139,7 +139,7 @@ pub fn per_marker_ui(ui: &mut egui::Ui, s: &Session, height: f32) {
         r.map(|r| r.per_marker_mm.iter().map(|(n, _)| n.clone()).collect()).unwrap_or_default();
     let hover_names = names.clone();
     let text_color = ui.visuals().strong_text_color();
-    Plot::new("per_marker")
+    let drawn = Plot::new("per_marker")
         .height(height - 20.0)
         .allow_scroll(false)
         .show_y(false)
@@ -152,7 +152,7 @@ pub fn per_marker_ui(ui: &mut egui::Ui, s: &Session, height: f32) {
             HoverPosition::Elsewhere { .. } => None,
         })
         .show(ui, |p| {
-            let Some(r) = r else { return };
+            let Some(r) = r else { return Vec::new() };
             let bars: Vec<Bar> = r
                 .per_marker_mm
                 .iter()
@@ -170,13 +170,21 @@ pub fn per_marker_ui(ui: &mut egui::Ui, s: &Session, height: f32) {
                 })
                 .collect();
             p.bar_chart(BarChart::new("per marker", bars).horizontal());
-            for (i, name) in names.iter().enumerate() {
+            // names as tall as a row allows, down to 6 pt; rows thinner than that name every
+            // k-th bar (hovering names each)
+            let pitch = p.transform().dpos_dvalue_y().abs() as f32;
+            let every = if pitch * 0.9 >= 6.0 { 1 } else { (6.0 / (pitch * 0.9).max(0.1)).ceil() as usize };
+            let size = (pitch * 0.9).clamp(6.0, 10.0);
+            let mut drawn = Vec::new();
+            for (i, name) in names.iter().enumerate().filter(|(i, _)| i % every == 0) {
                 let at = egui_plot::PlotPoint::new(0.0, per_marker_row(names.len(), i));
-                let text = egui::RichText::new(format!(" {name}")).size(10.0).color(text_color);
+                let text = egui::RichText::new(format!(" {name}")).size(size).color(text_color);
                 p.text(egui_plot::Text::new("marker names", at, text).anchor(egui::Align2::LEFT_CENTER));
+                drawn.push(name.clone());
             }
+            drawn
         });
-    ui.ctx().data_mut(|d| d.insert_temp(per_marker_names_id(), names));
+    ui.ctx().data_mut(|d| d.insert_temp(per_marker_names_id(), drawn.inner));
 }
 
 /// Where bar `i` of `n` lies on the per-marker plot's row axis: the first marker at the top.
@@ -188,7 +196,8 @@ fn per_marker_names_id() -> egui::Id {
     egui::Id::unique("handover_per_marker_names")
 }
 
-/// The marker names the per-marker bars were labelled with in the last frame, top to bottom.
+/// The marker names the per-marker bars were labelled with in the last frame, top to bottom
+/// (every one where the rows are 7 points or more apart).
 pub fn per_marker_names(ctx: &egui::Context) -> Vec<String> {
     ctx.data(|d| d.get_temp(per_marker_names_id())).unwrap_or_default()
 }
