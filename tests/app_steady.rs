@@ -406,4 +406,3 @@ fn the_colour_bar_labels_do_not_overlap_at_900x600() {
         }
     }
 }
-
