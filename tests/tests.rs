@@ -37,4 +37,5 @@ mod trust_sides;
 #[cfg(unix)] // signals, /proc
 mod trust_temps;
 mod trust_usage;
+mod two_hands;
 mod units;

@@ -5,6 +5,7 @@ use std::ops::Range;
 use std::path::PathBuf;
 
 use anyhow::{Context, anyhow, bail};
+use clap::ArgAction;
 use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
 
 use crate::layout::Side;
@@ -132,7 +133,8 @@ fn units_parser() -> impl TypedValueParser<Value = Units> {
 /// The hand layout of a corpus: detected, for one hand, or named.
 #[derive(Debug, Clone, clap::Args)]
 pub struct LayoutArgs {
-    /// Which hand (L or R) when the takes hold both.
+    /// Which hand (L or R) when the takes hold both; `build-db` takes `both` too, for a
+    /// database per hand.
     #[arg(long)]
     pub hand: Option<String>,
     /// Alignment markers origin,primary,plane (default: the detected layout's).
@@ -216,6 +218,45 @@ impl MethodArgs {
             e => e.into(),
         })?;
         Ok(c)
+    }
+}
+
+/// The pose databases of a run, one per hand, each with its marker set and edits, paired by
+/// order (`reconstruct`, `handover`): `--db left.hodb --set a,b,c --db right.hodb --set d,e,f`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct HandsArgs {
+    /// Pose database (from `handover build-db`); once per hand, each paired with the --set (and
+    /// the --edits) in the same place.
+    #[arg(long, required = true, action = ArgAction::Append)]
+    pub db: Vec<PathBuf>,
+    /// The captured marker set of the --db in the same place: database marker names, comma
+    /// separated; one --set per --db.
+    #[arg(long, required = true, action = ArgAction::Append, value_name = "a,b,c")]
+    pub set: Vec<String>,
+    /// Edits sidecar (`<take>.edits.json`, written by the app) applied to the reconstruction;
+    /// none, or one per --db, paired by order (a sidecar's poses are its database's).
+    #[arg(long, value_name = "FILE.json", action = ArgAction::Append)]
+    pub edits: Vec<PathBuf>,
+}
+
+impl HandsArgs {
+    /// Each --set's markers, one list per --db; the counts must agree.
+    pub fn sets(&self) -> anyhow::Result<Vec<Vec<String>>> {
+        let (dbs, sets, edits) = (self.db.len(), self.set.len(), self.edits.len());
+        if sets != dbs {
+            bail!(
+                "{dbs} --db but {sets} --set: give one --set per --db, in the same order (--db L.hodb --set a,b --db R.hodb --set c,d)"
+            );
+        }
+        if edits != 0 && edits != dbs {
+            bail!("{dbs} --db but {edits} --edits: give none, or one --edits per --db in the same order");
+        }
+        Ok(self.set.iter().map(|g| g.split(',').map(str::to_string).collect()).collect())
+    }
+
+    /// The files read besides the take: every database and sidecar (no output may replace one).
+    pub fn read(&self) -> Vec<PathBuf> {
+        self.db.iter().chain(&self.edits).cloned().collect()
     }
 }
 

@@ -1,25 +1,25 @@
 //! The character step that `fit` and `handover` both end with: the fit and export with a
 //! progress bar and the report as text (a file the validator finds errors in is not written:
-//! [`fit_and_export`] fails).
+//! [`crate::ops::character::fit_and_export`] fails).
 
 use std::sync::atomic::AtomicBool;
 
 use super::out::outln;
 use super::progress;
-use crate::ops::character::{ExportJob, FitReport, fit_and_export};
+use crate::ops::character::{ExportJob, FitReport, fit_and_export_each};
 use crate::work::Work;
 
-/// Fits and exports with a progress bar; the error names the hand layout's file.
+/// Fits and exports with a progress bar, each layout over its take, every hand into the one
+/// animation; the error names the hand layout's file.
 pub fn fit_with_progress(
-    take: &crate::take::Take,
-    layouts: &[crate::layout::HandLayout],
+    parts: &[(&crate::take::Take, &crate::layout::HandLayout)],
     job: &ExportJob,
     quiet: bool,
 ) -> anyhow::Result<FitReport> {
     let pb = progress::bar("fit", quiet);
     let rep = progress::reporter(&pb);
     let cancel = AtomicBool::new(false);
-    let (report, _) = fit_and_export(take, layouts, job, Work::new(&cancel, &rep))?;
+    let (report, _) = fit_and_export_each(parts, job, Work::new(&cancel, &rep))?;
     pb.finish_and_clear();
     Ok(report)
 }

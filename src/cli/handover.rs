@@ -6,34 +6,26 @@ use std::sync::atomic::AtomicBool;
 
 use serde::Serialize;
 
-use super::args::{CharacterArgs, HandArg, MethodArgs, UnitsArgs};
+use super::args::{CharacterArgs, HandArg, HandsArgs, MethodArgs, UnitsArgs};
 use super::character::{fit_with_progress, print_text};
 use super::out::outln;
 use crate::layout::Side;
-use crate::method::posedb::PoseDb;
-use crate::ops::character::{FitReport, fit_layout};
+use crate::ops::character::{FitReport, fit_layouts};
 use crate::ops::corpus::load_take_in;
-use crate::ops::reconstruct::{load_edits, reconstruct_edited};
+use crate::ops::reconstruct::{HandJob, load_hands, reconstruct_hands};
 use crate::work::Work;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Pose database (written by `handover build-db`).
-    #[arg(long)]
-    pub db: PathBuf,
+    #[command(flatten)]
+    pub hands: HandsArgs,
     /// Low-resolution take (any supported capture format).
     #[arg(long)]
     pub input: PathBuf,
-    /// The markers of the reduced set, comma separated (as in the database).
-    #[arg(long, value_delimiter = ',', required = true)]
-    pub set: Vec<String>,
     #[command(flatten)]
     pub method: MethodArgs,
     #[command(flatten)]
     pub units: UnitsArgs,
-    /// Edits sidecar (`<take>.edits.json`, written by the app) applied to the reconstruction.
-    #[arg(long, value_name = "FILE.json")]
-    pub edits: Option<PathBuf>,
     #[command(flatten)]
     pub character: CharacterArgs,
     /// Print machine-readable JSON instead of text.
@@ -41,9 +33,10 @@ pub struct Args {
     pub json: bool,
 }
 
-/// The reconstruction part of the report.
-#[derive(Debug, Serialize)]
+/// The reconstruction part of the report, one hand's.
+#[derive(Debug, Clone, Serialize)]
 pub struct ReconstructSummary {
+    pub side: Side,
     pub method: String,
     pub db: PathBuf,
     pub input: PathBuf,
@@ -60,66 +53,87 @@ pub struct ReconstructSummary {
 
 #[derive(Debug, Serialize)]
 pub struct HandoverReport {
+    /// The first (or only) hand's reconstruction.
     pub reconstruct: ReconstructSummary,
+    /// Every hand's, in the order of `--db`.
+    pub reconstructions: Vec<ReconstructSummary>,
     #[serde(flatten)]
     pub fit: FitReport,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let choice = args.method.choice()?;
+    let sets = args.hands.sets()?;
     let kind = choice.method;
-    let mut read = vec![args.db.clone(), args.input.clone()];
-    read.extend(args.edits.clone());
+    let mut read = args.hands.read();
+    read.push(args.input.clone());
     let job = args.character.job(read);
     // before the reconstruction: a refused output costs nothing
     job.check_outputs()?;
-    let db = PoseDb::load(&args.db)?;
+    let want = match (args.character.hand, args.hands.db.len()) {
+        (Some(HandArg::L), 1) => Some(Side::Left),
+        (Some(HandArg::R), 1) => Some(Side::Right),
+        (Some(HandArg::Both), 1) => {
+            anyhow::bail!("--hand both: a pose database holds one hand; give a --db and a --set per hand")
+        }
+        (Some(HandArg::L | HandArg::R), n) => anyhow::bail!(
+            "--hand {}: {n} databases are given, and each hand is fitted; give only that hand's --db and --set",
+            if args.character.hand == Some(HandArg::L) { "L" } else { "R" }
+        ),
+        _ => None,
+    };
     let input = load_take_in(&args.input, args.units.units)?;
     // before the reconstruction: a bad sidecar costs nothing
-    let edits = args.edits.as_deref().map(|p| load_edits(p, &db, &input)).transpose()?;
+    let loaded = load_hands(&args.hands.db, &args.hands.edits, &input)?;
+    let jobs: Vec<HandJob> =
+        loaded.iter().zip(&sets).map(|((db, e), set)| HandJob { db, set, edits: e.as_ref() }).collect();
+    let layouts = fit_layouts(&jobs, want)?;
     let cancel = AtomicBool::new(false);
     let pb = super::progress::bar("reconstruct", args.json);
     let rep = super::progress::reporter(&pb);
-    let rec = reconstruct_edited(&db, &input, &args.set, &choice, edits.as_ref(), Work::new(&cancel, &rep))?;
+    let all = reconstruct_hands(&jobs, &input, &choice, Work::new(&cancel, &rep))?;
     pb.finish_and_clear();
-    let want = match args.character.hand {
-        Some(HandArg::L) => Some(Side::Left),
-        Some(HandArg::R) => Some(Side::Right),
-        Some(HandArg::Both) => anyhow::bail!("--hand both: a pose database holds one hand"),
-        None => None,
-    };
-    let layout = fit_layout(&db, want)?;
-    let fit = fit_with_progress(&rec.take, std::slice::from_ref(&layout), &job, args.json)?;
-    let report = HandoverReport {
-        reconstruct: ReconstructSummary {
-            method: kind.id().to_string(),
-            db: args.db.clone(),
-            input: args.input.clone(),
-            set: args.set.clone(),
-            frames: rec.take.n_frames(),
-            filter_width: rec.local.smooth_width,
-            frames_partial_set: rec.local.frames_partial,
-            frames_pose_carried: rec.local.frames_filled,
-            edits: edits.as_ref().map_or(0, |e| e.edits.len()),
-            error_mm_mean: rec.error.as_ref().map(|e| e.mean_mm),
-        },
-        fit,
-    };
+    let parts: Vec<_> = layouts.iter().map(|l| (&all.take, l)).collect();
+    let fit = fit_with_progress(&parts, &job, args.json)?;
+    let reconstructions: Vec<ReconstructSummary> = all
+        .hands
+        .iter()
+        .enumerate()
+        .map(|(i, h)| {
+            let rec = &h.reconstruction;
+            ReconstructSummary {
+                side: layouts[i].side,
+                method: kind.id().to_string(),
+                db: args.hands.db[i].clone(),
+                input: args.input.clone(),
+                set: sets[i].clone(),
+                frames: rec.take.n_frames(),
+                filter_width: rec.local.smooth_width,
+                frames_partial_set: rec.local.frames_partial,
+                frames_pose_carried: rec.local.frames_filled,
+                edits: jobs[i].edits.map_or(0, |e| e.edits.len()),
+                error_mm_mean: rec.error.as_ref().map(|e| e.mean_mm),
+            }
+        })
+        .collect();
+    let report = HandoverReport { reconstruct: reconstructions[0].clone(), reconstructions, fit };
     if args.json {
         outln!("{}", serde_json::to_string_pretty(&report)?)?;
     } else {
-        let r = &report.reconstruct;
-        outln!(
-            "reconstructed {} frames of {} from {} ({} filter width {}){}",
-            r.frames,
-            r.input.display(),
-            r.set.join(","),
-            r.db.display(),
-            r.filter_width,
-            r.error_mm_mean
-                .map(|e| format!(", error {e:.2} mm against the input's own markers"))
-                .unwrap_or_default()
-        )?;
+        for r in &report.reconstructions {
+            outln!(
+                "reconstructed {} frames of {}{} from {} ({} filter width {}){}",
+                r.frames,
+                r.input.display(),
+                if report.reconstructions.len() > 1 { format!(", {} hand,", r.side) } else { String::new() },
+                r.set.join(","),
+                r.db.display(),
+                r.filter_width,
+                r.error_mm_mean
+                    .map(|e| format!(", error {e:.2} mm against the input's own markers"))
+                    .unwrap_or_default()
+            )?;
+        }
         print_text(&report.fit)?;
     }
     Ok(())

@@ -6,40 +6,57 @@ use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 
 use anyhow::bail;
-use serde_json::json;
+use serde_json::{Value, json};
 
-use super::args::{MethodArgs, UnitsArgs};
+use super::args::{HandsArgs, MethodArgs, UnitsArgs};
 use super::out::outln;
 use crate::io::refuse_outputs;
-use crate::method::posedb::PoseDb;
+use crate::method::reconstruct::Reconstruction;
 use crate::ops::corpus::load_take_in;
-use crate::ops::reconstruct::{load_edits, reconstruct_edited};
+use crate::ops::reconstruct::{HandJob, load_hands, reconstruct_hands};
 use crate::work::Work;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Pose database (from `handover build-db`).
-    #[arg(long)]
-    pub db: PathBuf,
-    /// Low-resolution take: the set's markers and the alignment markers (more are ignored).
+    #[command(flatten)]
+    pub hands: HandsArgs,
+    /// Low-resolution take: the sets' markers and the alignment markers (more are ignored).
     #[arg(long)]
     pub input: PathBuf,
-    /// The captured marker set, comma-separated database marker names.
-    #[arg(long, value_delimiter = ',', required = true)]
-    pub set: Vec<String>,
     #[command(flatten)]
     pub method: MethodArgs,
     #[command(flatten)]
     pub units: UnitsArgs,
-    /// Edits sidecar (`<take>.edits.json`, written by the app) applied to the reconstruction.
-    #[arg(long, value_name = "FILE.json")]
-    pub edits: Option<PathBuf>,
-    /// Output file, `.c3d` or `.trc`.
+    /// Output file, `.c3d` or `.trc` (every hand's markers).
     #[arg(long)]
     pub out: PathBuf,
     /// Print machine-readable JSON instead of text.
     #[arg(long)]
     pub json: bool,
+}
+
+/// The per-hand members of the JSON report.
+fn hand_json(r: &Reconstruction, set: &[String], edits: usize) -> serde_json::Map<String, Value> {
+    let v = json!({
+        "set": set,
+        "edits": edits,
+        "filter_width": r.local.smooth_width,
+        "frames_partial_set": r.local.frames_partial,
+        "frames_pose_carried": r.local.frames_filled,
+        "frames_wrist_carried": r.frames_wrist_carried.len(),
+        "samples_kept": r.local.samples_kept,
+        "hand_scale": r.local.scale,
+        "error": r.error.as_ref().map(|e| json!({
+            "frames": e.frames,
+            "mean_mm": e.mean_mm,
+            "std_mm": e.std_mm,
+            "per_marker_mm": e.per_marker_mm.iter().map(|(n, v)| json!({"marker": n, "mean_mm": v})).collect::<Vec<_>>(),
+        })),
+    });
+    match v {
+        Value::Object(m) => m,
+        _ => unreachable!("a JSON object literal"),
+    }
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -48,76 +65,88 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         bail!("--out must end in .c3d or .trc: {}", crate::names::path(&args.out));
     }
     let choice = args.method.choice()?;
+    let sets = args.hands.sets()?;
     let kind = choice.method;
-    let mut read = vec![&args.db, &args.input];
-    read.extend(args.edits.as_ref());
+    let mut read = args.hands.read();
+    read.push(args.input.clone());
     refuse_outputs(&[&args.out], &read)?;
-    let db = PoseDb::load(&args.db)?;
     let input = load_take_in(&args.input, args.units.units)?;
     // before the reconstruction: a bad sidecar costs nothing
-    let edits = args.edits.as_deref().map(|p| load_edits(p, &db, &input)).transpose()?;
+    let loaded = load_hands(&args.hands.db, &args.hands.edits, &input)?;
+    let jobs: Vec<HandJob> =
+        loaded.iter().zip(&sets).map(|((db, e), set)| HandJob { db, set, edits: e.as_ref() }).collect();
     let pb = super::progress::bar("reconstruct", args.json);
     let cancel = AtomicBool::new(false);
     let rep = super::progress::reporter(&pb);
     let t0 = std::time::Instant::now();
-    let r = reconstruct_edited(&db, &input, &args.set, &choice, edits.as_ref(), Work::new(&cancel, &rep))?;
+    let all = reconstruct_hands(&jobs, &input, &choice, Work::new(&cancel, &rep))?;
     let secs = t0.elapsed().as_secs_f64();
     pb.finish_and_clear();
     if ext == "c3d" {
-        crate::io::c3d::write(&r.take, &args.out)?;
+        crate::io::c3d::write(&all.take, &args.out)?;
     } else {
-        crate::io::trc::write(&r.take, &args.out)?;
+        crate::io::trc::write(&all.take, &args.out)?;
     }
+    let n_edits = |i: usize| jobs[i].edits.map_or(0, |e| e.edits.len());
     if args.json {
-        let v = json!({
+        // the first hand's members at the top, as with one --db; every hand's in `hands`
+        let mut v = json!({
             "out": args.out.display().to_string(),
-            "frames": r.take.n_frames(),
-            "markers": r.take.markers,
-            "set": args.set,
+            "frames": all.take.n_frames(),
+            "markers": all.take.markers,
             "method": kind.id(),
-            "edits": edits.as_ref().map_or(0, |e| e.edits.len()),
-            "filter_width": r.local.smooth_width,
-            "frames_partial_set": r.local.frames_partial,
-            "frames_pose_carried": r.local.frames_filled,
-            "frames_wrist_carried": r.frames_wrist_carried.len(),
-            "samples_kept": r.local.samples_kept,
-            "hand_scale": r.local.scale,
             "seconds": secs,
-            "error": r.error.as_ref().map(|e| json!({
-                "frames": e.frames,
-                "mean_mm": e.mean_mm,
-                "std_mm": e.std_mm,
-                "per_marker_mm": e.per_marker_mm.iter().map(|(n, v)| json!({"marker": n, "mean_mm": v})).collect::<Vec<_>>(),
-            })),
         });
+        let obj = v.as_object_mut().expect("an object");
+        obj.extend(hand_json(&all.hands[0].reconstruction, &sets[0], n_edits(0)));
+        let hands: Vec<Value> = all
+            .hands
+            .iter()
+            .enumerate()
+            .map(|(i, h)| {
+                let mut m = hand_json(&h.reconstruction, &sets[i], n_edits(i));
+                m.insert("side".into(), json!(h.side));
+                m.insert("db".into(), json!(args.hands.db[i].display().to_string()));
+                Value::Object(m)
+            })
+            .collect();
+        obj.insert("hands".into(), Value::Array(hands));
         outln!("{}", serde_json::to_string_pretty(&v)?)?;
         return Ok(());
     }
-    outln!(
-        "{} frames, {} markers from {} ({}), method {}, filter {} samples, {:.3} s",
-        r.take.n_frames(),
-        r.take.n_markers(),
-        args.set.len(),
-        args.set.join(","),
-        kind.id(),
-        r.local.smooth_width,
-        secs
-    )?;
-    if r.local.frames_partial + r.local.frames_filled + r.frames_wrist_carried.len() > 0 {
+    let many = all.hands.len() > 1;
+    for (h, set) in all.hands.iter().zip(&sets) {
+        let r = &h.reconstruction;
         outln!(
-            "frames with part of the set: {}; pose carried from a neighbour: {}; wrist frame carried: {}",
-            r.local.frames_partial,
-            r.local.frames_filled,
-            r.frames_wrist_carried.len()
+            "{}{} frames, {} markers from {} ({}), method {}, filter {} samples{}",
+            if many { format!("{} hand: ", h.side) } else { String::new() },
+            r.take.n_frames(),
+            r.take.n_markers(),
+            set.len(),
+            set.join(","),
+            kind.id(),
+            r.local.smooth_width,
+            if many { String::new() } else { format!(", {secs:.3} s") },
         )?;
+        if r.local.frames_partial + r.local.frames_filled + r.frames_wrist_carried.len() > 0 {
+            outln!(
+                "frames with part of the set: {}; pose carried from a neighbour: {}; wrist frame carried: {}",
+                r.local.frames_partial,
+                r.local.frames_filled,
+                r.frames_wrist_carried.len()
+            )?;
+        }
+        if let Some(e) = &r.error {
+            outln!(
+                "error against the input's markers: {:.3} cm (σ {:.3}) over {} frames",
+                e.mean_mm / 10.0,
+                e.std_mm / 10.0,
+                e.frames
+            )?;
+        }
     }
-    if let Some(e) = &r.error {
-        outln!(
-            "error against the input's markers: {:.3} cm (σ {:.3}) over {} frames",
-            e.mean_mm / 10.0,
-            e.std_mm / 10.0,
-            e.frames
-        )?;
+    if many {
+        outln!("{} hands in {secs:.3} s", all.hands.len())?;
     }
     outln!("wrote {}", args.out.display())?;
     Ok(())

@@ -9,6 +9,7 @@ use serde_json::{Value, json};
 
 use super::OpsError;
 use super::corpus::db_hand;
+use super::reconstruct::HandJob;
 use crate::layout::{HandLayout, Place, Side};
 use crate::method::posedb::PoseDb;
 use crate::rig::RigError;
@@ -91,6 +92,16 @@ pub fn fit_layout(db: &PoseDb, hand: Option<Side>) -> Result<HandLayout, OpsErro
         }
         Some(s) => Ok(layout.with_side(s)),
         None => Ok(layout),
+    }
+}
+
+/// The layouts a run over `jobs` fits, one per database in their order ([`fit_layout`]; `hand`
+/// asks for a side where there is one database): `handover handover`, and the app's export of
+/// both hands.
+pub fn fit_layouts(jobs: &[HandJob<'_>], hand: Option<Side>) -> Result<Vec<HandLayout>, OpsError> {
+    match jobs {
+        [one] => Ok(vec![fit_layout(one.db, hand)?]),
+        all => all.iter().map(|j| fit_layout(j.db, None)).collect(),
     }
 }
 
@@ -236,18 +247,31 @@ pub fn fit_and_export(
     job: &ExportJob,
     work: Work<'_>,
 ) -> Result<(FitReport, Vec<HandFit>), OpsError> {
+    let parts: Vec<(&Take, &HandLayout)> = layouts.iter().map(|l| (take, l)).collect();
+    fit_and_export_each(&parts, job, work)
+}
+
+/// [`fit_and_export`] of hands each in a take of its own (`fit` with a marker file per hand):
+/// every hand's channels go into the one animation.
+pub fn fit_and_export_each(
+    parts: &[(&Take, &HandLayout)],
+    job: &ExportJob,
+    work: Work<'_>,
+) -> Result<(FitReport, Vec<HandFit>), OpsError> {
     job.check_outputs()?;
     if job.merge_into.is_none() {
         // the export's own check, before the fit rather than after it
-        key_times_s(take.n_frames(), take.rate_hz)
-            .map_err(|cause| RigError::KeyTimes { cause, path: job.out.clone() })?;
+        for (take, _) in parts {
+            key_times_s(take.n_frames(), take.rate_hz)
+                .map_err(|cause| RigError::KeyTimes { cause, path: job.out.clone() })?;
+        }
     }
     let ch = Character::load_mapped(&job.character, job.mapping.as_deref())?;
     let opts = FitOptions { calibrate_rigid: job.calibrate, ..Default::default() };
-    let n = layouts.len().max(1) as f32;
+    let n = parts.len().max(1) as f32;
     let mut fits = Vec::new();
     let mut hands = Vec::new();
-    for (i, l) in layouts.iter().enumerate() {
+    for (i, (take, l)) in parts.iter().enumerate() {
         let progress = |f: f32| work.report((i as f32 + f) / n);
         let fit = fit_hand(&ch, take, l, &opts, Work::new(work.cancel, &progress))?;
         hands.push(summary(l, &fit));

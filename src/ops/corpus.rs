@@ -205,6 +205,78 @@ pub fn choose_layouts(take: &Take, sides: Option<&[Side]>, path: &Path) -> Resul
         .collect()
 }
 
+/// The layouts to fit over one or more marker files (`fit --markers A --markers B`): each
+/// file's hands ([`choose_layouts`]), paired with the index of its take, for `sides` (`None`:
+/// every hand found). One file is [`choose_layouts`]. Over several, a hand found in two files
+/// is refused ([`OpsError::SameHand`]), and so are hands whose sizes (on their alignment
+/// markers) differ by more than [`MAX_HAND_RATIO`]: the files' units disagree
+/// ([`OpsError::UnitsDisagree`]).
+pub fn choose_hand_layouts(
+    takes: &[(&Take, &Path)],
+    sides: Option<&[Side]>,
+) -> Result<Vec<(usize, HandLayout)>, OpsError> {
+    if let [(take, path)] = takes {
+        return Ok(choose_layouts(take, sides, path)?.into_iter().map(|l| (0, l)).collect());
+    }
+    let mut found: Vec<(usize, HandLayout)> = Vec::new();
+    for (i, (take, path)) in takes.iter().enumerate() {
+        for l in choose_layouts(take, None, path)? {
+            if let Some((j, _)) = found.iter().find(|(_, o)| o.side == l.side) {
+                return Err(OpsError::SameHand {
+                    side: l.side,
+                    what: "marker files",
+                    first: takes[*j].1.to_path_buf(),
+                    second: path.to_path_buf(),
+                });
+            }
+            found.push((i, l));
+        }
+    }
+    same_units(takes, &found)?;
+    let Some(sides) = sides else { return Ok(found) };
+    sides
+        .iter()
+        .map(|&s| {
+            found.iter().find(|(_, l)| l.side == s).cloned().ok_or_else(|| OpsError::Layout {
+                cause: layout::LayoutError::NoSuchHand {
+                    side: s,
+                    found: layout::describe(&found.iter().map(|(_, l)| l.clone()).collect::<Vec<_>>()),
+                },
+                path: takes[0].1.to_path_buf(),
+            })
+        })
+        .collect()
+}
+
+/// Refuses hands of different files whose sizes differ by more than [`MAX_HAND_RATIO`], naming
+/// the smallest and the largest with their sides, files and how each unit was decided.
+fn same_units(takes: &[(&Take, &Path)], hands: &[(usize, HandLayout)]) -> Result<(), OpsError> {
+    let sizes: Vec<(usize, &HandLayout, f32)> = hands
+        .iter()
+        .filter_map(|(i, l)| {
+            let mm = handsize::hand_size_mm(takes[*i].0, &l.align, &[]).ok().flatten()?;
+            (mm > 0.0).then_some((*i, l, mm))
+        })
+        .collect();
+    let small = sizes.iter().min_by(|a, b| a.2.total_cmp(&b.2));
+    let big = sizes.iter().max_by(|a, b| a.2.total_cmp(&b.2));
+    match (small, big) {
+        (Some(s), Some(b)) if s.0 != b.0 && b.2 > s.2 * MAX_HAND_RATIO => {
+            let entry = |(i, l, mm): &(usize, &HandLayout, f32)| {
+                let t = takes[*i].0;
+                (
+                    l.side,
+                    *mm,
+                    crate::io::units::describe(t.units_read, &t.units_from),
+                    takes[*i].1.to_path_buf(),
+                )
+            };
+            Err(OpsError::UnitsDisagree { hands: vec![entry(s), entry(b)], max_ratio: MAX_HAND_RATIO })
+        }
+        _ => Ok(()),
+    }
+}
+
 /// A corpus ready for a pose database: its layout, every take aligned to the wrist frame, where
 /// each take came from, and the hand size the database records.
 #[derive(Debug, Clone)]
@@ -386,6 +458,26 @@ pub fn load_corpus_with(
     choice: &LayoutChoice,
     opts: &CorpusOptions,
 ) -> Result<Corpus, OpsError> {
+    let takes = load_corpus_takes(paths, opts)?;
+    corpus_of(&takes, paths, choice, opts)
+}
+
+/// A corpus of each of `sides` from the same files, read once ([`load_corpus_with`] for each
+/// side, `choice.side` replaced): `build-db --hand both`, a database per hand.
+pub fn load_corpora_with(
+    paths: &[PathBuf],
+    sides: &[Side],
+    choice: &LayoutChoice,
+    opts: &CorpusOptions,
+) -> Result<Vec<Corpus>, OpsError> {
+    let takes = load_corpus_takes(paths, opts)?;
+    sides
+        .iter()
+        .map(|&s| corpus_of(&takes, paths, &LayoutChoice { side: Some(s), ..choice.clone() }, opts))
+        .collect()
+}
+
+fn load_corpus_takes(paths: &[PathBuf], opts: &CorpusOptions) -> Result<Vec<(Take, SourceFile)>, OpsError> {
     if paths.is_empty() {
         return Err(OpsError::NoCorpus);
     }
@@ -393,6 +485,16 @@ pub fn load_corpus_with(
     for p in paths {
         takes.push((load_take_in(p, opts.units)?, SourceFile::hash(p, 0)?));
     }
+    Ok(takes)
+}
+
+/// The corpus of the takes read from `paths` under `choice`.
+fn corpus_of(
+    takes: &[(Take, SourceFile)],
+    paths: &[PathBuf],
+    choice: &LayoutChoice,
+    opts: &CorpusOptions,
+) -> Result<Corpus, OpsError> {
     // the layout of the asked hand comes from a take of that hand (or of either), so a corpus
     // mixing hands is told as such (or mirrored) whichever comes first; when every take is of
     // the other hand, mirroring takes the first as the asked hand

@@ -1,8 +1,11 @@
 //! Building a pose database from a corpus (the CLI's `build-db`, the app's "build", the
 //! sweep's rows).
 
+use std::path::{Path, PathBuf};
+
 use super::OpsError;
 use super::corpus::Corpus;
+use crate::layout::Side;
 use crate::method::posedb::{BuildOptions, PoseDb};
 use crate::work::Work;
 
@@ -30,4 +33,27 @@ pub fn build_db(corpus: &Corpus, opts: &DbOptions, work: Work<'_>) -> Result<Pos
     db.header.corpus_hand_mm = corpus.hand_mm;
     db.header.mirrored = corpus.mirrored.clone();
     Ok(db)
+}
+
+/// Where `build-db --hand both` writes the database of `side`: `--out`'s name with the side
+/// before its extension (`db.hodb` → `db.left.hodb`, `db.right.hodb`; `db` → `db.left`).
+pub fn hand_db_path(out: &Path, side: Side) -> PathBuf {
+    let stem = out.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = match out.extension() {
+        Some(ext) => format!("{stem}.{side}.{}", ext.to_string_lossy()),
+        None => format!("{stem}.{side}"),
+    };
+    out.with_file_name(name)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_hand_database_is_named_after_the_out_with_its_side() {
+        assert_eq!(hand_db_path(Path::new("dbs/guitar.hodb"), Side::Left), Path::new("dbs/guitar.left.hodb"));
+        assert_eq!(hand_db_path(Path::new("g.v2.hodb"), Side::Right), Path::new("g.v2.right.hodb"));
+        assert_eq!(hand_db_path(Path::new("db"), Side::Right), Path::new("db.right"));
+    }
 }

@@ -99,6 +99,43 @@ pub enum OpsError {
         hands.iter().map(|(s, p)| format!("{s} hand: {}", crate::names::path(p))).collect::<Vec<_>>().join("; ")
     )]
     MixedHands { hands: Vec<(crate::layout::Side, PathBuf)> },
+    /// Two pose databases, or two marker files' layouts, of one hand in a run of both hands.
+    #[error(
+        "two {what} of the {side} hand: {} and {}; give one per hand",
+        crate::names::path(first),
+        crate::names::path(second)
+    )]
+    SameHand { side: crate::layout::Side, what: &'static str, first: PathBuf, second: PathBuf },
+    /// A database of a hand the take has no markers of, in a run of both hands.
+    #[error(
+        "the database {} holds the {side} hand, but the take has no {side} hand (its hands: {found}): {}",
+        crate::names::path(db),
+        crate::names::path(path)
+    )]
+    HandNotInTake { side: crate::layout::Side, db: PathBuf, found: String, path: PathBuf },
+    /// A set naming markers of the other hand than its database's (`other_db`: the database of
+    /// that hand in the run, where there is one).
+    #[error(
+        "the set for the {side} hand names {} of the {other} hand{}: give each --set after the --db of its hand: {}",
+        markers.join(", "),
+        other_db.as_ref().map(|p| format!(" ({})", crate::names::path(p))).unwrap_or_default(),
+        crate::names::path(db)
+    )]
+    SetOtherHand {
+        markers: Vec<String>,
+        side: crate::layout::Side,
+        other: crate::layout::Side,
+        other_db: Option<PathBuf>,
+        db: PathBuf,
+    },
+    /// Marker files of one run whose hands differ by more than [`corpus::MAX_HAND_RATIO`]: their
+    /// units most likely disagree. `hands`: the smallest and the largest, each with its side, its
+    /// size (mm) and how its unit was decided.
+    #[error(
+        "the takes' units disagree: {} differ by more than {max_ratio}x; give --units with the unit of both, or fix the file's unit",
+        hands.iter().map(|(s, mm, how, p)| format!("the {s} hand is {mm:.0} mm in {} ({how})", crate::names::path(p))).collect::<Vec<_>>().join(" and ")
+    )]
+    UnitsDisagree { hands: Vec<(crate::layout::Side, f32, String, PathBuf)>, max_ratio: f32 },
     #[error("the GPU was asked for, but this build has no GPU support (cargo feature `gpu`)")]
     NoGpuSupport,
     #[cfg(feature = "gpu")]

@@ -1,9 +1,11 @@
 //! Reconstruction with a pose database under a method chosen by the user (the CLI's
 //! `reconstruct` and `handover`, the app's set selection and picked sets).
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use super::OpsError;
+use super::corpus::{db_hand, detect_layouts};
+use crate::layout::{self, Side};
 use crate::method::Method;
 use crate::method::edits::{self, Edits, Limits};
 use crate::method::methods::Filter;
@@ -107,6 +109,152 @@ pub fn apply_edits(
     let take = edits::apply(&rec.take, &rec.world_from_wrist, db, rec.local.scale, edits)?;
     let error = error_report(db.markers(), &db.header.layout.align, input, &take);
     Ok(Reconstruction { take, error, ..rec.clone() })
+}
+
+/// One hand of a run over both hands of a take: its database, the markers of its set and the
+/// edits of its result (a sidecar is per database: its poses are the database's).
+#[derive(Debug, Clone, Copy)]
+pub struct HandJob<'a> {
+    pub db: &'a PoseDb,
+    pub set: &'a [String],
+    pub edits: Option<&'a Edits>,
+}
+
+/// One hand's reconstruction in [`HandsReconstruction`].
+#[derive(Debug, Clone)]
+pub struct HandResult {
+    /// The database's hand ([`job_side`]).
+    pub side: Side,
+    pub reconstruction: Reconstruction,
+}
+
+/// The reconstruction of every hand of a take ([`reconstruct_hands`]).
+#[derive(Debug, Clone)]
+pub struct HandsReconstruction {
+    /// Every hand's output markers side by side ([`Take::join`]), in the order of the jobs:
+    /// what the marker writers write and the fit reads.
+    pub take: Take,
+    /// Each hand's own result, in the order of the jobs.
+    pub hands: Vec<HandResult>,
+}
+
+/// The hand a job's database holds: the one its names, sources or build say ([`db_hand`]), else
+/// its layout's.
+pub fn job_side(db: &PoseDb) -> Side {
+    db_hand(db).unwrap_or(db.header.layout.side)
+}
+
+fn other_side(s: Side) -> Side {
+    if s == Side::Left { Side::Right } else { Side::Left }
+}
+
+fn db_path(db: &PoseDb) -> PathBuf {
+    db.source.clone().unwrap_or_default()
+}
+
+/// Refuses, before any work, the runs whose hands do not pair up: two databases of one hand
+/// ([`OpsError::SameHand`]), a set naming markers of the other hand's database, or named for
+/// the other hand where there is one database ([`OpsError::SetOtherHand`]), and with more than
+/// one database, a database of a hand the take has no layout of ([`OpsError::HandNotInTake`]).
+pub fn check_hands(jobs: &[HandJob<'_>], input: &Take) -> Result<(), OpsError> {
+    for (i, a) in jobs.iter().enumerate() {
+        if let Some(b) = jobs[..i].iter().find(|b| job_side(b.db) == job_side(a.db)) {
+            return Err(OpsError::SameHand {
+                side: job_side(a.db),
+                what: "databases",
+                first: db_path(b.db),
+                second: db_path(a.db),
+            });
+        }
+    }
+    for a in jobs {
+        let side = job_side(a.db);
+        let foreign: Vec<&String> = a.set.iter().filter(|m| !a.db.markers().contains(m)).collect();
+        // a marker of another database in the run, else a name that spells the other hand
+        let other = jobs
+            .iter()
+            .find(|b| job_side(b.db) != side && foreign.iter().any(|m| b.db.markers().contains(m)));
+        let markers: Vec<String> = match other {
+            Some(b) => foreign.iter().filter(|m| b.db.markers().contains(m)).map(|m| m.to_string()).collect(),
+            None => foreign
+                .iter()
+                .filter(|m| layout::discover::side_from_names(&[m.to_string()]).is_some_and(|s| s != side))
+                .map(|m| m.to_string())
+                .collect(),
+        };
+        if !markers.is_empty() {
+            return Err(OpsError::SetOtherHand {
+                markers,
+                side,
+                other: other_side(side),
+                other_db: other.map(|b| db_path(b.db)),
+                db: db_path(a.db),
+            });
+        }
+    }
+    if jobs.len() > 1 {
+        let found = detect_layouts(input);
+        for a in jobs {
+            let side = job_side(a.db);
+            if !found.iter().any(|l| l.side == side) {
+                return Err(OpsError::HandNotInTake {
+                    side,
+                    db: db_path(a.db),
+                    found: layout::describe(&found),
+                    path: input.source.clone().unwrap_or_default(),
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Loads each hand's database (`dbs`) and, where `edits` are given (none, or one per database),
+/// its sidecar checked against `input` and that database ([`load_edits`]): what
+/// [`reconstruct_hands`] takes, as [`HandJob`]s over these.
+pub fn load_hands(
+    dbs: &[PathBuf],
+    edits: &[PathBuf],
+    input: &Take,
+) -> Result<Vec<(PoseDb, Option<Edits>)>, OpsError> {
+    dbs.iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let db = PoseDb::load(p)?;
+            let e = edits.get(i).map(|e| load_edits(e, &db, input)).transpose()?;
+            Ok((db, e))
+        })
+        .collect()
+}
+
+/// Reconstructs each hand of `input` with its own database, set and edits
+/// ([`reconstruct_edited`]) under one method choice, and joins the results into one take
+/// ([`Take::join`]): `handover reconstruct` and `handover handover` with one `--db` per hand,
+/// and the app's both-hands session. The pairing is checked first ([`check_hands`]).
+pub fn reconstruct_hands(
+    jobs: &[HandJob<'_>],
+    input: &Take,
+    choice: &MethodChoice,
+    work: Work<'_>,
+) -> Result<HandsReconstruction, OpsError> {
+    choice.validate()?;
+    check_hands(jobs, input)?;
+    let n = jobs.len().max(1) as f32;
+    let mut hands = Vec::with_capacity(jobs.len());
+    for (i, j) in jobs.iter().enumerate() {
+        let progress = |f: f32| work.report((i as f32 + f) / n);
+        let rec = reconstruct_edited(j.db, input, j.set, choice, j.edits, Work::new(work.cancel, &progress))?;
+        hands.push(HandResult { side: job_side(j.db), reconstruction: rec });
+    }
+    let take = match hands.as_slice() {
+        [one] => one.reconstruction.take.clone(),
+        all => {
+            let parts: Vec<&Take> = all.iter().map(|h| &h.reconstruction.take).collect();
+            Take::join(&parts)
+                .map_err(|cause| OpsError::Take { cause, path: input.source.clone().unwrap_or_default() })?
+        }
+    };
+    Ok(HandsReconstruction { take, hands })
 }
 
 #[cfg(test)]
