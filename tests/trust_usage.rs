@@ -134,7 +134,7 @@ fn usage_errors_are_one_line_and_exit_2_and_a_negative_number_is_named() {
         (
             &["reconstruct"],
             &[
-                "the following required arguments were not provided: --db <DB>, --input <INPUT>, --set <SET>, --out <OUT>",
+                "the following required arguments were not provided: --db <DB>, --set <SET>, --input <INPUT>, --out <OUT>",
             ],
         ),
     ];

@@ -231,7 +231,7 @@ pub struct HandsArgs {
     pub db: Vec<PathBuf>,
     /// The captured marker set of the --db in the same place: database marker names, comma
     /// separated; one --set per --db.
-    #[arg(long, required = true, action = ArgAction::Append, value_name = "a,b,c")]
+    #[arg(long, required = true, action = ArgAction::Append)]
     pub set: Vec<String>,
     /// Edits sidecar (`<take>.edits.json`, written by the app) applied to the reconstruction;
     /// none, or one per --db, paired by order (a sidecar's poses are its database's).

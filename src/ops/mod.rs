@@ -12,6 +12,8 @@
 //! | build a pose database | [`database::build_db`] |
 //! | rank marker sets, on the CPU or the GPU | [`search::search`], [`search::engine`] ([`search::Device`]) |
 //! | reconstruct with a method | [`reconstruct::reconstruct`] ([`reconstruct::MethodChoice`]) |
+//! | a database per hand, both hands of a take in one run | [`corpus::load_corpora_with`], [`database::hand_db_path`], [`reconstruct::reconstruct_hands`] ([`reconstruct::check_hands`]), [`character::fit_layouts`] |
+//! | fit marker files, one per hand or one holding both | [`corpus::choose_hand_layouts`], [`character::fit_and_export_each`] |
 //! | edits of the result: load a sidecar, apply | [`reconstruct::load_edits`], [`reconstruct::apply_edits`], [`reconstruct::reconstruct_edited`] |
 //! | fit a character, export glTF, validate | [`character::fit_and_export`], [`character::validate_gltf`] |
 //! | refuse an output that is an input (every command that writes, first) | [`crate::io::refuse_outputs`], [`character::ExportJob::check_outputs`] |
