@@ -679,9 +679,12 @@ mod tests {
     fn join_puts_each_parts_markers_side_by_side_frame_by_frame() {
         let v = |x: f32| Some(Vec3::new(x, 0.0, 0.0));
         let mut a = Take::from_mm(vec!["L1".into()], 60.0, vec![vec![v(1.0)], vec![None]]).unwrap();
-        let mut b =
-            Take::from_mm(vec!["R1".into(), "R2".into()], 60.0, vec![vec![v(2.0), v(3.0)], vec![v(4.0), None]])
-                .unwrap();
+        let mut b = Take::from_mm(
+            vec!["R1".into(), "R2".into()],
+            60.0,
+            vec![vec![v(2.0), v(3.0)], vec![v(4.0), None]],
+        )
+        .unwrap();
         a.side = Some(Side::Left);
         b.side = Some(Side::Right);
         let j = Take::join(&[&a, &b]).unwrap();
