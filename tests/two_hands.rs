@@ -307,7 +307,7 @@ fn fit_takes_a_marker_file_per_hand_into_one_animation() {
         s(&rig),
         "--markers",
         s(&left),
-        "--markers",
+        "--input", // --markers' alias
         s(&right),
         "--out",
         s(&two),

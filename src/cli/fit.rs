@@ -12,7 +12,7 @@ use crate::take::Take;
 pub struct Args {
     /// Marker take with the full hand markers (c3d, trc, csv, tsv, bvh...); once, or once per
     /// hand (a file per hand: `--markers left.trc --markers right.trc`), on one timeline.
-    #[arg(long, required = true, action = clap::ArgAction::Append)]
+    #[arg(long, visible_alias = "input", required = true, action = clap::ArgAction::Append)]
     pub markers: Vec<PathBuf>,
     #[command(flatten)]
     pub character: CharacterArgs,
