@@ -410,6 +410,12 @@ fn bad_pairings_are_refused_in_one_line_naming_the_files_and_the_sides() {
         s(&out),
     ]);
     refused(&o, &["holds the right hand, but the take has no right hand", rd, s(&left_only)]);
+    // build-db --hand both on a corpus of one hand: refused, neither database written
+    let pair = r.path("z.hodb");
+    let o =
+        run_cli(&["build-db", "--corpus", s(&left_only), "--hand", "both", "--p", "5", "--out", s(&pair)]);
+    refused(&o, &["no right hand", s(&left_only)]);
+    assert!(!r.path("z.left.hodb").exists() && !r.path("z.right.hodb").exists(), "no half of a pair");
     // sets and databases that do not pair up: a usage error, before any file is read
     let o = rec(&["--db", l, "--db", rd, "--set", LEFT_SET]);
     refused(&o, &["2 --db but 1 --set"]);
