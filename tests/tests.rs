@@ -3,6 +3,8 @@
 #[cfg(feature = "gui")]
 mod app;
 #[cfg(feature = "gui")]
+mod app_choices;
+#[cfg(feature = "gui")]
 mod app_fit;
 #[cfg(feature = "gui")]
 mod app_habits;
@@ -20,6 +22,7 @@ mod gpu;
 mod io_bvh;
 mod io_c3d;
 mod io_text;
+mod layers;
 mod layouts;
 mod method;
 mod rig;

@@ -203,6 +203,7 @@ pub fn data_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
         ui.strong("frames");
         ui.strong("markers");
         ui.strong("test");
+        ui.label("");
         ui.end_row();
         // every take in name order whatever its role: "use as test" changes a row's button,
         // never which take is under the cursor
@@ -225,6 +226,10 @@ pub fn data_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
             };
             if ui.small_button(label).clicked() {
                 cmds.push(Command::SetTestTake(test));
+            }
+            let remove = ui.small_button("×").on_hover_text(format!("remove {} from the session", t.name));
+            if remove.clicked() {
+                cmds.push(Command::RemoveTake(corpus_index));
             }
             ui.end_row();
         }
@@ -606,6 +611,16 @@ pub fn export_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
         if ui.add_enabled(ready, egui::Button::new("Markers C3D…")).clicked() {
             cmds.push(Command::Dialog(DialogRequest::Export(ExportKind::MarkersC3d)));
         }
+    });
+    ui.horizontal(|ui| {
+        ui.label("time offset");
+        ui.add(
+            egui::DragValue::new(&mut s.export_time_offset_s).range(0.0..=86_400.0).speed(0.01).suffix(" s"),
+        )
+        .on_hover_text(
+            "Seconds added to the capture's times in the character's finger animation: where \
+                 the capture's first frame falls on the character's time line (0: at its start).",
+        );
     });
     if s.jobs.running(JobKind::Export) {
         ui.horizontal(|ui| {

@@ -97,6 +97,27 @@ pub fn device_note(engine: &Engine) {
     }
 }
 
+/// `--edits FILE`: each database with its sidecar, read and checked against the database and
+/// the input before any work ([`crate::ops::reconstruct::load_hands`]: `reconstruct`,
+/// `handover`), the sidecars' notes (poses a version 1 sidecar names by index, taken from its
+/// database) on standard error.
+pub fn load_hand_sidecars(
+    loaded: Vec<(crate::method::posedb::PoseDb, Option<crate::ops::reconstruct::LoadedEdits>)>,
+) -> Vec<(crate::method::posedb::PoseDb, Option<crate::method::edits::Edits>)> {
+    loaded
+        .into_iter()
+        .map(|(db, e)| {
+            let edits = e.map(|l| {
+                for n in &l.notes {
+                    eprintln!("note: {n}");
+                }
+                l.edits
+            });
+            (db, edits)
+        })
+        .collect()
+}
+
 /// `--max-work`: a positive count of subset·frame·pose, plain or in e-notation (`5e12`).
 pub fn parse_max_work(s: &str) -> Result<f64, String> {
     parse_work(s, 1.0).map_err(|e| format!("--max-work {e} such as 2e12, got {s:?}"))
@@ -309,6 +330,13 @@ pub struct CharacterArgs {
     /// Keep the default attachments of the wrist/dorsum/knuckle markers (no calibration).
     #[arg(long)]
     pub no_calibrate: bool,
+    /// Seconds added to the capture's times (its first frame at 0 s) for the key times: with
+    /// --merge-into, where the capture starts on the animation's time line (default: at the
+    /// animation's start); else the new animation's start (default 0). Capture frames outside
+    /// the merged animation are kept as keys extending it, and named in the report; a key
+    /// before 0 s is refused.
+    #[arg(long, value_name = "SECONDS", value_parser = finite::<f64>, allow_negative_numbers = true)]
+    pub time_offset: Option<f64>,
 }
 
 impl CharacterArgs {
@@ -321,6 +349,7 @@ impl CharacterArgs {
             animation: self.name.clone(),
             merge_into: self.merge_into.clone(),
             simplify_deg: self.simplify,
+            time_offset_s: self.time_offset,
             calibrate: !self.no_calibrate,
             read,
         }

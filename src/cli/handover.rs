@@ -84,7 +84,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let input = load_take_in(&args.input, args.units.units)?;
     // before the reconstruction: a bad sidecar costs nothing
-    let loaded = load_hands(&args.hands.db, &args.hands.edits, &input)?;
+    let loaded = super::args::load_hand_sidecars(load_hands(&args.hands.db, &args.hands.edits, &input)?);
     let jobs: Vec<HandJob> =
         loaded.iter().zip(&sets).map(|((db, e), set)| HandJob { db, set, edits: e.as_ref() }).collect();
     let layouts = fit_layouts(&jobs, want)?;
