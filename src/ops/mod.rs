@@ -12,6 +12,8 @@
 //! | build a pose database | [`database::build_db`] |
 //! | rank marker sets, on the CPU or the GPU | [`search::search`], [`search::engine`] ([`search::Device`]) |
 //! | reconstruct with a method | [`reconstruct::reconstruct`] ([`reconstruct::MethodChoice`]) |
+//! | a database per hand, both hands of a take in one run | [`corpus::load_corpora_with`], [`database::hand_db_path`], [`reconstruct::reconstruct_hands`] ([`reconstruct::check_hands`]), [`character::fit_layouts`] |
+//! | fit marker files, one per hand or one holding both | [`corpus::choose_hand_layouts`], [`character::fit_and_export_each`] |
 //! | edits of the result: load a sidecar, apply | [`reconstruct::load_edits`], [`reconstruct::apply_edits`], [`reconstruct::reconstruct_edited`] |
 //! | fit a character, export glTF, validate | [`character::fit_and_export`], [`character::validate_gltf`] |
 //! | refuse an output that is an input (every command that writes, first) | [`crate::io::refuse_outputs`], [`character::ExportJob::check_outputs`] |
@@ -99,6 +101,43 @@ pub enum OpsError {
         hands.iter().map(|(s, p)| format!("{s} hand: {}", crate::names::path(p))).collect::<Vec<_>>().join("; ")
     )]
     MixedHands { hands: Vec<(crate::layout::Side, PathBuf)> },
+    /// Two pose databases, or two marker files' layouts, of one hand in a run of both hands.
+    #[error(
+        "two {what} of the {side} hand: {} and {}; give one per hand",
+        crate::names::path(first),
+        crate::names::path(second)
+    )]
+    SameHand { side: crate::layout::Side, what: &'static str, first: PathBuf, second: PathBuf },
+    /// A database of a hand the take has no markers of, in a run of both hands.
+    #[error(
+        "the database {} holds the {side} hand, but the take has no {side} hand (its hands: {found}): {}",
+        crate::names::path(db),
+        crate::names::path(path)
+    )]
+    HandNotInTake { side: crate::layout::Side, db: PathBuf, found: String, path: PathBuf },
+    /// A set naming markers of the other hand than its database's (`other_db`: the database of
+    /// that hand in the run, where there is one).
+    #[error(
+        "the set for the {side} hand names {} of the {other} hand{}: give each --set after the --db of its hand: {}",
+        markers.join(", "),
+        other_db.as_ref().map(|p| format!(" ({})", crate::names::path(p))).unwrap_or_default(),
+        crate::names::path(db)
+    )]
+    SetOtherHand {
+        markers: Vec<String>,
+        side: crate::layout::Side,
+        other: crate::layout::Side,
+        other_db: Option<PathBuf>,
+        db: PathBuf,
+    },
+    /// Marker files of one run whose hands differ by more than [`corpus::MAX_HAND_RATIO`]: their
+    /// units most likely disagree. `hands`: the smallest and the largest, each with its side, its
+    /// size (mm) and how its unit was decided.
+    #[error(
+        "the takes' units disagree: {} differ by more than {max_ratio}x; give --units with the unit of both, or fix the file's unit",
+        hands.iter().map(|(s, mm, how, p)| format!("the {s} hand is {mm:.0} mm in {} ({how})", crate::names::path(p))).collect::<Vec<_>>().join(" and ")
+    )]
+    UnitsDisagree { hands: Vec<(crate::layout::Side, f32, String, PathBuf)>, max_ratio: f32 },
     #[error("the GPU was asked for, but this build has no GPU support (cargo feature `gpu`)")]
     NoGpuSupport,
     #[cfg(feature = "gpu")]
