@@ -9,6 +9,8 @@ mod app_fit;
 #[cfg(feature = "gui")]
 mod app_habits;
 #[cfg(feature = "gui")]
+mod app_steady;
+#[cfg(feature = "gui")]
 mod app_views;
 mod batch;
 mod beyond;
@@ -41,4 +43,5 @@ mod trust_sides;
 #[cfg(unix)] // signals, /proc
 mod trust_temps;
 mod trust_usage;
+mod two_hands;
 mod units;

@@ -4,30 +4,23 @@
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 
-use super::args::{CharacterArgs, HandArg, MethodArgs, UnitsArgs};
+use super::args::{CharacterArgs, HandArg, HandsArgs, MethodArgs, UnitsArgs};
 use super::character::print_text;
 use super::out::outln;
 use crate::layout::Side;
-use crate::ops::handover::{HandoverOptions, Stage, run_one};
+use crate::ops::handover::{HandOptions, HandoverOptions, Stage, run_one};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Pose database (written by `handover build-db`).
-    #[arg(long)]
-    pub db: PathBuf,
+    #[command(flatten)]
+    pub hands: HandsArgs,
     /// Low-resolution take (any supported capture format).
     #[arg(long)]
     pub input: PathBuf,
-    /// The markers of the reduced set, comma separated (as in the database).
-    #[arg(long, value_delimiter = ',', required = true)]
-    pub set: Vec<String>,
     #[command(flatten)]
     pub method: MethodArgs,
     #[command(flatten)]
     pub units: UnitsArgs,
-    /// Edits sidecar (`<take>.edits.json`, written by the app) applied to the reconstruction.
-    #[arg(long, value_name = "FILE.json")]
-    pub edits: Option<PathBuf>,
     #[command(flatten)]
     pub character: CharacterArgs,
     /// Print machine-readable JSON instead of text.
@@ -37,20 +30,33 @@ pub struct Args {
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let choice = args.method.choice()?;
-    let hand = match args.character.hand {
-        Some(HandArg::L) => Some(Side::Left),
-        Some(HandArg::R) => Some(Side::Right),
-        Some(HandArg::Both) => anyhow::bail!("--hand both: a pose database holds one hand"),
-        None => None,
+    let sets = args.hands.sets()?;
+    let want = match (args.character.hand, args.hands.db.len()) {
+        (Some(HandArg::L), 1) => Some(Side::Left),
+        (Some(HandArg::R), 1) => Some(Side::Right),
+        (Some(HandArg::Both), 1) => {
+            anyhow::bail!("--hand both: a pose database holds one hand; give a --db and a --set per hand")
+        }
+        (Some(HandArg::L | HandArg::R), n) => anyhow::bail!(
+            "--hand {}: {n} databases are given, and each hand is fitted; give only that hand's --db and --set",
+            if args.character.hand == Some(HandArg::L) { "L" } else { "R" }
+        ),
+        _ => None,
     };
+    let hands: Vec<HandOptions> = args
+        .hands
+        .db
+        .iter()
+        .zip(sets)
+        .enumerate()
+        .map(|(i, (db, set))| HandOptions { db: db.clone(), set, edits: args.hands.edits.get(i).cloned() })
+        .collect();
     let opts = HandoverOptions {
-        db: args.db.clone(),
+        hands,
         input: args.input.clone(),
-        set: args.set.clone(),
         choice,
         units: args.units.units,
-        edits: args.edits.clone(),
-        hand,
+        hand: want,
         job: args.character.job(Vec::new()),
     };
     let cancel = AtomicBool::new(false);
@@ -75,18 +81,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if args.json {
         outln!("{}", serde_json::to_string_pretty(&report)?)?;
     } else {
-        let r = &report.reconstruct;
-        outln!(
-            "reconstructed {} frames of {} from {} ({} filter width {}){}",
-            r.frames,
-            r.input.display(),
-            r.set.join(","),
-            r.db.display(),
-            r.filter_width,
-            r.error_mm_mean
-                .map(|e| format!(", error {e:.2} mm against the input's own markers"))
-                .unwrap_or_default()
-        )?;
+        for r in &report.reconstructions {
+            outln!(
+                "reconstructed {} frames of {}{} from {} ({} filter width {}){}",
+                r.frames,
+                r.input.display(),
+                if report.reconstructions.len() > 1 { format!(", {} hand,", r.side) } else { String::new() },
+                r.set.join(","),
+                r.db.display(),
+                r.filter_width,
+                r.error_mm_mean
+                    .map(|e| format!(", error {e:.2} mm against the input's own markers"))
+                    .unwrap_or_default()
+            )?;
+        }
         print_text(&report.fit)?;
     }
     Ok(())

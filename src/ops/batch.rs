@@ -21,7 +21,7 @@ use toml::Spanned;
 use toml::de::{DeTable, DeValue};
 
 use super::character::ExportJob;
-use super::handover::{HandoverOptions, run_one};
+use super::handover::{HandOptions, HandoverOptions, run_one};
 use super::reconstruct::MethodChoice;
 use crate::io::InputError;
 use crate::io::input::{CAPTURE, CHARACTER, DATABASE, EDITS, Input, InputKind, MANIFEST, MAPPING};
@@ -56,7 +56,7 @@ impl fmt::Display for Problem {
 }
 
 /// Errors of a batch: a manifest refused before any work, a bad `--shard`, a take the one shot
-/// cannot run yet (both hands), a state file that cannot be written.
+/// cannot run yet (an edits sidecar on both hands), a state file that cannot be written.
 #[derive(Debug, thiserror::Error)]
 pub enum BatchError {
     #[error(
@@ -1102,14 +1102,17 @@ fn fit_warnings(fit: &super::character::FitReport) -> Vec<String> {
 
 /// The one shot's options for a take; what it cannot run yet is refused.
 fn one_shot(t: &TakePlan, edits: Option<PathBuf>) -> Result<HandoverOptions, BatchError> {
-    let (side, hand) = match &t.hands {
-        Hands::One { side, hand } => (*side, hand),
-        Hands::Both { .. } => {
+    let hand =
+        |h: &HandPlan, edits: Option<PathBuf>| HandOptions { db: h.db.clone(), set: h.set.clone(), edits };
+    let (side, hands) = match &t.hands {
+        Hands::One { side, hand: h } => (*side, vec![hand(h, edits)]),
+        Hands::Both { .. } if edits.is_some() => {
             return Err(BatchError::NotYet {
-                what: "both hands in one take ([left] and [right])",
-                hint: "give one hand's `db`/`set` or one [left]/[right] table",
+                what: "an edits sidecar on a take of both hands",
+                hint: "the sidecar's edits are checked against one database; move it away to run the take",
             });
         }
+        Hands::Both { left, right } => (None, vec![hand(left, None), hand(right, None)]),
     };
     let mut job = ExportJob::new(t.character.clone(), t.out.clone());
     job.mapping = t.mapping.clone();
@@ -1117,12 +1120,10 @@ fn one_shot(t: &TakePlan, edits: Option<PathBuf>) -> Result<HandoverOptions, Bat
     job.merge_into = t.merge_into.clone();
     job.time_offset_s = t.time_offset_s;
     Ok(HandoverOptions {
-        db: hand.db.clone(),
+        hands,
         input: t.input.clone(),
-        set: hand.set.clone(),
         choice: MethodChoice::new(t.method),
         units: t.units,
-        edits,
         hand: side,
         job,
     })
@@ -1219,10 +1220,21 @@ mod tests {
         assert_eq!((m.takes[1].method, m.takes[0].method), (Method::Nn, Method::DEFAULT));
         assert_eq!(m.takes[2].line, 18);
         assert_eq!((m.takes[0].time_offset_s, m.takes[1].time_offset_s), (Some(2.0), Some(2.0)));
-        // what the one shot cannot run yet is refused, not faked
-        let e = one_shot(&m.takes[0], None).unwrap_err().to_string();
-        assert!(e.starts_with("both hands in one take ([left] and [right]) is not supported"), "{e}");
-        let one = one_shot(&m.takes[1], None).unwrap();
-        assert_eq!((one.job.time_offset_s, one.hand, one.db), (Some(2.0), None, d.join("one.hodb")));
+        // both hands: a database and a set each, in the order left, right
+        let both = one_shot(&m.takes[0], None).unwrap();
+        let dbs: Vec<&PathBuf> = both.hands.iter().map(|h| &h.db).collect();
+        assert_eq!((dbs, both.hand), (vec![&d.join("l.hodb"), &d.join("r.hodb")], None));
+        let e = one_shot(&m.takes[0], Some(d.join("a.edits.json"))).unwrap_err().to_string();
+        assert!(e.starts_with("an edits sidecar on a take of both hands is not supported"), "{e}");
+        let one = one_shot(&m.takes[1], Some(d.join("b.edits.json"))).unwrap();
+        assert_eq!(one.job.time_offset_s, Some(2.0));
+        assert_eq!(
+            one.hands,
+            [HandOptions {
+                db: d.join("one.hodb"),
+                set: vec!["E".into()],
+                edits: Some(d.join("b.edits.json"))
+            }]
+        );
     }
 }
