@@ -23,7 +23,7 @@ fn body_name(side: Option<Side>, key: &str) -> String {
     side.map_or(key.to_string(), |s| format!("{}{key}", letter(s)))
 }
 
-const VICON_10: [(Finger, u8); 10] = [
+pub(crate) const VICON_10: [(Finger, u8); 10] = [
     (Finger::Thumb, 1),
     (Finger::Thumb, 3),
     (Finger::Index, 1),
@@ -40,7 +40,7 @@ const VICON_5: [(Finger, u8); 5] =
 const VICON_3: [(Finger, u8); 3] = [(Finger::Thumb, 1), (Finger::Index, 1), (Finger::Pinky, 1)];
 
 /// Vicon FrontWaist / Production names (`Actor1:LTHM3`, `Actor1:LIWR`, ...).
-fn vicon(m: Mark) -> Option<String> {
+pub(crate) fn vicon(m: Mark) -> Option<String> {
     let n = match m {
         Mark::Body { side, key } => body_name(side, key),
         Mark::Wrist { side, radial } => format!("{}{}WR", letter(side), if radial { 'I' } else { 'O' }),

@@ -5,6 +5,8 @@ mod app;
 #[cfg(feature = "gui")]
 mod app_fit;
 #[cfg(feature = "gui")]
+mod app_hands;
+#[cfg(feature = "gui")]
 mod app_habits;
 #[cfg(feature = "gui")]
 mod app_views;

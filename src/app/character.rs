@@ -148,13 +148,20 @@ fn hand_vertices(
 impl CharacterModel {
     /// World matrices of every node at frame `f` of `anim` (rest pose where it has no key).
     pub fn world(&self, anim: Option<&FingerAnimation>, f: usize) -> Vec<glam::Mat4> {
+        self.world_of(anim.as_slice(), f)
+    }
+
+    /// World matrices at frame `f` of several animations (each hand's fitted fingers): a bone
+    /// takes the first one's keys that has some, else its rest pose.
+    pub fn world_of(&self, anims: &[&FingerAnimation], f: usize) -> Vec<glam::Mat4> {
         let local: Vec<glam::Mat4> = self
             .rest
             .iter()
             .enumerate()
             .map(|(i, t)| {
-                let rot = anim
-                    .and_then(|a| a.bones.iter().find(|(b, _)| *b == i))
+                let rot = anims
+                    .iter()
+                    .find_map(|a| a.bones.iter().find(|(b, _)| *b == i))
                     .and_then(|(_, r)| r.get(f.min(r.len().saturating_sub(1))).copied())
                     .unwrap_or(t.rotation);
                 glam::Mat4::from_scale_rotation_translation(t.scale, rot, t.translation)

@@ -14,7 +14,8 @@ use crate::app::engine;
 use crate::app::session::{JobKind, Session};
 use crate::layout::Finger;
 use crate::method::edits::{
-    Edit, EditKind, Edits, FINGER_NAMES, Limits, default_blend, finger_name, sidecar_path,
+    Edit, EditKind, Edits, FINGER_NAMES, Limits, default_blend, finger_name, hand_sidecar_path,
+    sidecar_path,
 };
 
 /// How many nearest database poses the panel lists.
@@ -78,13 +79,19 @@ impl Session {
         self.editing.blend.unwrap_or_else(|| default_blend(self.truth().map_or(120.0, |t| t.rate_hz)))
     }
 
-    /// The sidecar path of the save/load field: as typed, else beside the test take.
+    /// The sidecar path of the save/load field: as typed, else beside the test take (one per
+    /// hand where the takes hold both).
     pub fn edits_path(&self) -> PathBuf {
         if !self.editing.path.trim().is_empty() {
             return PathBuf::from(self.editing.path.trim());
         }
         let take = self.data.test.as_ref().and_then(|t| t.take.source.clone());
-        take.map_or_else(|| PathBuf::from("demo.edits.json"), |p| sidecar_path(&p))
+        // a take of both hands has a sidecar per hand; a take of one hand keeps its one file
+        let per_hand = self.named_sides().len() > 1;
+        take.map_or_else(
+            || PathBuf::from("demo.edits.json"),
+            |p| if per_hand { hand_sidecar_path(&p, self.ui.side) } else { sidecar_path(&p) },
+        )
     }
 
     /// What edits are checked against (`None` before a database and a test take).

@@ -474,16 +474,33 @@ pub fn sweep(
     Err(EngineError::Failed(format!("rows skipped: {}", rows.join("; "))))
 }
 
-/// Writes the synthesized markers (TRC or C3D by `c3d`), never over one of the files the app
-/// read (`read`), reads the file back and reports.
-pub fn export_markers(
-    r: &Reconstruction,
-    path: &Path,
-    c3d: bool,
-    read: &[PathBuf],
-) -> Result<String, EngineError> {
+/// One hand's result in an export: its shown reconstruction and its database (`None`: a
+/// fixture's, exportable as markers only).
+#[derive(Debug, Clone)]
+pub struct HandResult {
+    pub side: Side,
+    pub recon: Reconstruction,
+    pub db: Option<Arc<PoseDatabase>>,
+}
+
+/// The hands' synthesized markers in one take, in the order given ([`Take::join`]): what one
+/// export writes, so both hands go into one marker file and one animation.
+pub fn join_hands(hands: &[HandResult]) -> Result<Arc<Take>, EngineError> {
+    if let [one] = hands {
+        return Ok(one.recon.synth.clone());
+    }
+    let parts: Vec<&Take> = hands.iter().map(|h| &*h.recon.synth).collect();
+    let joined = Take::join(&parts).map_err(|e| {
+        let sides: Vec<String> = hands.iter().map(|h| h.side.to_string()).collect();
+        EngineError::Failed(format!("cannot join the {} hands into one take: {e}", sides.join(" and ")))
+    })?;
+    Ok(Arc::new(joined))
+}
+
+/// Writes the synthesized markers of `take` (TRC or C3D by `c3d`), never over one of the files
+/// the app read (`read`), reads the file back and reports.
+pub fn export_markers(take: &Take, path: &Path, c3d: bool, read: &[PathBuf]) -> Result<String, EngineError> {
     crate::io::refuse_outputs(&[path], read).map_err(EngineError::failed)?;
-    let take = &r.synth;
     let written = if c3d { crate::io::c3d::write(take, path) } else { crate::io::trc::write(take, path) };
     written.map_err(EngineError::failed)?;
     let (_, back) =
@@ -508,13 +525,14 @@ pub fn fit_layout(db: &PoseDatabase, side: Side) -> Result<HandLayout, EngineErr
     Ok(ops::character::fit_layout(&db.db, Some(side))?)
 }
 
-/// Fits the character's fingers to the synthesized markers (placed by `layout`) and writes a
-/// glTF/GLB with the finger animation ([`ops::character::fit_and_export`]: the written file is
-/// read back and validated), never over one of the files the app read (`read`).
+/// Fits the character's fingers to the synthesized markers of `take` (each hand placed by its
+/// layout in `layouts`) and writes a glTF/GLB with one finger animation moving every hand
+/// ([`ops::character::fit_and_export`]: the written file is read back and validated), never
+/// over one of the files the app read (`read`).
 pub fn export_character(
     character: &CharacterFile,
-    r: &Reconstruction,
-    layout: &HandLayout,
+    take: &Take,
+    layouts: &[HandLayout],
     path: &Path,
     read: &[PathBuf],
     work: Work<'_>,
@@ -531,7 +549,7 @@ pub fn export_character(
         std::fs::write(&tmp, character.bytes.as_slice())
             .map_err(|e| EngineError::Failed(format!("cannot write {}: {e}", crate::names::path(&tmp))))?;
     }
-    let result = ops::character::fit_and_export(&r.synth, std::slice::from_ref(layout), &job, work);
+    let result = ops::character::fit_and_export(take, layouts, &job, work);
     if character.path.is_none() {
         let _ = std::fs::remove_file(&tmp);
     }
@@ -544,12 +562,18 @@ pub fn export_character(
         ),
         None => format!("; glTF validator: {}", ops::character::validator_missing()),
     };
-    let residual = rep.hands.first().map_or(f32::NAN, |h| h.residual_mm_mean);
+    let residual = match rep.hands.as_slice() {
+        [one] => format!("{:.1} mm", one.residual_mm_mean),
+        hands => {
+            let each: Vec<String> = hands.iter().map(|h| format!("{:.1} mm {}", h.residual_mm_mean, h.side)).collect();
+            each.join(", ")
+        }
+    };
     let warnings: String =
         rep.hands.iter().flat_map(|h| &h.alignment_warnings).map(|w| format!("; warning: {w}")).collect();
     let e = &rep.export;
     Ok(format!(
-        "animation {:?}: {} channels, {} keys, fit residual {residual:.1} mm, re-loads OK{verdict}{warnings}",
+        "animation {:?}: {} channels, {} keys, fit residual {residual}, re-loads OK{verdict}{warnings}",
         e.animation, e.channels, e.keys
     ))
 }
@@ -651,13 +675,14 @@ mod tests {
         };
         refused(save_db(&loaded, &db_path, &read).unwrap_err(), &db_path);
         refused(save_db(&db, &hard, &read).unwrap_err(), &test_path);
-        refused(export_markers(&r, &test_path, false, &read).unwrap_err(), &test_path);
-        refused(export_markers(&r, &hard, false, &read).unwrap_err(), &test_path);
-        refused(export_character(&ch, &r, &layout, &soft, &read, Work::none()).unwrap_err(), &char_path);
+        refused(export_markers(&r.synth, &test_path, false, &read).unwrap_err(), &test_path);
+        refused(export_markers(&r.synth, &hard, false, &read).unwrap_err(), &test_path);
+        let layouts = std::slice::from_ref(&layout);
+        refused(export_character(&ch, &r.synth, layouts, &soft, &read, Work::none()).unwrap_err(), &char_path);
         // the in-memory demo character too, before its temporary copy is written
         let demo_ch = CharacterFile { path: None, ..ch };
         refused(
-            export_character(&demo_ch, &r, &layout, &char_path, &read, Work::none()).unwrap_err(),
+            export_character(&demo_ch, &r.synth, layouts, &char_path, &read, Work::none()).unwrap_err(),
             &char_path,
         );
         let after: Vec<Vec<u8>> =

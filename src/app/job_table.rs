@@ -74,6 +74,10 @@ impl JobKind {
     ];
 
     /// What the messages call the stage.
+    /// The kinds whose jobs belong to one hand's work ([`crate::app::hands`]): parked with that
+    /// hand while the other is shown, their results applied to it.
+    pub const PER_HAND: [JobKind; 5] = [JobKind::Db, JobKind::Search, JobKind::Recon, JobKind::Custom, JobKind::Fit];
+
     pub fn what(self) -> &'static str {
         match self {
             JobKind::Dialog => "file dialog",
@@ -117,6 +121,29 @@ pub enum Outcome {
 struct Running {
     job: Job<Result<Outcome, EngineError>>,
     started: Instant,
+}
+
+/// A job taken out of the table while its hand is not shown ([`Jobs::park`]): it keeps
+/// running, and its result is polled for and applied to that hand.
+pub struct Parked {
+    kind: JobKind,
+    running: Running,
+}
+
+impl Parked {
+    pub fn kind(&self) -> JobKind {
+        self.kind
+    }
+
+    /// The result once, when it is ready (`None` while it runs).
+    pub fn poll(&mut self) -> Option<Result<Outcome, EngineError>> {
+        self.running.job.poll()
+    }
+
+    /// Blocks until the job is done (tests).
+    pub fn wait(self) -> Result<Outcome, EngineError> {
+        self.running.job.wait()
+    }
 }
 
 /// The background jobs, at most one per [`JobKind`]. Starting a kind replaces its running job;
@@ -185,6 +212,16 @@ impl Jobs {
 
     pub fn is_empty(&self) -> bool {
         self.slots.iter().all(Option::is_none)
+    }
+
+    /// Takes the job of `kind` out of the table, still running ([`Parked`]).
+    pub fn park(&mut self, kind: JobKind) -> Option<Parked> {
+        self.slots[kind as usize].take().map(|running| Parked { kind, running })
+    }
+
+    /// Puts a parked job back in the table, replacing (and so cancelling) one of its kind.
+    pub fn unpark(&mut self, p: Parked) {
+        self.slots[p.kind as usize] = Some(p.running);
     }
 
     /// The result of the job of `kind` once, when it is ready.

@@ -9,6 +9,7 @@ pub mod dialog;
 pub mod edits_ui;
 pub mod engine;
 pub mod file_browser;
+pub mod hands;
 pub mod help;
 pub mod job_table;
 pub mod menu;

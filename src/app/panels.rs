@@ -181,6 +181,32 @@ fn message_label(ui: &mut egui::Ui, m: &crate::app::session::Message) {
     ui.add(egui::Label::new(text).wrap());
 }
 
+/// The hand selector: each hand with its state ("Left ✓ db p = 100 · set …"); a hand the takes
+/// lack cannot be selected. Selecting one shows its work and keeps the other's
+/// ([`crate::app::hands`]).
+fn hand_selector_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands) {
+    let present = s.sides_present();
+    ui.horizontal_wrapped(|ui| {
+        ui.label("hand:");
+        for side in [Side::Left, Side::Right] {
+            let ok = present.contains(&side);
+            let label = if ok { format!("{side:?} {}", s.hand_status(side)) } else { format!("{side:?}") };
+            let b = ui.add_enabled(ok, egui::Button::selectable(s.ui.side == side, label));
+            let b = if ok {
+                b.on_hover_text("show this hand's work; the other hand keeps its own")
+            } else {
+                b.on_disabled_hover_text(format!("the takes hold no {side} hand"))
+            };
+            if b.clicked() && s.ui.side != side {
+                cmds.push(Command::SetSide(side));
+            }
+        }
+        if let Some(p) = &s.data.preset {
+            ui.weak(format!("layout: {p}"));
+        }
+    });
+}
+
 /// Files, split, hand side and the marker table.
 pub fn data_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
     ui.horizontal(|ui| {
@@ -245,17 +271,7 @@ pub fn data_ui(ui: &mut egui::Ui, s: &mut Session, cmds: &mut Commands) {
     if let Split::FrameRange { test_fraction } = &mut s.ui.split {
         ui.add(egui::Slider::new(test_fraction, 0.05..=0.9).text("test share of frames"));
     }
-    ui.horizontal(|ui| {
-        ui.label("hand:");
-        for side in [Side::Left, Side::Right] {
-            if ui.selectable_label(s.ui.side == side, format!("{side:?}")).clicked() && s.ui.side != side {
-                cmds.push(Command::SetSide(side));
-            }
-        }
-        if let Some(p) = &s.data.preset {
-            ui.weak(format!("layout: {p}"));
-        }
-    });
+    hand_selector_ui(ui, s, cmds);
     let Some(first) = s.data.corpus.first().or(s.data.test.as_ref()).map(|t| t.take.clone()) else {
         ui.weak("no takes open");
         return;

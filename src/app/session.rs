@@ -129,6 +129,11 @@ pub struct Session {
     pub editing: crate::app::edits_ui::Editing,
     /// Undo/redo of roles, picks, method and edits ([`crate::app::undo`]).
     pub undo: crate::app::undo::UndoStack<crate::app::undo::Snapshot>,
+    /// The work of the hands not shown ([`crate::app::hands`]): the fields above from `db` to
+    /// `fingers`, and the roles, are the shown hand's (`ui.side`).
+    pub other_hands: Vec<crate::app::hands::HandWork>,
+    /// Messages said so far (the log drops its oldest).
+    pub(crate) said: usize,
 }
 
 impl Session {
@@ -160,6 +165,8 @@ impl Session {
             show_help: false,
             editing: Default::default(),
             undo: Default::default(),
+            other_hands: Vec::new(),
+            said: 0,
         }
     }
 
@@ -169,6 +176,7 @@ impl Session {
         }
         self.log.push_back(m.clone());
         self.messages.push(m);
+        self.said += 1;
     }
 
     pub fn info(&mut self, text: impl Into<String>) {
@@ -351,10 +359,7 @@ impl Session {
                     self.invalidate_db();
                 }
             }
-            Command::SetSide(side) => {
-                self.ui.side = self.data.assign_roles(side);
-                self.invalidate_db();
-            }
+            Command::SetSide(side) => self.show_hand(side),
             Command::SetTestTake(index) => {
                 if let Some(t) = self.data.test.take() {
                     self.data.corpus.push(t);
@@ -363,6 +368,7 @@ impl Session {
                     self.data.test = Some(self.data.corpus.remove(i));
                 }
                 self.invalidate_db();
+                self.invalidate_other_hands();
             }
             Command::BuildDb => self.build_db(),
             Command::CancelDb => self.jobs.cancel(JobKind::Db),
@@ -554,20 +560,31 @@ impl Session {
     fn read_files(&self) -> Vec<PathBuf> {
         let mut v = self.data.files();
         v.extend(self.db.as_ref().and_then(|d| d.source.clone()));
+        v.extend(self.other_hands.iter().filter_map(|h| h.db.as_ref().and_then(|d| d.source.clone())));
         v
     }
 
+    /// Exports every hand's result into one file ([`Session::export_hands`]): the markers of
+    /// both hands in one TRC/C3D, or one animation on the character that moves both.
     fn export(&mut self, kind: ExportKind, path: PathBuf) {
-        let Some(r) = self.custom.result.clone().or_else(|| self.recon.clone()) else {
+        let (hands, missing) = self.export_hands();
+        if hands.is_empty() {
             self.error(JobKind::Export, "export: select a marker set first (nothing is reconstructed yet)");
             return;
-        };
+        }
         let read = self.read_files();
+        // a hand the takes hold but that has no result yet is said, not silently left out
+        let mut note: String =
+            missing.iter().map(|s| format!("; the {s} hand is not in it (nothing reconstructed)")).collect();
+        if let [a, b] = hands.as_slice() {
+            note = format!("; holds the {} and {} hands{note}", a.side, b.side);
+        }
         match kind {
             ExportKind::MarkersTrc | ExportKind::MarkersC3d => {
                 let c3d = kind == ExportKind::MarkersC3d;
                 self.jobs.start(JobKind::Export, "export markers", move |_| {
-                    engine::export_markers(&r, &path, c3d, &read).map(|v| Outcome::Exported(path, v))
+                    let take = engine::join_hands(&hands)?;
+                    engine::export_markers(&take, &path, c3d, &read).map(|v| Outcome::Exported(path, v + &note))
                 });
             }
             ExportKind::CharacterGlb => {
@@ -575,15 +592,19 @@ impl Session {
                     self.error(JobKind::Export, "export: open a character (glTF/GLB) first");
                     return;
                 };
-                let Some(db) = self.db.clone() else {
-                    self.error(JobKind::Export, "export: build or load a pose database first");
+                if let Some(h) = hands.iter().find(|h| h.db.is_none()) {
+                    let side = h.side;
+                    self.error(JobKind::Export, format!("export: build or load the {side} hand's pose database first"));
                     return;
-                };
-                let side = self.ui.side;
+                }
                 self.jobs.start(JobKind::Export, "export character", move |w| {
-                    let layout = engine::fit_layout(&db, side)?;
-                    engine::export_character(&ch, &r, &layout, &path, &read, w)
-                        .map(|v| Outcome::Exported(path, v))
+                    let take = engine::join_hands(&hands)?;
+                    let layouts = hands
+                        .iter()
+                        .filter_map(|h| h.db.as_ref().map(|db| engine::fit_layout(db, h.side)))
+                        .collect::<Result<Vec<_>, _>>()?;
+                    engine::export_character(&ch, &take, &layouts, &path, &read, w)
+                        .map(|v| Outcome::Exported(path, v + &note))
                 });
             }
         }
@@ -672,6 +693,7 @@ impl Session {
     /// Replaces the data (opened files, the demo, or a test's fixture) and resets the results.
     pub fn set_data(&mut self, data: Data) {
         self.invalidate_db();
+        self.drop_other_hands();
         self.data = data;
         self.character = None;
         self.fingers = None;
@@ -708,13 +730,14 @@ impl Session {
                 self.on_result(kind, r);
             }
         }
+        self.poll_other_hands(false);
     }
 
     /// Waits for every job, file dialogs included (tests answer them through
     /// [`Session::file_dialog`]), and applies its result, until none is left (tests).
     pub fn wait_for_jobs(&mut self) {
         for _ in 0..64 {
-            if self.jobs.is_empty() {
+            if self.jobs.is_empty() && !self.other_hands_busy() {
                 return;
             }
             for kind in JobKind::ALL {
@@ -722,11 +745,12 @@ impl Session {
                     self.on_result(kind, r);
                 }
             }
+            self.poll_other_hands(true);
         }
     }
 
     /// Applies the result of a finished job of `kind`: the one handler of each stage's result.
-    fn on_result(&mut self, kind: JobKind, r: Result<Outcome, EngineError>) {
+    pub(crate) fn on_result(&mut self, kind: JobKind, r: Result<Outcome, EngineError>) {
         let out = match r {
             Ok(out) => {
                 self.succeeded(kind);

@@ -147,6 +147,10 @@ impl Session {
 
     /// Puts the session in state `s`, rerunning what depends on the parts that change.
     fn restore(&mut self, s: Snapshot) {
+        if s.side != self.ui.side {
+            // the other hand's work comes back as it was left ([`crate::app::hands`])
+            self.show_hand(s.side);
+        }
         let now = self.snapshot();
         if s.roles != now.roles || s.side != now.side || s.preset != now.preset {
             self.data.roles = s.roles.clone();

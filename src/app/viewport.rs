@@ -354,7 +354,11 @@ fn character_ui(
 ) {
     let Some(model) = s.character.clone() else { return };
     let anim = s.fingers.clone();
-    let world = model.world(anim.as_deref(), f);
+    // the other hand's fitted fingers too: the character shows both hands' results
+    let others: Vec<_> = s.other_hands.iter().filter_map(|h| h.fingers.clone()).collect();
+    let mut all: Vec<&crate::app::character::FingerAnimation> = anim.as_deref().into_iter().collect();
+    all.extend(others.iter().map(|a| &**a));
+    let world = model.world_of(&all, f);
     let to_mm = glam::Mat4::from_scale(Vec3::splat(1000.0));
     let hand = model.hand_bounds(&world, s.ui.side);
     if s.ui.follow_hand
@@ -410,8 +414,14 @@ fn character_ui(
         }
         (Some(a), _) => {
             let warnings: String = a.warnings.iter().map(|w| format!("\nwarning: {w}")).collect();
+            let also: String = s
+                .other_hands
+                .iter()
+                .filter(|h| h.fingers.is_some())
+                .map(|h| format!(" · the {} hand's too", h.side))
+                .collect();
             format!(
-                "character: fingers fitted to {} (residual {:.1} mm){warnings}",
+                "character: fingers fitted to {} (residual {:.1} mm){also}{warnings}",
                 a.set.join(", "),
                 a.residual_mm
             )

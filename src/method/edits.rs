@@ -418,6 +418,14 @@ pub fn sidecar_path(take: &Path) -> PathBuf {
     take.with_file_name(format!("{stem}.edits.json"))
 }
 
+/// The sidecar of one hand's edits beside a take that holds both hands:
+/// `<dir>/<stem>.<side>.edits.json` (the edits are per hand; a take of one hand keeps
+/// [`sidecar_path`]).
+pub fn hand_sidecar_path(take: &Path, side: crate::layout::Side) -> PathBuf {
+    let stem = take.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "take".into());
+    take.with_file_name(format!("{stem}.{side}.edits.json"))
+}
+
 /// The markers of `finger` in `markers` (database order) as (index, joint), base joint first
 /// (an alignment marker on the finger's base joint is its pivot, never moved); `None` with
 /// fewer than two.
