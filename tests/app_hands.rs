@@ -8,7 +8,7 @@
 use std::path::{Path, PathBuf};
 
 use egui_kittest::Harness;
-use egui_kittest::kittest::Queryable;
+use egui_kittest::kittest::{NodeT, Queryable};
 use handover::app::commands::{Command, ExportKind};
 use handover::app::session::{Level, Session};
 use handover::app::{App, AppOptions};
@@ -60,6 +60,7 @@ fn build_and_search(h: &mut Harness<'_, App>) {
 
 /// Clicks the hand selector's button of `side` (its label starts with the side's name).
 fn click_hand(h: &mut Harness<'_, App>, side: Side) {
+    h.run_steps(1);
     let label = format!("{side:?} {}", h.state().session.hand_status(side));
     h.get_by_label(&label).click();
     h.run_steps(3);
@@ -163,7 +164,7 @@ fn both_hands_keep_their_results_and_one_export_holds_both() {
     assert!(right.recon_mean_mm.is_finite() && right.recon_mean_mm > 0.0, "{}", right.recon_mean_mm);
     assert!(right.fitted.is_some(), "the character view is fitted to the right hand");
     let status = h.state().session.hand_status(Side::Right);
-    assert!(status.starts_with("✓ db p = 40 · set Actor1:R"), "{status}");
+    assert!(status.starts_with("db p = 40 · set Actor1:R"), "{status}");
     assert!(h.query_by_label("Left no db").is_some(), "the selector shows the left hand's state");
 
     // the left hand: its own roles, nothing of the right's; the right's work is kept
@@ -233,9 +234,9 @@ fn both_hands_keep_their_results_and_one_export_holds_both() {
     let (l, r) = moving_finger_bones(&glb, "fingers");
     assert!(l.len() >= 6 && r.len() >= 6, "moving finger bones: left {l:?}, right {r:?}");
     let (_, verdict) = h.state().session.exports.last().unwrap().clone();
-    assert!(verdict.contains("holds the left and right hands"), "{verdict}");
+    assert!(verdict.starts_with("the left and right hands in one file: animation \"fingers\""), "{verdict}");
     assert!(verdict.contains(" mm left, ") && verdict.contains(" mm right"), "{verdict}");
-    assert!(h.query_by_label_contains("holds the left and right hands").is_some(), "the verdict is shown");
+    assert!(h.query_all_by_label_contains("the left and right hands in one file").count() > 0, "it is shown");
 
     // the markers: one file holding both hands' reconstructions
     let trc = dir.path().join("both.trc");

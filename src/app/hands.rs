@@ -80,7 +80,7 @@ impl HandWork {
 /// A hand's state in one line: "db p = 100 · set THM3, IDX3, PNK3 (2.1 mm)", "no db".
 fn status_line(db: Option<&PoseDatabase>, shown: Option<&Reconstruction>, busy: bool) -> String {
     let mut s = match db {
-        Some(db) => format!("✓ db p = {}", db.info.p),
+        Some(db) => format!("db p = {}", db.info.p),
         None => "no db".to_string(),
     };
     if let Some(r) = shown {

@@ -181,7 +181,7 @@ fn message_label(ui: &mut egui::Ui, m: &crate::app::session::Message) {
     ui.add(egui::Label::new(text).wrap());
 }
 
-/// The hand selector: each hand with its state ("Left ✓ db p = 100 · set …"); a hand the takes
+/// The hand selector: each hand with its state ("Left db p = 100 · set …"); a hand the takes
 /// lack cannot be selected. Selecting one shows its work and keeps the other's
 /// ([`crate::app::hands`]).
 fn hand_selector_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands) {

@@ -574,17 +574,19 @@ impl Session {
         }
         let read = self.read_files();
         // a hand the takes hold but that has no result yet is said, not silently left out
-        let mut note: String =
+        let note: String =
             missing.iter().map(|s| format!("; the {s} hand is not in it (nothing reconstructed)")).collect();
-        if let [a, b] = hands.as_slice() {
-            note = format!("; holds the {} and {} hands{note}", a.side, b.side);
-        }
+        let lead = match hands.as_slice() {
+            [a, b] => format!("the {} and {} hands in one file: ", a.side, b.side),
+            _ => String::new(),
+        };
+        let said = move |v: String| format!("{lead}{v}{note}");
         match kind {
             ExportKind::MarkersTrc | ExportKind::MarkersC3d => {
                 let c3d = kind == ExportKind::MarkersC3d;
                 self.jobs.start(JobKind::Export, "export markers", move |_| {
                     let take = engine::join_hands(&hands)?;
-                    engine::export_markers(&take, &path, c3d, &read).map(|v| Outcome::Exported(path, v + &note))
+                    engine::export_markers(&take, &path, c3d, &read).map(|v| Outcome::Exported(path, said(v)))
                 });
             }
             ExportKind::CharacterGlb => {
@@ -604,7 +606,7 @@ impl Session {
                         .filter_map(|h| h.db.as_ref().map(|db| engine::fit_layout(db, h.side)))
                         .collect::<Result<Vec<_>, _>>()?;
                     engine::export_character(&ch, &take, &layouts, &path, &read, w)
-                        .map(|v| Outcome::Exported(path, v + &note))
+                        .map(|v| Outcome::Exported(path, said(v)))
                 });
             }
         }
