@@ -10,6 +10,8 @@ use std::path::{Path, PathBuf};
 use egui_kittest::Harness;
 use egui_kittest::kittest::{NodeT, Queryable};
 use handover::app::commands::{Command, ExportKind};
+use handover::app::edits_ui::EditCommand;
+use handover::method::edits::EditKind;
 use handover::app::session::{Level, Session};
 use handover::app::{App, AppOptions};
 use handover::layout::Side;
@@ -58,10 +60,10 @@ fn build_and_search(h: &mut Harness<'_, App>) {
     h.run_steps(2);
 }
 
-/// Clicks the hand selector's button of `side` (its label starts with the side's name).
+/// Clicks the hand selector's button of `side` ("Left: db p = 40 · set …").
 fn click_hand(h: &mut Harness<'_, App>, side: Side) {
     h.run_steps(1);
-    let label = format!("{side:?} {}", h.state().session.hand_status(side));
+    let label = format!("{side:?}: {}", h.state().session.hand_status(side));
     h.get_by_label(&label).click();
     h.run_steps(3);
     h.state_mut().wait_for_jobs();
@@ -82,6 +84,7 @@ struct Results {
     picks: Vec<String>,
     picked_mean_mm: Option<f64>,
     fitted: Option<Vec<String>>,
+    edits: usize,
 }
 
 fn shown_results(s: &Session) -> Results {
@@ -98,6 +101,7 @@ fn shown_results(s: &Session) -> Results {
         picks: s.custom.picks.clone(),
         picked_mean_mm: s.custom.result.as_ref().map(|r| r.mean_mm),
         fitted: s.fingers.as_ref().map(|f| f.set.clone()),
+        edits: s.editing.edits.edits.len(),
     }
 }
 
@@ -116,6 +120,7 @@ fn kept_results(s: &Session, side: Side) -> Results {
         picks: h.custom.picks.clone(),
         picked_mean_mm: h.custom.result.as_ref().map(|r| r.mean_mm),
         fitted: h.fingers.as_ref().map(|f| f.set.clone()),
+        edits: h.editing.edits.edits.len(),
     }
 }
 
@@ -165,7 +170,7 @@ fn both_hands_keep_their_results_and_one_export_holds_both() {
     assert!(right.fitted.is_some(), "the character view is fitted to the right hand");
     let status = h.state().session.hand_status(Side::Right);
     assert!(status.starts_with("db p = 40 · set Actor1:R"), "{status}");
-    assert!(h.query_by_label("Left no db").is_some(), "the selector shows the left hand's state");
+    assert!(h.query_by_label("Left: no db").is_some(), "the selector shows the left hand's state");
 
     // the left hand: its own roles, nothing of the right's; the right's work is kept
     click_hand(&mut h, Side::Left);
@@ -209,16 +214,26 @@ fn both_hands_keep_their_results_and_one_export_holds_both() {
         h.state_mut().command(Command::TogglePick(p.clone()));
     }
     h.state_mut().wait_for_jobs();
+    // and an edit of the left hand's result, saved to the left hand's own sidecar
+    h.state_mut().command(Command::Edit(EditCommand::Select(Some((10, 30)))));
+    h.state_mut().command(Command::Edit(EditCommand::Add(EditKind::Hold)));
+    h.state_mut().wait_for_jobs();
+    let sidecar = h.state().session.edits_path();
+    assert_eq!(sidecar, dir.path().join("test.left.edits.json"), "a sidecar per hand on a take of both");
+    h.state_mut().command(Command::Edit(EditCommand::Save(sidecar.clone())));
+    assert!(sidecar.is_file());
     h.run_steps(2);
     let left = shown_results(&h.state().session);
+    assert_eq!(left.edits, 1);
     assert!(left.set.iter().all(|m| m.starts_with("Actor1:L")), "{:?}", left.set);
     assert_eq!(left.picks, picks);
     assert!(left.picked_mean_mm.is_some_and(f64::is_finite), "the picked set is evaluated");
     assert_eq!(left.fitted.as_ref(), Some(&picks), "the character view shows the picked set's fit");
 
-    // back to the right: both hands' results are as they were
+    // back to the right: both hands' results are as they were, the edit the left's only
     click_hand(&mut h, Side::Right);
     assert_eq!(shown_results(&h.state().session), right);
+    assert_eq!(h.state().session.edits_path(), dir.path().join("test.right.edits.json"));
     assert_eq!(kept_results(&h.state().session, Side::Left), left);
     assert_eq!(errors(&h.state().session), Vec::<String>::new());
 

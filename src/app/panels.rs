@@ -181,7 +181,7 @@ fn message_label(ui: &mut egui::Ui, m: &crate::app::session::Message) {
     ui.add(egui::Label::new(text).wrap());
 }
 
-/// The hand selector: each hand with its state ("Left db p = 100 · set …"); a hand the takes
+/// The hand selector: each hand with its state ("Left: db p = 100 · set …"); a hand the takes
 /// lack cannot be selected. Selecting one shows its work and keeps the other's
 /// ([`crate::app::hands`]).
 fn hand_selector_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands) {
@@ -190,7 +190,7 @@ fn hand_selector_ui(ui: &mut egui::Ui, s: &Session, cmds: &mut Commands) {
         ui.label("hand:");
         for side in [Side::Left, Side::Right] {
             let ok = present.contains(&side);
-            let label = if ok { format!("{side:?} {}", s.hand_status(side)) } else { format!("{side:?}") };
+            let label = if ok { format!("{side:?}: {}", s.hand_status(side)) } else { format!("{side:?}") };
             let b = ui.add_enabled(ok, egui::Button::selectable(s.ui.side == side, label));
             let b = if ok {
                 b.on_hover_text("show this hand's work; the other hand keeps its own")

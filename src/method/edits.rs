@@ -645,6 +645,16 @@ mod tests {
     }
 
     #[test]
+    fn a_hand_sidecar_names_its_hand_beside_the_take() {
+        let take = Path::new("/caps/BendDual.csv");
+        assert_eq!(sidecar_path(take), Path::new("/caps/BendDual.edits.json"));
+        let left = hand_sidecar_path(take, crate::layout::Side::Left);
+        assert_eq!(left, Path::new("/caps/BendDual.left.edits.json"));
+        let right = hand_sidecar_path(take, crate::layout::Side::Right);
+        assert_eq!(right, Path::new("/caps/BendDual.right.edits.json"));
+    }
+
+    #[test]
     fn the_sidecar_round_trips() {
         let e = Edits {
             edits: vec![
