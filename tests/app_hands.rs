@@ -11,10 +11,10 @@ use egui_kittest::Harness;
 use egui_kittest::kittest::{NodeT, Queryable};
 use handover::app::commands::{Command, ExportKind};
 use handover::app::edits_ui::EditCommand;
-use handover::method::edits::EditKind;
 use handover::app::session::{Level, Session};
 use handover::app::{App, AppOptions};
 use handover::layout::Side;
+use handover::method::edits::EditKind;
 use handover::method::synth::body::{HandSet, Mark, body_take};
 
 use crate::layouts::{VICON_10, vicon};
@@ -38,8 +38,10 @@ fn app_on(files: Vec<PathBuf>) -> Option<Harness<'static, App>> {
         return None;
     }
     let opts = AppOptions { files, ..AppOptions::test() };
-    let mut h =
-        Harness::builder().with_size(egui::vec2(1280.0, 900.0)).wgpu().build_eframe(|cc| App::with_options(cc, opts));
+    let mut h = Harness::builder()
+        .with_size(egui::vec2(1280.0, 900.0))
+        .wgpu()
+        .build_eframe(|cc| App::with_options(cc, opts));
     h.state_mut().wait_for_jobs();
     h.run_steps(2);
     Some(h)

@@ -5,9 +5,9 @@ mod app;
 #[cfg(feature = "gui")]
 mod app_fit;
 #[cfg(feature = "gui")]
-mod app_hands;
-#[cfg(feature = "gui")]
 mod app_habits;
+#[cfg(feature = "gui")]
+mod app_hands;
 #[cfg(feature = "gui")]
 mod app_views;
 mod beyond;

@@ -14,8 +14,7 @@ use crate::app::engine;
 use crate::app::session::{JobKind, Session};
 use crate::layout::Finger;
 use crate::method::edits::{
-    Edit, EditKind, Edits, FINGER_NAMES, Limits, default_blend, finger_name, hand_sidecar_path,
-    sidecar_path,
+    Edit, EditKind, Edits, FINGER_NAMES, Limits, default_blend, finger_name, hand_sidecar_path, sidecar_path,
 };
 
 /// How many nearest database poses the panel lists.

@@ -565,7 +565,8 @@ pub fn export_character(
     let residual = match rep.hands.as_slice() {
         [one] => format!("{:.1} mm", one.residual_mm_mean),
         hands => {
-            let each: Vec<String> = hands.iter().map(|h| format!("{:.1} mm {}", h.residual_mm_mean, h.side)).collect();
+            let each: Vec<String> =
+                hands.iter().map(|h| format!("{:.1} mm {}", h.residual_mm_mean, h.side)).collect();
             each.join(", ")
         }
     };
@@ -678,7 +679,10 @@ mod tests {
         refused(export_markers(&r.synth, &test_path, false, &read).unwrap_err(), &test_path);
         refused(export_markers(&r.synth, &hard, false, &read).unwrap_err(), &test_path);
         let layouts = std::slice::from_ref(&layout);
-        refused(export_character(&ch, &r.synth, layouts, &soft, &read, Work::none()).unwrap_err(), &char_path);
+        refused(
+            export_character(&ch, &r.synth, layouts, &soft, &read, Work::none()).unwrap_err(),
+            &char_path,
+        );
         // the in-memory demo character too, before its temporary copy is written
         let demo_ch = CharacterFile { path: None, ..ch };
         refused(

@@ -137,7 +137,10 @@ impl Session {
             let held: Vec<String> = self.sides_present().iter().map(ToString::to_string).collect();
             self.error(
                 JobKind::Open,
-                format!("hand: the takes hold no {side} hand (their markers name the {} hand)", held.join(", ")),
+                format!(
+                    "hand: the takes hold no {side} hand (their markers name the {} hand)",
+                    held.join(", ")
+                ),
             );
             return;
         }

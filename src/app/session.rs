@@ -596,7 +596,10 @@ impl Session {
                 };
                 if let Some(h) = hands.iter().find(|h| h.db.is_none()) {
                     let side = h.side;
-                    self.error(JobKind::Export, format!("export: build or load the {side} hand's pose database first"));
+                    self.error(
+                        JobKind::Export,
+                        format!("export: build or load the {side} hand's pose database first"),
+                    );
                     return;
                 }
                 self.jobs.start(JobKind::Export, "export character", move |w| {
