@@ -264,6 +264,13 @@ fn both_hands_keep_their_results_and_one_export_holds_both() {
     want.extend(right.recon_markers.clone());
     assert_eq!(back.markers, want, "the left hand's markers, then the right's");
     assert_eq!(back.n_frames(), 90);
+
+    // undo steps back over the switch: the left hand again, as it was, nothing rerun
+    h.state_mut().command(Command::Undo);
+    h.state_mut().wait_for_jobs();
+    h.run_steps(1);
+    assert_eq!(shown_results(&h.state().session), left);
+    assert_eq!(kept_results(&h.state().session, Side::Right), right);
 }
 
 /// Issue 24: clicking Right on left-only data wiped the database. A hand the takes lack cannot
