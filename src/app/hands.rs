@@ -233,7 +233,7 @@ impl Session {
             });
             let Some((side, kind, r)) = found else { return };
             let shown = self.ui.side;
-            let said = self.log.len();
+            let said = self.said;
             self.swap_hand(side);
             self.on_result(kind, r);
             self.swap_hand(shown);
@@ -241,15 +241,14 @@ impl Session {
         }
     }
 
-    /// Prefixes the messages said since the log held `from` lines with "`side` hand: ".
+    /// Prefixes the messages said since [`Session::said`] was `from` with "`side` hand: ".
     fn name_hand_in_messages(&mut self, from: usize, side: Side) {
-        let n = self.log.len().saturating_sub(from);
+        let n = self.said.saturating_sub(from);
         let prefix = format!("{side} hand: ");
         for m in self.log.iter_mut().rev().take(n) {
             m.text.insert_str(0, &prefix);
         }
-        let k = self.messages.len().saturating_sub(n);
-        for m in &mut self.messages[k..] {
+        for m in self.messages.iter_mut().rev().take(n) {
             m.text.insert_str(0, &prefix);
         }
     }
