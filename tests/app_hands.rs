@@ -17,6 +17,7 @@ use handover::layout::Side;
 use handover::method::edits::EditKind;
 use handover::method::synth::body::{HandSet, Mark, body_take};
 
+use crate::common::shared_data;
 use crate::layouts::{VICON_10, vicon};
 
 /// Corpus and test takes of one two-hand capture (different seeds), and the demo mannequin
@@ -51,9 +52,10 @@ fn errors(s: &Session) -> Vec<String> {
     s.log.iter().filter(|m| m.level == Level::Error).map(|m| m.text.clone()).collect()
 }
 
-/// Builds (p = 40) and searches (m = 3: the best set selected and reconstructed) the shown hand.
-fn build_and_search(h: &mut Harness<'_, App>) {
-    h.state_mut().session.ui.p = 40;
+/// Builds (`p` poses) and searches (m = 3: the best set selected and reconstructed) the shown
+/// hand.
+fn build_and_search(h: &mut Harness<'_, App>, p: usize) {
+    h.state_mut().session.ui.p = p;
     h.state_mut().command(Command::BuildDb);
     h.state_mut().wait_for_jobs();
     h.state_mut().session.ui.m = 3;
@@ -163,7 +165,7 @@ fn both_hands_keep_their_results_and_one_export_holds_both() {
 
     // the right hand first (the default side): build, search, the best set reconstructed
     h.state_mut().command(Command::SetSide(Side::Right));
-    build_and_search(&mut h);
+    build_and_search(&mut h, 40);
     let right = shown_results(&h.state().session);
     assert_eq!(right.side, Side::Right);
     assert!(right.set.iter().all(|m| m.starts_with("Actor1:R")), "{:?}", right.set);
@@ -282,7 +284,7 @@ fn a_hand_the_takes_lack_cannot_be_selected() {
     let Some(mut h) = app_on(two_hand_files(dir.path(), &left_only)) else { return };
     assert_eq!(h.state().session.sides_present(), [Side::Left]);
     assert_eq!(h.state().session.ui.side, Side::Left, "the one hand the takes hold");
-    build_and_search(&mut h);
+    build_and_search(&mut h, 40);
     let before = shown_results(&h.state().session);
     {
         let right = h.get_by_label("Right");
@@ -297,4 +299,48 @@ fn a_hand_the_takes_lack_cannot_be_selected() {
     assert_eq!(shown_results(s), before, "nothing is wiped");
     assert!(s.other_hands.is_empty());
     assert_eq!(errors(s), ["hand: the takes hold no right hand (their markers name the left hand)"]);
+}
+
+/// The guitar's BendDual take, both hands, in the app onto Xbot with a database per hand from
+/// Arpeggio (the files as `handover Arpeggio.csv BendDual.csv Xbot.glb` opens them): one export,
+/// one new animation that moves every finger of each hand.
+#[test]
+fn the_guitar_take_exports_both_hands_onto_xbot_as_one_animation() {
+    let Some(arpeggio) = shared_data("markers/guitar_nokov/Arpeggio.csv") else { return };
+    let Some(bend) = shared_data("markers/guitar_nokov/BendDual.csv") else { return };
+    let Some(xbot) = shared_data("gltf/threejs_Xbot.glb") else { return };
+    let Some(mut h) = app_on(vec![arpeggio, bend, xbot.clone()]) else { return };
+    assert_eq!(h.state().session.sides_present(), [Side::Left, Side::Right]);
+    h.state_mut().command(Command::SetSide(Side::Right));
+    build_and_search(&mut h, 100);
+    click_hand(&mut h, Side::Left);
+    build_and_search(&mut h, 100);
+    assert_eq!(errors(&h.state().session), Vec::<String>::new());
+    let right = kept_results(&h.state().session, Side::Right);
+    assert!(right.set.iter().all(|m| m.starts_with("R-")), "{:?}", right.set);
+    let left = shown_results(&h.state().session);
+    assert!(left.set.iter().all(|m| m.starts_with("L-")), "{:?}", left.set);
+
+    let dir = tempfile::tempdir().unwrap();
+    let glb = dir.path().join("BendDual_fingers.glb");
+    h.state_mut().command(Command::Export { kind: ExportKind::CharacterGlb, path: glb.clone() });
+    h.state_mut().wait_for_jobs();
+    assert_eq!(errors(&h.state().session), Vec::<String>::new());
+    let before = handover::rig::Character::load(&xbot).unwrap().animations.len();
+    assert_eq!(
+        handover::rig::Character::load(&glb).unwrap().animations.len(),
+        before + 1,
+        "one new animation"
+    );
+    // every finger's base bone moves on both hands (the fit leaves most distal bones of the
+    // guitar's hands at a constant rotation: 7 left and 9 right bones move, 2026-12-24)
+    let (l, r) = moving_finger_bones(&glb, "fingers");
+    for (hand, moving) in [("Left", &l), ("Right", &r)] {
+        for f in ["Thumb", "Index", "Middle", "Ring", "Pinky"] {
+            let bone = format!("mixamorig:{hand}Hand{f}1");
+            assert!(moving.contains(&bone), "{bone} does not move: left {l:?}, right {r:?}");
+        }
+    }
+    let (_, verdict) = h.state().session.exports.last().unwrap().clone();
+    assert!(verdict.starts_with("the left and right hands in one file: "), "{verdict}");
 }
