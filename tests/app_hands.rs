@@ -256,6 +256,9 @@ fn both_hands_keep_their_results_and_one_export_holds_both() {
     assert!(verdict.starts_with("the left and right hands in one file: animation \"fingers\""), "{verdict}");
     assert!(verdict.contains(" mm left, ") && verdict.contains(" mm right"), "{verdict}");
     assert!(h.query_all_by_label_contains("the left and right hands in one file").count() > 0, "it is shown");
+    if let Some((errors, _, text)) = crate::rig::validate(&glb) {
+        assert_eq!(errors, 0, "{text}");
+    }
 
     // the markers: one file holding both hands' reconstructions
     let trc = dir.path().join("both.trc");
@@ -343,4 +346,7 @@ fn the_guitar_take_exports_both_hands_onto_xbot_as_one_animation() {
     }
     let (_, verdict) = h.state().session.exports.last().unwrap().clone();
     assert!(verdict.starts_with("the left and right hands in one file: "), "{verdict}");
+    if let Some((errors, _, text)) = crate::rig::validate(&glb) {
+        assert_eq!(errors, 0, "{text}");
+    }
 }
