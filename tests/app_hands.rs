@@ -172,6 +172,9 @@ fn both_hands_keep_their_results_and_one_export_holds_both() {
     assert!(right.recon_markers.iter().all(|m| m.starts_with("Actor1:R")), "{:?}", right.recon_markers);
     assert!(right.recon_mean_mm.is_finite() && right.recon_mean_mm > 0.0, "{}", right.recon_mean_mm);
     assert!(right.fitted.is_some(), "the character view is fitted to the right hand");
+    let right_db = dir.path().join("right.hodb");
+    h.state_mut().command(Command::SaveDb(right_db.clone()));
+    h.state_mut().wait_for_jobs();
     let status = h.state().session.hand_status(Side::Right);
     assert!(status.starts_with("db p = 40 · set Actor1:R"), "{status}");
     assert!(h.query_by_label("Left: no db").is_some(), "the selector shows the left hand's state");
@@ -234,19 +237,34 @@ fn both_hands_keep_their_results_and_one_export_holds_both() {
     assert!(left.picked_mean_mm.is_some_and(f64::is_finite), "the picked set is evaluated");
     assert_eq!(left.fitted.as_ref(), Some(&picks), "the character view shows the picked set's fit");
 
+    // the right hand's database, saved, is refused on the left hand: each keeps its own
+    h.state_mut().command(Command::LoadDb(right_db.clone()));
+    h.state_mut().wait_for_jobs();
+    let refused = format!(
+        "pose database: the database holds the right hand and the left hand is shown (select Right to \
+         load it there): {}",
+        right_db.display()
+    );
+    assert_eq!(errors(&h.state().session), [refused]);
+    let said = errors(&h.state().session).len();
+    let last = h.state().session.messages.len() - 1;
+    h.state_mut().command(Command::DismissMessage(last));
+    h.run_steps(2);
+    assert_eq!(shown_results(&h.state().session), left, "the left hand's work is untouched");
+
     // back to the right: both hands' results are as they were, the edit the left's only
     click_hand(&mut h, Side::Right);
     assert_eq!(shown_results(&h.state().session), right);
     assert_eq!(h.state().session.edits_path(), dir.path().join("test.right.edits.json"));
     assert_eq!(kept_results(&h.state().session, Side::Left), left);
-    assert_eq!(errors(&h.state().session), Vec::<String>::new());
+    assert_eq!(errors(&h.state().session)[said..], [] as [String; 0]);
 
     // one export: one new animation moving both hands' fingers
     let glb = dir.path().join("both.glb");
     h.state_mut().command(Command::Export { kind: ExportKind::CharacterGlb, path: glb.clone() });
     h.state_mut().wait_for_jobs();
     h.run_steps(2);
-    assert_eq!(errors(&h.state().session), Vec::<String>::new());
+    assert_eq!(errors(&h.state().session)[said..], [] as [String; 0]);
     let before = handover::rig::Character::load(&dir.path().join("mannequin.glb")).unwrap().animations.len();
     let after = handover::rig::Character::load(&glb).unwrap().animations.len();
     assert_eq!(after, before + 1, "one new animation");

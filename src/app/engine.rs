@@ -291,9 +291,17 @@ pub fn save_db(db: &PoseDatabase, path: &Path, read: &[PathBuf]) -> Result<(), E
     db.db.save(path).map_err(EngineError::failed)
 }
 
-/// Loads a database file.
-pub fn load_db(path: &Path) -> Result<PoseDatabase, EngineError> {
+/// Loads a database file for the hand `side`: one that holds the other hand
+/// ([`ops::corpus::db_hand`]) is refused, so each hand keeps its own database.
+pub fn load_db(path: &Path, side: Side) -> Result<PoseDatabase, EngineError> {
     let db = PoseDb::load(path).map_err(EngineError::failed)?;
+    if let Some(held) = ops::corpus::db_hand(&db).filter(|h| *h != side) {
+        return Err(EngineError::Failed(format!(
+            "the database holds the {held} hand and the {side} hand is shown (select {held:?} to load it \
+             there): {}",
+            crate::names::path(path)
+        )));
+    }
     Ok(PoseDatabase { source: Some(path.to_path_buf()), ..PoseDatabase::new(db) })
 }
 
@@ -646,7 +654,7 @@ mod tests {
         let db = build_db(&data, side, 8, Work::none()).unwrap();
         let db_path = dir.path().join("hand.hodb");
         save_db(&db, &db_path, &data.files()).unwrap();
-        let loaded = load_db(&db_path).unwrap();
+        let loaded = load_db(&db_path, side).unwrap();
         assert_eq!(loaded.source.as_deref(), Some(db_path.as_path()));
         let mut read = data.files();
         read.push(db_path.clone());

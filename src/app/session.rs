@@ -382,8 +382,10 @@ impl Session {
                 None => self.error(JobKind::Save, "save database: no database built yet"),
             },
             Command::LoadDb(path) => {
-                self.jobs
-                    .start(JobKind::Db, "load database", move |_| engine::load_db(&path).map(Outcome::Db));
+                let side = self.ui.side;
+                self.jobs.start(JobKind::Db, "load database", move |_| {
+                    engine::load_db(&path, side).map(Outcome::Db)
+                });
             }
             Command::RunSearch => self.run_search(),
             Command::CancelSearch => self.jobs.cancel(JobKind::Search),
