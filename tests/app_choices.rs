@@ -128,8 +128,7 @@ fn the_other_hand_on_one_hand_data_is_refused_and_clears_nothing() {
     assert!(Arc::ptr_eq(s.db.as_ref().unwrap(), &db), "the database stays");
     assert_eq!(s.search.as_ref().map(|r| r.rows.clone()), Some(rows), "the search stays");
     assert!(s.recon.is_some());
-    let msg =
-        "hand: demo corpus (seed 1) holds only the left hand; the side stays left and nothing was cleared";
+    let msg = "hand: the takes hold no right hand (demo corpus (seed 1) holds only the left hand); the side stays left and nothing was cleared";
     assert!(s.messages.iter().any(|m| m.text == msg), "{:?}", s.messages);
 }
 
@@ -147,7 +146,7 @@ fn manipnet_right_hand_takes_open_as_the_right_hand_whatever_side_was_persisted(
     assert_eq!(s.data.layout(s.ui.side).map(|l| l.side), Some(Side::Right));
     run(&mut s, Command::SetSide(Side::Left));
     assert_eq!(s.ui.side, Side::Right);
-    assert!(said(&s, "holds only the right hand; the side stays right"), "{:?}", s.log);
+    assert!(said(&s, "holds only the right hand); the side stays right"), "{:?}", s.log);
 }
 
 /// Issue 24 item 5: after an undo the character view kept the fit of the undone picked set

@@ -319,7 +319,13 @@ fn a_hand_the_takes_lack_cannot_be_selected() {
     let s = &h.state().session;
     assert_eq!(shown_results(s), before, "nothing is wiped");
     assert!(s.other_hands.is_empty());
-    assert_eq!(errors(s), ["hand: the takes hold no right hand (their markers name the left hand)"]);
+    let e = errors(s);
+    assert!(
+        e.len() == 1
+            && e[0].starts_with("hand: the takes hold no right hand (")
+            && e[0].ends_with("holds only the left hand); the side stays left and nothing was cleared"),
+        "{e:?}"
+    );
 }
 
 /// The guitar's BendDual take, both hands, in the app onto Xbot with a database per hand from

@@ -135,11 +135,14 @@ impl Session {
         }
         if !self.sides_present().contains(&side) {
             let held: Vec<String> = self.sides_present().iter().map(ToString::to_string).collect();
+            let take =
+                self.data.corpus.first().or(self.data.test.as_ref()).map_or("the takes", |t| t.name.as_str());
             self.error(
                 JobKind::Open,
                 format!(
-                    "hand: the takes hold no {side} hand (their markers name the {} hand)",
-                    held.join(", ")
+                    "hand: the takes hold no {side} hand ({take} holds only the {} hand); the side stays {} and nothing was cleared",
+                    held.join(" and "),
+                    self.ui.side
                 ),
             );
             return;
