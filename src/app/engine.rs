@@ -319,9 +319,17 @@ pub fn save_db(db: &PoseDatabase, path: &Path, read: &[PathBuf]) -> Result<(), E
     db.db.save(path).map_err(EngineError::failed)
 }
 
-/// Loads a database file.
-pub fn load_db(path: &Path) -> Result<PoseDatabase, EngineError> {
+/// Loads a database file for the hand `side`: one that holds the other hand
+/// ([`ops::corpus::db_hand`]) is refused, so each hand keeps its own database.
+pub fn load_db(path: &Path, side: Side) -> Result<PoseDatabase, EngineError> {
     let db = PoseDb::load(path).map_err(EngineError::failed)?;
+    if let Some(held) = ops::corpus::db_hand(&db).filter(|h| *h != side) {
+        return Err(EngineError::Failed(format!(
+            "the database holds the {held} hand and the {side} hand is shown (select {held:?} to load it \
+             there): {}",
+            crate::names::path(path)
+        )));
+    }
     Ok(PoseDatabase { source: Some(path.to_path_buf()), ..PoseDatabase::new(db) })
 }
 
@@ -512,16 +520,36 @@ pub fn sweep(
     Err(EngineError::Failed(format!("rows skipped: {}", rows.join("; "))))
 }
 
-/// Writes the synthesized markers (TRC or C3D by `c3d`), never over one of the files the app
-/// read (`read`), reads the file back and reports.
-pub fn export_markers(
-    r: &Reconstruction,
-    path: &Path,
-    c3d: bool,
-    read: &[PathBuf],
-) -> Result<String, EngineError> {
+/// One hand's result in an export: its shown reconstruction and its database (`None`: a
+/// fixture's, exportable as markers only).
+#[derive(Debug, Clone)]
+pub struct HandResult {
+    pub side: Side,
+    pub recon: Reconstruction,
+    pub db: Option<Arc<PoseDatabase>>,
+}
+
+/// The hands' synthesized markers in one take, in the order given ([`Take::join`]): what one
+/// export writes, so both hands go into one marker file and one animation.
+pub fn join_hands(hands: &[HandResult]) -> Result<Arc<Take>, EngineError> {
+    if let [one] = hands {
+        return Ok(one.recon.synth.clone());
+    }
+    let parts: Vec<&Take> = hands.iter().map(|h| &*h.recon.synth).collect();
+    let Some(first) = parts.first() else {
+        return Err(EngineError::Failed("export: no hand has a result".into()));
+    };
+    let joined = ops::reconstruct::join_hands(&parts, first).map_err(|e| {
+        let sides: Vec<String> = hands.iter().map(|h| h.side.to_string()).collect();
+        EngineError::Failed(format!("cannot join the {} hands into one take: {e}", sides.join(" and ")))
+    })?;
+    Ok(Arc::new(joined))
+}
+
+/// Writes the synthesized markers of `take` (TRC or C3D by `c3d`), never over one of the files
+/// the app read (`read`), reads the file back and reports.
+pub fn export_markers(take: &Take, path: &Path, c3d: bool, read: &[PathBuf]) -> Result<String, EngineError> {
     crate::io::refuse_outputs(&[path], read).map_err(EngineError::failed)?;
-    let take = &r.synth;
     let written = if c3d { crate::io::c3d::write(take, path) } else { crate::io::trc::write(take, path) };
     written.map_err(EngineError::failed)?;
     let (_, back) =
@@ -546,14 +574,15 @@ pub fn fit_layout(db: &PoseDatabase, side: Side) -> Result<HandLayout, EngineErr
     Ok(ops::character::fit_layout(&db.db, Some(side))?)
 }
 
-/// Fits the character's fingers to the synthesized markers (placed by `layout`) and writes a
-/// glTF/GLB with the finger animation ([`ops::character::fit_and_export`]: the written file is
-/// read back and validated), never over one of the files the app read (`read`); its keys at
-/// the capture's times plus `time_offset_s` (0: the capture's first frame at 0 s).
+/// Fits the character's fingers to the synthesized markers of `take` (each hand placed by its
+/// layout in `layouts`) and writes a glTF/GLB with one finger animation moving every hand
+/// ([`ops::character::fit_and_export`]: the written file is read back and validated), never
+/// over one of the files the app read (`read`); its keys at the capture's times plus
+/// `time_offset_s` (0: the capture's first frame at 0 s).
 pub fn export_character(
     character: &CharacterFile,
-    r: &Reconstruction,
-    layout: &HandLayout,
+    take: &Take,
+    layouts: &[HandLayout],
     path: &Path,
     read: &[PathBuf],
     time_offset_s: f64,
@@ -575,7 +604,7 @@ pub fn export_character(
         std::fs::write(&tmp, character.bytes.as_slice())
             .map_err(|e| EngineError::Failed(format!("cannot write {}: {e}", crate::names::path(&tmp))))?;
     }
-    let result = ops::character::fit_and_export(&r.synth, std::slice::from_ref(layout), &job, work);
+    let result = ops::character::fit_and_export(take, layouts, &job, work);
     if character.path.is_none() {
         let _ = std::fs::remove_file(&tmp);
     }
@@ -588,13 +617,20 @@ pub fn export_character(
         ),
         None => format!("; glTF validator: {}", ops::character::validator_missing()),
     };
-    let residual = rep.hands.first().map_or(f32::NAN, |h| h.residual_mm_mean);
+    let residual = match rep.hands.as_slice() {
+        [one] => format!("{:.1} mm", one.residual_mm_mean),
+        hands => {
+            let each: Vec<String> =
+                hands.iter().map(|h| format!("{:.1} mm {}", h.residual_mm_mean, h.side)).collect();
+            each.join(", ")
+        }
+    };
     let warnings: String =
         rep.hands.iter().flat_map(|h| &h.alignment_warnings).map(|w| format!("; warning: {w}")).collect();
     let timing: String = rep.timing_lines().iter().map(|l| format!("; {l}")).collect();
     let e = &rep.export;
     Ok(format!(
-        "animation {:?}: {} channels, {} keys, fit residual {residual:.1} mm, re-loads OK{verdict}{warnings}{timing}",
+        "animation {:?}: {} channels, {} keys, fit residual {residual}, re-loads OK{verdict}{warnings}{timing}",
         e.animation, e.channels, e.keys
     ))
 }
@@ -666,7 +702,7 @@ mod tests {
         let db = build_db(&data, side, 8, Work::none()).unwrap();
         let db_path = dir.path().join("hand.hodb");
         save_db(&db, &db_path, &data.files()).unwrap();
-        let loaded = load_db(&db_path).unwrap();
+        let loaded = load_db(&db_path, side).unwrap();
         assert_eq!(loaded.source.as_deref(), Some(db_path.as_path()));
         let mut read = data.files();
         read.push(db_path.clone());
@@ -696,13 +732,17 @@ mod tests {
         };
         refused(save_db(&loaded, &db_path, &read).unwrap_err(), &db_path);
         refused(save_db(&db, &hard, &read).unwrap_err(), &test_path);
-        refused(export_markers(&r, &test_path, false, &read).unwrap_err(), &test_path);
-        refused(export_markers(&r, &hard, false, &read).unwrap_err(), &test_path);
-        refused(export_character(&ch, &r, &layout, &soft, &read, 0.0, Work::none()).unwrap_err(), &char_path);
+        refused(export_markers(&r.synth, &test_path, false, &read).unwrap_err(), &test_path);
+        refused(export_markers(&r.synth, &hard, false, &read).unwrap_err(), &test_path);
+        let layouts = std::slice::from_ref(&layout);
+        refused(
+            export_character(&ch, &r.synth, layouts, &soft, &read, 0.0, Work::none()).unwrap_err(),
+            &char_path,
+        );
         // the in-memory demo character too, before its temporary copy is written
         let demo_ch = CharacterFile { path: None, ..ch };
         refused(
-            export_character(&demo_ch, &r, &layout, &char_path, &read, 0.0, Work::none()).unwrap_err(),
+            export_character(&demo_ch, &r.synth, layouts, &char_path, &read, 0.0, Work::none()).unwrap_err(),
             &char_path,
         );
         let after: Vec<Vec<u8>> =

@@ -194,35 +194,6 @@ impl Session {
             self.info(format!("removed {} from the corpus", t.name));
         }
     }
-
-    /// Works on the hand `side` ([`crate::app::commands::Command::SetSide`]): refused with a
-    /// message when the takes hold only the other hand (nothing changes); otherwise the roles
-    /// are that hand's and the other hand's database and search go, with a message.
-    pub(crate) fn set_side(&mut self, side: Side) {
-        if side == self.ui.side {
-            return;
-        }
-        let sides = data_sides(&self.data);
-        if !sides.contains(&side) {
-            let held = sides.iter().map(|s| s.to_string()).collect::<Vec<_>>().join(" and ");
-            let take = self.data.corpus.first().or(self.data.test.as_ref()).map_or("", |t| t.name.as_str());
-            self.info(format!(
-                "hand: {take} holds only the {held} hand; the side stays {} and nothing was cleared",
-                self.ui.side
-            ));
-            return;
-        }
-        let had = self.db.is_some() || self.search.is_some();
-        let before = self.ui.side;
-        self.ui.side = self.data.assign_roles(side);
-        self.invalidate_db();
-        if had {
-            self.info(format!(
-                "hand: {}: the {before} hand's database and search were cleared; Build again (Ctrl+Z brings the {before} hand's roles back)",
-                self.ui.side
-            ));
-        }
-    }
 }
 
 /// Adds takes opened together (`handover A.bvh B.bvh C.bvh`, one pick, one drop) to `data`:

@@ -611,6 +611,14 @@ pub fn sidecar_path(take: &Path) -> PathBuf {
     take.with_file_name(format!("{stem}.edits.json"))
 }
 
+/// The sidecar of one hand's edits beside a take that holds both hands:
+/// `<dir>/<stem>.<side>.edits.json` (the edits are per hand; a take of one hand keeps
+/// [`sidecar_path`]).
+pub fn hand_sidecar_path(take: &Path, side: crate::layout::Side) -> PathBuf {
+    let stem = take.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "take".into());
+    take.with_file_name(format!("{stem}.{side}.edits.json"))
+}
+
 /// The markers of `finger` in `markers` (database order) as (index, joint), base joint first
 /// (an alignment marker on the finger's base joint is its pivot, never moved); `None` with
 /// fewer than two.
@@ -839,6 +847,16 @@ mod tests {
             markers: vec!["T1".into(), "I1".into(), "X".into()],
             pose_mm: vec![[1.5, -2.25, 80.0], [0.1, 0.2, 0.3], [1e-7, 3.0e4, -5.0]],
         }
+    }
+
+    #[test]
+    fn a_hand_sidecar_names_its_hand_beside_the_take() {
+        let take = Path::new("/caps/BendDual.csv");
+        assert_eq!(sidecar_path(take), Path::new("/caps/BendDual.edits.json"));
+        let left = hand_sidecar_path(take, crate::layout::Side::Left);
+        assert_eq!(left, Path::new("/caps/BendDual.left.edits.json"));
+        let right = hand_sidecar_path(take, crate::layout::Side::Right);
+        assert_eq!(right, Path::new("/caps/BendDual.right.edits.json"));
     }
 
     #[test]

@@ -261,15 +261,20 @@ pub fn reconstruct_hands(
         let rec = reconstruct_edited(j.db, input, j.set, choice, j.edits, Work::new(work.cancel, &progress))?;
         hands.push(HandResult { side: job_side(j.db), reconstruction: rec });
     }
-    let take = match hands.as_slice() {
-        [one] => one.reconstruction.take.clone(),
-        all => {
-            let parts: Vec<&Take> = all.iter().map(|h| &h.reconstruction.take).collect();
-            Take::join(&parts)
-                .map_err(|cause| OpsError::Take { cause, path: input.source.clone().unwrap_or_default() })?
-        }
-    };
+    let parts: Vec<&Take> = hands.iter().map(|h| &h.reconstruction.take).collect();
+    let take = join_hands(&parts, input)?;
     Ok(HandsReconstruction { take, hands })
+}
+
+/// Every hand's output markers side by side in one take ([`Take::join`]), in the order given:
+/// what the marker writers write and the one fit reads, so both hands go into one file and one
+/// animation (`reconstruct_hands` here, the app's export of both hands). One part is itself.
+pub fn join_hands(parts: &[&Take], input: &Take) -> Result<Take, OpsError> {
+    match parts {
+        [one] => Ok((*one).clone()),
+        all => Take::join(all)
+            .map_err(|cause| OpsError::Take { cause, path: input.source.clone().unwrap_or_default() }),
+    }
 }
 
 #[cfg(test)]
