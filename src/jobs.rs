@@ -7,6 +7,14 @@ use std::thread::JoinHandle;
 
 use crate::work::Work;
 
+/// Why a worker wakes its owner: a progress report (redraw when convenient) or the result is
+/// ready (take it now: the next stage waits on it).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Wake {
+    Progress,
+    Done,
+}
+
 struct Shared<T> {
     cancel: AtomicBool,
     progress_bits: AtomicU32,
@@ -21,11 +29,11 @@ pub struct Job<T: Send + 'static> {
 }
 
 impl<T: Send + 'static> Job<T> {
-    /// Starts `f` on a new thread. `on_progress` is called from the worker after each progress
-    /// report (the app passes `ctx.request_repaint`).
+    /// Starts `f` on a new thread. `on_wake` is called from the worker after each progress
+    /// report ([`Wake::Progress`]) and once the result is ready ([`Wake::Done`]).
     pub fn spawn(
         name: impl Into<String>,
-        on_progress: impl Fn() + Send + Sync + 'static,
+        on_wake: impl Fn(Wake) + Send + Sync + 'static,
         f: impl FnOnce(Work<'_>) -> T + Send + 'static,
     ) -> Job<T> {
         let shared = Arc::new(Shared {
@@ -40,12 +48,12 @@ impl<T: Send + 'static> Job<T> {
             .spawn(move || {
                 let progress = |p: f32| {
                     s.progress_bits.store(p.to_bits(), Ordering::Relaxed);
-                    on_progress();
+                    on_wake(Wake::Progress);
                 };
                 let out = f(Work::new(&s.cancel, &progress));
                 s.progress_bits.store(1f32.to_bits(), Ordering::Relaxed);
                 *s.result.lock().unwrap_or_else(|e| e.into_inner()) = Some(out);
-                on_progress();
+                on_wake(Wake::Done);
             })
             .expect("spawn a worker thread");
         Job { name, shared, handle: Some(handle) }
@@ -112,7 +120,7 @@ mod tests {
     fn runs_reports_and_returns() {
         let job = Job::spawn(
             "sum",
-            || {},
+            |_| {},
             |w| {
                 w.report(0.5);
                 (1..=10).sum::<i32>()
@@ -123,10 +131,31 @@ mod tests {
 
     #[test]
     fn a_worker_panic_reaches_wait_with_its_message() {
-        let job: Job<i32> = Job::spawn("boom", || {}, |_| panic!("worker says boom"));
+        let job: Job<i32> = Job::spawn("boom", |_| {}, |_| panic!("worker says boom"));
         let payload = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| job.wait())).unwrap_err();
         let msg = payload.downcast_ref::<&str>().copied().unwrap_or("");
         assert_eq!(msg, "worker says boom");
+    }
+
+    #[test]
+    fn done_wakes_last_and_only_once_the_result_is_ready() {
+        let wakes = Arc::new(Mutex::new(Vec::new()));
+        let w2 = wakes.clone();
+        let mut job = Job::spawn(
+            "sum",
+            move |w| w2.lock().unwrap().push(w),
+            |w| {
+                w.report(0.5);
+                7
+            },
+        );
+        let t = Instant::now();
+        while !wakes.lock().unwrap().contains(&Wake::Done) && t.elapsed() < Duration::from_secs(5) {
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        // the owner polls as soon as it is woken: the result must be there
+        assert_eq!(job.poll(), Some(7));
+        assert_eq!(*wakes.lock().unwrap(), vec![Wake::Progress, Wake::Done]);
     }
 
     #[test]
@@ -135,7 +164,7 @@ mod tests {
         let s = seen.clone();
         let job = Job::spawn(
             "spin",
-            || {},
+            |_| {},
             move |w| {
                 let t = Instant::now();
                 while !w.is_cancelled() && t.elapsed() < Duration::from_secs(10) {

@@ -16,7 +16,7 @@ use handover::method::edits::EditKind;
 use crate::common::{s, shared_data};
 
 fn session(ui: UiState) -> Session {
-    Session::new(UiState { auto_build_demo: false, ..ui }, Arc::new(|| {}))
+    Session::new(UiState { auto_build_demo: false, ..ui }, Arc::new(|_| {}))
 }
 
 fn run(s: &mut Session, c: Command) {

@@ -22,7 +22,7 @@ use crate::common::{s, shared_data};
 /// A session as `handover` opens it on `files`, nothing automatic.
 fn session_on(files: Vec<PathBuf>) -> Session {
     let ui = UiState { auto_build_demo: false, ..UiState::default() };
-    let mut s = Session::new(ui, Arc::new(|| {}));
+    let mut s = Session::new(ui, Arc::new(|_| {}));
     s.apply(Command::OpenFiles(files));
     s.wait_for_jobs();
     s

@@ -8,14 +8,14 @@ use std::time::{Duration, Instant};
 use crate::app::character;
 use crate::app::commands::DialogRequest;
 use crate::app::engine::{self, Data, EngineError, Opened, PoseDatabase, Reconstruction, SearchResult};
-use crate::jobs::Job;
+use crate::jobs::{Job, Wake};
 use crate::work::Work;
 
 /// What an open-files job gives back: each path with what it turned out to be, or why not.
 pub type OpenedFiles = Vec<(PathBuf, Result<Opened, EngineError>)>;
 
-/// Wakes the UI (the app passes `ctx.request_repaint`).
-pub type Repaint = Arc<dyn Fn() + Send + Sync>;
+/// Wakes the UI: a job's progress, or its result being ready (see [`crate::app::repaint_delay`]).
+pub type Repaint = Arc<dyn Fn(Wake) + Send + Sync>;
 
 /// Lowers the calling worker thread's scheduling priority (Linux: nice is per thread, and
 /// threads it starts, such as rayon's pool on first use, inherit it), so the UI thread keeps
@@ -124,12 +124,17 @@ struct Running {
 pub struct Jobs {
     slots: [Option<Running>; JobKind::ALL.len()],
     repaint: Repaint,
+    /// `HANDOVER_JOB_TIMES` is set: each applied result prints its job's wall time, from the
+    /// start to the frame that takes the result (how the app's timings in docs/benchmarks.md
+    /// are read from a real window).
+    print_times: bool,
 }
 
 impl Jobs {
     /// No jobs; each job's progress reports call `repaint`.
     pub fn new(repaint: Repaint) -> Jobs {
-        Jobs { slots: std::array::from_fn(|_| None), repaint }
+        let print_times = std::env::var_os("HANDOVER_JOB_TIMES").is_some();
+        Jobs { slots: std::array::from_fn(|_| None), repaint, print_times }
     }
 
     /// Starts `f` on a worker as the job of `kind`, replacing (and so cancelling) a running one.
@@ -140,12 +145,18 @@ impl Jobs {
         f: impl FnOnce(Work<'_>) -> Result<Outcome, EngineError> + Send + 'static,
     ) {
         let r = self.repaint.clone();
+        let print_times = self.print_times;
         let job = Job::spawn(
             name,
-            move || r(),
+            move |wake| r(wake),
             move |w| {
                 lower_priority();
-                engine::guarded(name, || f(w))
+                let t = Instant::now();
+                let out = engine::guarded(name, || f(w));
+                if print_times {
+                    eprintln!("job {name}: ran {:.3} s on its worker", t.elapsed().as_secs_f64());
+                }
+                out
             },
         );
         self.slots[kind as usize] = Some(Running { job, started: Instant::now() });
@@ -191,8 +202,11 @@ impl Jobs {
     pub fn poll(&mut self, kind: JobKind) -> Option<Result<Outcome, EngineError>> {
         let slot = &mut self.slots[kind as usize];
         let out = slot.as_mut()?.job.poll();
-        if out.is_some() {
-            *slot = None;
+        if out.is_some()
+            && let Some(r) = slot.take()
+            && self.print_times
+        {
+            eprintln!("job {}: {:.3} s", kind.what(), r.started.elapsed().as_secs_f64());
         }
         out
     }

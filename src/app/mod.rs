@@ -38,6 +38,17 @@ const JOB_REPAINT: Duration = Duration::from_millis(250);
 /// the app's p × m sweep took 2.2× the command line's.
 const SOFTWARE_JOB_REPAINT: Duration = Duration::from_millis(1000);
 
+/// How long the UI may wait before it redraws for a job's `wake`: a progress report waits for
+/// the next job frame (`job_repaint`), a result is taken at once. On lavapipe the job frame is a
+/// second apart, and a result that waited for it added up to a second to each stage of search →
+/// reconstruct → fit.
+pub fn repaint_delay(wake: crate::jobs::Wake, job_repaint: Duration) -> Duration {
+    match wake {
+        crate::jobs::Wake::Progress => job_repaint,
+        crate::jobs::Wake::Done => Duration::ZERO,
+    }
+}
+
 /// How the app starts.
 #[derive(Debug, Clone)]
 pub struct AppOptions {
@@ -149,8 +160,10 @@ impl App {
             .as_ref()
             .is_some_and(|rs| rs.adapter.get_info().device_type == wgpu::DeviceType::Cpu);
         let job_repaint = if software { SOFTWARE_JOB_REPAINT } else { JOB_REPAINT };
-        // progress reports wake the UI no more often than the frames while a job runs
-        let repaint: session::Repaint = Arc::new(move || ctx.request_repaint_after(job_repaint));
+        // progress reports wake the UI no more often than the frames while a job runs; a result
+        // wakes it at once
+        let repaint: session::Repaint =
+            Arc::new(move |wake| ctx.request_repaint_after(repaint_delay(wake, job_repaint)));
         let mut session = Session::new(ui, repaint);
         if let Some(note) = note {
             session.info(note);
@@ -358,4 +371,17 @@ pub fn run(files: Vec<PathBuf>) -> anyhow::Result<()> {
     let opts = AppOptions { files, ..AppOptions::default() };
     eframe::run_native("handover", options, Box::new(move |cc| Ok(Box::new(App::with_options(cc, opts)))))
         .map_err(|e| anyhow::anyhow!("cannot open the app window: {e}"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::jobs::Wake;
+
+    #[test]
+    fn a_result_repaints_at_once_and_progress_waits_for_the_job_frame() {
+        assert_eq!(repaint_delay(Wake::Done, SOFTWARE_JOB_REPAINT), Duration::ZERO);
+        assert_eq!(repaint_delay(Wake::Progress, SOFTWARE_JOB_REPAINT), SOFTWARE_JOB_REPAINT);
+        assert_eq!(repaint_delay(Wake::Progress, JOB_REPAINT), JOB_REPAINT);
+    }
 }
