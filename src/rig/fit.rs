@@ -608,6 +608,57 @@ fn chain_points(c: &Chain, theta: &[f64], targets: &[Target], out: &mut Vec<DVec
     }
 }
 
+/// The factor a chord across a joint (a guitar layout's PIP → tip, over the DIP) is scaled by
+/// before its length is matched: the rig's finger is shorter or longer than the captured one,
+/// and the markers sit on the skin, so matched raw such a chord is longer than the rig's
+/// straight finger and pins the joint straight. The factor maps the captured hand onto the
+/// rig's by the proximal chord (knuckle → PIP marker, rigid: one phalanx), median over the
+/// take, but never so long that the take's 98th percentile of the chord exceeds the rig's
+/// straight (rest) chord: then the most extended frames are straight and the rest bend. 1
+/// where the finger has no chord across a joint.
+fn span_scale(c: &Chain, frames: impl Iterator<Item = Vec<Target>>) -> f64 {
+    let rest = vec![0.0; c.n_dof()];
+    let mut buf = Vec::new();
+    let (mut spans, mut proximal, mut rig_span, mut rig_proximal) = (Vec::new(), Vec::new(), None, None);
+    for targets in frames {
+        for w in targets.windows(2) {
+            let (a, b) = (&w[0], &w[1]);
+            let captured = (b.pos - a.pos).length();
+            if b.seg - a.seg > 1 && a.seg >= 1 {
+                spans.push(captured);
+                if rig_span.is_none() {
+                    chain_points(c, &rest, w, &mut buf);
+                    rig_span = Some((buf[1] - buf[0]).length());
+                }
+            } else if a.seg == 0 && b.seg == 1 {
+                proximal.push(captured);
+                if rig_proximal.is_none() {
+                    chain_points(c, &rest, w, &mut buf);
+                    rig_proximal = Some((buf[1] - buf[0]).length());
+                }
+            }
+        }
+    }
+    let (Some(rig_span), true) = (rig_span, spans.len() >= 3) else { return 1.0 };
+    let quantile = |v: &mut Vec<f64>, q: f64| {
+        v.sort_by(f64::total_cmp);
+        v[((v.len() - 1) as f64 * q).round() as usize]
+    };
+    let longest = quantile(&mut spans, 0.98);
+    if !(longest > 0.0) {
+        return 1.0;
+    }
+    let cap = rig_span / longest;
+    let by_proximal = match rig_proximal {
+        Some(rig) if proximal.len() >= 3 => {
+            let m = quantile(&mut proximal, 0.5);
+            if m > 0.0 { rig / m } else { cap }
+        }
+        _ => cap,
+    };
+    by_proximal.min(cap).clamp(0.25, 4.0)
+}
+
 /// Residual vector: marker terms, then smoothing terms.
 fn residuals(
     c: &Chain,
@@ -639,8 +690,9 @@ fn residuals(
             let d = dm - dm.length() * dt;
             r.extend_from_slice(&[d.x, d.y, d.z]);
             if t.seg - prev_seg > 1 {
-                // A chord across a joint: its length depends on the joint, so match it too.
-                r.push(dm.length() - chord.length());
+                // A chord across a joint: its length depends on the joint, so match it too,
+                // in the rig's proportions ([`span_scale`]).
+                r.push(dm.length() - chord.length() * w.span_scale);
             }
             pm = *p;
             pt = t.pos;
@@ -664,6 +716,10 @@ fn residuals(
         let dip = pip + c.dofs[1].len();
         r.push(w.coupling * (theta[dip] - theta[pip] * (2.0 / 3.0)));
     }
+    if w.synergy > 0.0 {
+        // The first DOF of the knuckle is its flexion: a finger's PIP flexes with its MCP.
+        r.push(w.synergy * (theta[c.dofs[0].len()] - theta[0]));
+    }
     r
 }
 
@@ -672,6 +728,11 @@ fn residuals(
 struct Weights {
     smooth: f64,
     coupling: f64,
+    /// Weight of the `PIP = MCP flexion` synergy, for a finger with no marker beyond its PIP
+    /// in the frame (0: off).
+    synergy: f64,
+    /// What a chord across a joint is scaled by before its length is matched ([`span_scale`]).
+    span_scale: f64,
     directions: bool,
 }
 
@@ -746,9 +807,9 @@ fn solve_chain(c: &Chain, theta: &mut [f64], targets: &[Target], w: Weights, ite
         }
     }
     // Marker part of the cost (without the pull towards the start).
-    let marker_terms = r.len() - theta.len() - usize::from(w.coupling > 0.0);
-    r[..marker_terms].iter().map(|v| v * v).sum::<f64>()
-        + if w.coupling > 0.0 { r[r.len() - 1].powi(2) } else { 0.0 }
+    let priors = usize::from(w.coupling > 0.0) + usize::from(w.synergy > 0.0);
+    let marker_terms = r.len() - theta.len() - priors;
+    r[..marker_terms].iter().map(|v| v * v).sum::<f64>() + r[r.len() - priors..].iter().map(|v| v * v).sum::<f64>()
 }
 
 /// Fits one hand of `ch` to the markers of `take` placed by `layout`.
@@ -955,6 +1016,25 @@ pub fn fit_hand(
                 .iter()
                 .find(|a| matches!(a.place, Place::Finger { finger, joint: 0 } if finger == FINGERS[fi]))
                 .map(|a| a.marker_index);
+            // The frame's targets in the rig's hand frame: the finger's markers, then its
+            // knuckle's, sorted by segment (none when the finger has no marker in the frame).
+            let targets_at = |f: usize, (s, r, t): Similarity| -> Vec<Target> {
+                let mut targets: Vec<Target> = mine
+                    .iter()
+                    .filter_map(|&i| {
+                        let p = take.get(f, atts[i].marker_index)?;
+                        Some(Target { seg: chain_of[i].expect("finger marker").1, pos: s * (r * p.as_dvec3()) + t })
+                    })
+                    .collect();
+                if !targets.is_empty() {
+                    if let Some(p) = knuckle.and_then(|k| take.get(f, k)) {
+                        targets.push(Target { seg: 0, pos: s * (r * p.as_dvec3()) + t });
+                    }
+                    targets.sort_by_key(|t| t.seg);
+                }
+                targets
+            };
+            let span = span_scale(c, aligns.iter().enumerate().map(|(f, &a)| targets_at(f, a)));
             let mut theta = vec![0.0; c.n_dof()];
             let mut fresh = true;
             let mut rots = Vec::with_capacity(frames);
@@ -966,28 +1046,18 @@ pub fn fit_hand(
                     let d = done.fetch_add(256.min(frames - f), Ordering::Relaxed);
                     work.report(d as f32 / total as f32);
                 }
-                let mut targets: Vec<Target> = mine
-                    .iter()
-                    .filter_map(|&i| {
-                        let p = take.get(f, atts[i].marker_index)?;
-                        Some(Target {
-                            seg: chain_of[i].expect("finger marker").1,
-                            pos: s * (r * p.as_dvec3()) + t,
-                        })
-                    })
-                    .collect();
+                let targets = targets_at(f, (s, r, t));
                 if !targets.is_empty() {
-                    if let Some(p) = knuckle.and_then(|k| take.get(f, k)) {
-                        targets.push(Target { seg: 0, pos: s * (r * p.as_dvec3()) + t });
-                    }
-                    targets.sort_by_key(|t| t.seg);
                     // The DIP angle is unobserved without a tip marker, and the chain is
                     // under-determined with fewer than two of PIP / DIP / tip.
                     let has_tip = targets.iter().any(|t| t.seg == 3);
                     let distal = targets.iter().filter(|t| t.seg >= 1).count();
+                    let beyond_pip = targets.iter().any(|t| t.seg >= 2);
                     let w = Weights {
                         smooth: w_smooth,
                         coupling: if has_tip && distal >= 2 { 0.0 } else { w_coupling },
+                        synergy: if fi == 0 || beyond_pip { 0.0 } else { w_coupling },
+                        span_scale: span,
                         directions: opts.objective == Objective::Directions,
                     };
                     if fresh {
