@@ -14,6 +14,7 @@ mod app_hands;
 mod app_steady;
 #[cfg(feature = "gui")]
 mod app_views;
+mod batch;
 mod beyond;
 mod cli;
 mod common;
