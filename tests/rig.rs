@@ -1373,3 +1373,66 @@ fn cli_fit_refuses_a_gap_and_honours_a_mapping_over_it() {
     assert_eq!(v["mapping"][0]["fingers"][3]["bones"][1], bone_name(&o, Side::Left, Finger::Ring, 2));
     assert!(out.exists());
 }
+
+/// Guitar markers on skin and nails: each tip marker 25 % farther from the middle-joint marker
+/// than the rig's tip, so the chord across the DIP is longer than the rig's straight finger in
+/// every frame. Matched raw, that chord pinned the DIP straight (the guitar takes onto Xbot:
+/// most DIPs did not move); in the rig's proportions the DIP follows the truth.
+#[test]
+fn a_tip_chord_longer_than_the_rigs_finger_still_bends_the_dip() {
+    let ch = load_bytes(&synth_glb(&SynthOptions { tips: false, ..Default::default() }), "s.glb").unwrap();
+    let truth = synth_truth(&ch, Side::Left, 120);
+    let (take, layout) = virtual_take(&ch, Side::Left, &truth, Markers::Guitar, 1.0);
+    let frames: Vec<Vec<Option<Vec3>>> = (0..take.n_frames())
+        .map(|f| {
+            (0..take.n_markers())
+                .map(|m| {
+                    let name = &take.markers[m];
+                    let p = take.get(f, m)?;
+                    let Some(stem) = name.strip_suffix("_3").filter(|s| *s != "THUMB") else { return Some(p) };
+                    let mid = take.get(f, take.marker_index(&format!("{stem}_1")).unwrap())?;
+                    Some(mid + (p - mid) * 1.25)
+                })
+                .collect()
+        })
+        .collect();
+    let long = Take::from_mm(take.markers.clone(), take.rate_hz, frames).unwrap();
+    let fit = fit_hand(&ch, &long, &layout, &FitOptions::default(), Work::none()).unwrap();
+    let h = ch.hand(Side::Left).unwrap();
+    for finger in [Finger::Index, Finger::Middle, Finger::Ring, Finger::Pinky] {
+        let dip = h.finger(finger).bones[2];
+        let k = fit.bones.iter().position(|b| *b == dip).unwrap();
+        let err: f32 = fit.rotations[k].iter().enumerate().map(|(f, q)| angle_deg(*q, truth[f][&dip])).sum::<f32>()
+            / truth.len() as f32;
+        let range = fit.rotations[k].iter().map(|q| angle_deg(*q, fit.rotations[k][0])).fold(0.0f32, f32::max);
+        eprintln!("{finger:?} DIP: mean error {err:.2} deg, range {range:.1} deg");
+        assert!(range > 5.0, "{finger:?}: the DIP does not move ({range:.2} deg)");
+        assert!(err < 4.0, "{finger:?}: DIP error {err:.2} deg");
+    }
+}
+
+/// A finger with no marker beyond its middle joint (a guitar take's missing fingertip): its PIP
+/// flexes with its knuckle instead of staying where the first frame left it.
+#[test]
+fn a_finger_without_a_tip_marker_flexes_its_pip_with_its_knuckle() {
+    let ch = load_bytes(&synth_glb(&SynthOptions { tips: false, ..Default::default() }), "s.glb").unwrap();
+    let truth = synth_truth(&ch, Side::Left, 120);
+    let (take, layout) = virtual_take(&ch, Side::Left, &truth, Markers::Guitar, 1.0);
+    let keep: Vec<String> = take.markers.iter().filter(|m| *m != "MIDDLE_3").cloned().collect();
+    let take = take.select_markers(&keep).unwrap();
+    let layout = HandLayout {
+        candidates: layout.candidates.iter().filter(|m| *m != "MIDDLE_3").cloned().collect(),
+        places: layout.places.iter().filter(|(m, _)| m != "MIDDLE_3").cloned().collect(),
+        ..layout
+    };
+    let fit = fit_hand(&ch, &take, &layout, &FitOptions::default(), Work::none()).unwrap();
+    let h = ch.hand(Side::Left).unwrap();
+    let range = |bone: usize| {
+        let k = fit.bones.iter().position(|b| *b == bone).unwrap();
+        fit.rotations[k].iter().map(|q| angle_deg(*q, fit.rotations[k][0])).fold(0.0f32, f32::max)
+    };
+    let (mcp, pip) = (range(h.finger(Finger::Middle).bones[0]), range(h.finger(Finger::Middle).bones[1]));
+    eprintln!("middle without its tip: MCP range {mcp:.1} deg, PIP range {pip:.1} deg");
+    assert!(mcp > 10.0, "{mcp}");
+    assert!(pip > 0.5 * mcp, "the PIP stays put: {pip:.2} deg against the MCP's {mcp:.1}");
+}
