@@ -1389,7 +1389,9 @@ fn a_tip_chord_longer_than_the_rigs_finger_still_bends_the_dip() {
                 .map(|m| {
                     let name = &take.markers[m];
                     let p = take.get(f, m)?;
-                    let Some(stem) = name.strip_suffix("_3").filter(|s| *s != "THUMB") else { return Some(p) };
+                    let Some(stem) = name.strip_suffix("_3").filter(|s| *s != "THUMB") else {
+                        return Some(p);
+                    };
                     let mid = take.get(f, take.marker_index(&format!("{stem}_1")).unwrap())?;
                     Some(mid + (p - mid) * 1.25)
                 })
@@ -1402,9 +1404,11 @@ fn a_tip_chord_longer_than_the_rigs_finger_still_bends_the_dip() {
     for finger in [Finger::Index, Finger::Middle, Finger::Ring, Finger::Pinky] {
         let dip = h.finger(finger).bones[2];
         let k = fit.bones.iter().position(|b| *b == dip).unwrap();
-        let err: f32 = fit.rotations[k].iter().enumerate().map(|(f, q)| angle_deg(*q, truth[f][&dip])).sum::<f32>()
-            / truth.len() as f32;
-        let range = fit.rotations[k].iter().map(|q| angle_deg(*q, fit.rotations[k][0])).fold(0.0f32, f32::max);
+        let err: f32 =
+            fit.rotations[k].iter().enumerate().map(|(f, q)| angle_deg(*q, truth[f][&dip])).sum::<f32>()
+                / truth.len() as f32;
+        let range =
+            fit.rotations[k].iter().map(|q| angle_deg(*q, fit.rotations[k][0])).fold(0.0f32, f32::max);
         eprintln!("{finger:?} DIP: mean error {err:.2} deg, range {range:.1} deg");
         assert!(range > 5.0, "{finger:?}: the DIP does not move ({range:.2} deg)");
         assert!(err < 4.0, "{finger:?}: DIP error {err:.2} deg");

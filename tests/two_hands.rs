@@ -536,11 +536,13 @@ fn guitar_benddual_both_hands_in_one_handover_run_onto_xbot() {
             .filter(|b| a.channels.iter().any(|c| c.node == **b && c.path == ChannelPath::Rotation));
         assert_eq!(with.count(), 15, "every {side} finger bone has its channel in the one animation");
     }
-    // Issue 23 asks for 12 moving bones a hand; the fit gives 8 and 9 here, and fitting the raw
-    // captures themselves gives 13 and 9 (Arpeggio: 7 and 14): on the guitar markers onto Xbot
-    // the fit holds most PIP/DIP joints still (fingertip residuals 45-60 mm). This floor keeps
-    // both hands moving in the one animation; the 12 waits on the fit.
-    assert!(moving.iter().all(|&n| n >= 8), "finger bones of each hand move: {moving:?}");
+    // Issue 23 asks for 12 moving bones a hand. With the tip chord in the rig's proportions and
+    // the PIP following the knuckle where the tip is missing (rig::fit), the right hand moves
+    // all 15 here (9 before); the left hand 9 (8 before): its middle and ring fingers, outside
+    // the set and reconstructed from Arpeggio's poses (a 19 mm search error on BendDual), hold
+    // their PIP and DIP at a limit. The raw BendDual capture itself moves 14 and 15.
+    assert!(moving[1] >= 12, "the right hand's finger bones move: {moving:?}");
+    assert!(moving[0] >= 8, "the left hand's finger bones move: {moving:?}");
     if validator().is_some() {
         assert_eq!(v["validator"]["errors"], 0, "{}", v["validator"]);
     }

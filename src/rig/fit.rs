@@ -18,13 +18,18 @@
 //!    matches the *directions* of the chords between consecutive markers of the finger (from
 //!    the knuckle), so a rig whose fingers are shorter or longer than the captured hand gets
 //!    the captured joint angles instead of fingers stretched to reach the markers (a chord
-//!    that spans a joint, e.g. middle joint → tip in a guitar layout, also matches its length);
+//!    that spans a joint, e.g. middle joint → tip in a guitar layout, also matches its length,
+//!    scaled into the rig's proportions by [`span_scale`] so a long skin-and-nail chord does
+//!    not pin the joint straight);
 //!    [`Objective::Positions`] matches positions. Joints: MCP 2 DOF (flexion, limited
 //!    abduction), PIP/DIP 1 DOF hinges about the rest-pose flexion axis; thumb CMC 2 DOF
 //!    (a third, axial DOF is not observable from joint markers and made the fit ambiguous),
 //!    thumb MCP 2 DOF, thumb IP 1 DOF. Where the DIP angle is unobserved (no tip marker)
 //!    or a finger has fewer than two of its PIP / DIP / tip markers, a soft coupling
-//!    `DIP = 2/3 PIP` ([`FitOptions::coupling_mm_per_rad`]) resolves the chain. Finger markers
+//!    `DIP = 2/3 PIP` ([`FitOptions::coupling_mm_per_rad`]) resolves the chain, and where a
+//!    finger (not the thumb) has no marker beyond its PIP in a frame, a second one of the same
+//!    weight, `PIP = MCP flexion`, lets the PIP follow the knuckle instead of holding its first
+//!    angle (the guitar takes' missing fingertips). Finger markers
 //!    that coincide with a lower joint's marker (median distance < [`COINCIDE_MM`], e.g.
 //!    ManipNet's zero-length End Sites) are not used ([`HandFit::dropped`]). Flexion is positive towards the palm and limited (see
 //!    [`limits`]), so fingers never bend backwards. Chains are solved in parallel.
@@ -809,7 +814,8 @@ fn solve_chain(c: &Chain, theta: &mut [f64], targets: &[Target], w: Weights, ite
     // Marker part of the cost (without the pull towards the start).
     let priors = usize::from(w.coupling > 0.0) + usize::from(w.synergy > 0.0);
     let marker_terms = r.len() - theta.len() - priors;
-    r[..marker_terms].iter().map(|v| v * v).sum::<f64>() + r[r.len() - priors..].iter().map(|v| v * v).sum::<f64>()
+    r[..marker_terms].iter().map(|v| v * v).sum::<f64>()
+        + r[r.len() - priors..].iter().map(|v| v * v).sum::<f64>()
 }
 
 /// Fits one hand of `ch` to the markers of `take` placed by `layout`.
@@ -1023,7 +1029,10 @@ pub fn fit_hand(
                     .iter()
                     .filter_map(|&i| {
                         let p = take.get(f, atts[i].marker_index)?;
-                        Some(Target { seg: chain_of[i].expect("finger marker").1, pos: s * (r * p.as_dvec3()) + t })
+                        Some(Target {
+                            seg: chain_of[i].expect("finger marker").1,
+                            pos: s * (r * p.as_dvec3()) + t,
+                        })
                     })
                     .collect();
                 if !targets.is_empty() {
