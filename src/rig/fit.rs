@@ -19,7 +19,7 @@
 //!    the knuckle), so a rig whose fingers are shorter or longer than the captured hand gets
 //!    the captured joint angles instead of fingers stretched to reach the markers (a chord
 //!    that spans a joint, e.g. middle joint → tip in a guitar layout, also matches its length,
-//!    scaled into the rig's proportions by [`span_scale`] so a long skin-and-nail chord does
+//!    scaled into the rig's proportions by `span_scale` so a long skin-and-nail chord does
 //!    not pin the joint straight);
 //!    [`Objective::Positions`] matches positions. Joints: MCP 2 DOF (flexion, limited
 //!    abduction), PIP/DIP 1 DOF hinges about the rest-pose flexion axis; thumb CMC 2 DOF
