@@ -245,7 +245,7 @@ pub enum TakeError {
     #[error("frame range {start}..{end} is outside the take's {frames} frames")]
     BadRange { start: usize, end: usize, frames: usize },
     /// [`Take::join`]: the parts do not cover the same frames.
-    #[error("cannot join takes: their {what} differ ({first} against {other})")]
+    #[error("the takes do not share one timeline: their {what} differ ({first} against {other})")]
     JoinMismatch { what: &'static str, first: String, other: String },
     /// [`Take::join`]: a marker name in two parts.
     #[error("cannot join takes: marker {name:?} is in two of them")]
@@ -618,16 +618,9 @@ impl Take {
         let Some(first) = parts.first() else {
             return Err(TakeError::Invalid { problems: vec![TakeProblem::NoMarkers], file: None });
         };
+        Take::same_frames(parts)?;
         let mut seen = std::collections::HashSet::new();
         for t in parts {
-            let checks: [(&'static str, String, String); 3] = [
-                ("frame counts", first.n_frames().to_string(), t.n_frames().to_string()),
-                ("rates", format!("{} Hz", first.rate_hz), format!("{} Hz", t.rate_hz)),
-                ("first frames", first.first_frame.to_string(), t.first_frame.to_string()),
-            ];
-            if let Some((what, a, b)) = checks.into_iter().find(|(_, a, b)| a != b) {
-                return Err(TakeError::JoinMismatch { what, first: a, other: b });
-            }
             if let Some(m) = t.markers.iter().find(|m| !seen.insert(m.as_str())) {
                 return Err(TakeError::JoinRepeated { name: m.clone() });
             }
@@ -651,6 +644,24 @@ impl Take {
             side,
             ..first.clone_meta()
         })
+    }
+
+    /// Refuses takes that do not cover the same frames (count, rate and first frame): what
+    /// [`Take::join`] needs, and what hands fitted from a file each into one animation need to
+    /// share one timeline.
+    pub fn same_frames(parts: &[&Take]) -> Result<(), TakeError> {
+        let Some(first) = parts.first() else { return Ok(()) };
+        for t in parts {
+            let checks: [(&'static str, String, String); 3] = [
+                ("frame counts", first.n_frames().to_string(), t.n_frames().to_string()),
+                ("rates", format!("{} Hz", first.rate_hz), format!("{} Hz", t.rate_hz)),
+                ("first frames", first.first_frame.to_string(), t.first_frame.to_string()),
+            ];
+            if let Some((what, a, b)) = checks.into_iter().find(|(_, a, b)| a != b) {
+                return Err(TakeError::JoinMismatch { what, first: a, other: b });
+            }
+        }
+        Ok(())
     }
 
     fn clone_meta(&self) -> Take {

@@ -367,6 +367,22 @@ fn fit_takes_a_marker_file_per_hand_into_one_animation() {
         s(&two),
     ]);
     refused(&o, &["units disagree", "the left hand is", "the right hand is", s(&left), s(&big_path)]);
+    // a right-hand file trimmed by 10 frames: the hands would not share one timeline
+    let short = of("R").select_frames(10..60).unwrap();
+    let short_path = dir.path().join("r_short.trc");
+    handover::io::trc::write(&short, &short_path).unwrap();
+    let o = run_cli(&[
+        "fit",
+        "--character",
+        s(&rig),
+        "--markers",
+        s(&left),
+        "--markers",
+        s(&short_path),
+        "--out",
+        s(&two),
+    ]);
+    refused(&o, &["do not share one timeline", "frame counts differ (60 against 50)", s(&short_path)]);
 }
 
 #[test]

@@ -25,6 +25,8 @@ pub struct HandWork {
     pub preset: Option<String>,
     pub db: Option<Arc<PoseDatabase>>,
     pub search: Option<SearchResult>,
+    /// Its ranked table is of an earlier database ([`Session::search_stale`] while shown).
+    pub search_stale: bool,
     pub selected_row: Option<usize>,
     pub recon: Option<Reconstruction>,
     pub custom: Custom,
@@ -67,6 +69,7 @@ impl HandWork {
             preset: None,
             db: None,
             search: None,
+            search_stale: false,
             selected_row: None,
             recon: None,
             custom: Custom::default(),
@@ -100,12 +103,11 @@ impl Session {
         [Side::Left, Side::Right].into_iter().filter(|s| layouts.iter().any(|l| l.side == *s)).collect()
     }
 
-    /// The hands that can be selected: those the takes name ([`Session::named_sides`]); both
-    /// where no layout is recognised (the side is then only the label of the roles picked by
-    /// hand).
+    /// The hands that can be selected ([`crate::app::takes::data_sides`]): those the takes'
+    /// layouts hold; both where none is recognised (the side is then only the label of the
+    /// roles picked by hand) or a ManipNet take's file spells out no side.
     pub fn sides_present(&self) -> Vec<Side> {
-        let named = self.named_sides();
-        if named.is_empty() { vec![Side::Left, Side::Right] } else { named }
+        crate::app::takes::data_sides(&self.data)
     }
 
     /// The work of `side` while another hand is shown.
@@ -178,6 +180,7 @@ impl Session {
             preset: self.data.preset.take(),
             db: self.db.take(),
             search: self.search.take(),
+            search_stale: std::mem::take(&mut self.search_stale),
             selected_row: self.selected_row.take(),
             recon: self.recon.take(),
             custom: std::mem::take(&mut self.custom),
@@ -194,6 +197,7 @@ impl Session {
         self.data.preset = h.preset;
         self.db = h.db;
         self.search = h.search;
+        self.search_stale = h.search_stale;
         self.selected_row = h.selected_row;
         self.recon = h.recon;
         self.custom = h.custom;

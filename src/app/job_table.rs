@@ -73,12 +73,12 @@ impl JobKind {
         JobKind::Export,
     ];
 
-    /// What the messages call the stage.
     /// The kinds whose jobs belong to one hand's work ([`crate::app::hands`]): parked with that
     /// hand while the other is shown, their results applied to it.
     pub const PER_HAND: [JobKind; 5] =
         [JobKind::Db, JobKind::Search, JobKind::Recon, JobKind::Custom, JobKind::Fit];
 
+    /// What the messages call the stage.
     pub fn what(self) -> &'static str {
         match self {
             JobKind::Dialog => "file dialog",

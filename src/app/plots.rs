@@ -120,10 +120,11 @@ pub fn per_frame_readout(series: &str, x: f64, y_mm: f64, corpus_offset: Option<
 /// bars.
 pub fn per_marker_readout(names: &[String], row: f64, mm: f64) -> Option<String> {
     let n = names.len();
-    if row < -0.5 || row > n as f64 - 0.5 {
+    if !(row >= -0.5 && row < n as f64 - 0.5) {
         return None;
     }
-    let name = names.get(n - 1 - row.round() as usize)?;
+    // row in [-0.5, n - 0.5): its rounding is a row 0..n (a NaN row was refused above)
+    let name = names.get((n - 1).checked_sub(row.round().max(0.0) as usize)?)?;
     Some(format!("{name}: {mm:.2} mm"))
 }
 

@@ -87,7 +87,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     } else {
         for ((c, (db, secs)), out) in corpora.iter().zip(&built).zip(&outs) {
             if both {
-                outln!("{} hand:", db.header.layout.side)?;
+                outln!("{} hand:", crate::ops::reconstruct::job_side(db))?;
             }
             report_text(c, db, *secs, out)?;
         }

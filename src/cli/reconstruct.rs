@@ -72,7 +72,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     refuse_outputs(&[&args.out], &read)?;
     let input = load_take_in(&args.input, args.units.units)?;
     // before the reconstruction: a bad sidecar costs nothing
-    let loaded = super::args::load_hand_sidecars(load_hands(&args.hands.db, &args.hands.edits, &input)?);
+    let pairs: Vec<_> = args
+        .hands
+        .db
+        .iter()
+        .enumerate()
+        .map(|(i, db)| (db.as_path(), args.hands.edits.get(i).map(PathBuf::as_path)))
+        .collect();
+    let loaded = super::args::load_hand_sidecars(load_hands(&pairs, &input)?);
     let jobs: Vec<HandJob> =
         loaded.iter().zip(&sets).map(|((db, e), set)| HandJob { db, set, edits: e.as_ref() }).collect();
     let pb = super::progress::bar("reconstruct", args.json);

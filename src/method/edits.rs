@@ -530,7 +530,7 @@ impl Edits {
         };
         let v: serde_json::Value = serde_json::from_str(text).map_err(parse)?;
         match v.get("version").and_then(|n| n.as_u64()) {
-            Some(1..=2) => {}
+            Some(v) if (1..=u64::from(VERSION)).contains(&v) => {}
             _ => {
                 let found = v.get("version");
                 return Err(EditError::Version {

@@ -233,6 +233,12 @@ pub fn choose_hand_layouts(
         }
     }
     same_units(takes, &found)?;
+    // the hands go into one animation: their files must share one timeline
+    let all: Vec<&Take> = takes.iter().map(|(t, _)| *t).collect();
+    if let Err(cause) = Take::same_frames(&all) {
+        let bad = all.iter().position(|t| Take::same_frames(&[all[0], t]).is_err()).unwrap_or(0);
+        return Err(OpsError::Take { cause, path: takes[bad].1.to_path_buf() });
+    }
     let Some(sides) = sides else { return Ok(found) };
     sides
         .iter()

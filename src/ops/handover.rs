@@ -10,7 +10,7 @@ use serde::Serialize;
 use super::OpsError;
 use super::character::{ExportJob, FitReport, fit_and_export_each, fit_layouts};
 use super::corpus::load_take_in;
-use super::reconstruct::{HandJob, MethodChoice, load_edits, reconstruct_hands};
+use super::reconstruct::{HandJob, MethodChoice, load_hands, reconstruct_hands};
 use crate::layout::Side;
 use crate::method::edits::Edits;
 use crate::method::posedb::PoseDb;
@@ -103,20 +103,18 @@ pub fn run_one(
     // before the reconstruction: a refused output costs nothing
     job.check_outputs()?;
     let input = load_take_in(&opts.input, opts.units)?;
+    let pairs: Vec<_> = opts.hands.iter().map(|h| (h.db.as_path(), h.edits.as_deref())).collect();
     let mut notes = Vec::new();
-    let mut loaded: Vec<(PoseDb, Option<Edits>)> = Vec::with_capacity(opts.hands.len());
-    for h in &opts.hands {
-        let db = PoseDb::load(&h.db)?;
-        let edits = match h.edits.as_deref() {
-            Some(p) => {
-                let l = load_edits(p, &db, &input)?;
+    let loaded: Vec<(PoseDb, Option<Edits>)> = load_hands(&pairs, &input)?
+        .into_iter()
+        .map(|(db, e)| {
+            let edits = e.map(|l| {
                 notes.extend(l.notes);
-                Some(l.edits)
-            }
-            None => None,
-        };
-        loaded.push((db, edits));
-    }
+                l.edits
+            });
+            (db, edits)
+        })
+        .collect();
     let jobs: Vec<HandJob> = loaded
         .iter()
         .zip(&opts.hands)

@@ -224,19 +224,18 @@ pub fn check_hands(jobs: &[HandJob<'_>], input: &Take) -> Result<(), OpsError> {
     Ok(())
 }
 
-/// Loads each hand's database (`dbs`) and, where `edits` are given (none, or one per database),
-/// its sidecar checked against `input` and that database ([`load_edits`], with its notes): what
-/// [`reconstruct_hands`] takes, as [`HandJob`]s over these.
+/// Loads each hand's database and, where it has one, its edits sidecar (checked against that
+/// database and `input` before any reconstruction, so a bad sidecar costs nothing): the pairs
+/// of `handover reconstruct` and of the one shot ([`crate::ops::handover::run_one`]).
 pub fn load_hands(
-    dbs: &[PathBuf],
-    edits: &[PathBuf],
+    hands: &[(&Path, Option<&Path>)],
     input: &Take,
 ) -> Result<Vec<(PoseDb, Option<LoadedEdits>)>, OpsError> {
-    dbs.iter()
-        .enumerate()
-        .map(|(i, p)| {
+    hands
+        .iter()
+        .map(|&(p, edits)| {
             let db = PoseDb::load(p)?;
-            let e = edits.get(i).map(|e| load_edits(e, &db, input)).transpose()?;
+            let e = edits.map(|e| load_edits(e, &db, input)).transpose()?;
             Ok((db, e))
         })
         .collect()
@@ -252,7 +251,7 @@ pub fn reconstruct_hands(
     choice: &MethodChoice,
     work: Work<'_>,
 ) -> Result<HandsReconstruction, OpsError> {
-    choice.validate()?;
+    // the choice is validated by each hand's `reconstruct_edited`, before any work
     check_hands(jobs, input)?;
     let n = jobs.len().max(1) as f32;
     let mut hands = Vec::with_capacity(jobs.len());

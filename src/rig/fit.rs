@@ -595,6 +595,7 @@ fn default_attachment(
 }
 
 /// A target on a chain: segment (1, 2 = bone head; 3 = tip) and hand-frame position.
+#[derive(Clone)]
 struct Target {
     seg: usize,
     pos: DVec3,
@@ -696,8 +697,10 @@ fn residuals(
             r.extend_from_slice(&[d.x, d.y, d.z]);
             if t.seg - prev_seg > 1 {
                 // A chord across a joint: its length depends on the joint, so match it too,
-                // in the rig's proportions ([`span_scale`]).
-                r.push(dm.length() - chord.length() * w.span_scale);
+                // in the rig's proportions where it is the chord `span_scale` measured (from
+                // the PIP on; one from the knuckle holds the rigid proximal phalanx too).
+                let scale = if prev_seg >= 1 { w.span_scale } else { 1.0 };
+                r.push(dm.length() - chord.length() * scale);
             }
             pm = *p;
             pt = t.pos;
@@ -1043,19 +1046,22 @@ pub fn fit_hand(
                 }
                 targets
             };
-            let span = span_scale(c, aligns.iter().enumerate().map(|(f, &a)| targets_at(f, a)));
+            // built once: the span scale reads every frame's, then the solve each frame's
+            let mut all_targets: Vec<Vec<Target>> =
+                aligns.iter().enumerate().map(|(f, &a)| targets_at(f, a)).collect();
+            let span = span_scale(c, all_targets.iter().cloned());
             let mut theta = vec![0.0; c.n_dof()];
             let mut fresh = true;
             let mut rots = Vec::with_capacity(frames);
             let mut pts = Vec::with_capacity(frames);
             let mut buf = Vec::new();
-            for (f, &(s, r, t)) in aligns.iter().enumerate() {
+            for f in 0..aligns.len() {
                 if f.is_multiple_of(256) {
                     work.check()?;
                     let d = done.fetch_add(256.min(frames - f), Ordering::Relaxed);
                     work.report(d as f32 / total as f32);
                 }
-                let targets = targets_at(f, (s, r, t));
+                let targets = std::mem::take(&mut all_targets[f]);
                 if !targets.is_empty() {
                     // The DIP angle is unobserved without a tip marker, and the chain is
                     // under-determined with fewer than two of PIP / DIP / tip.
