@@ -152,13 +152,13 @@ fn a_manifest_with_a_broken_take_writes_the_good_ones_resumes_and_shards() {
     let r = json(&f.batch(&[s(&m), "--json"]));
     assert_eq!((named(&r, "up_to_date"), named(&r, "ok")), (vec!["a".to_string()], vec!["b".to_string()]));
     assert_eq!(mtime(&a), ta);
-    assert!(r["takes"][0]["edits"].is_null());
+    assert_eq!(r["takes"][0]["edits"], serde_json::json!([]));
     // an edits sidecar beside a take's input is applied, and is one of its inputs: redone
     let side = f.path("takes/a.edits.json");
     Edits { edits: vec![Edit { first: 10, last: 40, blend: 4, kind: EditKind::Hold }] }.save(&side).unwrap();
     let r = json(&f.batch(&[s(&m), "--json"]));
     assert_eq!((named(&r, "ok"), named(&r, "up_to_date")), (vec!["a".to_string()], vec!["b".to_string()]));
-    assert_eq!(r["takes"][0]["edits"], s(&side));
+    assert_eq!(r["takes"][0]["edits"], serde_json::json!([s(&side)]));
     assert_ne!(std::fs::read(&a).unwrap(), bytes_a, "the edits changed the fingers");
     // an output removed is written again
     std::fs::remove_file(&b).unwrap();

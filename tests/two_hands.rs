@@ -563,3 +563,63 @@ fn guitar_benddual_both_hands_in_one_handover_run_onto_xbot() {
         assert_eq!(v["validator"]["errors"], 0, "{}", v["validator"]);
     }
 }
+
+/// `handover batch` on a take of both hands (`[defaults.left]` and `[defaults.right]`): one run,
+/// then the app's right-hand sidecar beside the take redoes it with the sidecar applied to the
+/// right hand only, the left hand's channels as they were.
+#[test]
+fn batch_runs_a_take_of_both_hands_with_each_hands_sidecar() {
+    let r = setup();
+    let set = |s: &str| s.split(',').map(|m| format!("\"{m}\"")).collect::<Vec<_>>().join(", ");
+    std::fs::create_dir(r.path("out")).unwrap();
+    let manifest = r.path("day.toml");
+    std::fs::write(
+        &manifest,
+        format!(
+            "[defaults]\ncharacter = {:?}\nout_dir = \"out\"\n\n[defaults.left]\ndb = {:?}\nset = [{}]\n\n\
+             [defaults.right]\ndb = {:?}\nset = [{}]\n\n[[take]]\ninput = {:?}\n",
+            s(&r.rig),
+            s(&r.left_db),
+            set(LEFT_SET),
+            s(&r.right_db),
+            set(RIGHT_SET),
+            s(&r.test)
+        ),
+    )
+    .unwrap();
+    let v = ok(&run_cli(&["batch", s(&manifest), "--json"]));
+    assert_eq!(v["takes"][0]["status"], "ok", "{v}");
+    let stem = r.test.file_stem().unwrap().to_string_lossy().to_string();
+    let glb = r.path(&format!("out/{stem}.glb"));
+    let first = Character::load(&glb).unwrap();
+    let sidecar = handover::method::edits::hand_sidecar_path(&r.test, Side::Right);
+    handover::method::edits::Edits {
+        edits: vec![handover::method::edits::Edit {
+            first: 10,
+            last: 40,
+            blend: 4,
+            kind: handover::method::edits::EditKind::Hold,
+        }],
+    }
+    .save(&sidecar)
+    .unwrap();
+    let v = ok(&run_cli(&["batch", s(&manifest), "--json"]));
+    assert_eq!(v["takes"][0]["status"], "ok", "a new sidecar redoes the take: {v}");
+    assert_eq!(v["takes"][0]["edits"], serde_json::json!([s(&sidecar)]));
+    let second = Character::load(&glb).unwrap();
+    let rotations = |ch: &Character, side: Side| {
+        let a = &ch.animations[ch.animation_index("fingers").unwrap()];
+        let bones = ch.hand(side).unwrap().chain_bones();
+        a.channels
+            .iter()
+            .filter(|c| bones.contains(&c.node) && c.path == ChannelPath::Rotation)
+            .map(|c| c.rotations())
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(rotations(&first, Side::Left), rotations(&second, Side::Left), "the left hand changed");
+    assert_ne!(
+        rotations(&first, Side::Right),
+        rotations(&second, Side::Right),
+        "the right sidecar was not applied"
+    );
+}

@@ -71,10 +71,6 @@ pub enum BatchError {
     #[error("--shard wants I/N, whole numbers with 1 <= I <= N (such as 2/8), got {spec:?}")]
     Shard { spec: String },
     #[error(
-        "{what} is not supported by the one-shot job (`handover handover`) yet, so this take is not run; {hint}"
-    )]
-    NotYet { what: &'static str, hint: &'static str },
-    #[error(
         "the output was written, but its state for a rerun was not: {cause}: {}",
         crate::names::path(path)
     )]
@@ -124,11 +120,18 @@ pub struct TakePlan {
 }
 
 impl TakePlan {
-    /// The edits sidecar applied to the take: `<input stem>.edits.json` beside the input, where
-    /// it is a file.
-    pub fn edits(&self) -> Option<PathBuf> {
-        let p = crate::method::edits::sidecar_path(&self.input);
-        p.is_file().then_some(p)
+    /// The edits sidecar of each hand, in the one shot's order (left, right), where it is a
+    /// file: `<input stem>.edits.json` for a take of one hand; for a take of both, the app's
+    /// per-hand `<input stem>.left.edits.json` and `.right.edits.json`
+    /// ([`crate::method::edits::hand_sidecar_path`]).
+    pub fn edits(&self) -> Vec<Option<PathBuf>> {
+        let file = |p: PathBuf| p.is_file().then_some(p);
+        match &self.hands {
+            Hands::One { .. } => vec![file(crate::method::edits::sidecar_path(&self.input))],
+            Hands::Both { .. } => [crate::layout::Side::Left, crate::layout::Side::Right]
+                .map(|s| file(crate::method::edits::hand_sidecar_path(&self.input, s)))
+                .to_vec(),
+        }
     }
 }
 
@@ -721,7 +724,7 @@ fn check_outputs(cx: &mut Cx<'_>, takes: &[TakePlan], raw: &[(usize, Fields)]) {
     for t in takes {
         let mut read = vec![t.input.clone(), t.character.clone()];
         read.extend(t.mapping.clone());
-        read.extend(t.edits());
+        read.extend(t.edits().into_iter().flatten());
         match &t.hands {
             Hands::One { hand, .. } => read.push(hand.db.clone()),
             Hands::Both { left, right } => read.extend([left.db.clone(), right.db.clone()]),
@@ -824,11 +827,15 @@ fn hex(bytes: &[u8]) -> String {
 /// (`edits`, or its absence), and the options (set, method, units, hand, animation, merge,
 /// time offset). A take whose recorded digest equals this one, and whose outputs are as they
 /// were written, is up to date.
-pub fn take_digest(t: &TakePlan, edits: Option<&Path>) -> Result<String, InputError> {
+pub fn take_digest(t: &TakePlan, edits: &[Option<PathBuf>]) -> Result<String, InputError> {
     take_digest_with(t, edits, &FileHashes::default())
 }
 
-fn take_digest_with(t: &TakePlan, edits: Option<&Path>, hashes: &FileHashes) -> Result<String, InputError> {
+fn take_digest_with(
+    t: &TakePlan,
+    edits: &[Option<PathBuf>],
+    hashes: &FileHashes,
+) -> Result<String, InputError> {
     let mut h = Sha256::new();
     h.update(format!("handover batch {STATE_VERSION}, handover {}\n", env!("CARGO_PKG_VERSION")));
     let mut file = |label: &str, p: &Path, kind: InputKind| -> Result<(), InputError> {
@@ -847,8 +854,10 @@ fn take_digest_with(t: &TakePlan, edits: Option<&Path>, hashes: &FileHashes) -> 
     if let Some(m) = &t.mapping {
         file("mapping", m, MAPPING)?;
     }
-    if let Some(e) = edits {
-        file("edits", e, EDITS)?;
+    for (i, e) in edits.iter().enumerate() {
+        if let Some(e) = e {
+            file(&format!("edits {i}"), e, EDITS)?;
+        }
     }
     let options = serde_json::json!({
         "sets": hands.iter().map(|(l, hand)| (l.to_string(), hand.set.clone())).collect::<Vec<_>>(),
@@ -858,7 +867,7 @@ fn take_digest_with(t: &TakePlan, edits: Option<&Path>, hashes: &FileHashes) -> 
         "merge_into": t.merge_into,
         "animation": t.animation,
         "time_offset_s": t.time_offset_s,
-        "edits": edits.is_some(),
+        "edits": edits.iter().map(Option::is_some).collect::<Vec<_>>(),
     });
     h.update(options.to_string());
     Ok(hex(&h.finalize()))
@@ -947,8 +956,8 @@ pub struct TakeReport {
     pub status: Status,
     /// The error, one line (a failed take).
     pub error: Option<String>,
-    /// The edits sidecar applied.
-    pub edits: Option<PathBuf>,
+    /// The edits sidecars applied (one per hand that has one).
+    pub edits: Vec<PathBuf>,
     #[serde(flatten)]
     pub figures: Figures,
 }
@@ -1046,12 +1055,12 @@ fn run_take(t: &TakePlan, force: bool, hashes: &FileHashes, cancel: &AtomicBool)
         out: t.out.clone(),
         status: Status::Failed,
         error: None,
-        edits: edits.clone(),
+        edits: edits.iter().flatten().cloned().collect(),
         figures: Figures::default(),
     };
     let ran =
         std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| -> Result<(Status, Figures), String> {
-            let digest = take_digest_with(t, edits.as_deref(), hashes).map_err(|e| e.to_string())?;
+            let digest = take_digest_with(t, &edits, hashes).map_err(|e| e.to_string())?;
             if !force && let Some(figures) = up_to_date(&t.out, &digest) {
                 return Ok((Status::UpToDate, figures));
             }
@@ -1101,18 +1110,16 @@ fn fit_warnings(fit: &super::character::FitReport) -> Vec<String> {
 }
 
 /// The one shot's options for a take; what it cannot run yet is refused.
-fn one_shot(t: &TakePlan, edits: Option<PathBuf>) -> Result<HandoverOptions, BatchError> {
+fn one_shot(t: &TakePlan, edits: Vec<Option<PathBuf>>) -> Result<HandoverOptions, BatchError> {
     let hand =
         |h: &HandPlan, edits: Option<PathBuf>| HandOptions { db: h.db.clone(), set: h.set.clone(), edits };
+    let mut edits = edits.into_iter();
     let (side, hands) = match &t.hands {
-        Hands::One { side, hand: h } => (*side, vec![hand(h, edits)]),
-        Hands::Both { .. } if edits.is_some() => {
-            return Err(BatchError::NotYet {
-                what: "an edits sidecar on a take of both hands",
-                hint: "the sidecar's edits are checked against one database; move it away to run the take",
-            });
+        Hands::One { side, hand: h } => (*side, vec![hand(h, edits.next().flatten())]),
+        Hands::Both { left, right } => {
+            let (l, r) = (edits.next().flatten(), edits.next().flatten());
+            (None, vec![hand(left, l), hand(right, r)])
         }
-        Hands::Both { left, right } => (None, vec![hand(left, None), hand(right, None)]),
     };
     let mut job = ExportJob::new(t.character.clone(), t.out.clone());
     job.mapping = t.mapping.clone();
@@ -1221,12 +1228,14 @@ mod tests {
         assert_eq!(m.takes[2].line, 18);
         assert_eq!((m.takes[0].time_offset_s, m.takes[1].time_offset_s), (Some(2.0), Some(2.0)));
         // both hands: a database and a set each, in the order left, right
-        let both = one_shot(&m.takes[0], None).unwrap();
+        let both = one_shot(&m.takes[0], vec![None, None]).unwrap();
         let dbs: Vec<&PathBuf> = both.hands.iter().map(|h| &h.db).collect();
         assert_eq!((dbs, both.hand), (vec![&d.join("l.hodb"), &d.join("r.hodb")], None));
-        let e = one_shot(&m.takes[0], Some(d.join("a.edits.json"))).unwrap_err().to_string();
-        assert!(e.starts_with("an edits sidecar on a take of both hands is not supported"), "{e}");
-        let one = one_shot(&m.takes[1], Some(d.join("b.edits.json"))).unwrap();
+        // each hand its own sidecar, the right hand's going to the right database
+        let r = d.join("a.right.edits.json");
+        let both = one_shot(&m.takes[0], vec![None, Some(r.clone())]).unwrap();
+        assert_eq!((&both.hands[0].edits, &both.hands[1].edits), (&None, &Some(r)));
+        let one = one_shot(&m.takes[1], vec![Some(d.join("b.edits.json"))]).unwrap();
         assert_eq!(one.job.time_offset_s, Some(2.0));
         assert_eq!(
             one.hands,
