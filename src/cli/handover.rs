@@ -61,19 +61,24 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let cancel = AtomicBool::new(false);
     let rec_bar = super::progress::bar("reconstruct", args.json);
-    let fit_bar = super::progress::bar("fit", args.json);
+    let rec = super::progress::reporter(&rec_bar);
+    // the fit's bar is made when the fit starts, after the reconstruction's is cleared: two
+    // bars at once would draw over each other on one line
+    let fit_bar = std::sync::OnceLock::new();
     let progress = |stage: Stage, f: f32| match stage {
-        Stage::Reconstruct => rec_bar.set_position((f * 1000.0) as u64),
+        Stage::Reconstruct => rec(f),
         Stage::Fit => {
             if !rec_bar.is_finished() {
                 rec_bar.finish_and_clear();
             }
-            fit_bar.set_position((f * 1000.0) as u64)
+            super::progress::reporter(fit_bar.get_or_init(|| super::progress::bar("fit", args.json)))(f)
         }
     };
     let report = run_one(&opts, &cancel, &progress);
     rec_bar.finish_and_clear();
-    fit_bar.finish_and_clear();
+    if let Some(b) = fit_bar.get() {
+        b.finish_and_clear();
+    }
     let report = report?;
     for n in &report.notes {
         eprintln!("note: {n}");
